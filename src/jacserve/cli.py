@@ -1,0 +1,360 @@
+"""The ``jacserve`` command line: parser built apart from ``main``, dispatch by table.
+
+Every analysis command takes a MODEL (URDF path, bundled name or example-robot-data name),
+``--q`` (comma-separated joint positions [rad or m] in the model's joint order; ``pi``
+multiples such as ``-pi/2`` are accepted), ``--frame`` and ``--json``. Errors are one line on
+stderr and exit code 1 (2 for a malformed command line); never a traceback for user error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import sys
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from . import __version__, render
+from .conventions import Order, parse_order
+from .errors import InputError, JacserveError
+from .registry import BUNDLED, EXAMPLE_ROBOT_DATA, NOT_ARMS
+from .results import jsonable
+from .spatial import as_pose, twist_transform, wrench_transform
+
+__all__ = ["get_argument_parser", "main", "parse_vector"]
+
+_VECTOR_OPTIONS = ("--q", "--qdot", "--twist", "--wrench", "--pose", "--matrix")
+_PI_TERM = re.compile(r"^([+-]?)(\d*\.?\d*)\*?pi(?:/(\d+\.?\d*))?$")
+
+
+def _number(token: str, what: str) -> float:
+    token = token.strip().lower()
+    try:
+        value = float(token)
+    except ValueError:
+        m = _PI_TERM.match(token)
+        if not m:
+            raise InputError(f"{what}: {token!r} is not a number (write e.g. 0.5, -1e-3, pi/2)") from None
+        sign, factor, divisor = m.groups()
+        value = (float(factor) if factor else 1.0) * np.pi / (float(divisor) if divisor else 1.0)
+        value = -value if sign == "-" else value
+    if not np.isfinite(value):
+        raise InputError(f"{what}: {token!r} is not a finite number")
+    return value
+
+
+def parse_vector(text: str, what: str, size: int | None = None) -> np.ndarray:
+    """Comma- or space-separated numbers (``pi`` multiples allowed) as a float array."""
+    tokens = [t for t in re.split(r"[,\s]+", text.strip()) if t]
+    if not tokens:
+        raise InputError(f"{what}: no numbers given")
+    values = np.array([_number(t, what) for t in tokens])
+    if size is not None and values.size != size:
+        raise InputError(f"{what}: expected {size} numbers, got {values.size}")
+    return values
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        sys.stderr.write(f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+        raise SystemExit(2)
+
+
+# ---------------------------------------------------------------------------------------- helpers
+def _load(args):
+    from .robot import load  # imported lazily: `jacserve --help` stays fast
+
+    return load(args.model)
+
+
+def _q(args, robot) -> np.ndarray:
+    if args.q is None:
+        return robot.neutral()
+    return robot.configuration(parse_vector(args.q, "--q"))
+
+
+def _limits_note(robot, q) -> str:
+    out = robot.outside_limits(q)
+    return f"note: q outside the limits of {', '.join(out)}\n" if out else ""
+
+
+def _header(robot, q, what: str) -> str:
+    return f"{robot.name} · {what}\nq = {render.vector(q)}  ({', '.join(robot.joint_names)})"
+
+
+# ---------------------------------------------------------------------------------------- commands
+def cmd_models(args) -> tuple[dict, str]:
+    """List the bundled and example-robot-data models."""
+    from .robot import load
+
+    entries = []
+    for entry in (*BUNDLED, *EXAMPLE_ROBOT_DATA):
+        row = {"name": entry.name, "source": entry.source, "summary": entry.summary}
+        try:
+            robot = load(entry.name)
+            row.update(n=robot.n, default_frame=robot.default_frame, available=True)
+        except JacserveError as exc:
+            row.update(n=None, default_frame=entry.default_frame, available=False, error=str(exc))
+        entries.append(row)
+    data = {"models": entries, "not_served": [{"name": k, "reason": v} for k, v in NOT_ARMS.items()]}
+    rows = [
+        [e["name"], e["source"], "-" if e["n"] is None else str(e["n"]), e["default_frame"] or "(choose)",
+         e["summary"] if e["available"] else f"unavailable: {e['error']}"]
+        for e in entries
+    ]
+    text = render.table(["model", "source", "n", "default frame", "summary"], rows, align_right=False)
+    text += (
+        f"\n\nNot served by name (not fixed-base arms): {len(NOT_ARMS)} example-robot-data robots, "
+        "e.g. " + ", ".join(list(NOT_ARMS)[:8]) + " (see --json)."
+    )
+    return data, text
+
+
+def cmd_info(args) -> tuple[dict, str]:
+    """Joints, frames and notes of a model."""
+    robot = _load(args)
+    data = robot.info()
+    rows = []
+    for j in robot.joints:
+        limits = "unlimited" if j.lower is None else f"[{render.fmt(j.lower)}, {render.fmt(j.upper)}]"
+        rows.append([j.name, j.type, render.vector(j.axis, 4), limits, j.child, ", ".join(j.mimics) or "-"])
+    text = [
+        f"{robot.name}: n = {robot.n} joints, base frame {robot.base_frame!r}, "
+        f"default end-effector frame {robot.default_frame!r}",
+        "",
+        render.table(["joint", "type", "axis", "limits [rad|m]", "child link", "mimicked by"], rows,
+                     align_right=False),
+        "",
+        f"frames ({len(data['frames'])}): " + ", ".join(f["name"] for f in data["frames"]),
+    ]
+    if data["mimic_joints"]:
+        text.append("mimic joints: " + ", ".join(
+            f"{m['name']} = {m['multiplier']:g}·{m['mimics']} + {m['offset']:g}" for m in data["mimic_joints"]))
+    for note in data["notes"]:
+        text.append(f"note: {note}")
+    return data, "\n".join(text)
+
+
+def cmd_jacobian(args) -> tuple[dict, str]:
+    """The Jacobian in a chosen form, frame and expressed-in frame."""
+    robot = _load(args)
+    q = _q(args, robot)
+    J = robot.jacobian(q, frame=args.frame, form=args.form, expressed_in=args.expressed_in, rows=args.rows)
+    data = J.to_dict()
+    order = "[v; ω]" if J.form == "conventional" else ("[ω; v_o]" if J.form == "screw" else "[ω_b; v_b]")
+    text = "\n".join([
+        _header(robot, q, f"Jacobian, {J.form} form {order}"),
+        f"frame {J.frame} · expressed in {J.expressed_in} · reference point: {J.reference_point}",
+        "",
+        render.matrix_table(J.matrix, J.rows, J.joints),
+    ])
+    return data, _limits_note(robot, q) + text
+
+
+def cmd_velocity(args) -> tuple[dict, str]:
+    """The direct velocity problem."""
+    robot = _load(args)
+    q = _q(args, robot)
+    qdot = robot.configuration(parse_vector(args.qdot, "--qdot"), what="qdot")
+    res = robot.velocity(q, qdot, frame=args.frame, form=args.form)
+    data = res.to_dict()
+    rows = [
+        [lv.name, render.vector(lv.v), render.vector(lv.w), render.vector(lv.v_base), render.vector(lv.w_base)]
+        for lv in res.links
+    ]
+    text = "\n".join([
+        _header(robot, q, f"direct velocity, {res.form} form"),
+        f"qdot = {render.vector(qdot)} [rad/s | m/s]",
+        f"frame {res.frame} · expressed in {res.expressed_in} · reference point: {res.reference_point}",
+        "",
+        render.table(["row", "value"], [[r, render.fmt(x)] for r, x in zip(res.rows, res.twist)]),
+        "",
+        "link velocities (v: origin of the link frame [m/s], ω [rad/s]):",
+        render.table(["link", "v (own frame)", "ω (own frame)", "v (base axes)", "ω (base axes)"], rows),
+    ])
+    return data, _limits_note(robot, q) + text
+
+
+def cmd_statics(args) -> tuple[dict, str]:
+    """Static joint torques for a tip wrench."""
+    robot = _load(args)
+    q = _q(args, robot)
+    wrench = parse_vector(args.wrench, "--wrench", 6)
+    res = robot.statics(q, wrench, frame=args.frame, pairing=args.pairing, gravity=args.gravity)
+    data = res.to_dict()
+    unit = {"revolute": "N·m", "continuous": "N·m", "prismatic": "N"}
+    rows = [[j.name, render.fmt(t), unit[j.type]] for j, t in zip(robot.joints, res.tau)]
+    headers = ["joint", "tau", "unit"]
+    if res.gravity_tau is not None:
+        headers.append("gravity tau (apart)")
+        rows = [r + [render.fmt(g)] for r, g in zip(rows, res.gravity_tau)]
+    links = [[lf.name, lf.joint, render.vector(lf.f), render.vector(lf.n), render.fmt(lf.tau)] for lf in res.links]
+    text = "\n".join([
+        _header(robot, q, f"statics, {res.pairing} pairing (gravity excluded from tau)"),
+        f"wrench exerted by {res.frame} on its environment: "
+        + ", ".join(f"{k}={render.fmt(v)}" for k, v in zip(res.wrench_labels, res.wrench)),
+        f"expressed in {res.expressed_in} axes · moment about the {res.moment_about}",
+        "",
+        render.table(headers, rows),
+        "",
+        "inward trace (wrench on each link from its parent, own frame; f [N], n [N·m] about its origin):",
+        render.table(["link", "joint", "f", "n", "joint share"], links),
+    ])
+    return data, _limits_note(robot, q) + text
+
+
+def cmd_transform(args) -> tuple[dict, str]:
+    """6×6 twist or wrench transform from a pose T_a_b."""
+    if args.pose is not None and args.matrix is not None:
+        raise InputError("give the pose as --pose or --matrix, not both")
+    if args.matrix is not None:
+        pose = as_pose(parse_vector(args.matrix, "--matrix", 16).reshape(4, 4))
+    elif args.pose is not None:
+        pose = as_pose(parse_vector(args.pose, "--pose", 6))
+    else:
+        raise InputError("give the pose T_a_b as --pose x,y,z,roll,pitch,yaw or --matrix (16 numbers)")
+    order = parse_order(args.order)
+    data: dict = {"pose": {"matrix": pose.matrix(), "xyz": pose.p, "rpy": pose.xyz_rpy()[1]}, "order": order.value}
+    lin = order is Order.LINEAR_FIRST
+    if args.wrench is not None and args.twist is not None:
+        raise InputError("transform either a --twist or a --wrench, not both")
+    text = [f"pose T_a_b: xyz = {render.vector(pose.p)} m, rpy = {render.vector(pose.xyz_rpy()[1])} rad",
+            f"order: {order.value}", ""]
+    if args.wrench is not None:
+        X = wrench_transform(pose, order)
+        labels = ("fx", "fy", "fz", "nx", "ny", "nz") if lin else ("nx", "ny", "nz", "fx", "fy", "fz")
+        kind, vec = "wrench", parse_vector(args.wrench, "--wrench", 6)
+    else:
+        X = twist_transform(pose, order)
+        labels = ("vx", "vy", "vz", "wx", "wy", "wz") if lin else ("wx", "wy", "wz", "vx", "vy", "vz")
+        kind = "twist"
+        vec = None if args.twist is None else parse_vector(args.twist, "--twist", 6)
+    data.update(kind=kind, rows=labels, matrix=X)
+    text += [f"{kind} transform X (frame b's {kind} -> frame a's): {kind}_a = X {kind}_b", "",
+             render.matrix_table(X, labels, labels)]
+    if vec is not None:
+        result = X @ vec
+        data.update(input=vec, result=result)
+        text += ["", render.table(["row", f"{kind}_b", f"{kind}_a"],
+                                  [[lab, render.fmt(a), render.fmt(b)] for lab, a, b in zip(labels, vec, result)])]
+    return data, "\n".join(text)
+
+
+COMMANDS: dict[str, Callable[[argparse.Namespace], tuple[dict, str]]] = {
+    "models": cmd_models,
+    "info": cmd_info,
+    "jacobian": cmd_jacobian,
+    "velocity": cmd_velocity,
+    "statics": cmd_statics,
+    "transform": cmd_transform,
+}
+
+
+def _model_args(p: argparse.ArgumentParser, q: bool = True) -> None:
+    p.add_argument("model", metavar="MODEL", help="URDF path, bundled model name or example-robot-data name")
+    if q:
+        p.add_argument("--q", help="joint positions [rad|m], comma-separated, model joint order (default: neutral)")
+        p.add_argument("--frame", help="end-effector frame (default: the model's tip)")
+    p.add_argument("--json", action="store_true", help="machine-readable JSON on stdout")
+
+
+def get_argument_parser() -> argparse.ArgumentParser:
+    """The full ``jacserve`` parser (subcommands in :data:`COMMANDS`)."""
+    parser = _Parser(prog="jacserve", description="Velocity and static-force analysis of URDF arms.")
+    parser.add_argument("--version", action="version", version=f"jacserve {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    p = sub.add_parser("models", help="bundled and example-robot-data models")
+    p.add_argument("--json", action="store_true", help="machine-readable JSON on stdout")
+
+    p = sub.add_parser("info", help="joints (name, type, axis, limits), frames, n")
+    _model_args(p, q=False)
+
+    p = sub.add_parser("jacobian", help="the Jacobian in a chosen form and frame")
+    _model_args(p)
+    p.add_argument("--form", default="conventional", choices=["conventional", "screw", "body"],
+                   help="conventional [v; ω] (default), screw [ω; v_o], body [ω_b; v_b]")
+    p.add_argument("--expressed-in", help="conventional form only: frame whose axes the rows use (Craig's ^kJ)")
+    p.add_argument("--rows", help="task rows, e.g. vx,vy (or all, linear, angular, planar)")
+
+    p = sub.add_parser("velocity", help="direct velocity problem: twist = J q̇ and every link's velocity")
+    _model_args(p)
+    p.add_argument("--qdot", required=True, help="joint rates [rad/s|m/s], comma-separated")
+    p.add_argument("--form", default="conventional", choices=["conventional", "screw", "body"])
+
+    p = sub.add_parser("statics", help="tau = JᵀF for a wrench the end effector exerts")
+    _model_args(p)
+    p.add_argument("--wrench", required=True,
+                   help="fx,fy,fz,nx,ny,nz [N, N·m] in base axes, moment about the frame origin "
+                        "(screw pairing: mx,my,mz,fx,fy,fz, moment about the base origin)")
+    p.add_argument("--pairing", default="conventional", choices=["conventional", "screw"])
+    p.add_argument("--gravity", action="store_true", help="also report gravity torques, separately")
+
+    p = sub.add_parser("transform", help="6×6 twist/wrench transform from a pose T_a_b")
+    p.add_argument("--pose", help="x,y,z,roll,pitch,yaw of frame b in frame a [m, rad] (URDF rpy)")
+    p.add_argument("--matrix", help="the 4×4 T_a_b, 16 numbers row-major")
+    p.add_argument("--twist", help="a twist of frame b, 6 numbers in --order")
+    p.add_argument("--wrench", help="a wrench at frame b, 6 numbers in --order (force first if linear-first)")
+    p.add_argument("--order", default="linear-first", choices=["linear-first", "angular-first"])
+    p.add_argument("--json", action="store_true", help="machine-readable JSON on stdout")
+    return parser
+
+
+def _join_vector_values(argv: Sequence[str]) -> list[str]:
+    """Let ``--q -1,2`` through argparse (which takes ``-1,2`` for an option) as ``--q=-1,2``."""
+    out: list[str] = []
+    it = iter(range(len(argv)))
+    for i in it:
+        arg = argv[i]
+        if arg in _VECTOR_OPTIONS and i + 1 < len(argv) and argv[i + 1].startswith("-"):
+            out.append(f"{arg}={argv[i + 1]}")
+            next(it, None)
+        else:
+            out.append(arg)
+    return out
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the CLI; return the exit code."""
+    argv = _join_vector_values(list(sys.argv[1:] if argv is None else argv))
+    parser = get_argument_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 2
+    try:
+        data, text = COMMANDS[args.command](args)
+        out = json.dumps(jsonable(data), indent=2) if getattr(args, "json", False) else text
+        sys.stdout.write(out + "\n")
+        sys.stdout.flush()
+    except JacserveError as exc:
+        sys.stderr.write(f"jacserve {args.command}: error: {exc}\n")
+        return 1
+    except BrokenPipeError:  # e.g. `jacserve models | head`
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 0
+    except KeyboardInterrupt:
+        sys.stderr.write("jacserve: interrupted\n")
+        return 130
+    except Exception as exc:  # a bug, not a user error: one line unless debugging
+        if os.environ.get("JACSERVE_DEBUG"):
+            raise
+        sys.stderr.write(
+            f"jacserve {args.command}: internal error: {type(exc).__name__}: {exc} "
+            "(set JACSERVE_DEBUG=1 for a traceback, and please report it)\n"
+        )
+        return 3
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())
+
+
+

@@ -1,0 +1,52 @@
+"""The kinematic state: an object whose existence guarantees the kinematics at q are computed.
+
+Creating a :class:`KinematicState` runs Pinocchio's ``computeJointJacobians`` (which includes
+forward kinematics) and ``updateFramePlacements`` once, on a ``pin.Data`` owned by the state.
+``q`` is held read-only; everything configuration-dependent hangs off the state.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pinocchio as pin
+
+from .spatial import Pose
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .robot import Robot
+
+__all__ = ["KinematicState"]
+
+
+class KinematicState:
+    """Kinematics of ``robot`` at configuration ``q`` (public q: one value per joint, [rad or m]).
+
+    Attributes:
+        robot: the :class:`~jacserve.robot.Robot`.
+        q: the configuration, read-only.
+        q_pin: Pinocchio's configuration vector (continuous joints as cos, sin).
+        data: the ``pin.Data`` holding joint placements ``oMi``, frame placements ``oMf`` and
+            the joint Jacobians, all expressed in {0}.
+    """
+
+    __slots__ = ("data", "q", "q_pin", "robot")
+
+    def __init__(self, robot: Robot, q: np.ndarray) -> None:
+        self.robot = robot
+        self.q = np.array(q, dtype=float)
+        self.q.setflags(write=False)
+        self.q_pin = robot.to_pinocchio(self.q)
+        self.data = robot.model.createData()
+        pin.computeJointJacobians(robot.model, self.data, self.q_pin)
+        pin.updateFramePlacements(robot.model, self.data)
+
+    def pose(self, frame: str) -> Pose:
+        """``T_0_frame`` = Pinocchio's ``data.oMf[frame]``."""
+        oMf = self.data.oMf[self.robot.frame_id(frame)]
+        return Pose(oMf.rotation.copy(), oMf.translation.copy())
+
+    def pinocchio_jacobian(self, frame: str, reference: pin.ReferenceFrame) -> np.ndarray:
+        """Pinocchio's 6×n frame Jacobian, linear rows first, in Pinocchio's ``reference`` frame."""
+        return pin.getFrameJacobian(self.robot.model, self.data, self.robot.frame_id(frame), reference)

@@ -1,0 +1,480 @@
+"""URDF validation and canonicalisation: one sane model text for every parser.
+
+Both the Pinocchio path and the native reimplementation read the *canonical* URDF this module
+writes, never the user's file. Parsing the user's text here, once, is what makes the two
+paths see the same model, and it is where untrusted XML is defused:
+
+* the XML is parsed with ``defusedxml`` (no DOCTYPE, no entities, no external references) under
+  a size cap; a link cap and a chain-depth cap bound what the parsers downstream will build;
+* structure is checked: one ``<robot>``, unique link and joint names, existing parents and
+  children, one parent per link, one root, no loops, known joint types, finite numbers,
+  non-zero axes, ``lower <= upper``, mimic references that exist;
+* joint axes are normalised (Pinocchio normalises, yourdfpy does not: a ``0 0 5`` prismatic axis
+  would otherwise move 5× further on one path), and the change is noted;
+* geometry (visual, collision, meshes), transmissions, Gazebo and sensor elements are dropped,
+  so loading never opens a mesh file or resolves a ``package://`` URI;
+* joints may be *locked* at a value: the joint becomes ``fixed`` with its motion folded into
+  its origin (how the Panda's fingers are kept out of its 7-joint arm);
+* links and joints are written in depth-first order from the root, siblings by joint name,
+  the order in which Pinocchio numbers joints, so "the model's joint order" is the same on every path.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from xml.etree.ElementTree import Element, ParseError
+from xml.sax.saxutils import quoteattr
+
+import defusedxml
+import defusedxml.ElementTree as SafeET
+import numpy as np
+
+from .errors import URDFError, UnsupportedModelError
+from .spatial import Pose, matrix_to_rpy, rpy_to_matrix
+
+__all__ = [
+    "MOVING_TYPES",
+    "CanonicalURDF",
+    "InertialSpec",
+    "JointSpec",
+    "LinkSpec",
+    "Mimic",
+    "ParseLimits",
+    "canonicalize",
+]
+
+#: Joint types that carry a joint velocity variable.
+MOVING_TYPES = ("revolute", "continuous", "prismatic")
+_KNOWN_TYPES = (*MOVING_TYPES, "fixed")
+_UNSUPPORTED_TYPES = ("floating", "planar")
+
+
+@dataclass(frozen=True)
+class ParseLimits:
+    """Caps applied before any parser sees a URDF: bytes, links and kinematic-chain depth."""
+
+    max_bytes: int = 8_000_000
+    max_links: int = 2_000
+    max_depth: int = 500
+
+
+@dataclass(frozen=True)
+class Mimic:
+    """``q_joint = multiplier * q_primary + offset`` [rad or m]."""
+
+    joint: str
+    multiplier: float = 1.0
+    offset: float = 0.0
+
+
+@dataclass(frozen=True)
+class JointSpec:
+    """One validated URDF joint; ``xyz`` [m], ``rpy`` [rad], ``axis`` a unit vector in the joint frame."""
+
+    name: str
+    type: str
+    parent: str
+    child: str
+    xyz: tuple[float, float, float]
+    rpy: tuple[float, float, float]
+    axis: tuple[float, float, float]
+    lower: float | None = None
+    upper: float | None = None
+    effort: float | None = None
+    velocity: float | None = None
+    mimic: Mimic | None = None
+
+    @property
+    def moving(self) -> bool:
+        """Whether the joint carries a joint variable (its own or, for a mimic, its primary's)."""
+        return self.type in MOVING_TYPES
+
+
+@dataclass(frozen=True)
+class InertialSpec:
+    """A link's mass [kg], centre of mass pose and inertia (ixx ixy ixz iyy iyz izz) [kg·m²]."""
+
+    mass: float
+    xyz: tuple[float, float, float]
+    rpy: tuple[float, float, float]
+    inertia: tuple[float, float, float, float, float, float]
+
+
+@dataclass(frozen=True)
+class LinkSpec:
+    """One validated URDF link (geometry dropped)."""
+
+    name: str
+    inertial: InertialSpec | None = None
+
+
+@dataclass(frozen=True)
+class CanonicalURDF:
+    """The validated model: specs in depth-first order, notes on what was changed, and its text."""
+
+    name: str
+    root: str
+    links: tuple[LinkSpec, ...]
+    joints: tuple[JointSpec, ...]
+    xml: str
+    notes: tuple[str, ...] = field(default=())
+
+    @property
+    def sha256(self) -> str:
+        """Content hash of the canonical text (the service's model id)."""
+        return hashlib.sha256(self.xml.encode()).hexdigest()
+
+    def joint(self, name: str) -> JointSpec:
+        """The joint spec named ``name``."""
+        for j in self.joints:
+            if j.name == name:
+                return j
+        raise KeyError(name)
+
+
+def _tag(el: Element) -> str:
+    return el.tag.split("}")[-1] if isinstance(el.tag, str) else ""
+
+
+def _floats(text: str | None, n: int, where: str, default: tuple[float, ...]) -> tuple[float, ...]:
+    if text is None:
+        return default
+    tokens = text.split()
+    try:
+        values = tuple(float(t) for t in tokens)
+    except ValueError:
+        values = ()
+    if len(values) != n or not all(np.isfinite(values)):
+        raise URDFError(f"{where} must be {n} finite numbers, got {text.strip()[:60]!r}")
+    return values
+
+
+def _float(text: str | None, where: str, default: float | None) -> float | None:
+    if text is None:
+        return default
+    try:
+        value = float(text)
+    except ValueError:
+        raise URDFError(f"{where} must be a number, got {text.strip()[:60]!r}") from None
+    if not np.isfinite(value):
+        raise URDFError(f"{where} must be finite, got {text.strip()[:60]!r}")
+    return value
+
+
+def _parse_xml(text: str | bytes, limits: ParseLimits, source: str) -> Element:
+    data = text.encode() if isinstance(text, str) else bytes(text)
+    if len(data) > limits.max_bytes:
+        raise URDFError(
+            f"{source}: URDF is {len(data)} bytes, over the {limits.max_bytes}-byte limit"
+        )
+    xacro = f"{source}: this is a xacro file; expand it first (xacro FILE > out.urdf)"
+    try:
+        root = SafeET.fromstring(data, forbid_dtd=True, forbid_entities=True, forbid_external=True)
+    except defusedxml.DTDForbidden:
+        raise URDFError(f"{source}: a DOCTYPE is not allowed in a URDF") from None
+    except defusedxml.EntitiesForbidden:
+        raise URDFError(f"{source}: XML entities are not allowed in a URDF") from None
+    except defusedxml.DefusedXmlException as exc:
+        raise URDFError(f"{source}: unsafe XML refused ({type(exc).__name__})") from None
+    except ParseError as exc:
+        if b"<xacro:" in data:
+            raise URDFError(xacro) from None
+        raise URDFError(f"{source}: malformed XML: {exc}") from None
+    if any(isinstance(el.tag, str) and "xacro" in el.tag.split("}")[0] for el in root.iter()):
+        raise URDFError(xacro)
+    if _tag(root) != "robot":
+        raise URDFError(f"{source}: the root element is <{_tag(root)}>, a URDF needs <robot>")
+    return root
+
+
+def _parse_inertial(el: Element | None, where: str) -> InertialSpec | None:
+    if el is None:
+        return None
+    origin = el.find("origin")
+    mass_el = el.find("mass")
+    inertia_el = el.find("inertia")
+    mass = _float(mass_el.get("value") if mass_el is not None else None, f"{where} <mass>", 0.0)
+    if mass < 0:
+        raise URDFError(f"{where} <mass> must be non-negative, got {mass}")
+    keys = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+    inertia = tuple(
+        _float(inertia_el.get(k) if inertia_el is not None else None, f"{where} <inertia {k}>", 0.0)
+        for k in keys
+    )
+    return InertialSpec(
+        mass=mass,
+        xyz=_floats(origin.get("xyz") if origin is not None else None, 3, f"{where} <origin xyz>", (0.0,) * 3),
+        rpy=_floats(origin.get("rpy") if origin is not None else None, 3, f"{where} <origin rpy>", (0.0,) * 3),
+        inertia=inertia,
+    )
+
+
+def _parse_joint(el: Element, notes: list[str]) -> JointSpec:
+    name = el.get("name")
+    if not name:
+        raise URDFError("a <joint> has no name attribute")
+    where = f"joint {name!r}"
+    jtype = (el.get("type") or "").strip()
+    if jtype in _UNSUPPORTED_TYPES:
+        raise UnsupportedModelError(
+            f"{where} is of type {jtype}; jacserve analyses fixed-base arms with revolute, "
+            "continuous, prismatic and fixed joints"
+        )
+    if jtype not in _KNOWN_TYPES:
+        raise URDFError(f"{where} has unknown type {jtype!r}; valid types: {', '.join(_KNOWN_TYPES)}")
+    parent_el, child_el = el.find("parent"), el.find("child")
+    parent = parent_el.get("link") if parent_el is not None else None
+    child = child_el.get("link") if child_el is not None else None
+    if not parent or not child:
+        raise URDFError(f"{where} needs <parent link=…> and <child link=…>")
+    origin = el.find("origin")
+    xyz = _floats(origin.get("xyz") if origin is not None else None, 3, f"{where} <origin xyz>", (0.0,) * 3)
+    rpy = _floats(origin.get("rpy") if origin is not None else None, 3, f"{where} <origin rpy>", (0.0,) * 3)
+    axis_el = el.find("axis")
+    axis = _floats(axis_el.get("xyz") if axis_el is not None else None, 3, f"{where} <axis xyz>", (1.0, 0.0, 0.0))
+    norm = float(np.linalg.norm(axis))
+    if jtype in MOVING_TYPES:
+        if norm < 1e-12:
+            raise URDFError(f"{where} has a zero <axis>; a {jtype} joint needs a direction")
+        if abs(norm - 1.0) > 1e-9:
+            notes.append(f"{where}: axis {axis} normalised (norm {norm:.6g})")
+        axis = tuple(float(a) / norm for a in axis)
+    lower = upper = effort = velocity = None
+    limit = el.find("limit")
+    if limit is not None:
+        effort = _float(limit.get("effort"), f"{where} <limit effort>", None)
+        velocity = _float(limit.get("velocity"), f"{where} <limit velocity>", None)
+        if jtype in ("revolute", "prismatic"):
+            lower = _float(limit.get("lower"), f"{where} <limit lower>", 0.0)
+            upper = _float(limit.get("upper"), f"{where} <limit upper>", 0.0)
+            if lower > upper:
+                raise URDFError(f"{where} has <limit lower={lower}> above upper={upper}")
+            if lower == upper == 0.0:
+                notes.append(f"{where}: limits lower = upper = 0 read as no limits")
+                lower = upper = None
+    elif jtype in ("revolute", "prismatic"):
+        notes.append(f"{where}: no <limit>, treated as unlimited")
+    mimic = None
+    mimic_el = el.find("mimic")
+    if mimic_el is not None and jtype in MOVING_TYPES:
+        primary = mimic_el.get("joint")
+        if not primary:
+            raise URDFError(f"{where} <mimic> needs a joint attribute")
+        mimic = Mimic(
+            joint=primary,
+            multiplier=_float(mimic_el.get("multiplier"), f"{where} <mimic multiplier>", 1.0),
+            offset=_float(mimic_el.get("offset"), f"{where} <mimic offset>", 0.0),
+        )
+    return JointSpec(name, jtype, parent, child, xyz, rpy, axis, lower, upper, effort, velocity, mimic)
+
+
+def _lock(joint: JointSpec, value: float) -> JointSpec:
+    """Fold the joint's motion at ``value`` into its origin and make it fixed."""
+    if not np.isfinite(value):
+        raise URDFError(f"joint {joint.name!r}: lock value must be finite")
+    if joint.lower is not None and not (joint.lower - 1e-12 <= value <= joint.upper + 1e-12):
+        raise URDFError(
+            f"joint {joint.name!r}: lock value {value} outside its limits [{joint.lower}, {joint.upper}]"
+        )
+    axis = np.asarray(joint.axis)
+    if joint.type == "prismatic":
+        motion = Pose(np.eye(3), value * axis)
+    else:
+        K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+        R = np.eye(3) + np.sin(value) * K + (1 - np.cos(value)) * K @ K  # Rodrigues
+        motion = Pose(R, np.zeros(3))
+    # T_parent_child = T_origin . T_motion(value): the locked joint's new, fixed origin.
+    locked = Pose.from_xyz_rpy(joint.xyz, joint.rpy) @ motion
+    rpy = matrix_to_rpy(locked.R)
+    if not np.allclose(rpy_to_matrix(rpy), locked.R, atol=1e-12):  # pragma: no cover - guard
+        raise URDFError(f"joint {joint.name!r}: could not represent the locked origin")
+    return JointSpec(
+        joint.name,
+        "fixed",
+        joint.parent,
+        joint.child,
+        tuple(float(x) for x in locked.p),
+        tuple(float(x) for x in rpy),
+        joint.axis,
+    )
+
+
+def _num(x: float) -> str:
+    return repr(float(x))
+
+
+def _vec(v) -> str:
+    return " ".join(_num(x) for x in v)
+
+
+def _write(name: str, links: list[LinkSpec], joints: list[JointSpec]) -> str:
+    out = [f"<robot name={quoteattr(name)}>"]
+    for link in links:
+        if link.inertial is None:
+            out.append(f"  <link name={quoteattr(link.name)}/>")
+            continue
+        i = link.inertial
+        out.append(f"  <link name={quoteattr(link.name)}>")
+        out.append("    <inertial>")
+        out.append(f'      <origin xyz="{_vec(i.xyz)}" rpy="{_vec(i.rpy)}"/>')
+        out.append(f'      <mass value="{_num(i.mass)}"/>')
+        attrs = " ".join(
+            f'{k}="{_num(v)}"' for k, v in zip(("ixx", "ixy", "ixz", "iyy", "iyz", "izz"), i.inertia)
+        )
+        out.append(f"      <inertia {attrs}/>")
+        out.append("    </inertial>")
+        out.append("  </link>")
+    for j in joints:
+        out.append(f"  <joint name={quoteattr(j.name)} type={quoteattr(j.type)}>")
+        out.append(f"    <parent link={quoteattr(j.parent)}/>")
+        out.append(f"    <child link={quoteattr(j.child)}/>")
+        out.append(f'    <origin xyz="{_vec(j.xyz)}" rpy="{_vec(j.rpy)}"/>')
+        if j.moving:
+            out.append(f'    <axis xyz="{_vec(j.axis)}"/>')
+            attrs = [f'effort="{_num(j.effort or 0.0)}"', f'velocity="{_num(j.velocity or 0.0)}"']
+            if j.type != "continuous" and j.lower is not None:
+                attrs += [f'lower="{_num(j.lower)}"', f'upper="{_num(j.upper)}"']
+            out.append(f"    <limit {' '.join(attrs)}/>")
+            if j.mimic is not None:
+                m = j.mimic
+                out.append(
+                    f"    <mimic joint={quoteattr(m.joint)} multiplier=\"{_num(m.multiplier)}\""
+                    f' offset="{_num(m.offset)}"/>'
+                )
+        out.append("  </joint>")
+    out.append("</robot>")
+    return "\n".join(out) + "\n"
+
+
+def canonicalize(
+    text: str | bytes,
+    *,
+    source: str = "URDF",
+    lock: Mapping[str, float] | None = None,
+    limits: ParseLimits | None = None,
+) -> CanonicalURDF:
+    """Validate a URDF and return its canonical form.
+
+    Args:
+        text: the URDF document (untrusted).
+        source: how to name the document in error messages (a path or model name).
+        lock: joints to lock, name -> value [rad or m]; each becomes a fixed joint.
+        limits: size, link-count and depth caps (defaults: :class:`ParseLimits`).
+
+    Raises:
+        URDFError: malformed, unsafe or structurally invalid input (the message names the element).
+        UnsupportedModelError: a floating or planar joint.
+    """
+    limits = limits or ParseLimits()
+    root_el = _parse_xml(text, limits, source)
+    notes: list[str] = []
+    name = (root_el.get("name") or "").strip()
+    if not name:
+        name = "robot"
+        notes.append("robot has no name attribute; named 'robot'")
+
+    links: dict[str, LinkSpec] = {}
+    joints: dict[str, JointSpec] = {}
+    for el in root_el:
+        tag = _tag(el)
+        if tag == "link":
+            lname = el.get("name")
+            if not lname:
+                raise URDFError(f"{source}: a <link> has no name attribute")
+            if lname in links:
+                raise URDFError(f"{source}: link name {lname!r} is used twice")
+            links[lname] = LinkSpec(lname, _parse_inertial(el.find("inertial"), f"link {lname!r}"))
+            if len(links) > limits.max_links:
+                raise URDFError(f"{source}: more than {limits.max_links} links")
+        elif tag == "joint":
+            joint = _parse_joint(el, notes)
+            if joint.name in joints:
+                raise URDFError(f"{source}: joint name {joint.name!r} is used twice")
+            joints[joint.name] = joint
+            if len(joints) > limits.max_links:
+                raise URDFError(f"{source}: more than {limits.max_links} joints")
+        # Everything else (material, transmission, gazebo, sensors) is dropped.
+    if not links:
+        raise URDFError(f"{source}: the URDF has no <link>")
+
+    parent_of: dict[str, str] = {}
+    children: dict[str, list[str]] = {name_: [] for name_ in links}
+    for j in joints.values():
+        for role, lname in (("parent", j.parent), ("child", j.child)):
+            if lname not in links:
+                raise URDFError(f"joint {j.name!r} names {role} link {lname!r}, which is not defined")
+        if j.parent == j.child:
+            raise URDFError(f"joint {j.name!r} connects link {j.parent!r} to itself")
+        if j.child in parent_of:
+            raise URDFError(
+                f"link {j.child!r} has two parent joints ({parent_of[j.child]!r} and {j.name!r}); "
+                "a URDF is a tree"
+            )
+        parent_of[j.child] = j.name
+        children[j.parent].append(j.name)
+    roots = [lname for lname in links if lname not in parent_of]
+    if len(roots) != 1:
+        if not roots:
+            raise URDFError(f"{source}: every link has a parent, so the joints form a loop")
+        raise URDFError(f"{source}: {len(roots)} root links ({', '.join(roots[:6])}); a URDF has one")
+    root = roots[0]
+
+    # Iterative depth-first walk from the root, children by joint name: the order in which
+    # urdfdom (a std::map of joints) hands them to Pinocchio, hence Pinocchio's joint order.
+    for kids in children.values():
+        kids.sort()
+    order: list[str] = []
+    link_order: list[str] = [root]
+    stack: list[tuple[str, int]] = [(jn, 1) for jn in reversed(children[root])]
+    while stack:
+        jn, depth = stack.pop()
+        if depth > limits.max_depth:
+            raise URDFError(f"{source}: kinematic chain deeper than {limits.max_depth} joints")
+        order.append(jn)
+        child = joints[jn].child
+        link_order.append(child)
+        stack.extend((c, depth + 1) for c in reversed(children[child]))
+    if len(link_order) != len(links):
+        lost = [lname for lname in links if lname not in set(link_order)]
+        raise URDFError(f"links not connected to root {root!r}: {', '.join(lost[:6])} (a loop?)")
+
+    for j in joints.values():
+        if j.mimic is None:
+            continue
+        primary = joints.get(j.mimic.joint)
+        if primary is None:
+            raise URDFError(f"joint {j.name!r} mimics {j.mimic.joint!r}, which is not defined")
+        if not primary.moving:
+            raise URDFError(f"joint {j.name!r} mimics fixed joint {primary.name!r}")
+        if primary.mimic is not None:
+            raise URDFError(f"joint {j.name!r} mimics {primary.name!r}, itself a mimic joint")
+        if (primary.type == "prismatic") != (j.type == "prismatic"):
+            raise URDFError(f"joint {j.name!r} ({j.type}) mimics {primary.name!r} ({primary.type})")
+        if "continuous" in (primary.type, j.type):
+            raise UnsupportedModelError(
+                f"joint {j.name!r}: a mimic relation involving a continuous joint is not supported"
+            )
+
+    lock = dict(lock or {})
+    for jn, value in list(lock.items()):
+        if jn not in joints:
+            movable = [j.name for j in joints.values() if j.moving and j.mimic is None]
+            raise URDFError(f"cannot lock unknown joint {jn!r}; joints: {', '.join(movable)}")
+        if not joints[jn].moving:
+            raise URDFError(f"cannot lock joint {jn!r}: it is already fixed")
+        if joints[jn].mimic is not None and joints[jn].mimic.joint not in lock:
+            raise URDFError(f"cannot lock mimic joint {jn!r} alone; lock its primary {joints[jn].mimic.joint!r}")
+    for j in joints.values():  # a mimic joint follows its locked primary
+        if j.mimic is not None and j.mimic.joint in lock:
+            lock[j.name] = j.mimic.multiplier * float(lock[j.mimic.joint]) + j.mimic.offset
+    for jn, value in lock.items():
+        joints[jn] = _lock(joints[jn], float(value))
+    if lock:
+        notes.append("locked joints: " + ", ".join(f"{k}={float(v):g}" for k, v in lock.items()))
+
+    ordered = [joints[jn] for jn in order]
+    ordered_links = [links[lname] for lname in link_order]
+    xml = _write(name, ordered_links, ordered)
+    return CanonicalURDF(name, root, tuple(ordered_links), tuple(ordered), xml, tuple(notes))
