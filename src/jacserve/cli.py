@@ -103,8 +103,13 @@ def cmd_models(args) -> tuple[dict, str]:
         entries.append(row)
     data = {"models": entries, "not_served": [{"name": k, "reason": v} for k, v in NOT_ARMS.items()]}
     rows = [
-        [e["name"], e["source"], "-" if e["n"] is None else str(e["n"]), e["default_frame"] or "(choose)",
-         e["summary"] if e["available"] else f"unavailable: {e['error']}"]
+        [
+            e["name"],
+            e["source"],
+            "-" if e["n"] is None else str(e["n"]),
+            e["default_frame"] or "(choose)",
+            e["summary"] if e["available"] else f"unavailable: {e['error']}",
+        ]
         for e in entries
     ]
     text = render.table(["model", "source", "n", "default frame", "summary"], rows, align_right=False)
@@ -127,14 +132,20 @@ def cmd_info(args) -> tuple[dict, str]:
         f"{robot.name}: n = {robot.n} joints, base frame {robot.base_frame!r}, "
         f"default end-effector frame {robot.default_frame!r}",
         "",
-        render.table(["joint", "type", "axis", "limits [rad|m]", "child link", "mimicked by"], rows,
-                     align_right=False),
+        render.table(
+            ["joint", "type", "axis", "limits [rad|m]", "child link", "mimicked by"], rows, align_right=False
+        ),
         "",
         f"frames ({len(data['frames'])}): " + ", ".join(f["name"] for f in data["frames"]),
     ]
     if data["mimic_joints"]:
-        text.append("mimic joints: " + ", ".join(
-            f"{m['name']} = {m['multiplier']:g}·{m['mimics']} + {m['offset']:g}" for m in data["mimic_joints"]))
+        text.append(
+            "mimic joints: "
+            + ", ".join(
+                f"{m['name']} = {m['multiplier']:g}·{m['mimics']} + {m['offset']:g}"
+                for m in data["mimic_joints"]
+            )
+        )
     for note in data["notes"]:
         text.append(f"note: {note}")
     return data, "\n".join(text)
@@ -147,12 +158,14 @@ def cmd_jacobian(args) -> tuple[dict, str]:
     J = robot.jacobian(q, frame=args.frame, form=args.form, expressed_in=args.expressed_in, rows=args.rows)
     data = J.to_dict()
     order = "[v; ω]" if J.form == "conventional" else ("[ω; v_o]" if J.form == "screw" else "[ω_b; v_b]")
-    text = "\n".join([
-        _header(robot, q, f"Jacobian, {J.form} form {order}"),
-        f"frame {J.frame} · expressed in {J.expressed_in} · reference point: {J.reference_point}",
-        "",
-        render.matrix_table(J.matrix, J.rows, J.joints),
-    ])
+    text = "\n".join(
+        [
+            _header(robot, q, f"Jacobian, {J.form} form {order}"),
+            f"frame {J.frame} · expressed in {J.expressed_in} · reference point: {J.reference_point}",
+            "",
+            render.matrix_table(J.matrix, J.rows, J.joints),
+        ]
+    )
     return data, _limits_note(robot, q) + text
 
 
@@ -164,19 +177,27 @@ def cmd_velocity(args) -> tuple[dict, str]:
     res = robot.velocity(q, qdot, frame=args.frame, form=args.form)
     data = res.to_dict()
     rows = [
-        [lv.name, render.vector(lv.v), render.vector(lv.w), render.vector(lv.v_base), render.vector(lv.w_base)]
+        [
+            lv.name,
+            render.vector(lv.v),
+            render.vector(lv.w),
+            render.vector(lv.v_base),
+            render.vector(lv.w_base),
+        ]
         for lv in res.links
     ]
-    text = "\n".join([
-        _header(robot, q, f"direct velocity, {res.form} form"),
-        f"qdot = {render.vector(qdot)} [rad/s | m/s]",
-        f"frame {res.frame} · expressed in {res.expressed_in} · reference point: {res.reference_point}",
-        "",
-        render.table(["row", "value"], [[r, render.fmt(x)] for r, x in zip(res.rows, res.twist)]),
-        "",
-        "link velocities (v: origin of the link frame [m/s], ω [rad/s]):",
-        render.table(["link", "v (own frame)", "ω (own frame)", "v (base axes)", "ω (base axes)"], rows),
-    ])
+    text = "\n".join(
+        [
+            _header(robot, q, f"direct velocity, {res.form} form"),
+            f"qdot = {render.vector(qdot)} [rad/s | m/s]",
+            f"frame {res.frame} · expressed in {res.expressed_in} · reference point: {res.reference_point}",
+            "",
+            render.table(["row", "value"], [[r, render.fmt(x)] for r, x in zip(res.rows, res.twist)]),
+            "",
+            "link velocities (v: origin of the link frame [m/s], ω [rad/s]):",
+            render.table(["link", "v (own frame)", "ω (own frame)", "v (base axes)", "ω (base axes)"], rows),
+        ]
+    )
     return data, _limits_note(robot, q) + text
 
 
@@ -193,18 +214,22 @@ def cmd_statics(args) -> tuple[dict, str]:
     if res.gravity_tau is not None:
         headers.append("gravity tau (apart)")
         rows = [r + [render.fmt(g)] for r, g in zip(rows, res.gravity_tau)]
-    links = [[lf.name, lf.joint, render.vector(lf.f), render.vector(lf.n), render.fmt(lf.tau)] for lf in res.links]
-    text = "\n".join([
-        _header(robot, q, f"statics, {res.pairing} pairing (gravity excluded from tau)"),
-        f"wrench exerted by {res.frame} on its environment: "
-        + ", ".join(f"{k}={render.fmt(v)}" for k, v in zip(res.wrench_labels, res.wrench)),
-        f"expressed in {res.expressed_in} axes · moment about the {res.moment_about}",
-        "",
-        render.table(headers, rows),
-        "",
-        "inward trace (wrench on each link from its parent, own frame; f [N], n [N·m] about its origin):",
-        render.table(["link", "joint", "f", "n", "joint share"], links),
-    ])
+    links = [
+        [lf.name, lf.joint, render.vector(lf.f), render.vector(lf.n), render.fmt(lf.tau)] for lf in res.links
+    ]
+    text = "\n".join(
+        [
+            _header(robot, q, f"statics, {res.pairing} pairing (gravity excluded from tau)"),
+            f"wrench exerted by {res.frame} on its environment: "
+            + ", ".join(f"{k}={render.fmt(v)}" for k, v in zip(res.wrench_labels, res.wrench)),
+            f"expressed in {res.expressed_in} axes · moment about the {res.moment_about}",
+            "",
+            render.table(headers, rows),
+            "",
+            "inward trace (wrench on each link from its parent, own frame; f [N], n [N·m] about its origin):",
+            render.table(["link", "joint", "f", "n", "joint share"], links),
+        ]
+    )
     return data, _limits_note(robot, q) + text
 
 
@@ -219,12 +244,18 @@ def cmd_transform(args) -> tuple[dict, str]:
     else:
         raise InputError("give the pose T_a_b as --pose x,y,z,roll,pitch,yaw or --matrix (16 numbers)")
     order = parse_order(args.order)
-    data: dict = {"pose": {"matrix": pose.matrix(), "xyz": pose.p, "rpy": pose.xyz_rpy()[1]}, "order": order.value}
+    data: dict = {
+        "pose": {"matrix": pose.matrix(), "xyz": pose.p, "rpy": pose.xyz_rpy()[1]},
+        "order": order.value,
+    }
     lin = order is Order.LINEAR_FIRST
     if args.wrench is not None and args.twist is not None:
         raise InputError("transform either a --twist or a --wrench, not both")
-    text = [f"pose T_a_b: xyz = {render.vector(pose.p)} m, rpy = {render.vector(pose.xyz_rpy()[1])} rad",
-            f"order: {order.value}", ""]
+    text = [
+        f"pose T_a_b: xyz = {render.vector(pose.p)} m, rpy = {render.vector(pose.xyz_rpy()[1])} rad",
+        f"order: {order.value}",
+        "",
+    ]
     if args.wrench is not None:
         X = wrench_transform(pose, order)
         labels = ("fx", "fy", "fz", "nx", "ny", "nz") if lin else ("nx", "ny", "nz", "fx", "fy", "fz")
@@ -235,13 +266,21 @@ def cmd_transform(args) -> tuple[dict, str]:
         kind = "twist"
         vec = None if args.twist is None else parse_vector(args.twist, "--twist", 6)
     data.update(kind=kind, rows=labels, matrix=X)
-    text += [f"{kind} transform X (frame b's {kind} -> frame a's): {kind}_a = X {kind}_b", "",
-             render.matrix_table(X, labels, labels)]
+    text += [
+        f"{kind} transform X (frame b's {kind} -> frame a's): {kind}_a = X {kind}_b",
+        "",
+        render.matrix_table(X, labels, labels),
+    ]
     if vec is not None:
         result = X @ vec
         data.update(input=vec, result=result)
-        text += ["", render.table(["row", f"{kind}_b", f"{kind}_a"],
-                                  [[lab, render.fmt(a), render.fmt(b)] for lab, a, b in zip(labels, vec, result)])]
+        text += [
+            "",
+            render.table(
+                ["row", f"{kind}_b", f"{kind}_a"],
+                [[lab, render.fmt(a), render.fmt(b)] for lab, a, b in zip(labels, vec, result)],
+            ),
+        ]
     return data, "\n".join(text)
 
 
@@ -258,7 +297,9 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], tuple[dict, str]]] = {
 def _model_args(p: argparse.ArgumentParser, q: bool = True) -> None:
     p.add_argument("model", metavar="MODEL", help="URDF path, bundled model name or example-robot-data name")
     if q:
-        p.add_argument("--q", help="joint positions [rad|m], comma-separated, model joint order (default: neutral)")
+        p.add_argument(
+            "--q", help="joint positions [rad|m], comma-separated, model joint order (default: neutral)"
+        )
         p.add_argument("--frame", help="end-effector frame (default: the model's tip)")
     p.add_argument("--json", action="store_true", help="machine-readable JSON on stdout")
 
@@ -277,9 +318,15 @@ def get_argument_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("jacobian", help="the Jacobian in a chosen form and frame")
     _model_args(p)
-    p.add_argument("--form", default="conventional", choices=["conventional", "screw", "body"],
-                   help="conventional [v; ω] (default), screw [ω; v_o], body [ω_b; v_b]")
-    p.add_argument("--expressed-in", help="conventional form only: frame whose axes the rows use (Craig's ^kJ)")
+    p.add_argument(
+        "--form",
+        default="conventional",
+        choices=["conventional", "screw", "body"],
+        help="conventional [v; ω] (default), screw [ω; v_o], body [ω_b; v_b]",
+    )
+    p.add_argument(
+        "--expressed-in", help="conventional form only: frame whose axes the rows use (Craig's ^kJ)"
+    )
     p.add_argument("--rows", help="task rows, e.g. vx,vy (or all, linear, angular, planar)")
 
     p = sub.add_parser("velocity", help="direct velocity problem: twist = J q̇ and every link's velocity")
@@ -289,9 +336,12 @@ def get_argument_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("statics", help="tau = JᵀF for a wrench the end effector exerts")
     _model_args(p)
-    p.add_argument("--wrench", required=True,
-                   help="fx,fy,fz,nx,ny,nz [N, N·m] in base axes, moment about the frame origin "
-                        "(screw pairing: mx,my,mz,fx,fy,fz, moment about the base origin)")
+    p.add_argument(
+        "--wrench",
+        required=True,
+        help="fx,fy,fz,nx,ny,nz [N, N·m] in base axes, moment about the frame origin "
+        "(screw pairing: mx,my,mz,fx,fy,fz, moment about the base origin)",
+    )
     p.add_argument("--pairing", default="conventional", choices=["conventional", "screw"])
     p.add_argument("--gravity", action="store_true", help="also report gravity torques, separately")
 
@@ -355,6 +405,3 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 if __name__ == "__main__":  # pragma: no cover
     raise SystemExit(main())
-
-
-

@@ -125,9 +125,7 @@ def wrench_labels(form: Form) -> tuple[str, ...]:
     return WRENCH_LINEAR_FIRST if _FORM_ORDER[form] is Order.LINEAR_FIRST else WRENCH_ANGULAR_FIRST
 
 
-def select_rows(
-    rows: str | Sequence[str] | None, form: Form
-) -> tuple[tuple[int, ...], tuple[str, ...]]:
+def select_rows(rows: str | Sequence[str] | None, form: Form) -> tuple[tuple[int, ...], tuple[str, ...]]:
     """Resolve a task-row selection into indices of the form's 6 rows and their labels.
 
     Args:

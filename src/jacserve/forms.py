@@ -118,7 +118,7 @@ def jacobians(
     reference = _PIN_REFERENCE[form]
     Q_pin = robot.to_pinocchio(Q)
     for i in range(N):
-        J = pin.computeFrameJacobian(model, data, Q_pin[i], fid, reference)
+        J = pin.computeFrameJacobian(model, data, Q_pin[i], fid, reference).reshape(6, -1)
         R_k_0 = None
         if kid is not None:
             R_k_0 = pin.updateFramePlacement(model, data, kid).rotation.T

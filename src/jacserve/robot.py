@@ -24,8 +24,8 @@ from .conventions import Form
 from .errors import (
     ConfigurationError,
     FrameError,
-    URDFError,
     UnsupportedModelError,
+    URDFError,
     choices,
 )
 from .registry import ModelEntry, resolve
@@ -117,7 +117,9 @@ class Robot:
             if j.mimic is not None and j.moving:
                 followers[j.mimic.joint].append(j.name)
         self.joints = tuple(
-            JointInfo(j.name, j.type, j.axis, j.lower, j.upper, j.parent, j.child, k, tuple(followers[j.name]))
+            JointInfo(
+                j.name, j.type, j.axis, j.lower, j.upper, j.parent, j.child, k, tuple(followers[j.name])
+            )
             for k, j in enumerate(moving)
         )
         self._check_joint_order()
@@ -131,9 +133,7 @@ class Robot:
     def _check_joint_order(self) -> None:
         """Map each column to Pinocchio's q/v indices and verify both agree on the joint order."""
         m = self.model
-        pin_joints = [
-            (m.names[i], m.joints[i]) for i in range(1, m.njoints) if m.joints[i].nv > 0
-        ]
+        pin_joints = [(m.names[i], m.joints[i]) for i in range(1, m.njoints) if m.joints[i].nv > 0]
         names = [n for n, _ in pin_joints]
         if names != [j.name for j in self.joints]:  # pragma: no cover - a canonicalisation bug
             raise URDFError(f"joint order mismatch between URDF and Pinocchio: {names}")
@@ -410,7 +410,12 @@ class Robot:
         for j in self.urdf.joints:
             frame_kind.setdefault(j.name, "fixed-joint" if j.type == "fixed" else "joint")
         mimic = [
-            {"name": j.name, "mimics": j.mimic.joint, "multiplier": j.mimic.multiplier, "offset": j.mimic.offset}
+            {
+                "name": j.name,
+                "mimics": j.mimic.joint,
+                "multiplier": j.mimic.multiplier,
+                "offset": j.mimic.offset,
+            }
             for j in self.urdf.joints
             if j.mimic is not None and j.moving
         ]

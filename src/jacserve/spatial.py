@@ -148,9 +148,7 @@ def as_pose(T) -> Pose:
         if not np.all(np.isfinite(arr)):
             raise InputError("pose x,y,z,roll,pitch,yaw must be finite numbers")
         return Pose.from_xyz_rpy(arr[:3], arr[3:])
-    raise InputError(
-        "a pose is a 4×4 matrix, an (R, p) pair or 6 numbers x,y,z,roll,pitch,yaw [m, rad]"
-    )
+    raise InputError("a pose is a 4×4 matrix, an (R, p) pair or 6 numbers x,y,z,roll,pitch,yaw [m, rad]")
 
 
 def twist_transform(T_a_b, order: str | Order = Order.LINEAR_FIRST) -> np.ndarray:

@@ -49,4 +49,5 @@ class KinematicState:
 
     def pinocchio_jacobian(self, frame: str, reference: pin.ReferenceFrame) -> np.ndarray:
         """Pinocchio's 6×n frame Jacobian, linear rows first, in Pinocchio's ``reference`` frame."""
-        return pin.getFrameJacobian(self.robot.model, self.data, self.robot.frame_id(frame), reference)
+        J = pin.getFrameJacobian(self.robot.model, self.data, self.robot.frame_id(frame), reference)
+        return J.reshape(6, -1)  # Eigen's 6×1 comes back as a vector for one-joint models

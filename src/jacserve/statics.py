@@ -115,7 +115,9 @@ def joint_torques(
         pairing=pairing.value,
         frame=frame,
         expressed_in=robot.base_frame,
-        moment_about=f"origin of {frame}" if pairing is Form.CONVENTIONAL else f"origin of {robot.base_frame}",
+        moment_about=f"origin of {frame}"
+        if pairing is Form.CONVENTIONAL
+        else f"origin of {robot.base_frame}",
         q=state.q.copy(),
         links=link_forces(state, F, frame),
         gravity_tau=gravity_tau,

@@ -31,7 +31,7 @@ import defusedxml
 import defusedxml.ElementTree as SafeET
 import numpy as np
 
-from .errors import URDFError, UnsupportedModelError
+from .errors import UnsupportedModelError, URDFError
 from .spatial import Pose, matrix_to_rpy, rpy_to_matrix
 
 __all__ = [
@@ -166,9 +166,7 @@ def _float(text: str | None, where: str, default: float | None) -> float | None:
 def _parse_xml(text: str | bytes, limits: ParseLimits, source: str) -> Element:
     data = text.encode() if isinstance(text, str) else bytes(text)
     if len(data) > limits.max_bytes:
-        raise URDFError(
-            f"{source}: URDF is {len(data)} bytes, over the {limits.max_bytes}-byte limit"
-        )
+        raise URDFError(f"{source}: URDF is {len(data)} bytes, over the {limits.max_bytes}-byte limit")
     xacro = f"{source}: this is a xacro file; expand it first (xacro FILE > out.urdf)"
     try:
         root = SafeET.fromstring(data, forbid_dtd=True, forbid_entities=True, forbid_external=True)
@@ -205,8 +203,12 @@ def _parse_inertial(el: Element | None, where: str) -> InertialSpec | None:
     )
     return InertialSpec(
         mass=mass,
-        xyz=_floats(origin.get("xyz") if origin is not None else None, 3, f"{where} <origin xyz>", (0.0,) * 3),
-        rpy=_floats(origin.get("rpy") if origin is not None else None, 3, f"{where} <origin rpy>", (0.0,) * 3),
+        xyz=_floats(
+            origin.get("xyz") if origin is not None else None, 3, f"{where} <origin xyz>", (0.0,) * 3
+        ),
+        rpy=_floats(
+            origin.get("rpy") if origin is not None else None, 3, f"{where} <origin rpy>", (0.0,) * 3
+        ),
         inertia=inertia,
     )
 
@@ -233,7 +235,9 @@ def _parse_joint(el: Element, notes: list[str]) -> JointSpec:
     xyz = _floats(origin.get("xyz") if origin is not None else None, 3, f"{where} <origin xyz>", (0.0,) * 3)
     rpy = _floats(origin.get("rpy") if origin is not None else None, 3, f"{where} <origin rpy>", (0.0,) * 3)
     axis_el = el.find("axis")
-    axis = _floats(axis_el.get("xyz") if axis_el is not None else None, 3, f"{where} <axis xyz>", (1.0, 0.0, 0.0))
+    axis = _floats(
+        axis_el.get("xyz") if axis_el is not None else None, 3, f"{where} <axis xyz>", (1.0, 0.0, 0.0)
+    )
     norm = float(np.linalg.norm(axis))
     if jtype in MOVING_TYPES:
         if norm < 1e-12:
@@ -340,7 +344,7 @@ def _write(name: str, links: list[LinkSpec], joints: list[JointSpec]) -> str:
             if j.mimic is not None:
                 m = j.mimic
                 out.append(
-                    f"    <mimic joint={quoteattr(m.joint)} multiplier=\"{_num(m.multiplier)}\""
+                    f'    <mimic joint={quoteattr(m.joint)} multiplier="{_num(m.multiplier)}"'
                     f' offset="{_num(m.offset)}"/>'
                 )
         out.append("  </joint>")
@@ -458,14 +462,16 @@ def canonicalize(
             )
 
     lock = dict(lock or {})
-    for jn, value in list(lock.items()):
+    for jn in lock:
         if jn not in joints:
             movable = [j.name for j in joints.values() if j.moving and j.mimic is None]
             raise URDFError(f"cannot lock unknown joint {jn!r}; joints: {', '.join(movable)}")
         if not joints[jn].moving:
             raise URDFError(f"cannot lock joint {jn!r}: it is already fixed")
         if joints[jn].mimic is not None and joints[jn].mimic.joint not in lock:
-            raise URDFError(f"cannot lock mimic joint {jn!r} alone; lock its primary {joints[jn].mimic.joint!r}")
+            raise URDFError(
+                f"cannot lock mimic joint {jn!r} alone; lock its primary {joints[jn].mimic.joint!r}"
+            )
     for j in joints.values():  # a mimic joint follows its locked primary
         if j.mimic is not None and j.mimic.joint in lock:
             lock[j.name] = j.mimic.multiplier * float(lock[j.mimic.joint]) + j.mimic.offset

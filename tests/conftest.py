@@ -1,0 +1,28 @@
+from __future__ import annotations
+
+import sys
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+
+import jacserve
+
+
+@cache
+def _robot(name: str):
+    return jacserve.load(name)
+
+
+@pytest.fixture(scope="session")
+def robot():
+    """Load (once) a model by name: ``robot("ur5")``."""
+    return _robot
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(20261214)

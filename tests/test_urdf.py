@@ -1,0 +1,156 @@
+"""URDF validation and canonicalisation: malformed, unsafe and odd input, each refused or reconciled."""
+
+from __future__ import annotations
+
+import pytest
+
+import jacserve
+from helpers import assert_close
+from jacserve import UnsupportedModelError, URDFError
+from jacserve.urdf import ParseLimits, canonicalize
+
+
+def chain(joints: str, links=("a", "b", "c")) -> str:
+    return "<robot name='t'>" + "".join(f"<link name='{n}'/>" for n in links) + joints + "</robot>"
+
+
+REV = (
+    "<joint name='{name}' type='revolute'><parent link='{p}'/><child link='{c}'/>"
+    "<origin xyz='{xyz}'/><axis xyz='{axis}'/>"
+    "<limit lower='-2' upper='2' effort='1' velocity='1'/>{extra}</joint>"
+)
+
+
+def rev(name, p, c, xyz="0 0 0", axis="0 0 1", extra=""):
+    return REV.format(name=name, p=p, c=c, xyz=xyz, axis=axis, extra=extra)
+
+
+GOOD = chain(rev("j1", "a", "b") + rev("j2", "b", "c", xyz="1 0 0"))
+
+
+def test_good_chain_canonicalises():
+    c = canonicalize(GOOD)
+    assert [j.name for j in c.joints] == ["j1", "j2"] and c.root == "a"
+    assert canonicalize(c.xml).xml == c.xml  # canonical text is a fixed point
+    assert len(c.sha256) == 64
+
+
+@pytest.mark.parametrize(
+    "text,match",
+    [
+        ("<robot name='t'><link name='a'>", "malformed XML"),
+        ("not xml at all", "malformed XML"),
+        ("<model/>", "root element is <model>"),
+        ("<robot name='t'/>", "no <link>"),
+        (
+            "<?xml version='1.0'?><!DOCTYPE r [<!ENTITY a 'x'>]><robot name='t'><link name='&a;'/></robot>",
+            "DOCTYPE",
+        ),
+        ("<!DOCTYPE r SYSTEM 'file:///etc/passwd'><robot name='t'/>", "DOCTYPE"),
+        (chain(rev("j1", "a", "b") + rev("j1", "b", "c")), "used twice"),
+        ("<robot name='t'><link name='a'/><link name='a'/></robot>", "used twice"),
+        (chain(rev("j1", "a", "b") + rev("j2", "c", "b")), "two parent joints"),
+        (chain(rev("j1", "a", "x")), "not defined"),
+        (chain(rev("j1", "a", "b") + rev("j2", "b", "c") + rev("j3", "c", "a")), "loop"),
+        (chain(rev("j1", "a", "b", xyz="nan 0 0") + rev("j2", "b", "c")), "finite"),
+        (chain(rev("j1", "a", "b", axis="0 0 inf") + rev("j2", "b", "c")), "finite"),
+        (chain(rev("j1", "a", "b", axis="0 0 0") + rev("j2", "b", "c")), "zero <axis>"),
+        (chain(rev("j1", "a", "b", xyz="1 2") + rev("j2", "b", "c")), "3 finite numbers"),
+        (chain(rev("j1", "a", "b") + rev("j2", "b", "c").replace("revolute", "ball")), "unknown type"),
+        (chain(rev("j1", "a", "b") + rev("j2", "b", "c", extra="<mimic joint='zz'/>")), "mimics 'zz'"),
+        (
+            "<robot name='t' xmlns:xacro='http://www.ros.org/wiki/xacro'><xacro:macro name='m'/></robot>",
+            "xacro",
+        ),
+        (chain(rev("j1", "a", "b").replace("lower='-2'", "lower='3'") + rev("j2", "b", "c")), "above upper"),
+    ],
+)
+def test_bad_urdf_is_refused_with_a_message_naming_it(text, match):
+    with pytest.raises(URDFError, match=match) as exc:
+        jacserve.load_urdf(text)
+    assert "\n" not in str(exc.value)
+
+
+def test_floating_and_planar_roots_are_refused():
+    for jtype in ("floating", "planar"):
+        text = chain(rev("j1", "a", "b").replace("revolute", jtype) + rev("j2", "b", "c"))
+        with pytest.raises(UnsupportedModelError, match=jtype):
+            jacserve.load_urdf(text)
+
+
+def test_caps_bound_size_links_and_depth():
+    with pytest.raises(URDFError, match="byte limit"):
+        canonicalize(GOOD, limits=ParseLimits(max_bytes=100))
+    with pytest.raises(URDFError, match="more than 2 links"):
+        canonicalize(GOOD, limits=ParseLimits(max_links=2))
+    with pytest.raises(URDFError, match="deeper than 1"):
+        canonicalize(GOOD, limits=ParseLimits(max_depth=1))
+
+
+def test_deep_chain_within_cap_loads():
+    n = 300
+    links = [f"l{i}" for i in range(n + 1)]
+    joints = "".join(rev(f"j{i}", f"l{i}", f"l{i + 1}", xyz="0 0 0.01") for i in range(n))
+    r = jacserve.load_urdf(chain(joints, links))
+    assert r.n == n and r.default_frame == f"l{n}"
+
+
+def test_non_unit_prismatic_axis_is_normalised():
+    text = chain(
+        "<joint name='j1' type='prismatic'><parent link='a'/><child link='b'/><axis xyz='0 0 5'/>"
+        "<limit lower='0' upper='1' effort='1' velocity='1'/></joint>" + rev("j2", "b", "c", xyz="1 0 0")
+    )
+    r = jacserve.load_urdf(text)
+    assert any("normalised" in n for n in r.urdf.notes)
+    assert_close(r.pose([0.4, 0.0], "b").p, [0, 0, 0.4], 1e-15)  # moves 0.4 m, not 2 m
+    assert_close(r.jacobian([0.4, 0.0], frame="b").matrix[:, 0], [0, 0, 1, 0, 0, 0], 1e-15)
+
+
+def test_geometry_is_dropped_so_no_mesh_is_ever_opened(tmp_path):
+    text = GOOD.replace(
+        "<link name='b'/>",
+        "<link name='b'><visual><geometry><mesh filename='package://nowhere/x.stl'/></geometry></visual>"
+        "<collision><geometry><mesh filename='file:///etc/shadow'/></geometry></collision></link>",
+    )
+    c = canonicalize(text)
+    assert "mesh" not in c.xml and "visual" not in c.xml and "/etc/shadow" not in c.xml
+
+
+def test_mimic_joint_column_is_primary_plus_multiplier_times_follower():
+    mult, off = -1.5, 0.25
+    mimic = chain(
+        rev("j1", "a", "b")
+        + rev(
+            "j2",
+            "b",
+            "c",
+            xyz="1 0 0",
+            axis="0 1 0",
+            extra=f"<mimic joint='j1' multiplier='{mult}' offset='{off}'/>",
+        )
+        + "<link name='d'/><joint name='f' type='fixed'><parent link='c'/><child link='d'/>"
+        "<origin xyz='0.5 0 0.2'/></joint>",
+        links=("a", "b", "c"),
+    )
+    free = mimic.replace(f"<mimic joint='j1' multiplier='{mult}' offset='{off}'/>", "")
+    rm, rf = jacserve.load_urdf(mimic), jacserve.load_urdf(free)
+    assert rm.n == 1 and rm.joints[0].mimics == ("j2",) and rf.n == 2
+    for q1 in (0.3, -0.8):
+        q_free = [q1, mult * q1 + off]
+        assert_close(rm.pose([q1], "d").matrix(), rf.pose(q_free, "d").matrix(), 1e-12, "FK")
+        Jf = rf.jacobian(q_free, frame="d").matrix
+        assert_close(rm.jacobian([q1], frame="d").matrix[:, 0], Jf[:, 0] + mult * Jf[:, 1], 1e-12, "J")
+
+
+def test_joint_order_is_pinocchios_depth_first_by_name():
+    # Siblings are written out of alphabetical order on purpose.
+    text = (
+        "<robot name='t'><link name='r'/><link name='x'/><link name='y'/><link name='z'/>"
+        + rev("zeta", "r", "z")
+        + rev("alpha", "r", "x")
+        + rev("mid", "x", "y")
+        + "</robot>"
+    )
+    r = jacserve.load_urdf(text, frame="y")
+    assert r.joint_names == ("alpha", "mid", "zeta")
+    assert [r.model.names[i] for i in range(1, r.model.njoints)] == list(r.joint_names)
