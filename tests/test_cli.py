@@ -9,8 +9,9 @@ import sys
 import numpy as np
 import pytest
 
-from helpers import assert_close
 from jacserve.cli import main
+
+from helpers import assert_close
 
 Q_UR5 = "0.1,-1.0,1.2,-0.3,0.8,0.2"
 

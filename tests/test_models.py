@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 
 import jacserve
-from helpers import BUNDLED, ERD_ARMS
 from jacserve import FrameError, ModelNotFoundError, UnsupportedModelError
 from jacserve.registry import BUNDLED as BUNDLED_ENTRIES
 from jacserve.registry import EXAMPLE_ROBOT_DATA, NOT_ARMS, example_robot_data_dir, resolve
+
+from helpers import BUNDLED, ERD_ARMS
 
 
 def test_registry_lists_what_the_tests_cover():

@@ -6,9 +6,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from helpers import adjoint, assert_close
 from jacserve import InputError, Pose, twist_transform, wrench_transform
 from jacserve.spatial import as_pose, log3, matrix_to_rpy, rpy_to_matrix
+
+from helpers import adjoint, assert_close
 
 
 def random_pose(rng) -> pin.SE3:

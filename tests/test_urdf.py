@@ -5,9 +5,10 @@ from __future__ import annotations
 import pytest
 
 import jacserve
-from helpers import assert_close
 from jacserve import UnsupportedModelError, URDFError
 from jacserve.urdf import ParseLimits, canonicalize
+
+from helpers import assert_close
 
 
 def chain(joints: str, links=("a", "b", "c")) -> str:

@@ -2,6 +2,9 @@
 
 Conventions (forms, orderings, frames, pairings) are in :mod:`jacserve.conventions`.
 
+The Pinocchio-facing names (``load``, ``Robot``, …) are imported on first use, so that
+``import jacserve.native`` never pulls in Pinocchio and ``jacserve --help`` starts fast.
+
 Example:
     >>> import jacserve
     >>> robot = jacserve.load("ur5")
@@ -11,6 +14,9 @@ Example:
 """
 
 from __future__ import annotations
+
+import importlib
+from typing import Any
 
 from .conventions import ANGULAR_FIRST, LINEAR_FIRST, Form, Order
 from .errors import (
@@ -23,11 +29,21 @@ from .errors import (
     UnsupportedModelError,
     URDFError,
 )
-from .results import JacobianResult, LinkForce, LinkVelocity, StaticsResult, VelocityResult
-from .robot import JointInfo, Robot, load, load_urdf
 from .spatial import Pose, twist_transform, wrench_transform
 
 __version__ = "0.1.0"
+
+_LAZY = {
+    "JointInfo": "robot",
+    "Robot": "robot",
+    "load": "robot",
+    "load_urdf": "robot",
+    "JacobianResult": "results",
+    "LinkForce": "results",
+    "LinkVelocity": "results",
+    "StaticsResult": "results",
+    "VelocityResult": "results",
+}
 
 __all__ = [
     "ANGULAR_FIRST",
@@ -56,3 +72,17 @@ __all__ = [
     "twist_transform",
     "wrench_transform",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    """Import the Pinocchio-facing names on first access (PEP 562)."""
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'jacserve' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)

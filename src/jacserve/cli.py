@@ -157,6 +157,7 @@ def cmd_jacobian(args) -> tuple[dict, str]:
     q = _q(args, robot)
     J = robot.jacobian(q, frame=args.frame, form=args.form, expressed_in=args.expressed_in, rows=args.rows)
     data = J.to_dict()
+    extra = _attach_crosscheck(args, robot, J, data)
     order = "[v; ω]" if J.form == "conventional" else ("[ω; v_o]" if J.form == "screw" else "[ω_b; v_b]")
     text = "\n".join(
         [
@@ -166,7 +167,7 @@ def cmd_jacobian(args) -> tuple[dict, str]:
             render.matrix_table(J.matrix, J.rows, J.joints),
         ]
     )
-    return data, _limits_note(robot, q) + text
+    return data, _limits_note(robot, q) + text + extra
 
 
 def cmd_velocity(args) -> tuple[dict, str]:
@@ -176,6 +177,7 @@ def cmd_velocity(args) -> tuple[dict, str]:
     qdot = robot.configuration(parse_vector(args.qdot, "--qdot"), what="qdot")
     res = robot.velocity(q, qdot, frame=args.frame, form=args.form)
     data = res.to_dict()
+    extra = _attach_crosscheck(args, robot, res, data)
     rows = [
         [
             lv.name,
@@ -198,7 +200,7 @@ def cmd_velocity(args) -> tuple[dict, str]:
             render.table(["link", "v (own frame)", "ω (own frame)", "v (base axes)", "ω (base axes)"], rows),
         ]
     )
-    return data, _limits_note(robot, q) + text
+    return data, _limits_note(robot, q) + text + extra
 
 
 def cmd_statics(args) -> tuple[dict, str]:
@@ -208,6 +210,7 @@ def cmd_statics(args) -> tuple[dict, str]:
     wrench = parse_vector(args.wrench, "--wrench", 6)
     res = robot.statics(q, wrench, frame=args.frame, pairing=args.pairing, gravity=args.gravity)
     data = res.to_dict()
+    extra = _attach_crosscheck(args, robot, res, data)
     unit = {"revolute": "N·m", "continuous": "N·m", "prismatic": "N"}
     rows = [[j.name, render.fmt(t), unit[j.type]] for j, t in zip(robot.joints, res.tau)]
     headers = ["joint", "tau", "unit"]
@@ -230,7 +233,109 @@ def cmd_statics(args) -> tuple[dict, str]:
             render.table(["link", "joint", "f", "n", "joint share"], links),
         ]
     )
-    return data, _limits_note(robot, q) + text
+    return data, _limits_note(robot, q) + text + extra
+
+
+def _check_table(report) -> str:
+    rows = [
+        [q.name, q.compared, f"{q.max_abs_error:.2e}", f"{q.tolerance:.0e}", "ok" if q.passed else "FAILED"]
+        for q in report.quantities
+    ]
+    return render.table(
+        ["quantity", "compared", "max abs error", "tolerance (scaled)", ""], rows, align_right=False
+    )
+
+
+def cmd_check(args) -> tuple[dict, str, int]:
+    """Pinocchio vs native vs finite differences on seeded random configurations."""
+    from .crosscheck import check
+    from .robot import load
+
+    if (args.model is None) == (not args.all):
+        raise InputError("give a MODEL or --all")
+    if not args.all:
+        robot = _load(args)
+        report = check(robot, samples=args.samples, seed=args.seed)
+        text = "\n".join(
+            [
+                f"{robot.name}: {report.samples} configurations (seed {report.seed}), "
+                f"frames {', '.join(report.frames)}",
+                "",
+                _check_table(report),
+                "",
+                "passed" if report.passed else "FAILED",
+            ]
+        )
+        return report.to_dict(), text, 0 if report.passed else 1
+    reports, skipped = [], []
+    entries = (*BUNDLED, *EXAMPLE_ROBOT_DATA)
+    for i, entry in enumerate(entries):
+        _progress(args, f"check {entry.name} ({i + 1}/{len(entries)})")
+        try:
+            reports.append(check(load(entry.name), samples=args.samples, seed=args.seed))
+        except JacserveError as exc:
+            skipped.append({"name": entry.name, "reason": str(exc)})
+    _progress(args, None)
+    skipped += [{"name": k, "reason": v} for k, v in NOT_ARMS.items()]
+    passed = all(r.passed for r in reports)
+    rows = []
+    for r in reports:
+        nat = max(q.max_abs_error for q in r.quantities if q.name != "jacobian_fd")
+        fd = next(q.max_abs_error for q in r.quantities if q.name == "jacobian_fd")
+        rows.append(
+            [
+                r.model,
+                str(len(r.frames)),
+                str(r.samples),
+                f"{nat:.1e}",
+                f"{fd:.1e}",
+                "ok" if r.passed else "FAILED",
+            ]
+        )
+    text = "\n".join(
+        [
+            render.table(
+                ["model", "frames", "samples", "max err vs native", "max err vs FD", ""],
+                rows,
+                align_right=False,
+            ),
+            "",
+            f"skipped ({len(skipped)}): "
+            + "; ".join(f"{s['name']}: {s['reason']}" for s in skipped[:3])
+            + (" …" if len(skipped) > 3 else ""),
+            f"{sum(r.passed for r in reports)}/{len(reports)} models passed"
+            f" (tolerance 1e-9 vs native, 1e-6 vs finite differences, scaled)",
+        ]
+    )
+    data = {
+        "passed": passed,
+        "models": [r.to_dict() for r in reports],
+        "skipped": skipped,
+        "samples": args.samples,
+        "seed": args.seed,
+    }
+    return data, text, 0 if passed else 1
+
+
+def _progress(args, message: str | None) -> None:
+    """A one-line progress display on a terminal; silent under --json or a pipe."""
+    if getattr(args, "json", False) or not sys.stderr.isatty():
+        return
+    sys.stderr.write("\r\033[K" + (message or ""))
+    sys.stderr.flush()
+
+
+def _attach_crosscheck(args, robot, result, data: dict) -> str:
+    if not getattr(args, "crosscheck", False):
+        return ""
+    from .crosscheck import verify
+
+    data["crosscheck"] = verify(robot, result)
+    c = data["crosscheck"]
+    return (
+        f"\ncross-check vs native: max abs error {c['max_abs_error']:.2e} "
+        f"(tolerance {c['tolerance']:.0e} scaled) {'ok' if c['passed'] else 'FAILED'}"
+    )
 
 
 def cmd_transform(args) -> tuple[dict, str]:
@@ -291,6 +396,7 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], tuple[dict, str]]] = {
     "velocity": cmd_velocity,
     "statics": cmd_statics,
     "transform": cmd_transform,
+    "check": cmd_check,
 }
 
 
@@ -328,11 +434,13 @@ def get_argument_parser() -> argparse.ArgumentParser:
         "--expressed-in", help="conventional form only: frame whose axes the rows use (Craig's ^kJ)"
     )
     p.add_argument("--rows", help="task rows, e.g. vx,vy (or all, linear, angular, planar)")
+    p.add_argument("--crosscheck", action="store_true", help="attach the native implementation's residual")
 
     p = sub.add_parser("velocity", help="direct velocity problem: twist = J q̇ and every link's velocity")
     _model_args(p)
     p.add_argument("--qdot", required=True, help="joint rates [rad/s|m/s], comma-separated")
     p.add_argument("--form", default="conventional", choices=["conventional", "screw", "body"])
+    p.add_argument("--crosscheck", action="store_true", help="attach the native implementation's residual")
 
     p = sub.add_parser("statics", help="tau = JᵀF for a wrench the end effector exerts")
     _model_args(p)
@@ -344,6 +452,14 @@ def get_argument_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--pairing", default="conventional", choices=["conventional", "screw"])
     p.add_argument("--gravity", action="store_true", help="also report gravity torques, separately")
+    p.add_argument("--crosscheck", action="store_true", help="attach the native implementation's residual")
+
+    p = sub.add_parser("check", help="Pinocchio vs native vs finite differences (regression tests)")
+    p.add_argument("model", metavar="MODEL", nargs="?", help="a model, or use --all")
+    p.add_argument("--all", action="store_true", help="every bundled and example-robot-data arm")
+    p.add_argument("--samples", type=int, default=20, help="random configurations per model (default 20)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--json", action="store_true", help="machine-readable JSON on stdout")
 
     p = sub.add_parser("transform", help="6×6 twist/wrench transform from a pose T_a_b")
     p.add_argument("--pose", help="x,y,z,roll,pitch,yaw of frame b in frame a [m, rad] (URDF rpy)")
@@ -378,10 +494,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        data, text = COMMANDS[args.command](args)
+        data, text, *code = COMMANDS[args.command](args)
         out = json.dumps(jsonable(data), indent=2) if getattr(args, "json", False) else text
         sys.stdout.write(out + "\n")
         sys.stdout.flush()
+        if code and code[0]:
+            return code[0]
     except JacserveError as exc:
         sys.stderr.write(f"jacserve {args.command}: error: {exc}\n")
         return 1

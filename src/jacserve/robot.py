@@ -128,6 +128,7 @@ class Robot:
         if self.default_frame is not None and self.default_frame not in self._frames:
             raise FrameError(f"default frame {self.default_frame!r} is not a frame of {self.name!r}")
         self._local = threading.local()
+        self._native = None
 
     # ------------------------------------------------------------------ structure
     def _check_joint_order(self) -> None:
@@ -393,6 +394,15 @@ class Robot:
             gravity: also report the generalized gravity torques (separately, never added in).
         """
         return statics.joint_torques(self.state(q), wrench, self.resolve_frame(frame), pairing, gravity)
+
+    @property
+    def native(self):
+        """The independent native model of the same canonical URDF (:class:`jacserve.native.NativeModel`)."""
+        if self._native is None:
+            from .native import NativeModel
+
+            self._native = NativeModel(self.urdf.xml)
+        return self._native
 
     # ------------------------------------------------------------------ per-thread Pinocchio data
     def _data(self) -> pin.Data:
