@@ -204,36 +204,248 @@ def cmd_velocity(args) -> tuple[dict, str]:
 
 
 def cmd_statics(args) -> tuple[dict, str]:
-    """Static joint torques for a tip wrench."""
+    """Static joint torques for a tip wrench, or (with --tau) the wrench a torque vector balances."""
     robot = _load(args)
     q = _q(args, robot)
+    if (args.wrench is None) == (args.tau is None):
+        raise InputError("give --wrench (torques for a tip wrench) or --tau (the wrench they balance)")
+    if args.tau is not None:
+        return _inverse_statics(args, robot, q)
     wrench = parse_vector(args.wrench, "--wrench", 6)
-    res = robot.statics(q, wrench, frame=args.frame, pairing=args.pairing, gravity=args.gravity)
+    point = None if args.point is None else parse_vector(args.point, "--point", 3)
+    res = robot.statics(
+        q,
+        wrench,
+        frame=args.frame,
+        pairing=args.pairing,
+        gravity=args.gravity,
+        wrench_frame=args.wrench_frame,
+        point=point,
+    )
     data = res.to_dict()
+    if args.wrench_frame or point is not None:
+        data["wrench_given"] = {"wrench": wrench, "at_frame": args.wrench_frame, "point": point}
     extra = _attach_crosscheck(args, robot, res, data)
     unit = {"revolute": "N·m", "continuous": "N·m", "prismatic": "N"}
     rows = [[j.name, render.fmt(t), unit[j.type]] for j, t in zip(robot.joints, res.tau)]
     headers = ["joint", "tau", "unit"]
     if res.gravity_tau is not None:
         headers.append("gravity tau (apart)")
-        rows = [r + [render.fmt(g)] for r, g in zip(rows, res.gravity_tau)]
+        rows = [[*r, render.fmt(g)] for r, g in zip(rows, res.gravity_tau)]
     links = [
         [lf.name, lf.joint, render.vector(lf.f), render.vector(lf.n), render.fmt(lf.tau)] for lf in res.links
     ]
+    text = [_header(robot, q, f"statics, {res.pairing} pairing (gravity excluded from tau)")]
+    if args.wrench_frame or point is not None:
+        where = (
+            f"at frame {args.wrench_frame}"
+            if args.wrench_frame
+            else f"at point {render.vector(point)} of {res.frame}"
+        )
+        text.append(f"wrench given {where}: {render.vector(wrench)}, converted with the wrench transform")
+    text += [
+        f"wrench exerted by {res.frame} on its environment: "
+        + ", ".join(f"{k}={render.fmt(v)}" for k, v in zip(res.wrench_labels, res.wrench)),
+        f"expressed in {res.expressed_in} axes · moment about the {res.moment_about}",
+        "",
+        render.table(headers, rows),
+        "",
+        "inward trace (wrench on each link from its parent, own frame; f [N], n [N·m] about its origin):",
+        render.table(["link", "joint", "f", "n", "joint share"], links),
+    ]
+    return data, _limits_note(robot, q) + "\n".join(text) + extra
+
+
+def _inverse_statics(args, robot, q) -> tuple[dict, str]:
+    tau = robot.configuration(parse_vector(args.tau, "--tau"), what="tau")
+    res = robot.inverse_statics(q, tau, frame=args.frame, rows=args.rows)
     text = "\n".join(
         [
-            _header(robot, q, f"statics, {res.pairing} pairing (gravity excluded from tau)"),
-            f"wrench exerted by {res.frame} on its environment: "
-            + ", ".join(f"{k}={render.fmt(v)}" for k, v in zip(res.wrench_labels, res.wrench)),
-            f"expressed in {res.expressed_in} axes · moment about the {res.moment_about}",
+            _header(robot, q, f"inverse statics: the tip wrench that tau balances ({res.case})"),
+            f"tau = {render.vector(tau)} [N·m | N]",
+            f"frame {res.frame} · expressed in {res.expressed_in} axes · moment about the {res.moment_about}",
             "",
-            render.table(headers, rows),
+            render.table(
+                ["component", "wrench"], [[k, render.fmt(v)] for k, v in zip(res.wrench_labels, res.wrench)]
+            ),
             "",
-            "inward trace (wrench on each link from its parent, own frame; f [N], n [N·m] about its origin):",
-            render.table(["link", "joint", "f", "n", "joint share"], links),
+            f"unbalanced torque (no tip wrench can balance it): {render.vector(res.unbalanced_tau)}"
+            f"  (norm {render.fmt(res.unbalanced_norm)})",
+            f"rank {res.rank}; wrench directions borne by the structure: {len(res.structural_wrenches)}",
         ]
     )
-    return data, _limits_note(robot, q) + text + extra
+    return res.to_dict(), text
+
+
+def cmd_inverse_velocity(args) -> tuple[dict, str]:
+    """The inverse velocity problem."""
+    robot = _load(args)
+    q = _q(args, robot)
+    twist = parse_vector(args.twist, "--twist")
+    secondary = None if args.secondary is None else parse_vector(args.secondary, "--secondary")
+    res = robot.inverse_velocity(
+        q,
+        twist,
+        frame=args.frame,
+        form=args.form,
+        rows=args.rows,
+        expressed_in=args.expressed_in,
+        method=args.method,
+        damping=args.damping,
+        secondary=secondary,
+        tol=args.tol,
+    )
+    data = res.to_dict()
+    rows = [[j, render.fmt(v)] for j, v in zip(res.joints, res.qdot)]
+    text = [
+        _header(robot, q, f"inverse velocity, {res.form} form, rows {','.join(res.rows)}"),
+        f"frame {res.frame} · expressed in {res.expressed_in} · reference point: {res.reference_point}",
+        f"case: {res.case} (m = {len(res.rows)}, n = {robot.n}) · rank {res.rank} · "
+        f"condition number {render.fmt(res.condition_number, 4)}",
+        f"method: {res.method}",
+        "",
+        render.table(["joint", "qdot [rad/s | m/s]"], rows),
+        "",
+        f"residual ẋ - J q̇: {render.vector(res.residual)} (norm {render.fmt(res.residual_norm, 3)})",
+        f"amplification |q̇|/|ẋ| = {render.fmt(res.amplification, 4)} · worst case 1/σ_min = "
+        f"{render.fmt(res.max_amplification, 4)}",
+    ]
+    if np.linalg.norm(res.unreachable) > 1e-12:
+        text.append(f"unreachable part of the twist: {render.vector(res.unreachable)}")
+    if len(res.null_space):
+        text.append(
+            f"null space ({len(res.null_space)}): " + "; ".join(_label(v, res.joints) for v in res.null_space)
+        )
+    text += [f"note: {n}" for n in res.notes]
+    return data, _limits_note(robot, q) + "\n".join(text)
+
+
+def _label(vector, names) -> str:
+    from .singularity import label
+
+    return label(vector, names)
+
+
+def cmd_singularity(args) -> tuple[dict, str]:
+    """Singularity analysis at q, and optionally a scan for singular configurations."""
+    robot = _load(args)
+    q = _q(args, robot)
+    res = robot.singularity(q, frame=args.frame, rows=args.rows, expressed_in=args.expressed_in, tol=args.tol)
+    data = res.to_dict()
+    text = [
+        _header(robot, q, f"singularity analysis, rows {','.join(res.rows)} (conventional form)"),
+        f"frame {res.frame} · expressed in {res.expressed_in} · case {res.case} "
+        f"(m = {len(res.rows)}, n = {robot.n})",
+        "",
+        render.kv(
+            [
+                ("rank", f"{res.rank} (tolerance {res.tolerance:.1e} on σ)"),
+                ("singular", f"{res.singular}" + (f" — {res.kind}" if res.kind else "")),
+                ("singular values", render.vector(res.singular_values)),
+                ("det J", "n/a (not square)" if res.det is None else render.fmt(res.det)),
+                ("manipulability", render.fmt(res.manipulability)),
+                (
+                    "condition number",
+                    render.fmt(res.condition_number) + f" (inverse {render.fmt(res.inverse_condition)})",
+                ),
+            ]
+        ),
+    ]
+    for name, block in (
+        ("translation (v rows, m/rad)", res.translation),
+        ("rotation (ω rows, rad/rad)", res.rotation),
+    ):
+        if block is not None:
+            text.append(
+                f"{name}: σ = {render.vector(block.singular_values)}, "
+                f"manipulability {render.fmt(block.manipulability)}, "
+                f"condition {render.fmt(block.condition_number)}"
+            )
+    if res.singular:
+        text.append("")
+        text += [f"lost task direction: {d.text}" for d in res.lost_directions]
+        text += [f"joint motion that moves nothing: {d.text}" for d in res.null_motions]
+        text += [
+            f"second-order test along {r['direction']}: {r['verdict']} "
+            f"(eigenvalues {render.vector(r['eigenvalues'])})"
+            for r in res.second_order
+        ]
+        text.append(f"kind: {res.kind} ({res.kind_method})")
+        if res.collinear_axes:
+            text.append("collinear joint axes: " + "; ".join(f"{a} and {b}" for a, b in res.collinear_axes))
+        if res.parallel_axes:
+            text.append("parallel joint axes: " + "; ".join(f"{a} and {b}" for a, b in res.parallel_axes))
+    if args.scan is not None or args.grid is not None or args.plot is not None:
+        scan_text = _scan(args, robot, q, data)
+        text += ["", scan_text]
+    return data, _limits_note(robot, q) + "\n".join(text)
+
+
+def _scan(args, robot, q, data: dict) -> str:
+    from .singularity import scan
+
+    frame = robot.resolve_frame(args.frame)
+    grid = None
+    if args.grid is not None:
+        grid = tuple(t.strip() for t in args.grid.split(","))
+    elif args.scan is None:  # --plot alone: a grid over two joints
+        names = robot.joint_names
+        grid = (names[0], names[1]) if robot.n == 2 else (names[1], names[2]) if robot.n > 2 else None
+        if grid is None:
+            raise InputError("a manipulability map needs at least two joints")
+    res = scan(
+        robot,
+        q,
+        frame,
+        rows=args.rows,
+        expressed_in=args.expressed_in,
+        grid=grid,
+        steps=args.steps,
+        samples=args.scan or 2000,
+        seed=args.seed,
+        max_points=args.max_points,
+        tol=args.tol,
+        progress=lambda done, total: _progress(args, f"refining {done}/{total}"),
+    )
+    _progress(args, None)
+    data["scan"] = res.to_dict()
+    rows = [
+        [
+            str(i + 1),
+            render.vector(p["q"], 4),
+            f"{p['sigma_min']:.1e}",
+            p["kind"] or "-",
+            p["lost_direction"],
+            "; ".join(" & ".join(c) for c in p["collinear_axes"]) or "-",
+        ]
+        for i, p in enumerate(res.points)
+    ]
+    what = (
+        f"grid {grid[0]} × {grid[1]} ({args.steps}×{args.steps})" if grid else f"{res.samples} random samples"
+    )
+    text = [
+        f"scan over {what}: {res.candidates} candidates below σ_min/σ_max {res.threshold}, "
+        f"{len(res.points)} distinct singular configurations (refined, classified):",
+        render.table(
+            ["#", "q", "σ_min", "kind", "lost direction", "collinear axes"], rows, align_right=False
+        ),
+    ]
+    if args.plot is not None:
+        from . import plots
+
+        if res.grid is None:
+            raise InputError("--plot draws a grid scan: add --grid J1,J2 (or drop --scan)")
+        plt = plots._plt()
+        planar = plots.is_planar(robot, q)
+        fig, axes = plt.subplots(1, 2 if planar else 1, figsize=(12 if planar else 6.4, 5.0), squeeze=False)
+        plots.manipulability_map(res, robot, axes[0][0])
+        if planar:
+            plots.arm_figure(robot, q, frame, axes[0][1])
+        with open(args.plot, "wb") as fh:
+            fh.write(plots.png(fig))
+        data["plot"] = args.plot
+        text.append(f"plot written to {args.plot}")
+    return "\n".join(text)
 
 
 def _check_table(report) -> str:
@@ -397,6 +609,8 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], tuple[dict, str]]] = {
     "statics": cmd_statics,
     "transform": cmd_transform,
     "check": cmd_check,
+    "inverse-velocity": cmd_inverse_velocity,
+    "singularity": cmd_singularity,
 }
 
 
@@ -442,14 +656,56 @@ def get_argument_parser() -> argparse.ArgumentParser:
     p.add_argument("--form", default="conventional", choices=["conventional", "screw", "body"])
     p.add_argument("--crosscheck", action="store_true", help="attach the native implementation's residual")
 
+    p = sub.add_parser("inverse-velocity", help="joint rates for a commanded twist, by m-vs-n case")
+    _model_args(p)
+    p.add_argument(
+        "--twist", required=True, help="the commanded twist, one value per selected row, in --form"
+    )
+    p.add_argument("--form", default="conventional", choices=["conventional", "screw", "body"])
+    p.add_argument("--rows", help="task rows, e.g. vx,vy (default all six)")
+    p.add_argument("--expressed-in", help="conventional form only: frame whose axes the rows use")
+    p.add_argument(
+        "--method",
+        default="auto",
+        choices=["auto", "exact", "pinv", "dls"],
+        help="auto (default): exact / minimum-norm / least-squares by case, damped near a singularity",
+    )
+    p.add_argument("--damping", type=float, help="damping λ for damped least squares (default: from σ_min)")
+    p.add_argument("--secondary", help="a joint motion to project into the null space (redundant arms)")
+    p.add_argument("--tol", type=float, help="rank tolerance on singular values (default 1e-8·max(1, σ_max))")
+
+    p = sub.add_parser("singularity", help="rank, measures, lost directions, boundary vs interior; --scan")
+    _model_args(p)
+    p.add_argument("--rows", help="task rows, e.g. vx,vy (default all six)")
+    p.add_argument("--expressed-in", help="frame whose axes the rows use (default the base)")
+    p.add_argument("--tol", type=float, help="rank tolerance on singular values (default 1e-8·max(1, σ_max))")
+    p.add_argument(
+        "--scan",
+        type=int,
+        nargs="?",
+        const=2000,
+        metavar="N",
+        help="search N random configurations (default 2000) for singular ones",
+    )
+    p.add_argument("--grid", metavar="J1,J2", help="search a grid over two joints (the others held at --q)")
+    p.add_argument("--steps", type=int, default=121, help="grid points per joint (default 121)")
+    p.add_argument("--seed", type=int, default=0, help="random seed for --scan (default 0)")
+    p.add_argument("--max-points", type=int, default=12, help="distinct singular configurations to report")
+    p.add_argument("--plot", metavar="FILE.png", help="write a manipulability map (and, planar, ellipses)")
+
     p = sub.add_parser("statics", help="tau = JᵀF for a wrench the end effector exerts")
     _model_args(p)
     p.add_argument(
         "--wrench",
-        required=True,
         help="fx,fy,fz,nx,ny,nz [N, N·m] in base axes, moment about the frame origin "
         "(screw pairing: mx,my,mz,fx,fy,fz, moment about the base origin)",
     )
+    p.add_argument("--tau", help="inverse statics: the tip wrench these joint torques balance")
+    p.add_argument("--rows", help="with --tau: wrench components, named by their twist rows (vx <-> fx)")
+    p.add_argument(
+        "--wrench-frame", help="the wrench is given at this frame of the same body (its axes, origin)"
+    )
+    p.add_argument("--point", help="the force acts at this point x,y,z [m] of --frame")
     p.add_argument("--pairing", default="conventional", choices=["conventional", "screw"])
     p.add_argument("--gravity", action="store_true", help="also report gravity torques, separately")
     p.add_argument("--crosscheck", action="store_true", help="attach the native implementation's residual")

@@ -12,6 +12,8 @@ from typing import Any
 import numpy as np
 
 __all__ = [
+    "InverseStaticsResult",
+    "InverseVelocityResult",
     "JacobianResult",
     "LinkForce",
     "LinkVelocity",
@@ -24,9 +26,15 @@ __all__ = [
 def jsonable(value: Any) -> Any:
     """Convert NumPy arrays and scalars, tuples and nested dataclasses into JSON-ready values."""
     if isinstance(value, np.ndarray):
-        return value.tolist()
+        return (
+            jsonable(value.tolist())
+            if value.dtype.kind == "f" and not np.all(np.isfinite(value))
+            else value.tolist()
+        )
+    if isinstance(value, float) and not np.isfinite(value):
+        return None  # JSON has no inf/nan: null means infinite (e.g. the condition number at a singularity)
     if isinstance(value, (np.floating, np.integer, np.bool_)):
-        return value.item()
+        return jsonable(value.item())
     if isinstance(value, dict):
         return {k: jsonable(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
@@ -146,4 +154,74 @@ class StaticsResult(_Result):
     q: np.ndarray
     links: tuple[LinkForce, ...] = field(default=())
     gravity_tau: np.ndarray | None = None
+    model: str = ""
+
+
+@dataclass(frozen=True)
+class InverseVelocityResult(_Result):
+    """The inverse velocity problem: joint rates ``q̇`` for a commanded twist.
+
+    Attributes:
+        qdot: joint rates [rad/s or m/s], in ``joints`` order.
+        twist: the commanded twist (selected ``rows`` of ``form``).
+        residual: ``twist - J q̇``; ``residual_norm`` its norm.
+        unreachable: the part of the twist outside the range of J (cannot be produced at this q).
+        method: how q̇ was computed, with the damping when damped least squares was used.
+        case: ``iso-constrained``, ``redundant`` or ``deficient``.
+        null_space: joint motions that move nothing (basis vectors, labelled by ``joints``).
+        amplification: ``|q̇| / |twist|`` for this command; ``max_amplification`` is ``1/sigma_min``.
+    """
+
+    qdot: np.ndarray
+    joints: tuple[str, ...]
+    twist: np.ndarray
+    rows: tuple[str, ...]
+    residual: np.ndarray
+    residual_norm: float
+    unreachable: np.ndarray
+    method: str
+    case: str
+    condition_number: float
+    singular_values: np.ndarray
+    rank: int
+    damping: float
+    amplification: float
+    max_amplification: float
+    null_space: np.ndarray
+    secondary: np.ndarray | None
+    form: str
+    frame: str
+    expressed_in: str
+    reference_point: str
+    q: np.ndarray
+    notes: tuple[str, ...] = field(default=())
+    model: str = ""
+
+
+@dataclass(frozen=True)
+class InverseStaticsResult(_Result):
+    """Which tip wrench a joint torque vector balances: least squares ``J^T F = tau``.
+
+    Attributes:
+        wrench: the (minimum-norm) balancing wrench, components ``wrench_labels`` (conventional
+            pairing: force then moment about the frame origin, base axes).
+        unbalanced_tau: ``tau - J^T F``: the torques no tip wrench can balance (non-zero when J^T is
+            not onto, e.g. a redundant arm); ``unbalanced_norm`` its norm.
+        structural_wrenches: wrench directions that need no joint torque (borne by the structure;
+            the lost directions at a singularity).
+    """
+
+    wrench: np.ndarray
+    wrench_labels: tuple[str, ...]
+    tau: np.ndarray
+    joints: tuple[str, ...]
+    unbalanced_tau: np.ndarray
+    unbalanced_norm: float
+    rank: int
+    case: str
+    structural_wrenches: np.ndarray
+    frame: str
+    expressed_in: str
+    moment_about: str
+    q: np.ndarray
     model: str = ""

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from . import forms, statics, velocity
+from . import forms, singularity, statics, velocity
 from .conventions import Form
 from .errors import (
     ConfigurationError,
@@ -29,7 +29,14 @@ from .errors import (
     choices,
 )
 from .registry import ModelEntry, resolve
-from .results import JacobianResult, StaticsResult, VelocityResult
+from .results import (
+    InverseStaticsResult,
+    InverseVelocityResult,
+    JacobianResult,
+    StaticsResult,
+    VelocityResult,
+)
+from .singularity import SingularityResult
 from .spatial import Pose
 from .state import KinematicState
 from .urdf import CanonicalURDF, ParseLimits, canonicalize
@@ -374,6 +381,55 @@ class Robot:
         st = self.state(q)
         return velocity.direct(st, self.configuration(qdot, what="qdot"), self.resolve_frame(frame), form)
 
+    def inverse_velocity(
+        self,
+        q,
+        twist,
+        frame: str | None = None,
+        form: str | Form = Form.CONVENTIONAL,
+        rows=None,
+        expressed_in: str | None = None,
+        method: str = "auto",
+        damping: float | None = None,
+        secondary=None,
+        tol: float | None = None,
+    ) -> InverseVelocityResult:
+        """Inverse velocity problem: joint rates [rad/s, m/s] producing ``twist`` (selected rows of ``form``).
+
+        ``method`` is ``auto`` (by the m-vs-n case, damped near a singularity), ``exact``, ``pinv``
+        or ``dls``; ``damping`` is λ for damped least squares; ``secondary`` a joint motion projected
+        into the null space. See :mod:`jacserve.velocity`.
+        """
+        return velocity.inverse(
+            self.state(q),
+            twist,
+            self.resolve_frame(frame),
+            form,
+            rows,
+            expressed_in,
+            method,
+            damping,
+            secondary,
+            tol,
+        )
+
+    def singularity(
+        self,
+        q,
+        frame: str | None = None,
+        rows=None,
+        expressed_in: str | None = None,
+        tol: float | None = None,
+    ) -> SingularityResult:
+        """Singularity report: rank, measures, lost directions, null motions, boundary or interior."""
+        return singularity.analyze(
+            self, self.configuration(q), self.resolve_frame(frame), rows, expressed_in, tol
+        )
+
+    def inverse_statics(self, q, tau, frame: str | None = None, rows=None) -> InverseStaticsResult:
+        """The tip wrench (conventional pairing) balanced by joint torques ``tau`` (least squares)."""
+        return statics.inverse_statics(self.state(q), tau, self.resolve_frame(frame), rows)
+
     def statics(
         self,
         q,
@@ -381,6 +437,8 @@ class Robot:
         frame: str | None = None,
         pairing: str | Form = Form.CONVENTIONAL,
         gravity: bool = False,
+        wrench_frame: str | None = None,
+        point=None,
     ) -> StaticsResult:
         """Joint torques ``tau = J^T F`` that balance the wrench the end effector exerts (gravity apart).
 
@@ -392,8 +450,12 @@ class Robot:
             frame: where the wrench acts (default the end-effector frame).
             pairing: ``conventional`` or ``screw``.
             gravity: also report the generalized gravity torques (separately, never added in).
+            wrench_frame: the wrench is given at this frame instead (same body; its axes, its origin).
+            point: the force acts at this point, in ``frame`` coordinates [m].
         """
-        return statics.joint_torques(self.state(q), wrench, self.resolve_frame(frame), pairing, gravity)
+        return statics.joint_torques(
+            self.state(q), wrench, self.resolve_frame(frame), pairing, gravity, wrench_frame, point
+        )
 
     @property
     def native(self):

@@ -7,6 +7,13 @@ Pairings (CONVENTIONS.md):
 * screw: ``[m_o; f]``, the moment about the origin of {0}; ``tau = J_screw^T [m_o; f]`` gives the
   same tau for the same physical wrench (``m_o = n + p_0_n x f``).
 
+A wrench may also be given at another frame {k} on the end-effector body (``[f; n]`` in {k}'s
+axes, moment about its origin) or with the force applied at a point ``r`` given in {n}; it is
+converted to the conventional wrench at {n} with the wrench transform before ``tau = J^T F``.
+
+Inverse statics answers which tip wrench a torque vector balances: the least-squares (minimum
+norm) solution of ``J^T F = tau``, with the torques no wrench can balance reported apart.
+
 The trace is Craig's inward iteration as Pinocchio's RNEA computes it with the reaction
 ``-F`` applied to the end-effector body as an external force, at rest and with gravity off:
 ``data.f[i]`` is then the wrench link i-1 exerts on link i, in frame i, moment about its origin.
@@ -19,15 +26,24 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
-from .conventions import Form, parse_form, wrench_labels
-from .errors import InputError
+from .conventions import Form, parse_form, select_rows, wrench_labels
+from .errors import FrameError, InputError
 from .forms import jacobian_matrix
-from .results import LinkForce, StaticsResult
+from .results import InverseStaticsResult, LinkForce, StaticsResult
+from .spatial import wrench_transform
 
 if TYPE_CHECKING:  # pragma: no cover
     from .state import KinematicState
 
-__all__ = ["as_wrench", "conventional_wrench", "joint_torques", "link_forces", "rnea_torques"]
+__all__ = [
+    "as_wrench",
+    "conventional_wrench",
+    "inverse_statics",
+    "joint_torques",
+    "link_forces",
+    "relocate_wrench",
+    "rnea_torques",
+]
 
 
 def as_wrench(wrench) -> np.ndarray:
@@ -48,6 +64,42 @@ def conventional_wrench(state: KinematicState, wrench: np.ndarray, frame: str, p
     m_o, f = wrench[:3], wrench[3:]
     p_0_n = state.pose(frame).p
     return np.concatenate((f, m_o - np.cross(p_0_n, f)))  # moment re-taken about the origin of {n}
+
+
+def relocate_wrench(
+    state: KinematicState, wrench: np.ndarray, frame: str, wrench_frame: str | None = None, point=None
+) -> np.ndarray:
+    """The conventional wrench at {n} (base axes, moment about its origin) from one given elsewhere.
+
+    Args:
+        state: kinematics at q.
+        wrench: ``[f; n]``. With ``wrench_frame`` {k}: in {k}'s axes, moment about {k}'s origin.
+            With ``point``: in base axes, the force applied at ``point``.
+        frame: the end-effector frame {n}.
+        wrench_frame: a frame rigidly attached to the end-effector body.
+        point: the application point in {n} coordinates [m].
+    """
+    robot = state.robot
+    if wrench_frame is not None and point is not None:
+        raise InputError("give the wrench at a frame or at a point, not both")
+    T_0_n = state.pose(frame)
+    if wrench_frame is not None:
+        fk, fn = robot.model.frames[robot.frame_id(wrench_frame)], robot.model.frames[robot.frame_id(frame)]
+        if fk.parentJoint != fn.parentJoint:
+            raise FrameError(
+                f"frame {wrench_frame!r} is not on the same body as {frame!r}; a wrench can only be "
+                "moved between rigidly attached frames"
+            )
+        T_n_k = T_0_n.inverse() @ state.pose(wrench_frame)
+        F_n = wrench_transform(T_n_k) @ wrench  # [f; n] at {n}, in {n}'s axes
+        return np.r_[T_0_n.R @ F_n[:3], T_0_n.R @ F_n[3:]]  # re-expressed in base axes
+    if point is not None:
+        r = np.array(point, dtype=float).reshape(-1)
+        if r.shape != (3,) or not np.all(np.isfinite(r)):
+            raise InputError("the application point is 3 finite numbers x,y,z [m] in the frame")
+        arm = T_0_n.R @ r  # lever arm from the origin of {n}, in base axes
+        return np.r_[wrench[:3], wrench[3:] + np.cross(arm, wrench[:3])]
+    return wrench
 
 
 def _external_forces(state: KinematicState, F: np.ndarray, frame: str) -> list[pin.Force]:
@@ -93,7 +145,13 @@ def link_forces(state: KinematicState, F: np.ndarray, frame: str) -> tuple[LinkF
 
 
 def joint_torques(
-    state: KinematicState, wrench, frame: str, pairing=Form.CONVENTIONAL, gravity: bool = False
+    state: KinematicState,
+    wrench,
+    frame: str,
+    pairing=Form.CONVENTIONAL,
+    gravity: bool = False,
+    wrench_frame: str | None = None,
+    point=None,
 ) -> StaticsResult:
     """``tau = J^T F`` in the given pairing, the inward trace, and optionally gravity torques apart."""
     pairing = parse_form(pairing)
@@ -101,6 +159,10 @@ def joint_torques(
         raise InputError("statics pairings are conventional ([f; n]) and screw ([m_o; f])")
     robot = state.robot
     w = as_wrench(wrench)
+    if wrench_frame is not None or point is not None:
+        if pairing is not Form.CONVENTIONAL:
+            raise InputError("a wrench at another frame or point uses the conventional pairing [f; n]")
+        w = relocate_wrench(state, w, frame, wrench_frame, point)
     J = jacobian_matrix(state, frame, pairing)
     tau = J.T @ w
     F = conventional_wrench(state, w, frame, pairing)
@@ -121,5 +183,53 @@ def joint_torques(
         q=state.q.copy(),
         links=link_forces(state, F, frame),
         gravity_tau=gravity_tau,
+        model=robot.name,
+    )
+
+
+def inverse_statics(state: KinematicState, tau, frame: str, rows=None, tol: float | None = None):
+    """The tip wrench ``F`` (conventional pairing) that ``tau`` balances: least squares ``J^T F = tau``.
+
+    Args:
+        state: kinematics at q.
+        tau: joint torques [N·m] / forces [N], one per joint.
+        frame: the end-effector frame.
+        rows: restrict the wrench to these components, named by the twist rows they pair with
+            (``vx`` <-> ``fx``, ``wz`` <-> ``nz``); default all six.
+        tol: rank tolerance (default ``1e-8 max(1, sigma_max)``).
+    """
+    from .singularity import case_of
+
+    robot = state.robot
+    t = robot.configuration(tau, what="tau")
+    idx, labels = select_rows(rows, Form.CONVENTIONAL)
+    J = jacobian_matrix(state, frame, Form.CONVENTIONAL)[list(idx)]
+    U, s_full, Vt = np.linalg.svd(J.T)  # J^T is n×m
+    k = min(J.shape)
+    s = s_full[:k]
+    tol = 1e-8 * max(1.0, float(s[0])) if tol is None else float(tol)
+    inv_s = np.where(s > tol, 1.0 / np.where(s > tol, s, 1.0), 0.0)
+    F = Vt[:k].T @ (inv_s * (U[:, :k].T @ t))  # minimum-norm least squares
+    unbalanced = t - J.T @ F
+    rank = int(np.sum(s > tol))
+    m = J.shape[0]
+    structural = (
+        np.vstack([Vt[i] for i in range(m) if i >= k or s[i] <= tol]) if rank < m else np.zeros((0, m))
+    )
+    names = dict(zip(("vx", "vy", "vz", "wx", "wy", "wz"), wrench_labels(Form.CONVENTIONAL)))
+    return InverseStaticsResult(
+        wrench=F,
+        wrench_labels=tuple(names[r] for r in labels),
+        tau=t,
+        joints=robot.joint_names,
+        unbalanced_tau=unbalanced,
+        unbalanced_norm=float(np.linalg.norm(unbalanced)),
+        rank=rank,
+        case=case_of(m, robot.n),
+        structural_wrenches=structural,
+        frame=frame,
+        expressed_in=robot.base_frame,
+        moment_about=f"origin of {frame}",
+        q=state.q.copy(),
         model=robot.name,
     )

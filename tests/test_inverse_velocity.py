@@ -1,0 +1,117 @@
+"""Inverse velocity for every m-vs-n case, against closed forms and independent linear algebra."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from jacserve import InputError, SingularError
+
+from helpers import assert_close
+
+L1, L2 = 0.5, 0.3
+
+
+def seed_inverse(t1, t2):
+    """Seed 001: J^-1 = 1/(l1 l2 s2) [[l2 c12, l2 s12], [-l1 c1 - l2 c12, -l1 s1 - l2 s12]]."""
+    s1, c1, s12, c12, s2 = np.sin(t1), np.cos(t1), np.sin(t1 + t2), np.cos(t1 + t2), np.sin(t2)
+    return np.array([[L2 * c12, L2 * s12], [-L1 * c1 - L2 * c12, -L1 * s1 - L2 * s12]]) / (L1 * L2 * s2)
+
+
+@pytest.mark.parametrize("q", [(0.3, 0.9), (-1.0, 2.2), (2.0, -0.7)])
+def test_planar_2r_inverse_equals_closed_form(robot, q):
+    xd = np.array([0.12, -0.05])
+    res = robot("planar-2r").inverse_velocity(q, xd, rows="vx,vy")
+    assert res.case == "iso-constrained" and res.method.startswith("exact")
+    assert_close(res.qdot, seed_inverse(*q) @ xd, 1e-12)
+    assert res.residual_norm < 1e-14
+
+
+def test_planar_2r_joint_rates_blow_up_like_one_over_sin_theta2(robot):
+    r = robot("planar-2r")
+    xd = np.array([0.0, 0.1])  # along the radial direction at theta1 = pi/2: the lost one at theta2 = 0
+    products = []
+    for t2 in (1e-1, 1e-2, 1e-3, 1e-4):
+        res = r.inverse_velocity((np.pi / 2, t2), xd, rows="vx,vy", method="exact")
+        assert_close(res.qdot, seed_inverse(np.pi / 2, t2) @ xd, 1e-9)
+        products.append(np.linalg.norm(res.qdot) * np.sin(t2))
+    assert np.linalg.norm(products[-1]) > 0
+    assert max(products) / min(products) < 1.02  # |q̇| sin θ2 stays constant: |q̇| ~ 1/sin θ2
+
+
+def test_damped_solution_stays_bounded_and_reports_its_residual(robot):
+    r = robot("planar-2r")
+    xd = np.array([0.0, 0.1])
+    norms = []
+    for t2 in (1e-2, 1e-4, 1e-8, 0.0):
+        res = r.inverse_velocity((np.pi / 2, t2), xd, rows="vx,vy")
+        assert "damped" in res.method and res.damping > 0
+        J = r.jacobian((np.pi / 2, t2), rows="vx,vy").matrix
+        lam = res.damping
+        expected = J.T @ np.linalg.solve(J @ J.T + lam**2 * np.eye(2), xd)
+        assert_close(res.qdot, expected, 1e-9, "DLS formula")
+        assert_close(res.residual, xd - J @ res.qdot, 1e-14, "residual")
+        norms.append(np.linalg.norm(res.qdot))
+    assert max(norms) <= np.linalg.norm(xd) / (2 * res.damping) + 1e-9  # |q̇| <= |ẋ| / 2λ
+    with pytest.raises(SingularError, match="singular"):
+        r.inverse_velocity((0.3, 0.0), xd, rows="vx,vy", method="exact")
+    fixed = r.inverse_velocity((0.3, 0.0), xd, rows="vx,vy", damping=0.05)
+    assert fixed.damping == 0.05 and "given" in fixed.method
+
+
+def test_panda_minimum_norm_and_secondary_motion(robot, rng):
+    r = robot("panda")
+    q = r.random_configurations(1, rng)[0]
+    xd = rng.normal(size=6)
+    J = r.jacobian(q).matrix
+    res = r.inverse_velocity(q, xd)
+    assert res.case == "redundant" and "minimum-norm" in res.method and res.null_space.shape == (1, 7)
+    assert_close(J @ res.qdot, xd, 1e-12, "J q̇ = ẋ")
+    _, _, Vt = np.linalg.svd(J)
+    n = Vt[-1]  # the null space, computed independently
+    assert abs(res.qdot @ n) < 1e-12  # minimum norm: orthogonal to the null space
+    assert_close(res.qdot, np.linalg.pinv(J) @ xd, 1e-10)
+    q0 = rng.normal(size=7)
+    sec = r.inverse_velocity(q, xd, secondary=q0)
+    assert_close(J @ sec.qdot, xd, 1e-12, "task kept")
+    assert_close(sec.qdot - res.qdot, (np.eye(7) - np.linalg.pinv(J) @ J) @ q0, 1e-10, "projected secondary")
+
+
+def test_planar_3r_redundant_in_the_plane(robot):
+    r = robot("planar-3r")
+    q = np.array([0.2, 0.7, -0.4])
+    xd = np.array([0.05, 0.1])
+    res = r.inverse_velocity(q, xd, rows="vx,vy")
+    J = r.jacobian(q, rows="vx,vy").matrix
+    assert res.case == "redundant" and res.null_space.shape == (1, 3)
+    assert_close(J @ res.null_space[0], [0, 0], 1e-12, "null motion moves nothing")
+    assert_close(res.qdot, np.linalg.pinv(J) @ xd, 1e-12)
+
+
+def test_planar_2r_with_three_rows_is_deficient(robot):
+    r = robot("planar-2r")
+    q = np.array([0.4, 1.1])
+    xd = np.array([0.1, 0.2, 0.3])  # vx, vy, wz: three task rows for two joints
+    res = r.inverse_velocity(q, xd, rows="vx,vy,wz")
+    J = r.jacobian(q, rows="vx,vy,wz").matrix
+    assert res.case == "deficient" and "least-squares" in res.method
+    assert_close(res.qdot, np.linalg.lstsq(J, xd, rcond=None)[0], 1e-12)
+    assert_close(res.residual, xd - J @ res.qdot, 1e-14)
+    assert res.residual_norm > 1e-3
+    assert_close(res.unreachable, res.residual, 1e-12)  # least squares: the residual is the unreachable part
+
+
+def test_inverse_velocity_in_other_forms(robot, rng):
+    r = robot("ur5")
+    q = r.random_configurations(1, rng)[0]
+    qd = rng.normal(size=6)
+    for form in ("screw", "body"):
+        twist = r.velocity(q, qd, form=form).twist
+        assert_close(r.inverse_velocity(q, twist, form=form).qdot, qd, 1e-9, form)
+
+
+def test_bad_twist_is_refused(robot):
+    with pytest.raises(InputError, match="needs 2 finite values"):
+        robot("planar-2r").inverse_velocity((0.3, 0.9), [1, 2, 3], rows="vx,vy")
+    with pytest.raises(InputError, match="square"):
+        robot("panda").inverse_velocity(robot("panda").neutral(), np.ones(6), method="exact")
