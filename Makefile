@@ -14,9 +14,11 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e ".[test]"
 	touch $(STAMP)
 
+# The main job on the bundled seed arm (planar-2r at θ = (0.3, 0.9) rad), with its HTML report.
 demo: install
-	$(VENV)/bin/jacserve info spherical-wrist-6r
-	$(VENV)/bin/jacserve jacobian spherical-wrist-6r --q 0.3,0.5,0.8,0.2,0.6,-0.4 --form screw
+	mkdir -p reports
+	$(VENV)/bin/jacserve analyze planar-2r --q 0.3,0.9 --qdot 0.1,0.2 --report reports/planar-2r.html
+	@echo "open $(CURDIR)/reports/planar-2r.html"
 
 test: install
 	$(PY) -m pytest -q

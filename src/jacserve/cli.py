@@ -397,7 +397,7 @@ def _scan(args, robot, q, data: dict) -> str:
         robot,
         q,
         frame,
-        rows=args.rows,
+        rows=args.rows or robot.default_rows,
         expressed_in=args.expressed_in,
         grid=grid,
         steps=args.steps,
@@ -446,6 +446,136 @@ def _scan(args, robot, q, data: dict) -> str:
         data["plot"] = args.plot
         text.append(f"plot written to {args.plot}")
     return "\n".join(text)
+
+
+def _q_or_random(args, robot) -> np.ndarray:
+    if args.q is not None and args.q.strip().lower().startswith("random"):
+        _, _, seed = args.q.partition(":")
+        try:
+            rng = np.random.default_rng(int(seed) if seed else 0)
+        except ValueError:
+            raise InputError(f"--q random:SEED needs an integer seed, got {seed!r}") from None
+        return robot.random_configurations(1, rng)[0]
+    return _q(args, robot)
+
+
+def cmd_analyze(args) -> tuple[dict, str]:
+    """The main job: audit, Jacobians, singularity, velocity, statics and cross-check at q."""
+    from .analyze import analyze
+
+    robot = _load(args)
+    q = _q_or_random(args, robot)
+    qdot = None if args.qdot is None else parse_vector(args.qdot, "--qdot")
+    wrench = None if args.wrench is None else parse_vector(args.wrench, "--wrench", 6)
+    map_joints = None if args.map is None else tuple(t.strip() for t in args.map.split(","))
+    if map_joints is not None and (
+        len(map_joints) != 2 or any(j not in robot.joint_names for j in map_joints)
+    ):
+        raise InputError(f"--map takes two joint names, e.g. {','.join(robot.joint_names[:2])}")
+    rep = analyze(robot, q, args.frame, args.rows, qdot, wrench, progress=lambda m: _progress(args, m))
+    if args.report:
+        from . import report as html_report
+
+        page, _ = html_report.build(robot, rep, map_joints, progress=lambda m: _progress(args, m))
+        try:
+            with open(args.report, "w", encoding="utf-8") as fh:
+                fh.write(page)
+        except OSError as exc:
+            raise InputError(f"cannot write the report to {args.report}: {exc.strerror}") from None
+        rep["report"] = args.report
+    _progress(args, None)
+    a, s = rep["audit"], rep["singularity"]
+    text = [
+        f"{robot.name} · analysis at q = {render.vector(q)}",
+        "",
+        "== model audit",
+        f"n = {a['n']} · base {a['base_frame']} · frame {a['frame']} · chain {' → '.join(a['chain'])}",
+        f"task rows {','.join(a['task_rows'])} · rows the arm moves at all: {','.join(a['active_rows'])}",
+        render.table(
+            ["joint", "type", "axis", "limits"],
+            [
+                [
+                    j["name"],
+                    j["type"],
+                    render.vector(j["axis"], 4),
+                    "unlimited"
+                    if j["limits"] is None
+                    else f"[{render.fmt(j['limits'][0])}, {render.fmt(j['limits'][1])}]",
+                ]
+                for j in a["joints"]
+            ],
+            align_right=False,
+        ),
+        "fixed joints kept as frames: " + (", ".join(f["joint"] for f in a["fixed_frames"]) or "none"),
+        *[f"note: {u}" for u in a["unusual"]],
+    ]
+    for form in ("conventional", "screw", "body"):
+        J = rep["jacobians"][form]
+        text += [
+            "",
+            f"== Jacobian, {form} form (expressed in {J['expressed_in']}, reference point: "
+            f"{J['reference_point']})",
+            render.matrix_table(J["matrix"], J["rows"], J["joints"]),
+        ]
+    text += [
+        "",
+        f"== singularity (rows {','.join(s['rows'])}, {s['case']})",
+        f"rank {s['rank']} · singular {s['singular']}"
+        + (f" ({s['kind']})" if s["kind"] else "")
+        + f" · σ = {render.vector(s['singular_values'])} · manipulability {render.fmt(s['manipulability'])}"
+        + f" · condition {render.fmt(s['condition_number']) if s['condition_number'] is not None else 'inf'}",
+        *[f"lost direction: {d['text']}" for d in s["lost_directions"]],
+        *[f"null motion: {d['text']}" for d in s["null_motions"]],
+        "nearest singular configuration along each joint alone:",
+        render.table(
+            ["joint", "at", "distance", "kind"],
+            [
+                [
+                    r["joint"],
+                    render.fmt(r["at"]) if r["at"] is not None else "none in range",
+                    render.fmt(r["distance"]) if r["distance"] is not None else "-",
+                    r["kind"] or "-",
+                ]
+                for r in rep["nearest_singular"]
+            ],
+        ),
+    ]
+    if rep["velocity"] is not None:
+        v = rep["velocity"]
+        text += [
+            "",
+            "== velocity (conventional twist of the frame)",
+            render.table(["row", "value"], [[r, render.fmt(x)] for r, x in zip(v["rows"], v["twist"])]),
+        ]
+    st = rep["statics"]
+    text += ["", "== statics (gravity excluded)"]
+    if st["wrench"] is not None:
+        w = st["wrench"]
+        text.append(
+            render.table(["joint", "tau"], [[j, render.fmt(t)] for j, t in zip(w["joints"], w["tau"])])
+        )
+    else:
+        text.append("joint torques balancing a unit tip force (1 N) along each base axis:")
+        text.append(
+            render.table(
+                ["joint", "fx = 1", "fy = 1", "fz = 1"],
+                [
+                    [j, *(render.fmt(st["unit_forces"][k]["tau"][i]) for k in ("fx", "fy", "fz"))]
+                    for i, j in enumerate(st["joints"])
+                ],
+            )
+        )
+    cc = rep["crosscheck"]
+    worst = max(r["max_abs_error"] for r in cc["results"])
+    text += [
+        "",
+        "== cross-check against the native implementation",
+        f"{len(cc['results'])} results, max abs error {worst:.2e}; check on 5 random configurations: "
+        f"{'passed' if cc['check']['passed'] else 'FAILED'} → {'verified' if cc['passed'] else 'MISMATCH'}",
+    ]
+    if args.report:
+        text += ["", f"report written to {args.report}"]
+    return rep, _limits_note(robot, q) + "\n".join(text), 0 if cc["passed"] else 1
 
 
 def _check_table(report) -> str:
@@ -611,6 +741,7 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], tuple[dict, str]]] = {
     "check": cmd_check,
     "inverse-velocity": cmd_inverse_velocity,
     "singularity": cmd_singularity,
+    "analyze": cmd_analyze,
 }
 
 
@@ -715,6 +846,17 @@ def get_argument_parser() -> argparse.ArgumentParser:
     p.add_argument("--all", action="store_true", help="every bundled and example-robot-data arm")
     p.add_argument("--samples", type=int, default=20, help="random configurations per model (default 20)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--json", action="store_true", help="machine-readable JSON on stdout")
+
+    p = sub.add_parser("analyze", help="the main job: everything at one configuration, --report FILE.html")
+    p.add_argument("model", metavar="MODEL", help="URDF path, bundled model name or example-robot-data name")
+    p.add_argument("--q", help="joint positions, or random[:SEED] (default: neutral)")
+    p.add_argument("--frame", help="end-effector frame (default: the model's tip)")
+    p.add_argument("--rows", help="task rows for the singularity analysis (default: the model's)")
+    p.add_argument("--qdot", help="joint rates for the velocity section")
+    p.add_argument("--wrench", help="tip wrench fx,fy,fz,nx,ny,nz (default: a unit force along each axis)")
+    p.add_argument("--report", metavar="FILE.html", help="write a self-contained HTML report with plots")
+    p.add_argument("--map", metavar="J1,J2", help="joints of the report's manipulability map")
     p.add_argument("--json", action="store_true", help="machine-readable JSON on stdout")
 
     p = sub.add_parser("transform", help="6×6 twist/wrench transform from a pose T_a_b")

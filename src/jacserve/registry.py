@@ -44,6 +44,8 @@ class ModelEntry:
         default_frame: end-effector frame used when none is given (``None``: the user must choose).
         lock: joints locked at a value [rad or m] (e.g. gripper fingers), as ``(name, value)`` pairs.
         summary: one line on what the model is or demonstrates.
+        default_rows: task rows of the model's natural task (``None``: all six), used by the
+            task-level analyses (singularity, inverse velocity, analyze) when no rows are given.
     """
 
     name: str
@@ -52,6 +54,7 @@ class ModelEntry:
     default_frame: str | None
     lock: tuple[tuple[str, float], ...] = ()
     summary: str = ""
+    default_rows: str | None = None
 
 
 _UR = "ur_description/urdf/"
@@ -62,6 +65,7 @@ BUNDLED: tuple[ModelEntry, ...] = (
         "planar_2r.urdf",
         "tip",
         summary="seed 2-link planar arm, l1 = 0.5 m, l2 = 0.3 m, rows vx,vy",
+        default_rows="vx,vy",
     ),
     ModelEntry(
         "planar-3r",
@@ -69,6 +73,7 @@ BUNDLED: tuple[ModelEntry, ...] = (
         "planar_3r.urdf",
         "tip",
         summary="3-link planar arm (0.5, 0.4, 0.3 m): redundant for rows vx,vy",
+        default_rows="vx,vy",
     ),
     ModelEntry(
         "cylindrical-rpp",

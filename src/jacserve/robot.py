@@ -93,6 +93,8 @@ class Robot:
         joints: one :class:`JointInfo` per column, in order.
         base_frame: name of {0}, the URDF root link.
         default_frame: the end-effector frame used when none is given, or ``None``.
+        default_rows: the task rows singularity, inverse-velocity and analyze use when none are
+            given (``None``: all six; the bundled planar arms: ``vx,vy``).
         source: the file the model came from (``None`` for text uploads).
     """
 
@@ -103,11 +105,13 @@ class Robot:
         name: str | None = None,
         default_frame: str | None = None,
         source: Path | None = None,
+        default_rows: str | None = None,
     ) -> None:
         self.urdf = urdf
         self.name = name or urdf.name
         self.source = source
         self.base_frame = urdf.root
+        self.default_rows = default_rows
         has_mimic = any(j.mimic is not None for j in urdf.joints)
         try:
             self.model = pin.buildModelFromXML(urdf.xml, mimic=has_mimic)
@@ -405,7 +409,7 @@ class Robot:
             twist,
             self.resolve_frame(frame),
             form,
-            rows,
+            self.default_rows if rows is None else rows,
             expressed_in,
             method,
             damping,
@@ -421,7 +425,11 @@ class Robot:
         expressed_in: str | None = None,
         tol: float | None = None,
     ) -> SingularityResult:
-        """Singularity report: rank, measures, lost directions, null motions, boundary or interior."""
+        """Singularity report: rank, measures, lost directions, null motions, boundary or interior.
+
+        ``rows`` defaults to :attr:`default_rows` (the bundled planar arms analyse rows vx,vy).
+        """
+        rows = self.default_rows if rows is None else rows
         return singularity.analyze(
             self, self.configuration(q), self.resolve_frame(frame), rows, expressed_in, tol
         )
@@ -499,6 +507,7 @@ class Robot:
             "frames": [{"name": f, "kind": frame_kind.get(f, "frame")} for f in self.frames],
             "base_frame": self.base_frame,
             "default_frame": self.default_frame,
+            "default_rows": self.default_rows or "vx,vy,vz,wx,wy,wz",
             "notes": list(self.urdf.notes),
             "source": str(self.source) if self.source else None,
         }
@@ -524,10 +533,11 @@ def load_urdf(
     lock: Mapping[str, float] | None = None,
     limits: ParseLimits | None = None,
     source: Path | None = None,
+    rows: str | None = None,
 ) -> Robot:
     """Build a :class:`Robot` from URDF text (validated and canonicalised first)."""
     canonical = canonicalize(text, source=str(source or name or "URDF"), lock=lock, limits=limits)
-    return Robot(canonical, name=name, default_frame=frame, source=source)
+    return Robot(canonical, name=name, default_frame=frame, source=source, default_rows=rows)
 
 
 def load(spec: str | Path, *, frame: str | None = None, lock: Mapping[str, float] | None = None) -> Robot:
@@ -552,4 +562,5 @@ def load(spec: str | Path, *, frame: str | None = None, lock: Mapping[str, float
         frame=frame if frame is not None else (entry.default_frame if entry else None),
         lock=locks,
         source=resolved.path,
+        rows=entry.default_rows if entry else None,
     )

@@ -47,8 +47,10 @@ __all__ = [
     "SingularityResult",
     "analyze",
     "case_of",
+    "joint_sweep",
     "label",
     "measures",
+    "nearest_along_joints",
     "refine",
     "scan",
 ]
@@ -538,3 +540,54 @@ def scan(
         seed=seed,
         model=robot.name,
     )
+
+
+def joint_sweep(
+    robot: Robot, q: np.ndarray, frame: str, joint: int, rows=None, steps: int = 181, expressed_in=None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Singular values ``(steps, k)`` as joint ``joint`` sweeps its range (``[-pi, pi]`` if unlimited)."""
+    lo, hi = robot.limits()
+    lo_i = lo[joint] if np.isfinite(lo[joint]) else -np.pi
+    hi_i = hi[joint] if np.isfinite(hi[joint]) else np.pi
+    values = np.linspace(lo_i, hi_i, steps)
+    Q = np.tile(np.asarray(q, dtype=float), (steps, 1))
+    Q[:, joint] = values
+    return values, _sigmas(robot.jacobians(Q, frame, rows=rows, expressed_in=expressed_in))
+
+
+def nearest_along_joints(
+    robot: Robot, q: np.ndarray, frame: str, rows=None, steps: int = 181, threshold: float = 0.05, tol=None
+) -> list[dict]:
+    """For each joint alone, the nearest singular configuration within its range (others at q).
+
+    The joint is swept, local minima of ``sigma_min`` with ``sigma_min / sigma_max < threshold``
+    are refined along that joint only (:func:`refine`), and the nearest one is reported with its
+    signed distance [rad or m] and kind; ``None`` when the sweep finds none.
+    """
+    q = np.asarray(q, dtype=float)
+    out = []
+    for i, name in enumerate(robot.joint_names):
+        values, S = joint_sweep(robot, q, frame, i, rows, steps)
+        smin, smax = S[:, -1], S[:, 0]
+        tol_ = 1e-8 * max(1.0, float(smax.max())) if tol is None else tol
+        ratio = smin / np.where(smax > 0, smax, 1.0)
+        best = None
+        for k in range(steps):
+            left = smin[k - 1] if k > 0 else np.inf
+            right = smin[k + 1] if k + 1 < steps else np.inf
+            if ratio[k] >= threshold or smin[k] > left or smin[k] > right:
+                continue
+            start = q.copy()
+            start[i] = values[k]
+            qs, sm, _ = refine(robot, start, frame, rows, None, [i], tol_ * 1e-2)
+            if sm > tol_:
+                continue
+            d = float(qs[i] - q[i])
+            if best is None or abs(d) < abs(best["distance"]):
+                best = {"joint": name, "distance": d, "at": float(qs[i]), "sigma_min": sm}
+        if best is not None:
+            qs = q.copy()
+            qs[i] = best["at"]
+            best["kind"] = analyze(robot, qs, frame, rows, None, tol_).kind
+        out.append(best or {"joint": name, "distance": None, "at": None, "sigma_min": None, "kind": None})
+    return out
