@@ -578,6 +578,78 @@ def cmd_analyze(args) -> tuple[dict, str]:
     return rep, _limits_note(robot, q) + "\n".join(text), 0 if cc["passed"] else 1
 
 
+def cmd_sweep(args) -> tuple[dict, str]:
+    """A joint-space sweep of Jacobian measures, chunked, locally or on Dask, resumable."""
+    from .sweep import make_spec, parse_grid, run_sweep
+
+    robot = _load(args)
+    if (args.grid is None) == (args.samples is None):
+        raise InputError("give --grid JOINT=start:stop:count,… or --samples N")
+    grid = parse_grid(robot, args.grid) if args.grid is not None else None
+    q = None if args.q is None else parse_vector(args.q, "--q")
+    spec = make_spec(
+        robot,
+        args.frame,
+        args.rows or robot.default_rows,
+        q,
+        grid,
+        args.samples,
+        args.seed,
+        args.measure.split(","),
+        args.chunk,
+    )
+    summary = run_sweep(
+        spec,
+        args.out,
+        robot,
+        resume=args.resume,
+        scheduler=args.scheduler,
+        cluster=args.cluster,
+        progress=lambda d, t: _progress(args, f"sweep: chunk {d}/{t}"),
+        keep_parts=args.keep_parts,
+    )
+    _progress(args, None)
+    rows = []
+    for m, st in summary["measures"].items():
+        qs = st["quantiles"]
+        rows.append(
+            [
+                m,
+                render.fmt(st["min"]) if st["min"] is not None else "-",
+                *(render.fmt(qs.get(p, float("nan"))) for p in ("0.05", "0.5", "0.95")),
+                render.fmt(st["max"]) if st["max"] is not None else "-",
+            ]
+        )
+    near = [
+        [
+            str(c["index"]),
+            render.vector(c["q"], 4),
+            f"{c['sigma_min']:.2e}",
+            c["kind"] or "regular",
+            c["lost_direction"] or "-",
+        ]
+        for c in summary["closest_to_singular"]
+    ]
+    where = args.scheduler or (f"Dask {args.cluster}" if args.cluster else "this process")
+    text = "\n".join(
+        [
+            f"{robot.name} · sweep of {summary['configurations']} configurations in {summary['chunks']} "
+            f"chunks of {summary['chunk']} ({where}), frame {spec.frame}, rows {spec.rows or 'all'}",
+            "",
+            render.table(["measure", "min", "q05", "median", "q95", "max"], rows),
+            "(quantiles exact)"
+            if summary["quantiles_exact"]
+            else "(quantiles from a seeded sample of 200,000)",
+            "",
+            "closest to singular (refined onto the singularity and classified):",
+            render.table(["index", "q", "σ_min", "kind", "lost direction"], near, align_right=False),
+            "",
+            f"results written to {summary['out']}",
+        ]
+    )
+    return summary, text
+
+
 def _check_table(report) -> str:
     rows = [
         [q.name, q.compared, f"{q.max_abs_error:.2e}", f"{q.tolerance:.0e}", "ok" if q.passed else "FAILED"]
@@ -742,6 +814,7 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], tuple[dict, str]]] = {
     "inverse-velocity": cmd_inverse_velocity,
     "singularity": cmd_singularity,
     "analyze": cmd_analyze,
+    "sweep": cmd_sweep,
 }
 
 
@@ -857,6 +930,30 @@ def get_argument_parser() -> argparse.ArgumentParser:
     p.add_argument("--wrench", help="tip wrench fx,fy,fz,nx,ny,nz (default: a unit force along each axis)")
     p.add_argument("--report", metavar="FILE.html", help="write a self-contained HTML report with plots")
     p.add_argument("--map", metavar="J1,J2", help="joints of the report's manipulability map")
+    p.add_argument("--json", action="store_true", help="machine-readable JSON on stdout")
+
+    p = sub.add_parser("sweep", help="Jacobian measures over a joint grid or random samples, chunked, Dask")
+    p.add_argument("model", metavar="MODEL", help="URDF path, bundled model name or example-robot-data name")
+    p.add_argument("--frame", help="end-effector frame (default: the model's tip)")
+    p.add_argument("--rows", help="task rows (default: the model's)")
+    p.add_argument("--q", help="where the joints not swept are held (default: neutral)")
+    p.add_argument(
+        "--grid", help="JOINT=start:stop:count,… (pi allowed), e.g. joint1=-pi:pi:121,joint2=-pi:pi:121"
+    )
+    p.add_argument("--samples", type=int, help="N random configurations within the limits")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument(
+        "--measure",
+        default="manipulability,sigma_min,condition,rank",
+        help="comma-separated: manipulability, sigma_min, sigma_max, condition, inverse_condition, "
+        "rank, det, manipulability_translation, manipulability_rotation",
+    )
+    p.add_argument("--out", required=True, help="RESULT.npz or RESULT.parquet")
+    p.add_argument("--chunk", type=int, default=10_000, help="configurations per chunk (default 10000)")
+    p.add_argument("--scheduler", help="run on a Dask cluster: tcp://HOST:PORT")
+    p.add_argument("--cluster", help="run on a local Dask cluster: local or local:WORKERS")
+    p.add_argument("--resume", action="store_true", help="continue an interrupted sweep from OUT.parts")
+    p.add_argument("--keep-parts", action="store_true", help="keep OUT.parts after writing OUT")
     p.add_argument("--json", action="store_true", help="machine-readable JSON on stdout")
 
     p = sub.add_parser("transform", help="6×6 twist/wrench transform from a pose T_a_b")

@@ -1,0 +1,78 @@
+"""Sweep throughput on UR5: configurations/s in this process vs on a Dask LocalCluster.
+
+Usage: python benchmarks/bench_sweep.py [--samples 400000] [--chunk 20000] [--workers 2] [--out FILE.json]
+
+Both runs compute the same chunks (same seed and chunking) and the script checks that their
+outputs are equal bit for bit before it reports the rates. Figures depend on the machine; the
+JSON records it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+import jacserve
+from jacserve.sweep import make_spec, run_sweep
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--model", default="ur5")
+    p.add_argument("--samples", type=int, default=400_000)
+    p.add_argument("--chunk", type=int, default=20_000)
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--out", default=str(Path(__file__).with_name("results") / "sweep.json"))
+    args = p.parse_args()
+    robot = jacserve.load(args.model)
+    spec = make_spec(
+        robot,
+        samples=args.samples,
+        seed=0,
+        chunk=args.chunk,
+        measures=("manipulability", "sigma_min", "condition", "rank"),
+    )
+    rows = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, kwargs in (
+            ("local", {}),
+            (f"dask local:{args.workers}", {"cluster": f"local:{args.workers}"}),
+        ):
+            t0 = time.perf_counter()
+            run_sweep(spec, Path(tmp, f"{name.split()[0]}.npz"), robot, **kwargs)
+            dt = time.perf_counter() - t0
+            rows[name] = {"seconds": dt, "configurations_per_s": args.samples / dt}
+        a, b = np.load(Path(tmp, "local.npz")), np.load(Path(tmp, "dask.npz"))
+        equal = all(np.array_equal(a[k], b[k]) for k in a.files)
+    result = {
+        "model": args.model,
+        "samples": args.samples,
+        "chunk": args.chunk,
+        "workers": args.workers,
+        "equal_bit_for_bit": equal,
+        "runs": rows,
+        "machine": {
+            "platform": platform.platform(),
+            "cpus": os.cpu_count(),
+            "python": platform.python_version(),
+        },
+        "note": "wall time includes the summary (refining the 5 closest configurations) and the output; "
+        "the Dask run includes starting the LocalCluster",
+    }
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(json.dumps(result, indent=2))
+    print(f"{args.model}: {args.samples} configurations, chunks of {args.chunk}")
+    for name, r in rows.items():
+        print(f"  {name:16s} {r['seconds']:7.2f} s  {r['configurations_per_s']:12.0f} configurations/s")
+    print(f"  outputs equal bit for bit: {equal}   (written {args.out})")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,527 @@
+"""Joint-space sweeps in chunks: locally, or on a Dask cluster, resumable, in bounded memory.
+
+A sweep evaluates measures of the Jacobian (conventional form, chosen rows) over a grid of
+joint values (the other joints held at ``q``) or over seeded random configurations:
+
+* configurations are generated per chunk from the sweep's description, never all at once: a
+  grid index is unravelled into joint values, a sample chunk ``c`` draws from
+  ``np.random.default_rng([seed, c])``; the same chunking and seed give the same numbers,
+  bit for bit, wherever the chunk runs;
+* each chunk's measures are computed on the batched Jacobian path and written at once, atomically,
+  to ``OUT.parts/chunk-<index>.npz`` (chunks are idempotent and keyed by index, so an interrupted
+  sweep resumes from what was written); only one chunk's ``(K, m, n)`` Jacobians exist at a time;
+* the output (``.npz`` or ``.parquet``) is assembled from the parts by streaming, then the parts
+  are removed; the summary (exact min/max, quantiles, the configurations closest to singular, each
+  refined and classified by :func:`jacserve.singularity.analyze`) is computed from the parts.
+
+Distributed (``cluster="local:W"`` or ``scheduler="tcp://host:port"``): chunks become Dask tasks;
+each worker builds the model once from the canonical URDF text (not a path it may not have);
+results stream back chunk by chunk to the client, which writes them as they complete. Dask is an
+optional dependency (``pip install jacserve[dask]``), imported only on that path.
+
+Measures: ``manipulability`` (product of singular values), ``sigma_min``, ``sigma_max``,
+``condition`` (sigma_max / sigma_min, inf when singular), ``inverse_condition``, ``rank``
+(singular values above ``1e-8 max(1, sigma_max)``), ``det`` (square only),
+``manipulability_translation`` and ``manipulability_rotation`` (the v and w rows apart).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import tempfile
+import zipfile
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .conventions import Form, select_rows
+from .errors import InputError
+
+__all__ = ["MEASURES", "SweepSpec", "compute_chunk", "make_spec", "parse_grid", "run_sweep", "summarize"]
+
+MEASURES = (
+    "manipulability",
+    "sigma_min",
+    "sigma_max",
+    "condition",
+    "inverse_condition",
+    "rank",
+    "det",
+    "manipulability_translation",
+    "manipulability_rotation",
+)
+_SMALLEST = 10  # configurations closest to singular kept per chunk
+_SAMPLE_CAP = 200_000  # values per measure kept for the quantiles
+_QUANTILES = (0.01, 0.05, 0.25, 0.5, 0.75, 0.95, 0.99)
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """Everything that defines a sweep's numbers (and nothing about where it runs).
+
+    Attributes:
+        model: model name (for reports).
+        urdf: the canonical URDF text the workers build the model from.
+        frame: the end-effector frame.
+        rows: task rows (comma-separated) or ``None`` for all six.
+        q: the configuration the non-swept joints are held at [rad or m].
+        grid: ``((joint index, start, stop, count), ...)``; ``None`` for a random sweep.
+        samples: number of random configurations (random sweep).
+        seed: the random seed.
+        measures: the measures to compute.
+        chunk: configurations per chunk.
+        lower, upper: joint limits used for random sampling.
+    """
+
+    model: str
+    urdf: str
+    frame: str
+    rows: str | None
+    q: tuple[float, ...]
+    grid: tuple[tuple[int, float, float, int], ...] | None
+    samples: int
+    seed: int
+    measures: tuple[str, ...]
+    chunk: int
+    lower: tuple[float, ...] = field(default=())
+    upper: tuple[float, ...] = field(default=())
+
+    @property
+    def total(self) -> int:
+        """Number of configurations."""
+        if self.grid is None:
+            return self.samples
+        return int(np.prod([g[3] for g in self.grid]))
+
+    @property
+    def n_chunks(self) -> int:
+        """Number of chunks."""
+        return -(-self.total // self.chunk)
+
+    def key(self) -> str:
+        """Content hash of the spec: a partial sweep resumes only into the same sweep."""
+        return hashlib.sha256(json.dumps(asdict(self), sort_keys=True).encode()).hexdigest()
+
+    def configurations(self, c: int) -> tuple[np.ndarray, np.ndarray]:
+        """Flat indices ``(K,)`` and configurations ``(K, n)`` of chunk ``c``."""
+        start, stop = c * self.chunk, min((c + 1) * self.chunk, self.total)
+        idx = np.arange(start, stop)
+        base = np.asarray(self.q, dtype=float)
+        if self.grid is None:
+            rng = np.random.default_rng([self.seed, c])
+            lo, hi = np.asarray(self.lower), np.asarray(self.upper)
+            return idx, lo + (hi - lo) * rng.random((stop - start, base.size))
+        Q = np.tile(base, (stop - start, 1))
+        counts = [g[3] for g in self.grid]
+        for (joint, a, b, n), k in zip(self.grid, np.unravel_index(idx, counts)):
+            Q[:, joint] = a + (b - a) * k / (n - 1) if n > 1 else a
+        return idx, Q
+
+
+def parse_grid(robot, text: str) -> tuple[tuple[int, float, float, int], ...]:
+    """``"joint1=-3.14:3.14:121,joint2=0:1.5:31"`` -> ((index, start, stop, count), ...)."""
+    from .cli import parse_vector
+
+    out = []
+    for item in (t for t in text.split(",") if t.strip()):
+        name, sep, rng = item.partition("=")
+        name = name.strip()
+        if not sep or name not in robot.joint_names:
+            raise InputError(
+                f"--grid takes JOINT=start:stop:count items; joints: {', '.join(robot.joint_names)}"
+            )
+        parts = rng.split(":")
+        if len(parts) != 3:
+            raise InputError(f"--grid {name}: write start:stop:count, e.g. {name}=-3.14:3.14:61")
+        a, b = (float(parse_vector(p, f"--grid {name}", 1)[0]) for p in parts[:2])
+        try:
+            n = int(parts[2])
+        except ValueError:
+            raise InputError(f"--grid {name}: the count must be an integer, got {parts[2]!r}") from None
+        if not 1 <= n <= 10_000_000:
+            raise InputError(f"--grid {name}: the count must be between 1 and 10000000")
+        out.append((robot.joint_names.index(name), a, b, n))
+    if not out or len({g[0] for g in out}) != len(out):
+        raise InputError("--grid names each swept joint once")
+    return tuple(out)
+
+
+def make_spec(
+    robot,
+    frame: str | None = None,
+    rows: str | None = None,
+    q=None,
+    grid=None,
+    samples: int | None = None,
+    seed: int = 0,
+    measures=("manipulability", "sigma_min", "condition", "rank"),
+    chunk: int = 10_000,
+) -> SweepSpec:
+    """A :class:`SweepSpec` for ``robot``: a ``grid`` (see :func:`parse_grid`) or ``samples``."""
+    if (grid is None) == (samples is None):
+        raise InputError("a sweep takes --grid or --samples")
+    if samples is not None and not 1 <= samples <= 10**12:
+        raise InputError("--samples must be between 1 and 1e12")
+    measures = tuple(dict.fromkeys(m.strip() for m in measures if m.strip()))
+    unknown = [m for m in measures if m not in MEASURES]
+    if unknown or not measures:
+        raise InputError(
+            f"unknown measure {unknown[0] if unknown else ''!r}; measures: {', '.join(MEASURES)}"
+        )
+    frame = robot.resolve_frame(frame)
+    select_rows(rows, Form.CONVENTIONAL)  # validate early
+    q = robot.neutral() if q is None else robot.configuration(q)
+    lo, hi = robot.limits()
+    span = np.array([1.0 if j.type == "prismatic" else np.pi for j in robot.joints])
+    lo = np.where(np.isfinite(lo), lo, -span)
+    hi = np.where(np.isfinite(hi), hi, span)
+    return SweepSpec(
+        model=robot.name,
+        urdf=robot.urdf.xml,
+        frame=frame,
+        rows=rows,
+        q=tuple(float(x) for x in q),
+        grid=tuple(grid) if grid is not None else None,
+        samples=int(samples or 0),
+        seed=int(seed),
+        measures=measures,
+        chunk=int(chunk),
+        lower=tuple(float(x) for x in lo),
+        upper=tuple(float(x) for x in hi),
+    )
+
+
+# ------------------------------------------------------------------------------------ the chunk task
+_ROBOTS: dict = {}  # per process: canonical-URDF hash -> Robot, so each worker builds a model once
+
+
+def _robot(spec: SweepSpec):
+    from .robot import load_urdf
+
+    key = hashlib.sha256(spec.urdf.encode()).hexdigest()
+    if key not in _ROBOTS:
+        _ROBOTS[key] = load_urdf(spec.urdf, name=spec.model, frame=spec.frame)
+    return _ROBOTS[key]
+
+
+def compute_chunk(spec: SweepSpec, c: int) -> dict[str, np.ndarray]:
+    """The measures of chunk ``c``, its quantile sample and its configurations closest to singular."""
+    robot = _robot(spec)
+    idx, Q = spec.configurations(c)
+    labels = select_rows(spec.rows, Form.CONVENTIONAL)[1]
+    J = robot.jacobians(Q, spec.frame, rows=spec.rows)
+    S = np.linalg.svd(J, compute_uv=False)
+    smax, smin = S[:, 0], S[:, -1]
+    out: dict[str, np.ndarray] = {"index": idx}
+    with np.errstate(divide="ignore", invalid="ignore"):
+        values = {
+            "manipulability": np.prod(S, axis=1),
+            "sigma_min": smin,
+            "sigma_max": smax,
+            "condition": np.where(smin > 0, smax / np.where(smin > 0, smin, 1.0), np.inf),
+            "inverse_condition": np.where(smax > 0, smin / np.where(smax > 0, smax, 1.0), 0.0),
+            "rank": np.sum(S > 1e-8 * np.maximum(1.0, smax)[:, None], axis=1).astype(np.int64),
+        }
+    for name in spec.measures:
+        if name in values:
+            out[name] = values[name]
+        elif name == "det":
+            if J.shape[1] != J.shape[2]:
+                raise InputError(f"det needs a square Jacobian; these rows give {J.shape[1]}×{J.shape[2]}")
+            out[name] = np.linalg.det(J)
+        else:  # manipulability_translation / _rotation
+            want = ("vx", "vy", "vz") if name.endswith("translation") else ("wx", "wy", "wz")
+            sel = [i for i, lab in enumerate(labels) if lab in want]
+            out[name] = (
+                np.prod(np.linalg.svd(J[:, sel], compute_uv=False), axis=1)
+                if sel
+                else np.full(len(idx), np.nan)
+            )
+    take = min(len(idx), max(1, -(-_SAMPLE_CAP // spec.n_chunks)))
+    pick = np.sort(np.random.default_rng([spec.seed, c, 1]).choice(len(idx), take, replace=False))
+    for name in spec.measures:
+        out[f"sample:{name}"] = out[name][pick]
+    near = np.argsort(smin, kind="stable")[:_SMALLEST]
+    out["smallest:index"], out["smallest:sigma_min"], out["smallest:q"] = idx[near], smin[near], Q[near]
+    return out
+
+
+# ------------------------------------------------------------------------------------ parts on disk
+def _parts_dir(out: Path) -> Path:
+    return out.with_name(out.name + ".parts")
+
+
+def _part(parts: Path, c: int) -> Path:
+    return parts / f"chunk-{c:08d}.npz"
+
+
+def _write_part(parts: Path, c: int, data: dict[str, np.ndarray]) -> None:
+    fd, tmp = tempfile.mkstemp(dir=parts, suffix=".tmp")
+    os.close(fd)
+    with open(tmp, "wb") as fh:
+        np.savez(fh, **data)
+    os.replace(tmp, _part(parts, c))  # atomic: a part is either whole or absent
+
+
+def _prepare(spec: SweepSpec, out: Path, resume: bool) -> tuple[Path, list[int]]:
+    parts = _parts_dir(out)
+    manifest = parts / "manifest.json"
+    if parts.exists():
+        if not resume:
+            raise InputError(f"a partial sweep exists at {parts}; pass --resume to continue it, or delete it")
+        if not manifest.exists() or json.loads(manifest.read_text()).get("key") != spec.key():
+            raise InputError(f"{parts} holds a different sweep; delete it or change --out")
+    else:
+        parts.mkdir(parents=True)
+        manifest.write_text(
+            json.dumps(
+                {
+                    "key": spec.key(),
+                    "model": spec.model,
+                    "total": spec.total,
+                    "chunk": spec.chunk,
+                    "n_chunks": spec.n_chunks,
+                }
+            )
+        )
+    todo = [c for c in range(spec.n_chunks) if not _part(parts, c).exists()]
+    return parts, todo
+
+
+# ------------------------------------------------------------------------------------ running
+def _run_local(spec, parts, todo, progress, stop_after):
+    for k, c in enumerate(todo):
+        if stop_after is not None and k >= stop_after:
+            raise KeyboardInterrupt(f"stopped after {k} chunks")
+        _write_part(parts, c, compute_chunk(spec, c))
+        progress(spec.n_chunks - len(todo) + k + 1, spec.n_chunks)
+
+
+def _run_dask(spec, parts, todo, progress, scheduler, cluster):
+    try:
+        from distributed import Client, LocalCluster, as_completed
+    except ImportError:
+        raise InputError("distributed sweeps need Dask: pip install 'jacserve[dask]'") from None
+    local = None
+    if scheduler:
+        client = Client(scheduler, timeout="20s")
+    else:
+        _, _, workers = cluster.partition(":")
+        n_workers = int(workers) if workers else (os.cpu_count() or 2)
+        # One thread per worker process; keep the kernels in each worker to one thread too.
+        env = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+        local = LocalCluster(
+            n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=None, env=env
+        )
+        client = Client(local)
+    try:
+        remote_spec = client.scatter(spec, broadcast=True)
+        window = 2 * max(1, len(client.scheduler_info().get("workers", {})) or 2)
+        pending = list(reversed(todo))
+        running = as_completed()
+        done = spec.n_chunks - len(todo)
+        for _ in range(min(window, len(pending))):
+            c = pending.pop()
+            running.add(
+                client.submit(compute_chunk, remote_spec, c, key=f"jacserve-chunk-{spec.key()[:12]}-{c}")
+            )
+        for fut in running:
+            result = fut.result()
+            c = int(fut.key.rsplit("-", 1)[1])
+            _write_part(parts, c, result)  # stream each chunk to disk as it arrives
+            fut.release()
+            done += 1
+            progress(done, spec.n_chunks)
+            if pending:
+                c = pending.pop()
+                running.add(
+                    client.submit(compute_chunk, remote_spec, c, key=f"jacserve-chunk-{spec.key()[:12]}-{c}")
+                )
+    finally:
+        client.close()
+        if local is not None:
+            local.close()
+
+
+def _assemble(spec: SweepSpec, parts: Path, out: Path) -> None:
+    """Stream the parts into the output file, one chunk in memory at a time."""
+    if out.suffix == ".parquet":
+        try:
+            import pyarrow as pa
+            import pyarrow.parquet as pq
+        except ImportError:
+            raise InputError(
+                "parquet output needs pyarrow: pip install 'jacserve[parquet]', or use .npz"
+            ) from None
+        writer = None
+        tmp = out.with_name(out.name + ".tmp")
+        meta = _meta(spec)
+        names = json.loads(meta)["grid_joints"]
+        try:
+            for c in range(spec.n_chunks):
+                with np.load(_part(parts, c)) as d:
+                    cols = {"index": d["index"]}
+                    if spec.grid is not None:
+                        _, Q = spec.configurations(c)
+                        for (joint, *_), name in zip(spec.grid, names):
+                            cols[name] = Q[:, joint]
+                    cols.update({m: d[m] for m in spec.measures})
+                    table = pa.table(cols)
+                if writer is None:
+                    table = table.replace_schema_metadata({"jacserve.sweep": meta})
+                    writer = pq.ParquetWriter(tmp, table.schema)
+                else:
+                    table = table.replace_schema_metadata({"jacserve.sweep": meta})
+                writer.write_table(table)
+        finally:
+            if writer is not None:
+                writer.close()
+        os.replace(tmp, out)
+        return
+    with tempfile.TemporaryDirectory(dir=parts) as work:
+        arrays = {}
+        for m in ("index", *spec.measures):
+            dtype = np.int64 if m in ("index", "rank") else np.float64
+            arrays[m] = np.lib.format.open_memmap(
+                Path(work, f"{m}.npy"), mode="w+", dtype=dtype, shape=(spec.total,)
+            )
+        for c in range(spec.n_chunks):
+            with np.load(_part(parts, c)) as d:
+                sl = slice(c * spec.chunk, c * spec.chunk + len(d["index"]))
+                for m in arrays:
+                    arrays[m][sl] = d[m]
+        for a in arrays.values():
+            a.flush()
+        del arrays
+        meta = Path(work, "spec.npy")
+        np.save(meta, np.array(_meta(spec)))
+        tmp = out.with_name(out.name + ".tmp")
+        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_STORED, allowZip64=True) as zf:
+            for f in sorted(Path(work).iterdir()):
+                zf.write(f, f.name)  # streamed from disk
+        os.replace(tmp, out)
+
+
+def _meta(spec: SweepSpec) -> str:
+    from .robot import load_urdf
+
+    names = load_urdf(spec.urdf, frame=spec.frame).joint_names
+    d = {k: v for k, v in asdict(spec).items() if k != "urdf"}
+    d["grid_joints"] = [names[g[0]] for g in spec.grid] if spec.grid else []
+    d["joints"] = list(names)
+    return json.dumps(d)
+
+
+def summarize(spec: SweepSpec, parts: Path, robot, top: int = 5) -> dict:
+    """The sweep's summary, read back from its parts one chunk at a time.
+
+    Exact min/max; quantiles, exact up to 200,000 configurations, else from a seeded sample; and
+    the ``top`` configurations closest to singular, refined and classified.
+    """
+    from .singularity import analyze, refine
+
+    lo = {m: np.inf for m in spec.measures}
+    hi = {m: -np.inf for m in spec.measures}
+    samples = {m: [] for m in spec.measures}
+    near_i, near_s, near_q = [], [], []
+    for c in range(spec.n_chunks):
+        with np.load(_part(parts, c)) as d:
+            for m in spec.measures:
+                v = d[m][np.isfinite(d[m])] if d[m].dtype.kind == "f" else d[m]
+                if v.size:
+                    lo[m], hi[m] = min(lo[m], float(v.min())), max(hi[m], float(v.max()))
+                samples[m].append(d[f"sample:{m}"])
+            near_i.append(d["smallest:index"])
+            near_s.append(d["smallest:sigma_min"])
+            near_q.append(d["smallest:q"])
+    stats = {}
+    for m in spec.measures:
+        s = np.concatenate(samples[m]).astype(float)
+        s = s[np.isfinite(s)]
+        stats[m] = {
+            "min": lo[m] if np.isfinite(lo[m]) else None,
+            "max": hi[m] if np.isfinite(hi[m]) else None,
+            "quantiles": {str(p): float(np.quantile(s, p)) for p in _QUANTILES} if s.size else {},
+        }
+    idx, sm, qs = np.concatenate(near_i), np.concatenate(near_s), np.concatenate(near_q)
+    order = np.lexsort((idx, sm))[:top]
+    free = [g[0] for g in spec.grid] if spec.grid else list(range(robot.n))
+    closest = []
+    for k in order:
+        q_ref, s_ref, _ = refine(robot, qs[k], spec.frame, spec.rows, None, free, 1e-12)
+        rep = analyze(robot, q_ref, spec.frame, spec.rows)
+        closest.append(
+            {
+                "index": int(idx[k]),
+                "q": qs[k],
+                "sigma_min": float(sm[k]),
+                "refined_q": q_ref,
+                "refined_sigma_min": s_ref,
+                "kind": rep.kind,
+                "lost_direction": rep.lost_directions[0].text if rep.lost_directions else "",
+            }
+        )
+    return {
+        "configurations": spec.total,
+        "chunks": spec.n_chunks,
+        "chunk": spec.chunk,
+        "measures": stats,
+        "quantiles_exact": spec.total <= _SAMPLE_CAP,
+        "closest_to_singular": closest,
+    }
+
+
+def run_sweep(
+    spec: SweepSpec,
+    out: str | Path,
+    robot,
+    resume: bool = False,
+    scheduler: str | None = None,
+    cluster: str | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    keep_parts: bool = False,
+    stop_after: int | None = None,
+) -> dict:
+    """Run (or resume) a sweep, write ``out`` and return the summary.
+
+    Args:
+        spec: the sweep.
+        out: the output file, ``.npz`` or ``.parquet``.
+        robot: the loaded model (for the summary's classification).
+        resume: continue a partial sweep found at ``out.parts``.
+        scheduler: a Dask scheduler address (``tcp://host:port``).
+        cluster: ``local`` or ``local:W`` for a Dask LocalCluster of W worker processes.
+        progress: called with ``(chunks done, chunks total)``.
+        keep_parts: keep ``out.parts`` after assembling the output.
+        stop_after: stop (as if interrupted) after this many chunks: for tests of resuming.
+    """
+    out = Path(out)
+    if out.suffix not in (".npz", ".parquet"):
+        raise InputError("--out must end in .npz or .parquet")
+    if spec.chunk < 1:
+        raise InputError("--chunk must be at least 1")
+    if scheduler and cluster:
+        raise InputError("give --scheduler or --cluster, not both")
+    if cluster is not None and not (cluster == "local" or cluster.startswith("local:")):
+        raise InputError("--cluster takes local or local:WORKERS")
+    progress = progress or (lambda _d, _t: None)
+    parts, todo = _prepare(spec, out, resume)
+    if scheduler or cluster:
+        if stop_after is not None:
+            todo = todo[:stop_after]
+        _run_dask(spec, parts, todo, progress, scheduler, cluster)
+        if stop_after is not None:
+            raise KeyboardInterrupt("stopped")
+    else:
+        _run_local(spec, parts, todo, progress, stop_after)
+    summary = summarize(spec, parts, robot)
+    _assemble(spec, parts, out)
+    if not keep_parts:
+        shutil.rmtree(parts)
+    summary["out"] = str(out)
+    return summary

@@ -1,0 +1,152 @@
+"""Joint-space sweeps: the seed arm's singular lines, Dask equality, bounded memory, resuming."""
+
+from __future__ import annotations
+
+import json
+import tracemalloc
+
+import numpy as np
+import pytest
+
+import jacserve
+from jacserve import InputError
+from jacserve.cli import main
+from jacserve.sweep import make_spec, parse_grid, run_sweep
+
+
+def seed_spec(robot, grid="joint1=-pi:pi:13,joint2=-pi:pi:25", chunk=40):
+    r = robot("planar-2r")
+    return r, make_spec(
+        r,
+        rows="vx,vy",
+        grid=parse_grid(r, grid),
+        chunk=chunk,
+        measures=("manipulability", "sigma_min", "rank", "det"),
+    )
+
+
+def test_seed_arm_grid_sweep_finds_exactly_theta2_zero_and_pi(robot, tmp_path):
+    r, spec = seed_spec(robot)
+    summary = run_sweep(spec, tmp_path / "s.npz", r)
+    out = np.load(tmp_path / "s.npz")
+    t2 = np.linspace(-np.pi, np.pi, 25)
+    T2 = np.tile(t2, 13)  # flat index = i1 * 25 + i2, as the sweep unravels it
+    deficient = out["rank"] < 2
+    assert set(np.round(T2.ravel()[deficient], 12)) == {round(-np.pi, 12), 0.0, round(np.pi, 12)}
+    assert deficient.sum() == 13 * 3
+    # Independent: det J = l1 l2 sin θ2 at every grid point.
+    assert np.allclose(out["det"], 0.5 * 0.3 * np.sin(T2.ravel()), atol=1e-15)
+    assert all(c["kind"] == "boundary" for c in summary["closest_to_singular"])
+    assert summary["measures"]["rank"]["min"] == 1 and summary["quantiles_exact"]
+
+
+def test_grid_without_the_singular_values_reports_the_nearest_grid_points(robot, tmp_path):
+    r, spec = seed_spec(robot, grid="joint1=0:1:3,joint2=-3:3:24")  # no grid point on θ2 = 0 or ±π
+    summary = run_sweep(spec, tmp_path / "s.npz", r)
+    t2_grid = np.linspace(-3, 3, 24)
+    nearest = sorted(np.abs(t2_grid))[:2]  # the two grid values closest to θ2 = 0
+    for c in summary["closest_to_singular"][:3]:
+        assert abs(c["q"][1]) in nearest or abs(abs(c["q"][1]) - 3) < 1e-12
+        assert c["kind"] == "boundary" and abs(np.sin(c["refined_q"][1])) < 1e-9
+
+
+def test_dask_local_cluster_equals_the_local_run_bit_for_bit(robot, tmp_path):
+    pytest.importorskip("distributed", reason="the dask extra is part of the test extra")
+    r = robot("ur5")
+    measures = ("manipulability", "sigma_min", "condition", "rank", "manipulability_translation")
+    spec = make_spec(r, samples=6000, seed=3, chunk=1000, measures=measures)
+    local = run_sweep(spec, tmp_path / "local.npz", r)
+    dist = run_sweep(spec, tmp_path / "dask.npz", r, cluster="local:2")
+    a, b = np.load(tmp_path / "local.npz"), np.load(tmp_path / "dask.npz")
+    assert set(a.files) == set(b.files)
+    for k in a.files:
+        assert np.array_equal(a[k], b[k]), k
+    assert local["measures"] == dist["measures"]
+
+
+def test_memory_stays_bounded_by_the_chunk(robot, tmp_path, monkeypatch):
+    r = robot("planar-3r")
+    spec = make_spec(r, samples=200_000, seed=1, chunk=2000, measures=("manipulability", "sigma_min"))
+    seen = []
+    original = jacserve.Robot.jacobians
+
+    def spy(self, Q, *args, **kwargs):
+        seen.append(len(Q))
+        return original(self, Q, *args, **kwargs)
+
+    monkeypatch.setattr(jacserve.Robot, "jacobians", spy)
+    tracemalloc.start()
+    run_sweep(spec, tmp_path / "big.npz", r)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    whole = 200_000 * 6 * 3 * 8  # the (N, 6, n) Jacobians at once: 28.8 MB
+    assert max(seen) <= 2000 and sum(seen) >= 200_000
+    assert peak < whole / 2, f"peak traced memory {peak / 1e6:.1f} MB"
+    assert np.load(tmp_path / "big.npz", mmap_mode="r")["sigma_min"].shape == (200_000,)
+
+
+def test_interrupted_sweep_resumes_to_the_same_result(robot, tmp_path):
+    r, spec = seed_spec(robot, chunk=20)
+    run_sweep(spec, tmp_path / "full.npz", r)
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(spec, tmp_path / "part.npz", r, stop_after=5)
+    parts = tmp_path / "part.npz.parts"
+    assert len(list(parts.glob("chunk-*.npz"))) == 5 and not (tmp_path / "part.npz").exists()
+    with pytest.raises(InputError, match="--resume"):
+        run_sweep(spec, tmp_path / "part.npz", r)
+    calls = []
+    run_sweep(spec, tmp_path / "part.npz", r, resume=True, progress=lambda d, t: calls.append(d))
+    assert len(calls) == spec.n_chunks - 5  # only the missing chunks were computed
+    a, b = np.load(tmp_path / "full.npz"), np.load(tmp_path / "part.npz")
+    for k in a.files:
+        assert np.array_equal(a[k], b[k]), k
+    other = make_spec(r, rows="vx,vy", grid=parse_grid(r, "joint1=0:1:2,joint2=0:1:2"), chunk=20)
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(other, tmp_path / "x.npz", r, stop_after=0)
+    with pytest.raises(InputError, match="different sweep"):
+        run_sweep(spec, tmp_path / "x.npz", r, resume=True)
+
+
+def test_parquet_output_and_cli(tmp_path, capsys):
+    pytest.importorskip("pyarrow", reason="parquet output needs pyarrow (in the test extra)")
+    import pyarrow.parquet as pq
+
+    out = tmp_path / "s.parquet"
+    code = main(
+        [
+            "sweep",
+            "planar-2r",
+            "--grid",
+            "joint1=0:1:4,joint2=-pi:pi:9",
+            "--chunk",
+            "7",
+            "--measure",
+            "sigma_min,rank",
+            "--out",
+            str(out),
+            "--json",
+        ]
+    )
+    assert code == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["configurations"] == 36 and summary["chunks"] == 6
+    table = pq.read_table(out)
+    assert table.column_names == ["index", "joint1", "joint2", "sigma_min", "rank"]
+    assert table.num_rows == 36 and sorted(table["index"].to_pylist()) == list(range(36))
+    meta = json.loads(table.schema.metadata[b"jacserve.sweep"])
+    assert meta["grid_joints"] == ["joint1", "joint2"]
+
+
+@pytest.mark.parametrize(
+    "argv,needle",
+    [
+        (["--grid", "nojoint=0:1:3"], "joints: joint1, joint2"),
+        (["--grid", "joint1=0:1"], "start:stop:count"),
+        (["--samples", "10", "--measure", "bogus"], "unknown measure"),
+        (["--samples", "10", "--grid", "joint1=0:1:2"], "or --samples N"),
+    ],
+)
+def test_sweep_errors_are_one_line(tmp_path, capsys, argv, needle):
+    assert main(["sweep", "planar-2r", *argv, "--out", str(tmp_path / "o.npz")]) == 1
+    err = capsys.readouterr().err
+    assert needle in err and err.count("\n") == 1
