@@ -155,3 +155,25 @@ def test_joint_order_is_pinocchios_depth_first_by_name():
     r = jacserve.load_urdf(text, frame="y")
     assert r.joint_names == ("alpha", "mid", "zeta")
     assert [r.model.names[i] for i in range(1, r.model.njoints)] == list(r.joint_names)
+
+
+def test_mimic_of_a_joint_pinocchio_reaches_later_is_refused_clearly():
+    # "a_mimic" sorts before "b_primary" among the root's children, so Pinocchio meets it first.
+    text = (
+        "<robot name='t'><link name='r'/><link name='x'/><link name='y'/><link name='z'/>"
+        + rev("b_primary", "r", "y")
+        + rev("a_mimic", "r", "x", extra="<mimic joint='b_primary'/>")
+        + rev("c_free", "x", "z")
+        + "</robot>"
+    )
+    with pytest.raises(UnsupportedModelError, match="comes later"):
+        jacserve.load_urdf(text, frame="z")
+    r = jacserve.load_urdf(text, frame="z", lock={"b_primary": 0.3})  # locking it is the way out
+    assert r.joint_names == ("c_free",)
+    assert_close(
+        r.pose([0.0], "x").R,
+        jacserve.load_urdf(text.replace("<mimic joint='b_primary'/>", ""), frame="z")
+        .pose([0.3, 0.3, 0.0], "x")
+        .R,
+        1e-12,
+    )

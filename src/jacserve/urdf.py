@@ -481,6 +481,14 @@ def canonicalize(
         notes.append("locked joints: " + ", ".join(f"{k}={float(v):g}" for k, v in lock.items()))
 
     ordered = [joints[jn] for jn in order]
+    position = {j.name: k for k, j in enumerate(ordered)}
+    for j in ordered:
+        if j.moving and j.mimic is not None and position[j.mimic.joint] > position[j.name]:
+            raise UnsupportedModelError(
+                f"joint {j.name!r} mimics {j.mimic.joint!r}, which comes later in Pinocchio's depth-first "
+                f"joint order; Pinocchio needs the mimicked joint first. Lock {j.mimic.joint!r} to analyse "
+                "this model (Python: jacserve.load(path, lock={...}))"
+            )
     ordered_links = [links[lname] for lname in link_order]
     xml = _write(name, ordered_links, ordered)
     return CanonicalURDF(name, root, tuple(ordered_links), tuple(ordered), xml, tuple(notes))
