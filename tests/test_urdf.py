@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 import jacserve
@@ -177,3 +178,14 @@ def test_mimic_of_a_joint_pinocchio_reaches_later_is_refused_clearly():
         .R,
         1e-12,
     )
+
+
+def test_placeholder_limits_are_read_as_unlimited():
+    text = chain(
+        rev("j1", "a", "b").replace("lower='-2' upper='2'", "lower='-1e16' upper='1e16'")
+        + rev("j2", "b", "c", xyz="1 0 0")
+    )
+    r = jacserve.load_urdf(text)
+    assert r.joints[0].lower is None and any("read as no limits" in n for n in r.urdf.notes)
+    Q = r.random_configurations(50, np.random.default_rng(0))
+    assert np.all(np.abs(Q[:, 0]) <= np.pi)  # sampled over one turn, not over ±1e16 rad

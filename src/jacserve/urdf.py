@@ -49,6 +49,8 @@ __all__ = [
 MOVING_TYPES = ("revolute", "continuous", "prismatic")
 _KNOWN_TYPES = (*MOVING_TYPES, "fixed")
 _UNSUPPORTED_TYPES = ("floating", "planar")
+#: Limits beyond these [rad, m] are placeholders for "unlimited" and are read as such.
+_HUGE_LIMIT = {"revolute": 100.0, "prismatic": 1000.0}
 
 
 @dataclass(frozen=True)
@@ -255,8 +257,12 @@ def _parse_joint(el: Element, notes: list[str]) -> JointSpec:
             upper = _float(limit.get("upper"), f"{where} <limit upper>", 0.0)
             if lower > upper:
                 raise URDFError(f"{where} has <limit lower={lower}> above upper={upper}")
+            huge = _HUGE_LIMIT[jtype]
             if lower == upper == 0.0:
                 notes.append(f"{where}: limits lower = upper = 0 read as no limits")
+                lower = upper = None
+            elif max(abs(lower), abs(upper)) > huge:  # e.g. ±1e16 as "unlimited" (iris rotors)
+                notes.append(f"{where}: limits [{lower:g}, {upper:g}] beyond ±{huge:g} read as no limits")
                 lower = upper = None
     elif jtype in ("revolute", "prismatic"):
         notes.append(f"{where}: no <limit>, treated as unlimited")
