@@ -650,6 +650,13 @@ def cmd_sweep(args) -> tuple[dict, str]:
     return summary, text
 
 
+def cmd_bench(args) -> tuple[dict, str]:
+    """Jacobian throughput of every path, in one process (see :mod:`jacserve.bench`)."""
+    from . import bench
+
+    return bench.run(args)
+
+
 def _check_table(report) -> str:
     rows = [
         [q.name, q.compared, f"{q.max_abs_error:.2e}", f"{q.tolerance:.0e}", "ok" if q.passed else "FAILED"]
@@ -815,6 +822,7 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], tuple[dict, str]]] = {
     "singularity": cmd_singularity,
     "analyze": cmd_analyze,
     "sweep": cmd_sweep,
+    "bench": cmd_bench,
 }
 
 
@@ -955,6 +963,13 @@ def get_argument_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="continue an interrupted sweep from OUT.parts")
     p.add_argument("--keep-parts", action="store_true", help="keep OUT.parts after writing OUT")
     p.add_argument("--json", action="store_true", help="machine-readable JSON on stdout")
+
+    from . import bench  # cheap: neither numba nor pinocchio at import
+
+    p = sub.add_parser(
+        "bench", help="Jacobian throughput of every path (Pinocchio, native, fast), one process"
+    )
+    bench.add_arguments(p)
 
     p = sub.add_parser("transform", help="6×6 twist/wrench transform from a pose T_a_b")
     p.add_argument("--pose", help="x,y,z,roll,pitch,yaw of frame b in frame a [m, rad] (URDF rpy)")

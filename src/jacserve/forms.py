@@ -11,6 +11,7 @@ Pinocchio's frame Jacobians are linear-first ``[v; w]``:
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -24,7 +25,15 @@ if TYPE_CHECKING:  # pragma: no cover
     from .robot import Robot
     from .state import KinematicState
 
-__all__ = ["jacobian", "jacobian_matrix", "jacobians", "natural_frame"]
+__all__ = [
+    "JacobianSpec",
+    "jacobian",
+    "jacobian_matrix",
+    "jacobian_spec",
+    "jacobians",
+    "natural_frame",
+    "pinocchio_matrix",
+]
 
 _PIN_REFERENCE = {
     Form.CONVENTIONAL: pin.LOCAL_WORLD_ALIGNED,
@@ -102,25 +111,99 @@ def jacobians(
     rows=None,
     out: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Batched Jacobians ``(N, m, n)`` through Pinocchio, one ``computeFrameJacobian`` per row of ``Q``."""
-    form = parse_form(form)
-    natural = natural_frame(form, frame, robot.base_frame, expressed_in)
-    idx = list(select_rows(rows, form)[0])
-    fid = robot.frame_id(frame)
-    kid = robot.frame_id(natural) if form is Form.CONVENTIONAL and natural != robot.base_frame else None
+    """Batched Jacobians ``(N, m, n)`` through Pinocchio, one ``computeFrameJacobian`` per row of ``Q``.
+
+    The reference loop beside the batched kernel of :mod:`jacserve.fast`
+    (``robot.jacobians(..., method="pinocchio")``).
+    """
+    spec = jacobian_spec(robot, frame, form, expressed_in, rows)
     N = Q.shape[0]
-    shape = (N, len(idx), robot.n)
+    shape = (N, len(spec.rows), robot.n)
     if out is None:
         out = np.empty(shape)
-    elif out.shape != shape or out.dtype != np.float64:
-        raise InputError(f"out must be a float64 array of shape {shape}, got {out.dtype} {out.shape}")
-    model, data = robot.model, robot._data()
-    reference = _PIN_REFERENCE[form]
+    elif (
+        not isinstance(out, np.ndarray)
+        or out.shape != shape
+        or out.dtype != np.float64
+        or not out.flags.writeable
+    ):
+        got = f"{out.dtype} {out.shape}" if isinstance(out, np.ndarray) else type(out).__name__
+        raise InputError(f"out must be a writeable float64 array of shape {shape}, got {got}")
+    data = robot._data()
     Q_pin = robot.to_pinocchio(Q)
     for i in range(N):
-        J = pin.computeFrameJacobian(model, data, Q_pin[i], fid, reference).reshape(6, -1)
-        R_k_0 = None
-        if kid is not None:
-            R_k_0 = pin.updateFramePlacement(model, data, kid).rotation.T
-        out[i] = _from_pinocchio(J, form, R_k_0)[idx]
+        out[i] = pinocchio_matrix(robot, data, Q_pin[i], spec)
     return out
+
+
+@dataclass(frozen=True)
+class JacobianSpec:
+    """A Jacobian request resolved once: Pinocchio ids, reference frame and row mapping.
+
+    Attributes:
+        frame: the end-effector frame {n}.
+        form: the form.
+        expressed_in: the frame whose axes the rows use (:func:`natural_frame`).
+        fid: Pinocchio frame id of {n}.
+        reference: the Pinocchio reference frame computing ``form`` (see the module docstring).
+        kid: Pinocchio frame id of {k} for the conventional form in a frame {k} other than {0}.
+        rows: indices of the selected rows in the form's 6 rows.
+        labels: their labels.
+        pin_rows: the selected rows as indices into Pinocchio's ``[v; w]`` (after the {k} rotation),
+            ``None`` when they are all six in Pinocchio's order.
+        reference_point: the point whose linear velocity the v rows give, in words.
+        bare: Pinocchio's 6×n matrix is the answer as it is (conventional in {0}, all rows, n > 1).
+    """
+
+    frame: str
+    form: Form
+    expressed_in: str
+    fid: int
+    reference: pin.ReferenceFrame
+    kid: int | None
+    rows: tuple[int, ...]
+    labels: tuple[str, ...]
+    pin_rows: np.ndarray | None
+    reference_point: str
+    bare: bool
+
+
+_SWAP = (3, 4, 5, 0, 1, 2)  # our angular-first row r is Pinocchio's linear-first row _SWAP[r]
+
+
+def jacobian_spec(robot: Robot, frame: str, form, expressed_in: str | None = None, rows=None) -> JacobianSpec:
+    """Resolve (and check) a Jacobian request; raise :class:`InputError`/``FrameError`` listing choices."""
+    form = parse_form(form)
+    natural = natural_frame(form, frame, robot.base_frame, expressed_in)
+    kid = robot.frame_id(natural) if form is Form.CONVENTIONAL and natural != robot.base_frame else None
+    idx, labels = select_rows(rows, form)
+    pin_rows = idx if form is Form.CONVENTIONAL else tuple(_SWAP[i] for i in idx)
+    return JacobianSpec(
+        frame=frame,
+        form=form,
+        expressed_in=natural,
+        fid=robot.frame_id(frame),
+        reference=_PIN_REFERENCE[form],
+        kid=kid,
+        rows=idx,
+        labels=labels,
+        pin_rows=None if pin_rows == tuple(range(6)) else np.asarray(pin_rows),
+        reference_point=reference_point(form, frame, robot.base_frame),
+        bare=kid is None and pin_rows == tuple(range(6)) and robot.n > 1,
+    )
+
+
+def pinocchio_matrix(robot: Robot, data: pin.Data, q_pin: np.ndarray, spec: JacobianSpec) -> np.ndarray:
+    """One ``computeFrameJacobian`` on ``data`` at Pinocchio's ``q_pin``, in ``spec``'s form and rows."""
+    model = robot.model
+    J = pin.computeFrameJacobian(model, data, q_pin, spec.fid, spec.reference)
+    if J.ndim == 1:
+        J = J.reshape(6, 1)  # Eigen's 6×1 comes back as a vector for one-joint models
+    if spec.kid is not None:
+        # computeFrameJacobian only updates the joints supporting {n}: place {k} from a full pass.
+        pin.forwardKinematics(model, data, q_pin)
+        R_k_0 = pin.updateFramePlacement(model, data, spec.kid).rotation.T
+        # Re-express both blocks in {k}'s axes; the reference point stays the origin of {n}.
+        J = (R_k_0 @ J.reshape(2, 3, -1)).reshape(6, -1)
+    # WORLD -> screw [w; v_o]; LOCAL -> body [w_b; v_b]: the two blocks swap in pin_rows.
+    return J if spec.pin_rows is None else J[spec.pin_rows]

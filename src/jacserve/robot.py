@@ -11,6 +11,7 @@ Mimic joints follow their primary (``q_m = multiplier * q_p + offset``) and have
 
 from __future__ import annotations
 
+import math
 import threading
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -24,6 +25,7 @@ from .conventions import Form
 from .errors import (
     ConfigurationError,
     FrameError,
+    InputError,
     UnsupportedModelError,
     URDFError,
     choices,
@@ -41,8 +43,10 @@ from .spatial import Pose
 from .state import KinematicState
 from .urdf import CanonicalURDF, ParseLimits, canonicalize
 
-__all__ = ["JointInfo", "Robot", "load", "load_urdf"]
+__all__ = ["FAST_MIN_BATCH", "JointInfo", "Robot", "load", "load_urdf"]
 
+_FLOAT64 = np.dtype(np.float64)
+_frame_jacobian = pin.computeFrameJacobian
 _PREFERRED_TIPS = ("tool0", "tcp", "tool", "flange", "ee_link", "end_effector", "eef", "tip")
 
 
@@ -133,13 +137,17 @@ class Robot:
             )
             for k, j in enumerate(moving)
         )
+        self._joint_names = tuple(j.name for j in self.joints)
         self._check_joint_order()
         self._frames = self._index_frames()
         self.default_frame = default_frame if default_frame is not None else self._guess_tip()
         if self.default_frame is not None and self.default_frame not in self._frames:
             raise FrameError(f"default frame {self.default_frame!r} is not a frame of {self.name!r}")
         self._local = threading.local()
+        self._q_shape = (self.n,)
         self._native = None
+        self._fast_plans: dict = {}  # frame -> jacserve.fast.ChainPlan, built on first use
+        self._specs: dict = {}  # (frame, form, expressed_in, rows) -> _JacobianSpec
 
     # ------------------------------------------------------------------ structure
     def _check_joint_order(self) -> None:
@@ -163,6 +171,8 @@ class Robot:
         self._single_q = self._idx_q[one]
         self._circle_cols = np.flatnonzero(~one)  # continuous joints: (cos, sin) in Pinocchio's q
         self._circle_q = self._idx_q[~one]
+        # Public q is Pinocchio's q as it is when every joint has one q entry, in column order.
+        self._q_is_pin = bool(m.nq == len(idx_q) and np.array_equal(self._idx_q, np.arange(len(idx_q))))
 
     def _index_frames(self) -> dict[str, int]:
         """Frame name -> Pinocchio frame id; a link's frame wins over a same-named joint frame."""
@@ -220,7 +230,7 @@ class Robot:
     @property
     def joint_names(self) -> tuple[str, ...]:
         """Column labels, in order."""
-        return tuple(j.name for j in self.joints)
+        return self._joint_names
 
     @property
     def frames(self) -> tuple[str, ...]:
@@ -363,7 +373,46 @@ class Robot:
                 (Craig's ``^kJ``; default the base). The screw form is always in {0}, the body in {n}.
             rows: task-row selection, e.g. ``"vx,vy"`` (default all six).
         """
-        return forms.jacobian(self.state(q), self.resolve_frame(frame), form, expressed_in, rows)
+        q = self._quick_configuration(q).copy()  # the result keeps its own q
+        spec = self._jacobian_spec(frame, form, expressed_in, rows)
+        return JacobianResult(
+            matrix=forms.pinocchio_matrix(self, self._data(), self._q_pin(q), spec),
+            rows=spec.labels,
+            joints=self.joint_names,
+            form=spec.form.value,
+            frame=spec.frame,
+            expressed_in=spec.expressed_in,
+            reference_point=spec.reference_point,
+            q=q,
+            model=self.name,
+        )
+
+    def jacobian_matrix(
+        self,
+        q,
+        frame: str | None = None,
+        form: str | Form = Form.CONVENTIONAL,
+        expressed_in: str | None = None,
+        rows=None,
+    ) -> np.ndarray:
+        """The bare ``(m, n)`` matrix of :meth:`jacobian` (same arguments), for tight loops.
+
+        One Pinocchio ``computeFrameJacobian`` on this thread's ``pin.Data``; the request (frame id,
+        reference frame, rows) is resolved once and cached. ``q`` is checked for its length and for
+        being finite, like everywhere else (a float64 array of n finite values passes in one test).
+        """
+        try:
+            spec = self._specs[(frame, form, expressed_in, rows)]
+        except (KeyError, TypeError):  # not resolved yet, or row labels in a list
+            spec = self._jacobian_spec(frame, form, expressed_in, rows)
+        if type(q) is not np.ndarray or q.dtype is not _FLOAT64 or q.shape != self._q_shape:
+            q = self.configuration(q)
+        elif not math.isfinite(q.dot(q)):  # NaN or inf anywhere (or overflowing squares: checked fully)
+            q = self.configuration(q)
+        data = getattr(self._local, "data", None) or self._data()
+        if self._q_is_pin and spec.bare:  # conventional in {0}, all rows: Pinocchio's matrix as it is
+            return _frame_jacobian(self.model, data, q, spec.fid, spec.reference)
+        return forms.pinocchio_matrix(self, data, self._q_pin(q), spec)
 
     def jacobians(
         self,
@@ -373,10 +422,88 @@ class Robot:
         expressed_in: str | None = None,
         rows=None,
         out: np.ndarray | None = None,
+        method: str = "auto",
     ) -> np.ndarray:
-        """Batched Jacobians: ``Q`` ``(N, n)`` -> ``(N, m, n)`` with the labels of :meth:`jacobian`."""
-        Q = self.configurations(Q)
-        return forms.jacobians(self, Q, self.resolve_frame(frame), form, expressed_in, rows, out)
+        """Batched Jacobians: ``Q`` ``(N, n)`` -> ``(N, m, n)`` with the labels of :meth:`jacobian`.
+
+        Args:
+            Q: configurations ``(N, n)`` [rad or m] (one configuration ``(n,)`` is a batch of one).
+            frame: end-effector frame {n} (default: :attr:`default_frame`).
+            form: ``conventional``, ``screw`` or ``body`` (as for :meth:`jacobian`).
+            expressed_in: conventional form only: the frame {k} whose axes the rows use.
+            rows: task-row selection, e.g. ``"vx,vy"`` (default all six).
+            out: optional float64 ``(N, m, n)`` buffer, overwritten and returned (reuse it across calls).
+            method: ``fast`` (the compiled batched kernel of :mod:`jacserve.fast`; the NumPy native
+                path where numba is unavailable), ``native`` (the NumPy native path,
+                :func:`jacserve.native.jacobian`), ``pinocchio`` (one ``computeFrameJacobian`` per
+                configuration) or ``auto``: ``fast`` from :data:`FAST_MIN_BATCH` configurations
+                on, ``pinocchio`` below (where the kernel's fixed cost per call outweighs it).
+        """
+        Q = self._quick_configurations(Q)
+        frame = self.resolve_frame(frame)
+        method = _batch_method(method, Q.shape[0])
+        if method == "pinocchio":
+            return forms.jacobians(self, Q, frame, form, expressed_in, rows, out)
+        from . import fast
+
+        return fast.jacobians(self, Q, frame, form, expressed_in, rows, out, native=method == "native")
+
+    def poses(self, Q, frame: str | None = None, method: str = "auto") -> tuple[np.ndarray, np.ndarray]:
+        """Batched ``T_0_frame``: ``R_0_n`` ``(N, 3, 3)`` and ``p_0_n`` ``(N, 3)`` [m] for ``Q`` ``(N, n)``.
+
+        ``method`` as for :meth:`jacobians` (``pinocchio``: one ``forwardKinematics`` per configuration).
+        """
+        Q = self._quick_configurations(Q)
+        frame = self.resolve_frame(frame)
+        method = _batch_method(method, Q.shape[0])
+        if method != "pinocchio":
+            from . import fast
+
+            return fast.poses(self, Q, frame, native=method == "native")
+        model, data, fid = self.model, self._data(), self.frame_id(frame)
+        R, p = np.empty((Q.shape[0], 3, 3)), np.empty((Q.shape[0], 3))
+        for i, q_pin in enumerate(self.to_pinocchio(Q)):
+            pin.forwardKinematics(model, data, q_pin)
+            oMf = pin.updateFramePlacement(model, data, fid)  # T_0_frame
+            R[i], p[i] = oMf.rotation, oMf.translation
+        return R, p
+
+    def _jacobian_spec(self, frame, form, expressed_in, rows) -> forms.JacobianSpec:
+        """The resolved request, cached per (frame, form, expressed_in, rows)."""
+        try:
+            key = (frame, form, expressed_in, rows if rows is None or isinstance(rows, str) else tuple(rows))
+            spec = self._specs.get(key)
+        except TypeError:  # unhashable row labels: resolve without the cache
+            key, spec = None, None
+        if spec is None:
+            spec = forms.jacobian_spec(self, self.resolve_frame(frame), form, expressed_in, rows)
+            if key is not None:
+                if len(self._specs) >= 256:
+                    self._specs.clear()
+                self._specs[key] = spec
+        return spec
+
+    def _quick_configuration(self, q) -> np.ndarray:
+        """:meth:`configuration`, with the common case (n finite floats) checked in one dot product."""
+        if (
+            type(q) is np.ndarray
+            and q.dtype is _FLOAT64
+            and q.shape == self._q_shape
+            and math.isfinite(q.dot(q))
+        ):
+            return q
+        return self.configuration(q)
+
+    def _quick_configurations(self, Q) -> np.ndarray:
+        """:meth:`configurations`, not copying ``Q`` when it is a finite float64 ``(N, n)`` array."""
+        if type(Q) is np.ndarray and Q.dtype is _FLOAT64 and Q.ndim == 2 and Q.shape[1] == self.n:
+            if np.isfinite(Q).all():
+                return Q  # read only, never written
+        return self.configurations(Q)
+
+    def _q_pin(self, q: np.ndarray) -> np.ndarray:
+        """Pinocchio's q for a checked public q (itself when no joint needs converting)."""
+        return q if self._q_is_pin else self.to_pinocchio(q)
 
     def velocity(
         self, q, qdot, frame: str | None = None, form: str | Form = Form.CONVENTIONAL
@@ -514,6 +641,20 @@ class Robot:
 
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, n={self.n}, default_frame={self.default_frame!r})"
+
+
+#: ``method="auto"`` runs the batched kernel from this many configurations on (by measurement: below
+#: it, the kernel's fixed cost per call, a few microseconds, exceeds the Pinocchio loop's).
+FAST_MIN_BATCH = 16
+_METHODS = ("auto", "fast", "native", "pinocchio")
+
+
+def _batch_method(method: str, N: int) -> str:
+    if method not in _METHODS:
+        raise InputError(f"unknown method {method!r}; valid methods: {', '.join(_METHODS)}")
+    if method == "auto":
+        return "fast" if N >= FAST_MIN_BATCH else "pinocchio"
+    return method
 
 
 def _as_float_array(value, what: str) -> np.ndarray:

@@ -1,0 +1,372 @@
+r"""numba kernels of :mod:`jacserve.fast` (imported by it on first use; importing this imports numba).
+
+Layout: one task of the parallel loop owns a run of chunks of :data:`B` configurations and a flat
+scratch buffer per quantity, each component a row of ``B`` values (``W[k*B + b]``: component k of
+configuration b of the chunk), so that every inner loop runs over ``b`` with unit stride and
+compile-time constant offsets between rows; the compiler can then prove the rows do not overlap
+and vectorize (indices that would need wraparound code are kept unsigned or taken through slices,
+which would otherwise stop it). A short last chunk is padded with ``q = 0`` and only its real
+configurations are copied out.
+
+Scratch rows (per task):
+    ``W``   pose of the current frame: ``R_0_i`` row-major 0:9, ``p_0_i`` [m] 9:12 (``Wk`` for {k});
+    ``ZO``  per moving joint j, rows ``6j .. 6j+5``: ``z_j`` (3) and ``o_j`` [m] (3), in {0};
+    ``SCD`` ``sin q``, ``1 - cos q`` (revolute) and ``d = q`` [m] (prismatic) of the current joint;
+    ``Qt``  the chunk's configurations, transposed.
+
+The Jacobians are written configuration-major (``out``'s own layout), straight into ``out`` when
+the chunk is whole and all six rows are wanted, else into a ``6n × B`` block that is then copied.
+
+Every kernel is ``fastmath=False``: no reassociation, no contraction, IEEE results.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+from numba import njit, prange
+
+__all__ = [
+    "PARALLEL_MIN",
+    "B",
+    "jacobian_kernel",
+    "launch",
+    "max_threads",
+    "num_threads",
+    "numba_version",
+    "pose_kernel",
+    "set_threads",
+    "sincos",
+]
+
+#: Configurations per chunk (a compile-time constant of every kernel; the scratch for one chunk is a
+#: few tens of KiB, resident in the L1/L2 cache).
+B = 64
+#: Above this |q| [rad] a chunk takes libm's sin/cos instead of the inlined polynomial.
+_LIMIT = 1.0e6
+U = np.uint64
+UB, U2B, U3B, U4B, U5B, U6B, U7B, U8B = (U(k * B) for k in range(1, 9))
+U9B, U10B, U11B = U(9 * B), U(10 * B), U(11 * B)
+# fdlibm: 2/pi, pi/2 in three 33-bit pieces (k * piece is exact for |k| < 2**20), and the minimax
+# coefficients of __kernel_sin / __kernel_cos on [-pi/4, pi/4].
+_TWO_OVER_PI = 6.36619772367581382433e-01
+_PIO2_1 = 1.57079632673412561417e00
+_PIO2_2 = 6.07710050630396597660e-11
+_PIO2_3 = 2.02226624871116645580e-21
+_S1, _S2, _S3 = -1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04
+_S4, _S5, _S6 = 2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10
+_C1, _C2, _C3 = 4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05
+_C4, _C5, _C6 = -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11
+
+
+def numba_version() -> str:
+    """The numba version string."""
+    return numba.__version__
+
+
+def num_threads() -> int:
+    """Threads a parallel kernel launched from this thread runs on."""
+    return int(numba.get_num_threads())
+
+
+def max_threads() -> int:
+    """Threads numba started (``NUMBA_NUM_THREADS``): the most a kernel can run on."""
+    return int(numba.config.NUMBA_NUM_THREADS)
+
+
+def set_threads(count: int) -> None:
+    """Let kernels launched from this thread run on ``count`` threads."""
+    numba.set_num_threads(count)
+
+
+#: Below this many configurations a kernel runs on the calling thread alone: waking the other
+#: threads costs more than it saves (and, on a busy machine, can cost a scheduler time slice).
+PARALLEL_MIN = 2048
+
+
+def launch(kernel, args: tuple, N: int) -> None:
+    """Run ``kernel(*args, ntasks)`` over ``N`` configurations: up to 4 tasks per thread, whole chunks."""
+    threads = num_threads() if N >= PARALLEL_MIN else 1
+    ntasks = max(1, min(-(-N // B), 4 * threads))
+    if threads == num_threads():
+        kernel(*args, ntasks)
+        return
+    previous = num_threads()
+    numba.set_num_threads(threads)  # this thread's next parallel launches only
+    try:
+        kernel(*args, ntasks)
+    finally:
+        numba.set_num_threads(previous)
+
+
+@njit(cache=True, fastmath=False, inline="always")
+def sincos(x):
+    """``(sin x, cos x)`` within 1 ulp of libm for ``|x| <= 1e6`` rad (branch-free, vectorizable)."""
+    k = np.floor(x * _TWO_OVER_PI + 0.5)
+    r = ((x - k * _PIO2_1) - k * _PIO2_2) - k * _PIO2_3  # x - k pi/2, |r| <= pi/4
+    z = r * r
+    s = r + (z * r) * (_S1 + z * (_S2 + z * (_S3 + z * (_S4 + z * (_S5 + z * _S6)))))
+    cr = z * (_C1 + z * (_C2 + z * (_C3 + z * (_C4 + z * (_C5 + z * _C6)))))
+    hz = 0.5 * z
+    w = 1.0 - hz
+    c = w + (((1.0 - w) - hz) + z * cr)
+    quadrant = np.int64(k) & 3
+    odd = (quadrant & 1) == 1
+    sa = c if odd else s
+    ca = s if odd else c
+    sin_x = -sa if quadrant >= 2 else sa
+    cos_x = -ca if (quadrant == 1 or quadrant == 2) else ca
+    return sin_x, cos_x
+
+
+@njit(cache=True, fastmath=False)
+def _fk(Qt, geom, ints, tip, W, ZO, SCD):
+    """``T_0_frame`` of the chunk into ``W``; every moving joint's ``z``, ``o`` into ``ZO``."""
+    for b in range(B):
+        W[0 * B + b] = 1.0
+        W[1 * B + b] = 0.0
+        W[2 * B + b] = 0.0
+        W[3 * B + b] = 0.0
+        W[4 * B + b] = 1.0
+        W[5 * B + b] = 0.0
+        W[6 * B + b] = 0.0
+        W[7 * B + b] = 0.0
+        W[8 * B + b] = 1.0
+        W[9 * B + b] = 0.0
+        W[10 * B + b] = 0.0
+        W[11 * B + b] = 0.0
+    for j in range(geom.shape[0]):
+        g = geom[j]
+        mul, off = g[33], g[34]
+        # Slices keep every index below non-negative and affine in b (no wraparound: SIMD).
+        qj = Qt[ints[j, 1] * B : (ints[j, 1] + 1) * B]
+        zo = ZO[6 * j * B : 6 * (j + 1) * B]
+        # The joint's own position q_j = multiplier * q[source] + offset (1, 0 unless a mimic joint).
+        if ints[j, 0] == 1:  # prismatic: no rotation, slide d = q_j along the axis
+            for b in range(B):
+                SCD[b] = 0.0
+                SCD[B + b] = 0.0
+                SCD[2 * B + b] = mul * qj[b] + off
+        else:
+            big = 0.0
+            for b in range(B):
+                big = max(big, abs(mul * qj[b] + off))
+            if big <= _LIMIT:
+                for b in range(B):
+                    s, c = sincos(mul * qj[b] + off)
+                    SCD[b] = s
+                    SCD[B + b] = 1.0 - c
+                    SCD[2 * B + b] = 0.0
+            else:
+                for b in range(B):
+                    x = mul * qj[b] + off
+                    SCD[b] = np.sin(x)
+                    SCD[B + b] = 1.0 - np.cos(x)
+                    SCD[2 * B + b] = 0.0
+        g0, g1, g2, g3, g4, g5, g6, g7, g8 = g[0], g[1], g[2], g[3], g[4], g[5], g[6], g[7], g[8]
+        h0, h1, h2, h3, h4, h5, h6, h7, h8 = g[9], g[10], g[11], g[12], g[13], g[14], g[15], g[16], g[17]
+        k0, k1, k2, k3, k4, k5, k6, k7, k8 = g[18], g[19], g[20], g[21], g[22], g[23], g[24], g[25], g[26]
+        px, py, pz, ax, ay, az = g[27], g[28], g[29], g[30], g[31], g[32]
+        for b in range(B):
+            s, c1, d = SCD[b], SCD[B + b], SCD[2 * B + b]
+            r00, r01, r02 = W[0 * B + b], W[1 * B + b], W[2 * B + b]
+            r10, r11, r12 = W[3 * B + b], W[4 * B + b], W[5 * B + b]
+            r20, r21, r22 = W[6 * B + b], W[7 * B + b], W[8 * B + b]
+            # z_j = R_0_p (R_origin a): the axis in {0} (unchanged by the joint's own motion).
+            zx = r00 * ax + r01 * ay + r02 * az
+            zy = r10 * ax + r11 * ay + r12 * az
+            zz = r20 * ax + r21 * ay + r22 * az
+            # o_j = p_0_p + R_0_p p_origin (+ d z_j): the joint frame's origin in {0}.
+            ox = W[9 * B + b] + (r00 * px + r01 * py + r02 * pz) + d * zx
+            oy = W[10 * B + b] + (r10 * px + r11 * py + r12 * pz) + d * zy
+            oz = W[11 * B + b] + (r20 * px + r21 * py + r22 * pz) + d * zz
+            # R_p_j = R_origin exp([a] q) = R_origin + s R_origin[a]x + (1 - c) R_origin[a]x².
+            l00, l01, l02 = g0 + s * h0 + c1 * k0, g1 + s * h1 + c1 * k1, g2 + s * h2 + c1 * k2
+            l10, l11, l12 = g3 + s * h3 + c1 * k3, g4 + s * h4 + c1 * k4, g5 + s * h5 + c1 * k5
+            l20, l21, l22 = g6 + s * h6 + c1 * k6, g7 + s * h7 + c1 * k7, g8 + s * h8 + c1 * k8
+            # R_0_j = R_0_p R_p_j
+            W[0 * B + b] = r00 * l00 + r01 * l10 + r02 * l20
+            W[1 * B + b] = r00 * l01 + r01 * l11 + r02 * l21
+            W[2 * B + b] = r00 * l02 + r01 * l12 + r02 * l22
+            W[3 * B + b] = r10 * l00 + r11 * l10 + r12 * l20
+            W[4 * B + b] = r10 * l01 + r11 * l11 + r12 * l21
+            W[5 * B + b] = r10 * l02 + r11 * l12 + r12 * l22
+            W[6 * B + b] = r20 * l00 + r21 * l10 + r22 * l20
+            W[7 * B + b] = r20 * l01 + r21 * l11 + r22 * l21
+            W[8 * B + b] = r20 * l02 + r21 * l12 + r22 * l22
+            W[9 * B + b] = ox
+            W[10 * B + b] = oy
+            W[11 * B + b] = oz
+            zo[b] = zx
+            zo[B + b] = zy
+            zo[2 * B + b] = zz
+            zo[3 * B + b] = ox
+            zo[4 * B + b] = oy
+            zo[5 * B + b] = oz
+    t00, t01, t02, t10, t11, t12 = tip[0], tip[1], tip[2], tip[3], tip[4], tip[5]
+    t20, t21, t22, tx, ty, tz = tip[6], tip[7], tip[8], tip[9], tip[10], tip[11]
+    for b in range(B):
+        # T_0_n = T_0_m T_m_n: the fixed joints after the last moving joint.
+        r00, r01, r02 = W[0 * B + b], W[1 * B + b], W[2 * B + b]
+        r10, r11, r12 = W[3 * B + b], W[4 * B + b], W[5 * B + b]
+        r20, r21, r22 = W[6 * B + b], W[7 * B + b], W[8 * B + b]
+        W[9 * B + b] = W[9 * B + b] + (r00 * tx + r01 * ty + r02 * tz)
+        W[10 * B + b] = W[10 * B + b] + (r10 * tx + r11 * ty + r12 * tz)
+        W[11 * B + b] = W[11 * B + b] + (r20 * tx + r21 * ty + r22 * tz)
+        W[0 * B + b] = r00 * t00 + r01 * t10 + r02 * t20
+        W[1 * B + b] = r00 * t01 + r01 * t11 + r02 * t21
+        W[2 * B + b] = r00 * t02 + r01 * t12 + r02 * t22
+        W[3 * B + b] = r10 * t00 + r11 * t10 + r12 * t20
+        W[4 * B + b] = r10 * t01 + r11 * t11 + r12 * t21
+        W[5 * B + b] = r10 * t02 + r11 * t12 + r12 * t22
+        W[6 * B + b] = r20 * t00 + r21 * t10 + r22 * t20
+        W[7 * B + b] = r20 * t01 + r21 * t11 + r22 * t21
+        W[8 * B + b] = r20 * t02 + r21 * t12 + r22 * t22
+
+
+@njit(cache=True, fastmath=False)
+def _load_chunk(Q, i0, nb, Qt):
+    """Configurations ``i0 .. i0+nb-1`` transposed into ``Qt``; padding rows get ``q = 0``."""
+    nq = Q.shape[1]
+    for b in range(nb):
+        for k in range(nq):
+            Qt[k * B + b] = Q[i0 + b, k]
+    for b in range(nb, B):
+        for k in range(nq):
+            Qt[k * B + b] = 0.0
+
+
+@njit(cache=True, fastmath=False)
+def _columns(geom, ints, W, S, ZO, T, n, variant):
+    """The chunk's Jacobians into ``T``: configuration b's 6×n matrix (all six rows) at ``T[6n b:]``.
+
+    ``variant`` 0: conventional in {0}, 1: screw, 2: body (``S`` holds ``R_0_n``), 3: conventional in
+    {k} (``S`` holds ``R_0_k``). Columns from CONVENTIONS.md; a mimic joint adds ``multiplier ×`` its
+    column to its primary's. Unsigned indices: no wraparound code, so the loops vectorize.
+    """
+    sn = U(6 * n)
+    nU = U(n)
+    for j in range(geom.shape[0]):
+        mul = geom[j, 33]
+        # Revolute or prismatic without a branch in the loop: rev, prism are exactly 1 or 0.
+        prism = 1.0 if ints[j, 0] == 1 else 0.0
+        rev = 1.0 - prism
+        first = ints[j, 2] == 1
+        tc = T[ints[j, 1] :]  # the joint's column
+        zo = ZO[6 * j * B : 6 * (j + 1) * B]
+        for b in range(U(B)):
+            zx, zy, zz = zo[b], zo[UB + b], zo[U2B + b]
+            ox, oy, oz = zo[U3B + b], zo[U4B + b], zo[U5B + b]
+            if variant == 1:
+                # Screw [w; v_o]: revolute [z; o x z], prismatic [0; z].
+                a0, a1, a2 = rev * zx, rev * zy, rev * zz
+                b0 = rev * (oy * zz - oz * zy) + prism * zx
+                b1 = rev * (oz * zx - ox * zz) + prism * zy
+                b2 = rev * (ox * zy - oy * zx) + prism * zz
+            else:
+                # Conventional [v; w] in {0}: revolute [z x (p_0_n - o); z], prismatic [z; 0].
+                dx, dy, dz = W[U9B + b] - ox, W[U10B + b] - oy, W[U11B + b] - oz
+                vx = rev * (zy * dz - zz * dy) + prism * zx
+                vy = rev * (zz * dx - zx * dz) + prism * zy
+                vz = rev * (zx * dy - zy * dx) + prism * zz
+                wx, wy, wz = rev * zx, rev * zy, rev * zz
+                if variant == 0:
+                    a0, a1, a2, b0, b1, b2 = vx, vy, vz, wx, wy, wz
+                else:
+                    # Both blocks into the axes of {n} (body) or {k}: R_n_0 = R_0_n^T, R_k_0 = R_0_k^T.
+                    r00, r01, r02 = S[b], S[UB + b], S[U2B + b]
+                    r10, r11, r12 = S[U3B + b], S[U4B + b], S[U5B + b]
+                    r20, r21, r22 = S[U6B + b], S[U7B + b], S[U8B + b]
+                    tv0 = r00 * vx + r10 * vy + r20 * vz
+                    tv1 = r01 * vx + r11 * vy + r21 * vz
+                    tv2 = r02 * vx + r12 * vy + r22 * vz
+                    tw0 = r00 * wx + r10 * wy + r20 * wz
+                    tw1 = r01 * wx + r11 * wy + r21 * wz
+                    tw2 = r02 * wx + r12 * wy + r22 * wz
+                    if variant == 2:  # body: angular first, [w_b; v_b]
+                        a0, a1, a2, b0, b1, b2 = tw0, tw1, tw2, tv0, tv1, tv2
+                    else:  # conventional in {k}: [v; w]
+                        a0, a1, a2, b0, b1, b2 = tv0, tv1, tv2, tw0, tw1, tw2
+            d = b * sn
+            if first:
+                tc[d] = mul * a0
+                tc[d + nU] = mul * a1
+                tc[d + U(2) * nU] = mul * a2
+                tc[d + U(3) * nU] = mul * b0
+                tc[d + U(4) * nU] = mul * b1
+                tc[d + U(5) * nU] = mul * b2
+            else:
+                tc[d] += mul * a0
+                tc[d + nU] += mul * a1
+                tc[d + U(2) * nU] += mul * a2
+                tc[d + U(3) * nU] += mul * b0
+                tc[d + U(4) * nU] += mul * b1
+                tc[d + U(5) * nU] += mul * b2
+
+
+@njit(parallel=True, cache=True, fastmath=False, nogil=True)
+def jacobian_kernel(Q, geom, ints, tip, kgeom, kints, ktip, variant, sparse, rowsel, out, ntasks):
+    """``out[i] = J(Q[i])[rowsel]`` for every configuration (``variant``: see :func:`_columns`).
+
+    ``geom, ints, tip`` describe the chain to {n}; ``kgeom, kints, ktip`` the chain to {k} (variant 3).
+    ``sparse``: some columns have no joint on the chain (they are zero). Each chunk goes straight into
+    ``out`` when it is whole and all six rows are wanted; otherwise through a scratch block.
+    """
+    N = Q.shape[0]
+    n = out.shape[2]
+    m = rowsel.shape[0]
+    full = m == 6
+    for r in range(m):
+        full = full and rowsel[r] == r
+    flat = out.reshape(N * m * n)
+    chunks = (N + B - 1) // B
+    nzo = 6 * max(geom.shape[0], kgeom.shape[0], 1) * B
+    for t in prange(ntasks):
+        W = np.empty(12 * B)
+        Wk = np.empty(12 * B)
+        ZO = np.empty(nzo)
+        SCD = np.empty(3 * B)
+        Qt = np.empty(Q.shape[1] * B)
+        Ja = np.empty(6 * n * B)
+        for chunk in range(t * chunks // ntasks, (t + 1) * chunks // ntasks):
+            i0 = chunk * B
+            nb = min(B, N - i0)
+            _load_chunk(Q, i0, nb, Qt)
+            if variant == 3:
+                _fk(Qt, kgeom, kints, ktip, Wk, ZO, SCD)
+            _fk(Qt, geom, ints, tip, W, ZO, SCD)
+            direct = full and nb == B
+            T = flat[i0 * 6 * n : (i0 + B) * 6 * n] if direct else Ja
+            if sparse:
+                T[:] = 0.0
+            _columns(geom, ints, W, W if variant == 2 else Wk, ZO, T, n, variant)
+            if not direct:
+                # The selected rows of the first nb configurations, each (m, n) block contiguous.
+                for b in range(nb):
+                    dst = flat[(i0 + b) * m * n : (i0 + b + 1) * m * n]
+                    src = Ja[b * 6 * n : (b + 1) * 6 * n]
+                    for r in range(m):
+                        dst[r * n : (r + 1) * n] = src[rowsel[r] * n : (rowsel[r] + 1) * n]
+
+
+@njit(parallel=True, cache=True, fastmath=False, nogil=True)
+def pose_kernel(Q, geom, ints, tip, R_out, p_out, ntasks):
+    """``R_out[i], p_out[i] = T_0_frame(Q[i])`` for every configuration."""
+    N = Q.shape[0]
+    chunks = (N + B - 1) // B
+    nzo = 6 * max(geom.shape[0], 1) * B
+    for t in prange(ntasks):
+        W = np.empty(12 * B)
+        ZO = np.empty(nzo)
+        SCD = np.empty(3 * B)
+        Qt = np.empty(Q.shape[1] * B)
+        for chunk in range(t * chunks // ntasks, (t + 1) * chunks // ntasks):
+            i0 = chunk * B
+            nb = min(B, N - i0)
+            _load_chunk(Q, i0, nb, Qt)
+            _fk(Qt, geom, ints, tip, W, ZO, SCD)
+            for b in range(nb):
+                for r in range(3):
+                    for c in range(3):
+                        R_out[i0 + b, r, c] = W[(3 * r + c) * B + b]
+                    p_out[i0 + b, r] = W[(9 + r) * B + b]

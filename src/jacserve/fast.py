@@ -1,0 +1,379 @@
+r"""The batched fast path: Jacobians and poses of N configurations at once, in one compiled kernel.
+
+What it computes is exactly :mod:`jacserve.forms` (CONVENTIONS.md), for a batch ``Q`` ``(N, n)``:
+``J`` ``(N, m, n)`` in the conventional ``[v; w]`` (in {0} or any frame {k}), screw ``[w; v_o]`` or
+body ``[w_b; v_b]`` form, task rows selected, and ``T_0_n`` as ``R_0_n`` ``(N, 3, 3)``, ``p_0_n``
+``(N, 3)`` [m]. The batched API is :meth:`jacserve.Robot.jacobians` / :meth:`jacserve.Robot.poses`.
+
+How
+    A :class:`ChainPlan` is built once per (robot, frame) from the canonical URDF: the joints from
+    {0} to the frame's link, fixed joints folded into the next moving joint's origin, as a
+    structure of arrays. Per moving joint i (parent frame {p}, child frame {i})::
+
+        T_p_i(q_i) = T_origin · T_motion(q_i)                   (URDF: the joint frame is the child link's)
+        R_origin · exp([a] q_i) = R_origin + sin q_i · R_origin[a]x + (1 - cos q_i) · R_origin[a]x²
+        z_i = R_0_p (R_origin a),  o_i = p_0_p + R_0_p p_origin (+ q_i z_i, prismatic)
+
+    so the per-configuration work is one ``sincos`` and two 3×3 products per joint. The kernel
+    (numba ``@njit(parallel=True, cache=True, fastmath=False)``, in :mod:`jacserve._fastkernels`)
+    splits the batch into chunks of 64 configurations held in flat scratch buffers per thread (a few
+    tens of KiB: they stay in the L1/L2 cache), loops over the chain's joints outside and over the
+    chunk inside, so that the inner loops are straight-line code the compiler turns into SIMD
+    instructions. The angle's ``sin`` and
+    ``cos`` come from an inlined polynomial (fdlibm's kernels, Cody–Waite reduction, within 1 ulp of
+    libm for ``|q| <= 1e6`` rad; beyond that the chunk uses libm), the one transcendental that would
+    otherwise not vectorize. The columns are then those of CONVENTIONS.md, written straight into
+    the caller's ``(N, m, n)`` array (a scratch block only for a row subset or the last chunk):
+
+    * conventional in {0}: revolute ``[z_i x (p_0_n - o_i); z_i]``, prismatic ``[z_i; 0]``;
+    * conventional in {k}: both blocks rotated by ``R_k_0 = R_0_k^T``;
+    * screw: revolute ``[z_i; o_i x z_i]``, prismatic ``[0; z_i]`` (the joint screws);
+    * body: ``[R_n_0 w; R_n_0 v]`` of the conventional column;
+
+    and a mimic joint adds ``multiplier ×`` its column to its primary's. A configuration's result
+    does not depend on its place in the batch, the chunking or the thread count.
+
+Fallback
+    numba is imported on first use of this module, never by ``import jacserve``. Where it is not
+    installed, or compiling the kernel fails, or ``JACSERVE_DISABLE_NUMBA=1`` is set, the same calls
+    run the pure-NumPy native path (:func:`jacserve.native.jacobian`), silently; :func:`backend`
+    says which one runs. Compiled code is cached on disk (numba ``cache=True``), so only the first
+    process compiles. Kernel calls are serialized by a lock (numba's workqueue threading layer is
+    not thread safe); the kernel itself runs on :func:`threads` threads and releases the GIL.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .conventions import Form, parse_form, select_rows
+from .errors import InputError
+from .spatial import rpy_to_matrix, skew
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .robot import Robot
+
+__all__ = [
+    "ChainPlan",
+    "backend",
+    "jacobians",
+    "limited_threads",
+    "plan",
+    "poses",
+    "status",
+    "threads",
+    "warm_up",
+]
+
+# Kernel variants: conventional in {0}, screw, body; 3 is the conventional form in another frame {k}.
+_FORM_CODE = {Form.CONVENTIONAL: 0, Form.SCREW: 1, Form.BODY: 2}
+_IN_K = 3
+# geom row layout (one moving joint): R_origin 0:9, R_origin[a]x 9:18, R_origin[a]x² 18:27,
+# p_origin 27:30, R_origin a 30:33, multiplier 33, offset 34.  ints row: kind, source column, first.
+_GEOM_WIDTH = 35
+_REVOLUTE, _PRISMATIC = 0, 1
+
+
+@dataclass(frozen=True)
+class ChainPlan:
+    """The chain from {0} to one frame as a structure of arrays (fixed joints folded in).
+
+    Attributes:
+        frame: the frame the chain ends at.
+        geom: ``(J, 35)`` per moving joint: ``R_origin`` (9), ``R_origin [a]x`` (9),
+            ``R_origin [a]x²`` (9), ``p_origin`` [m] (3), ``R_origin a`` (3), multiplier, offset;
+            ``T_origin`` is the pose of the joint frame at q = 0 in its parent moving joint's frame
+            (or {0}), the fixed joints in between folded in.
+        ints: ``(J, 3)`` per moving joint: kind (0 revolute/continuous, 1 prismatic), the column
+            (public joint variable) driving it, and 1 where it is the first joint writing that column.
+        tip: ``(12,)`` ``R`` (9, row-major) and ``p`` [m] (3) of the frame in the last moving joint's
+            frame (fixed joints after it folded in).
+        n: number of columns of the model.
+        sparse: whether some columns have no joint on the chain (they are zero).
+    """
+
+    frame: str
+    geom: np.ndarray
+    ints: np.ndarray
+    tip: np.ndarray
+    n: int
+    sparse: bool
+
+
+def plan(robot: Robot, frame: str) -> ChainPlan:
+    """The :class:`ChainPlan` of ``frame`` (built once per robot and frame, then cached on the robot)."""
+    cache = robot._fast_plans
+    found = cache.get(frame)
+    if found is None:
+        found = cache[frame] = _build_plan(robot, frame)
+    return found
+
+
+def _build_plan(robot: Robot, frame: str) -> ChainPlan:
+    urdf = robot.urdf
+    column = {j.name: j.column for j in robot.joints}
+    by_child = {j.child: j for j in urdf.joints}
+    link = robot.link_of(frame)
+    path = []
+    while link in by_child:
+        path.append(by_child[link])
+        link = by_child[link].parent
+    path.reverse()
+    # Accumulated fixed transform T_m_acc from the last moving joint's frame {m} (or {0}).
+    R_acc, p_acc = np.eye(3), np.zeros(3)
+    geom, ints, written = [], [], set()
+    for j in path:
+        R_o = R_acc @ rpy_to_matrix(j.rpy)  # T_m_child(0) = T_m_acc · T_origin
+        p_o = p_acc + R_acc @ np.asarray(j.xyz, dtype=float)
+        if not j.moving:
+            R_acc, p_acc = R_o, p_o
+            continue
+        axis = np.asarray(j.axis, dtype=float)
+        axis = axis / np.linalg.norm(axis)
+        K = skew(axis)
+        prismatic = j.type == "prismatic"
+        P1 = np.zeros((3, 3)) if prismatic else R_o @ K
+        P2 = np.zeros((3, 3)) if prismatic else R_o @ K @ K
+        if j.mimic is None:
+            col, mult, off = column[j.name], 1.0, 0.0
+        else:
+            col, mult, off = column[j.mimic.joint], j.mimic.multiplier, j.mimic.offset
+        geom.append(np.concatenate((R_o.ravel(), P1.ravel(), P2.ravel(), p_o, R_o @ axis, (mult, off))))
+        ints.append((_PRISMATIC if prismatic else _REVOLUTE, col, int(col not in written)))
+        written.add(col)
+        R_acc, p_acc = np.eye(3), np.zeros(3)
+    return ChainPlan(
+        frame=frame,
+        geom=np.ascontiguousarray(np.reshape(geom, (-1, _GEOM_WIDTH)), dtype=np.float64),
+        ints=np.ascontiguousarray(np.reshape(ints, (-1, 3)), dtype=np.int64),
+        tip=np.concatenate((R_acc.ravel(), p_acc)),
+        n=robot.n,
+        sparse=len(written) < robot.n,
+    )
+
+
+# ---------------------------------------------------------------------------------- numba, lazily
+_lock = threading.Lock()
+_state: dict = {"kernels": None, "reason": None, "import_s": None, "first_call_s": {}}
+
+
+def _load_kernels():
+    """The compiled kernels, or ``None`` (numba missing, disabled or failing); imported once."""
+    if _state["kernels"] is None and _state["reason"] is None:
+        if os.environ.get("JACSERVE_DISABLE_NUMBA", "").strip() not in ("", "0"):
+            _state["reason"] = "disabled by JACSERVE_DISABLE_NUMBA"
+            return None
+        t0 = time.perf_counter()
+        try:
+            from . import _fastkernels
+        except Exception as exc:  # not installed (ImportError), or broken against this NumPy/LLVM
+            _state["reason"] = f"numba is not available ({type(exc).__name__}: {exc})"
+            return None
+        _state["import_s"] = time.perf_counter() - t0
+        _state["kernels"] = _fastkernels
+    return _state["kernels"]
+
+
+def backend() -> str:
+    """``"numba"`` when the compiled kernel runs, ``"numpy"`` when the native NumPy path stands in."""
+    return "numba" if _load_kernels() is not None else "numpy"
+
+
+def threads() -> int:
+    """Threads the kernel runs on (numba's ``get_num_threads()``; 1 on the NumPy path)."""
+    kernels = _load_kernels()
+    return kernels.num_threads() if kernels is not None else 1
+
+
+@contextmanager
+def limited_threads(count: int) -> Iterator[int]:
+    """Run this thread's kernels on at most ``count`` threads inside the ``with`` block; yields the count.
+
+    numba's own setting (``numba.set_num_threads``), for the calling thread only; on the NumPy path,
+    nothing changes (it runs on one thread).
+    """
+    kernels = _load_kernels()
+    if kernels is None:
+        yield 1
+        return
+    previous = kernels.num_threads()
+    use = max(1, min(int(count), kernels.max_threads()))
+    kernels.set_threads(use)
+    try:
+        yield use
+    finally:
+        kernels.set_threads(previous)
+
+
+def status() -> dict:
+    """Backend, numba version and threads, why numba is not used (if not), and measured load costs [s].
+
+    ``import_s`` is the time ``import numba`` plus this module's kernels took; ``first_call_s`` maps
+    each kernel to its first call in this process: a compile, or a load from numba's on-disk cache.
+    """
+    kernels = _load_kernels()
+    return {
+        "backend": "numba" if kernels is not None else "numpy",
+        "numba": kernels.numba_version() if kernels is not None else None,
+        "threads": threads(),
+        "reason": _state["reason"],
+        "import_s": _state["import_s"],
+        "first_call_s": dict(_state["first_call_s"]),
+        "chunk": kernels.B if kernels is not None else None,
+    }
+
+
+def _run(name: str, *args) -> bool:
+    """Call kernel ``name``; ``False`` (and the NumPy path from then on) if numba cannot run it."""
+    kernels = _load_kernels()
+    if kernels is None:
+        return False
+    fn = getattr(kernels, name)
+    first = name not in _state["first_call_s"]
+    t0 = time.perf_counter()
+    try:
+        with _lock:
+            kernels.launch(fn, args, args[0].shape[0])
+    except Exception as exc:  # a numba typing/lowering/LLVM failure: run the NumPy path instead
+        if not first:
+            raise
+        _state["kernels"], _state["reason"] = None, f"numba failed: {type(exc).__name__}: {exc}"
+        return False
+    if first:
+        _state["first_call_s"][name] = time.perf_counter() - t0
+    return True
+
+
+def warm_up() -> dict:
+    """Compile (or load from the disk cache) every kernel now, on a tiny problem; return :func:`status`."""
+    kernels = _load_kernels()
+    if kernels is not None:
+        geom = np.zeros((1, _GEOM_WIDTH))
+        geom[0, [0, 4, 8, 33]] = 1.0
+        ints = np.array([[_REVOLUTE, 0, 1]], dtype=np.int64)
+        tip = np.r_[np.eye(3).ravel(), np.zeros(3)]
+        Q = np.zeros((1, 1))
+        out = np.empty((1, 6, 1))
+        rows = np.arange(6, dtype=np.int64)
+        _run("jacobian_kernel", Q, geom, ints, tip, geom, ints, tip, 0, False, rows, out)
+        _run("pose_kernel", Q, geom, ints, tip, np.empty((1, 3, 3)), np.empty((1, 3)))
+    return status()
+
+
+# ---------------------------------------------------------------------------------- public calls
+def _kernel_input(Q) -> np.ndarray:
+    """``Q`` as a C-contiguous, writeable float64 ``(N, n)`` array (the type the kernel is compiled for)."""
+    Q = np.ascontiguousarray(Q, dtype=np.float64)
+    return Q if Q.flags.writeable else Q.copy()
+
+
+def _check_out(out: np.ndarray | None, shape: tuple[int, ...], what: str = "out") -> np.ndarray:
+    """``out`` checked (float64, ``shape``, writeable), or a new array of that shape."""
+    if out is None:
+        return np.empty(shape)
+    if (
+        not isinstance(out, np.ndarray)
+        or out.shape != shape
+        or out.dtype != np.float64
+        or not out.flags.writeable
+    ):
+        got = f"{out.dtype} {out.shape}" if isinstance(out, np.ndarray) else type(out).__name__
+        raise InputError(f"{what} must be a writeable float64 array of shape {shape}, got {got}")
+    return out
+
+
+def _kernel_buffer(out: np.ndarray) -> np.ndarray:
+    """``out`` itself when the kernel can write it in place (C-contiguous), else a scratch copy."""
+    return out if out.flags.c_contiguous else np.empty(out.shape)
+
+
+def jacobians(
+    robot: Robot,
+    Q: np.ndarray,
+    frame: str,
+    form=Form.CONVENTIONAL,
+    expressed_in: str | None = None,
+    rows=None,
+    out: np.ndarray | None = None,
+    native: bool = False,
+) -> np.ndarray:
+    """Batched Jacobians ``(N, m, n)`` of ``frame`` (see :meth:`jacserve.Robot.jacobians`).
+
+    Args:
+        robot: the model.
+        Q: checked configurations ``(N, n)`` [rad or m] (public q: one value per joint).
+        frame: end-effector frame {n}, checked.
+        form: ``conventional``, ``screw`` or ``body``.
+        expressed_in: conventional form only: the frame {k} whose axes the rows use (default {0}).
+        rows: task-row selection (:func:`jacserve.conventions.select_rows`).
+        out: optional ``(N, m, n)`` float64 buffer, overwritten and returned (C-contiguous: in place).
+        native: run the NumPy native path (:func:`jacserve.native.jacobian`) instead of the kernel.
+    """
+    from .forms import natural_frame
+
+    form = parse_form(form)
+    natural = natural_frame(form, frame, robot.base_frame, expressed_in)
+    robot.frame_id(natural)
+    idx = np.asarray(select_rows(rows, form)[0], dtype=np.int64)
+    Q = _kernel_input(Q)
+    out = _check_out(out, (Q.shape[0], idx.size, robot.n))
+    if Q.shape[0] == 0:
+        return out
+    in_k = form is Form.CONVENTIONAL and natural != robot.base_frame
+    chain = plan(robot, frame)
+    k_chain = plan(robot, natural) if in_k else chain
+    args = (Q, chain.geom, chain.ints, chain.tip, k_chain.geom, k_chain.ints, k_chain.tip)
+    variant = _IN_K if in_k else _FORM_CODE[form]
+    buf = _kernel_buffer(out)
+    if not native and _run("jacobian_kernel", *args, variant, chain.sparse, idx, buf):
+        if buf is not out:
+            out[...] = buf
+        return out
+    # The NumPy native path (the reference the kernel is tested against).
+    J = robot.native.jacobian(Q, frame, form.value, natural if in_k else None)
+    out[...] = J[:, idx]
+    return out
+
+
+def poses(
+    robot: Robot,
+    Q: np.ndarray,
+    frame: str,
+    out: tuple[np.ndarray, np.ndarray] | None = None,
+    native: bool = False,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Batched ``T_0_frame``: ``R_0_n`` ``(N, 3, 3)`` and ``p_0_n`` ``(N, 3)`` [m].
+
+    Args:
+        robot: the model.
+        Q: checked configurations ``(N, n)`` [rad or m].
+        frame: the frame, checked.
+        out: optional ``(R, p)`` float64 buffers of those shapes, overwritten and returned.
+        native: run the NumPy native path (:func:`jacserve.native.poses`) instead of the kernel.
+    """
+    Q = _kernel_input(Q)
+    N = Q.shape[0]
+    R_out, p_out = (None, None) if out is None else out
+    R_out = _check_out(R_out, (N, 3, 3), "out[0] (R)")
+    p_out = _check_out(p_out, (N, 3), "out[1] (p)")
+    if N == 0:
+        return R_out, p_out
+    chain = plan(robot, frame)
+    R_buf, p_buf = _kernel_buffer(R_out), _kernel_buffer(p_out)
+    if not native and _run("pose_kernel", Q, chain.geom, chain.ints, chain.tip, R_buf, p_buf):
+        if R_buf is not R_out:
+            R_out[...] = R_buf
+        if p_buf is not p_out:
+            p_out[...] = p_buf
+        return R_out, p_out
+    R, p = robot.native.pose(Q, frame)
+    R_out[...], p_out[...] = R, p
+    return R_out, p_out

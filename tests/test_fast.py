@@ -1,0 +1,418 @@
+"""The batched fast path (jacserve.fast) against per-configuration Pinocchio, and the thin single calls.
+
+Every expected value comes from Pinocchio called here, one configuration at a time (its block
+swaps and rotations written out below from CONVENTIONS.md), or from the NumPy native path.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import warnings
+import zlib
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import jacserve
+from jacserve import bench, fast
+from jacserve.robot import FAST_MIN_BATCH
+
+from helpers import BUNDLED, ERD_ARMS, assert_close
+
+TOL = 1e-12
+TREES = {"baxter": ("left_gripper", "right_gripper"), "allegro_right_hand": ("link_3.0_tip", "link_15.0_tip")}
+_ANGULAR_FIRST = [3, 4, 5, 0, 1, 2]  # our angular-first rows, as rows of Pinocchio's [v; w]
+
+
+def pin_reference(r, Q, frame, form="conventional", expressed_in=None):
+    """Per-configuration Pinocchio Jacobians (N, 6, n) in our forms (CONVENTIONS.md)."""
+    model = r.model
+    data = model.createData()
+    out = []
+    for q in np.atleast_2d(Q):
+        q_pin = r.to_pinocchio(q)
+        if form == "conventional":
+            J = pin.computeFrameJacobian(model, data, q_pin, r.frame_id(frame), pin.LOCAL_WORLD_ALIGNED)
+            J = J.reshape(6, -1)
+            if expressed_in is not None:
+                pin.framesForwardKinematics(model, data, q_pin)
+                R_k_0 = data.oMf[r.frame_id(expressed_in)].rotation.T
+                J = np.vstack((R_k_0 @ J[:3], R_k_0 @ J[3:]))  # both blocks in {k}'s axes
+        else:
+            ref = pin.WORLD if form == "screw" else pin.LOCAL
+            J = pin.computeFrameJacobian(model, data, q_pin, r.frame_id(frame), ref).reshape(6, -1)
+            J = J[_ANGULAR_FIRST]  # [v; w] -> [w; v]
+        out.append(J)
+    return np.array(out)
+
+
+def _frames(r):
+    """(frame, expressed_in frames) to test on a model: its tip, a middle link and the tip itself."""
+    if r.name in TREES:
+        leaves = TREES[r.name]
+        return [(leaves[0], [leaves[1], leaves[0]]), (leaves[1], [leaves[0]])]
+    middle = r.joints[len(r.joints) // 2].child
+    return [(r.default_frame, [middle, r.default_frame])]
+
+
+# ---------------------------------------------------------------------------------- independence
+def test_import_jacserve_does_not_import_numba():
+    code = (
+        "import sys, jacserve, jacserve.robot, jacserve.forms, jacserve.bench\n"
+        "r = jacserve.load('planar-2r'); r.jacobians(r.random_configurations(3, __import__('numpy')"
+        ".random.default_rng(0)))\n"
+        "print('numba' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
+    out = subprocess.run(
+        [sys.executable, "-c", "import jacserve, sys; print('numba' in sys.modules)"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    assert out.stdout.strip() == "False"
+
+
+# ---------------------------------------------------------------------------------- every model
+@pytest.mark.parametrize("name", BUNDLED + ERD_ARMS + tuple(TREES))
+def test_fast_equals_per_configuration_pinocchio(robot, name):
+    r = robot(name)
+    rng = np.random.default_rng(zlib.crc32(name.encode()))
+    Q = r.random_configurations(67, rng)  # one whole chunk and a short one
+    for frame, others in _frames(r):
+        for form in ("conventional", "screw", "body"):
+            got = r.jacobians(Q, frame, form=form, method="fast")
+            assert got.shape == (67, 6, r.n)
+            assert_close(got, pin_reference(r, Q, frame, form), TOL, f"{name} {frame} {form}")
+        for k in others:
+            got = r.jacobians(Q, frame, expressed_in=k, method="fast")
+            assert_close(got, pin_reference(r, Q, frame, expressed_in=k), TOL, f"{name} {frame} in {k}")
+
+
+@pytest.mark.parametrize("name", ["ur5", "panda", "cylindrical-rpp", "planar-2r"])
+def test_rows_and_out_buffer(robot, rng, name):
+    r = robot(name)
+    Q = r.random_configurations(129, rng)
+    cases = [("conventional", "vz,wx", [2, 3]), ("screw", "vz,wx", [5, 0]), ("body", "wz,vx,vy", [2, 3, 4])]
+    for form, rows, idx in cases:
+        out = np.full((129, len(idx), r.n), np.nan)
+        got = r.jacobians(Q, form=form, rows=rows, out=out, method="fast")
+        assert got is out
+        assert_close(out, pin_reference(r, Q, r.default_frame, form)[:, idx], TOL, f"{form} {rows}")
+    # The same buffer reused for another configuration set is fully overwritten.
+    Q2 = r.random_configurations(129, rng)
+    r.jacobians(Q2, form="body", rows="wz,vx,vy", out=out, method="fast")
+    assert_close(out, pin_reference(r, Q2, r.default_frame, "body")[:, [2, 3, 4]], TOL)
+    # A strided (non-contiguous) buffer is filled too.
+    big = np.zeros((129, 6, 2 * r.n))
+    view = big[:, :, ::2]
+    assert r.jacobians(Q, out=view, method="fast") is view
+    assert_close(view, pin_reference(r, Q, r.default_frame), TOL)
+
+
+@pytest.mark.parametrize("N", [1, 2, 63, 64, 65, 127, 2049])
+def test_batch_sizes(robot, N):
+    r = robot("panda")
+    Q = r.random_configurations(N, np.random.default_rng(N))
+    assert_close(r.jacobians(Q, method="fast"), pin_reference(r, Q, r.default_frame), TOL, f"N={N}")
+    one = r.jacobians(Q[0], method="fast")  # a single configuration is a batch of one
+    assert one.shape == (1, 6, 7)
+    assert_close(one[0], pin_reference(r, Q[0], r.default_frame)[0], TOL)
+
+
+def test_empty_batch_and_bad_out(robot):
+    r = robot("ur5")
+    assert r.jacobians(np.zeros((0, 6)), method="fast").shape == (0, 6, 6)
+    Q = np.zeros((3, 6))
+    for bad in (np.zeros((3, 6, 5)), np.zeros((3, 6, 6), dtype=np.float32), [[0.0]]):
+        with pytest.raises(jacserve.InputError, match="out must be"):
+            r.jacobians(Q, out=bad, method="fast")
+    with pytest.raises(jacserve.InputError, match="valid methods"):
+        r.jacobians(Q, method="gpu")
+    with pytest.raises(jacserve.InputError, match="expressed in"):
+        r.jacobians(Q, form="screw", expressed_in="wrist_1_link", method="fast")
+    with pytest.raises(jacserve.FrameError):
+        r.jacobians(Q, frame="nowhere", method="fast")
+    with pytest.raises(jacserve.ConfigurationError):
+        r.jacobians(np.full((3, 6), np.nan), method="fast")
+
+
+def test_large_angles_use_the_exact_sin_cos(robot, rng):
+    r = robot("ur5")
+    Q = r.random_configurations(70, rng)
+    Q[:10] += 2.0e6  # beyond the polynomial's range: the chunk takes libm's sin/cos
+    Q[10:20] *= 1.0e3
+    Q[20:30] = np.pi / 2 * np.round(Q[20:30] / (np.pi / 2))  # quadrant boundaries
+    ref = pin_reference(r, Q, "tool0")
+    assert_close(r.jacobians(Q, method="fast"), ref, 1e-9, "large angles")  # Pinocchio's own range reduction
+    assert_close(r.jacobians(Q[10:], method="fast"), ref[10:], TOL, "moderate angles")
+
+
+# ---------------------------------------------------------------------------------- joint kinds
+def _urdf(extra_joint: str = "", j2_type: str = "revolute", j2_axis: str = "0 1 0") -> str:
+    """A 4-moving-joint chain with fixed joints between and after, an off-axis joint and a tool."""
+    return (
+        "<robot name='kinds'><link name='base'/><link name='a'/><link name='b'/><link name='c'/>"
+        "<link name='d'/><link name='e'/><link name='tool'/><link name='side'/>"
+        "<joint name='j1' type='revolute'><parent link='base'/><child link='a'/><axis xyz='0 0 1'/>"
+        "<origin xyz='0.1 0 0.2' rpy='0.3 0 0'/><limit lower='-2' upper='2' effort='1' velocity='1'/></joint>"
+        "<joint name='fixed_ab' type='fixed'><parent link='a'/><child link='b'/>"
+        "<origin xyz='0 0.05 0.1' rpy='0 0.4 0'/></joint>"
+        f"<joint name='j2' type='{j2_type}'><parent link='b'/><child link='c'/><axis xyz='{j2_axis}'/>"
+        "<origin xyz='0.4 0 0'/><limit lower='-1' upper='1' effort='1' velocity='1'/></joint>"
+        "<joint name='j3' type='continuous'><parent link='c'/><child link='d'/><axis xyz='1 2 3'/>"
+        "<origin xyz='0 0.3 0' rpy='0 0.2 0.1'/></joint>"
+        "<joint name='j4' type='prismatic'><parent link='d'/><child link='e'/><axis xyz='0 1 1'/>"
+        "<origin xyz='0.1 0 0.1' rpy='0.5 -0.2 1.0'/>"
+        f"<limit lower='-0.2' upper='0.3' effort='1' velocity='1'/>{extra_joint}</joint>"
+        "<joint name='tool_joint' type='fixed'><parent link='e'/><child link='tool'/>"
+        "<origin xyz='0 0 0.12' rpy='0.1 0.2 0.3'/></joint>"
+        "<joint name='side_joint' type='fixed'><parent link='c'/><child link='side'/>"
+        "<origin xyz='0.2 0.1 0' rpy='0 0 1.2'/></joint></robot>"
+    )
+
+
+@pytest.mark.parametrize(
+    "urdf",
+    [
+        _urdf(),
+        _urdf(j2_type="prismatic", j2_axis="0 0 2"),
+        _urdf(extra_joint="<mimic joint='j2' multiplier='-0.7' offset='0.05'/>", j2_type="prismatic"),
+    ],
+    ids=["revolute-continuous-prismatic", "two-prismatic", "prismatic-mimic"],
+)
+def test_joint_kinds_fixed_joints_and_mid_chain_frames(urdf, rng):
+    r = jacserve.load_urdf(urdf, frame="tool")
+    Q = r.random_configurations(70, rng)
+    for frame in ("tool", "tool_joint", "side", "c", "j2", "a", "base"):
+        for form in ("conventional", "screw", "body"):
+            got = r.jacobians(Q, frame, form=form, method="fast")
+            assert_close(got, pin_reference(r, Q, frame, form), TOL, f"{frame} {form}")
+        for k in ("side", "tool", "a"):
+            got = r.jacobians(Q, frame, expressed_in=k, method="fast")
+            assert_close(got, pin_reference(r, Q, frame, expressed_in=k), TOL, f"{frame} in {k}")
+        R, p = r.poses(Q, frame, method="fast")
+        for i in (0, 33, 69):
+            oMf = _pin_pose(r, Q[i], frame)
+            assert_close(R[i], oMf.rotation, TOL, f"R {frame}")
+            assert_close(p[i], oMf.translation, TOL, f"p {frame}")
+
+
+def test_revolute_mimic_adds_its_column_to_the_primary(rng):
+    # j2 revolute, mimicked by a revolute j5 further down the chain.
+    urdf = (
+        _urdf()
+        .replace(
+            "<joint name='tool_joint' type='fixed'><parent link='e'/>",
+            "<joint name='j5' type='revolute'><parent link='e'/><child link='f'/><axis xyz='0 0 1'/>"
+            "<origin xyz='0 0.1 0'/><limit lower='-3' upper='3' effort='1' velocity='1'/>"
+            "<mimic joint='j2' multiplier='1.5' offset='-0.3'/></joint>"
+            "<joint name='tool_joint' type='fixed'><parent link='f'/>",
+        )
+        .replace("<link name='tool'/>", "<link name='tool'/><link name='f'/>")
+    )
+    r = jacserve.load_urdf(urdf, frame="tool")
+    assert r.n == 4 and r.joints[1].mimics == ("j5",)
+    Q = r.random_configurations(70, rng)
+    for form in ("conventional", "screw", "body"):
+        assert_close(r.jacobians(Q, form=form, method="fast"), pin_reference(r, Q, "tool", form), TOL, form)
+        assert_close(
+            r.jacobians(Q, form=form, method="fast"), r.jacobians(Q, form=form, method="native"), 1e-12, form
+        )
+
+
+# ---------------------------------------------------------------------------------- poses
+def _pin_pose(r, q, frame):
+    data = r.model.createData()
+    pin.framesForwardKinematics(r.model, data, r.to_pinocchio(q))
+    return data.oMf[r.frame_id(frame)]
+
+
+@pytest.mark.parametrize("name", ["ur5", "panda", "cylindrical-rpp", "kinova", "baxter"])
+def test_poses_equal_pinocchio(robot, rng, name):
+    r = robot(name)
+    frame = "left_gripper" if name == "baxter" else r.default_frame
+    Q = r.random_configurations(100, rng)
+    for method in ("fast", "native", "pinocchio", "auto"):
+        R, p = r.poses(Q, frame, method=method)
+        assert R.shape == (100, 3, 3) and p.shape == (100, 3)
+        for i in range(0, 100, 9):
+            oMf = _pin_pose(r, Q[i], frame)
+            assert_close(R[i], oMf.rotation, TOL, f"{method} R")
+            assert_close(p[i], oMf.translation, TOL, f"{method} p")
+
+
+def test_limited_threads_gives_the_same_numbers(robot, rng):
+    r = robot("ur5")
+    Q = r.random_configurations(5000, rng)  # above the size that uses every thread
+    every = r.jacobians(Q, method="fast")
+    with fast.limited_threads(1) as used:
+        assert used == 1 and fast.threads() == 1
+        one = r.jacobians(Q, method="fast")
+    assert fast.threads() >= 1
+    assert_close(one, every, 0.0, "bitwise the same on one thread")
+
+
+def test_fast_poses_into_caller_buffers(robot, rng):
+    r = robot("panda")
+    Q = r.random_configurations(65, rng)
+    R, p = np.empty((65, 3, 3)), np.empty((65, 3))
+    got = fast.poses(r, Q, "panda_link8", out=(R, p))
+    assert got[0] is R and got[1] is p
+    assert_close(p[64], _pin_pose(r, Q[64], "panda_link8").translation, TOL)
+
+
+# ---------------------------------------------------------------------------------- fallback
+@pytest.fixture
+def no_numba(monkeypatch):
+    """The fast path with numba unavailable (as where it is not installed)."""
+    monkeypatch.setitem(fast._state, "kernels", None)
+    monkeypatch.setitem(fast._state, "reason", "numba is not available (test)")
+
+
+def test_fallback_without_numba_is_the_native_path(robot, rng, no_numba):
+    r = robot("panda")
+    Q = r.random_configurations(40, rng)
+    assert fast.backend() == "numpy" and fast.threads() == 1
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the fallback is silent
+        got = r.jacobians(Q, form="body", rows="wz,vx", method="fast")
+        _, p = r.poses(Q, method="fast")
+    assert_close(got, pin_reference(r, Q, r.default_frame, "body")[:, [2, 3]], TOL)
+    assert_close(p[7], _pin_pose(r, Q[7], r.default_frame).translation, TOL)
+    assert fast.status()["reason"] == "numba is not available (test)"
+
+
+def test_a_failing_kernel_falls_back_once_and_says_why(robot, rng, monkeypatch):
+    class Broken:
+        @staticmethod
+        def launch(kernel, args, N):
+            raise RuntimeError("LLVM could not lower it")
+
+        jacobian_kernel = pose_kernel = None
+
+    monkeypatch.setitem(fast._state, "kernels", Broken)
+    monkeypatch.setitem(fast._state, "reason", None)
+    monkeypatch.setitem(fast._state, "first_call_s", {})
+    r = robot("ur5")
+    Q = r.random_configurations(20, rng)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        got = r.jacobians(Q, form="screw", method="fast")
+    assert_close(got, pin_reference(r, Q, "tool0", "screw"), TOL)
+    assert fast.backend() == "numpy" and "LLVM could not lower it" in fast.status()["reason"]
+
+
+def test_disabled_by_environment_in_a_subprocess():
+    code = (
+        "import numpy as np, sys, jacserve\nfrom jacserve import fast\n"
+        "r = jacserve.load('ur5'); Q = r.random_configurations(50, np.random.default_rng(1))\n"
+        "J = r.jacobians(Q, method='fast'); K = r.jacobians(Q, method='pinocchio')\n"
+        "print(fast.backend(), 'numba' in sys.modules, float(np.max(np.abs(J - K))))"
+    )
+    env = {**__import__("os").environ, "JACSERVE_DISABLE_NUMBA": "1"}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env)
+    backend, imported, err = out.stdout.split()
+    assert backend == "numpy" and imported == "False" and float(err) < 1e-12
+
+
+# ---------------------------------------------------------------------------------- the dispatch
+def test_every_method_agrees_and_auto_picks_by_size(robot, rng):
+    r = robot("kinova")
+    Q = r.random_configurations(FAST_MIN_BATCH + 3, rng)
+    ref = pin_reference(r, Q, r.default_frame, "screw")
+    for method in ("auto", "fast", "native", "pinocchio"):
+        assert_close(r.jacobians(Q, form="screw", method=method), ref, TOL, method)
+        assert_close(r.jacobians(Q[:3], form="screw", method=method), ref[:3], TOL, method)
+
+
+def test_pinocchio_loop_expresses_in_frames_off_the_chain(robot, rng):
+    # computeFrameJacobian updates only the joints supporting {n}: {k} beyond {n} needs its own pass.
+    r = robot("panda")
+    Q = r.random_configurations(4, rng)
+    got = r.jacobians(Q, "panda_link3", expressed_in="panda_link7", method="pinocchio")
+    assert_close(got, pin_reference(r, Q, "panda_link3", expressed_in="panda_link7"), TOL)
+
+
+# ---------------------------------------------------------------------------------- single calls
+@pytest.mark.parametrize("name", ["ur5", "planar-2r", "cylindrical-rpp"])
+def test_jacobian_matrix_is_the_labelled_matrix(robot, rng, name):
+    r = robot(name)
+    middle = r.joints[len(r.joints) // 2].child
+    for q in r.random_configurations(3, rng):
+        for kwargs in (
+            {},
+            {"form": "screw"},
+            {"form": "body", "rows": "wz,vx"},
+            {"expressed_in": middle},
+            {"rows": ["vx", "vy"]},
+            {"frame": middle, "form": "conventional"},
+        ):
+            labelled = r.jacobian(q, **kwargs)
+            bare = r.jacobian_matrix(q, **kwargs)
+            assert isinstance(bare, np.ndarray) and bare.shape == labelled.matrix.shape
+            assert_close(bare, labelled.matrix, 0.0, str(kwargs))
+            assert_close(bare, r.jacobian_matrix(list(q), **kwargs), 0.0)
+        form_ref = pin_reference(r, q, r.default_frame, "screw")[0]
+        assert_close(r.jacobian_matrix(q, form="screw"), form_ref, TOL)
+
+
+def test_jacobian_matrix_checks_its_input(robot):
+    r = robot("ur5")
+    with pytest.raises(jacserve.ConfigurationError, match="not finite"):
+        r.jacobian_matrix(np.array([0.0, np.nan, 0, 0, 0, 0]))
+    with pytest.raises(jacserve.ConfigurationError, match="needs 6"):
+        r.jacobian_matrix(np.zeros(5))
+    with pytest.raises(jacserve.FrameError):
+        r.jacobian_matrix(np.zeros(6), frame="nowhere")
+    with pytest.raises(jacserve.InputError):
+        r.jacobian_matrix(np.zeros(6), form="twisted")
+    big = np.full(6, 1e200)  # finite, though its squares overflow (then checked in full): accepted
+    with np.errstate(over="ignore"):
+        assert np.all(np.isfinite(r.jacobian_matrix(big)))
+
+
+def test_labelled_jacobian_keeps_its_own_q(robot):
+    r = robot("ur5")
+    q = np.full(6, 0.3)
+    res = r.jacobian(q)
+    q[:] = 0.0
+    assert_close(res.q, np.full(6, 0.3), 0.0)
+
+
+# ---------------------------------------------------------------------------------- the bench
+def test_bench_smoke_tiny(tmp_path):
+    parser = argparse.ArgumentParser()
+    bench.add_arguments(parser)
+    args = parser.parse_args(
+        ["planar-2r", "--batch", "7", "70", "--repeats", "1", "--peers", "--plot", str(tmp_path / "t.png")]
+    )
+    data, text = bench.run(args)
+    json.dumps(data)  # JSON-ready as it is
+    assert {"versions", "machine", "threads", "fast_path", "models"} <= set(data)
+    assert {"python", "numpy", "pinocchio", "numba"} <= set(data["versions"])
+    assert data["threads"]["cpu_count"] >= 1
+    entry = data["models"]["planar-2r"]
+    assert set(entry["single"]) == {
+        "pinocchio",
+        "pinocchio-joint-jacobians",
+        "robot.jacobian",
+        "robot.jacobian_matrix",
+    }
+    for N in ("7", "70"):
+        rec = entry["batched"][N]
+        assert set(rec) == {"pinocchio", "pinocchio-joint-jacobians", "native", "fast", "fast-1-thread"}
+        for r in rec.values():
+            assert r["jacobians_per_s"] > 0 and r["ratio_to_pinocchio"] > 0
+            assert r["max_abs_error"] < 1e-12
+    for peer, rec in entry["peers"].items():
+        assert rec["status"] in ("ok", "skipped", "error"), peer
+        if rec["status"] == "skipped":
+            assert "not installed" in rec["note"]
+    assert (tmp_path / "t.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "planar-2r" in text and "Jacobians/s" in text
