@@ -47,6 +47,18 @@ def jsonable(value: Any) -> Any:
 
 
 class _Result:
+    @classmethod
+    def _build(cls, **values: Any):
+        """Construct without the frozen dataclass ``__init__``.
+
+        One dict update instead of one ``object.__setattr__`` per field (~1.5 µs saved on the
+        single-call path). Every field must be given; the instance is as frozen as one built by
+        ``__init__``.
+        """
+        obj = object.__new__(cls)
+        obj.__dict__.update(values)
+        return obj
+
     def to_dict(self) -> dict[str, Any]:
         """The JSON-ready form: field name -> value, arrays as nested lists."""
         return {f.name: jsonable(getattr(self, f.name)) for f in fields(self)}  # type: ignore[arg-type]

@@ -375,7 +375,7 @@ class Robot:
         """
         q = self._quick_configuration(q).copy()  # the result keeps its own q
         spec = self._jacobian_spec(frame, form, expressed_in, rows)
-        return JacobianResult(
+        return JacobianResult._build(  # all fields given: the frozen __init__ without its cost
             matrix=forms.pinocchio_matrix(self, self._data(), self._q_pin(q), spec),
             rows=spec.labels,
             joints=self.joint_names,
