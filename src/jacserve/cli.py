@@ -971,6 +971,11 @@ def get_argument_parser() -> argparse.ArgumentParser:
     )
     bench.add_arguments(p)
 
+    from .service.server import add_arguments as add_serve_arguments  # cheap: no FastAPI at import
+
+    p = sub.add_parser("serve", help="the HTTP service (FastAPI + uvicorn), models kept in SQLite")
+    add_serve_arguments(p)
+
     p = sub.add_parser("transform", help="6×6 twist/wrench transform from a pose T_a_b")
     p.add_argument("--pose", help="x,y,z,roll,pitch,yaw of frame b in frame a [m, rad] (URDF rpy)")
     p.add_argument("--matrix", help="the 4×4 T_a_b, 16 numbers row-major")
@@ -1003,6 +1008,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 2
+    if args.command == "serve":  # long-running: its own exit codes and logging
+        from .service.server import run as serve
+
+        try:
+            return serve(args)
+        except JacserveError as exc:
+            sys.stderr.write(f"jacserve serve: error: {exc}\n")
+            return 1
     try:
         data, text, *code = COMMANDS[args.command](args)
         out = json.dumps(jsonable(data), indent=2) if getattr(args, "json", False) else text

@@ -1,0 +1,268 @@
+"""Bounded load test of the HTTP service: a real server on loopback, a few client threads, mixed requests.
+
+    python benchmarks/load_service.py [--duration 30] [--clients 4] [--workers 2] [--crash-every N] [--out F]
+
+Starts ``python -m jacserve.service`` on a free loopback port with a temporary store, uploads ur5
+and the planar 2R arm, then runs ``--clients`` threads (one httpx client each) for ``--duration``
+seconds, each drawing requests from a fixed mix: valid analyses (single and batched Jacobians,
+velocity, inverse velocity, statics, singularity, transforms, model reads) and hostile or invalid
+ones (billion laughs, external entity, a 4000-link chain, a loop, NaN numbers, a 3 MB body, wrong q
+lengths). Every valid request must answer 200 and every hostile one a 4xx JSON error; with
+``--crash-every N`` the server runs with its test hooks on and every Nth request crashes a worker
+(the answer must be 503 and the server must go on). Prints requests served, throughput, p50/p99
+latency overall and per kind, answers by status, unexpected answers, and the server's worker
+counters (restarts, crashes, time-outs, sandbox events); writes the same as JSON with ``--out``.
+Exit status 1 if any answer was unexpected or the server died.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections import Counter, defaultdict
+from pathlib import Path
+
+import httpx
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+UR5_Q = [0.1, -1.0, 1.2, -0.3, 0.8, 0.2]
+
+
+def _chain(n: int) -> str:
+    parts = ['<robot name="chain"><link name="l0"/>']
+    for i in range(1, n + 1):
+        parts.append(
+            f'<link name="l{i}"/><joint name="j{i}" type="revolute"><parent link="l{i - 1}"/>'
+            f'<child link="l{i}"/><axis xyz="0 0 1"/></joint>'
+        )
+    return "".join(parts) + "</robot>"
+
+
+_LAUGHS = (
+    '<!DOCTYPE r [<!ENTITY a "aaaaaaaaaa">'
+    + "".join(f'<!ENTITY a{i} "{("&a" + (str(i - 1) if i > 1 else "") + ";") * 10}">' for i in range(1, 9))
+    + ']><robot name="&a8;"><link name="x"/></robot>'
+)
+_HOSTILE_URDF = {
+    "billion-laughs": _LAUGHS,
+    "external-entity": '<!DOCTYPE r [<!ENTITY x SYSTEM "file:///etc/passwd">]><robot name="&x;"/>',
+    "chain-4000": _chain(4000),
+    "loop": '<robot name="r"><link name="a"/><link name="b"/>'
+    '<joint name="j1" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/></joint>'
+    '<joint name="j2" type="revolute"><parent link="b"/><child link="a"/><axis xyz="0 0 1"/></joint></robot>',
+    "nan-origin": '<robot name="r"><link name="a"/><link name="b"/><joint name="j" type="revolute">'
+    '<parent link="a"/><child link="b"/><origin xyz="nan 0 0"/><axis xyz="0 0 1"/></joint></robot>',
+}
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def start_server(store: Path, log: Path, workers: int, debug: bool) -> tuple[subprocess.Popen, str]:
+    port = free_port()
+    env = {**os.environ, "JACSERVE_DEBUG_HOOKS": "1" if debug else "0"}
+    cmd = [sys.executable, "-m", "jacserve.service", "--port", str(port), "--store", str(store)]
+    cmd += ["--workers", str(workers), "--log-level", "warning"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=open(log, "wb"), env=env, cwd=REPO)
+    url = f"http://127.0.0.1:{port}"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        if proc.poll() is not None:
+            raise SystemExit(f"server exited with {proc.returncode}: {log.read_text()[-1500:]}")
+        try:
+            if httpx.get(url + "/health", timeout=1).status_code == 200:
+                return proc, url
+        except httpx.HTTPError:
+            time.sleep(0.1)
+    proc.kill()
+    raise SystemExit("server did not start within 60 s")
+
+
+def request_mix(ur5: str, planar: str, rng: np.random.Generator) -> list[tuple[str, float, object]]:
+    """``(kind, weight, make)`` where ``make(client)`` sends one request and returns (response, expected)."""
+    Q16 = rng.uniform(-np.pi, np.pi, (16, 6)).tolist()
+    m_ur5, m_planar = f"/v1/models/{ur5}", f"/v1/models/{planar}"
+
+    def post(path, body, expect=200):
+        return lambda c: (c.post(path, json=body), expect)
+
+    mix = [
+        ("jacobian", 20, post(m_ur5 + "/jacobian", {"q": UR5_Q, "form": "screw"})),
+        ("jacobian-batch16", 6, post(m_ur5 + "/jacobian", {"q": Q16})),
+        ("velocity", 8, post(m_ur5 + "/velocity", {"q": UR5_Q, "qdot": [0.1] * 6})),
+        (
+            "inverse-velocity",
+            6,
+            post(m_ur5 + "/inverse-velocity", {"q": UR5_Q, "twist": [0.1, 0, 0, 0, 0, 0.1]}),
+        ),
+        ("statics", 8, post(m_ur5 + "/statics", {"q": UR5_Q, "wrench": [1, 2, 3, 0, 0, 0.5]})),
+        ("singularity", 4, post(m_planar + "/singularity", {"q": [0.3, 0.0], "rows": "vx,vy"})),
+        (
+            "transform",
+            6,
+            post("/v1/transforms", {"pose": [0.1, 0, 0.2, 0, 0.5, 0], "twist": [1, 0, 0, 0, 0, 1]}),
+        ),
+        ("get-model", 4, lambda c: (c.get(m_ur5), 200)),
+        ("bad-q", 4, post(m_ur5 + "/jacobian", {"q": [0.1, 0.2]}, 422)),
+        ("unknown-model", 2, post(f"/v1/models/{'0' * 64}/jacobian", {"q": UR5_Q}, 404)),
+        (
+            "body-3MB",
+            1,
+            lambda c: (
+                c.post(
+                    "/v1/models",
+                    content=b'{"urdf": "' + b"x" * 3_000_000 + b'"}',
+                    headers={"content-type": "application/json"},
+                ),
+                413,
+            ),
+        ),
+    ]
+    for name, text in _HOSTILE_URDF.items():
+        mix.append((f"hostile-{name}", 2, post("/v1/models", {"urdf": text}, 422)))
+    return mix
+
+
+def client_loop(url, mix, deadline, seed, crash_every, counter, lock, records):
+    rng = np.random.default_rng(seed)
+    weights = np.array([w for _, w, _ in mix], dtype=float)
+    weights /= weights.sum()
+    with httpx.Client(base_url=url, timeout=60) as c:
+        while time.monotonic() < deadline:
+            with lock:
+                counter[0] += 1
+                crash = crash_every and counter[0] % crash_every == 0
+            if crash:
+                kind, make = "debug-crash", lambda cl: (cl.post("/v1/debug/crash", json={}), 503)
+            else:
+                kind, _, make = mix[int(rng.choice(len(mix), p=weights))]
+            t0 = time.perf_counter()
+            try:
+                response, expected = make(c)
+                status = response.status_code
+                ok = status == expected and (status < 400 or "error" in response.json())
+            except httpx.HTTPError as exc:
+                status, expected, ok = f"transport:{type(exc).__name__}", None, False
+            records.append((kind, status, expected, ok, time.perf_counter() - t0))
+
+
+def percentile(values, q):
+    return float(np.percentile(values, q)) * 1000.0 if values else float("nan")
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--duration", type=float, default=30.0, help="seconds of load (default 30)")
+    parser.add_argument("--clients", type=int, default=4, help="concurrent client threads (default 4)")
+    parser.add_argument("--workers", type=int, default=2, help="server worker processes (default 2)")
+    parser.add_argument(
+        "--crash-every", type=int, default=0, help="crash a worker every N requests (0: never)"
+    )
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", help="write the results as JSON here")
+    args = parser.parse_args(argv)
+
+    tmp = Path(tempfile.mkdtemp(prefix="jacserve-load-"))
+    proc, url = start_server(tmp / "models.sqlite", tmp / "server.log", args.workers, args.crash_every > 0)
+    try:
+        with httpx.Client(base_url=url, timeout=60) as c:
+            ur5 = c.post("/v1/models", json={"name": "ur5"}).json()["id"]
+            planar = c.post("/v1/models", json={"name": "planar-2r"}).json()["id"]
+            for _ in range(20):  # warm-up: every worker has built both models
+                c.post(f"/v1/models/{ur5}/jacobian", json={"q": UR5_Q})
+                c.post(f"/v1/models/{planar}/jacobian", json={"q": [0.1, 0.2]})
+        mix = request_mix(ur5, planar, np.random.default_rng(args.seed))
+        records: list = []
+        counter, lock = [0], threading.Lock()
+        start = time.monotonic()
+        deadline = start + args.duration
+        threads = [
+            threading.Thread(
+                target=client_loop,
+                args=(url, mix, deadline, args.seed + k, args.crash_every, counter, lock, records),
+            )
+            for k in range(args.clients)
+        ]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+        elapsed = time.monotonic() - start
+        with httpx.Client(base_url=url, timeout=30) as c:
+            health = c.get("/health").json()
+        alive = proc.poll() is None
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(30)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+
+    latencies = [r[4] for r in records]
+    by_kind = defaultdict(list)
+    for kind, _, _, _, dt in records:
+        by_kind[kind].append(dt)
+    statuses = Counter(str(r[1]) for r in records)
+    unexpected = Counter(f"{r[0]} -> {r[1]} (expected {r[2]})" for r in records if not r[3])
+    result = {
+        "duration_s": round(elapsed, 2),
+        "clients": args.clients,
+        "workers": args.workers,
+        "crash_every": args.crash_every,
+        "requests": len(records),
+        "throughput_rps": round(len(records) / elapsed, 1),
+        "latency_ms": {
+            "p50": round(percentile(latencies, 50), 2),
+            "p99": round(percentile(latencies, 99), 2),
+        },
+        "per_kind": {
+            k: {"n": len(v), "p50_ms": round(percentile(v, 50), 2), "p99_ms": round(percentile(v, 99), 2)}
+            for k, v in sorted(by_kind.items())
+        },
+        "statuses": dict(sorted(statuses.items())),
+        "unexpected": dict(unexpected),
+        "server_alive": alive,
+        "workers_health": {
+            k: health["workers"][k] for k in ("restarts", "crashes", "timeouts", "sandbox_events")
+        },
+        "machine": {
+            "python": platform.python_version(),
+            "platform": platform.platform(),
+            "cpus": os.cpu_count(),
+            "numpy": np.__version__,
+        },
+    }
+    print(
+        f"{result['requests']} requests in {result['duration_s']} s from {args.clients} clients "
+        f"({result['throughput_rps']} req/s), server workers {args.workers}"
+    )
+    print(f"latency p50 {result['latency_ms']['p50']} ms, p99 {result['latency_ms']['p99']} ms")
+    print("answers by status: " + ", ".join(f"{k}: {v}" for k, v in result["statuses"].items()))
+    print(f"{'kind':24} {'n':>6} {'p50 ms':>8} {'p99 ms':>8}")
+    for kind, row in result["per_kind"].items():
+        print(f"{kind:24} {row['n']:6d} {row['p50_ms']:8.2f} {row['p99_ms']:8.2f}")
+    w = result["workers_health"]
+    print(
+        f"worker restarts {w['restarts']}, crashes {w['crashes']}, time-outs {w['timeouts']}, "
+        f"sandbox events {len(w['sandbox_events'])}; server alive: {alive}"
+    )
+    print("unexpected answers: " + (", ".join(f"{k} ×{v}" for k, v in unexpected.items()) or "none"))
+    if args.out:
+        Path(args.out).write_text(json.dumps(result, indent=2) + "\n")
+    return 0 if alive and not unexpected else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,372 @@
+"""The tasks a worker runs: build a model from URDF text, and the analyses on a built model.
+
+This module is imported only inside worker processes (:mod:`jacserve.service.worker`), never by
+the server process: it pulls in Pinocchio, the native path and yourdfpy. Each task is a JSON
+object; :meth:`Engine.run` answers ``(status, code, body)`` with ``body`` the JSON response bytes:
+the analysis result exactly as the CLI's ``--json`` prints it, or ``{"error": {"code",
+"message"}}``. :class:`jacserve.errors.JacserveError` keeps its own code and status; running out of
+the worker's memory cap is ``422 memory_limit_exceeded``; a numerical failure inside a library
+(``ValueError``, ``ArithmeticError``, ``RuntimeError``, NumPy's ``LinAlgError``) is
+``422 analysis_failed``; anything else is a bug, ``500 internal_error``.
+
+Models are built from the canonical URDF (``build``) and kept in a per-worker LRU of
+``Robot`` objects keyed by model id; a task for a model the worker has not built yet (another
+worker built it, or the server restarted) rebuilds it from the stored canonical text.
+
+Batches: when ``q`` is a list of lists, each other per-configuration vector is either one vector
+(used for every configuration) or a list with one vector per configuration; the answer is
+``{"results": [...]}``, one CLI result per configuration, in order.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import json
+import os
+import time
+from collections import OrderedDict
+
+import numpy as np
+import yourdfpy  # noqa: F401 - loaded now so that no task imports (opens files) later
+
+from .. import crosscheck, native  # noqa: F401 - native: ditto
+from ..errors import InputError, JacserveError, UnsupportedModelError
+from ..results import jsonable
+from ..robot import Robot
+from ..urdf import ParseLimits, canonicalize
+from .store import model_id
+
+__all__ = ["ANALYSES", "Engine"]
+
+_WARM_UP_URDF = """<robot name="warm-up">
+  <link name="base"/><link name="l1"/><link name="tip"/>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/>
+    <axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+  <joint name="j2" type="continuous"><parent link="l1"/><child link="tip"/>
+    <origin xyz="0.5 0 0"/><axis xyz="0 0 1"/></joint>
+</robot>"""
+
+
+def _is_batch(value) -> bool:
+    return isinstance(value, list) and bool(value) and isinstance(value[0], list)
+
+
+def _per_config(params: dict, keys: tuple[str, ...]):
+    """Yield ``(index, {key: value for configuration k})``; ``index`` is ``None`` for a single q."""
+    q = params["q"]
+    if not _is_batch(q):
+        for key in keys:
+            if _is_batch(params.get(key)):
+                raise InputError(f"{key} is a batch (a list of lists) but q is one configuration")
+        yield None, {key: params.get(key) for key in ("q", *keys)}
+        return
+    for key in keys:
+        value = params.get(key)
+        if _is_batch(value) and len(value) != len(q):
+            raise InputError(f"{key} has {len(value)} vectors for a batch of {len(q)} configurations")
+    for k, qk in enumerate(q):
+        item = {"q": qk}
+        for key in keys:
+            value = params.get(key)
+            item[key] = value[k] if _is_batch(value) else value
+        yield k, item
+
+
+def _batched(params: dict, keys: tuple[str, ...], one) -> dict:
+    """Run ``one(item)`` per configuration; a single q answers its result, a batch ``{"results"}``."""
+    results = []
+    for k, item in _per_config(params, keys):
+        if k is None:
+            return one(item)
+        try:
+            results.append(one(item))
+        except JacserveError as exc:
+            raise type(exc)(f"batch item {k}: {exc}") from None
+    return {"results": results}
+
+
+def _with_crosscheck(robot: Robot, result, wanted: bool) -> dict:
+    data = result.to_dict()
+    if wanted:
+        data["crosscheck"] = crosscheck.verify(robot, result)
+    return data
+
+
+def jacobian(robot: Robot, p: dict) -> dict:
+    """``POST /v1/models/{id}/jacobian``."""
+
+    def one(item):
+        J = robot.jacobian(
+            item["q"], p.get("frame"), p.get("form", "conventional"), p.get("expressed_in"), p.get("rows")
+        )
+        return _with_crosscheck(robot, J, p.get("crosscheck", False))
+
+    return _batched(p, (), one)
+
+
+def velocity(robot: Robot, p: dict) -> dict:
+    """``POST /v1/models/{id}/velocity``."""
+
+    def one(item):
+        qdot = robot.configuration(item["qdot"], what="qdot")
+        res = robot.velocity(item["q"], qdot, p.get("frame"), p.get("form", "conventional"))
+        return _with_crosscheck(robot, res, p.get("crosscheck", False))
+
+    return _batched(p, ("qdot",), one)
+
+
+def inverse_velocity(robot: Robot, p: dict) -> dict:
+    """``POST /v1/models/{id}/inverse-velocity``."""
+
+    def one(item):
+        return robot.inverse_velocity(
+            item["q"],
+            item["twist"],
+            frame=p.get("frame"),
+            form=p.get("form", "conventional"),
+            rows=p.get("rows"),
+            expressed_in=p.get("expressed_in"),
+            method=p.get("method", "auto"),
+            damping=p.get("damping"),
+            secondary=p.get("secondary"),
+            tol=p.get("tol"),
+        ).to_dict()
+
+    return _batched(p, ("twist",), one)
+
+
+def statics(robot: Robot, p: dict) -> dict:
+    """``POST /v1/models/{id}/statics``: τ = JᵀF for ``wrench``, or inverse statics for ``tau``."""
+    if p.get("tau") is not None:
+        for key, default in (("pairing", "conventional"), ("gravity", False)):
+            if p.get(key, default) != default:
+                raise InputError(
+                    f"{key} applies to a wrench; inverse statics (tau) uses the conventional pairing"
+                )
+        for key in ("wrench_frame", "point", "crosscheck"):
+            if p.get(key):
+                raise InputError(f"{key} applies to a wrench, not to inverse statics (tau)")
+
+        def inverse(item):
+            tau = robot.configuration(item["tau"], what="tau")
+            return robot.inverse_statics(item["q"], tau, frame=p.get("frame"), rows=p.get("rows")).to_dict()
+
+        return _batched(p, ("tau",), inverse)
+    if p.get("rows") is not None:
+        raise InputError("rows selects the wrench components of inverse statics (tau); a wrench has all six")
+
+    def one(item):
+        res = robot.statics(
+            item["q"],
+            item["wrench"],
+            frame=p.get("frame"),
+            pairing=p.get("pairing", "conventional"),
+            gravity=p.get("gravity", False),
+            wrench_frame=p.get("wrench_frame"),
+            point=p.get("point"),
+        )
+        data = _with_crosscheck(robot, res, p.get("crosscheck", False))
+        if p.get("wrench_frame") or p.get("point") is not None:
+            data["wrench_given"] = {
+                "wrench": item["wrench"],
+                "at_frame": p.get("wrench_frame"),
+                "point": p.get("point"),
+            }
+        return data
+
+    return _batched(p, ("wrench",), one)
+
+
+def singularity(robot: Robot, p: dict) -> dict:
+    """``POST /v1/models/{id}/singularity``."""
+
+    def one(item):
+        return robot.singularity(
+            item["q"], p.get("frame"), p.get("rows"), p.get("expressed_in"), p.get("tol")
+        ).to_dict()
+
+    return _batched(p, (), one)
+
+
+def check(robot: Robot, p: dict) -> dict:
+    """``POST /v1/models/{id}/check``: ``jacserve.crosscheck.check(robot, samples, seed)``."""
+    return crosscheck.check(robot, int(p.get("samples", 20)), int(p.get("seed", 0))).to_dict()
+
+
+#: Analysis name (the URL's last segment) -> function of (robot, params) returning the JSON result.
+ANALYSES = {
+    "jacobian": jacobian,
+    "velocity": velocity,
+    "inverse-velocity": inverse_velocity,
+    "statics": statics,
+    "singularity": singularity,
+    "check": check,
+}
+
+
+def _error(status: int, code: str, message: str) -> tuple[int, str, dict]:
+    return status, code, {"error": {"code": code, "message": " ".join(str(message).split())}}
+
+
+class Engine:
+    """Runs tasks in a worker, with a bounded LRU of built models.
+
+    Config keys: ``max_urdf_bytes``, ``max_links``, ``max_depth`` (the :class:`ParseLimits` of
+    uploads), ``max_dof``, ``robot_cache_size``, ``memory_mb`` (for messages), ``debug_hooks``.
+    """
+
+    def __init__(self, config: dict) -> None:
+        self.config = config
+        self.limits = ParseLimits(config["max_urdf_bytes"], config["max_links"], config["max_depth"])
+        self.robots: OrderedDict[str, Robot] = OrderedDict()
+
+    # ------------------------------------------------------------------ entry point
+    def run(self, task: dict) -> tuple[int, str | None, bytes]:
+        """Run one task; never raises (a failure is an error body)."""
+        try:
+            status, code, body = self._run(task)
+            text = json.dumps(jsonable(body), allow_nan=False, separators=(",", ":"))
+        except JacserveError as exc:
+            status, code, body = _error(exc.http_status, exc.code, str(exc))
+            text = json.dumps(body)
+        except UnicodeError:  # e.g. a lone surrogate escaped in the JSON text
+            status, code, body = _error(422, "invalid_input", "the text is not valid Unicode (UTF-8)")
+            text = json.dumps(body)
+        except MemoryError:
+            status, code, body = _error(
+                422,
+                "memory_limit_exceeded",
+                f"the request needed more memory than a worker may use ({self.config['memory_mb']} MiB)",
+            )
+            text = json.dumps(body)
+        except RecursionError:
+            status, code, body = _error(422, "too_complex", "the request nests too deeply to analyse")
+            text = json.dumps(body)
+        except (ValueError, ArithmeticError, RuntimeError, np.linalg.LinAlgError) as exc:
+            status, code, body = _error(
+                422,
+                "analysis_failed",
+                f"the analysis failed on this input: {type(exc).__name__}: {exc}"[:500],
+            )
+            text = json.dumps(body)
+        except Exception as exc:  # a bug: say what, without a traceback
+            status, code, body = _error(
+                500, "internal_error", f"internal error: {type(exc).__name__}: {exc}"[:500]
+            )
+            text = json.dumps(body)
+        return status, code, text.encode()
+
+    def _run(self, task: dict) -> tuple[int, str | None, dict]:
+        op = task.get("op")
+        if op == "build":
+            return 200, None, self.build(task)
+        if op == "analyse":
+            analysis = ANALYSES.get(task.get("analysis"))
+            if analysis is None:
+                raise InputError(
+                    f"unknown analysis {task.get('analysis')!r}; analyses: {', '.join(ANALYSES)}"
+                )
+            return 200, None, analysis(self.robot(task["model"]), task.get("params", {}))
+        if op == "debug" and self.config.get("debug_hooks"):
+            return 200, None, self.debug(task)
+        raise InputError(f"unknown task {op!r}")
+
+    # ------------------------------------------------------------------ models
+    def build(self, task: dict) -> dict:
+        """Validate and canonicalise URDF text, build the model, and describe it.
+
+        Task keys: ``urdf`` (text), ``name`` (``None``: the URDF's robot name), ``frame`` (default
+        end-effector frame, ``None``: the tip), ``lock`` (name -> value), ``rows`` (default task
+        rows), ``source`` (``upload`` or ``registry``).
+        """
+        canonical = canonicalize(
+            task["urdf"], source=task.get("name") or "URDF", lock=task.get("lock"), limits=self.limits
+        )
+        robot = self._robot(canonical, task.get("name"), task.get("frame"), task.get("rows"))
+        info = robot.info()
+        info["source"] = task.get("source", "upload")
+        id = model_id(canonical.xml, robot.name, robot.default_frame, getattr(robot, "default_rows", None))
+        self._remember(id, robot)
+        return {
+            "id": id,
+            "urdf": canonical.xml,
+            "name": robot.name,
+            "default_frame": robot.default_frame,
+            "default_rows": getattr(robot, "default_rows", None),
+            "info": info,
+            "urdf_sha256": canonical.sha256,
+        }
+
+    def _robot(self, canonical, name, frame, rows) -> Robot:
+        kwargs = {"default_rows": rows} if rows else {}
+        robot = Robot(canonical, name=name, default_frame=frame, **kwargs)
+        if robot.n > self.config["max_dof"]:
+            raise UnsupportedModelError(
+                f"model {robot.name!r} has {robot.n} joint variables; this server analyses at most "
+                f"{self.config['max_dof']}"
+            )
+        return robot
+
+    def robot(self, model: dict) -> Robot:
+        """The built model of a record (``id``, ``urdf``, ``name``, ``default_frame``, ``default_rows``)."""
+        id = model["id"]
+        robot = self.robots.get(id)
+        if robot is not None:
+            self.robots.move_to_end(id)
+            return robot
+        canonical = canonicalize(model["urdf"], source=model["name"], limits=self.limits)
+        robot = self._robot(canonical, model["name"], model.get("default_frame"), model.get("default_rows"))
+        self._remember(id, robot)
+        return robot
+
+    def _remember(self, id: str, robot: Robot) -> None:
+        self.robots[id] = robot
+        self.robots.move_to_end(id)
+        while len(self.robots) > self.config["robot_cache_size"]:
+            self.robots.popitem(last=False)
+
+    # ------------------------------------------------------------------ warm-up and test hooks
+    def warm_up(self) -> None:
+        """Run every analysis once on a small model, so that no later task imports a module."""
+        task = {"op": "build", "urdf": _WARM_UP_URDF, "name": "warm-up", "frame": "tip", "source": "upload"}
+        built = self.build(task)
+        model = {k: built[k] for k in ("id", "urdf", "name", "default_frame", "default_rows")}
+        q = [[0.3, 0.4], [0.1, -0.2]]
+        params = {
+            "jacobian": {"q": q, "form": "screw", "crosscheck": True},
+            "velocity": {"q": q, "qdot": [1.0, 0.5], "crosscheck": True},
+            "inverse-velocity": {"q": q, "twist": [0.1, 0.2], "rows": "vx,vy"},
+            "statics": {"q": q, "wrench": [1, 2, 0, 0, 0, 0.5], "gravity": True, "crosscheck": True},
+            "singularity": {"q": [0.3, 0.0], "rows": "vx,vy"},
+            "check": {"samples": 1, "seed": 0},
+        }
+        tasks = [
+            {"op": "analyse", "analysis": name, "model": model, "params": p} for name, p in params.items()
+        ]
+        tasks.append(
+            {"op": "analyse", "analysis": "statics", "model": model, "params": {"q": q[0], "tau": [1, 0.5]}}
+        )
+        for t in tasks:
+            status, _, body = self.run(t)
+            if status != 200:  # an API drift between the service and the library: fail loudly, at start
+                raise RuntimeError(f"worker warm-up failed on {t['analysis']}: {body[:300]!r}")
+        self.robots.clear()
+
+    def debug(self, task: dict) -> dict:
+        """Test hooks (``debug_hooks`` setting only): crash the worker, sleep, or open a file."""
+        action = task.get("action")
+        if action == "abort":
+            os.abort()
+        if action == "segfault":
+            ctypes.string_at(0)  # reads address 0: SIGSEGV, as a native parser bug would
+        if action == "sleep":
+            time.sleep(float(task.get("seconds", 1.0)))
+            return {"slept_s": float(task.get("seconds", 1.0))}
+        if action == "open":
+            with open(os.devnull, "rb"):
+                pass
+            return {"opened": os.devnull}
+        if action == "allocate":
+            block = bytearray(int(task.get("megabytes", 1)) * 1024 * 1024)
+            return {"allocated_mb": len(block) // (1024 * 1024)}
+        raise InputError(f"unknown debug action {action!r}")

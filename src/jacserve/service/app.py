@@ -1,0 +1,81 @@
+"""The FastAPI application: routers, error handlers, middleware, and the lifespan that owns the state.
+
+``create_app()`` follows the FastAPI docs' bigger-applications layout: one ``APIRouter`` per
+concept (:mod:`jacserve.service.routers`), settings through the ``lru_cache``'d
+:func:`~jacserve.service.settings.get_settings` dependency, state in ``app.state`` set up by the
+lifespan hook (not in module globals): the :class:`~jacserve.service.store.ModelStore` and the
+:class:`~jacserve.service.pool.WorkerPool`. The lifespan resolves the settings through
+``app.dependency_overrides`` too, so a test that overrides ``get_settings`` configures the store,
+the pool and the handlers at once. On shutdown (uvicorn handles SIGTERM and SIGINT, lets the
+requests in flight finish) the lifespan stops the workers and closes the store.
+
+Handlers are plain ``def`` (run in the thread pool): each blocks on a worker's pipe while the
+worker does the CPU-bound Pinocchio work. The server process itself never imports Pinocchio and
+never parses untrusted XML.
+"""
+
+from __future__ import annotations
+
+import time
+from contextlib import asynccontextmanager
+
+import anyio.to_thread
+from fastapi import FastAPI
+
+from .. import __version__
+from .errors import install_error_handlers
+from .middleware import AccessLogMiddleware, BodyLimitMiddleware
+from .pool import WorkerPool
+from .routers import analyses, debug, health, models, registry, transforms
+from .settings import Settings, get_settings
+from .store import ModelStore
+
+__all__ = ["create_app"]
+
+_DESCRIPTION = """Velocity and static-force analysis of URDF arms (jacserve) over a versioned JSON API.
+
+Upload a URDF or name a model (`POST /v1/models`), then ask for its Jacobian, velocities,
+statics or singularities (`POST /v1/models/{id}/…`). Answers are the CLI's `--json` output;
+every matrix or 6-vector carries its row labels, frame, expressed-in frame and reference point.
+Errors are `{"error": {"code", "message"}}`. Conventions: CONVENTIONS.md.
+"""
+
+
+@asynccontextmanager
+async def lifespan(app: FastAPI):
+    """Open the store and start the workers; stop them on shutdown."""
+    settings: Settings = app.dependency_overrides.get(get_settings, get_settings)()
+    app.state.settings = settings
+    app.state.store = ModelStore(settings.store_path, settings.max_models)
+    app.state.pool = WorkerPool(settings)
+    app.state.started = time.monotonic()
+    try:
+        await anyio.to_thread.run_sync(app.state.pool.start)
+        yield
+    finally:
+        await anyio.to_thread.run_sync(app.state.pool.close)
+        app.state.store.close()
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    """The jacserve API.
+
+    Args:
+        settings: use these instead of :func:`get_settings` (the environment); equivalent to
+            ``app.dependency_overrides[get_settings] = lambda: settings``.
+    """
+    app = FastAPI(
+        title="jacserve",
+        version=__version__,
+        description=_DESCRIPTION,
+        lifespan=lifespan,
+        openapi_url="/openapi.json",
+    )
+    if settings is not None:
+        app.dependency_overrides[get_settings] = lambda: settings
+    install_error_handlers(app)
+    for module in (health, registry, models, analyses, transforms, debug):
+        app.include_router(module.router)
+    app.add_middleware(BodyLimitMiddleware)
+    app.add_middleware(AccessLogMiddleware)  # added last: outermost, so it sees every answer
+    return app

@@ -1,0 +1,159 @@
+"""Every error the service answers, in one shape: ``{"error": {"code", "message"}}``.
+
+The one place where exceptions become HTTP answers (STYLE.md: each front end formats user errors
+in one place):
+
+* :class:`jacserve.errors.JacserveError` subclasses carry ``code`` and ``http_status`` (422 for a
+  bad URDF, frame or configuration; 404 for an unknown model);
+* :class:`ServiceError` subclasses are the service's own: worker crashed (503), pool busy (503),
+  time limit (422), store full (409); a body over the size cap is answered 413
+  ``request_too_large`` by :mod:`jacserve.service.middleware`, before any of this runs;
+* request validation errors (pydantic) are ``422 invalid_request``, with ``details`` listing each
+  problem's location and message (never the input, which may be megabytes);
+* routing errors (unknown path 404, wrong method 405) keep their status; a body FastAPI cannot
+  decode (400, e.g. not UTF-8) is a ``422 invalid_request`` like malformed JSON;
+* anything else is ``500 internal_error`` with no traceback in the body.
+
+The error code is also put in ``request.state.error_code`` for the access log.
+"""
+
+from __future__ import annotations
+
+import logging
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
+from ..errors import JacserveError
+
+__all__ = [
+    "BusyError",
+    "ServiceError",
+    "StoreFullError",
+    "TimeLimitError",
+    "WorkerCrashedError",
+    "error_response",
+    "install_error_handlers",
+]
+
+log = logging.getLogger("jacserve.service")
+
+_HTTP_CODES = {
+    400: "bad_request",
+    404: "not_found",
+    405: "method_not_allowed",
+    406: "not_acceptable",
+    413: "request_too_large",
+    415: "unsupported_media_type",
+}
+
+
+class ServiceError(Exception):
+    """A service-level failure with its ``code`` and HTTP ``status``."""
+
+    code = "service_error"
+    status = 503
+
+    def __init__(self, message: str, headers: dict[str, str] | None = None) -> None:
+        super().__init__(" ".join(str(message).split()))
+        self.headers = headers
+
+
+class WorkerCrashedError(ServiceError):
+    """The worker process handling the request died; it has been replaced."""
+
+    code = "worker_crashed"
+    status = 503
+
+
+class BusyError(ServiceError):
+    """No worker became free within the queue timeout."""
+
+    code = "busy"
+    status = 503
+
+
+class TimeLimitError(ServiceError):
+    """The request ran past the per-request time limit; its worker was killed and replaced."""
+
+    code = "time_limit_exceeded"
+    status = 422
+
+
+class StoreFullError(ServiceError):
+    """The model store holds as many models as it may."""
+
+    code = "store_full"
+    status = 409
+
+
+def error_response(
+    request: Request | None, status: int, code: str, message: str, headers: dict | None = None, **extra
+) -> JSONResponse:
+    """The JSON error answer; notes ``code`` for the access log."""
+    if request is not None:
+        request.state.error_code = code
+    return JSONResponse(
+        {"error": {"code": code, "message": message, **extra}}, status_code=status, headers=headers
+    )
+
+
+def _location(loc) -> str:
+    """``q.0`` from pydantic's ``("body", "q", "list[constrained-float]", 0)``: union-member tags dropped."""
+    parts = [str(p) for p in loc[1:] if not (isinstance(p, str) and ("[" in p or "-" in p))]
+    return ".".join(parts) or str(loc[0] if loc else "body")
+
+
+def _summary(details: list[dict]) -> str:
+    """One line: each location once, with its first message."""
+    seen: dict[str, str] = {}
+    for d in details:
+        seen.setdefault(_location(d["loc"]), d["msg"])
+    shown = "; ".join(f"{loc}: {msg}" for loc, msg in list(seen.items())[:5])
+    more = f" (and {len(seen) - 5} more)" if len(seen) > 5 else ""
+    return f"invalid request: {shown}{more}"
+
+
+def install_error_handlers(app: FastAPI) -> None:
+    """Register the handlers above on ``app``."""
+
+    @app.exception_handler(JacserveError)
+    async def _jacserve(request: Request, exc: JacserveError) -> JSONResponse:
+        return error_response(request, exc.http_status, exc.code, str(exc))
+
+    @app.exception_handler(ServiceError)
+    async def _service(request: Request, exc: ServiceError) -> JSONResponse:
+        return error_response(request, exc.status, exc.code, str(exc), exc.headers)
+
+    @app.exception_handler(RequestValidationError)
+    async def _validation(request: Request, exc: RequestValidationError) -> JSONResponse:
+        details = [
+            {
+                "loc": [str(p) for p in err.get("loc", ())],
+                "msg": str(err.get("msg", "")),
+                "type": str(err.get("type", "")),
+            }
+            for err in exc.errors()[:20]
+        ]
+        return error_response(request, 422, "invalid_request", _summary(details)[:2000], details=details)
+
+    @app.exception_handler(StarletteHTTPException)
+    async def _http(request: Request, exc: StarletteHTTPException) -> JSONResponse:
+        if exc.status_code == 400:  # FastAPI's "error parsing the body" (e.g. not UTF-8): like bad JSON
+            return error_response(
+                request, 422, "invalid_request", "invalid request: the body is not UTF-8 JSON"
+            )
+        code = _HTTP_CODES.get(exc.status_code, "http_error")
+        message = exc.detail if isinstance(exc.detail, str) else code.replace("_", " ")
+        if exc.status_code == 404 and message == "Not Found":
+            message = f"no such endpoint: {request.method} {request.url.path} (see /openapi.json)"
+        return error_response(request, exc.status_code, code, message, getattr(exc, "headers", None))
+
+    @app.exception_handler(Exception)
+    async def _internal(request: Request, exc: Exception) -> JSONResponse:
+        log.exception("internal error on %s %s", request.method, request.url.path)
+        return error_response(
+            request, 500, "internal_error", f"internal error ({type(exc).__name__}); see the server log"
+        )

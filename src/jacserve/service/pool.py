@@ -1,0 +1,308 @@
+"""The worker pool: a fixed number of sandboxed worker processes, each replaced when it fails.
+
+Why not ``concurrent.futures.ProcessPoolExecutor``: when one of its workers dies the whole pool
+breaks (every request in flight fails), and a task past its time limit cannot be stopped without
+killing the pool. Here each worker is one ``multiprocessing`` process with its own pipe; a request
+takes an idle worker from a queue, sends its task and waits on the pipe with the time limit:
+
+* answer within the limit: the worker goes back to the queue;
+* the pipe closes (the worker crashed: segfault, abort, killed for memory): the request gets
+  ``503 worker_crashed`` (with the signal that ended it), the dead process is reaped and a fresh
+  worker takes its slot; the restart is counted (``GET /health``);
+* no answer within the limit: the worker is killed (SIGKILL) and replaced; ``422
+  time_limit_exceeded``;
+* no idle worker within ``queue_timeout_s``: ``503 busy`` with ``Retry-After``.
+
+A request that crashes its worker is not retried on another one: the request is the likely cause.
+A worker found dead *before* a task was sent (killed from outside while idle) is replaced and the
+task sent to the new one. Workers start with the ``forkserver`` method by default: the fork server
+imports Pinocchio and the analyses once (``set_forkserver_preload``) and forks a ready worker in a
+few milliseconds, so restarts are cheap; ``spawn`` is the portable fallback. Workers are daemonic,
+and each exits when its pipe closes, so none outlives the server.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing
+import queue
+import signal
+import threading
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+from .errors import BusyError, ServiceError, TimeLimitError, WorkerCrashedError
+from .settings import Settings
+from .worker import worker_main
+
+__all__ = ["PoolStats", "Reply", "WorkerPool"]
+
+_PRELOAD = ["jacserve.service.analyses"]
+_MAX_REPLY_BYTES = 256 * 1024 * 1024
+_MAX_EVENTS_KEPT = 50
+
+
+@dataclass(frozen=True)
+class Reply:
+    """A worker's answer: HTTP ``status``, error ``code`` (or ``None``), audit ``events``, JSON ``body``."""
+
+    status: int
+    code: str | None
+    events: tuple[str, ...]
+    body: bytes
+
+    def json(self):
+        """The body, parsed."""
+        return json.loads(self.body)
+
+
+@dataclass
+class PoolStats:
+    """Counters reported by ``GET /health``."""
+
+    tasks: int = 0
+    restarts: int = 0
+    crashes: int = 0
+    timeouts: int = 0
+    last_failure: str | None = None
+    sandbox_events: list[str] = field(default_factory=list)
+
+
+class _StartError(Exception):
+    pass
+
+
+def _exit_description(process) -> str:
+    code = process.exitcode
+    if code is None:
+        return "still running"
+    if code < 0:
+        try:
+            return f"killed by signal {signal.Signals(-code).name}"
+        except ValueError:
+            return f"killed by signal {-code}"
+    return f"exited with status {code}"
+
+
+class _Worker:
+    """One worker process and the server's end of its pipe."""
+
+    def __init__(self, ctx, config: Mapping, index: int) -> None:
+        self.conn, child = ctx.Pipe(duplex=True)
+        self.process = ctx.Process(
+            target=worker_main, args=(child, dict(config)), name=f"jacserve-worker-{index}", daemon=True
+        )
+        self.process.start()
+        child.close()
+        self.ready = False
+        self.pid = self.process.pid
+
+    def wait_ready(self, timeout: float) -> None:
+        if self.ready:
+            return
+        try:
+            if not self.conn.poll(timeout):
+                raise _StartError(f"worker did not start within {timeout:g} s")
+            message = json.loads(self.conn.recv_bytes(4096))
+        except (EOFError, OSError, ValueError):
+            self.process.join(1.0)
+            raise _StartError(f"worker failed to start ({_exit_description(self.process)})") from None
+        self.ready = bool(message.get("ready"))
+        if not self.ready:  # pragma: no cover - protocol error
+            raise _StartError("worker sent no ready message")
+
+    def stop(self, timeout: float = 2.0) -> None:
+        try:
+            self.conn.send_bytes(b'{"op": "stop"}')
+        except (OSError, ValueError):
+            pass
+        self.process.join(timeout)
+        self.kill()
+
+    def kill(self) -> None:
+        if self.process.is_alive():
+            self.process.kill()
+        self.process.join(5.0)
+        self.conn.close()
+
+
+class WorkerPool:
+    """``settings.workers`` sandboxed workers; :meth:`run` sends a task to one of them."""
+
+    def __init__(self, settings: Settings) -> None:
+        self.settings = settings
+        self.size = settings.workers
+        self.config = {
+            "memory_mb": settings.worker_memory_mb,
+            "max_urdf_bytes": settings.max_urdf_bytes,
+            "max_links": settings.max_links,
+            "max_depth": settings.max_depth,
+            "max_dof": settings.max_dof,
+            "robot_cache_size": settings.robot_cache_size,
+            "debug_hooks": settings.debug_hooks,
+        }
+        self.stats = PoolStats()
+        self._ctx = multiprocessing.get_context(settings.start_method)
+        if settings.start_method == "forkserver":
+            self._ctx.set_forkserver_preload(_PRELOAD)
+        self._idle: queue.Queue[_Worker] = queue.Queue()
+        self._workers: list[_Worker] = []
+        self._lock = threading.Lock()
+        self._count = 0
+        self._closed = False
+
+    # ------------------------------------------------------------------ lifecycle
+    def start(self) -> None:
+        """Start every worker and wait until each is ready.
+
+        Raises:
+            RuntimeError: a worker did not start (e.g. the analyses failed their warm-up).
+        """
+        workers = [self._new_worker() for _ in range(self.size)]
+        for w in workers:
+            try:
+                w.wait_ready(self.settings.worker_start_timeout_s)
+            except _StartError as exc:
+                self.close()
+                raise RuntimeError(f"jacserve service: {exc}") from None
+            self._idle.put(w)
+
+    def close(self) -> None:
+        """Stop every worker (idempotent): ask each to exit, then kill what is left."""
+        with self._lock:
+            self._closed = True
+            workers, self._workers = self._workers, []
+        for w in workers:
+            w.stop()
+
+    def alive(self) -> int:
+        """How many worker processes are alive."""
+        with self._lock:
+            return sum(w.process.is_alive() for w in self._workers)
+
+    def pids(self) -> list[int]:
+        """Process ids of the current workers."""
+        with self._lock:
+            return [w.pid for w in self._workers]
+
+    def idle(self) -> int:
+        """How many workers wait for a task."""
+        return self._idle.qsize()
+
+    def health(self) -> dict:
+        """The counters of ``GET /health``."""
+        s = self.stats
+        return {
+            "size": self.size,
+            "pids": self.pids(),
+            "alive": self.alive(),
+            "idle": self.idle(),
+            "tasks": s.tasks,
+            "restarts": s.restarts,
+            "crashes": s.crashes,
+            "timeouts": s.timeouts,
+            "last_failure": s.last_failure,
+            "sandbox_events": list(s.sandbox_events),
+        }
+
+    # ------------------------------------------------------------------ tasks
+    def run(self, task: dict, timeout: float | None = None) -> Reply:
+        """Send ``task`` to an idle worker and return its reply.
+
+        Args:
+            task: a JSON-ready task (see :mod:`jacserve.service.analyses`).
+            timeout: wall-clock limit [s] (default ``settings.request_timeout_s``).
+
+        Raises:
+            BusyError: no worker free within ``queue_timeout_s``.
+            WorkerCrashedError: the worker died while handling the task (it has been replaced).
+            TimeLimitError: no answer within the time limit (the worker has been killed and replaced).
+            ServiceError: the pool is closed.
+        """
+        timeout = self.settings.request_timeout_s if timeout is None else timeout
+        data = json.dumps(task, allow_nan=False).encode()
+        if self._closed:
+            raise ServiceError("the server is shutting down")
+        try:
+            worker: _Worker | None = self._idle.get(timeout=self.settings.queue_timeout_s)
+        except queue.Empty:
+            raise BusyError(
+                f"all {self.size} workers are busy; retry shortly", headers={"Retry-After": "1"}
+            ) from None
+        # This request owns one slot until it puts a worker back: the same one, or a replacement.
+        clean = False  # True once the worker's pipe holds no unread reply of this task
+        try:
+            for _attempt in range(3):
+                try:
+                    worker.wait_ready(self.settings.worker_start_timeout_s)
+                    worker.conn.send_bytes(data)
+                    break
+                except (_StartError, OSError):  # found dead before the task: not the request's fault
+                    worker = self._replace(worker, f"worker {worker.pid} found dead")
+                    if worker is None:
+                        raise ServiceError("the server is shutting down") from None
+            else:
+                clean = True
+                raise WorkerCrashedError("no worker could be started; see the server log")
+            try:
+                answered = worker.conn.poll(timeout)  # True also when the pipe closed: the worker died
+            except (OSError, ValueError):  # closed under us: the pool is shutting down
+                answered = True
+            if not answered:
+                reason = f"worker {worker.pid} ran past the {timeout:g} s time limit"
+                worker = self._replace(worker, reason, counter="timeouts")
+                clean = True
+                raise TimeLimitError(
+                    f"the request ran past the {timeout:g} s time limit and its worker was stopped "
+                    "(ask for fewer configurations or samples, or use a smaller model)"
+                )
+            try:
+                raw = worker.conn.recv_bytes(_MAX_REPLY_BYTES)
+            except (EOFError, OSError, ValueError):
+                worker.process.join(2.0)
+                how = _exit_description(worker.process)
+                worker = self._replace(worker, f"worker {worker.pid} {how}", counter="crashes")
+                clean = True
+                raise WorkerCrashedError(
+                    f"the worker handling this request died ({how}) and has been replaced; "
+                    "the request may be what crashed it, so it is not retried"
+                ) from None
+            clean = True
+        finally:
+            if worker is not None and not clean:  # interrupted mid-exchange: its pipe state is unknown
+                worker = self._replace(worker, "worker abandoned mid-task")
+            if worker is not None:
+                self._idle.put(worker)
+        head, _, body = raw.partition(b"\n")
+        envelope = json.loads(head)
+        events = tuple(envelope.get("events") or ())
+        with self._lock:
+            self.stats.tasks += 1
+            for e in events:
+                if e not in self.stats.sandbox_events and len(self.stats.sandbox_events) < _MAX_EVENTS_KEPT:
+                    self.stats.sandbox_events.append(e)
+        return Reply(int(envelope["status"]), envelope.get("code"), events, body)
+
+    def _replace(self, worker: _Worker, reason: str, counter: str | None = None) -> _Worker | None:
+        """Kill ``worker``; start and return a fresh one (``None`` once the pool is closed).
+
+        ``counter`` (``crashes`` or ``timeouts``) is the :class:`PoolStats` field to count it in.
+        """
+        worker.kill()
+        with self._lock:
+            if counter is not None:
+                setattr(self.stats, counter, getattr(self.stats, counter) + 1)
+            self.stats.last_failure = reason
+            if worker in self._workers:
+                self._workers.remove(worker)
+            if self._closed:
+                return None
+            self.stats.restarts += 1
+        return self._new_worker()
+
+    def _new_worker(self) -> _Worker:
+        with self._lock:
+            self._count += 1
+            worker = _Worker(self._ctx, self.config, self._count)
+            self._workers.append(worker)
+            return worker

@@ -1,0 +1,193 @@
+"""``/v1/models``: upload or name a model, list the stored models, describe one.
+
+``POST /v1/models`` takes ``{"urdf": "<robot …>"}`` or ``{"name": "ur5"}`` (optional ``frame``,
+the default end-effector frame, and ``lock``, joints held fixed). The URDF is parsed, validated
+and built *in a worker process* (:mod:`jacserve.service.worker`); the server process only stores
+the canonical text the worker returns. A named model's URDF is read here from the installed
+registry (bundled models or example-robot-data): a name is looked up in the registry, never
+taken as a path. The answer is ``Robot.info()`` (the CLI's ``info`` JSON) with the model's
+``id``; ``201`` when the model is new, ``200`` when the same model was already stored.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Annotated
+
+from fastapi import APIRouter, Path, Query, Request
+from fastapi.responses import JSONResponse, Response
+
+from ...errors import ModelNotFoundError, UnsupportedModelError, choices
+from ...registry import BUNDLED, EXAMPLE_ROBOT_DATA, NOT_ARMS, bundled_dir, example_robot_data_dir, find_entry
+from ..deps import PoolDep, StoreDep
+from ..errors import StoreFullError
+from ..schemas import ModelCreate, ModelList, ModelOut
+from ..store import ModelStore, StoredModel, model_id
+from ..store import StoreFullError as _StoreFull
+from .common import ERRORS, NOT_FOUND, error_doc, relay
+
+__all__ = ["ModelId", "lookup", "model_out", "router"]
+
+router = APIRouter(prefix="/v1/models", tags=["models"], responses=ERRORS)
+
+#: The ``{model_id}`` path parameter: 64 lowercase hex digits.
+ModelId = Annotated[str, Path(pattern=r"^[0-9a-f]{64}$", description="model id (POST /v1/models answers it)")]
+
+
+def model_out(model: StoredModel) -> dict:
+    """The JSON description of a stored model."""
+    return {
+        "id": model.id,
+        "name": model.name,
+        **model.info,
+        "source": model.source,
+        "urdf_sha256": model.urdf_sha256,
+        "created_at": model.created_at,
+    }
+
+
+def lookup(store: ModelStore, id: str) -> StoredModel:
+    """The stored model ``id``; raise a 404 :class:`ModelNotFoundError` if there is none."""
+    model = store.get(id)
+    if model is None:
+        raise ModelNotFoundError(
+            f"no model with id {id}; upload one with POST /v1/models, list them with GET /v1/models"
+        )
+    return model
+
+
+def _registry_task(body: ModelCreate) -> dict:
+    entry = find_entry(body.name)
+    if entry is None:
+        key = body.name.strip().lower().replace("-", "_")
+        if key in NOT_ARMS:
+            raise UnsupportedModelError(
+                f"{body.name!r} is {NOT_ARMS[key]}; jacserve analyses fixed-base arms. To treat its root "
+                "link as fixed anyway, upload its URDF"
+            )
+        names = [e.name for e in (*BUNDLED, *EXAMPLE_ROBOT_DATA)]
+        raise ModelNotFoundError(f"unknown model name {body.name!r}; names: {choices(names)}")
+    if entry.source == "bundled":
+        path = bundled_dir() / entry.path
+    else:
+        erd = example_robot_data_dir()
+        if erd is None:
+            raise ModelNotFoundError(
+                f"{entry.name!r} is an example-robot-data model, which this server lacks"
+            )
+        path = erd / entry.path
+    try:
+        text = path.read_text(encoding="utf-8", errors="replace")
+    except OSError:
+        raise ModelNotFoundError(
+            f"the registry file of {entry.name!r} cannot be read on this server"
+        ) from None
+    lock = dict(entry.lock)
+    lock.update(body.lock or {})
+    return {
+        "op": "build",
+        "urdf": text,
+        "name": entry.name,
+        "frame": body.frame if body.frame is not None else entry.default_frame,
+        "lock": lock,
+        "rows": getattr(entry, "default_rows", None),
+        "source": "registry",
+    }
+
+
+@router.post(
+    "",
+    response_model=ModelOut,
+    status_code=201,
+    responses={
+        200: {"model": ModelOut, "description": "the same model was already stored"},
+        409: error_doc("the model store is full"),
+        **NOT_FOUND,
+    },
+    summary="Upload a URDF or name a model",
+)
+def create_model(body: ModelCreate, request: Request, pool: PoolDep, store: StoreDep) -> Response:
+    """Validate, build and store a model; answer its description and id."""
+    if body.urdf is not None:
+        task = {
+            "op": "build",
+            "urdf": body.urdf,
+            "name": None,
+            "frame": body.frame,
+            "lock": body.lock,
+            "rows": None,
+            "source": "upload",
+        }
+    else:
+        task = _registry_task(body)
+    reply = pool.run(task)
+    if reply.status != 200:
+        return relay(request, reply)
+    built = reply.json()
+    id = model_id(built["urdf"], built["name"], built["default_frame"], built["default_rows"])
+    record = StoredModel(
+        id,
+        built["name"],
+        built["urdf"],
+        built["default_frame"],
+        built["default_rows"],
+        built["info"],
+        task["source"],
+        time.time(),
+    )
+    try:
+        stored, new = store.put(record)
+    except _StoreFull as exc:
+        raise StoreFullError(str(exc)) from None
+    return JSONResponse(
+        model_out(stored), status_code=201 if new else 200, headers={"Location": f"/v1/models/{id}"}
+    )
+
+
+@router.get("", response_model=ModelList, summary="List the stored models")
+def list_models(
+    store: StoreDep,
+    limit: Annotated[int, Query(ge=1, le=1000, description="at most this many")] = 100,
+    offset: Annotated[int, Query(ge=0, le=10**9, description="skip this many")] = 0,
+) -> dict:
+    """Stored models, oldest first."""
+    models, total = store.list(limit, offset)
+    return {
+        "models": [
+            {
+                "id": m.id,
+                "name": m.name,
+                "n": m.info.get("n", 0),
+                "default_frame": m.default_frame,
+                "source": m.source,
+                "created_at": m.created_at,
+            }
+            for m in models
+        ],
+        "total": total,
+        "limit": limit,
+        "offset": offset,
+    }
+
+
+@router.get("/{model_id}", response_model=ModelOut, responses=NOT_FOUND, summary="Describe a stored model")
+def get_model(model_id: ModelId, store: StoreDep) -> Response:
+    """Joints, frames, defaults and notes of a stored model."""
+    return JSONResponse(model_out(lookup(store, model_id)))
+
+
+@router.get(
+    "/{model_id}/urdf",
+    response_class=Response,
+    responses={
+        200: {
+            "content": {"application/xml": {"schema": {"type": "string"}}},
+            "description": "the canonical URDF",
+        },
+        **NOT_FOUND,
+    },
+    summary="The canonical URDF of a stored model",
+)
+def get_model_urdf(model_id: ModelId, store: StoreDep) -> Response:
+    """The validated, canonical URDF text both Pinocchio and the native path read."""
+    return Response(lookup(store, model_id).urdf, media_type="application/xml")

@@ -1,0 +1,132 @@
+"""Service settings: one frozen object, read from ``JACSERVE_*`` environment variables, injectable.
+
+Handlers receive the settings through the ``lru_cache``'d dependency :func:`get_settings` (the
+FastAPI docs' settings pattern); tests replace it with ``app.dependency_overrides[get_settings]``,
+and :func:`jacserve.service.app.create_app` does the same for the settings it is given, so the
+lifespan hook and every handler see one object. Every field can be set from the environment as
+``JACSERVE_<FIELD>`` (e.g. ``JACSERVE_STORE_PATH``, ``JACSERVE_WORKERS``,
+``JACSERVE_DEBUG_HOOKS=1``); ``jacserve serve`` options override the environment.
+
+Limits, and why these defaults:
+
+* ``max_urdf_bytes`` 1 MB, ``max_links`` 1000, ``max_depth`` 300: every example-robot-data model fits
+  (the largest URDF is ~211 KB); the depth cap keeps Pinocchio's recursive URDF parser far from the
+  stack overflow a ~4000-link chain causes, the link cap keeps model building in milliseconds.
+* ``max_dof`` 100 joint variables: ``pin.Data`` grows with the cube of the number of joints (a
+  300-joint chain needs about a second and ~2 GB of address space per configuration).
+* ``max_body_bytes`` 2 MB: a 1 MB URDF inside a JSON string, escaped, and the other fields.
+* ``request_timeout_s`` 10 s wall clock per worker task; ``worker_memory_mb`` 2048 (``RLIMIT_AS``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+
+__all__ = ["ENV_PREFIX", "Settings", "default_store_path", "get_settings"]
+
+#: Prefix of the environment variables that set :class:`Settings` fields.
+ENV_PREFIX = "JACSERVE_"
+
+
+def default_store_path() -> Path:
+    """``$XDG_DATA_HOME/jacserve/models.sqlite``, else ``~/.local/share/jacserve/models.sqlite``."""
+    base = os.environ.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
+    return Path(base) / "jacserve" / "models.sqlite"
+
+
+def _default_start_method() -> str:
+    import multiprocessing
+
+    return "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Everything the service can be configured with.
+
+    Attributes:
+        store_path: SQLite file of the model store.
+        workers: number of sandboxed worker processes running model building and analyses.
+        start_method: ``forkserver`` (default where available: fast restarts) or ``spawn``.
+        request_timeout_s: wall-clock limit of one worker task [s]; past it the worker is killed.
+        queue_timeout_s: how long a request waits for a free worker before a 503 [s].
+        worker_start_timeout_s: how long a new worker may take to report ready [s].
+        worker_memory_mb: address-space limit of each worker (``RLIMIT_AS``) [MiB].
+        max_body_bytes: request body cap, checked on Content-Length and on the bytes streamed [bytes].
+        max_urdf_bytes: URDF text cap [bytes].
+        max_links: link (and joint) count cap of an uploaded URDF.
+        max_depth: kinematic-chain depth cap of an uploaded URDF [joints].
+        max_dof: cap on the joint variables of a model the service accepts.
+        max_batch: configurations in one batched request.
+        max_check_samples: random configurations one ``/check`` may ask for.
+        max_models: models the store may hold (a full store answers 409).
+        robot_cache_size: built models each worker keeps in memory (LRU).
+        debug_hooks: mount ``/v1/debug`` (worker crash, sleep and file-open hooks) — tests only.
+    """
+
+    store_path: Path = field(default_factory=default_store_path)
+    workers: int = 2
+    start_method: str = field(default_factory=_default_start_method)
+    request_timeout_s: float = 10.0
+    queue_timeout_s: float = 10.0
+    worker_start_timeout_s: float = 60.0
+    worker_memory_mb: int = 2048
+    max_body_bytes: int = 2_000_000
+    max_urdf_bytes: int = 1_000_000
+    max_links: int = 1000
+    max_depth: int = 300
+    max_dof: int = 100
+    max_batch: int = 256
+    max_check_samples: int = 50
+    max_models: int = 10_000
+    robot_cache_size: int = 16
+    debug_hooks: bool = False
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "store_path", Path(self.store_path).expanduser())
+        positive = [f.name for f in dataclasses.fields(self) if f.type in ("int", "float")]
+        for name in positive:
+            if not getattr(self, name) > 0:
+                raise ValueError(f"setting {name} must be positive, got {getattr(self, name)!r}")
+        if self.start_method not in ("forkserver", "spawn"):
+            raise ValueError(f"setting start_method must be forkserver or spawn, got {self.start_method!r}")
+
+    def replace(self, **changes) -> Settings:
+        """A copy with ``changes`` applied (``None`` values are ignored)."""
+        return dataclasses.replace(self, **{k: v for k, v in changes.items() if v is not None})
+
+    @classmethod
+    def from_env(cls, environ: dict[str, str] | None = None) -> Settings:
+        """Settings from ``JACSERVE_<FIELD>`` variables; fields not set keep their defaults.
+
+        Raises:
+            ValueError: a variable that does not parse as its field's type.
+        """
+        environ = os.environ if environ is None else environ
+        values: dict = {}
+        for f in dataclasses.fields(cls):
+            raw = environ.get(ENV_PREFIX + f.name.upper())
+            if raw is None or raw == "":
+                continue
+            try:
+                if f.type == "bool":
+                    values[f.name] = raw.strip().lower() in ("1", "true", "yes", "on")
+                elif f.type == "int":
+                    values[f.name] = int(raw)
+                elif f.type == "float":
+                    values[f.name] = float(raw)
+                else:
+                    values[f.name] = raw
+            except ValueError:
+                raise ValueError(f"{ENV_PREFIX}{f.name.upper()}={raw!r} is not a valid {f.type}") from None
+        return cls(**values)
+
+
+@lru_cache
+def get_settings() -> Settings:
+    """The process's settings (from the environment), cached; override it in tests."""
+    return Settings.from_env()

@@ -1,0 +1,136 @@
+"""The sandboxed worker process: where untrusted URDF is parsed and every analysis runs.
+
+Pinocchio's URDF parser and its kinematics functions are native code; a hostile model that
+slips past validation could still crash them (segfault, abort) or make them run or allocate
+without bound. So the server process never imports Pinocchio: it sends each task to a worker
+process (:mod:`jacserve.service.pool`), and a worker that dies or overruns takes only its own
+request with it. A worker, on start:
+
+* lowers its own limits with ``resource.setrlimit``: address space (``RLIMIT_AS``, the memory cap:
+  an allocation past it raises ``MemoryError``, answered as a 422), no core files
+  (``RLIMIT_CORE`` 0), few file descriptors (``RLIMIT_NOFILE``); hard limits included, so they
+  cannot be raised again;
+* points its stdout and stderr at ``/dev/null``: whatever a native parser prints is never seen by
+  a client (nor mixed into the server's JSON logs);
+* ignores SIGINT and SIGTERM: the server's lifespan hook stops its workers itself, after the
+  requests in flight (a worker also exits when the server's end of its pipe closes);
+* imports and exercises every analysis once (:meth:`Engine.warm_up`), then installs an audit hook
+  (``sys.addaudithook``) that records file opens, directory listings, process starts and socket
+  use while a task runs. With every module already loaded, a task has no reason to touch the
+  file system at all; anything recorded is reported to the server (``GET /health``,
+  ``workers.sandbox_events``). Native code below Python is not audited; it is fed the canonical
+  URDF only, which has no mesh or file reference left in it.
+
+Protocol: the server sends one JSON task per message; the worker answers one message: a JSON
+envelope line ``{"status", "code", "events"}``, a newline, then the JSON response body, passed
+through to the client unparsed. Nothing is ever unpickled from a worker.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import sys
+
+__all__ = ["AUDITED_EVENTS", "worker_main"]
+
+#: Audit events recorded while a task runs (file, directory, process and network access).
+AUDITED_EVENTS = frozenset(
+    {
+        "open",
+        "os.listdir",
+        "os.scandir",
+        "os.exec",
+        "os.posix_spawn",
+        "os.spawn",
+        "os.system",
+        "os.fork",
+        "subprocess.Popen",
+        "socket.connect",
+        "socket.bind",
+        "socket.getaddrinfo",
+        "urllib.Request",
+        "ctypes.dlopen",
+    }
+)
+_MAX_EVENTS = 20
+
+
+class _Recorder:
+    """An audit hook that records :data:`AUDITED_EVENTS` between :meth:`start` and :meth:`stop`."""
+
+    def __init__(self) -> None:
+        self.active = False
+        self.events: list[str] = []
+
+    def __call__(self, event: str, args: tuple) -> None:
+        if not self.active or event not in AUDITED_EVENTS:
+            return
+        if len(self.events) < _MAX_EVENTS:
+            self.events.append(f"{event}: {str(args[0] if args else '')[:200]}")
+
+    def start(self) -> None:
+        self.events = []
+        self.active = True
+
+    def stop(self) -> list[str]:
+        self.active = False
+        return self.events
+
+
+def _limit_resources(memory_mb: int) -> None:
+    import resource
+
+    memory = int(memory_mb) * 1024 * 1024
+    resource.setrlimit(resource.RLIMIT_AS, (memory, memory))
+    resource.setrlimit(resource.RLIMIT_CORE, (0, 0))
+    soft, hard = resource.getrlimit(resource.RLIMIT_NOFILE)
+    cap = 256 if hard == resource.RLIM_INFINITY else min(256, hard)
+    resource.setrlimit(resource.RLIMIT_NOFILE, (min(soft, cap), cap))
+
+
+def _silence_output() -> None:
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, 1)
+    os.dup2(devnull, 2)
+    os.close(devnull)
+
+
+def worker_main(conn, config: dict) -> None:
+    """Serve tasks from ``conn`` until it closes or a ``stop`` task arrives (runs in the worker).
+
+    Args:
+        conn: the worker's end of a duplex ``multiprocessing`` pipe.
+        config: JSON-ready limits (see :class:`jacserve.service.analyses.Engine`).
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    if not config.get("keep_output"):
+        _silence_output()
+    _limit_resources(config["memory_mb"])
+    from .analyses import Engine  # heavy (Pinocchio); already imported when preloaded by the forkserver
+
+    engine = Engine(config)
+    engine.warm_up()
+    recorder = _Recorder()
+    sys.addaudithook(recorder)
+    conn.send_bytes(json.dumps({"ready": True, "pid": os.getpid()}).encode())
+    while True:
+        try:
+            message = conn.recv_bytes()
+        except (EOFError, OSError):  # the server went away
+            return
+        task = json.loads(message)
+        if task.get("op") == "stop":
+            return
+        recorder.start()
+        try:
+            status, code, body = engine.run(task)
+        finally:
+            events = recorder.stop()
+        envelope = json.dumps({"status": status, "code": code, "events": events}).encode()
+        try:
+            conn.send_bytes(envelope + b"\n" + body)
+        except (BrokenPipeError, OSError):
+            return
