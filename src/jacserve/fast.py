@@ -55,7 +55,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .conventions import Form, parse_form, select_rows
-from .errors import InputError
+from .forms import check_out
 from .spatial import rpy_to_matrix, skew
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -275,21 +275,6 @@ def _kernel_input(Q) -> np.ndarray:
     return Q if Q.flags.writeable else Q.copy()
 
 
-def _check_out(out: np.ndarray | None, shape: tuple[int, ...], what: str = "out") -> np.ndarray:
-    """``out`` checked (float64, ``shape``, writeable), or a new array of that shape."""
-    if out is None:
-        return np.empty(shape)
-    if (
-        not isinstance(out, np.ndarray)
-        or out.shape != shape
-        or out.dtype != np.float64
-        or not out.flags.writeable
-    ):
-        got = f"{out.dtype} {out.shape}" if isinstance(out, np.ndarray) else type(out).__name__
-        raise InputError(f"{what} must be a writeable float64 array of shape {shape}, got {got}")
-    return out
-
-
 def _kernel_buffer(out: np.ndarray) -> np.ndarray:
     """``out`` itself when the kernel can write it in place (C-contiguous), else a scratch copy."""
     return out if out.flags.c_contiguous else np.empty(out.shape)
@@ -324,7 +309,7 @@ def jacobians(
     robot.frame_id(natural)
     idx = np.asarray(select_rows(rows, form)[0], dtype=np.int64)
     Q = _kernel_input(Q)
-    out = _check_out(out, (Q.shape[0], idx.size, robot.n))
+    out = check_out(out, (Q.shape[0], idx.size, robot.n))
     if Q.shape[0] == 0:
         return out
     in_k = form is Form.CONVENTIONAL and natural != robot.base_frame
@@ -362,8 +347,8 @@ def poses(
     Q = _kernel_input(Q)
     N = Q.shape[0]
     R_out, p_out = (None, None) if out is None else out
-    R_out = _check_out(R_out, (N, 3, 3), "out[0] (R)")
-    p_out = _check_out(p_out, (N, 3), "out[1] (p)")
+    R_out = check_out(R_out, (N, 3, 3), "out[0] (R)")
+    p_out = check_out(p_out, (N, 3), "out[1] (p)")
     if N == 0:
         return R_out, p_out
     chain = plan(robot, frame)

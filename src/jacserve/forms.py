@@ -27,6 +27,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = [
     "JacobianSpec",
+    "check_out",
     "jacobian",
     "jacobian_matrix",
     "jacobian_spec",
@@ -118,21 +119,26 @@ def jacobians(
     """
     spec = jacobian_spec(robot, frame, form, expressed_in, rows)
     N = Q.shape[0]
-    shape = (N, len(spec.rows), robot.n)
+    out = check_out(out, (N, len(spec.rows), robot.n))
+    data = robot._data()
+    Q_pin = robot.to_pinocchio(Q)
+    for i in range(N):
+        out[i] = pinocchio_matrix(robot, data, Q_pin[i], spec)
+    return out
+
+
+def check_out(out: np.ndarray | None, shape: tuple[int, ...], what: str = "out") -> np.ndarray:
+    """``out`` checked (float64, ``shape``, writeable), or a new array of that shape."""
     if out is None:
-        out = np.empty(shape)
-    elif (
+        return np.empty(shape)
+    if (
         not isinstance(out, np.ndarray)
         or out.shape != shape
         or out.dtype != np.float64
         or not out.flags.writeable
     ):
         got = f"{out.dtype} {out.shape}" if isinstance(out, np.ndarray) else type(out).__name__
-        raise InputError(f"out must be a writeable float64 array of shape {shape}, got {got}")
-    data = robot._data()
-    Q_pin = robot.to_pinocchio(Q)
-    for i in range(N):
-        out[i] = pinocchio_matrix(robot, data, Q_pin[i], spec)
+        raise InputError(f"{what} must be a writeable float64 array of shape {shape}, got {got}")
     return out
 
 
