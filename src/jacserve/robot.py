@@ -147,7 +147,8 @@ class Robot:
         self._q_shape = (self.n,)
         self._native = None
         self._fast_plans: dict = {}  # frame -> jacserve.fast.ChainPlan, built on first use
-        self._specs: dict = {}  # (frame, form, expressed_in, rows) -> _JacobianSpec
+        self._specs: dict = {}  # (frame, form, expressed_in, rows) -> forms.JacobianSpec
+        self._last_request: tuple | None = None  # jacobian_matrix's previous request and its spec
 
     # ------------------------------------------------------------------ structure
     def _check_joint_order(self) -> None:
@@ -399,15 +400,26 @@ class Robot:
 
         One Pinocchio ``computeFrameJacobian`` on this thread's ``pin.Data``; the request (frame id,
         reference frame, rows) is resolved once and cached. ``q`` is checked for its length and for
-        being finite, like everywhere else (a float64 array of n finite values passes in one test).
+        being finite, like everywhere else (a float64 array of n finite values passes in one cheap test).
         """
-        try:
-            spec = self._specs[(frame, form, expressed_in, rows)]
-        except (KeyError, TypeError):  # not resolved yet, or row labels in a list
-            spec = self._jacobian_spec(frame, form, expressed_in, rows)
+        last = self._last_request
+        if (
+            last is not None
+            and last[0] is frame
+            and last[1] is form
+            and last[2] is expressed_in
+            and last[3] is rows
+        ):
+            spec = last[4]  # the same request as the previous call: skip hashing the key (~0.4 µs)
+        else:
+            try:
+                spec = self._specs[(frame, form, expressed_in, rows)]
+            except (KeyError, TypeError):  # not resolved yet, or row labels in a list
+                spec = self._jacobian_spec(frame, form, expressed_in, rows)
+            self._last_request = (frame, form, expressed_in, rows, spec)
         if type(q) is not np.ndarray or q.dtype is not _FLOAT64 or q.shape != self._q_shape:
             q = self.configuration(q)
-        elif not math.isfinite(q.dot(q)):  # NaN or inf anywhere (or overflowing squares: checked fully)
+        elif not math.isfinite(sum(q.tolist())):  # NaN or inf anywhere (an overflowing sum: checked fully)
             q = self.configuration(q)
         data = getattr(self._local, "data", None) or self._data()
         if self._q_is_pin and spec.bare:  # conventional in {0}, all rows: Pinocchio's matrix as it is
@@ -489,7 +501,7 @@ class Robot:
             type(q) is np.ndarray
             and q.dtype is _FLOAT64
             and q.shape == self._q_shape
-            and math.isfinite(q.dot(q))
+            and math.isfinite(sum(q.tolist()))  # NaN/inf anywhere makes the sum non-finite
         ):
             return q
         return self.configuration(q)
