@@ -111,6 +111,17 @@ def test_transform_angular_first_twist(capsys):
         (["transform", "--twist", "1,0,0,0,0,0"], "give the pose"),
         (["jacobian", "anymal"], "fixed-base arms"),
         (["jacobian", "ur5", "--form", "bogus"], "invalid choice"),
+        (["jacobian", "ur5", "--q", "pi/0,0,0,0,0,0"], "divides by zero"),
+        (["jacobian", "ur5", "--q", "0,,0,0,0,0"], "an empty value"),
+        (["statics", "ur5", "--wrench", "1,0,0,0,0,0", "--rows", "vx"], "--rows applies to --tau"),
+        (["singularity", "planar-2r", "--scan", "0"], "between 1 and 1000000"),
+        (["singularity", "planar-2r", "--scan", "10", "--grid", "joint1,joint2"], "not both"),
+        (
+            ["singularity", "planar-2r", "--grid", "joint1,joint2", "--plot", "/nonexistent-dir/x.png"],
+            "No such file or directory",
+        ),
+        (["check", "ur5", "--samples", "100000000"], "between 1 and 100000"),
+        (["bench", "planar-2r", "--plot", "/nonexistent-dir/b.png"], "does not exist"),
     ],
 )
 def test_bad_input_is_one_line_on_stderr_and_non_zero(capsys, argv, needle):

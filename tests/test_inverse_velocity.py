@@ -73,6 +73,7 @@ def test_panda_minimum_norm_and_secondary_motion(robot, rng):
     assert_close(res.qdot, np.linalg.pinv(J) @ xd, 1e-10)
     q0 = rng.normal(size=7)
     sec = r.inverse_velocity(q, xd, secondary=q0)
+    assert "secondary" in sec.method and sec.secondary is not None
     assert_close(J @ sec.qdot, xd, 1e-12, "task kept")
     assert_close(sec.qdot - res.qdot, (np.eye(7) - np.linalg.pinv(J) @ J) @ q0, 1e-10, "projected secondary")
 
@@ -115,3 +116,10 @@ def test_bad_twist_is_refused(robot):
         robot("planar-2r").inverse_velocity((0.3, 0.9), [1, 2, 3], rows="vx,vy")
     with pytest.raises(InputError, match="square"):
         robot("panda").inverse_velocity(robot("panda").neutral(), np.ones(6), method="exact")
+
+
+def test_a_secondary_motion_outside_the_null_space_is_said_to_add_nothing(robot):
+    r = robot("panda")
+    q = r.neutral()  # joints 1 and 3 collinear: the null space is θ1' = -θ3'
+    res = r.inverse_velocity(q, [0.1, 0, 0, 0, 0, 0.2], secondary=[1, 0, 1, 0, 0, 0, 0])
+    assert any("adds nothing" in n for n in res.notes)

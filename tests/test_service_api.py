@@ -258,3 +258,13 @@ def test_server_process_never_imports_pinocchio():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert out.stdout.strip() == "ok", out.stderr[-2000:]
+
+
+def test_batched_paths_open_no_file_inside_a_task(tmp_path):
+    # A check of 20 configurations runs the compiled batched kernel; the worker loaded it at start,
+    # so the audit hook records no file access during the task.
+    with client(tmp_path, workers=1, max_check_samples=20) as c:
+        planar = c.post("/v1/models", json={"name": "planar-2r"}).json()
+        ok = c.post(f"/v1/models/{planar['id']}/check", json={"samples": 20}).json()
+        assert ok["passed"] is True and ok["samples"] == 20
+        assert c.get("/health").json()["workers"]["sandbox_events"] == []

@@ -161,3 +161,11 @@ def test_scan_cli_and_plot(tmp_path, capsys):
     data = __import__("json").loads(capsys.readouterr().out)
     assert data["scan"]["points"] and out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert data["singular"] is False and data["condition_number"] > 1
+
+
+@pytest.mark.parametrize("q", [(0.0, -np.pi), (np.pi, 0.0), (3.1, 0.0), (0.3, 0.0), (0.3, np.pi)])
+def test_a_boundary_direction_is_shown_with_its_sign(robot, q):
+    d = robot("planar-2r").singularity(q).lost_directions[0]
+    name, value = d.text.split(",")[0].split()
+    k = d.labels.index(name)
+    assert float(value) == pytest.approx(d.vector[k], abs=5e-3)  # the text is the vector, sign included

@@ -77,3 +77,12 @@ def test_pose_from_six_numbers_and_matrix_agree(rng):
 def test_bad_poses_are_refused(bad):
     with pytest.raises(InputError):
         twist_transform(bad)
+
+
+def test_a_rotation_typed_with_six_decimals_is_accepted_as_the_nearest_rotation():
+    R = np.round(pin.rpy.rpyToMatrix(0.3, -0.7, 1.1), 6)
+    T = np.eye(4)
+    T[:3, :3] = R
+    pose = Pose.from_matrix(T)
+    assert_close(pose.R.T @ pose.R, np.eye(3), 1e-14)
+    assert_close(pose.R, R, 2e-6)

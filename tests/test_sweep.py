@@ -150,3 +150,13 @@ def test_sweep_errors_are_one_line(tmp_path, capsys, argv, needle):
     assert main(["sweep", "planar-2r", *argv, "--out", str(tmp_path / "o.npz")]) == 1
     err = capsys.readouterr().err
     assert needle in err and err.count("\n") == 1
+
+
+def test_sweep_refuses_a_missing_directory_and_a_huge_grid(robot, tmp_path):
+    r = robot("planar-2r")
+    spec = make_spec(r, rows="vx,vy", grid=parse_grid(r, "joint1=0:1:2,joint2=0:1:2"), chunk=2)
+    with pytest.raises(InputError, match="does not exist"):
+        run_sweep(spec, tmp_path / "missing" / "s.npz", r)
+    assert not (tmp_path / "missing").exists()
+    with pytest.raises(InputError, match="more than 1e12"):
+        make_spec(r, grid=parse_grid(r, "joint1=0:1:10000000,joint2=0:1:10000000"))

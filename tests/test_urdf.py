@@ -189,3 +189,12 @@ def test_placeholder_limits_are_read_as_unlimited():
     assert r.joints[0].lower is None and any("read as no limits" in n for n in r.urdf.notes)
     Q = r.random_configurations(50, np.random.default_rng(0))
     assert np.all(np.abs(Q[:, 0]) <= np.pi)  # sampled over one turn, not over ±1e16 rad
+
+
+def test_default_tip_follows_a_chain_that_ends_in_a_mimic_joint():
+    text = chain(
+        rev("j1", "a", "b") + rev("j2", "b", "c", xyz="1 0 0", extra="<mimic joint='j1' multiplier='2'/>")
+    )
+    r = jacserve.load_urdf(text)
+    assert r.default_frame == "c" and r.n == 1
+    assert_close(r.jacobian([0.0]).matrix[:, 0], [0, 1, 0, 0, 0, 3], 1e-15)  # both joints turn: 1 + 2

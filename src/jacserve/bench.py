@@ -368,6 +368,9 @@ def run(args) -> tuple[dict, str]:
     if not 1 <= repeats <= 1000:
         raise InputError("--repeats must be between 1 and 1000")
     seed = int(getattr(args, "seed", 0) or 0)
+    plot = getattr(args, "plot", None)
+    if plot and not os.path.isdir(os.path.dirname(os.path.abspath(plot))):
+        raise InputError(f"the directory of --plot does not exist: {os.path.dirname(os.path.abspath(plot))}")
     status = fast.warm_up()  # compile or load the kernel before anything is timed
     data: dict = {
         "versions": _versions(),
@@ -394,7 +397,6 @@ def run(args) -> tuple[dict, str]:
         if getattr(args, "peers", False):
             entry["peers"] = _peers(case, batches, repeats, entry["batched"])
         data["models"][name] = entry
-    plot = getattr(args, "plot", None)
     if plot:
         with open(plot, "wb") as fh:
             fh.write(throughput_figure(data))

@@ -39,6 +39,8 @@ def _number(token: str, what: str) -> float:
         if not m:
             raise InputError(f"{what}: {token!r} is not a number (write e.g. 0.5, -1e-3, pi/2)") from None
         sign, factor, divisor = m.groups()
+        if divisor is not None and float(divisor) == 0.0:
+            raise InputError(f"{what}: {token!r} divides by zero") from None
         value = (float(factor) if factor else 1.0) * np.pi / (float(divisor) if divisor else 1.0)
         value = -value if sign == "-" else value
     if not np.isfinite(value):
@@ -48,9 +50,11 @@ def _number(token: str, what: str) -> float:
 
 def parse_vector(text: str, what: str, size: int | None = None) -> np.ndarray:
     """Comma- or space-separated numbers (``pi`` multiples allowed) as a float array."""
-    tokens = [t for t in re.split(r"[,\s]+", text.strip()) if t]
-    if not tokens:
+    tokens = re.split(r"\s*,\s*|\s+", text.strip())
+    if not text.strip():
         raise InputError(f"{what}: no numbers given")
+    if any(not t for t in tokens):
+        raise InputError(f"{what}: an empty value in {text.strip()!r} (write numbers separated by commas)")
     values = np.array([_number(t, what) for t in tokens])
     if size is not None and values.size != size:
         raise InputError(f"{what}: expected {size} numbers, got {values.size}")
@@ -130,7 +134,8 @@ def cmd_info(args) -> tuple[dict, str]:
         rows.append([j.name, j.type, render.vector(j.axis, 4), limits, j.child, ", ".join(j.mimics) or "-"])
     text = [
         f"{robot.name}: n = {robot.n} joints, base frame {robot.base_frame!r}, "
-        f"default end-effector frame {robot.default_frame!r}",
+        "default end-effector frame "
+        + (repr(robot.default_frame) if robot.default_frame else "none (a tree: choose --frame)"),
         "",
         render.table(
             ["joint", "type", "axis", "limits [rad|m]", "child link", "mimicked by"], rows, align_right=False
@@ -211,6 +216,8 @@ def cmd_statics(args) -> tuple[dict, str]:
         raise InputError("give --wrench (torques for a tip wrench) or --tau (the wrench they balance)")
     if args.tau is not None:
         return _inverse_statics(args, robot, q)
+    if args.rows is not None:
+        raise InputError("--rows applies to --tau (inverse statics); a --wrench always has six components")
     wrench = parse_vector(args.wrench, "--wrench", 6)
     point = None if args.point is None else parse_vector(args.point, "--point", 3)
     res = robot.statics(
@@ -316,6 +323,8 @@ def cmd_inverse_velocity(args) -> tuple[dict, str]:
         text.append(
             f"null space ({len(res.null_space)}): " + "; ".join(_label(v, res.joints) for v in res.null_space)
         )
+    if res.secondary is not None:
+        text.append(f"secondary motion added (projected into the null space): {render.vector(res.secondary)}")
     text += [f"note: {n}" for n in res.notes]
     return data, _limits_note(robot, q) + "\n".join(text)
 
@@ -386,6 +395,8 @@ def _scan(args, robot, q, data: dict) -> str:
 
     frame = robot.resolve_frame(args.frame)
     grid = None
+    if args.grid is not None and args.scan is not None:
+        raise InputError("give --scan N (random samples) or --grid J1,J2, not both")
     if args.grid is not None:
         grid = tuple(t.strip() for t in args.grid.split(","))
     elif args.scan is None:  # --plot alone: a grid over two joints
@@ -401,7 +412,7 @@ def _scan(args, robot, q, data: dict) -> str:
         expressed_in=args.expressed_in,
         grid=grid,
         steps=args.steps,
-        samples=args.scan or 2000,
+        samples=2000 if args.scan is None else args.scan,
         seed=args.seed,
         max_points=args.max_points,
         tol=args.tol,
@@ -425,7 +436,8 @@ def _scan(args, robot, q, data: dict) -> str:
     )
     text = [
         f"scan over {what}: {res.candidates} candidates below σ_min/σ_max {res.threshold}, "
-        f"{len(res.points)} distinct singular configurations (refined, classified):",
+        f"{len(res.points)} distinct singular configurations, refined and classified "
+        f"(at most --max-points {args.max_points}, spread over the candidates):",
         render.table(
             ["#", "q", "σ_min", "kind", "lost direction", "collinear axes"], rows, align_right=False
         ),
@@ -625,6 +637,7 @@ def cmd_sweep(args) -> tuple[dict, str]:
             str(c["index"]),
             render.vector(c["q"], 4),
             f"{c['sigma_min']:.2e}",
+            render.vector(c["refined_q"], 4),
             c["kind"] or "regular",
             c["lost_direction"] or "-",
         ]
@@ -641,8 +654,13 @@ def cmd_sweep(args) -> tuple[dict, str]:
             if summary["quantiles_exact"]
             else "(quantiles from a seeded sample of 200,000)",
             "",
-            "closest to singular (refined onto the singularity and classified):",
-            render.table(["index", "q", "σ_min", "kind", "lost direction"], near, align_right=False),
+            "closest to singular: the sampled configurations, each refined onto the nearby singularity, "
+            "which is classified:",
+            render.table(
+                ["index", "sampled q", "σ_min there", "refined q", "kind", "lost direction"],
+                near,
+                align_right=False,
+            ),
             "",
             f"results written to {summary['out']}",
         ]
@@ -1030,6 +1048,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 0
+    except OSError as exc:  # a path the user gave cannot be read or written
+        where = f": {exc.filename}" if exc.filename else ""
+        sys.stderr.write(f"jacserve {args.command}: error: {exc.strerror or exc}{where}\n")
+        return 1
     except KeyboardInterrupt:
         sys.stderr.write("jacserve: interrupted\n")
         return 130

@@ -130,9 +130,10 @@ def select_rows(rows: str | Sequence[str] | None, form: Form) -> tuple[tuple[int
 
     Args:
         rows: ``None`` (all six), a comma-separated string such as ``"vx,vy"``, a group name
-            (``all``, ``linear``, ``angular``, ``planar``) or a sequence of labels. Labels name
-            the physical component whatever the form's ordering, so ``vx`` is the same
-            quantity in every form; the selected rows keep the order given.
+            (``all``, ``linear``, ``angular``, ``planar``) or a sequence of labels. A label names a
+            component of the form's own vector whatever its ordering (``vx``: the x component of
+            the form's linear velocity, of the form's reference point, along its expressed-in
+            axes); the selected rows keep the order given.
         form: the Jacobian form the rows index into.
 
     Returns:

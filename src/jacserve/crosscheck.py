@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .conventions import parse_form, select_rows
-from .errors import JacserveError
+from .errors import InputError
 from .results import jsonable
 from .robot import Robot
 from .spatial import log3
@@ -33,6 +33,7 @@ from .statics import link_forces, rnea_torques
 __all__ = [
     "FD_STEP",
     "FD_TOLERANCE",
+    "MAX_SAMPLES",
     "TOLERANCE",
     "CheckReport",
     "Quantity",
@@ -42,6 +43,7 @@ __all__ = [
     "verify",
 ]
 
+MAX_SAMPLES = 100_000
 TOLERANCE = 1e-9
 FD_TOLERANCE = 1e-6
 FD_STEP = 1e-6
@@ -136,8 +138,8 @@ def check(
     robot: Robot, samples: int = 20, seed: int = 0, frames: tuple[str, ...] | None = None
 ) -> CheckReport:
     """Cross-check ``robot`` on ``samples`` seeded random configurations (see the module docstring)."""
-    if samples < 1:
-        raise JacserveError("--samples must be at least 1")
+    if not 1 <= samples <= MAX_SAMPLES:
+        raise InputError(f"--samples must be between 1 and {MAX_SAMPLES} (each sample is a full check)")
     frames = frames or check_frames(robot)
     native = robot.native
     rng = np.random.default_rng(seed)

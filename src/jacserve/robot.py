@@ -198,16 +198,16 @@ class Robot:
             stack = [link]
             while stack:
                 for j in child_joints.get(stack.pop(), []):
-                    if j.moving and j.mimic is None:
+                    if j.moving:  # mimic joints move too
                         return True
                     stack.append(j.child)
             return False
 
         # The chain must not branch into two moving sub-chains anywhere.
         for joints in child_joints.values():
-            if sum(1 for j in joints if (j.moving and j.mimic is None) or moving_below(j.child)) > 1:
+            if sum(1 for j in joints if j.moving or moving_below(j.child)) > 1:
                 return None
-        last = self.joints[-1].child
+        last = [j for j in u.joints if j.moving][-1].child  # depth-first: the deepest moving joint
         # Descend through fixed joints to a conventionally named tool frame, if any.
         candidates, stack = [last], [last]
         while stack:
@@ -252,7 +252,7 @@ class Robot:
         if frame is None:
             if self.default_frame is None:
                 raise FrameError(
-                    f"model {self.name!r} has no single tip; choose --frame among: "
+                    f"model {self.name!r} has no single tip; choose a frame (--frame) among: "
                     f"{choices(self.leaf_frames())}"
                 )
             return self.default_frame

@@ -67,7 +67,8 @@ def case_of(m: int, n: int) -> str:
 def label(vector: np.ndarray, names, threshold: float = 0.05, signed: bool = False) -> str:
     """``"vx 0.71, vy 0.71"``: the components above ``threshold``, largest first.
 
-    The sign of a direction is arbitrary unless ``signed``: then the largest component is made positive.
+    A direction's sign is arbitrary unless ``signed``: unsigned, the largest component is shown
+    positive; signed, the vector is shown as it is.
     """
     v = np.asarray(vector, dtype=float)
     k = int(np.argmax(np.abs(v)))
@@ -279,9 +280,10 @@ def analyze(
             elif np.all(eig >= -eta) or np.all(eig <= eta):
                 verdict = "semidefinite"
                 one_sided = True
+                vector = d.vector
                 if np.all(eig >= -eta):  # orient u so that +u is the direction the tip cannot take
-                    d = Direction(-d.vector, d.labels, d.sigma, label(-d.vector, d.labels, signed=True))
-                    eig = -eig[::-1]
+                    vector, eig = -vector, -eig[::-1]
+                d = Direction(vector, d.labels, d.sigma, label(vector, d.labels, signed=True))
             else:
                 verdict = "indefinite"
             oriented.append(d)
@@ -356,6 +358,12 @@ class ScanResult(_Result):
                 k: v for k, v in out["grid"].items() if k not in ("sigma_min", "manipulability", "det")
             }
         return out
+
+
+def _wrapped(robot: Robot, dq: np.ndarray) -> np.ndarray:
+    """Joint differences with revolute and continuous angles wrapped into [-π, π)."""
+    angular = np.array([j.type != "prismatic" for j in robot.joints])
+    return np.where(angular, (dq + np.pi) % (2 * np.pi) - np.pi, dq)
 
 
 def _sigmas(J: np.ndarray) -> np.ndarray:
@@ -509,8 +517,8 @@ def scan(
         if progress:
             progress(n_done, len(seeds))
         qs, sm, iters = refine(robot, s0, frame, rows, expressed_in, free, tol_ * 1e-2)
-        if sm > tol_ or any(np.max(np.abs(qs - p["q"])) < 1e-3 for p in points):
-            continue
+        if sm > tol_ or any(np.max(np.abs(_wrapped(robot, qs - p["q"]))) < 1e-3 for p in points):
+            continue  # not singular, or the same configuration as one found (angles modulo 2π)
         rep = analyze(robot, qs, frame, rows, expressed_in, tol_)
         points.append(
             {

@@ -107,12 +107,16 @@ class Pose:
         T = np.asarray(T, dtype=float)
         if T.shape != (4, 4) or not np.all(np.isfinite(T)):
             raise InputError("a pose matrix must be 4×4 with finite entries")
-        R = T[:3, :3]
-        if not np.allclose(R.T @ R, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0:
+        R = T[:3, :3].copy()
+        off = np.max(np.abs(R.T @ R - np.eye(3)))
+        if off > 1e-5 or np.linalg.det(R) < 0:
             raise InputError("the rotation block of the pose matrix is not a proper rotation")
-        if not np.allclose(T[3], [0.0, 0.0, 0.0, 1.0]):
+        if np.max(np.abs(T[3] - [0.0, 0.0, 0.0, 1.0])) > 1e-12:
             raise InputError("the last row of a homogeneous pose matrix must be 0 0 0 1")
-        return cls(R.copy(), T[:3, 3].copy())
+        if off > 1e-12:  # typed with a few decimals (off by ~1e-6): take the nearest rotation
+            U, _, Vt = np.linalg.svd(R)
+            R = U @ Vt
+        return cls(R, T[:3, 3].copy())
 
     def matrix(self) -> np.ndarray:
         """The 4×4 homogeneous matrix."""

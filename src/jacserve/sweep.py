@@ -56,6 +56,7 @@ MEASURES = (
     "manipulability_rotation",
 )
 _SMALLEST = 10  # configurations closest to singular kept per chunk
+_MAX_CONFIGURATIONS = 10**12
 _SAMPLE_CAP = 200_000  # values per measure kept for the quantiles
 _QUANTILES = (0.01, 0.05, 0.25, 0.5, 0.75, 0.95, 0.99)
 
@@ -165,8 +166,10 @@ def make_spec(
     """A :class:`SweepSpec` for ``robot``: a ``grid`` (see :func:`parse_grid`) or ``samples``."""
     if (grid is None) == (samples is None):
         raise InputError("a sweep takes --grid or --samples")
-    if samples is not None and not 1 <= samples <= 10**12:
+    if samples is not None and not 1 <= samples <= _MAX_CONFIGURATIONS:
         raise InputError("--samples must be between 1 and 1e12")
+    if grid is not None and int(np.prod([float(g[3]) for g in grid])) > _MAX_CONFIGURATIONS:
+        raise InputError("the --grid has more than 1e12 configurations; use fewer points per joint")
     measures = tuple(dict.fromkeys(m.strip() for m in measures if m.strip()))
     unknown = [m for m in measures if m not in MEASURES]
     if unknown or not measures:
@@ -271,13 +274,15 @@ def _write_part(parts: Path, c: int, data: dict[str, np.ndarray]) -> None:
 def _prepare(spec: SweepSpec, out: Path, resume: bool) -> tuple[Path, list[int]]:
     parts = _parts_dir(out)
     manifest = parts / "manifest.json"
+    if not out.parent.is_dir():
+        raise InputError(f"the directory of --out does not exist: {out.parent}")
     if parts.exists():
         if not resume:
             raise InputError(f"a partial sweep exists at {parts}; pass --resume to continue it, or delete it")
         if not manifest.exists() or json.loads(manifest.read_text()).get("key") != spec.key():
             raise InputError(f"{parts} holds a different sweep; delete it or change --out")
     else:
-        parts.mkdir(parents=True)
+        parts.mkdir()
         manifest.write_text(
             json.dumps(
                 {

@@ -176,6 +176,10 @@ def inverse(
         qd = qd + sec
         if not null.size:
             notes.append("no null space here: the secondary motion is not applied")
+        else:
+            label += " + (I - J^+ J) q̇_0 (secondary motion projected into the null space)"
+            if np.linalg.norm(sec) < 1e-12 * max(1.0, float(np.linalg.norm(q0))):
+                notes.append("the secondary motion is orthogonal to the null space: it adds nothing here")
     residual = xd - J @ qd
     Ur = U[:, :rank]
     unreachable = xd - Ur @ (Ur.T @ xd)

@@ -350,6 +350,11 @@ class Engine:
             status, _, body = self.run(t)
             if status != 200:  # an API drift between the service and the library: fail loudly, at start
                 raise RuntimeError(f"worker warm-up failed on {t['analysis']}: {body[:300]!r}")
+        # Batches of 16 configurations and more run the compiled kernel: import numba and load the
+        # kernel from its disk cache now, so that no task opens those files under the audit hook.
+        from jacserve import fast
+
+        fast.warm_up()
         self.robots.clear()
 
     def debug(self, task: dict) -> dict:
