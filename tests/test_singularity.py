@@ -17,6 +17,12 @@ def test_planar_2r_determinant_and_regularity(robot, t2):
     s = robot("planar-2r").singularity((0.4, t2), rows="vx,vy")
     assert s.det == pytest.approx(L1 * L2 * np.sin(t2), abs=1e-15)
     assert not s.singular and s.kind is None and s.rank == 2 and s.case == "iso-constrained"
+    assert (s.form, s.rows, s.expressed_in, s.reference_point) == (
+        "conventional",
+        ("vx", "vy"),
+        "base",
+        "origin of tip",
+    )
     assert s.manipulability == pytest.approx(abs(s.det), rel=1e-12)
 
 

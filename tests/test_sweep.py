@@ -130,6 +130,7 @@ def test_parquet_output_and_cli(tmp_path, capsys):
     assert code == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["configurations"] == 36 and summary["chunks"] == 6
+    assert (summary["frame"], summary["rows"], summary["form"]) == ("tip", ["vx", "vy"], "conventional")
     table = pq.read_table(out)
     assert table.column_names == ["index", "joint1", "joint2", "sigma_min", "rank"]
     assert table.num_rows == 36 and sorted(table["index"].to_pylist()) == list(range(36))

@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .conventions import Form, select_rows
+from .conventions import Form, reference_point, select_rows
 from .errors import InputError
 from .forms import jacobian_matrix, natural_frame
 from .results import _Result
@@ -130,6 +130,8 @@ class SingularityResult(_Result):
     frame: str
     expressed_in: str
     q: np.ndarray
+    form: str = "conventional"
+    reference_point: str = ""
     lost_directions: tuple[Direction, ...] = ()
     null_motions: tuple[Direction, ...] = ()
     second_order: tuple[dict, ...] = ()
@@ -312,6 +314,8 @@ def analyze(
         frame=frame,
         expressed_in=natural,
         q=np.array(q, dtype=float),
+        form=Form.CONVENTIONAL.value,
+        reference_point=reference_point(Form.CONVENTIONAL, frame, robot.base_frame),
         lost_directions=lost,
         null_motions=null,
         second_order=second,

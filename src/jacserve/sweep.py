@@ -472,6 +472,11 @@ def summarize(spec: SweepSpec, parts: Path, robot, top: int = 5) -> dict:
             }
         )
     return {
+        "model": spec.model,
+        "frame": spec.frame,
+        "form": Form.CONVENTIONAL.value,  # the measures are of the conventional Jacobian [v; w] in {0}
+        "expressed_in": robot.base_frame,
+        "rows": list(select_rows(spec.rows, Form.CONVENTIONAL)[1]),
         "configurations": spec.total,
         "chunks": spec.n_chunks,
         "chunk": spec.chunk,

@@ -537,6 +537,8 @@ class SingularityOut(_Out):
     frame: str
     expressed_in: str
     q: list[float]
+    form: str
+    reference_point: str
     lost_directions: list[DirectionOut]
     null_motions: list[DirectionOut]
     second_order: list[dict[str, Any]]
