@@ -18,8 +18,9 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-from .conventions import ANGULAR_FIRST, LINEAR_FIRST, Form, Order
-from .errors import (
+from . import _compat
+from .core.conventions import ANGULAR_FIRST, LINEAR_FIRST, Form, Order
+from .core.errors import (
     ConfigurationError,
     FrameError,
     InputError,
@@ -29,20 +30,22 @@ from .errors import (
     UnsupportedModelError,
     URDFError,
 )
-from .spatial import Pose, twist_transform, wrench_transform
+from .core.spatial import Pose, twist_transform, wrench_transform
 
 __version__ = "0.1.0"
+
+_compat.install()
 
 _LAZY = {
     "JointInfo": "robot",
     "Robot": "robot",
     "load": "robot",
     "load_urdf": "robot",
-    "JacobianResult": "results",
-    "LinkForce": "results",
-    "LinkVelocity": "results",
-    "StaticsResult": "results",
-    "VelocityResult": "results",
+    "JacobianResult": "core.results",
+    "LinkForce": "core.results",
+    "LinkVelocity": "core.results",
+    "StaticsResult": "core.results",
+    "VelocityResult": "core.results",
 }
 
 __all__ = [
@@ -75,7 +78,11 @@ __all__ = [
 
 
 def __getattr__(name: str) -> Any:
-    """Import the Pinocchio-facing names on first access (PEP 562)."""
+    """Import the Pinocchio-facing names, and the old module names, on first access (PEP 562)."""
+    if f"{__name__}.{name}" in _compat.MOVED:  # e.g. jacserve.crosscheck after a bare `import jacserve`
+        value = importlib.import_module(f"{__name__}.{name}")
+        globals()[name] = value
+        return value
     module = _LAZY.get(name)
     if module is None:
         raise AttributeError(f"module 'jacserve' has no attribute {name!r}")

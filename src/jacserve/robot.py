@@ -20,9 +20,10 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from . import forms, singularity, statics, velocity
-from .conventions import Form
-from .errors import (
+from .analysis import singularity, statics, velocity
+from .analysis.singularity import SingularityResult
+from .core.conventions import Form
+from .core.errors import (
     ConfigurationError,
     FrameError,
     InputError,
@@ -30,18 +31,18 @@ from .errors import (
     URDFError,
     choices,
 )
-from .registry import ModelEntry, resolve
-from .results import (
+from .core.results import (
     InverseStaticsResult,
     InverseVelocityResult,
     JacobianResult,
     StaticsResult,
     VelocityResult,
 )
-from .singularity import SingularityResult
-from .spatial import Pose
-from .state import KinematicState
-from .urdf import CanonicalURDF, ParseLimits, canonicalize
+from .core.spatial import Pose
+from .kinematics import jacobian as forms
+from .kinematics.state import KinematicState
+from .model.registry import ModelEntry, resolve
+from .model.urdf import CanonicalURDF, ParseLimits, canonicalize
 
 __all__ = ["FAST_MIN_BATCH", "JointInfo", "Robot", "load", "load_urdf"]
 
@@ -456,7 +457,7 @@ class Robot:
         method = _batch_method(method, Q.shape[0])
         if method == "pinocchio":
             return forms.jacobians(self, Q, frame, form, expressed_in, rows, out)
-        from . import fast
+        from .kinematics import fast
 
         return fast.jacobians(self, Q, frame, form, expressed_in, rows, out, native=method == "native")
 
@@ -469,7 +470,7 @@ class Robot:
         frame = self.resolve_frame(frame)
         method = _batch_method(method, Q.shape[0])
         if method != "pinocchio":
-            from . import fast
+            from .kinematics import fast
 
             return fast.poses(self, Q, frame, native=method == "native")
         model, data, fid = self.model, self._data(), self.frame_id(frame)

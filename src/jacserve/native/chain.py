@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import FrameError, URDFError, choices
+from ..core.errors import FrameError, URDFError, choices
 
 __all__ = ["NativeJoint", "NativeTree", "parse"]
 

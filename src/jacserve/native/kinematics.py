@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import InputError
+from ..core.errors import InputError
 from .chain import FIXED, PRISMATIC, NativeJoint, NativeTree
 
 __all__ = ["as_batch", "jacobian", "local_transform", "poses"]

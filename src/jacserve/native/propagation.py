@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import InputError
+from ..core.errors import InputError
 from .chain import FIXED, PRISMATIC, NativeTree
 from .kinematics import as_batch, local_transform, poses
 

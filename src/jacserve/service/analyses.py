@@ -29,11 +29,12 @@ from collections import OrderedDict
 import numpy as np
 import yourdfpy  # noqa: F401 - loaded now so that no task imports (opens files) later
 
-from .. import crosscheck, native  # noqa: F401 - native: ditto
-from ..errors import InputError, JacserveError, UnsupportedModelError
-from ..results import jsonable
+from .. import native  # noqa: F401 - native: ditto
+from ..core.errors import InputError, JacserveError, UnsupportedModelError
+from ..core.results import jsonable
+from ..model.urdf import ParseLimits, canonicalize
 from ..robot import Robot
-from ..urdf import ParseLimits, canonicalize
+from ..verify import crosscheck
 from .store import model_id
 
 __all__ = ["ANALYSES", "Engine"]

@@ -26,7 +26,7 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from ..errors import JacserveError
+from ..core.errors import JacserveError
 
 __all__ = [
     "BusyError",

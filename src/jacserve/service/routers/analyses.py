@@ -11,7 +11,7 @@ from __future__ import annotations
 from fastapi import APIRouter, Request, Response
 from pydantic import BaseModel
 
-from ...errors import InputError
+from ...core.errors import InputError
 from ..deps import PoolDep, SettingsDep, StoreDep
 from ..schemas import (
     CheckOut,

@@ -17,8 +17,15 @@ from typing import Annotated
 from fastapi import APIRouter, Path, Query, Request
 from fastapi.responses import JSONResponse, Response
 
-from ...errors import ModelNotFoundError, UnsupportedModelError, choices
-from ...registry import BUNDLED, EXAMPLE_ROBOT_DATA, NOT_ARMS, bundled_dir, example_robot_data_dir, find_entry
+from ...core.errors import ModelNotFoundError, UnsupportedModelError, choices
+from ...model.registry import (
+    BUNDLED,
+    EXAMPLE_ROBOT_DATA,
+    NOT_ARMS,
+    bundled_dir,
+    example_robot_data_dir,
+    find_entry,
+)
 from ..deps import PoolDep, StoreDep
 from ..errors import StoreFullError
 from ..schemas import ModelCreate, ModelList, ModelOut

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter
 
-from ...registry import BUNDLED, EXAMPLE_ROBOT_DATA, NOT_ARMS
+from ...model.registry import BUNDLED, EXAMPLE_ROBOT_DATA, NOT_ARMS
 from ..schemas import RegistryOut
 
 __all__ = ["router"]

@@ -10,9 +10,9 @@ import numpy as np
 from fastapi import APIRouter
 from fastapi.responses import JSONResponse
 
-from ...conventions import Order, parse_order
-from ...results import jsonable
-from ...spatial import as_pose, twist_transform, wrench_transform
+from ...core.conventions import Order, parse_order
+from ...core.results import jsonable
+from ...core.spatial import as_pose, twist_transform, wrench_transform
 from ..schemas import TransformOut, TransformRequest
 from .common import ERRORS
 

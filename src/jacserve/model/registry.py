@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
-from .errors import ModelNotFoundError, UnsupportedModelError, choices
+from ..core.errors import ModelNotFoundError, UnsupportedModelError, choices
 
 __all__ = [
     "BUNDLED",
@@ -322,7 +322,7 @@ def bundled_dir() -> Path:
     packaged = Path(__file__).with_name("_models")
     if packaged.is_dir():
         return packaged
-    return Path(__file__).resolve().parents[2] / "models"
+    return Path(__file__).resolve().parents[3] / "models"
 
 
 @lru_cache(maxsize=1)

@@ -21,14 +21,14 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .crosscheck import check, verify
-from .results import jsonable
+from ..core.results import jsonable
+from ..verify.crosscheck import check, verify
 from .singularity import nearest_along_joints
 
 if TYPE_CHECKING:  # pragma: no cover
     from collections.abc import Callable
 
-    from .robot import Robot
+    from ..robot import Robot
 
 __all__ = ["active_rows", "analyze", "audit"]
 
@@ -101,7 +101,7 @@ def analyze(
     q = robot.configuration(q)
     frame = robot.resolve_frame(frame)
     rows = rows if rows is not None else robot.default_rows
-    from .conventions import Form, select_rows
+    from ..core.conventions import Form, select_rows
 
     task_rows = select_rows(rows, Form.CONVENTIONAL)[1]
     say("audit")

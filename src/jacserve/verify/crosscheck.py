@@ -23,12 +23,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .conventions import parse_form, select_rows
-from .errors import InputError
-from .results import jsonable
-from .robot import Robot
-from .spatial import log3
-from .statics import link_forces, rnea_torques
+from ..analysis.statics import link_forces, rnea_torques
+from ..core.conventions import parse_form, select_rows
+from ..core.errors import InputError
+from ..core.results import jsonable
+from ..core.spatial import log3
+from ..robot import Robot
 
 __all__ = [
     "FD_STEP",

@@ -12,8 +12,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .robot import Robot
-    from .singularity import ScanResult
+    from ..analysis.singularity import ScanResult
+    from ..robot import Robot
 
 __all__ = ["arm_figure", "is_planar", "joint_sweep", "manipulability_map", "png", "workspace_map"]
 

@@ -26,14 +26,14 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
-from .conventions import Form, parse_form, select_rows, wrench_labels
-from .errors import FrameError, InputError
-from .forms import jacobian_matrix
-from .results import InverseStaticsResult, LinkForce, StaticsResult
-from .spatial import wrench_transform
+from ..core.conventions import Form, parse_form, select_rows, wrench_labels
+from ..core.errors import FrameError, InputError
+from ..core.results import InverseStaticsResult, LinkForce, StaticsResult
+from ..core.spatial import wrench_transform
+from ..kinematics.jacobian import jacobian_matrix
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .state import KinematicState
+    from ..kinematics.state import KinematicState
 
 __all__ = [
     "as_wrench",

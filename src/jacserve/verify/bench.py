@@ -34,7 +34,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from .errors import InputError
+from ..core.errors import InputError
 
 __all__ = ["DEFAULT_BATCHES", "DEFAULT_MODELS", "PEERS", "add_arguments", "run", "throughput_figure"]
 
@@ -109,7 +109,7 @@ def _versions() -> dict:
         import numba
 
         out["numba"] = numba.__version__
-    from . import __version__
+    from .. import __version__
 
     out["jacserve"] = __version__
     return out
@@ -194,7 +194,7 @@ def _single_calls(case: _Case, repeats: int) -> dict:
 
 
 def _one_thread(fn: Callable[[], object]) -> object:
-    from . import fast
+    from ..kinematics import fast
 
     with fast.limited_threads(1):
         return fn()
@@ -287,7 +287,7 @@ def _peer_mujoco(case: _Case, N: int, reference: np.ndarray) -> Callable[[], np.
     moving = [j for j in robot.urdf.joints if j.moving and j.child in links]
     if not moving:
         raise InputError(f"no moving joint between the base and {case.frame!r}")
-    from . import fast
+    from ..kinematics import fast
 
     body = model.body(moving[-1].child).id
     p_tip = fast.plan(robot, case.frame).tip[9:]  # origin of {n} in that link's frame [m]
@@ -359,8 +359,8 @@ def _batches(args) -> tuple[int, ...]:
 
 def run(args) -> tuple[dict, str]:
     """Run the benchmark described by ``args`` (see :func:`add_arguments`); return (JSON dict, text)."""
-    from . import fast
-    from .robot import load
+    from ..kinematics import fast
+    from ..robot import load
 
     models = tuple(getattr(args, "models", None) or DEFAULT_MODELS)
     batches = _batches(args)
@@ -405,7 +405,7 @@ def run(args) -> tuple[dict, str]:
 
 
 def _text(data: dict) -> str:
-    from . import render
+    from ..present import text as render
 
     v, st = data["versions"], data["fast_path"]
     lines = [
@@ -465,7 +465,7 @@ def throughput_figure(data: dict) -> bytes:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .plots import png
+    from ..present.plots import png
 
     models = list(data["models"].items())
     fig, axes = plt.subplots(1, len(models), figsize=(5.2 * len(models), 4.4), squeeze=False)
@@ -501,7 +501,7 @@ if __name__ == "__main__":  # pragma: no cover - `python -m jacserve.bench` for 
     if a.json:
         import json
 
-        from .results import jsonable
+        from ..core.results import jsonable
 
         sys.stdout.write(json.dumps(jsonable(d), indent=2) + "\n")
     else:

@@ -19,11 +19,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..analysis.singularity import scan
 from . import plots
-from .singularity import scan
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .robot import Robot
+    from ..robot import Robot
 
 __all__ = ["build"]
 

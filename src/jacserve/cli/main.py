@@ -17,12 +17,13 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from . import __version__, render
-from .conventions import Order, parse_order
-from .errors import InputError, JacserveError
-from .registry import BUNDLED, EXAMPLE_ROBOT_DATA, NOT_ARMS
-from .results import jsonable
-from .spatial import as_pose, twist_transform, wrench_transform
+from .. import __version__
+from ..core.conventions import Order, parse_order
+from ..core.errors import InputError, JacserveError
+from ..core.results import jsonable
+from ..core.spatial import as_pose, twist_transform, wrench_transform
+from ..model.registry import BUNDLED, EXAMPLE_ROBOT_DATA, NOT_ARMS
+from ..present import text as render
 
 __all__ = ["get_argument_parser", "main", "parse_vector"]
 
@@ -71,7 +72,7 @@ class _Parser(argparse.ArgumentParser):
 
 # ---------------------------------------------------------------------------------------- helpers
 def _load(args):
-    from .robot import load  # imported lazily: `jacserve --help` stays fast
+    from ..robot import load  # imported lazily: `jacserve --help` stays fast
 
     return load(args.model)
 
@@ -94,7 +95,7 @@ def _header(robot, q, what: str) -> str:
 # ---------------------------------------------------------------------------------------- commands
 def cmd_models(args) -> tuple[dict, str]:
     """List the bundled and example-robot-data models."""
-    from .robot import load
+    from ..robot import load
 
     entries = []
     for entry in (*BUNDLED, *EXAMPLE_ROBOT_DATA):
@@ -330,7 +331,7 @@ def cmd_inverse_velocity(args) -> tuple[dict, str]:
 
 
 def _label(vector, names) -> str:
-    from .singularity import label
+    from ..analysis.singularity import label
 
     return label(vector, names)
 
@@ -391,7 +392,7 @@ def cmd_singularity(args) -> tuple[dict, str]:
 
 
 def _scan(args, robot, q, data: dict) -> str:
-    from .singularity import scan
+    from ..analysis.singularity import scan
 
     frame = robot.resolve_frame(args.frame)
     grid = None
@@ -443,7 +444,7 @@ def _scan(args, robot, q, data: dict) -> str:
         ),
     ]
     if args.plot is not None:
-        from . import plots
+        from ..present import plots
 
         if res.grid is None:
             raise InputError("--plot draws a grid scan: add --grid J1,J2 (or drop --scan)")
@@ -473,7 +474,7 @@ def _q_or_random(args, robot) -> np.ndarray:
 
 def cmd_analyze(args) -> tuple[dict, str]:
     """The main job: audit, Jacobians, singularity, velocity, statics and cross-check at q."""
-    from .analyze import analyze
+    from ..analysis.analyze import analyze
 
     robot = _load(args)
     q = _q_or_random(args, robot)
@@ -486,7 +487,7 @@ def cmd_analyze(args) -> tuple[dict, str]:
         raise InputError(f"--map takes two joint names, e.g. {','.join(robot.joint_names[:2])}")
     rep = analyze(robot, q, args.frame, args.rows, qdot, wrench, progress=lambda m: _progress(args, m))
     if args.report:
-        from . import report as html_report
+        from ..present import report as html_report
 
         page, _ = html_report.build(robot, rep, map_joints, progress=lambda m: _progress(args, m))
         try:
@@ -592,7 +593,7 @@ def cmd_analyze(args) -> tuple[dict, str]:
 
 def cmd_sweep(args) -> tuple[dict, str]:
     """A joint-space sweep of Jacobian measures, chunked, locally or on Dask, resumable."""
-    from .sweep import make_spec, parse_grid, run_sweep
+    from ..analysis.sweep import make_spec, parse_grid, run_sweep
 
     robot = _load(args)
     if (args.grid is None) == (args.samples is None):
@@ -670,7 +671,7 @@ def cmd_sweep(args) -> tuple[dict, str]:
 
 def cmd_bench(args) -> tuple[dict, str]:
     """Jacobian throughput of every path, in one process (see :mod:`jacserve.bench`)."""
-    from . import bench
+    from ..verify import bench
 
     return bench.run(args)
 
@@ -687,8 +688,8 @@ def _check_table(report) -> str:
 
 def cmd_check(args) -> tuple[dict, str, int]:
     """Pinocchio vs native vs finite differences on seeded random configurations."""
-    from .crosscheck import check
-    from .robot import load
+    from ..robot import load
+    from ..verify.crosscheck import check
 
     if (args.model is None) == (not args.all):
         raise InputError("give a MODEL or --all")
@@ -767,7 +768,7 @@ def _progress(args, message: str | None) -> None:
 def _attach_crosscheck(args, robot, result, data: dict) -> str:
     if not getattr(args, "crosscheck", False):
         return ""
-    from .crosscheck import verify
+    from ..verify.crosscheck import verify
 
     data["crosscheck"] = verify(robot, result)
     c = data["crosscheck"]
@@ -982,14 +983,14 @@ def get_argument_parser() -> argparse.ArgumentParser:
     p.add_argument("--keep-parts", action="store_true", help="keep OUT.parts after writing OUT")
     p.add_argument("--json", action="store_true", help="machine-readable JSON on stdout")
 
-    from . import bench  # cheap: neither numba nor pinocchio at import
+    from ..verify import bench  # cheap: neither numba nor pinocchio at import
 
     p = sub.add_parser(
         "bench", help="Jacobian throughput of every path (Pinocchio, native, fast), one process"
     )
     bench.add_arguments(p)
 
-    from .service.server import add_arguments as add_serve_arguments  # cheap: no FastAPI at import
+    from ..service.server import add_arguments as add_serve_arguments  # cheap: no FastAPI at import
 
     p = sub.add_parser("serve", help="the HTTP service (FastAPI + uvicorn), models kept in SQLite")
     add_serve_arguments(p)
@@ -1027,7 +1028,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 2
     if args.command == "serve":  # long-running: its own exit codes and logging
-        from .service.server import run as serve
+        from ..service.server import run as serve
 
         try:
             return serve(args)

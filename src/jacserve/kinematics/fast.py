@@ -54,12 +54,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .conventions import Form, parse_form, select_rows
-from .forms import check_out
-from .spatial import rpy_to_matrix, skew
+from ..core.conventions import Form, parse_form, select_rows
+from ..core.spatial import rpy_to_matrix, skew
+from .jacobian import check_out
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .robot import Robot
+    from ..robot import Robot
 
 __all__ = [
     "ChainPlan",
@@ -302,7 +302,7 @@ def jacobians(
         out: optional ``(N, m, n)`` float64 buffer, overwritten and returned (C-contiguous: in place).
         native: run the NumPy native path (:func:`jacserve.native.jacobian`) instead of the kernel.
     """
-    from .forms import natural_frame
+    from .jacobian import natural_frame
 
     form = parse_form(form)
     natural = natural_frame(form, frame, robot.base_frame, expressed_in)

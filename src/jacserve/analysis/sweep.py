@@ -39,8 +39,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .conventions import Form, select_rows
-from .errors import InputError
+from ..core.conventions import Form, select_rows
+from ..core.errors import InputError
 
 __all__ = ["MEASURES", "SweepSpec", "compute_chunk", "make_spec", "parse_grid", "run_sweep", "summarize"]
 
@@ -126,7 +126,7 @@ class SweepSpec:
 
 def parse_grid(robot, text: str) -> tuple[tuple[int, float, float, int], ...]:
     """``"joint1=-3.14:3.14:121,joint2=0:1.5:31"`` -> ((index, start, stop, count), ...)."""
-    from .cli import parse_vector
+    from ..cli.main import parse_vector
 
     out = []
     for item in (t for t in text.split(",") if t.strip()):
@@ -204,7 +204,7 @@ _ROBOTS: dict = {}  # per process: canonical-URDF hash -> Robot, so each worker 
 
 
 def _robot(spec: SweepSpec):
-    from .robot import load_urdf
+    from ..robot import load_urdf
 
     key = hashlib.sha256(spec.urdf.encode()).hexdigest()
     if key not in _ROBOTS:
@@ -413,7 +413,7 @@ def _assemble(spec: SweepSpec, parts: Path, out: Path) -> None:
 
 
 def _meta(spec: SweepSpec) -> str:
-    from .robot import load_urdf
+    from ..robot import load_urdf
 
     names = load_urdf(spec.urdf, frame=spec.frame).joint_names
     d = {k: v for k, v in asdict(spec).items() if k != "urdf"}

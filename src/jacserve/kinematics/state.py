@@ -12,10 +12,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
-from .spatial import Pose
+from ..core.spatial import Pose
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .robot import Robot
+    from ..robot import Robot
 
 __all__ = ["KinematicState"]
 

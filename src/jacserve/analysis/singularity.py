@@ -29,14 +29,14 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .conventions import Form, reference_point, select_rows
-from .errors import InputError
-from .forms import jacobian_matrix, natural_frame
-from .results import _Result
-from .spatial import log3
+from ..core.conventions import Form, reference_point, select_rows
+from ..core.errors import InputError
+from ..core.results import _Result
+from ..core.spatial import log3
+from ..kinematics.jacobian import jacobian_matrix, natural_frame
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .robot import Robot
+    from ..robot import Robot
 
 __all__ = [
     "HESSIAN_STEP",

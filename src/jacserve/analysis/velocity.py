@@ -28,13 +28,13 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
-from .conventions import parse_form, reference_point, row_labels, select_rows
-from .errors import InputError, SingularError
-from .forms import jacobian_matrix, natural_frame
-from .results import InverseVelocityResult, LinkVelocity, VelocityResult
+from ..core.conventions import parse_form, reference_point, row_labels, select_rows
+from ..core.errors import InputError, SingularError
+from ..core.results import InverseVelocityResult, LinkVelocity, VelocityResult
+from ..kinematics.jacobian import jacobian_matrix, natural_frame
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .state import KinematicState
+    from ..kinematics.state import KinematicState
 
 __all__ = ["METHODS", "direct", "inverse", "link_velocities"]
 

@@ -17,12 +17,12 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
-from .conventions import Form, parse_form, reference_point, select_rows
-from .errors import InputError
-from .results import JacobianResult
+from ..core.conventions import Form, parse_form, reference_point, select_rows
+from ..core.errors import InputError
+from ..core.results import JacobianResult
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .robot import Robot
+    from ..robot import Robot
     from .state import KinematicState
 
 __all__ = [

@@ -31,8 +31,8 @@ import defusedxml
 import defusedxml.ElementTree as SafeET
 import numpy as np
 
-from .errors import UnsupportedModelError, URDFError
-from .spatial import Pose, matrix_to_rpy, rpy_to_matrix
+from ..core.errors import UnsupportedModelError, URDFError
+from ..core.spatial import Pose, matrix_to_rpy, rpy_to_matrix
 
 __all__ = [
     "MOVING_TYPES",

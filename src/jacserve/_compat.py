@@ -1,0 +1,65 @@
+"""Old module paths, kept working: ``import jacserve.spatial`` still finds :mod:`jacserve.core.spatial`.
+
+jacserve 0.1 was a flat package; its modules now live in layers (``docs/architecture.md``). Scripts
+and notebooks written against the flat names keep working: a meta-path finder answers each old name
+in :data:`MOVED` with the module that now holds it (the same module object, so ``isinstance`` checks
+and monkeypatching behave exactly as before). New code imports the layered names.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.abc
+import importlib.util
+import sys
+
+__all__ = ["MOVED", "install"]
+
+#: Old module name -> the module that holds it now.
+MOVED: dict[str, str] = {
+    "jacserve.conventions": "jacserve.core.conventions",
+    "jacserve.spatial": "jacserve.core.spatial",
+    "jacserve.errors": "jacserve.core.errors",
+    "jacserve.results": "jacserve.core.results",
+    "jacserve.urdf": "jacserve.model.urdf",
+    "jacserve.registry": "jacserve.model.registry",
+    "jacserve.state": "jacserve.kinematics.state",
+    "jacserve.forms": "jacserve.kinematics.jacobian",
+    "jacserve.fast": "jacserve.kinematics.fast",
+    "jacserve.velocity": "jacserve.analysis.velocity",
+    "jacserve.statics": "jacserve.analysis.statics",
+    "jacserve.singularity": "jacserve.analysis.singularity",
+    "jacserve.sweep": "jacserve.analysis.sweep",
+    "jacserve.analyze": "jacserve.analysis.analyze",
+    "jacserve.crosscheck": "jacserve.verify.crosscheck",
+    "jacserve.bench": "jacserve.verify.bench",
+    "jacserve.render": "jacserve.present.text",
+    "jacserve.plots": "jacserve.present.plots",
+    "jacserve.report": "jacserve.present.report",
+}
+
+
+class _MovedFinder(importlib.abc.MetaPathFinder, importlib.abc.Loader):
+    """Finds an old name and loads it as the new module itself."""
+
+    def find_spec(self, fullname, path=None, target=None):
+        """A spec for the old names only; every other import is left to the usual finders."""
+        if fullname in MOVED:
+            return importlib.util.spec_from_loader(fullname, self)
+        return None
+
+    def create_module(self, spec):
+        """The new module (imported now), not a new empty one."""
+        module = importlib.import_module(MOVED[spec.name])
+        self._own_spec = module.__spec__
+        return module
+
+    def exec_module(self, module) -> None:
+        """Nothing to run; undo the import system's overwrite of the module's own ``__spec__``."""
+        module.__spec__ = self._own_spec
+
+
+def install() -> None:
+    """Put the finder on ``sys.meta_path`` (once)."""
+    if not any(isinstance(f, _MovedFinder) for f in sys.meta_path):
+        sys.meta_path.append(_MovedFinder())

@@ -1,0 +1,1 @@
+"""The presentation layer: text tables for the terminal, plots, and the HTML report."""

@@ -1,0 +1,1 @@
+"""The verification layer: jacserve against Pinocchio, native code and finite differences; the benchmark."""
