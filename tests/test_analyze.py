@@ -49,7 +49,7 @@ def test_analyze_json_has_every_section_equal_to_the_single_commands(capsys):
 
 def test_default_statics_are_unit_forces_and_audit_notes(robot):
     r = robot("kinova")
-    rep = analyze(r, r.neutral())
+    rep = analyze(r, r.neutral()).to_dict()  # the typed result, as its JSON
     J = r.jacobian(r.neutral()).matrix
     for k, name in enumerate(("fx", "fy", "fz")):
         assert_close(rep["statics"]["unit_forces"][name]["tau"], J[k], 1e-12, name)  # Jᵀ e_k
@@ -58,7 +58,7 @@ def test_default_statics_are_unit_forces_and_audit_notes(robot):
 
 
 def test_nearest_singular_along_each_joint_on_the_seed_arm(robot):
-    rep = analyze(robot("planar-2r"), np.array([0.3, 0.9]))
+    rep = analyze(robot("planar-2r"), np.array([0.3, 0.9])).to_dict()
     by = {r["joint"]: r for r in rep["nearest_singular"]}
     assert by["joint1"]["distance"] is None  # θ1 never changes the singularity of the 2R arm
     assert by["joint2"]["distance"] == pytest.approx(-0.9, abs=1e-9) and by["joint2"]["kind"] == "boundary"

@@ -41,6 +41,8 @@ def test_planar_2r_joint_rates_blow_up_like_one_over_sin_theta2(robot):
 
 def test_damped_solution_stays_bounded_and_reports_its_residual(robot):
     r = robot("planar-2r")
+    L = 0.5 + 0.3  # the seed arm's characteristic length: l1 + l2 [m]
+    assert r.characteristic_length("tip") == pytest.approx(L, abs=1e-15)
     xd = np.array([0.0, 0.1])
     norms = []
     for t2 in (1e-2, 1e-4, 1e-8, 0.0):
@@ -48,11 +50,13 @@ def test_damped_solution_stays_bounded_and_reports_its_residual(robot):
         assert "damped" in res.method and res.damping > 0
         J = r.jacobian((np.pi / 2, t2), rows="vx,vy").matrix
         lam = res.damping
-        expected = J.T @ np.linalg.solve(J @ J.T + lam**2 * np.eye(2), xd)
+        # Damped least squares on the dimensionless J_s = J / L (linear rows over L), ẋ_s = ẋ / L.
+        Js, xs = J / L, xd / L
+        expected = Js.T @ np.linalg.solve(Js @ Js.T + lam**2 * np.eye(2), xs)
         assert_close(res.qdot, expected, 1e-9, "DLS formula")
         assert_close(res.residual, xd - J @ res.qdot, 1e-14, "residual")
         norms.append(np.linalg.norm(res.qdot))
-    assert max(norms) <= np.linalg.norm(xd) / (2 * res.damping) + 1e-9  # |q̇| <= |ẋ| / 2λ
+    assert max(norms) <= np.linalg.norm(xd) / L / (2 * res.damping) + 1e-9  # |q̇| <= |ẋ_s| / 2λ
     with pytest.raises(SingularError, match="singular"):
         r.inverse_velocity((0.3, 0.0), xd, rows="vx,vy", method="exact")
     fixed = r.inverse_velocity((0.3, 0.0), xd, rows="vx,vy", damping=0.05)
@@ -96,7 +100,9 @@ def test_planar_2r_with_three_rows_is_deficient(robot):
     res = r.inverse_velocity(q, xd, rows="vx,vy,wz")
     J = r.jacobian(q, rows="vx,vy,wz").matrix
     assert res.case == "deficient" and "least-squares" in res.method
-    assert_close(res.qdot, np.linalg.lstsq(J, xd, rcond=None)[0], 1e-12)
+    # Least squares in the dimensionless rows: vx, vy over the arm's length l1 + l2, wz as it is.
+    w = np.array([1 / 0.8, 1 / 0.8, 1.0])
+    assert_close(res.qdot, np.linalg.lstsq(w[:, None] * J, w * xd, rcond=None)[0], 1e-12)
     assert_close(res.residual, xd - J @ res.qdot, 1e-14)
     assert res.residual_norm > 1e-3
     assert_close(res.unreachable, res.residual, 1e-12)  # least squares: the residual is the unreachable part

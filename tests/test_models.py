@@ -35,7 +35,7 @@ def test_model_loads_with_a_finite_jacobian(robot, rng, name):
 def test_tree_models_need_a_frame(robot, name, frame):
     r = robot(name)
     assert r.default_frame is None
-    with pytest.raises(FrameError, match="choose a frame"):
+    with pytest.raises(FrameError, match="choose an end-effector frame"):
         r.jacobian(r.neutral())
     J = r.jacobian(r.neutral(), frame=frame)
     # Only the joints on the chain to the frame move it.

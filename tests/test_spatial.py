@@ -28,7 +28,7 @@ def test_log3_matches_pinocchio(rng):
         w = rng.normal(size=3)
         w *= theta / np.linalg.norm(w)
         R = pin.exp3(w)
-        assert_close(log3(R), pin.log3(R), 1e-7)
+        assert_close(log3(R), pin.log3(R), 1e-12)
 
 
 def test_twist_transform_linear_first_is_se3_action(rng):

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import jacserve
+from jacserve.kinematics import jacobian as batched
 from jacserve import InputError
 from jacserve.cli import main
 from jacserve.sweep import make_spec, parse_grid, run_sweep
@@ -68,13 +69,13 @@ def test_memory_stays_bounded_by_the_chunk(robot, tmp_path, monkeypatch):
     r = robot("planar-3r")
     spec = make_spec(r, samples=200_000, seed=1, chunk=2000, measures=("manipulability", "sigma_min"))
     seen = []
-    original = jacserve.Robot.jacobians
+    original = batched.batch_jacobians
 
-    def spy(self, Q, *args, **kwargs):
+    def spy(model, Q, *args, **kwargs):
         seen.append(len(Q))
-        return original(self, Q, *args, **kwargs)
+        return original(model, Q, *args, **kwargs)
 
-    monkeypatch.setattr(jacserve.Robot, "jacobians", spy)
+    monkeypatch.setattr(batched, "batch_jacobians", spy)
     tracemalloc.start()
     run_sweep(spec, tmp_path / "big.npz", r)
     _, peak = tracemalloc.get_traced_memory()

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 import jacserve
+import jacserve.model.urdf as urdf_module
 from jacserve import UnsupportedModelError, URDFError
 from jacserve.urdf import ParseLimits, canonicalize
 
@@ -180,15 +182,94 @@ def test_mimic_of_a_joint_pinocchio_reaches_later_is_refused_clearly():
     )
 
 
-def test_placeholder_limits_are_read_as_unlimited():
+def _limited(lower, upper, jtype="revolute") -> str:
+    j1 = rev("j1", "a", "b").replace("lower='-2' upper='2'", f"lower='{lower}' upper='{upper}'")
+    return chain(j1.replace("revolute", jtype) + rev("j2", "b", "c", xyz="1 0 0"))
+
+
+@pytest.mark.parametrize(
+    "lower,upper,jtype",
+    [
+        ("-1e16", "1e16", "revolute"),  # iris's rotors
+        ("-1e6", "1e6", "revolute"),  # the threshold itself
+        ("-1e16", "0", "revolute"),  # one placeholder bound makes the joint unlimited
+        ("-1e7", "1e7", "prismatic"),
+    ],
+)
+def test_placeholder_limits_are_read_as_unlimited(lower, upper, jtype):
+    r = jacserve.load_urdf(_limited(lower, upper, jtype))
+    assert r.joints[0].lower is None and r.joints[0].upper is None
+    expected = f"joint 'j1': limits [{float(lower):g}, {float(upper):g}] are placeholders for no limit"
+    assert any(n.startswith(expected) and n.endswith("read as unlimited") for n in r.urdf.notes), r.urdf.notes
+    Q = r.random_configurations(50, np.random.default_rng(0))
+    span = 1.0 if jtype == "prismatic" else np.pi
+    assert np.all(np.abs(Q[:, 0]) <= span)  # sampled over one turn (1 m), not over ±1e16
+
+
+@pytest.mark.parametrize("bound", [200.0, 12.57, 999_999.0])
+def test_multi_turn_revolute_limits_are_kept_and_noted(bound):
+    r = jacserve.load_urdf(_limited(-bound, bound))
+    assert (r.joints[0].lower, r.joints[0].upper) == (-bound, bound)
+    m = pin.buildModelFromXML(r.urdf.xml)  # what Pinocchio reads from the canonical text
+    jid = m.getJointId("j1")
+    iq = m.joints[jid].idx_q
+    assert (m.lowerPositionLimit[iq], m.upperPositionLimit[iq]) == (-bound, bound)
+    note = f"joint 'j1': multi-turn limits [{-bound:g}, {bound:g}] rad ({bound / (2 * np.pi):.1f} turns) kept"
+    assert note in r.urdf.notes, r.urdf.notes
+    Q = r.random_configurations(2000, np.random.default_rng(0))
+    assert np.max(np.abs(Q[:, 0])) > 0.9 * bound  # the whole multi-turn range is sampled
+
+
+def test_one_turn_and_prismatic_limits_are_kept_without_a_multi_turn_note():
+    for lower, upper, jtype in (
+        ("-6.28318530718", "6.28318530718", "revolute"),
+        ("-5000", "5000", "prismatic"),
+    ):
+        r = jacserve.load_urdf(_limited(lower, upper, jtype))
+        assert (r.joints[0].lower, r.joints[0].upper) == (float(lower), float(upper))
+        assert not any("j1" in n for n in r.urdf.notes), r.urdf.notes
+
+
+def test_locked_origin_next_to_gimbal_lock_keeps_the_original_kinematics():
+    # The locked origin R_o @ Rot(axis, value) lands 1e-9 rad from pitch = π/2, with rounding in
+    # every entry (the origin's rpy is chosen so): the old rpy extraction lost ~5e-8 there and the
+    # old guard (numpy's rtol = 1e-5) let that through.
+    axis, value = np.array([0.6, 0.0, 0.8]), 0.7
+    target = pin.rpy.rpyToMatrix(0.3, np.pi / 2 - 1e-9, -0.2)
+    rpy = pin.rpy.matrixToRpy(target @ pin.exp3(value * axis).T)
+    j1 = (
+        "<joint name='j1' type='revolute'><parent link='a'/><child link='b'/>"
+        f"<origin xyz='0.1 -0.2 0.3' rpy='{' '.join(repr(float(x)) for x in rpy)}'/>"
+        "<axis xyz='0.6 0 0.8'/><limit lower='-2' upper='2' effort='1' velocity='1'/></joint>"
+    )
+    text = chain(j1 + rev("j2", "b", "c", xyz="1 0 0"))
+    locked = canonicalize(text, lock={"j1": value})
+    assert [j.name for j in locked.joints if j.moving] == ["j2"]
+    original = pin.buildModelFromXML(text)  # Pinocchio on the user's text, joint j1 at the value
+    canonical = pin.buildModelFromXML(locked.xml)
+    for q2 in (0.0, 1.3):
+        d_o, d_c = original.createData(), canonical.createData()
+        pin.framesForwardKinematics(original, d_o, np.array([value, q2]))
+        pin.framesForwardKinematics(canonical, d_c, np.array([q2]))
+        for link in ("b", "c"):
+            ref, got = d_o.oMf[original.getFrameId(link)], d_c.oMf[canonical.getFrameId(link)]
+            assert_close(got.rotation, ref.rotation, 1e-12, f"R {link}")
+            assert_close(got.translation, ref.translation, 1e-12, f"p {link}")
+
+
+def test_the_locked_origin_guard_has_no_relative_tolerance(monkeypatch):
+    # An rpy 1e-9 rad off the locked rotation must be refused. The origin is generic (no zero
+    # entry in its rotation), so numpy's default rtol (1e-5 of each entry) used to accept it.
     text = chain(
-        rev("j1", "a", "b").replace("lower='-2' upper='2'", "lower='-1e16' upper='1e16'")
+        rev("j1", "a", "b", axis="1 2 3").replace("<origin xyz='0 0 0'/>", "<origin rpy='0.3 -0.7 1.1'/>")
         + rev("j2", "b", "c", xyz="1 0 0")
     )
-    r = jacserve.load_urdf(text)
-    assert r.joints[0].lower is None and any("read as no limits" in n for n in r.urdf.notes)
-    Q = r.random_configurations(50, np.random.default_rng(0))
-    assert np.all(np.abs(Q[:, 0]) <= np.pi)  # sampled over one turn, not over ±1e16 rad
+    exact = urdf_module.matrix_to_rpy
+    monkeypatch.setattr(urdf_module, "matrix_to_rpy", lambda R: exact(R) + 1e-9)
+    with pytest.raises(URDFError, match="could not represent the locked origin"):
+        canonicalize(text, lock={"j1": 0.4})
+    monkeypatch.setattr(urdf_module, "matrix_to_rpy", exact)
+    assert canonicalize(text, lock={"j1": 0.4}).joint("j1").type == "fixed"
 
 
 def test_default_tip_follows_a_chain_that_ends_in_a_mimic_joint():

@@ -30,7 +30,7 @@ MOVED: dict[str, str] = {
     "jacserve.statics": "jacserve.analysis.statics",
     "jacserve.singularity": "jacserve.analysis.singularity",
     "jacserve.sweep": "jacserve.analysis.sweep",
-    "jacserve.analyze": "jacserve.analysis.analyze",
+    "jacserve.analyze": "jacserve.usecases.analyze",
     "jacserve.crosscheck": "jacserve.verify.crosscheck",
     "jacserve.bench": "jacserve.verify.bench",
     "jacserve.render": "jacserve.present.text",

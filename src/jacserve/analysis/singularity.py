@@ -603,3 +603,15 @@ def nearest_along_joints(
             best["kind"] = analyze(robot, qs, frame, rows, None, tol_).kind
         out.append(best or {"joint": name, "distance": None, "at": None, "sigma_min": None, "kind": None})
     return out
+
+
+_MOVED_TO_SCAN = ("joint_sweep", "nearest_along_joints", "refine", "scan")
+
+
+def __getattr__(name: str):
+    """``jacserve.analysis.singularity.scan`` etc.: the search moved to :mod:`jacserve.analysis.scan`."""
+    if name in _MOVED_TO_SCAN:
+        from . import scan
+
+        return getattr(scan, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -26,8 +26,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
+from ..core import numerics
 from ..core.conventions import Form, parse_form, select_rows, wrench_labels
 from ..core.errors import FrameError, InputError
+from ..core.numerics import case_of
 from ..core.results import InverseStaticsResult, LinkForce, StaticsResult
 from ..core.spatial import wrench_transform
 from ..kinematics.jacobian import jacobian_matrix
@@ -79,12 +81,12 @@ def relocate_wrench(
         wrench_frame: a frame rigidly attached to the end-effector body.
         point: the application point in {n} coordinates [m].
     """
-    robot = state.robot
+    model = state.model
     if wrench_frame is not None and point is not None:
         raise InputError("give the wrench at a frame or at a point, not both")
     T_0_n = state.pose(frame)
     if wrench_frame is not None:
-        fk, fn = robot.model.frames[robot.frame_id(wrench_frame)], robot.model.frames[robot.frame_id(frame)]
+        fk, fn = model.model.frames[model.frame_id(wrench_frame)], model.model.frames[model.frame_id(frame)]
         if fk.parentJoint != fn.parentJoint:
             raise FrameError(
                 f"frame {wrench_frame!r} is not on the same body as {frame!r}; a wrench can only be "
@@ -104,37 +106,38 @@ def relocate_wrench(
 
 def _external_forces(state: KinematicState, F: np.ndarray, frame: str) -> list[pin.Force]:
     """Pinocchio external forces: the reaction ``-F`` on the body carrying ``frame``, in its joint frame."""
-    robot = state.robot
-    fid = robot.frame_id(frame)
-    fr = robot.model.frames[fid]
+    model = state.model
+    fid = model.frame_id(frame)
+    fr = model.model.frames[fid]
     R_0_n = state.pose(frame).R
     # Rotate [f; n] from base axes into {n}'s axes (same point: the origin of {n}) ...
     F_n = pin.Force(R_0_n.T @ F[:3], R_0_n.T @ F[3:])
     # ... then move it to the parent joint's frame (dual action of jMf).
     F_j = fr.placement.act(F_n)
-    fext = [pin.Force.Zero() for _ in range(robot.model.njoints)]
+    fext = [pin.Force.Zero() for _ in range(model.model.njoints)]
     fext[fr.parentJoint] = -F_j  # the environment pushes back on the end effector with -F
     return fext
 
 
 def rnea_torques(state: KinematicState, F: np.ndarray, frame: str) -> np.ndarray:
     """``tau`` from Pinocchio's RNEA at rest, gravity off, with ``-F`` on the end effector."""
-    robot = state.robot
-    model = robot._model_no_gravity
-    zero = np.zeros(robot.n)
-    return pin.rnea(model, state.data, state.q_pin, zero, zero, _external_forces(state, F, frame)).copy()
+    model = state.model
+    zero = np.zeros(model.n)
+    return pin.rnea(
+        model.gravity_free, state.data, state.q_pin, zero, zero, _external_forces(state, F, frame)
+    ).copy()
 
 
 def link_forces(state: KinematicState, F: np.ndarray, frame: str) -> tuple[LinkForce, ...]:
     """Craig's ``f_i``, ``n_i`` for every moving joint from the base to ``frame``."""
-    robot = state.robot
+    model = state.model
     rnea_torques(state, F, frame)  # fills state.data.f
-    chain = set(robot.chain(frame))
+    chain = set(model.chain(frame))
     out = []
-    for j in robot.urdf.joints:
+    for j in model.urdf.joints:
         if not j.moving or j.child not in chain:
             continue
-        jid = robot.model.getJointId(j.name)
+        jid = model.model.getJointId(j.name)
         wrench = state.data.f[jid]  # exerted on link i by link i-1, frame i, about its origin
         R_0_i = state.data.oMi[jid].rotation
         axis = np.asarray(j.axis)
@@ -157,7 +160,7 @@ def joint_torques(
     pairing = parse_form(pairing)
     if pairing is Form.BODY:
         raise InputError("statics pairings are conventional ([f; n]) and screw ([m_o; f])")
-    robot = state.robot
+    model = state.model
     w = as_wrench(wrench)
     if wrench_frame is not None or point is not None:
         if pairing is not Form.CONVENTIONAL:
@@ -168,22 +171,22 @@ def joint_torques(
     F = conventional_wrench(state, w, frame, pairing)
     gravity_tau = None
     if gravity:
-        gravity_tau = pin.computeGeneralizedGravity(robot.model, robot.model.createData(), state.q_pin).copy()
+        gravity_tau = pin.computeGeneralizedGravity(model.model, model.model.createData(), state.q_pin).copy()
     return StaticsResult(
         tau=tau,
-        joints=robot.joint_names,
+        joints=model.joint_names,
         wrench=w,
         wrench_labels=wrench_labels(pairing),
         pairing=pairing.value,
         frame=frame,
-        expressed_in=robot.base_frame,
+        expressed_in=model.base_frame,
         moment_about=f"origin of {frame}"
         if pairing is Form.CONVENTIONAL
-        else f"origin of {robot.base_frame}",
+        else f"origin of {model.base_frame}",
         q=state.q.copy(),
         links=link_forces(state, F, frame),
         gravity_tau=gravity_tau,
-        model=robot.name,
+        model=model.name,
     )
 
 
@@ -196,40 +199,41 @@ def inverse_statics(state: KinematicState, tau, frame: str, rows=None, tol: floa
         frame: the end-effector frame.
         rows: restrict the wrench to these components, named by the twist rows they pair with
             (``vx`` <-> ``fx``, ``wz`` <-> ``nz``); default all six.
-        tol: rank tolerance (default ``1e-8 max(1, sigma_max)``).
-    """
-    from .singularity import case_of
+        tol: rank tolerance on the scaled singular values (default ``1e-8 max(1, sigma_max)``).
 
-    robot = state.robot
-    t = robot.configuration(tau, what="tau")
+    The least squares run on the dimensionless problem of :mod:`jacserve.core.numerics`:
+    ``J_s^T F_s = tau_s`` with ``J_s = S_r J S_c``, ``F = S_r F_s`` (force times L, moment as is:
+    both in N·m) and ``tau_s = S_c tau``, so that the answer does not depend on the unit of length.
+    """
+    model = state.model
+    t = model.configuration(tau, what="tau")
     idx, labels = select_rows(rows, Form.CONVENTIONAL)
     J = jacobian_matrix(state, frame, Form.CONVENTIONAL)[list(idx)]
-    U, s_full, Vt = np.linalg.svd(J.T)  # J^T is n×m
-    k = min(J.shape)
-    s = s_full[:k]
-    tol = 1e-8 * max(1.0, float(s[0])) if tol is None else float(tol)
-    inv_s = np.where(s > tol, 1.0 / np.where(s > tol, s, 1.0), 0.0)
-    F = Vt[:k].T @ (inv_s * (U[:, :k].T @ t))  # minimum-norm least squares
+    scale = model.scaling(labels, frame)
+    U, s_full, Vt = np.linalg.svd(scale.matrix(J).T)  # J_s^T is n×m
+    s = s_full[: min(J.shape)]
+    tol = numerics.rank_tolerance(float(s[0]), tol)
+    F = scale.rows * numerics.pinv_solve(U, s, Vt, scale.cols * t, tol)  # minimum-norm least squares
     unbalanced = t - J.T @ F
     rank = int(np.sum(s > tol))
     m = J.shape[0]
-    structural = (
-        np.vstack([Vt[i] for i in range(m) if i >= k or s[i] <= tol]) if rank < m else np.zeros((0, m))
+    structural = numerics.orthonormal(
+        np.array([scale.task_direction(v) for v in numerics.null_space(s, Vt, tol)]).reshape(-1, m)
     )
     names = dict(zip(("vx", "vy", "vz", "wx", "wy", "wz"), wrench_labels(Form.CONVENTIONAL)))
     return InverseStaticsResult(
         wrench=F,
         wrench_labels=tuple(names[r] for r in labels),
         tau=t,
-        joints=robot.joint_names,
+        joints=model.joint_names,
         unbalanced_tau=unbalanced,
         unbalanced_norm=float(np.linalg.norm(unbalanced)),
         rank=rank,
-        case=case_of(m, robot.n),
+        case=case_of(m, model.n),
         structural_wrenches=structural,
         frame=frame,
-        expressed_in=robot.base_frame,
+        expressed_in=model.base_frame,
         moment_about=f"origin of {frame}",
         q=state.q.copy(),
-        model=robot.name,
+        model=model.name,
     )

@@ -12,7 +12,7 @@ joint values (the other joints held at ``q``) or over seeded random configuratio
   sweep resumes from what was written); only one chunk's ``(K, m, n)`` Jacobians exist at a time;
 * the output (``.npz`` or ``.parquet``) is assembled from the parts by streaming, then the parts
   are removed; the summary (exact min/max, quantiles, the configurations closest to singular, each
-  refined and classified by :func:`jacserve.singularity.analyze`) is computed from the parts.
+  refined and classified by :func:`jacserve.analysis.singularity.analyze`) is computed from the parts.
 
 Distributed (``cluster="local:W"`` or ``scheduler="tcp://host:port"``): chunks become Dask tasks;
 each worker builds the model once from the canonical URDF text (not a path it may not have);
@@ -21,7 +21,7 @@ optional dependency (``pip install jacserve[dask]``), imported only on that path
 
 Measures: ``manipulability`` (product of singular values), ``sigma_min``, ``sigma_max``,
 ``condition`` (sigma_max / sigma_min, inf when singular), ``inverse_condition``, ``rank``
-(singular values above ``1e-8 max(1, sigma_max)``), ``det`` (square only),
+(scaled singular values above ``1e-8 max(1, sigma_max)``, :mod:`jacserve.core.numerics`), ``det`` (square only),
 ``manipulability_translation`` and ``manipulability_rotation`` (the v and w rows apart).
 """
 
@@ -39,8 +39,13 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core import numerics
 from ..core.conventions import Form, select_rows
 from ..core.errors import InputError
+from ..core.parsing import parse_vector
+from ..kinematics import jacobian
+from ..kinematics.model import KinematicModel
+from ..model.urdf import canonicalize
 
 __all__ = ["MEASURES", "SweepSpec", "compute_chunk", "make_spec", "parse_grid", "run_sweep", "summarize"]
 
@@ -126,8 +131,6 @@ class SweepSpec:
 
 def parse_grid(robot, text: str) -> tuple[tuple[int, float, float, int], ...]:
     """``"joint1=-3.14:3.14:121,joint2=0:1.5:31"`` -> ((index, start, stop, count), ...)."""
-    from ..cli.main import parse_vector
-
     out = []
     for item in (t for t in text.split(",") if t.strip()):
         name, sep, rng = item.partition("=")
@@ -179,10 +182,7 @@ def make_spec(
     frame = robot.resolve_frame(frame)
     select_rows(rows, Form.CONVENTIONAL)  # validate early
     q = robot.neutral() if q is None else robot.configuration(q)
-    lo, hi = robot.limits()
-    span = np.array([1.0 if j.type == "prismatic" else np.pi for j in robot.joints])
-    lo = np.where(np.isfinite(lo), lo, -span)
-    hi = np.where(np.isfinite(hi), hi, span)
+    lo, hi = robot.sampling_range()
     return SweepSpec(
         model=robot.name,
         urdf=robot.urdf.xml,
@@ -200,25 +200,25 @@ def make_spec(
 
 
 # ------------------------------------------------------------------------------------ the chunk task
-_ROBOTS: dict = {}  # per process: canonical-URDF hash -> Robot, so each worker builds a model once
+_MODELS: dict = {}  # per process: canonical-URDF hash -> KinematicModel, so each worker builds one
 
 
-def _robot(spec: SweepSpec):
-    from ..robot import load_urdf
-
+def _model(spec: SweepSpec) -> KinematicModel:
     key = hashlib.sha256(spec.urdf.encode()).hexdigest()
-    if key not in _ROBOTS:
-        _ROBOTS[key] = load_urdf(spec.urdf, name=spec.model, frame=spec.frame)
-    return _ROBOTS[key]
+    if key not in _MODELS:
+        _MODELS[key] = KinematicModel(canonicalize(spec.urdf, source=spec.model), name=spec.model, default_frame=spec.frame)
+    return _MODELS[key]
 
 
 def compute_chunk(spec: SweepSpec, c: int) -> dict[str, np.ndarray]:
     """The measures of chunk ``c``, its quantile sample and its configurations closest to singular."""
-    robot = _robot(spec)
+    model = _model(spec)
     idx, Q = spec.configurations(c)
     labels = select_rows(spec.rows, Form.CONVENTIONAL)[1]
-    J = robot.jacobians(Q, spec.frame, rows=spec.rows)
+    J = jacobian.batch_jacobians(model, Q, spec.frame, Form.CONVENTIONAL, None, spec.rows, None, "auto")
     S = np.linalg.svd(J, compute_uv=False)
+    # The rank counts the singular values of the dimensionless J_s (core.numerics), like everywhere.
+    S_s = np.linalg.svd(model.scaling(labels, spec.frame).matrix(J), compute_uv=False)
     smax, smin = S[:, 0], S[:, -1]
     out: dict[str, np.ndarray] = {"index": idx}
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -228,7 +228,9 @@ def compute_chunk(spec: SweepSpec, c: int) -> dict[str, np.ndarray]:
             "sigma_max": smax,
             "condition": np.where(smin > 0, smax / np.where(smin > 0, smin, 1.0), np.inf),
             "inverse_condition": np.where(smax > 0, smin / np.where(smax > 0, smax, 1.0), 0.0),
-            "rank": np.sum(S > 1e-8 * np.maximum(1.0, smax)[:, None], axis=1).astype(np.int64),
+            "rank": np.sum(
+                S_s > numerics.RANK_RTOL * np.maximum(1.0, S_s[:, 0])[:, None], axis=1
+            ).astype(np.int64),
         }
     for name in spec.measures:
         if name in values:
@@ -413,9 +415,7 @@ def _assemble(spec: SweepSpec, parts: Path, out: Path) -> None:
 
 
 def _meta(spec: SweepSpec) -> str:
-    from ..robot import load_urdf
-
-    names = load_urdf(spec.urdf, frame=spec.frame).joint_names
+    names = _model(spec).joint_names
     d = {k: v for k, v in asdict(spec).items() if k != "urdf"}
     d["grid_joints"] = [names[g[0]] for g in spec.grid] if spec.grid else []
     d["joints"] = list(names)
@@ -428,7 +428,8 @@ def summarize(spec: SweepSpec, parts: Path, robot, top: int = 5) -> dict:
     Exact min/max; quantiles, exact up to 200,000 configurations, else from a seeded sample; and
     the ``top`` configurations closest to singular, refined and classified.
     """
-    from .singularity import analyze, refine
+    from .scan import refine
+    from .singularity import analyze
 
     lo = {m: np.inf for m in spec.measures}
     hi = {m: -np.inf for m in spec.measures}

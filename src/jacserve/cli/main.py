@@ -11,57 +11,22 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import re
 import sys
 from collections.abc import Callable, Sequence
 
 import numpy as np
 
 from .. import __version__
-from ..core.conventions import Order, parse_order
 from ..core.errors import InputError, JacserveError
+from ..core.parsing import parse_vector
 from ..core.results import jsonable
-from ..core.spatial import as_pose, twist_transform, wrench_transform
 from ..model.registry import BUNDLED, EXAMPLE_ROBOT_DATA, NOT_ARMS
 from ..present import text as render
+from ..usecases import commands
 
 __all__ = ["get_argument_parser", "main", "parse_vector"]
 
 _VECTOR_OPTIONS = ("--q", "--qdot", "--twist", "--wrench", "--pose", "--matrix")
-_PI_TERM = re.compile(r"^([+-]?)(\d*\.?\d*)\*?pi(?:/(\d+\.?\d*))?$")
-
-
-def _number(token: str, what: str) -> float:
-    token = token.strip().lower()
-    try:
-        value = float(token)
-    except ValueError:
-        m = _PI_TERM.match(token)
-        if not m:
-            raise InputError(f"{what}: {token!r} is not a number (write e.g. 0.5, -1e-3, pi/2)") from None
-        sign, factor, divisor = m.groups()
-        if divisor is not None and float(divisor) == 0.0:
-            raise InputError(f"{what}: {token!r} divides by zero") from None
-        value = (float(factor) if factor else 1.0) * np.pi / (float(divisor) if divisor else 1.0)
-        value = -value if sign == "-" else value
-    if not np.isfinite(value):
-        raise InputError(f"{what}: {token!r} is not a finite number")
-    return value
-
-
-def parse_vector(text: str, what: str, size: int | None = None) -> np.ndarray:
-    """Comma- or space-separated numbers (``pi`` multiples allowed) as a float array."""
-    tokens = re.split(r"\s*,\s*|\s+", text.strip())
-    if not text.strip():
-        raise InputError(f"{what}: no numbers given")
-    if any(not t for t in tokens):
-        raise InputError(f"{what}: an empty value in {text.strip()!r} (write numbers separated by commas)")
-    values = np.array([_number(t, what) for t in tokens])
-    if size is not None and values.size != size:
-        raise InputError(f"{what}: expected {size} numbers, got {values.size}")
-    return values
-
-
 class _Parser(argparse.ArgumentParser):
     """An argument parser whose errors are one line."""
 
@@ -161,9 +126,8 @@ def cmd_jacobian(args) -> tuple[dict, str]:
     """The Jacobian in a chosen form, frame and expressed-in frame."""
     robot = _load(args)
     q = _q(args, robot)
-    J = robot.jacobian(q, frame=args.frame, form=args.form, expressed_in=args.expressed_in, rows=args.rows)
-    data = J.to_dict()
-    extra = _attach_crosscheck(args, robot, J, data)
+    J = commands.jacobian(robot, q, args.frame, args.form, args.expressed_in, args.rows, args.crosscheck)
+    extra = _crosscheck_line(J)
     order = "[v; ω]" if J.form == "conventional" else ("[ω; v_o]" if J.form == "screw" else "[ω_b; v_b]")
     text = "\n".join(
         [
@@ -173,7 +137,7 @@ def cmd_jacobian(args) -> tuple[dict, str]:
             render.matrix_table(J.matrix, J.rows, J.joints),
         ]
     )
-    return data, _limits_note(robot, q) + text + extra
+    return J, _limits_note(robot, q) + text + extra
 
 
 def cmd_velocity(args) -> tuple[dict, str]:
@@ -181,9 +145,8 @@ def cmd_velocity(args) -> tuple[dict, str]:
     robot = _load(args)
     q = _q(args, robot)
     qdot = robot.configuration(parse_vector(args.qdot, "--qdot"), what="qdot")
-    res = robot.velocity(q, qdot, frame=args.frame, form=args.form)
-    data = res.to_dict()
-    extra = _attach_crosscheck(args, robot, res, data)
+    res = commands.velocity(robot, q, qdot, args.frame, args.form, args.crosscheck)
+    extra = _crosscheck_line(res)
     rows = [
         [
             lv.name,
@@ -206,34 +169,32 @@ def cmd_velocity(args) -> tuple[dict, str]:
             render.table(["link", "v (own frame)", "ω (own frame)", "v (base axes)", "ω (base axes)"], rows),
         ]
     )
-    return data, _limits_note(robot, q) + text + extra
+    return res, _limits_note(robot, q) + text + extra
 
 
 def cmd_statics(args) -> tuple[dict, str]:
     """Static joint torques for a tip wrench, or (with --tau) the wrench a torque vector balances."""
     robot = _load(args)
     q = _q(args, robot)
-    if (args.wrench is None) == (args.tau is None):
-        raise InputError("give --wrench (torques for a tip wrench) or --tau (the wrench they balance)")
-    if args.tau is not None:
-        return _inverse_statics(args, robot, q)
-    if args.rows is not None:
-        raise InputError("--rows applies to --tau (inverse statics); a --wrench always has six components")
-    wrench = parse_vector(args.wrench, "--wrench", 6)
+    wrench = None if args.wrench is None else parse_vector(args.wrench, "--wrench", 6)
+    tau = None if args.tau is None else parse_vector(args.tau, "--tau")
     point = None if args.point is None else parse_vector(args.point, "--point", 3)
-    res = robot.statics(
+    res = commands.statics(
+        robot,
         q,
-        wrench,
+        wrench=wrench,
+        tau=tau,
         frame=args.frame,
         pairing=args.pairing,
         gravity=args.gravity,
         wrench_frame=args.wrench_frame,
         point=point,
+        rows=args.rows,
+        crosscheck=args.crosscheck,
     )
-    data = res.to_dict()
-    if args.wrench_frame or point is not None:
-        data["wrench_given"] = {"wrench": wrench, "at_frame": args.wrench_frame, "point": point}
-    extra = _attach_crosscheck(args, robot, res, data)
+    if tau is not None:
+        return res, _inverse_statics_text(robot, q, res)
+    extra = _crosscheck_line(res)
     unit = {"revolute": "N·m", "continuous": "N·m", "prismatic": "N"}
     rows = [[j.name, render.fmt(t), unit[j.type]] for j, t in zip(robot.joints, res.tau)]
     headers = ["joint", "tau", "unit"]
@@ -261,13 +222,12 @@ def cmd_statics(args) -> tuple[dict, str]:
         "inward trace (wrench on each link from its parent, own frame; f [N], n [N·m] about its origin):",
         render.table(["link", "joint", "f", "n", "joint share"], links),
     ]
-    return data, _limits_note(robot, q) + "\n".join(text) + extra
+    return res, _limits_note(robot, q) + "\n".join(text) + extra
 
 
-def _inverse_statics(args, robot, q) -> tuple[dict, str]:
-    tau = robot.configuration(parse_vector(args.tau, "--tau"), what="tau")
-    res = robot.inverse_statics(q, tau, frame=args.frame, rows=args.rows)
-    text = "\n".join(
+def _inverse_statics_text(robot, q, res) -> str:
+    tau = res.tau
+    return "\n".join(
         [
             _header(robot, q, f"inverse statics: the tip wrench that tau balances ({res.case})"),
             f"tau = {render.vector(tau)} [N·m | N]",
@@ -282,7 +242,6 @@ def _inverse_statics(args, robot, q) -> tuple[dict, str]:
             f"rank {res.rank}; wrench directions borne by the structure: {len(res.structural_wrenches)}",
         ]
     )
-    return res.to_dict(), text
 
 
 def cmd_inverse_velocity(args) -> tuple[dict, str]:
@@ -318,7 +277,7 @@ def cmd_inverse_velocity(args) -> tuple[dict, str]:
         f"amplification |q̇|/|ẋ| = {render.fmt(res.amplification, 4)} · worst case 1/σ_min = "
         f"{render.fmt(res.max_amplification, 4)}",
     ]
-    if np.linalg.norm(res.unreachable) > 1e-12:
+    if any(abs(x) > 1e-12 for x in res.unreachable):
         text.append(f"unreachable part of the twist: {render.vector(res.unreachable)}")
     if len(res.null_space):
         text.append(
@@ -333,7 +292,7 @@ def cmd_inverse_velocity(args) -> tuple[dict, str]:
 def _label(vector, names) -> str:
     from ..analysis.singularity import label
 
-    return label(vector, names)
+    return label(vector, names)  # the analysis layer's wording of a direction
 
 
 def cmd_singularity(args) -> tuple[dict, str]:
@@ -392,7 +351,7 @@ def cmd_singularity(args) -> tuple[dict, str]:
 
 
 def _scan(args, robot, q, data: dict) -> str:
-    from ..analysis.singularity import scan
+    from ..analysis.scan import scan
 
     frame = robot.resolve_frame(args.frame)
     grid = None
@@ -448,7 +407,7 @@ def _scan(args, robot, q, data: dict) -> str:
 
         if res.grid is None:
             raise InputError("--plot draws a grid scan: add --grid J1,J2 (or drop --scan)")
-        plt = plots._plt()
+        plt = plots.pyplot()
         planar = plots.is_planar(robot, q)
         fig, axes = plt.subplots(1, 2 if planar else 1, figsize=(12 if planar else 6.4, 5.0), squeeze=False)
         plots.manipulability_map(res, robot, axes[0][0])
@@ -474,7 +433,7 @@ def _q_or_random(args, robot) -> np.ndarray:
 
 def cmd_analyze(args) -> tuple[dict, str]:
     """The main job: audit, Jacobians, singularity, velocity, statics and cross-check at q."""
-    from ..analysis.analyze import analyze
+    from ..usecases.analyze import analyze
 
     robot = _load(args)
     q = _q_or_random(args, robot)
@@ -495,7 +454,7 @@ def cmd_analyze(args) -> tuple[dict, str]:
                 fh.write(page)
         except OSError as exc:
             raise InputError(f"cannot write the report to {args.report}: {exc.strerror}") from None
-        rep["report"] = args.report
+        rep = rep.with_(report=args.report)
     _progress(args, None)
     a, s = rep["audit"], rep["singularity"]
     text = [
@@ -765,68 +724,44 @@ def _progress(args, message: str | None) -> None:
     sys.stderr.flush()
 
 
-def _attach_crosscheck(args, robot, result, data: dict) -> str:
-    if not getattr(args, "crosscheck", False):
+def _crosscheck_line(result) -> str:
+    """The text line of an attached native residual (``--crosscheck``), or nothing."""
+    c = getattr(result, "crosscheck", None)
+    if c is None:
         return ""
-    from ..verify.crosscheck import verify
-
-    data["crosscheck"] = verify(robot, result)
-    c = data["crosscheck"]
     return (
-        f"\ncross-check vs native: max abs error {c['max_abs_error']:.2e} "
-        f"(tolerance {c['tolerance']:.0e} scaled) {'ok' if c['passed'] else 'FAILED'}"
+        f"\ncross-check vs native: max abs error {c.max_abs_error:.2e} "
+        f"(tolerance {c.tolerance:.0e} scaled) {'ok' if c.passed else 'FAILED'}"
     )
 
 
-def cmd_transform(args) -> tuple[dict, str]:
+def cmd_transform(args) -> tuple[object, str]:
     """6×6 twist or wrench transform from a pose T_a_b."""
-    if args.pose is not None and args.matrix is not None:
-        raise InputError("give the pose as --pose or --matrix, not both")
-    if args.matrix is not None:
-        pose = as_pose(parse_vector(args.matrix, "--matrix", 16).reshape(4, 4))
-    elif args.pose is not None:
-        pose = as_pose(parse_vector(args.pose, "--pose", 6))
-    else:
-        raise InputError("give the pose T_a_b as --pose x,y,z,roll,pitch,yaw or --matrix (16 numbers)")
-    order = parse_order(args.order)
-    data: dict = {
-        "pose": {"matrix": pose.matrix(), "xyz": pose.p, "rpy": pose.xyz_rpy()[1]},
-        "order": order.value,
-    }
-    lin = order is Order.LINEAR_FIRST
-    if args.wrench is not None and args.twist is not None:
-        raise InputError("transform either a --twist or a --wrench, not both")
+    res = commands.transform(
+        pose=None if args.pose is None else parse_vector(args.pose, "--pose", 6),
+        matrix=None if args.matrix is None else parse_vector(args.matrix, "--matrix", 16),
+        twist=None if args.twist is None else parse_vector(args.twist, "--twist", 6),
+        wrench=None if args.wrench is None else parse_vector(args.wrench, "--wrench", 6),
+        order=args.order,
+    )
+    kind = res.kind
     text = [
-        f"pose T_a_b: xyz = {render.vector(pose.p)} m, rpy = {render.vector(pose.xyz_rpy()[1])} rad",
-        f"order: {order.value}",
+        f"pose T_a_b: xyz = {render.vector(res.pose['xyz'])} m, rpy = {render.vector(res.pose['rpy'])} rad",
+        f"order: {res.order}",
         "",
-    ]
-    if args.wrench is not None:
-        X = wrench_transform(pose, order)
-        labels = ("fx", "fy", "fz", "nx", "ny", "nz") if lin else ("nx", "ny", "nz", "fx", "fy", "fz")
-        kind, vec = "wrench", parse_vector(args.wrench, "--wrench", 6)
-    else:
-        X = twist_transform(pose, order)
-        labels = ("vx", "vy", "vz", "wx", "wy", "wz") if lin else ("wx", "wy", "wz", "vx", "vy", "vz")
-        kind = "twist"
-        vec = None if args.twist is None else parse_vector(args.twist, "--twist", 6)
-    data.update(kind=kind, rows=labels, matrix=X)
-    text += [
         f"{kind} transform X (frame b's {kind} -> frame a's): {kind}_a = X {kind}_b",
         "",
-        render.matrix_table(X, labels, labels),
+        render.matrix_table(res.matrix, res.rows, res.rows),
     ]
-    if vec is not None:
-        result = X @ vec
-        data.update(input=vec, result=result)
+    if res.input is not None:
         text += [
             "",
             render.table(
                 ["row", f"{kind}_b", f"{kind}_a"],
-                [[lab, render.fmt(a), render.fmt(b)] for lab, a, b in zip(labels, vec, result)],
+                [[lab, render.fmt(a), render.fmt(b)] for lab, a, b in zip(res.rows, res.input, res.result)],
             ),
         ]
-    return data, "\n".join(text)
+    return res, "\n".join(text)
 
 
 COMMANDS: dict[str, Callable[[argparse.Namespace], tuple[dict, str]]] = {
@@ -1019,6 +954,26 @@ def _join_vector_values(argv: Sequence[str]) -> list[str]:
     return out
 
 
+def _in_cli_words(exc: JacserveError) -> str:
+    """The error's one line, led by the flag it is about (the library names the argument, not the flag)."""
+    message = str(exc)
+    flag = _FLAGS.get(exc.field or "")
+    if flag is None or message.startswith(flag):
+        return message
+    return f"{flag}: {message}"
+
+
+#: Python API argument name -> the CLI flag that sets it.
+_FLAGS = {
+    name: "--" + name.replace("_", "-")
+    for name in (
+        "q", "qdot", "twist", "wrench", "tau", "rows", "frame", "form", "expressed_in", "method", "damping",
+        "secondary", "tol", "samples", "seed", "grid", "steps", "point", "wrench_frame", "pairing", "pose",
+        "matrix", "order", "chunk", "measure",
+    )
+}
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; return the exit code."""
     argv = _join_vector_values(list(sys.argv[1:] if argv is None else argv))
@@ -1043,7 +998,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if code and code[0]:
             return code[0]
     except JacserveError as exc:
-        sys.stderr.write(f"jacserve {args.command}: error: {exc}\n")
+        sys.stderr.write(f"jacserve {args.command}: error: {_in_cli_words(exc)}\n")
         return 1
     except BrokenPipeError:  # e.g. `jacserve models | head`
         devnull = os.open(os.devnull, os.O_WRONLY)

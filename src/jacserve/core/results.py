@@ -1,26 +1,57 @@
-"""Labelled result objects: every matrix or 6-vector travels with its conventions.
+"""Every result type of jacserve, defined once: each matrix or 6-vector travels with its conventions.
 
-Each result is a frozen dataclass whose field names are the CLI's JSON field names
-(DESIGN.md); :meth:`to_dict` gives the JSON-ready form (NumPy arrays become lists).
+Each result is a frozen dataclass whose field names are the JSON field names of the CLI's
+``--json`` and of the HTTP service; :meth:`to_dict` gives that JSON form (NumPy arrays become
+lists, infinities ``null``), and the service's OpenAPI schema is generated from these same
+definitions (:mod:`jacserve.service.schemas`). Array fields say their shape in their type:
+:data:`Vector` (a list of numbers) or :data:`Matrix` (a list of lists); optional extras whose
+metadata says ``omit_none`` are left out of the JSON when unset (``crosscheck``, ``wrench_given``).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field, fields
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
 
 __all__ = [
+    "OMIT_NONE",
+    "AnalyzeResult",
+    "Audit",
+    "CheckReport",
+    "CrosscheckSection",
+    "Direction",
+    "Ellipsoid",
     "InverseStaticsResult",
     "InverseVelocityResult",
     "JacobianResult",
     "LinkForce",
     "LinkVelocity",
+    "Matrix",
+    "Measures",
+    "NearestSingular",
+    "Quantity",
+    "Residual",
+    "ScanResult",
+    "SecondOrder",
+    "SingularPoint",
+    "SingularityResult",
     "StaticsResult",
+    "StaticsSection",
+    "TransformResult",
+    "Vector",
     "VelocityResult",
+    "WrenchGiven",
     "jsonable",
 ]
+
+#: A 1-D float array; JSON: a list of numbers (``null`` for an infinite entry).
+Vector = Annotated[np.ndarray, "vector"]
+#: A 2-D float array; JSON: a list of rows.
+Matrix = Annotated[np.ndarray, "matrix"]
+#: Field metadata: leave the field out of the JSON while it is ``None``.
+OMIT_NONE = {"omit_none": True}
 
 
 def jsonable(value: Any) -> Any:
@@ -61,7 +92,25 @@ class _Result:
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON-ready form: field name -> value, arrays as nested lists."""
-        return {f.name: jsonable(getattr(self, f.name)) for f in fields(self)}  # type: ignore[arg-type]
+        out = {}
+        for f in fields(self):  # type: ignore[arg-type]
+            value = getattr(self, f.name)
+            if value is None and f.metadata.get("omit_none"):
+                continue
+            out[f.name] = jsonable(value)
+        return out
+
+    def __getitem__(self, name: str) -> Any:
+        """Field access by name (``result["kind"]``), as for the JSON dicts these results replaced."""
+        if name not in self.__dataclass_fields__:  # type: ignore[attr-defined]
+            raise KeyError(name)
+        return getattr(self, name)
+
+    def with_(self, **changes: Any):
+        """A copy with some fields replaced (the result itself stays frozen)."""
+        values = {f.name: getattr(self, f.name) for f in fields(self)}  # type: ignore[arg-type]
+        values.update(changes)
+        return type(self)(**values)
 
 
 @dataclass(frozen=True)
@@ -80,15 +129,16 @@ class JacobianResult(_Result):
         model: the model's name.
     """
 
-    matrix: np.ndarray
+    matrix: Matrix
     rows: tuple[str, ...]
     joints: tuple[str, ...]
     form: str
     frame: str
     expressed_in: str
     reference_point: str
-    q: np.ndarray
+    q: Vector
     model: str = ""
+    crosscheck: Quantity | None = field(default=None, metadata=OMIT_NONE)
 
 
 @dataclass(frozen=True)
@@ -100,10 +150,10 @@ class LinkVelocity(_Result):
     """
 
     name: str
-    v: np.ndarray
-    w: np.ndarray
-    v_base: np.ndarray
-    w_base: np.ndarray
+    v: Vector
+    w: Vector
+    v_base: Vector
+    w_base: Vector
     expressed_in: str
 
 
@@ -111,17 +161,18 @@ class LinkVelocity(_Result):
 class VelocityResult(_Result):
     """The direct velocity problem: the end-effector twist ``J q̇`` and every link's velocity."""
 
-    twist: np.ndarray
+    twist: Vector
     rows: tuple[str, ...]
     form: str
     frame: str
     expressed_in: str
     reference_point: str
-    q: np.ndarray
-    qdot: np.ndarray
+    q: Vector
+    qdot: Vector
     joints: tuple[str, ...]
     links: tuple[LinkVelocity, ...] = field(default=())
     model: str = ""
+    crosscheck: Quantity | None = field(default=None, metadata=OMIT_NONE)
 
 
 @dataclass(frozen=True)
@@ -135,10 +186,10 @@ class LinkForce(_Result):
 
     name: str
     joint: str
-    f: np.ndarray
-    n: np.ndarray
-    f_base: np.ndarray
-    n_base: np.ndarray
+    f: Vector
+    n: Vector
+    f_base: Vector
+    n_base: Vector
     tau: float
 
 
@@ -155,18 +206,20 @@ class StaticsResult(_Result):
         gravity_tau: generalized gravity torques, reported apart, when asked for.
     """
 
-    tau: np.ndarray
+    tau: Vector
     joints: tuple[str, ...]
-    wrench: np.ndarray
+    wrench: Vector
     wrench_labels: tuple[str, ...]
     pairing: str
     frame: str
     expressed_in: str
     moment_about: str
-    q: np.ndarray
+    q: Vector
     links: tuple[LinkForce, ...] = field(default=())
-    gravity_tau: np.ndarray | None = None
+    gravity_tau: Vector | None = None
     model: str = ""
+    wrench_given: WrenchGiven | None = field(default=None, metadata=OMIT_NONE)
+    crosscheck: Quantity | None = field(default=None, metadata=OMIT_NONE)
 
 
 @dataclass(frozen=True)
@@ -184,28 +237,28 @@ class InverseVelocityResult(_Result):
         amplification: ``|q̇| / |twist|`` for this command; ``max_amplification`` is ``1/sigma_min``.
     """
 
-    qdot: np.ndarray
+    qdot: Vector
     joints: tuple[str, ...]
-    twist: np.ndarray
+    twist: Vector
     rows: tuple[str, ...]
-    residual: np.ndarray
+    residual: Vector
     residual_norm: float
-    unreachable: np.ndarray
+    unreachable: Vector
     method: str
     case: str
     condition_number: float
-    singular_values: np.ndarray
+    singular_values: Vector
     rank: int
     damping: float
     amplification: float
     max_amplification: float
-    null_space: np.ndarray
-    secondary: np.ndarray | None
+    null_space: Matrix
+    secondary: Vector | None
     form: str
     frame: str
     expressed_in: str
     reference_point: str
-    q: np.ndarray
+    q: Vector
     notes: tuple[str, ...] = field(default=())
     model: str = ""
 
@@ -223,17 +276,366 @@ class InverseStaticsResult(_Result):
             the lost directions at a singularity).
     """
 
-    wrench: np.ndarray
+    wrench: Vector
     wrench_labels: tuple[str, ...]
-    tau: np.ndarray
+    tau: Vector
     joints: tuple[str, ...]
-    unbalanced_tau: np.ndarray
+    unbalanced_tau: Vector
     unbalanced_norm: float
     rank: int
     case: str
-    structural_wrenches: np.ndarray
+    structural_wrenches: Matrix
     frame: str
     expressed_in: str
     moment_about: str
-    q: np.ndarray
+    q: Vector
     model: str = ""
+
+
+@dataclass(frozen=True)
+class WrenchGiven(_Result):
+    """A wrench as the user gave it, before it was moved to the end-effector frame.
+
+    Attributes:
+        wrench: ``[f; n]`` [N, N·m] as given.
+        at_frame: the frame it was given at (its axes, moment about its origin), or ``None``.
+        point: the point of the end-effector frame the force acts at [m], or ``None``.
+    """
+
+    wrench: Vector
+    at_frame: str | None
+    point: Vector | None
+
+
+# ---------------------------------------------------------------------------------------- singularity
+@dataclass(frozen=True)
+class Direction(_Result):
+    """A labelled unit direction: a task direction (``labels`` = rows) or a joint motion (joints)."""
+
+    vector: Vector
+    labels: tuple[str, ...]
+    sigma: float
+    text: str
+
+
+@dataclass(frozen=True)
+class Ellipsoid(_Result):
+    """Principal axes (unit vectors, one per row of ``axes``) and semi-axis lengths (``null``: infinite)."""
+
+    rows: tuple[str, ...]
+    axes: Matrix
+    lengths: Vector
+
+
+@dataclass(frozen=True)
+class Measures(_Result):
+    """SVD measures of a block of rows (all rows, translation rows or rotation rows)."""
+
+    rows: tuple[str, ...]
+    singular_values: Vector
+    rank: int
+    manipulability: float
+    condition_number: float
+    inverse_condition: float
+    velocity_ellipsoid: Ellipsoid
+    force_ellipsoid: Ellipsoid
+
+
+@dataclass(frozen=True)
+class SecondOrder(_Result):
+    """The second-order test along one lost direction: eigenvalues of ``N^T H_u N`` and the verdict.
+
+    ``verdict`` is ``semidefinite`` (one-sided: boundary), ``indefinite`` or ``zero`` (interior).
+    The eigenvalues are of the scaled task (dimensionless, see :mod:`jacserve.core.numerics`).
+    """
+
+    direction: str
+    eigenvalues: Vector
+    verdict: str
+
+
+@dataclass(frozen=True)
+class SingularityResult(_Result):
+    """The singularity report (definitions in :mod:`jacserve.analysis.singularity`).
+
+    ``singular_values``, ``det``, ``manipulability`` and ``condition_number`` are those of the
+    Jacobian itself (its own units); ``rank`` counts the ``scaled_singular_values`` (of the
+    dimensionless ``J_s``, :mod:`jacserve.core.numerics`, with ``length_scale`` L [m]) above
+    ``tolerance``.
+    """
+
+    rank: int
+    singular: bool
+    kind: str | None
+    singular_values: Vector
+    det: float | None
+    manipulability: float
+    condition_number: float
+    inverse_condition: float
+    case: str
+    tolerance: float
+    rows: tuple[str, ...]
+    joints: tuple[str, ...]
+    frame: str
+    expressed_in: str
+    q: Vector
+    form: str = "conventional"
+    reference_point: str = ""
+    lost_directions: tuple[Direction, ...] = ()
+    null_motions: tuple[Direction, ...] = ()
+    second_order: tuple[SecondOrder, ...] = ()
+    collinear_axes: tuple[tuple[str, str], ...] = ()
+    parallel_axes: tuple[tuple[str, str], ...] = ()
+    translation: Measures | None = None
+    rotation: Measures | None = None
+    velocity_ellipsoid: Ellipsoid | None = None
+    force_ellipsoid: Ellipsoid | None = None
+    kind_method: str = "second-order change of u_lost·x(q) along the null-space motions"
+    notes: tuple[str, ...] = field(default=())
+    model: str = ""
+    length_scale: float = 1.0
+    scaled_singular_values: Vector | None = None
+
+
+@dataclass(frozen=True)
+class SingularPoint(_Result):
+    """One singular configuration found by a scan, refined and classified.
+
+    Attributes:
+        q: the refined configuration [rad or m].
+        sigma_min: the smallest scaled singular value there (dimensionless).
+        iterations: Newton steps the refinement took.
+        kind: ``boundary`` or ``interior``.
+        lost_direction, null_motion: the first lost task direction and joint motion, in words.
+        collinear_axes: pairs of joints whose axes are collinear there.
+    """
+
+    q: Vector
+    sigma_min: float
+    iterations: int
+    kind: str | None
+    lost_direction: str
+    null_motion: str
+    collinear_axes: tuple[tuple[str, str], ...]
+
+
+@dataclass(frozen=True)
+class ScanResult(_Result):
+    """Singular configurations found by a scan, refined and classified.
+
+    Attributes:
+        mode: ``grid`` (two joints swept, the others held at ``q``) or ``samples`` (random q).
+        points: one record per distinct singular configuration.
+        grid: for a grid scan, the swept joints and values and where manipulability is smallest;
+            the full fields (``sigma_min``, ``manipulability``, ``det``) are kept on the object,
+            not in JSON.
+    """
+
+    mode: str
+    frame: str
+    rows: tuple[str, ...]
+    joints: tuple[str, ...]
+    threshold: float
+    candidates: int
+    points: tuple[SingularPoint, ...]
+    grid: dict | None = None
+    samples: int = 0
+    seed: int = 0
+    model: str = ""
+
+    def to_dict(self) -> dict:
+        """JSON form (without the full grid fields)."""
+        out = super().to_dict()
+        if out.get("grid"):
+            out["grid"] = {
+                k: v for k, v in out["grid"].items() if k not in ("sigma_min", "manipulability", "det")
+            }
+        return out
+
+
+@dataclass(frozen=True)
+class NearestSingular(_Result):
+    """The nearest singular configuration along one joint alone (the others at q).
+
+    ``at`` [rad or m] is the joint's value there, ``distance`` its signed distance from q;
+    all ``None`` when the joint's range holds no singular configuration.
+    """
+
+    joint: str
+    distance: float | None
+    at: float | None
+    sigma_min: float | None
+    kind: str | None
+
+
+# ---------------------------------------------------------------------------------------- transform
+@dataclass(frozen=True)
+class TransformResult(_Result):
+    """A 6×6 twist or wrench transform of a pose ``T_a_b`` (frame b's vector into frame a's).
+
+    Attributes:
+        pose: ``{"matrix": 4×4, "xyz": [m], "rpy": URDF roll-pitch-yaw [rad]}`` of b in a.
+        order: ``linear-first`` or ``angular-first``.
+        kind: ``twist`` or ``wrench``.
+        rows: the component labels of ``matrix``'s rows and columns.
+        matrix: ``X`` with ``twist_a = X twist_b`` (or ``wrench_a = X wrench_b``).
+        input, result: the vector given and ``X @ input``, when one was given.
+    """
+
+    pose: dict
+    order: str
+    kind: str
+    rows: tuple[str, ...]
+    matrix: Matrix
+    input: Vector | None = field(default=None, metadata=OMIT_NONE)
+    result: Vector | None = field(default=None, metadata=OMIT_NONE)
+
+
+# ---------------------------------------------------------------------------------------- cross-check
+@dataclass
+class Quantity:
+    """One compared quantity: the largest error seen, against its (scaled) tolerance."""
+
+    name: str
+    compared: str
+    tolerance: float
+    max_abs_error: float = 0.0
+    max_scaled_error: float = 0.0
+
+    def add(self, actual, reference) -> None:
+        """Fold in one comparison: ``|actual - reference|`` scaled by ``max(1, |reference|)``."""
+        actual, reference = np.asarray(actual, dtype=float), np.asarray(reference, dtype=float)
+        err = float(np.max(np.abs(actual - reference))) if actual.size else 0.0
+        scale = max(1.0, float(np.max(np.abs(reference))) if reference.size else 1.0)
+        self.max_abs_error = max(self.max_abs_error, err)
+        self.max_scaled_error = max(self.max_scaled_error, err / scale)
+
+    def __getitem__(self, name: str) -> Any:
+        """Field access by name (``quantity["max_abs_error"]``), as for its JSON form."""
+        return self.to_dict()[name]
+
+    @property
+    def passed(self) -> bool:
+        """Whether every comparison was within tolerance (NaN never passes)."""
+        return bool(self.max_scaled_error <= self.tolerance)
+
+    def to_dict(self) -> dict:
+        """JSON form."""
+        return {
+            "name": self.name,
+            "compared": self.compared,
+            "max_abs_error": self.max_abs_error,
+            "max_scaled_error": self.max_scaled_error,
+            "tolerance": self.tolerance,
+            "passed": self.passed,
+        }
+
+
+@dataclass
+class CheckReport:
+    """The outcome of a cross-check of one model (:func:`jacserve.verify.crosscheck.check`)."""
+
+    model: str
+    frames: tuple[str, ...]
+    samples: int
+    seed: int
+    quantities: list[Quantity] = field(default_factory=list)
+
+    @property
+    def passed(self) -> bool:
+        """All quantities within tolerance."""
+        return all(q.passed for q in self.quantities)
+
+    def to_dict(self) -> dict:
+        """JSON form: ``passed``, ``max_abs_error`` and ``tolerance`` per quantity, the details."""
+        return {
+            "model": self.model,
+            "frames": list(self.frames),
+            "samples": self.samples,
+            "seed": self.seed,
+            "passed": self.passed,
+            "max_abs_error": {q.name: q.max_abs_error for q in self.quantities},
+            "tolerance": {q.name: q.tolerance for q in self.quantities},
+            "quantities": [q.to_dict() for q in self.quantities],
+        }
+
+
+# ---------------------------------------------------------------------------------------- analyze
+@dataclass(frozen=True)
+class Audit(_Result):
+    """The model audit of an analysis: structure, the chain to the frame, rows, anything unusual.
+
+    Attributes:
+        joints: each joint's JSON description (name, type, axis, limits, parent, child, mimics).
+        fixed_frames: the fixed joints kept as frames (``joint``, ``parent``, ``child``).
+        mimic_joints: the mimic joints (``name``, ``mimics``, ``multiplier``, ``offset``).
+        chain: links from the base to the frame's link.
+        task_rows: the rows the singularity analysis used; ``active_rows`` the rows the arm moves.
+        unusual: notes on anything a careful reader should know (normalised axes, locks, limits).
+    """
+
+    joints: tuple[dict, ...]
+    fixed_frames: tuple[dict, ...]
+    mimic_joints: tuple[dict, ...]
+    chain: tuple[str, ...]
+    n: int
+    base_frame: str
+    frame: str
+    task_rows: tuple[str, ...]
+    active_rows: tuple[str, ...]
+    unusual: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class StaticsSection(_Result):
+    """Statics in an analysis: the given wrench's result, or unit tip forces along the base axes.
+
+    ``unit_forces`` maps ``fx``/``fy``/``fz`` to ``{"tau": τ for a 1 N force, "wrench": F}``.
+    """
+
+    wrench: StaticsResult | None
+    unit_forces: dict | None
+    joints: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class Residual(_Result):
+    """The native residual of one result of an analysis: ``of`` names the result."""
+
+    of: str
+    name: str
+    compared: str
+    max_abs_error: float
+    max_scaled_error: float
+    tolerance: float
+    passed: bool
+
+
+@dataclass(frozen=True)
+class CrosscheckSection(_Result):
+    """The analysis's cross-check: each result's native residual and a short check of the model."""
+
+    results: tuple[Residual, ...]
+    check: dict
+    passed: bool
+
+
+@dataclass(frozen=True)
+class AnalyzeResult(_Result):
+    """Everything at one configuration (:func:`jacserve.analysis.analyze.analyze`), typed.
+
+    ``jacobians`` maps each form to its :class:`JacobianResult`; ``velocity`` is ``None`` without
+    joint rates; ``report`` is the HTML report's path when one was written.
+    """
+
+    model: str
+    q: Vector
+    frame: str
+    audit: Audit
+    jacobians: dict[str, JacobianResult]
+    singularity: SingularityResult
+    nearest_singular: tuple[NearestSingular, ...]
+    velocity: VelocityResult | None
+    statics: StaticsSection
+    crosscheck: CrosscheckSection
+    report: str | None = field(default=None, metadata=OMIT_NONE)

@@ -22,6 +22,7 @@ from .conventions import Order, parse_order
 from .errors import InputError
 
 __all__ = [
+    "GIMBAL_LOCK_COS",
     "Pose",
     "as_pose",
     "log3",
@@ -31,6 +32,11 @@ __all__ = [
     "twist_transform",
     "wrench_transform",
 ]
+
+
+#: ``|cos pitch|`` [-] at or below which :func:`matrix_to_rpy` treats a rotation as exactly at gimbal
+#: lock (pitch = ±π/2) and sets yaw to 0: rounding level, so that choice costs under ~1e-15.
+GIMBAL_LOCK_COS = 4.0 * float(np.finfo(float).eps)
 
 
 def skew(p: np.ndarray) -> np.ndarray:
@@ -53,35 +59,72 @@ def rpy_to_matrix(rpy: np.ndarray) -> np.ndarray:
 
 
 def matrix_to_rpy(R: np.ndarray) -> np.ndarray:
-    """Inverse of :func:`rpy_to_matrix`: URDF (roll, pitch, yaw) [rad], pitch in [-pi/2, pi/2]."""
+    """Inverse of :func:`rpy_to_matrix`: URDF (roll, pitch, yaw) [rad] of a rotation matrix.
+
+    Ranges: pitch in [-π/2, π/2], roll and yaw in [-π, π]. Pitch comes from
+    ``atan2(-R[2, 0], hypot(R[0, 0], R[1, 0]))`` and yaw from the first column; roll is then read
+    from ``Rz(yaw)^T R = Ry(pitch) Rx(roll)``, whose middle row is ``(0, cos roll, -sin roll)``:
+    entries of size 1 whatever the pitch, so roll is consistent with the yaw chosen and
+    ``rpy_to_matrix(matrix_to_rpy(R))`` reproduces ``R`` to rounding (~1e-15) even next to gimbal
+    lock. There roll and yaw are each ill-conditioned (only ``yaw ∓ roll`` is determined at
+    pitch = ±π/2), as for any Euler-angle extraction.
+
+    Gimbal lock: when ``|cos pitch|`` is at rounding level (``<=`` :data:`GIMBAL_LOCK_COS`), yaw is
+    set to 0 and the whole rotation about the vertical axis is put in roll.
+
+    Args:
+        R: a 3×3 rotation matrix [-].
+
+    Returns:
+        ``[roll, pitch, yaw]`` [rad] with ``R = Rz(yaw) @ Ry(pitch) @ Rx(roll)``.
+    """
     R = np.asarray(R, dtype=float)
-    pitch = np.arctan2(-R[2, 0], np.hypot(R[0, 0], R[1, 0]))
-    if np.hypot(R[0, 0], R[1, 0]) < 1e-12:  # gimbal lock: put all of the rotation in roll
-        roll = np.arctan2(-R[1, 2], R[1, 1])
-        yaw = 0.0
-    else:
-        roll = np.arctan2(R[2, 1], R[2, 2])
-        yaw = np.arctan2(R[1, 0], R[0, 0])
+    cos_pitch = float(np.hypot(R[0, 0], R[1, 0]))
+    pitch = float(np.arctan2(-R[2, 0], cos_pitch))
+    yaw = float(np.arctan2(R[1, 0], R[0, 0])) if cos_pitch > GIMBAL_LOCK_COS else 0.0
+    cy, sy = np.cos(yaw), np.sin(yaw)
+    # Middle row of Rz(yaw)^T R: (-sy R0 + cy R1) = (0, cos roll, -sin roll).
+    roll = float(np.arctan2(sy * R[0, 2] - cy * R[1, 2], cy * R[1, 1] - sy * R[0, 1]))
     return np.array([roll, pitch, yaw])
 
 
 def log3(R: np.ndarray) -> np.ndarray:
-    """Rotation vector ``theta * axis`` [rad] of a rotation matrix (the SO(3) log map)."""
+    """Rotation vector ``theta * axis`` [rad] of a rotation matrix (the SO(3) log map).
+
+    Computed through the unit quaternion ``(w, v)`` of ``R``, taken by Shepperd's method from the
+    largest of ``1 + trace`` and ``1 + 2 R[k, k] - trace`` (so no division by a small number),
+    then ``theta = 2 atan2(|v|, w)`` with ``w >= 0``. Unlike ``arccos((trace - 1) / 2)``, which
+    loses half the digits near 0 and π, this is accurate to rounding (~1e-15 rad) at every angle.
+
+    Args:
+        R: a 3×3 rotation matrix [-].
+
+    Returns:
+        The rotation vector [rad], of norm ``theta`` in [0, π]. At θ = π exactly both ``±π axis``
+        are logs of ``R``; the sign returned is that of the skew part of ``R`` (arbitrary when that
+        is rounding noise).
+    """
     R = np.asarray(R, dtype=float)
-    cos_theta = np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)
-    theta = np.arccos(cos_theta)
-    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    if theta < 1e-6:
-        return 0.5 * w * (1.0 + theta**2 / 6.0)
-    if np.pi - theta < 1e-6:
-        # Near pi: take the axis from the largest diagonal entry of (R + I) / 2 = a a^T.
-        B = (R + np.eye(3)) / 2.0
-        k = int(np.argmax(np.diag(B)))
-        axis = B[:, k] / np.sqrt(B[k, k])
-        if np.dot(axis, w) < 0:
-            axis = -axis
-        return theta * axis
-    return theta / (2.0 * np.sin(theta)) * w
+    trace = R[0, 0] + R[1, 1] + R[2, 2]
+    k = int(np.argmax(np.diag(R)))
+    if trace >= R[k, k]:  # 1 + trace is the largest: w is not small
+        s = 2.0 * np.sqrt(1.0 + trace)  # = 4 w
+        w = 0.25 * s
+        v = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]]) / s
+    else:  # |v_k| is the largest component: (i, j, k) cyclic from k
+        i, j = (k + 1) % 3, (k + 2) % 3
+        s = 2.0 * np.sqrt(1.0 + 2.0 * R[k, k] - trace)  # = 4 |v_k|
+        v = np.empty(3)
+        v[k] = 0.25 * s
+        v[i] = (R[k, i] + R[i, k]) / s
+        v[j] = (R[k, j] + R[j, k]) / s
+        w = (R[j, i] - R[i, j]) / s
+        if w < 0.0:  # q and -q are the same rotation: take w >= 0, so theta <= π
+            w, v = -w, -v
+    n = float(np.linalg.norm(v))
+    if n == 0.0:
+        return np.zeros(3)
+    return (2.0 * np.arctan2(n, w) / n) * v
 
 
 @dataclass(frozen=True)

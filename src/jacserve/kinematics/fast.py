@@ -59,11 +59,12 @@ from ..core.spatial import rpy_to_matrix, skew
 from .jacobian import check_out
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..robot import Robot
+    from .model import KinematicModel
 
 __all__ = [
     "ChainPlan",
     "backend",
+    "build_plan",
     "jacobians",
     "limited_threads",
     "plan",
@@ -108,16 +109,13 @@ class ChainPlan:
     sparse: bool
 
 
-def plan(robot: Robot, frame: str) -> ChainPlan:
-    """The :class:`ChainPlan` of ``frame`` (built once per robot and frame, then cached on the robot)."""
-    cache = robot._fast_plans
-    found = cache.get(frame)
-    if found is None:
-        found = cache[frame] = _build_plan(robot, frame)
-    return found
+def plan(model: KinematicModel, frame: str) -> ChainPlan:
+    """The :class:`ChainPlan` of ``frame`` (built once per model and frame: ``model.chain_plan``)."""
+    return model.chain_plan(frame)
 
 
-def _build_plan(robot: Robot, frame: str) -> ChainPlan:
+def build_plan(robot: KinematicModel, frame: str) -> ChainPlan:
+    """Build the :class:`ChainPlan` of ``frame`` from the canonical URDF."""
     urdf = robot.urdf
     column = {j.name: j.column for j in robot.joints}
     by_child = {j.child: j for j in urdf.joints}
@@ -281,7 +279,7 @@ def _kernel_buffer(out: np.ndarray) -> np.ndarray:
 
 
 def jacobians(
-    robot: Robot,
+    robot: KinematicModel,
     Q: np.ndarray,
     frame: str,
     form=Form.CONVENTIONAL,
@@ -329,7 +327,7 @@ def jacobians(
 
 
 def poses(
-    robot: Robot,
+    robot: KinematicModel,
     Q: np.ndarray,
     frame: str,
     out: tuple[np.ndarray, np.ndarray] | None = None,

@@ -22,11 +22,16 @@ from ..core.errors import InputError
 from ..core.results import JacobianResult
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..robot import Robot
+    from .model import KinematicModel
     from .state import KinematicState
 
 __all__ = [
+    "BATCH_METHODS",
+    "FAST_MIN_BATCH",
     "JacobianSpec",
+    "batch_jacobians",
+    "batch_method",
+    "batch_poses",
     "check_out",
     "jacobian",
     "jacobian_matrix",
@@ -71,11 +76,11 @@ def jacobian_matrix(
     state: KinematicState, frame: str, form: Form, expressed_in: str | None = None
 ) -> np.ndarray:
     """The full 6×n Jacobian of ``frame`` in ``form`` at the state's q."""
-    robot = state.robot
-    natural = natural_frame(form, frame, robot.base_frame, expressed_in)
+    model = state.model
+    natural = natural_frame(form, frame, model.base_frame, expressed_in)
     J = state.pinocchio_jacobian(frame, _PIN_REFERENCE[form])
     R_k_0 = None
-    if form is Form.CONVENTIONAL and natural != robot.base_frame:
+    if form is Form.CONVENTIONAL and natural != model.base_frame:
         R_k_0 = state.pose(natural).R.T  # R_k_0 = R_0_k^T
     return _from_pinocchio(J, form, R_k_0)
 
@@ -85,26 +90,26 @@ def jacobian(
 ) -> JacobianResult:
     """The labelled Jacobian (see :meth:`jacserve.Robot.jacobian`)."""
     form = parse_form(form)
-    robot = state.robot
-    natural = natural_frame(form, frame, robot.base_frame, expressed_in)
-    robot.frame_id(natural)
+    model = state.model
+    natural = natural_frame(form, frame, model.base_frame, expressed_in)
+    model.frame_id(natural)
     idx, labels = select_rows(rows, form)
     J = jacobian_matrix(state, frame, form, expressed_in)
     return JacobianResult(
         matrix=J[list(idx)],
         rows=labels,
-        joints=robot.joint_names,
+        joints=model.joint_names,
         form=form.value,
         frame=frame,
         expressed_in=natural,
-        reference_point=reference_point(form, frame, robot.base_frame),
+        reference_point=reference_point(form, frame, model.base_frame),
         q=state.q.copy(),
-        model=robot.name,
+        model=model.name,
     )
 
 
 def jacobians(
-    robot: Robot,
+    model: KinematicModel,
     Q: np.ndarray,
     frame: str,
     form,
@@ -117,13 +122,13 @@ def jacobians(
     The reference loop beside the batched kernel of :mod:`jacserve.fast`
     (``robot.jacobians(..., method="pinocchio")``).
     """
-    spec = jacobian_spec(robot, frame, form, expressed_in, rows)
+    spec = jacobian_spec(model, frame, form, expressed_in, rows)
     N = Q.shape[0]
-    out = check_out(out, (N, len(spec.rows), robot.n))
-    data = robot._data()
-    Q_pin = robot.to_pinocchio(Q)
+    out = check_out(out, (N, len(spec.rows), model.n))
+    data = model.data()
+    Q_pin = model.to_pinocchio(Q)
     for i in range(N):
-        out[i] = pinocchio_matrix(robot, data, Q_pin[i], spec)
+        out[i] = pinocchio_matrix(model, data, Q_pin[i], spec)
     return out
 
 
@@ -177,39 +182,91 @@ class JacobianSpec:
 _SWAP = (3, 4, 5, 0, 1, 2)  # our angular-first row r is Pinocchio's linear-first row _SWAP[r]
 
 
-def jacobian_spec(robot: Robot, frame: str, form, expressed_in: str | None = None, rows=None) -> JacobianSpec:
+def jacobian_spec(
+    model: KinematicModel, frame: str, form, expressed_in: str | None = None, rows=None
+) -> JacobianSpec:
     """Resolve (and check) a Jacobian request; raise :class:`InputError`/``FrameError`` listing choices."""
     form = parse_form(form)
-    natural = natural_frame(form, frame, robot.base_frame, expressed_in)
-    kid = robot.frame_id(natural) if form is Form.CONVENTIONAL and natural != robot.base_frame else None
+    natural = natural_frame(form, frame, model.base_frame, expressed_in)
+    kid = model.frame_id(natural) if form is Form.CONVENTIONAL and natural != model.base_frame else None
     idx, labels = select_rows(rows, form)
     pin_rows = idx if form is Form.CONVENTIONAL else tuple(_SWAP[i] for i in idx)
     return JacobianSpec(
         frame=frame,
         form=form,
         expressed_in=natural,
-        fid=robot.frame_id(frame),
+        fid=model.frame_id(frame),
         reference=_PIN_REFERENCE[form],
         kid=kid,
         rows=idx,
         labels=labels,
         pin_rows=None if pin_rows == tuple(range(6)) else np.asarray(pin_rows),
-        reference_point=reference_point(form, frame, robot.base_frame),
-        bare=kid is None and pin_rows == tuple(range(6)) and robot.n > 1,
+        reference_point=reference_point(form, frame, model.base_frame),
+        bare=kid is None and pin_rows == tuple(range(6)) and model.n > 1,
     )
 
 
-def pinocchio_matrix(robot: Robot, data: pin.Data, q_pin: np.ndarray, spec: JacobianSpec) -> np.ndarray:
+def pinocchio_matrix(
+    model: KinematicModel, data: pin.Data, q_pin: np.ndarray, spec: JacobianSpec
+) -> np.ndarray:
     """One ``computeFrameJacobian`` on ``data`` at Pinocchio's ``q_pin``, in ``spec``'s form and rows."""
-    model = robot.model
-    J = pin.computeFrameJacobian(model, data, q_pin, spec.fid, spec.reference)
+    pm = model.model
+    J = pin.computeFrameJacobian(pm, data, q_pin, spec.fid, spec.reference)
     if J.ndim == 1:
         J = J.reshape(6, 1)  # Eigen's 6×1 comes back as a vector for one-joint models
     if spec.kid is not None:
         # computeFrameJacobian only updates the joints supporting {n}: place {k} from a full pass.
-        pin.forwardKinematics(model, data, q_pin)
-        R_k_0 = pin.updateFramePlacement(model, data, spec.kid).rotation.T
+        pin.forwardKinematics(pm, data, q_pin)
+        R_k_0 = pin.updateFramePlacement(pm, data, spec.kid).rotation.T
         # Re-express both blocks in {k}'s axes; the reference point stays the origin of {n}.
         J = (R_k_0 @ J.reshape(2, 3, -1)).reshape(6, -1)
     # WORLD -> screw [w; v_o]; LOCAL -> body [w_b; v_b]: the two blocks swap in pin_rows.
     return J if spec.pin_rows is None else J[spec.pin_rows]
+
+
+#: ``method="auto"`` runs the batched kernel from this many configurations on (by measurement: below
+#: it, the kernel's fixed cost per call, a few microseconds, exceeds the Pinocchio loop's).
+FAST_MIN_BATCH = 16
+#: The batched paths: ``auto``, ``fast`` (the compiled kernel), ``native`` (NumPy), ``pinocchio`` (a loop).
+BATCH_METHODS = ("auto", "fast", "native", "pinocchio")
+
+
+def batch_method(method: str, N: int) -> str:
+    """The batched path ``method`` names for a batch of ``N`` (``auto``: by :data:`FAST_MIN_BATCH`)."""
+    if method not in BATCH_METHODS:
+        raise InputError(
+            f"unknown batched method {method!r}; valid methods: {', '.join(BATCH_METHODS)}", field="method"
+        )
+    if method == "auto":
+        return "fast" if N >= FAST_MIN_BATCH else "pinocchio"
+    return method
+
+
+def batch_jacobians(
+    model: KinematicModel, Q: np.ndarray, frame: str, form, expressed_in, rows, out, method: str
+) -> np.ndarray:
+    """Batched Jacobians ``(N, m, n)`` of checked ``Q`` by the path ``method`` names (:func:`batch_method`)."""
+    method = batch_method(method, Q.shape[0])
+    if method == "pinocchio":
+        return jacobians(model, Q, frame, form, expressed_in, rows, out)
+    from . import fast
+
+    return fast.jacobians(model, Q, frame, form, expressed_in, rows, out, native=method == "native")
+
+
+def batch_poses(
+    model: KinematicModel, Q: np.ndarray, frame: str, method: str
+) -> tuple[np.ndarray, np.ndarray]:
+    """Batched ``T_0_frame`` of checked ``Q``: ``R_0_n`` ``(N, 3, 3)``, ``p_0_n`` ``(N, 3)`` [m]."""
+    method = batch_method(method, Q.shape[0])
+    if method != "pinocchio":
+        from . import fast
+
+        return fast.poses(model, Q, frame, native=method == "native")
+    pm, data, fid = model.model, model.data(), model.frame_id(frame)
+    R, p = np.empty((Q.shape[0], 3, 3)), np.empty((Q.shape[0], 3))
+    for i, q_pin in enumerate(model.to_pinocchio(Q)):
+        pin.forwardKinematics(pm, data, q_pin)
+        oMf = pin.updateFramePlacement(pm, data, fid)  # T_0_frame
+        R[i], p[i] = oMf.rotation, oMf.translation
+    return R, p

@@ -15,39 +15,39 @@ import pinocchio as pin
 from ..core.spatial import Pose
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..robot import Robot
+    from .model import KinematicModel
 
 __all__ = ["KinematicState"]
 
 
 class KinematicState:
-    """Kinematics of ``robot`` at configuration ``q`` (public q: one value per joint, [rad or m]).
+    """Kinematics of ``model`` at configuration ``q`` (public q: one value per joint, [rad or m]).
 
     Attributes:
-        robot: the :class:`~jacserve.robot.Robot`.
+        model: the :class:`~jacserve.kinematics.model.KinematicModel`.
         q: the configuration, read-only.
         q_pin: Pinocchio's configuration vector (continuous joints as cos, sin).
         data: the ``pin.Data`` holding joint placements ``oMi``, frame placements ``oMf`` and
             the joint Jacobians, all expressed in {0}.
     """
 
-    __slots__ = ("data", "q", "q_pin", "robot")
+    __slots__ = ("data", "model", "q", "q_pin")
 
-    def __init__(self, robot: Robot, q: np.ndarray) -> None:
-        self.robot = robot
+    def __init__(self, model: KinematicModel, q: np.ndarray) -> None:
+        self.model = model
         self.q = np.array(q, dtype=float)
         self.q.setflags(write=False)
-        self.q_pin = robot.to_pinocchio(self.q)
-        self.data = robot.model.createData()
-        pin.computeJointJacobians(robot.model, self.data, self.q_pin)
-        pin.updateFramePlacements(robot.model, self.data)
+        self.q_pin = model.to_pinocchio(self.q)
+        self.data = model.model.createData()
+        pin.computeJointJacobians(model.model, self.data, self.q_pin)
+        pin.updateFramePlacements(model.model, self.data)
 
     def pose(self, frame: str) -> Pose:
         """``T_0_frame`` = Pinocchio's ``data.oMf[frame]``."""
-        oMf = self.data.oMf[self.robot.frame_id(frame)]
+        oMf = self.data.oMf[self.model.frame_id(frame)]
         return Pose(oMf.rotation.copy(), oMf.translation.copy())
 
     def pinocchio_jacobian(self, frame: str, reference: pin.ReferenceFrame) -> np.ndarray:
         """Pinocchio's 6×n frame Jacobian, linear rows first, in Pinocchio's ``reference`` frame."""
-        J = pin.getFrameJacobian(self.robot.model, self.data, self.robot.frame_id(frame), reference)
+        J = pin.getFrameJacobian(self.model.model, self.data, self.model.frame_id(frame), reference)
         return J.reshape(6, -1)  # Eigen's 6×1 comes back as a vector for one-joint models

@@ -49,8 +49,18 @@ __all__ = [
 MOVING_TYPES = ("revolute", "continuous", "prismatic")
 _KNOWN_TYPES = (*MOVING_TYPES, "fixed")
 _UNSUPPORTED_TYPES = ("floating", "planar")
-#: Limits beyond these [rad, m] are placeholders for "unlimited" and are read as such.
-_HUGE_LIMIT = {"revolute": 100.0, "prismatic": 1000.0}
+#: A revolute or prismatic ``<limit>`` bound of this magnitude or more [rad or m] is a placeholder
+#: for "no limit" (iris's rotors write ±1e16) and the joint is read as unlimited. Anything smaller
+#: is a real limit and is kept, multi-turn revolute ranges (±200 rad, 31.8 turns) included.
+_PLACEHOLDER_LIMIT = 1e6
+#: One turn [rad]; revolute limits beyond it (by more than the slack [rad], so that a rounded
+#: ±6.28319 is not flagged) are kept and noted as multi-turn.
+_TURN = 2.0 * np.pi
+_TURN_SLACK = 1e-3
+#: Largest entry of ``|rpy_to_matrix(rpy) - R|`` [-] accepted when a locked joint's new origin
+#: rotation ``R`` is written as URDF ``rpy``: absolute, no relative part (the stable
+#: ``matrix_to_rpy`` reproduces ``R`` to ~1e-15).
+_LOCK_ROTATION_TOL = 1e-12
 
 
 @dataclass(frozen=True)
@@ -215,11 +225,7 @@ def _parse_inertial(el: Element | None, where: str) -> InertialSpec | None:
     )
 
 
-def _parse_joint(el: Element, notes: list[str]) -> JointSpec:
-    name = el.get("name")
-    if not name:
-        raise URDFError("a <joint> has no name attribute")
-    where = f"joint {name!r}"
+def _joint_type(el: Element, where: str) -> str:
     jtype = (el.get("type") or "").strip()
     if jtype in _UNSUPPORTED_TYPES:
         raise UnsupportedModelError(
@@ -228,6 +234,93 @@ def _parse_joint(el: Element, notes: list[str]) -> JointSpec:
         )
     if jtype not in _KNOWN_TYPES:
         raise URDFError(f"{where} has unknown type {jtype!r}; valid types: {', '.join(_KNOWN_TYPES)}")
+    return jtype
+
+
+def _parse_axis(el: Element, jtype: str, where: str, notes: list[str]) -> tuple[float, float, float]:
+    axis_el = el.find("axis")
+    axis = _floats(
+        axis_el.get("xyz") if axis_el is not None else None, 3, f"{where} <axis xyz>", (1.0, 0.0, 0.0)
+    )
+    if jtype not in MOVING_TYPES:
+        return axis
+    norm = float(np.linalg.norm(axis))
+    if norm < 1e-12:
+        raise URDFError(f"{where} has a zero <axis>; a {jtype} joint needs a direction")
+    if abs(norm - 1.0) > 1e-9:
+        notes.append(f"{where}: axis {axis} normalised (norm {norm:.6g})")
+    return tuple(float(a) / norm for a in axis)
+
+
+def _position_limits(
+    jtype: str, lower: float, upper: float, where: str, notes: list[str]
+) -> tuple[float | None, float | None]:
+    """Read ``<limit lower upper>`` [rad or m]: ``(None, None)`` where they stand for no limit.
+
+    ``lower = upper = 0`` and any bound of magnitude ``>=`` :data:`_PLACEHOLDER_LIMIT` are
+    placeholders; real limits are kept, revolute ones beyond a turn with a multi-turn note.
+    """
+    if lower > upper:
+        raise URDFError(f"{where} has <limit lower={lower}> above upper={upper}")
+    if lower == upper == 0.0:
+        notes.append(f"{where}: limits lower = upper = 0 read as no limits")
+        return None, None
+    largest = max(abs(lower), abs(upper))
+    if largest >= _PLACEHOLDER_LIMIT:  # e.g. ±1e16 as "unlimited" (iris rotors)
+        notes.append(
+            f"{where}: limits [{lower:g}, {upper:g}] are placeholders for no limit, read as unlimited"
+        )
+        return None, None
+    if jtype == "revolute" and largest > _TURN + _TURN_SLACK:
+        notes.append(
+            f"{where}: multi-turn limits [{lower:g}, {upper:g}] rad ({largest / _TURN:.1f} turns) kept"
+        )
+    return lower, upper
+
+
+def _parse_limit(
+    el: Element, jtype: str, where: str, notes: list[str]
+) -> tuple[float | None, float | None, float | None, float | None]:
+    """``(lower, upper, effort, velocity)`` of a joint's ``<limit>`` [rad or m, N·m or N, rad/s or m/s]."""
+    limit = el.find("limit")
+    if limit is None:
+        if jtype in ("revolute", "prismatic"):
+            notes.append(f"{where}: no <limit>, treated as unlimited")
+        return None, None, None, None
+    effort = _float(limit.get("effort"), f"{where} <limit effort>", None)
+    velocity = _float(limit.get("velocity"), f"{where} <limit velocity>", None)
+    lower = upper = None
+    if jtype in ("revolute", "prismatic"):
+        lower, upper = _position_limits(
+            jtype,
+            _float(limit.get("lower"), f"{where} <limit lower>", 0.0),
+            _float(limit.get("upper"), f"{where} <limit upper>", 0.0),
+            where,
+            notes,
+        )
+    return lower, upper, effort, velocity
+
+
+def _parse_mimic(el: Element, jtype: str, where: str) -> Mimic | None:
+    mimic_el = el.find("mimic")
+    if mimic_el is None or jtype not in MOVING_TYPES:
+        return None
+    primary = mimic_el.get("joint")
+    if not primary:
+        raise URDFError(f"{where} <mimic> needs a joint attribute")
+    return Mimic(
+        joint=primary,
+        multiplier=_float(mimic_el.get("multiplier"), f"{where} <mimic multiplier>", 1.0),
+        offset=_float(mimic_el.get("offset"), f"{where} <mimic offset>", 0.0),
+    )
+
+
+def _parse_joint(el: Element, notes: list[str]) -> JointSpec:
+    name = el.get("name")
+    if not name:
+        raise URDFError("a <joint> has no name attribute")
+    where = f"joint {name!r}"
+    jtype = _joint_type(el, where)
     parent_el, child_el = el.find("parent"), el.find("child")
     parent = parent_el.get("link") if parent_el is not None else None
     child = child_el.get("link") if child_el is not None else None
@@ -236,47 +329,9 @@ def _parse_joint(el: Element, notes: list[str]) -> JointSpec:
     origin = el.find("origin")
     xyz = _floats(origin.get("xyz") if origin is not None else None, 3, f"{where} <origin xyz>", (0.0,) * 3)
     rpy = _floats(origin.get("rpy") if origin is not None else None, 3, f"{where} <origin rpy>", (0.0,) * 3)
-    axis_el = el.find("axis")
-    axis = _floats(
-        axis_el.get("xyz") if axis_el is not None else None, 3, f"{where} <axis xyz>", (1.0, 0.0, 0.0)
-    )
-    norm = float(np.linalg.norm(axis))
-    if jtype in MOVING_TYPES:
-        if norm < 1e-12:
-            raise URDFError(f"{where} has a zero <axis>; a {jtype} joint needs a direction")
-        if abs(norm - 1.0) > 1e-9:
-            notes.append(f"{where}: axis {axis} normalised (norm {norm:.6g})")
-        axis = tuple(float(a) / norm for a in axis)
-    lower = upper = effort = velocity = None
-    limit = el.find("limit")
-    if limit is not None:
-        effort = _float(limit.get("effort"), f"{where} <limit effort>", None)
-        velocity = _float(limit.get("velocity"), f"{where} <limit velocity>", None)
-        if jtype in ("revolute", "prismatic"):
-            lower = _float(limit.get("lower"), f"{where} <limit lower>", 0.0)
-            upper = _float(limit.get("upper"), f"{where} <limit upper>", 0.0)
-            if lower > upper:
-                raise URDFError(f"{where} has <limit lower={lower}> above upper={upper}")
-            huge = _HUGE_LIMIT[jtype]
-            if lower == upper == 0.0:
-                notes.append(f"{where}: limits lower = upper = 0 read as no limits")
-                lower = upper = None
-            elif max(abs(lower), abs(upper)) > huge:  # e.g. ±1e16 as "unlimited" (iris rotors)
-                notes.append(f"{where}: limits [{lower:g}, {upper:g}] beyond ±{huge:g} read as no limits")
-                lower = upper = None
-    elif jtype in ("revolute", "prismatic"):
-        notes.append(f"{where}: no <limit>, treated as unlimited")
-    mimic = None
-    mimic_el = el.find("mimic")
-    if mimic_el is not None and jtype in MOVING_TYPES:
-        primary = mimic_el.get("joint")
-        if not primary:
-            raise URDFError(f"{where} <mimic> needs a joint attribute")
-        mimic = Mimic(
-            joint=primary,
-            multiplier=_float(mimic_el.get("multiplier"), f"{where} <mimic multiplier>", 1.0),
-            offset=_float(mimic_el.get("offset"), f"{where} <mimic offset>", 0.0),
-        )
+    axis = _parse_axis(el, jtype, where, notes)
+    lower, upper, effort, velocity = _parse_limit(el, jtype, where, notes)
+    mimic = _parse_mimic(el, jtype, where)
     return JointSpec(name, jtype, parent, child, xyz, rpy, axis, lower, upper, effort, velocity, mimic)
 
 
@@ -298,8 +353,12 @@ def _lock(joint: JointSpec, value: float) -> JointSpec:
     # T_parent_child = T_origin . T_motion(value): the locked joint's new, fixed origin.
     locked = Pose.from_xyz_rpy(joint.xyz, joint.rpy) @ motion
     rpy = matrix_to_rpy(locked.R)
-    if not np.allclose(rpy_to_matrix(rpy), locked.R, atol=1e-12):  # pragma: no cover - guard
-        raise URDFError(f"joint {joint.name!r}: could not represent the locked origin")
+    err = float(np.max(np.abs(rpy_to_matrix(rpy) - locked.R)))
+    if not err <= _LOCK_ROTATION_TOL:  # absolute, no rtol: the canonical origin must be this one
+        raise URDFError(
+            f"joint {joint.name!r}: could not represent the locked origin as rpy "
+            f"(rotation off by {err:.3g} > {_LOCK_ROTATION_TOL:g})"
+        )
     return JointSpec(
         joint.name,
         "fixed",
@@ -358,6 +417,149 @@ def _write(name: str, links: list[LinkSpec], joints: list[JointSpec]) -> str:
     return "\n".join(out) + "\n"
 
 
+def _parse_elements(
+    root_el: Element, source: str, limits: ParseLimits, notes: list[str]
+) -> tuple[dict[str, LinkSpec], dict[str, JointSpec]]:
+    """Links and joints by name, in document order; everything else is dropped."""
+    links: dict[str, LinkSpec] = {}
+    joints: dict[str, JointSpec] = {}
+    for el in root_el:
+        tag = _tag(el)
+        if tag == "link":
+            lname = el.get("name")
+            if not lname:
+                raise URDFError(f"{source}: a <link> has no name attribute")
+            if lname in links:
+                raise URDFError(f"{source}: link name {lname!r} is used twice")
+            links[lname] = LinkSpec(lname, _parse_inertial(el.find("inertial"), f"link {lname!r}"))
+            if len(links) > limits.max_links:
+                raise URDFError(f"{source}: more than {limits.max_links} links")
+        elif tag == "joint":
+            joint = _parse_joint(el, notes)
+            if joint.name in joints:
+                raise URDFError(f"{source}: joint name {joint.name!r} is used twice")
+            joints[joint.name] = joint
+            if len(joints) > limits.max_links:
+                raise URDFError(f"{source}: more than {limits.max_links} joints")
+        # Everything else (material, transmission, gazebo, sensors) is dropped.
+    if not links:
+        raise URDFError(f"{source}: the URDF has no <link>")
+    return links, joints
+
+
+def _tree(
+    links: Mapping[str, LinkSpec], joints: Mapping[str, JointSpec], source: str
+) -> tuple[str, dict[str, list[str]]]:
+    """The root link and each link's child joints (sorted by name); refuses a non-tree."""
+    parent_of: dict[str, str] = {}
+    children: dict[str, list[str]] = {name_: [] for name_ in links}
+    for j in joints.values():
+        for role, lname in (("parent", j.parent), ("child", j.child)):
+            if lname not in links:
+                raise URDFError(f"joint {j.name!r} names {role} link {lname!r}, which is not defined")
+        if j.parent == j.child:
+            raise URDFError(f"joint {j.name!r} connects link {j.parent!r} to itself")
+        if j.child in parent_of:
+            raise URDFError(
+                f"link {j.child!r} has two parent joints ({parent_of[j.child]!r} and {j.name!r}); "
+                "a URDF is a tree"
+            )
+        parent_of[j.child] = j.name
+        children[j.parent].append(j.name)
+    roots = [lname for lname in links if lname not in parent_of]
+    if len(roots) != 1:
+        if not roots:
+            raise URDFError(f"{source}: every link has a parent, so the joints form a loop")
+        raise URDFError(f"{source}: {len(roots)} root links ({', '.join(roots[:6])}); a URDF has one")
+    for kids in children.values():
+        kids.sort()
+    return roots[0], children
+
+
+def _depth_first(
+    root: str,
+    children: Mapping[str, list[str]],
+    joints: Mapping[str, JointSpec],
+    links: Mapping[str, LinkSpec],
+    limits: ParseLimits,
+    source: str,
+) -> tuple[list[str], list[str]]:
+    """Joint and link names in depth-first order from the root, children by joint name.
+
+    The order in which urdfdom (a std::map of joints) hands them to Pinocchio, hence Pinocchio's
+    joint order. Iterative, under the depth cap.
+    """
+    order: list[str] = []
+    link_order: list[str] = [root]
+    stack: list[tuple[str, int]] = [(jn, 1) for jn in reversed(children[root])]
+    while stack:
+        jn, depth = stack.pop()
+        if depth > limits.max_depth:
+            raise URDFError(f"{source}: kinematic chain deeper than {limits.max_depth} joints")
+        order.append(jn)
+        child = joints[jn].child
+        link_order.append(child)
+        stack.extend((c, depth + 1) for c in reversed(children[child]))
+    if len(link_order) != len(links):
+        lost = [lname for lname in links if lname not in set(link_order)]
+        raise URDFError(f"links not connected to root {root!r}: {', '.join(lost[:6])} (a loop?)")
+    return order, link_order
+
+
+def _check_mimics(joints: Mapping[str, JointSpec]) -> None:
+    """Each mimic joint follows an existing, moving, non-mimic joint of a compatible type."""
+    for j in joints.values():
+        if j.mimic is None:
+            continue
+        primary = joints.get(j.mimic.joint)
+        if primary is None:
+            raise URDFError(f"joint {j.name!r} mimics {j.mimic.joint!r}, which is not defined")
+        if not primary.moving:
+            raise URDFError(f"joint {j.name!r} mimics fixed joint {primary.name!r}")
+        if primary.mimic is not None:
+            raise URDFError(f"joint {j.name!r} mimics {primary.name!r}, itself a mimic joint")
+        if (primary.type == "prismatic") != (j.type == "prismatic"):
+            raise URDFError(f"joint {j.name!r} ({j.type}) mimics {primary.name!r} ({primary.type})")
+        if "continuous" in (primary.type, j.type):
+            raise UnsupportedModelError(
+                f"joint {j.name!r}: a mimic relation involving a continuous joint is not supported"
+            )
+
+
+def _apply_locks(joints: dict[str, JointSpec], lock: Mapping[str, float] | None, notes: list[str]) -> None:
+    """Lock the named joints (and the mimic joints of locked primaries) in ``joints``, in place."""
+    lock = dict(lock or {})
+    for jn in lock:
+        if jn not in joints:
+            movable = [j.name for j in joints.values() if j.moving and j.mimic is None]
+            raise URDFError(f"cannot lock unknown joint {jn!r}; joints: {', '.join(movable)}")
+        if not joints[jn].moving:
+            raise URDFError(f"cannot lock joint {jn!r}: it is already fixed")
+        if joints[jn].mimic is not None and joints[jn].mimic.joint not in lock:
+            raise URDFError(
+                f"cannot lock mimic joint {jn!r} alone; lock its primary {joints[jn].mimic.joint!r}"
+            )
+    for j in joints.values():  # a mimic joint follows its locked primary
+        if j.mimic is not None and j.mimic.joint in lock:
+            lock[j.name] = j.mimic.multiplier * float(lock[j.mimic.joint]) + j.mimic.offset
+    for jn, value in lock.items():
+        joints[jn] = _lock(joints[jn], float(value))
+    if lock:
+        notes.append("locked joints: " + ", ".join(f"{k}={float(v):g}" for k, v in lock.items()))
+
+
+def _check_mimic_order(ordered: list[JointSpec]) -> None:
+    """Pinocchio needs a mimic joint's primary earlier in its depth-first joint order."""
+    position = {j.name: k for k, j in enumerate(ordered)}
+    for j in ordered:
+        if j.moving and j.mimic is not None and position[j.mimic.joint] > position[j.name]:
+            raise UnsupportedModelError(
+                f"joint {j.name!r} mimics {j.mimic.joint!r}, which comes later in Pinocchio's depth-first "
+                f"joint order; Pinocchio needs the mimicked joint first. Lock {j.mimic.joint!r} to analyse "
+                "this model (Python: jacserve.load(path, lock={...}))"
+            )
+
+
 def canonicalize(
     text: str | bytes,
     *,
@@ -384,117 +586,13 @@ def canonicalize(
     if not name:
         name = "robot"
         notes.append("robot has no name attribute; named 'robot'")
-
-    links: dict[str, LinkSpec] = {}
-    joints: dict[str, JointSpec] = {}
-    for el in root_el:
-        tag = _tag(el)
-        if tag == "link":
-            lname = el.get("name")
-            if not lname:
-                raise URDFError(f"{source}: a <link> has no name attribute")
-            if lname in links:
-                raise URDFError(f"{source}: link name {lname!r} is used twice")
-            links[lname] = LinkSpec(lname, _parse_inertial(el.find("inertial"), f"link {lname!r}"))
-            if len(links) > limits.max_links:
-                raise URDFError(f"{source}: more than {limits.max_links} links")
-        elif tag == "joint":
-            joint = _parse_joint(el, notes)
-            if joint.name in joints:
-                raise URDFError(f"{source}: joint name {joint.name!r} is used twice")
-            joints[joint.name] = joint
-            if len(joints) > limits.max_links:
-                raise URDFError(f"{source}: more than {limits.max_links} joints")
-        # Everything else (material, transmission, gazebo, sensors) is dropped.
-    if not links:
-        raise URDFError(f"{source}: the URDF has no <link>")
-
-    parent_of: dict[str, str] = {}
-    children: dict[str, list[str]] = {name_: [] for name_ in links}
-    for j in joints.values():
-        for role, lname in (("parent", j.parent), ("child", j.child)):
-            if lname not in links:
-                raise URDFError(f"joint {j.name!r} names {role} link {lname!r}, which is not defined")
-        if j.parent == j.child:
-            raise URDFError(f"joint {j.name!r} connects link {j.parent!r} to itself")
-        if j.child in parent_of:
-            raise URDFError(
-                f"link {j.child!r} has two parent joints ({parent_of[j.child]!r} and {j.name!r}); "
-                "a URDF is a tree"
-            )
-        parent_of[j.child] = j.name
-        children[j.parent].append(j.name)
-    roots = [lname for lname in links if lname not in parent_of]
-    if len(roots) != 1:
-        if not roots:
-            raise URDFError(f"{source}: every link has a parent, so the joints form a loop")
-        raise URDFError(f"{source}: {len(roots)} root links ({', '.join(roots[:6])}); a URDF has one")
-    root = roots[0]
-
-    # Iterative depth-first walk from the root, children by joint name: the order in which
-    # urdfdom (a std::map of joints) hands them to Pinocchio, hence Pinocchio's joint order.
-    for kids in children.values():
-        kids.sort()
-    order: list[str] = []
-    link_order: list[str] = [root]
-    stack: list[tuple[str, int]] = [(jn, 1) for jn in reversed(children[root])]
-    while stack:
-        jn, depth = stack.pop()
-        if depth > limits.max_depth:
-            raise URDFError(f"{source}: kinematic chain deeper than {limits.max_depth} joints")
-        order.append(jn)
-        child = joints[jn].child
-        link_order.append(child)
-        stack.extend((c, depth + 1) for c in reversed(children[child]))
-    if len(link_order) != len(links):
-        lost = [lname for lname in links if lname not in set(link_order)]
-        raise URDFError(f"links not connected to root {root!r}: {', '.join(lost[:6])} (a loop?)")
-
-    for j in joints.values():
-        if j.mimic is None:
-            continue
-        primary = joints.get(j.mimic.joint)
-        if primary is None:
-            raise URDFError(f"joint {j.name!r} mimics {j.mimic.joint!r}, which is not defined")
-        if not primary.moving:
-            raise URDFError(f"joint {j.name!r} mimics fixed joint {primary.name!r}")
-        if primary.mimic is not None:
-            raise URDFError(f"joint {j.name!r} mimics {primary.name!r}, itself a mimic joint")
-        if (primary.type == "prismatic") != (j.type == "prismatic"):
-            raise URDFError(f"joint {j.name!r} ({j.type}) mimics {primary.name!r} ({primary.type})")
-        if "continuous" in (primary.type, j.type):
-            raise UnsupportedModelError(
-                f"joint {j.name!r}: a mimic relation involving a continuous joint is not supported"
-            )
-
-    lock = dict(lock or {})
-    for jn in lock:
-        if jn not in joints:
-            movable = [j.name for j in joints.values() if j.moving and j.mimic is None]
-            raise URDFError(f"cannot lock unknown joint {jn!r}; joints: {', '.join(movable)}")
-        if not joints[jn].moving:
-            raise URDFError(f"cannot lock joint {jn!r}: it is already fixed")
-        if joints[jn].mimic is not None and joints[jn].mimic.joint not in lock:
-            raise URDFError(
-                f"cannot lock mimic joint {jn!r} alone; lock its primary {joints[jn].mimic.joint!r}"
-            )
-    for j in joints.values():  # a mimic joint follows its locked primary
-        if j.mimic is not None and j.mimic.joint in lock:
-            lock[j.name] = j.mimic.multiplier * float(lock[j.mimic.joint]) + j.mimic.offset
-    for jn, value in lock.items():
-        joints[jn] = _lock(joints[jn], float(value))
-    if lock:
-        notes.append("locked joints: " + ", ".join(f"{k}={float(v):g}" for k, v in lock.items()))
-
+    links, joints = _parse_elements(root_el, source, limits, notes)
+    root, children = _tree(links, joints, source)
+    order, link_order = _depth_first(root, children, joints, links, limits, source)
+    _check_mimics(joints)
+    _apply_locks(joints, lock, notes)
     ordered = [joints[jn] for jn in order]
-    position = {j.name: k for k, j in enumerate(ordered)}
-    for j in ordered:
-        if j.moving and j.mimic is not None and position[j.mimic.joint] > position[j.name]:
-            raise UnsupportedModelError(
-                f"joint {j.name!r} mimics {j.mimic.joint!r}, which comes later in Pinocchio's depth-first "
-                f"joint order; Pinocchio needs the mimicked joint first. Lock {j.mimic.joint!r} to analyse "
-                "this model (Python: jacserve.load(path, lock={...}))"
-            )
+    _check_mimic_order(ordered)
     ordered_links = [links[lname] for lname in link_order]
     xml = _write(name, ordered_links, ordered)
     return CanonicalURDF(name, root, tuple(ordered_links), tuple(ordered), xml, tuple(notes))

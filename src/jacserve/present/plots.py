@@ -11,11 +11,24 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-if TYPE_CHECKING:  # pragma: no cover
-    from ..analysis.singularity import ScanResult
-    from ..robot import Robot
+from ..core.conventions import Form
+from ..kinematics.jacobian import batch_jacobians, jacobian_matrix
 
-__all__ = ["arm_figure", "is_planar", "joint_sweep", "manipulability_map", "png", "workspace_map"]
+if TYPE_CHECKING:  # pragma: no cover
+    from ..core.results import ScanResult
+    from ..kinematics.model import KinematicModel as Robot
+
+__all__ = ["arm_figure", "is_planar", "joint_sweep", "manipulability_map", "png", "pyplot", "workspace_map"]
+
+
+def _jacobians(robot: Robot, Q: np.ndarray, frame: str, rows) -> np.ndarray:
+    """Conventional Jacobians ``(N, m, n)`` of the task rows (the batched path)."""
+    return batch_jacobians(robot, Q, frame, Form.CONVENTIONAL, None, rows, None, "auto")
+
+
+def pyplot():
+    """Matplotlib's pyplot on the Agg backend (files only, no display)."""
+    return _plt()
 
 
 def _plt():
@@ -73,7 +86,7 @@ def manipulability_map(scan: ScanResult, robot: Robot, ax=None):
         )
     ia, ib = (robot.joint_names.index(j) for j in g["joints"])
     if scan.points:
-        pts = np.array([p["q"] for p in scan.points])
+        pts = np.array([p.q for p in scan.points])
         ax.plot(pts[:, ia], pts[:, ib], "wx", markersize=8, label="refined singular configurations")
     ax.plot([], [], "r-", label="singular curve (det J = 0)" if g.get("det") is not None else "σ_min ≈ 0")
     ax.set_xlabel(f"{g['joints'][0]} [{_unit(robot, g['joints'][0])}]")
@@ -94,7 +107,7 @@ def arm_figure(robot: Robot, q: np.ndarray, frame: str, ax=None, planes=("xy",))
     chain = robot.chain(frame)
     st = robot.state(q)
     pts = np.array([st.pose(link).p for link in chain])
-    J = robot.jacobian(q, frame).matrix[:3]  # translational rows vx, vy, vz in {0}
+    J = jacobian_matrix(st, frame, Form.CONVENTIONAL)[:3]  # translational rows vx, vy, vz in {0}
     own = ax is None
     if own:
         _, axes = plt.subplots(1, len(planes), figsize=(5.2 * len(planes), 4.8), squeeze=False)
@@ -151,9 +164,7 @@ def joint_sweep(robot: Robot, q: np.ndarray, frame: str, rows=None, steps: int =
         (figure, data) with ``data[joint] = (values, sigmas (steps, k), manipulability)``.
     """
     plt = _plt()
-    lo, hi = robot.limits()
-    lo = np.where(np.isfinite(lo), lo, -np.pi)
-    hi = np.where(np.isfinite(hi), hi, np.pi)
+    lo, hi = robot.sampling_range()
     n = robot.n
     cols = min(3, n)
     rows_n = -(-n // cols)
@@ -164,7 +175,7 @@ def joint_sweep(robot: Robot, q: np.ndarray, frame: str, rows=None, steps: int =
         vals = np.linspace(lo[k], hi[k], steps)
         Q = np.tile(q, (steps, 1))
         Q[:, k] = vals
-        S = np.linalg.svd(robot.jacobians(Q, frame, rows=rows), compute_uv=False)
+        S = np.linalg.svd(_jacobians(robot, Q, frame, rows), compute_uv=False)
         w = np.prod(S, axis=1)
         data[joint] = (vals, S, w)
         for i in range(S.shape[1]):
@@ -193,7 +204,7 @@ def workspace_map(robot: Robot, frame: str, samples: int = 4000, seed: int = 0, 
     plt = _plt()
     Q = robot.random_configurations(samples, np.random.default_rng(seed))
     pts = np.array([robot.state(q).pose(frame).p[:2] for q in Q])
-    S = np.linalg.svd(robot.jacobians(Q, frame, rows=rows), compute_uv=False)
+    S = np.linalg.svd(_jacobians(robot, Q, frame, rows), compute_uv=False)
     w = np.prod(S, axis=1)
     fig, ax = plt.subplots(figsize=(5.6, 5.0))
     sc = ax.scatter(pts[:, 0], pts[:, 1], c=w, s=4, cmap="viridis", label="reachable tip positions")

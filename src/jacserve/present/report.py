@@ -1,6 +1,6 @@
 """The HTML report of ``jacserve analyze --report``: one self-contained file, images embedded.
 
-Sections follow :func:`jacserve.analyze.analyze`; the figures are
+Sections follow :func:`jacserve.usecases.analyze.analyze`; the figures are
 
 1. the arm at q (links from forward kinematics, projected) with the translational velocity and
    force ellipses at the tip;
@@ -19,11 +19,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..analysis.singularity import scan
+from ..analysis.scan import scan
 from . import plots
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..robot import Robot
+    from ..core.results import AnalyzeResult
+    from ..kinematics.model import KinematicModel as Robot
 
 __all__ = ["build"]
 
@@ -73,13 +74,13 @@ def _figure(title: str, caption: str, data: bytes) -> str:
 
 
 def build(
-    robot: Robot, report: dict, map_joints: tuple[str, str] | None = None, steps: int = 81, progress=None
+    robot: Robot, report: AnalyzeResult, map_joints: tuple[str, str] | None = None, steps: int = 81, progress=None
 ) -> tuple[str, dict]:
     """The report's HTML and the data behind each figure.
 
     Args:
         robot: the model analysed.
-        report: the dict :func:`jacserve.analyze.analyze` returned.
+        report: the dict :func:`jacserve.usecases.analyze.analyze` returned.
         map_joints: the two joints of the manipulability map (default: the first two joints for a
             2-joint arm, else the second and third).
         steps: grid points per joint of the map.
@@ -150,7 +151,7 @@ def build(
     return html_text, data
 
 
-def _page(robot: Robot, report: dict, figures: list[str]) -> str:
+def _page(robot: Robot, report: AnalyzeResult, figures: list[str]) -> str:
     a, s = report["audit"], report["singularity"]
     parts = [
         f"<h1>jacserve analysis: {html.escape(robot.name)}</h1>",

@@ -26,7 +26,6 @@ import os
 import time
 from collections import OrderedDict
 
-import numpy as np
 import yourdfpy  # noqa: F401 - loaded now so that no task imports (opens files) later
 
 from .. import native  # noqa: F401 - native: ditto
@@ -34,7 +33,8 @@ from ..core.errors import InputError, JacserveError, UnsupportedModelError
 from ..core.results import jsonable
 from ..model.urdf import ParseLimits, canonicalize
 from ..robot import Robot
-from ..verify import crosscheck
+from ..usecases import commands
+from .codes import status_of
 from .store import model_id
 
 __all__ = ["ANALYSES", "Engine"]
@@ -86,112 +86,51 @@ def _batched(params: dict, keys: tuple[str, ...], one) -> dict:
     return {"results": results}
 
 
-def _with_crosscheck(robot: Robot, result, wanted: bool) -> dict:
-    data = result.to_dict()
-    if wanted:
-        data["crosscheck"] = crosscheck.verify(robot, result)
-    return data
+def _params(p: dict, *names: str) -> dict:
+    """The request's model-wide parameters named ``names`` (those given; the rest keep their defaults)."""
+    return {k: p[k] for k in names if p.get(k) is not None}
 
 
 def jacobian(robot: Robot, p: dict) -> dict:
     """``POST /v1/models/{id}/jacobian``."""
-
-    def one(item):
-        J = robot.jacobian(
-            item["q"], p.get("frame"), p.get("form", "conventional"), p.get("expressed_in"), p.get("rows")
-        )
-        return _with_crosscheck(robot, J, p.get("crosscheck", False))
-
-    return _batched(p, (), one)
+    kw = _params(p, "frame", "form", "expressed_in", "rows", "crosscheck")
+    return _batched(p, (), lambda item: commands.jacobian(robot, item["q"], **kw).to_dict())
 
 
 def velocity(robot: Robot, p: dict) -> dict:
     """``POST /v1/models/{id}/velocity``."""
-
-    def one(item):
-        qdot = robot.configuration(item["qdot"], what="qdot")
-        res = robot.velocity(item["q"], qdot, p.get("frame"), p.get("form", "conventional"))
-        return _with_crosscheck(robot, res, p.get("crosscheck", False))
-
-    return _batched(p, ("qdot",), one)
+    kw = _params(p, "frame", "form", "crosscheck")
+    return _batched(p, ("qdot",), lambda item: commands.velocity(robot, item["q"], item["qdot"], **kw).to_dict())
 
 
 def inverse_velocity(robot: Robot, p: dict) -> dict:
     """``POST /v1/models/{id}/inverse-velocity``."""
-
-    def one(item):
-        return robot.inverse_velocity(
-            item["q"],
-            item["twist"],
-            frame=p.get("frame"),
-            form=p.get("form", "conventional"),
-            rows=p.get("rows"),
-            expressed_in=p.get("expressed_in"),
-            method=p.get("method", "auto"),
-            damping=p.get("damping"),
-            secondary=p.get("secondary"),
-            tol=p.get("tol"),
-        ).to_dict()
-
-    return _batched(p, ("twist",), one)
+    kw = _params(p, "frame", "form", "rows", "expressed_in", "method", "damping", "secondary", "tol")
+    return _batched(
+        p, ("twist",), lambda item: commands.inverse_velocity(robot, item["q"], item["twist"], **kw).to_dict()
+    )
 
 
 def statics(robot: Robot, p: dict) -> dict:
     """``POST /v1/models/{id}/statics``: τ = JᵀF for ``wrench``, or inverse statics for ``tau``."""
-    if p.get("tau") is not None:
-        for key, default in (("pairing", "conventional"), ("gravity", False)):
-            if p.get(key, default) != default:
-                raise InputError(
-                    f"{key} applies to a wrench; inverse statics (tau) uses the conventional pairing"
-                )
-        for key in ("wrench_frame", "point", "crosscheck"):
-            if p.get(key):
-                raise InputError(f"{key} applies to a wrench, not to inverse statics (tau)")
-
-        def inverse(item):
-            tau = robot.configuration(item["tau"], what="tau")
-            return robot.inverse_statics(item["q"], tau, frame=p.get("frame"), rows=p.get("rows")).to_dict()
-
-        return _batched(p, ("tau",), inverse)
-    if p.get("rows") is not None:
-        raise InputError("rows selects the wrench components of inverse statics (tau); a wrench has all six")
+    kw = _params(p, "frame", "pairing", "gravity", "wrench_frame", "point", "rows", "crosscheck")
+    keys = ("tau",) if p.get("tau") is not None else ("wrench",)
 
     def one(item):
-        res = robot.statics(
-            item["q"],
-            item["wrench"],
-            frame=p.get("frame"),
-            pairing=p.get("pairing", "conventional"),
-            gravity=p.get("gravity", False),
-            wrench_frame=p.get("wrench_frame"),
-            point=p.get("point"),
-        )
-        data = _with_crosscheck(robot, res, p.get("crosscheck", False))
-        if p.get("wrench_frame") or p.get("point") is not None:
-            data["wrench_given"] = {
-                "wrench": item["wrench"],
-                "at_frame": p.get("wrench_frame"),
-                "point": p.get("point"),
-            }
-        return data
+        return commands.statics(robot, item["q"], wrench=item.get("wrench"), tau=item.get("tau"), **kw).to_dict()
 
-    return _batched(p, ("wrench",), one)
+    return _batched(p, keys, one)
 
 
 def singularity(robot: Robot, p: dict) -> dict:
     """``POST /v1/models/{id}/singularity``."""
-
-    def one(item):
-        return robot.singularity(
-            item["q"], p.get("frame"), p.get("rows"), p.get("expressed_in"), p.get("tol")
-        ).to_dict()
-
-    return _batched(p, (), one)
+    kw = _params(p, "frame", "rows", "expressed_in", "tol")
+    return _batched(p, (), lambda item: commands.singularity(robot, item["q"], **kw).to_dict())
 
 
 def check(robot: Robot, p: dict) -> dict:
-    """``POST /v1/models/{id}/check``: ``jacserve.crosscheck.check(robot, samples, seed)``."""
-    return crosscheck.check(robot, int(p.get("samples", 20)), int(p.get("seed", 0))).to_dict()
+    """``POST /v1/models/{id}/check``: ``jacserve.verify.crosscheck.check(robot, samples, seed)``."""
+    return commands.check(robot, int(p.get("samples", 20)), int(p.get("seed", 0))).to_dict()
 
 
 #: Analysis name (the URL's last segment) -> function of (robot, params) returning the JSON result.
@@ -205,8 +144,11 @@ ANALYSES = {
 }
 
 
-def _error(status: int, code: str, message: str) -> tuple[int, str, dict]:
-    return status, code, {"error": {"code": code, "message": " ".join(str(message).split())}}
+def _error(status: int, code: str, message: str, field: str | None = None) -> tuple[int, str, dict]:
+    error = {"code": code, "message": " ".join(str(message).split())}
+    if field:
+        error["field"] = field
+    return status, code, {"error": error}
 
 
 class Engine:
@@ -228,7 +170,7 @@ class Engine:
             status, code, body = self._run(task)
             text = json.dumps(jsonable(body), allow_nan=False, separators=(",", ":"))
         except JacserveError as exc:
-            status, code, body = _error(exc.http_status, exc.code, str(exc))
+            status, code, body = _error(status_of(exc), exc.code, str(exc), exc.field)
             text = json.dumps(body)
         except UnicodeError:  # e.g. a lone surrogate escaped in the JSON text
             status, code, body = _error(422, "invalid_input", "the text is not valid Unicode (UTF-8)")
@@ -243,7 +185,7 @@ class Engine:
         except RecursionError:
             status, code, body = _error(422, "too_complex", "the request nests too deeply to analyse")
             text = json.dumps(body)
-        except (ValueError, ArithmeticError, RuntimeError, np.linalg.LinAlgError) as exc:
+        except (ValueError, ArithmeticError, RuntimeError) as exc:  # NumPy's LinAlgError is a ValueError
             status, code, body = _error(
                 422,
                 "analysis_failed",
@@ -353,7 +295,7 @@ class Engine:
                 raise RuntimeError(f"worker warm-up failed on {t['analysis']}: {body[:300]!r}")
         # Batches of 16 configurations and more run the compiled kernel: import numba and load the
         # kernel from its disk cache now, so that no task opens those files under the audit hook.
-        from jacserve import fast
+        from ..kinematics import fast
 
         fast.warm_up()
         self.robots.clear()

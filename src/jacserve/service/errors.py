@@ -3,8 +3,9 @@
 The one place where exceptions become HTTP answers (STYLE.md: each front end formats user errors
 in one place):
 
-* :class:`jacserve.errors.JacserveError` subclasses carry ``code`` and ``http_status`` (422 for a
-  bad URDF, frame or configuration; 404 for an unknown model);
+* :class:`jacserve.core.errors.JacserveError` subclasses carry a ``code``; :data:`STATUS` maps it
+  to the HTTP status (422 for a bad URDF, frame, configuration or input; 404 for an unknown
+  model), and the error's ``field`` (the argument it is about) is answered as ``error.field``;
 * :class:`ServiceError` subclasses are the service's own: worker crashed (503), pool busy (503),
   time limit (422), store full (409); a body over the size cap is answered 413
   ``request_too_large`` by :mod:`jacserve.service.middleware`, before any of this runs;
@@ -27,8 +28,10 @@ from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from ..core.errors import JacserveError
+from .codes import STATUS, status_of
 
 __all__ = [
+    "STATUS",
     "BusyError",
     "ServiceError",
     "StoreFullError",
@@ -36,6 +39,7 @@ __all__ = [
     "WorkerCrashedError",
     "error_response",
     "install_error_handlers",
+    "status_of",
 ]
 
 log = logging.getLogger("jacserve.service")
@@ -121,7 +125,8 @@ def install_error_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(JacserveError)
     async def _jacserve(request: Request, exc: JacserveError) -> JSONResponse:
-        return error_response(request, exc.http_status, exc.code, str(exc))
+        extra = {"field": exc.field} if exc.field else {}
+        return error_response(request, status_of(exc), exc.code, str(exc), **extra)
 
     @app.exception_handler(ServiceError)
     async def _service(request: Request, exc: ServiceError) -> JSONResponse:

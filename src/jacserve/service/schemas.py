@@ -247,6 +247,7 @@ class ErrorDetail(_Out):
 
     code: str
     message: str
+    field: str | None = Field(None, description="the request field the error is about, when one is")
     details: list[dict[str, Any]] | None = None
 
 

@@ -6,13 +6,10 @@ server process, not in a worker.
 
 from __future__ import annotations
 
-import numpy as np
 from fastapi import APIRouter
 from fastapi.responses import JSONResponse
 
-from ...core.conventions import Order, parse_order
-from ...core.results import jsonable
-from ...core.spatial import as_pose, twist_transform, wrench_transform
+from ...usecases import commands
 from ..schemas import TransformOut, TransformRequest
 from .common import ERRORS
 
@@ -23,26 +20,7 @@ router = APIRouter(prefix="/v1/transforms", tags=["transforms"], responses=ERROR
 
 def transform(body: TransformRequest) -> dict:
     """The CLI's ``transform`` JSON for a request."""
-    pose = as_pose(np.array(body.matrix if body.matrix is not None else body.pose, dtype=float))
-    order = parse_order(body.order)
-    lin = order is Order.LINEAR_FIRST
-    data: dict = {
-        "pose": {"matrix": pose.matrix(), "xyz": pose.p, "rpy": pose.xyz_rpy()[1]},
-        "order": order.value,
-    }
-    if body.wrench is not None:
-        X = wrench_transform(pose, order)
-        labels = ("fx", "fy", "fz", "nx", "ny", "nz") if lin else ("nx", "ny", "nz", "fx", "fy", "fz")
-        kind, vec = "wrench", np.array(body.wrench, dtype=float)
-    else:
-        X = twist_transform(pose, order)
-        labels = ("vx", "vy", "vz", "wx", "wy", "wz") if lin else ("wx", "wy", "wz", "vx", "vy", "vz")
-        kind = "twist"
-        vec = None if body.twist is None else np.array(body.twist, dtype=float)
-    data.update(kind=kind, rows=labels, matrix=X)
-    if vec is not None:
-        data.update(input=vec, result=X @ vec)
-    return jsonable(data)
+    return commands.transform(body.pose, body.matrix, body.twist, body.wrench, body.order).to_dict()
 
 
 @router.post("", response_model=TransformOut, summary="6×6 twist or wrench transform of a pose T_a_b")

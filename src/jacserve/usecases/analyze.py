@@ -12,7 +12,8 @@
   base axis);
 * ``crosscheck``: the native residual of every result above and a short Pinocchio-vs-native check.
 
-Every number comes from the same functions the single-purpose commands call.
+Every number comes from the same functions the single-purpose commands call; the result is an
+:class:`~jacserve.core.results.AnalyzeResult` (its ``to_dict()`` is the CLI's ``--json``).
 """
 
 from __future__ import annotations
@@ -21,9 +22,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..core.results import jsonable
+from ..analysis.scan import nearest_along_joints
+from ..core.conventions import LINEAR_FIRST, Form, select_rows
+from ..core.results import AnalyzeResult, Audit, CrosscheckSection, Residual, StaticsSection
 from ..verify.crosscheck import check, verify
-from .singularity import nearest_along_joints
 
 if TYPE_CHECKING:  # pragma: no cover
     from collections.abc import Callable
@@ -32,49 +34,78 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = ["active_rows", "analyze", "audit"]
 
-_ROWS = ("vx", "vy", "vz", "wx", "wy", "wz")
+_ACTIVE = 1e-12  # a row whose entries stay below this on every sample [m/rad, rad/rad] never moves
 
 
 def active_rows(robot: Robot, frame: str, samples: int = 32, seed: int = 0) -> tuple[str, ...]:
     """Rows of the conventional Jacobian that are not zero everywhere (random configurations)."""
     Q = robot.random_configurations(samples, np.random.default_rng(seed))
     J = robot.jacobians(Q, frame)
-    moving = np.max(np.abs(J), axis=(0, 2)) > 1e-12
-    return tuple(r for r, m in zip(_ROWS, moving) if m)
+    moving = np.max(np.abs(J), axis=(0, 2)) > _ACTIVE
+    return tuple(r for r, m in zip(LINEAR_FIRST, moving) if m)
 
 
-def audit(robot: Robot, q: np.ndarray, frame: str, rows) -> dict:
+def audit(robot: Robot, q: np.ndarray, frame: str, rows) -> Audit:
     """The model audit section (see the module docstring)."""
-    info = robot.info()
-    fixed = [
+    fixed = tuple(
         {"joint": j.name, "parent": j.parent, "child": j.child}
         for j in robot.urdf.joints
         if j.type == "fixed"
-    ]
+    )
+    mimic = robot.mimic_joints()
     unusual = list(robot.urdf.notes)
     for j in robot.joints:
         if j.type == "continuous":
             unusual.append(f"joint {j.name!r} is continuous: one angle in q, (cos, sin) in Pinocchio's q")
-        axis = np.abs(np.asarray(j.axis))
-        if np.max(axis) < 1 - 1e-12:
+        if np.max(np.abs(np.asarray(j.axis))) < 1 - 1e-12:
             unusual.append(f"joint {j.name!r} has an axis not aligned with its frame: {tuple(j.axis)}")
-    for m in info["mimic_joints"]:
+    for m in mimic:
         unusual.append(f"mimic joint {m['name']!r} = {m['multiplier']:g}·{m['mimics']} + {m['offset']:g}")
     outside = robot.outside_limits(q)
     if outside:
         unusual.append("q is outside the limits of " + ", ".join(outside))
-    return {
-        "joints": info["joints"],
-        "fixed_frames": fixed,
-        "mimic_joints": info["mimic_joints"],
-        "chain": list(robot.chain(frame)),
-        "n": robot.n,
-        "base_frame": robot.base_frame,
-        "frame": frame,
-        "task_rows": list(rows),
-        "active_rows": list(active_rows(robot, frame)),
-        "unusual": unusual,
-    }
+    return Audit(
+        joints=tuple(j.to_dict() for j in robot.joints),
+        fixed_frames=fixed,
+        mimic_joints=tuple(mimic),
+        chain=robot.chain(frame),
+        n=robot.n,
+        base_frame=robot.base_frame,
+        frame=frame,
+        task_rows=tuple(rows),
+        active_rows=active_rows(robot, frame),
+        unusual=tuple(unusual),
+    )
+
+
+def _statics(robot: Robot, q, frame: str, wrench) -> tuple[StaticsSection, list]:
+    """The statics section: the given wrench, or a unit tip force along each base axis."""
+    if wrench is not None:
+        st = robot.statics(q, wrench, frame)
+        return StaticsSection(st, None, robot.joint_names), [st]
+    unit, results = {}, []
+    for k, name in enumerate(("fx", "fy", "fz")):
+        F = np.zeros(6)
+        F[k] = 1.0
+        st = robot.statics(q, F, frame)
+        unit[name] = {"tau": st.tau, "wrench": F}
+        results.append(st)
+    return StaticsSection(None, unit, robot.joint_names), results
+
+
+def _crosscheck(robot: Robot, results: list) -> CrosscheckSection:
+    """Each result's native residual, and a short check of the model on 5 random configurations."""
+    residuals = []
+    for res in results:
+        kind = type(res).__name__.replace("Result", "").lower()
+        of = f"{kind} ({getattr(res, 'form', None) or getattr(res, 'pairing', '')})"
+        residuals.append(Residual(of=of, **verify(robot, res).to_dict()))
+    summary = check(robot, samples=5, seed=0).to_dict()
+    return CrosscheckSection(
+        results=tuple(residuals),
+        check={k: summary[k] for k in ("passed", "samples", "seed", "max_abs_error", "tolerance")},
+        passed=all(r.passed for r in residuals) and summary["passed"],
+    )
 
 
 def analyze(
@@ -85,8 +116,8 @@ def analyze(
     qdot=None,
     wrench=None,
     progress: Callable[[str], None] | None = None,
-) -> dict:
-    """Run every analysis at ``q`` and return the JSON-ready report (sections in the module docstring).
+) -> AnalyzeResult:
+    """Run every analysis at ``q`` (sections in the module docstring).
 
     Args:
         robot: the model.
@@ -101,51 +132,29 @@ def analyze(
     q = robot.configuration(q)
     frame = robot.resolve_frame(frame)
     rows = rows if rows is not None else robot.default_rows
-    from ..core.conventions import Form, select_rows
-
     task_rows = select_rows(rows, Form.CONVENTIONAL)[1]
     say("audit")
-    report: dict = {"model": robot.name, "q": q, "frame": frame, "audit": audit(robot, q, frame, task_rows)}
+    section = audit(robot, q, frame, task_rows)
     say("jacobians")
-    jac = {form: robot.jacobian(q, frame, form) for form in ("conventional", "screw", "body")}
-    report["jacobians"] = {form: J.to_dict() for form, J in jac.items()}
+    jac = {form.value: robot.jacobian(q, frame, form) for form in Form}
     say("singularity")
     sing = robot.singularity(q, frame, rows=rows)
-    report["singularity"] = sing.to_dict()
     say("nearest singular configuration along each joint")
-    report["nearest_singular"] = nearest_along_joints(robot, q, frame, rows)
-    results = list(jac.values())
-    if qdot is not None:
-        vel = robot.velocity(q, robot.configuration(qdot, what="qdot"), frame)
-        report["velocity"] = vel.to_dict()
-        results.append(vel)
-    else:
-        report["velocity"] = None
+    nearest = tuple(nearest_along_joints(robot, q, frame, rows))
+    vel = None if qdot is None else robot.velocity(q, robot.configuration(qdot, what="qdot"), frame)
     say("statics")
-    if wrench is not None:
-        st = robot.statics(q, wrench, frame)
-        report["statics"] = {"wrench": st.to_dict(), "unit_forces": None}
-        results.append(st)
-    else:
-        unit = {}
-        for k, name in enumerate(("fx", "fy", "fz")):
-            F = np.zeros(6)
-            F[k] = 1.0
-            st = robot.statics(q, F, frame)
-            unit[name] = {"tau": st.tau, "wrench": F}
-            results.append(st)
-        report["statics"] = {"wrench": None, "unit_forces": unit, "joints": list(robot.joint_names)}
+    statics, static_results = _statics(robot, q, frame, wrench)
     say("cross-check against the native implementation")
-    residuals = []
-    for res in results:
-        entry = verify(robot, res)
-        kind = type(res).__name__.replace("Result", "").lower()
-        entry["of"] = f"{kind} ({getattr(res, 'form', None) or getattr(res, 'pairing', '')})"
-        residuals.append(entry)
-    summary = check(robot, samples=5, seed=0).to_dict()
-    report["crosscheck"] = {
-        "results": residuals,
-        "check": {k: summary[k] for k in ("passed", "samples", "seed", "max_abs_error", "tolerance")},
-        "passed": all(r["passed"] for r in residuals) and summary["passed"],
-    }
-    return jsonable(report)
+    checked = [*jac.values(), *([vel] if vel is not None else []), *static_results]
+    return AnalyzeResult(
+        model=robot.name,
+        q=q,
+        frame=frame,
+        audit=section,
+        jacobians=jac,
+        singularity=sing,
+        nearest_singular=nearest,
+        velocity=vel,
+        statics=statics,
+        crosscheck=_crosscheck(robot, checked),
+    )

@@ -1,0 +1,49 @@
+"""Numbers and vectors written as text: ``0.5``, ``-1e-3``, ``pi/2``, ``-2*pi``, comma- or space-separated.
+
+The one reader of the text forms users type (the CLI's ``--q 0.3,pi/4``, a sweep's
+``joint1=-pi:pi:121``); errors name the argument (``what``) and show what would be valid.
+"""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+
+from .errors import InputError
+
+__all__ = ["parse_number", "parse_vector"]
+
+_PI_TERM = re.compile(r"^([+-]?)(\d*\.?\d*)\*?pi(?:/(\d+\.?\d*))?$")
+
+
+def parse_number(token: str, what: str) -> float:
+    """One number, or a multiple or fraction of ``pi``; :class:`InputError` (field ``what``) if not."""
+    token = token.strip().lower()
+    try:
+        value = float(token)
+    except ValueError:
+        m = _PI_TERM.match(token)
+        if not m:
+            raise InputError(field=what.lstrip("-"), message=f"{what}: {token!r} is not a number (write e.g. 0.5, -1e-3, pi/2)") from None
+        sign, factor, divisor = m.groups()
+        if divisor is not None and float(divisor) == 0.0:
+            raise InputError(field=what.lstrip("-"), message=f"{what}: {token!r} divides by zero") from None
+        value = (float(factor) if factor else 1.0) * np.pi / (float(divisor) if divisor else 1.0)
+        value = -value if sign == "-" else value
+    if not np.isfinite(value):
+        raise InputError(field=what.lstrip("-"), message=f"{what}: {token!r} is not a finite number")
+    return value
+
+
+def parse_vector(text: str, what: str, size: int | None = None) -> np.ndarray:
+    """Comma- or space-separated numbers (``pi`` multiples allowed) as a float array."""
+    tokens = re.split(r"\s*,\s*|\s+", text.strip())
+    if not text.strip():
+        raise InputError(field=what.lstrip("-"), message=f"{what}: no numbers given")
+    if any(not t for t in tokens):
+        raise InputError(field=what.lstrip("-"), message=f"{what}: an empty value in {text.strip()!r} (write numbers separated by commas)")
+    values = np.array([parse_number(t, what) for t in tokens])
+    if size is not None and values.size != size:
+        raise InputError(field=what.lstrip("-"), message=f"{what}: expected {size} numbers, got {values.size}")
+    return values

@@ -1,0 +1,188 @@
+"""The Pinocchio model of a canonical URDF: the kinematic tree with Pinocchio attached.
+
+:class:`KinematicModel` is a :class:`~jacserve.model.tree.KinematicTree` (joints, frames, limits,
+configuration checks) plus what Pinocchio needs, built once from the canonical text:
+
+* ``model``: the ``pin.Model`` (never modified after loading) and a gravity-free copy for statics;
+* frame ids: each frame name of the tree mapped to its Pinocchio frame (a link's frame wins over a
+  same-named joint frame);
+* the one conversion of the public ``q`` (one value per joint variable) to Pinocchio's ``q``
+  (a continuous joint stores ``(cos, sin)`` of its angle): :meth:`KinematicModel.to_pinocchio`;
+* a ``pin.Data`` per thread (:meth:`KinematicModel.data`: never shared across threads);
+* the batched kernels' chain plans and the independent native model, each built on first use.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from ..core.errors import URDFError
+from ..model.tree import KinematicTree
+from ..model.urdf import CanonicalURDF
+from .state import KinematicState
+
+__all__ = ["KinematicModel"]
+
+_FLOAT64 = np.dtype(np.float64)
+_FRAME_TYPES = {pin.FrameType.BODY: 0, pin.FrameType.FIXED_JOINT: 1, pin.FrameType.JOINT: 2}
+
+
+class KinematicModel(KinematicTree):
+    """A fixed-base URDF arm on Pinocchio (see the module docstring).
+
+    Attributes:
+        model: the Pinocchio model.
+    """
+
+    def __init__(
+        self,
+        urdf: CanonicalURDF,
+        *,
+        name: str | None = None,
+        default_frame: str | None = None,
+        source: Path | None = None,
+        default_rows: str | None = None,
+    ) -> None:
+        super().__init__(
+            urdf, name=name, default_frame=default_frame, source=source, default_rows=default_rows
+        )
+        has_mimic = any(j.mimic is not None for j in urdf.joints)
+        try:
+            self.model = pin.buildModelFromXML(urdf.xml, mimic=has_mimic)
+        except Exception as exc:  # Pinocchio's parser errors come as RuntimeError/ValueError
+            raise URDFError(f"Pinocchio could not build the model: {exc}") from None
+        self._gravity_free: pin.Model | None = None
+        self._map_joints()
+        self._fids = self._frame_ids()
+        self._local = threading.local()
+        self._q_shape = (self.n,)
+        self._native = None
+        self._plans: dict = {}  # frame -> kinematics.fast.ChainPlan, built on first use
+
+    def _map_joints(self) -> None:
+        """Map each column to Pinocchio's q/v indices and verify both agree on the joint order."""
+        m = self.model
+        pin_joints = [(m.names[i], m.joints[i]) for i in range(1, m.njoints) if m.joints[i].nv > 0]
+        names = [n for n, _ in pin_joints]
+        if names != list(self.joint_names):  # pragma: no cover - a canonicalisation bug
+            raise URDFError(f"joint order mismatch between URDF and Pinocchio: {names}")
+        idx_q = np.asarray([jm.idx_q for _, jm in pin_joints])
+        nq = np.asarray([jm.nq for _, jm in pin_joints])
+        if [jm.idx_v for _, jm in pin_joints] != list(range(len(names))) or m.nv != len(names):
+            raise URDFError("unexpected Pinocchio velocity layout")  # pragma: no cover
+        one = nq == 1
+        self._single_cols, self._single_q = np.flatnonzero(one), idx_q[one]
+        self._circle_cols, self._circle_q = np.flatnonzero(~one), idx_q[~one]  # continuous: (cos, sin)
+        # Public q is Pinocchio's q as it is when every joint has one q entry, in column order.
+        self._q_is_pin = bool(m.nq == len(idx_q) and np.array_equal(idx_q, np.arange(len(idx_q))))
+
+    def _frame_ids(self) -> dict[str, int]:
+        """Frame name -> Pinocchio frame id; a link's frame wins over a same-named joint frame."""
+        best: dict[str, tuple[int, int]] = {}
+        for fid, frame in enumerate(self.model.frames):
+            if frame.name == "universe" or frame.type not in _FRAME_TYPES:
+                continue
+            r = _FRAME_TYPES[frame.type]
+            if frame.name not in best or r < best[frame.name][0]:
+                best[frame.name] = (r, fid)
+        if set(best) != set(self.frames):  # pragma: no cover - a canonicalisation bug
+            raise URDFError("the frames Pinocchio built differ from the URDF's links and joints")
+        return {name: fid for name, (_, fid) in best.items()}
+
+    # ------------------------------------------------------------------ Pinocchio handles
+    def frame_id(self, frame: str) -> int:
+        """Pinocchio frame id of ``frame``; raise :class:`~jacserve.core.errors.FrameError` listing the names."""
+        try:
+            return self._fids[frame]
+        except (KeyError, TypeError):
+            self.require_frame(frame)
+            raise
+
+    def data(self) -> pin.Data:
+        """A Pinocchio Data owned by the calling thread (never shared across threads)."""
+        data = getattr(self._local, "data", None)
+        if data is None:
+            data = self._local.data = self.model.createData()
+        return data
+
+    @property
+    def gravity_free(self) -> pin.Model:
+        """A copy of the model with gravity off (statics: ``tau = J^T F`` alone)."""
+        if self._gravity_free is None:
+            model = self.model.copy()
+            model.gravity = pin.Motion.Zero()
+            self._gravity_free = model
+        return self._gravity_free
+
+    @property
+    def q_is_pinocchio(self) -> bool:
+        """Whether the public q is Pinocchio's q as it is (no continuous joint)."""
+        return self._q_is_pin
+
+    def to_pinocchio(self, q: np.ndarray) -> np.ndarray:
+        """Public ``q`` (n,) or (N, n) to Pinocchio's ``q`` (nq,) or (N, nq)."""
+        q = np.asarray(q, dtype=float)
+        out = np.zeros(q.shape[:-1] + (self.model.nq,))
+        out[..., self._single_q] = q[..., self._single_cols]
+        angles = q[..., self._circle_cols]
+        out[..., self._circle_q] = np.cos(angles)  # continuous joint: (cos, sin) of its angle
+        out[..., self._circle_q + 1] = np.sin(angles)
+        return out
+
+    def q_pin(self, q: np.ndarray) -> np.ndarray:
+        """Pinocchio's q for a checked public q (itself when no joint needs converting)."""
+        return q if self._q_is_pin else self.to_pinocchio(q)
+
+    # ------------------------------------------------------------------ checked inputs, fast
+    def quick_configuration(self, q) -> np.ndarray:
+        """:meth:`configuration`, with the common case (n finite float64 values) checked in one sum."""
+        if (
+            type(q) is np.ndarray
+            and q.dtype is _FLOAT64
+            and q.shape == self._q_shape
+            and math.isfinite(sum(q.tolist()))  # NaN/inf anywhere makes the sum non-finite
+        ):
+            return q
+        return self.configuration(q)
+
+    def quick_configurations(self, Q) -> np.ndarray:
+        """:meth:`configurations`, not copying ``Q`` when it is a finite float64 ``(N, n)`` array."""
+        if type(Q) is np.ndarray and Q.dtype is _FLOAT64 and Q.ndim == 2 and Q.shape[1] == self.n:
+            if np.isfinite(Q).all():
+                return Q  # read only, never written
+        return self.configurations(Q)
+
+    # ------------------------------------------------------------------ kinematics
+    def state(self, q) -> KinematicState:
+        """Kinematics at ``q``, computed once (joint Jacobians and every frame placement)."""
+        return KinematicState(self, self.configuration(q))
+
+    def pose(self, q, frame: str | None = None):
+        """``T_0_frame``: pose of ``frame`` in the base frame at ``q`` (a :class:`~jacserve.core.spatial.Pose`)."""
+        return self.state(q).pose(self.resolve_frame(frame))
+
+    def chain_plan(self, frame: str):
+        """The batched kernels' :class:`~jacserve.kinematics.fast.ChainPlan` of ``frame`` (built once)."""
+        plan = self._plans.get(frame)
+        if plan is None:
+            from .fast import build_plan
+
+            plan = self._plans[frame] = build_plan(self, frame)
+        return plan
+
+    @property
+    def native(self):
+        """The independent native model of the same canonical URDF (:class:`jacserve.native.NativeModel`)."""
+        if self._native is None:
+            from ..native import NativeModel
+
+            self._native = NativeModel(self.urdf.xml)
+        return self._native
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.name!r}, n={self.n}, default_frame={self.default_frame!r})"
