@@ -8,10 +8,9 @@ import tracemalloc
 import numpy as np
 import pytest
 
-import jacserve
-from jacserve.kinematics import jacobian as batched
 from jacserve import InputError
 from jacserve.cli import main
+from jacserve.kinematics import jacobian as batched
 from jacserve.sweep import make_spec, parse_grid, run_sweep
 
 

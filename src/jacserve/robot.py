@@ -80,7 +80,7 @@ class Robot(KinematicModel):
         """
         q = self.quick_configuration(q).copy()  # the result keeps its own q
         spec = self._jacobian_spec(frame, form, expressed_in, rows)
-        return JacobianResult._build(  # all fields given: the frozen __init__ without its cost
+        return JacobianResult.assemble(  # all fields given: the frozen __init__ without its cost
             matrix=jacobian.pinocchio_matrix(self, self.data(), self.q_pin(q), spec),
             rows=spec.labels,
             joints=self.joint_names,

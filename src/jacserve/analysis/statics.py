@@ -1,6 +1,6 @@
 r"""Static forces through Pinocchio: ``tau = J^T F`` and the inward link-by-link trace.
 
-Pairings (CONVENTIONS.md):
+Pairings (docs/conventions.md):
 
 * conventional: ``F = [f; n]`` is the wrench the end effector exerts on its environment, the
   moment taken about the origin of {n}, both in {0} axes; ``tau = J_conv^T F``.

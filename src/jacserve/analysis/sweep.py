@@ -21,7 +21,8 @@ optional dependency (``pip install jacserve[dask]``), imported only on that path
 
 Measures: ``manipulability`` (product of singular values), ``sigma_min``, ``sigma_max``,
 ``condition`` (sigma_max / sigma_min, inf when singular), ``inverse_condition``, ``rank``
-(scaled singular values above ``1e-8 max(1, sigma_max)``, :mod:`jacserve.core.numerics`), ``det`` (square only),
+(scaled singular values above ``1e-8 max(1, sigma_max)``, :mod:`jacserve.core.numerics`),
+``det`` (square only),
 ``manipulability_translation`` and ``manipulability_rotation`` (the v and w rows apart).
 """
 
@@ -206,7 +207,9 @@ _MODELS: dict = {}  # per process: canonical-URDF hash -> KinematicModel, so eac
 def _model(spec: SweepSpec) -> KinematicModel:
     key = hashlib.sha256(spec.urdf.encode()).hexdigest()
     if key not in _MODELS:
-        _MODELS[key] = KinematicModel(canonicalize(spec.urdf, source=spec.model), name=spec.model, default_frame=spec.frame)
+        _MODELS[key] = KinematicModel(
+            canonicalize(spec.urdf, source=spec.model), name=spec.model, default_frame=spec.frame
+        )
     return _MODELS[key]
 
 
@@ -228,9 +231,9 @@ def compute_chunk(spec: SweepSpec, c: int) -> dict[str, np.ndarray]:
             "sigma_max": smax,
             "condition": np.where(smin > 0, smax / np.where(smin > 0, smin, 1.0), np.inf),
             "inverse_condition": np.where(smax > 0, smin / np.where(smax > 0, smax, 1.0), 0.0),
-            "rank": np.sum(
-                S_s > numerics.RANK_RTOL * np.maximum(1.0, S_s[:, 0])[:, None], axis=1
-            ).astype(np.int64),
+            "rank": np.sum(S_s > numerics.RANK_RTOL * np.maximum(1.0, S_s[:, 0])[:, None], axis=1).astype(
+                np.int64
+            ),
         }
     for name in spec.measures:
         if name in values:

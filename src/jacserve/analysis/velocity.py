@@ -2,7 +2,7 @@
 
 Direct: end-effector twist and every link's velocity.
 
-``twist = J(q) q̇`` in the chosen form (:mod:`jacserve.forms`). Each link on the chain from
+``twist = J(q) q̇`` in the chosen form (:mod:`jacserve.kinematics.jacobian`). Each link on the chain from
 the base to the end-effector frame also gets its own velocity, as Craig's outward iteration
 gives it: ``^i v_i`` (linear velocity of the link frame's origin) and ``^i w_i``, expressed in the
 link's frame, and the same vectors in base axes. Pinocchio computes them by
@@ -204,8 +204,8 @@ def _choose(svd: _Solver, method: str, damping: float | None, case: str) -> tupl
             )
         if svd.rank < svd.s.size:
             raise SingularError(
-                f"J is singular (rank {svd.rank} < {svd.s.size}, scaled sigma_min = {svd.smin:.3g}): no exact "
-                "solution; use the damped (dls) or pseudo-inverse (pinv) method",
+                f"J is singular (rank {svd.rank} < {svd.s.size}, scaled sigma_min = {svd.smin:.3g}): "
+                "no exact solution; use the damped (dls) or pseudo-inverse (pinv) method",
                 field="method",
             )
         return method, 0.0, "exact solve J^-1 ẋ", notes

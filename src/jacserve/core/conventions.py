@@ -76,7 +76,7 @@ ROW_GROUPS: dict[str, tuple[str, ...]] = {
 
 
 class Form(str, Enum):
-    """The three Jacobian forms of CONVENTIONS.md."""
+    """The three Jacobian forms of docs/conventions.md."""
 
     CONVENTIONAL = "conventional"
     SCREW = "screw"

@@ -25,7 +25,10 @@ def parse_number(token: str, what: str) -> float:
     except ValueError:
         m = _PI_TERM.match(token)
         if not m:
-            raise InputError(field=what.lstrip("-"), message=f"{what}: {token!r} is not a number (write e.g. 0.5, -1e-3, pi/2)") from None
+            raise InputError(
+                field=what.lstrip("-"),
+                message=f"{what}: {token!r} is not a number (write e.g. 0.5, -1e-3, pi/2)",
+            ) from None
         sign, factor, divisor = m.groups()
         if divisor is not None and float(divisor) == 0.0:
             raise InputError(field=what.lstrip("-"), message=f"{what}: {token!r} divides by zero") from None
@@ -42,8 +45,13 @@ def parse_vector(text: str, what: str, size: int | None = None) -> np.ndarray:
     if not text.strip():
         raise InputError(field=what.lstrip("-"), message=f"{what}: no numbers given")
     if any(not t for t in tokens):
-        raise InputError(field=what.lstrip("-"), message=f"{what}: an empty value in {text.strip()!r} (write numbers separated by commas)")
+        raise InputError(
+            field=what.lstrip("-"),
+            message=f"{what}: an empty value in {text.strip()!r} (write numbers separated by commas)",
+        )
     values = np.array([parse_number(t, what) for t in tokens])
     if size is not None and values.size != size:
-        raise InputError(field=what.lstrip("-"), message=f"{what}: expected {size} numbers, got {values.size}")
+        raise InputError(
+            field=what.lstrip("-"), message=f"{what}: expected {size} numbers, got {values.size}"
+        )
     return values

@@ -79,7 +79,7 @@ def jsonable(value: Any) -> Any:
 
 class _Result:
     @classmethod
-    def _build(cls, **values: Any):
+    def assemble(cls, **values: Any):
         """Construct without the frozen dataclass ``__init__``.
 
         One dict update instead of one ``object.__setattr__`` per field (~1.5 µs saved on the

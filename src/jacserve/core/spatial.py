@@ -1,6 +1,6 @@
 r"""Spatial vocabulary shared by every layer: poses, skew matrices, 6×6 twist/wrench transforms.
 
-No robot here, and no Pinocchio: pure NumPy. Notation (see :mod:`jacserve.conventions`):
+No robot here, and no Pinocchio: pure NumPy. Notation (see :mod:`jacserve.core.conventions`):
 ``T_a_b = (R_a_b, p_a_b)`` is the pose of frame b in frame a.
 
 For two rigidly attached frames {a}, {b} with ``T_a_b = (R, p)``:

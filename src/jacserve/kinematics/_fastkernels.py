@@ -1,4 +1,4 @@
-r"""numba kernels of :mod:`jacserve.fast` (imported by it on first use; importing this imports numba).
+r"""numba kernels of :mod:`jacserve.kinematics.fast` (imported by it on first use; this imports numba).
 
 Layout: one task of the parallel loop owns a run of chunks of :data:`B` configurations and a flat
 scratch buffer per quantity, each component a row of ``B`` values (``W[k*B + b]``: component k of
@@ -241,7 +241,7 @@ def _columns(geom, ints, W, S, ZO, T, n, variant):
     """The chunk's Jacobians into ``T``: configuration b's 6×n matrix (all six rows) at ``T[6n b:]``.
 
     ``variant`` 0: conventional in {0}, 1: screw, 2: body (``S`` holds ``R_0_n``), 3: conventional in
-    {k} (``S`` holds ``R_0_k``). Columns from CONVENTIONS.md; a mimic joint adds ``multiplier ×`` its
+    {k} (``S`` holds ``R_0_k``). Columns from docs/conventions.md; a mimic joint adds ``multiplier ×`` its
     column to its primary's. Unsigned indices: no wraparound code, so the loops vectorize.
     """
     sn = U(6 * n)

@@ -1,6 +1,7 @@
 r"""The batched fast path: Jacobians and poses of N configurations at once, in one compiled kernel.
 
-What it computes is exactly :mod:`jacserve.forms` (CONVENTIONS.md), for a batch ``Q`` ``(N, n)``:
+What it computes is exactly :mod:`jacserve.kinematics.jacobian` (docs/conventions.md), for a batch
+``Q`` ``(N, n)``:
 ``J`` ``(N, m, n)`` in the conventional ``[v; w]`` (in {0} or any frame {k}), screw ``[w; v_o]`` or
 body ``[w_b; v_b]`` form, task rows selected, and ``T_0_n`` as ``R_0_n`` ``(N, 3, 3)``, ``p_0_n``
 ``(N, 3)`` [m]. The batched API is :meth:`jacserve.Robot.jacobians` / :meth:`jacserve.Robot.poses`.
@@ -15,14 +16,14 @@ How
         z_i = R_0_p (R_origin a),  o_i = p_0_p + R_0_p p_origin (+ q_i z_i, prismatic)
 
     so the per-configuration work is one ``sincos`` and two 3×3 products per joint. The kernel
-    (numba ``@njit(parallel=True, cache=True, fastmath=False)``, in :mod:`jacserve._fastkernels`)
+    (numba ``@njit(parallel=True, cache=True, fastmath=False)``, in :mod:`jacserve.kinematics._fastkernels`)
     splits the batch into chunks of 64 configurations held in flat scratch buffers per thread (a few
     tens of KiB: they stay in the L1/L2 cache), loops over the chain's joints outside and over the
     chunk inside, so that the inner loops are straight-line code the compiler turns into SIMD
     instructions. The angle's ``sin`` and
     ``cos`` come from an inlined polynomial (fdlibm's kernels, Cody–Waite reduction, within 1 ulp of
     libm for ``|q| <= 1e6`` rad; beyond that the chunk uses libm), the one transcendental that would
-    otherwise not vectorize. The columns are then those of CONVENTIONS.md, written straight into
+    otherwise not vectorize. The columns are then those of docs/conventions.md, written straight into
     the caller's ``(N, m, n)`` array (a scratch block only for a row subset or the last chunk):
 
     * conventional in {0}: revolute ``[z_i x (p_0_n - o_i); z_i]``, prismatic ``[z_i; 0]``;
@@ -296,7 +297,7 @@ def jacobians(
         frame: end-effector frame {n}, checked.
         form: ``conventional``, ``screw`` or ``body``.
         expressed_in: conventional form only: the frame {k} whose axes the rows use (default {0}).
-        rows: task-row selection (:func:`jacserve.conventions.select_rows`).
+        rows: task-row selection (:func:`jacserve.core.conventions.select_rows`).
         out: optional ``(N, m, n)`` float64 buffer, overwritten and returned (C-contiguous: in place).
         native: run the NumPy native path (:func:`jacserve.native.jacobian`) instead of the kernel.
     """

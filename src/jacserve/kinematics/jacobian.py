@@ -1,4 +1,4 @@
-r"""The Jacobian in the three forms of CONVENTIONS.md, computed through Pinocchio.
+r"""The Jacobian in the three forms of docs/conventions.md, computed through Pinocchio.
 
 Pinocchio's frame Jacobians are linear-first ``[v; w]``:
 
@@ -119,7 +119,7 @@ def jacobians(
 ) -> np.ndarray:
     """Batched Jacobians ``(N, m, n)`` through Pinocchio, one ``computeFrameJacobian`` per row of ``Q``.
 
-    The reference loop beside the batched kernel of :mod:`jacserve.fast`
+    The reference loop beside the batched kernel of :mod:`jacserve.kinematics.fast`
     (``robot.jacobians(..., method="pinocchio")``).
     """
     spec = jacobian_spec(model, frame, form, expressed_in, rows)
@@ -245,7 +245,7 @@ def batch_method(method: str, N: int) -> str:
 def batch_jacobians(
     model: KinematicModel, Q: np.ndarray, frame: str, form, expressed_in, rows, out, method: str
 ) -> np.ndarray:
-    """Batched Jacobians ``(N, m, n)`` of checked ``Q`` by the path ``method`` names (:func:`batch_method`)."""
+    """Batched Jacobians ``(N, m, n)`` of checked ``Q`` by the path that ``method`` names."""
     method = batch_method(method, Q.shape[0])
     if method == "pinocchio":
         return jacobians(model, Q, frame, form, expressed_in, rows, out)

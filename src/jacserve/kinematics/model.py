@@ -96,7 +96,7 @@ class KinematicModel(KinematicTree):
 
     # ------------------------------------------------------------------ Pinocchio handles
     def frame_id(self, frame: str) -> int:
-        """Pinocchio frame id of ``frame``; raise :class:`~jacserve.core.errors.FrameError` listing the names."""
+        """Pinocchio frame id of ``frame``; :class:`~jacserve.core.errors.FrameError` listing the names."""
         try:
             return self._fids[frame]
         except (KeyError, TypeError):
@@ -163,7 +163,7 @@ class KinematicModel(KinematicTree):
         return KinematicState(self, self.configuration(q))
 
     def pose(self, q, frame: str | None = None):
-        """``T_0_frame``: pose of ``frame`` in the base frame at ``q`` (a :class:`~jacserve.core.spatial.Pose`)."""
+        """``T_0_frame``: pose of ``frame`` at ``q`` (a :class:`~jacserve.core.spatial.Pose`)."""
         return self.state(q).pose(self.resolve_frame(frame))
 
     def chain_plan(self, frame: str):

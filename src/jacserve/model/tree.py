@@ -229,13 +229,17 @@ class KinematicTree:
     def characteristic_length(self, frame: str | None = None) -> float:
         """The arm's characteristic length ``L`` [m] (:func:`jacserve.core.numerics.characteristic_length`).
 
-        Over the chain to ``frame``; without a frame, the longest chain to any leaf.
+        The joint-to-joint distances along the chain to ``frame`` from the first moving joint on
+        (where the arm is mounted does not count), plus the stroke of each limited prismatic joint
+        after it; without a frame, the longest chain to any leaf.
         """
         if frame not in self._lengths:
             if frame is None:
                 value = max(self.characteristic_length(f) for f in self.leaf_frames())
             else:
                 joints = self.chain_joints(frame)
+                first = next((k for k, j in enumerate(joints) if j.moving), len(joints))
+                joints = joints[first + 1 :]  # the offsets up to the first moving joint only mount the arm
                 travels = [j.upper - j.lower for j in joints if j.type == "prismatic" and j.lower is not None]
                 value = numerics.characteristic_length(
                     [float(np.linalg.norm(j.xyz)) for j in joints], travels
@@ -285,7 +289,7 @@ class KinematicTree:
         return lo, hi
 
     def sampling_range(self) -> tuple[np.ndarray, np.ndarray]:
-        """Finite bounds per joint: its limits, or ±π rad / ±L m when unlimited (:mod:`~jacserve.core.numerics`)."""
+        """Finite bounds per joint: its limits, or ±π rad / ±L m when unlimited (core.numerics)."""
         lo, hi = self.limits()
         prismatic = np.array([j.type == "prismatic" for j in self.joints])
         return numerics.sampling_range(lo, hi, prismatic, self.characteristic_length(None))

@@ -2,9 +2,9 @@
 
 It parses the canonical URDF with yourdfpy into its own tree (:mod:`.chain`) and computes, batched
 over configurations, forward kinematics and the Jacobian in the three forms by the column formulas
-of CONVENTIONS.md (:mod:`.kinematics`), Craig's outward velocity and inward force iterations
+of docs/conventions.md (:mod:`.kinematics`), Craig's outward velocity and inward force iterations
 (:mod:`.propagation`). It never imports Pinocchio nor the Pinocchio-facing modules of jacserve, so
-that comparing the two paths (:mod:`jacserve.crosscheck`) checks one against the other.
+that comparing the two paths (:mod:`jacserve.verify.crosscheck`) checks one against the other.
 """
 
 from __future__ import annotations

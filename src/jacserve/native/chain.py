@@ -2,7 +2,7 @@
 
 This module and the rest of :mod:`jacserve.native` never import Pinocchio nor jacserve's
 Pinocchio-facing layer, so that the cross-check does not check itself. The canonical URDF
-(validated once by :mod:`jacserve.urdf`) is read from memory: no file, mesh or network access.
+(validated once by :mod:`jacserve.model.urdf`) is read from memory: no file, mesh or network access.
 
 Joint frames follow URDF: a joint's frame is its child link's frame, and
 ``T_parent_child(q) = T_origin · T_motion(q)`` with ``T_motion`` a rotation about (revolute,

@@ -4,7 +4,7 @@ Every function takes one configuration ``(n,)`` or a batch ``(N, n)`` and vector
 (the only Python loop is over the joints of the chain). Results for a single configuration
 drop the batch axis.
 
-Jacobian columns, straight from CONVENTIONS.md (``z_i``, ``o_i`` the joint axis and joint-frame
+Jacobian columns, straight from docs/conventions.md (``z_i``, ``o_i`` the joint axis and joint-frame
 origin in {0}, ``p`` the origin of {n} in {0}):
 
 * conventional ``[v; w]``: revolute ``[z_i x (p - o_i); z_i]``, prismatic ``[z_i; 0]``;
