@@ -4,7 +4,7 @@ Every ``.py`` file under ``src/jacserve`` is parsed with :mod:`ast` (nothing is 
 two subprocess tests). The layers are the folders of the package::
 
     core -> model -> native -> kinematics -> analysis -> verify -> present
-    robot.py, commands.py (the facade and the use cases)  ->  cli/, service/ (the front ends)
+    -> robot.py (the facade) -> usecases/ (what both front ends call) -> cli/, service/ (the front ends)
     __init__.py, _compat.py, __main__.py (entry points)
 
 Each test checks one rule and, when it fails, lists every offending module, line or function, so
@@ -285,7 +285,7 @@ def internal(imports: Iterable[Import]) -> list[Import]:
 # --------------------------------------------------------------------------------------------------
 
 LIBRARY_PACKAGES = ("core", "model", "native", "kinematics", "analysis", "verify", "present")
-FACADE = ("robot", "commands")  # jacserve/robot.py, jacserve/commands.py
+FACADE = ("robot", "usecases")  # jacserve/robot.py, then jacserve/usecases/ above it
 FRONT_ENDS = ("cli", "service")
 ENTRY_POINTS = ("__init__", "_compat", "__main__")
 LIBRARY = (*LIBRARY_PACKAGES, *FACADE)
@@ -300,8 +300,8 @@ ALLOWED: dict[str, frozenset[str]] = {
     "analysis": frozenset({"core", "model", "kinematics", "native", "analysis"}),
     "verify": frozenset({"core", "model", "kinematics", "native", "analysis", "verify"}),
     "present": frozenset({"core", "model", "kinematics", "analysis", "verify", "present"}),
-    "robot": frozenset(LIBRARY),
-    "commands": frozenset(LIBRARY),
+    "robot": frozenset({*LIBRARY_PACKAGES, "robot"}),
+    "usecases": frozenset(LIBRARY),
     "cli": frozenset(ALL_LAYERS) - {"service"},
     "service": frozenset(ALL_LAYERS) - {"cli"},
     "__init__": frozenset(ALL_LAYERS),
@@ -316,7 +316,7 @@ ALLOWED_MODULES: dict[str, frozenset[str]] = {
 #: Layers that never import Pinocchio (the native path must not check itself).
 NO_PINOCCHIO = ("core", "model", "native")
 #: Modules that may import the Robot facade (jacserve.robot).
-MAY_IMPORT_ROBOT = ("robot", "commands", "__init__", "_compat", "cli", "service")
+MAY_IMPORT_ROBOT = ("robot", "usecases", "__init__", "_compat", "cli", "service")
 
 
 def layer_of(name: str) -> str | None:
@@ -329,8 +329,8 @@ def layer_of(name: str) -> str | None:
     return parts[1] if parts[1] in ALL_LAYERS else None
 
 
-#: The layer graph merges robot.py and commands.py (which may import each other) into one node.
-GRAPH_NODE = {"robot": "robot+commands", "commands": "robot+commands"}
+#: Nodes of the layer graph: one per layer.
+GRAPH_NODE: dict[str, str] = {}
 
 
 def graph_node(name: str) -> str:

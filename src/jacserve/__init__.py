@@ -1,6 +1,6 @@
 """jacserve: velocity and static-force analysis of URDF arms, on Pinocchio, cross-checked natively.
 
-Conventions (forms, orderings, frames, pairings) are in :mod:`jacserve.conventions`.
+Conventions (forms, orderings, frames, pairings) are in :mod:`jacserve.core.conventions`.
 
 The Pinocchio-facing names (``load``, ``Robot``, …) are imported on first use, so that
 ``import jacserve.native`` never pulls in Pinocchio and ``jacserve --help`` starts fast.

@@ -4,7 +4,7 @@ This module is imported only inside worker processes (:mod:`jacserve.service.wor
 the server process: it pulls in Pinocchio, the native path and yourdfpy. Each task is a JSON
 object; :meth:`Engine.run` answers ``(status, code, body)`` with ``body`` the JSON response bytes:
 the analysis result exactly as the CLI's ``--json`` prints it, or ``{"error": {"code",
-"message"}}``. :class:`jacserve.errors.JacserveError` keeps its own code and status; running out of
+"message"}}``. :class:`jacserve.core.errors.JacserveError` keeps its own code and status; running out of
 the worker's memory cap is ``422 memory_limit_exceeded``; a numerical failure inside a library
 (``ValueError``, ``ArithmeticError``, ``RuntimeError``, NumPy's ``LinAlgError``) is
 ``422 analysis_failed``; anything else is a bug, ``500 internal_error``.
@@ -100,7 +100,9 @@ def jacobian(robot: Robot, p: dict) -> dict:
 def velocity(robot: Robot, p: dict) -> dict:
     """``POST /v1/models/{id}/velocity``."""
     kw = _params(p, "frame", "form", "crosscheck")
-    return _batched(p, ("qdot",), lambda item: commands.velocity(robot, item["q"], item["qdot"], **kw).to_dict())
+    return _batched(
+        p, ("qdot",), lambda item: commands.velocity(robot, item["q"], item["qdot"], **kw).to_dict()
+    )
 
 
 def inverse_velocity(robot: Robot, p: dict) -> dict:
@@ -117,7 +119,9 @@ def statics(robot: Robot, p: dict) -> dict:
     keys = ("tau",) if p.get("tau") is not None else ("wrench",)
 
     def one(item):
-        return commands.statics(robot, item["q"], wrench=item.get("wrench"), tau=item.get("tau"), **kw).to_dict()
+        return commands.statics(
+            robot, item["q"], wrench=item.get("wrench"), tau=item.get("tau"), **kw
+        ).to_dict()
 
     return _batched(p, keys, one)
 

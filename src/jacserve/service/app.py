@@ -37,7 +37,7 @@ _DESCRIPTION = """Velocity and static-force analysis of URDF arms (jacserve) ove
 Upload a URDF or name a model (`POST /v1/models`), then ask for its Jacobian, velocities,
 statics or singularities (`POST /v1/models/{id}/…`). Answers are the CLI's `--json` output;
 every matrix or 6-vector carries its row labels, frame, expressed-in frame and reference point.
-Errors are `{"error": {"code", "message"}}`. Conventions: CONVENTIONS.md.
+Errors are `{"error": {"code", "message"}}`. Conventions: docs/conventions.md.
 """
 
 

@@ -1,7 +1,6 @@
 """Every error the service answers, in one shape: ``{"error": {"code", "message"}}``.
 
-The one place where exceptions become HTTP answers (STYLE.md: each front end formats user errors
-in one place):
+The one place where exceptions become HTTP answers (each front end formats user errors in one place):
 
 * :class:`jacserve.core.errors.JacserveError` subclasses carry a ``code``; :data:`STATUS` maps it
   to the HTTP status (422 for a bad URDF, frame, configuration or input; 404 for an unknown

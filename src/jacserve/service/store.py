@@ -1,6 +1,6 @@
 """The durable model store: one SQLite file holding every uploaded or named model.
 
-A model is stored as its *canonical* URDF text (:mod:`jacserve.urdf`: validated, geometry
+A model is stored as its *canonical* URDF text (:mod:`jacserve.model.urdf`: validated, geometry
 dropped, locked joints already folded in), its name, its default end-effector frame and default
 task rows, and the JSON description built when it was first loaded (``Robot.info()``). Nothing
 else is needed to rebuild it: after a restart a worker rebuilds the ``Robot`` from the canonical

@@ -1,6 +1,6 @@
 """``POST /v1/transforms``: the 6×6 twist or wrench transform of a pose, as ``jacserve transform``.
 
-Pure NumPy on a few bounded numbers (:mod:`jacserve.spatial`, no model, no XML): it runs in the
+Pure NumPy on a few bounded numbers (:mod:`jacserve.core.spatial`, no model, no XML): it runs in the
 server process, not in a worker.
 """
 
