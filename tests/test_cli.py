@@ -113,7 +113,10 @@ def test_transform_angular_first_twist(capsys):
         (["jacobian", "ur5", "--form", "bogus"], "invalid choice"),
         (["jacobian", "ur5", "--q", "pi/0,0,0,0,0,0"], "divides by zero"),
         (["jacobian", "ur5", "--q", "0,,0,0,0,0"], "an empty value"),
-        (["statics", "ur5", "--wrench", "1,0,0,0,0,0", "--rows", "vx"], "--rows: rows selects the wrench components of inverse statics"),
+        (
+            ["statics", "ur5", "--wrench", "1,0,0,0,0,0", "--rows", "vx"],
+            "--rows: rows selects the wrench components of inverse statics",
+        ),
         (["singularity", "planar-2r", "--scan", "0"], "between 1 and 1000000"),
         (["singularity", "planar-2r", "--scan", "10", "--grid", "joint1,joint2"], "not both"),
         (

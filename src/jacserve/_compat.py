@@ -32,7 +32,7 @@ MOVED: dict[str, str] = {
     "jacserve.sweep": "jacserve.analysis.sweep",
     "jacserve.analyze": "jacserve.usecases.analyze",
     "jacserve.crosscheck": "jacserve.verify.crosscheck",
-    "jacserve.bench": "jacserve.verify.bench",
+    "jacserve.bench": "jacserve.cli.bench",
     "jacserve.render": "jacserve.present.text",
     "jacserve.plots": "jacserve.present.plots",
     "jacserve.report": "jacserve.present.report",

@@ -74,7 +74,11 @@ def _figure(title: str, caption: str, data: bytes) -> str:
 
 
 def build(
-    robot: Robot, report: AnalyzeResult, map_joints: tuple[str, str] | None = None, steps: int = 81, progress=None
+    robot: Robot,
+    report: AnalyzeResult,
+    map_joints: tuple[str, str] | None = None,
+    steps: int = 81,
+    progress=None,
 ) -> tuple[str, dict]:
     """The report's HTML and the data behind each figure.
 
@@ -152,19 +156,33 @@ def build(
 
 
 def _page(robot: Robot, report: AnalyzeResult, figures: list[str]) -> str:
-    a, s = report["audit"], report["singularity"]
+    a = report["audit"]
+    cc = report["crosscheck"]
     parts = [
         f"<h1>jacserve analysis: {html.escape(robot.name)}</h1>",
         f"<p>q = ({', '.join(_f(v) for v in report['q'])}) [rad | m] · end-effector frame "
         f"<code>{html.escape(report['frame'])}</code> · base <code>{html.escape(a['base_frame'])}</code> · "
         f"n = {a['n']}</p>",
     ]
-    cc = report["crosscheck"]
     verdict = '<span class="ok">verified</span>' if cc["passed"] else '<span class="bad">MISMATCH</span>'
     parts.append(f"<p>Cross-check against the native implementation: {verdict}.</p>")
     parts.append("<h2>Figures</h2>" + "".join(figures))
+    parts += _audit_section(a)
+    parts += _jacobians_section(report)
+    parts += _singularity_section(report)
+    parts += _velocity_section(report)
+    parts += _statics_section(report)
+    parts += _crosscheck_section(cc)
+    body = "\n".join(parts)
+    return (
+        f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
+        f"<title>jacserve: {html.escape(robot.name)}</title><style>{_CSS}</style></head>"
+        f"<body>\n{body}\n</body></html>\n"
+    )
 
-    parts.append("<h2>Model audit</h2>")
+
+def _audit_section(a) -> list[str]:
+    parts = ["<h2>Model audit</h2>"]
     parts.append(
         _table(
             ["joint", "type", "axis", "limits [rad | m]", "child link"],
@@ -188,12 +206,19 @@ def _page(robot: Robot, report: AnalyzeResult, figures: list[str]) -> str:
     )
     if a["unusual"]:
         parts.append("<ul>" + "".join(f"<li>{html.escape(u)}</li>" for u in a["unusual"]) + "</ul>")
+    return parts
 
-    parts.append("<h2>Jacobians</h2>")
+
+def _jacobians_section(report: AnalyzeResult) -> list[str]:
+    parts = ["<h2>Jacobians</h2>"]
     for form in ("conventional", "screw", "body"):
         parts.append(_matrix(report["jacobians"][form]))
+    return parts
 
-    parts.append("<h2>Singularity</h2>")
+
+def _singularity_section(report: AnalyzeResult) -> list[str]:
+    a, s = report["audit"], report["singularity"]
+    parts = ["<h2>Singularity</h2>"]
     kind = f" — {s['kind']}" if s["kind"] else ""
     parts.append(
         _table(
@@ -222,48 +247,58 @@ def _page(robot: Robot, report: AnalyzeResult, figures: list[str]) -> str:
             ],
         )
     )
+    return parts
 
-    if report["velocity"] is not None:
-        v = report["velocity"]
-        parts.append("<h2>Velocity</h2>")
-        parts.append(_table(["row", "twist"], [[r, _f(x)] for r, x in zip(v["rows"], v["twist"])]))
-        parts.append(
-            _table(
-                ["link", "v (own frame) [m/s]", "ω (own frame) [rad/s]"],
+
+def _velocity_section(report: AnalyzeResult) -> list[str]:
+    if report["velocity"] is None:
+        return []
+    v = report["velocity"]
+    parts = ["<h2>Velocity</h2>"]
+    parts.append(_table(["row", "twist"], [[r, _f(x)] for r, x in zip(v["rows"], v["twist"])]))
+    parts.append(
+        _table(
+            ["link", "v (own frame) [m/s]", "ω (own frame) [rad/s]"],
+            [
                 [
-                    [
-                        html.escape(lv["name"]),
-                        _f(tuple(round(x, 6) for x in lv["v"])),
-                        _f(tuple(round(x, 6) for x in lv["w"])),
-                    ]
-                    for lv in v["links"]
-                ],
-            )
+                    html.escape(lv["name"]),
+                    _f(tuple(round(x, 6) for x in lv["v"])),
+                    _f(tuple(round(x, 6) for x in lv["w"])),
+                ]
+                for lv in v["links"]
+            ],
         )
+    )
+    return parts
 
-    parts.append("<h2>Statics</h2>")
+
+def _statics_section(report: AnalyzeResult) -> list[str]:
+    parts = ["<h2>Statics</h2>"]
     st = report["statics"]
     if st["wrench"] is not None:
         w = st["wrench"]
         parts.append(
             _table(["joint", "tau"], [[html.escape(j), _f(t)] for j, t in zip(w["joints"], w["tau"])])
         )
-    else:
-        joints = st["joints"]
-        parts.append(
-            "<p>Joint torques balancing a unit tip force (1 N) along each base axis (gravity excluded).</p>"
+        return parts
+    joints = st["joints"]
+    parts.append(
+        "<p>Joint torques balancing a unit tip force (1 N) along each base axis (gravity excluded).</p>"
+    )
+    parts.append(
+        _table(
+            ["joint", "fx = 1 N", "fy = 1 N", "fz = 1 N"],
+            [
+                [html.escape(j), *(_f(st["unit_forces"][k]["tau"][i]) for k in ("fx", "fy", "fz"))]
+                for i, j in enumerate(joints)
+            ],
         )
-        parts.append(
-            _table(
-                ["joint", "fx = 1 N", "fy = 1 N", "fz = 1 N"],
-                [
-                    [html.escape(j), *(_f(st["unit_forces"][k]["tau"][i]) for k in ("fx", "fy", "fz"))]
-                    for i, j in enumerate(joints)
-                ],
-            )
-        )
+    )
+    return parts
 
-    parts.append("<h2>Cross-check</h2>")
+
+def _crosscheck_section(cc) -> list[str]:
+    parts = ["<h2>Cross-check</h2>"]
     parts.append(
         _table(
             ["result", "max abs error vs native", "tolerance", ""],
@@ -284,9 +319,4 @@ def _page(robot: Robot, report: AnalyzeResult, figures: list[str]) -> str:
             [[html.escape(k), _f(v, 3)] for k, v in cc["check"]["max_abs_error"].items()],
         )
     )
-    body = "\n".join(parts)
-    return (
-        f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
-        f"<title>jacserve: {html.escape(robot.name)}</title><style>{_CSS}</style></head>"
-        f"<body>\n{body}\n</body></html>\n"
-    )
+    return parts

@@ -1,4 +1,4 @@
-"""``jacserve bench``: Jacobian throughput of every path, measured by one harness in one process.
+"""The ``jacserve bench`` harness: Jacobian throughput of every path, measured in one process.
 
 For each model, on the same seeded configurations within the joint limits:
 
@@ -7,7 +7,7 @@ For each model, on the same seeded configurations within the joint limits:
   (the labelled result) and of :meth:`jacserve.Robot.jacobian_matrix` (the bare matrix);
 * **batched** throughput [Jacobians/s] at each batch size N of the Pinocchio loop (both recipes,
   one call per configuration into a preallocated ``(N, 6, n)`` array), of the NumPy native path
-  and of the fast path (:mod:`jacserve.fast`) on all its threads and on one, each also as a
+  and of the fast path (:mod:`jacserve.kinematics.fast`) on all its threads and on one, each also as a
   ratio to the Pinocchio ``computeFrameJacobian`` loop, with its largest absolute difference
   from that loop's result;
 * with ``--peers``, whichever of pytorch_kinematics, roboticstoolbox and MuJoCo is installed
@@ -19,6 +19,11 @@ which shows what a machine busy with other work hides), all in the conventional 
 ``[v; w]`` of the model's tip frame in {0}. The JSON also records the versions, the thread count,
 the machine and the fast path's load costs. Timings are measurements of this machine at this
 moment: compare ratios, and never assert them in a test.
+
+This module times robots it is given (any objects with the facade's ``jacobian``, ``jacobians``,
+``model``, ``frame_id``, … methods); the command line (arguments, model loading, text and figure)
+is :mod:`jacserve.cli.bench`. ``run``, ``add_arguments`` and ``throughput_figure`` are still
+reachable here for older callers, looked up lazily from there.
 """
 
 from __future__ import annotations
@@ -28,15 +33,24 @@ import importlib.util
 import os
 import platform
 import statistics
-import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
+from typing import Any
 
 import numpy as np
 
 from ..core.errors import InputError
 
-__all__ = ["DEFAULT_BATCHES", "DEFAULT_MODELS", "PEERS", "add_arguments", "run", "throughput_figure"]
+__all__ = [
+    "BATCH_PATHS",
+    "DEFAULT_BATCHES",
+    "DEFAULT_MODELS",
+    "PEERS",
+    "Case",
+    "machine",
+    "measure",
+    "versions",
+]
 
 DEFAULT_MODELS = ("planar-2r", "ur5", "panda")
 DEFAULT_BATCHES = (1000, 10_000, 100_000)
@@ -49,35 +63,11 @@ PEERS = {
 _SINGLE_CALLS = 2000  # calls per timed single-call run
 _LONG_RUN_S = 1.0  # a warm-up longer than this is timed once more only
 _MEDIUM_RUN_S = 0.25  # ... longer than this, three times at most
-_BATCH_PATHS = ("pinocchio", "pinocchio-joint-jacobians", "native", "fast", "fast-1-thread")
+#: The batched paths, in the order they are timed and drawn.
+BATCH_PATHS = ("pinocchio", "pinocchio-joint-jacobians", "native", "fast", "fast-1-thread")
 
 
-def add_arguments(parser) -> None:
-    """Add ``jacserve bench``'s arguments to an ``argparse`` (sub)parser."""
-    parser.add_argument(
-        "models",
-        nargs="*",
-        metavar="MODEL",
-        help=f"models to time (default: {' '.join(DEFAULT_MODELS)})",
-    )
-    parser.add_argument(
-        "--batch",
-        type=int,
-        nargs="+",
-        action="extend",
-        metavar="N",
-        help=f"batch sizes (default: {' '.join(str(n) for n in DEFAULT_BATCHES)})",
-    )
-    parser.add_argument(
-        "--repeats", type=int, default=5, help="timed runs per figure, median taken (default 5)"
-    )
-    parser.add_argument("--frame", help="end-effector frame (default: each model's tip)")
-    parser.add_argument("--seed", type=int, default=0, help="random seed of the configurations (default 0)")
-    parser.add_argument("--peers", action="store_true", help="also time installed peer libraries")
-    parser.add_argument("--plot", metavar="FILE.png", help="write throughput vs N per path as a PNG")
-    parser.add_argument("--json", action="store_true", help="machine-readable JSON on stdout")
-
-
+#: Names that moved to :mod:`jacserve.cli.bench`, still reachable here (looked up on first use).
 # ---------------------------------------------------------------------------------- the harness
 def _median_time(fn: Callable[[], object], repeats: int) -> tuple[float, int, float]:
     """Median wall time [s] of ``fn()`` over timed runs after one warm-up run; the runs; the fastest run."""
@@ -96,7 +86,8 @@ def _median_time(fn: Callable[[], object], repeats: int) -> tuple[float, int, fl
     return statistics.median(times), repeats, min(times)
 
 
-def _versions() -> dict:
+def versions(jacserve_version: str | None = None) -> dict:
+    """Versions of Python, NumPy, Pinocchio, numba (None if absent) and jacserve."""
     import pinocchio as pin
 
     out = {
@@ -109,13 +100,16 @@ def _versions() -> dict:
         import numba
 
         out["numba"] = numba.__version__
-    from .. import __version__
+    if jacserve_version is None:
+        from importlib.metadata import version
 
-    out["jacserve"] = __version__
+        jacserve_version = version("jacserve")
+    out["jacserve"] = jacserve_version
     return out
 
 
-def _machine() -> dict:
+def machine() -> dict:
+    """What this machine is: platform, architecture, processor, CPU count, Python implementation."""
     return {
         "platform": platform.platform(),
         "machine": platform.machine(),
@@ -125,7 +119,7 @@ def _machine() -> dict:
     }
 
 
-class _Case:
+class Case:
     """One model: its Pinocchio handles and the configurations every path is timed on."""
 
     def __init__(self, robot, frame: str, rng: np.random.Generator, n_max: int) -> None:
@@ -141,12 +135,14 @@ class _Case:
         self.Q_pin = robot.to_pinocchio(self.Q)
 
     def pin_loop(self, N: int, out: np.ndarray) -> np.ndarray:
+        """The first N Jacobians by ``computeFrameJacobian``, one call per configuration, into out."""
         pin, model, data, fid, ref = self.pin, self.model, self.data, self.fid, self.pin.LOCAL_WORLD_ALIGNED
         for i, q in enumerate(self.Q_pin[:N]):
             out[i] = pin.computeFrameJacobian(model, data, q, fid, ref).reshape(6, -1)
         return out
 
     def pin_joint_loop(self, N: int, out: np.ndarray) -> np.ndarray:
+        """The first N Jacobians by ``computeJointJacobians`` + ``getFrameJacobian``, into out."""
         pin, model, data, fid, ref = self.pin, self.model, self.data, self.fid, self.pin.LOCAL_WORLD_ALIGNED
         for i, q in enumerate(self.Q_pin[:N]):
             pin.computeJointJacobians(model, data, q)
@@ -154,7 +150,7 @@ class _Case:
         return out
 
 
-def _single_calls(case: _Case, repeats: int) -> dict:
+def _single_calls(case: Case, repeats: int) -> dict:
     """µs per call of each single-configuration path, cycling through 64 configurations."""
     pin, robot, frame = case.pin, case.robot, case.frame
     model, data, fid, ref = case.model, case.data, case.fid, pin.LOCAL_WORLD_ALIGNED
@@ -200,13 +196,13 @@ def _one_thread(fn: Callable[[], object]) -> object:
         return fn()
 
 
-def _batched(case: _Case, batches: Sequence[int], repeats: int) -> dict:
+def _batched(case: Case, batches: Sequence[int], repeats: int) -> dict:
     """Jacobians/s of every batched path at each N, ratios to the Pinocchio loop and errors."""
     robot, frame = case.robot, case.frame
     out: dict = {}
     for N in batches:
         Q = case.Q[:N]
-        bufs = {name: np.empty((N, 6, robot.n)) for name in _BATCH_PATHS}
+        bufs = {name: np.empty((N, 6, robot.n)) for name in BATCH_PATHS}
         paths = {
             "pinocchio": lambda N=N, b=bufs: case.pin_loop(N, b["pinocchio"]),
             "pinocchio-joint-jacobians": lambda N=N, b=bufs: case.pin_joint_loop(
@@ -238,7 +234,7 @@ def _batched(case: _Case, batches: Sequence[int], repeats: int) -> dict:
 
 
 # ---------------------------------------------------------------------------------- peers
-def _peer_pytorch_kinematics(case: _Case, N: int, reference: np.ndarray) -> Callable[[], np.ndarray]:
+def _peer_pytorch_kinematics(case: Case, N: int, reference: np.ndarray) -> Callable[[], np.ndarray]:
     import pytorch_kinematics as pk
     import torch
 
@@ -250,7 +246,7 @@ def _peer_pytorch_kinematics(case: _Case, N: int, reference: np.ndarray) -> Call
     return lambda: chain.jacobian(th).numpy()  # [v; w] of the tip origin, base axes
 
 
-def _peer_roboticstoolbox(case: _Case, N: int, reference: np.ndarray) -> Callable[[], np.ndarray]:
+def _peer_roboticstoolbox(case: Case, N: int, reference: np.ndarray) -> Callable[[], np.ndarray]:
     import tempfile
 
     import roboticstoolbox as rtb
@@ -273,7 +269,7 @@ def _peer_roboticstoolbox(case: _Case, N: int, reference: np.ndarray) -> Callabl
     return run_peer
 
 
-def _peer_mujoco(case: _Case, N: int, reference: np.ndarray) -> Callable[[], np.ndarray]:
+def _peer_mujoco(case: Case, N: int, reference: np.ndarray) -> Callable[[], np.ndarray]:
     import mujoco
 
     robot = case.robot
@@ -317,7 +313,7 @@ _PEER_RUNNERS = {
 }
 
 
-def _peers(case: _Case, batches: Sequence[int], repeats: int, base: dict) -> dict:
+def _peers(case: Case, batches: Sequence[int], repeats: int, base: dict) -> dict:
     """Each peer's throughput at each N, or why it was skipped."""
     out = {}
     for name, install in PEERS.items():
@@ -349,32 +345,27 @@ def _peers(case: _Case, batches: Sequence[int], repeats: int, base: dict) -> dic
     return out
 
 
-# ---------------------------------------------------------------------------------- the command
-def _batches(args) -> tuple[int, ...]:
-    batches = tuple(args.batch) if getattr(args, "batch", None) else DEFAULT_BATCHES
-    if any(not 1 <= b <= 10_000_000 for b in batches):
-        raise InputError("--batch sizes must be between 1 and 10000000")
-    return batches
+# ---------------------------------------------------------------------------------- the harness run
+def measure(
+    robots: Iterable[tuple[str, Any]],
+    batches: Sequence[int],
+    repeats: int,
+    seed: int = 0,
+    frame: str | None = None,
+    peers: bool = False,
+    jacserve_version: str | None = None,
+) -> dict:
+    """Time every path on each (name, robot) pair, already loaded; return the bench's JSON dict.
 
-
-def run(args) -> tuple[dict, str]:
-    """Run the benchmark described by ``args`` (see :func:`add_arguments`); return (JSON dict, text)."""
+    ``frame`` is resolved by each robot (None: its tip); ``peers`` also times the installed peer
+    libraries. The dict has no ``plot`` key: writing the figure is the caller's.
+    """
     from ..kinematics import fast
-    from ..robot import load
 
-    models = tuple(getattr(args, "models", None) or DEFAULT_MODELS)
-    batches = _batches(args)
-    repeats = int(getattr(args, "repeats", 5) or 5)
-    if not 1 <= repeats <= 1000:
-        raise InputError("--repeats must be between 1 and 1000")
-    seed = int(getattr(args, "seed", 0) or 0)
-    plot = getattr(args, "plot", None)
-    if plot and not os.path.isdir(os.path.dirname(os.path.abspath(plot))):
-        raise InputError(f"the directory of --plot does not exist: {os.path.dirname(os.path.abspath(plot))}")
     status = fast.warm_up()  # compile or load the kernel before anything is timed
     data: dict = {
-        "versions": _versions(),
-        "machine": _machine(),
+        "versions": versions(jacserve_version),
+        "machine": machine(),
         "threads": {"fast": fast.threads(), "cpu_count": os.cpu_count()},
         "fast_path": status,
         "form": "conventional",
@@ -383,126 +374,23 @@ def run(args) -> tuple[dict, str]:
         "seed": seed,
         "models": {},
     }
-    for name in models:
-        robot = load(name)
-        frame = robot.resolve_frame(getattr(args, "frame", None))
-        case = _Case(robot, frame, np.random.default_rng(seed), max(max(batches), 64))
-        entry = {
-            "model": robot.name,
-            "frame": frame,
-            "n": robot.n,
-            "single": _single_calls(case, repeats),
-            "batched": _batched(case, batches, repeats),
-        }
-        if getattr(args, "peers", False):
-            entry["peers"] = _peers(case, batches, repeats, entry["batched"])
-        data["models"][name] = entry
-    if plot:
-        with open(plot, "wb") as fh:
-            fh.write(throughput_figure(data))
-        data["plot"] = str(plot)
-    return data, _text(data)
+    for name, robot in robots:
+        data["models"][name] = _model_entry(robot, frame, batches, repeats, seed, peers)
+    return data
 
 
-def _text(data: dict) -> str:
-    from ..present import text as render
-
-    v, st = data["versions"], data["fast_path"]
-    lines = [
-        f"jacserve bench — Python {v['python']}, NumPy {v['numpy']}, Pinocchio {v['pinocchio']}, "
-        f"numba {v['numba'] or 'not installed'}",
-        f"machine: {data['machine']['platform']}, {data['machine']['cpu_count']} CPUs; fast path: "
-        f"{st['backend']} on {data['threads']['fast']} thread(s)"
-        + (f" ({st['reason']})" if st["reason"] else ""),
-        f"medians of {data['repeats']} runs after a warm-up; conventional form [v; w] in the base frame",
-    ]
-    for name, entry in data["models"].items():
-        lines += ["", f"{name} (n = {entry['n']}, frame {entry['frame']})", "", "single call:"]
-        lines.append(
-            render.table(
-                ["path", "µs/Jacobian", "× Pinocchio"],
-                [
-                    [path, f"{r['us_per_call']:.2f}", f"{r['ratio_to_pinocchio']:.2f}"]
-                    for path, r in entry["single"].items()
-                ],
-            )
-        )
-        lines += ["", "batched (Jacobians/s; ratio to the Pinocchio computeFrameJacobian loop):"]
-        rows = []
-        for N, rec in entry["batched"].items():
-            for path, r in rec.items():
-                rows.append(
-                    [
-                        N,
-                        path,
-                        f"{r['jacobians_per_s']:.3g}",
-                        f"{r['best_jacobians_per_s']:.3g}",
-                        f"{r['us_per_jacobian']:.3f}",
-                        f"{r['ratio_to_pinocchio']:.1f}",
-                        f"{r['max_abs_error']:.1e}",
-                    ]
-                )
-        headers = ["N", "path", "Jacobians/s", "best run", "µs/Jacobian", "× Pinocchio", "max |err|"]
-        lines.append(render.table(headers, rows))
-        for peer, rec in entry.get("peers", {}).items():
-            if rec["status"] != "ok":
-                lines.append(f"peer {peer}: {rec['status']} — {rec['note']}")
-            else:
-                for N, r in rec["batches"].items():
-                    lines.append(
-                        f"peer {peer} N={N}: {r['jacobians_per_s']:.3g} Jacobians/s "
-                        f"({r['ratio_to_pinocchio']:.2f} × Pinocchio)"
-                    )
-    if data.get("plot"):
-        lines += ["", f"plot written to {data['plot']}"]
-    return "\n".join(lines)
-
-
-def throughput_figure(data: dict) -> bytes:
-    """PNG: throughput [Jacobians/s] vs batch size N per path, one panel per model (log-log)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from ..present.plots import png
-
-    models = list(data["models"].items())
-    fig, axes = plt.subplots(1, len(models), figsize=(5.2 * len(models), 4.4), squeeze=False)
-    for ax, (name, entry) in zip(axes[0], models):
-        Ns = [int(n) for n in entry["batched"]]
-        for path in _BATCH_PATHS:
-            ax.loglog(Ns, [entry["batched"][str(n)][path]["jacobians_per_s"] for n in Ns], "o-", label=path)
-        for peer, rec in entry.get("peers", {}).items():
-            if rec.get("status") == "ok":
-                pNs = [int(n) for n in rec["batches"]]
-                rates = [rec["batches"][str(n)]["jacobians_per_s"] for n in pNs]
-                ax.loglog(pNs, rates, "s--", label=peer)
-        ax.set_title(f"{name} (n = {entry['n']}, frame {entry['frame']})")
-        ax.set_xlabel("batch size N [configurations]")
-        ax.set_ylabel("throughput [Jacobians/s]")
-        ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize="small")
-    st = data["fast_path"]
-    fig.suptitle(
-        f"Jacobian throughput — {data['machine']['machine']}, {data['machine']['cpu_count']} CPUs, "
-        f"fast path {st['backend']} on {data['threads']['fast']} thread(s)"
-    )
-    return png(fig)
-
-
-if __name__ == "__main__":  # pragma: no cover - `python -m jacserve.bench` for a quick look
-    import argparse
-
-    p = argparse.ArgumentParser(prog="python -m jacserve.bench")
-    add_arguments(p)
-    a = p.parse_args()
-    d, t = run(a)
-    if a.json:
-        import json
-
-        from ..core.results import jsonable
-
-        sys.stdout.write(json.dumps(jsonable(d), indent=2) + "\n")
-    else:
-        sys.stdout.write(t + "\n")
+def _model_entry(
+    robot, frame: str | None, batches: Sequence[int], repeats: int, seed: int, peers: bool
+) -> dict:
+    frame = robot.resolve_frame(frame)
+    case = Case(robot, frame, np.random.default_rng(seed), max(max(batches), 64))
+    entry = {
+        "model": robot.name,
+        "frame": frame,
+        "n": robot.n,
+        "single": _single_calls(case, repeats),
+        "batched": _batched(case, batches, repeats),
+    }
+    if peers:
+        entry["peers"] = _peers(case, batches, repeats, entry["batched"])
+    return entry

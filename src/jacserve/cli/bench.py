@@ -1,0 +1,195 @@
+"""``jacserve bench``: its arguments, the models it loads, its text and its figure.
+
+The timing harness is :mod:`jacserve.verify.bench`; this module is the command around it.
+``python -m jacserve.cli.bench`` runs it on its own.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+from .. import __version__
+from ..core.errors import InputError
+from ..present import text as render
+from ..verify.bench import BATCH_PATHS, DEFAULT_BATCHES, DEFAULT_MODELS, PEERS, measure
+
+# DEFAULT_BATCHES, DEFAULT_MODELS and PEERS are re-exported: this module serves old `jacserve.bench` callers.
+__all__ = ["DEFAULT_BATCHES", "DEFAULT_MODELS", "PEERS", "add_arguments", "run", "throughput_figure"]
+
+
+def add_arguments(parser) -> None:
+    """Add ``jacserve bench``'s arguments to an ``argparse`` (sub)parser."""
+    parser.add_argument(
+        "models",
+        nargs="*",
+        metavar="MODEL",
+        help=f"models to time (default: {' '.join(DEFAULT_MODELS)})",
+    )
+    parser.add_argument(
+        "--batch",
+        type=int,
+        nargs="+",
+        action="extend",
+        metavar="N",
+        help=f"batch sizes (default: {' '.join(str(n) for n in DEFAULT_BATCHES)})",
+    )
+    parser.add_argument(
+        "--repeats", type=int, default=5, help="timed runs per figure, median taken (default 5)"
+    )
+    parser.add_argument("--frame", help="end-effector frame (default: each model's tip)")
+    parser.add_argument("--seed", type=int, default=0, help="random seed of the configurations (default 0)")
+    parser.add_argument("--peers", action="store_true", help="also time installed peer libraries")
+    parser.add_argument("--plot", metavar="FILE.png", help="write throughput vs N per path as a PNG")
+    parser.add_argument("--json", action="store_true", help="machine-readable JSON on stdout")
+
+
+def _batches(args) -> tuple[int, ...]:
+    batches = tuple(args.batch) if getattr(args, "batch", None) else DEFAULT_BATCHES
+    if any(not 1 <= b <= 10_000_000 for b in batches):
+        raise InputError("--batch sizes must be between 1 and 10000000")
+    return batches
+
+
+def run(args) -> tuple[dict, str]:
+    """Run the benchmark described by ``args`` (see :func:`add_arguments`); return (JSON dict, text)."""
+    from ..robot import load
+
+    models = tuple(getattr(args, "models", None) or DEFAULT_MODELS)
+    batches = _batches(args)
+    repeats = int(getattr(args, "repeats", 5) or 5)
+    if not 1 <= repeats <= 1000:
+        raise InputError("--repeats must be between 1 and 1000")
+    seed = int(getattr(args, "seed", 0) or 0)
+    plot = getattr(args, "plot", None)
+    if plot and not os.path.isdir(os.path.dirname(os.path.abspath(plot))):
+        raise InputError(f"the directory of --plot does not exist: {os.path.dirname(os.path.abspath(plot))}")
+    data = measure(
+        ((name, load(name)) for name in models),  # each model loaded when its turn comes
+        batches,
+        repeats,
+        seed=seed,
+        frame=getattr(args, "frame", None),
+        peers=bool(getattr(args, "peers", False)),
+        jacserve_version=__version__,
+    )
+    if plot:
+        with open(plot, "wb") as fh:
+            fh.write(throughput_figure(data))
+        data["plot"] = str(plot)
+    return data, _text(data)
+
+
+def _text(data: dict) -> str:
+    v, st = data["versions"], data["fast_path"]
+    lines = [
+        f"jacserve bench — Python {v['python']}, NumPy {v['numpy']}, Pinocchio {v['pinocchio']}, "
+        f"numba {v['numba'] or 'not installed'}",
+        f"machine: {data['machine']['platform']}, {data['machine']['cpu_count']} CPUs; fast path: "
+        f"{st['backend']} on {data['threads']['fast']} thread(s)"
+        + (f" ({st['reason']})" if st["reason"] else ""),
+        f"medians of {data['repeats']} runs after a warm-up; conventional form [v; w] in the base frame",
+    ]
+    for name, entry in data["models"].items():
+        lines += _model_text(name, entry)
+    if data.get("plot"):
+        lines += ["", f"plot written to {data['plot']}"]
+    return "\n".join(lines)
+
+
+def _model_text(name: str, entry: dict) -> list[str]:
+    lines = [
+        "",
+        f"{name} (n = {entry['n']}, frame {entry['frame']})",
+        "",
+        "single call:",
+        render.table(
+            ["path", "µs/Jacobian", "× Pinocchio"],
+            [
+                [path, f"{r['us_per_call']:.2f}", f"{r['ratio_to_pinocchio']:.2f}"]
+                for path, r in entry["single"].items()
+            ],
+        ),
+        "",
+        "batched (Jacobians/s; ratio to the Pinocchio computeFrameJacobian loop):",
+    ]
+    rows = [
+        [
+            N,
+            path,
+            f"{r['jacobians_per_s']:.3g}",
+            f"{r['best_jacobians_per_s']:.3g}",
+            f"{r['us_per_jacobian']:.3f}",
+            f"{r['ratio_to_pinocchio']:.1f}",
+            f"{r['max_abs_error']:.1e}",
+        ]
+        for N, rec in entry["batched"].items()
+        for path, r in rec.items()
+    ]
+    headers = ["N", "path", "Jacobians/s", "best run", "µs/Jacobian", "× Pinocchio", "max |err|"]
+    lines.append(render.table(headers, rows))
+    for peer, rec in entry.get("peers", {}).items():
+        if rec["status"] != "ok":
+            lines.append(f"peer {peer}: {rec['status']} — {rec['note']}")
+            continue
+        for N, r in rec["batches"].items():
+            lines.append(
+                f"peer {peer} N={N}: {r['jacobians_per_s']:.3g} Jacobians/s "
+                f"({r['ratio_to_pinocchio']:.2f} × Pinocchio)"
+            )
+    return lines
+
+
+def throughput_figure(data: dict) -> bytes:
+    """PNG: throughput [Jacobians/s] vs batch size N per path, one panel per model (log-log)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..present.plots import png
+
+    models = list(data["models"].items())
+    fig, axes = plt.subplots(1, len(models), figsize=(5.2 * len(models), 4.4), squeeze=False)
+    for ax, (name, entry) in zip(axes[0], models):
+        _model_panel(ax, name, entry)
+    st = data["fast_path"]
+    fig.suptitle(
+        f"Jacobian throughput — {data['machine']['machine']}, {data['machine']['cpu_count']} CPUs, "
+        f"fast path {st['backend']} on {data['threads']['fast']} thread(s)"
+    )
+    return png(fig)
+
+
+def _model_panel(ax, name: str, entry: dict) -> None:
+    Ns = [int(n) for n in entry["batched"]]
+    for path in BATCH_PATHS:
+        ax.loglog(Ns, [entry["batched"][str(n)][path]["jacobians_per_s"] for n in Ns], "o-", label=path)
+    for peer, rec in entry.get("peers", {}).items():
+        if rec.get("status") == "ok":
+            pNs = [int(n) for n in rec["batches"]]
+            rates = [rec["batches"][str(n)]["jacobians_per_s"] for n in pNs]
+            ax.loglog(pNs, rates, "s--", label=peer)
+    ax.set_title(f"{name} (n = {entry['n']}, frame {entry['frame']})")
+    ax.set_xlabel("batch size N [configurations]")
+    ax.set_ylabel("throughput [Jacobians/s]")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize="small")
+
+
+def _main() -> int:  # pragma: no cover - `python -m jacserve.cli.bench` for a quick look
+    import argparse
+    import json
+
+    from ..core.results import jsonable
+
+    p = argparse.ArgumentParser(prog="python -m jacserve.cli.bench")
+    add_arguments(p)
+    a = p.parse_args()
+    d, t = run(a)
+    sys.stdout.write((json.dumps(jsonable(d), indent=2) if a.json else t) + "\n")
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(_main())

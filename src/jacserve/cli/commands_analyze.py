@@ -1,0 +1,182 @@
+"""``jacserve analyze``: everything at one configuration, as text (and ``--report FILE.html``)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..core.errors import InputError
+from ..core.parsing import parse_vector
+from ..present import text as render
+from .common import joint_positions, limits_note, load_model, show_progress
+
+
+def _q_or_random(args, robot) -> np.ndarray:
+    if args.q is not None and args.q.strip().lower().startswith("random"):
+        _, _, seed = args.q.partition(":")
+        try:
+            rng = np.random.default_rng(int(seed) if seed else 0)
+        except ValueError:
+            raise InputError(f"--q random:SEED needs an integer seed, got {seed!r}") from None
+        return robot.random_configurations(1, rng)[0]
+    return joint_positions(args, robot)
+
+
+def cmd_analyze(args) -> tuple[dict, str, int]:
+    """The main job: audit, Jacobians, singularity, velocity, statics and cross-check at q."""
+    from ..usecases.analyze import analyze
+
+    robot = load_model(args)
+    q = _q_or_random(args, robot)
+    qdot = None if args.qdot is None else parse_vector(args.qdot, "--qdot")
+    wrench = None if args.wrench is None else parse_vector(args.wrench, "--wrench", 6)
+    map_joints = _map_joints(args, robot)
+    rep = analyze(robot, q, args.frame, args.rows, qdot, wrench, progress=lambda m: show_progress(args, m))
+    if args.report:
+        _write_report(args, robot, rep, map_joints)
+        rep = rep.with_(report=args.report)
+    show_progress(args, None)
+    return (
+        rep,
+        limits_note(robot, q) + _analyze_text(robot, q, rep, args),
+        0 if rep["crosscheck"]["passed"] else 1,
+    )
+
+
+def _map_joints(args, robot) -> tuple[str, ...] | None:
+    map_joints = None if args.map is None else tuple(t.strip() for t in args.map.split(","))
+    if map_joints is not None and (
+        len(map_joints) != 2 or any(j not in robot.joint_names for j in map_joints)
+    ):
+        raise InputError(f"--map takes two joint names, e.g. {','.join(robot.joint_names[:2])}")
+    return map_joints
+
+
+def _write_report(args, robot, rep, map_joints) -> None:
+    from ..present import report as html_report
+
+    page, _ = html_report.build(robot, rep, map_joints, progress=lambda m: show_progress(args, m))
+    try:
+        with open(args.report, "w", encoding="utf-8") as fh:
+            fh.write(page)
+    except OSError as exc:
+        raise InputError(f"cannot write the report to {args.report}: {exc.strerror}") from None
+
+
+def _analyze_text(robot, q, rep, args) -> str:
+    """The text of ``jacserve analyze``: one section per part of the analysis."""
+    text = [f"{robot.name} · analysis at q = {render.vector(q)}"]
+    text += _audit_text(rep["audit"])
+    text += _jacobians_text(rep["jacobians"])
+    text += _singularity_text(rep["singularity"], rep["nearest_singular"])
+    text += _velocity_text(rep["velocity"])
+    text += _statics_text(rep["statics"])
+    text += _crosscheck_text(rep["crosscheck"])
+    if args.report:
+        text += ["", f"report written to {args.report}"]
+    return "\n".join(text)
+
+
+def _audit_text(a) -> list[str]:
+    return [
+        "",
+        "== model audit",
+        f"n = {a['n']} · base {a['base_frame']} · frame {a['frame']} · chain {' → '.join(a['chain'])}",
+        f"task rows {','.join(a['task_rows'])} · rows the arm moves at all: {','.join(a['active_rows'])}",
+        render.table(
+            ["joint", "type", "axis", "limits"],
+            [
+                [
+                    j["name"],
+                    j["type"],
+                    render.vector(j["axis"], 4),
+                    "unlimited"
+                    if j["limits"] is None
+                    else f"[{render.fmt(j['limits'][0])}, {render.fmt(j['limits'][1])}]",
+                ]
+                for j in a["joints"]
+            ],
+            align_right=False,
+        ),
+        "fixed joints kept as frames: " + (", ".join(f["joint"] for f in a["fixed_frames"]) or "none"),
+        *[f"note: {u}" for u in a["unusual"]],
+    ]
+
+
+def _jacobians_text(jacobians) -> list[str]:
+    text: list[str] = []
+    for form in ("conventional", "screw", "body"):
+        J = jacobians[form]
+        text += [
+            "",
+            f"== Jacobian, {form} form (expressed in {J['expressed_in']}, reference point: "
+            f"{J['reference_point']})",
+            render.matrix_table(J["matrix"], J["rows"], J["joints"]),
+        ]
+    return text
+
+
+def _singularity_text(s, nearest) -> list[str]:
+    return [
+        "",
+        f"== singularity (rows {','.join(s['rows'])}, {s['case']})",
+        f"rank {s['rank']} · singular {s['singular']}"
+        + (f" ({s['kind']})" if s["kind"] else "")
+        + f" · σ = {render.vector(s['singular_values'])} · manipulability {render.fmt(s['manipulability'])}"
+        + f" · condition {render.fmt(s['condition_number']) if s['condition_number'] is not None else 'inf'}",
+        *[f"lost direction: {d['text']}" for d in s["lost_directions"]],
+        *[f"null motion: {d['text']}" for d in s["null_motions"]],
+        "nearest singular configuration along each joint alone:",
+        render.table(
+            ["joint", "at", "distance", "kind"],
+            [
+                [
+                    r["joint"],
+                    render.fmt(r["at"]) if r["at"] is not None else "none in range",
+                    render.fmt(r["distance"]) if r["distance"] is not None else "-",
+                    r["kind"] or "-",
+                ]
+                for r in nearest
+            ],
+        ),
+    ]
+
+
+def _velocity_text(v) -> list[str]:
+    if v is None:
+        return []
+    return [
+        "",
+        "== velocity (conventional twist of the frame)",
+        render.table(["row", "value"], [[r, render.fmt(x)] for r, x in zip(v["rows"], v["twist"])]),
+    ]
+
+
+def _statics_text(st) -> list[str]:
+    text = ["", "== statics (gravity excluded)"]
+    if st["wrench"] is not None:
+        w = st["wrench"]
+        text.append(
+            render.table(["joint", "tau"], [[j, render.fmt(t)] for j, t in zip(w["joints"], w["tau"])])
+        )
+        return text
+    text.append("joint torques balancing a unit tip force (1 N) along each base axis:")
+    text.append(
+        render.table(
+            ["joint", "fx = 1", "fy = 1", "fz = 1"],
+            [
+                [j, *(render.fmt(st["unit_forces"][k]["tau"][i]) for k in ("fx", "fy", "fz"))]
+                for i, j in enumerate(st["joints"])
+            ],
+        )
+    )
+    return text
+
+
+def _crosscheck_text(cc) -> list[str]:
+    worst = max(r["max_abs_error"] for r in cc["results"])
+    return [
+        "",
+        "== cross-check against the native implementation",
+        f"{len(cc['results'])} results, max abs error {worst:.2e}; check on 5 random configurations: "
+        f"{'passed' if cc['check']['passed'] else 'FAILED'} → {'verified' if cc['passed'] else 'MISMATCH'}",
+    ]

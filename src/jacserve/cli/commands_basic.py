@@ -1,0 +1,279 @@
+"""The commands that answer one question at one configuration (and ``models``, ``transform``).
+
+``models``, ``info``, ``jacobian``, ``velocity``, ``statics``, ``inverse-velocity`` and ``transform``.
+"""
+
+from __future__ import annotations
+
+from ..core.errors import JacserveError
+from ..core.parsing import parse_vector
+from ..model.registry import BUNDLED, EXAMPLE_ROBOT_DATA, NOT_ARMS
+from ..present import text as render
+from ..usecases import commands
+from .common import crosscheck_line, header, joint_positions, limits_note, load_model
+
+
+def cmd_models(args) -> tuple[dict, str]:
+    """List the bundled and example-robot-data models."""
+    from ..robot import load
+
+    entries = []
+    for entry in (*BUNDLED, *EXAMPLE_ROBOT_DATA):
+        row = {"name": entry.name, "source": entry.source, "summary": entry.summary}
+        try:
+            robot = load(entry.name)
+            row.update(n=robot.n, default_frame=robot.default_frame, available=True)
+        except JacserveError as exc:
+            row.update(n=None, default_frame=entry.default_frame, available=False, error=str(exc))
+        entries.append(row)
+    data = {"models": entries, "not_served": [{"name": k, "reason": v} for k, v in NOT_ARMS.items()]}
+    rows = [
+        [
+            e["name"],
+            e["source"],
+            "-" if e["n"] is None else str(e["n"]),
+            e["default_frame"] or "(choose)",
+            e["summary"] if e["available"] else f"unavailable: {e['error']}",
+        ]
+        for e in entries
+    ]
+    text = render.table(["model", "source", "n", "default frame", "summary"], rows, align_right=False)
+    text += (
+        f"\n\nNot served by name (not fixed-base arms): {len(NOT_ARMS)} example-robot-data robots, "
+        "e.g. " + ", ".join(list(NOT_ARMS)[:8]) + " (see --json)."
+    )
+    return data, text
+
+
+def cmd_info(args) -> tuple[dict, str]:
+    """Joints, frames and notes of a model."""
+    robot = load_model(args)
+    data = robot.info()
+    rows = []
+    for j in robot.joints:
+        limits = "unlimited" if j.lower is None else f"[{render.fmt(j.lower)}, {render.fmt(j.upper)}]"
+        rows.append([j.name, j.type, render.vector(j.axis, 4), limits, j.child, ", ".join(j.mimics) or "-"])
+    text = [
+        f"{robot.name}: n = {robot.n} joints, base frame {robot.base_frame!r}, "
+        "default end-effector frame "
+        + (repr(robot.default_frame) if robot.default_frame else "none (a tree: choose --frame)"),
+        "",
+        render.table(
+            ["joint", "type", "axis", "limits [rad|m]", "child link", "mimicked by"], rows, align_right=False
+        ),
+        "",
+        f"frames ({len(data['frames'])}): " + ", ".join(f["name"] for f in data["frames"]),
+    ]
+    if data["mimic_joints"]:
+        text.append(
+            "mimic joints: "
+            + ", ".join(
+                f"{m['name']} = {m['multiplier']:g}·{m['mimics']} + {m['offset']:g}"
+                for m in data["mimic_joints"]
+            )
+        )
+    for note in data["notes"]:
+        text.append(f"note: {note}")
+    return data, "\n".join(text)
+
+
+def cmd_jacobian(args) -> tuple[dict, str]:
+    """The Jacobian in a chosen form, frame and expressed-in frame."""
+    robot = load_model(args)
+    q = joint_positions(args, robot)
+    J = commands.jacobian(robot, q, args.frame, args.form, args.expressed_in, args.rows, args.crosscheck)
+    extra = crosscheck_line(J)
+    order = "[v; ω]" if J.form == "conventional" else ("[ω; v_o]" if J.form == "screw" else "[ω_b; v_b]")
+    text = "\n".join(
+        [
+            header(robot, q, f"Jacobian, {J.form} form {order}"),
+            f"frame {J.frame} · expressed in {J.expressed_in} · reference point: {J.reference_point}",
+            "",
+            render.matrix_table(J.matrix, J.rows, J.joints),
+        ]
+    )
+    return J, limits_note(robot, q) + text + extra
+
+
+def cmd_velocity(args) -> tuple[dict, str]:
+    """The direct velocity problem."""
+    robot = load_model(args)
+    q = joint_positions(args, robot)
+    qdot = robot.configuration(parse_vector(args.qdot, "--qdot"), what="qdot")
+    res = commands.velocity(robot, q, qdot, args.frame, args.form, args.crosscheck)
+    extra = crosscheck_line(res)
+    rows = [
+        [
+            lv.name,
+            render.vector(lv.v),
+            render.vector(lv.w),
+            render.vector(lv.v_base),
+            render.vector(lv.w_base),
+        ]
+        for lv in res.links
+    ]
+    text = "\n".join(
+        [
+            header(robot, q, f"direct velocity, {res.form} form"),
+            f"qdot = {render.vector(qdot)} [rad/s | m/s]",
+            f"frame {res.frame} · expressed in {res.expressed_in} · reference point: {res.reference_point}",
+            "",
+            render.table(["row", "value"], [[r, render.fmt(x)] for r, x in zip(res.rows, res.twist)]),
+            "",
+            "link velocities (v: origin of the link frame [m/s], ω [rad/s]):",
+            render.table(["link", "v (own frame)", "ω (own frame)", "v (base axes)", "ω (base axes)"], rows),
+        ]
+    )
+    return res, limits_note(robot, q) + text + extra
+
+
+def cmd_statics(args) -> tuple[dict, str]:
+    """Static joint torques for a tip wrench, or (with --tau) the wrench a torque vector balances."""
+    robot = load_model(args)
+    q = joint_positions(args, robot)
+    wrench = None if args.wrench is None else parse_vector(args.wrench, "--wrench", 6)
+    tau = None if args.tau is None else parse_vector(args.tau, "--tau")
+    point = None if args.point is None else parse_vector(args.point, "--point", 3)
+    res = commands.statics(
+        robot,
+        q,
+        wrench=wrench,
+        tau=tau,
+        frame=args.frame,
+        pairing=args.pairing,
+        gravity=args.gravity,
+        wrench_frame=args.wrench_frame,
+        point=point,
+        rows=args.rows,
+        crosscheck=args.crosscheck,
+    )
+    if tau is not None:
+        return res, _inverse_statics_text(robot, q, res)
+    extra = crosscheck_line(res)
+    unit = {"revolute": "N·m", "continuous": "N·m", "prismatic": "N"}
+    rows = [[j.name, render.fmt(t), unit[j.type]] for j, t in zip(robot.joints, res.tau)]
+    headers = ["joint", "tau", "unit"]
+    if res.gravity_tau is not None:
+        headers.append("gravity tau (apart)")
+        rows = [[*r, render.fmt(g)] for r, g in zip(rows, res.gravity_tau)]
+    links = [
+        [lf.name, lf.joint, render.vector(lf.f), render.vector(lf.n), render.fmt(lf.tau)] for lf in res.links
+    ]
+    text = [header(robot, q, f"statics, {res.pairing} pairing (gravity excluded from tau)")]
+    if args.wrench_frame or point is not None:
+        where = (
+            f"at frame {args.wrench_frame}"
+            if args.wrench_frame
+            else f"at point {render.vector(point)} of {res.frame}"
+        )
+        text.append(f"wrench given {where}: {render.vector(wrench)}, converted with the wrench transform")
+    text += [
+        f"wrench exerted by {res.frame} on its environment: "
+        + ", ".join(f"{k}={render.fmt(v)}" for k, v in zip(res.wrench_labels, res.wrench)),
+        f"expressed in {res.expressed_in} axes · moment about the {res.moment_about}",
+        "",
+        render.table(headers, rows),
+        "",
+        "inward trace (wrench on each link from its parent, own frame; f [N], n [N·m] about its origin):",
+        render.table(["link", "joint", "f", "n", "joint share"], links),
+    ]
+    return res, limits_note(robot, q) + "\n".join(text) + extra
+
+
+def _inverse_statics_text(robot, q, res) -> str:
+    tau = res.tau
+    return "\n".join(
+        [
+            header(robot, q, f"inverse statics: the tip wrench that tau balances ({res.case})"),
+            f"tau = {render.vector(tau)} [N·m | N]",
+            f"frame {res.frame} · expressed in {res.expressed_in} axes · moment about the {res.moment_about}",
+            "",
+            render.table(
+                ["component", "wrench"], [[k, render.fmt(v)] for k, v in zip(res.wrench_labels, res.wrench)]
+            ),
+            "",
+            f"unbalanced torque (no tip wrench can balance it): {render.vector(res.unbalanced_tau)}"
+            f"  (norm {render.fmt(res.unbalanced_norm)})",
+            f"rank {res.rank}; wrench directions borne by the structure: {len(res.structural_wrenches)}",
+        ]
+    )
+
+
+def cmd_inverse_velocity(args) -> tuple[dict, str]:
+    """The inverse velocity problem."""
+    robot = load_model(args)
+    q = joint_positions(args, robot)
+    twist = parse_vector(args.twist, "--twist")
+    secondary = None if args.secondary is None else parse_vector(args.secondary, "--secondary")
+    res = robot.inverse_velocity(
+        q,
+        twist,
+        frame=args.frame,
+        form=args.form,
+        rows=args.rows,
+        expressed_in=args.expressed_in,
+        method=args.method,
+        damping=args.damping,
+        secondary=secondary,
+        tol=args.tol,
+    )
+    data = res.to_dict()
+    rows = [[j, render.fmt(v)] for j, v in zip(res.joints, res.qdot)]
+    text = [
+        header(robot, q, f"inverse velocity, {res.form} form, rows {','.join(res.rows)}"),
+        f"frame {res.frame} · expressed in {res.expressed_in} · reference point: {res.reference_point}",
+        f"case: {res.case} (m = {len(res.rows)}, n = {robot.n}) · rank {res.rank} · "
+        f"condition number {render.fmt(res.condition_number, 4)}",
+        f"method: {res.method}",
+        "",
+        render.table(["joint", "qdot [rad/s | m/s]"], rows),
+        "",
+        f"residual ẋ - J q̇: {render.vector(res.residual)} (norm {render.fmt(res.residual_norm, 3)})",
+        f"amplification |q̇|/|ẋ| = {render.fmt(res.amplification, 4)} · worst case 1/σ_min = "
+        f"{render.fmt(res.max_amplification, 4)}",
+    ]
+    if any(abs(x) > 1e-12 for x in res.unreachable):
+        text.append(f"unreachable part of the twist: {render.vector(res.unreachable)}")
+    if len(res.null_space):
+        text.append(
+            f"null space ({len(res.null_space)}): " + "; ".join(_label(v, res.joints) for v in res.null_space)
+        )
+    if res.secondary is not None:
+        text.append(f"secondary motion added (projected into the null space): {render.vector(res.secondary)}")
+    text += [f"note: {n}" for n in res.notes]
+    return data, limits_note(robot, q) + "\n".join(text)
+
+
+def _label(vector, names) -> str:
+    from ..analysis.singularity import label
+
+    return label(vector, names)  # the analysis layer's wording of a direction
+
+
+def cmd_transform(args) -> tuple[object, str]:
+    """6×6 twist or wrench transform from a pose T_a_b."""
+    res = commands.transform(
+        pose=None if args.pose is None else parse_vector(args.pose, "--pose", 6),
+        matrix=None if args.matrix is None else parse_vector(args.matrix, "--matrix", 16),
+        twist=None if args.twist is None else parse_vector(args.twist, "--twist", 6),
+        wrench=None if args.wrench is None else parse_vector(args.wrench, "--wrench", 6),
+        order=args.order,
+    )
+    kind = res.kind
+    text = [
+        f"pose T_a_b: xyz = {render.vector(res.pose['xyz'])} m, rpy = {render.vector(res.pose['rpy'])} rad",
+        f"order: {res.order}",
+        "",
+        f"{kind} transform X (frame b's {kind} -> frame a's): {kind}_a = X {kind}_b",
+        "",
+        render.matrix_table(res.matrix, res.rows, res.rows),
+    ]
+    if res.input is not None:
+        text += [
+            "",
+            render.table(
+                ["row", f"{kind}_b", f"{kind}_a"],
+                [[lab, render.fmt(a), render.fmt(b)] for lab, a, b in zip(res.rows, res.input, res.result)],
+            ),
+        ]
+    return res, "\n".join(text)

@@ -1,0 +1,175 @@
+"""``jacserve sweep``, ``check`` and ``bench``: the commands over many configurations or models."""
+
+from __future__ import annotations
+
+from ..core.errors import InputError, JacserveError
+from ..core.parsing import parse_vector
+from ..model.registry import BUNDLED, EXAMPLE_ROBOT_DATA, NOT_ARMS
+from ..present import text as render
+from .common import load_model, show_progress
+
+
+def cmd_sweep(args) -> tuple[dict, str]:
+    """A joint-space sweep of Jacobian measures, chunked, locally or on Dask, resumable."""
+    from ..analysis.sweep import make_spec, parse_grid, run_sweep
+
+    robot = load_model(args)
+    if (args.grid is None) == (args.samples is None):
+        raise InputError("give --grid JOINT=start:stop:count,… or --samples N")
+    grid = parse_grid(robot, args.grid) if args.grid is not None else None
+    q = None if args.q is None else parse_vector(args.q, "--q")
+    spec = make_spec(
+        robot,
+        args.frame,
+        args.rows or robot.default_rows,
+        q,
+        grid,
+        args.samples,
+        args.seed,
+        args.measure.split(","),
+        args.chunk,
+    )
+    summary = run_sweep(
+        spec,
+        args.out,
+        robot,
+        resume=args.resume,
+        scheduler=args.scheduler,
+        cluster=args.cluster,
+        progress=lambda d, t: show_progress(args, f"sweep: chunk {d}/{t}"),
+        keep_parts=args.keep_parts,
+    )
+    show_progress(args, None)
+    rows = []
+    for m, st in summary["measures"].items():
+        qs = st["quantiles"]
+        rows.append(
+            [
+                m,
+                render.fmt(st["min"]) if st["min"] is not None else "-",
+                *(render.fmt(qs.get(p, float("nan"))) for p in ("0.05", "0.5", "0.95")),
+                render.fmt(st["max"]) if st["max"] is not None else "-",
+            ]
+        )
+    near = [
+        [
+            str(c["index"]),
+            render.vector(c["q"], 4),
+            f"{c['sigma_min']:.2e}",
+            render.vector(c["refined_q"], 4),
+            c["kind"] or "regular",
+            c["lost_direction"] or "-",
+        ]
+        for c in summary["closest_to_singular"]
+    ]
+    where = args.scheduler or (f"Dask {args.cluster}" if args.cluster else "this process")
+    text = "\n".join(
+        [
+            f"{robot.name} · sweep of {summary['configurations']} configurations in {summary['chunks']} "
+            f"chunks of {summary['chunk']} ({where}), frame {spec.frame}, rows {spec.rows or 'all'}",
+            "",
+            render.table(["measure", "min", "q05", "median", "q95", "max"], rows),
+            "(quantiles exact)"
+            if summary["quantiles_exact"]
+            else "(quantiles from a seeded sample of 200,000)",
+            "",
+            "closest to singular: the sampled configurations, each refined onto the nearby singularity, "
+            "which is classified:",
+            render.table(
+                ["index", "sampled q", "σ_min there", "refined q", "kind", "lost direction"],
+                near,
+                align_right=False,
+            ),
+            "",
+            f"results written to {summary['out']}",
+        ]
+    )
+    return summary, text
+
+
+def cmd_bench(args) -> tuple[dict, str]:
+    """Jacobian throughput of every path, in one process (see :mod:`jacserve.cli.bench`)."""
+    from . import bench
+
+    return bench.run(args)
+
+
+def _check_table(report) -> str:
+    rows = [
+        [q.name, q.compared, f"{q.max_abs_error:.2e}", f"{q.tolerance:.0e}", "ok" if q.passed else "FAILED"]
+        for q in report.quantities
+    ]
+    return render.table(
+        ["quantity", "compared", "max abs error", "tolerance (scaled)", ""], rows, align_right=False
+    )
+
+
+def cmd_check(args) -> tuple[dict, str, int]:
+    """Pinocchio vs native vs finite differences on seeded random configurations."""
+    from ..robot import load
+    from ..verify.crosscheck import check
+
+    if (args.model is None) == (not args.all):
+        raise InputError("give a MODEL or --all")
+    if not args.all:
+        robot = load_model(args)
+        report = check(robot, samples=args.samples, seed=args.seed)
+        text = "\n".join(
+            [
+                f"{robot.name}: {report.samples} configurations (seed {report.seed}), "
+                f"frames {', '.join(report.frames)}",
+                "",
+                _check_table(report),
+                "",
+                "passed" if report.passed else "FAILED",
+            ]
+        )
+        return report.to_dict(), text, 0 if report.passed else 1
+    reports, skipped = [], []
+    entries = (*BUNDLED, *EXAMPLE_ROBOT_DATA)
+    for i, entry in enumerate(entries):
+        show_progress(args, f"check {entry.name} ({i + 1}/{len(entries)})")
+        try:
+            reports.append(check(load(entry.name), samples=args.samples, seed=args.seed))
+        except JacserveError as exc:
+            skipped.append({"name": entry.name, "reason": str(exc)})
+    show_progress(args, None)
+    skipped += [{"name": k, "reason": v} for k, v in NOT_ARMS.items()]
+    passed = all(r.passed for r in reports)
+    rows = []
+    for r in reports:
+        nat = max(q.max_abs_error for q in r.quantities if q.name != "jacobian_fd")
+        fd = next(q.max_abs_error for q in r.quantities if q.name == "jacobian_fd")
+        rows.append(
+            [
+                r.model,
+                str(len(r.frames)),
+                str(r.samples),
+                f"{nat:.1e}",
+                f"{fd:.1e}",
+                "ok" if r.passed else "FAILED",
+            ]
+        )
+    text = "\n".join(
+        [
+            render.table(
+                ["model", "frames", "samples", "max err vs native", "max err vs FD", ""],
+                rows,
+                align_right=False,
+            ),
+            "",
+            f"skipped ({len(skipped)}): "
+            + "; ".join(f"{s['name']}: {s['reason']}" for s in skipped[:3])
+            + (" …" if len(skipped) > 3 else ""),
+            f"{sum(r.passed for r in reports)}/{len(reports)} models passed"
+            f" (tolerance 1e-9 vs native, 1e-6 vs finite differences, scaled)",
+        ]
+    )
+    data = {
+        "passed": passed,
+        "models": [r.to_dict() for r in reports],
+        "skipped": skipped,
+        "samples": args.samples,
+        "seed": args.seed,
+    }
+    return data, text, 0 if passed else 1
