@@ -36,6 +36,11 @@ __version__ = "0.1.0"
 
 _compat.install()
 
+#: Subpackages reachable as attributes after a bare ``import jacserve`` (imported on first access).
+_SUBPACKAGES = frozenset(
+    {"analysis", "cli", "core", "kinematics", "model", "native", "present", "service", "usecases", "verify"}
+)
+
 _LAZY = {
     "JointInfo": "robot",
     "Robot": "robot",
@@ -79,7 +84,7 @@ __all__ = [
 
 def __getattr__(name: str) -> Any:
     """Import the Pinocchio-facing names, and the old module names, on first access (PEP 562)."""
-    if f"{__name__}.{name}" in _compat.MOVED:  # e.g. jacserve.crosscheck after a bare `import jacserve`
+    if f"{__name__}.{name}" in _compat.MOVED or name in _SUBPACKAGES:  # e.g. jacserve.crosscheck
         value = importlib.import_module(f"{__name__}.{name}")
         globals()[name] = value
         return value
