@@ -606,7 +606,7 @@ def test_package_init_does_not_import_pinocchio_at_module_level():
 
 
 def test_library_never_imports_front_ends():
-    """No library module (core … present, robot.py, commands.py) imports cli or service."""
+    """No library module (core … present, robot.py, usecases/) imports cli or service."""
     bad = [
         f"{imp.describe()}  -> {layer_of(imp.target)}"
         for imp in internal(all_imports())
@@ -626,7 +626,7 @@ def test_front_ends_do_not_import_each_other():
 
 
 def test_nothing_below_the_facade_imports_robot():
-    """Nothing but robot.py, commands.py, the entry points and the front ends imports jacserve.robot.
+    """Nothing but robot.py, usecases/, the entry points and the front ends imports jacserve.robot.
 
     TYPE_CHECKING imports count too: the facade is at the top and nothing imports it back.
     """
@@ -663,7 +663,7 @@ def test_module_import_graph_has_no_cycles():
 def test_layer_graph_has_no_cycles():
     """The layers, over all imports (lazy ones in functions and TYPE_CHECKING ones too), form no cycle.
 
-    robot.py and commands.py, which may import each other, are one node; for each group of layers
+    Each layer is one node; for each group of layers
     caught in cycles, the shortest cycle through each of its layers is listed with its imports.
     """
     graph = layer_graph()

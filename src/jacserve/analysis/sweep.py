@@ -254,8 +254,9 @@ def compute_chunk(spec: SweepSpec, c: int) -> dict[str, np.ndarray]:
     pick = np.sort(np.random.default_rng([spec.seed, c, 1]).choice(len(idx), take, replace=False))
     for name in spec.measures:
         out[f"sample:{name}"] = out[name][pick]
-    near = np.argsort(smin, kind="stable")[:_SMALLEST]
-    out["smallest:index"], out["smallest:sigma_min"], out["smallest:q"] = idx[near], smin[near], Q[near]
+    smin_s = S_s[:, -1]  # closeness to singular, judged on the dimensionless J_s like everywhere
+    near = np.argsort(smin_s, kind="stable")[:_SMALLEST]
+    out["smallest:index"], out["smallest:sigma_min"], out["smallest:q"] = idx[near], smin_s[near], Q[near]
     return out
 
 

@@ -76,7 +76,7 @@ def cmd_sweep(args) -> tuple[dict, str]:
             "closest to singular: the sampled configurations, each refined onto the nearby singularity, "
             "which is classified:",
             render.table(
-                ["index", "sampled q", "σ_min there", "refined q", "kind", "lost direction"],
+                ["index", "sampled q", "scaled σ_min there", "refined q", "kind", "lost direction"],
                 near,
                 align_right=False,
             ),

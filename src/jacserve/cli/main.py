@@ -128,7 +128,9 @@ def _add_inverse_velocity(sub) -> None:
     )
     p.add_argument("--damping", type=float, help="damping λ for damped least squares (default: from σ_min)")
     p.add_argument("--secondary", help="a joint motion to project into the null space (redundant arms)")
-    p.add_argument("--tol", type=float, help="rank tolerance on singular values (default 1e-8·max(1, σ_max))")
+    p.add_argument(
+        "--tol", type=float, help="rank tolerance on the scaled singular values (default 1e-8·max(1, σ_max))"
+    )
 
 
 def _add_singularity(sub) -> None:
@@ -137,7 +139,9 @@ def _add_singularity(sub) -> None:
     _model_args(p)
     p.add_argument("--rows", help="task rows, e.g. vx,vy (default all six)")
     p.add_argument("--expressed-in", help="frame whose axes the rows use (default the base)")
-    p.add_argument("--tol", type=float, help="rank tolerance on singular values (default 1e-8·max(1, σ_max))")
+    p.add_argument(
+        "--tol", type=float, help="rank tolerance on the scaled singular values (default 1e-8·max(1, σ_max))"
+    )
     p.add_argument(
         "--scan",
         type=int,

@@ -17,6 +17,11 @@ __all__ = ["parse_number", "parse_vector"]
 _PI_TERM = re.compile(r"^([+-]?)(\d*\.?\d*)\*?pi(?:/(\d+\.?\d*))?$")
 
 
+def _error(what: str, message: str) -> InputError:
+    """The error about argument ``what`` (``--q`` or ``q``: its field is ``q``)."""
+    return InputError(message, field=what.lstrip("-"))
+
+
 def parse_number(token: str, what: str) -> float:
     """One number, or a multiple or fraction of ``pi``; :class:`InputError` (field ``what``) if not."""
     token = token.strip().lower()
@@ -31,11 +36,11 @@ def parse_number(token: str, what: str) -> float:
             ) from None
         sign, factor, divisor = m.groups()
         if divisor is not None and float(divisor) == 0.0:
-            raise InputError(field=what.lstrip("-"), message=f"{what}: {token!r} divides by zero") from None
+            raise _error(what, f"{what}: {token!r} divides by zero") from None
         value = (float(factor) if factor else 1.0) * np.pi / (float(divisor) if divisor else 1.0)
         value = -value if sign == "-" else value
     if not np.isfinite(value):
-        raise InputError(field=what.lstrip("-"), message=f"{what}: {token!r} is not a finite number")
+        raise _error(what, f"{what}: {token!r} is not a finite number")
     return value
 
 
@@ -43,7 +48,7 @@ def parse_vector(text: str, what: str, size: int | None = None) -> np.ndarray:
     """Comma- or space-separated numbers (``pi`` multiples allowed) as a float array."""
     tokens = re.split(r"\s*,\s*|\s+", text.strip())
     if not text.strip():
-        raise InputError(field=what.lstrip("-"), message=f"{what}: no numbers given")
+        raise _error(what, f"{what}: no numbers given")
     if any(not t for t in tokens):
         raise InputError(
             field=what.lstrip("-"),

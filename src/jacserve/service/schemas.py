@@ -177,7 +177,9 @@ class InverseVelocityRequest(_Request):
         None, description="damping λ of damped least squares (default: from σ_min)"
     )
     secondary: JointVector | None = Field(None, description="a joint motion projected into the null space")
-    tol: Tolerance | None = Field(None, description="rank tolerance on singular values")
+    tol: Tolerance | None = Field(
+        None, description="rank tolerance on the scaled, dimensionless singular values (docs/conventions.md)"
+    )
 
 
 class StaticsRequest(_Request):
@@ -214,7 +216,9 @@ class SingularityRequest(_Request):
     frame: Name | None = Field(None, description=_FRAME)
     rows: Rows | None = Field(None, description=_ROWS + " (default: the model's default rows)")
     expressed_in: Name | None = Field(None, description="frame whose axes the rows use (default the base)")
-    tol: Tolerance | None = Field(None, description="rank tolerance on singular values")
+    tol: Tolerance | None = Field(
+        None, description="rank tolerance on the scaled, dimensionless singular values (docs/conventions.md)"
+    )
 
 
 class CheckRequest(_Request):

@@ -193,12 +193,15 @@ def transform(pose=None, matrix=None, twist=None, wrench=None, order="linear-fir
 
 def _pose(pose, matrix):
     """The pose of six numbers ``x,y,z,roll,pitch,yaw`` or of 16 (a row-major 4×4 matrix)."""
+    try:
+        values = np.asarray(matrix if matrix is not None else pose, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError("a pose is numbers: x,y,z,roll,pitch,yaw or a 4×4 matrix", field="pose") from None
     if matrix is not None:
-        values = np.asarray(matrix, dtype=float)
         if values.size != 16:
             raise InputError(f"a pose matrix is 4×4 (16 numbers), got {values.size}", field="matrix")
         return as_pose(values.reshape(4, 4))
-    values = np.asarray(pose, dtype=float).reshape(-1)
+    values = values.reshape(-1)
     if values.size != 6:
         raise InputError(f"a pose is 6 numbers x,y,z,roll,pitch,yaw, got {values.size}", field="pose")
     return as_pose(values)
