@@ -44,6 +44,7 @@ from ..core import numerics
 from ..core.conventions import Form, select_rows
 from ..core.errors import InputError
 from ..core.parsing import parse_vector
+from ..core.results import ClosestToSingular, SweepSummary
 from ..kinematics import jacobian
 from ..kinematics.model import KinematicModel
 from ..model.urdf import canonicalize
@@ -426,7 +427,7 @@ def _meta(spec: SweepSpec) -> str:
     return json.dumps(d)
 
 
-def summarize(spec: SweepSpec, parts: Path, robot, top: int = 5) -> dict:
+def summarize(spec: SweepSpec, parts: Path, robot, top: int = 5) -> SweepSummary:
     """The sweep's summary, read back from its parts one chunk at a time.
 
     Exact min/max; quantiles, exact up to 200,000 configurations, else from a seeded sample; and
@@ -466,29 +467,29 @@ def summarize(spec: SweepSpec, parts: Path, robot, top: int = 5) -> dict:
         q_ref, s_ref, _ = refine(robot, qs[k], spec.frame, spec.rows, None, free, 1e-12)
         rep = analyze(robot, q_ref, spec.frame, spec.rows)
         closest.append(
-            {
-                "index": int(idx[k]),
-                "q": qs[k],
-                "sigma_min": float(sm[k]),
-                "refined_q": q_ref,
-                "refined_sigma_min": s_ref,
-                "kind": rep.kind,
-                "lost_direction": rep.lost_directions[0].text if rep.lost_directions else "",
-            }
+            ClosestToSingular(
+                index=int(idx[k]),
+                q=qs[k],
+                sigma_min=float(sm[k]),
+                refined_q=q_ref,
+                refined_sigma_min=s_ref,
+                kind=rep.kind,
+                lost_direction=rep.lost_directions[0].text if rep.lost_directions else "",
+            )
         )
-    return {
-        "model": spec.model,
-        "frame": spec.frame,
-        "form": Form.CONVENTIONAL.value,  # the measures are of the conventional Jacobian [v; w] in {0}
-        "expressed_in": robot.base_frame,
-        "rows": list(select_rows(spec.rows, Form.CONVENTIONAL)[1]),
-        "configurations": spec.total,
-        "chunks": spec.n_chunks,
-        "chunk": spec.chunk,
-        "measures": stats,
-        "quantiles_exact": spec.total <= _SAMPLE_CAP,
-        "closest_to_singular": closest,
-    }
+    return SweepSummary(
+        model=spec.model,
+        frame=spec.frame,
+        form=Form.CONVENTIONAL.value,  # the measures are of the conventional Jacobian [v; w] in {0}
+        expressed_in=robot.base_frame,
+        rows=select_rows(spec.rows, Form.CONVENTIONAL)[1],
+        configurations=spec.total,
+        chunks=spec.n_chunks,
+        chunk=spec.chunk,
+        measures=stats,
+        quantiles_exact=spec.total <= _SAMPLE_CAP,
+        closest_to_singular=tuple(closest),
+    )
 
 
 def run_sweep(
@@ -501,7 +502,7 @@ def run_sweep(
     progress: Callable[[int, int], None] | None = None,
     keep_parts: bool = False,
     stop_after: int | None = None,
-) -> dict:
+) -> SweepSummary:
     """Run (or resume) a sweep, write ``out`` and return the summary.
 
     Args:
@@ -538,5 +539,4 @@ def run_sweep(
     _assemble(spec, parts, out)
     if not keep_parts:
         shutil.rmtree(parts)
-    summary["out"] = str(out)
-    return summary
+    return summary.with_(out=str(out))

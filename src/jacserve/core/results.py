@@ -20,6 +20,7 @@ __all__ = [
     "AnalyzeResult",
     "Audit",
     "CheckReport",
+    "ClosestToSingular",
     "CrosscheckSection",
     "Direction",
     "Ellipsoid",
@@ -39,6 +40,7 @@ __all__ = [
     "SingularityResult",
     "StaticsResult",
     "StaticsSection",
+    "SweepSummary",
     "TransformResult",
     "Vector",
     "VelocityResult",
@@ -466,6 +468,52 @@ class NearestSingular(_Result):
     at: float | None
     sigma_min: float | None
     kind: str | None
+
+
+# ---------------------------------------------------------------------------------------- sweep
+@dataclass(frozen=True)
+class ClosestToSingular(_Result):
+    """A swept configuration close to singular, refined onto the singularity nearby and classified.
+
+    Attributes:
+        index: its flat index in the sweep (the output file's ``index``).
+        q: the swept configuration [rad or m]; ``sigma_min`` the smallest scaled singular value there.
+        refined_q: the singular configuration refinement reached; ``refined_sigma_min`` its scaled σ_min.
+        kind: ``boundary`` or ``interior`` at ``refined_q`` (``None``: not singular there).
+        lost_direction: the lost task direction there, in words.
+    """
+
+    index: int
+    q: Vector
+    sigma_min: float
+    refined_q: Vector
+    refined_sigma_min: float
+    kind: str | None
+    lost_direction: str
+
+
+@dataclass(frozen=True)
+class SweepSummary(_Result):
+    """A sweep's summary (:func:`jacserve.analysis.sweep.run_sweep`), read back from its parts.
+
+    The measures are of the conventional Jacobian ``[v; w]`` of ``frame``, expressed in
+    ``expressed_in``, task ``rows``. ``measures`` maps each measure to ``{"min", "max", "quantiles"}``
+    (exact min/max; quantiles exact when ``quantiles_exact``, else from a seeded sample). ``out`` is
+    the file written.
+    """
+
+    model: str
+    frame: str
+    form: str
+    expressed_in: str
+    rows: tuple[str, ...]
+    configurations: int
+    chunks: int
+    chunk: int
+    measures: dict
+    quantiles_exact: bool
+    closest_to_singular: tuple[ClosestToSingular, ...]
+    out: str | None = field(default=None, metadata=OMIT_NONE)
 
 
 # ---------------------------------------------------------------------------------------- transform
