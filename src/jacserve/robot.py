@@ -20,18 +20,22 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from .analysis import acceleration as _acceleration
 from .analysis import singularity, statics, velocity
 from .core.conventions import Form
-from .core.errors import URDFError
+from .core.errors import InputError, URDFError
 from .core.results import (
+    AccelerationResult,
+    InverseAccelerationResult,
     InverseStaticsResult,
     InverseVelocityResult,
+    JacobianDotResult,
     JacobianResult,
     SingularityResult,
     StaticsResult,
     VelocityResult,
 )
-from .kinematics import jacobian
+from .kinematics import analytical, jacobian, jacobian_dot, point
 from .kinematics.jacobian import FAST_MIN_BATCH
 from .kinematics.model import KinematicModel
 from .model.registry import ModelEntry, resolve
@@ -67,17 +71,26 @@ class Robot(KinematicModel):
         form: str | Form = Form.CONVENTIONAL,
         expressed_in: str | None = None,
         rows=None,
+        point=None,
+        orientation: str | None = None,
     ) -> JacobianResult:
         """The Jacobian of ``frame`` at ``q`` in ``form`` (see :mod:`jacserve.core.conventions`).
 
         Args:
             q: joint positions [rad or m], one per joint.
             frame: end-effector frame {n} (default: :attr:`default_frame`).
-            form: ``conventional`` ``[v; w]``, ``screw`` ``[w; v_o]`` or ``body`` ``[w_b; v_b]``.
+            form: ``conventional`` ``[v; w]``, ``screw`` ``[w; v_o]``, ``body`` ``[w_b; v_b]``, or
+                ``analytical``: linear rows, then the rates of ``orientation``
+                (:mod:`jacserve.kinematics.analytical`).
             expressed_in: for the conventional form, the frame {k} whose axes the rows use
                 (Craig's ``^kJ``; default the base). The screw form is always in {0}, the body in {n}.
             rows: task-row selection, e.g. ``"vx,vy"`` (default all six).
+            point: the Jacobian of this point fixed on ``frame``, x, y, z [m] in ``frame``'s
+                coordinates (:mod:`jacserve.kinematics.point`).
+            orientation: with ``form="analytical"``: ``rpy``, ``quaternion`` or ``exponential``.
         """
+        if point is not None or orientation is not None or form == analytical.ANALYTICAL:
+            return self._jacobian_variant(q, frame, form, expressed_in, rows, point, orientation)
         q = self.quick_configuration(q).copy()  # the result keeps its own q
         spec = self._jacobian_spec(frame, form, expressed_in, rows)
         return JacobianResult.assemble(  # all fields given: the frozen __init__ without its cost
@@ -90,6 +103,84 @@ class Robot(KinematicModel):
             reference_point=spec.reference_point,
             q=q,
             model=self.name,
+        )
+
+    def _jacobian_variant(self, q, frame, form, expressed_in, rows, at, orientation) -> JacobianResult:
+        """:meth:`jacobian` of a point, or in the analytical form."""
+        st, frame = self.state(q), self.resolve_frame(frame)
+        if form == analytical.ANALYTICAL:
+            if orientation is None:
+                raise InputError(
+                    "the analytical form needs an orientation: rpy, quaternion or exponential",
+                    field="orientation",
+                )
+            return analytical.analytical_jacobian(st, frame, orientation, rows, at, expressed_in)
+        if orientation is not None:
+            raise InputError("orientation applies to the analytical form only", field="orientation")
+        return point.point_jacobian(st, frame, at, form, expressed_in, rows)
+
+    def jacobian_dot(
+        self,
+        q,
+        qdot,
+        frame: str | None = None,
+        form: str | Form = Form.CONVENTIONAL,
+        expressed_in: str | None = None,
+        rows=None,
+        point=None,
+    ) -> JacobianDotResult:
+        """``J̇ = d/dt J_form(q + t q̇)`` at t = 0: the Jacobian's rate along the joint rates ``qdot``.
+
+        Arguments as for :meth:`jacobian` (the conventional, screw and body forms), with ``qdot`` the
+        joint rates [rad/s or m/s]. See :mod:`jacserve.kinematics.jacobian_dot`.
+        """
+        return jacobian_dot.jacobian_dot(
+            self.state(q), self.resolve_frame(frame), qdot, form, expressed_in, rows, point
+        )
+
+    def acceleration(
+        self, q, qdot, qddot, frame: str | None = None, expressed_in: str | None = None, rows=None, point=None
+    ) -> AccelerationResult:
+        """``[a; α] = J q̈ + J̇ q̇``: classical acceleration of ``frame``'s origin (or ``point``), angular acceleration.
+
+        Args:
+            q: joint positions [rad or m]; qdot: rates [/s]; qddot: accelerations [rad/s², m/s²].
+            frame: the end-effector frame (default :attr:`default_frame`).
+            expressed_in: the frame whose axes the result uses (default the base).
+            rows: components, e.g. ``"ax,ay"`` (or the twist labels ``vx,vy``).
+            point: a point fixed on ``frame``, x, y, z [m] in its coordinates.
+        """
+        return _acceleration.acceleration(
+            self.state(q), qdot, qddot, self.resolve_frame(frame), expressed_in, rows, point
+        )
+
+    def inverse_acceleration(
+        self,
+        q,
+        qdot,
+        acceleration,
+        frame: str | None = None,
+        rows=None,
+        expressed_in: str | None = None,
+        method: str = "auto",
+        damping: float | None = None,
+        tol: float | None = None,
+    ) -> InverseAccelerationResult:
+        """Joint accelerations for a commanded ``[a; α]``: ``J q̈ = [a; α] - J̇ q̇`` by the m-vs-n case.
+
+        ``rows`` defaults to :attr:`default_rows`; ``method``, ``damping`` and ``tol`` as for
+        :meth:`inverse_velocity`. See :mod:`jacserve.analysis.acceleration`.
+        """
+        return _acceleration.inverse_acceleration(
+            self.state(q),
+            qdot,
+            acceleration,
+            self.resolve_frame(frame),
+            self.default_rows if rows is None else rows,
+            expressed_in,
+            method,
+            damping,
+            tol,
         )
 
     def jacobian_matrix(

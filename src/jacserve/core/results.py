@@ -24,7 +24,10 @@ __all__ = [
     "CrosscheckSection",
     "Direction",
     "Ellipsoid",
+    "AccelerationResult",
+    "InverseAccelerationResult",
     "InverseStaticsResult",
+    "JacobianDotResult",
     "InverseVelocityResult",
     "JacobianResult",
     "LinkForce",
@@ -129,6 +132,9 @@ class JacobianResult(_Result):
         reference_point: the point whose linear velocity the v rows give.
         q: the configuration [rad or m], one value per joint.
         model: the model's name.
+        point: for a point Jacobian (``--point``), the point's coordinates in ``frame`` [m].
+        orientation: for the analytical form, the representation whose rates the angular rows give
+            (``rpy``, ``quaternion`` or ``exponential``).
     """
 
     matrix: Matrix
@@ -141,6 +147,8 @@ class JacobianResult(_Result):
     q: Vector
     model: str = ""
     crosscheck: Quantity | None = field(default=None, metadata=OMIT_NONE)
+    point: Vector | None = field(default=None, metadata=OMIT_NONE)
+    orientation: str | None = field(default=None, metadata=OMIT_NONE)
 
 
 @dataclass(frozen=True)
@@ -687,3 +695,99 @@ class AnalyzeResult(_Result):
     statics: StaticsSection
     crosscheck: CrosscheckSection
     report: str | None = field(default=None, metadata=OMIT_NONE)
+
+
+# ---------------------------------------------------------------------------------------- second order
+@dataclass(frozen=True)
+class JacobianDotResult(_Result):
+    """The time derivative ``J̇ = d/dt J_form(q + t q̇)`` at t = 0 of a Jacobian, with its conventions.
+
+    Attributes:
+        matrix: ``(m, n)`` array J̇ [the units of J per second]; row i is the rate of row ``rows[i]``.
+        rows: row labels, as for the Jacobian of the same form.
+        joints: column labels, the model's joint order.
+        form: ``conventional``, ``screw`` or ``body``.
+        frame: the end-effector frame {n} (for a point Jacobian, the link the point is fixed on).
+        expressed_in: the frame whose axes the rows are expressed in.
+        reference_point: the point whose linear velocity the v rows give.
+        q: the configuration [rad or m]; qdot: the joint rates [rad/s or m/s] J̇ is taken along.
+        model: the model's name.
+        point: for a point Jacobian, the point's coordinates in ``frame`` [m].
+    """
+
+    matrix: Matrix
+    rows: tuple[str, ...]
+    joints: tuple[str, ...]
+    form: str
+    frame: str
+    expressed_in: str
+    reference_point: str
+    q: Vector
+    qdot: Vector
+    model: str = ""
+    point: Vector | None = field(default=None, metadata=OMIT_NONE)
+
+
+@dataclass(frozen=True)
+class AccelerationResult(_Result):
+    """The end-effector acceleration ``[a; α] = J q̈ + J̇ q̇`` (conventional form).
+
+    Attributes:
+        acceleration: ``a`` [m/s²], the classical (second time derivative) acceleration of the
+            reference point, and ``α`` [rad/s²], the angular acceleration; components ``rows``.
+        rows: labels ``ax ay az alphax alphay alphaz`` (or the selected ones).
+        bias: the velocity-product part ``J̇ q̇`` (the acceleration at ``q̈ = 0``), same rows; in a
+            frame {k} other than the base it is ``R_k_0 J̇_0 q̇``, the base's bias re-expressed.
+        frame: the end-effector frame {n}; expressed_in: the frame whose axes the rows use.
+        reference_point: the point whose acceleration ``a`` is.
+        q, qdot, qddot: the configuration [rad or m], joint rates [/s] and accelerations [/s²].
+        point: for a point on ``frame``, its coordinates there [m].
+    """
+
+    acceleration: Vector
+    rows: tuple[str, ...]
+    bias: Vector
+    joints: tuple[str, ...]
+    frame: str
+    expressed_in: str
+    reference_point: str
+    q: Vector
+    qdot: Vector
+    qddot: Vector
+    model: str = ""
+    point: Vector | None = field(default=None, metadata=OMIT_NONE)
+
+
+@dataclass(frozen=True)
+class InverseAccelerationResult(_Result):
+    """Joint accelerations ``q̈`` for a commanded ``[a; α]``: ``J q̈ = [a; α] - J̇ q̇``, by the m-vs-n case.
+
+    Attributes:
+        qddot: joint accelerations [rad/s² or m/s²], in ``joints`` order.
+        acceleration: the commanded acceleration (components ``rows``).
+        bias: ``J̇ q̇`` in the same rows (the part of the acceleration the joint rates already give).
+        residual: ``acceleration - (J q̈ + J̇ q̇)``; ``residual_norm`` its norm.
+        method, case, rank, condition_number, damping, null_space, notes: as for inverse velocity
+            (the same solver on ``J`` of the selected rows).
+    """
+
+    qddot: Vector
+    joints: tuple[str, ...]
+    acceleration: Vector
+    rows: tuple[str, ...]
+    bias: Vector
+    residual: Vector
+    residual_norm: float
+    method: str
+    case: str
+    rank: int
+    condition_number: float
+    damping: float
+    null_space: Matrix
+    frame: str
+    expressed_in: str
+    reference_point: str
+    q: Vector
+    qdot: Vector
+    notes: tuple[str, ...] = field(default=())
+    model: str = ""
