@@ -141,10 +141,12 @@ class Robot(KinematicModel):
     def acceleration(
         self, q, qdot, qddot, frame: str | None = None, expressed_in: str | None = None, rows=None, point=None
     ) -> AccelerationResult:
-        """``[a; α] = J q̈ + J̇ q̇``: classical acceleration of ``frame``'s origin (or ``point``), angular acceleration.
+        """``[a; α] = J q̈ + J̇ q̇``: classical acceleration of ``frame``'s origin (or ``point``), and ``α``.
 
         Args:
-            q: joint positions [rad or m]; qdot: rates [/s]; qddot: accelerations [rad/s², m/s²].
+            q: joint positions [rad or m].
+            qdot: joint rates [rad/s or m/s].
+            qddot: joint accelerations [rad/s² or m/s²].
             frame: the end-effector frame (default :attr:`default_frame`).
             expressed_in: the frame whose axes the result uses (default the base).
             rows: components, e.g. ``"ax,ay"`` (or the twist labels ``vx,vy``).

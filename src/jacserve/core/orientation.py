@@ -5,9 +5,10 @@ The analytical Jacobian (:mod:`jacserve.kinematics.analytical`) replaces the ang
 ``R_0_n``. Three representations, each with its row labels:
 
 ``rpy``
-    URDF roll, pitch, yaw [rad]: ``R = Rz(yaw) Ry(pitch) Rx(roll)`` (:func:`jacserve.core.spatial.matrix_to_rpy`,
-    pitch in [-π/2, π/2]). With ``ω = B(φ) φ̇``,
-    ``B = [[cy cp, -sy, 0], [sy cp, cy, 0], [-sp, 0, 1]]`` (columns: roll, pitch, yaw), ``det B = cos pitch``, so
+    URDF roll, pitch, yaw [rad]: ``R = Rz(yaw) Ry(pitch) Rx(roll)``
+    (:func:`jacserve.core.spatial.matrix_to_rpy`, pitch in [-π/2, π/2]). With ``ω = B(φ) φ̇``,
+    ``B = [[cy cp, -sy, 0], [sy cp, cy, 0], [-sp, 0, 1]]`` (columns: roll, pitch, yaw),
+    ``det B = cos pitch``, so
 
         ``roll_dot  = (cy ωx + sy ωy) / cp``
         ``pitch_dot = -sy ωx + cy ωy``
@@ -108,7 +109,7 @@ def matrix_to_quaternion(R: np.ndarray) -> np.ndarray:
 
 
 def orientation_of(R: np.ndarray, orientation) -> np.ndarray:
-    """The representation ``φ`` of ``R``: rpy [rad] (3), quaternion (4, ``w >= 0``) or rotation vector [rad] (3)."""
+    """The representation ``φ`` of ``R``: rpy [rad], quaternion (``w >= 0``) or rotation vector [rad]."""
     orientation = parse_orientation(orientation)
     if orientation is Orientation.RPY:
         return matrix_to_rpy(R)

@@ -17,6 +17,7 @@ import numpy as np
 
 __all__ = [
     "OMIT_NONE",
+    "AccelerationResult",
     "AnalyzeResult",
     "Audit",
     "CheckReport",
@@ -24,11 +25,10 @@ __all__ = [
     "CrosscheckSection",
     "Direction",
     "Ellipsoid",
-    "AccelerationResult",
     "InverseAccelerationResult",
     "InverseStaticsResult",
-    "JacobianDotResult",
     "InverseVelocityResult",
+    "JacobianDotResult",
     "JacobianResult",
     "LinkForce",
     "LinkVelocity",

@@ -1,4 +1,4 @@
-r"""The analytical Jacobian: linear rows of the conventional form, then the rates of an orientation of ``R_0_n``.
+r"""The analytical Jacobian: linear rows of the conventional form, then the rates of an orientation of R_0_n.
 
 ``J_A = [[I, 0], [0, E(φ)]] J_0_conv``: rows 0:3 the linear velocity of the origin of {n} (or of a
 point on it, :mod:`.point`) in {0}, then ``φ̇ = E(φ) ω`` for the representation ``φ`` of ``R_0_n``

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from .chain import NativeJoint, NativeTree, parse
+from .jacobian_dot import jacobian_dot
 from .kinematics import jacobian, poses
 from .propagation import inward_forces, joint_torques, outward_velocities
 
@@ -21,6 +22,7 @@ __all__ = [
     "NativeTree",
     "inward_forces",
     "jacobian",
+    "jacobian_dot",
     "joint_torques",
     "outward_velocities",
     "parse",
@@ -60,6 +62,12 @@ class NativeModel:
     ) -> np.ndarray:
         """``(6, n)`` or ``(N, 6, n)`` Jacobian (see :func:`.kinematics.jacobian`)."""
         return jacobian(self.tree, Q, frame, form, expressed_in)
+
+    def jacobian_dot(
+        self, Q, Qd, frame: str, form: str = "conventional", expressed_in: str | None = None
+    ) -> np.ndarray:
+        """``J̇`` along the rates ``Qd``, ``(6, n)`` or ``(N, 6, n)`` (:func:`.jacobian_dot.jacobian_dot`)."""
+        return jacobian_dot(self.tree, Q, Qd, frame, form, expressed_in)
 
     def link_velocities(self, Q, Qd, frame: str):
         """Each link's ``(v, w)`` in its own frame on the chain to ``frame``."""

@@ -11,7 +11,12 @@ compares
 * ``batch``: batched Jacobians vs one-at-a-time ones;
 * ``link_velocities``: Pinocchio ``getFrameVelocity`` vs Craig's native outward iteration;
 * ``statics_native``, ``statics_rnea``: ``tau = J^T F`` vs the native inward iteration and vs
-  Pinocchio's RNEA with the reaction as an external force; ``link_forces`` the per-link wrenches.
+  Pinocchio's RNEA with the reaction as an external force; ``link_forces`` the per-link wrenches;
+* ``jacobian_dot_<form>``: ``J̇`` along random joint rates in the three forms and the conventional
+  form in {n}, Pinocchio (from ``WORLD``'s ``dJ``) vs the native column-derivative formulas;
+  ``jacobian_dot_fd``: the conventional ``J̇`` vs central differences of Pinocchio's J along q̇;
+* ``acceleration``: ``J q̈ + J̇ q̇`` vs Pinocchio's ``getFrameClassicalAcceleration`` after
+  ``forwardKinematics(q, q̇, q̈)`` (a different algorithm: the recursive accelerations).
 
 Tolerances: ``1e-9`` between Pinocchio and the native code, ``1e-6`` against finite differences
 (step ``1e-6``), each scaled by ``max(1, |reference|)``.
@@ -22,6 +27,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import numpy as np
+import pinocchio as pin
 
 from ..analysis.statics import link_forces, rnea_torques
 from ..analysis.velocity import link_velocities
@@ -31,6 +37,7 @@ from ..core.errors import InputError
 from ..core.results import CheckReport, JacobianResult, Quantity, StaticsResult, VelocityResult
 from ..core.spatial import log3
 from ..kinematics.jacobian import batch_jacobians, jacobian_matrix
+from ..kinematics.jacobian_dot import jacobian_dot_matrix
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..kinematics.model import KinematicModel
@@ -45,6 +52,7 @@ __all__ = [
     "check",
     "check_frames",
     "finite_difference_jacobian",
+    "finite_difference_jacobian_dot",
     "verify",
 ]
 
@@ -72,6 +80,18 @@ def finite_difference_jacobian(
     return J
 
 
+def finite_difference_jacobian_dot(
+    robot: KinematicModel, q: np.ndarray, qdot: np.ndarray, frame: str, form: Form, h: float = FD_STEP
+) -> np.ndarray:
+    """``J̇`` of ``form`` by central differences of Pinocchio's J along ``qdot`` (step ``h`` [s]).
+
+    ``(J(q + h q̇) - J(q - h q̇)) / 2h``.
+    """
+    plus = jacobian_matrix(robot.state(q + h * qdot), frame, form)
+    minus = jacobian_matrix(robot.state(q - h * qdot), frame, form)
+    return (plus - minus) / (2 * h)
+
+
 def check_frames(robot: KinematicModel) -> tuple[str, ...]:
     """The frames a check covers: the default end-effector frame, or every leaf of a tree."""
     return (robot.default_frame,) if robot.default_frame else robot.leaf_frames()
@@ -89,10 +109,35 @@ _QUANTITIES = (
     ("statics_native", "J^T F vs native inward iteration", TOLERANCE),
     ("statics_rnea", "J^T F vs Pinocchio RNEA with external force", TOLERANCE),
     ("link_forces", "Pinocchio RNEA data.f vs native inward iteration", TOLERANCE),
+    ("jacobian_dot_conventional", "Pinocchio vs native column derivatives", TOLERANCE),
+    ("jacobian_dot_screw", "Pinocchio vs native column derivatives", TOLERANCE),
+    ("jacobian_dot_body", "Pinocchio vs native column derivatives", TOLERANCE),
+    ("jacobian_dot_local", "Pinocchio vs native, conventional expressed in {n}", TOLERANCE),
+    ("jacobian_dot_fd", "Pinocchio vs central finite differences of J along qdot", FD_TOLERANCE),
+    ("acceleration", "J qdd + Jdot qd vs Pinocchio getFrameClassicalAcceleration", TOLERANCE),
 )
 
 
-def _check_frame(robot, st, frame, qd, F, qs: dict) -> np.ndarray:
+def _check_second_order(robot, st, frame, qd, qdd, qs: dict) -> None:
+    """Fold one configuration's J̇ and acceleration comparisons at ``frame`` into ``qs``."""
+    native, q = robot.native, st.q
+    for form in (Form.CONVENTIONAL, Form.SCREW, Form.BODY):
+        J_dot = jacobian_dot_matrix(st, frame, qd, form)
+        qs[f"jacobian_dot_{form.value}"].add(native.jacobian_dot(q, qd, frame, form.value), J_dot)
+        if form is Form.CONVENTIONAL:
+            fd = finite_difference_jacobian_dot(robot, q, qd, frame, form)
+            qs["jacobian_dot_fd"].add(fd, J_dot)
+            acc = jacobian_matrix(st, frame, form) @ qdd + J_dot @ qd
+    local = jacobian_dot_matrix(st, frame, qd, Form.CONVENTIONAL, frame)
+    qs["jacobian_dot_local"].add(native.jacobian_dot(q, qd, frame, "conventional", frame), local)
+    pm, data = robot.model, robot.model.createData()
+    pin.forwardKinematics(pm, data, st.q_pin, qd, qdd)
+    pin.updateFramePlacements(pm, data)
+    classical = pin.getFrameClassicalAcceleration(pm, data, robot.frame_id(frame), pin.LOCAL_WORLD_ALIGNED)
+    qs["acceleration"].add(classical.vector, acc)
+
+
+def _check_frame(robot, st, frame, qd, F, qs: dict, qdd: np.ndarray) -> np.ndarray:
     """Fold one configuration's comparisons at ``frame`` into ``qs``; return the conventional J."""
     native, q = robot.native, st.q
     J_conv = jacobian_matrix(st, frame, Form.CONVENTIONAL)
@@ -113,6 +158,7 @@ def _check_frame(robot, st, frame, qd, F, qs: dict) -> np.ndarray:
     for lf in link_forces(st, F, frame):
         rec = nat_f[lf.joint]
         qs["link_forces"].add(np.r_[rec["f"], rec["n"]], np.r_[lf.f, lf.n])
+    _check_second_order(robot, st, frame, qd, qdd, qs)
     return J_conv
 
 
@@ -130,6 +176,7 @@ def check(
     Q = robot.random_configurations(samples, rng)
     Qd = rng.normal(size=Q.shape)
     F = rng.normal(size=(samples, 6)) * np.array([10.0, 10.0, 10.0, 1.0, 1.0, 1.0])
+    Qdd = rng.normal(size=Q.shape)  # drawn last: the earlier draws stay those of previous versions
     qs = {name: Quantity(name, what, tol) for name, what, tol in _QUANTITIES}
     links = [link.name for link in robot.urdf.links]
     native_poses = robot.native.poses(Q)
@@ -141,7 +188,7 @@ def check(
             R_n, p_n = native_poses[link]
             qs["fk"].add(np.hstack((R_n[k], p_n[k][:, None])), np.hstack((T.R, T.p[:, None])))
         for frame in frames:
-            singles[frame].append(_check_frame(robot, st, frame, Qd[k], F[k], qs))
+            singles[frame].append(_check_frame(robot, st, frame, Qd[k], F[k], qs, Qdd[k]))
     for frame in frames:
         batch = batch_jacobians(robot, Q, frame, Form.CONVENTIONAL, None, None, None, "auto")
         for k in range(samples):
