@@ -81,9 +81,25 @@ def cmd_jacobian(args) -> tuple[dict, str]:
     """The Jacobian in a chosen form, frame and expressed-in frame."""
     robot = load_model(args)
     q = joint_positions(args, robot)
-    J = commands.jacobian(robot, q, args.frame, args.form, args.expressed_in, args.rows, args.crosscheck)
+    point = None if args.point is None else parse_vector(args.point, "--point", 3)
+    J = commands.jacobian(
+        robot,
+        q,
+        args.frame,
+        args.form,
+        args.expressed_in,
+        args.rows,
+        args.crosscheck,
+        point,
+        args.orientation,
+    )
     extra = crosscheck_line(J)
-    order = "[v; ω]" if J.form == "conventional" else ("[ω; v_o]" if J.form == "screw" else "[ω_b; v_b]")
+    order = {
+        "conventional": "[v; ω]",
+        "screw": "[ω; v_o]",
+        "body": "[ω_b; v_b]",
+        "analytical": f"[v; d/dt {J.orientation}]",
+    }[J.form]
     text = "\n".join(
         [
             header(robot, q, f"Jacobian, {J.form} form {order}"),

@@ -30,11 +30,29 @@ from .commands_basic import (
     cmd_velocity,
 )
 from .commands_batch import cmd_bench, cmd_check, cmd_sweep
+from .commands_second_order import (
+    add_acceleration,
+    add_inverse_acceleration,
+    add_jacobian_dot,
+    cmd_acceleration,
+    cmd_inverse_acceleration,
+    cmd_jacobian_dot,
+)
 from .commands_singularity import cmd_singularity
 
 __all__ = ["COMMANDS", "get_argument_parser", "main", "parse_vector"]
 
-_VECTOR_OPTIONS = ("--q", "--qdot", "--twist", "--wrench", "--pose", "--matrix")
+_VECTOR_OPTIONS = (
+    "--q",
+    "--qdot",
+    "--twist",
+    "--wrench",
+    "--pose",
+    "--matrix",
+    "--qddot",
+    "--acceleration",
+    "--point",
+)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -58,6 +76,9 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], tuple[dict, str]]] = {
     "analyze": cmd_analyze,
     "sweep": cmd_sweep,
     "bench": cmd_bench,
+    "jacobian-dot": cmd_jacobian_dot,
+    "acceleration": cmd_acceleration,
+    "inverse-acceleration": cmd_inverse_acceleration,
 }
 
 
@@ -91,13 +112,21 @@ def _add_jacobian(sub) -> None:
     p.add_argument(
         "--form",
         default="conventional",
-        choices=["conventional", "screw", "body"],
-        help="conventional [v; ω] (default), screw [ω; v_o], body [ω_b; v_b]",
+        choices=["conventional", "screw", "body", "analytical"],
+        help="conventional [v; ω] (default), screw [ω; v_o], body [ω_b; v_b], analytical [v; φ̇]",
     )
     p.add_argument(
         "--expressed-in", help="conventional form only: frame whose axes the rows use (Craig's ^kJ)"
     )
     p.add_argument("--rows", help="task rows, e.g. vx,vy (or all, linear, angular, planar)")
+    p.add_argument(
+        "--orientation",
+        choices=["rpy", "quaternion", "exponential"],
+        help="with --form analytical: the orientation whose rates the angular rows give",
+    )
+    p.add_argument(
+        "--point", help="the Jacobian of this point fixed on --frame, x,y,z [m] in its coordinates"
+    )
     p.add_argument("--crosscheck", action="store_true", help="attach the native implementation's residual")
 
 
@@ -272,6 +301,9 @@ _SUBCOMMANDS: tuple[Callable[[Any], None], ...] = (
     _add_bench,
     _add_serve,
     _add_transform,
+    add_jacobian_dot,
+    add_acceleration,
+    add_inverse_acceleration,
 )
 
 
@@ -337,6 +369,10 @@ _FLAGS = {
         "order",
         "chunk",
         "measure",
+        "qddot",
+        "acceleration",
+        "orientation",
+        "crosscheck",
     )
 }
 

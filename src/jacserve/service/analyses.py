@@ -93,7 +93,7 @@ def _params(p: dict, *names: str) -> dict:
 
 def jacobian(robot: Robot, p: dict) -> dict:
     """``POST /v1/models/{id}/jacobian``."""
-    kw = _params(p, "frame", "form", "expressed_in", "rows", "crosscheck")
+    kw = _params(p, "frame", "form", "expressed_in", "rows", "crosscheck", "point", "orientation")
     return _batched(p, (), lambda item: commands.jacobian(robot, item["q"], **kw).to_dict())
 
 
@@ -137,6 +137,36 @@ def check(robot: Robot, p: dict) -> dict:
     return commands.check(robot, int(p.get("samples", 20)), int(p.get("seed", 0))).to_dict()
 
 
+def jacobian_dot(robot: Robot, p: dict) -> dict:
+    """``POST /v1/models/{id}/jacobian-dot``."""
+    kw = _params(p, "frame", "form", "expressed_in", "rows", "point")
+    return _batched(
+        p, ("qdot",), lambda item: commands.jacobian_dot(robot, item["q"], item["qdot"], **kw).to_dict()
+    )
+
+
+def acceleration(robot: Robot, p: dict) -> dict:
+    """``POST /v1/models/{id}/acceleration``."""
+    kw = _params(p, "frame", "expressed_in", "rows", "point")
+
+    def one(item):
+        return commands.acceleration(robot, item["q"], item["qdot"], item["qddot"], **kw).to_dict()
+
+    return _batched(p, ("qdot", "qddot"), one)
+
+
+def inverse_acceleration(robot: Robot, p: dict) -> dict:
+    """``POST /v1/models/{id}/inverse-acceleration``."""
+    kw = _params(p, "frame", "rows", "expressed_in", "method", "damping", "tol")
+
+    def one(item):
+        return commands.inverse_acceleration(
+            robot, item["q"], item["qdot"], item["acceleration"], **kw
+        ).to_dict()
+
+    return _batched(p, ("qdot", "acceleration"), one)
+
+
 #: Analysis name (the URL's last segment) -> function of (robot, params) returning the JSON result.
 ANALYSES = {
     "jacobian": jacobian,
@@ -145,6 +175,9 @@ ANALYSES = {
     "statics": statics,
     "singularity": singularity,
     "check": check,
+    "jacobian-dot": jacobian_dot,
+    "acceleration": acceleration,
+    "inverse-acceleration": inverse_acceleration,
 }
 
 
@@ -286,6 +319,9 @@ class Engine:
             "statics": {"q": q, "wrench": [1, 2, 0, 0, 0, 0.5], "gravity": True, "crosscheck": True},
             "singularity": {"q": [0.3, 0.0], "rows": "vx,vy"},
             "check": {"samples": 1, "seed": 0},
+            "jacobian-dot": {"q": q, "qdot": [1.0, 0.5], "form": "body", "point": [0.1, 0, 0]},
+            "acceleration": {"q": q, "qdot": [1.0, 0.5], "qddot": [0.2, 0.1], "expressed_in": "tip"},
+            "inverse-acceleration": {"q": q, "qdot": [1.0, 0.5], "acceleration": [0.1, 0.2], "rows": "ax,ay"},
         }
         tasks = [
             {"op": "analyse", "analysis": name, "model": model, "params": p} for name, p in params.items()
@@ -293,6 +329,10 @@ class Engine:
         tasks.append(
             {"op": "analyse", "analysis": "statics", "model": model, "params": {"q": q[0], "tau": [1, 0.5]}}
         )
+        for extra in ({"form": "analytical", "orientation": "rpy"}, {"point": [0.1, 0.0, 0.0]}):
+            tasks.append(
+                {"op": "analyse", "analysis": "jacobian", "model": model, "params": {"q": q, **extra}}
+            )
         for t in tasks:
             status, _, body = self.run(t)
             if status != 200:  # an API drift between the service and the library: fail loudly, at start

@@ -26,7 +26,7 @@ from .. import __version__
 from .errors import install_error_handlers
 from .middleware import AccessLogMiddleware, BodyLimitMiddleware
 from .pool import WorkerPool
-from .routers import analyses, debug, health, models, registry, transforms
+from .routers import analyses, debug, health, models, registry, second_order, transforms
 from .settings import Settings, get_settings
 from .store import ModelStore
 
@@ -74,7 +74,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     if settings is not None:
         app.dependency_overrides[get_settings] = lambda: settings
     install_error_handlers(app)
-    for module in (health, registry, models, analyses, transforms, debug):
+    for module in (health, registry, models, analyses, second_order, transforms, debug):
         app.include_router(module.router)
     app.add_middleware(BodyLimitMiddleware)
     app.add_middleware(AccessLogMiddleware)  # added last: outermost, so it sees every answer

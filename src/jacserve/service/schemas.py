@@ -39,13 +39,19 @@ from ..core.results import jsonable
 __all__ = [
     "HARD_MAX_BATCH",
     "HARD_MAX_DOF",
+    "AccelerationOut",
+    "AccelerationRequest",
     "CheckOut",
     "CheckRequest",
     "ErrorOut",
     "HealthOut",
+    "InverseAccelerationOut",
+    "InverseAccelerationRequest",
     "InverseStaticsOut",
     "InverseVelocityOut",
     "InverseVelocityRequest",
+    "JacobianDotOut",
+    "JacobianDotRequest",
     "JacobianOut",
     "JacobianRequest",
     "ModelCreate",
@@ -90,11 +96,13 @@ Rows = (
 )
 Tolerance = Annotated[float, Field(allow_inf_nan=False, gt=0, le=1e6)]
 FormName = Literal["conventional", "screw", "body"]
+Point = Annotated[list[Metres], Field(min_length=3, max_length=3)]
 
 _FRAME = "end-effector frame {n} (default: the model's default frame)"
 _ROWS = "task rows, e.g. 'vx,vy', a group (all, linear, angular, planar) or a list of labels"
 _EXPRESSED = "conventional form only: frame whose axes the rows use (Craig's ^kJ; default the base)"
 _Q = "joint positions [rad | m], model joint order; a list of lists is a batch"
+_POINT = "a point fixed on the frame, x, y, z [m] in the frame's coordinates: its Jacobian"
 
 
 def batch_size(value: Any) -> int | None:
@@ -145,10 +153,18 @@ class JacobianRequest(_Request):
 
     q: JointVectors = Field(description=_Q)
     frame: Name | None = Field(None, description=_FRAME)
-    form: FormName = Field("conventional", description="conventional [v; w], screw [w; v_o], body [w_b; v_b]")
+    form: FormName | Literal["analytical"] = Field(
+        "conventional",
+        description="conventional [v; w], screw [w; v_o], body [w_b; v_b], or analytical [v; rates of "
+        "'orientation']",
+    )
     rows: Rows | None = Field(None, description=_ROWS)
     expressed_in: Name | None = Field(None, description=_EXPRESSED)
     crosscheck: bool = Field(False, description="attach the native implementation's residual")
+    point: Point | None = Field(None, description=_POINT)
+    orientation: Literal["rpy", "quaternion", "exponential"] | None = Field(
+        None, description="with form 'analytical': URDF rpy, the unit quaternion (w, x, y, z) or log(R)"
+    )
 
 
 class VelocityRequest(_Request):
@@ -539,3 +555,76 @@ class HealthOut(_Out):
     uptime_s: float
     models: int
     workers: WorkersOut
+
+
+# ---------------------------------------------------------------------------------------- second order
+class JacobianDotRequest(_Request):
+    """``J̇ = d/dt J_form(q + t q̇)``: the Jacobian's rate along the joint rates."""
+
+    q: JointVectors = Field(description=_Q)
+    qdot: JointVectors = Field(description="joint rates [rad/s | m/s] J̇ is taken along")
+    frame: Name | None = Field(None, description=_FRAME)
+    form: FormName = Field("conventional", description="conventional [v; w], screw [w; v_o], body [w_b; v_b]")
+    rows: Rows | None = Field(None, description=_ROWS)
+    expressed_in: Name | None = Field(None, description=_EXPRESSED)
+    point: Point | None = Field(None, description=_POINT.replace("its Jacobian", "its J̇"))
+
+
+_ACC_ROWS = "components, e.g. 'ax,ay,alphaz' (or the twist labels 'vx,vy,wz', or a group)"
+
+
+class AccelerationRequest(_Request):
+    """``[a; α] = J q̈ + J̇ q̇``: classical acceleration of the frame origin, angular acceleration."""
+
+    q: JointVectors = Field(description=_Q)
+    qdot: JointVectors = Field(description="joint rates [rad/s | m/s]")
+    qddot: JointVectors = Field(description="joint accelerations [rad/s² | m/s²]")
+    frame: Name | None = Field(None, description=_FRAME)
+    rows: Rows | None = Field(None, description=_ACC_ROWS)
+    expressed_in: Name | None = Field(None, description="frame whose axes the result uses (default the base)")
+    point: Point | None = Field(None, description=_POINT.replace("its Jacobian", "its acceleration"))
+
+
+class InverseAccelerationRequest(_Request):
+    """Joint accelerations for a commanded ``[a; α]``, by the m-vs-n case."""
+
+    q: JointVectors = Field(description=_Q)
+    qdot: JointVectors = Field(description="joint rates [rad/s | m/s]")
+    acceleration: Twists = Field(
+        description="the commanded [a; α], one value per selected row [m/s², rad/s²]"
+    )
+    frame: Name | None = Field(None, description=_FRAME)
+    rows: Rows | None = Field(None, description=_ACC_ROWS + " (default: the model's default rows)")
+    expressed_in: Name | None = Field(None, description="frame whose axes the commanded acceleration uses")
+    method: Literal["auto", "exact", "pinv", "dls"] = Field(
+        "auto", description="auto: exact / minimum-norm / least-squares by case, damped near a singularity"
+    )
+    damping: Annotated[float, Field(allow_inf_nan=False, ge=0, le=1e6)] | None = Field(
+        None, description="damping λ of damped least squares (default: from σ_min)"
+    )
+    tol: Tolerance | None = Field(
+        None, description="rank tolerance on the scaled, dimensionless singular values (docs/conventions.md)"
+    )
+
+
+JacobianDotOut = response_model(_results.JacobianDotResult)
+AccelerationOut = response_model(_results.AccelerationResult)
+InverseAccelerationOut = response_model(_results.InverseAccelerationResult)
+
+
+class JacobianDotBatchOut(_Out):
+    """One result per configuration of the batch, in order."""
+
+    results: list[JacobianDotOut]  # type: ignore[valid-type]
+
+
+class AccelerationBatchOut(_Out):
+    """One result per configuration of the batch, in order."""
+
+    results: list[AccelerationOut]  # type: ignore[valid-type]
+
+
+class InverseAccelerationBatchOut(_Out):
+    """One result per configuration of the batch, in order."""
+
+    results: list[InverseAccelerationOut]  # type: ignore[valid-type]

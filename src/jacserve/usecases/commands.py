@@ -16,9 +16,12 @@ import numpy as np
 from ..core.conventions import Form, Order, parse_order, row_labels, wrench_labels
 from ..core.errors import InputError
 from ..core.results import (
+    AccelerationResult,
     CheckReport,
+    InverseAccelerationResult,
     InverseStaticsResult,
     InverseVelocityResult,
+    JacobianDotResult,
     JacobianResult,
     SingularityResult,
     StaticsResult,
@@ -32,9 +35,12 @@ if TYPE_CHECKING:  # pragma: no cover
     from ..robot import Robot
 
 __all__ = [
+    "acceleration",
     "check",
+    "inverse_acceleration",
     "inverse_velocity",
     "jacobian",
+    "jacobian_dot",
     "singularity",
     "statics",
     "transform",
@@ -52,10 +58,29 @@ def _checked(robot: Robot, result, wanted: bool):
 
 
 def jacobian(
-    robot: Robot, q, frame=None, form="conventional", expressed_in=None, rows=None, crosscheck: bool = False
+    robot: Robot,
+    q,
+    frame=None,
+    form="conventional",
+    expressed_in=None,
+    rows=None,
+    crosscheck: bool = False,
+    point=None,
+    orientation=None,
 ) -> JacobianResult:
-    """``jacserve jacobian``: the labelled Jacobian (optionally with its native residual)."""
-    return _checked(robot, robot.jacobian(q, frame, form, expressed_in, rows), crosscheck)
+    """``jacserve jacobian``: the labelled Jacobian (optionally with its native residual).
+
+    ``point`` (x, y, z [m] on ``frame``) gives a point's Jacobian; ``form="analytical"`` with an
+    ``orientation`` the analytical Jacobian. The native residual covers the plain forms only.
+    """
+    if crosscheck and (point is not None or form == "analytical"):
+        raise InputError(
+            "crosscheck covers the conventional, screw and body Jacobians of a frame; for a point or "
+            "the analytical form, jacserve check and the tests compare against finite differences",
+            field="crosscheck",
+        )
+    J = robot.jacobian(q, frame, form, expressed_in, rows, point=point, orientation=orientation)
+    return _checked(robot, J, crosscheck)
 
 
 def velocity(
@@ -215,3 +240,44 @@ def _six(values, what: str) -> np.ndarray:
     if v.shape != (6,) or not np.all(np.isfinite(v)):
         raise InputError(f"a {what} is 6 finite numbers, got {v.size}", field=what)
     return v
+
+
+# ---------------------------------------------------------------------------------------- second order
+def jacobian_dot(
+    robot: Robot, q, qdot, frame=None, form="conventional", expressed_in=None, rows=None, point=None
+) -> JacobianDotResult:
+    """``jacserve jacobian-dot``: ``J̇ = d/dt J_form(q + t q̇)`` at t = 0, labelled like the Jacobian."""
+    return robot.jacobian_dot(q, qdot, frame, form, expressed_in, rows, point)
+
+
+def acceleration(
+    robot: Robot, q, qdot, qddot, frame=None, expressed_in=None, rows=None, point=None
+) -> AccelerationResult:
+    """``jacserve acceleration``: ``[a; α] = J q̈ + J̇ q̇`` (classical acceleration of the frame origin)."""
+    return robot.acceleration(q, qdot, qddot, frame, expressed_in, rows, point)
+
+
+def inverse_acceleration(
+    robot: Robot,
+    q,
+    qdot,
+    acceleration,
+    frame=None,
+    rows=None,
+    expressed_in=None,
+    method: str = "auto",
+    damping: float | None = None,
+    tol: float | None = None,
+) -> InverseAccelerationResult:
+    """``jacserve inverse-acceleration``: ``q̈`` for a commanded ``[a; α]``, by the m-vs-n case."""
+    return robot.inverse_acceleration(
+        q,
+        qdot,
+        acceleration,
+        frame=frame,
+        rows=rows,
+        expressed_in=expressed_in,
+        method=method,
+        damping=damping,
+        tol=tol,
+    )
