@@ -6,14 +6,15 @@ What Pinocchio gives. ``computeJointJacobiansTimeVariation(q, q̇)`` fills ``dat
 * ``WORLD``: ``d/dt`` of the ``WORLD`` Jacobian ``[v_o; ω]`` (the joint screws in {0}): column i is
   ``V_i x S_i``, the spatial cross product of joint i's carrying-body twist with its screw;
 * ``LOCAL``: ``d/dt`` of the ``LOCAL`` Jacobian, i.e. ``Ad(T_n_0) dJ_world - ad(V_n) J_local``;
-* ``LOCAL_WORLD_ALIGNED``: in Pinocchio 3.4+ (tested on the installed version by
-  ``tests/test_jacobian_dot.py``) the derivative of the LWA matrix as well. What it is *not*: the
-  acceleration ``getFrameAcceleration(LOCAL_WORLD_ALIGNED)`` at ``q̈ = 0``. That one is the
-  *spatial* acceleration, whose linear part is the classical ``p̈_n`` minus ``ω x v_n``; the
-  classical acceleration is ``J̇_lwa q̇ + J_lwa q̈`` (:mod:`jacserve.analysis.acceleration`).
+* ``LOCAL_WORLD_ALIGNED``: the derivative of the LWA matrix as well, in the installed version
+  (``tests/test_jacobian_dot.py`` checks each reference against finite differences). What it is
+  *not*: ``getFrameAcceleration(LOCAL_WORLD_ALIGNED)`` at ``q̈ = 0``. That one is the *spatial*
+  acceleration, whose linear part is the classical ``p̈_n`` minus ``ω x v_n``; the classical
+  acceleration is ``J̇_lwa q̇ + J_lwa q̈`` (:mod:`jacserve.analysis.acceleration`).
 
-So jacserve builds every form from the one quantity all Pinocchio versions agree on, ``WORLD``'s
-``dJ_w`` (and ``J_w``), by differentiating each form's definition. For a point P on {n}
+With mimic joints, though, ``LOCAL`` and ``LOCAL_WORLD_ALIGNED`` are wrong by O(1) in Pinocchio 4.1
+(measured against finite differences), while ``WORLD`` stays exact. So jacserve builds every form
+from ``WORLD``'s ``dJ_w`` (and ``J_w``) alone, by differentiating each form's definition. For a point P on {n}
 (``p_0_P``, :mod:`.point`; the origin of {n} without one), with ``ω_n = J_w,ω q̇`` and
 ``ṗ_0_P = v_P = J_0,v q̇``:
 
