@@ -50,7 +50,7 @@ def test_acceleration_is_the_derivative_of_the_velocity_along_a_trajectory(robot
     for q in r.random_configurations(2, rng):
         qd, qdd = rng.normal(size=r.n), rng.normal(size=r.n)
 
-        def twist(t):
+        def twist(t, q=q, qd=qd, qdd=qdd):
             return r.jacobian(q + t * qd + 0.5 * t * t * qdd).matrix @ (qd + t * qdd)
 
         assert_close(r.acceleration(q, qd, qdd).acceleration, richardson(twist), 1e-8, name)
@@ -76,7 +76,7 @@ def test_point_acceleration_is_the_second_derivative_of_its_position(robot, rng)
     for q in r.random_configurations(2, rng):
         qd, qdd = rng.normal(size=r.n), rng.normal(size=r.n)
 
-        def position(t):
+        def position(t, q=q, qd=qd, qdd=qdd):
             T = r.pose(q + t * qd + 0.5 * t * t * qdd)
             return T.p + T.R @ point
 

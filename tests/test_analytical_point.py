@@ -92,11 +92,11 @@ def test_representation_singularities_are_one_line_errors_naming_the_alternative
     """R = Ry(θ): rpy is singular at θ = π/2 (pitch), the rotation vector at θ = π; the arm is not."""
     r = jacserve.load_urdf(PITCH_ARM, name="pitch")
     for theta in (np.pi / 2, np.pi / 2 + 5e-7, -np.pi / 2):
-        with pytest.raises(SingularError, match="rpy.*gimbal lock.*not of the arm.*quaternion") as exc:
+        with pytest.raises(SingularError, match=r"rpy.*gimbal lock.*not of the arm.*quaternion") as exc:
             r.jacobian([theta], form="analytical", orientation="rpy")
         assert "\n" not in str(exc.value)
     for theta in (np.pi, np.pi - 5e-7):
-        with pytest.raises(SingularError, match="exponential.*π.*not of the arm.*quaternion"):
+        with pytest.raises(SingularError, match=r"exponential.*π.*not of the arm.*quaternion"):
             r.jacobian([theta], form="analytical", orientation="exponential")
     # The arm is not singular there, and the quaternion is fine at both.
     for theta in (np.pi / 2, np.pi):

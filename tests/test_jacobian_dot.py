@@ -58,7 +58,9 @@ def test_every_form_is_the_derivative_of_its_matrix(robot, rng, name):
         qd = rng.normal(size=r.n)
         for form, frame in cases:
             Jd = r.jacobian_dot(q, qd, form=form, expressed_in=frame)
-            fd = richardson(lambda t: r.jacobian(q + t * qd, form=form, expressed_in=frame).matrix)
+            fd = richardson(
+                lambda t, q=q, qd=qd, f=form, k=frame: r.jacobian(q + t * qd, form=f, expressed_in=k).matrix
+            )
             assert_close(Jd.matrix, fd, 1e-8, f"{name} {form} in {frame}")
             assert Jd.rows == r.jacobian(q, form=form, expressed_in=frame).rows
 
@@ -144,7 +146,7 @@ def test_point_jacobian_dot_is_the_derivative_of_the_point_jacobian(robot, rng):
         qd = rng.normal(size=r.n)
         for form in ("conventional", "screw", "body"):
             Jd = r.jacobian_dot(q, qd, form=form, point=point)
-            fd = richardson(lambda t, form=form: r.jacobian(q + t * qd, form=form, point=point).matrix)
+            fd = richardson(lambda t, q=q, qd=qd, f=form: r.jacobian(q + t * qd, form=f, point=point).matrix)
             assert_close(Jd.matrix, fd, 1e-8, f"point {form}")
         assert "point (0.05, -0.02, 0.1) m" in r.jacobian_dot(q, qd, point=point).reference_point
 

@@ -44,7 +44,8 @@ ONE_JOINT = """<robot name="one"><link name="base"/><link name="tip"/>
 <joint name="j" type="revolute"><parent link="base"/><child link="tip"/><origin xyz="0 0 0.5"/>
 <axis xyz="0 1 0"/><limit lower="-3" upper="3" effort="10" velocity="1"/></joint></robot>"""
 FRAMES = ("tip", "base", "j")
-_ANALYSES = ("jacobian", "velocity", "statics", "singularity", "check")  # and inverse-velocity
+_ANALYSES = ("jacobian", "velocity", "statics", "singularity", "check", "jacobian-dot", "acceleration")
+# (endswith: inverse-velocity, inverse-acceleration too)
 schema = schemathesis.openapi.from_dict(SPEC)
 
 
@@ -118,6 +119,15 @@ def test_representative_answers_conform_to_the_schema(server):
                 {"q": [UR5_Q] * 2, "rows": "linear"},
             ],
             "check": [{"samples": 2}],
+            "jacobian-dot": [
+                {"q": UR5_Q, "qdot": [1] * 6, "form": "screw"},
+                {"q": [UR5_Q] * 2, "qdot": [1] * 6, "point": [0, 0, 0.1], "rows": "linear"},
+            ],
+            "acceleration": [{"q": UR5_Q, "qdot": [1] * 6, "qddot": [0.5] * 6, "point": [0, 0, 0.1]}],
+            "inverse-acceleration": [
+                {"q": UR5_Q, "qdot": [1] * 6, "acceleration": [0.1] * 6},
+                {"q": [UR5_Q] * 2, "qdot": [1] * 6, "acceleration": [0.1, 0.2], "rows": "ax,ay"},
+            ],
         }
         for analysis, items in bodies.items():
             for body in items:
@@ -125,6 +135,11 @@ def test_representative_answers_conform_to_the_schema(server):
                     ("POST", f"/v1/models/{{model_id}}/{analysis}", c.post(f"{base}/{analysis}", json=body))
                 )
         calls.append(("POST", "/v1/models/{model_id}/jacobian", c.post(f"{base}/jacobian", json={"q": [1]})))
+        for body in (
+            {"q": UR5_Q, "form": "analytical", "orientation": "rpy"},
+            {"q": UR5_Q, "point": [0, 0, 1]},
+        ):
+            calls.append(("POST", "/v1/models/{model_id}/jacobian", c.post(f"{base}/jacobian", json=body)))
         for method, path, response in calls:
             assert response.status_code < 500, (path, response.text[:300])
             assert str(response.status_code) in SPEC["paths"][path][method.lower()]["responses"], (
