@@ -1,5 +1,6 @@
 """The second-order routes (jacobian-dot, acceleration, inverse-acceleration; jacobian with a point or the
-analytical form) through the real app: the answers are the CLI's JSON, batches equal single requests, errors are 4xx."""
+analytical form) through the real app: the answers are the CLI's JSON, batches equal single requests, errors
+are 4xx."""
 
 from __future__ import annotations
 
