@@ -121,7 +121,12 @@ def sincos(x):
 
 @njit(cache=True, fastmath=False)
 def _fk(Qt, geom, ints, tip, W, ZO, SCD):
-    """``T_0_frame`` of the chunk into ``W``; every moving joint's ``z``, ``o`` into ``ZO``."""
+    """``T_0_frame`` of the chunk into ``W``; every moving joint's ``z``, ``o`` into ``ZO``.
+
+    Joint j in its axis frame {j'} (:class:`jacserve.kinematics.fast.ChainPlan`): with the parent's
+    ``R_0_p'``, ``p_0_p'`` in ``W``, ``M = R_0_p' C``, ``z_j = M e_z``, ``o_j = p_0_p' + R_0_p' p_c +
+    d z_j`` and ``R_0_j' = M Rz(q)``.
+    """
     for b in range(B):
         W[0 * B + b] = 1.0
         W[1 * B + b] = 0.0
@@ -137,15 +142,15 @@ def _fk(Qt, geom, ints, tip, W, ZO, SCD):
         W[11 * B + b] = 0.0
     for j in range(geom.shape[0]):
         g = geom[j]
-        mul, off = g[33], g[34]
+        mul, off = g[12], g[13]
         # Slices keep every index below non-negative and affine in b (no wraparound: SIMD).
         qj = Qt[ints[j, 1] * B : (ints[j, 1] + 1) * B]
         zo = ZO[6 * j * B : 6 * (j + 1) * B]
         # The joint's own position q_j = multiplier * q[source] + offset (1, 0 unless a mimic joint).
-        if ints[j, 0] == 1:  # prismatic: no rotation, slide d = q_j along the axis
+        if ints[j, 0] == 1:  # prismatic: no rotation (sin 0, cos 1), slide d = q_j along z
             for b in range(B):
                 SCD[b] = 0.0
-                SCD[B + b] = 0.0
+                SCD[B + b] = 1.0
                 SCD[2 * B + b] = mul * qj[b] + off
         else:
             big = 0.0
@@ -155,51 +160,51 @@ def _fk(Qt, geom, ints, tip, W, ZO, SCD):
                 for b in range(B):
                     s, c = sincos(mul * qj[b] + off)
                     SCD[b] = s
-                    SCD[B + b] = 1.0 - c
+                    SCD[B + b] = c
                     SCD[2 * B + b] = 0.0
             else:
                 for b in range(B):
                     x = mul * qj[b] + off
                     SCD[b] = np.sin(x)
-                    SCD[B + b] = 1.0 - np.cos(x)
+                    SCD[B + b] = np.cos(x)
                     SCD[2 * B + b] = 0.0
-        g0, g1, g2, g3, g4, g5, g6, g7, g8 = g[0], g[1], g[2], g[3], g[4], g[5], g[6], g[7], g[8]
-        h0, h1, h2, h3, h4, h5, h6, h7, h8 = g[9], g[10], g[11], g[12], g[13], g[14], g[15], g[16], g[17]
-        k0, k1, k2, k3, k4, k5, k6, k7, k8 = g[18], g[19], g[20], g[21], g[22], g[23], g[24], g[25], g[26]
-        px, py, pz, ax, ay, az = g[27], g[28], g[29], g[30], g[31], g[32]
+        c00, c01, c02, c10, c11, c12 = g[0], g[1], g[2], g[3], g[4], g[5]
+        c20, c21, c22, px, py, pz = g[6], g[7], g[8], g[9], g[10], g[11]
         for b in range(B):
-            s, c1, d = SCD[b], SCD[B + b], SCD[2 * B + b]
+            s, c, d = SCD[b], SCD[B + b], SCD[2 * B + b]
             r00, r01, r02 = W[0 * B + b], W[1 * B + b], W[2 * B + b]
             r10, r11, r12 = W[3 * B + b], W[4 * B + b], W[5 * B + b]
             r20, r21, r22 = W[6 * B + b], W[7 * B + b], W[8 * B + b]
-            # z_j = R_0_p (R_origin a): the axis in {0} (unchanged by the joint's own motion).
-            zx = r00 * ax + r01 * ay + r02 * az
-            zy = r10 * ax + r11 * ay + r12 * az
-            zz = r20 * ax + r21 * ay + r22 * az
-            # o_j = p_0_p + R_0_p p_origin (+ d z_j): the joint frame's origin in {0}.
-            ox = W[9 * B + b] + (r00 * px + r01 * py + r02 * pz) + d * zx
-            oy = W[10 * B + b] + (r10 * px + r11 * py + r12 * pz) + d * zy
-            oz = W[11 * B + b] + (r20 * px + r21 * py + r22 * pz) + d * zz
-            # R_p_j = R_origin exp([a] q) = R_origin + s R_origin[a]x + (1 - c) R_origin[a]x².
-            l00, l01, l02 = g0 + s * h0 + c1 * k0, g1 + s * h1 + c1 * k1, g2 + s * h2 + c1 * k2
-            l10, l11, l12 = g3 + s * h3 + c1 * k3, g4 + s * h4 + c1 * k4, g5 + s * h5 + c1 * k5
-            l20, l21, l22 = g6 + s * h6 + c1 * k6, g7 + s * h7 + c1 * k7, g8 + s * h8 + c1 * k8
-            # R_0_j = R_0_p R_p_j
-            W[0 * B + b] = r00 * l00 + r01 * l10 + r02 * l20
-            W[1 * B + b] = r00 * l01 + r01 * l11 + r02 * l21
-            W[2 * B + b] = r00 * l02 + r01 * l12 + r02 * l22
-            W[3 * B + b] = r10 * l00 + r11 * l10 + r12 * l20
-            W[4 * B + b] = r10 * l01 + r11 * l11 + r12 * l21
-            W[5 * B + b] = r10 * l02 + r11 * l12 + r12 * l22
-            W[6 * B + b] = r20 * l00 + r21 * l10 + r22 * l20
-            W[7 * B + b] = r20 * l01 + r21 * l11 + r22 * l21
-            W[8 * B + b] = r20 * l02 + r21 * l12 + r22 * l22
+            # M = R_0_p' C: the joint's axis frame at q_j = 0, in {0}.
+            m00 = r00 * c00 + r01 * c10 + r02 * c20
+            m01 = r00 * c01 + r01 * c11 + r02 * c21
+            m02 = r00 * c02 + r01 * c12 + r02 * c22
+            m10 = r10 * c00 + r11 * c10 + r12 * c20
+            m11 = r10 * c01 + r11 * c11 + r12 * c21
+            m12 = r10 * c02 + r11 * c12 + r12 * c22
+            m20 = r20 * c00 + r21 * c10 + r22 * c20
+            m21 = r20 * c01 + r21 * c11 + r22 * c21
+            m22 = r20 * c02 + r21 * c12 + r22 * c22
+            # o_j = p_0_p' + R_0_p' p_c (+ d z_j, z_j = M e_z): the joint frame's origin in {0}.
+            ox = W[9 * B + b] + (r00 * px + r01 * py + r02 * pz) + d * m02
+            oy = W[10 * B + b] + (r10 * px + r11 * py + r12 * pz) + d * m12
+            oz = W[11 * B + b] + (r20 * px + r21 * py + r22 * pz) + d * m22
+            # R_0_j' = M Rz(q): Rz = [[c, -s, 0], [s, c, 0], [0, 0, 1]].
+            W[0 * B + b] = c * m00 + s * m01
+            W[1 * B + b] = c * m01 - s * m00
+            W[2 * B + b] = m02
+            W[3 * B + b] = c * m10 + s * m11
+            W[4 * B + b] = c * m11 - s * m10
+            W[5 * B + b] = m12
+            W[6 * B + b] = c * m20 + s * m21
+            W[7 * B + b] = c * m21 - s * m20
+            W[8 * B + b] = m22
             W[9 * B + b] = ox
             W[10 * B + b] = oy
             W[11 * B + b] = oz
-            zo[b] = zx
-            zo[B + b] = zy
-            zo[2 * B + b] = zz
+            zo[b] = m02
+            zo[B + b] = m12
+            zo[2 * B + b] = m22
             zo[3 * B + b] = ox
             zo[4 * B + b] = oy
             zo[5 * B + b] = oz
@@ -247,7 +252,7 @@ def _columns(geom, ints, W, S, ZO, T, n, variant):
     sn = U(6 * n)
     nU = U(n)
     for j in range(geom.shape[0]):
-        mul = geom[j, 33]
+        mul = geom[j, 12]
         # Revolute or prismatic without a branch in the loop: rev, prism are exactly 1 or 0.
         prism = 1.0 if ints[j, 0] == 1 else 0.0
         rev = 1.0 - prism

@@ -9,13 +9,14 @@ body ``[w_b; v_b]`` form, task rows selected, and ``T_0_n`` as ``R_0_n`` ``(N, 3
 How
     A :class:`ChainPlan` is built once per (robot, frame) from the canonical URDF: the joints from
     {0} to the frame's link, fixed joints folded into the next moving joint's origin, as a
-    structure of arrays. Per moving joint i (parent frame {p}, child frame {i})::
+    structure of arrays. Each moving joint's frame {i} is seen through its *axis frame* {i'}, turned
+    by a constant ``R_i_i'`` so that its z axis is the joint axis; per moving joint (parent {p'})::
 
-        T_p_i(q_i) = T_origin · T_motion(q_i)                   (URDF: the joint frame is the child link's)
-        R_origin · exp([a] q_i) = R_origin + sin q_i · R_origin[a]x + (1 - cos q_i) · R_origin[a]x²
-        z_i = R_0_p (R_origin a),  o_i = p_0_p + R_0_p p_origin (+ q_i z_i, prismatic)
+        T_p'_i'(q_i) = [C, p_c] · [Rz(q_i), d_i e_z],  C = R_p'_p R_origin R_i_i',  p_c = R_p'_p p_origin
+        M = R_0_p' C,  z_i = M e_z,  o_i = p_0_p' + R_0_p' p_c + d_i z_i,  R_0_i' = M Rz(q_i)
 
-    so the per-configuration work is one ``sincos`` and two 3×3 products per joint. The kernel
+    so the per-configuration work is one ``sincos``, one 3×3 product and a rotation about z per
+    joint. The kernel
     (numba ``@njit(parallel=True, cache=True, fastmath=False)``, in :mod:`jacserve.kinematics._fastkernels`)
     splits the batch into chunks of 64 configurations held in flat scratch buffers per thread (a few
     tens of KiB: they stay in the L1/L2 cache), loops over the chain's joints outside and over the
@@ -64,6 +65,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = [
     "ChainPlan",
+    "axis_frame",
     "backend",
     "build_plan",
     "jacobians",
@@ -78,9 +80,9 @@ __all__ = [
 # Kernel variants: conventional in {0}, screw, body; 3 is the conventional form in another frame {k}.
 _FORM_CODE = {Form.CONVENTIONAL: 0, Form.SCREW: 1, Form.BODY: 2}
 _IN_K = 3
-# geom row layout (one moving joint): R_origin 0:9, R_origin[a]x 9:18, R_origin[a]x² 18:27,
-# p_origin 27:30, R_origin a 30:33, multiplier 33, offset 34.  ints row: kind, source column, first.
-_GEOM_WIDTH = 35
+# geom row layout (one moving joint): C 0:9 (row-major), p_c 9:12, multiplier 12, offset 13.
+# ints row: kind, source column, first.
+_GEOM_WIDTH = 14
 _REVOLUTE, _PRISMATIC = 0, 1
 
 
@@ -88,16 +90,22 @@ _REVOLUTE, _PRISMATIC = 0, 1
 class ChainPlan:
     """The chain from {0} to one frame as a structure of arrays (fixed joints folded in).
 
+    Every moving joint's frame {j} is replaced by its *axis frame* {j'} = {j} rotated by a constant
+    ``R_j_j'`` whose z axis is the joint axis (``R_j_j' e_z = a``), so that the joint's own motion is
+    a rotation about (or a slide along) z: ``T_p'_j'(q) = [C, p_c] · [Rz(q), d e_z]``. The constant
+    rotations are folded into ``C`` and ``p_c`` (``C = R_p'_p R_origin R_j_j'``, ``p_c = R_p'_p
+    p_origin``); the joint axis in {0} is then the third column of ``R_0_j'``.
+
     Attributes:
         frame: the frame the chain ends at.
-        geom: ``(J, 35)`` per moving joint: ``R_origin`` (9), ``R_origin [a]x`` (9),
-            ``R_origin [a]x²`` (9), ``p_origin`` [m] (3), ``R_origin a`` (3), multiplier, offset;
-            ``T_origin`` is the pose of the joint frame at q = 0 in its parent moving joint's frame
-            (or {0}), the fixed joints in between folded in.
+        geom: ``(J, 14)`` per moving joint: ``C`` (9, row-major), ``p_c`` [m] (3), multiplier, offset;
+            ``[C, p_c]`` is the pose of the joint's axis frame at q = 0 in its parent moving joint's
+            axis frame (or {0}), the fixed joints in between folded in.
         ints: ``(J, 3)`` per moving joint: kind (0 revolute/continuous, 1 prismatic), the column
             (public joint variable) driving it, and 1 where it is the first joint writing that column.
         tip: ``(12,)`` ``R`` (9, row-major) and ``p`` [m] (3) of the frame in the last moving joint's
-            frame (fixed joints after it folded in).
+            frame (the child link's frame; fixed joints after it folded in).
+        kernel_tip: ``tip`` seen from the last moving joint's axis frame (what the kernels use).
         n: number of columns of the model.
         sparse: whether some columns have no joint on the chain (they are zero).
     """
@@ -106,6 +114,7 @@ class ChainPlan:
     geom: np.ndarray
     ints: np.ndarray
     tip: np.ndarray
+    kernel_tip: np.ndarray
     n: int
     sparse: bool
 
@@ -113,6 +122,20 @@ class ChainPlan:
 def plan(model: KinematicModel, frame: str) -> ChainPlan:
     """The :class:`ChainPlan` of ``frame`` (built once per model and frame: ``model.chain_plan``)."""
     return model.chain_plan(frame)
+
+
+def axis_frame(axis: np.ndarray) -> np.ndarray:
+    """A rotation ``R`` with ``R e_z = axis`` (unit ``axis``): exactly the identity for ``+z``.
+
+    Rodrigues' formula about ``e_z x axis``; the half turn about x for ``-z``. Coordinate axes give
+    rotations with entries exactly 0 and ±1.
+    """
+    v = np.cross((0.0, 0.0, 1.0), axis)
+    s2, c = float(v @ v), float(axis[2])
+    if s2 < 1e-30:
+        return np.eye(3) if c > 0 else np.diag((1.0, -1.0, -1.0))
+    K = skew(v)
+    return np.eye(3) + K + K @ K * ((1.0 - c) / s2)
 
 
 def build_plan(robot: KinematicModel, frame: str) -> ChainPlan:
@@ -126,8 +149,9 @@ def build_plan(robot: KinematicModel, frame: str) -> ChainPlan:
         path.append(by_child[link])
         link = by_child[link].parent
     path.reverse()
-    # Accumulated fixed transform T_m_acc from the last moving joint's frame {m} (or {0}).
-    R_acc, p_acc = np.eye(3), np.zeros(3)
+    # Accumulated fixed transform T_m_acc from the last moving joint's frame {m} (or {0}), and
+    # R_m'_m = R_m_m'^T from that joint's axis frame {m'}.
+    R_acc, p_acc, R_axis_t = np.eye(3), np.zeros(3), np.eye(3)
     geom, ints, written = [], [], set()
     for j in path:
         R_o = R_acc @ rpy_to_matrix(j.rpy)  # T_m_child(0) = T_m_acc · T_origin
@@ -136,24 +160,23 @@ def build_plan(robot: KinematicModel, frame: str) -> ChainPlan:
             R_acc, p_acc = R_o, p_o
             continue
         axis = np.asarray(j.axis, dtype=float)
-        axis = axis / np.linalg.norm(axis)
-        K = skew(axis)
-        prismatic = j.type == "prismatic"
-        P1 = np.zeros((3, 3)) if prismatic else R_o @ K
-        P2 = np.zeros((3, 3)) if prismatic else R_o @ K @ K
+        R_a = axis_frame(axis / np.linalg.norm(axis))  # R_j_j'
+        C, p_c = R_axis_t @ R_o @ R_a, R_axis_t @ p_o  # frame change {m} -> {m'} on the left
         if j.mimic is None:
             col, mult, off = column[j.name], 1.0, 0.0
         else:
             col, mult, off = column[j.mimic.joint], j.mimic.multiplier, j.mimic.offset
-        geom.append(np.concatenate((R_o.ravel(), P1.ravel(), P2.ravel(), p_o, R_o @ axis, (mult, off))))
-        ints.append((_PRISMATIC if prismatic else _REVOLUTE, col, int(col not in written)))
+        geom.append(np.concatenate((C.ravel(), p_c, (mult, off))))
+        kind = _PRISMATIC if j.type == "prismatic" else _REVOLUTE
+        ints.append((kind, col, int(col not in written)))
         written.add(col)
-        R_acc, p_acc = np.eye(3), np.zeros(3)
+        R_acc, p_acc, R_axis_t = np.eye(3), np.zeros(3), R_a.T
     return ChainPlan(
         frame=frame,
         geom=np.ascontiguousarray(np.reshape(geom, (-1, _GEOM_WIDTH)), dtype=np.float64),
         ints=np.ascontiguousarray(np.reshape(ints, (-1, 3)), dtype=np.int64),
         tip=np.concatenate((R_acc.ravel(), p_acc)),
+        kernel_tip=np.concatenate(((R_axis_t @ R_acc).ravel(), R_axis_t @ p_acc)),
         n=robot.n,
         sparse=len(written) < robot.n,
     )
@@ -256,7 +279,7 @@ def warm_up() -> dict:
     kernels = _load_kernels()
     if kernels is not None:
         geom = np.zeros((1, _GEOM_WIDTH))
-        geom[0, [0, 4, 8, 33]] = 1.0
+        geom[0, [0, 4, 8, 12]] = 1.0
         ints = np.array([[_REVOLUTE, 0, 1]], dtype=np.int64)
         tip = np.r_[np.eye(3).ravel(), np.zeros(3)]
         Q = np.zeros((1, 1))
@@ -314,7 +337,7 @@ def jacobians(
     in_k = form is Form.CONVENTIONAL and natural != robot.base_frame
     chain = plan(robot, frame)
     k_chain = plan(robot, natural) if in_k else chain
-    args = (Q, chain.geom, chain.ints, chain.tip, k_chain.geom, k_chain.ints, k_chain.tip)
+    args = (Q, chain.geom, chain.ints, chain.kernel_tip, k_chain.geom, k_chain.ints, k_chain.kernel_tip)
     variant = _IN_K if in_k else _FORM_CODE[form]
     buf = _kernel_buffer(out)
     if not native and _run("jacobian_kernel", *args, variant, chain.sparse, idx, buf):
@@ -352,7 +375,7 @@ def poses(
         return R_out, p_out
     chain = plan(robot, frame)
     R_buf, p_buf = _kernel_buffer(R_out), _kernel_buffer(p_out)
-    if not native and _run("pose_kernel", Q, chain.geom, chain.ints, chain.tip, R_buf, p_buf):
+    if not native and _run("pose_kernel", Q, chain.geom, chain.ints, chain.kernel_tip, R_buf, p_buf):
         if R_buf is not R_out:
             R_out[...] = R_buf
         if p_buf is not p_out:
