@@ -23,12 +23,13 @@ import anyio.to_thread
 from fastapi import FastAPI
 
 from .. import __version__
+from .auth import ApiKeyMiddleware, load_api_keys
 from .errors import install_error_handlers
 from .middleware import AccessLogMiddleware, BodyLimitMiddleware
 from .pool import WorkerPool
 from .routers import analyses, debug, health, models, registry, transforms
 from .settings import Settings, get_settings
-from .store import ModelStore
+from .store import open_store
 
 __all__ = ["create_app"]
 
@@ -46,7 +47,8 @@ async def lifespan(app: FastAPI):
     """Open the store and start the workers; stop them on shutdown."""
     settings: Settings = app.dependency_overrides.get(get_settings, get_settings)()
     app.state.settings = settings
-    app.state.store = ModelStore(settings.store_path, settings.max_models)
+    app.state.api_keys = load_api_keys(settings.api_keys_file) if settings.api_keys_file else None
+    app.state.store = open_store(settings)  # SQLite or PostgreSQL (--store)
     app.state.pool = WorkerPool(settings)
     app.state.started = time.monotonic()
     try:
@@ -77,5 +79,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     for module in (health, registry, models, analyses, transforms, debug):
         app.include_router(module.router)
     app.add_middleware(BodyLimitMiddleware)
+    app.add_middleware(ApiKeyMiddleware)  # outside the body cap: no key, no body read
     app.add_middleware(AccessLogMiddleware)  # added last: outermost, so it sees every answer
     return app

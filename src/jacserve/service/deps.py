@@ -1,4 +1,9 @@
-"""FastAPI dependencies: the settings, and the store and worker pool the lifespan put in ``app.state``."""
+"""FastAPI dependencies: the settings, and the store and worker pool the lifespan put in ``app.state``.
+
+The store a handler gets is the request owner's view of it (:class:`~jacserve.service.store.OwnedStore`):
+the owner is the API key's hash set by :class:`~jacserve.service.auth.ApiKeyMiddleware` (``""``
+without ``--api-keys``), with that key's model and byte quota.
+"""
 
 from __future__ import annotations
 
@@ -8,14 +13,19 @@ from fastapi import Depends, Request
 
 from .pool import WorkerPool
 from .settings import Settings, get_settings
-from .store import ModelStore
+from .store import OwnedStore, Quota
 
 __all__ = ["PoolDep", "SettingsDep", "StoreDep", "get_pool", "get_store"]
 
 
-def get_store(request: Request) -> ModelStore:
-    """The model store of this app."""
-    return request.app.state.store
+def get_store(request: Request) -> OwnedStore:
+    """The model store of this app, as the request's owner sees it."""
+    owner = getattr(request.state, "owner", "")
+    quota = None
+    if owner:
+        settings = request.app.state.settings
+        quota = Quota(settings.key_max_models, settings.key_max_bytes)
+    return OwnedStore(request.app.state.store, owner, quota)
 
 
 def get_pool(request: Request) -> WorkerPool:
@@ -24,5 +34,5 @@ def get_pool(request: Request) -> WorkerPool:
 
 
 SettingsDep = Annotated[Settings, Depends(get_settings)]
-StoreDep = Annotated[ModelStore, Depends(get_store)]
+StoreDep = Annotated[OwnedStore, Depends(get_store)]
 PoolDep = Annotated[WorkerPool, Depends(get_pool)]

@@ -28,6 +28,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from ..core.errors import JacserveError
 from .codes import STATUS, status_of
+from .store import StoreError
 
 __all__ = [
     "STATUS",
@@ -129,6 +130,10 @@ def install_error_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(ServiceError)
     async def _service(request: Request, exc: ServiceError) -> JSONResponse:
+        return error_response(request, exc.status, exc.code, str(exc), exc.headers)
+
+    @app.exception_handler(StoreError)
+    async def _store(request: Request, exc: StoreError) -> JSONResponse:
         return error_response(request, exc.status, exc.code, str(exc), exc.headers)
 
     @app.exception_handler(RequestValidationError)

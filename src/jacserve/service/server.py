@@ -65,7 +65,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--port", type=int, default=8000, help="TCP port (default 8000)")
     parser.add_argument("--workers", type=int, help="sandboxed worker processes for the analyses (default 2)")
     parser.add_argument(
-        "--store", metavar="PATH", help="SQLite model store (default $XDG_DATA_HOME/jacserve/models.sqlite)"
+        "--store",
+        metavar="STORE",
+        help="model store: PATH or sqlite:///PATH (default $XDG_DATA_HOME/jacserve/models.sqlite), "
+        "or postgresql://… shared by replicas",
     )
     parser.add_argument(
         "--request-timeout", type=float, metavar="S", help="time limit of one request's work [s]"
@@ -87,6 +90,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="shutdown wait for requests in flight [s]",
     )
     parser.add_argument("--log-level", default="info", choices=["debug", "info", "warning", "error"])
+    parser.add_argument(
+        "--api-keys", metavar="FILE", help="require Authorization: Bearer KEY, keys one per line in FILE"
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -94,11 +100,13 @@ def run(args: argparse.Namespace) -> int:
     import uvicorn
 
     from .app import create_app
+    from .preflight import check_startup, store_settings
     from .settings import Settings
 
     try:
         settings = Settings.from_env().replace(
-            store_path=args.store,
+            **store_settings(args.store),
+            api_keys_file=getattr(args, "api_keys", None),
             workers=args.workers,
             request_timeout_s=args.request_timeout,
             max_body_bytes=args.max_body_bytes,
@@ -106,6 +114,10 @@ def run(args: argparse.Namespace) -> int:
         )
     except (ValueError, TypeError) as exc:
         sys.stderr.write(f"jacserve serve: error: {exc}\n")
+        return 2
+    problem = check_startup(settings)  # the store and the keys file, before uvicorn starts
+    if problem is not None:
+        sys.stderr.write(f"jacserve serve: error: {problem}\n")
         return 2
     config = dict(LOG_CONFIG)
     config["loggers"] = {k: {**v, "level": v["level"]} for k, v in LOG_CONFIG["loggers"].items()}

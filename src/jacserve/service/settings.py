@@ -66,6 +66,14 @@ class Settings:
         max_models: models the store may hold (a full store answers 409).
         robot_cache_size: built models each worker keeps in memory (LRU).
         debug_hooks: mount ``/v1/debug`` (worker crash, sleep and file-open hooks) — tests only.
+        store_url: ``postgresql://…`` to share one PostgreSQL store between replicas (empty: the
+            SQLite file ``store_path``); see :mod:`jacserve.service.store`.
+        max_store_bytes: stored bytes the whole store may hold (a full store answers 409) [bytes].
+        api_keys_file: file of API keys, one per line (empty: no access control); see
+            :mod:`jacserve.service.auth`.
+        key_max_models: models one API key may hold (429 past it).
+        key_max_bytes: stored bytes one API key may hold (429 past it) [bytes].
+        key_max_concurrent: requests one API key may have in flight on this server (429 past it).
     """
 
     store_path: Path = field(default_factory=default_store_path)
@@ -85,6 +93,12 @@ class Settings:
     max_models: int = 10_000
     robot_cache_size: int = 16
     debug_hooks: bool = False
+    store_url: str = ""
+    max_store_bytes: int = 2_000_000_000
+    api_keys_file: str = ""
+    key_max_models: int = 1000
+    key_max_bytes: int = 200_000_000
+    key_max_concurrent: int = 8
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "store_path", Path(self.store_path).expanduser())

@@ -29,7 +29,7 @@ from ...model.registry import (
 from ..deps import PoolDep, StoreDep
 from ..errors import StoreFullError
 from ..schemas import ModelCreate, ModelList, ModelOut
-from ..store import ModelStore, StoredModel, model_id
+from ..store import OwnedStore, StoredModel, model_id
 from ..store import StoreFullError as _StoreFull
 from .common import ERRORS, NOT_FOUND, error_doc, relay
 
@@ -53,8 +53,11 @@ def model_out(model: StoredModel) -> dict:
     }
 
 
-def lookup(store: ModelStore, id: str) -> StoredModel:
-    """The stored model ``id``; raise a 404 :class:`ModelNotFoundError` if there is none."""
+def lookup(store: OwnedStore, id: str) -> StoredModel:
+    """The stored model ``id``; raise a 404 :class:`ModelNotFoundError` if there is none.
+
+    ``store`` is the request owner's view: another API key's model is "none" too (no leak).
+    """
     model = store.get(id)
     if model is None:
         raise ModelNotFoundError(
@@ -157,14 +160,14 @@ def list_models(
     limit: Annotated[int, Query(ge=1, le=1000, description="at most this many")] = 100,
     offset: Annotated[int, Query(ge=0, le=10**9, description="skip this many")] = 0,
 ) -> dict:
-    """Stored models, oldest first."""
+    """Stored models, oldest first (read from the store's index: no URDF is read)."""
     models, total = store.list(limit, offset)
     return {
         "models": [
             {
                 "id": m.id,
                 "name": m.name,
-                "n": m.info.get("n", 0),
+                "n": m.n,
                 "default_frame": m.default_frame,
                 "source": m.source,
                 "created_at": m.created_at,
