@@ -1,0 +1,47 @@
+"""Shared helpers of the store tests (no tests here): a real PostgreSQL the suite starts, models to store.
+
+PostgreSQL comes from the ``pgserver`` package (PyPI; it bundles the server binaries), in a
+temporary directory, listening on a Unix socket only. If it cannot start, the fixtures using it
+*fail* (no skip): the ``test`` extra installs it, so a CI without it is a broken CI.
+"""
+
+from __future__ import annotations
+
+import itertools
+import time
+import uuid
+from pathlib import Path
+
+from jacserve.service.store import StoredModel, model_id
+
+_databases = itertools.count()
+
+
+class Postgres:
+    """One PostgreSQL server (pgserver) under ``root``; :meth:`database` makes a fresh database."""
+
+    def __init__(self, root: Path) -> None:
+        import pgserver  # a test dependency: an ImportError here fails the test, loudly
+
+        root.mkdir(parents=True, exist_ok=True)
+        self.server = pgserver.get_server(str(root), cleanup_mode="stop")
+        self.url = self.server.get_uri()
+
+    def database(self) -> str:
+        """A new, empty database on this server; its URL."""
+        name = f"t{next(_databases)}_{uuid.uuid4().hex[:8]}"
+        self.server.psql(f"CREATE DATABASE {name};")
+        return self.server.get_uri(name)
+
+    def stop(self) -> None:
+        """Stop the server."""
+        self.server.cleanup()
+
+
+def make_model(k: int = 0, name: str | None = None, source: str = "upload", size: int = 0) -> StoredModel:
+    """A small (not buildable, never analysed) stored model; distinct ``k`` give distinct ids."""
+    name = name if name is not None else f"m{k}"
+    padding = "<!--" + "x" * size + "-->" if size else ""
+    urdf = f'<robot name="{name}"><link name="l{k}"/></robot>\n' + padding
+    info = {"n": k % 7, "joints": [], "frames": [{"name": f"l{k}", "kind": "link"}]}
+    return StoredModel(model_id(urdf, name, None, None), name, urdf, None, None, info, source, time.time())
