@@ -279,3 +279,99 @@ def test_default_tip_follows_a_chain_that_ends_in_a_mimic_joint():
     r = jacserve.load_urdf(text)
     assert r.default_frame == "c" and r.n == 1
     assert_close(r.jacobian([0.0]).matrix[:, 0], [0, 1, 0, 0, 0, 3], 1e-15)  # both joints turn: 1 + 2
+
+
+# ---------------------------------------------------------------------- magnitudes, names (issue 13, item 10)
+def test_an_axis_of_huge_entries_is_the_unit_axis_it_means_not_an_overflow_to_zero(tmp_path):
+    huge = canonicalize(chain(rev("j1", "a", "b", axis="1e308 1e308 0") + rev("j2", "b", "c", xyz="1 0 0")))
+    axis = huge.joint("j1").axis
+    assert_close(axis, [np.sqrt(0.5), np.sqrt(0.5), 0.0], 1e-15)  # closed form
+    plain = canonicalize(chain(rev("j1", "a", "b", axis="1 1 0") + rev("j2", "b", "c", xyz="1 0 0")))
+    assert plain.joint("j1").axis == axis
+    path = tmp_path / "huge_axis.urdf"
+    path.write_text(huge.xml)
+    J = jacserve.load(str(path), frame="c").jacobian([0.3, -0.2]).matrix
+    assert np.all(np.isfinite(J)) and np.linalg.norm(J[:, 0]) > 0.5  # the joint moves the tip
+
+
+@pytest.mark.parametrize(
+    "joints,match",
+    [
+        (rev("j1", "a", "b", xyz="1e300 0 0") + rev("j2", "b", "c"), r"origin xyz> must be within ±1e\+06"),
+        (
+            rev("j1", "a", "b")
+            + rev("j2", "b", "c", xyz="1 0 0", extra="<mimic joint='j1' multiplier='1e308'/>"),
+            r"mimic multiplier> must be within ±1e\+06",
+        ),
+        (
+            rev("j1", "a", "b")
+            + rev("j2", "b", "c", xyz="1 0 0", extra="<mimic joint='j1' offset='-1e20'/>"),
+            r"mimic offset> must be within ±1e\+06",
+        ),
+        (
+            rev("j1", "a", "b").replace("effort='1'", "effort='1e300'") + rev("j2", "b", "c"),
+            r"effort> must be within ±1e\+15",
+        ),
+        (
+            "<joint name='j1' type='revolute'><parent link='a'/><child link='b'/><origin rpy='1e200 0 0'/>"
+            "<axis xyz='0 0 1'/></joint>" + rev("j2", "b", "c"),
+            r"origin rpy> must be within ±1e\+06",
+        ),
+    ],
+)
+def test_absurd_magnitudes_are_refused_with_the_valid_range(joints, match):
+    with pytest.raises(URDFError, match=match) as info:
+        canonicalize(chain(joints))
+    assert "\n" not in str(info.value)
+
+
+def test_placeholder_limits_of_1e16_are_still_read_as_no_limit():
+    joints = rev("j1", "a", "b").replace("lower='-2' upper='2'", "lower='-1e16' upper='1e16'")
+    c = canonicalize(chain(joints + rev("j2", "b", "c")))
+    assert c.joint("j1").lower is None and c.joint("j1").upper is None
+
+
+def test_a_huge_lock_value_is_refused():
+    with pytest.raises(URDFError, match=r"lock value must be within ±1e\+06"):
+        canonicalize(GOOD.replace("lower='-2' upper='2' ", ""), lock={"j1": 1e300})
+
+
+def test_a_robot_without_a_name_is_refused_as_urdfdom_does():
+    nameless = GOOD.replace("<robot name='t'>", "<robot>")
+    with pytest.raises(URDFError, match="no name"):
+        canonicalize(nameless)
+    with pytest.raises(ValueError):  # urdfdom, through Pinocchio, refuses the same text
+        pin.buildModelFromXML(nameless)
+
+
+@pytest.mark.parametrize("where", ["robot", "link", "joint"])
+def test_names_over_256_characters_are_refused(where):
+    long = "n" * 257
+    text = {
+        "robot": GOOD.replace("name='t'", f"name='{long}'"),
+        "link": GOOD.replace("'c'", f"'{long}'"),
+        "joint": GOOD.replace("'j2'", f"'{long}'"),
+    }[where]
+    with pytest.raises(URDFError, match="is 257 characters; at most 256"):
+        canonicalize(text)
+    canonicalize(text.replace(long, "n" * 256))  # 256 is fine
+
+
+def test_a_link_and_a_joint_of_one_name_list_the_link_and_lose_no_frame(tmp_path):
+    # joint "b" (child link "c") shares its name with link "b": urdfdom accepts it (separate maps)
+    text = chain(rev("j1", "a", "b") + rev("b", "b", "c", xyz="1 0 0"))
+    c = canonicalize(text)
+    assert any("joint 'b' has the name of a link" in n and "child link 'c'" in n for n in c.notes)
+    model = pin.buildModelFromXML(c.xml)
+    data = model.createData()
+    q = np.array([0.4, -0.7])
+    pin.framesForwardKinematics(model, data, q)
+    by_type = {(f.name, f.type): k for k, f in enumerate(model.frames)}
+    joint_frame = by_type[("b", pin.FrameType.JOINT)]
+    child_link = by_type[("c", pin.FrameType.BODY)]
+    # Pinocchio's own joint frame of "b" is the frame of its child link "c": nothing is lost
+    assert_close(data.oMf[joint_frame].homogeneous, data.oMf[child_link].homogeneous, 1e-15)
+    path = tmp_path / "clash.urdf"
+    path.write_text(text)
+    frames = jacserve.load(str(path), frame="c").info()["frames"]
+    assert [f["kind"] for f in frames if f["name"] == "b"] == ["link"]  # one frame "b": the link

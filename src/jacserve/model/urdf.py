@@ -6,11 +6,21 @@ paths see the same model, and it is where untrusted XML is defused:
 
 * the XML is parsed with ``defusedxml`` (no DOCTYPE, no entities, no external references) under
   a size cap; a link cap and a chain-depth cap bound what the parsers downstream will build;
-* structure is checked: one ``<robot>``, unique link and joint names, existing parents and
-  children, one parent per link, one root, no loops, known joint types, finite numbers,
-  non-zero axes, ``lower <= upper``, mimic references that exist;
+* structure is checked: one named ``<robot>`` (urdfdom refuses a nameless one too), unique link
+  and joint names of at most :data:`MAX_NAME_CHARS` characters, existing parents and children,
+  one parent per link, one root, no loops, known joint types, finite numbers, non-zero axes,
+  ``lower <= upper``, mimic references that exist;
+* magnitudes are bounded (:data:`MAX_LENGTH` for positions, :data:`MAX_ANGLE` for angles,
+  :data:`MAX_FACTOR` for mimic multipliers and offsets, :data:`MAX_PHYSICAL` for masses,
+  inertias, efforts and velocities), so that no product the analyses form overflows to
+  ``inf`` or ``nan`` (a 1e300 origin times a 1e308 mimic multiplier would);
 * joint axes are normalised (Pinocchio normalises, yourdfpy does not: a ``0 0 5`` prismatic axis
-  would otherwise move 5× further on one path), and the change is noted;
+  would otherwise move 5× further on one path), and the change is noted; the norm is taken of the
+  axis scaled by its largest entry, so ``1e308 1e308 0`` is the unit axis it means, not an
+  overflow to a zero axis;
+* a link and a joint may share a name (urdfdom allows it; z1 and so100 do it): the frame of that
+  name is the link's, and a note says so — the joint's own frame is its child link's frame, which
+  is listed under the child's name, so no frame is lost;
 * geometry (visual, collision, meshes), transmissions, Gazebo and sensor elements are dropped,
   so loading never opens a mesh file or resolves a ``package://`` URI;
 * joints may be *locked* at a value: the joint becomes ``fixed`` with its motion folded into
@@ -35,6 +45,11 @@ from ..core.errors import UnsupportedModelError, URDFError
 from ..core.spatial import Pose, matrix_to_rpy, rpy_to_matrix
 
 __all__ = [
+    "MAX_ANGLE",
+    "MAX_FACTOR",
+    "MAX_LENGTH",
+    "MAX_NAME_CHARS",
+    "MAX_PHYSICAL",
     "MOVING_TYPES",
     "CanonicalURDF",
     "InertialSpec",
@@ -61,6 +76,16 @@ _TURN_SLACK = 1e-3
 #: rotation ``R`` is written as URDF ``rpy``: absolute, no relative part (the stable
 #: ``matrix_to_rpy`` reproduces ``R`` to ~1e-15).
 _LOCK_ROTATION_TOL = 1e-12
+#: Longest robot, link or joint name [characters]: names are copied into every answer.
+MAX_NAME_CHARS = 256
+#: Largest position magnitude accepted: origins, centres of mass, lock values of prismatic joints [m].
+MAX_LENGTH = 1e6
+#: Largest angle magnitude accepted: origin rpy, lock values of revolute joints [rad].
+MAX_ANGLE = 1e6
+#: Largest mimic multiplier and offset magnitude accepted [-, rad or m].
+MAX_FACTOR = 1e6
+#: Largest mass [kg], inertia [kg·m²], effort [N·m or N] and velocity limit [rad/s or m/s] accepted.
+MAX_PHYSICAL = 1e15
 
 
 @dataclass(frozen=True)
@@ -150,7 +175,14 @@ def _tag(el: Element) -> str:
     return el.tag.split("}")[-1] if isinstance(el.tag, str) else ""
 
 
-def _floats(text: str | None, n: int, where: str, default: tuple[float, ...]) -> tuple[float, ...]:
+def _bounded(values: tuple[float, ...], bound: float | None, where: str, text: str) -> None:
+    if bound is not None and any(abs(v) > bound for v in values):
+        raise URDFError(f"{where} must be within ±{bound:g}, got {text.strip()[:60]!r}")
+
+
+def _floats(
+    text: str | None, n: int, where: str, default: tuple[float, ...], bound: float | None = None
+) -> tuple[float, ...]:
     if text is None:
         return default
     tokens = text.split()
@@ -160,10 +192,13 @@ def _floats(text: str | None, n: int, where: str, default: tuple[float, ...]) ->
         values = ()
     if len(values) != n or not all(np.isfinite(values)):
         raise URDFError(f"{where} must be {n} finite numbers, got {text.strip()[:60]!r}")
+    _bounded(values, bound, where, text)
     return values
 
 
-def _float(text: str | None, where: str, default: float | None) -> float | None:
+def _float(
+    text: str | None, where: str, default: float | None, bound: float | None = MAX_PHYSICAL
+) -> float | None:
     if text is None:
         return default
     try:
@@ -172,6 +207,14 @@ def _float(text: str | None, where: str, default: float | None) -> float | None:
         raise URDFError(f"{where} must be a number, got {text.strip()[:60]!r}") from None
     if not np.isfinite(value):
         raise URDFError(f"{where} must be finite, got {text.strip()[:60]!r}")
+    _bounded((value,), bound, where, text)
+    return value
+
+
+def _name(value: str | None, what: str) -> str | None:
+    """``value`` if it is at most :data:`MAX_NAME_CHARS` characters (``None`` passes through)."""
+    if value is not None and len(value) > MAX_NAME_CHARS:
+        raise URDFError(f"{what} name {value[:40]!r}… is {len(value)} characters; at most {MAX_NAME_CHARS}")
     return value
 
 
@@ -216,10 +259,18 @@ def _parse_inertial(el: Element | None, where: str) -> InertialSpec | None:
     return InertialSpec(
         mass=mass,
         xyz=_floats(
-            origin.get("xyz") if origin is not None else None, 3, f"{where} <origin xyz>", (0.0,) * 3
+            origin.get("xyz") if origin is not None else None,
+            3,
+            f"{where} <origin xyz>",
+            (0.0,) * 3,
+            MAX_LENGTH,
         ),
         rpy=_floats(
-            origin.get("rpy") if origin is not None else None, 3, f"{where} <origin rpy>", (0.0,) * 3
+            origin.get("rpy") if origin is not None else None,
+            3,
+            f"{where} <origin rpy>",
+            (0.0,) * 3,
+            MAX_ANGLE,
         ),
         inertia=inertia,
     )
@@ -244,12 +295,17 @@ def _parse_axis(el: Element, jtype: str, where: str, notes: list[str]) -> tuple[
     )
     if jtype not in MOVING_TYPES:
         return axis
-    norm = float(np.linalg.norm(axis))
-    if norm < 1e-12:
+    largest = max(abs(a) for a in axis)
+    if largest < 1e-12:
         raise URDFError(f"{where} has a zero <axis>; a {jtype} joint needs a direction")
+    # Scaled by its largest entry first: the squares of 1e308 entries would overflow to inf
+    # (and the axis to zero); the scaled norm is in [1, sqrt 3], then the true norm is exact.
+    scaled = np.asarray(axis) / largest
+    unit = scaled / float(np.linalg.norm(scaled))
+    norm = largest * float(np.linalg.norm(scaled))
     if abs(norm - 1.0) > 1e-9:
         notes.append(f"{where}: axis {axis} normalised (norm {norm:.6g})")
-    return tuple(float(a) / norm for a in axis)
+    return tuple(float(a) for a in unit)
 
 
 def _position_limits(
@@ -293,8 +349,8 @@ def _parse_limit(
     if jtype in ("revolute", "prismatic"):
         lower, upper = _position_limits(
             jtype,
-            _float(limit.get("lower"), f"{where} <limit lower>", 0.0),
-            _float(limit.get("upper"), f"{where} <limit upper>", 0.0),
+            _float(limit.get("lower"), f"{where} <limit lower>", 0.0, None),  # ±1e16: "no limit"
+            _float(limit.get("upper"), f"{where} <limit upper>", 0.0, None),
             where,
             notes,
         )
@@ -310,13 +366,13 @@ def _parse_mimic(el: Element, jtype: str, where: str) -> Mimic | None:
         raise URDFError(f"{where} <mimic> needs a joint attribute")
     return Mimic(
         joint=primary,
-        multiplier=_float(mimic_el.get("multiplier"), f"{where} <mimic multiplier>", 1.0),
-        offset=_float(mimic_el.get("offset"), f"{where} <mimic offset>", 0.0),
+        multiplier=_float(mimic_el.get("multiplier"), f"{where} <mimic multiplier>", 1.0, MAX_FACTOR),
+        offset=_float(mimic_el.get("offset"), f"{where} <mimic offset>", 0.0, MAX_FACTOR),
     )
 
 
 def _parse_joint(el: Element, notes: list[str]) -> JointSpec:
-    name = el.get("name")
+    name = _name(el.get("name"), "a joint")
     if not name:
         raise URDFError("a <joint> has no name attribute")
     where = f"joint {name!r}"
@@ -327,8 +383,12 @@ def _parse_joint(el: Element, notes: list[str]) -> JointSpec:
     if not parent or not child:
         raise URDFError(f"{where} needs <parent link=…> and <child link=…>")
     origin = el.find("origin")
-    xyz = _floats(origin.get("xyz") if origin is not None else None, 3, f"{where} <origin xyz>", (0.0,) * 3)
-    rpy = _floats(origin.get("rpy") if origin is not None else None, 3, f"{where} <origin rpy>", (0.0,) * 3)
+    xyz = _floats(
+        origin.get("xyz") if origin is not None else None, 3, f"{where} <origin xyz>", (0.0,) * 3, MAX_LENGTH
+    )
+    rpy = _floats(
+        origin.get("rpy") if origin is not None else None, 3, f"{where} <origin rpy>", (0.0,) * 3, MAX_ANGLE
+    )
     axis = _parse_axis(el, jtype, where, notes)
     lower, upper, effort, velocity = _parse_limit(el, jtype, where, notes)
     mimic = _parse_mimic(el, jtype, where)
@@ -339,6 +399,9 @@ def _lock(joint: JointSpec, value: float) -> JointSpec:
     """Fold the joint's motion at ``value`` into its origin and make it fixed."""
     if not np.isfinite(value):
         raise URDFError(f"joint {joint.name!r}: lock value must be finite")
+    bound = MAX_LENGTH if joint.type == "prismatic" else MAX_ANGLE
+    if abs(value) > bound:
+        raise URDFError(f"joint {joint.name!r}: lock value must be within ±{bound:g}, got {value:g}")
     if joint.lower is not None and not (joint.lower - 1e-12 <= value <= joint.upper + 1e-12):
         raise URDFError(
             f"joint {joint.name!r}: lock value {value} outside its limits [{joint.lower}, {joint.upper}]"
@@ -426,7 +489,7 @@ def _parse_elements(
     for el in root_el:
         tag = _tag(el)
         if tag == "link":
-            lname = el.get("name")
+            lname = _name(el.get("name"), "a link")
             if not lname:
                 raise URDFError(f"{source}: a <link> has no name attribute")
             if lname in links:
@@ -582,11 +645,16 @@ def canonicalize(
     limits = limits or ParseLimits()
     root_el = _parse_xml(text, limits, source)
     notes: list[str] = []
-    name = (root_el.get("name") or "").strip()
-    if not name:
-        name = "robot"
-        notes.append("robot has no name attribute; named 'robot'")
+    name = _name((root_el.get("name") or "").strip(), "the robot")
+    if not name:  # urdfdom (hence ROS and Pinocchio's own parser) refuses it too
+        raise URDFError(f'{source}: the <robot> element has no name; write <robot name="…">')
     links, joints = _parse_elements(root_el, source, limits, notes)
+    for jn, j in joints.items():
+        if jn in links:
+            notes.append(
+                f"joint {jn!r} has the name of a link: frame {jn!r} is the link's; the joint's frame "
+                f"is that of its child link {j.child!r}"
+            )
     root, children = _tree(links, joints, source)
     order, link_order = _depth_first(root, children, joints, links, limits, source)
     _check_mimics(joints)
