@@ -38,8 +38,8 @@ from test_store_support import Postgres, make_model
 
 
 @pytest.fixture(scope="module")
-def postgres(tmp_path_factory):
-    server = Postgres(tmp_path_factory.mktemp("pg"))
+def postgres():
+    server = Postgres()
     yield server
     server.stop()
 

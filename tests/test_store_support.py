@@ -8,6 +8,8 @@ temporary directory, listening on a Unix socket only. If it cannot start, the fi
 from __future__ import annotations
 
 import itertools
+import shutil
+import tempfile
 import time
 import uuid
 from pathlib import Path
@@ -18,13 +20,18 @@ _databases = itertools.count()
 
 
 class Postgres:
-    """One PostgreSQL server (pgserver) under ``root``; :meth:`database` makes a fresh database."""
+    """One PostgreSQL server (pgserver) in a fresh directory; :meth:`database` makes a fresh database.
 
-    def __init__(self, root: Path) -> None:
+    The data directory is a ``tempfile.mkdtemp`` of its own, not under pytest's temporary
+    directory: run as root, pgserver runs postgres as an unprivileged user, and pytest resets its
+    directory to mode 0700 whenever another session starts, which would lock postgres out.
+    """
+
+    def __init__(self) -> None:
         import pgserver  # a test dependency: an ImportError here fails the test, loudly
 
-        root.mkdir(parents=True, exist_ok=True)
-        self.server = pgserver.get_server(str(root), cleanup_mode="stop")
+        self.root = Path(tempfile.mkdtemp(prefix="jacserve-pg-"))
+        self.server = pgserver.get_server(str(self.root), cleanup_mode="stop")
         self.url = self.server.get_uri()
 
     def database(self) -> str:
@@ -34,8 +41,9 @@ class Postgres:
         return self.server.get_uri(name)
 
     def stop(self) -> None:
-        """Stop the server."""
+        """Stop the server and delete its data."""
         self.server.cleanup()
+        shutil.rmtree(self.root, ignore_errors=True)
 
 
 def make_model(k: int = 0, name: str | None = None, source: str = "upload", size: int = 0) -> StoredModel:
