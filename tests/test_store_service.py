@@ -151,3 +151,18 @@ def test_sqlite_url_and_bare_path_name_the_same_store(tmp_path):
     assert model_id(row.urdf, row.name, row.default_frame, row.default_rows) == mid
     with ServerProcess(f"sqlite:///{path}", tmp_path / "b.log", "--workers", "1") as b, b.client() as c:
         assert c.get(f"/v1/models/{mid}").status_code == 200
+
+
+def test_a_row_damaged_while_serving_is_a_503_json_not_a_500(tmp_path):
+    import sqlite3
+
+    from test_service_support import assert_error, client
+
+    with client(tmp_path) as c:
+        mid = c.post("/v1/models", json={"urdf": PLANAR_2R}).json()["id"]
+        with sqlite3.connect(tmp_path / "models.sqlite") as raw:  # damage the row behind the server
+            raw.execute("UPDATE model_content SET urdf = urdf || ' ' WHERE id = ?", (mid,))
+        assert c.get("/v1/models").json()["total"] == 1  # the index still lists it
+        err = assert_error(c.get(f"/v1/models/{mid}"), 503, "store_corrupt")
+        assert mid in err["message"]
+        assert_error(c.post(f"/v1/models/{mid}/jacobian", json={"q": [0.1, 0.2]}), 503, "store_corrupt")

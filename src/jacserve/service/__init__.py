@@ -7,7 +7,9 @@ Layout (one concept per module):
   velocity, inverse-velocity, statics, singularity, check), ``/v1/transforms``, ``/v1/registry``,
   ``/health``; ``/v1/debug`` test hooks behind a setting;
 * :mod:`.schemas` — request and response bodies; :mod:`.errors` — the one error shape;
-* :mod:`.settings` — the injectable settings; :mod:`.store` — the SQLite model store;
+* :mod:`.settings` — the injectable settings; :mod:`.store` — the model store (SQLite, or
+  PostgreSQL shared by replicas); :mod:`.auth` — API keys, ownership, per-key limits;
+  :mod:`.preflight` — start-up checks of the store and the keys file;
 * :mod:`.pool`, :mod:`.worker`, :mod:`.analyses` — the sandboxed worker processes in which every
   URDF is parsed and every analysis runs (the server process never imports Pinocchio);
 * :mod:`.middleware` — body-size cap and JSON access log; :mod:`.server` — ``jacserve serve``.

@@ -3,7 +3,8 @@
 ``create_app()`` follows the FastAPI docs' bigger-applications layout: one ``APIRouter`` per
 concept (:mod:`jacserve.service.routers`), settings through the ``lru_cache``'d
 :func:`~jacserve.service.settings.get_settings` dependency, state in ``app.state`` set up by the
-lifespan hook (not in module globals): the :class:`~jacserve.service.store.ModelStore` and the
+lifespan hook (not in module globals): the store (:func:`~jacserve.service.store.open_store`), the
+API keys (:mod:`jacserve.service.auth`) and the
 :class:`~jacserve.service.pool.WorkerPool`. The lifespan resolves the settings through
 ``app.dependency_overrides`` too, so a test that overrides ``get_settings`` configures the store,
 the pool and the handlers at once. On shutdown (uvicorn handles SIGTERM and SIGINT, lets the

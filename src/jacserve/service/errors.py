@@ -8,6 +8,9 @@ The one place where exceptions become HTTP answers (each front end formats user 
 * :class:`ServiceError` subclasses are the service's own: worker crashed (503), pool busy (503),
   time limit (422), store full (409); a body over the size cap is answered 413
   ``request_too_large`` by :mod:`jacserve.service.middleware`, before any of this runs;
+* :class:`jacserve.service.store.StoreError` subclasses carry their own ``code`` and status: store
+  full (409), a key's quota (429, ``Retry-After``), a model over the per-model caps (422), the
+  database unreachable or damaged (503 ``store_unavailable`` / ``store_corrupt``);
 * request validation errors (pydantic) are ``422 invalid_request``, with ``details`` listing each
   problem's location and message (never the input, which may be megabytes);
 * routing errors (unknown path 404, wrong method 405) keep their status; a body FastAPI cannot

@@ -5,7 +5,8 @@ SIGTERM or SIGINT (uvicorn stops accepting connections, lets the requests in fli
 ``--graceful-timeout``, then the app's lifespan hook stops the worker processes and closes the
 store). Options override the ``JACSERVE_*`` environment (:mod:`jacserve.service.settings`).
 
-One process serves HTTP (an asyncio loop and a thread pool) and owns the SQLite store; the CPU
+One process serves HTTP (an asyncio loop and a thread pool) and opens the store (SQLite or
+PostgreSQL, checked before uvicorn starts: :mod:`jacserve.service.preflight`); the CPU
 work runs in ``--workers`` sandboxed worker processes. uvicorn's ``limit_concurrency`` answers
 503 past ``--limit-concurrency`` open requests, and idle keep-alive connections close after 5 s.
 Every log line is one JSON object: the access log (one line per request, see
