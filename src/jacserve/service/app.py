@@ -3,7 +3,8 @@
 ``create_app()`` follows the FastAPI docs' bigger-applications layout: one ``APIRouter`` per
 concept (:mod:`jacserve.service.routers`), settings through the ``lru_cache``'d
 :func:`~jacserve.service.settings.get_settings` dependency, state in ``app.state`` set up by the
-lifespan hook (not in module globals): the :class:`~jacserve.service.store.ModelStore` and the
+lifespan hook (not in module globals): the store (:func:`~jacserve.service.store.open_store`), the
+API keys (:mod:`jacserve.service.auth`) and the
 :class:`~jacserve.service.pool.WorkerPool`. The lifespan resolves the settings through
 ``app.dependency_overrides`` too, so a test that overrides ``get_settings`` configures the store,
 the pool and the handlers at once. On shutdown (uvicorn handles SIGTERM and SIGINT, lets the
@@ -23,12 +24,13 @@ import anyio.to_thread
 from fastapi import FastAPI
 
 from .. import __version__
+from .auth import ApiKeyMiddleware, load_api_keys
 from .errors import install_error_handlers
 from .middleware import AccessLogMiddleware, BodyLimitMiddleware
 from .pool import WorkerPool
 from .routers import analyses, debug, health, models, registry, second_order, transforms
 from .settings import Settings, get_settings
-from .store import ModelStore
+from .store import open_store
 
 __all__ = ["create_app"]
 
@@ -46,7 +48,8 @@ async def lifespan(app: FastAPI):
     """Open the store and start the workers; stop them on shutdown."""
     settings: Settings = app.dependency_overrides.get(get_settings, get_settings)()
     app.state.settings = settings
-    app.state.store = ModelStore(settings.store_path, settings.max_models)
+    app.state.api_keys = load_api_keys(settings.api_keys_file) if settings.api_keys_file else None
+    app.state.store = open_store(settings)  # SQLite or PostgreSQL (--store)
     app.state.pool = WorkerPool(settings)
     app.state.started = time.monotonic()
     try:
@@ -77,5 +80,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     for module in (health, registry, models, analyses, second_order, transforms, debug):
         app.include_router(module.router)
     app.add_middleware(BodyLimitMiddleware)
+    app.add_middleware(ApiKeyMiddleware)  # outside the body cap: no key, no body read
     app.add_middleware(AccessLogMiddleware)  # added last: outermost, so it sees every answer
     return app
