@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from .analysis import singularity, statics, velocity
+from .analysis import result_warnings, singularity, statics, velocity
 from .core.conventions import Form
 from .core.errors import URDFError
 from .core.results import (
@@ -185,7 +185,8 @@ class Robot(KinematicModel):
     ) -> VelocityResult:
         """Direct velocity problem: the twist ``J(q) q̇`` of ``frame`` and every link's velocity."""
         st = self.state(q)
-        return velocity.direct(st, self.configuration(qdot, what="qdot"), self.resolve_frame(frame), form)
+        res = velocity.direct(st, self.configuration(qdot, what="qdot"), self.resolve_frame(frame), form)
+        return result_warnings.annotate(self, res)
 
     def inverse_velocity(
         self,
@@ -206,7 +207,7 @@ class Robot(KinematicModel):
         or ``dls``; ``damping`` is λ for damped least squares; ``secondary`` a joint motion projected
         into the null space. See :mod:`jacserve.analysis.velocity`.
         """
-        return velocity.inverse(
+        res = velocity.inverse(
             self.state(q),
             twist,
             self.resolve_frame(frame),
@@ -218,6 +219,7 @@ class Robot(KinematicModel):
             secondary,
             tol,
         )
+        return result_warnings.annotate(self, res)
 
     def singularity(
         self,
@@ -232,13 +234,15 @@ class Robot(KinematicModel):
         ``rows`` defaults to :attr:`default_rows` (the bundled planar arms analyse rows vx,vy).
         """
         rows = self.default_rows if rows is None else rows
-        return singularity.analyze(
+        res = singularity.analyze(
             self, self.configuration(q), self.resolve_frame(frame), rows, expressed_in, tol
         )
+        return result_warnings.annotate(self, res)
 
     def inverse_statics(self, q, tau, frame: str | None = None, rows=None) -> InverseStaticsResult:
         """The tip wrench (conventional pairing) balanced by joint torques ``tau`` (least squares)."""
-        return statics.inverse_statics(self.state(q), tau, self.resolve_frame(frame), rows)
+        res = statics.inverse_statics(self.state(q), tau, self.resolve_frame(frame), rows)
+        return result_warnings.annotate(self, res)
 
     def statics(
         self,
@@ -249,6 +253,7 @@ class Robot(KinematicModel):
         gravity: bool = False,
         wrench_frame: str | None = None,
         point=None,
+        gravity_vector=None,
     ) -> StaticsResult:
         """Joint torques ``tau = J^T F`` that balance the wrench the end effector exerts (gravity apart).
 
@@ -262,10 +267,20 @@ class Robot(KinematicModel):
             gravity: also report the generalized gravity torques (separately, never added in).
             wrench_frame: the wrench is given at this frame instead (same body; its axes, its origin).
             point: the force acts at this point, in ``frame`` coordinates [m].
+            gravity_vector: the gravity of ``gravity``, ``(gx, gy, gz)`` [m/s²] in base axes
+                (default ``(0, 0, -9.81)``; giving it implies ``gravity``), reported as ``gravity_vector``.
         """
-        return statics.joint_torques(
-            self.state(q), wrench, self.resolve_frame(frame), pairing, gravity, wrench_frame, point
+        res = statics.joint_torques(
+            self.state(q),
+            wrench,
+            self.resolve_frame(frame),
+            pairing,
+            gravity,
+            wrench_frame,
+            point,
+            gravity_vector,
         )
+        return result_warnings.annotate(self, res)
 
 
 def load_urdf(

@@ -38,14 +38,39 @@ if TYPE_CHECKING:  # pragma: no cover
     from ..kinematics.state import KinematicState
 
 __all__ = [
+    "STANDARD_GRAVITY",
     "as_wrench",
     "conventional_wrench",
+    "gravity_torques",
     "inverse_statics",
     "joint_torques",
     "link_forces",
     "relocate_wrench",
     "rnea_torques",
 ]
+
+
+#: The default gravity vector [m/s²], base axes: 9.81 m/s² along -z of the base (Pinocchio's default).
+STANDARD_GRAVITY = (0.0, 0.0, -9.81)
+
+
+def gravity_torques(state: KinematicState, gravity_vector=None) -> tuple[np.ndarray, np.ndarray]:
+    """The generalized gravity torques at q for a gravity vector, and that vector.
+
+    Args:
+        state: kinematics at q.
+        gravity_vector: ``(gx, gy, gz)`` [m/s²] in base axes (default :data:`STANDARD_GRAVITY`).
+
+    Returns:
+        ``(tau_g, g)``: ``tau_g`` [N·m | N] from Pinocchio's ``computeGeneralizedGravity`` (the
+        torques the joints must supply to hold the links against gravity), and ``g`` as used.
+    """
+    g = np.array(STANDARD_GRAVITY if gravity_vector is None else gravity_vector, dtype=float).reshape(-1)
+    if g.shape != (3,) or not np.all(np.isfinite(g)):
+        raise InputError("the gravity vector is 3 finite numbers gx,gy,gz [m/s²]", field="gravity_vector")
+    model = state.model.model.copy()  # the loaded model stays as it is
+    model.gravity = pin.Motion(g, np.zeros(3))  # gravity acceleration of the base, base axes
+    return pin.computeGeneralizedGravity(model, model.createData(), state.q_pin).copy(), g
 
 
 def as_wrench(wrench) -> np.ndarray:
@@ -155,8 +180,12 @@ def joint_torques(
     gravity: bool = False,
     wrench_frame: str | None = None,
     point=None,
+    gravity_vector=None,
 ) -> StaticsResult:
-    """``tau = J^T F`` in the given pairing, the inward trace, and optionally gravity torques apart."""
+    """``tau = J^T F`` in the given pairing, the inward trace, and optionally gravity torques apart.
+
+    ``gravity_vector`` [m/s², base axes] sets the gravity of ``gravity`` (and implies it).
+    """
     pairing = parse_form(pairing)
     if pairing is Form.BODY:
         raise InputError("statics pairings are conventional ([f; n]) and screw ([m_o; f])")
@@ -169,9 +198,9 @@ def joint_torques(
     J = jacobian_matrix(state, frame, pairing)
     tau = J.T @ w
     F = conventional_wrench(state, w, frame, pairing)
-    gravity_tau = None
-    if gravity:
-        gravity_tau = pin.computeGeneralizedGravity(model.model, model.model.createData(), state.q_pin).copy()
+    gravity_tau = g = None
+    if gravity or gravity_vector is not None:
+        gravity_tau, g = gravity_torques(state, gravity_vector)
     return StaticsResult(
         tau=tau,
         joints=model.joint_names,
@@ -187,6 +216,7 @@ def joint_torques(
         links=link_forces(state, F, frame),
         gravity_tau=gravity_tau,
         model=model.name,
+        gravity_vector=g,
     )
 
 

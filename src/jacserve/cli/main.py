@@ -360,6 +360,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         data, text, *code = COMMANDS[args.command](args)
         out = json.dumps(jsonable(data), indent=2) if getattr(args, "json", False) else text
+        if not getattr(args, "json", False):  # text mode: the result's warnings on stderr, one a line
+            warned = data.get("warnings") if isinstance(data, dict) else getattr(data, "warnings", None)
+            sys.stderr.writelines(f"warning: {line}\n" for line in warned or ())
         sys.stdout.write(out + "\n")
         sys.stdout.flush()
         if code and code[0]:

@@ -19,6 +19,7 @@ __all__ = [
     "OMIT_NONE",
     "AnalyzeResult",
     "Audit",
+    "CapacityResult",
     "CheckReport",
     "ClosestToSingular",
     "CrosscheckSection",
@@ -56,8 +57,12 @@ Matrix = Annotated[np.ndarray, "matrix"]
 OMIT_NONE = {"omit_none": True}
 
 
-def jsonable(value: Any) -> Any:
-    """Convert NumPy arrays and scalars, tuples and nested dataclasses into JSON-ready values."""
+def jsonable(value: Any, nested: bool = False) -> Any:
+    """Convert NumPy arrays and scalars, tuples and nested dataclasses into JSON-ready values.
+
+    ``nested``: ``value`` is part of a result (a field of one), whose own parts show their
+    ``warnings`` only when they have some; a result itself always shows them.
+    """
     if isinstance(value, np.ndarray):
         return (
             jsonable(value.tolist())
@@ -69,9 +74,14 @@ def jsonable(value: Any) -> Any:
     if isinstance(value, (np.floating, np.integer, np.bool_)):
         return jsonable(value.item())
     if isinstance(value, dict):
-        return {k: jsonable(v) for k, v in value.items()}
+        return {k: jsonable(v, nested) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [jsonable(v) for v in value]
+        return [jsonable(v, nested) for v in value]
+    if isinstance(value, _Result) and nested:  # a part of a result: its warnings only when it has some
+        out = value.to_dict()
+        if not out.get("warnings"):
+            out.pop("warnings", None)
+        return out
     if hasattr(value, "to_dict"):
         return value.to_dict()
     if hasattr(value, "value") and hasattr(type(value), "__members__"):  # an Enum
@@ -79,28 +89,48 @@ def jsonable(value: Any) -> Any:
     return value
 
 
+@dataclass(frozen=True, kw_only=True)
 class _Result:
+    """The base of every result: the fields below come after each result's own, by keyword only.
+
+    Attributes:
+        warnings: one-line warnings about the result (q outside the joint limits, near a
+            singularity, damping applied, …); empty when there is none. In the JSON of a top-level
+            result always; in a nested part only when it has some.
+    """
+
+    warnings: tuple[str, ...] = ()
+
     @classmethod
     def assemble(cls, **values: Any):
         """Construct without the frozen dataclass ``__init__``.
 
         One dict update instead of one ``object.__setattr__`` per field (~1.5 µs saved on the
-        single-call path). Every field must be given; the instance is as frozen as one built by
-        ``__init__``.
+        single-call path). Every field must be given (``warnings`` may be left out: none); the
+        instance is as frozen as one built by ``__init__``.
         """
         obj = object.__new__(cls)
+        obj.__dict__["warnings"] = ()
         obj.__dict__.update(values)
         return obj
 
     def to_dict(self) -> dict[str, Any]:
-        """The JSON-ready form: field name -> value, arrays as nested lists."""
+        """The JSON-ready form: field name -> value, arrays as nested lists (``warnings`` last)."""
         out = {}
         for f in fields(self):  # type: ignore[arg-type]
+            if f.name == "warnings":
+                continue
             value = getattr(self, f.name)
             if value is None and f.metadata.get("omit_none"):
                 continue
-            out[f.name] = jsonable(value)
+            out[f.name] = jsonable(value, nested=True)
+        out["warnings"] = list(self.warnings)
         return out
+
+    def with_warnings(self, *lines: str):
+        """A copy with ``lines`` added to its warnings (each once, in order)."""
+        merged = tuple(dict.fromkeys((*self.warnings, *(line for line in lines if line))))
+        return self if merged == self.warnings else self.with_(warnings=merged)
 
     def __getitem__(self, name: str) -> Any:
         """Field access by name (``result["kind"]``), as for the JSON dicts these results replaced."""
@@ -206,6 +236,7 @@ class StaticsResult(_Result):
             ``screw`` (``[m_o; f]``, moment about the base origin).
         links: the inward link-by-link trace.
         gravity_tau: generalized gravity torques, reported apart, when asked for.
+        gravity_vector: the gravity acceleration ``gravity_tau`` is for [m/s², base axes], when asked for.
     """
 
     tau: Vector
@@ -222,6 +253,7 @@ class StaticsResult(_Result):
     model: str = ""
     wrench_given: WrenchGiven | None = field(default=None, metadata=OMIT_NONE)
     crosscheck: Quantity | None = field(default=None, metadata=OMIT_NONE)
+    gravity_vector: Vector | None = field(default=None, metadata=OMIT_NONE)
 
 
 @dataclass(frozen=True)
@@ -470,6 +502,50 @@ class NearestSingular(_Result):
     kind: str | None
 
 
+# ---------------------------------------------------------------------------------------- force capacity
+@dataclass(frozen=True)
+class CapacityResult(_Result):
+    """The force capacity of the tip from the URDF effort limits (:mod:`jacserve.analysis.capacity`).
+
+    A pure force ``f`` [N] at the origin of ``frame`` (no moment), base axes, needs ``tau = J_vᵀ f``;
+    the arm can hold it while ``|tau_i| <= effort_limits_i`` for every joint.
+
+    Attributes:
+        max_force: the largest pure force along ``direction`` [N] (``null``: unbounded, the
+            structure bears it); ``s = min_i tau_max_i / |(J_vᵀ d)_i|``.
+        limiting_joint: the joint whose effort limit sets ``max_force`` (``null`` when unbounded).
+        direction: the unit direction ``d`` (base axes, ``fx, fy, fz``) of ``max_force``.
+        along: ``given`` (the direction asked for) or ``weakest`` (none was given: the direction in
+            the force components where the arm is weakest, so ``max_force`` is the force it can
+            exert in every direction of them).
+        tau_at_max: the joint torques [N·m | N] at ``max_force`` along ``direction``.
+        force_labels: the force components of the polytope and the ellipsoid (the linear task rows:
+            ``fx fy`` for a planar arm).
+        polytope_vertices: the vertices [N] of the force polytope ``{f : |J_vᵀ f| <= tau_max}`` in
+            ``force_labels``, one per row (a planar arm's in counter-clockwise order); ``null`` when
+            it is unbounded (a singular configuration: the structure bears some forces).
+        ellipsoid: the effort-weighted force ellipsoid ``{f : |W⁻¹ J_vᵀ f| <= 1}``, ``W = diag(tau_max)``
+            (inscribed in the polytope), semi-axes [N].
+        effort_limits: ``tau_max`` per joint [N·m | N], from the URDF ``<limit effort>``.
+    """
+
+    max_force: float
+    limiting_joint: str | None
+    direction: Vector
+    along: str
+    tau_at_max: Vector
+    force_labels: tuple[str, ...]
+    polytope_vertices: Matrix | None
+    ellipsoid: Ellipsoid
+    effort_limits: Vector
+    joints: tuple[str, ...]
+    frame: str
+    expressed_in: str
+    q: Vector
+    notes: tuple[str, ...] = field(default=())
+    model: str = ""
+
+
 # ---------------------------------------------------------------------------------------- sweep
 @dataclass(frozen=True)
 class ClosestToSingular(_Result):
@@ -588,6 +664,7 @@ class CheckReport:
     samples: int
     seed: int
     quantities: list[Quantity] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
 
     @property
     def passed(self) -> bool:
@@ -605,6 +682,7 @@ class CheckReport:
             "max_abs_error": {q.name: q.max_abs_error for q in self.quantities},
             "tolerance": {q.name: q.tolerance for q in self.quantities},
             "quantities": [q.to_dict() for q in self.quantities],
+            "warnings": list(self.warnings),
         }
 
 

@@ -157,4 +157,5 @@ def analyze(
         velocity=vel,
         statics=statics,
         crosscheck=_crosscheck(robot, checked),
+        warnings=sing.warnings,  # q outside the limits, near a singularity: those of the analysis's task
     )

@@ -43,7 +43,10 @@ __all__ = [
 
 
 def _checked(robot: Robot, result, wanted: bool):
-    """``result``, with the native implementation's residual attached when ``wanted``."""
+    """``result`` with its warnings, and the native implementation's residual attached when ``wanted``."""
+    from ..analysis import result_warnings  # Pinocchio-facing: imported on use, like the cross-check
+
+    result = result_warnings.annotate(robot, result)  # q outside limits, near a singularity, damping
     if not wanted:
         return result
     from ..verify import crosscheck  # Pinocchio-facing: imported on use (the server process never does)

@@ -1,0 +1,114 @@
+r"""The warnings every result carries: q outside the joint limits, near a singularity, damping applied.
+
+:func:`annotate` reads what a result says about itself — its configuration ``q``, its ``frame``,
+its task ``rows`` (when they are rows of the conventional form), ``damping`` — and adds one line
+per concern to its ``warnings`` (:class:`jacserve.core.results` gives every result the field):
+
+* **q outside the joint limits**: each joint whose value is beyond its URDF limits (by more than
+  :data:`~jacserve.core.numerics.LIMIT_SLACK`), with the value and the range;
+* **near a singularity**: the smallest singular value of the scaled, dimensionless conventional
+  Jacobian ``J_s`` of the frame (its task rows; the model's default rows when the result has none
+  of the conventional form) below the damping threshold ``DAMPING_RTOL · max(1, σ_max)`` of
+  :mod:`jacserve.core.numerics` — the threshold where inverse velocity switches to damping;
+  at a singularity (rank below min(m, n)) it says so;
+* **damping applied**: a result solved by damped least squares (``damping`` > 0), with λ.
+
+Only the result's own fields are read, so any result type gets the same treatment, including
+ones added later. A result without ``q`` and ``frame`` (a sweep's summary, a transform) is
+returned as it is.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..core import numerics
+from ..core.conventions import Form, row_labels, select_rows
+from ..core.errors import JacserveError
+from ..kinematics.jacobian import jacobian_matrix
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..kinematics.model import KinematicModel
+
+__all__ = ["annotate", "damping_warning", "limits_warning", "singularity_warning"]
+
+_CONVENTIONAL_ROWS = frozenset(row_labels(Form.CONVENTIONAL))
+
+
+def limits_warning(model: KinematicModel, q: np.ndarray) -> str:
+    """``q outside the joint limits: …`` naming each joint, its value and range; ``""`` when within."""
+    out = model.outside_limits(q)
+    if not out:
+        return ""
+    lo, hi = model.limits()
+    parts = []
+    for name in out:
+        i = model.joint_names.index(name)
+        unit = "m" if model.joints[i].type == "prismatic" else "rad"
+        parts.append(f"{name} = {q[i]:.6g} not in [{lo[i]:.6g}, {hi[i]:.6g}] {unit}")
+    return "q outside the joint limits: " + "; ".join(parts)
+
+
+def singularity_warning(
+    model: KinematicModel, q: np.ndarray, frame: str, rows=None, expressed_in: str | None = None
+) -> str:
+    """``near a singularity: …`` when the scaled σ_min of the task Jacobian is below the threshold."""
+    idx, labels = select_rows(rows, Form.CONVENTIONAL)
+    J = jacobian_matrix(model.state(q), frame, Form.CONVENTIONAL, expressed_in)[list(idx)]
+    s = np.linalg.svd(model.scaling(labels, frame).matrix(J), compute_uv=False)
+    smax, smin = float(s[0]), float(s[-1])
+    rank = int(np.sum(s > numerics.rank_tolerance(smax)))
+    where = f"rows {','.join(labels)} of {frame}"
+    if rank < s.size:
+        return (
+            f"at a singularity: rank {rank} < {s.size} ({where}); some task velocities cannot be "
+            "produced and some tip forces need no torque"
+        )
+    threshold = numerics.DAMPING_RTOL * max(1.0, smax)
+    if smin < threshold:
+        return (
+            f"near a singularity: scaled σ_min = {smin:.3g} below {threshold:.3g} ({where}); joint rates "
+            "for some task velocities are large there"
+        )
+    return ""
+
+
+def damping_warning(damping: float) -> str:
+    """``damping applied: …`` for a damped least-squares solution (λ > 0); ``""`` otherwise."""
+    if not damping or not np.isfinite(damping) or damping <= 0:
+        return ""
+    return (
+        f"damping applied: damped least squares with λ = {damping:.4g}, so the solution trades "
+        "accuracy (see residual) for bounded joint rates"
+    )
+
+
+def _task_rows(model: KinematicModel, result: Any):
+    """The result's rows when they are conventional-form rows of the conventional form, else the model's."""
+    rows = getattr(result, "rows", None)
+    form = getattr(result, "form", "conventional")
+    if form == "conventional" and rows and set(rows) <= _CONVENTIONAL_ROWS:
+        expressed_in = getattr(result, "expressed_in", None)
+        return tuple(rows), expressed_in if expressed_in in model.frames else None
+    return model.default_rows, None
+
+
+def annotate(model: KinematicModel, result: Any):
+    """``result`` with its warnings (see the module docstring) added; itself when it has no q and frame."""
+    q, frame = getattr(result, "q", None), getattr(result, "frame", None)
+    if not hasattr(result, "with_warnings"):
+        return result
+    lines = []
+    damping = getattr(result, "damping", None)
+    if isinstance(damping, (int, float)):
+        lines.append(damping_warning(float(damping)))
+    if isinstance(q, np.ndarray) and q.shape == (model.n,) and isinstance(frame, str):
+        lines.insert(0, limits_warning(model, q))
+        rows, expressed_in = _task_rows(model, result)
+        try:
+            lines.insert(1, singularity_warning(model, q, frame, rows, expressed_in))
+        except JacserveError:  # rows the frame's Jacobian cannot take: no verdict rather than a failure
+            pass
+    return result.with_warnings(*lines)
