@@ -20,10 +20,11 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from .analysis import result_warnings, singularity, statics, velocity
+from .analysis import capacity, manipulability, result_warnings, singularity, statics, velocity
 from .core.conventions import Form
 from .core.errors import URDFError
 from .core.results import (
+    CapacityResult,
     InverseStaticsResult,
     InverseVelocityResult,
     JacobianResult,
@@ -200,12 +201,14 @@ class Robot(KinematicModel):
         damping: float | None = None,
         secondary=None,
         tol: float | None = None,
+        gain: float | None = None,
     ) -> InverseVelocityResult:
         """Inverse velocity problem: joint rates [rad/s, m/s] producing ``twist`` (selected rows of ``form``).
 
         ``method`` is ``auto`` (by the m-vs-n case, damped near a singularity), ``exact``, ``pinv``
         or ``dls``; ``damping`` is λ for damped least squares; ``secondary`` a joint motion projected
-        into the null space. See :mod:`jacserve.analysis.velocity`.
+        into the null space, or ``"manipulability"``: ``gain · ∂w/∂q`` (gain default 1), which climbs
+        the task rows' manipulability. See :mod:`jacserve.analysis.velocity`.
         """
         res = velocity.inverse(
             self.state(q),
@@ -218,6 +221,7 @@ class Robot(KinematicModel):
             damping,
             secondary,
             tol,
+            gain=gain,
         )
         return result_warnings.annotate(self, res)
 
@@ -228,15 +232,55 @@ class Robot(KinematicModel):
         rows=None,
         expressed_in: str | None = None,
         tol: float | None = None,
+        gradient: bool = False,
     ) -> SingularityResult:
         """Singularity report: rank, measures, lost directions, null motions, boundary or interior.
 
-        ``rows`` defaults to :attr:`default_rows` (the bundled planar arms analyse rows vx,vy).
+        ``rows`` defaults to :attr:`default_rows` (the bundled planar arms analyse rows vx,vy);
+        ``gradient`` adds ``manipulability_gradient``, ``∂w/∂q`` (:meth:`manipulability_gradient`).
         """
         rows = self.default_rows if rows is None else rows
         res = singularity.analyze(
             self, self.configuration(q), self.resolve_frame(frame), rows, expressed_in, tol
         )
+        if gradient:
+            grad = self.manipulability_gradient(q, frame, rows, expressed_in, tol)
+            notes = res.notes + ((manipulability.SINGULAR_NOTE,) if np.isnan(grad).any() else ())
+            res = res.with_(manipulability_gradient=grad, notes=notes)
+        return result_warnings.annotate(self, res)
+
+    def manipulability_gradient(
+        self,
+        q,
+        frame: str | None = None,
+        rows=None,
+        expressed_in: str | None = None,
+        tol: float | None = None,
+    ) -> np.ndarray:
+        """``∂w/∂q`` ``(n,)`` of the manipulability ``w = sqrt(det(J Jᵀ))`` of the task rows, analytic.
+
+        J is the conventional Jacobian of ``frame`` (in {0}, or ``expressed_in``), ``rows`` selected
+        (default :attr:`default_rows`). NaN entries at a singularity, where w is not differentiable.
+        See :mod:`jacserve.analysis.manipulability`.
+        """
+        rows = self.default_rows if rows is None else rows
+        st = self.state(q)
+        return manipulability.manipulability_gradient(st, self.resolve_frame(frame), rows, expressed_in, tol)[
+            1
+        ]
+
+    def force_capacity(self, q, frame: str | None = None, direction=None, rows=None) -> CapacityResult:
+        """The force capacity from the URDF effort limits (:mod:`jacserve.analysis.capacity`).
+
+        Args:
+            q: joint positions [rad or m].
+            frame: the end-effector frame; the pure force acts at its origin.
+            direction: ``(dx, dy, dz)`` in base axes: the largest force along it and the limiting
+                joint; ``None``: the weakest direction (the force the arm can exert in every direction).
+            rows: task rows whose linear labels are the force components of the polytope and the
+                ellipsoid (default :attr:`default_rows`: ``fx, fy`` for the bundled planar arms).
+        """
+        res = capacity.force_capacity(self.state(q), self.resolve_frame(frame), direction, rows)
         return result_warnings.annotate(self, res)
 
     def inverse_statics(self, q, tau, frame: str | None = None, rows=None) -> InverseStaticsResult:

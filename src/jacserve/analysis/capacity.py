@@ -82,7 +82,7 @@ def polytope_vertices(A: np.ndarray, tau_max: np.ndarray) -> np.ndarray | None:
         ``(k, d)`` vertices, for d = 2 in counter-clockwise order; ``None`` when the polytope is
         unbounded (rank of ``A`` below d) or has too many candidates to enumerate.
     """
-    n, d = A.shape
+    d = A.shape[1]
     keep = np.isfinite(tau_max)
     A, tau_max = A[keep], tau_max[keep]
     if d == 0 or np.linalg.matrix_rank(A) < d:

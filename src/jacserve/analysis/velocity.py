@@ -15,7 +15,9 @@ over the arm's characteristic length, prismatic columns times it), with rank tol
 
 * iso-constrained (m = n), well conditioned: the exact solve ``q̇ = J^-1 ẋ``;
 * redundant (n > m): the minimum-norm solution ``q̇ = J^+ ẋ``, a null-space basis, and an optional
-  secondary motion projected into the null space: ``+ (I - J^+ J) q̇_0``;
+  secondary motion projected into the null space: ``+ (I - J^+ J) q̇_0``; the secondary
+  ``manipulability`` is ``q̇_0 = gain · ∂w/∂q`` (:mod:`jacserve.analysis.manipulability`), which
+  climbs the manipulability w of the task rows without changing ``J q̇``;
 * deficient (n < m): the least-squares solution ``J^+ ẋ``, its residual, and the part of ``ẋ``
   outside the range of J;
 * near a singularity (scaled ``sigma_min`` below ``threshold``, default ``1e-2 max(1, sigma_max)``) or
@@ -31,7 +33,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..core import numerics
-from ..core.conventions import parse_form, reference_point, row_labels, select_rows
+from ..core.conventions import Form, parse_form, reference_point, row_labels, select_rows
 from ..core.errors import InputError, SingularError
 from ..core.results import InverseVelocityResult, LinkVelocity, VelocityResult
 from ..kinematics.jacobian import jacobian_matrix, natural_frame
@@ -102,8 +104,13 @@ def inverse(
     secondary=None,
     tol: float | None = None,
     threshold: float | None = None,
+    gain: float | None = None,
 ) -> InverseVelocityResult:
-    """Joint rates for a commanded twist (see the module docstring for the rule per case)."""
+    """Joint rates for a commanded twist (see the module docstring for the rule per case).
+
+    ``secondary`` is a joint motion ``q̇_0`` or ``"manipulability"`` (``q̇_0 = gain · ∂w/∂q``, gain
+    default 1); either is projected into the null space.
+    """
     form = parse_form(form)
     if method not in METHODS:
         raise InputError(
@@ -125,7 +132,12 @@ def inverse(
     # J q̇ = ẋ  <=>  J_s q̇_s = ẋ_s with ẋ_s = S_r ẋ and q̇ = S_c q̇_s.
     qd = scale.cols * svd.solve(scale.rows * xd, method, lam)
     null = numerics.orthonormal(scale.cols * svd.null) if svd.null.size else np.zeros((0, n))
-    sec = None
+    sec, objective = None, None
+    if isinstance(secondary, str):
+        secondary, objective, more = _objective(state, secondary, gain, frame, form, labels, natural, tol)
+        notes = notes + more
+    elif gain is not None:
+        raise InputError("gain scales the secondary objective manipulability; give secondary", field="gain")
     if secondary is not None:
         sec, label, more = _secondary(model, secondary, null, label)
         qd, notes = qd + sec, notes + more
@@ -161,7 +173,34 @@ def inverse(
         q=state.q.copy(),
         notes=tuple(notes),
         model=model.name,
+        secondary_objective=objective,
     )
+
+
+def _objective(state, secondary: str, gain, frame, form, labels, natural, tol):
+    """``q̇_0 = gain · ∂w/∂q`` for the secondary objective ``manipulability``, its name and notes."""
+    from .manipulability import SINGULAR_NOTE, manipulability_gradient
+
+    if secondary.strip().lower() != "manipulability":
+        raise InputError(
+            f"unknown secondary objective {secondary!r}; valid: manipulability, or a joint motion",
+            field="secondary",
+        )
+    k = 1.0 if gain is None else float(gain)
+    if not np.isfinite(k) or k <= 0:
+        raise InputError("the gain is a positive number", field="gain")
+    if form is Form.SCREW and len(labels) < 6:
+        raise InputError(
+            "secondary manipulability climbs w of the conventional (or body) rows; with the screw form "
+            "select all six rows",
+            field="secondary",
+        )
+    # The body rows are the conventional ones in {n}, reordered (w does not see the order).
+    expressed_in = frame if form is Form.BODY else natural if form is Form.CONVENTIONAL else None
+    _, grad, singular = manipulability_gradient(state, frame, labels, expressed_in, tol)
+    if singular:
+        return np.zeros(state.model.n), "manipulability", [SINGULAR_NOTE + ": no secondary motion"]
+    return k * grad, "manipulability", []
 
 
 class _Solver:

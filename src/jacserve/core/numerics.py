@@ -22,7 +22,8 @@ Tolerances (all on the scaled, dimensionless Jacobian unless stated)
     ``s_min < DAMPING_RTOL * max(1, s_max)``, with Nakamura's damping (:func:`nakamura_damping`);
     :data:`CURVATURE_RTOL` — an eigenvalue of the second-order form of the boundary/interior test
     below this counts as zero; :data:`HESSIAN_STEP` its finite-difference step [rad, or L·rad for a
-    prismatic joint]; :data:`CROSSCHECK_RTOL` / :data:`FD_RTOL`, :data:`FD_STEP` — the cross-check's.
+    prismatic joint]; :data:`CROSSCHECK_RTOL` / :data:`FD_RTOL`, :data:`FD_STEP` — the cross-check's;
+    :data:`LP_RTOL` — the force capacity against a linear program.
 
 Sampling
     An unlimited revolute or continuous joint is sampled over ``[-pi, pi]`` rad, an unlimited
@@ -46,6 +47,7 @@ __all__ = [
     "FD_STEP",
     "HESSIAN_STEP",
     "LIMIT_SLACK",
+    "LP_RTOL",
     "RANK_RTOL",
     "UNLIMITED_ANGLE",
     "Scaling",
@@ -75,6 +77,8 @@ CROSSCHECK_RTOL = 1e-9
 FD_RTOL = 1e-6
 #: Step of those finite differences [rad or m].
 FD_STEP = 1e-6
+#: The force capacity vs a linear program (``jacserve check``), scaled by ``max(1, |reference|)``.
+LP_RTOL = 1e-7
 #: A joint value beyond its limit by more than this [rad or m] is outside the limits.
 LIMIT_SLACK = 1e-12
 #: Half-range sampled for an unlimited revolute or continuous joint [rad].

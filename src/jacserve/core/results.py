@@ -269,6 +269,8 @@ class InverseVelocityResult(_Result):
         case: ``iso-constrained``, ``redundant`` or ``deficient``.
         null_space: joint motions that move nothing (basis vectors, labelled by ``joints``).
         amplification: ``|q̇| / |twist|`` for this command; ``max_amplification`` is ``1/sigma_min``.
+        secondary_objective: what the secondary motion pursues when it is not a given joint motion:
+            ``manipulability`` (``gain · ∂w/∂q``, climbing the manipulability of the task rows).
     """
 
     qdot: Vector
@@ -295,6 +297,7 @@ class InverseVelocityResult(_Result):
     q: Vector
     notes: tuple[str, ...] = field(default=())
     model: str = ""
+    secondary_objective: str | None = field(default=None, metadata=OMIT_NONE)
 
 
 @dataclass(frozen=True)
@@ -395,7 +398,9 @@ class SingularityResult(_Result):
     ``singular_values``, ``det``, ``manipulability`` and ``condition_number`` are those of the
     Jacobian itself (its own units); ``rank`` counts the ``scaled_singular_values`` (of the
     dimensionless ``J_s``, :mod:`jacserve.core.numerics`, with ``length_scale`` L [m]) above
-    ``tolerance``.
+    ``tolerance``. ``manipulability_gradient`` (when asked for) is ``∂w/∂q``, one entry per joint of
+    ``joints`` [w per rad or m], analytic (:mod:`jacserve.analysis.manipulability`); ``null``
+    entries at a singularity, where w is not differentiable.
     """
 
     rank: int
@@ -429,6 +434,7 @@ class SingularityResult(_Result):
     model: str = ""
     length_scale: float = 1.0
     scaled_singular_values: Vector | None = None
+    manipulability_gradient: Vector | None = field(default=None, metadata=OMIT_NONE)
 
 
 @dataclass(frozen=True)

@@ -16,6 +16,7 @@ import numpy as np
 from ..core.conventions import Form, Order, parse_order, row_labels, wrench_labels
 from ..core.errors import InputError
 from ..core.results import (
+    CapacityResult,
     CheckReport,
     InverseStaticsResult,
     InverseVelocityResult,
@@ -81,8 +82,12 @@ def inverse_velocity(
     damping: float | None = None,
     secondary=None,
     tol: float | None = None,
+    gain: float | None = None,
 ) -> InverseVelocityResult:
-    """``jacserve inverse-velocity``: joint rates for a commanded twist, by the m-vs-n case."""
+    """``jacserve inverse-velocity``: joint rates for a commanded twist, by the m-vs-n case.
+
+    ``secondary`` is a joint motion or ``"manipulability"`` (then ``gain``, default 1, scales ∂w/∂q).
+    """
     return robot.inverse_velocity(
         q,
         twist,
@@ -94,6 +99,7 @@ def inverse_velocity(
         damping=damping,
         secondary=secondary,
         tol=tol,
+        gain=gain,
     )
 
 
@@ -109,16 +115,29 @@ def statics(
     point=None,
     rows=None,
     crosscheck: bool = False,
-) -> StaticsResult | InverseStaticsResult:
-    """``jacserve statics``: ``tau = J^T F`` for a tip ``wrench``, or (``tau``) the wrench it balances.
+    capacity: bool = False,
+    direction=None,
+    gravity_vector=None,
+) -> StaticsResult | InverseStaticsResult | CapacityResult:
+    """``jacserve statics``: ``tau = J^T F`` for a tip ``wrench``, the wrench ``tau`` balances, or capacity.
 
-    The rules: exactly one of ``wrench`` and ``tau``; ``rows`` selects the wrench components of
-    inverse statics only (a wrench has all six); ``pairing``, ``gravity``, ``wrench_frame``,
-    ``point`` and ``crosscheck`` apply to a wrench only.
+    With ``capacity``: the force capacity from the URDF effort limits (:mod:`jacserve.analysis.capacity`).
+
+    The rules: exactly one of ``wrench``, ``tau`` and ``capacity``; ``rows`` selects the wrench
+    components of inverse statics, or the force components of the capacity (a wrench has all
+    six); ``direction`` applies to the capacity only; ``pairing``, ``gravity``, ``gravity_vector``
+    (which implies ``gravity``), ``wrench_frame``, ``point`` and ``crosscheck`` to a wrench only.
     """
+    if capacity:
+        return _capacity(
+            robot, q, wrench, tau, frame, direction, rows, pairing, gravity, gravity_vector, crosscheck
+        )
+    if direction is not None:
+        raise InputError("direction applies to the force capacity (capacity)", field="direction")
     if (wrench is None) == (tau is None):
         raise InputError(
-            "give a wrench (torques for a tip wrench) or tau (the wrench they balance)", field="wrench"
+            "give a wrench (torques for a tip wrench), tau (the wrench they balance) or capacity",
+            field="wrench",
         )
     if tau is not None:
         for name, value, default in (("pairing", pairing, "conventional"), ("gravity", gravity, False)):
@@ -127,7 +146,12 @@ def statics(
                     f"{name} applies to a wrench; inverse statics (tau) uses the conventional pairing",
                     field=name,
                 )
-        for name, value in (("wrench_frame", wrench_frame), ("point", point), ("crosscheck", crosscheck)):
+        for name, value in (
+            ("wrench_frame", wrench_frame),
+            ("point", point),
+            ("crosscheck", crosscheck),
+            ("gravity_vector", gravity_vector),
+        ):
             if value is not None and value is not False:
                 raise InputError(f"{name} applies to a wrench, not to inverse statics (tau)", field=name)
         return robot.inverse_statics(q, robot.configuration(tau, what="tau"), frame=frame, rows=rows)
@@ -136,7 +160,14 @@ def statics(
             "rows selects the wrench components of inverse statics (tau); a wrench has all six", field="rows"
         )
     result = robot.statics(
-        q, wrench, frame=frame, pairing=pairing, gravity=gravity, wrench_frame=wrench_frame, point=point
+        q,
+        wrench,
+        frame=frame,
+        pairing=pairing,
+        gravity=gravity,
+        wrench_frame=wrench_frame,
+        point=point,
+        gravity_vector=gravity_vector,
     )
     if wrench_frame is not None or point is not None:
         given = WrenchGiven(
@@ -146,9 +177,35 @@ def statics(
     return _checked(robot, result, crosscheck)
 
 
-def singularity(robot: Robot, q, frame=None, rows=None, expressed_in=None, tol=None) -> SingularityResult:
-    """``jacserve singularity``: rank, measures, lost directions, null motions, boundary or interior."""
-    return robot.singularity(q, frame, rows, expressed_in, tol)
+def singularity(
+    robot: Robot, q, frame=None, rows=None, expressed_in=None, tol=None, gradient: bool = False
+) -> SingularityResult:
+    """``jacserve singularity``: rank, measures, lost directions, null motions, boundary or interior.
+
+    ``gradient`` adds ``manipulability_gradient``, the analytic ``∂w/∂q`` of the task rows.
+    """
+    return robot.singularity(q, frame, rows, expressed_in, tol, gradient=gradient)
+
+
+def _capacity(
+    robot: Robot, q, wrench, tau, frame, direction, rows, pairing, gravity, gravity_vector, crosscheck
+):
+    """``statics --capacity``: the force capacity; a wrench, tau and their options do not apply."""
+    given = {
+        "wrench": wrench is not None,
+        "tau": tau is not None,
+        "pairing": pairing != "conventional",
+        "gravity": bool(gravity),
+        "gravity_vector": gravity_vector is not None,
+    }
+    for name, present in given.items():
+        if present:
+            raise InputError(
+                f"{name} does not apply to the force capacity (capacity: from the effort limits alone)",
+                field=name,
+            )
+    result = robot.force_capacity(q, frame=frame, direction=direction, rows=rows)
+    return _checked(robot, result, crosscheck)
 
 
 def check(robot: Robot, samples: int = 20, seed: int = 0) -> CheckReport:

@@ -11,7 +11,9 @@ compares
 * ``batch``: batched Jacobians vs one-at-a-time ones;
 * ``link_velocities``: Pinocchio ``getFrameVelocity`` vs Craig's native outward iteration;
 * ``statics_native``, ``statics_rnea``: ``tau = J^T F`` vs the native inward iteration and vs
-  Pinocchio's RNEA with the reaction as an external force; ``link_forces`` the per-link wrenches.
+  Pinocchio's RNEA with the reaction as an external force; ``link_forces`` the per-link wrenches;
+* ``manipulability_gradient``, ``capacity_lp``: the analytic ``∂w/∂q`` vs finite differences of w, and
+  the force capacity vs linear programs on the native Jacobian (:mod:`jacserve.verify.derived`).
 
 Tolerances: ``1e-9`` between Pinocchio and the native code, ``1e-6`` against finite differences
 (step ``1e-6``), each scaled by ``max(1, |reference|)``.
@@ -31,6 +33,7 @@ from ..core.errors import InputError
 from ..core.results import CheckReport, JacobianResult, Quantity, StaticsResult, VelocityResult
 from ..core.spatial import log3
 from ..kinematics.jacobian import batch_jacobians, jacobian_matrix
+from . import derived
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..kinematics.model import KinematicModel
@@ -146,7 +149,31 @@ def check(
         batch = batch_jacobians(robot, Q, frame, Form.CONVENTIONAL, None, None, None, "auto")
         for k in range(samples):
             qs["batch"].add(batch[k], singles[frame][k])
-    return CheckReport(robot.name, tuple(frames), samples, seed, list(qs.values()))
+    report = CheckReport(robot.name, tuple(frames), samples, seed, list(qs.values()))
+    _check_derived(robot, Q, frames, rng, report)
+    return report
+
+
+def _check_derived(robot, Q: np.ndarray, frames, rng: np.random.Generator, report: CheckReport) -> None:
+    """Add the gradient and capacity quantities (:mod:`jacserve.verify.derived`) to ``report``."""
+    grad, cap = derived.gradient_quantity(), derived.capacity_quantity()
+    report.quantities.append(grad)
+    try:
+        import scipy.optimize  # noqa: F401 - the linear programs' solver
+    except ImportError:
+        report.warnings.append("capacity_lp not checked: SciPy (scipy.optimize.linprog) is not installed")
+        cap = None
+    has_limits = cap is not None
+    for q in Q:
+        st = robot.state(q)
+        for frame in frames:
+            derived.check_gradient(robot, st, frame, grad)
+            if has_limits:
+                has_limits = derived.check_capacity(robot, st, frame, rng, cap)
+    if cap is not None and has_limits:
+        report.quantities.append(cap)
+    elif cap is not None:
+        report.warnings.append("capacity_lp not checked: the model has no effort limits on its chain")
 
 
 def verify(robot: KinematicModel, result) -> Quantity:

@@ -1,0 +1,106 @@
+r"""Cross-checks of the derived analyses: the manipulability gradient and the force capacity.
+
+* ``manipulability_gradient``: the analytic ``∂w/∂q`` (:mod:`jacserve.analysis.manipulability`, from
+  the kinematic Hessian) vs central finite differences of w itself (the SVD of Pinocchio's
+  Jacobian at ``q ± h e_i``), at the finite-difference tolerance; configurations where w is not
+  differentiable (singular) are left out.
+* ``capacity_lp``: the force capacity (:mod:`jacserve.analysis.capacity`, from Pinocchio's J) vs
+  linear programs on the native implementation's Jacobian, solved by SciPy's ``linprog`` (HiGHS):
+  the largest force along a random direction (``max s`` subject to ``|s J_vᵀ d| <= tau_max``) and
+  the polytope's support ``max cᵀ f`` subject to ``|J_vᵀ f| <= tau_max`` vs the best vertex. Only
+  on models with effort limits and where the polytope is bounded; without SciPy it is skipped and
+  the report says so in its warnings.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ..analysis.capacity import force_capacity
+from ..analysis.manipulability import manipulability_gradient
+from ..core import numerics
+from ..core.conventions import Form, select_rows
+from ..core.errors import JacserveError
+from ..core.results import Quantity
+from ..kinematics.jacobian import jacobian_matrix
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..kinematics.model import KinematicModel
+    from ..kinematics.state import KinematicState
+
+__all__ = [
+    "capacity_quantity",
+    "check_capacity",
+    "check_gradient",
+    "gradient_quantity",
+    "lp_max_force",
+    "lp_support",
+]
+
+
+def gradient_quantity() -> Quantity:
+    """The (empty) quantity the gradient comparisons fold into."""
+    return Quantity("manipulability_gradient", "analytic ∂w/∂q vs central differences of w", numerics.FD_RTOL)
+
+
+def capacity_quantity() -> Quantity:
+    """The (empty) quantity the capacity comparisons fold into."""
+    return Quantity("capacity_lp", "force capacity vs linear programs on the native J", numerics.LP_RTOL)
+
+
+def check_gradient(robot: KinematicModel, st: KinematicState, frame: str, quantity: Quantity) -> None:
+    """Fold the analytic gradient at ``st.q`` vs central differences of w into ``quantity``."""
+    rows = robot.default_rows
+    _, grad, singular = manipulability_gradient(st, frame, rows)
+    if singular:
+        return
+    idx = list(select_rows(rows, Form.CONVENTIONAL)[0])
+
+    def w(q: np.ndarray) -> float:  # the product of the singular values of Pinocchio's task J
+        J = jacobian_matrix(robot.state(q), frame, Form.CONVENTIONAL)[idx]
+        return float(np.prod(np.linalg.svd(J, compute_uv=False)[: min(J.shape)]))
+
+    h, q = numerics.FD_STEP, st.q
+    steps = np.eye(robot.n) * h
+    quantity.add(grad, [(w(q + e) - w(q - e)) / (2 * h) for e in steps])
+
+
+def lp_max_force(A: np.ndarray, tau_max: np.ndarray, d: np.ndarray) -> float:
+    """``max s`` subject to ``|s A d| <= tau_max``, ``s >= 0``, by ``scipy.optimize.linprog``."""
+    from scipy.optimize import linprog
+
+    a = (A @ d).reshape(-1, 1)
+    res = linprog([-1.0], A_ub=np.vstack((a, -a)), b_ub=np.r_[tau_max, tau_max], bounds=[(0, None)])
+    return float(res.x[0]) if res.status == 0 else float("inf")
+
+
+def lp_support(A: np.ndarray, tau_max: np.ndarray, c: np.ndarray) -> float:
+    """``max cᵀ f`` subject to ``|A f| <= tau_max`` (f free), by ``scipy.optimize.linprog``."""
+    from scipy.optimize import linprog
+
+    res = linprog(-c, A_ub=np.vstack((A, -A)), b_ub=np.r_[tau_max, tau_max], bounds=[(None, None)] * c.size)
+    return float(-res.fun) if res.status == 0 else float("inf")
+
+
+def check_capacity(
+    robot: KinematicModel, st: KinematicState, frame: str, rng: np.random.Generator, quantity: Quantity
+) -> bool:
+    """Fold the capacity at ``st.q`` vs the linear programs into ``quantity``; False without effort limits."""
+    d = rng.normal(size=3)
+    try:
+        along = force_capacity(st, frame, direction=d)
+    except JacserveError:  # no effort limits (or no linear rows): nothing to compare
+        return False
+    held = np.isfinite(along.effort_limits)  # the joints on the chain (the others hold nothing)
+    Jv = robot.native.jacobian(st.q, frame, "conventional")[:3, held]  # the native J, not Pinocchio's
+    tau_max = along.effort_limits[held]
+    if np.isfinite(along.max_force):
+        quantity.add(along.max_force, lp_max_force(Jv.T, tau_max, along.direction))
+    if along.polytope_vertices is not None:
+        idx = [i for i in select_rows(robot.default_rows, Form.CONVENTIONAL)[0] if i < 3]
+        c = rng.normal(size=len(idx))
+        best = float(np.max(along.polytope_vertices @ c))
+        quantity.add(best, lp_support(Jv[idx].T, tau_max, c))
+    return True
