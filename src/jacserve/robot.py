@@ -22,7 +22,7 @@ import pinocchio as pin
 
 from .analysis import capacity, manipulability, result_warnings, singularity, statics, velocity
 from .core.conventions import Form
-from .core.errors import URDFError
+from .core.errors import InputError, URDFError
 from .core.results import (
     CapacityResult,
     InverseStaticsResult,
@@ -35,6 +35,7 @@ from .core.results import (
 from .kinematics import jacobian
 from .kinematics.jacobian import FAST_MIN_BATCH
 from .kinematics.model import KinematicModel
+from .model import xacro
 from .model.registry import ModelEntry, resolve
 from .model.tree import JointInfo
 from .model.urdf import ParseLimits, canonicalize
@@ -342,25 +343,44 @@ def load_urdf(
     return Robot(canonical, name=name, default_frame=frame, source=source, default_rows=rows)
 
 
-def load(spec: str | Path, *, frame: str | None = None, lock: Mapping[str, float] | None = None) -> Robot:
-    """Load a MODEL: a URDF path, a bundled model name or an example-robot-data name.
+def load(
+    spec: str | Path,
+    *,
+    frame: str | None = None,
+    lock: Mapping[str, float] | None = None,
+    xacro_args=None,
+    package_paths=None,
+) -> Robot:
+    """Load a MODEL: a URDF or ``.xacro`` path, a bundled model name or an example-robot-data name.
 
     Args:
-        spec: e.g. ``"ur5"``, ``"planar-2r"`` or ``"path/to/arm.urdf"``.
+        spec: e.g. ``"ur5"``, ``"planar-2r"``, ``"path/to/arm.urdf"`` or ``"path/to/arm.urdf.xacro"``.
         frame: override the default end-effector frame.
         lock: joints to hold fixed, name -> value [rad or m] (added to the registry's own locks).
+        xacro_args: a ``.xacro`` file's arguments: ``["name:=value", …]`` or a mapping.
+        package_paths: folders where ``$(find PKG)`` / ``package://PKG`` look for PKG, before
+            ``ROS_PACKAGE_PATH`` (:mod:`jacserve.model.xacro`).
     """
     resolved = resolve(str(spec))
     entry: ModelEntry | None = resolved.entry
     locks = dict(entry.lock) if entry else {}
     locks.update(lock or {})
-    try:
-        text = resolved.path.read_bytes()
-    except OSError as exc:
-        raise URDFError(f"cannot read {resolved.path}: {exc.strerror}") from None
+    name = resolved.name
+    if xacro.is_xacro(resolved.path):  # expanded by the xacro package, then loaded as its URDF
+        text = xacro.expand(resolved.path, xacro_args, package_paths).encode()
+        name = name.removesuffix(".urdf")  # arm.urdf.xacro is the model "arm"
+    elif xacro_args or package_paths:
+        raise InputError(
+            f"xacro arguments and package paths apply to a .xacro MODEL, not to {spec}", field="xacro_args"
+        )
+    else:
+        try:
+            text = resolved.path.read_bytes()
+        except OSError as exc:
+            raise URDFError(f"cannot read {resolved.path}: {exc.strerror}") from None
     return load_urdf(
         text,
-        name=resolved.name,
+        name=name,
         frame=frame if frame is not None else (entry.default_frame if entry else None),
         lock=locks,
         source=resolved.path,

@@ -104,6 +104,10 @@ def _check_table(report) -> str:
     )
 
 
+#: The quantities of a check that compare against something else than the native implementation.
+_NOT_NATIVE = ("jacobian_fd", "manipulability_gradient", "capacity_lp")
+
+
 def cmd_check(args) -> tuple[dict, str, int]:
     """Pinocchio vs native vs finite differences on seeded random configurations."""
     from ..robot import load
@@ -138,7 +142,7 @@ def cmd_check(args) -> tuple[dict, str, int]:
     passed = all(r.passed for r in reports)
     rows = []
     for r in reports:
-        nat = max(q.max_abs_error for q in r.quantities if q.name != "jacobian_fd")
+        nat = max(q.max_abs_error for q in r.quantities if q.name not in _NOT_NATIVE)
         fd = next(q.max_abs_error for q in r.quantities if q.name == "jacobian_fd")
         rows.append(
             [

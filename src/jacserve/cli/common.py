@@ -13,10 +13,17 @@ __all__ = ["crosscheck_line", "header", "joint_positions", "limits_note", "load_
 
 
 def load_model(args):
-    """The model ``args.model`` names (a URDF path, bundled or example-robot-data name)."""
+    """The model ``args.model`` names (a URDF or .xacro path, bundled or example-robot-data name).
+
+    A ``.xacro`` file is expanded with ``--xacro-arg NAME:=VALUE`` and ``--package-path DIR``.
+    """
     from ..robot import load  # imported lazily: `jacserve --help` stays fast
 
-    return load(args.model)
+    xacro_args = getattr(args, "xacro_arg", None)
+    package_paths = getattr(args, "package_path", None)
+    if not xacro_args and not package_paths:
+        return load(args.model)
+    return load(args.model, xacro_args=xacro_args, package_paths=package_paths)
 
 
 def joint_positions(args, robot) -> np.ndarray:

@@ -34,7 +34,16 @@ from .commands_singularity import cmd_singularity
 
 __all__ = ["COMMANDS", "get_argument_parser", "main", "parse_vector"]
 
-_VECTOR_OPTIONS = ("--q", "--qdot", "--twist", "--wrench", "--pose", "--matrix")
+_VECTOR_OPTIONS = (
+    "--q",
+    "--qdot",
+    "--twist",
+    "--wrench",
+    "--pose",
+    "--matrix",
+    "--direction",
+    "--gravity-vector",
+)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -62,8 +71,25 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], tuple[dict, str]]] = {
 
 
 # ---------------------------------------------------------------------------------------- the parser
+def _xacro_args(p: argparse.ArgumentParser) -> None:
+    """``--xacro-arg`` and ``--package-path``: how a ``.xacro`` MODEL is expanded."""
+    p.add_argument(
+        "--xacro-arg",
+        action="append",
+        metavar="NAME:=VALUE",
+        help="a .xacro MODEL's argument (repeatable)",
+    )
+    p.add_argument(
+        "--package-path",
+        action="append",
+        metavar="DIR",
+        help="where $(find PKG) and package://PKG look for PKG (repeatable; ROS_PACKAGE_PATH too)",
+    )
+
+
 def _model_args(p: argparse.ArgumentParser, q: bool = True) -> None:
-    p.add_argument("model", metavar="MODEL", help="URDF path, bundled model name or example-robot-data name")
+    p.add_argument("model", metavar="MODEL", help="URDF or .xacro path, bundled or example-robot-data name")
+    _xacro_args(p)
     if q:
         p.add_argument(
             "--q", help="joint positions [rad|m], comma-separated, model joint order (default: neutral)"
@@ -127,7 +153,12 @@ def _add_inverse_velocity(sub) -> None:
         help="auto (default): exact / minimum-norm / least-squares by case, damped near a singularity",
     )
     p.add_argument("--damping", type=float, help="damping λ for damped least squares (default: from σ_min)")
-    p.add_argument("--secondary", help="a joint motion to project into the null space (redundant arms)")
+    p.add_argument(
+        "--secondary",
+        help="a joint motion to project into the null space (redundant arms), or manipulability: "
+        "climb w along gain·∂w/∂q",
+    )
+    p.add_argument("--gain", type=float, help="with --secondary manipulability: the gain k (default 1)")
     p.add_argument(
         "--tol", type=float, help="rank tolerance on the scaled singular values (default 1e-8·max(1, σ_max))"
     )
@@ -155,6 +186,9 @@ def _add_singularity(sub) -> None:
     p.add_argument("--seed", type=int, default=0, help="random seed for --scan (default 0)")
     p.add_argument("--max-points", type=int, default=12, help="distinct singular configurations to report")
     p.add_argument("--plot", metavar="FILE.png", help="write a manipulability map (and, planar, ellipses)")
+    p.add_argument(
+        "--gradient", action="store_true", help="add ∂w/∂q, the manipulability gradient (analytic)"
+    )
 
 
 def _add_statics(sub) -> None:
@@ -174,6 +208,17 @@ def _add_statics(sub) -> None:
     p.add_argument("--point", help="the force acts at this point x,y,z [m] of --frame")
     p.add_argument("--pairing", default="conventional", choices=["conventional", "screw"])
     p.add_argument("--gravity", action="store_true", help="also report gravity torques, separately")
+    p.add_argument(
+        "--gravity-vector",
+        metavar="GX,GY,GZ",
+        help="the gravity of --gravity [m/s², base axes] (default 0,0,-9.81; implies --gravity)",
+    )
+    p.add_argument(
+        "--capacity",
+        action="store_true",
+        help="force capacity from the URDF effort limits: largest tip force, limiting joint, polytope",
+    )
+    p.add_argument("--direction", metavar="DX,DY,DZ", help="with --capacity: the force direction (base axes)")
     p.add_argument("--crosscheck", action="store_true", help="attach the native implementation's residual")
 
 
@@ -185,6 +230,7 @@ def _add_check(sub) -> None:
     p.add_argument("--samples", type=int, default=20, help="random configurations per model (default 20)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--json", action="store_true", help="machine-readable JSON on stdout")
+    _xacro_args(p)
 
 
 def _add_analyze(sub) -> None:
@@ -199,6 +245,7 @@ def _add_analyze(sub) -> None:
     p.add_argument("--report", metavar="FILE.html", help="write a self-contained HTML report with plots")
     p.add_argument("--map", metavar="J1,J2", help="joints of the report's manipulability map")
     p.add_argument("--json", action="store_true", help="machine-readable JSON on stdout")
+    _xacro_args(p)
 
 
 def _add_sweep(sub) -> None:
@@ -226,6 +273,7 @@ def _add_sweep(sub) -> None:
     p.add_argument("--resume", action="store_true", help="continue an interrupted sweep from OUT.parts")
     p.add_argument("--keep-parts", action="store_true", help="keep OUT.parts after writing OUT")
     p.add_argument("--json", action="store_true", help="machine-readable JSON on stdout")
+    _xacro_args(p)
 
 
 def _add_bench(sub) -> None:
@@ -337,8 +385,14 @@ _FLAGS = {
         "order",
         "chunk",
         "measure",
+        "gain",
+        "direction",
+        "capacity",
+        "gradient",
+        "gravity_vector",
     )
 }
+_FLAGS.update(xacro_args="--xacro-arg", package_paths="--package-path")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
