@@ -133,13 +133,9 @@ def inverse(
     qd = scale.cols * svd.solve(scale.rows * xd, method, lam)
     null = numerics.orthonormal(scale.cols * svd.null) if svd.null.size else np.zeros((0, n))
     sec, objective = None, None
-    if isinstance(secondary, str):
-        secondary, objective, more = _objective(state, secondary, gain, frame, form, labels, natural, tol)
-        notes = notes + more
-    elif gain is not None:
-        raise InputError("gain scales the secondary objective manipulability; give secondary", field="gain")
-    if secondary is not None:
-        sec, label, more = _secondary(model, secondary, null, label)
+    if secondary is not None or gain is not None:
+        task = (frame, form, labels, natural, tol)
+        sec, objective, label, more = _secondary_motion(state, secondary, gain, task, null, label)
         qd, notes = qd + sec, notes + more
     residual = xd - J @ qd
     # The part of ẋ outside the range of J: orthogonal to it in the scaled rows, mapped back.
@@ -175,6 +171,17 @@ def inverse(
         model=model.name,
         secondary_objective=objective,
     )
+
+
+def _secondary_motion(state, secondary, gain, task, null: np.ndarray, label: str):
+    """The projected secondary motion (a joint motion, or an objective's), its objective, label and notes."""
+    objective, notes = None, []
+    if isinstance(secondary, str):
+        secondary, objective, notes = _objective(state, secondary, gain, *task)
+    elif gain is not None:
+        raise InputError("gain scales the secondary objective manipulability; give secondary", field="gain")
+    sec, label, more = _secondary(state.model, secondary, null, label)
+    return sec, objective, label, notes + more
 
 
 def _objective(state, secondary: str, gain, frame, form, labels, natural, tol):

@@ -134,6 +134,12 @@ def cmd_statics(args) -> tuple[dict, str]:
     wrench = None if args.wrench is None else parse_vector(args.wrench, "--wrench", 6)
     tau = None if args.tau is None else parse_vector(args.tau, "--tau")
     point = None if args.point is None else parse_vector(args.point, "--point", 3)
+    direction = None if args.direction is None else parse_vector(args.direction, "--direction", 3)
+    if args.capacity:
+        return _capacity(args, robot, q, wrench, tau, direction)
+    gravity_vector = (
+        None if args.gravity_vector is None else parse_vector(args.gravity_vector, "--gravity-vector", 3)
+    )
     res = commands.statics(
         robot,
         q,
@@ -146,6 +152,8 @@ def cmd_statics(args) -> tuple[dict, str]:
         point=point,
         rows=args.rows,
         crosscheck=args.crosscheck,
+        gravity_vector=gravity_vector,
+        direction=direction,  # refused here: it applies to --capacity
     )
     if tau is not None:
         return res, _inverse_statics_text(robot, q, res)
@@ -154,7 +162,7 @@ def cmd_statics(args) -> tuple[dict, str]:
     rows = [[j.name, render.fmt(t), unit[j.type]] for j, t in zip(robot.joints, res.tau)]
     headers = ["joint", "tau", "unit"]
     if res.gravity_tau is not None:
-        headers.append("gravity tau (apart)")
+        headers.append(f"gravity tau (apart; g = {render.vector(res.gravity_vector)} m/s²)")
         rows = [[*r, render.fmt(g)] for r, g in zip(rows, res.gravity_tau)]
     links = [
         [lf.name, lf.joint, render.vector(lf.f), render.vector(lf.n), render.fmt(lf.tau)] for lf in res.links
@@ -178,6 +186,63 @@ def cmd_statics(args) -> tuple[dict, str]:
         render.table(["link", "joint", "f", "n", "joint share"], links),
     ]
     return res, limits_note(robot, q) + "\n".join(text) + extra
+
+
+def _capacity(args, robot, q, wrench, tau, direction) -> tuple[object, str]:
+    """``statics --capacity``: the force capacity from the effort limits, and its text."""
+    res = commands.statics(
+        robot,
+        q,
+        wrench=wrench,
+        tau=tau,
+        frame=args.frame,
+        pairing=args.pairing,
+        gravity=args.gravity,
+        rows=args.rows,
+        crosscheck=args.crosscheck,
+        capacity=True,
+        direction=direction,
+        gravity_vector=None
+        if args.gravity_vector is None
+        else parse_vector(args.gravity_vector, "--gravity-vector", 3),
+    )
+    force = (
+        "unbounded (the structure bears it)"
+        if res.limiting_joint is None
+        else f"{render.fmt(res.max_force)} N"
+    )
+    along = "along" if res.along == "given" else "in every direction; weakest along"
+    limits = ", ".join(
+        f"{j} {render.fmt(t)}" for j, t in zip(res.joints, res.effort_limits) if t != float("inf")
+    )
+    text = [
+        header(
+            robot, q, f"force capacity of {res.frame} from the URDF effort limits (pure force at its origin)"
+        ),
+        f"effort limits [N·m | N]: {limits}",
+        "",
+        f"max force {along} {render.vector(res.direction)} (base axes): {force}"
+        + (f", limited by {res.limiting_joint}" if res.limiting_joint else ""),
+    ]
+    if res.limiting_joint:
+        text.append(f"joint torques at that force: {render.vector(res.tau_at_max)}")
+    if res.polytope_vertices is not None:
+        text += [
+            "",
+            f"force polytope |J_vᵀ f| <= tau_max in ({', '.join(res.force_labels)}) [N], "
+            f"{len(res.polytope_vertices)} vertices:",
+            render.table(list(res.force_labels), [[render.fmt(x) for x in v] for v in res.polytope_vertices]),
+        ]
+    e = res.ellipsoid
+    text += [
+        "",
+        "effort-weighted force ellipsoid |W⁻¹ J_vᵀ f| <= 1 (inside the polytope): semi-axes [N] "
+        + "; ".join(
+            f"{render.fmt(length)} along {render.vector(axis)}" for axis, length in zip(e.axes, e.lengths)
+        ),
+    ]
+    text += [f"note: {n}" for n in res.notes]
+    return res, limits_note(robot, q) + "\n".join(text) + crosscheck_line(res)
 
 
 def _inverse_statics_text(robot, q, res) -> str:
@@ -204,7 +269,9 @@ def cmd_inverse_velocity(args) -> tuple[dict, str]:
     robot = load_model(args)
     q = joint_positions(args, robot)
     twist = parse_vector(args.twist, "--twist")
-    secondary = None if args.secondary is None else parse_vector(args.secondary, "--secondary")
+    secondary = args.secondary
+    if secondary is not None and secondary.strip().lower() != "manipulability":  # else a joint motion
+        secondary = parse_vector(secondary, "--secondary")
     res = robot.inverse_velocity(
         q,
         twist,
@@ -216,6 +283,7 @@ def cmd_inverse_velocity(args) -> tuple[dict, str]:
         damping=args.damping,
         secondary=secondary,
         tol=args.tol,
+        gain=args.gain,
     )
     data = res.to_dict()
     rows = [[j, render.fmt(v)] for j, v in zip(res.joints, res.qdot)]
@@ -239,7 +307,10 @@ def cmd_inverse_velocity(args) -> tuple[dict, str]:
             f"null space ({len(res.null_space)}): " + "; ".join(_label(v, res.joints) for v in res.null_space)
         )
     if res.secondary is not None:
-        text.append(f"secondary motion added (projected into the null space): {render.vector(res.secondary)}")
+        what = f" ({res.secondary_objective}: gain · ∂w/∂q)" if res.secondary_objective else ""
+        text.append(
+            f"secondary motion added{what} (projected into the null space): {render.vector(res.secondary)}"
+        )
     text += [f"note: {n}" for n in res.notes]
     return data, limits_note(robot, q) + "\n".join(text)
 

@@ -11,7 +11,14 @@ def cmd_singularity(args) -> tuple[dict, str]:
     """Singularity analysis at q, and optionally a scan for singular configurations."""
     robot = load_model(args)
     q = joint_positions(args, robot)
-    res = robot.singularity(q, frame=args.frame, rows=args.rows, expressed_in=args.expressed_in, tol=args.tol)
+    res = robot.singularity(
+        q,
+        frame=args.frame,
+        rows=args.rows,
+        expressed_in=args.expressed_in,
+        tol=args.tol,
+        gradient=getattr(args, "gradient", False),
+    )
     data = res.to_dict()
     text = [
         header(robot, q, f"singularity analysis, rows {','.join(res.rows)} (conventional form)"),
@@ -32,6 +39,11 @@ def cmd_singularity(args) -> tuple[dict, str]:
             ]
         ),
     ]
+    if res.manipulability_gradient is not None:
+        text.append(
+            "manipulability gradient ∂w/∂q: "
+            + ", ".join(f"{j} {render.fmt(g)}" for j, g in zip(res.joints, res.manipulability_gradient))
+        )
     for name, block in (
         ("translation (v rows, m/rad)", res.translation),
         ("rotation (ω rows, rad/rad)", res.rotation),

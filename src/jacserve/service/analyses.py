@@ -107,7 +107,7 @@ def velocity(robot: Robot, p: dict) -> dict:
 
 def inverse_velocity(robot: Robot, p: dict) -> dict:
     """``POST /v1/models/{id}/inverse-velocity``."""
-    kw = _params(p, "frame", "form", "rows", "expressed_in", "method", "damping", "secondary", "tol")
+    kw = _params(p, "frame", "form", "rows", "expressed_in", "method", "damping", "secondary", "tol", "gain")
     return _batched(
         p, ("twist",), lambda item: commands.inverse_velocity(robot, item["q"], item["twist"], **kw).to_dict()
     )
@@ -115,8 +115,20 @@ def inverse_velocity(robot: Robot, p: dict) -> dict:
 
 def statics(robot: Robot, p: dict) -> dict:
     """``POST /v1/models/{id}/statics``: τ = JᵀF for ``wrench``, or inverse statics for ``tau``."""
-    kw = _params(p, "frame", "pairing", "gravity", "wrench_frame", "point", "rows", "crosscheck")
-    keys = ("tau",) if p.get("tau") is not None else ("wrench",)
+    kw = _params(
+        p,
+        "frame",
+        "pairing",
+        "gravity",
+        "wrench_frame",
+        "point",
+        "rows",
+        "crosscheck",
+        "gravity_vector",
+        "capacity",
+        "direction",
+    )
+    keys = ("tau",) if p.get("tau") is not None else ("wrench",) if p.get("wrench") is not None else ()
 
     def one(item):
         return commands.statics(
@@ -128,7 +140,7 @@ def statics(robot: Robot, p: dict) -> dict:
 
 def singularity(robot: Robot, p: dict) -> dict:
     """``POST /v1/models/{id}/singularity``."""
-    kw = _params(p, "frame", "rows", "expressed_in", "tol")
+    kw = _params(p, "frame", "rows", "expressed_in", "tol", "gradient")
     return _batched(p, (), lambda item: commands.singularity(robot, item["q"], **kw).to_dict())
 
 
@@ -284,7 +296,7 @@ class Engine:
             "velocity": {"q": q, "qdot": [1.0, 0.5], "crosscheck": True},
             "inverse-velocity": {"q": q, "twist": [0.1, 0.2], "rows": "vx,vy"},
             "statics": {"q": q, "wrench": [1, 2, 0, 0, 0, 0.5], "gravity": True, "crosscheck": True},
-            "singularity": {"q": [0.3, 0.0], "rows": "vx,vy"},
+            "singularity": {"q": [0.3, 0.0], "rows": "vx,vy", "gradient": True},
             "check": {"samples": 1, "seed": 0},
         }
         tasks = [

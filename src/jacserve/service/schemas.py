@@ -39,6 +39,7 @@ from ..core.results import jsonable
 __all__ = [
     "HARD_MAX_BATCH",
     "HARD_MAX_DOF",
+    "CapacityOut",
     "CheckOut",
     "CheckRequest",
     "ErrorOut",
@@ -176,9 +177,16 @@ class InverseVelocityRequest(_Request):
     damping: Annotated[float, Field(allow_inf_nan=False, ge=0, le=1e6)] | None = Field(
         None, description="damping λ of damped least squares (default: from σ_min)"
     )
-    secondary: JointVector | None = Field(None, description="a joint motion projected into the null space")
+    secondary: JointVector | Literal["manipulability"] | None = Field(
+        None,
+        description="a joint motion projected into the null space, or 'manipulability': gain · ∂w/∂q, "
+        "which climbs the manipulability of the task rows",
+    )
     tol: Tolerance | None = Field(
         None, description="rank tolerance on the scaled, dimensionless singular values (docs/conventions.md)"
+    )
+    gain: Annotated[float, Field(allow_inf_nan=False, gt=0, le=1e6)] | None = Field(
+        None, description="with secondary 'manipulability': the gain k (default 1)"
     )
 
 
@@ -199,13 +207,31 @@ class StaticsRequest(_Request):
     point: Annotated[list[Metres], Field(min_length=3, max_length=3)] | None = Field(
         None, description="the force acts at this point x,y,z [m] of the frame"
     )
-    rows: Rows | None = Field(None, description="with tau: wrench components, named by their twist rows")
+    rows: Rows | None = Field(
+        None,
+        description="with tau: wrench components, named by their twist rows; with capacity: the force "
+        "components (its linear rows)",
+    )
     crosscheck: bool = False
+    gravity_vector: Annotated[list[Metres], Field(min_length=3, max_length=3)] | None = Field(
+        None, description="the gravity of 'gravity' [m/s², base axes] (default 0,0,-9.81; implies gravity)"
+    )
+    capacity: bool = Field(
+        False, description="the force capacity from the URDF effort limits (instead of wrench or tau)"
+    )
+    direction: Annotated[list[Metres], Field(min_length=3, max_length=3)] | None = Field(
+        None, description="with capacity: the force direction dx,dy,dz (base axes)"
+    )
 
     @model_validator(mode="after")
     def _one_load(self) -> StaticsRequest:
-        if (self.wrench is None) == (self.tau is None):
-            raise ValueError("give 'wrench' (torques for a tip wrench) or 'tau' (the wrench they balance)")
+        if self.capacity:
+            if self.wrench is not None or self.tau is not None:
+                raise ValueError("'capacity' comes from the effort limits alone: no 'wrench' nor 'tau'")
+        elif (self.wrench is None) == (self.tau is None):
+            raise ValueError(
+                "give 'wrench' (torques for a tip wrench), 'tau' (the wrench they balance) or 'capacity'"
+            )
         return self
 
 
@@ -219,6 +245,7 @@ class SingularityRequest(_Request):
     tol: Tolerance | None = Field(
         None, description="rank tolerance on the scaled, dimensionless singular values (docs/conventions.md)"
     )
+    gradient: bool = Field(False, description="add manipulability_gradient, the analytic ∂w/∂q")
 
 
 class CheckRequest(_Request):
@@ -481,6 +508,7 @@ QuantityOut = response_model(_results.Quantity)
 CrosscheckOut = QuantityOut  # the native implementation's residual for one result
 CheckOut = response_model(_results.CheckReport)
 TransformOut = response_model(_results.TransformResult)
+CapacityOut = response_model(_results.CapacityResult)
 
 
 class JacobianBatchOut(_Out):
@@ -504,7 +532,7 @@ class InverseVelocityBatchOut(_Out):
 class StaticsBatchOut(_Out):
     """One result per configuration of the batch, in order."""
 
-    results: list[StaticsOut | InverseStaticsOut]  # type: ignore[valid-type]
+    results: list[StaticsOut | InverseStaticsOut | CapacityOut]  # type: ignore[valid-type]
 
 
 class SingularityBatchOut(_Out):

@@ -14,6 +14,7 @@ from pydantic import BaseModel
 from ...core.errors import InputError
 from ..deps import PoolDep, SettingsDep, StoreDep
 from ..schemas import (
+    CapacityOut,
     CheckOut,
     CheckRequest,
     InverseStaticsOut,
@@ -104,7 +105,9 @@ def inverse_velocity(
 
 
 @router.post(
-    "/statics", response_model=StaticsOut | InverseStaticsOut | _StBatch, summary="Statics: tau = JᵀF"
+    "/statics",
+    response_model=StaticsOut | InverseStaticsOut | CapacityOut | _StBatch,
+    summary="Statics: tau = JᵀF, inverse statics, or the force capacity",
 )
 def statics(
     model_id: ModelId,
@@ -114,7 +117,7 @@ def statics(
     pool: PoolDep,
     settings: SettingsDep,
 ) -> Response:
-    """``jacserve statics``: joint torques for a tip wrench, or the tip wrench a torque vector balances."""
+    """``jacserve statics``: τ for a tip wrench, the wrench a τ balances, or (capacity) the force capacity."""
     return _run(request, model_id, "statics", body, store, pool, settings)
 
 
