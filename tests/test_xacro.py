@@ -111,7 +111,7 @@ def test_argument_and_path_errors():
         jacserve.load(TWO_LINK, xacro_args=["l1=0.7"])
     with pytest.raises(InputError, match="no such package path"):
         jacserve.load(TWO_LINK, package_paths=[FIXTURES / "nowhere"])
-    with pytest.raises(InputError, match="apply to a .xacro MODEL"):
+    with pytest.raises(InputError, match=r"apply to a \.xacro MODEL"):
         jacserve.load("planar-2r", xacro_args=["a:=1"])
 
 
