@@ -112,7 +112,7 @@ def test_report_is_valid_self_contained_html_with_real_pngs(seed_report):
     assert (
         text.startswith("<!DOCTYPE html>") and {"html", "head", "body", "h1", "table", "figure"} <= doc.tags
     )
-    assert len(doc.images) == 4  # arm, sweeps, map, workspace (planar)
+    assert len(doc.images) == 5  # arm, sweeps, map, workspace (planar), force capacity
     for img in doc.images:
         assert img["src"].startswith("data:image/png;base64,")
         w, h = png_size(base64.b64decode(img["src"].split(",", 1)[1]))
@@ -148,7 +148,7 @@ def test_report_of_a_spatial_arm_has_three_projections(robot, tmp_path):
     rep = analyze(r, np.array([0.3, 0.5, 0.8, 0.2, 0.6, -0.4]))
     page, data = html_report.build(r, rep, steps=21)
     assert set(data["arm"]) == {"xy", "xz", "yz"} and "workspace" not in data
-    assert page.count("data:image/png;base64,") == 3
+    assert page.count("data:image/png;base64,") == 4  # arm, sweeps, map, force capacity
 
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")

@@ -191,3 +191,35 @@ def test_service_capacity(tmp_path):
         assert_error(both, 422)
         batch = api.post(url, json={"q": [[0.0, 1.0], [0.3, 1.2]], "capacity": True})
         assert batch.status_code == 200 and len(batch.json()["results"]) == 2
+
+
+def test_report_draws_the_polygon_of_the_planar_arm(robot):
+    from jacserve.present import capacity_plot
+    from jacserve.present import report as html_report
+    from jacserve.usecases.analyze import analyze
+
+    r = robot("planar-2r")
+    q = np.array([0.0, np.pi / 2])
+    _, data = html_report.build(r, analyze(r, q), steps=21)
+    polygon, ellipse = data["capacity"]["outlines"]["xy"]
+    # The hand-computed vertices of test_planar_2r_by_hand, counter-clockwise from the drawn hull.
+    assert {tuple(np.round(v, 9)) for v in polygon} == {
+        (100.0, 160.0),
+        (100.0, -40.0),
+        (-100.0, 40.0),
+        (-100.0, -160.0),
+    }
+    assert all(_cross_ok(polygon))
+    # The drawn ellipse lies inside the polygon: each joint torque within its limit.
+    A = _Jv(r, q)[:2].T
+    assert np.all(np.abs(ellipse @ A.T) <= _effort(r) * (1 + 1e-9))
+    assert (
+        capacity_plot.report_figure(jacserve.load_urdf(_NO_EFFORT), np.array([0.1, 0.2]), "c", None) is None
+    )
+
+
+def _cross_ok(P):
+    """Each consecutive turn of a counter-clockwise convex polygon is to the left."""
+    for k in range(len(P)):
+        o, a, b = P[k], P[(k + 1) % len(P)], P[(k + 2) % len(P)]
+        yield (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]) > 0

@@ -6,7 +6,8 @@ Sections follow :func:`jacserve.usecases.analyze.analyze`; the figures are
    force ellipses at the tip;
 2. the singular values and manipulability along a sweep of each joint;
 3. a manipulability map over two joints with the singular curves and refined singular points;
-4. for planar arms, the workspace coloured by manipulability.
+4. for planar arms, the workspace coloured by manipulability;
+5. with effort limits, the force polytope and ellipsoid (:mod:`jacserve.present.capacity_plot`).
 
 :func:`build` returns the HTML and the data each figure drew, so tests check numbers, not pixels.
 """
@@ -20,7 +21,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..analysis.scan import scan
-from . import plots
+from . import capacity_plot, plots
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..core.results import AnalyzeResult
@@ -150,6 +151,15 @@ def build(
                 plots.png(fig),
             )
         )
+
+    say("figure: force capacity")
+    capacity = capacity_plot.report_figure(robot, q, frame, rows)  # None without effort limits
+    if capacity is not None:
+        data["capacity"] = capacity[0]
+        caption = (
+            "Tip forces the effort limits allow (polygon: planar arm; else its shadows), and the ellipsoid."
+        )
+        figures.append(_figure("Force capacity", caption, capacity[1]))
 
     html_text = _page(robot, report, figures)
     return html_text, data
