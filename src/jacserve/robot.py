@@ -21,11 +21,12 @@ import numpy as np
 import pinocchio as pin
 
 from .analysis import acceleration as _acceleration
-from .analysis import singularity, statics, velocity
+from .analysis import capacity, manipulability, result_warnings, singularity, statics, velocity
 from .core.conventions import Form
 from .core.errors import InputError, URDFError
 from .core.results import (
     AccelerationResult,
+    CapacityResult,
     InverseAccelerationResult,
     InverseStaticsResult,
     InverseVelocityResult,
@@ -38,6 +39,7 @@ from .core.results import (
 from .kinematics import analytical, jacobian, jacobian_dot, point
 from .kinematics.jacobian import FAST_MIN_BATCH
 from .kinematics.model import KinematicModel
+from .model import xacro
 from .model.registry import ModelEntry, resolve
 from .model.tree import JointInfo
 from .model.urdf import ParseLimits, canonicalize
@@ -278,7 +280,8 @@ class Robot(KinematicModel):
     ) -> VelocityResult:
         """Direct velocity problem: the twist ``J(q) q̇`` of ``frame`` and every link's velocity."""
         st = self.state(q)
-        return velocity.direct(st, self.configuration(qdot, what="qdot"), self.resolve_frame(frame), form)
+        res = velocity.direct(st, self.configuration(qdot, what="qdot"), self.resolve_frame(frame), form)
+        return result_warnings.annotate(self, res)
 
     def inverse_velocity(
         self,
@@ -292,14 +295,16 @@ class Robot(KinematicModel):
         damping: float | None = None,
         secondary=None,
         tol: float | None = None,
+        gain: float | None = None,
     ) -> InverseVelocityResult:
         """Inverse velocity problem: joint rates [rad/s, m/s] producing ``twist`` (selected rows of ``form``).
 
         ``method`` is ``auto`` (by the m-vs-n case, damped near a singularity), ``exact``, ``pinv``
         or ``dls``; ``damping`` is λ for damped least squares; ``secondary`` a joint motion projected
-        into the null space. See :mod:`jacserve.analysis.velocity`.
+        into the null space, or ``"manipulability"``: ``gain · ∂w/∂q`` (gain default 1), which climbs
+        the task rows' manipulability. See :mod:`jacserve.analysis.velocity`.
         """
-        return velocity.inverse(
+        res = velocity.inverse(
             self.state(q),
             twist,
             self.resolve_frame(frame),
@@ -310,7 +315,9 @@ class Robot(KinematicModel):
             damping,
             secondary,
             tol,
+            gain=gain,
         )
+        return result_warnings.annotate(self, res)
 
     def singularity(
         self,
@@ -319,19 +326,61 @@ class Robot(KinematicModel):
         rows=None,
         expressed_in: str | None = None,
         tol: float | None = None,
+        gradient: bool = False,
     ) -> SingularityResult:
         """Singularity report: rank, measures, lost directions, null motions, boundary or interior.
 
-        ``rows`` defaults to :attr:`default_rows` (the bundled planar arms analyse rows vx,vy).
+        ``rows`` defaults to :attr:`default_rows` (the bundled planar arms analyse rows vx,vy);
+        ``gradient`` adds ``manipulability_gradient``, ``∂w/∂q`` (:meth:`manipulability_gradient`).
         """
         rows = self.default_rows if rows is None else rows
-        return singularity.analyze(
+        res = singularity.analyze(
             self, self.configuration(q), self.resolve_frame(frame), rows, expressed_in, tol
         )
+        if gradient:
+            grad = self.manipulability_gradient(q, frame, rows, expressed_in, tol)
+            notes = res.notes + ((manipulability.SINGULAR_NOTE,) if np.isnan(grad).any() else ())
+            res = res.with_(manipulability_gradient=grad, notes=notes)
+        return result_warnings.annotate(self, res)
+
+    def manipulability_gradient(
+        self,
+        q,
+        frame: str | None = None,
+        rows=None,
+        expressed_in: str | None = None,
+        tol: float | None = None,
+    ) -> np.ndarray:
+        """``∂w/∂q`` ``(n,)`` of the manipulability ``w = sqrt(det(J Jᵀ))`` of the task rows, analytic.
+
+        J is the conventional Jacobian of ``frame`` (in {0}, or ``expressed_in``), ``rows`` selected
+        (default :attr:`default_rows`). NaN entries at a singularity, where w is not differentiable.
+        See :mod:`jacserve.analysis.manipulability`.
+        """
+        rows = self.default_rows if rows is None else rows
+        st = self.state(q)
+        return manipulability.manipulability_gradient(st, self.resolve_frame(frame), rows, expressed_in, tol)[
+            1
+        ]
+
+    def force_capacity(self, q, frame: str | None = None, direction=None, rows=None) -> CapacityResult:
+        """The force capacity from the URDF effort limits (:mod:`jacserve.analysis.capacity`).
+
+        Args:
+            q: joint positions [rad or m].
+            frame: the end-effector frame; the pure force acts at its origin.
+            direction: ``(dx, dy, dz)`` in base axes: the largest force along it and the limiting
+                joint; ``None``: the weakest direction (the force the arm can exert in every direction).
+            rows: task rows whose linear labels are the force components of the polytope and the
+                ellipsoid (default :attr:`default_rows`: ``fx, fy`` for the bundled planar arms).
+        """
+        res = capacity.force_capacity(self.state(q), self.resolve_frame(frame), direction, rows)
+        return result_warnings.annotate(self, res)
 
     def inverse_statics(self, q, tau, frame: str | None = None, rows=None) -> InverseStaticsResult:
         """The tip wrench (conventional pairing) balanced by joint torques ``tau`` (least squares)."""
-        return statics.inverse_statics(self.state(q), tau, self.resolve_frame(frame), rows)
+        res = statics.inverse_statics(self.state(q), tau, self.resolve_frame(frame), rows)
+        return result_warnings.annotate(self, res)
 
     def statics(
         self,
@@ -342,6 +391,7 @@ class Robot(KinematicModel):
         gravity: bool = False,
         wrench_frame: str | None = None,
         point=None,
+        gravity_vector=None,
     ) -> StaticsResult:
         """Joint torques ``tau = J^T F`` that balance the wrench the end effector exerts (gravity apart).
 
@@ -355,10 +405,20 @@ class Robot(KinematicModel):
             gravity: also report the generalized gravity torques (separately, never added in).
             wrench_frame: the wrench is given at this frame instead (same body; its axes, its origin).
             point: the force acts at this point, in ``frame`` coordinates [m].
+            gravity_vector: the gravity of ``gravity``, ``(gx, gy, gz)`` [m/s²] in base axes
+                (default ``(0, 0, -9.81)``; giving it implies ``gravity``), reported as ``gravity_vector``.
         """
-        return statics.joint_torques(
-            self.state(q), wrench, self.resolve_frame(frame), pairing, gravity, wrench_frame, point
+        res = statics.joint_torques(
+            self.state(q),
+            wrench,
+            self.resolve_frame(frame),
+            pairing,
+            gravity,
+            wrench_frame,
+            point,
+            gravity_vector,
         )
+        return result_warnings.annotate(self, res)
 
 
 def load_urdf(
@@ -376,25 +436,44 @@ def load_urdf(
     return Robot(canonical, name=name, default_frame=frame, source=source, default_rows=rows)
 
 
-def load(spec: str | Path, *, frame: str | None = None, lock: Mapping[str, float] | None = None) -> Robot:
-    """Load a MODEL: a URDF path, a bundled model name or an example-robot-data name.
+def load(
+    spec: str | Path,
+    *,
+    frame: str | None = None,
+    lock: Mapping[str, float] | None = None,
+    xacro_args=None,
+    package_paths=None,
+) -> Robot:
+    """Load a MODEL: a URDF or ``.xacro`` path, a bundled model name or an example-robot-data name.
 
     Args:
-        spec: e.g. ``"ur5"``, ``"planar-2r"`` or ``"path/to/arm.urdf"``.
+        spec: e.g. ``"ur5"``, ``"planar-2r"``, ``"path/to/arm.urdf"`` or ``"path/to/arm.urdf.xacro"``.
         frame: override the default end-effector frame.
         lock: joints to hold fixed, name -> value [rad or m] (added to the registry's own locks).
+        xacro_args: a ``.xacro`` file's arguments: ``["name:=value", …]`` or a mapping.
+        package_paths: folders where ``$(find PKG)`` / ``package://PKG`` look for PKG, before
+            ``ROS_PACKAGE_PATH`` (:mod:`jacserve.model.xacro`).
     """
     resolved = resolve(str(spec))
     entry: ModelEntry | None = resolved.entry
     locks = dict(entry.lock) if entry else {}
     locks.update(lock or {})
-    try:
-        text = resolved.path.read_bytes()
-    except OSError as exc:
-        raise URDFError(f"cannot read {resolved.path}: {exc.strerror}") from None
+    name = resolved.name
+    if xacro.is_xacro(resolved.path):  # expanded by the xacro package, then loaded as its URDF
+        text = xacro.expand(resolved.path, xacro_args, package_paths).encode()
+        name = name.removesuffix(".urdf")  # arm.urdf.xacro is the model "arm"
+    elif xacro_args or package_paths:
+        raise InputError(
+            f"xacro arguments and package paths apply to a .xacro MODEL, not to {spec}", field="xacro_args"
+        )
+    else:
+        try:
+            text = resolved.path.read_bytes()
+        except OSError as exc:
+            raise URDFError(f"cannot read {resolved.path}: {exc.strerror}") from None
     return load_urdf(
         text,
-        name=resolved.name,
+        name=name,
         frame=frame if frame is not None else (entry.default_frame if entry else None),
         lock=locks,
         source=resolved.path,

@@ -20,6 +20,7 @@ __all__ = [
     "AccelerationResult",
     "AnalyzeResult",
     "Audit",
+    "CapacityResult",
     "CheckReport",
     "ClosestToSingular",
     "CrosscheckSection",
@@ -59,8 +60,12 @@ Matrix = Annotated[np.ndarray, "matrix"]
 OMIT_NONE = {"omit_none": True}
 
 
-def jsonable(value: Any) -> Any:
-    """Convert NumPy arrays and scalars, tuples and nested dataclasses into JSON-ready values."""
+def jsonable(value: Any, nested: bool = False) -> Any:
+    """Convert NumPy arrays and scalars, tuples and nested dataclasses into JSON-ready values.
+
+    ``nested``: ``value`` is part of a result (a field of one), whose own parts show their
+    ``warnings`` only when they have some; a result itself always shows them.
+    """
     if isinstance(value, np.ndarray):
         return (
             jsonable(value.tolist())
@@ -72,9 +77,14 @@ def jsonable(value: Any) -> Any:
     if isinstance(value, (np.floating, np.integer, np.bool_)):
         return jsonable(value.item())
     if isinstance(value, dict):
-        return {k: jsonable(v) for k, v in value.items()}
+        return {k: jsonable(v, nested) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [jsonable(v) for v in value]
+        return [jsonable(v, nested) for v in value]
+    if isinstance(value, _Result) and nested:  # a part of a result: its warnings only when it has some
+        out = value.to_dict()
+        if not out.get("warnings"):
+            out.pop("warnings", None)
+        return out
     if hasattr(value, "to_dict"):
         return value.to_dict()
     if hasattr(value, "value") and hasattr(type(value), "__members__"):  # an Enum
@@ -82,28 +92,48 @@ def jsonable(value: Any) -> Any:
     return value
 
 
+@dataclass(frozen=True, kw_only=True)
 class _Result:
+    """The base of every result: the fields below come after each result's own, by keyword only.
+
+    Attributes:
+        warnings: one-line warnings about the result (q outside the joint limits, near a
+            singularity, damping applied, …); empty when there is none. In the JSON of a top-level
+            result always; in a nested part only when it has some.
+    """
+
+    warnings: tuple[str, ...] = ()
+
     @classmethod
     def assemble(cls, **values: Any):
         """Construct without the frozen dataclass ``__init__``.
 
         One dict update instead of one ``object.__setattr__`` per field (~1.5 µs saved on the
-        single-call path). Every field must be given; the instance is as frozen as one built by
-        ``__init__``.
+        single-call path). Every field must be given (``warnings`` may be left out: none); the
+        instance is as frozen as one built by ``__init__``.
         """
         obj = object.__new__(cls)
+        obj.__dict__["warnings"] = ()
         obj.__dict__.update(values)
         return obj
 
     def to_dict(self) -> dict[str, Any]:
-        """The JSON-ready form: field name -> value, arrays as nested lists."""
+        """The JSON-ready form: field name -> value, arrays as nested lists (``warnings`` last)."""
         out = {}
         for f in fields(self):  # type: ignore[arg-type]
+            if f.name == "warnings":
+                continue
             value = getattr(self, f.name)
             if value is None and f.metadata.get("omit_none"):
                 continue
-            out[f.name] = jsonable(value)
+            out[f.name] = jsonable(value, nested=True)
+        out["warnings"] = list(self.warnings)
         return out
+
+    def with_warnings(self, *lines: str):
+        """A copy with ``lines`` added to its warnings (each once, in order)."""
+        merged = tuple(dict.fromkeys((*self.warnings, *(line for line in lines if line))))
+        return self if merged == self.warnings else self.with_(warnings=merged)
 
     def __getitem__(self, name: str) -> Any:
         """Field access by name (``result["kind"]``), as for the JSON dicts these results replaced."""
@@ -214,6 +244,7 @@ class StaticsResult(_Result):
             ``screw`` (``[m_o; f]``, moment about the base origin).
         links: the inward link-by-link trace.
         gravity_tau: generalized gravity torques, reported apart, when asked for.
+        gravity_vector: the gravity acceleration ``gravity_tau`` is for [m/s², base axes], when asked for.
     """
 
     tau: Vector
@@ -230,6 +261,7 @@ class StaticsResult(_Result):
     model: str = ""
     wrench_given: WrenchGiven | None = field(default=None, metadata=OMIT_NONE)
     crosscheck: Quantity | None = field(default=None, metadata=OMIT_NONE)
+    gravity_vector: Vector | None = field(default=None, metadata=OMIT_NONE)
 
 
 @dataclass(frozen=True)
@@ -245,6 +277,8 @@ class InverseVelocityResult(_Result):
         case: ``iso-constrained``, ``redundant`` or ``deficient``.
         null_space: joint motions that move nothing (basis vectors, labelled by ``joints``).
         amplification: ``|q̇| / |twist|`` for this command; ``max_amplification`` is ``1/sigma_min``.
+        secondary_objective: what the secondary motion pursues when it is not a given joint motion:
+            ``manipulability`` (``gain · ∂w/∂q``, climbing the manipulability of the task rows).
     """
 
     qdot: Vector
@@ -271,6 +305,7 @@ class InverseVelocityResult(_Result):
     q: Vector
     notes: tuple[str, ...] = field(default=())
     model: str = ""
+    secondary_objective: str | None = field(default=None, metadata=OMIT_NONE)
 
 
 @dataclass(frozen=True)
@@ -371,7 +406,9 @@ class SingularityResult(_Result):
     ``singular_values``, ``det``, ``manipulability`` and ``condition_number`` are those of the
     Jacobian itself (its own units); ``rank`` counts the ``scaled_singular_values`` (of the
     dimensionless ``J_s``, :mod:`jacserve.core.numerics`, with ``length_scale`` L [m]) above
-    ``tolerance``.
+    ``tolerance``. ``manipulability_gradient`` (when asked for) is ``∂w/∂q``, one entry per joint of
+    ``joints`` [w per rad or m], analytic (:mod:`jacserve.analysis.manipulability`); ``null``
+    entries at a singularity, where w is not differentiable.
     """
 
     rank: int
@@ -405,6 +442,7 @@ class SingularityResult(_Result):
     model: str = ""
     length_scale: float = 1.0
     scaled_singular_values: Vector | None = None
+    manipulability_gradient: Vector | None = field(default=None, metadata=OMIT_NONE)
 
 
 @dataclass(frozen=True)
@@ -476,6 +514,50 @@ class NearestSingular(_Result):
     at: float | None
     sigma_min: float | None
     kind: str | None
+
+
+# ---------------------------------------------------------------------------------------- force capacity
+@dataclass(frozen=True)
+class CapacityResult(_Result):
+    """The force capacity of the tip from the URDF effort limits (:mod:`jacserve.analysis.capacity`).
+
+    A pure force ``f`` [N] at the origin of ``frame`` (no moment), base axes, needs ``tau = J_vᵀ f``;
+    the arm can hold it while ``|tau_i| <= effort_limits_i`` for every joint.
+
+    Attributes:
+        max_force: the largest pure force along ``direction`` [N] (``null``: unbounded, the
+            structure bears it); ``s = min_i tau_max_i / |(J_vᵀ d)_i|``.
+        limiting_joint: the joint whose effort limit sets ``max_force`` (``null`` when unbounded).
+        direction: the unit direction ``d`` (base axes, ``fx, fy, fz``) of ``max_force``.
+        along: ``given`` (the direction asked for) or ``weakest`` (none was given: the direction in
+            the force components where the arm is weakest, so ``max_force`` is the force it can
+            exert in every direction of them).
+        tau_at_max: the joint torques [N·m | N] at ``max_force`` along ``direction``.
+        force_labels: the force components of the polytope and the ellipsoid (the linear task rows:
+            ``fx fy`` for a planar arm).
+        polytope_vertices: the vertices [N] of the force polytope ``{f : |J_vᵀ f| <= tau_max}`` in
+            ``force_labels``, one per row (a planar arm's in counter-clockwise order); ``null`` when
+            it is unbounded (a singular configuration: the structure bears some forces).
+        ellipsoid: the effort-weighted force ellipsoid ``{f : |W⁻¹ J_vᵀ f| <= 1}``, ``W = diag(tau_max)``
+            (inscribed in the polytope), semi-axes [N].
+        effort_limits: ``tau_max`` per joint [N·m | N], from the URDF ``<limit effort>``.
+    """
+
+    max_force: float
+    limiting_joint: str | None
+    direction: Vector
+    along: str
+    tau_at_max: Vector
+    force_labels: tuple[str, ...]
+    polytope_vertices: Matrix | None
+    ellipsoid: Ellipsoid
+    effort_limits: Vector
+    joints: tuple[str, ...]
+    frame: str
+    expressed_in: str
+    q: Vector
+    notes: tuple[str, ...] = field(default=())
+    model: str = ""
 
 
 # ---------------------------------------------------------------------------------------- sweep
@@ -596,6 +678,7 @@ class CheckReport:
     samples: int
     seed: int
     quantities: list[Quantity] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
 
     @property
     def passed(self) -> bool:
@@ -613,6 +696,7 @@ class CheckReport:
             "max_abs_error": {q.name: q.max_abs_error for q in self.quantities},
             "tolerance": {q.name: q.tolerance for q in self.quantities},
             "quantities": [q.to_dict() for q in self.quantities],
+            "warnings": list(self.warnings),
         }
 
 
