@@ -58,11 +58,18 @@ def test_model_spec_as_a_path(tmp_path):
     assert r.name == "my_arm" and r.default_frame == "tip" and r.n == 2
 
 
-def test_unknown_model_lists_names_and_places():
+def test_unknown_model_is_short_and_points_at_jacserve_models():
     with pytest.raises(ModelNotFoundError) as exc:
         jacserve.load("no_such_arm")
     msg = str(exc.value)
-    assert "planar-2r" in msg and "ur5" in msg and "looked at" in msg and "\n" not in msg
+    # No directories (the ~900 characters of paths), no name list: one short line.
+    assert "jacserve models" in msg and "/" not in msg and "\n" not in msg and len(msg) < 160
+
+
+@pytest.mark.parametrize("typo,meant", [("ur55", "ur5"), ("pnada", "panda"), ("planar_2", "planar-2r")])
+def test_unknown_model_suggests_the_closest_names(typo, meant):
+    with pytest.raises(ModelNotFoundError, match=f"did you mean '{meant}'"):
+        jacserve.load(typo)
 
 
 @pytest.mark.parametrize("name", sorted(NOT_ARMS)[:6])

@@ -157,15 +157,21 @@ def _classified(model, seeds, frame, rows, expressed_in, free, tol, max_points, 
         if sm > tol or any(np.max(np.abs(model.wrap(qs - p.q))) < 1e-3 for p in points):
             continue  # not singular, or the same configuration as one found (angles modulo 2π)
         rep = analyze(model, qs, frame, rows, expressed_in, tol)
+        lost = rep.lost_directions[0] if rep.lost_directions else None
+        null = rep.null_motions[0] if rep.null_motions else None
         points.append(
             SingularPoint(
                 q=qs,
                 sigma_min=sm,
                 iterations=iters,
                 kind=rep.kind,
-                lost_direction=rep.lost_directions[0].text if rep.lost_directions else "",
-                null_motion=rep.null_motions[0].text if rep.null_motions else "",
+                lost_direction=lost.text if lost else "",
+                null_motion=null.text if null else "",
                 collinear_axes=rep.collinear_axes,
+                location=rep.location,
+                dependent_joints=rep.dependent_joints,
+                lost_direction_vector=lost.components if lost else None,
+                null_motion_vector=null.components if null else None,
             )
         )
         if len(points) >= max_points:
@@ -301,7 +307,16 @@ def nearest_along_joints(
 
     The joint is swept, local minima of ``sigma_min`` with ``sigma_min / sigma_max < threshold``
     are refined along that joint only (:func:`refine`), and the nearest one is reported with its
-    signed distance [rad or m] and kind; all ``None`` when the sweep finds none.
+    signed distance [rad or m] and kind; all ``None`` when the sweep finds none. When q itself is
+    singular (the same rank decision as :func:`~jacserve.analysis.singularity.analyze`), the
+    nearest singular configuration along every joint is q: distance 0, ``at`` the joint's value.
     """
     q = np.asarray(q, dtype=float)
+    here = analyze(model, q, frame, rows, None, tol)
+    if here.singular:
+        smin = float(here.scaled_singular_values[-1])
+        return [
+            NearestSingular(name, 0.0, float(q[i]), smin, here.kind)
+            for i, name in enumerate(model.joint_names)
+        ]
     return [_nearest_along(model, q, frame, rows, i, steps, threshold, tol) for i in range(model.n)]

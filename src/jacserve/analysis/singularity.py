@@ -25,10 +25,29 @@ reported signed) so that +u is the way the end effector cannot go. An indefinite
 means motion stays possible both ways (typically joint axes lining up): an *interior* one. Since
 ``x`` is taken relative to ``x(q*)`` and scaled by L, the verdict does not depend on where the
 base is mounted nor on the unit of length.
+
+Location, by which joints' axes become dependent (:func:`location`). The *dependent joints* are
+the smallest set of columns of ``J_s`` that is rank deficient at q* (at the rank tolerance) but
+not at every q (three seeded random configurations): a structural dependency, e.g. a column
+that is zero for the chosen rows, never counts. Numbering the joints that move the frame 1..n
+from the base, with the last three the *wrist* when n >= 5:
+
+* ``shoulder``: the set holds joint 1 and the arm has a wrist (the base axis lines up with the
+  others: a wrist point on the joint-1 axis, or on the UR arms' shoulder cylinder; Panda's
+  joints 1 and 3 collinear);
+* ``wrist``: else, the set holds at least two wrist joints (wrist axes parallel or collinear: a
+  spherical wrist's joints 4 and 6, UR's wrist 1 and wrist 3 with the arm's parallel axes);
+* ``elbow``: else (the arm stretched out or folded back: the planar arms, UR's elbow at 0 or π).
+
+Only the joints that can move the frame count (:meth:`~jacserve.model.tree.KinematicTree.moving_columns`):
+on a tree, the m-vs-n case, the rank decision and the measures use that branch's columns.
+Likewise the axis pairs reported as collinear or parallel are those that line up at q* and not at
+every q (UR's shoulder-lift, elbow and wrist-1 axes are parallel everywhere: never reported).
 """
 
 from __future__ import annotations
 
+import itertools
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -44,9 +63,13 @@ if TYPE_CHECKING:  # pragma: no cover
     from ..kinematics.model import KinematicModel
     from ..kinematics.state import KinematicState
 
-__all__ = ["HESSIAN_STEP", "analyze", "case_of", "label", "measures"]
+__all__ = ["HESSIAN_STEP", "LOCATIONS", "analyze", "case_of", "label", "location", "measures"]
 
 HESSIAN_STEP = numerics.HESSIAN_STEP
+#: The names :func:`location` gives a singularity.
+LOCATIONS = ("shoulder", "elbow", "wrist")
+_STRUCTURE_SAMPLES = 3  # random configurations a dependency must fail on to count as this q's
+_MAX_SUBSET_JOINTS = 12  # the dependent-joint search enumerates subsets of at most this many joints
 
 
 def label(vector: np.ndarray, names, threshold: float = 0.05, signed: bool = False) -> str:
@@ -123,7 +146,29 @@ def _hessians(x, q: np.ndarray, N: np.ndarray, h: float = HESSIAN_STEP) -> np.nd
     return H
 
 
+def _structure_samples(model: KinematicModel) -> np.ndarray:
+    """The seeded random configurations that tell "here" from "everywhere"."""
+    return model.random_configurations(_STRUCTURE_SAMPLES, np.random.default_rng(0))
+
+
 def _axes(model: KinematicModel, q: np.ndarray, joints, tol: float = 1e-6):
+    """Pairs of the given joints whose axes line up at ``q`` but not at every configuration.
+
+    Returns the collinear pairs and the pairs that are parallel only; a pair that is parallel
+    (or collinear) at every one of the seeded random configurations too is structural — UR's
+    parallel shoulder, elbow and wrist-1 axes — and is not reported as the cause.
+    """
+    here = _axis_pairs(model, q, joints, tol)
+    for other in _structure_samples(model):
+        if not any(here):
+            break
+        there = _axis_pairs(model, other, joints, tol)
+        seen = set(there[0]) | set(there[1])
+        here = tuple(tuple(p for p in pairs if p not in seen) for pairs in here)
+    return here
+
+
+def _axis_pairs(model: KinematicModel, q: np.ndarray, joints, tol: float):
     """Pairs of the given joints whose axes are collinear, and pairs that are parallel only.
 
     Directions compare at ``tol`` [rad]; the distance between parallel lines at ``tol`` times L.
@@ -153,11 +198,17 @@ def _axes(model: KinematicModel, q: np.ndarray, joints, tol: float = 1e-6):
 class _Decomposition:
     """The scaled SVD of a task Jacobian: rank, lost directions and null motions, in J's terms."""
 
-    def __init__(self, model: KinematicModel, J: np.ndarray, labels, frame: str, tol: float | None) -> None:
+    def __init__(
+        self, model: KinematicModel, J: np.ndarray, labels, frame: str, tol: float | None, cols
+    ) -> None:
         self.scale = model.scaling(labels, frame)
-        U, s_full, Vt = np.linalg.svd(self.scale.matrix(J))
+        cols = list(cols)
+        U, s_full, Vt_cols = np.linalg.svd(self.scale.matrix(J)[:, cols])  # the joints that move the frame
         m, n = J.shape
-        k = min(m, n)
+        Vt = np.zeros((len(cols), n))
+        Vt[:, cols] = Vt_cols  # right singular vectors embedded back into all n joints
+        k = min(m, len(cols))
+        self.Js = self.scale.matrix(J)
         self.s = s_full[:k]
         self.tol = numerics.rank_tolerance(float(self.s[0]), tol)
         self.rank = int(np.sum(self.s > self.tol))
@@ -167,7 +218,7 @@ class _Decomposition:
             for i in lost_idx
             for u in [self.scale.task_direction(U[:, i])]
         )
-        null_idx = lost_idx + list(range(k, n))  # vanishing singular values, then redundancy
+        null_idx = lost_idx + list(range(k, len(cols)))  # vanishing singular values, then redundancy
         self.N_s = Vt[null_idx].T if null_idx else np.zeros((n, 0))  # in scaled joint coordinates
         self.null = tuple(
             Direction(v, model.joint_names, float(self.s[i]) if i < k else 0.0, label(v, model.joint_names))
@@ -217,16 +268,19 @@ def analyze(
     idx, labels = select_rows(rows, Form.CONVENTIONAL)
     st = model.state(q)
     J = jacobian_matrix(st, frame, Form.CONVENTIONAL, expressed_in)[list(idx)]
-    m, n = J.shape
-    dec = _Decomposition(model, J, labels, frame, tol)
+    m = J.shape[0]
+    cols = list(model.moving_columns(frame))  # on a tree: the frame's branch only
+    n = len(cols)
+    dec = _Decomposition(model, J, labels, frame, tol, cols)
     singular = dec.rank < min(m, n)
-    allm = measures(J, labels)
+    allm = measures(J[:, cols], labels)
 
     def block(names):
         sel = [i for i, lab in enumerate(labels) if lab in names]
-        return measures(J[sel], tuple(labels[i] for i in sel)) if sel else None
+        return measures(J[sel][:, cols], tuple(labels[i] for i in sel)) if sel else None
 
     kind, second, lost, collinear, parallel, notes = None, (), dec.lost, (), (), []
+    where, dependent = None, ()
     if singular:
         kind, second, lost = _second_order(model, st, frame, idx, natural, dec)
         if kind == "interior":  # name the axes that line up: the usual cause of an interior singularity
@@ -234,15 +288,19 @@ def analyze(
             collinear, parallel = _axes(model, np.asarray(q, dtype=float), moving)
         if collinear:
             notes.append("collinear joint axes: " + "; ".join(f"{a} and {b}" for a, b in collinear))
+        dependent = dependent_joints(model, frame, list(idx), expressed_in, dec, cols)
+        where = location([cols.index(i) for i in dependent], n) if dependent else None
+    # At a singularity (rank decided on J_s) J's own sigma_min is round-off: the condition is inf.
+    condition = np.inf if singular else allm.condition_number
     return SingularityResult(
         rank=dec.rank,
         singular=singular,
         kind=kind,
         singular_values=allm.singular_values,
-        det=float(np.linalg.det(J)) if m == n else None,
+        det=float(np.linalg.det(J[:, cols])) if m == n else None,
         manipulability=allm.manipulability,
-        condition_number=allm.condition_number,
-        inverse_condition=allm.inverse_condition,
+        condition_number=float(condition),
+        inverse_condition=0.0 if singular else allm.inverse_condition,
         case=case_of(m, n),
         tolerance=float(dec.tol),
         rows=labels,
@@ -265,7 +323,54 @@ def analyze(
         model=model.name,
         length_scale=dec.scale.length,
         scaled_singular_values=dec.s,
+        location=where,
+        dependent_joints=tuple(model.joint_names[i] for i in dependent),
+        moving_joints=tuple(model.joint_names[i] for i in cols),
     )
+
+
+def dependent_joints(model: KinematicModel, frame: str, idx, expressed_in, dec, cols) -> tuple[int, ...]:
+    """The smallest set of columns of ``J_s`` (of ``cols``) dependent at q but not at every q.
+
+    Subsets are tried by size; a rank-deficient one (smallest scaled singular value at most the
+    rank tolerance) counts only if it has full column rank at one of the seeded random
+    configurations. Returns the column indices, or ``()`` (none found, or too many joints).
+    """
+    if len(cols) > _MAX_SUBSET_JOINTS:
+        return ()
+    others = None
+    for size in range(1, len(cols) + 1):
+        for subset in itertools.combinations(cols, size):
+            sub = list(subset)
+            if np.linalg.svd(dec.Js[:, sub], compute_uv=False)[-1] > dec.tol:
+                continue
+            if others is None:  # J_s at the random configurations, computed once on first need
+                others = [
+                    dec.scale.matrix(
+                        jacobian_matrix(model.state(x), frame, Form.CONVENTIONAL, expressed_in)[idx]
+                    )
+                    for x in _structure_samples(model)
+                ]
+            if any(np.linalg.svd(J[:, sub], compute_uv=False)[-1] > dec.tol for J in others):
+                return subset
+    return ()
+
+
+def location(positions, n: int) -> str | None:
+    """``shoulder``, ``elbow`` or ``wrist`` from the dependent joints' positions (0-based, of n).
+
+    The rule is the module docstring's: joint 1 with a wrist (n >= 5) is the shoulder; two of
+    the last three joints is the wrist; anything else the elbow.
+    """
+    positions = set(positions)
+    if not positions:
+        return None
+    wrist = set(range(n - 3, n)) if n >= 5 else set()
+    if 0 in positions and wrist:
+        return "shoulder"
+    if len(positions & wrist) >= 2:
+        return "wrist"
+    return "elbow"
 
 
 _MOVED_TO_SCAN = ("joint_sweep", "nearest_along_joints", "refine", "scan")

@@ -8,9 +8,10 @@ gives it: ``^i v_i`` (linear velocity of the link frame's origin) and ``^i w_i``
 link's frame, and the same vectors in base axes. Pinocchio computes them by
 ``forwardKinematics(q, q̇)`` and ``getFrameVelocity`` (``LOCAL`` and ``LOCAL_WORLD_ALIGNED``).
 
-Inverse: joint rates for a commanded twist, by the m-vs-n case (m task rows, n joints), from the
-SVD of the scaled, dimensionless ``J_s = S_r J S_c`` (:mod:`jacserve.core.numerics`: linear rows
-over the arm's characteristic length, prismatic columns times it), with rank tolerance ``tol``
+Inverse: joint rates for a commanded twist, by the m-vs-n case (m task rows, n the joints that can
+move the frame: on a tree, its branch only), from the SVD of the scaled, dimensionless
+``J_s = S_r J S_c`` (:mod:`jacserve.core.numerics`: linear rows over the arm's characteristic
+length, prismatic columns times it), with rank tolerance ``tol``
 (default ``1e-8 max(1, sigma_max)`` of ``J_s``), so that no decision depends on the unit of length:
 
 * iso-constrained (m = n), well conditioned: the exact solve ``q̇ = J^-1 ẋ``;
@@ -121,7 +122,9 @@ def inverse(
         raise InputError("the damping must be a non-negative number", field="damping")
     scale = model.scaling(labels, frame)
     svd = _Solver(scale.matrix(J), tol, threshold)  # every decision on the dimensionless J_s
-    method, lam, label, notes = _choose(svd, method, damping, numerics.case_of(m, n))
+    moving = model.moving_columns(frame)  # the m-vs-n case counts the joints that move the frame
+    case = numerics.case_of(m, len(moving))
+    method, lam, label, notes = _choose(svd, method, damping, case)
     # J q̇ = ẋ  <=>  J_s q̇_s = ẋ_s with ẋ_s = S_r ẋ and q̇ = S_c q̇_s.
     qd = scale.cols * svd.solve(scale.rows * xd, method, lam)
     null = numerics.orthonormal(scale.cols * svd.null) if svd.null.size else np.zeros((0, n))
@@ -145,8 +148,8 @@ def inverse(
         residual_norm=float(np.linalg.norm(residual)),
         unreachable=unreachable,
         method=label,
-        case=numerics.case_of(m, n),
-        condition_number=float(np.inf if smin <= 0 else s[0] / smin),
+        case=case,
+        condition_number=float(np.inf if smin <= 0 or svd.rank < svd.s.size else s[0] / smin),
         singular_values=s,
         rank=svd.rank,
         damping=lam,
@@ -161,6 +164,7 @@ def inverse(
         q=state.q.copy(),
         notes=tuple(notes),
         model=model.name,
+        moving_joints=tuple(model.joint_names[i] for i in moving),
     )
 
 
@@ -179,8 +183,10 @@ class _Solver:
         self.square = J.shape[0] == J.shape[1]
 
     def solve(self, b: np.ndarray, method: str, lam: float) -> np.ndarray:
-        if method == "exact":
+        if method == "exact" and self.square:
             return self.Vt.T @ ((self.U.T @ b) / self.s)  # J^-1 b by the SVD (J square, full rank)
+        if method == "exact":  # square in the joints that move the frame (a tree): J^+ is their J^-1
+            return numerics.pinv_solve(self.U, self.s, self.Vt, b, self.tol)
         if method == "pinv" or lam == 0.0:
             return numerics.pinv_solve(self.U, self.s, self.Vt, b, self.tol)
         return numerics.damped_solve(self.U, self.s, self.Vt, b, lam)

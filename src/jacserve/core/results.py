@@ -263,6 +263,8 @@ class InverseVelocityResult(_Result):
     q: Vector
     notes: tuple[str, ...] = field(default=())
     model: str = ""
+    #: The joints that can move ``frame`` (its chain; all of them on a serial arm): the n of ``case``.
+    moving_joints: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -318,6 +320,11 @@ class Direction(_Result):
     labels: tuple[str, ...]
     sigma: float
     text: str
+
+    @property
+    def components(self) -> dict[str, float]:
+        """The direction as a labelled vector, ``{"vx": 0.96, "vy": 0.30, ...}`` (every label)."""
+        return {name: float(x) for name, x in zip(self.labels, self.vector)}
 
 
 @dataclass(frozen=True)
@@ -397,6 +404,13 @@ class SingularityResult(_Result):
     model: str = ""
     length_scale: float = 1.0
     scaled_singular_values: Vector | None = None
+    #: ``wrist``, ``elbow`` or ``shoulder`` (see :func:`jacserve.analysis.singularity.location`), or
+    #: ``None`` (not singular, or no such name applies).
+    location: str | None = None
+    #: The smallest set of joints whose axes (Jacobian columns) are dependent here and not at every q.
+    dependent_joints: tuple[str, ...] = ()
+    #: The joints that can move ``frame`` (its chain; all of them on a serial arm): the n of ``case``.
+    moving_joints: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -410,6 +424,10 @@ class SingularPoint(_Result):
         kind: ``boundary`` or ``interior``.
         lost_direction, null_motion: the first lost task direction and joint motion, in words.
         collinear_axes: pairs of joints whose axes are collinear there.
+        location: ``wrist``, ``elbow`` or ``shoulder`` (``None``: no such name applies).
+        dependent_joints: the smallest set of joints whose axes are dependent there.
+        lost_direction_vector: the lost task direction as a labelled vector ``{"vx": …, …}``.
+        null_motion_vector: the joint motion as a labelled vector ``{"joint1": …, …}`` [unit norm].
     """
 
     q: Vector
@@ -419,6 +437,10 @@ class SingularPoint(_Result):
     lost_direction: str
     null_motion: str
     collinear_axes: tuple[tuple[str, str], ...]
+    location: str | None = None
+    dependent_joints: tuple[str, ...] = ()
+    lost_direction_vector: dict | None = None
+    null_motion_vector: dict | None = None
 
 
 @dataclass(frozen=True)
@@ -481,6 +503,8 @@ class ClosestToSingular(_Result):
         refined_q: the singular configuration refinement reached; ``refined_sigma_min`` its scaled σ_min.
         kind: ``boundary`` or ``interior`` at ``refined_q`` (``None``: not singular there).
         lost_direction: the lost task direction there, in words.
+        lost_direction_vector: the same direction as a labelled vector ``{"vx": …, …}``.
+        location: ``wrist``, ``elbow`` or ``shoulder`` at ``refined_q`` (``None``: no such name).
     """
 
     index: int
@@ -490,6 +514,8 @@ class ClosestToSingular(_Result):
     refined_sigma_min: float
     kind: str | None
     lost_direction: str
+    lost_direction_vector: dict | None = None
+    location: str | None = None
 
 
 @dataclass(frozen=True)

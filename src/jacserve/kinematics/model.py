@@ -100,8 +100,7 @@ class KinematicModel(KinematicTree):
         try:
             return self._fids[frame]
         except (KeyError, TypeError):
-            self.require_frame(frame)
-            raise
+            return self._fids[self.require_frame(frame)]  # ``Tool0`` -> ``tool0``, or a FrameError
 
     def data(self) -> pin.Data:
         """A Pinocchio Data owned by the calling thread (never shared across threads)."""

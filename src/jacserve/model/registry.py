@@ -12,13 +12,14 @@ No file is touched at import time; directories are located on first use.
 
 from __future__ import annotations
 
+import difflib
 import sys
 import sysconfig
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
-from ..core.errors import ModelNotFoundError, UnsupportedModelError, choices
+from ..core.errors import ModelNotFoundError, UnsupportedModelError
 
 __all__ = [
     "BUNDLED",
@@ -30,6 +31,7 @@ __all__ = [
     "example_robot_data_dir",
     "find_entry",
     "resolve",
+    "unknown_model_message",
 ]
 
 
@@ -354,7 +356,8 @@ def resolve(spec: str) -> ResolvedModel:
     """Resolve a MODEL spec (path, bundled name or example-robot-data name) to a URDF file.
 
     Raises:
-        ModelNotFoundError: nothing matches; the message lists where it looked and the names.
+        ModelNotFoundError: nothing matches; the message suggests the closest names
+            (:mod:`difflib`) and points at ``jacserve models``, without the directories searched.
         UnsupportedModelError: an example-robot-data robot that is not a fixed-base arm.
     """
     spec = str(spec)
@@ -379,10 +382,17 @@ def resolve(spec: str) -> ResolvedModel:
             f"{spec!r} is {NOT_ARMS[_norm(spec)]}; jacserve analyses fixed-base arms. To treat its "
             "root link as fixed anyway, pass the URDF file's path"
         )
-    looked = f"bundled models in {bundled_dir()}"
-    looked += f", example-robot-data in {erd}" if erd else " (example-robot-data not installed)"
+    raise ModelNotFoundError(unknown_model_message(spec, erd is not None))
+
+
+def unknown_model_message(spec: str, with_example_robot_data: bool = True) -> str:
+    """The one short line for a MODEL spec that names nothing: the closest names, if any."""
     names = [e.name for e in (*BUNDLED, *EXAMPLE_ROBOT_DATA)]
-    raise ModelNotFoundError(
-        f"unknown model {spec!r}: not a file, and not a model name; looked at {looked}; "
-        f"names: {choices(names)}"
+    by_key = {_norm(n): n for n in names}
+    close = [by_key[k] for k in difflib.get_close_matches(_norm(spec), list(by_key), n=3, cutoff=0.6)]
+    hint = f"did you mean {' or '.join(map(repr, close))}? " if close else ""
+    missing = "" if with_example_robot_data else " (example-robot-data is not installed)"
+    return (
+        f"unknown model {spec!r}: not a URDF file nor a model name; {hint}"
+        f"`jacserve models` lists the names{missing}"
     )

@@ -17,6 +17,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+import difflib
+
 import numpy as np
 
 from ..core import numerics
@@ -178,17 +180,32 @@ class KinematicTree:
 
     def frame_kind(self, frame: str) -> str:
         """``link``, ``fixed-joint`` or ``joint``."""
-        self.require_frame(frame)
-        return self._frame_kinds[frame]
+        return self._frame_kinds[self.require_frame(frame)]
 
     def require_frame(self, frame: str) -> str:
-        """``frame`` if it is a frame of the model; else :class:`FrameError` listing the valid names."""
-        if not isinstance(frame, str) or frame not in self._frame_kinds:
-            raise FrameError(
-                f"unknown frame {frame!r} in model {self.name!r}; frames: {choices(self.frames)}",
-                field="frame",
-            )
-        return frame
+        """``frame`` as the model spells it; else :class:`FrameError` with the closest names.
+
+        An exact name wins; otherwise a name that matches ignoring case is taken when exactly one
+        frame does (``Tool0`` -> ``tool0``). Anything else is an error that suggests the closest
+        names (:mod:`difflib`) before listing the valid ones.
+        """
+        if isinstance(frame, str) and frame in self._frame_kinds:
+            return frame
+        if isinstance(frame, str):
+            folded = [f for f in self._frame_kinds if f.casefold() == frame.casefold()]
+            if len(folded) == 1:
+                return folded[0]
+            close = folded or difflib.get_close_matches(frame, self.frames, n=3, cutoff=0.6)
+            if close:
+                raise FrameError(
+                    f"unknown frame {frame!r} in model {self.name!r}; did you mean "
+                    f"{' or '.join(map(repr, close))}? (all frames: jacserve info {self.name})",
+                    field="frame",
+                )
+        raise FrameError(
+            f"unknown frame {frame!r} in model {self.name!r}; frames: {choices(self.frames)}",
+            field="frame",
+        )
 
     def resolve_frame(self, frame: str | None) -> str:
         """``frame`` checked, or the default end-effector frame when ``frame`` is ``None``."""
@@ -224,6 +241,20 @@ class KinematicTree:
         """The URDF joints (:class:`~jacserve.model.urdf.JointSpec`) from the base to ``frame``'s link."""
         links = set(self.chain(frame)[1:])
         return tuple(j for j in self.urdf.joints if j.child in links)
+
+    def moving_columns(self, frame: str) -> tuple[int, ...]:
+        """The columns (joint variables) that can move ``frame``: those on its chain from the base.
+
+        A joint on the chain counts, and so does the primary of a mimic joint on the chain (it
+        moves the frame through its follower). On a serial arm that is every column; on a tree
+        (two arms and a head) only the branch the frame is on, e.g. 7 of baxter's 17 for
+        ``left_hand_link``. The m-vs-n case counts these columns only.
+        """
+        names = set()
+        for j in self.chain_joints(self.require_frame(frame)):
+            if j.moving:
+                names.add(j.mimic.joint if j.mimic is not None else j.name)
+        return tuple(k for k, name in enumerate(self.joint_names) if name in names)
 
     # ------------------------------------------------------------------ scale
     def characteristic_length(self, frame: str | None = None) -> float:
