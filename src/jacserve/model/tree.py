@@ -14,10 +14,9 @@ and continuous joints, a displacement [m] for prismatic ones. Mimic joints follo
 
 from __future__ import annotations
 
+import difflib
 from dataclasses import dataclass
 from pathlib import Path
-
-import difflib
 
 import numpy as np
 
