@@ -98,7 +98,9 @@ def measures(J: np.ndarray, rows: tuple[str, ...], tol: float | None = None) -> 
     smax = float(s[0]) if k else 0.0
     tol = numerics.rank_tolerance(smax) if tol is None else tol
     smin = float(s[-1]) if k else 0.0
-    cond = np.inf if smin <= 0.0 else smax / smin
+    rank = int(np.sum(s > tol))
+    # Rank deficient (at the tolerance): sigma_min is round-off, the condition number infinite.
+    cond = np.inf if smin <= 0.0 or rank < k else smax / smin
     lengths = np.zeros(J.shape[0])
     lengths[:k] = s
     with np.errstate(divide="ignore"):
@@ -106,10 +108,10 @@ def measures(J: np.ndarray, rows: tuple[str, ...], tol: float | None = None) -> 
     return Measures(
         rows=rows,
         singular_values=s,
-        rank=int(np.sum(s > tol)),
+        rank=rank,
         manipulability=float(np.prod(s)),
         condition_number=float(cond),
-        inverse_condition=0.0 if smax == 0 else smin / smax,
+        inverse_condition=0.0 if smax == 0 or rank < k else smin / smax,
         # Velocity ellipsoid {J q̇ : |q̇| <= 1}: axes u_i, semi-axes sigma_i (0 beyond rank n).
         velocity_ellipsoid=Ellipsoid(rows, U.T.copy(), lengths),
         # Force ellipsoid {F : |J^T F| <= 1}: the same axes, semi-axes 1/sigma_i.
@@ -269,7 +271,8 @@ def analyze(
     st = model.state(q)
     J = jacobian_matrix(st, frame, Form.CONVENTIONAL, expressed_in)[list(idx)]
     m = J.shape[0]
-    cols = list(model.moving_columns(frame))  # on a tree: the frame's branch only
+    # On a tree: the frame's branch only (a frame no joint moves, e.g. the base: every column).
+    cols = list(model.moving_columns(frame)) or list(range(model.n))
     n = len(cols)
     dec = _Decomposition(model, J, labels, frame, tol, cols)
     singular = dec.rank < min(m, n)

@@ -122,7 +122,7 @@ def inverse(
         raise InputError("the damping must be a non-negative number", field="damping")
     scale = model.scaling(labels, frame)
     svd = _Solver(scale.matrix(J), tol, threshold)  # every decision on the dimensionless J_s
-    moving = model.moving_columns(frame)  # the m-vs-n case counts the joints that move the frame
+    moving = model.moving_columns(frame) or tuple(range(n))  # the case counts the joints that move it
     case = numerics.case_of(m, len(moving))
     method, lam, label, notes = _choose(svd, method, damping, case)
     # J q̇ = ẋ  <=>  J_s q̇_s = ẋ_s with ẋ_s = S_r ẋ and q̇ = S_c q̇_s.

@@ -5,12 +5,24 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from ..core.errors import JacserveError
 from ..core.parsing import parse_vector
 from ..model.registry import BUNDLED, EXAMPLE_ROBOT_DATA, NOT_ARMS
 from ..present import text as render
 from ..usecases import commands
-from .common import crosscheck_line, header, joint_positions, limits_note, load_model
+from .common import (
+    angle_unit,
+    angles,
+    crosscheck_line,
+    header,
+    joint_positions,
+    joint_rates,
+    limits_note,
+    load_model,
+    rows_line,
+)
 
 
 def cmd_models(args) -> tuple[dict, str]:
@@ -50,8 +62,17 @@ def cmd_info(args) -> tuple[dict, str]:
     robot = load_model(args)
     data = robot.info()
     rows = []
+    deg = bool(getattr(args, "deg", False))
     for j in robot.joints:
-        limits = "unlimited" if j.lower is None else f"[{render.fmt(j.lower)}, {render.fmt(j.upper)}]"
+        lo, hi = (
+            (j.lower, j.upper)
+            if not deg or j.type == "prismatic" or j.lower is None
+            else (
+                np.rad2deg(j.lower),
+                np.rad2deg(j.upper),
+            )
+        )
+        limits = "unlimited" if j.lower is None else f"[{render.fmt(lo)}, {render.fmt(hi)}]"
         rows.append([j.name, j.type, render.vector(j.axis, 4), limits, j.child, ", ".join(j.mimics) or "-"])
     text = [
         f"{robot.name}: n = {robot.n} joints, base frame {robot.base_frame!r}, "
@@ -59,10 +80,14 @@ def cmd_info(args) -> tuple[dict, str]:
         + (repr(robot.default_frame) if robot.default_frame else "none (a tree: choose --frame)"),
         "",
         render.table(
-            ["joint", "type", "axis", "limits [rad|m]", "child link", "mimicked by"], rows, align_right=False
+            ["joint", "type", "axis", f"limits [{angle_unit(args)}|m]", "child link", "mimicked by"],
+            rows,
+            align_right=False,
         ),
         "",
-        f"frames ({len(data['frames'])}): " + ", ".join(f["name"] for f in data["frames"]),
+        render.prose(f"frames ({len(data['frames'])}): " + ", ".join(f["name"] for f in data["frames"])),
+        f"default task rows: {data['default_rows']}"
+        + (" (the model's natural task)" if robot.default_rows else " (all six)"),
     ]
     if data["mimic_joints"]:
         text.append(
@@ -86,7 +111,7 @@ def cmd_jacobian(args) -> tuple[dict, str]:
     order = "[v; ω]" if J.form == "conventional" else ("[ω; v_o]" if J.form == "screw" else "[ω_b; v_b]")
     text = "\n".join(
         [
-            header(robot, q, f"Jacobian, {J.form} form {order}"),
+            header(robot, q, f"Jacobian, {J.form} form {order}", args),
             f"frame {J.frame} · expressed in {J.expressed_in} · reference point: {J.reference_point}",
             "",
             render.matrix_table(J.matrix, J.rows, J.joints),
@@ -99,7 +124,7 @@ def cmd_velocity(args) -> tuple[dict, str]:
     """The direct velocity problem."""
     robot = load_model(args)
     q = joint_positions(args, robot)
-    qdot = robot.configuration(parse_vector(args.qdot, "--qdot"), what="qdot")
+    qdot = joint_rates(args, robot, args.qdot)
     res = commands.velocity(robot, q, qdot, args.frame, args.form, args.crosscheck)
     extra = crosscheck_line(res)
     rows = [
@@ -114,11 +139,14 @@ def cmd_velocity(args) -> tuple[dict, str]:
     ]
     text = "\n".join(
         [
-            header(robot, q, f"direct velocity, {res.form} form"),
-            f"qdot = {render.vector(qdot)} [rad/s | m/s]",
+            header(robot, q, f"direct velocity, {res.form} form", args),
+            f"qdot = {angles(args, robot, qdot)} [{angle_unit(args)}/s | m/s]",
             f"frame {res.frame} · expressed in {res.expressed_in} · reference point: {res.reference_point}",
             "",
-            render.table(["row", "value"], [[r, render.fmt(x)] for r, x in zip(res.rows, res.twist)]),
+            render.table(
+                ["row", "value"],
+                [[r, render.fmt(x, 6, max(map(abs, res.twist)))] for r, x in zip(res.rows, res.twist)],
+            ),
             "",
             "link velocities (v: origin of the link frame [m/s], ω [rad/s]):",
             render.table(["link", "v (own frame)", "ω (own frame)", "v (base axes)", "ω (base axes)"], rows),
@@ -151,7 +179,8 @@ def cmd_statics(args) -> tuple[dict, str]:
         return res, _inverse_statics_text(robot, q, res)
     extra = crosscheck_line(res)
     unit = {"revolute": "N·m", "continuous": "N·m", "prismatic": "N"}
-    rows = [[j.name, render.fmt(t), unit[j.type]] for j, t in zip(robot.joints, res.tau)]
+    scale = float(np.max(np.abs(res.tau))) if len(res.tau) else 0.0
+    rows = [[j.name, render.fmt(t, 6, scale), unit[j.type]] for j, t in zip(robot.joints, res.tau)]
     headers = ["joint", "tau", "unit"]
     if res.gravity_tau is not None:
         headers.append("gravity tau (apart)")
@@ -159,7 +188,7 @@ def cmd_statics(args) -> tuple[dict, str]:
     links = [
         [lf.name, lf.joint, render.vector(lf.f), render.vector(lf.n), render.fmt(lf.tau)] for lf in res.links
     ]
-    text = [header(robot, q, f"statics, {res.pairing} pairing (gravity excluded from tau)")]
+    text = [header(robot, q, f"statics, {res.pairing} pairing (gravity excluded from tau)", args)]
     if args.wrench_frame or point is not None:
         where = (
             f"at frame {args.wrench_frame}"
@@ -184,7 +213,7 @@ def _inverse_statics_text(robot, q, res) -> str:
     tau = res.tau
     return "\n".join(
         [
-            header(robot, q, f"inverse statics: the tip wrench that tau balances ({res.case})"),
+            header(robot, q, f"inverse statics: the tip wrench that tau balances ({res.case})"),  # q in rad
             f"tau = {render.vector(tau)} [N·m | N]",
             f"frame {res.frame} · expressed in {res.expressed_in} axes · moment about the {res.moment_about}",
             "",
@@ -204,8 +233,13 @@ def cmd_inverse_velocity(args) -> tuple[dict, str]:
     robot = load_model(args)
     q = joint_positions(args, robot)
     twist = parse_vector(args.twist, "--twist")
-    secondary = None if args.secondary is None else parse_vector(args.secondary, "--secondary")
-    res = robot.inverse_velocity(
+    secondary = (
+        None
+        if args.secondary is None
+        else joint_rates(args, robot, args.secondary, "--secondary", "secondary")
+    )
+    res = commands.inverse_velocity(
+        robot,
         q,
         twist,
         frame=args.frame,
@@ -218,15 +252,22 @@ def cmd_inverse_velocity(args) -> tuple[dict, str]:
         tol=args.tol,
     )
     data = res.to_dict()
-    rows = [[j, render.fmt(v)] for j, v in zip(res.joints, res.qdot)]
+    qd = np.where([j.type != "prismatic" for j in robot.joints], np.rad2deg(res.qdot), res.qdot)
+    qd = qd if getattr(args, "deg", False) else res.qdot
+    rows = [[j, render.fmt(v, 6, float(np.max(np.abs(qd))))] for j, v in zip(res.joints, qd)]
+    n = len(res.moving_joints) or robot.n
+    moving = "" if n == robot.n else f" joints that move {res.frame}"
+    note = rows_line(robot, args.rows, res.frame)
     text = [
-        header(robot, q, f"inverse velocity, {res.form} form, rows {','.join(res.rows)}"),
+        header(robot, q, f"inverse velocity, {res.form} form, rows {','.join(res.rows)}", args),
+        *([render.prose(note)] if note else []),
         f"frame {res.frame} · expressed in {res.expressed_in} · reference point: {res.reference_point}",
-        f"case: {res.case} (m = {len(res.rows)}, n = {robot.n}) · rank {res.rank} · "
-        f"condition number {render.fmt(res.condition_number, 4)}",
+        f"case: {res.case} (m = {len(res.rows)}, n = {n}{moving}) · rank {res.rank} · "
+        "condition number "
+        + ("inf (singular)" if res.condition_number == float("inf") else render.fmt(res.condition_number, 4)),
         f"method: {res.method}",
         "",
-        render.table(["joint", "qdot [rad/s | m/s]"], rows),
+        render.table(["joint", f"qdot [{angle_unit(args)}/s | m/s]"], rows),
         "",
         f"residual ẋ - J q̇: {render.vector(res.residual)} (norm {render.fmt(res.residual_norm, 3)})",
         f"amplification |q̇|/|ẋ| = {render.fmt(res.amplification, 4)} · worst case 1/σ_min = "

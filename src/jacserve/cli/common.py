@@ -1,15 +1,30 @@
-"""Helpers every ``jacserve`` command shares: loading the model, q, headers, notes, progress."""
+"""Helpers every ``jacserve`` command shares: loading the model, q, headers, notes, units, progress."""
 
 from __future__ import annotations
 
 import sys
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 
 import numpy as np
 
 from ..core.parsing import parse_vector
 from ..present import text as render
 
-__all__ = ["crosscheck_line", "header", "joint_positions", "limits_note", "load_model", "show_progress"]
+__all__ = [
+    "angle_unit",
+    "angles",
+    "crosscheck_line",
+    "header",
+    "joint_positions",
+    "joint_rates",
+    "limits_note",
+    "load_model",
+    "progress",
+    "progress_enabled",
+    "rows_line",
+    "show_progress",
+]
 
 
 def load_model(args):
@@ -19,11 +34,41 @@ def load_model(args):
     return load(args.model)
 
 
+def _angular(robot) -> list[bool]:
+    """Which joint variables are angles (revolute, continuous), not lengths (prismatic)."""
+    return [j.type != "prismatic" for j in robot.joints]
+
+
 def joint_positions(args, robot) -> np.ndarray:
-    """``--q`` as a configuration of ``robot`` (its neutral one when not given)."""
+    """``--q`` as a configuration of ``robot`` (its neutral one when not given).
+
+    With ``--deg`` the angles of ``--q`` are in degrees (prismatic joints stay in metres); the
+    result is always in radians, as every library call and the JSON take it.
+    """
     if args.q is None:
         return robot.neutral()
-    return robot.configuration(parse_vector(args.q, "--q"))
+    deg = bool(getattr(args, "deg", False))
+    return robot.configuration(parse_vector(args.q, "--q", degrees=deg, angular=_angular(robot)))
+
+
+def joint_rates(args, robot, text: str, flag: str = "--qdot", what: str = "qdot") -> np.ndarray:
+    """A joint-space vector (``--qdot``, ``--secondary``) in rad/s, from degrees/s under ``--deg``."""
+    deg = bool(getattr(args, "deg", False))
+    return robot.configuration(parse_vector(text, flag, degrees=deg, angular=_angular(robot)), what=what)
+
+
+def angles(args, robot, values, digits: int = 6, per_joint: bool = True) -> str:
+    """Joint values as text: ``(a, b)`` in rad|m, or with ``--deg`` the angles in degrees."""
+    values = np.asarray(values, dtype=float)
+    if getattr(args, "deg", False):
+        mask = np.array(_angular(robot)) if per_joint else np.ones(values.size, bool)
+        values = np.where(mask, np.rad2deg(values), values)
+    return render.vector(values, digits)
+
+
+def angle_unit(args) -> str:
+    """``deg`` under ``--deg``, else ``rad``."""
+    return "deg" if getattr(args, "deg", False) else "rad"
 
 
 def limits_note(robot, q) -> str:
@@ -32,17 +77,76 @@ def limits_note(robot, q) -> str:
     return f"note: q outside the limits of {', '.join(out)}\n" if out else ""
 
 
-def header(robot, q, what: str) -> str:
-    """The two header lines of a command's text: model, what, q and the joint names."""
-    return f"{robot.name} · {what}\nq = {render.vector(q)}  ({', '.join(robot.joint_names)})"
+def header(robot, q, what: str, args=None) -> str:
+    """The two header lines of a command's text: model, what, q (in ``--deg`` if asked) and the joints."""
+    unit = angle_unit(args) if args is not None else "rad"
+    shown = angles(args, robot, q) if args is not None else render.vector(q)
+    return f"{robot.name} · {what}\nq = {shown} [{unit}|m]  ({', '.join(robot.joint_names)})"
+
+
+def rows_line(robot, rows, frame: str | None) -> str | None:
+    """The line that says which default rows were used, and how to change them (CLI words)."""
+    from ..usecases.commands import default_rows_kind
+
+    kind = default_rows_kind(robot, rows, frame)
+    if kind == "model":
+        return (
+            f"rows {robot.default_rows}: the default of {robot.name} (its natural task); "
+            "--rows all for all six"
+        )
+    if kind == "planar":
+        return (
+            "note: this arm is planar (it moves only vx, vy, wz) and all six rows are analysed; a "
+            "singularity in its plane need not lower the rank. Add --rows vx,vy (the bundled planar "
+            "arms' default) or --rows planar (vx,vy,wz)"
+        )
+    return None
+
+
+def progress_enabled(args) -> bool:
+    """Whether to show progress: on a terminal (stderr), and never under ``--json``."""
+    return not getattr(args, "json", False) and sys.stderr.isatty()
 
 
 def show_progress(args, message: str | None) -> None:
     """A one-line progress display on a terminal; silent under --json or a pipe."""
-    if getattr(args, "json", False) or not sys.stderr.isatty():
+    if not progress_enabled(args):
         return
     sys.stderr.write("\r\033[K" + (message or ""))
     sys.stderr.flush()
+
+
+@contextmanager
+def progress(args, description: str) -> Iterator[Callable[..., None]]:
+    """A progress bar (rich) on stderr while the block runs; silent off a terminal and under --json.
+
+    Yields ``update(done, total, note=None)``; the bar disappears when the block ends.
+    """
+    if not progress_enabled(args):
+        yield lambda done, total, note=None: None
+        return
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    bar = Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeRemainingColumn(),
+        TextColumn("{task.fields[note]}"),
+        console=Console(file=sys.stderr, force_terminal=True),
+        transient=True,
+    )
+    task = bar.add_task(description, total=None, note="")
+    bar.start()
+
+    def update(done: int, total: int | None, note: str | None = None) -> None:
+        bar.update(task, completed=done, total=total, note=note or "")
+
+    try:
+        yield update
+    finally:
+        bar.stop()
 
 
 def crosscheck_line(result) -> str:

@@ -2,8 +2,11 @@
 
 Every analysis command takes a MODEL (URDF path, bundled name or example-robot-data name),
 ``--q`` (comma-separated joint positions [rad or m] in the model's joint order; ``pi``
-multiples such as ``-pi/2`` are accepted), ``--frame`` and ``--json``. Errors are one line on
-stderr and exit code 1 (2 for a malformed command line); never a traceback for user error.
+multiples such as ``-pi/2`` are accepted, and ``(0.3, 0.9)``, ``[0.3,0.9]`` or a trailing comma),
+``--deg`` (angles in degrees, in and out; the JSON stays in SI radians), ``--frame``, ``--json``
+and ``--wide`` (tables wider than 100 columns instead of cut into blocks). Errors are one line
+on stderr and exit code 1 (2 for a malformed command line); never a traceback for user error.
+Progress bars (rich) show on a terminal for long steps, never off one nor under ``--json``.
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ from .. import __version__
 from ..core.errors import JacserveError
 from ..core.parsing import parse_vector
 from ..core.results import jsonable
+from ..present import text as render
 from .commands_analyze import cmd_analyze
 from .commands_basic import (
     cmd_info,
@@ -34,7 +38,18 @@ from .commands_singularity import cmd_singularity
 
 __all__ = ["COMMANDS", "get_argument_parser", "main", "parse_vector"]
 
-_VECTOR_OPTIONS = ("--q", "--qdot", "--twist", "--wrench", "--pose", "--matrix")
+_VECTOR_OPTIONS = ("--q", "--qdot", "--twist", "--wrench", "--pose", "--matrix", "--tau", "--secondary")
+
+_Q_HELP = (
+    "joint positions [rad|m, or deg with --deg], model joint order: 0.3,0.9 or (0.3, 0.9) or [0.3,0.9]; "
+    "pi/2 allowed (default: neutral, i.e. zero, or the midpoint of limits that exclude zero)"
+)
+_ROWS_HELP = (
+    "task rows, e.g. vx,vy (or all, linear, angular, planar = vx,vy,wz); default: the model's "
+    "default rows, vx,vy for the bundled planar arms (planar-2r, planar-3r) and all six otherwise "
+    "(jacserve info MODEL shows them)"
+)
+_DEG_HELP = "angles in degrees: --q (and --qdot in deg/s) read and joint angles shown; JSON stays in rad"
 
 
 class _Parser(argparse.ArgumentParser):
@@ -65,10 +80,9 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], tuple[dict, str]]] = {
 def _model_args(p: argparse.ArgumentParser, q: bool = True) -> None:
     p.add_argument("model", metavar="MODEL", help="URDF path, bundled model name or example-robot-data name")
     if q:
-        p.add_argument(
-            "--q", help="joint positions [rad|m], comma-separated, model joint order (default: neutral)"
-        )
-        p.add_argument("--frame", help="end-effector frame (default: the model's tip)")
+        p.add_argument("--q", help=_Q_HELP)
+        p.add_argument("--deg", action="store_true", help=_DEG_HELP)
+        p.add_argument("--frame", help="end-effector frame (default: the model's tip; case-insensitive)")
     p.add_argument("--json", action="store_true", help="machine-readable JSON on stdout")
 
 
@@ -80,8 +94,9 @@ def _add_models(sub) -> None:
 
 def _add_info(sub) -> None:
     """The ``info`` subcommand."""
-    p = sub.add_parser("info", help="joints (name, type, axis, limits), frames, n")
+    p = sub.add_parser("info", help="joints (name, type, axis, limits), frames, n, default rows")
     _model_args(p, q=False)
+    p.add_argument("--deg", action="store_true", help="angle limits in degrees (JSON stays in rad)")
 
 
 def _add_jacobian(sub) -> None:
@@ -97,7 +112,7 @@ def _add_jacobian(sub) -> None:
     p.add_argument(
         "--expressed-in", help="conventional form only: frame whose axes the rows use (Craig's ^kJ)"
     )
-    p.add_argument("--rows", help="task rows, e.g. vx,vy (or all, linear, angular, planar)")
+    p.add_argument("--rows", help="task rows, e.g. vx,vy (or all, linear, angular, planar); default all six")
     p.add_argument("--crosscheck", action="store_true", help="attach the native implementation's residual")
 
 
@@ -118,7 +133,7 @@ def _add_inverse_velocity(sub) -> None:
         "--twist", required=True, help="the commanded twist, one value per selected row, in --form"
     )
     p.add_argument("--form", default="conventional", choices=["conventional", "screw", "body"])
-    p.add_argument("--rows", help="task rows, e.g. vx,vy (default all six)")
+    p.add_argument("--rows", help=_ROWS_HELP)
     p.add_argument("--expressed-in", help="conventional form only: frame whose axes the rows use")
     p.add_argument(
         "--method",
@@ -137,7 +152,7 @@ def _add_singularity(sub) -> None:
     """The ``singularity`` subcommand."""
     p = sub.add_parser("singularity", help="rank, measures, lost directions, boundary vs interior; --scan")
     _model_args(p)
-    p.add_argument("--rows", help="task rows, e.g. vx,vy (default all six)")
+    p.add_argument("--rows", help=_ROWS_HELP)
     p.add_argument("--expressed-in", help="frame whose axes the rows use (default the base)")
     p.add_argument(
         "--tol", type=float, help="rank tolerance on the scaled singular values (default 1e-8·max(1, σ_max))"
@@ -191,9 +206,12 @@ def _add_analyze(sub) -> None:
     """The ``analyze`` subcommand."""
     p = sub.add_parser("analyze", help="the main job: everything at one configuration, --report FILE.html")
     p.add_argument("model", metavar="MODEL", help="URDF path, bundled model name or example-robot-data name")
-    p.add_argument("--q", help="joint positions, or random[:SEED] (default: neutral)")
+    p.add_argument(
+        "--q", help="joint positions as for the other commands, or random[:SEED] (default: neutral)"
+    )
+    p.add_argument("--deg", action="store_true", help="--q in degrees (JSON stays in rad)")
     p.add_argument("--frame", help="end-effector frame (default: the model's tip)")
-    p.add_argument("--rows", help="task rows for the singularity analysis (default: the model's)")
+    p.add_argument("--rows", help=_ROWS_HELP)
     p.add_argument("--qdot", help="joint rates for the velocity section")
     p.add_argument("--wrench", help="tip wrench fx,fy,fz,nx,ny,nz (default: a unit force along each axis)")
     p.add_argument("--report", metavar="FILE.html", help="write a self-contained HTML report with plots")
@@ -206,8 +224,8 @@ def _add_sweep(sub) -> None:
     p = sub.add_parser("sweep", help="Jacobian measures over a joint grid or random samples, chunked, Dask")
     p.add_argument("model", metavar="MODEL", help="URDF path, bundled model name or example-robot-data name")
     p.add_argument("--frame", help="end-effector frame (default: the model's tip)")
-    p.add_argument("--rows", help="task rows (default: the model's)")
-    p.add_argument("--q", help="where the joints not swept are held (default: neutral)")
+    p.add_argument("--rows", help=_ROWS_HELP)
+    p.add_argument("--q", help="where the joints not swept are held [rad|m] (default: neutral)")
     p.add_argument(
         "--grid", help="JOINT=start:stop:count,… (pi allowed), e.g. joint1=-pi:pi:121,joint2=-pi:pi:121"
     )
@@ -225,6 +243,12 @@ def _add_sweep(sub) -> None:
     p.add_argument("--cluster", help="run on a local Dask cluster: local or local:WORKERS")
     p.add_argument("--resume", action="store_true", help="continue an interrupted sweep from OUT.parts")
     p.add_argument("--keep-parts", action="store_true", help="keep OUT.parts after writing OUT")
+    p.add_argument(
+        "--yes",
+        action="store_true",
+        help="run a large sweep without asking (above 1e7 configurations, 1 GB or 10 minutes "
+        "estimated, a terminal asks and anything else refuses without --yes)",
+    )
     p.add_argument("--json", action="store_true", help="machine-readable JSON on stdout")
 
 
@@ -282,6 +306,11 @@ def get_argument_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for add in _SUBCOMMANDS:
         add(sub)
+    for name, p in sub.choices.items():
+        if name != "serve":
+            p.add_argument(
+                "--wide", action="store_true", help="let tables run wider than 100 columns (default: cut)"
+            )
     return parser
 
 
@@ -358,8 +387,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             sys.stderr.write(f"jacserve serve: error: {exc}\n")
             return 1
     try:
+        render.WIDE = bool(getattr(args, "wide", False))
         data, text, *code = COMMANDS[args.command](args)
-        out = json.dumps(jsonable(data), indent=2) if getattr(args, "json", False) else text
+        out = json.dumps(_json(args, data), indent=2) if getattr(args, "json", False) else text
         sys.stdout.write(out + "\n")
         sys.stdout.flush()
         if code and code[0]:
@@ -386,7 +416,17 @@ def main(argv: Sequence[str] | None = None) -> int:
             "(set JACSERVE_DEBUG=1 for a traceback, and please report it)\n"
         )
         return 3
+    finally:
+        render.WIDE = False
     return 0
+
+
+def _json(args, data):
+    """The JSON of a result; under ``--deg`` it says that its values stay in SI radians."""
+    out = jsonable(data)
+    if getattr(args, "deg", False) and isinstance(out, dict):
+        out["units"] = "SI: angles in rad, rates in rad/s (--deg changes the text only)"
+    return out
 
 
 if __name__ == "__main__":  # pragma: no cover

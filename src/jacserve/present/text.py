@@ -13,11 +13,23 @@ Display policy (numbers only; the JSON always carries the full values):
 
 from __future__ import annotations
 
+import textwrap
 from collections.abc import Sequence
 
 import numpy as np
 
-__all__ = ["DISPLAY_ATOL", "DISPLAY_RTOL", "WIDE", "WIDTH", "fmt", "kv", "matrix_table", "table", "vector"]
+__all__ = [
+    "DISPLAY_ATOL",
+    "DISPLAY_RTOL",
+    "WIDE",
+    "WIDTH",
+    "fmt",
+    "kv",
+    "matrix_table",
+    "prose",
+    "table",
+    "vector",
+]
 
 #: Below this magnitude a displayed number is round-off: shown as 0 (units of the number).
 DISPLAY_ATOL = 1e-12
@@ -127,3 +139,10 @@ def kv(pairs: Sequence[tuple[str, object]]) -> str:
     """``key: value`` lines with aligned colons."""
     width = max(len(k) for k, _ in pairs)
     return "\n".join(f"{k.ljust(width)} : {v}" for k, v in pairs)
+
+
+def prose(line: str, width: int = WIDTH) -> str:
+    """A sentence wrapped to ``width`` columns (continuation lines indented by two)."""
+    if WIDE or len(line) <= width:
+        return line
+    return textwrap.fill(line, width=width, subsequent_indent="  ", break_on_hyphens=False)

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..core.conventions import Form, Order, parse_order, row_labels, wrench_labels
+from ..core.conventions import LINEAR_FIRST, Form, Order, parse_order, row_labels, wrench_labels
 from ..core.errors import InputError
 from ..core.results import (
     CheckReport,
@@ -33,8 +33,10 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = [
     "check",
+    "default_rows_kind",
     "inverse_velocity",
     "jacobian",
+    "rows_note",
     "singularity",
     "statics",
     "transform",
@@ -144,8 +146,53 @@ def statics(
 
 
 def singularity(robot: Robot, q, frame=None, rows=None, expressed_in=None, tol=None) -> SingularityResult:
-    """``jacserve singularity``: rank, measures, lost directions, null motions, boundary or interior."""
-    return robot.singularity(q, frame, rows, expressed_in, tol)
+    """``jacserve singularity``: rank, measures, lost directions, null motions, boundary or interior.
+
+    Without ``rows``, the model's default rows (:func:`rows_note` says which, and hints at
+    ``rows`` where a planar arm loaded from a path analyses all six).
+    """
+    result = robot.singularity(q, frame, rows, expressed_in, tol)
+    note = rows_note(robot, rows, result.frame)
+    return result.with_(notes=(*result.notes, note)) if note else result
+
+
+_PLANAR_ROWS = ("vx", "vy", "wz")  # what an arm whose joint axes are all along base z can move
+_ACTIVE = 1e-12  # a row whose entries stay below this [m/rad, rad/rad] on every sample never moves
+
+
+def default_rows_kind(robot: Robot, rows, frame: str | None = None) -> str | None:
+    """Which default the task rows are: ``model``, ``planar`` or ``None`` (``rows`` were given).
+
+    A named planar arm analyses its bundled default rows (``vx,vy``): ``model``. The same URDF
+    loaded from its path has no such default and analyses all six rows, where a singularity in
+    its plane need not lower the rank: ``planar``, when the model has no default rows and its
+    Jacobian only ever moves ``vx, vy, wz`` (judged on random configurations). ``None`` otherwise.
+    """
+    if rows is not None:
+        return None
+    if robot.default_rows is not None:
+        return "model"
+    # The rows any joint moves, on seeded random configurations (no import here: the service's
+    # sandboxed workers run this after their imports are sealed).
+    J = robot.jacobians(robot.random_configurations(16, np.random.default_rng(0)), frame)
+    moving = tuple(r for r, k in zip(LINEAR_FIRST, np.max(np.abs(J), axis=(0, 2)) > _ACTIVE) if k)
+    return "planar" if moving == _PLANAR_ROWS else None
+
+
+def rows_note(robot: Robot, rows, frame: str | None = None) -> str | None:
+    """The note that makes the default task rows visible (see :func:`default_rows_kind`), or ``None``."""
+    kind = default_rows_kind(robot, rows, frame)
+    if kind == "model":
+        return (
+            f"rows {robot.default_rows}: the default of {robot.name!r} (its natural task); rows all for six"
+        )
+    if kind == "planar":
+        return (
+            "this arm is planar (it moves only vx, vy, wz) and all six rows are analysed, where a "
+            "singularity in its plane need not lower the rank; for its plane use rows vx,vy (the "
+            "bundled planar arms' default) or rows planar (vx,vy,wz)"
+        )
+    return None
 
 
 def check(robot: Robot, samples: int = 20, seed: int = 0) -> CheckReport:
