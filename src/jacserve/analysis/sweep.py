@@ -19,8 +19,24 @@ each worker builds the model once from the canonical URDF text (not a path it ma
 results stream back chunk by chunk to the client, which writes them as they complete. Dask is an
 optional dependency (``pip install jacserve[dask]``), imported only on that path.
 
+The output file holds, per configuration, in the sweep's flat order: ``index`` (0, 1, …), the
+configuration q [rad or m] and the measures. In ``.npz``: ``index`` ``(N,)``, ``q`` ``(N, n)``
+(columns in the model's joint order, ``joints`` in the metadata), one ``(N,)`` array per measure,
+and ``spec`` (a JSON string: the metadata). In ``.parquet``: columns ``index``, one per joint
+(named by the joint, model order), one per measure; the same JSON in the schema metadata under
+``jacserve.sweep``. The metadata names ``joints``, ``columns``, ``grid_joints`` and
+``grid_shape`` (the count per swept joint) and says the order: a grid sweep's flat index is the
+row-major (C-order) ``numpy.ravel_multi_index`` of the per-joint grid indices, the last ``--grid``
+joint varying fastest, so ``values.reshape(grid_shape)`` is the grid; a random sweep's index is
+the draw order.
+
+Before running, :func:`estimate` gives the sweep's size: configurations, the bytes the output and
+the parts take, and (timed on one small chunk) the seconds it will take; the CLI asks for
+confirmation (``--yes``) above :data:`CONFIRM_ABOVE`.
+
 Measures: ``manipulability`` (product of singular values), ``sigma_min``, ``sigma_max``,
-``condition`` (sigma_max / sigma_min, inf when singular), ``inverse_condition``, ``rank``
+``condition`` (sigma_max / sigma_min, inf when singular: rank below min(m, n)), ``inverse_condition``
+(0 there), ``rank``
 (scaled singular values above ``1e-8 max(1, sigma_max)``, :mod:`jacserve.core.numerics`),
 ``det`` (square only),
 ``manipulability_translation`` and ``manipulability_rotation`` (the v and w rows apart).
@@ -35,7 +51,7 @@ import shutil
 import tempfile
 import zipfile
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -49,7 +65,18 @@ from ..kinematics import jacobian
 from ..kinematics.model import KinematicModel
 from ..model.urdf import canonicalize
 
-__all__ = ["MEASURES", "SweepSpec", "compute_chunk", "make_spec", "parse_grid", "run_sweep", "summarize"]
+__all__ = [
+    "CONFIRM_ABOVE",
+    "MEASURES",
+    "SweepSpec",
+    "compute_chunk",
+    "estimate",
+    "make_spec",
+    "needs_confirmation",
+    "parse_grid",
+    "run_sweep",
+    "summarize",
+]
 
 MEASURES = (
     "manipulability",
@@ -66,6 +93,9 @@ _SMALLEST = 10  # configurations closest to singular kept per chunk
 _MAX_CONFIGURATIONS = 10**12
 _SAMPLE_CAP = 200_000  # values per measure kept for the quantiles
 _QUANTILES = (0.01, 0.05, 0.25, 0.5, 0.75, 0.95, 0.99)
+#: Above any of these a sweep is large: the CLI asks before running it (``--yes`` skips the question).
+CONFIRM_ABOVE = {"configurations": 10**7, "bytes": 10**9, "seconds": 600.0}
+_CALIBRATION = 2_000  # configurations timed to estimate a sweep's duration
 
 
 @dataclass(frozen=True)
@@ -225,16 +255,16 @@ def compute_chunk(spec: SweepSpec, c: int) -> dict[str, np.ndarray]:
     S_s = np.linalg.svd(model.scaling(labels, spec.frame).matrix(J), compute_uv=False)
     smax, smin = S[:, 0], S[:, -1]
     out: dict[str, np.ndarray] = {"index": idx}
+    rank = np.sum(S_s > numerics.RANK_RTOL * np.maximum(1.0, S_s[:, 0])[:, None], axis=1).astype(np.int64)
+    regular = (smin > 0) & (rank == S.shape[1])  # rank deficient: sigma_min is round-off, condition inf
     with np.errstate(divide="ignore", invalid="ignore"):
         values = {
             "manipulability": np.prod(S, axis=1),
             "sigma_min": smin,
             "sigma_max": smax,
-            "condition": np.where(smin > 0, smax / np.where(smin > 0, smin, 1.0), np.inf),
-            "inverse_condition": np.where(smax > 0, smin / np.where(smax > 0, smax, 1.0), 0.0),
-            "rank": np.sum(S_s > numerics.RANK_RTOL * np.maximum(1.0, S_s[:, 0])[:, None], axis=1).astype(
-                np.int64
-            ),
+            "condition": np.where(regular, smax / np.where(regular, smin, 1.0), np.inf),
+            "inverse_condition": np.where(regular & (smax > 0), smin / np.where(smax > 0, smax, 1.0), 0.0),
+            "rank": rank,
         }
     for name in spec.measures:
         if name in values:
@@ -373,15 +403,14 @@ def _assemble(spec: SweepSpec, parts: Path, out: Path) -> None:
         writer = None
         tmp = out.with_name(out.name + ".tmp")
         meta = _meta(spec)
-        names = json.loads(meta)["grid_joints"]
+        names = json.loads(meta)["joints"]
         try:
             for c in range(spec.n_chunks):
                 with np.load(_part(parts, c)) as d:
                     cols = {"index": d["index"]}
-                    if spec.grid is not None:
-                        _, Q = spec.configurations(c)
-                        for (joint, *_), name in zip(spec.grid, names):
-                            cols[name] = Q[:, joint]
+                    _, Q = spec.configurations(c)  # regenerated: the same numbers the chunk used
+                    for k, name in enumerate(names):
+                        cols[name] = Q[:, k]
                     cols.update({m: d[m] for m in spec.measures})
                     table = pa.table(cols)
                 if writer is None:
@@ -402,11 +431,17 @@ def _assemble(spec: SweepSpec, parts: Path, out: Path) -> None:
             arrays[m] = np.lib.format.open_memmap(
                 Path(work, f"{m}.npy"), mode="w+", dtype=dtype, shape=(spec.total,)
             )
+        q = np.lib.format.open_memmap(
+            Path(work, "q.npy"), mode="w+", dtype=np.float64, shape=(spec.total, len(spec.q))
+        )
         for c in range(spec.n_chunks):
             with np.load(_part(parts, c)) as d:
                 sl = slice(c * spec.chunk, c * spec.chunk + len(d["index"]))
                 for m in arrays:
                     arrays[m][sl] = d[m]
+            q[sl] = spec.configurations(c)[1]  # regenerated: the same numbers the chunk used
+        q.flush()
+        del q
         for a in arrays.values():
             a.flush()
         del arrays
@@ -420,11 +455,52 @@ def _assemble(spec: SweepSpec, parts: Path, out: Path) -> None:
 
 
 def _meta(spec: SweepSpec) -> str:
+    """The output's metadata (module docstring): the spec, the joints, the columns and the order."""
     names = _model(spec).joint_names
     d = {k: v for k, v in asdict(spec).items() if k != "urdf"}
     d["grid_joints"] = [names[g[0]] for g in spec.grid] if spec.grid else []
+    d["grid_shape"] = [g[3] for g in spec.grid] if spec.grid else None
     d["joints"] = list(names)
+    d["columns"] = ["index", *names, *spec.measures]
+    d["order"] = (
+        "row-major (C) over grid_shape: the last grid joint varies fastest; values.reshape(grid_shape)"
+        if spec.grid
+        else "draw order of the seeded random configurations"
+    )
+    d["units"] = "q in rad (revolute, continuous) or m (prismatic); measures in the Jacobian's units"
     return json.dumps(d)
+
+
+def estimate(spec: SweepSpec, timed: bool = True) -> dict:
+    """The size of a sweep before it runs: configurations, bytes and (``timed``) seconds.
+
+    ``output_bytes`` is the output file (8 bytes per value: index, q, measures); ``parts_bytes``
+    the chunk files it is assembled from (both exist while it is assembled); ``seconds`` scales
+    the time of one chunk of at most 2,000 configurations to the whole sweep (one process).
+    """
+    n = len(spec.q)
+    per = 8 * (1 + n + len(spec.measures))
+    parts = 8 * (1 + len(spec.measures)) * spec.total + 8 * 2 * _SAMPLE_CAP
+    out = {"configurations": spec.total, "output_bytes": per * spec.total, "parts_bytes": parts}
+    if timed:
+        import time
+
+        small = replace(spec, chunk=min(spec.chunk, _CALIBRATION, spec.total))
+        compute_chunk(small, 0)  # builds the model and warms the kernels: not timed
+        start = time.perf_counter()
+        compute_chunk(small, 0)
+        per_configuration = (time.perf_counter() - start) / small.chunk
+        out["seconds"] = per_configuration * spec.total
+    return out
+
+
+def needs_confirmation(size: dict) -> bool:
+    """Whether an :func:`estimate` exceeds :data:`CONFIRM_ABOVE` (configurations, bytes or seconds)."""
+    return (
+        size["configurations"] > CONFIRM_ABOVE["configurations"]
+        or size["output_bytes"] + size["parts_bytes"] > CONFIRM_ABOVE["bytes"]
+        or size.get("seconds", 0.0) > CONFIRM_ABOVE["seconds"]
+    )
 
 
 def summarize(spec: SweepSpec, parts: Path, robot, top: int = 5) -> SweepSummary:
@@ -466,6 +542,7 @@ def summarize(spec: SweepSpec, parts: Path, robot, top: int = 5) -> SweepSummary
     for k in order:
         q_ref, s_ref, _ = refine(robot, qs[k], spec.frame, spec.rows, None, free, 1e-12)
         rep = analyze(robot, q_ref, spec.frame, spec.rows)
+        lost = rep.lost_directions[0] if rep.lost_directions else None
         closest.append(
             ClosestToSingular(
                 index=int(idx[k]),
@@ -474,7 +551,9 @@ def summarize(spec: SweepSpec, parts: Path, robot, top: int = 5) -> SweepSummary
                 refined_q=q_ref,
                 refined_sigma_min=s_ref,
                 kind=rep.kind,
-                lost_direction=rep.lost_directions[0].text if rep.lost_directions else "",
+                lost_direction=lost.text if lost else "",
+                lost_direction_vector=lost.components if lost else None,
+                location=rep.location,
             )
         )
     return SweepSummary(

@@ -64,15 +64,25 @@ def run(args) -> tuple[dict, str]:
     plot = getattr(args, "plot", None)
     if plot and not os.path.isdir(os.path.dirname(os.path.abspath(plot))):
         raise InputError(f"the directory of --plot does not exist: {os.path.dirname(os.path.abspath(plot))}")
-    data = measure(
-        ((name, load(name)) for name in models),  # each model loaded when its turn comes
-        batches,
-        repeats,
-        seed=seed,
-        frame=getattr(args, "frame", None),
-        peers=bool(getattr(args, "peers", False)),
-        jacserve_version=__version__,
-    )
+    from .common import progress
+
+    def loaded(update):
+        """Each model loaded when its turn comes, the progress bar advanced per model."""
+        for k, name in enumerate(models):
+            update(k, len(models), name)
+            yield name, load(name)
+        update(len(models), len(models))
+
+    with progress(args, "bench: models") as update:
+        data = measure(
+            loaded(update),
+            batches,
+            repeats,
+            seed=seed,
+            frame=getattr(args, "frame", None),
+            peers=bool(getattr(args, "peers", False)),
+            jacserve_version=__version__,
+        )
     if plot:
         with open(plot, "wb") as fh:
             fh.write(throughput_figure(data))

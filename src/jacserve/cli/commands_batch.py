@@ -2,11 +2,57 @@
 
 from __future__ import annotations
 
+import sys
+
 from ..core.errors import InputError, JacserveError
 from ..core.parsing import parse_vector
 from ..model.registry import BUNDLED, EXAMPLE_ROBOT_DATA, NOT_ARMS
 from ..present import text as render
-from .common import load_model, show_progress
+from .common import load_model, progress, progress_enabled
+
+
+def _bytes(n: float) -> str:
+    """``1.2 GB``: a byte count in decimal units."""
+    for unit in ("B", "kB", "MB", "GB", "TB", "PB"):
+        if abs(n) < 1000 or unit == "PB":
+            return f"{n:.3g} {unit}"
+        n /= 1000
+    return f"{n:.3g} PB"  # pragma: no cover
+
+
+def _duration(seconds: float) -> str:
+    """``3.2 h``: a duration in the largest unit that keeps it above 1."""
+    for unit, size in (("days", 86400), ("h", 3600), ("min", 60)):
+        if seconds >= size:
+            return f"{seconds / size:.3g} {unit}"
+    return f"{seconds:.2g} s"
+
+
+def _size_line(size: dict, where: str) -> str:
+    return (
+        f"{size['configurations']:,} configurations, output {_bytes(size['output_bytes'])} "
+        f"(+ {_bytes(size['parts_bytes'])} of parts while it runs), about "
+        f"{_duration(size['seconds'])} in {where}"
+    )
+
+
+def _confirm(args, size: dict, where: str) -> None:
+    """Ask before a large sweep; off a terminal (or under --json) refuse without ``--yes``."""
+    from ..analysis.sweep import CONFIRM_ABOVE, needs_confirmation
+
+    if args.yes or not needs_confirmation(size):
+        return
+    limits = (
+        f"{CONFIRM_ABOVE['configurations']:.0e} configurations, {_bytes(CONFIRM_ABOVE['bytes'])} "
+        f"or {_duration(CONFIRM_ABOVE['seconds'])}"
+    )
+    message = f"a large sweep: {_size_line(size, where)} (above {limits})"
+    if not (progress_enabled(args) and sys.stdin.isatty()):
+        raise InputError(f"{message}; add --yes to run it, or sweep fewer points")
+    sys.stderr.write(f"{message}.\nRun it? [y/N] ")
+    sys.stderr.flush()
+    if input().strip().lower() not in ("y", "yes"):
+        raise InputError("sweep not started (answer y, or pass --yes)")
 
 
 def cmd_sweep(args) -> tuple[dict, str]:
@@ -29,17 +75,22 @@ def cmd_sweep(args) -> tuple[dict, str]:
         args.measure.split(","),
         args.chunk,
     )
-    summary = run_sweep(
-        spec,
-        args.out,
-        robot,
-        resume=args.resume,
-        scheduler=args.scheduler,
-        cluster=args.cluster,
-        progress=lambda d, t: show_progress(args, f"sweep: chunk {d}/{t}"),
-        keep_parts=args.keep_parts,
-    )
-    show_progress(args, None)
+    from ..analysis.sweep import estimate
+
+    where = args.scheduler or (f"Dask {args.cluster}" if args.cluster else "this process")
+    size = estimate(spec)
+    _confirm(args, size, "one process")
+    with progress(args, "sweep: chunks") as update:
+        summary = run_sweep(
+            spec,
+            args.out,
+            robot,
+            resume=args.resume,
+            scheduler=args.scheduler,
+            cluster=args.cluster,
+            progress=update,
+            keep_parts=args.keep_parts,
+        )
     rows = []
     for m, st in summary["measures"].items():
         qs = st["quantiles"]
@@ -57,34 +108,44 @@ def cmd_sweep(args) -> tuple[dict, str]:
             render.vector(c["q"], 4),
             f"{c['sigma_min']:.2e}",
             render.vector(c["refined_q"], 4),
-            c["kind"] or "regular",
-            c["lost_direction"] or "-",
+            ", ".join(x for x in (c["kind"] or "regular", c["location"]) if x),
         ]
         for c in summary["closest_to_singular"]
     ]
-    where = args.scheduler or (f"Dask {args.cluster}" if args.cluster else "this process")
+    lost = [[str(c["index"]), c["lost_direction"] or "-"] for c in summary["closest_to_singular"]]
     text = "\n".join(
         [
-            f"{robot.name} · sweep of {summary['configurations']} configurations in {summary['chunks']} "
-            f"chunks of {summary['chunk']} ({where}), frame {spec.frame}, rows {spec.rows or 'all'}",
+            render.prose(
+                f"{robot.name} · sweep of {summary['configurations']} configurations in {summary['chunks']} "
+                f"chunks of {summary['chunk']} ({where}), frame {spec.frame}, rows {spec.rows or 'all'}"
+            ),
+            render.prose(f"estimated beforehand: {_size_line(size, 'one process')}"),
             "",
             render.table(["measure", "min", "q05", "median", "q95", "max"], rows),
             "(quantiles exact)"
             if summary["quantiles_exact"]
             else "(quantiles from a seeded sample of 200,000)",
             "",
-            "closest to singular: the sampled configurations, each refined onto the nearby singularity, "
-            "which is classified:",
+            render.prose(
+                "closest to singular: the sampled configurations, each refined onto the nearby "
+                "singularity, which is classified:"
+            ),
             render.table(
-                ["index", "sampled q", "scaled σ_min there", "refined q", "kind", "lost direction"],
+                ["index", "sampled q", "scaled σ_min there", "refined q", "kind"],
                 near,
                 align_right=False,
             ),
             "",
-            f"results written to {summary['out']}",
+            render.table(["index", "lost task direction at the refined q"], lost, align_right=False),
+            "",
+            render.prose(
+                f"results written to {summary['out']}: index, q per joint "
+                f"({', '.join(robot.joint_names)}) and the measures; the grid order and the columns "
+                "are in its metadata"
+            ),
         ]
     )
-    return summary, text
+    return {**summary.to_dict(), "estimate": size}, text
 
 
 def cmd_bench(args) -> tuple[dict, str]:
@@ -127,13 +188,14 @@ def cmd_check(args) -> tuple[dict, str, int]:
         return report.to_dict(), text, 0 if report.passed else 1
     reports, skipped = [], []
     entries = (*BUNDLED, *EXAMPLE_ROBOT_DATA)
-    for i, entry in enumerate(entries):
-        show_progress(args, f"check {entry.name} ({i + 1}/{len(entries)})")
-        try:
-            reports.append(check(load(entry.name), samples=args.samples, seed=args.seed))
-        except JacserveError as exc:
-            skipped.append({"name": entry.name, "reason": str(exc)})
-    show_progress(args, None)
+    with progress(args, "check --all") as update:
+        for i, entry in enumerate(entries):
+            update(i, len(entries), entry.name)
+            try:
+                reports.append(check(load(entry.name), samples=args.samples, seed=args.seed))
+            except JacserveError as exc:
+                skipped.append({"name": entry.name, "reason": str(exc)})
+        update(len(entries), len(entries))
     skipped += [{"name": k, "reason": v} for k, v in NOT_ARMS.items()]
     passed = all(r.passed for r in reports)
     rows = []
