@@ -389,7 +389,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         render.WIDE = bool(getattr(args, "wide", False))
         data, text, *code = COMMANDS[args.command](args)
-        out = json.dumps(_json(args, data), indent=2) if getattr(args, "json", False) else text
+        out = json.dumps(_json(args, data), indent=2) if getattr(args, "json", False) else render.fit(text)
         sys.stdout.write(out + "\n")
         sys.stdout.flush()
         if code and code[0]:

@@ -23,6 +23,7 @@ __all__ = [
     "DISPLAY_RTOL",
     "WIDE",
     "WIDTH",
+    "fit",
     "fmt",
     "kv",
     "matrix_table",
@@ -109,22 +110,39 @@ def table(
                 used = widths[0]
             blocks[-1].append(i)
             used += 2 + widths[i]
-    return "\n\n".join(_block(cells, widths, [0, *b], align_right) for b in blocks)
+    return "\n\n".join(_block(cells, widths, [0, *b], align_right, None if wide else width) for b in blocks)
 
 
-def _block(cells, widths, columns, align_right: bool) -> str:
-    """The lines of ``columns`` of a table."""
+def _block(cells, widths, columns, align_right: bool, width: int | None) -> str:
+    """The lines of ``columns`` of a table; past ``width``, the widest column's cells wrap."""
     cells = [[r[i] for i in columns] for r in cells]
     widths = [widths[i] for i in columns]
+    wrap = None
+    excess = sum(widths) + 2 * (len(widths) - 1) - (width or 0)
+    if width is not None and excess > 0 and len(widths) > 1:
+        wrap = max(range(1, len(widths)), key=lambda i: widths[i])
+        widths[wrap] = max(12, widths[wrap] - excess)
     lines = []
     for k, r in enumerate(cells):
-        parts = [r[0].ljust(widths[0])]
-        for i in range(1, len(r)):
-            parts.append(r[i].rjust(widths[i]) if align_right else r[i].ljust(widths[i]))
-        lines.append("  ".join(parts).rstrip())
+        pieces = [[c] for c in r]
+        if wrap is not None and k > 0:
+            pieces[wrap] = textwrap.wrap(r[wrap], widths[wrap], break_on_hyphens=False) or [""]
+        for line in range(max(len(p) for p in pieces)):
+            row = [p[line] if line < len(p) else "" for p in pieces]
+            parts = [row[0].ljust(widths[0])]
+            for i in range(1, len(row)):
+                parts.append(row[i].rjust(widths[i]) if align_right else row[i].ljust(widths[i]))
+            lines.append("  ".join(parts).rstrip())
         if k == 0:
             lines.append("  ".join("-" * w for w in widths))
     return "\n".join(lines)
+
+
+def fit(text: str, width: int = WIDTH) -> str:
+    """Every line of ``text`` within ``width`` columns (:func:`prose`), unless :data:`WIDE`."""
+    if WIDE:
+        return text
+    return "\n".join(prose(line, width) if len(line) > width else line for line in text.split("\n"))
 
 
 def matrix_table(M: np.ndarray, row_labels: Sequence[str], col_labels: Sequence[str], digits: int = 6) -> str:
