@@ -295,7 +295,7 @@ def test_frames_match_case_insensitively_or_suggest(capsys, tmp_path):
     import jacserve
 
     r = jacserve.load(str(path))
-    with pytest.raises(FrameError, match="did you mean 'tip' or 'TIP'|did you mean 'TIP' or 'tip'"):
+    with pytest.raises(FrameError, match=r"did you mean 'tip' or 'TIP'|did you mean 'TIP' or 'tip'"):
         r.require_frame("Tip")
     assert r.require_frame("TIP") == "TIP" and r.require_frame("tip") == "tip"
 
@@ -320,6 +320,7 @@ def test_deg_reads_degrees_and_shows_them_while_json_stays_in_radians(capsys):
     assert_close(data["matrix"], planar_jacobian(np.pi / 6, np.pi / 4), 1e-12)
     assert "rad" in data["units"]
     code, text, _ = run(capsys, "jacobian", "planar-2r", "--q", "30,45", "--deg")
+    assert code == 0
     assert "q = (30, 45) [deg|m]" in text
     # Rates in deg/s: the twist is J q̇ with q̇ in rad/s.
     v = run_json(capsys, "velocity", "planar-2r", "--q", "30,0", "--deg", "--qdot", "10,0")
@@ -368,7 +369,7 @@ def test_the_condition_number_of_an_exact_singularity_is_inf_everywhere(capsys, 
     data = run_json(capsys, "singularity", "planar-2r", "--q", "0.3,0")
     assert data["condition_number"] is None and data["inverse_condition"] == 0  # JSON: null = infinite
     code, text, _ = run(capsys, "singularity", "planar-2r", "--q", "0.3,0")
-    assert "condition number : inf" in text and "e+1" not in text
+    assert code == 0 and "condition number : inf" in text and "e+1" not in text
     iv = run_json(capsys, "inverse-velocity", "planar-2r", "--q", "0.3,0", "--twist", "0,0.1")
     assert iv["condition_number"] is None
     out = tmp_path / "s.npz"
@@ -380,6 +381,7 @@ def test_the_condition_number_of_an_exact_singularity_is_inf_everywhere(capsys, 
 
 def test_round_off_and_negative_zero_are_not_shown(capsys):
     code, text, _ = run(capsys, "jacobian", "planar-2r", "--q", "1e-11,0")
+    assert code == 0
     table = text.split("\n\n", 1)[1]
     assert "e-12" not in table and "e-11" not in table and "-0 " not in table and "-0\n" not in table
     data = run_json(capsys, "jacobian", "planar-2r", "--q", "1e-11,0")
