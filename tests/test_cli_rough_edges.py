@@ -181,7 +181,8 @@ def test_on_a_tree_n_counts_the_joints_that_move_the_frame(capsys, robot):
 # ------------------------------------------------------------------ rough edges
 def test_a_scan_labels_the_start_configuration_and_does_not_print_it_as_a_finding(capsys):
     code, text, err = run(capsys, "singularity", "ur5", "--scan", "400")
-    assert code == 0 and err == ""  # no progress off a terminal
+    # No progress bar off a terminal: stderr holds at most the result's one-line warnings.
+    assert code == 0 and all(line.startswith("warning: ") for line in err.splitlines()), err
     before_scan = text.split("scan over")[0]
     assert "at the neutral q (no --q given), which the scan does not use" in words(before_scan)
     assert "lost task direction" not in before_scan and "singular values" not in before_scan

@@ -38,7 +38,9 @@ def test_regression_suite_against_pinocchio(robot, name):
     failed = [q.to_dict() for q in report.quantities if not q.passed]
     assert report.passed, failed
     assert {q.name for q in report.quantities} >= {"fk", "jacobian_screw", "statics_rnea", "link_forces"}
-    assert all(q.max_abs_error < 1e-9 for q in report.quantities if q.name != "jacobian_fd")
+    # Pinocchio against the native code agrees far below its tolerance; the finite-difference and LP
+    # references (looser tolerances) are held to their own, by ``passed`` above.
+    assert all(q.max_abs_error < 1e-9 for q in report.quantities if q.tolerance <= 1e-9)
 
 
 @pytest.mark.parametrize("name", ["ur5", "panda", "kinova", "cylindrical-rpp"])
