@@ -175,3 +175,31 @@ def test_cli_json_has_the_jacobian_fields_and_qdot(capsys):
         assert key in data
     assert data["qdot"] == [0.5, -1.2] and data["rows"] == ["vx", "vy"]
     assert_close(data["matrix"][0][1], -0.3 * np.cos(1.2) * (0.5 - 1.2), 1e-14, "2R J̇[0,1]")
+
+
+@pytest.mark.parametrize("orientation", ("rpy", "quaternion", "exponential"))
+@pytest.mark.parametrize("name", ("ur5", "panda", "cylindrical-rpp"))
+def test_analytical_jacobian_dot_is_the_derivative_of_the_analytical_jacobian(robot, rng, name, orientation):
+    r = robot(name)
+    point, tested = np.array([0.02, 0.0, 0.05]), 0
+    for q in r.random_configurations(3, rng):
+        qd = rng.normal(size=r.n)
+        try:
+            r.jacobian(q, form="analytical", orientation=orientation)
+        except jacserve.SingularError:  # a random q at a representation singularity: nothing to compare
+            continue
+        tested += 1
+        for at in (None, point):
+            Jd = r.jacobian_dot(q, qd, form="analytical", orientation=orientation, point=at)
+
+            def JA(t, q=q, qd=qd, at=at):
+                return r.jacobian(q + t * qd, form="analytical", orientation=orientation, point=at).matrix
+
+            assert_close(Jd.matrix, richardson(JA), 1e-7, f"{name} analytical {orientation} J̇")
+            assert (
+                Jd.orientation == orientation
+                and Jd.rows == r.jacobian(q, form="analytical", orientation=orientation).rows
+            )
+    assert tested >= 2
+    with pytest.raises(InputError, match="orientation"):
+        r.jacobian_dot(q, qd, form="analytical")

@@ -49,6 +49,22 @@ def test_answers_are_the_cli_json(api, base, capsys):
             ["jacobian-dot", "ur5", "--q", q, "--qdot", qd, "--form", "body", "--point", "0,0,0.1"],
         ),
         (
+            "jacobian-dot",
+            {"q": UR5_Q, "qdot": QD, "form": "analytical", "orientation": "exponential"},
+            [
+                "jacobian-dot",
+                "ur5",
+                "--q",
+                q,
+                "--qdot",
+                qd,
+                "--form",
+                "analytical",
+                "--orientation",
+                "exponential",
+            ],
+        ),
+        (
             "acceleration",
             {"q": UR5_Q, "qdot": QD, "qddot": [1, 0, 0, 0, 0, 0], "expressed_in": "tool0"},
             [

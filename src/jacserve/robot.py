@@ -128,15 +128,24 @@ class Robot(KinematicModel):
         expressed_in: str | None = None,
         rows=None,
         point=None,
+        orientation: str | None = None,
     ) -> JacobianDotResult:
         """``J̇ = d/dt J_form(q + t q̇)`` at t = 0: the Jacobian's rate along the joint rates ``qdot``.
 
-        Arguments as for :meth:`jacobian` (the conventional, screw and body forms), with ``qdot`` the
-        joint rates [rad/s or m/s]. See :mod:`jacserve.kinematics.jacobian_dot`.
+        Arguments as for :meth:`jacobian` (every form, the analytical one with its ``orientation``),
+        with ``qdot`` the joint rates [rad/s or m/s]. See :mod:`jacserve.kinematics.jacobian_dot`.
         """
-        return jacobian_dot.jacobian_dot(
-            self.state(q), self.resolve_frame(frame), qdot, form, expressed_in, rows, point
-        )
+        st, frame = self.state(q), self.resolve_frame(frame)
+        if form == analytical.ANALYTICAL or orientation is not None:
+            if form != analytical.ANALYTICAL or orientation is None:
+                raise InputError(
+                    "orientation (rpy, quaternion or exponential) goes with the analytical form, and "
+                    "the analytical form needs one",
+                    field="orientation",
+                )
+            qdot = self.configuration(qdot, what="qdot")
+            return analytical.analytical_jacobian_dot(st, frame, qdot, orientation, rows, point, expressed_in)
+        return jacobian_dot.jacobian_dot(st, frame, qdot, form, expressed_in, rows, point)
 
     def acceleration(
         self, q, qdot, qddot, frame: str | None = None, expressed_in: str | None = None, rows=None, point=None

@@ -20,8 +20,8 @@ __all__ = [
     "cmd_jacobian_dot",
 ]
 
-_FORMS = ["conventional", "screw", "body"]
-_ORDER = {"conventional": "[v; ω]", "screw": "[ω; v_o]", "body": "[ω_b; v_b]"}
+_FORMS = ["conventional", "screw", "body", "analytical"]
+_ORDER = {"conventional": "[v; ω]", "screw": "[ω; v_o]", "body": "[ω_b; v_b]", "analytical": "[v; φ̇]"}
 
 
 def _common(p, qdot_help: str) -> None:
@@ -44,6 +44,11 @@ def add_jacobian_dot(sub) -> None:
     p.add_argument("--expressed-in", help="conventional form only: frame whose axes the rows use")
     p.add_argument("--rows", help="task rows, e.g. vx,vy (or all, linear, angular, planar)")
     p.add_argument("--point", help="a point fixed on --frame, x,y,z [m] in its coordinates")
+    p.add_argument(
+        "--orientation",
+        choices=["rpy", "quaternion", "exponential"],
+        help="with --form analytical: the orientation whose rates the angular rows give",
+    )
 
 
 def add_acceleration(sub) -> None:
@@ -86,11 +91,12 @@ def cmd_jacobian_dot(args) -> tuple[object, str]:
     q = joint_positions(args, robot)
     qdot = robot.configuration(parse_vector(args.qdot, "--qdot"), what="qdot")
     res = commands.jacobian_dot(
-        robot, q, qdot, args.frame, args.form, args.expressed_in, args.rows, _point(args)
+        robot, q, qdot, args.frame, args.form, args.expressed_in, args.rows, _point(args), args.orientation
     )
+    form = res.form if res.orientation is None else f"{res.form} ({res.orientation})"
     text = "\n".join(
         [
-            header(robot, q, f"J̇, {res.form} form {_ORDER[res.form]}, along qdot = {render.vector(qdot)}"),
+            header(robot, q, f"J̇, {form} form {_ORDER[res.form]}, along qdot = {render.vector(qdot)}"),
             f"frame {res.frame} · expressed in {res.expressed_in} · reference point: {res.reference_point}",
             "",
             render.matrix_table(res.matrix, res.rows, res.joints),

@@ -26,6 +26,11 @@ The analytical Jacobian (:mod:`jacserve.kinematics.analytical`) replaces the ang
     Singular at θ = π: ``log`` jumps there between ``±π a`` (the two rotation vectors of one rotation),
     so the representation has no derivative.
 
+Along a motion with angular velocity ``ω``, ``d/dt E(φ)`` (:func:`rate_map_dot`, for the analytical
+``J̇``) follows from ``φ̇ = E ω``: for the quaternion ``E`` is linear in ``q`` (so ``Ė = E(q̇)``); for
+rpy it is ``∂E/∂pitch · pitch_dot + ∂E/∂yaw · yaw_dot``; for the rotation vector
+``Ė = -½ [φ̇]x + ċ [φ]x² + c ([φ̇]x [φ]x + [φ]x [φ̇]x)`` with ``c(θ)`` the coefficient above.
+
 These are singularities of the description, not of the arm: the arm moves freely there, only the
 chosen angles cannot follow. Within :data:`REPRESENTATION_SINGULAR_TOL` of one, :func:`rate_map`
 raises a one-line :class:`~jacserve.core.errors.SingularError` naming it and the quaternion, which has none.
@@ -48,6 +53,7 @@ __all__ = [
     "orientation_of",
     "parse_orientation",
     "rate_map",
+    "rate_map_dot",
 ]
 
 #: How close [rad] to a representation singularity counts as at it: ``|cos pitch| <= tol`` for rpy
@@ -175,3 +181,42 @@ def _exponential_rates(phi: np.ndarray) -> np.ndarray:
     else:
         c = 1.0 / theta**2 - (1.0 + np.cos(theta)) / (2.0 * theta * np.sin(theta))
     return np.eye(3) - 0.5 * K + c * (K @ K)
+
+
+def rate_map_dot(R: np.ndarray, orientation, omega: np.ndarray) -> np.ndarray:
+    """``d/dt E(φ)`` along a motion with angular velocity ``omega`` (in {0} axes [rad/s]) at ``R = R_0_n``.
+
+    Raises:
+        SingularError: as :func:`rate_map`, near the representation's singularity.
+    """
+    orientation = parse_orientation(orientation)
+    E = rate_map(R, orientation)  # checks the singularity too
+    phi_dot = E @ omega
+    if orientation is Orientation.QUATERNION:
+        w, x, y, z = phi_dot  # E is linear in q: its rate is E at q̇
+        return 0.5 * np.array([[-x, -y, -z], [w, z, -y], [-z, w, x], [y, -x, w]])
+    if orientation is Orientation.RPY:
+        _, pitch, yaw = matrix_to_rpy(R)
+        cp, sp, cy, sy = np.cos(pitch), np.sin(pitch), np.cos(yaw), np.sin(yaw)
+        p_dot, y_dot = phi_dot[1], phi_dot[2]
+        sec, tan = 1.0 / cp, sp / cp  # d sec/dp = sec tan, d tan/dp = sec²
+        return np.array(
+            [
+                [-sy * sec * y_dot + cy * sec * tan * p_dot, cy * sec * y_dot + sy * sec * tan * p_dot, 0.0],
+                [-cy * y_dot, -sy * y_dot, 0.0],
+                [cy * sec**2 * p_dot - sy * tan * y_dot, sy * sec**2 * p_dot + cy * tan * y_dot, 0.0],
+            ]
+        )
+    phi = log3(R)
+    theta = float(np.linalg.norm(phi))
+    K, K_dot = skew(phi), skew(phi_dot)
+    if theta < 1e-4:
+        c, c_prime_over_theta = 1.0 / 12.0 + theta**2 / 720.0, 1.0 / 360.0
+    else:
+        half = 0.5 * theta
+        cot, csc2 = np.cos(half) / np.sin(half), 1.0 / np.sin(half) ** 2
+        c = 1.0 / theta**2 - cot / (2.0 * theta)  # (1 + cos θ) / sin θ = cot(θ/2)
+        c_prime = -2.0 / theta**3 + csc2 / (4.0 * theta) + cot / (2.0 * theta**2)
+        c_prime_over_theta = c_prime / theta
+    c_dot = c_prime_over_theta * float(phi @ phi_dot)  # ċ = c'(θ) θ̇, θ̇ = φ·φ̇ / θ
+    return -0.5 * K_dot + c_dot * (K @ K) + c * (K_dot @ K + K @ K_dot)

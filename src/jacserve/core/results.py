@@ -706,13 +706,14 @@ class JacobianDotResult(_Result):
         matrix: ``(m, n)`` array J̇ [the units of J per second]; row i is the rate of row ``rows[i]``.
         rows: row labels, as for the Jacobian of the same form.
         joints: column labels, the model's joint order.
-        form: ``conventional``, ``screw`` or ``body``.
+        form: ``conventional``, ``screw``, ``body`` or ``analytical``.
         frame: the end-effector frame {n} (for a point Jacobian, the link the point is fixed on).
         expressed_in: the frame whose axes the rows are expressed in.
         reference_point: the point whose linear velocity the v rows give.
         q: the configuration [rad or m]; qdot: the joint rates [rad/s or m/s] J̇ is taken along.
         model: the model's name.
         point: for a point Jacobian, the point's coordinates in ``frame`` [m].
+        orientation: for the analytical form, the representation (``rpy``, ``quaternion``, ``exponential``).
     """
 
     matrix: Matrix
@@ -726,6 +727,7 @@ class JacobianDotResult(_Result):
     qdot: Vector
     model: str = ""
     point: Vector | None = field(default=None, metadata=OMIT_NONE)
+    orientation: str | None = field(default=None, metadata=OMIT_NONE)
 
 
 @dataclass(frozen=True)

@@ -139,7 +139,7 @@ def check(robot: Robot, p: dict) -> dict:
 
 def jacobian_dot(robot: Robot, p: dict) -> dict:
     """``POST /v1/models/{id}/jacobian-dot``."""
-    kw = _params(p, "frame", "form", "expressed_in", "rows", "point")
+    kw = _params(p, "frame", "form", "expressed_in", "rows", "point", "orientation")
     return _batched(
         p, ("qdot",), lambda item: commands.jacobian_dot(robot, item["q"], item["qdot"], **kw).to_dict()
     )

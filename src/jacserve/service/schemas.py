@@ -564,10 +564,15 @@ class JacobianDotRequest(_Request):
     q: JointVectors = Field(description=_Q)
     qdot: JointVectors = Field(description="joint rates [rad/s | m/s] J̇ is taken along")
     frame: Name | None = Field(None, description=_FRAME)
-    form: FormName = Field("conventional", description="conventional [v; w], screw [w; v_o], body [w_b; v_b]")
+    form: FormName | Literal["analytical"] = Field(
+        "conventional", description="conventional [v; w], screw [w; v_o], body [w_b; v_b] or analytical"
+    )
     rows: Rows | None = Field(None, description=_ROWS)
     expressed_in: Name | None = Field(None, description=_EXPRESSED)
     point: Point | None = Field(None, description=_POINT.replace("its Jacobian", "its J̇"))
+    orientation: Literal["rpy", "quaternion", "exponential"] | None = Field(
+        None, description="with form 'analytical': URDF rpy, the unit quaternion (w, x, y, z) or log(R)"
+    )
 
 
 _ACC_ROWS = "components, e.g. 'ax,ay,alphaz' (or the twist labels 'vx,vy,wz', or a group)"

@@ -244,10 +244,18 @@ def _six(values, what: str) -> np.ndarray:
 
 # ---------------------------------------------------------------------------------------- second order
 def jacobian_dot(
-    robot: Robot, q, qdot, frame=None, form="conventional", expressed_in=None, rows=None, point=None
+    robot: Robot,
+    q,
+    qdot,
+    frame=None,
+    form="conventional",
+    expressed_in=None,
+    rows=None,
+    point=None,
+    orientation=None,
 ) -> JacobianDotResult:
     """``jacserve jacobian-dot``: ``J̇ = d/dt J_form(q + t q̇)`` at t = 0, labelled like the Jacobian."""
-    return robot.jacobian_dot(q, qdot, frame, form, expressed_in, rows, point)
+    return robot.jacobian_dot(q, qdot, frame, form, expressed_in, rows, point, orientation)
 
 
 def acceleration(
