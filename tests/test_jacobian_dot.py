@@ -203,3 +203,15 @@ def test_analytical_jacobian_dot_is_the_derivative_of_the_analytical_jacobian(ro
     assert tested >= 2
     with pytest.raises(InputError, match="orientation"):
         r.jacobian_dot(q, qd, form="analytical")
+
+
+@pytest.mark.parametrize("name", ("ur5", "mimic", "cylindrical-rpp"))
+def test_check_covers_jacobian_dot_and_acceleration(robot, name):
+    from jacserve.verify.crosscheck import check
+
+    report = check(load(robot, name), samples=3, seed=2)
+    by_name = {q.name: q for q in report.quantities}
+    for quantity in ("conventional", "screw", "body", "local", "fd"):
+        assert by_name[f"jacobian_dot_{quantity}"].passed, by_name[f"jacobian_dot_{quantity}"].to_dict()
+    assert by_name["acceleration"].passed and report.passed
+    assert by_name["jacobian_dot_conventional"].max_abs_error < 1e-12  # two independent derivations agree
