@@ -35,9 +35,10 @@ from .core.results import (
     StaticsResult,
     VelocityResult,
 )
-from .kinematics import analytical, jacobian, jacobian_dot, point
+from .kinematics import analytical, jacobian, jacobian_dot
 from .kinematics.jacobian import FAST_MIN_BATCH
 from .kinematics.model import KinematicModel
+from .kinematics.point import point_jacobian
 from .model.registry import ModelEntry, resolve
 from .model.tree import JointInfo
 from .model.urdf import ParseLimits, canonicalize
@@ -117,7 +118,7 @@ class Robot(KinematicModel):
             return analytical.analytical_jacobian(st, frame, orientation, rows, at, expressed_in)
         if orientation is not None:
             raise InputError("orientation applies to the analytical form only", field="orientation")
-        return point.point_jacobian(st, frame, at, form, expressed_in, rows)
+        return point_jacobian(st, frame, at, form, expressed_in, rows)
 
     def jacobian_dot(
         self,
