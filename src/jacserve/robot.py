@@ -90,7 +90,14 @@ class Robot(KinematicModel):
                 coordinates (:mod:`jacserve.kinematics.point`).
             orientation: with ``form="analytical"``: ``rpy``, ``quaternion`` or ``exponential``.
         """
-        if point is not None or orientation is not None or form == analytical.ANALYTICAL:
+        if (
+            point is not None
+            or orientation is not None
+            or (
+                form is not Form.CONVENTIONAL
+                and form == analytical.ANALYTICAL  # the default skips the compare
+            )
+        ):
             return self._jacobian_variant(q, frame, form, expressed_in, rows, point, orientation)
         q = self.quick_configuration(q).copy()  # the result keeps its own q
         spec = self._jacobian_spec(frame, form, expressed_in, rows)
