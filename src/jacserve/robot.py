@@ -36,9 +36,10 @@ from .core.results import (
     StaticsResult,
     VelocityResult,
 )
-from .kinematics import analytical, jacobian, jacobian_dot, point
+from .kinematics import analytical, jacobian, jacobian_dot
 from .kinematics.jacobian import FAST_MIN_BATCH
 from .kinematics.model import KinematicModel
+from .kinematics.point import point_jacobian
 from .model import xacro
 from .model.registry import ModelEntry, resolve
 from .model.tree import JointInfo
@@ -91,7 +92,14 @@ class Robot(KinematicModel):
                 coordinates (:mod:`jacserve.kinematics.point`).
             orientation: with ``form="analytical"``: ``rpy``, ``quaternion`` or ``exponential``.
         """
-        if point is not None or orientation is not None or form == analytical.ANALYTICAL:
+        if (
+            point is not None
+            or orientation is not None
+            or (
+                form is not Form.CONVENTIONAL
+                and form == analytical.ANALYTICAL  # the default skips the compare
+            )
+        ):
             return self._jacobian_variant(q, frame, form, expressed_in, rows, point, orientation)
         q = self.quick_configuration(q).copy()  # the result keeps its own q
         spec = self._jacobian_spec(frame, form, expressed_in, rows)
@@ -119,7 +127,7 @@ class Robot(KinematicModel):
             return analytical.analytical_jacobian(st, frame, orientation, rows, at, expressed_in)
         if orientation is not None:
             raise InputError("orientation applies to the analytical form only", field="orientation")
-        return point.point_jacobian(st, frame, at, form, expressed_in, rows)
+        return point_jacobian(st, frame, at, form, expressed_in, rows)
 
     def jacobian_dot(
         self,
@@ -130,15 +138,24 @@ class Robot(KinematicModel):
         expressed_in: str | None = None,
         rows=None,
         point=None,
+        orientation: str | None = None,
     ) -> JacobianDotResult:
         """``J̇ = d/dt J_form(q + t q̇)`` at t = 0: the Jacobian's rate along the joint rates ``qdot``.
 
-        Arguments as for :meth:`jacobian` (the conventional, screw and body forms), with ``qdot`` the
-        joint rates [rad/s or m/s]. See :mod:`jacserve.kinematics.jacobian_dot`.
+        Arguments as for :meth:`jacobian` (every form, the analytical one with its ``orientation``),
+        with ``qdot`` the joint rates [rad/s or m/s]. See :mod:`jacserve.kinematics.jacobian_dot`.
         """
-        return jacobian_dot.jacobian_dot(
-            self.state(q), self.resolve_frame(frame), qdot, form, expressed_in, rows, point
-        )
+        st, frame = self.state(q), self.resolve_frame(frame)
+        if form == analytical.ANALYTICAL or orientation is not None:
+            if form != analytical.ANALYTICAL or orientation is None:
+                raise InputError(
+                    "orientation (rpy, quaternion or exponential) goes with the analytical form, and "
+                    "the analytical form needs one",
+                    field="orientation",
+                )
+            qdot = self.configuration(qdot, what="qdot")
+            return analytical.analytical_jacobian_dot(st, frame, qdot, orientation, rows, point, expressed_in)
+        return jacobian_dot.jacobian_dot(st, frame, qdot, form, expressed_in, rows, point)
 
     def acceleration(
         self, q, qdot, qddot, frame: str | None = None, expressed_in: str | None = None, rows=None, point=None
