@@ -10,6 +10,7 @@ import shutil
 import struct
 import subprocess
 from html.parser import HTMLParser
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,6 +21,7 @@ from jacserve.cli import main
 
 from helpers import assert_close
 
+REPO = Path(__file__).resolve().parents[1]
 SECTIONS = ("audit", "jacobians", "singularity", "nearest_singular", "velocity", "statics", "crosscheck")
 
 
@@ -112,12 +114,125 @@ def test_report_is_valid_self_contained_html_with_real_pngs(seed_report):
     assert (
         text.startswith("<!DOCTYPE html>") and {"html", "head", "body", "h1", "table", "figure"} <= doc.tags
     )
-    assert len(doc.images) == 4  # arm, sweeps, map, workspace (planar)
+    assert len(doc.images) == 4  # arm drawing, sweeps, map, workspace (planar)
     for img in doc.images:
         assert img["src"].startswith("data:image/png;base64,")
         w, h = png_size(base64.b64decode(img["src"].split(",", 1)[1]))
         assert 300 <= w <= 3000 and 200 <= h <= 3000
-    assert not re.search(r"(src|href)=\"(http|file|/)", text)  # nothing outside the file
+    outside_scripts = re.sub(r"<script[^>]*>.*?</script>", "", text, flags=re.S)  # plotly.js holds URLs
+    assert not re.search(r"(src|href)=\"(http|file|/)", outside_scripts)  # nothing outside the file
+    # The 3D view: plotly's own script embedded (no CDN), one plot div.
+    assert 'id="jacserve-3d"' in text and "Plotly.newPlot" in text
+    assert not re.search(r"<script[^>]+src=", text)
+    assert len(re.findall(r"<script", text)) >= 2 and len(text) > 3_000_000  # plotly.js is ~4.6 MB
+
+
+def _cells(page: str, heading: str) -> list[list[str]]:
+    """The rows (cells as text) of the first table after ``<h2>heading</h2>`` or ``<h3>heading</h3>``."""
+    at = re.search(rf"<h[23]>{re.escape(heading)}</h[23]>", page)
+    assert at, heading
+    table = page[at.end() :].split("<table>", 1)[1].split("</table>", 1)[0]
+    body = table.split("<tbody>", 1)[1]
+    return [
+        [re.sub(r"<[^>]+>", "", c) for c in re.findall(r"<td>(.*?)</td>", row)]
+        for row in re.findall(r"<tr>(.*?)</tr>", body)
+    ]
+
+
+def _planar_2r(q):
+    """Closed form of the seed arm (L1 = 0.5 m, L2 = 0.3 m): joint origins, tip, J (rows vx, vy)."""
+    t1, t12 = q[0], q[0] + q[1]
+    elbow = np.array([0.5 * np.cos(t1), 0.5 * np.sin(t1), 0.0])
+    tip = elbow + [0.3 * np.cos(t12), 0.3 * np.sin(t12), 0.0]
+    J = np.array([[-tip[1], -0.3 * np.sin(t12)], [tip[0], 0.3 * np.cos(t12)]])
+    return elbow, tip, J
+
+
+def test_report_sections_pose_velocity_units_gravity_and_provenance(seed_report):
+    page = seed_report.read_text()
+    q = np.array([0.3, 0.9])
+    _, tip, _ = _planar_2r(q)
+    pose = _cells(page, "End-effector pose")
+    assert_close([float(r[4]) for r in pose[:3]], tip, 1e-6, "p_0_n")  # 6 significant digits
+    assert_close(float(pose[0][1]), np.cos(1.2), 1e-6, "R_0_n[0,0] = cos(θ1+θ2)")
+    qdot = _cells(page, "Velocity")
+    assert [(r[0], float(r[1]), r[2]) for r in qdot] == [("joint1", 0.1, "rad/s"), ("joint2", 0.2, "rad/s")]
+    assert "reference point" in page.split("<h2>Velocity</h2>", 1)[1][:600]
+    gravity = _cells(page, "Gravity torques")  # every axis along gravity: g(q) = 0
+    assert [r[0] for r in gravity] == ["joint1", "joint2"] and all(float(r[1]) == 0 for r in gravity)
+    split = _cells(page, "Translation and rotation apart")
+    assert split[0][0].startswith("translation (vx,vy)") and split[1][1] == "—"  # rows vx,vy: no rotation
+    prov = dict((r[0], r[1]) for r in _cells(page, "Provenance"))
+    import hashlib
+
+    from jacserve import __version__
+
+    model_file = REPO / "models" / "planar_2r.urdf"
+    assert prov["jacserve version"] == __version__
+    assert prov["URDF file sha256"] == hashlib.sha256(model_file.read_bytes()).hexdigest()
+    assert prov["command"].startswith("jacserve analyze planar-2r --q 0.3,0.9 --qdot 0.1,0.2 --report ")
+    assert re.fullmatch(r"\d{4}-\d\d-\d\d \d\d:\d\d:\d\d", prov["date (UTC)"])
+
+
+def test_report_crosscheck_table_shows_tiny_residuals_and_tells_rows_apart(seed_report, capsys):
+    page = seed_report.read_text()
+    rows = _cells(page, "Cross-check")
+    labels = [r[0] for r in rows]
+    assert len(set(labels)) == len(labels) == 7, labels  # 3 Jacobian forms, the velocity, 3 unit forces
+    assert "statics (conventional, fx = 1 N)" in labels
+    assert "jacobian (body, expressed in tip)" in labels
+    assert all(re.fullmatch(r"\d\.\d\de[+-]\d\d", r[2]) for r in rows), [r[2] for r in rows]
+    # The JSON holds the same residuals, some of them round-off (not exactly 0).
+    rep = cli_json(capsys, "analyze", "planar-2r", "--q", "0.3,0.9")
+    shown = {r[0]: float(r[2]) for r in rows}
+    for r in rep["crosscheck"]["results"]:
+        assert abs(shown[r["of"]] - r["max_abs_error"]) <= 0.01 * r["max_abs_error"], r
+    assert any(0 < r["max_abs_error"] < 1e-12 for r in rep["crosscheck"]["results"])
+
+
+def test_report_3d_scene_is_the_closed_form_arm_with_one_ellipsoid_scale(robot):
+    r = robot("planar-2r")
+    q = np.array([0.3, 0.9])
+    rep = analyze(r, q)
+    page, data = html_report.build(r, rep, steps=41)
+    elbow, tip, J = _planar_2r(q)
+    sc = data["scene"]
+    assert_close(sc.joint_origins, [[0, 0, 0], elbow], 1e-12, "joint origins")
+    assert_close(sc.p_0_n, tip, 1e-12, "tip")
+    assert_close(np.abs(sc.joint_axes[:, 2]), [1, 1], 1e-12, "joint axes along z")
+    U, s, _ = np.linalg.svd(J)
+    assert_close(sc.velocity.lengths, s, 1e-12, "σ")
+    assert_close(sc.force.lengths, 1 / s, 1e-9, "1/σ")
+    for k in range(2):  # semi-axes along the singular vectors of the closed-form J
+        assert abs(abs(sc.velocity.directions[:2, k] @ U[:, k]) - 1) < 1e-12
+    # One scale: velocity and force drawn with the same factor, in the 3D view and the drawing alike.
+    v_drawn, f_drawn = data["arm"]["velocity_axes"], data["arm"]["force_axes"]
+    assert_close(np.linalg.norm(v_drawn, axis=0) / s, [sc.scale] * 2, 1e-12, "velocity scale")
+    assert_close(np.linalg.norm(f_drawn, axis=0) * s, [sc.scale] * 2, 1e-9, "force scale")
+    assert f"{sc.scale:.3g} m drawn" in page
+    # The plotly figure draws the links through the same points.
+    links = next(t for t in data["view3d"].data if (t.name or "").startswith("links"))
+    drawn = np.c_[links.x, links.y, links.z]
+    assert_close(drawn[[0, -1]], [[0, 0, 0], tip], 1e-12, "plotly links: base and tip")
+    assert np.min(np.linalg.norm(drawn - elbow, axis=1)) < 1e-12, "the elbow is a point of the links"
+
+
+def test_report_at_a_singularity_draws_the_lost_direction_and_numbers_singular_points(robot):
+    r = robot("planar-2r")
+    q = np.array([0.3, 0.0])  # stretched out: the radial direction is lost
+    rep = analyze(r, q)
+    page, data = html_report.build(r, rep, steps=41)
+    sc = data["scene"]
+    radial = np.array([np.cos(0.3), np.sin(0.3), 0.0])
+    assert sc.lost is not None and abs(abs(sc.lost @ radial) - 1) < 1e-9
+    assert sc.clipped and not np.isfinite(sc.force.lengths).all()
+    assert any((t.name or "").startswith("lost direction") for t in data["view3d"].data)
+    points = _cells(page, "Singular configurations on the map")
+    assert len(points) == len(data["map"].points) >= 1
+    assert [p[0] for p in points] == [str(k) for k in range(1, len(points) + 1)]
+    for row, p in zip(points, data["map"].points):
+        assert row[1] == (p.kind or "unclassified")
+        assert min(abs(p.q[1]), abs(abs(p.q[1]) - np.pi)) < 1e-6  # on θ2 = 0 or ±π (closed form)
 
 
 def test_report_plot_data_is_right(robot):
@@ -128,13 +243,6 @@ def test_report_plot_data_is_right(robot):
     # The manipulability map's minimum lies on the seed arm's singular lines θ2 = 0 or ±π.
     t2 = data["map"].grid["min_manipulability_at"][1]
     assert min(abs(t2), abs(abs(t2) - np.pi)) < 1e-12
-    # The drawn velocity ellipse axes are the singular vectors of J (rows vx, vy) times σ.
-    J = r.jacobian(q, rows="vx,vy").matrix
-    U, s, _ = np.linalg.svd(J)
-    drawn = data["arm"]["xy"]["velocity_axes"]
-    for k in range(2):
-        assert abs(abs(drawn[:, k] @ U[:, k]) - s[k]) < 1e-12
-        assert abs(abs(data["arm"]["xy"]["force_axes"][:, k] @ U[:, k]) - 1 / s[k]) < 1e-9
     # The sweep of joint 2 reaches σ_min = 0 at θ2 = 0; joint 1 changes nothing.
     values, S, _ = data["sweeps"]["joint2"]
     assert S[np.argmin(np.abs(values)), -1] < 1e-9
@@ -143,23 +251,35 @@ def test_report_plot_data_is_right(robot):
     assert data["workspace"]["points"].shape[1] == 2
 
 
-def test_report_of_a_spatial_arm_has_three_projections(robot, tmp_path):
-    r = robot("spherical-wrist-6r")
-    rep = analyze(r, np.array([0.3, 0.5, 0.8, 0.2, 0.6, -0.4]))
+def test_report_of_a_spatial_arm_has_one_3d_drawing_and_gravity_torques(robot):
+    import pinocchio as pin
+
+    r = robot("ur5")
+    q = np.array([0.1, -1.0, 1.2, -0.3, 0.8, 0.2])
+    rep = analyze(r, q)
     page, data = html_report.build(r, rep, steps=21)
-    assert set(data["arm"]) == {"xy", "xz", "yz"} and "workspace" not in data
-    assert page.count("data:image/png;base64,") == 3
+    assert not data["arm"]["planar"] and "workspace" not in data
+    assert page.count('<img alt="') == 3  # drawing, sweeps, map
+    # g(q) by Pinocchio's RNEA at rest (a different algorithm from computeGeneralizedGravity).
+    g = pin.rnea(r.model, r.model.createData(), r.to_pinocchio(q), np.zeros(r.n), np.zeros(r.n))
+    assert_close(rep.statics.gravity_tau, g, 1e-9, "gravity torques")
+    shown = [float(row[1]) for row in _cells(page, "Gravity torques")]
+    assert_close(shown, g, 1e-5 * max(1, np.max(np.abs(g))), "shown")
+    assert len(data["scene"].joint_names) == 6 and data["scene"].rows == ("vx", "vy", "vz")
+
+
+def test_report_refuses_a_path_that_is_not_html(tmp_path, capsys):
+    out = tmp_path / "r.pdf"
+    assert main(["analyze", "planar-2r", "--q", "0.3,0.9", "--report", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "FILE.html" in err and "r.pdf" in err
+    assert not out.exists()
 
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
 
-@pytest.mark.skipif(
-    not CHROMIUM and not os.environ.get("JACSERVE_REQUIRE_CHROMIUM"),
-    reason="Chromium is not installed here (.ci/run installs it and requires this test)",
-)
-def test_report_opens_in_headless_chromium_and_shows_the_first_plot(seed_report, tmp_path):
-    assert CHROMIUM, "JACSERVE_REQUIRE_CHROMIUM is set but chromium is missing"
+def _screenshot(page, tmp_path, size=(1200, 900)) -> np.ndarray:
     shot = tmp_path / "shot.png"
     subprocess.run(
         [
@@ -174,9 +294,10 @@ def test_report_opens_in_headless_chromium_and_shows_the_first_plot(seed_report,
             "--disable-sync",
             f"--user-data-dir={tmp_path / 'profile'}",
             "--hide-scrollbars",
-            "--window-size=1200,900",
+            f"--window-size={size[0]},{size[1]}",
+            "--virtual-time-budget=10000",  # let plotly draw before the shot
             f"--screenshot={shot}",
-            seed_report.as_uri(),
+            page.as_uri(),
         ],
         capture_output=True,
         timeout=120,
@@ -184,8 +305,24 @@ def test_report_opens_in_headless_chromium_and_shows_the_first_plot(seed_report,
     )
     import matplotlib.image as mpimg
 
-    img = mpimg.imread(shot)[..., :3]
-    assert img.shape[0] == 900 and img.shape[1] == 1200
-    # The first plot draws the velocity ellipse in matplotlib's tab:blue (31, 119, 180).
+    return mpimg.imread(shot)[..., :3]
+
+
+@pytest.mark.skipif(
+    not CHROMIUM and not os.environ.get("JACSERVE_REQUIRE_CHROMIUM"),
+    reason="Chromium is not installed here (.ci/run installs it and requires this test)",
+)
+def test_report_opens_in_headless_chromium_and_renders_the_3d_view_and_the_drawing(seed_report, tmp_path):
+    assert CHROMIUM, "JACSERVE_REQUIRE_CHROMIUM is set but chromium is missing"
+    from jacserve.present.view3d import LINK_COLOUR
+
+    img = _screenshot(seed_report, tmp_path, (1200, 2000))
+    assert img.shape[0] == 2000 and img.shape[1] == 1200
+    # The 3D view (WebGL) draws the links in a colour nothing else uses; its legend swatch sits at
+    # the left (x < 300 px), so pixels right of it come from the rendered scene itself.
+    purple = np.array([int(c) for c in LINK_COLOUR[4:-1].split(",")])
+    scene = np.all(np.abs(img[:, 300:] * 255 - purple) < 30, axis=-1)
+    assert scene.sum() > 300, "the plotly 3D view did not render (no link pixels)"
+    # The static drawing below it: the velocity ellipse in matplotlib's tab:blue (31, 119, 180).
     blue = np.all(np.abs(img * 255 - [31, 119, 180]) < 40, axis=-1)
-    assert blue.sum() > 200, "the first plot is not visible in the screenshot"
+    assert blue.sum() > 200, "the arm drawing is not visible in the screenshot"

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import shlex
+
 import numpy as np
 
 from ..core.errors import InputError
@@ -30,6 +32,8 @@ def cmd_analyze(args) -> tuple[dict, str, int]:
     qdot = None if args.qdot is None else parse_vector(args.qdot, "--qdot")
     wrench = None if args.wrench is None else parse_vector(args.wrench, "--wrench", 6)
     map_joints = _map_joints(args, robot)
+    if args.report:
+        _check_report_path(args.report)
     rep = analyze(robot, q, args.frame, args.rows, qdot, wrench, progress=lambda m: show_progress(args, m))
     if args.report:
         _write_report(args, robot, rep, map_joints)
@@ -51,10 +55,35 @@ def _map_joints(args, robot) -> tuple[str, ...] | None:
     return map_joints
 
 
+#: The report's one format and the file endings that say so.
+REPORT_SUFFIXES = (".html", ".htm")
+
+
+def _check_report_path(path: str) -> None:
+    """The report is HTML: refuse, before any work, a path that says another format (``r.pdf``)."""
+    if not path.lower().endswith(REPORT_SUFFIXES):
+        raise InputError(
+            f"--report writes a self-contained HTML page; give a FILE.html path (got {path!r}); "
+            "print it to PDF from a browser if you need one"
+        )
+
+
+def _command_line(args) -> str:
+    """The ``jacserve analyze`` command that made the report, rebuilt from its arguments."""
+    parts = ["jacserve", "analyze", args.model]
+    for flag in ("q", "frame", "rows", "qdot", "wrench", "map", "report"):
+        value = getattr(args, flag, None)
+        if value is not None:
+            parts += [f"--{flag}", str(value)]
+    return " ".join(shlex.quote(p) for p in parts)
+
+
 def _write_report(args, robot, rep, map_joints) -> None:
     from ..present import report as html_report
 
-    page, _ = html_report.build(robot, rep, map_joints, progress=lambda m: show_progress(args, m))
+    page, _ = html_report.build(
+        robot, rep, map_joints, progress=lambda m: show_progress(args, m), command=_command_line(args)
+    )
     try:
         with open(args.report, "w", encoding="utf-8") as fh:
             fh.write(page)

@@ -638,12 +638,15 @@ class Audit(_Result):
 class StaticsSection(_Result):
     """Statics in an analysis: the given wrench's result, or unit tip forces along the base axes.
 
-    ``unit_forces`` maps ``fx``/``fy``/``fz`` to ``{"tau": τ for a 1 N force, "wrench": F}``.
+    ``unit_forces`` maps ``fx``/``fy``/``fz`` to ``{"tau": τ for a 1 N force, "wrench": F}``;
+    ``gravity_tau`` is the generalized gravity torque g(q) [N·m or N] (the torque that holds the arm
+    still against gravity is +g(q)), reported apart, never added into τ.
     """
 
     wrench: StaticsResult | None
     unit_forces: dict | None
     joints: tuple[str, ...]
+    gravity_tau: Vector | None = field(default=None, metadata=OMIT_NONE)
 
 
 @dataclass(frozen=True)
@@ -673,7 +676,8 @@ class AnalyzeResult(_Result):
     """Everything at one configuration (:func:`jacserve.analysis.analyze.analyze`), typed.
 
     ``jacobians`` maps each form to its :class:`JacobianResult`; ``velocity`` is ``None`` without
-    joint rates; ``report`` is the HTML report's path when one was written.
+    joint rates; ``report`` is the HTML report's path when one was written; ``end_effector`` is the
+    pose ``T_0_n`` of the frame: ``{"xyz": p_0_n [m], "rpy": URDF roll-pitch-yaw [rad], "matrix": 4×4}``.
     """
 
     model: str
@@ -687,3 +691,4 @@ class AnalyzeResult(_Result):
     statics: StaticsSection
     crosscheck: CrosscheckSection
     report: str | None = field(default=None, metadata=OMIT_NONE)
+    end_effector: dict | None = field(default=None, metadata=OMIT_NONE)

@@ -17,8 +17,19 @@ from ..kinematics.jacobian import batch_jacobians, jacobian_matrix
 if TYPE_CHECKING:  # pragma: no cover
     from ..core.results import ScanResult
     from ..kinematics.model import KinematicModel as Robot
+    from .scene import ArmScene
 
-__all__ = ["arm_figure", "is_planar", "joint_sweep", "manipulability_map", "png", "pyplot", "workspace_map"]
+__all__ = [
+    "KIND_COLOURS",
+    "arm_drawing",
+    "arm_figure",
+    "is_planar",
+    "joint_sweep",
+    "manipulability_map",
+    "png",
+    "pyplot",
+    "workspace_map",
+]
 
 
 def _jacobians(robot: Robot, Q: np.ndarray, frame: str, rows) -> np.ndarray:
@@ -63,8 +74,17 @@ def is_planar(robot: Robot, q: np.ndarray) -> bool:
     return True
 
 
-def manipulability_map(scan: ScanResult, robot: Robot, ax=None):
-    """Manipulability over the two swept joints, the singular curves and the refined points."""
+#: Marker colour of a singular point by kind (the report's table uses the same words).
+KIND_COLOURS = {"boundary": "tab:red", "interior": "tab:orange", None: "0.6"}
+
+
+def manipulability_map(scan: ScanResult, robot: Robot, ax=None, q: np.ndarray | None = None):
+    """Manipulability over the two swept joints, the singular curves and the refined points.
+
+    The refined singular configurations are numbered 1, 2, … in ``scan.points`` order (the
+    report's table of singular points uses the same numbers) and coloured by kind; ``q``, when
+    given, is marked with a white star.
+    """
     plt = _plt()
     g = scan.grid
     own = ax is None
@@ -85,14 +105,35 @@ def manipulability_map(scan: ScanResult, robot: Robot, ax=None):
             linewidths=1.5,
         )
     ia, ib = (robot.joint_names.index(j) for j in g["joints"])
-    if scan.points:
-        pts = np.array([p.q for p in scan.points])
-        ax.plot(pts[:, ia], pts[:, ib], "wx", markersize=8, label="refined singular configurations")
+    for k, p in enumerate(scan.points, 1):
+        colour = KIND_COLOURS.get(p.kind, KIND_COLOURS[None])
+        ax.plot(p.q[ia], p.q[ib], "o", color=colour, markeredgecolor="white", markersize=8)
+        ax.annotate(
+            str(k),
+            (p.q[ia], p.q[ib]),
+            xytext=(5, 4),
+            textcoords="offset points",
+            color="white",
+            fontsize=8,
+            fontweight="bold",
+        )
+    for kind in dict.fromkeys(p.kind for p in scan.points):
+        ax.plot(
+            [],
+            [],
+            "o",
+            color=KIND_COLOURS.get(kind, KIND_COLOURS[None]),
+            label=f"singular configuration: {kind or 'unclassified'} (numbered as in the table)",
+        )
+    if q is not None:
+        ax.plot(
+            q[ia], q[ib], "*", color="white", markeredgecolor="black", markersize=15, label="the current q"
+        )
     ax.plot([], [], "r-", label="singular curve (det J = 0)" if g.get("det") is not None else "σ_min ≈ 0")
     ax.set_xlabel(f"{g['joints'][0]} [{_unit(robot, g['joints'][0])}]")
     ax.set_ylabel(f"{g['joints'][1]} [{_unit(robot, g['joints'][1])}]")
     ax.set_title(f"{robot.name}: manipulability, frame {scan.frame}, rows {','.join(scan.rows)}")
-    ax.legend(loc="upper right", fontsize=8, framealpha=0.8)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), fontsize=7, framealpha=0.8, ncol=1)
     return ax
 
 
@@ -215,3 +256,102 @@ def workspace_map(robot: Robot, frame: str, samples: int = 4000, seed: int = 0, 
     ax.set_title(f"{robot.name}: workspace coloured by manipulability")
     ax.legend(loc="upper right", fontsize=8)
     return fig, {"points": pts, "manipulability": w}
+
+
+def _ellipse_points(
+    centre: np.ndarray, semi_axes: np.ndarray, dims: list[int], steps: int = 200
+) -> np.ndarray:
+    """``(2, steps)`` outline of the ellipse ``centre + A [cos t, sin t]`` in the plane of ``dims``."""
+    t = np.linspace(0, 2 * np.pi, steps)
+    A = semi_axes[dims][:, :2] if semi_axes.shape[1] >= 2 else np.c_[semi_axes[dims], np.zeros(2)]
+    return centre[dims, None] + A @ np.vstack((np.cos(t), np.sin(t)))
+
+
+def _wireframe(ax, centre: np.ndarray, semi_axes: np.ndarray, colour: str, label: str) -> None:
+    """A 3D ellipsoid as a light wireframe."""
+    A = np.zeros((3, 3))
+    A[:, : semi_axes.shape[1]] = semi_axes
+    u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 24), np.linspace(0, np.pi, 13))
+    sphere = np.stack((np.cos(u) * np.sin(v), np.sin(u) * np.sin(v), np.cos(v)))
+    pts = centre[:, None, None] + np.tensordot(A, sphere, axes=1)
+    ax.plot_wireframe(pts[0], pts[1], pts[2], color=colour, linewidth=0.5, alpha=0.6, label=label)
+
+
+def arm_drawing(scene: ArmScene):
+    """The arm at q, joint axes, {0} and {n}, and both ellipsoids at one scale (2D for planar arms).
+
+    A planar arm (every joint axis along the base z) is drawn in its xy plane, its joint axes as ⊙
+    (pointing out of the page) or ⊗; any other arm in 3D. The legend sits below the drawing, the
+    scale in the title.
+
+    Returns:
+        (figure, data) with ``data["velocity_axes"]``/``["force_axes"]`` the semi-axes drawn [m]
+        (already times ``data["scale"]``, force axes clipped) and ``data["planar"]``.
+    """
+    plt = _plt()
+    planar = bool(np.all(np.abs(np.abs(scene.joint_axes[:, 2]) - 1.0) < 1e-9)) and scene.rows[-1] != "vz"
+    vel = scene.velocity.drawn(scene.scale, scene.clip)
+    force = scene.force.drawn(scene.scale, scene.clip)
+    P, h = scene.links, scene.axis_length
+    fig = plt.figure(figsize=(7.6, 6.4))
+    ax = fig.add_subplot(111) if planar else fig.add_subplot(111, projection="3d")
+    dims = [0, 1] if planar else [0, 1, 2]
+    ax.plot(*P[:, dims].T, "-o", color="0.25", lw=2.5, markersize=4, label="links (forward kinematics)")
+    for name, o, z in zip(scene.joint_names, scene.joint_origins, scene.joint_axes):
+        if planar:
+            ax.plot(*o[:2], marker="$\\odot$" if z[2] > 0 else "$\\otimes$", color="0.1", markersize=12)
+        else:
+            ax.plot(*np.c_[o - h * z, o + h * z], color="0.1", lw=1.2)
+        ax.text(*(o[dims] + 0.04 * scene.reach), name, fontsize=7, color="0.1")
+    ax.plot(
+        [],
+        [],
+        color="0.1",
+        lw=1.2,
+        label="joint axes z_i (⊙ out of the page)" if planar else "joint axes z_i",
+    )
+    for R, origin, label in (
+        (np.eye(3), P[0], f"{{0}} {scene.base}"),
+        (scene.R_0_n, scene.p_0_n, f"{{n}} {scene.frame}"),
+    ):
+        for k, colour in enumerate(("tab:red", "tab:green", "tab:blue")):
+            ax.plot(*np.c_[origin, origin + h * R[:, k]][dims], color=colour, lw=1.5)
+        ax.text(*(origin[dims] - 0.08 * scene.reach), label, fontsize=7, color="0.3")
+    if planar:
+        e = _ellipse_points(scene.p_0_n, vel, dims)
+        ax.plot(*e, color="tab:blue", label=f"velocity ellipse [{scene.velocity.unit}]")
+        e = _ellipse_points(scene.p_0_n, force, dims)
+        ax.plot(
+            *e,
+            color="tab:orange",
+            label=f"force ellipse [{scene.force.unit}]" + (" (clipped)" if scene.clipped else ""),
+        )
+        ax.set_aspect("equal", adjustable="datalim")
+    else:
+        _wireframe(ax, scene.p_0_n, vel, "tab:blue", f"velocity ellipsoid [{scene.velocity.unit}]")
+        _wireframe(
+            ax,
+            scene.p_0_n,
+            force,
+            "tab:orange",
+            f"force ellipsoid [{scene.force.unit}]" + (" (clipped)" if scene.clipped else ""),
+        )
+        c, half = P[0], 1.05 * scene.reach
+        ax.set(
+            xlim=(c[0] - half, c[0] + half), ylim=(c[1] - half, c[1] + half), zlim=(c[2] - half, c[2] + half)
+        )
+        ax.set_box_aspect((1, 1, 1))
+        ax.set_zlabel("z [m]")
+    if scene.lost is not None:
+        end = scene.p_0_n + 0.5 * scene.reach * scene.lost
+        ax.plot(*np.c_[scene.p_0_n, end][dims], color="tab:red", lw=2.5, label="lost direction (translation)")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(
+        f"{scene.model} at q; ellipses of rows {','.join(scene.rows)}, one scale:\n{scene.scale_text()}",
+        fontsize=9,
+    )
+    ax.grid(alpha=0.3)
+    fig.legend(loc="lower center", ncol=2, fontsize=7, frameon=False)
+    fig.subplots_adjust(bottom=0.2)
+    return fig, {"velocity_axes": vel, "force_axes": force, "scale": scene.scale, "planar": planar}

@@ -14,19 +14,25 @@ Sections follow :func:`jacserve.usecases.analyze.analyze`; the figures are
 from __future__ import annotations
 
 import base64
+import hashlib
 import html
+import sys
+from datetime import datetime, timezone
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..analysis.scan import scan
-from . import plots
+from . import plots, scene, view3d
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..core.results import AnalyzeResult
     from ..kinematics.model import KinematicModel as Robot
 
 __all__ = ["build"]
+
+_ROUND_OFF = 1e-12  # |x| below this is round-off in the result tables (1 for m, rad, N, …)
 
 _CSS = """
 body{font-family:system-ui,-apple-system,Segoe UI,Roboto,sans-serif;margin:2em auto;max-width:1100px;
@@ -39,14 +45,35 @@ color:#555}img{max-width:100%;border:1px solid #eee}code{background:#f6f8fa;padd
 
 
 def _f(x, digits: int = 6) -> str:
+    """A number for a table: ``digits`` significant digits, ``-0`` shown as 0 (not rounded away)."""
     if x is None:
         return "—"
     if isinstance(x, (int, float, np.floating)):
         x = float(x)
-        if abs(x) < 1e-12:
-            x = 0.0
+        if x == 0.0:
+            x = 0.0  # -0.0 → 0
+        elif not np.isfinite(x):
+            return "∞" if x > 0 else ("−∞" if x < 0 else "NaN")
         return f"{x:.{digits}g}"
     return html.escape(str(x))
+
+
+def _shown(x, digits: int = 6) -> str:
+    """A result value: round-off below :data:`_ROUND_OFF` relative to 1 shown as 0."""
+    if isinstance(x, (int, float, np.floating)) and abs(float(x)) < _ROUND_OFF:
+        return "0"
+    return _f(x, digits)
+
+
+def _sci(x, digits: int = 2) -> str:
+    """A residual or error in scientific notation: tiny values stay visible (1.1e-16, not 0)."""
+    if x is None:
+        return "—"
+    return f"{float(x):.{digits}e}"
+
+
+def _vec(v, digits: int = 6) -> str:
+    return "(" + ", ".join(_shown(x, digits) for x in v) + ")"
 
 
 def _table(headers, rows) -> str:
@@ -55,12 +82,12 @@ def _table(headers, rows) -> str:
     return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
 
 
-def _matrix(d: dict) -> str:
-    rows = [[html.escape(r), *(_f(v) for v in row)] for r, row in zip(d["rows"], d["matrix"])]
+def _matrix(d) -> str:
+    rows = [[html.escape(r), *(_shown(v) for v in row)] for r, row in zip(d["rows"], d["matrix"])]
     caption = (
-        f"<p>{html.escape(d['form'])} form · frame <code>{html.escape(d['frame'])}</code> · "
+        f"<p><b>{html.escape(d['form'])} form</b> · frame <code>{html.escape(d['frame'])}</code> · "
         f"expressed in <code>{html.escape(d['expressed_in'])}</code> · reference point: "
-        f"{html.escape(d['reference_point'])}</p>"
+        f"{html.escape(d['reference_point'])} · units: v rows [m/s], ω rows [rad/s] per unit joint rate</p>"
     )
     return caption + _table(["", *d["joints"]], rows)
 
@@ -73,22 +100,34 @@ def _figure(title: str, caption: str, data: bytes) -> str:
     )
 
 
+def _units(robot: Robot) -> list[tuple[str, str]]:
+    """Per joint: (position unit, rate unit)."""
+    return [("m", "m/s") if j.type == "prismatic" else ("rad", "rad/s") for j in robot.joints]
+
+
 def build(
     robot: Robot,
     report: AnalyzeResult,
     map_joints: tuple[str, str] | None = None,
     steps: int = 81,
     progress=None,
+    command: str | None = None,
 ) -> tuple[str, dict]:
     """The report's HTML and the data behind each figure.
 
     Args:
         robot: the model analysed.
-        report: the dict :func:`jacserve.usecases.analyze.analyze` returned.
+        report: the result :func:`jacserve.usecases.analyze.analyze` returned.
         map_joints: the two joints of the manipulability map (default: the first two joints for a
             2-joint arm, else the second and third).
         steps: grid points per joint of the map.
         progress: called with a short message before each figure.
+        command: the command line that made the report, for its provenance (``None``: not stated).
+
+    Returns:
+        ``(html, data)``; ``data`` holds ``scene`` (the :class:`~jacserve.present.scene.ArmScene`
+        drawn), ``view3d`` (the plotly figure), ``arm`` (the static drawing's semi-axes),
+        ``sweeps``, ``map`` (the scan) and, for planar arms, ``workspace``.
     """
     say = progress or (lambda _msg: None)
     q = np.asarray(report["q"], dtype=float)
@@ -97,19 +136,9 @@ def build(
     planar = plots.is_planar(robot, q)
     figures, data = [], {}
 
-    say("figure: arm and ellipses")
-    planes = ("xy",) if planar else ("xy", "xz", "yz")
-    axes, arm = plots.arm_figure(robot, q, frame, planes=planes)
-    data["arm"] = arm
-    figures.append(
-        _figure(
-            "The arm at q",
-            "Links from forward kinematics, projected; the velocity ellipse "
-            "{J_v q̇ : |q̇| ≤ 1} and the force ellipse {f : |J_vᵀ f| ≤ 1} at the tip, "
-            "translational rows, scaled to the arm's size.",
-            plots.png(axes[0].figure),
-        )
-    )
+    say("figure: the arm in 3D")
+    interactive, arm_png = _arm(robot, q, frame, rows, data)
+    figures.append(arm_png)
 
     say("figure: joint sweeps")
     fig, sweeps = plots.joint_sweep(robot, q, frame, rows=rows)
@@ -123,21 +152,24 @@ def build(
         )
     )
 
+    points = ""
     if robot.n >= 2:
         say("figure: manipulability map")
         names = robot.joint_names
         pair = map_joints or ((names[0], names[1]) if robot.n == 2 else (names[1], names[2]))
         sc = scan(robot, q, frame, rows=rows, grid=pair, steps=steps, max_points=12)
         data["map"] = sc
-        ax = plots.manipulability_map(sc, robot)
+        ax = plots.manipulability_map(sc, robot, q=q)
         figures.append(
             _figure(
                 "Manipulability map",
-                f"Manipulability over {pair[0]} × {pair[1]} (others at q), "
-                "the singular curves in red and the refined singular configurations.",
+                f"Manipulability over {pair[0]} × {pair[1]} (others at q), the singular curves in red, "
+                "the current q as a white star and the refined singular configurations numbered as in "
+                "the table below, coloured by kind (boundary red, interior orange).",
                 plots.png(ax.figure),
             )
         )
+        points = _points_table(robot, sc)
 
     if planar:
         say("figure: workspace")
@@ -151,34 +183,122 @@ def build(
             )
         )
 
-    html_text = _page(robot, report, figures)
+    html_text = _page(robot, report, interactive, figures + [points], command)
     return html_text, data
 
 
-def _page(robot: Robot, report: AnalyzeResult, figures: list[str]) -> str:
+def _arm(robot: Robot, q: np.ndarray, frame: str, rows, data: dict) -> tuple[str, str]:
+    """The interactive 3D view and the static drawing of the arm at q (their data into ``data``)."""
+    arm = scene.arm_scene(robot, q, frame, rows)
+    data["scene"] = arm
+    data["view3d"] = view3d.figure(arm)
+    interactive = (
+        '<figure class="view3d">'
+        + view3d.html_div(data["view3d"])
+        + "<figcaption><b>The arm at q, in 3D (drag to turn, scroll to zoom).</b> Links from forward "
+        "kinematics, joint axes z_i labelled, the base frame {0} and the end-effector frame {n} (x red, "
+        "y green, z blue), the velocity ellipsoid {J_v q̇ : |q̇| ≤ 1} (blue) and the force ellipsoid "
+        f"{{f : |J_vᵀ f| ≤ 1}} (orange) of rows {','.join(arm.rows)} at one scale: "
+        f"{html.escape(arm.scale_text())}"
+        + ("; the force ellipsoid is unbounded here and drawn clipped" if arm.clipped else "")
+        + ("; the lost direction in red" if arm.lost is not None else "")
+        + ".</figcaption></figure>"
+    )
+    fig, data["arm"] = plots.arm_drawing(arm)
+    drawing = _figure(
+        "The arm at q",
+        f"The same scene, static: ellipses/ellipsoids of rows {','.join(arm.rows)} at one scale, "
+        f"{arm.scale_text()} (velocity [m/s per rad/s] blue, force [N per N·m] orange).",
+        plots.png(fig),
+    )
+    return interactive, drawing
+
+
+def _points_table(robot: Robot, sc) -> str:
+    """The map's refined singular configurations, numbered as on the map."""
+    if not sc.points:
+        return "<p>No singular configuration found on the map's grid.</p>"
+    return "<h3>Singular configurations on the map</h3>" + _table(
+        ["#", "kind", f"q [{', '.join(u for u, _ in _units(robot))}]", "σ_min (scaled)", "lost direction"],
+        [
+            [
+                str(k),
+                f'<span style="color:{_KIND_CSS.get(p.kind, "#777")}">{p.kind or "unclassified"}</span>',
+                _vec(p.q, 4),
+                _sci(p.sigma_min),
+                html.escape(p.lost_direction),
+            ]
+            for k, p in enumerate(sc.points, 1)
+        ],
+    )
+
+
+_KIND_CSS = {"boundary": "#d62728", "interior": "#ff7f0e"}
+
+
+def _page(robot: Robot, report: AnalyzeResult, interactive: str, figures: list[str], command) -> str:
     a = report["audit"]
     cc = report["crosscheck"]
+    units = "/".join(dict.fromkeys(u for u, _ in _units(robot)))
     parts = [
         f"<h1>jacserve analysis: {html.escape(robot.name)}</h1>",
-        f"<p>q = ({', '.join(_f(v) for v in report['q'])}) [rad | m] · end-effector frame "
+        f"<p>q = {_vec(report['q'])} [{units}] · end-effector frame "
         f"<code>{html.escape(report['frame'])}</code> · base <code>{html.escape(a['base_frame'])}</code> · "
         f"n = {a['n']}</p>",
     ]
     verdict = '<span class="ok">verified</span>' if cc["passed"] else '<span class="bad">MISMATCH</span>'
     parts.append(f"<p>Cross-check against the native implementation: {verdict}.</p>")
+    parts += _pose_section(report)
+    parts.append("<h2>The arm at q</h2>" + interactive)
     parts.append("<h2>Figures</h2>" + "".join(figures))
     parts += _audit_section(a)
     parts += _jacobians_section(report)
     parts += _singularity_section(report)
-    parts += _velocity_section(report)
-    parts += _statics_section(report)
+    parts += _velocity_section(robot, report)
+    parts += _statics_section(robot, report)
     parts += _crosscheck_section(cc)
+    parts += _provenance_section(robot, command)
     body = "\n".join(parts)
     return (
         f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
         f"<title>jacserve: {html.escape(robot.name)}</title><style>{_CSS}</style></head>"
         f"<body>\n{body}\n</body></html>\n"
     )
+
+
+def _pose_section(report: AnalyzeResult) -> list[str]:
+    pose = report["end_effector"]
+    if pose is None:
+        return []
+    T = np.asarray(pose["matrix"], dtype=float)
+    return [
+        "<h2>End-effector pose</h2>",
+        f"<p>T_0_n: the pose of <code>{html.escape(report['frame'])}</code> in the base frame "
+        f"<code>{html.escape(report['audit']['base_frame'])}</code> · position p_0_n = "
+        f"{_vec(pose['xyz'])} [m] · URDF roll-pitch-yaw {_vec(pose['rpy'])} [rad]</p>",
+        _table(
+            ["T_0_n", "x", "y", "z", "p [m]"],
+            [[r, *(_shown(v) for v in T[i])] for i, r in enumerate(("row 1", "row 2", "row 3", "row 4"))],
+        ),
+    ]
+
+
+def _provenance_section(robot: Robot, command: str | None) -> list[str]:
+    # The package's version: jacserve/__init__.py is loaded whenever one of its submodules is (and
+    # present/ may not import it: it sits above every layer).
+    version = sys.modules["jacserve"].__version__
+    source = getattr(robot, "source", None)
+    rows = [["jacserve version", html.escape(version)]]
+    rows.append(
+        ["command", f"<code>{html.escape(command)}</code>" if command else "— (built from the library)"]
+    )
+    if source is not None and Path(source).is_file():
+        digest = hashlib.sha256(Path(source).read_bytes()).hexdigest()
+        rows.append(["URDF file", f"<code>{html.escape(Path(source).name)}</code>"])
+        rows.append(["URDF file sha256", f"<code>{digest}</code>"])
+    rows.append(["canonical URDF sha256 (the service's model id)", f"<code>{robot.urdf.sha256}</code>"])
+    rows.append(["date (UTC)", datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M:%S")])
+    return ["<h2>Provenance</h2>", _table(["", ""], rows)]
 
 
 def _audit_section(a) -> list[str]:
@@ -190,7 +310,7 @@ def _audit_section(a) -> list[str]:
                 [
                     html.escape(j["name"]),
                     j["type"],
-                    _f(tuple(round(x, 4) for x in j["axis"])),
+                    _vec(tuple(round(x, 4) for x in j["axis"])),
                     "unlimited" if j["limits"] is None else f"[{_f(j['limits'][0])}, {_f(j['limits'][1])}]",
                     html.escape(j["child"]),
                 ]
@@ -216,33 +336,77 @@ def _jacobians_section(report: AnalyzeResult) -> list[str]:
     return parts
 
 
+def _measures_rows(name: str, m) -> list[str]:
+    if m is None:
+        return [name, "—", "—", "—", "—"]
+    cond = m["condition_number"]
+    return [
+        f"{name} ({','.join(m['rows'])})",
+        _vec(m["singular_values"]),
+        str(m["rank"]),
+        _shown(m["manipulability"]),
+        "∞" if cond is None or not np.isfinite(cond) else _f(cond),
+    ]
+
+
 def _singularity_section(report: AnalyzeResult) -> list[str]:
     a, s = report["audit"], report["singularity"]
     parts = ["<h2>Singularity</h2>"]
     kind = f" — {s['kind']}" if s["kind"] else ""
+    cond = s["condition_number"]
     parts.append(
         _table(
             ["measure", "value"],
             [
                 ["case", f"{s['case']} (m = {len(s['rows'])}, n = {a['n']})"],
-                ["rank", f"{s['rank']} (tolerance {_f(s['tolerance'], 2)})"],
+                ["rank", f"{s['rank']} (tolerance {_f(s['tolerance'], 2)} on the scaled σ)"],
                 ["singular", f"{s['singular']}{kind}"],
-                ["singular values", ", ".join(_f(v) for v in s["singular_values"])],
-                ["det J", "n/a (not square)" if s["det"] is None else _f(s["det"])],
-                ["manipulability", _f(s["manipulability"])],
-                ["condition number", "∞" if s["condition_number"] is None else _f(s["condition_number"])],
+                ["singular values", _vec(s["singular_values"])],
+                ["det J", "n/a (not square)" if s["det"] is None else _shown(s["det"])],
+                ["manipulability", _shown(s["manipulability"])],
+                ["condition number", "∞" if cond is None or not np.isfinite(cond) else _f(cond)],
             ],
         )
     )
-    for d in s["lost_directions"]:
-        parts.append(f"<p>Lost task direction: {html.escape(d['text'])}</p>")
-    for d in s["null_motions"]:
-        parts.append(f"<p>Joint motion that moves nothing: {html.escape(d['text'])}</p>")
+    parts.append("<h3>Translation and rotation apart</h3>")
     parts.append(
         _table(
-            ["joint", "nearest singular value of the joint", "distance", "kind"],
+            ["rows", "singular values", "rank", "manipulability", "condition number"],
+            [_measures_rows("translation", s["translation"]), _measures_rows("rotation", s["rotation"])],
+        )
+    )
+    ve, fe = s["velocity_ellipsoid"], s["force_ellipsoid"]
+    if ve is not None:
+        parts.append(
+            "<h3>Ellipsoid axes (left singular vectors u_i of J)</h3><p>Velocity ellipsoid "
+            "{J q̇ : |q̇| ≤ 1}: semi-axis σ_i along u_i; force ellipsoid {F : |Jᵀ F| ≤ 1}: 1/σ_i along u_i "
+            "(∞: a direction the structure bears without joint torque).</p>"
+        )
+        parts.append(
+            _table(
+                ["i", "velocity semi-axis σ_i", "force semi-axis 1/σ_i", *ve["rows"]],
+                [
+                    [str(i + 1), _shown(ve["lengths"][i]), _f(fe["lengths"][i]), *(_shown(x) for x in u)]
+                    for i, u in enumerate(ve["axes"])
+                ],
+            )
+        )
+    for d in s["lost_directions"]:
+        parts.append(
+            f"<p>Lost task direction ({html.escape(', '.join(d['labels']))}): {_vec(d['vector'], 4)}"
+            f" — {html.escape(d['text'])}</p>"
+        )
+    for d in s["null_motions"]:
+        parts.append(
+            f"<p>Joint motion that moves nothing ({html.escape(', '.join(d['labels']))}): "
+            f"{_vec(d['vector'], 4)} — {html.escape(d['text'])}</p>"
+        )
+    parts.append("<h3>Nearest singular configuration along each joint alone</h3>")
+    parts.append(
+        _table(
+            ["joint", "singular at [rad | m]", "distance from q", "kind"],
             [
-                [html.escape(r["joint"]), _f(r["at"]), _f(r["distance"]), r["kind"] or "—"]
+                [html.escape(r["joint"]), _f(r["at"]), _shown(r["distance"]), r["kind"] or "—"]
                 for r in report["nearest_singular"]
             ],
         )
@@ -250,63 +414,121 @@ def _singularity_section(report: AnalyzeResult) -> list[str]:
     return parts
 
 
-def _velocity_section(report: AnalyzeResult) -> list[str]:
+_ROW_UNITS = {"v": "m/s", "w": "rad/s"}
+
+
+def _velocity_section(robot: Robot, report: AnalyzeResult) -> list[str]:
     if report["velocity"] is None:
         return []
     v = report["velocity"]
+    units = _units(robot)
     parts = ["<h2>Velocity</h2>"]
-    parts.append(_table(["row", "twist"], [[r, _f(x)] for r, x in zip(v["rows"], v["twist"])]))
+    parts.append(
+        f"<p>The twist J q̇ of <code>{html.escape(v['frame'])}</code> for the joint rates q̇ below: "
+        f"{html.escape(v['form'])} form, expressed in <code>{html.escape(v['expressed_in'])}</code>, "
+        f"reference point: {html.escape(v['reference_point'])}.</p>"
+    )
+    parts.append(
+        _table(
+            ["joint", "q̇ (input)", "unit"],
+            [
+                [html.escape(j), _shown(x), units[i][1]]
+                for i, (j, x) in enumerate(zip(v["joints"], v["qdot"]))
+            ],
+        )
+    )
+    parts.append(
+        _table(
+            ["row", "twist", "unit"],
+            [[r, _shown(x), _ROW_UNITS[r[0]]] for r, x in zip(v["rows"], v["twist"])],
+        )
+    )
     parts.append(
         _table(
             ["link", "v (own frame) [m/s]", "ω (own frame) [rad/s]"],
-            [
-                [
-                    html.escape(lv["name"]),
-                    _f(tuple(round(x, 6) for x in lv["v"])),
-                    _f(tuple(round(x, 6) for x in lv["w"])),
-                ]
-                for lv in v["links"]
-            ],
+            [[html.escape(lv["name"]), _vec(lv["v"]), _vec(lv["w"])] for lv in v["links"]],
         )
     )
     return parts
 
 
-def _statics_section(report: AnalyzeResult) -> list[str]:
+def _torque_unit(robot: Robot, joint: str) -> str:
+    j = robot.joints[robot.joint_names.index(joint)]
+    return "N" if j.type == "prismatic" else "N·m"
+
+
+def _statics_section(robot: Robot, report: AnalyzeResult) -> list[str]:
     parts = ["<h2>Statics</h2>"]
     st = report["statics"]
+    joints = st["joints"]
+    gravity = st["gravity_tau"]
     if st["wrench"] is not None:
         w = st["wrench"]
         parts.append(
-            _table(["joint", "tau"], [[html.escape(j), _f(t)] for j, t in zip(w["joints"], w["tau"])])
+            f"<p>Joint torques τ = Jᵀ F balancing the wrench F = {_vec(w['wrench'])} "
+            f"({', '.join(w['wrench_labels'])}; {html.escape(w['pairing'])} pairing, moment about "
+            f"{html.escape(w['moment_about'])}, expressed in <code>{html.escape(w['expressed_in'])}</code>) "
+            "the end effector exerts, gravity excluded.</p>"
         )
-        return parts
-    joints = st["joints"]
-    parts.append(
-        "<p>Joint torques balancing a unit tip force (1 N) along each base axis (gravity excluded).</p>"
-    )
-    parts.append(
-        _table(
-            ["joint", "fx = 1 N", "fy = 1 N", "fz = 1 N"],
-            [
-                [html.escape(j), *(_f(st["unit_forces"][k]["tau"][i]) for k in ("fx", "fy", "fz"))]
-                for i, j in enumerate(joints)
-            ],
+        parts.append(
+            _table(
+                ["joint", "τ", "unit"],
+                [[html.escape(j), _shown(t), _torque_unit(robot, j)] for j, t in zip(w["joints"], w["tau"])],
+            )
         )
-    )
+    else:
+        parts.append(
+            "<p>Joint torques balancing a unit tip force (1 N) along each base axis (gravity excluded).</p>"
+        )
+        parts.append(
+            _table(
+                ["joint", "fx = 1 N", "fy = 1 N", "fz = 1 N", "unit"],
+                [
+                    [
+                        html.escape(j),
+                        *(_shown(st["unit_forces"][k]["tau"][i]) for k in ("fx", "fy", "fz")),
+                        _torque_unit(robot, j),
+                    ]
+                    for i, j in enumerate(joints)
+                ],
+            )
+        )
+    if gravity is not None:
+        parts.append(
+            "<h3>Gravity torques</h3><p>The generalized gravity torques g(q) of the URDF's masses "
+            "(gravity 9.81 m/s² along −z of the base): the joint torques that hold the arm still at q, "
+            "reported apart and never added into τ above.</p>"
+        )
+        parts.append(
+            _table(
+                ["joint", "g(q)", "unit"],
+                [[html.escape(j), _shown(t), _torque_unit(robot, j)] for j, t in zip(joints, gravity)],
+            )
+        )
     return parts
 
 
 def _crosscheck_section(cc) -> list[str]:
     parts = ["<h2>Cross-check</h2>"]
     parts.append(
+        "<p>Each result above recomputed by the native implementation (NumPy, its own URDF parser, "
+        "no Pinocchio) and compared entry by entry; errors in scientific notation.</p>"
+    )
+    parts.append(
         _table(
-            ["result", "max abs error vs native", "tolerance", ""],
+            [
+                "result (form or pairing, frame or load)",
+                "compared",
+                "max abs error",
+                "tolerance (scaled)",
+                "",
+            ],
             [
                 [
                     html.escape(r["of"]),
-                    _f(r["max_abs_error"], 3),
-                    _f(r["tolerance"], 1),
+                    html.escape(r["compared"]),
+                    _sci(r["max_abs_error"]),
+                    _sci(r["tolerance"], 0),
                     '<span class="ok">ok</span>' if r["passed"] else '<span class="bad">FAILED</span>',
                 ]
                 for r in cc["results"]
@@ -315,8 +537,15 @@ def _crosscheck_section(cc) -> list[str]:
     )
     parts.append(
         _table(
-            ["check quantity (5 random configurations)", "max abs error"],
-            [[html.escape(k), _f(v, 3)] for k, v in cc["check"]["max_abs_error"].items()],
+            [
+                f"check quantity ({cc['check']['samples']} random q, seed {cc['check']['seed']})",
+                "max abs error",
+                "tolerance",
+            ],
+            [
+                [html.escape(k), _sci(v), _sci(cc["check"]["tolerance"].get(k), 0)]
+                for k, v in cc["check"]["max_abs_error"].items()
+            ],
         )
     )
     return parts

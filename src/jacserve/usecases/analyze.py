@@ -9,7 +9,8 @@
 * ``singularity``: the singularity report on the task rows, and ``nearest_singular``: the
   nearest singular configuration along each joint alone;
 * ``velocity`` (when q̇ is given) and ``statics`` (the given wrench, or a unit tip force along each
-  base axis);
+  base axis; the gravity torques g(q) apart);
+* ``end_effector``: the pose ``T_0_n`` of the frame;
 * ``crosscheck``: the native residual of every result above and a short Pinocchio-vs-native check.
 
 Every number comes from the same functions the single-purpose commands call; the result is an
@@ -79,27 +80,45 @@ def audit(robot: Robot, q: np.ndarray, frame: str, rows) -> Audit:
 
 
 def _statics(robot: Robot, q, frame: str, wrench) -> tuple[StaticsSection, list]:
-    """The statics section: the given wrench, or a unit tip force along each base axis."""
+    """The statics section: the given wrench, or a unit tip force along each base axis; gravity apart."""
+    gravity = robot.statics(q, np.zeros(6), frame, gravity=True).gravity_tau
     if wrench is not None:
         st = robot.statics(q, wrench, frame)
-        return StaticsSection(st, None, robot.joint_names), [st]
+        return StaticsSection(st, None, robot.joint_names, gravity), [(st, "given wrench")]
     unit, results = {}, []
     for k, name in enumerate(("fx", "fy", "fz")):
         F = np.zeros(6)
         F[k] = 1.0
         st = robot.statics(q, F, frame)
         unit[name] = {"tau": st.tau, "wrench": F}
-        results.append(st)
-    return StaticsSection(None, unit, robot.joint_names), results
+        results.append((st, f"{name} = 1 N"))
+    return StaticsSection(None, unit, robot.joint_names, gravity), results
+
+
+def _label(res, detail: str | None = None) -> str:
+    """A row label that tells the cross-checked results apart: what, which form, which frame or load."""
+    kind = type(res).__name__.replace("Result", "").lower()
+    if kind == "statics":
+        return f"statics ({res.pairing}, {detail})"
+    return f"{kind} ({res.form}, expressed in {res.expressed_in})"
+
+
+def _end_effector(robot: Robot, q, frame: str) -> dict:
+    """The pose T_0_n of the end-effector frame: position [m], URDF rpy [rad] and the 4×4 matrix."""
+    pose = robot.pose(q, frame)
+    xyz, rpy = pose.xyz_rpy()
+    return {"xyz": xyz, "rpy": rpy, "matrix": pose.matrix()}
 
 
 def _crosscheck(robot: Robot, results: list) -> CrosscheckSection:
-    """Each result's native residual, and a short check of the model on 5 random configurations."""
+    """Each result's native residual, and a short check of the model on 5 random configurations.
+
+    ``results`` holds results, or ``(result, detail)`` pairs whose detail tells statics rows apart.
+    """
     residuals = []
-    for res in results:
-        kind = type(res).__name__.replace("Result", "").lower()
-        of = f"{kind} ({getattr(res, 'form', None) or getattr(res, 'pairing', '')})"
-        residuals.append(Residual(of=of, **verify(robot, res).to_dict()))
+    for item in results:
+        res, detail = item if isinstance(item, tuple) else (item, None)
+        residuals.append(Residual(of=_label(res, detail), **verify(robot, res).to_dict()))
     summary = check(robot, samples=5, seed=0).to_dict()
     return CrosscheckSection(
         results=tuple(residuals),
@@ -146,6 +165,7 @@ def analyze(
     statics, static_results = _statics(robot, q, frame, wrench)
     say("cross-check against the native implementation")
     checked = [*jac.values(), *([vel] if vel is not None else []), *static_results]
+    pose = _end_effector(robot, q, frame)
     return AnalyzeResult(
         model=robot.name,
         q=q,
@@ -157,4 +177,5 @@ def analyze(
         velocity=vel,
         statics=statics,
         crosscheck=_crosscheck(robot, checked),
+        end_effector=pose,
     )
