@@ -4,7 +4,7 @@ Every ``.py`` file under ``src/jacserve`` is parsed with :mod:`ast` (nothing is 
 two subprocess tests). The layers are the folders of the package::
 
     core -> model -> native -> kinematics -> analysis -> verify -> present
-    -> robot.py (the facade) -> usecases/ (what both front ends call) -> cli/, service/ (the front ends)
+    -> robot.py (the facade) -> usecases/ (what the front ends call) -> cli/, service/, view/ (the front ends)
     __init__.py, _compat.py, __main__.py (entry points)
 
 Each test checks one rule and, when it fails, lists every offending module, line or function, so
@@ -286,7 +286,7 @@ def internal(imports: Iterable[Import]) -> list[Import]:
 
 LIBRARY_PACKAGES = ("core", "model", "native", "kinematics", "analysis", "verify", "present")
 FACADE = ("robot", "usecases")  # jacserve/robot.py, then jacserve/usecases/ above it
-FRONT_ENDS = ("cli", "service")
+FRONT_ENDS = ("cli", "service", "view")  # view: `jacserve view`, the live page
 ENTRY_POINTS = ("__init__", "_compat", "__main__")
 LIBRARY = (*LIBRARY_PACKAGES, *FACADE)
 ALL_LAYERS = (*LIBRARY, *FRONT_ENDS, *ENTRY_POINTS)
@@ -302,21 +302,23 @@ ALLOWED: dict[str, frozenset[str]] = {
     "present": frozenset({"core", "model", "kinematics", "analysis", "verify", "present"}),
     "robot": frozenset({*LIBRARY_PACKAGES, "robot"}),
     "usecases": frozenset(LIBRARY),
-    "cli": frozenset(ALL_LAYERS) - {"service"},
-    "service": frozenset(ALL_LAYERS) - {"cli"},
+    "cli": frozenset(ALL_LAYERS) - {"service", "view"},
+    "service": frozenset(ALL_LAYERS) - {"cli", "view"},
+    "view": frozenset(ALL_LAYERS) - {"cli", "service"},
     "__init__": frozenset(ALL_LAYERS),
     "_compat": frozenset(ALL_LAYERS),
     "__main__": frozenset(ALL_LAYERS),
 }
 #: Single modules a layer may import although their layer is not allowed to it.
 ALLOWED_MODULES: dict[str, frozenset[str]] = {
-    "cli": frozenset({f"{PACKAGE}.service.server"}),  # `jacserve serve`: its argument parser and runner
+    # `jacserve serve` and `jacserve view`: their argument parsers and runners
+    "cli": frozenset({f"{PACKAGE}.service.server", f"{PACKAGE}.view.server"}),
 }
 
 #: Layers that never import Pinocchio (the native path must not check itself).
 NO_PINOCCHIO = ("core", "model", "native")
 #: Modules that may import the Robot facade (jacserve.robot).
-MAY_IMPORT_ROBOT = ("robot", "usecases", "__init__", "_compat", "cli", "service")
+MAY_IMPORT_ROBOT = ("robot", "usecases", "__init__", "_compat", "cli", "service", "view")
 
 
 def layer_of(name: str) -> str | None:
@@ -616,11 +618,15 @@ def test_library_never_imports_front_ends():
 
 
 def test_front_ends_do_not_import_each_other():
-    """cli and service are independent, except that cli may import jacserve.service.server."""
+    """cli, service and view are independent, except that cli may import their ``server`` modules."""
     bad = []
     for imp in internal(all_imports()):
         source, target = layer_of(imp.importer.name), layer_of(imp.target)
-        if {source, target} == set(FRONT_ENDS) and imp.target not in ALLOWED_MODULES.get(source, ()):
+        if (
+            source != target
+            and {source, target} <= set(FRONT_ENDS)
+            and imp.target not in ALLOWED_MODULES.get(source, ())
+        ):
             bad.append(f"{imp.describe()}  -> {source} imports {imp.target}")
     assert not bad, report("front ends importing each other", bad)
 

@@ -31,6 +31,7 @@ from .commands_basic import (
 )
 from .commands_batch import cmd_bench, cmd_check, cmd_sweep
 from .commands_singularity import cmd_singularity
+from .commands_view import add_view, run_view
 
 __all__ = ["COMMANDS", "get_argument_parser", "main", "parse_vector"]
 
@@ -272,6 +273,7 @@ _SUBCOMMANDS: tuple[Callable[[Any], None], ...] = (
     _add_bench,
     _add_serve,
     _add_transform,
+    add_view,
 )
 
 
@@ -357,6 +359,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         except JacserveError as exc:
             sys.stderr.write(f"jacserve serve: error: {exc}\n")
             return 1
+    if args.command == "view":  # long-running, like serve
+        return run_view(args)
     try:
         data, text, *code = COMMANDS[args.command](args)
         out = json.dumps(jsonable(data), indent=2) if getattr(args, "json", False) else text

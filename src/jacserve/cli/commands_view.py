@@ -1,0 +1,30 @@
+"""``jacserve view MODEL``: the live page (:mod:`jacserve.view`), its parser and its run."""
+
+from __future__ import annotations
+
+import sys
+
+from ..core.errors import JacserveError
+
+__all__ = ["add_view", "run_view"]
+
+
+def add_view(sub) -> None:
+    """The ``view`` subcommand."""
+    from ..view.server import add_arguments  # cheap: neither FastAPI nor Pinocchio at import
+
+    p = sub.add_parser("view", help="a live page: a slider per joint, the arm in 3D, σ_min, a report button")
+    add_arguments(p)
+
+
+def run_view(args) -> int:
+    """Serve the view until interrupted (a long-running command: its own exit codes)."""
+    from ..view.server import run
+
+    try:
+        return run(args)
+    except JacserveError as exc:
+        sys.stderr.write(f"jacserve view: error: {exc}\n")
+        return 1
+    except KeyboardInterrupt:
+        return 0
