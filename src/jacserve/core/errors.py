@@ -17,6 +17,7 @@ __all__ = [
     "FrameError",
     "InputError",
     "JacserveError",
+    "MissingDependencyError",
     "ModelNotFoundError",
     "SingularError",
     "URDFError",
@@ -95,3 +96,9 @@ class SingularError(JacserveError):
     """A request that has no well-defined answer at a singular configuration."""
 
     code = "singular"
+
+
+class MissingDependencyError(JacserveError):
+    """An optional dependency a feature needs is not installed (say which extra brings it)."""
+
+    code = "missing_dependency"

@@ -15,6 +15,9 @@ from typing import Annotated, Any
 
 import numpy as np
 
+from .display import Table
+from .tables import table_of
+
 __all__ = [
     "OMIT_NONE",
     "AnalyzeResult",
@@ -79,7 +82,31 @@ def jsonable(value: Any) -> Any:
     return value
 
 
-class _Result:
+class _Shown:
+    """How a result shows itself (:mod:`jacserve.core.tables`): ``print``, IPython, notebooks, pandas."""
+
+    def as_table(self) -> Table:
+        """The result as a labelled table: title with its conventions, row and column labels."""
+        return table_of(self)
+
+    def __str__(self) -> str:
+        """The labelled table as text (``print(robot.jacobian(q))``)."""
+        return self.as_table().text()
+
+    def _repr_pretty_(self, p, cycle: bool) -> None:
+        """IPython's pretty printer: the labelled table."""
+        p.text(f"{type(self).__name__}(...)" if cycle else str(self))
+
+    def _repr_html_(self) -> str:
+        """A notebook's rich display: the labelled table as HTML."""
+        return self.as_table().html()
+
+    def to_dataframe(self):
+        """The labelled table as a pandas DataFrame (needs the extra ``jacserve[pandas]``)."""
+        return self.as_table().dataframe()
+
+
+class _Result(_Shown):
     @classmethod
     def assemble(cls, **values: Any):
         """Construct without the frozen dataclass ``__init__``.
@@ -580,7 +607,7 @@ class Quantity:
 
 
 @dataclass
-class CheckReport:
+class CheckReport(_Shown):
     """The outcome of a cross-check of one model (:func:`jacserve.verify.crosscheck.check`)."""
 
     model: str

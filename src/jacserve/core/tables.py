@@ -1,0 +1,196 @@
+"""Each result as a labelled :class:`~jacserve.core.display.Table` (``print(result)``, notebooks).
+
+:func:`table_of` picks the table by the result's type: a Jacobian is its matrix with rows and joints
+labelled, a twist or a wrench its labelled components, torques and rates one row per joint, a scan
+one row per singular configuration; any other result is one row per scalar field. The title says the
+conventions (form, frame, expressed-in frame, reference point) and the units. Results are read by
+their fields, so this module imports nothing from :mod:`jacserve.core.results`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import fields, is_dataclass
+from typing import Any
+
+import numpy as np
+
+from .display import Table
+
+__all__ = ["table_of"]
+
+
+def _conventions(r) -> str:
+    return f"frame {r.frame} · expressed in {r.expressed_in} · reference point: {r.reference_point}"
+
+
+def _model(r) -> str:
+    return f"{r.model}: " if getattr(r, "model", "") else ""
+
+
+def _jacobian(r) -> Table:
+    return Table(
+        f"{_model(r)}Jacobian, {r.form} form · {_conventions(r)} [m/s, rad/s per unit joint rate]",
+        tuple(r.rows),
+        tuple(r.joints),
+        np.asarray(r.matrix).tolist(),
+    )
+
+
+def _velocity(r) -> Table:
+    units = ["m/s" if row.startswith("v") else "rad/s" for row in r.rows]
+    return Table(
+        f"{_model(r)}twist J q̇, {r.form} form · {_conventions(r)}",
+        tuple(r.rows),
+        ("twist", "unit"),
+        [[x, u] for x, u in zip(np.asarray(r.twist).tolist(), units)],
+        notes=(f"q̇ = {np.asarray(r.qdot).tolist()} [rad/s or m/s], joints {', '.join(r.joints)}",),
+    )
+
+
+def _statics(r) -> Table:
+    columns, cols = ["tau"], [np.asarray(r.tau).tolist()]
+    if r.gravity_tau is not None:
+        columns.append("gravity_tau")
+        cols.append(np.asarray(r.gravity_tau).tolist())
+    return Table(
+        f"{_model(r)}joint torques τ = Jᵀ F [N·m or N], {r.pairing} pairing · frame {r.frame} · "
+        f"moment about {r.moment_about}",
+        tuple(r.joints),
+        tuple(columns),
+        [list(row) for row in zip(*cols)],
+        index_name="joint",
+        notes=(f"F = {np.asarray(r.wrench).tolist()} ({', '.join(r.wrench_labels)})",),
+    )
+
+
+def _inverse_velocity(r) -> Table:
+    return Table(
+        f"{_model(r)}joint rates q̇ [rad/s or m/s] for the twist ({', '.join(r.rows)}), {r.method}, {r.case}",
+        tuple(r.joints),
+        ("qdot",),
+        [[x] for x in np.asarray(r.qdot).tolist()],
+        index_name="joint",
+        notes=(f"residual norm {r.residual_norm:.3g}",),
+    )
+
+
+def _inverse_statics(r) -> Table:
+    return Table(
+        f"{_model(r)}balancing tip wrench [N, N·m] · frame {r.frame} · moment about {r.moment_about}",
+        tuple(r.wrench_labels),
+        ("wrench",),
+        [[x] for x in np.asarray(r.wrench).tolist()],
+        notes=(f"unbalanced torque norm {r.unbalanced_norm:.3g}",),
+    )
+
+
+def _singularity(r) -> Table:
+    rows = {
+        "case": r.case,
+        "rank": r.rank,
+        "singular": r.singular,
+        "kind": r.kind or "-",
+        "singular values": np.asarray(r.singular_values),
+        "manipulability": r.manipulability,
+        "condition number": r.condition_number,
+        "det": r.det,
+    }
+    rows.update({f"lost direction {k + 1}": d.text for k, d in enumerate(r.lost_directions)})
+    rows.update({f"null motion {k + 1}": d.text for k, d in enumerate(r.null_motions)})
+    return Table(
+        f"{_model(r)}singularity of rows {','.join(r.rows)} · frame {r.frame} · "
+        f"expressed in {r.expressed_in}",
+        tuple(rows),
+        ("value",),
+        [[v] for v in rows.values()],
+        index_name="measure",
+    )
+
+
+def _transform(r) -> Table:
+    return Table(
+        f"{r.kind} transform ({r.order})", tuple(r.rows), tuple(r.rows), np.asarray(r.matrix).tolist()
+    )
+
+
+def _scan(r) -> Table:
+    return Table(
+        f"{_model(r)}singular configurations ({r.mode} scan) · frame {r.frame} · rows {','.join(r.rows)}",
+        tuple(str(k) for k in range(1, len(r.points) + 1)),
+        (*r.joints, "sigma_min", "kind", "lost_direction"),
+        [[*np.asarray(p.q).tolist(), p.sigma_min, p.kind, p.lost_direction] for p in r.points],
+        index_name="#",
+    )
+
+
+def _check(r) -> Table:
+    return Table(
+        f"cross-check of {r.model}: {r.samples} samples, seed {r.seed} → "
+        f"{'passed' if r.passed else 'FAILED'}",
+        tuple(q.name for q in r.quantities),
+        ("compared", "max_abs_error", "tolerance", "passed"),
+        [[q.compared, q.max_abs_error, q.tolerance, q.passed] for q in r.quantities],
+        index_name="quantity",
+        scientific=("max_abs_error", "tolerance"),
+    )
+
+
+def _analyze(r) -> Table:
+    s = r.singularity
+    rows = {
+        "q [rad or m]": np.asarray(r.q),
+        "frame": r.frame,
+        "end-effector position p_0_n [m]": None
+        if r.end_effector is None
+        else np.asarray(r.end_effector["xyz"]),
+        "end-effector rpy [rad]": None if r.end_effector is None else np.asarray(r.end_effector["rpy"]),
+        f"rank (rows {','.join(s.rows)})": s.rank,
+        "singular": s.singular,
+        "kind": s.kind or "-",
+        "singular values": np.asarray(s.singular_values),
+        "manipulability": s.manipulability,
+        "gravity torques g(q)": r.statics.gravity_tau,
+        "cross-check": "verified" if r.crosscheck.passed else "MISMATCH",
+    }
+    if r.report:
+        rows["report"] = r.report
+    return Table(f"{r.model}: analysis at q", tuple(rows), ("value",), [[v] for v in rows.values()])
+
+
+def _scalars(r) -> Table:
+    """Any other result: one row per field that is a number, a string or a short vector."""
+    rows = {}
+    for f in fields(r):
+        value = getattr(r, f.name)
+        if isinstance(value, (str, int, float, bool, np.floating, np.integer)) or value is None:
+            rows[f.name] = value
+        elif isinstance(value, np.ndarray) and value.ndim == 1 and value.size <= 12:
+            rows[f.name] = value
+        elif isinstance(value, tuple) and all(isinstance(v, str) for v in value):
+            rows[f.name] = ",".join(value)
+    return Table(type(r).__name__, tuple(rows), ("value",), [[v] for v in rows.values()], index_name="field")
+
+
+_TABLES: dict[str, Callable[[Any], Table]] = {
+    "JacobianResult": _jacobian,
+    "VelocityResult": _velocity,
+    "StaticsResult": _statics,
+    "InverseVelocityResult": _inverse_velocity,
+    "InverseStaticsResult": _inverse_statics,
+    "SingularityResult": _singularity,
+    "TransformResult": _transform,
+    "ScanResult": _scan,
+    "CheckReport": _check,
+    "AnalyzeResult": _analyze,
+}
+
+
+def table_of(result) -> Table:
+    """The labelled table of a result (see the module docstring)."""
+    build = _TABLES.get(type(result).__name__)
+    if build is not None:
+        return build(result)
+    if is_dataclass(result):
+        return _scalars(result)
+    raise TypeError(f"no table for {type(result).__name__}")
