@@ -54,6 +54,23 @@ def _surface(centre: np.ndarray, semi_axes: np.ndarray, colour: str, name: str, 
     )
 
 
+def _outline(centre: np.ndarray, semi_axes: np.ndarray, colour: str, steps: int = 120):
+    """The outline ``centre + A [cos t, sin t]`` of a flat ellipse (two semi-axes, or one)."""
+    A = np.zeros((3, 2))
+    A[:, : semi_axes.shape[1]] = semi_axes[:, :2]
+    t = np.linspace(0, 2 * np.pi, steps)
+    pts = centre[:, None] + A @ np.vstack((np.cos(t), np.sin(t)))
+    return _go().Scatter3d(
+        x=pts[0],
+        y=pts[1],
+        z=pts[2],
+        mode="lines",
+        line={"color": colour, "width": 4},
+        showlegend=False,
+        hoverinfo="skip",
+    )
+
+
 def _segment(a: np.ndarray, b: np.ndarray, colour: str, name: str, width: int = 5, legend: bool = True):
     go = _go()
     return go.Scatter3d(
@@ -117,8 +134,15 @@ def _joints(scene: ArmScene) -> list:
     return [axes, labels]
 
 
-def figure(scene: ArmScene, height: int = 620):
-    """The plotly figure of ``scene`` (see the module docstring)."""
+def figure(scene: ArmScene, height: int = 620, half: float | None = None):
+    """The plotly figure of ``scene`` (see the module docstring).
+
+    Args:
+        scene: what to draw.
+        height: the figure's height [px].
+        half: the axes span ``half`` [m] either side of the base (``jacserve view`` keeps them still
+            while the arm moves); ``None``: a cube tight around everything drawn.
+    """
     go = _go()
     P = scene.links
     traces = [
@@ -144,16 +168,29 @@ def figure(scene: ArmScene, height: int = 620):
             "force ellipsoid" + (" (clipped: unbounded)" if scene.clipped else ""),
         ),
     ]
+    if scene.velocity.axes.shape[1] < 3:  # flat ellipses (planar rows): outlines, visible over each other
+        traces += [
+            _outline(scene.p_0_n, scene.velocity.drawn(scene.scale, scene.clip), _VELOCITY),
+            _outline(scene.p_0_n, scene.force.drawn(scene.scale, scene.clip), _FORCE),
+        ]
     if scene.lost is not None:
         end = scene.p_0_n + 0.5 * scene.reach * scene.lost
         traces.append(_segment(scene.p_0_n, end, _LOST, "lost direction (translation)", 8))
     if scene.lost_rotation is not None:
         end = scene.p_0_n + 0.5 * scene.reach * scene.lost_rotation
         traces.append(_segment(scene.p_0_n, end, "rgb(227,119,194)", "lost direction (rotation axis)", 8))
-    lo, hi = _bounds(scene)
+    lo, hi = _bounds(scene, half)
     # A planar arm (every joint axis along z of {0}) is seen from above, x to the right.
     planar = bool(np.all(np.abs(np.abs(scene.joint_axes[:, 2]) - 1.0) < 1e-9))
-    camera = {"eye": {"x": 0.0, "y": -0.9, "z": 1.9}, "up": {"x": 0, "y": 1, "z": 0}} if planar else None
+    camera = (
+        {
+            "eye": {"x": 0.0, "y": 0.0, "z": 2.0},
+            "up": {"x": 0, "y": 1, "z": 0},
+            "projection": {"type": "orthographic"},
+        }
+        if planar
+        else None
+    )
     title = (
         f"{scene.model} at q — ellipsoids of rows {','.join(scene.rows)} at one scale: {scene.scale_text()}"
     )
@@ -174,11 +211,18 @@ def figure(scene: ArmScene, height: int = 620):
     return go.Figure(data=traces, layout=layout)
 
 
-def _bounds(scene: ArmScene) -> tuple[np.ndarray, np.ndarray]:
-    """A cube around the arm's reach, centred on the base (the same every q: the arm moves, not the axes)."""
-    c = scene.links[0]
-    half = 1.15 * scene.reach + scene.axis_length
-    return c - half, c + half
+def _bounds(scene: ArmScene, half: float | None) -> tuple[np.ndarray, np.ndarray]:
+    """The axes' cube: ``half`` [m] around the base when given, else tight around all that is drawn."""
+    if half is not None:
+        return scene.links[0] - half, scene.links[0] + half
+    ends = [scene.links, scene.joint_origins + scene.axis_length * scene.joint_axes]
+    for e in (scene.velocity, scene.force):
+        d = e.drawn(scene.scale, scene.clip)
+        ends += [scene.p_0_n + d.T, scene.p_0_n - d.T]
+    pts = np.vstack(ends)
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    centre, size = (lo + hi) / 2, 0.55 * float(np.max(hi - lo)) + 0.5 * scene.axis_length
+    return centre - size, centre + size
 
 
 def html_div(fig, div_id: str = DIV_ID, include_js: bool = True) -> str:

@@ -48,6 +48,8 @@ class ViewSession:
         self.rows = rows if rows is not None else robot.default_rows
         self.report_dir = Path(report_dir)
         self.q0 = robot.neutral() if q is None else robot.configuration(q)
+        # The view's axes stay still while the arm moves: a cube sized on the arm at its first q.
+        self.half = 1.6 * arm_scene.arm_scene(robot, self.q0, self.frame, self.rows).reach
         self._count = 0
         self._lock = threading.Lock()
 
@@ -79,7 +81,7 @@ class ViewSession:
             "singular": "yes" if s.singular else "no",
             "kind": s.kind or ("—" if not s.singular else "unclassified"),
         }
-        figure = json.loads(view3d.figure(sc).to_json())
+        figure = json.loads(view3d.figure(sc, half=self.half).to_json())
         return {"q": q, "rows": s.rows, "readouts": readouts, "figure": figure}
 
     def write_report(self, q: np.ndarray) -> Path:
