@@ -18,6 +18,7 @@ import pytest
 from jacserve import report as html_report
 from jacserve.analyze import analyze
 from jacserve.cli import main
+from jacserve.present import plots
 
 from helpers import assert_close
 
@@ -160,6 +161,13 @@ def test_report_sections_pose_velocity_units_gravity_and_provenance(seed_report)
     assert "reference point" in page.split("<h2>Velocity</h2>", 1)[1][:600]
     gravity = _cells(page, "Gravity torques")  # every axis along gravity: g(q) = 0
     assert [r[0] for r in gravity] == ["joint1", "joint2"] and all(float(r[1]) == 0 for r in gravity)
+    # Joint-space singular vectors: J v_i = σ_i u_i with the closed-form J (rows vx, vy).
+    _, _, J = _planar_2r(q)
+    vrows = _cells(page, "Joint-space singular vectors (right singular vectors v_i of J)")
+    _, sigma, Vt = np.linalg.svd(J)
+    for i, row in enumerate(vrows):
+        assert abs(float(row[1]) - sigma[i]) < 1e-6
+        assert abs(abs(np.array([float(x) for x in row[2:]]) @ Vt[i]) - 1) < 1e-5
     split = _cells(page, "Translation and rotation apart")
     assert split[0][0].startswith("translation (vx,vy)") and split[1][1] == "—"  # rows vx,vy: no rotation
     prov = dict((r[0], r[1]) for r in _cells(page, "Provenance"))
@@ -227,6 +235,11 @@ def test_report_at_a_singularity_draws_the_lost_direction_and_numbers_singular_p
     assert sc.lost is not None and abs(abs(sc.lost @ radial) - 1) < 1e-9
     assert sc.clipped and not np.isfinite(sc.force.lengths).all()
     assert any((t.name or "").startswith("lost direction") for t in data["view3d"].data)
+    # The current q is starred on the map.
+    ax = plots.manipulability_map(data["map"], r, q=q)
+    star = next(line for line in ax.lines if line.get_label() == "the current q")
+    assert_close(np.r_[star.get_xdata(), star.get_ydata()], q, 0.0, "q on the map")
+    plots.pyplot().close(ax.figure)
     points = _cells(page, "Singular configurations on the map")
     assert len(points) == len(data["map"].points) >= 1
     assert [p[0] for p in points] == [str(k) for k in range(1, len(points) + 1)]

@@ -197,3 +197,15 @@ def test_an_unknown_model_is_a_one_line_error(capsys):
     assert main(["view", "no-such-arm", "--port", str(free_port())]) == 1
     err = capsys.readouterr().err
     assert err.startswith("jacserve view: error:") and err.count("\n") == 1
+
+
+def test_a_port_in_use_is_a_one_line_error(capsys):
+    import socket
+
+    from jacserve.cli import main
+
+    with socket.create_server(("127.0.0.1", 0)) as busy:
+        port = busy.getsockname()[1]
+        assert main(["view", "planar-2r", "--port", str(port)]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"127.0.0.1:{port}" in err and "--port" in err

@@ -391,6 +391,7 @@ def _singularity_section(report: AnalyzeResult) -> list[str]:
                 ],
             )
         )
+    parts += _joint_space_vectors(report)
     for d in s["lost_directions"]:
         parts.append(
             f"<p>Lost task direction ({html.escape(', '.join(d['labels']))}): {_vec(d['vector'], 4)}"
@@ -412,6 +413,26 @@ def _singularity_section(report: AnalyzeResult) -> list[str]:
         )
     )
     return parts
+
+
+def _joint_space_vectors(report: AnalyzeResult) -> list[str]:
+    """The right singular vectors v_i of the task Jacobian: the joint motions each σ_i belongs to."""
+    s, J = report["singularity"], report["jacobians"]["conventional"]
+    if s["expressed_in"] != J["expressed_in"]:
+        return []
+    task = np.asarray(J["matrix"])[[list(J["rows"]).index(r) for r in s["rows"]]]  # the task rows of J
+    _, sigma, Vt = np.linalg.svd(task)
+    return [
+        "<h3>Joint-space singular vectors (right singular vectors v_i of J)</h3><p>The unit joint motion "
+        "v_i moves the end effector by σ_i along u_i (J v_i = σ_i u_i); rows past the rank move nothing.</p>",
+        _table(
+            ["i", "σ_i", *J["joints"]],
+            [
+                [str(i + 1), _shown(sigma[i]) if i < len(sigma) else "0", *(_shown(x) for x in v)]
+                for i, v in enumerate(Vt)
+            ],
+        ),
+    ]
 
 
 _ROW_UNITS = {"v": "m/s", "w": "rad/s"}

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import socket
 import sys
 
 __all__ = ["add_arguments", "run"]
@@ -23,6 +24,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _cannot_listen(args) -> str:
+    return f"jacserve view: error: cannot listen on {args.host}:{args.port} (in use? choose another --port)\n"
+
+
+def _can_listen(host: str, port: int) -> bool:
+    """Whether ``host:port`` can be bound now (checked before announcing the URL)."""
+    try:
+        with socket.create_server((host, port)):
+            return True
+    except OSError:
+        return False
+
+
 def run(args: argparse.Namespace) -> int:
     """Serve the view until interrupted; 0 after a clean stop, 1 if the server could not start."""
     import uvicorn
@@ -35,12 +49,21 @@ def run(args: argparse.Namespace) -> int:
     q = None if args.q is None else parse_vector(args.q, "--q")
     session = ViewSession(robot, args.frame, args.rows, args.report_dir, q)
     app = create_app(session)
+    if not _can_listen(args.host, args.port):
+        sys.stderr.write(_cannot_listen(args))
+        return 1
     sys.stderr.write(
         f"jacserve view: {robot.name} at http://{args.host}:{args.port}/ (Ctrl-C to stop); "
         f"reports go to {args.report_dir}\n"
     )
     server = uvicorn.Server(
-        uvicorn.Config(app, host=args.host, port=args.port, log_level="warning", server_header=False)
+        uvicorn.Config(app, host=args.host, port=args.port, log_level="critical", server_header=False)
     )
-    server.run()
-    return 0 if server.started else 1
+    try:
+        server.run()
+    except SystemExit:  # uvicorn exits when it cannot bind: say it in one line of our own
+        pass
+    if not server.started:
+        sys.stderr.write(_cannot_listen(args))
+        return 1
+    return 0
