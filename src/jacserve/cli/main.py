@@ -43,6 +43,7 @@ from .commands_second_order import (
     cmd_jacobian_dot,
 )
 from .commands_singularity import cmd_singularity
+from .commands_view import add_view, run_view
 
 __all__ = ["COMMANDS", "get_argument_parser", "main", "parse_vector"]
 
@@ -371,6 +372,7 @@ _SUBCOMMANDS: tuple[Callable[[Any], None], ...] = (
     add_jacobian_dot,
     add_acceleration,
     add_inverse_acceleration,
+    add_view,
 )
 
 
@@ -471,6 +473,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         except JacserveError as exc:
             sys.stderr.write(f"jacserve serve: error: {exc}\n")
             return 1
+    if args.command == "view":  # long-running, like serve
+        return run_view(args)
     try:
         render.WIDE = bool(getattr(args, "wide", False))
         data, text, *code = COMMANDS[args.command](args)

@@ -15,6 +15,9 @@ from typing import Annotated, Any
 
 import numpy as np
 
+from .display import Table
+from .tables import table_of
+
 __all__ = [
     "OMIT_NONE",
     "AccelerationResult",
@@ -92,8 +95,32 @@ def jsonable(value: Any, nested: bool = False) -> Any:
     return value
 
 
+class _Shown:
+    """How a result shows itself (:mod:`jacserve.core.tables`): ``print``, IPython, notebooks, pandas."""
+
+    def as_table(self) -> Table:
+        """The result as a labelled table: title with its conventions, row and column labels."""
+        return table_of(self)
+
+    def __str__(self) -> str:
+        """The labelled table as text (``print(robot.jacobian(q))``)."""
+        return self.as_table().text()
+
+    def _repr_pretty_(self, p, cycle: bool) -> None:
+        """IPython's pretty printer: the labelled table."""
+        p.text(f"{type(self).__name__}(...)" if cycle else str(self))
+
+    def _repr_html_(self) -> str:
+        """A notebook's rich display: the labelled table as HTML."""
+        return self.as_table().html()
+
+    def to_dataframe(self):
+        """The labelled table as a pandas DataFrame (needs the extra ``jacserve[pandas]``)."""
+        return self.as_table().dataframe()
+
+
 @dataclass(frozen=True, kw_only=True)
-class _Result:
+class _Result(_Shown):
     """The base of every result: the fields below come after each result's own, by keyword only.
 
     Attributes:
@@ -696,7 +723,7 @@ class Quantity:
 
 
 @dataclass
-class CheckReport:
+class CheckReport(_Shown):
     """The outcome of a cross-check of one model (:func:`jacserve.verify.crosscheck.check`)."""
 
     model: str
@@ -756,12 +783,15 @@ class Audit(_Result):
 class StaticsSection(_Result):
     """Statics in an analysis: the given wrench's result, or unit tip forces along the base axes.
 
-    ``unit_forces`` maps ``fx``/``fy``/``fz`` to ``{"tau": τ for a 1 N force, "wrench": F}``.
+    ``unit_forces`` maps ``fx``/``fy``/``fz`` to ``{"tau": τ for a 1 N force, "wrench": F}``;
+    ``gravity_tau`` is the generalized gravity torque g(q) [N·m or N] (the torque that holds the arm
+    still against gravity is +g(q)), reported apart, never added into τ.
     """
 
     wrench: StaticsResult | None
     unit_forces: dict | None
     joints: tuple[str, ...]
+    gravity_tau: Vector | None = field(default=None, metadata=OMIT_NONE)
 
 
 @dataclass(frozen=True)
@@ -791,7 +821,8 @@ class AnalyzeResult(_Result):
     """Everything at one configuration (:func:`jacserve.analysis.analyze.analyze`), typed.
 
     ``jacobians`` maps each form to its :class:`JacobianResult`; ``velocity`` is ``None`` without
-    joint rates; ``report`` is the HTML report's path when one was written.
+    joint rates; ``report`` is the HTML report's path when one was written; ``end_effector`` is the
+    pose ``T_0_n`` of the frame: ``{"xyz": p_0_n [m], "rpy": URDF roll-pitch-yaw [rad], "matrix": 4×4}``.
     """
 
     model: str
@@ -805,6 +836,7 @@ class AnalyzeResult(_Result):
     statics: StaticsSection
     crosscheck: CrosscheckSection
     report: str | None = field(default=None, metadata=OMIT_NONE)
+    end_effector: dict | None = field(default=None, metadata=OMIT_NONE)
 
 
 # ---------------------------------------------------------------------------------------- second order
