@@ -35,6 +35,7 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 UR5_Q = [0.1, -1.0, 1.2, -0.3, 0.8, 0.2]
+PLANAR = (REPO / "models" / "planar_2r.urdf").read_text()
 
 
 def _chain(n: int) -> str:
@@ -70,12 +71,23 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def start_server(store: Path, log: Path, workers: int, debug: bool) -> tuple[subprocess.Popen, str]:
+def start_server(
+    store: Path, log: Path, workers: int, debug: bool, extra=(), nofile: int | None = None
+) -> tuple[subprocess.Popen, str]:
     port = free_port()
     env = {**os.environ, "JACSERVE_DEBUG_HOOKS": "1" if debug else "0"}
     cmd = [sys.executable, "-m", "jacserve.service", "--port", str(port), "--store", str(store)]
-    cmd += ["--workers", str(workers), "--log-level", "warning"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=open(log, "wb"), env=env, cwd=REPO)
+    cmd += ["--workers", str(workers), "--log-level", "warning", *extra]
+
+    def limit_fds():  # ``ulimit -n nofile`` for the server only
+        if nofile is not None:
+            import resource
+
+            resource.setrlimit(resource.RLIMIT_NOFILE, (nofile, nofile))
+
+    proc = subprocess.Popen(
+        cmd, stdout=subprocess.DEVNULL, stderr=open(log, "wb"), env=env, cwd=REPO, preexec_fn=limit_fds
+    )
     url = f"http://127.0.0.1:{port}"
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline:
@@ -162,6 +174,304 @@ def percentile(values, q):
     return float(np.percentile(values, q)) * 1000.0 if values else float("nan")
 
 
+# ---------------------------------------------------------------------------------------------------
+# Attacks (--attacks): each against a fresh server, with one valid client measuring what it sees.
+# ---------------------------------------------------------------------------------------------------
+
+ATTACK_NAMES = ("idle-sockets", "slowloris", "validation-bomb", "non-reading", "time-limit", "fd-exhaustion")
+VALID_IP, ATTACK_IPS = "127.0.0.1", ("127.0.0.2", "127.0.0.3")
+
+
+def _rss_mb(pid: int) -> float:
+    """Resident set size of process ``pid`` [MiB] (0 once it is gone)."""
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return 0.0
+
+
+class _Peak(threading.Thread):
+    """Samples the server process's RSS every 50 ms until stopped."""
+
+    def __init__(self, pid: int) -> None:
+        super().__init__(daemon=True)
+        self.pid, self.peak, self.stop = pid, 0.0, threading.Event()
+
+    def run(self) -> None:
+        while not self.stop.is_set():
+            self.peak = max(self.peak, _rss_mb(self.pid))
+            time.sleep(0.05)
+
+
+def _connect(port: int, ip: str, timeout: float = 5.0) -> socket.socket | None:
+    try:
+        return socket.create_connection(("127.0.0.1", port), timeout=timeout, source_address=(ip, 0))
+    except OSError:
+        return None
+
+
+def _valid_loop(url: str, path: str, body: dict, stop: threading.Event, records: list) -> None:
+    """One valid client: a fresh connection per request (a new user), each with a 10 s timeout."""
+    while not stop.is_set():
+        t0 = time.perf_counter()
+        try:
+            with httpx.Client(base_url=url, timeout=10.0) as c:
+                status = c.post(path, json=body).status_code
+        except httpx.HTTPError as exc:
+            status = f"transport:{type(exc).__name__}"
+        records.append((status, time.perf_counter() - t0))
+        time.sleep(0.02)
+
+
+def _http_request(path: str, body: bytes, host: str = "127.0.0.1") -> bytes:
+    head = f"POST {path} HTTP/1.1\r\nHost: {host}\r\nContent-Type: application/json\r\n"
+    return (head + f"Content-Length: {len(body)}\r\n\r\n").encode() + body
+
+
+def attack_idle(port, stop, ctx):
+    """Open 300 TCP connections from other loopback addresses and send nothing."""
+    held = []
+    while not stop.is_set() and len(held) < 300:
+        s = _connect(port, ATTACK_IPS[len(held) % 2])
+        if s is not None:
+            held.append(s)
+    stop.wait()
+    for s in held:
+        s.close()
+
+
+def attack_slowloris(port, stop, ctx):
+    """100 connections that send their headers one byte every 0.5 s, and reconnect when cut."""
+    head = b"POST /v1/transforms HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Slow: " + b"a" * 10_000
+    conns = {}
+    while not stop.is_set():
+        while len(conns) < 100 and not stop.is_set():
+            s = _connect(port, ATTACK_IPS[len(conns) % 2])
+            if s is None:
+                break
+            conns[s] = 0
+        for s in list(conns):
+            try:
+                s.send(head[conns[s] : conns[s] + 1])
+                conns[s] += 1
+            except OSError:
+                s.close()
+                del conns[s]
+        stop.wait(0.5)
+    for s in conns:
+        s.close()
+
+
+def attack_bomb(port, stop, ctx):
+    """One client looping the 1.8 MB validation bomb ``{"q": [[""]*600]*1000}``."""
+    body = json.dumps({"q": [[""] * 600] * 1000}).encode()
+    request = _http_request(f"/v1/models/{ctx['planar']}/jacobian", body)
+    while not stop.is_set():
+        s = _connect(port, ATTACK_IPS[0], timeout=30)
+        if s is None:
+            continue
+        try:
+            s.sendall(request)
+            s.recv(65536)
+        except OSError:
+            pass
+        s.close()
+
+
+def attack_nonreading(port, stop, ctx):
+    """24 clients ask for the largest batch reply they can get and never read it."""
+    body = json.dumps({"q": [[0.1, 0.2]] * 256}).encode()
+    request = _http_request(f"/v1/models/{ctx['bigname']}/jacobian", body)
+    held = []
+    for k in range(24):
+        if stop.is_set():
+            break
+        s = _connect(port, ATTACK_IPS[k % 2])
+        if s is None:
+            continue
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+        try:
+            s.sendall(request)
+        except OSError:
+            pass
+        held.append(s)
+        if ctx["peak"].peak > 3000:  # keep this machine alive: stop adding at 3 GB
+            break
+    stop.wait()
+    for s in held:
+        s.close()
+
+
+def attack_time_limit(port, stop, ctx):
+    """Two clients (two addresses) looping ``check`` requests on a 100-joint chain past the time limit."""
+    body = json.dumps({"samples": 50}).encode()
+    request = _http_request(f"/v1/models/{ctx['chain']}/check", body)
+
+    def loop(ip):
+        while not stop.is_set():
+            s = _connect(port, ip, timeout=60)
+            if s is None:
+                continue
+            try:
+                s.sendall(request)
+                s.settimeout(60)
+                s.recv(65536)
+            except OSError:
+                pass
+            s.close()
+
+    threads = [threading.Thread(target=loop, args=(ip,), daemon=True) for ip in ATTACK_IPS]
+    for t in threads:
+        t.start()
+    stop.wait()
+
+
+def attack_fd(port, stop, ctx):
+    """Under ``ulimit -n 1024``: two time-limit ``check`` requests, then 1300 idle connections."""
+    attack_time_limit_once = threading.Thread(target=attack_time_limit, args=(port, stop, ctx), daemon=True)
+    attack_time_limit_once.start()
+    time.sleep(0.5)
+    held = []
+    while not stop.is_set() and len(held) < 1300:
+        s = _connect(port, ATTACK_IPS[len(held) % 2], timeout=1)
+        if s is not None:
+            held.append(s)
+    stop.wait()
+    for s in held:
+        s.close()
+
+
+_ATTACKS = {
+    "idle-sockets": attack_idle,
+    "slowloris": attack_slowloris,
+    "validation-bomb": attack_bomb,
+    "non-reading": attack_nonreading,
+    "time-limit": attack_time_limit,
+    "fd-exhaustion": attack_fd,
+}
+
+
+def _big_name_urdf() -> str:
+    name = "n" * 900_000
+    return PLANAR.replace('<robot name="planar_2r"', f'<robot name="{name}"', 1)
+
+
+def _setup_models(url: str) -> dict:
+    ctx = {}
+    with httpx.Client(base_url=url, timeout=60) as c:
+        ctx["planar"] = c.post("/v1/models", json={"name": "planar-2r"}).json()["id"]
+        ctx["chain"] = c.post("/v1/models", json={"urdf": _chain(100)}).json()["id"]
+        r = c.post("/v1/models", json={"urdf": _big_name_urdf()})
+        # With a name cap the 900 KB name is refused: the attack then uses the longest name accepted.
+        if r.status_code >= 400:
+            cap = r.json()["error"].get("limit", 256)
+            r = c.post(
+                "/v1/models",
+                json={"urdf": PLANAR.replace('<robot name="planar_2r"', f'<robot name="{"n" * cap}"', 1)},
+            )
+        ctx["bigname"] = r.json()["id"]
+        for _ in range(4):
+            c.post(f"/v1/models/{ctx['planar']}/jacobian", json={"q": [0.1, 0.2]})
+    return ctx
+
+
+def run_attack(name: str, seconds: float, workers: int) -> dict:
+    """Start a fresh server, run one attack for ``seconds`` beside a valid client, and summarise."""
+    tmp = Path(tempfile.mkdtemp(prefix="jacserve-attack-"))
+    log = tmp / "server.log"
+    extra = ["--request-timeout", "3"] if name in ("time-limit", "fd-exhaustion") else []
+    nofile = 1024 if name == "fd-exhaustion" else None
+    proc, url = start_server(tmp / "models.sqlite", log, workers, False, extra, nofile)
+    port = int(url.rsplit(":", 1)[1])
+    try:
+        ctx = _setup_models(url)
+        peak = _Peak(proc.pid)
+        peak.start()
+        ctx["peak"] = peak
+        stop, records = threading.Event(), []
+        attacker = threading.Thread(target=_ATTACKS[name], args=(port, stop, ctx), daemon=True)
+        attacker.start()
+        time.sleep(0.5)  # let the attack take hold
+        valid = threading.Thread(
+            target=_valid_loop,
+            args=(url, f"/v1/models/{ctx['planar']}/jacobian", {"q": [0.1, 0.2]}, stop, records),
+        )
+        valid.start()
+        time.sleep(seconds)
+        stop.set()
+        valid.join(15)
+        attacker.join(15)
+        recovered = None
+        if name == "fd-exhaustion":  # the attack is over: does the pool come back by itself?
+            t0 = time.monotonic()
+            while time.monotonic() - t0 < 15:
+                try:
+                    path = f"{url}/v1/models/{ctx['planar']}/jacobian"
+                    r = httpx.post(path, json={"q": [0.1, 0.2]}, timeout=5)
+                    if r.status_code == 200:
+                        recovered = round(time.monotonic() - t0, 2)
+                        break
+                except httpx.HTTPError:
+                    pass
+                time.sleep(0.2)
+        peak.stop.set()
+        peak.join()
+        alive = proc.poll() is None
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(30)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    lat = [dt for _, dt in records]
+    statuses = Counter(str(s) for s, _ in records)
+    log_lines = sum(1 for _ in log.open("rb"))
+    return {
+        "attack": name,
+        "valid_requests": len(records),
+        "p50_ms": round(percentile(lat, 50), 1),
+        "p99_ms": round(percentile(lat, 99), 1),
+        "statuses": dict(sorted(statuses.items())),
+        "server_peak_rss_mb": round(peak.peak, 1),
+        "server_alive": alive,
+        "pool_recovered_after_s": recovered,
+        "server_log_lines": log_lines,
+    }
+
+
+def run_attacks(names, seconds: float, workers: int, out: str | None) -> int:
+    results = []
+    print(f"{'attack':16} {'valid n':>7} {'p50 ms':>9} {'p99 ms':>9} {'peak RSS MB':>11}  statuses / notes")
+    for name in names:
+        r = run_attack(name, seconds, workers)
+        results.append(r)
+        notes = ", ".join(f"{k}: {v}" for k, v in r["statuses"].items())
+        if r["attack"] == "fd-exhaustion":
+            rec = r["pool_recovered_after_s"]
+            notes += f"; pool recovered: {f'after {rec} s' if rec is not None else 'NO (15 s)'}"
+        notes += f"; log lines {r['server_log_lines']}; alive {r['server_alive']}"
+        print(
+            f"{name:16} {r['valid_requests']:7d} {r['p50_ms']:9.1f} {r['p99_ms']:9.1f} "
+            f"{r['server_peak_rss_mb']:11.1f}  {notes}",
+            flush=True,
+        )
+    if out:
+        Path(out).write_text(json.dumps(results, indent=2) + "\n")
+    ok = all(
+        r["server_alive"]
+        and r["p99_ms"] < 1000
+        and set(r["statuses"]) == {"200"}
+        and r["server_peak_rss_mb"] < 1024
+        and (r["attack"] != "fd-exhaustion" or r["pool_recovered_after_s"] is not None)
+        for r in results
+    )
+    return 0 if ok else 1
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=30.0, help="seconds of load (default 30)")
@@ -172,7 +482,16 @@ def main(argv=None) -> int:
     )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", help="write the results as JSON here")
+    parser.add_argument(
+        "--attacks",
+        nargs="*",
+        metavar="NAME",
+        help=f"run these attacks (none named: all of {', '.join(ATTACK_NAMES)}) instead of the mix",
+    )
+    parser.add_argument("--attack-seconds", type=float, default=5.0, help="length of each attack [s]")
     args = parser.parse_args(argv)
+    if args.attacks is not None:
+        return run_attacks(args.attacks or ATTACK_NAMES, args.attack_seconds, args.workers, args.out)
 
     tmp = Path(tempfile.mkdtemp(prefix="jacserve-load-"))
     proc, url = start_server(tmp / "models.sqlite", tmp / "server.log", args.workers, args.crash_every > 0)
