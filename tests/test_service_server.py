@@ -24,7 +24,8 @@ def _stream(total: int, chunk: int = 1_000_000):
 
 def test_serve_restart_and_serve_the_same_models(tmp_path):
     store, log = tmp_path / "models.sqlite", tmp_path / "server.log"
-    with ServerProcess(store, log, "--workers", "1") as server, server.client() as c:
+    details = {"JACSERVE_HEALTH_DETAILS": "1"}  # this test reads the worker pids from /health
+    with ServerProcess(store, log, "--workers", "1", env=details) as server, server.client() as c:
         ur5 = c.post("/v1/models", json={"name": "ur5"})
         assert ur5.status_code == 201, ur5.text
         upload = c.post("/v1/models", json={"urdf": PLANAR_2R, "frame": "link2"}).json()

@@ -26,7 +26,12 @@ PLANAR_2R = (REPO / "models" / "planar_2r.urdf").read_text()
 
 def settings(tmp_path: Path, **changes) -> Settings:
     """Test settings: a store under ``tmp_path``, one worker unless asked, short limits."""
-    base = {"store_path": tmp_path / "models.sqlite", "workers": 1, "request_timeout_s": 20.0}
+    base = {
+        "store_path": tmp_path / "models.sqlite",
+        "workers": 1,
+        "request_timeout_s": 20.0,
+        "health_details": True,  # the tests read worker pids and audit events from /health
+    }
     base.update(changes)
     return Settings(**base)
 

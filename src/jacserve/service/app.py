@@ -23,8 +23,10 @@ import anyio.to_thread
 from fastapi import FastAPI
 
 from .. import __version__
+from .docs import install_docs
 from .errors import install_error_handlers
-from .middleware import AccessLogMiddleware, BodyLimitMiddleware
+from .jsonguard import JsonGuardMiddleware
+from .middleware import AccessLogMiddleware, BodyLimitMiddleware, HostCheckMiddleware
 from .pool import WorkerPool
 from .routers import analyses, debug, health, models, registry, transforms
 from .settings import Settings, get_settings
@@ -70,12 +72,17 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         description=_DESCRIPTION,
         lifespan=lifespan,
         openapi_url="/openapi.json",
+        docs_url=None,  # /docs is served from the package (no CDN): see jacserve.service.docs
+        redoc_url=None,
     )
     if settings is not None:
         app.dependency_overrides[get_settings] = lambda: settings
     install_error_handlers(app)
     for module in (health, registry, models, analyses, transforms, debug):
         app.include_router(module.router)
+    install_docs(app)
+    app.add_middleware(JsonGuardMiddleware)  # inside the body cap: it reads capped bodies only
     app.add_middleware(BodyLimitMiddleware)
+    app.add_middleware(HostCheckMiddleware)
     app.add_middleware(AccessLogMiddleware)  # added last: outermost, so it sees every answer
     return app

@@ -1,4 +1,9 @@
-"""ASGI middleware: the request-body cap and the JSON access log.
+"""ASGI middleware: the ``Host`` check, the request-body cap and the JSON access log.
+
+:class:`HostCheckMiddleware` answers ``400 invalid_host`` to a request whose ``Host`` header is
+not an allowed name (``settings.allowed_hosts``; by default the address the connection came in on,
+``localhost``, ``127.0.0.1`` and ``::1``): a page on another site that rebinds its DNS name to this
+server's address (DNS rebinding) still sends its own name as ``Host``, and is refused.
 
 :class:`BodyLimitMiddleware` refuses a body over ``settings.max_body_bytes`` before it is read: at
 once when ``Content-Length`` says so (nothing of the body is read), else while it streams (chunked
@@ -22,7 +27,9 @@ import uuid
 from starlette.exceptions import HTTPException
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-__all__ = ["AccessLogMiddleware", "BodyLimitMiddleware"]
+from .fairness import current_client
+
+__all__ = ["AccessLogMiddleware", "BodyLimitMiddleware", "HostCheckMiddleware", "send_json_error"]
 
 access_log = logging.getLogger("jacserve.access")
 _REQUEST_ID = re.compile(r"^[A-Za-z0-9._-]{1,64}$")
@@ -47,6 +54,59 @@ async def _send_json(send: Send, status: int, body: dict) -> None:
         }
     )
     await send({"type": "http.response.body", "body": data})
+
+
+async def send_json_error(send: Send, status: int, code: str, message: str) -> None:
+    """Answer the service's JSON error ``{"error": {"code", "message"}}`` and close the connection."""
+    await _send_json(send, status, {"error": {"code": code, "message": message}})
+
+
+_LOCAL_NAMES = ("localhost", "127.0.0.1", "::1")
+
+
+def _host_name(value: bytes) -> str:
+    """``example.org`` from ``example.org:8000``, ``::1`` from ``[::1]:8000``; lower case."""
+    text = value.decode("latin-1").strip().lower()
+    if text.startswith("["):
+        return text[1 : text.find("]")] if "]" in text else text
+    return text.rsplit(":", 1)[0] if text.count(":") == 1 else text
+
+
+class HostCheckMiddleware:
+    """400 for a ``Host`` header that names none of the allowed hosts (see the module docstring)."""
+
+    def __init__(self, app: ASGIApp) -> None:
+        self.app = app
+
+    @staticmethod
+    def allowed(scope: Scope) -> set[str] | None:
+        """The allowed host names for this connection (``None``: any)."""
+        settings = getattr(getattr(scope.get("app"), "state", None), "settings", None)
+        given = (getattr(settings, "allowed_hosts", "") or "").strip()
+        if given == "*":
+            return None
+        if given:
+            return {h.strip().lower().strip("[]") for h in given.split(",") if h.strip()}
+        server = scope.get("server")
+        return {*_LOCAL_NAMES, *([str(server[0]).lower()] if server else [])}
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        """Refuse a foreign ``Host``; pass everything else on."""
+        if scope["type"] == "http":
+            allowed = self.allowed(scope)
+            host = dict(scope.get("headers", ())).get(b"host")
+            if allowed is not None and host is not None and _host_name(host) not in allowed:
+                scope.setdefault("state", {})["error_code"] = "invalid_host"
+                shown = host.decode("latin-1")[:100]
+                await send_json_error(
+                    send,
+                    400,
+                    "invalid_host",
+                    f"Host {shown!r} is not served here; allowed: {', '.join(sorted(allowed))} "
+                    "(the server's --allowed-hosts)",
+                )
+                return
+        await self.app(scope, receive, send)
 
 
 class BodyLimitMiddleware:
@@ -123,6 +183,8 @@ class AccessLogMiddleware:
             await self.app(scope, receive, send)
             return
         start = time.perf_counter()
+        client = scope.get("client")
+        current_client.set(client[0] if client else None)  # the pool's per-client shares read it
         headers = dict(scope.get("headers", ()))
         given = headers.get(b"x-request-id", b"").decode("latin-1")
         request_id = given if _REQUEST_ID.match(given) else uuid.uuid4().hex[:16]
@@ -149,7 +211,6 @@ class AccessLogMiddleware:
         try:
             await self.app(scope, counting_receive, logging_send)
         finally:
-            client = scope.get("client")
             record = {
                 "ts": time.strftime("%Y-%m-%dT%H:%M:%S", time.gmtime()) + "Z",
                 "event": "request",

@@ -13,6 +13,16 @@ takes an idle worker from a queue, sends its task and waits on the pipe with the
   time_limit_exceeded``;
 * no idle worker within ``queue_timeout_s``: ``503 busy`` with ``Retry-After``.
 
+A slot whose replacement cannot start (the process is out of file descriptors, ``EMFILE``; out of
+memory; the fork server gone) is never lost: it stays vacant and one refill thread retries with
+back-off (0.1 s doubling to 5 s), logging the failure once per streak and then at most every 30 s,
+until a worker stands in it again. ``GET /health`` says ``degraded`` while a slot is vacant (and
+answers 503 while no worker is alive at all).
+
+Fairness (:mod:`jacserve.service.fairness`): one client address may hold at most ``workers - 1``
+workers at once (one if the pool has one), and a client whose request ran into the time limit may
+not take the last idle worker for a while; either answers ``429`` with ``Retry-After``.
+
 A request that crashes its worker is not retried on another one: the request is the likely cause.
 A worker found dead *before* a task was sent (killed from outside while idle) is replaced and the
 task sent to the new one. Workers start with the ``forkserver`` method by default: the fork server
@@ -24,14 +34,17 @@ and each exits when its pipe closes, so none outlives the server.
 from __future__ import annotations
 
 import json
+import logging
 import multiprocessing
 import queue
 import signal
 import threading
+import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 from .errors import BusyError, ServiceError, TimeLimitError, WorkerCrashedError
+from .fairness import ClientShares, current_client
 from .settings import Settings
 from .worker import worker_main
 
@@ -40,6 +53,9 @@ __all__ = ["PoolStats", "Reply", "WorkerPool"]
 _PRELOAD = ["jacserve.service.analyses"]
 _MAX_REPLY_BYTES = 256 * 1024 * 1024
 _MAX_EVENTS_KEPT = 50
+_REFILL_FIRST_S, _REFILL_MAX_S, _REFILL_LOG_EVERY_S = 0.1, 5.0, 30.0
+
+log = logging.getLogger("jacserve.service")
 
 
 @dataclass(frozen=True)
@@ -89,10 +105,15 @@ class _Worker:
 
     def __init__(self, ctx, config: Mapping, index: int) -> None:
         self.conn, child = ctx.Pipe(duplex=True)
-        self.process = ctx.Process(
-            target=worker_main, args=(child, dict(config)), name=f"jacserve-worker-{index}", daemon=True
-        )
-        self.process.start()
+        try:
+            self.process = ctx.Process(
+                target=worker_main, args=(child, dict(config)), name=f"jacserve-worker-{index}", daemon=True
+            )
+            self.process.start()
+        except BaseException:  # e.g. EMFILE: give both ends of the pipe back before the caller retries
+            self.conn.close()
+            child.close()
+            raise
         child.close()
         self.ready = False
         self.pid = self.process.pid
@@ -120,10 +141,12 @@ class _Worker:
         self.kill()
 
     def kill(self) -> None:
-        if self.process.is_alive():
-            self.process.kill()
-        self.process.join(5.0)
-        self.conn.close()
+        try:
+            if self.process.is_alive():
+                self.process.kill()
+            self.process.join(5.0)
+        finally:
+            self.conn.close()
 
 
 class WorkerPool:
@@ -150,6 +173,9 @@ class WorkerPool:
         self._lock = threading.Lock()
         self._count = 0
         self._closed = False
+        self.vacant = 0  # slots whose worker could not be started yet (see _refill)
+        self._refiller: threading.Thread | None = None
+        self.shares = ClientShares(self.size, settings.request_timeout_s)
 
     # ------------------------------------------------------------------ lifecycle
     def start(self) -> None:
@@ -189,11 +215,19 @@ class WorkerPool:
         """How many workers wait for a task."""
         return self._idle.qsize()
 
+    def serving(self) -> str:
+        """``ok`` (every slot has a live worker), ``degraded`` (some do), or ``down`` (none)."""
+        alive = self.alive()
+        if alive == 0:
+            return "down"
+        return "ok" if alive >= self.size and self.vacant == 0 else "degraded"
+
     def health(self) -> dict:
         """The counters of ``GET /health``."""
         s = self.stats
         return {
             "size": self.size,
+            "vacant": self.vacant,
             "pids": self.pids(),
             "alive": self.alive(),
             "idle": self.idle(),
@@ -223,11 +257,19 @@ class WorkerPool:
         data = json.dumps(task, allow_nan=False).encode()
         if self._closed:
             raise ServiceError("the server is shutting down")
+        # The test hooks (/v1/debug) stall workers on purpose: they do not count against a client.
+        client = current_client.get() if task.get("op") != "debug" else None
+        with self.shares.hold(client, self.idle()):
+            reply = self._run(data, timeout, client)
+        return reply
+
+    def _run(self, data: bytes, timeout: float, client: str | None) -> Reply:
         try:
             worker: _Worker | None = self._idle.get(timeout=self.settings.queue_timeout_s)
         except queue.Empty:
+            more = f" ({self.vacant} restarting)" if self.vacant else ""
             raise BusyError(
-                f"all {self.size} workers are busy; retry shortly", headers={"Retry-After": "1"}
+                f"all {self.size} workers are busy{more}; retry shortly", headers={"Retry-After": "1"}
             ) from None
         # This request owns one slot until it puts a worker back: the same one, or a replacement.
         clean = False  # True once the worker's pipe holds no unread reply of this task
@@ -240,7 +282,11 @@ class WorkerPool:
                 except (_StartError, OSError):  # found dead before the task: not the request's fault
                     worker = self._replace(worker, f"worker {worker.pid} found dead")
                     if worker is None:
-                        raise ServiceError("the server is shutting down") from None
+                        clean = True
+                        raise BusyError(
+                            "no worker could be started just now; retry shortly",
+                            headers={"Retry-After": "1"},
+                        ) from None
             else:
                 clean = True
                 raise WorkerCrashedError("no worker could be started; see the server log")
@@ -251,6 +297,7 @@ class WorkerPool:
             if not answered:
                 reason = f"worker {worker.pid} ran past the {timeout:g} s time limit"
                 worker = self._replace(worker, reason, counter="timeouts")
+                self.shares.penalise(client)
                 clean = True
                 raise TimeLimitError(
                     f"the request ran past the {timeout:g} s time limit and its worker was stopped "
@@ -284,11 +331,16 @@ class WorkerPool:
         return Reply(int(envelope["status"]), envelope.get("code"), events, body)
 
     def _replace(self, worker: _Worker, reason: str, counter: str | None = None) -> _Worker | None:
-        """Kill ``worker``; start and return a fresh one (``None`` once the pool is closed).
+        """Kill ``worker``; start and return a fresh one.
 
-        ``counter`` (``crashes`` or ``timeouts``) is the :class:`PoolStats` field to count it in.
+        ``None`` once the pool is closed, or when no worker can be started now: the slot is then
+        vacant and the refill thread fills it (see the module docstring). ``counter`` (``crashes``
+        or ``timeouts``) is the :class:`PoolStats` field to count it in.
         """
-        worker.kill()
+        try:
+            worker.kill()
+        except OSError:  # pragma: no cover - its pipe is closed regardless
+            pass
         with self._lock:
             if counter is not None:
                 setattr(self.stats, counter, getattr(self.stats, counter) + 1)
@@ -298,7 +350,65 @@ class WorkerPool:
             if self._closed:
                 return None
             self.stats.restarts += 1
-        return self._new_worker()
+        try:
+            return self._new_worker()
+        except Exception as exc:  # EMFILE, ENOMEM, the fork server gone: keep the slot, refill later
+            self._vacate(exc)
+            return None
+
+    def _vacate(self, exc: BaseException) -> None:
+        with self._lock:
+            self.vacant += 1
+            self.stats.last_failure = f"a worker could not be started: {type(exc).__name__}: {exc}"[:300]
+            if self._refiller is None or not self._refiller.is_alive():
+                self._refiller = threading.Thread(target=self._refill, name="jacserve-refill", daemon=True)
+                self._refiller.start()
+
+    def _refill(self) -> None:
+        """Start workers for the vacant slots, backing off while starting fails; log once per streak."""
+        delay, failures, logged = _REFILL_FIRST_S, 0, -_REFILL_LOG_EVERY_S
+        while True:
+            with self._lock:
+                if self._closed or self.vacant == 0:
+                    self._refiller = None
+                    return
+            worker = None
+            try:
+                worker = self._new_worker()
+                worker.wait_ready(self.settings.worker_start_timeout_s)
+            except Exception as exc:
+                failures += 1
+                now = time.monotonic()
+                if now - logged >= _REFILL_LOG_EVERY_S:
+                    log.warning(
+                        "worker pool: %d slot(s) vacant, a worker could not be started (%s: %s); "
+                        "retrying with back-off (%d failures so far)",
+                        self.vacant,
+                        type(exc).__name__,
+                        exc,
+                        failures,
+                    )
+                    logged = now
+                if worker is not None:
+                    self._discard(worker)
+                time.sleep(delay)
+                delay = min(delay * 2.0, _REFILL_MAX_S)
+                continue
+            with self._lock:
+                self.vacant -= 1
+            if failures:
+                log.warning("worker pool: a vacant slot is filled again after %d failed starts", failures)
+            failures, delay = 0, _REFILL_FIRST_S
+            self._idle.put(worker)
+
+    def _discard(self, worker: _Worker) -> None:
+        try:
+            worker.kill()
+        except OSError:  # pragma: no cover
+            pass
+        with self._lock:
+            if worker in self._workers:
+                self._workers.remove(worker)
 
     def _new_worker(self) -> _Worker:
         with self._lock:

@@ -514,10 +514,15 @@ class SingularityBatchOut(_Out):
 
 
 class WorkersOut(_Out):
-    """The worker pool: size, live processes, and what happened to them."""
+    """The worker pool: size, live processes, and what happened to them.
+
+    ``pids``, ``last_failure`` and ``sandbox_events`` name processes and paths: they are shown to a
+    key holder (or with the ``health_details`` setting) only, and ``null`` otherwise.
+    """
 
     size: int
-    pids: list[int]
+    vacant: int = Field(0, description="slots whose worker is being restarted (refilled with back-off)")
+    pids: list[int] | None = None
     alive: int
     idle: int
     tasks: int
@@ -525,16 +530,23 @@ class WorkersOut(_Out):
     crashes: int
     timeouts: int
     last_failure: str | None
-    sandbox_events: list[str] = Field(
+    sandbox_events: list[str] | None = Field(
+        None,
         description="file, process or network access seen in a worker while it handled a request "
-        "(expected empty; the first ones are kept)"
+        "(expected empty; the first ones are kept)",
     )
+    sandbox_event_count: int = Field(0, description="how many such events are kept")
 
 
 class HealthOut(_Out):
-    """Liveness and the counters operators watch."""
+    """Liveness and the counters operators watch.
 
-    status: Literal["ok"]
+    ``status`` is ``ok`` while every worker slot has a live worker, ``degraded`` while some slot is
+    being refilled (HTTP 200) or no worker is alive at all (HTTP 503: take this server out of a
+    load balancer's rotation until it recovers by itself).
+    """
+
+    status: Literal["ok", "degraded"]
     version: str
     uptime_s: float
     models: int

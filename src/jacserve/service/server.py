@@ -6,8 +6,12 @@ SIGTERM or SIGINT (uvicorn stops accepting connections, lets the requests in fli
 store). Options override the ``JACSERVE_*`` environment (:mod:`jacserve.service.settings`).
 
 One process serves HTTP (an asyncio loop and a thread pool) and owns the SQLite store; the CPU
-work runs in ``--workers`` sandboxed worker processes. uvicorn's ``limit_concurrency`` answers
-503 past ``--limit-concurrency`` open requests, and idle keep-alive connections close after 5 s.
+work runs in ``--workers`` sandboxed worker processes. Connections go through
+:mod:`jacserve.service.protocol` (uvicorn's h11 protocol with header, body and write timeouts,
+per-client and global connection and request caps, JSON answers for its own errors);
+``--limit-concurrency`` is the cap on requests in progress (503 past it), and idle keep-alive
+connections close after 5 s. A bad option (a port outside 1-65535, a store in a folder that does
+not exist) is one line on stderr and exit status 2.
 Every log line is one JSON object: the access log (one line per request, see
 :mod:`jacserve.service.middleware`) and uvicorn's own messages.
 """
@@ -19,6 +23,7 @@ import json
 import logging
 import sys
 import time
+from pathlib import Path
 
 __all__ = ["LOG_CONFIG", "JsonFormatter", "add_arguments", "run"]
 
@@ -77,7 +82,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--worker-memory-mb", type=int, metavar="MB", help="address-space cap per worker [MiB]"
     )
     parser.add_argument(
-        "--limit-concurrency", type=int, default=64, metavar="N", help="open requests before 503 (default 64)"
+        "--limit-concurrency",
+        type=int,
+        metavar="N",
+        help="requests in progress before 503 (default 256)",
     )
     parser.add_argument(
         "--graceful-timeout",
@@ -87,6 +95,35 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="shutdown wait for requests in flight [s]",
     )
     parser.add_argument("--log-level", default="info", choices=["debug", "info", "warning", "error"])
+    parser.add_argument(
+        "--allowed-hosts",
+        metavar="H1,H2",
+        help="Host header names accepted (default: the bound address and localhost; '*': any)",
+    )
+    parser.add_argument(
+        "--max-connections", type=int, metavar="N", help="open connections in all (default 1000)"
+    )
+    parser.add_argument(
+        "--max-connections-per-client",
+        type=int,
+        metavar="N",
+        help="open connections per client address (default 100)",
+    )
+    parser.add_argument(
+        "--header-timeout", type=float, metavar="S", help="time to send a request's headers [s] (default 10)"
+    )
+
+
+def _check_options(args: argparse.Namespace) -> None:
+    """Raise ValueError, naming the flag, for an option that cannot work."""
+    if not 0 <= args.port <= 65535:
+        raise ValueError(f"--port {args.port} is not a TCP port; valid ports: 1-65535 (0: any free port)")
+    store = args.store or ""
+    store = store[len("sqlite:///") :] if store.startswith("sqlite:///") else store
+    if store and "://" not in store:  # a database URL is checked when the store opens it
+        folder = Path(store).expanduser().resolve().parent
+        if not folder.is_dir():
+            raise ValueError(f"--store {args.store}: folder {folder} does not exist; create it first")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -94,16 +131,25 @@ def run(args: argparse.Namespace) -> int:
     import uvicorn
 
     from .app import create_app
+    from .protocol import ConnectionGuard, QuietUvicornFilter, fd_budget, protocol_class
     from .settings import Settings
 
     try:
+        _check_options(args)
         settings = Settings.from_env().replace(
             store_path=args.store,
             workers=args.workers,
             request_timeout_s=args.request_timeout,
             max_body_bytes=args.max_body_bytes,
             worker_memory_mb=args.worker_memory_mb,
+            max_requests=args.limit_concurrency,
+            allowed_hosts=args.allowed_hosts,
+            max_connections=args.max_connections,
+            max_connections_per_client=args.max_connections_per_client,
+            header_timeout_s=args.header_timeout,
         )
+        if not settings.allowed_hosts:  # the default: the bound address and localhost
+            settings = settings.replace(allowed_hosts=args.host)
     except (ValueError, TypeError) as exc:
         sys.stderr.write(f"jacserve serve: error: {exc}\n")
         return 2
@@ -112,6 +158,7 @@ def run(args: argparse.Namespace) -> int:
     level = args.log_level.upper()
     config["loggers"]["jacserve"]["level"] = level
     config["loggers"]["uvicorn"]["level"] = level
+    guard = ConnectionGuard(settings, min(settings.max_connections, fd_budget(settings.workers)))
     server = uvicorn.Server(
         uvicorn.Config(
             create_app(settings),
@@ -119,11 +166,13 @@ def run(args: argparse.Namespace) -> int:
             port=args.port,
             log_config=config,
             access_log=False,
-            limit_concurrency=args.limit_concurrency,
+            http=protocol_class(guard),
+            limit_concurrency=None,  # requests and connections are capped by the guard instead
             timeout_keep_alive=5,
             timeout_graceful_shutdown=args.graceful_timeout,
             server_header=False,
         )
     )
+    logging.getLogger("uvicorn.error").addFilter(QuietUvicornFilter())
     server.run()
     return 0 if server.started else 1

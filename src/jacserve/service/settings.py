@@ -16,6 +16,22 @@ Limits, and why these defaults:
   300-joint chain needs about a second and ~2 GB of address space per configuration).
 * ``max_body_bytes`` 2 MB: a 1 MB URDF inside a JSON string, escaped, and the other fields.
 * ``request_timeout_s`` 10 s wall clock per worker task; ``worker_memory_mb`` 2048 (``RLIMIT_AS``).
+
+Connection and client limits (:mod:`jacserve.service.protocol`, :mod:`jacserve.service.fairness`):
+
+* ``header_timeout_s`` 10 s for a request's headers (counted from the connection, or from the end of
+  the previous answer; a byte at a time does not extend it), ``body_timeout_s`` 30 s for its body,
+  ``write_timeout_s`` 30 s for a client to take an answer it asked for.
+* ``max_connections`` 1000 open connections (lowered to fit the process's file-descriptor limit),
+  ``max_connections_per_client`` 100 per client address; at either cap the oldest connection that
+  has no request in progress is closed first, from the client holding the most, so idle sockets of
+  a few clients never lock everyone out.
+* ``max_requests`` 256 requests in progress (503 past it), ``max_requests_per_client`` 16 (429).
+* ``max_buffered_reply_bytes`` 256 MB of answers waiting in the send buffers of clients that do not
+  read; past it the longest-stalled connection is dropped. ``max_reply_bytes`` 64 MB per answer.
+* ``max_json_elements`` 200000 values in one JSON body, ``max_name_chars`` 256 for a robot name.
+* ``allowed_hosts`` (comma-separated; empty: the bound address, ``localhost``, ``127.0.0.1``,
+  ``::1``; ``*``: any) for the ``Host`` header.
 """
 
 from __future__ import annotations
@@ -66,6 +82,21 @@ class Settings:
         max_models: models the store may hold (a full store answers 409).
         robot_cache_size: built models each worker keeps in memory (LRU).
         debug_hooks: mount ``/v1/debug`` (worker crash, sleep and file-open hooks) — tests only.
+        header_timeout_s: time a client has to send a request's headers [s].
+        body_timeout_s: time a client has to send a request's body once its headers are in [s].
+        write_timeout_s: time a client has to take (read) an answer before it is dropped [s].
+        max_connections: open connections of all clients together.
+        max_connections_per_client: open connections of one client address.
+        max_requests: requests in progress at once (503 past it).
+        max_requests_per_client: requests of one client address in progress at once (429 past it).
+        max_buffered_reply_bytes: answer bytes waiting for clients that do not read [bytes].
+        max_reply_bytes: largest answer of one request [bytes] (a bigger one is ``413 reply_too_large``).
+        max_json_elements: values (numbers, strings, lists, objects) in one JSON request body.
+        max_name_chars: longest robot name a model may have [characters].
+        allowed_hosts: comma-separated ``Host`` names accepted ("" the defaults above, "*" any).
+        health_details: show worker ids, failures and audit events in ``/health`` to every client
+            (default: only to a request marked ``request.state.key_holder``).
+        max_npy_rows: configurations in one ``application/x-npy`` batch.
     """
 
     store_path: Path = field(default_factory=default_store_path)
@@ -85,6 +116,20 @@ class Settings:
     max_models: int = 10_000
     robot_cache_size: int = 16
     debug_hooks: bool = False
+    header_timeout_s: float = 10.0
+    body_timeout_s: float = 30.0
+    write_timeout_s: float = 30.0
+    max_connections: int = 1000
+    max_connections_per_client: int = 100
+    max_requests: int = 256
+    max_requests_per_client: int = 16
+    max_buffered_reply_bytes: int = 256 * 1024 * 1024
+    max_reply_bytes: int = 64 * 1024 * 1024
+    max_json_elements: int = 200_000
+    max_name_chars: int = 256
+    allowed_hosts: str = ""
+    health_details: bool = False
+    max_npy_rows: int = 100_000
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "store_path", Path(self.store_path).expanduser())

@@ -106,6 +106,12 @@ def worker_main(conn, config: dict) -> None:
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    # A worker starts no processes. Under the forkserver start method numba's threading layer would
+    # create a named multiprocessing lock (a /dev/shm/sem.mp-* file) that a killed worker never
+    # unlinks; with "spawn" as this process's start method numba takes a no-op lock instead.
+    import multiprocessing
+
+    multiprocessing.set_start_method("spawn", force=True)
     if not config.get("keep_output"):
         _silence_output()
     _limit_resources(config["memory_mb"])

@@ -1,0 +1,122 @@
+"""Bound a JSON request body's shape before validation, off the event loop.
+
+FastAPI validates a request body on the server's event loop, and pydantic's cost grows with the
+number of *errors*: a 1.8 MB body ``{"q": [[""]*600]*1000}`` (600,000 strings where numbers
+belong, each failing both members of a union) took seconds to reject, and every other request
+waited. :class:`JsonGuardMiddleware` reads the body (already capped by the body-size limit),
+parses it once in a worker thread, and refuses in one line (``422 invalid_request``), before any
+validation, a body that
+
+* holds more than ``settings.max_json_elements`` values (numbers, strings, lists, objects) in all;
+* nests deeper than :data:`MAX_DEPTH` (the API nests three levels: object, batch, vector);
+* has an object with more than :data:`MAX_KEYS` keys;
+* has a list of more than :data:`MAX_LABELS` items that are not all numbers or lists: every list
+  in this API holds numbers (vectors, batches, matrices), except ``rows``, up to six labels.
+
+A body that passes is handed on unchanged, so what pydantic then checks is small and well-formed
+enough to be quick. Bodies that are not JSON, or do not parse, are handed on as they are (FastAPI
+answers them).
+"""
+
+from __future__ import annotations
+
+import json
+
+import anyio.to_thread
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
+
+from .middleware import send_json_error
+
+__all__ = ["MAX_DEPTH", "MAX_KEYS", "MAX_LABELS", "JsonGuardMiddleware", "inspect_json"]
+
+#: Deepest nesting accepted (objects and lists) [levels].
+MAX_DEPTH = 8
+#: Most keys in one JSON object.
+MAX_KEYS = 128
+#: Longest list that may hold anything but numbers and lists (``rows`` labels).
+MAX_LABELS = 8
+
+
+def _where(path: tuple) -> str:
+    return ".".join(str(p) for p in path) or "body"
+
+
+def inspect_json(body: bytes, max_elements: int) -> str | None:
+    """What is wrong with the shape of JSON ``body`` (a one-line message), or ``None``.
+
+    Args:
+        body: the raw request body.
+        max_elements: most values in all.
+    """
+    try:
+        data = json.loads(body)
+    except (ValueError, RecursionError):
+        return None  # not JSON: FastAPI answers it
+    count = 0
+    stack: list[tuple[object, tuple, int]] = [(data, (), 1)]
+    while stack:
+        value, path, depth = stack.pop()
+        count += 1
+        if count > max_elements:
+            return f"the body holds more than {max_elements} values; send smaller batches"
+        if depth > MAX_DEPTH:
+            return f"{_where(path)}: nested deeper than {MAX_DEPTH} levels"
+        if isinstance(value, dict):
+            if len(value) > MAX_KEYS:
+                return f"{_where(path)}: an object with {len(value)} keys (at most {MAX_KEYS})"
+            stack.extend((v, (*path, k), depth + 1) for k, v in value.items())
+        elif isinstance(value, list):
+            if len(value) > MAX_LABELS:
+                for i, item in enumerate(value):
+                    if isinstance(item, bool) or not isinstance(item, (int, float, list)):
+                        return (
+                            f"{_where((*path, i))}: a list of {len(value)} items holds a "
+                            f"{type(item).__name__}; lists in this API hold numbers (or lists of numbers)"
+                        )
+            stack.extend((v, (*path, i), depth + 1) for i, v in enumerate(value))
+    return None
+
+
+class JsonGuardMiddleware:
+    """422 for a JSON body whose shape :func:`inspect_json` refuses (limits: ``app.state.settings``)."""
+
+    def __init__(self, app: ASGIApp) -> None:
+        self.app = app
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        """Read and inspect a JSON body in a thread, then replay it to the app."""
+        if scope["type"] != "http" or scope.get("method") not in ("POST", "PUT", "PATCH"):
+            await self.app(scope, receive, send)
+            return
+        ctype = dict(scope.get("headers", ())).get(b"content-type", b"application/json")
+        if not ctype.split(b";")[0].strip().lower().endswith(b"json"):
+            await self.app(scope, receive, send)
+            return
+        chunks, more = [], True
+        while more:
+            message = await receive()
+            if message["type"] != "http.request":
+                await self.app(scope, _replay([message], receive), send)
+                return
+            chunks.append(message.get("body", b""))
+            more = message.get("more_body", False)
+        body = b"".join(chunks)
+        settings = getattr(getattr(scope.get("app"), "state", None), "settings", None)
+        limit = settings.max_json_elements if settings is not None else 200_000
+        problem = await anyio.to_thread.run_sync(inspect_json, body, limit) if body else None
+        if problem is not None:
+            scope.setdefault("state", {})["error_code"] = "invalid_request"
+            await send_json_error(send, 422, "invalid_request", f"invalid request: {problem}")
+            return
+        await self.app(
+            scope, _replay([{"type": "http.request", "body": body, "more_body": False}], receive), send
+        )
+
+
+def _replay(messages: list[Message], receive: Receive) -> Receive:
+    async def replay() -> Message:
+        if messages:
+            return messages.pop(0)
+        return await receive()
+
+    return replay

@@ -1,0 +1,417 @@
+"""The HTTP/1.1 connection layer: uvicorn's h11 protocol with the limits a public server needs.
+
+uvicorn alone times out nothing before a request's headers are complete, counts idle connections
+against its one concurrency limit, and answers its own errors in plain text. :class:`GuardedH11Protocol`
+subclasses its h11 protocol (one instance per connection) and adds, per :class:`ConnectionGuard`
+(one per server, shared by every connection):
+
+* **header timeout**: a request's headers must be complete within ``header_timeout_s`` of the
+  connection opening or of the previous answer; bytes trickling in do not extend it (slowloris);
+* **body timeout**: its body within ``body_timeout_s`` of the headers;
+* **write timeout**: a client that leaves an answer unread for ``write_timeout_s`` is dropped, and
+  while answers waiting in send buffers exceed ``max_buffered_reply_bytes`` in all, the one stalled
+  longest is dropped (a client that never reads cannot grow the server's memory);
+* **connection caps**: ``max_connections_per_client`` per client address and ``max_connections``
+  in all (lowered to fit ``RLIMIT_NOFILE``, with room left for the worker pool). A new connection
+  over a cap first **evicts** the oldest connection that has no request in progress (idle
+  keep-alive, or headers still arriving), taken from the client holding the most connections; only
+  when every connection has a request in progress is the new one refused (503). So sockets a few
+  clients hold open cannot lock everyone else out;
+* **request caps**: ``max_requests`` in progress in all (503) and ``max_requests_per_client``
+  per address (429), both with ``Retry-After``;
+* **framing**: a request with both ``Content-Length`` and ``Transfer-Encoding`` (the request
+  smuggling ambiguity, RFC 9112 §6.1) is refused 400;
+* every answer this layer gives itself — 400, 408, 429, 431, 503 — is the service's JSON error
+  ``{"error": {"code", "message"}}``, never plain text.
+
+Only the connection layer sees connections, so these limits live here; the ASGI app never knows
+them. The client address is the TCP peer: behind a reverse proxy every request comes from the
+proxy's address, so the per-client caps are the proxy's job there (README, "behind a reverse proxy").
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import resource
+import time
+from collections import Counter, OrderedDict
+
+import h11
+from uvicorn.protocols.http.h11_impl import H11Protocol
+
+__all__ = [
+    "ConnectionGuard",
+    "GuardedH11Protocol",
+    "QuietUvicornFilter",
+    "error_bytes",
+    "fd_budget",
+    "protocol_class",
+]
+
+log = logging.getLogger("jacserve.service")
+
+#: File descriptors kept free for everything but client connections (the store, logs, the
+#: worker pool's pipes and process handles, the fork server) [descriptors].
+FD_RESERVE_BASE = 64
+FD_RESERVE_PER_WORKER = 8
+_LOG_EVERY_S = 10.0
+
+
+def error_bytes(status: int, code: str, message: str, headers: dict[str, str] | None = None) -> bytes:
+    """A complete HTTP/1.1 JSON error answer that closes the connection."""
+    body = json.dumps({"error": {"code": code, "message": message}}).encode()
+    reason = {400: "Bad Request", 408: "Request Timeout", 429: "Too Many Requests"}.get(status, "")
+    reason = reason or {431: "Request Header Fields Too Large", 503: "Service Unavailable"}.get(status, "")
+    lines = [
+        f"HTTP/1.1 {status} {reason}",
+        "content-type: application/json",
+        f"content-length: {len(body)}",
+        "connection: close",
+        *(f"{k}: {v}" for k, v in (headers or {}).items()),
+    ]
+    return ("\r\n".join(lines) + "\r\n\r\n").encode("latin-1") + body
+
+
+def fd_budget(workers: int) -> int:
+    """Client connections the process's descriptor limit leaves room for (raising the soft limit first).
+
+    The soft ``RLIMIT_NOFILE`` is raised to the hard one (a server should not trip over a shell's
+    default 1024 while the kernel allows more); what remains after :data:`FD_RESERVE_BASE` and
+    :data:`FD_RESERVE_PER_WORKER` per worker is for clients.
+    """
+    soft, hard = resource.getrlimit(resource.RLIMIT_NOFILE)
+    if hard == resource.RLIM_INFINITY or hard > soft:
+        target = hard if hard != resource.RLIM_INFINITY else max(soft, 65536)
+        try:
+            resource.setrlimit(resource.RLIMIT_NOFILE, (target, hard))
+            soft = target
+        except (ValueError, OSError):
+            pass
+    return max(16, soft - FD_RESERVE_BASE - FD_RESERVE_PER_WORKER * workers)
+
+
+class _RateLimitedLog:
+    """Logs a repeated warning at most once per :data:`_LOG_EVERY_S`, with how many were folded in."""
+
+    def __init__(self) -> None:
+        self.last: dict[str, float] = {}
+        self.folded: Counter[str] = Counter()
+
+    def warning(self, key: str, message: str) -> None:
+        now = time.monotonic()
+        if now - self.last.get(key, -_LOG_EVERY_S) >= _LOG_EVERY_S:
+            more = f" ({self.folded[key]} more since the last report)" if self.folded[key] else ""
+            log.warning(message + more)
+            self.last[key], self.folded[key] = now, 0
+        else:
+            self.folded[key] += 1
+
+
+class ConnectionGuard:
+    """The limits shared by every connection of one server (see the module docstring).
+
+    Args:
+        settings: the service settings (timeouts, caps).
+        max_connections: the connection cap after :func:`fd_budget` (default ``settings.max_connections``).
+    """
+
+    def __init__(self, settings, max_connections: int | None = None) -> None:
+        self.settings = settings
+        self.max_connections = max_connections or settings.max_connections
+        self.per_client: Counter[str] = Counter()
+        self.requests: Counter[str] = Counter()
+        self.total_requests = 0
+        # Connections with no request in progress, oldest first, per client address.
+        self.evictable: dict[str, OrderedDict[GuardedH11Protocol, None]] = {}
+        self.open = 0
+        self.stalled: OrderedDict[GuardedH11Protocol, float] = OrderedDict()
+        self.log = _RateLimitedLog()
+        self.evicted = 0
+        self.refused = 0
+
+    # -------------------------------------------------------------- connections
+    def admit(self, conn: GuardedH11Protocol) -> bool:
+        """Count a new connection in; evict an idle one to make room, or return False (refuse it)."""
+        ip = conn.ip
+        if self.per_client[ip] >= self.settings.max_connections_per_client and not self._evict(ip):
+            return False
+        if self.open >= self.max_connections and not self._evict(None):
+            return False
+        self.per_client[ip] += 1
+        self.open += 1
+        self.set_evictable(conn, True)
+        return True
+
+    def release(self, conn: GuardedH11Protocol) -> None:
+        """The connection closed."""
+        self.set_evictable(conn, False)
+        self.stalled.pop(conn, None)
+        self.per_client[conn.ip] -= 1
+        if self.per_client[conn.ip] <= 0:
+            del self.per_client[conn.ip]
+        self.open -= 1
+
+    def set_evictable(self, conn: GuardedH11Protocol, idle: bool) -> None:
+        """Mark the connection idle (no request in progress: may be evicted) or busy."""
+        queue = self.evictable.setdefault(conn.ip, OrderedDict())
+        if idle:
+            queue[conn] = None
+        else:
+            queue.pop(conn, None)
+            if not queue:
+                del self.evictable[conn.ip]
+
+    def _evict(self, ip: str | None) -> bool:
+        """Close the oldest idle connection of ``ip`` (``None``: of the client holding the most)."""
+        if ip is None:
+            candidates = [a for a in self.evictable if self.evictable[a]]
+            if not candidates:
+                return False
+            ip = max(candidates, key=lambda a: self.per_client[a])
+        queue = self.evictable.get(ip)
+        if not queue:
+            return False
+        victim = next(iter(queue))
+        self.set_evictable(victim, False)
+        self.evicted += 1
+        victim.evict()
+        # The victim's descriptor is freed when its transport closes; count it out now.
+        victim.released = True
+        self.release(victim)
+        return True
+
+    # -------------------------------------------------------------- answers not read
+    def stall(self, conn: GuardedH11Protocol) -> None:
+        """The connection's send buffer is full: the client is not reading (yet)."""
+        self.stalled[conn] = time.monotonic()
+        total = sum(c.buffered() for c in self.stalled)
+        while total > self.settings.max_buffered_reply_bytes and self.stalled:
+            victim, _ = self.stalled.popitem(last=False)
+            total -= victim.buffered()
+            self.log.warning("buffer", "dropped a client that does not read its answers (server memory cap)")
+            victim.abort()
+
+    def unstall(self, conn: GuardedH11Protocol) -> None:
+        """The connection's send buffer drained."""
+        self.stalled.pop(conn, None)
+
+
+class GuardedH11Protocol(H11Protocol):
+    """uvicorn's h11 protocol under a :class:`ConnectionGuard` (set by :func:`protocol_class`)."""
+
+    guard: ConnectionGuard
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.conn = _CheckedConnection(self.conn, self)
+        self.refusal: tuple | None = None
+
+    def connection_made(self, transport) -> None:  # noqa: D102 - asyncio.Protocol
+        super().connection_made(transport)
+        self.ip = self.client[0] if self.client else "?"
+        self.released = False
+        self.in_request = False
+        self.counted = False
+        self.header_timer = self.body_timer = self.write_timer = None
+        if not self.guard.admit(self):
+            self.guard.refused += 1
+            self.released = True
+            self.guard.log.warning(
+                "refused", "refused a connection: every connection has a request in progress"
+            )
+            self._answer(503, "too_many_connections", "the server has too many connections; retry shortly")
+            return
+        self._arm_header_timer()
+
+    def connection_lost(self, exc) -> None:  # noqa: D102 - asyncio.Protocol
+        for timer in (self.header_timer, self.body_timer, self.write_timer):
+            if timer is not None:
+                timer.cancel()
+        self._request_done()
+        if not self.released:
+            self.released = True
+            self.guard.release(self)
+        super().connection_lost(exc)
+
+    # -------------------------------------------------------------- timers
+    def _arm_header_timer(self) -> None:
+        if self.header_timer is not None:
+            self.header_timer.cancel()
+        self.header_timer = self.loop.call_later(self.guard.settings.header_timeout_s, self._header_timeout)
+
+    def _header_timeout(self) -> None:
+        self.header_timer = None
+        if self.transport.is_closing() or self.in_request:
+            return
+        if self.conn.their_state is h11.IDLE and not self.conn.trailing_data[0]:
+            self.transport.close()  # nothing of a request arrived: an idle keep-alive connection
+            return
+        self._answer(408, "header_timeout", f"the request headers took longer than {self._t('header')} s")
+
+    def _body_timeout(self) -> None:
+        self.body_timer = None
+        if self.transport.is_closing() or self.cycle is None or self.cycle.response_started:
+            return
+        # The app is still waiting for the body: it sees a disconnect, the client a JSON 408.
+        self.cycle.disconnected = True
+        self.cycle.message_event.set()
+        self._answer(408, "body_timeout", f"the request body took longer than {self._t('body')} s")
+
+    def _t(self, which: str) -> str:
+        return f"{getattr(self.guard.settings, which + '_timeout_s'):g}"
+
+    def _answer(self, status: int, code: str, message: str, headers: dict[str, str] | None = None) -> None:
+        if not self.transport.is_closing():
+            self.transport.write(error_bytes(status, code, message, headers))
+            self.transport.close()
+
+    # -------------------------------------------------------------- eviction and flow control
+    def evict(self) -> None:
+        """Closed to make room for a new connection (it had no request in progress)."""
+        if self.conn.their_state is h11.IDLE and not self.conn.trailing_data[0]:
+            self.transport.close()
+        else:
+            self._answer(503, "connection_evicted", "the server needed this idle connection; retry")
+
+    def buffered(self) -> int:
+        """Bytes waiting in the send buffer."""
+        try:
+            return self.transport.get_write_buffer_size()
+        except (AttributeError, RuntimeError):  # pragma: no cover - closed transport
+            return 0
+
+    def abort(self) -> None:
+        """Drop the connection and whatever it had not read."""
+        self.transport.abort()
+
+    def pause_writing(self) -> None:  # noqa: D102 - asyncio.Protocol
+        super().pause_writing()
+        if self.write_timer is None:
+            self.write_timer = self.loop.call_later(self.guard.settings.write_timeout_s, self._write_timeout)
+        self.guard.stall(self)
+
+    def resume_writing(self) -> None:  # noqa: D102 - asyncio.Protocol
+        super().resume_writing()
+        if self.write_timer is not None:
+            self.write_timer.cancel()
+            self.write_timer = None
+        self.guard.unstall(self)
+
+    def _write_timeout(self) -> None:
+        self.write_timer = None
+        self.guard.log.warning(
+            "write", f"dropped a client that left an answer unread for {self._t('write')} s"
+        )
+        self.abort()
+
+    # -------------------------------------------------------------- requests
+    def data_received(self, data: bytes) -> None:  # noqa: D102 - asyncio.Protocol
+        if self.released and not self.in_request:
+            return  # refused or evicted: nothing more is read
+        super().data_received(data)
+
+    def _on_event(self, event) -> None:
+        """Every event uvicorn's loop takes from h11: check a request before uvicorn dispatches it."""
+        if isinstance(event, h11.Request):
+            refusal = self._admit_request(event)
+            if refusal is not None:
+                self.refusal = refusal
+                raise h11.RemoteProtocolError(refusal[2])
+        elif isinstance(event, h11.EndOfMessage) and self.body_timer is not None:
+            self.body_timer.cancel()
+            self.body_timer = None
+
+    def _on_protocol_error(self, exc: h11.RemoteProtocolError) -> None:
+        if self.refusal is None:
+            status = 431 if exc.error_status_hint == 431 else 400
+            code = "headers_too_large" if status == 431 else "bad_http_request"
+            self.refusal = (status, code, f"invalid HTTP request: {exc}", None)
+            self.guard.log.warning("bad-http", f"invalid HTTP request from a client: {exc}")
+
+    def _admit_request(self, event: h11.Request) -> tuple | None:
+        """Count the request in; or return the refusal ``(status, code, message, headers)``."""
+        names = {name.lower() for name, _ in event.headers}
+        if b"content-length" in names and b"transfer-encoding" in names:
+            message = "a request may not carry both Content-Length and Transfer-Encoding"
+            return 400, "bad_http_request", message, None
+        if self.header_timer is not None:
+            self.header_timer.cancel()
+            self.header_timer = None
+        guard, settings = self.guard, self.guard.settings
+        if guard.requests[self.ip] >= settings.max_requests_per_client:
+            message = f"this client has {settings.max_requests_per_client} requests in progress already"
+            return 429, "too_many_requests", message, {"retry-after": "1"}
+        if guard.total_requests >= settings.max_requests:
+            message = "the server has too many requests in progress; retry shortly"
+            return 503, "busy", message, {"retry-after": "1"}
+        self.in_request = self.counted = True
+        guard.requests[self.ip] += 1
+        guard.total_requests += 1
+        guard.set_evictable(self, False)
+        if b"content-length" in names or b"transfer-encoding" in names:
+            self.body_timer = self.loop.call_later(settings.body_timeout_s, self._body_timeout)
+        return None
+
+    def _request_done(self) -> None:
+        if self.counted:
+            self.counted = False
+            self.guard.requests[self.ip] -= 1
+            if self.guard.requests[self.ip] <= 0:
+                del self.guard.requests[self.ip]
+            self.guard.total_requests -= 1
+        self.in_request = False
+
+    def on_response_complete(self) -> None:  # noqa: D102 - uvicorn's hook
+        if self.body_timer is not None:
+            self.body_timer.cancel()
+            self.body_timer = None
+        self._request_done()
+        if not self.released and not self.transport.is_closing():
+            self.guard.set_evictable(self, True)
+            self._arm_header_timer()
+        super().on_response_complete()
+
+    def send_400_response(self, msg: str) -> None:  # noqa: D102 - uvicorn's plain-text 400, as JSON
+        status, code, message, headers = self.refusal or (400, "bad_http_request", msg, None)
+        self.refusal = None
+        self._answer(status, code, message, headers)
+
+
+class _CheckedConnection:
+    """An ``h11.Connection`` whose ``next_event`` shows each event to the protocol first.
+
+    uvicorn's event loop reads events with ``conn.next_event()`` and answers any
+    ``h11.RemoteProtocolError`` with ``send_400_response``; the protocol raises one to refuse a
+    request before uvicorn dispatches it, and says how in its own ``send_400_response``.
+    """
+
+    def __init__(self, conn: h11.Connection, protocol: GuardedH11Protocol) -> None:
+        self._conn = conn
+        self._protocol = protocol
+
+    def __getattr__(self, name: str):
+        return getattr(self._conn, name)
+
+    def next_event(self):
+        """The next event, checked."""
+        try:
+            event = self._conn.next_event()
+        except h11.RemoteProtocolError as exc:
+            self._protocol._on_protocol_error(exc)
+            raise
+        self._protocol._on_event(event)
+        return event
+
+
+class QuietUvicornFilter(logging.Filter):
+    """Drops uvicorn's one line per refused request (this layer logs those itself, rate-limited)."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        """False for the lines a flood of bad requests would repeat."""
+        return record.msg not in ("Invalid HTTP request received.", "Exceeded concurrency limit.")
+
+
+def protocol_class(guard: ConnectionGuard) -> type[GuardedH11Protocol]:
+    """A :class:`GuardedH11Protocol` subclass bound to ``guard`` (uvicorn's ``http=`` option)."""
+    return type("JacserveH11Protocol", (GuardedH11Protocol,), {"guard": guard})
