@@ -38,12 +38,12 @@ UR5_Q = [0.1, -1.0, 1.2, -0.3, 0.8, 0.2]
 PLANAR = (REPO / "models" / "planar_2r.urdf").read_text()
 
 
-def _chain(n: int) -> str:
-    parts = ['<robot name="chain"><link name="l0"/>']
+def _chain(n: int, prefix: str = "") -> str:
+    parts = [f'<robot name="chain"><link name="{prefix}l0"/>']
     for i in range(1, n + 1):
         parts.append(
-            f'<link name="l{i}"/><joint name="j{i}" type="revolute"><parent link="l{i - 1}"/>'
-            f'<child link="l{i}"/><axis xyz="0 0 1"/></joint>'
+            f'<link name="{prefix}l{i}"/><joint name="{prefix}j{i}" type="revolute">'
+            f'<parent link="{prefix}l{i - 1}"/><child link="{prefix}l{i}"/><axis xyz="0 0 1"/></joint>'
         )
     return "".join(parts) + "</robot>"
 
@@ -283,7 +283,7 @@ def attack_bomb(port, stop, ctx):
 
 def attack_nonreading(port, stop, ctx):
     """24 clients ask for the largest batch reply they can get and never read it."""
-    body = json.dumps({"q": [[0.1, 0.2]] * 256}).encode()
+    body = json.dumps({"q": [[0.1] * ctx["bigname_n"]] * 256}).encode()
     request = _http_request(f"/v1/models/{ctx['bigname']}/jacobian", body)
     held = []
     for k in range(24):
@@ -365,13 +365,12 @@ def _setup_models(url: str) -> dict:
         ctx["planar"] = c.post("/v1/models", json={"name": "planar-2r"}).json()["id"]
         ctx["chain"] = c.post("/v1/models", json={"urdf": _chain(100)}).json()["id"]
         r = c.post("/v1/models", json={"urdf": _big_name_urdf()})
-        # With a name cap the 900 KB name is refused: the attack then uses the longest name accepted.
+        ctx["bigname_n"] = 2
+        # With a name cap the 900 KB name is refused: the attack then asks for the largest answer the
+        # server allows, a 256-configuration batch on a 100-joint chain whose names are at the cap.
         if r.status_code >= 400:
-            cap = r.json()["error"].get("limit", 256)
-            r = c.post(
-                "/v1/models",
-                json={"urdf": PLANAR.replace('<robot name="planar_2r"', f'<robot name="{"n" * cap}"', 1)},
-            )
+            r = c.post("/v1/models", json={"urdf": _chain(100, "n" * 240)})
+            ctx["bigname_n"] = 100
         ctx["bigname"] = r.json()["id"]
         for _ in range(4):
             c.post(f"/v1/models/{ctx['planar']}/jacobian", json={"q": [0.1, 0.2]})

@@ -230,6 +230,7 @@ class Engine:
             task["urdf"], source=task.get("name") or "URDF", lock=task.get("lock"), limits=self.limits
         )
         robot = self._robot(canonical, task.get("name"), task.get("frame"), task.get("rows"))
+        self._check_names(robot)
         info = robot.info()
         info["source"] = task.get("source", "upload")
         id = model_id(canonical.xml, robot.name, robot.default_frame, getattr(robot, "default_rows", None))
@@ -243,6 +244,18 @@ class Engine:
             "info": info,
             "urdf_sha256": canonical.sha256,
         }
+
+    def _check_names(self, robot: Robot) -> None:
+        """Names are copied into every result: refuse one over ``max_name_chars`` (bounds reply sizes)."""
+        cap = int(self.config.get("max_name_chars", 256))
+        for what, names in (("robot", [robot.name]), ("joint", robot.joint_names), ("frame", robot.frames)):
+            for name in names:
+                if len(name) > cap:
+                    raise InputError(
+                        f"the {what} name {name[:40]!r}… is {len(name)} characters; this server takes "
+                        f"names of at most {cap} (names are repeated in every answer)",
+                        field="urdf",
+                    )
 
     def _robot(self, canonical, name, frame, rows) -> Robot:
         kwargs = {"default_rows": rows} if rows else {}

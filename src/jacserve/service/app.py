@@ -16,6 +16,7 @@ never parses untrusted XML.
 
 from __future__ import annotations
 
+import asyncio
 import time
 from contextlib import asynccontextmanager
 
@@ -28,6 +29,7 @@ from .errors import install_error_handlers
 from .jsonguard import JsonGuardMiddleware
 from .middleware import AccessLogMiddleware, BodyLimitMiddleware, HostCheckMiddleware
 from .pool import WorkerPool
+from .protocol import loop_exception_handler
 from .routers import analyses, debug, health, models, registry, transforms
 from .settings import Settings, get_settings
 from .store import ModelStore
@@ -51,6 +53,9 @@ async def lifespan(app: FastAPI):
     app.state.store = ModelStore(settings.store_path, settings.max_models)
     app.state.pool = WorkerPool(settings)
     app.state.started = time.monotonic()
+    # Errors no task catches (accept() failing with EMFILE, ...): rate-limited JSON lines, not a
+    # traceback per attempt.
+    asyncio.get_running_loop().set_exception_handler(loop_exception_handler)
     try:
         await anyio.to_thread.run_sync(app.state.pool.start)
         yield

@@ -13,6 +13,11 @@ validation, a body that
 * has a list of more than :data:`MAX_LABELS` items that are not all numbers or lists: every list
   in this API holds numbers (vectors, batches, matrices), except ``rows``, up to six labels.
 
+Before parsing, a scan of the raw bytes at C speed refuses a body with more than
+:data:`MAX_TOKENS` strings, ``null``/``true``/``false`` or objects, or more commas than values
+allowed: no analysis request has that many, and a bomb of them is refused without a parse. (Not
+for ``POST /v1/models``, whose URDF text may hold any words; its body is parsed and walked.)
+
 A body that passes is handed on unchanged, so what pydantic then checks is small and well-formed
 enough to be quick. Bodies that are not JSON, or do not parse, are handed on as they are (FastAPI
 answers them).
@@ -27,7 +32,15 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from .middleware import send_json_error
 
-__all__ = ["MAX_DEPTH", "MAX_KEYS", "MAX_LABELS", "JsonGuardMiddleware", "inspect_json"]
+__all__ = [
+    "MAX_DEPTH",
+    "MAX_KEYS",
+    "MAX_LABELS",
+    "MAX_TOKENS",
+    "JsonGuardMiddleware",
+    "inspect_json",
+    "scan_bytes",
+]
 
 #: Deepest nesting accepted (objects and lists) [levels].
 MAX_DEPTH = 8
@@ -35,6 +48,22 @@ MAX_DEPTH = 8
 MAX_KEYS = 128
 #: Longest list that may hold anything but numbers and lists (``rows`` labels).
 MAX_LABELS = 8
+#: Most strings, literals (``null``, ``true``, ``false``) and objects in one body, by the raw scan.
+MAX_TOKENS = 2048
+
+
+def scan_bytes(body: bytes, max_elements: int) -> str | None:
+    """The raw-bytes pre-check (see the module docstring): a one-line message, or ``None``."""
+    if body.count(b",") >= max_elements:
+        return f"the body holds more than {max_elements} values; send smaller batches"
+    quotes = body.count(b'"') - body.count(b'\\"')
+    tokens = quotes // 2 + body.count(b"null") + body.count(b"true") + body.count(b"false") + body.count(b"{")
+    if tokens > MAX_TOKENS:
+        return (
+            f"the body holds more than {MAX_TOKENS} strings, literals or objects; the lists of this "
+            "API hold numbers"
+        )
+    return None
 
 
 def _where(path: tuple) -> str:
@@ -103,7 +132,9 @@ class JsonGuardMiddleware:
         body = b"".join(chunks)
         settings = getattr(getattr(scope.get("app"), "state", None), "settings", None)
         limit = settings.max_json_elements if settings is not None else 200_000
-        problem = await anyio.to_thread.run_sync(inspect_json, body, limit) if body else None
+        problem = scan_bytes(body, limit) if scope.get("path") != "/v1/models" else None
+        if problem is None and body:
+            problem = await anyio.to_thread.run_sync(inspect_json, body, limit)
         if problem is not None:
             scope.setdefault("state", {})["error_code"] = "invalid_request"
             await send_json_error(send, 422, "invalid_request", f"invalid request: {problem}")

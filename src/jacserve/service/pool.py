@@ -44,14 +44,14 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 from .errors import BusyError, ServiceError, TimeLimitError, WorkerCrashedError
-from .fairness import ClientShares, current_client
+from .fairness import ClientShares, FairQueue, current_client
 from .settings import Settings
 from .worker import worker_main
 
 __all__ = ["PoolStats", "Reply", "WorkerPool"]
 
 _PRELOAD = ["jacserve.service.analyses"]
-_MAX_REPLY_BYTES = 256 * 1024 * 1024
+_ENVELOPE_BYTES = 64 * 1024  # the reply's envelope line, on top of the body cap
 _MAX_EVENTS_KEPT = 50
 _REFILL_FIRST_S, _REFILL_MAX_S, _REFILL_LOG_EVERY_S = 0.1, 5.0, 30.0
 
@@ -163,12 +163,14 @@ class WorkerPool:
             "max_dof": settings.max_dof,
             "robot_cache_size": settings.robot_cache_size,
             "debug_hooks": settings.debug_hooks,
+            "max_name_chars": settings.max_name_chars,
+            "max_reply_bytes": settings.max_reply_bytes,
         }
         self.stats = PoolStats()
         self._ctx = multiprocessing.get_context(settings.start_method)
         if settings.start_method == "forkserver":
             self._ctx.set_forkserver_preload(_PRELOAD)
-        self._idle: queue.Queue[_Worker] = queue.Queue()
+        self._idle = FairQueue(reserve=self.size >= 2)  # idle workers, handed out fairly
         self._workers: list[_Worker] = []
         self._lock = threading.Lock()
         self._count = 0
@@ -240,12 +242,14 @@ class WorkerPool:
         }
 
     # ------------------------------------------------------------------ tasks
-    def run(self, task: dict, timeout: float | None = None) -> Reply:
+    def run(self, task: dict, timeout: float | None = None, heavy: bool = False) -> Reply:
         """Send ``task`` to an idle worker and return its reply.
 
         Args:
             task: a JSON-ready task (see :mod:`jacserve.service.analyses`).
             timeout: wall-clock limit [s] (default ``settings.request_timeout_s``).
+            heavy: a heavy task (:func:`jacserve.service.fairness.is_heavy`): it never takes the
+                last idle worker of a pool of two or more.
 
         Raises:
             BusyError: no worker free within ``queue_timeout_s``.
@@ -260,12 +264,12 @@ class WorkerPool:
         # The test hooks (/v1/debug) stall workers on purpose: they do not count against a client.
         client = current_client.get() if task.get("op") != "debug" else None
         with self.shares.hold(client, self.idle()):
-            reply = self._run(data, timeout, client)
+            reply = self._run(data, timeout, client, heavy)
         return reply
 
-    def _run(self, data: bytes, timeout: float, client: str | None) -> Reply:
+    def _run(self, data: bytes, timeout: float, client: str | None, heavy: bool) -> Reply:
         try:
-            worker: _Worker | None = self._idle.get(timeout=self.settings.queue_timeout_s)
+            worker: _Worker | None = self._idle.get(client, self.settings.queue_timeout_s, heavy)
         except queue.Empty:
             more = f" ({self.vacant} restarting)" if self.vacant else ""
             raise BusyError(
@@ -280,7 +284,7 @@ class WorkerPool:
                     worker.conn.send_bytes(data)
                     break
                 except (_StartError, OSError):  # found dead before the task: not the request's fault
-                    worker = self._replace(worker, f"worker {worker.pid} found dead")
+                    worker = self._replace(worker, f"worker {worker.pid} found dead", wait=True)
                     if worker is None:
                         clean = True
                         raise BusyError(
@@ -304,7 +308,7 @@ class WorkerPool:
                     "(ask for fewer configurations or samples, or use a smaller model)"
                 )
             try:
-                raw = worker.conn.recv_bytes(_MAX_REPLY_BYTES)
+                raw = worker.conn.recv_bytes(self.settings.max_reply_bytes + _ENVELOPE_BYTES)
             except (EOFError, OSError, ValueError):
                 worker.process.join(2.0)
                 how = _exit_description(worker.process)
@@ -319,7 +323,9 @@ class WorkerPool:
             if worker is not None and not clean:  # interrupted mid-exchange: its pipe state is unknown
                 worker = self._replace(worker, "worker abandoned mid-task")
             if worker is not None:
-                self._idle.put(worker)
+                self._idle.put(worker, client, held=True)
+            else:  # the slot is vacant (or the pool closed): the refill thread puts a worker back
+                self._idle.release(client)
         head, _, body = raw.partition(b"\n")
         envelope = json.loads(head)
         events = tuple(envelope.get("events") or ())
@@ -330,12 +336,17 @@ class WorkerPool:
                     self.stats.sandbox_events.append(e)
         return Reply(int(envelope["status"]), envelope.get("code"), events, body)
 
-    def _replace(self, worker: _Worker, reason: str, counter: str | None = None) -> _Worker | None:
-        """Kill ``worker``; start and return a fresh one.
+    def _replace(
+        self, worker: _Worker, reason: str, counter: str | None = None, wait: bool = False
+    ) -> _Worker | None:
+        """Kill ``worker`` and have its slot refilled.
 
-        ``None`` once the pool is closed, or when no worker can be started now: the slot is then
-        vacant and the refill thread fills it (see the module docstring). ``counter`` (``crashes``
-        or ``timeouts``) is the :class:`PoolStats` field to count it in.
+        By default the slot becomes vacant and the refill thread starts the new worker, which
+        joins the idle workers once it is ready: the request that lost its worker answers at once,
+        and no request is handed a worker that is still starting. With ``wait`` (a worker found
+        dead before a task was sent: the task is retried) the new worker is started here and
+        returned, not yet ready. ``None`` once the pool is closed or when the slot is vacant.
+        ``counter`` (``crashes`` or ``timeouts``) is the :class:`PoolStats` field to count it in.
         """
         try:
             worker.kill()
@@ -350,16 +361,20 @@ class WorkerPool:
             if self._closed:
                 return None
             self.stats.restarts += 1
+        if not wait:
+            self._vacate(None)
+            return None
         try:
             return self._new_worker()
         except Exception as exc:  # EMFILE, ENOMEM, the fork server gone: keep the slot, refill later
             self._vacate(exc)
             return None
 
-    def _vacate(self, exc: BaseException) -> None:
+    def _vacate(self, exc: BaseException | None) -> None:
         with self._lock:
             self.vacant += 1
-            self.stats.last_failure = f"a worker could not be started: {type(exc).__name__}: {exc}"[:300]
+            if exc is not None:
+                self.stats.last_failure = f"a worker could not be started: {type(exc).__name__}: {exc}"[:300]
             if self._refiller is None or not self._refiller.is_alive():
                 self._refiller = threading.Thread(target=self._refill, name="jacserve-refill", daemon=True)
                 self._refiller.start()
@@ -389,8 +404,10 @@ class WorkerPool:
                         failures,
                     )
                     logged = now
-                if worker is not None:
+                if worker is not None:  # started but died before it was ready: try again, a restart
                     self._discard(worker)
+                    with self._lock:
+                        self.stats.restarts += 1
                 time.sleep(delay)
                 delay = min(delay * 2.0, _REFILL_MAX_S)
                 continue

@@ -41,11 +41,13 @@ import h11
 from uvicorn.protocols.http.h11_impl import H11Protocol
 
 __all__ = [
+    "BACKLOG",
     "ConnectionGuard",
     "GuardedH11Protocol",
     "QuietUvicornFilter",
     "error_bytes",
     "fd_budget",
+    "loop_exception_handler",
     "protocol_class",
 ]
 
@@ -55,6 +57,9 @@ log = logging.getLogger("jacserve.service")
 #: worker pool's pipes and process handles, the fork server) [descriptors].
 FD_RESERVE_BASE = 64
 FD_RESERVE_PER_WORKER = 8
+#: The listen backlog. asyncio accepts up to this many connections in one go, before any of them
+#: is seen (and a surplus one closed), so the connection cap leaves this many descriptors free too.
+BACKLOG = 128
 _LOG_EVERY_S = 10.0
 
 
@@ -88,7 +93,7 @@ def fd_budget(workers: int) -> int:
             soft = target
         except (ValueError, OSError):
             pass
-    return max(16, soft - FD_RESERVE_BASE - FD_RESERVE_PER_WORKER * workers)
+    return max(16, soft - FD_RESERVE_BASE - FD_RESERVE_PER_WORKER * workers - BACKLOG)
 
 
 class _RateLimitedLog:
@@ -410,6 +415,20 @@ class QuietUvicornFilter(logging.Filter):
     def filter(self, record: logging.LogRecord) -> bool:
         """False for the lines a flood of bad requests would repeat."""
         return record.msg not in ("Invalid HTTP request received.", "Exceeded concurrency limit.")
+
+
+def loop_exception_handler(loop, context: dict) -> None:
+    """The event loop's handler for errors no task catches (e.g. ``accept()`` failing with EMFILE).
+
+    One JSON log line per kind of error, at most every 10 s, without a traceback.
+    """
+    exc = context.get("exception")
+    what = f"{type(exc).__name__}: {exc}" if exc is not None else ""
+    key = context.get("message", "asyncio")
+    _LOOP_LOG.warning(key, f"event loop: {context.get('message', 'error')} {what}".strip())
+
+
+_LOOP_LOG = _RateLimitedLog()
 
 
 def protocol_class(guard: ConnectionGuard) -> type[GuardedH11Protocol]:

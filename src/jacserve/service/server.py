@@ -131,7 +131,7 @@ def run(args: argparse.Namespace) -> int:
     import uvicorn
 
     from .app import create_app
-    from .protocol import ConnectionGuard, QuietUvicornFilter, fd_budget, protocol_class
+    from .protocol import BACKLOG, ConnectionGuard, QuietUvicornFilter, fd_budget, protocol_class
     from .settings import Settings
 
     try:
@@ -168,6 +168,7 @@ def run(args: argparse.Namespace) -> int:
             access_log=False,
             http=protocol_class(guard),
             limit_concurrency=None,  # requests and connections are capped by the guard instead
+            backlog=BACKLOG,
             timeout_keep_alive=5,
             timeout_graceful_shutdown=args.graceful_timeout,
             server_header=False,

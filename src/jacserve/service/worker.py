@@ -23,7 +23,9 @@ request with it. A worker, on start:
 
 Protocol: the server sends one JSON task per message; the worker answers one message: a JSON
 envelope line ``{"status", "code", "events"}``, a newline, then the JSON response body, passed
-through to the client unparsed. Nothing is ever unpickled from a worker.
+through to the client unparsed. A body over ``max_reply_bytes`` is replaced by
+``422 reply_too_large`` here, so no answer the server relays is bigger than that. Nothing is
+ever unpickled from a worker.
 """
 
 from __future__ import annotations
@@ -135,6 +137,14 @@ def worker_main(conn, config: dict) -> None:
             status, code, body = engine.run(task)
         finally:
             events = recorder.stop()
+        cap = int(config.get("max_reply_bytes", 64 * 1024 * 1024))
+        if len(body) > cap:  # the server relays the body as it is: never more than the cap
+            status, code = 422, "reply_too_large"
+            message = (
+                f"the answer would be {len(body)} bytes, over this server's {cap}-byte limit; "
+                "ask for fewer configurations per request"
+            )
+            body = json.dumps({"error": {"code": code, "message": message}}).encode()
         envelope = json.dumps({"status": status, "code": code, "events": events}).encode()
         try:
             conn.send_bytes(envelope + b"\n" + body)

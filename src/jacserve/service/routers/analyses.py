@@ -13,6 +13,7 @@ from pydantic import BaseModel
 
 from ...core.errors import InputError
 from ..deps import PoolDep, SettingsDep, StoreDep
+from ..fairness import is_heavy
 from ..schemas import (
     CheckOut,
     CheckRequest,
@@ -50,14 +51,19 @@ def _run(
 ) -> Response:
     model = lookup(store, model_id)
     params = body.model_dump()
+    configurations = 1
     for key in _BATCHED:
         size = batch_size(params.get(key))
         if size is not None and size > settings.max_batch:
             raise InputError(
                 f"{key} is a batch of {size}; this server takes at most {settings.max_batch} per request"
             )
-    reply = pool.run({"op": "analyse", "analysis": analysis, "model": model.task_model(), "params": params})
-    return relay(request, reply)
+        configurations = max(configurations, size or 1)
+    if analysis == "check":
+        configurations = int(params.get("samples") or 1)
+    heavy = is_heavy(configurations, int(model.info.get("n") or 1), check=analysis == "check")
+    task = {"op": "analyse", "analysis": analysis, "model": model.task_model(), "params": params}
+    return relay(request, pool.run(task, heavy=heavy))
 
 
 @router.post("/jacobian", response_model=JacobianOut | _JBatch, summary="The Jacobian in a chosen form")
