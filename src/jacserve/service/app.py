@@ -17,6 +17,7 @@ never parses untrusted XML.
 
 from __future__ import annotations
 
+import asyncio
 import time
 from contextlib import asynccontextmanager
 
@@ -25,9 +26,12 @@ from fastapi import FastAPI
 
 from .. import __version__
 from .auth import ApiKeyMiddleware, load_api_keys
+from .docs import install_docs
 from .errors import install_error_handlers
-from .middleware import AccessLogMiddleware, BodyLimitMiddleware
+from .jsonguard import JsonGuardMiddleware
+from .middleware import AccessLogMiddleware, BodyLimitMiddleware, HostCheckMiddleware
 from .pool import WorkerPool
+from .protocol import loop_exception_handler
 from .routers import analyses, debug, health, models, registry, second_order, transforms
 from .settings import Settings, get_settings
 from .store import open_store
@@ -52,6 +56,9 @@ async def lifespan(app: FastAPI):
     app.state.store = open_store(settings)  # SQLite or PostgreSQL (--store)
     app.state.pool = WorkerPool(settings)
     app.state.started = time.monotonic()
+    # Errors no task catches (accept() failing with EMFILE, ...): rate-limited JSON lines, not a
+    # traceback per attempt.
+    asyncio.get_running_loop().set_exception_handler(loop_exception_handler)
     try:
         await anyio.to_thread.run_sync(app.state.pool.start)
         yield
@@ -73,13 +80,18 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         description=_DESCRIPTION,
         lifespan=lifespan,
         openapi_url="/openapi.json",
+        docs_url=None,  # /docs is served from the package (no CDN): see jacserve.service.docs
+        redoc_url=None,
     )
     if settings is not None:
         app.dependency_overrides[get_settings] = lambda: settings
     install_error_handlers(app)
     for module in (health, registry, models, analyses, second_order, transforms, debug):
         app.include_router(module.router)
+    install_docs(app)
+    app.add_middleware(JsonGuardMiddleware)  # inside the body cap: it reads capped bodies only
     app.add_middleware(BodyLimitMiddleware)
     app.add_middleware(ApiKeyMiddleware)  # outside the body cap: no key, no body read
+    app.add_middleware(HostCheckMiddleware)
     app.add_middleware(AccessLogMiddleware)  # added last: outermost, so it sees every answer
     return app

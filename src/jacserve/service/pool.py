@@ -13,6 +13,16 @@ takes an idle worker from a queue, sends its task and waits on the pipe with the
   time_limit_exceeded``;
 * no idle worker within ``queue_timeout_s``: ``503 busy`` with ``Retry-After``.
 
+A slot whose replacement cannot start (the process is out of file descriptors, ``EMFILE``; out of
+memory; the fork server gone) is never lost: it stays vacant and one refill thread retries with
+back-off (0.1 s doubling to 5 s), logging the failure once per streak and then at most every 30 s,
+until a worker stands in it again. ``GET /health`` says ``degraded`` while a slot is vacant (and
+answers 503 while no worker is alive at all).
+
+Fairness (:mod:`jacserve.service.fairness`): one client address may hold at most ``workers - 1``
+workers at once (one if the pool has one), and a client whose request ran into the time limit may
+not take the last idle worker for a while; either answers ``429`` with ``Retry-After``.
+
 A request that crashes its worker is not retried on another one: the request is the likely cause.
 A worker found dead *before* a task was sent (killed from outside while idle) is replaced and the
 task sent to the new one. Workers start with the ``forkserver`` method by default: the fork server
@@ -24,22 +34,28 @@ and each exits when its pipe closes, so none outlives the server.
 from __future__ import annotations
 
 import json
+import logging
 import multiprocessing
 import queue
 import signal
 import threading
+import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 from .errors import BusyError, ServiceError, TimeLimitError, WorkerCrashedError
+from .fairness import ClientShares, FairQueue, current_client
 from .settings import Settings
 from .worker import worker_main
 
 __all__ = ["PoolStats", "Reply", "WorkerPool"]
 
 _PRELOAD = ["jacserve.service.analyses"]
-_MAX_REPLY_BYTES = 256 * 1024 * 1024
+_ENVELOPE_BYTES = 64 * 1024  # the reply's envelope line, on top of the body cap
 _MAX_EVENTS_KEPT = 50
+_REFILL_FIRST_S, _REFILL_MAX_S, _REFILL_LOG_EVERY_S = 0.1, 5.0, 30.0
+
+log = logging.getLogger("jacserve.service")
 
 
 @dataclass(frozen=True)
@@ -89,10 +105,15 @@ class _Worker:
 
     def __init__(self, ctx, config: Mapping, index: int) -> None:
         self.conn, child = ctx.Pipe(duplex=True)
-        self.process = ctx.Process(
-            target=worker_main, args=(child, dict(config)), name=f"jacserve-worker-{index}", daemon=True
-        )
-        self.process.start()
+        try:
+            self.process = ctx.Process(
+                target=worker_main, args=(child, dict(config)), name=f"jacserve-worker-{index}", daemon=True
+            )
+            self.process.start()
+        except BaseException:  # e.g. EMFILE: give both ends of the pipe back before the caller retries
+            self.conn.close()
+            child.close()
+            raise
         child.close()
         self.ready = False
         self.pid = self.process.pid
@@ -120,10 +141,12 @@ class _Worker:
         self.kill()
 
     def kill(self) -> None:
-        if self.process.is_alive():
-            self.process.kill()
-        self.process.join(5.0)
-        self.conn.close()
+        try:
+            if self.process.is_alive():
+                self.process.kill()
+            self.process.join(5.0)
+        finally:
+            self.conn.close()
 
 
 class WorkerPool:
@@ -140,16 +163,21 @@ class WorkerPool:
             "max_dof": settings.max_dof,
             "robot_cache_size": settings.robot_cache_size,
             "debug_hooks": settings.debug_hooks,
+            "max_name_chars": settings.max_name_chars,
+            "max_reply_bytes": settings.max_reply_bytes,
         }
         self.stats = PoolStats()
         self._ctx = multiprocessing.get_context(settings.start_method)
         if settings.start_method == "forkserver":
             self._ctx.set_forkserver_preload(_PRELOAD)
-        self._idle: queue.Queue[_Worker] = queue.Queue()
+        self._idle = FairQueue(reserve=self.size >= 2)  # idle workers, handed out fairly
         self._workers: list[_Worker] = []
         self._lock = threading.Lock()
         self._count = 0
         self._closed = False
+        self.vacant = 0  # slots whose worker could not be started yet (see _refill)
+        self._refiller: threading.Thread | None = None
+        self.shares = ClientShares(self.size, settings.request_timeout_s)
 
     # ------------------------------------------------------------------ lifecycle
     def start(self) -> None:
@@ -189,11 +217,19 @@ class WorkerPool:
         """How many workers wait for a task."""
         return self._idle.qsize()
 
+    def serving(self) -> str:
+        """``ok`` (every slot has a live worker), ``degraded`` (some do), or ``down`` (none)."""
+        alive = self.alive()
+        if alive == 0:
+            return "down"
+        return "ok" if alive >= self.size and self.vacant == 0 else "degraded"
+
     def health(self) -> dict:
         """The counters of ``GET /health``."""
         s = self.stats
         return {
             "size": self.size,
+            "vacant": self.vacant,
             "pids": self.pids(),
             "alive": self.alive(),
             "idle": self.idle(),
@@ -206,12 +242,14 @@ class WorkerPool:
         }
 
     # ------------------------------------------------------------------ tasks
-    def run(self, task: dict, timeout: float | None = None) -> Reply:
+    def run(self, task: dict, timeout: float | None = None, heavy: bool = False) -> Reply:
         """Send ``task`` to an idle worker and return its reply.
 
         Args:
             task: a JSON-ready task (see :mod:`jacserve.service.analyses`).
             timeout: wall-clock limit [s] (default ``settings.request_timeout_s``).
+            heavy: a heavy task (:func:`jacserve.service.fairness.is_heavy`): it never takes the
+                last idle worker of a pool of two or more.
 
         Raises:
             BusyError: no worker free within ``queue_timeout_s``.
@@ -223,11 +261,19 @@ class WorkerPool:
         data = json.dumps(task, allow_nan=False).encode()
         if self._closed:
             raise ServiceError("the server is shutting down")
+        # The test hooks (/v1/debug) stall workers on purpose: they do not count against a client.
+        client = current_client.get() if task.get("op") != "debug" else None
+        with self.shares.hold(client, self.idle()):
+            reply = self._run(data, timeout, client, heavy)
+        return reply
+
+    def _run(self, data: bytes, timeout: float, client: str | None, heavy: bool) -> Reply:
         try:
-            worker: _Worker | None = self._idle.get(timeout=self.settings.queue_timeout_s)
+            worker: _Worker | None = self._idle.get(client, self.settings.queue_timeout_s, heavy)
         except queue.Empty:
+            more = f" ({self.vacant} restarting)" if self.vacant else ""
             raise BusyError(
-                f"all {self.size} workers are busy; retry shortly", headers={"Retry-After": "1"}
+                f"all {self.size} workers are busy{more}; retry shortly", headers={"Retry-After": "1"}
             ) from None
         # This request owns one slot until it puts a worker back: the same one, or a replacement.
         clean = False  # True once the worker's pipe holds no unread reply of this task
@@ -238,9 +284,13 @@ class WorkerPool:
                     worker.conn.send_bytes(data)
                     break
                 except (_StartError, OSError):  # found dead before the task: not the request's fault
-                    worker = self._replace(worker, f"worker {worker.pid} found dead")
+                    worker = self._replace(worker, f"worker {worker.pid} found dead", wait=True)
                     if worker is None:
-                        raise ServiceError("the server is shutting down") from None
+                        clean = True
+                        raise BusyError(
+                            "no worker could be started just now; retry shortly",
+                            headers={"Retry-After": "1"},
+                        ) from None
             else:
                 clean = True
                 raise WorkerCrashedError("no worker could be started; see the server log")
@@ -251,13 +301,14 @@ class WorkerPool:
             if not answered:
                 reason = f"worker {worker.pid} ran past the {timeout:g} s time limit"
                 worker = self._replace(worker, reason, counter="timeouts")
+                self.shares.penalise(client)
                 clean = True
                 raise TimeLimitError(
                     f"the request ran past the {timeout:g} s time limit and its worker was stopped "
                     "(ask for fewer configurations or samples, or use a smaller model)"
                 )
             try:
-                raw = worker.conn.recv_bytes(_MAX_REPLY_BYTES)
+                raw = worker.conn.recv_bytes(self.settings.max_reply_bytes + _ENVELOPE_BYTES)
             except (EOFError, OSError, ValueError):
                 worker.process.join(2.0)
                 how = _exit_description(worker.process)
@@ -272,7 +323,9 @@ class WorkerPool:
             if worker is not None and not clean:  # interrupted mid-exchange: its pipe state is unknown
                 worker = self._replace(worker, "worker abandoned mid-task")
             if worker is not None:
-                self._idle.put(worker)
+                self._idle.put(worker, client, held=True)
+            else:  # the slot is vacant (or the pool closed): the refill thread puts a worker back
+                self._idle.release(client)
         head, _, body = raw.partition(b"\n")
         envelope = json.loads(head)
         events = tuple(envelope.get("events") or ())
@@ -283,12 +336,22 @@ class WorkerPool:
                     self.stats.sandbox_events.append(e)
         return Reply(int(envelope["status"]), envelope.get("code"), events, body)
 
-    def _replace(self, worker: _Worker, reason: str, counter: str | None = None) -> _Worker | None:
-        """Kill ``worker``; start and return a fresh one (``None`` once the pool is closed).
+    def _replace(
+        self, worker: _Worker, reason: str, counter: str | None = None, wait: bool = False
+    ) -> _Worker | None:
+        """Kill ``worker`` and have its slot refilled.
 
+        By default the slot becomes vacant and the refill thread starts the new worker, which
+        joins the idle workers once it is ready: the request that lost its worker answers at once,
+        and no request is handed a worker that is still starting. With ``wait`` (a worker found
+        dead before a task was sent: the task is retried) the new worker is started here and
+        returned, not yet ready. ``None`` once the pool is closed or when the slot is vacant.
         ``counter`` (``crashes`` or ``timeouts``) is the :class:`PoolStats` field to count it in.
         """
-        worker.kill()
+        try:
+            worker.kill()
+        except OSError:  # pragma: no cover - its pipe is closed regardless
+            pass
         with self._lock:
             if counter is not None:
                 setattr(self.stats, counter, getattr(self.stats, counter) + 1)
@@ -298,7 +361,71 @@ class WorkerPool:
             if self._closed:
                 return None
             self.stats.restarts += 1
-        return self._new_worker()
+        if not wait:
+            self._vacate(None)
+            return None
+        try:
+            return self._new_worker()
+        except Exception as exc:  # EMFILE, ENOMEM, the fork server gone: keep the slot, refill later
+            self._vacate(exc)
+            return None
+
+    def _vacate(self, exc: BaseException | None) -> None:
+        with self._lock:
+            self.vacant += 1
+            if exc is not None:
+                self.stats.last_failure = f"a worker could not be started: {type(exc).__name__}: {exc}"[:300]
+            if self._refiller is None or not self._refiller.is_alive():
+                self._refiller = threading.Thread(target=self._refill, name="jacserve-refill", daemon=True)
+                self._refiller.start()
+
+    def _refill(self) -> None:
+        """Start workers for the vacant slots, backing off while starting fails; log once per streak."""
+        delay, failures, logged = _REFILL_FIRST_S, 0, -_REFILL_LOG_EVERY_S
+        while True:
+            with self._lock:
+                if self._closed or self.vacant == 0:
+                    self._refiller = None
+                    return
+            worker = None
+            try:
+                worker = self._new_worker()
+                worker.wait_ready(self.settings.worker_start_timeout_s)
+            except Exception as exc:
+                failures += 1
+                now = time.monotonic()
+                if now - logged >= _REFILL_LOG_EVERY_S:
+                    log.warning(
+                        "worker pool: %d slot(s) vacant, a worker could not be started (%s: %s); "
+                        "retrying with back-off (%d failures so far)",
+                        self.vacant,
+                        type(exc).__name__,
+                        exc,
+                        failures,
+                    )
+                    logged = now
+                if worker is not None:  # started but died before it was ready: try again, a restart
+                    self._discard(worker)
+                    with self._lock:
+                        self.stats.restarts += 1
+                time.sleep(delay)
+                delay = min(delay * 2.0, _REFILL_MAX_S)
+                continue
+            with self._lock:
+                self.vacant -= 1
+            if failures:
+                log.warning("worker pool: a vacant slot is filled again after %d failed starts", failures)
+            failures, delay = 0, _REFILL_FIRST_S
+            self._idle.put(worker)
+
+    def _discard(self, worker: _Worker) -> None:
+        try:
+            worker.kill()
+        except OSError:  # pragma: no cover
+            pass
+        with self._lock:
+            if worker in self._workers:
+                self._workers.remove(worker)
 
     def _new_worker(self) -> _Worker:
         with self._lock:
