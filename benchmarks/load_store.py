@@ -4,9 +4,10 @@
 
 Three bounded runs, each against real ``python -m jacserve.service`` processes on loopback:
 
-* ``race-sqlite``: two servers on one SQLite file; ``--uploads`` concurrent uploads of one URDF
-  (16 client threads, alternating servers). Counts the answers by status; the target is 0 of 5xx
-  (issue 13: 85 of 400 were ``500 IntegrityError`` before).
+* ``race-sqlite``: two servers on one SQLite file; ``--uploads`` concurrent uploads, in pairs: each
+  of ``--uploads``/2 distinct URDFs is sent to both servers at the same moment (16 client threads),
+  so every model is a race between the two. Counts the answers by status; the target is 0 of 5xx
+  and exactly one ``201`` per model (issue 13: 85 of 400 were ``500 IntegrityError`` before).
 * ``race-postgresql``: the same on one PostgreSQL database (started here with ``pgserver``); a
   source tree without PostgreSQL support is reported as such.
 * ``listing``: one server holding ``--models`` models of ~100 KB canonical URDF each; for
@@ -58,8 +59,12 @@ class Server:
         full_env = {**os.environ, "PYTHONPATH": str(src), **(env or {})}
         cmd = [sys.executable, "-m", "jacserve.service", "--port", str(self.port), "--store", store]
         self._log = open(log, "ab")
-        self.process = subprocess.Popen(
-            cmd + ["--workers", "2"], stderr=self._log, stdout=subprocess.DEVNULL, env=full_env
+        self.process = subprocess.Popen(  # cwd: a relative --store lands in the temporary folder
+            cmd + ["--workers", "2"],
+            stderr=self._log,
+            stdout=subprocess.DEVNULL,
+            env=full_env,
+            cwd=log.parent,
         )
         self.rss_peak_mb = 0.0
         deadline = time.monotonic() + 90
@@ -104,20 +109,39 @@ class Server:
 def _race(store: str, src: Path, tmp: Path, uploads: int) -> dict:
     servers = [Server(store, src, tmp / f"race{k}.log") for k in range(2)]
     clients = [httpx.Client(base_url=s.url, timeout=60) for s in servers]
-    body = {"urdf": PLANAR_2R, "frame": "link2"}
+    bodies = [
+        {"urdf": PLANAR_2R.replace('name="planar_2r"', f'name="race{k}"', 1)} for k in range(uploads // 2)
+    ]
     try:
         t0 = time.perf_counter()
         with ThreadPoolExecutor(max_workers=16) as pool:
-            futures = [pool.submit(clients[k % 2].post, "/v1/models", json=body) for k in range(uploads)]
-            answers = [f.result(timeout=300) for f in futures]
+
+            def pair(body: dict) -> list[httpx.Response]:
+                barrier = threading.Barrier(2)
+
+                def one(c: httpx.Client) -> httpx.Response | str:
+                    barrier.wait(60)  # both servers get this model at the same moment
+                    try:
+                        return c.post("/v1/models", json=body)
+                    except httpx.HTTPError as exc:  # no HTTP answer at all: counted by its kind
+                        return type(exc).__name__
+
+                with ThreadPoolExecutor(max_workers=2) as two:
+                    return list(two.map(one, clients))
+
+            answers = [r for f in [pool.submit(pair, b) for b in bodies] for r in f.result(timeout=300)]
         elapsed = time.perf_counter() - t0
-        statuses = Counter(r.status_code for r in answers)
-        codes = Counter(r.json().get("error", {}).get("code", "") for r in answers if r.status_code >= 400)
-        ids = {r.json().get("id") for r in answers if r.status_code < 300}
+        replies = [r for r in answers if not isinstance(r, str)]
+        statuses = Counter(r.status_code for r in replies)
+        statuses.update(r for r in answers if isinstance(r, str))
+        codes = Counter(_code(r) for r in replies if r.status_code >= 400)
+        ids = {r.json().get("id") for r in replies if r.status_code < 300}
         return {
-            "uploads": uploads,
-            "statuses": {str(k): v for k, v in sorted(statuses.items())},
-            "5xx": sum(v for k, v in statuses.items() if k >= 500),
+            "uploads": len(answers),
+            "models": len(bodies),
+            "statuses": {str(k): v for k, v in sorted(statuses.items(), key=str)},
+            "5xx": sum(v for k, v in statuses.items() if isinstance(k, int) and k >= 500),
+            "no_answer": sum(v for k, v in statuses.items() if isinstance(k, str)),
             "error_codes": dict(codes),
             "distinct_ids": len(ids),
             "seconds": round(elapsed, 2),
@@ -127,6 +151,13 @@ def _race(store: str, src: Path, tmp: Path, uploads: int) -> dict:
             c.close()
         for s in servers:
             s.stop()
+
+
+def _code(r: httpx.Response) -> str:
+    try:
+        return r.json()["error"]["code"]
+    except (ValueError, KeyError, TypeError):
+        return f"non-JSON {r.headers.get('content-type', '')}: {r.text[:60]}"
 
 
 def _big_urdf(k: int, links: int = 400) -> str:
@@ -222,7 +253,12 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     runs = args.only or ["race-sqlite", "race-postgresql", "listing"]
     tmp = Path(tempfile.mkdtemp(prefix="jacserve-load-store-"))
-    results: dict = {"src": str(args.src.resolve()), "machine": platform.platform(), "cpus": os.cpu_count()}
+    own = args.src.resolve() == (REPO / "src").resolve()
+    results: dict = {
+        "src": "src" if own else "another tree (--src)",
+        "machine": platform.platform(),
+        "cpus": os.cpu_count(),
+    }
     try:
         if "race-sqlite" in runs:
             results["race-sqlite"] = _race(str(tmp / "shared.sqlite"), args.src, tmp, args.uploads)
@@ -242,6 +278,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _race_postgres(src: Path, tmp: Path, uploads: int) -> dict:
+    if not (src / "jacserve" / "service" / "store" / "postgres.py").is_file():
+        return {"unsupported": "this source tree has no PostgreSQL store (it takes the URL as a file path)"}
     import pgserver
 
     root = Path(tempfile.mkdtemp(prefix="jacserve-pg-"))

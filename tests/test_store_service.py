@@ -13,6 +13,7 @@ import os
 import shutil
 import subprocess
 import sys
+import threading
 from concurrent.futures import ThreadPoolExecutor
 
 import pytest
@@ -60,18 +61,42 @@ def _post_all(servers: list[ServerProcess], bodies: list[dict]) -> list:
             c.close()
 
 
+def _pairs(servers: list[ServerProcess], bodies: list[dict]) -> list[list]:
+    """Each body posted to both servers at the same moment; the two answers per body."""
+    clients = [s.client() for s in servers]
+
+    def pair(body: dict) -> list:
+        barrier = threading.Barrier(2)
+
+        def one(c):
+            barrier.wait(60)
+            return c.post("/v1/models", json=body)
+
+        with ThreadPoolExecutor(max_workers=2) as two:
+            return list(two.map(one, clients))
+
+    try:
+        with ThreadPoolExecutor(max_workers=6) as pool:
+            return [f.result(timeout=120) for f in [pool.submit(pair, b) for b in bodies]]
+    finally:
+        for c in clients:
+            c.close()
+
+
 def test_two_replicas_take_the_same_urdf_at_once_without_an_error(store, tmp_path):
     servers = _replicas(store, tmp_path)
     try:
-        answers = _post_all(servers, [{"urdf": PLANAR_2R, "frame": "link2"}] * 24)
-        statuses = [r.status_code for r in answers]
-        assert set(statuses) <= {200, 201}, [
-            (r.status_code, r.text[:200]) for r in answers if r.status_code >= 300
-        ]
-        assert statuses.count(201) == 1
-        assert len({r.json()["id"] for r in answers}) == 1
+        bodies = [{"urdf": PLANAR_2R.replace('name="planar_2r"', f'name="race{k}"')} for k in range(12)]
+        answers = _pairs(servers, bodies)
+        flat = [r for two in answers for r in two]
+        assert all(r.status_code in (200, 201) for r in flat), [(r.status_code, r.text[:200]) for r in flat]
+        for two in answers:  # each model: one 201, one 200, one id
+            assert sorted(r.status_code for r in two) == [200, 201]
+            assert two[0].json()["id"] == two[1].json()["id"]
+        again = _post_all(servers, [{"urdf": PLANAR_2R, "frame": "link2"}] * 12)  # one URDF, 12 at once
+        assert sorted(r.status_code for r in again) == [200] * 11 + [201]
         listed = [s.client().get("/v1/models").json() for s in servers]
-        assert listed[0]["total"] == listed[1]["total"] == 1
+        assert listed[0]["total"] == listed[1]["total"] == 13
     finally:
         for s in servers:
             s.stop()
