@@ -6,7 +6,8 @@ and built *in a worker process* (:mod:`jacserve.service.worker`); the server pro
 the canonical text the worker returns. A named model's URDF is read here from the installed
 registry (bundled models or example-robot-data): a name is looked up in the registry, never
 taken as a path. The answer is ``Robot.info()`` (the CLI's ``info`` JSON) with the model's
-``id``; ``201`` when the model is new, ``200`` when the same model was already stored.
+``id``; ``201`` when the model is new, ``200`` when the same model was already stored — for this
+API key: with ``--api-keys`` each key has its own models (:mod:`jacserve.service.auth`).
 """
 
 from __future__ import annotations
