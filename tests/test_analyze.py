@@ -339,3 +339,16 @@ def test_report_opens_in_headless_chromium_and_renders_the_3d_view_and_the_drawi
     # The static drawing below it: the velocity ellipse in matplotlib's tab:blue (31, 119, 180).
     blue = np.all(np.abs(img * 255 - [31, 119, 180]) < 40, axis=-1)
     assert blue.sum() > 200, "the arm drawing is not visible in the screenshot"
+
+
+def test_report_at_the_ur5_wrist_singularity_shows_infinity_and_no_round_off(robot):
+    r = robot("ur5")
+    q = np.array([0.1, -1.0, 1.2, -0.3, 0.0, 0.2])  # wrist_2 = 0: joints 4 and 6 line up
+    page, _ = html_report.build(r, analyze(r, q), steps=11)
+    measures = dict((row[0], row[1]) for row in _cells(page, "Singularity"))
+    assert measures["singular"] == "True — interior" and measures["condition number"] == "∞"
+    axes = _cells(page, "Ellipsoid axes (left singular vectors u_i of J)")
+    assert axes[-1][1] == "0" and axes[-1][2] == "∞"  # σ_6 = 0: no motion, unbounded force
+    jac = page.split("<h2>Jacobians</h2>", 1)[1].split("<h2>Singularity</h2>", 1)[0]
+    cells = re.findall(r"<td>([^<]*)</td>", jac)
+    assert cells and not [c for c in cells if re.search(r"e-\d", c)]  # 4.9e-12 round-off shows as 0

@@ -32,7 +32,9 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = ["build"]
 
-_ROUND_OFF = 1e-12  # |x| below this is round-off in the result tables (1 for m, rad, N, …)
+#: |x| below this shows as 0 in the result tables (SI units: m, rad, N, …): below what 6 significant
+#: digits of the entries around it (of order 1) can show; errors and residuals are shown apart (_sci).
+_ROUND_OFF = 1e-9
 
 _CSS = """
 body{font-family:system-ui,-apple-system,Segoe UI,Roboto,sans-serif;margin:2em auto;max-width:1100px;
@@ -70,6 +72,18 @@ def _sci(x, digits: int = 2) -> str:
     if x is None:
         return "—"
     return f"{float(x):.{digits}e}"
+
+
+def _inverse(sigma) -> str:
+    """``1/σ`` for a table: ∞ where σ itself shows as 0 (a direction of zero motion)."""
+    return "∞" if abs(float(sigma)) < _ROUND_OFF else _f(1.0 / float(sigma))
+
+
+def _condition(cond, singular_values) -> str:
+    """The condition number: ∞ where σ_min shows as 0 (one rule for every table of the report)."""
+    if cond is None or not np.isfinite(cond) or abs(float(singular_values[-1])) < _ROUND_OFF:
+        return "∞"
+    return _f(cond)
 
 
 def _vec(v, digits: int = 6) -> str:
@@ -345,7 +359,7 @@ def _measures_rows(name: str, m) -> list[str]:
         _vec(m["singular_values"]),
         str(m["rank"]),
         _shown(m["manipulability"]),
-        "∞" if cond is None or not np.isfinite(cond) else _f(cond),
+        _condition(cond, m["singular_values"]),
     ]
 
 
@@ -364,7 +378,7 @@ def _singularity_section(report: AnalyzeResult) -> list[str]:
                 ["singular values", _vec(s["singular_values"])],
                 ["det J", "n/a (not square)" if s["det"] is None else _shown(s["det"])],
                 ["manipulability", _shown(s["manipulability"])],
-                ["condition number", "∞" if cond is None or not np.isfinite(cond) else _f(cond)],
+                ["condition number", _condition(cond, s["singular_values"])],
             ],
         )
     )
@@ -375,7 +389,7 @@ def _singularity_section(report: AnalyzeResult) -> list[str]:
             [_measures_rows("translation", s["translation"]), _measures_rows("rotation", s["rotation"])],
         )
     )
-    ve, fe = s["velocity_ellipsoid"], s["force_ellipsoid"]
+    ve = s["velocity_ellipsoid"]
     if ve is not None:
         parts.append(
             "<h3>Ellipsoid axes (left singular vectors u_i of J)</h3><p>Velocity ellipsoid "
@@ -386,7 +400,12 @@ def _singularity_section(report: AnalyzeResult) -> list[str]:
             _table(
                 ["i", "velocity semi-axis σ_i", "force semi-axis 1/σ_i", *ve["rows"]],
                 [
-                    [str(i + 1), _shown(ve["lengths"][i]), _f(fe["lengths"][i]), *(_shown(x) for x in u)]
+                    [
+                        str(i + 1),
+                        _shown(ve["lengths"][i]),
+                        _inverse(ve["lengths"][i]),
+                        *(_shown(x) for x in u),
+                    ]
                     for i, u in enumerate(ve["axes"])
                 ],
             )
