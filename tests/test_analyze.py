@@ -239,6 +239,15 @@ def test_report_at_a_singularity_draws_the_lost_direction_and_numbers_singular_p
     ax = plots.manipulability_map(data["map"], r, q=q)
     star = next(line for line in ax.lines if line.get_label() == "the current q")
     assert_close(np.r_[star.get_xdata(), star.get_ydata()], q, 0.0, "q on the map")
+    # Each singular point: a marker coloured by its kind, numbered 1, 2, … as in the table.
+    import matplotlib.colors as mcolors
+
+    markers = [line for line in ax.lines if line.get_marker() == "o" and len(line.get_xdata()) == 1]
+    assert len(markers) == len(data["map"].points)
+    for line, p in zip(markers, data["map"].points):
+        assert mcolors.same_color(line.get_color(), plots.KIND_COLOURS[p.kind])
+        assert_close([line.get_xdata()[0], line.get_ydata()[0]], p.q, 0.0, "marker at the point")
+    assert [t.get_text() for t in ax.texts] == [str(k) for k in range(1, len(markers) + 1)]
     plots.pyplot().close(ax.figure)
     points = _cells(page, "Singular configurations on the map")
     assert len(points) == len(data["map"].points) >= 1

@@ -1,12 +1,19 @@
-"""The HTML report of ``jacserve analyze --report``: one self-contained file, images embedded.
+"""The HTML report of ``jacserve analyze --report``: one self-contained file, images and script embedded.
 
-Sections follow :func:`jacserve.usecases.analyze.analyze`; the figures are
+Sections follow :func:`jacserve.usecases.analyze.analyze`, after the end-effector pose:
 
-1. the arm at q (links from forward kinematics, projected) with the translational velocity and
-   force ellipses at the tip;
+1. the arm at q in 3D, interactive (:mod:`jacserve.present.view3d`: plotly, its JavaScript
+   embedded so the file works offline) and as a static drawing (:func:`plots.arm_drawing`), both
+   from one :class:`~jacserve.present.scene.ArmScene`: links, joint axes, {0} and {n}, the velocity
+   and force ellipsoids at one stated scale, the lost direction at a singularity;
 2. the singular values and manipulability along a sweep of each joint;
-3. a manipulability map over two joints with the singular curves and refined singular points;
-4. for planar arms, the workspace coloured by manipulability.
+3. a manipulability map over two joints with the singular curves, the current q and the refined
+   singular points numbered as in the table under it and coloured by kind;
+4. for planar arms, the workspace coloured by manipulability;
+
+then the audit, the Jacobians, the singularity (translation/rotation split, ellipsoid axes, singular
+vectors), the velocity (input q̇, units), the statics (gravity torques apart), the cross-check
+(residuals in scientific notation) and the provenance (version, command, URDF sha256, date).
 
 :func:`build` returns the HTML and the data each figure drew, so tests check numbers, not pixels.
 """
