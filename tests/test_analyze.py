@@ -239,6 +239,15 @@ def test_report_at_a_singularity_draws_the_lost_direction_and_numbers_singular_p
     ax = plots.manipulability_map(data["map"], r, q=q)
     star = next(line for line in ax.lines if line.get_label() == "the current q")
     assert_close(np.r_[star.get_xdata(), star.get_ydata()], q, 0.0, "q on the map")
+    # Each singular point: a marker coloured by its kind, numbered 1, 2, … as in the table.
+    import matplotlib.colors as mcolors
+
+    markers = [line for line in ax.lines if line.get_marker() == "o" and len(line.get_xdata()) == 1]
+    assert len(markers) == len(data["map"].points)
+    for line, p in zip(markers, data["map"].points):
+        assert mcolors.same_color(line.get_color(), plots.KIND_COLOURS[p.kind])
+        assert_close([line.get_xdata()[0], line.get_ydata()[0]], p.q, 0.0, "marker at the point")
+    assert [t.get_text() for t in ax.texts] == [str(k) for k in range(1, len(markers) + 1)]
     plots.pyplot().close(ax.figure)
     points = _cells(page, "Singular configurations on the map")
     assert len(points) == len(data["map"].points) >= 1
@@ -339,3 +348,16 @@ def test_report_opens_in_headless_chromium_and_renders_the_3d_view_and_the_drawi
     # The static drawing below it: the velocity ellipse in matplotlib's tab:blue (31, 119, 180).
     blue = np.all(np.abs(img * 255 - [31, 119, 180]) < 40, axis=-1)
     assert blue.sum() > 200, "the arm drawing is not visible in the screenshot"
+
+
+def test_report_at_the_ur5_wrist_singularity_shows_infinity_and_no_round_off(robot):
+    r = robot("ur5")
+    q = np.array([0.1, -1.0, 1.2, -0.3, 0.0, 0.2])  # wrist_2 = 0: joints 4 and 6 line up
+    page, _ = html_report.build(r, analyze(r, q), steps=11)
+    measures = dict((row[0], row[1]) for row in _cells(page, "Singularity"))
+    assert measures["singular"] == "True — interior" and measures["condition number"] == "∞"
+    axes = _cells(page, "Ellipsoid axes (left singular vectors u_i of J)")
+    assert axes[-1][1] == "0" and axes[-1][2] == "∞"  # σ_6 = 0: no motion, unbounded force
+    jac = page.split("<h2>Jacobians</h2>", 1)[1].split("<h2>Singularity</h2>", 1)[0]
+    cells = re.findall(r"<td>([^<]*)</td>", jac)
+    assert cells and not [c for c in cells if re.search(r"e-\d", c)]  # 4.9e-12 round-off shows as 0
