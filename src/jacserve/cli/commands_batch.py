@@ -77,7 +77,6 @@ def cmd_sweep(args) -> tuple[dict, str]:
     )
     from ..analysis.sweep import estimate
 
-    where = args.scheduler or (f"Dask {args.cluster}" if args.cluster else "this process")
     size = estimate(spec)
     _confirm(args, size, "one process")
     with progress(args, "sweep: chunks") as update:
@@ -91,6 +90,12 @@ def cmd_sweep(args) -> tuple[dict, str]:
             progress=update,
             keep_parts=args.keep_parts,
         )
+    return {**summary.to_dict(), "estimate": size}, _sweep_text(args, robot, spec, summary, size)
+
+
+def _sweep_text(args, robot, spec, summary, size: dict) -> str:
+    """The sweep's summary as text: the measures, then the configurations closest to singular."""
+    where = args.scheduler or (f"Dask {args.cluster}" if args.cluster else "this process")
     rows = []
     for m, st in summary["measures"].items():
         qs = st["quantiles"]
@@ -113,7 +118,7 @@ def cmd_sweep(args) -> tuple[dict, str]:
         for c in summary["closest_to_singular"]
     ]
     lost = [[str(c["index"]), c["lost_direction"] or "-"] for c in summary["closest_to_singular"]]
-    text = "\n".join(
+    return "\n".join(
         [
             render.prose(
                 f"{robot.name} · sweep of {summary['configurations']} configurations in {summary['chunks']} "
@@ -145,7 +150,6 @@ def cmd_sweep(args) -> tuple[dict, str]:
             ),
         ]
     )
-    return {**summary.to_dict(), "estimate": size}, text
 
 
 def cmd_bench(args) -> tuple[dict, str]:
