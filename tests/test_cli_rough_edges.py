@@ -246,6 +246,17 @@ def test_progress_shows_on_a_terminal_only_and_never_under_json(capsys, monkeypa
     assert code == 0 and err == "" and json.loads(out)["scan"]["points"]
 
 
+def test_bench_and_check_all_show_progress_on_a_terminal(capsys, monkeypatch):
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True, raising=False)
+    code, _, err = run(capsys, "bench", "planar-2r", "--batch", "16", "--repeats", "1")
+    assert code == 0 and "bench: models" in err
+    code, _, err = run(capsys, "check", "--all", "--samples", "1")
+    assert code == 0 and "check --all" in err
+    monkeypatch.undo()
+    code, _, err = run(capsys, "check", "--all", "--samples", "1")
+    assert code == 0 and err == ""
+
+
 def test_tables_fit_100_columns_unless_wide(capsys):
     for argv in (
         ["models"],
@@ -388,3 +399,12 @@ def test_round_off_and_negative_zero_are_not_shown(capsys):
     assert data["matrix"][0][0] == pytest.approx(-0.8 * np.sin(1e-11), rel=1e-9)  # JSON keeps it
     assert render.vector([0.3, 4.9e-12, -0.0]) == "(0.3, 0, 0)"
     assert render.vector([4.9e-12, 5e-13]) == "(4.9e-12, 0)"  # alone, a small value is not round-off
+
+
+def test_analyze_reports_the_joints_that_move_the_frame_on_a_tree(capsys, robot):
+    r = robot("baxter")
+    chain = {j.name for j in r.chain_joints("left_hand_link")}
+    data = run_json(capsys, "analyze", "baxter", "--frame", "left_hand_link")
+    assert data["audit"]["n"] == 17  # the model's joints, as before
+    assert data["audit"]["moving_joints"] == [j for j in r.joint_names if j in chain]
+    assert data["singularity"]["case"] == "redundant" and len(data["singularity"]["moving_joints"]) == 7

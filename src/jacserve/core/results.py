@@ -658,6 +658,8 @@ class Audit(_Result):
     task_rows: tuple[str, ...]
     active_rows: tuple[str, ...]
     unusual: tuple[str, ...]
+    #: The joints that can move ``frame`` (on a tree, its branch): the n of the m-vs-n case.
+    moving_joints: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)

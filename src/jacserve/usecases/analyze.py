@@ -75,6 +75,7 @@ def audit(robot: Robot, q: np.ndarray, frame: str, rows) -> Audit:
         task_rows=tuple(rows),
         active_rows=active_rows(robot, frame),
         unusual=tuple(unusual),
+        moving_joints=tuple(robot.joint_names[i] for i in robot.moving_columns(frame)),
     )
 
 
