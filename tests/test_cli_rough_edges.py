@@ -119,8 +119,9 @@ def test_a_large_sweep_runs_with_yes_and_asks_on_a_terminal(capsys, tmp_path, mo
     argv = ["sweep", "planar-2r", "--grid", "joint1=0:1:6,joint2=0:1:6", "--measure", "rank"]
     code, _, err = run(capsys, *argv, "--out", tmp_path / "a.npz")
     assert code == 1 and "add --yes" in err
-    assert run(capsys, *argv, "--out", tmp_path / "b.npz", "--yes")[0] == 0
-    assert (tmp_path / "b.npz").exists()
+    code, _, err = run(capsys, *argv, "--out", tmp_path / "b.npz", "--yes")
+    assert code == 0 and (tmp_path / "b.npz").exists()
+    assert "starting a large sweep: 36 configurations" in err  # said once, even off a terminal
     # On a terminal the user is asked; "n" leaves nothing behind.
     monkeypatch.setattr(sys.stdin, "isatty", lambda: True, raising=False)
     monkeypatch.setattr(sys.stderr, "isatty", lambda: True, raising=False)

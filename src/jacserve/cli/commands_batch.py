@@ -40,7 +40,11 @@ def _confirm(args, size: dict, where: str) -> None:
     """Ask before a large sweep; off a terminal (or under --json) refuse without ``--yes``."""
     from ..analysis.sweep import CONFIRM_ABOVE, needs_confirmation
 
-    if args.yes or not needs_confirmation(size):
+    if not needs_confirmation(size):
+        return
+    if args.yes:  # confirmed: still say once what is starting (the bar shows on a terminal only)
+        if not args.json:
+            sys.stderr.write(f"starting a large sweep: {_size_line(size, where)}\n")
         return
     limits = (
         f"{CONFIRM_ABOVE['configurations']:.0e} configurations, {_bytes(CONFIRM_ABOVE['bytes'])} "
