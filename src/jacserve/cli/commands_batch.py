@@ -40,7 +40,11 @@ def _confirm(args, size: dict, where: str) -> None:
     """Ask before a large sweep; off a terminal (or under --json) refuse without ``--yes``."""
     from ..analysis.sweep import CONFIRM_ABOVE, needs_confirmation
 
-    if args.yes or not needs_confirmation(size):
+    if not needs_confirmation(size):
+        return
+    if args.yes:  # confirmed: still say once what is starting (the bar shows on a terminal only)
+        if not args.json:
+            sys.stderr.write(f"starting a large sweep: {_size_line(size, where)}\n")
         return
     limits = (
         f"{CONFIRM_ABOVE['configurations']:.0e} configurations, {_bytes(CONFIRM_ABOVE['bytes'])} "
@@ -77,7 +81,6 @@ def cmd_sweep(args) -> tuple[dict, str]:
     )
     from ..analysis.sweep import estimate
 
-    where = args.scheduler or (f"Dask {args.cluster}" if args.cluster else "this process")
     size = estimate(spec)
     _confirm(args, size, "one process")
     with progress(args, "sweep: chunks") as update:
@@ -91,6 +94,12 @@ def cmd_sweep(args) -> tuple[dict, str]:
             progress=update,
             keep_parts=args.keep_parts,
         )
+    return {**summary.to_dict(), "estimate": size}, _sweep_text(args, robot, spec, summary, size)
+
+
+def _sweep_text(args, robot, spec, summary, size: dict) -> str:
+    """The sweep's summary as text: the measures, then the configurations closest to singular."""
+    where = args.scheduler or (f"Dask {args.cluster}" if args.cluster else "this process")
     rows = []
     for m, st in summary["measures"].items():
         qs = st["quantiles"]
@@ -113,7 +122,7 @@ def cmd_sweep(args) -> tuple[dict, str]:
         for c in summary["closest_to_singular"]
     ]
     lost = [[str(c["index"]), c["lost_direction"] or "-"] for c in summary["closest_to_singular"]]
-    text = "\n".join(
+    return "\n".join(
         [
             render.prose(
                 f"{robot.name} · sweep of {summary['configurations']} configurations in {summary['chunks']} "
@@ -145,7 +154,6 @@ def cmd_sweep(args) -> tuple[dict, str]:
             ),
         ]
     )
-    return {**summary.to_dict(), "estimate": size}, text
 
 
 def cmd_bench(args) -> tuple[dict, str]:
