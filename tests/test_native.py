@@ -38,7 +38,12 @@ def test_regression_suite_against_pinocchio(robot, name):
     failed = [q.to_dict() for q in report.quantities if not q.passed]
     assert report.passed, failed
     assert {q.name for q in report.quantities} >= {"fk", "jacobian_screw", "statics_rnea", "link_forces"}
-    assert all(q.max_abs_error < 1e-9 for q in report.quantities if q.name != "jacobian_fd")
+    against_native = [q for q in report.quantities if q.name not in NOT_AGAINST_NATIVE]
+    assert all(q.max_abs_error < 1e-9 for q in against_native)
+
+
+#: The check's quantities compared with finite differences or linear programs, at their own tolerances.
+NOT_AGAINST_NATIVE = ("jacobian_fd", "manipulability_gradient", "capacity_lp")
 
 
 @pytest.mark.parametrize("name", ["ur5", "panda", "kinova", "cylindrical-rpp"])
