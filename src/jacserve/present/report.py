@@ -152,17 +152,21 @@ def build(
             )
         )
 
-    say("figure: force capacity")
-    capacity = capacity_plot.report_figure(robot, q, frame, rows)  # None without effort limits
-    if capacity is not None:
-        data["capacity"] = capacity[0]
-        caption = (
-            "Tip forces the effort limits allow (polygon: planar arm; else its shadows), and the ellipsoid."
-        )
-        figures.append(_figure("Force capacity", caption, capacity[1]))
+    figures += _capacity_figure(robot, q, frame, rows, data, say)
+    return _page(robot, report, figures), data
 
-    html_text = _page(robot, report, figures)
-    return html_text, data
+
+def _capacity_figure(robot: Robot, q, frame: str, rows, data: dict, say) -> list[str]:
+    """The force-capacity figure (:mod:`jacserve.present.capacity_plot`); none without effort limits."""
+    say("figure: force capacity")
+    capacity = capacity_plot.report_figure(robot, q, frame, rows)
+    if capacity is None:
+        return []
+    data["capacity"] = capacity[0]
+    caption = (
+        "Tip forces the effort limits allow (a polygon for a planar arm, else shadows), and the ellipsoid."
+    )
+    return [_figure("Force capacity", caption, capacity[1])]
 
 
 def _page(robot: Robot, report: AnalyzeResult, figures: list[str]) -> str:
