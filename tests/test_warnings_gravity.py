@@ -140,6 +140,20 @@ def test_service_warnings_and_gravity_vector(tmp_path):
             f"{base}/inverse-velocity", json={"q": Q_UR5, "twist": [0.1, 0, 0, 0, 0, 0], "damping": 0.1}
         )
         assert iv.status_code == 200 and any("damping applied" in w for w in iv.json()["warnings"])
+        climb = {
+            "q": Q_UR5,
+            "twist": [0.1, 0, 0],
+            "rows": "vx,vy,vz",
+            "secondary": "manipulability",
+            "gain": 0.5,
+        }
+        climbed = api.post(f"{base}/inverse-velocity", json=climb)
+        assert climbed.status_code == 200, climbed.text
+        expected = jacserve.load("ur5").inverse_velocity(
+            Q_UR5, [0.1, 0, 0], rows="vx,vy,vz", secondary="manipulability", gain=0.5
+        )
+        assert climbed.json()["secondary_objective"] == "manipulability"
+        assert_close(climbed.json()["qdot"], expected.qdot, 1e-12)
         assert_error(
             api.post(f"{base}/statics", json={"q": Q_UR5, "wrench": [0] * 6, "gravity_vector": [0, 0]}), 422
         )

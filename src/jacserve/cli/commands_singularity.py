@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from ..core.errors import InputError
 from ..present import text as render
 from .common import header, joint_positions, limits_note, load_model, show_progress
@@ -40,9 +42,14 @@ def cmd_singularity(args) -> tuple[dict, str]:
         ),
     ]
     if res.manipulability_gradient is not None:
+        grad = res.manipulability_gradient
         text.append(
             "manipulability gradient ∂w/∂q: "
-            + ", ".join(f"{j} {render.fmt(g)}" for j, g in zip(res.joints, res.manipulability_gradient))
+            + (
+                "undefined at a singularity (w = 0 is not differentiable there)"
+                if np.isnan(grad).any()
+                else ", ".join(f"{j} {render.fmt(g)}" for j, g in zip(res.joints, grad))
+            )
         )
     for name, block in (
         ("translation (v rows, m/rad)", res.translation),
