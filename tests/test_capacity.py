@@ -176,6 +176,10 @@ def test_cli_capacity_json_and_rules(capsys):
     assert "--direction" in capsys.readouterr().err
     assert main([*argv, "--direction", "0,0,0"]) == 1
     assert "--direction" in capsys.readouterr().err
+    panda = ["statics", "panda", "--q", "0.3,-0.3,0.5,-2.2,0.4,2,0.8", "--capacity", "--direction", "0,0,-1"]
+    assert main([*panda, "--crosscheck", "--json"]) == 0
+    check = json.loads(capsys.readouterr().out)["crosscheck"]
+    assert check["passed"] and check["compared"] == "Pinocchio vs native"
 
 
 def test_service_capacity(tmp_path):

@@ -550,6 +550,7 @@ class CapacityResult(_Result):
     q: Vector
     notes: tuple[str, ...] = field(default=())
     model: str = ""
+    crosscheck: Quantity | None = field(default=None, metadata=OMIT_NONE)
 
 
 # ---------------------------------------------------------------------------------------- sweep

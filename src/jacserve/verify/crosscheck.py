@@ -30,7 +30,14 @@ from ..analysis.velocity import link_velocities
 from ..core import numerics
 from ..core.conventions import Form, parse_form, select_rows
 from ..core.errors import InputError
-from ..core.results import CheckReport, JacobianResult, Quantity, StaticsResult, VelocityResult
+from ..core.results import (
+    CapacityResult,
+    CheckReport,
+    JacobianResult,
+    Quantity,
+    StaticsResult,
+    VelocityResult,
+)
 from ..core.spatial import log3
 from ..kinematics.jacobian import batch_jacobians, jacobian_matrix
 from . import derived
@@ -177,7 +184,7 @@ def _check_derived(robot, Q: np.ndarray, frames, rng: np.random.Generator, repor
 
 
 def verify(robot: KinematicModel, result) -> Quantity:
-    """The native residual of one Jacobian, velocity or statics result (``--crosscheck``)."""
+    """The native residual of one Jacobian, velocity, statics or capacity result (``--crosscheck``)."""
     native = robot.native
     q = np.asarray(result.q)
     if isinstance(result, JacobianResult):
@@ -199,6 +206,8 @@ def verify(robot: KinematicModel, result) -> Quantity:
             p = native.pose(q, result.frame)[1]
             F = np.r_[F[3:], F[:3] - np.cross(p, F[3:])]
         reference, value = np.asarray(result.tau), native.joint_torques(q, F, result.frame)
+    elif isinstance(result, CapacityResult):  # the force along the direction, from the native J_v
+        reference, value = derived.native_capacity(robot, result)
     else:  # pragma: no cover - programming error
         raise TypeError(f"cannot cross-check a {type(result).__name__}")
     quantity = Quantity(type(result).__name__, "Pinocchio vs native", TOLERANCE)

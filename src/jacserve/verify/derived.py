@@ -37,6 +37,7 @@ __all__ = [
     "gradient_quantity",
     "lp_max_force",
     "lp_support",
+    "native_capacity",
 ]
 
 
@@ -104,3 +105,19 @@ def check_capacity(
         best = float(np.max(along.polytope_vertices @ c))
         quantity.add(best, lp_support(Jv[idx].T, tau_max, c))
     return True
+
+
+def native_capacity(robot: KinematicModel, result) -> tuple[np.ndarray, np.ndarray]:
+    """``(reference, value)``: a capacity result's force and torques vs those of the native J_v.
+
+    The largest force along ``result.direction``, ``min_i tau_max_i / |(J_vᵀ d)_i|``, and the joint
+    torques there, with ``J_v`` from the native implementation (only where the force is bounded).
+    """
+    held = np.isfinite(result.effort_limits)
+    Jv = robot.native.jacobian(np.asarray(result.q), result.frame, "conventional")[:3]
+    a = np.abs(Jv.T @ result.direction)[held]
+    if not np.isfinite(result.max_force):
+        return np.zeros(0), np.zeros(0)
+    s = float(np.min(result.effort_limits[held][a > 0] / a[a > 0]))
+    reference = np.r_[result.max_force, result.tau_at_max]
+    return reference, np.r_[s, Jv.T @ (result.direction * s)]
