@@ -4,6 +4,7 @@ the polytope's vertices and the ellipsoid inside it, models without effort limit
 from __future__ import annotations
 
 import json
+import sys
 
 import numpy as np
 import pytest
@@ -227,3 +228,18 @@ def _cross_ok(P):
     for k in range(len(P)):
         o, a, b = P[k], P[(k + 1) % len(P)], P[(k + 2) % len(P)]
         yield (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]) > 0
+
+
+def test_check_covers_the_capacity_and_says_when_it_cannot(monkeypatch):
+    from jacserve.verify.crosscheck import check
+
+    report = check(jacserve.load("planar-3r"), samples=3)
+    names = {q.name for q in report.quantities}
+    assert {"capacity_lp", "manipulability_gradient"} <= names and report.passed and report.warnings == []
+    weak = check(jacserve.load_urdf(_NO_EFFORT), samples=2)
+    assert "capacity_lp" not in {q.name for q in weak.quantities}
+    assert any("no effort limits" in w for w in weak.warnings)
+    monkeypatch.setitem(sys.modules, "scipy.optimize", None)  # as if SciPy were not installed
+    without = check(jacserve.load("planar-3r"), samples=2)
+    assert "capacity_lp" not in {q.name for q in without.quantities}
+    assert any("SciPy" in w for w in without.warnings)

@@ -92,10 +92,13 @@ def _under(root: Path, pkg: str) -> Path | None:
     for _ in range(SEARCH_DEPTH + 1):
         below = []
         for folder in level:
-            if _package_name(folder) == pkg:
+            name = _package_name(folder)
+            if name == pkg:
                 return folder
             if named is None and folder.name == pkg:
                 named = folder
+            if name is not None:
+                continue  # a package: its own folders hold no other package (as ROS searches)
             with contextlib.suppress(OSError):
                 below += sorted(p for p in folder.iterdir() if p.is_dir() and not p.name.startswith("."))
         level = below
