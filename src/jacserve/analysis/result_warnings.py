@@ -20,6 +20,7 @@ returned as it is.
 
 from __future__ import annotations
 
+import weakref
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -35,14 +36,26 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["annotate", "damping_warning", "limits_warning", "singularity_warning"]
 
 _CONVENTIONAL_ROWS = frozenset(row_labels(Form.CONVENTIONAL))
+_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # model -> {key: value}
+
+
+def _cached(model: KinematicModel, key, make):
+    """A value computed once per model (limits, row selections, scalings: fixed once it is loaded)."""
+    per_model = _CACHE.get(model)
+    if per_model is None:
+        per_model = _CACHE[model] = {}
+    if key not in per_model:
+        per_model[key] = make()
+    return per_model[key]
 
 
 def limits_warning(model: KinematicModel, q: np.ndarray) -> str:
     """``q outside the joint limits: …`` naming each joint, its value and range; ``""`` when within."""
-    out = model.outside_limits(q)
-    if not out:
+    lo, hi = _cached(model, "limits", model.limits)
+    slack = numerics.LIMIT_SLACK
+    if not np.any((q < lo - slack) | (q > hi + slack)):
         return ""
-    lo, hi = model.limits()
+    out = model.outside_limits(q)
     parts = []
     for name in out:
         i = model.joint_names.index(name)
@@ -52,12 +65,23 @@ def limits_warning(model: KinematicModel, q: np.ndarray) -> str:
 
 
 def singularity_warning(
-    model: KinematicModel, q: np.ndarray, frame: str, rows=None, expressed_in: str | None = None
+    model: KinematicModel,
+    q: np.ndarray,
+    frame: str,
+    rows=None,
+    expressed_in: str | None = None,
+    J: np.ndarray | None = None,
 ) -> str:
-    """``near a singularity: …`` when the scaled σ_min of the task Jacobian is below the threshold."""
-    idx, labels = select_rows(rows, Form.CONVENTIONAL)
-    J = jacobian_matrix(model.state(q), frame, Form.CONVENTIONAL, expressed_in)[list(idx)]
-    s = np.linalg.svd(model.scaling(labels, frame).matrix(J), compute_uv=False)
+    """``near a singularity: …`` when the scaled σ_min of the task Jacobian is below the threshold.
+
+    ``J``: that task Jacobian when the caller has it already (conventional form, these rows).
+    """
+    key = rows if rows is None or isinstance(rows, (str, tuple)) else tuple(rows)
+    idx, labels = _cached(model, ("rows", key), lambda: select_rows(rows, Form.CONVENTIONAL))
+    if J is None:
+        J = jacobian_matrix(model.state(q), frame, Form.CONVENTIONAL, expressed_in)[list(idx)]
+    scale = _cached(model, ("scaling", labels, frame), lambda: model.scaling(labels, frame))
+    s = np.linalg.svd(scale.matrix(J), compute_uv=False)
     smax, smin = float(s[0]), float(s[-1])
     rank = int(np.sum(s > numerics.rank_tolerance(smax)))
     where = f"rows {','.join(labels)} of {frame}"
@@ -91,7 +115,7 @@ def _task_rows(model: KinematicModel, result: Any):
     form = getattr(result, "form", "conventional")
     if form == "conventional" and rows and set(rows) <= _CONVENTIONAL_ROWS:
         expressed_in = getattr(result, "expressed_in", None)
-        return tuple(rows), expressed_in if expressed_in in model.frames else None
+        return rows, expressed_in if expressed_in in model.frames else None
     return model.default_rows, None
 
 
@@ -107,8 +131,10 @@ def annotate(model: KinematicModel, result: Any):
     if isinstance(q, np.ndarray) and q.shape == (model.n,) and isinstance(frame, str):
         lines.insert(0, limits_warning(model, q))
         rows, expressed_in = _task_rows(model, result)
+        matrix = getattr(result, "matrix", None)  # a conventional Jacobian result is its own task J
+        own = matrix if rows is getattr(result, "rows", None) and isinstance(matrix, np.ndarray) else None
         try:
-            lines.insert(1, singularity_warning(model, q, frame, rows, expressed_in))
+            lines.insert(1, singularity_warning(model, q, frame, rows, expressed_in, own))
         except JacserveError:  # rows the frame's Jacobian cannot take: no verdict rather than a failure
             pass
     return result.with_warnings(*lines)
