@@ -7,6 +7,8 @@ configurations, each with its kind (boundary or interior) and location (wrist, e
 
 from __future__ import annotations
 
+import numpy as np
+
 from ..core.errors import InputError
 from ..present import text as render
 from ..usecases import commands
@@ -79,9 +81,14 @@ def _at_q(args, robot, q, res) -> list[str]:
         ),
     ]
     if res.manipulability_gradient is not None:
+        grad = res.manipulability_gradient
         text.append(
             "manipulability gradient ∂w/∂q: "
-            + ", ".join(f"{j} {render.fmt(g)}" for j, g in zip(res.joints, res.manipulability_gradient))
+            + (
+                "undefined at a singularity (w = 0 is not differentiable there)"
+                if np.isnan(grad).any()
+                else ", ".join(f"{j} {render.fmt(g)}" for j, g in zip(res.joints, grad))
+            )
         )
     for name, block in (
         ("translation (v rows, m/rad)", res.translation),
