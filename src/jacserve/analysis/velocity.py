@@ -113,20 +113,12 @@ def inverse(
     default 1); either is projected into the null space.
     """
     form = parse_form(form)
-    if method not in METHODS:
-        raise InputError(
-            f"unknown inverse-velocity method {method!r}; valid methods: {', '.join(METHODS)}", field="method"
-        )
     model = state.model
     natural = natural_frame(form, frame, model.base_frame, expressed_in)
     idx, labels = select_rows(rows, form)
     J = jacobian_matrix(state, frame, form, expressed_in)[list(idx)]
     m, n = J.shape
-    xd = np.array(twist, dtype=float).reshape(-1)
-    if xd.shape != (m,) or not np.all(np.isfinite(xd)):
-        raise InputError(f"the twist needs {m} finite values for rows {','.join(labels)}", field="twist")
-    if damping is not None and (not np.isfinite(damping) or damping < 0):
-        raise InputError("the damping must be a non-negative number", field="damping")
+    xd = _checked_inputs(twist, labels, method, damping)
     scale = model.scaling(labels, frame)
     svd = _Solver(scale.matrix(J), tol, threshold)  # every decision on the dimensionless J_s
     moving = model.moving_columns(frame) or tuple(range(n))  # the case counts the joints that move it
@@ -175,6 +167,21 @@ def inverse(
         secondary_objective=objective,
         moving_joints=tuple(model.joint_names[i] for i in moving),
     )
+
+
+def _checked_inputs(twist, labels: tuple[str, ...], method: str, damping: float | None) -> np.ndarray:
+    """The commanded twist as an array of ``len(labels)`` finite values, the method and damping checked."""
+    if method not in METHODS:
+        raise InputError(
+            f"unknown inverse-velocity method {method!r}; valid methods: {', '.join(METHODS)}", field="method"
+        )
+    m = len(labels)
+    xd = np.array(twist, dtype=float).reshape(-1)
+    if xd.shape != (m,) or not np.all(np.isfinite(xd)):
+        raise InputError(f"the twist needs {m} finite values for rows {','.join(labels)}", field="twist")
+    if damping is not None and (not np.isfinite(damping) or damping < 0):
+        raise InputError("the damping must be a non-negative number", field="damping")
+    return xd
 
 
 def _secondary_motion(state, secondary, gain, task, null: np.ndarray, label: str):

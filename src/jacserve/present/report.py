@@ -194,20 +194,29 @@ def build(
         points = _points_table(robot, sc)
 
     if planar:
-        say("figure: workspace")
-        fig, ws = plots.workspace_map(robot, frame)
-        data["workspace"] = ws
-        figures.append(
-            _figure(
-                "Workspace",
-                "Random reachable tip positions coloured by manipulability (rows vx, vy).",
-                plots.png(fig),
-            )
-        )
-
+        figures.append(_workspace_figure(robot, frame, data, say))
     figures += _capacity_figure(robot, q, frame, rows, data, say)
     html_text = _page(robot, report, interactive, figures + [points], command)
     return html_text, data
+
+
+def _moving_n(audit) -> str:
+    """The n of the m-vs-n case: the joints that can move the frame (on a tree, its branch)."""
+    moving = audit["moving_joints"] or ()
+    n = len(moving) or audit["n"]
+    return f"{n}" if n == audit["n"] else f"{n} joints that move the frame, of {audit['n']}"
+
+
+def _workspace_figure(robot: Robot, frame: str, data: dict, say) -> str:
+    """The planar arm's workspace coloured by manipulability (its data into ``data``)."""
+    say("figure: workspace")
+    fig, ws = plots.workspace_map(robot, frame)
+    data["workspace"] = ws
+    return _figure(
+        "Workspace",
+        "Random reachable tip positions coloured by manipulability (rows vx, vy).",
+        plots.png(fig),
+    )
 
 
 def _capacity_figure(robot: Robot, q, frame: str, rows, data: dict, say) -> list[str]:
@@ -394,7 +403,7 @@ def _singularity_section(report: AnalyzeResult) -> list[str]:
         _table(
             ["measure", "value"],
             [
-                ["case", f"{s['case']} (m = {len(s['rows'])}, n = {a['n']})"],
+                ["case", f"{s['case']} (m = {len(s['rows'])}, n = {_moving_n(a)})"],
                 ["rank", f"{s['rank']} (tolerance {_f(s['tolerance'], 2)} on the scaled σ)"],
                 ["singular", f"{s['singular']}{kind}"],
                 ["singular values", _vec(s["singular_values"])],
