@@ -173,35 +173,50 @@ class Engine:
         try:
             status, code, body = self._run(task)
             text = json.dumps(jsonable(body), allow_nan=False, separators=(",", ":"))
-        except JacserveError as exc:
+        except Exception as exc:
+            return self.error_reply(exc)
+        return status, code, text.encode()
+
+    def error_reply(self, exc: Exception) -> tuple[int, str | None, bytes]:
+        """The ``(status, code, JSON body)`` answering an exception a task raised."""
+        if isinstance(exc, JacserveError):
             status, code, body = _error(status_of(exc), exc.code, str(exc), exc.field)
-            text = json.dumps(body)
-        except UnicodeError:  # e.g. a lone surrogate escaped in the JSON text
+        elif isinstance(exc, UnicodeError):  # e.g. a lone surrogate escaped in the JSON text
             status, code, body = _error(422, "invalid_input", "the text is not valid Unicode (UTF-8)")
-            text = json.dumps(body)
-        except MemoryError:
+        elif isinstance(exc, MemoryError):
             status, code, body = _error(
                 422,
                 "memory_limit_exceeded",
                 f"the request needed more memory than a worker may use ({self.config['memory_mb']} MiB)",
             )
-            text = json.dumps(body)
-        except RecursionError:
+        elif isinstance(exc, RecursionError):
             status, code, body = _error(422, "too_complex", "the request nests too deeply to analyse")
-            text = json.dumps(body)
-        except (ValueError, ArithmeticError, RuntimeError) as exc:  # NumPy's LinAlgError is a ValueError
+        elif isinstance(exc, (ValueError, ArithmeticError, RuntimeError)):  # NumPy's LinAlgError too
             status, code, body = _error(
                 422,
                 "analysis_failed",
                 f"the analysis failed on this input: {type(exc).__name__}: {exc}"[:500],
             )
-            text = json.dumps(body)
-        except Exception as exc:  # a bug: say what, without a traceback
+        else:  # a bug: say what, without a traceback
             status, code, body = _error(
                 500, "internal_error", f"internal error: {type(exc).__name__}: {exc}"[:500]
             )
-            text = json.dumps(body)
-        return status, code, text.encode()
+        return status, code, json.dumps(body).encode()
+
+    def run_binary(self, task: dict, payload: memoryview) -> tuple[int, str | None, bytes, dict]:
+        """Run a ``jacobians`` task on a ``.npy`` payload (:mod:`jacserve.service.npy`); never raises.
+
+        Returns:
+            ``(status, code, body, headers)``: the ``.npy`` answer and its labels, or a JSON error
+            body and no labels.
+        """
+        from .npy import compute
+
+        try:
+            body, labels = compute(self.robot(task["model"]), task.get("params", {}), payload)
+        except Exception as exc:
+            return (*self.error_reply(exc), {})
+        return 200, None, body, labels
 
     def _run(self, task: dict) -> tuple[int, str | None, dict]:
         op = task.get("op")

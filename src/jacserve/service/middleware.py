@@ -120,7 +120,12 @@ class BodyLimitMiddleware:
         if self.max_bytes is not None:
             return self.max_bytes
         settings = getattr(getattr(scope.get("app"), "state", None), "settings", None)
-        return settings.max_body_bytes if settings is not None else 2_000_000
+        if settings is None:
+            return 2_000_000
+        ctype = dict(scope.get("headers", ())).get(b"content-type", b"")
+        if ctype.split(b";")[0].strip().lower() == b"application/x-npy":  # binary batches
+            return settings.max_npy_body_bytes
+        return settings.max_body_bytes
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         """Answer 413 at once for a declared oversize body, else count the body as it streams."""

@@ -46,7 +46,7 @@ from dataclasses import dataclass, field
 from .errors import BusyError, ServiceError, TimeLimitError, WorkerCrashedError
 from .fairness import ClientShares, FairQueue, current_client
 from .settings import Settings
-from .worker import worker_main
+from .worker import BINARY, worker_main
 
 __all__ = ["PoolStats", "Reply", "WorkerPool"]
 
@@ -60,12 +60,16 @@ log = logging.getLogger("jacserve.service")
 
 @dataclass(frozen=True)
 class Reply:
-    """A worker's answer: HTTP ``status``, error ``code`` (or ``None``), audit ``events``, JSON ``body``."""
+    """A worker's answer: HTTP ``status``, error ``code`` (or ``None``), audit ``events``, ``body``.
+
+    ``headers``: the labels a binary answer echoes (``None`` for JSON answers).
+    """
 
     status: int
     code: str | None
     events: tuple[str, ...]
     body: bytes
+    headers: dict | None = None
 
     def json(self):
         """The body, parsed."""
@@ -242,12 +246,15 @@ class WorkerPool:
         }
 
     # ------------------------------------------------------------------ tasks
-    def run(self, task: dict, timeout: float | None = None, heavy: bool = False) -> Reply:
+    def run(
+        self, task: dict, timeout: float | None = None, heavy: bool = False, payload: bytes | None = None
+    ) -> Reply:
         """Send ``task`` to an idle worker and return its reply.
 
         Args:
             task: a JSON-ready task (see :mod:`jacserve.service.analyses`).
             timeout: wall-clock limit [s] (default ``settings.request_timeout_s``).
+            payload: raw bytes sent after the task (a binary task; see :mod:`jacserve.service.worker`).
             heavy: a heavy task (:func:`jacserve.service.fairness.is_heavy`): it never takes the
                 last idle worker of a pool of two or more.
 
@@ -259,6 +266,8 @@ class WorkerPool:
         """
         timeout = self.settings.request_timeout_s if timeout is None else timeout
         data = json.dumps(task, allow_nan=False).encode()
+        if payload is not None:
+            data = BINARY + data + b"\n" + payload
         if self._closed:
             raise ServiceError("the server is shutting down")
         # The test hooks (/v1/debug) stall workers on purpose: they do not count against a client.
@@ -309,6 +318,10 @@ class WorkerPool:
                 )
             try:
                 raw = worker.conn.recv_bytes(self.settings.max_reply_bytes + _ENVELOPE_BYTES)
+                head, _, body = raw.partition(b"\n")
+                envelope = json.loads(head)
+                if envelope.get("split"):  # a binary answer: its body is a message of its own
+                    body = worker.conn.recv_bytes(self.settings.max_reply_bytes + _ENVELOPE_BYTES)
             except (EOFError, OSError, ValueError):
                 worker.process.join(2.0)
                 how = _exit_description(worker.process)
@@ -326,15 +339,13 @@ class WorkerPool:
                 self._idle.put(worker, client, held=True)
             else:  # the slot is vacant (or the pool closed): the refill thread puts a worker back
                 self._idle.release(client)
-        head, _, body = raw.partition(b"\n")
-        envelope = json.loads(head)
         events = tuple(envelope.get("events") or ())
         with self._lock:
             self.stats.tasks += 1
             for e in events:
                 if e not in self.stats.sandbox_events and len(self.stats.sandbox_events) < _MAX_EVENTS_KEPT:
                     self.stats.sandbox_events.append(e)
-        return Reply(int(envelope["status"]), envelope.get("code"), events, body)
+        return Reply(int(envelope["status"]), envelope.get("code"), events, body, envelope.get("headers"))
 
     def _replace(
         self, worker: _Worker, reason: str, counter: str | None = None, wait: bool = False

@@ -19,6 +19,7 @@ subclasses its h11 protocol (one instance per connection) and adds, per :class:`
   clients hold open cannot lock everyone else out;
 * **request caps**: ``max_requests`` in progress in all (503) and ``max_requests_per_client``
   per address (429), both with ``Retry-After``;
+* **head size**: request line and headers over :data:`MAX_HEADER_BYTES` are refused 431;
 * **framing**: a request with both ``Content-Length`` and ``Transfer-Encoding`` (the request
   smuggling ambiguity, RFC 9112 §6.1) is refused 400;
 * every answer this layer gives itself — 400, 408, 429, 431, 503 — is the service's JSON error
@@ -61,6 +62,8 @@ FD_RESERVE_PER_WORKER = 8
 #: is seen (and a surplus one closed), so the connection cap leaves this many descriptors free too.
 BACKLOG = 128
 _LOG_EVERY_S = 10.0
+#: Largest request line plus headers [bytes] (431 past it).
+MAX_HEADER_BYTES = 16 * 1024
 
 
 def error_bytes(status: int, code: str, message: str, headers: dict[str, str] | None = None) -> bytes:
@@ -337,6 +340,9 @@ class GuardedH11Protocol(H11Protocol):
     def _admit_request(self, event: h11.Request) -> tuple | None:
         """Count the request in; or return the refusal ``(status, code, message, headers)``."""
         names = {name.lower() for name, _ in event.headers}
+        size = len(event.target) + sum(len(k) + len(v) + 4 for k, v in event.headers)
+        if size > MAX_HEADER_BYTES:  # h11 caps an *incomplete* head only; a whole one arrives at once
+            return 431, "headers_too_large", f"the request head is over {MAX_HEADER_BYTES} bytes", None
         if b"content-length" in names and b"transfer-encoding" in names:
             message = "a request may not carry both Content-Length and Transfer-Encoding"
             return 400, "bad_http_request", message, None

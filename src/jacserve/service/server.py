@@ -148,8 +148,10 @@ def run(args: argparse.Namespace) -> int:
             max_connections_per_client=args.max_connections_per_client,
             header_timeout_s=args.header_timeout,
         )
-        if not settings.allowed_hosts:  # the default: the bound address and localhost
-            settings = settings.replace(allowed_hosts=args.host)
+        if not settings.allowed_hosts and args.host not in ("0.0.0.0", "::", ""):
+            # The default: the bound host and localhost. Bound to every interface, the middleware
+            # allows the address each connection came in on, and localhost.
+            settings = settings.replace(allowed_hosts=f"{args.host},localhost,127.0.0.1,::1")
     except (ValueError, TypeError) as exc:
         sys.stderr.write(f"jacserve serve: error: {exc}\n")
         return 2

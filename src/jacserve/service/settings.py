@@ -97,6 +97,8 @@ class Settings:
         health_details: show worker ids, failures and audit events in ``/health`` to every client
             (default: only to a request marked ``request.state.key_holder``).
         max_npy_rows: configurations in one ``application/x-npy`` batch.
+        max_npy_body_bytes: body cap of an ``application/x-npy`` request [bytes] (default: 100000
+            configurations of 16 joint variables; bigger models send fewer per request).
     """
 
     store_path: Path = field(default_factory=default_store_path)
@@ -130,6 +132,7 @@ class Settings:
     allowed_hosts: str = ""
     health_details: bool = False
     max_npy_rows: int = 100_000
+    max_npy_body_bytes: int = 100_000 * 16 * 8 + 4096
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "store_path", Path(self.store_path).expanduser())

@@ -23,7 +23,9 @@ request with it. A worker, on start:
 
 Protocol: the server sends one JSON task per message; the worker answers one message: a JSON
 envelope line ``{"status", "code", "events"}``, a newline, then the JSON response body, passed
-through to the client unparsed. A body over ``max_reply_bytes`` is replaced by
+through to the client unparsed (a binary task, ``B`` + JSON line + raw ``.npy`` bytes, is answered
+the same way with the ``.npy`` answer as the body and its labels in the envelope's ``headers``).
+A body over ``max_reply_bytes`` is replaced by
 ``422 reply_too_large`` here, so no answer the server relays is bigger than that. Nothing is
 ever unpickled from a worker.
 """
@@ -35,7 +37,10 @@ import os
 import signal
 import sys
 
-__all__ = ["AUDITED_EVENTS", "worker_main"]
+__all__ = ["AUDITED_EVENTS", "BINARY", "worker_main"]
+
+#: First byte of a task message carrying a raw payload after its JSON line (JSON tasks start with ``{``).
+BINARY = b"B"
 
 #: Audit events recorded while a task runs (file, directory, process and network access).
 AUDITED_EVENTS = frozenset(
@@ -129,12 +134,20 @@ def worker_main(conn, config: dict) -> None:
             message = conn.recv_bytes()
         except (EOFError, OSError):  # the server went away
             return
-        task = json.loads(message)
+        headers: dict = {}
+        if message[:1] == BINARY:  # b"B" + JSON task + b"\n" + raw payload (a .npy batch)
+            split = message.index(b"\n")
+            task, payload = json.loads(message[1:split]), memoryview(message)[split + 1 :]
+        else:
+            task, payload = json.loads(message), None
         if task.get("op") == "stop":
             return
         recorder.start()
         try:
-            status, code, body = engine.run(task)
+            if payload is not None:
+                status, code, body, headers = engine.run_binary(task, payload)
+            else:
+                status, code, body = engine.run(task)
         finally:
             events = recorder.stop()
         cap = int(config.get("max_reply_bytes", 64 * 1024 * 1024))
@@ -145,8 +158,15 @@ def worker_main(conn, config: dict) -> None:
                 "ask for fewer configurations per request"
             )
             body = json.dumps({"error": {"code": code, "message": message}}).encode()
-        envelope = json.dumps({"status": status, "code": code, "events": events}).encode()
+        reply = {"status": status, "code": code, "events": events}
+        if headers:  # a binary answer: the envelope, then the body as a message of its own (no copy)
+            reply["headers"], reply["split"] = headers, True
+        envelope = json.dumps(reply).encode()
         try:
-            conn.send_bytes(envelope + b"\n" + body)
+            if headers:
+                conn.send_bytes(envelope + b"\n")
+                conn.send_bytes(body)
+            else:
+                conn.send_bytes(envelope + b"\n" + body)
         except (BrokenPipeError, OSError):
             return
