@@ -96,6 +96,12 @@ def test_bad_arrays_get_a_json_error(api):
     assert ok.status_code == 200 and np.load(io.BytesIO(ok.content)).shape == (10, 6, 6)
 
 
+def test_binary_tasks_open_no_file_in_the_worker(api):
+    r = api.post(f"/v1/models/{api.ur5}/jacobians", content=_npy(np.zeros((3000, 6))), headers=NPY)
+    assert r.status_code == 200
+    assert api.get("/health").json()["workers"]["sandbox_events"] == []
+
+
 def test_an_unknown_model_is_404(api):
     r = api.post(f"/v1/models/{'0' * 64}/jacobians", content=_npy(np.zeros((1, 6))), headers=NPY)
     assert_error(r, 404, "model_not_found")

@@ -34,6 +34,7 @@ from ..core.results import jsonable
 from ..model.urdf import ParseLimits, canonicalize
 from ..robot import Robot
 from ..usecases import commands
+from . import npy  # loaded now: no task imports (opens files) later
 from .codes import status_of
 from .store import model_id
 
@@ -210,10 +211,8 @@ class Engine:
             ``(status, code, body, headers)``: the ``.npy`` answer and its labels, or a JSON error
             body and no labels.
         """
-        from .npy import compute
-
         try:
-            body, labels = compute(self.robot(task["model"]), task.get("params", {}), payload)
+            body, labels = npy.compute(self.robot(task["model"]), task.get("params", {}), payload)
         except Exception as exc:
             return (*self.error_reply(exc), {})
         return 200, None, body, labels
