@@ -1,6 +1,8 @@
 """Bounded load test of the HTTP service: a real server on loopback, a few client threads, mixed requests.
 
     python benchmarks/load_service.py [--duration 30] [--clients 4] [--workers 2] [--crash-every N] [--out F]
+    python benchmarks/load_service.py --attacks [NAME ...] [--attack-seconds 5] [--out F]
+    python benchmarks/load_service.py --npy 100000
 
 Starts ``python -m jacserve.service`` on a free loopback port with a temporary store, uploads ur5
 and the planar 2R arm, then runs ``--clients`` threads (one httpx client each) for ``--duration``
@@ -13,6 +15,19 @@ lengths). Every valid request must answer 200 and every hostile one a 4xx JSON e
 latency overall and per kind, answers by status, unexpected answers, and the server's worker
 counters (restarts, crashes, time-outs, sandbox events); writes the same as JSON with ``--out``.
 Exit status 1 if any answer was unexpected or the server died.
+
+``--attacks`` runs, each against a fresh server, the attacks of issue 13 beside one valid client
+(a fresh connection per request, ``POST /jacobian`` on planar-2r from 127.0.0.1; the attackers
+use 127.0.0.2 and 127.0.0.3): ``idle-sockets`` (300 connections that send nothing),
+``slowloris`` (100 connections sending headers a byte every 0.5 s), ``validation-bomb`` (a loop of
+1.8 MB ``{"q": [[""]*600]*1000}``), ``non-reading`` (24 clients asking for the biggest answer the
+server allows, never reading it), ``time-limit`` (two clients looping ``check`` on a 100-joint
+chain past a 3 s limit) and ``fd-exhaustion`` (the server under ``ulimit -n 1024``: two time-limit
+checks, then 1300 idle connections; afterwards, does a valid request succeed within 15 s?). Per
+attack it prints the valid client's request count, p50/p99 latency and statuses, the server
+process's peak RSS and its log line count; exit status 1 unless every valid request answered 200
+with p99 under 1 s, RSS stayed under 1 GiB and the pool recovered. ``--npy N`` times binary
+batches (``POST /v1/models/{id}/jacobians``) of N configurations end to end.
 """
 
 from __future__ import annotations
@@ -471,6 +486,43 @@ def run_attacks(names, seconds: float, workers: int, out: str | None) -> int:
     return 0 if ok else 1
 
 
+def run_npy(rows: int, repeats: int, workers: int) -> int:
+    """End-to-end Jacobians/s of ``POST /v1/models/{id}/jacobians`` (``.npy`` in and out) on loopback."""
+    import http.client
+    import io
+
+    tmp = Path(tempfile.mkdtemp(prefix="jacserve-npy-"))
+    proc, url = start_server(tmp / "models.sqlite", tmp / "server.log", workers, False)
+    port = int(url.rsplit(":", 1)[1])
+    rates = []
+    try:
+        with httpx.Client(base_url=url, timeout=60) as c:
+            ur5 = c.post("/v1/models", json={"name": "ur5"}).json()["id"]
+        buf = io.BytesIO()
+        np.save(buf, np.random.default_rng(0).uniform(-np.pi, np.pi, (rows, 6)))
+        body = buf.getvalue()
+        conn = http.client.HTTPConnection("127.0.0.1", port, timeout=60)
+        for k in range(repeats + 1):  # the first run warms the worker (kernel, buffers)
+            t0 = time.perf_counter()
+            conn.request("POST", f"/v1/models/{ur5}/jacobians", body, {"content-type": "application/x-npy"})
+            answer = conn.getresponse()
+            data = answer.read()
+            dt = time.perf_counter() - t0
+            assert answer.status == 200, data[:300]
+            if k:
+                rates.append(rows / dt)
+        conn.close()
+    finally:
+        proc.terminate()
+        proc.wait(30)
+    print(
+        f"POST /jacobians, ur5, N={rows}: median {np.median(rates):.3g} J/s, best {max(rates):.3g} J/s "
+        f"over {repeats} requests (.npy in {len(body)} B, out {len(data)} B; loopback, http.client; "
+        f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs)"
+    )
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=30.0, help="seconds of load (default 30)")
@@ -488,7 +540,12 @@ def main(argv=None) -> int:
         help=f"run these attacks (none named: all of {', '.join(ATTACK_NAMES)}) instead of the mix",
     )
     parser.add_argument("--attack-seconds", type=float, default=5.0, help="length of each attack [s]")
+    parser.add_argument(
+        "--npy", type=int, metavar="N", help="time binary batches of N configurations instead"
+    )
     args = parser.parse_args(argv)
+    if args.npy:
+        return run_npy(args.npy, 10, args.workers)
     if args.attacks is not None:
         return run_attacks(args.attacks or ATTACK_NAMES, args.attack_seconds, args.workers, args.out)
 

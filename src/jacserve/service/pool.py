@@ -46,7 +46,7 @@ from dataclasses import dataclass, field
 from .errors import BusyError, ServiceError, TimeLimitError, WorkerCrashedError
 from .fairness import ClientShares, FairQueue, current_client
 from .settings import Settings
-from .worker import BINARY, worker_main
+from .worker import BINARY, read_raw, worker_main
 
 __all__ = ["PoolStats", "Reply", "WorkerPool"]
 
@@ -320,8 +320,11 @@ class WorkerPool:
                 raw = worker.conn.recv_bytes(self.settings.max_reply_bytes + _ENVELOPE_BYTES)
                 head, _, body = raw.partition(b"\n")
                 envelope = json.loads(head)
-                if envelope.get("split"):  # a binary answer: its body is a message of its own
-                    body = worker.conn.recv_bytes(self.settings.max_reply_bytes + _ENVELOPE_BYTES)
+                size = envelope.get("raw_bytes")
+                if size is not None:  # a binary answer: its body follows, raw, on the pipe
+                    if not 0 <= int(size) <= self.settings.max_reply_bytes + _ENVELOPE_BYTES:
+                        raise ValueError(f"binary answer of {size} bytes")
+                    body = read_raw(worker.conn.fileno(), int(size))
             except (EOFError, OSError, ValueError):
                 worker.process.join(2.0)
                 how = _exit_description(worker.process)

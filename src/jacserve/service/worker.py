@@ -24,7 +24,8 @@ request with it. A worker, on start:
 Protocol: the server sends one JSON task per message; the worker answers one message: a JSON
 envelope line ``{"status", "code", "events"}``, a newline, then the JSON response body, passed
 through to the client unparsed (a binary task, ``B`` + JSON line + raw ``.npy`` bytes, is answered
-the same way with the ``.npy`` answer as the body and its labels in the envelope's ``headers``).
+with its labels in the envelope's ``headers`` and, its ``raw_bytes`` long, the ``.npy`` answer
+written raw on the pipe after the envelope message).
 A body over ``max_reply_bytes`` is replaced by
 ``422 reply_too_large`` here, so no answer the server relays is bigger than that. Nothing is
 ever unpickled from a worker.
@@ -37,7 +38,7 @@ import os
 import signal
 import sys
 
-__all__ = ["AUDITED_EVENTS", "BINARY", "worker_main"]
+__all__ = ["AUDITED_EVENTS", "BINARY", "read_raw", "worker_main", "write_raw"]
 
 #: First byte of a task message carrying a raw payload after its JSON line (JSON tasks start with ``{``).
 BINARY = b"B"
@@ -104,6 +105,30 @@ def _silence_output() -> None:
     os.close(devnull)
 
 
+def write_raw(fd: int, data) -> None:
+    """Write all of ``data`` to ``fd`` (the pipe), straight from its buffer."""
+    view = memoryview(data).cast("B")
+    while view:
+        view = view[os.write(fd, view) :]
+
+
+def read_raw(fd: int, size: int) -> bytearray:
+    """Read exactly ``size`` bytes from ``fd`` into one buffer (no intermediate copies).
+
+    Raises:
+        EOFError: the pipe closed first.
+    """
+    buf = bytearray(size)
+    view = memoryview(buf)
+    got = 0
+    while got < size:
+        n = os.readv(fd, [view[got:]])
+        if n == 0:
+            raise EOFError("the pipe closed mid-answer")
+        got += n
+    return buf
+
+
 def worker_main(conn, config: dict) -> None:
     """Serve tasks from ``conn`` until it closes or a ``stop`` task arrives (runs in the worker).
 
@@ -159,13 +184,13 @@ def worker_main(conn, config: dict) -> None:
             )
             body = json.dumps({"error": {"code": code, "message": message}}).encode()
         reply = {"status": status, "code": code, "events": events}
-        if headers:  # a binary answer: the envelope, then the body as a message of its own (no copy)
-            reply["headers"], reply["split"] = headers, True
+        if headers:  # a binary answer: the envelope, then the body's raw bytes on the pipe (no copy)
+            reply["headers"], reply["raw_bytes"] = headers, len(body)
         envelope = json.dumps(reply).encode()
         try:
             if headers:
                 conn.send_bytes(envelope + b"\n")
-                conn.send_bytes(body)
+                write_raw(conn.fileno(), body)
             else:
                 conn.send_bytes(envelope + b"\n" + body)
         except (BrokenPipeError, OSError):

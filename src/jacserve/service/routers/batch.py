@@ -63,7 +63,7 @@ def _compute(request: Request, model_id: str, body: bytes, params: dict, store, 
         return relay(request, reply)
     labels = reply.headers or {}
     headers = {f"X-Jacserve-{k.replace('_', '-').title()}": str(labels[k]) for k in _HEADERS if k in labels}
-    return Response(reply.body, media_type=MEDIA_TYPE, headers=headers)
+    return Response(memoryview(reply.body), media_type=MEDIA_TYPE, headers=headers)  # no copy
 
 
 @router.post(
