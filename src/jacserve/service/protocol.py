@@ -319,7 +319,7 @@ class GuardedH11Protocol(H11Protocol):
             return  # refused or evicted: nothing more is read
         super().data_received(data)
 
-    def _on_event(self, event) -> None:
+    def on_event(self, event) -> None:
         """Every event uvicorn's loop takes from h11: check a request before uvicorn dispatches it."""
         if isinstance(event, h11.Request):
             refusal = self._admit_request(event)
@@ -330,7 +330,8 @@ class GuardedH11Protocol(H11Protocol):
             self.body_timer.cancel()
             self.body_timer = None
 
-    def _on_protocol_error(self, exc: h11.RemoteProtocolError) -> None:
+    def on_protocol_error(self, exc: h11.RemoteProtocolError) -> None:
+        """h11 could not parse the request: note the JSON answer ``send_400_response`` will give."""
         if self.refusal is None:
             status = 431 if exc.error_status_hint == 431 else 400
             code = "headers_too_large" if status == 431 else "bad_http_request"
@@ -409,9 +410,9 @@ class _CheckedConnection:
         try:
             event = self._conn.next_event()
         except h11.RemoteProtocolError as exc:
-            self._protocol._on_protocol_error(exc)
+            self._protocol.on_protocol_error(exc)
             raise
-        self._protocol._on_event(event)
+        self._protocol.on_event(event)
         return event
 
 
