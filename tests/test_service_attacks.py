@@ -62,6 +62,8 @@ def server(tmp_path_factory):
         "JACSERVE_BODY_TIMEOUT_S": "1",
         "JACSERVE_WRITE_TIMEOUT_S": "1",
         "JACSERVE_MAX_CONNECTIONS_PER_CLIENT": "20",
+        "JACSERVE_MAX_REQUESTS_PER_CLIENT": "3",
+        "JACSERVE_DEBUG_HOOKS": "1",
     }
     args = ("--workers", "1", "--max-connections", "60")
     with ServerProcess(tmp / "models.sqlite", tmp / "server.log", *args, env=env) as s:
@@ -170,6 +172,27 @@ def test_a_client_that_never_reads_its_answer_is_dropped(server):
         full = len(answer.content)
     assert got < full  # cut off: the server did not keep the rest for a client that does not read
     assert _valid(server) == 200
+
+
+def test_a_client_over_its_request_cap_gets_a_json_429(server):
+    body = b'{"seconds": 0.8}'
+    sleeper = (
+        b"POST /v1/debug/sleep HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: application/json\r\n"
+        b"Content-Length: " + str(len(body)).encode() + b"\r\n\r\n" + body
+    )
+    busy = [_connect(server.port, "127.0.0.3") for _ in range(3)]
+    for s in busy:  # three requests in progress (one runs, two wait for the worker)
+        s.sendall(sleeper)
+    time.sleep(0.3)
+    extra = _connect(server.port, "127.0.0.3")
+    extra.sendall(sleeper)
+    status, body_json, raw = _read_answer(extra)
+    extra.close()
+    _assert_json_error(status, body_json, 429, "too_many_requests")
+    assert b"retry-after: 1" in raw.lower()
+    assert _valid(server) == 200  # another client is not affected
+    for s in busy:
+        s.close()
 
 
 def test_content_length_with_transfer_encoding_is_refused(server):
