@@ -416,12 +416,16 @@ class _CheckedConnection:
         return event
 
 
+_REPEATED = ("Invalid HTTP request received.", "Exceeded concurrency limit.", "Unsupported upgrade request.")
+
+
 class QuietUvicornFilter(logging.Filter):
     """Drops uvicorn's one line per refused request (this layer logs those itself, rate-limited)."""
 
     def filter(self, record: logging.LogRecord) -> bool:
         """False for the lines a flood of bad requests would repeat."""
-        return record.msg not in ("Invalid HTTP request received.", "Exceeded concurrency limit.")
+        message = str(record.msg)
+        return message not in _REPEATED and not message.startswith("No supported WebSocket library")
 
 
 def loop_exception_handler(loop, context: dict) -> None:
