@@ -443,6 +443,8 @@ class WorkerPool:
 
     def _new_worker(self) -> _Worker:
         with self._lock:
+            if self._closed:  # the refill thread must not start a worker that nobody would stop
+                raise ServiceError("the pool is closed")
             self._count += 1
             worker = _Worker(self._ctx, self.config, self._count)
             self._workers.append(worker)
