@@ -90,7 +90,7 @@ def start_server(
     store: Path, log: Path, workers: int, debug: bool, extra=(), nofile: int | None = None
 ) -> tuple[subprocess.Popen, str]:
     port = free_port()
-    env = {**os.environ, "JACSERVE_DEBUG_HOOKS": "1" if debug else "0"}
+    env = {**os.environ, "JACSERVE_DEBUG_HOOKS": "1" if debug else "0", "JACSERVE_HEALTH_DETAILS": "1"}
     cmd = [sys.executable, "-m", "jacserve.service", "--port", str(port), "--store", str(store)]
     cmd += ["--workers", str(workers), "--log-level", "warning", *extra]
 
