@@ -144,6 +144,30 @@ def _long_names_chain(n: int, prefix: str) -> str:
     return text.replace('name="j', f'name="{prefix}j')
 
 
+def test_slow_bodies_from_many_addresses_cannot_hold_the_request_cap(tmp_path):
+    # Each slow body is a request in progress; from enough addresses they would fill the global cap
+    # for the whole body timeout. At the cap the oldest one still arriving is cut instead.
+    with ServerProcess(
+        tmp_path / "m.sqlite", tmp_path / "log", "--workers", "1", "--limit-concurrency", "4"
+    ) as s:
+        slow = []
+        for k in range(4):
+            sock = _connect(s.port, f"127.0.0.{k + 2}")
+            sock.sendall(
+                b"POST /v1/transforms HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: application/json\r\n"
+                b"Content-Length: 1000\r\n\r\n{"
+            )
+            slow.append(sock)
+        time.sleep(0.3)
+        with s.client(timeout=10.0) as c:
+            r = c.post("/v1/transforms", json={"pose": [0, 0, 0, 0, 0, 0]})
+        assert r.status_code == 200, r.text
+        status, body, _ = _read_answer(slow[0], limit=5)
+        _assert_json_error(status, body, 503, "body_evicted")
+        for sock in slow:
+            sock.close()
+
+
 def test_a_client_that_never_reads_its_answer_is_dropped(server):
     with server.client() as c:
         chain = c.post("/v1/models", json={"urdf": _long_names_chain(100, "n" * 200)}).json()["id"]

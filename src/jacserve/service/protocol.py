@@ -18,7 +18,9 @@ subclasses its h11 protocol (one instance per connection) and adds, per :class:`
   when every connection has a request in progress is the new one refused (503). So sockets a few
   clients hold open cannot lock everyone else out;
 * **request caps**: ``max_requests`` in progress in all (503) and ``max_requests_per_client``
-  per address (429), both with ``Retry-After``;
+  per address (429), both with ``Retry-After``; at the global cap the oldest request whose body is
+  still arriving is cut (503 ``body_evicted``) to make room, so slow bodies sent from many
+  addresses cannot hold the cap for ``body_timeout_s``;
 * **head size**: request line and headers over :data:`MAX_HEADER_BYTES` are refused 431;
 * **framing**: a request with both ``Content-Length`` and ``Transfer-Encoding`` (the request
   smuggling ambiguity, RFC 9112 §6.1) is refused 400;
@@ -134,6 +136,8 @@ class ConnectionGuard:
         self.evictable: dict[str, OrderedDict[GuardedH11Protocol, None]] = {}
         self.open = 0
         self.stalled: OrderedDict[GuardedH11Protocol, float] = OrderedDict()
+        # Requests whose body is still arriving, oldest first (may be cut at the request cap).
+        self.receiving: OrderedDict[GuardedH11Protocol, None] = OrderedDict()
         self.log = _RateLimitedLog()
         self.evicted = 0
         self.refused = 0
@@ -236,6 +240,7 @@ class GuardedH11Protocol(H11Protocol):
         for timer in (self.header_timer, self.body_timer, self.write_timer):
             if timer is not None:
                 timer.cancel()
+        self.guard.receiving.pop(self, None)
         self._request_done()
         if not self.released:
             self.released = True
@@ -258,13 +263,27 @@ class GuardedH11Protocol(H11Protocol):
         self._answer(408, "header_timeout", f"the request headers took longer than {self._t('header')} s")
 
     def _body_timeout(self) -> None:
-        self.body_timer = None
+        self._cut_body(408, "body_timeout", f"the request body took longer than {self._t('body')} s")
+
+    def _body_done(self) -> None:
+        if self.body_timer is not None:
+            self.body_timer.cancel()
+            self.body_timer = None
+        self.guard.receiving.pop(self, None)
+
+    def _cut_body(self, status: int, code: str, message: str) -> None:
+        """Stop a request whose body is still arriving: the app sees a disconnect, the client JSON."""
+        self._body_done()
         if self.transport.is_closing() or self.cycle is None or self.cycle.response_started:
             return
-        # The app is still waiting for the body: it sees a disconnect, the client a JSON 408.
         self.cycle.disconnected = True
         self.cycle.message_event.set()
-        self._answer(408, "body_timeout", f"the request body took longer than {self._t('body')} s")
+        self._request_done()
+        self._answer(status, code, message)
+
+    def evict_body(self) -> None:
+        """Cut to make room at the request cap (the oldest request still sending its body)."""
+        self._cut_body(503, "body_evicted", "the server needed room for requests that are complete; retry")
 
     def _t(self, which: str) -> str:
         return f"{getattr(self.guard.settings, which + '_timeout_s'):g}"
@@ -326,9 +345,8 @@ class GuardedH11Protocol(H11Protocol):
             if refusal is not None:
                 self.refusal = refusal
                 raise h11.RemoteProtocolError(refusal[2])
-        elif isinstance(event, h11.EndOfMessage) and self.body_timer is not None:
-            self.body_timer.cancel()
-            self.body_timer = None
+        elif isinstance(event, h11.EndOfMessage):
+            self._body_done()
 
     def on_protocol_error(self, exc: h11.RemoteProtocolError) -> None:
         """h11 could not parse the request: note the JSON answer ``send_400_response`` will give."""
@@ -354,6 +372,9 @@ class GuardedH11Protocol(H11Protocol):
         if guard.requests[self.ip] >= settings.max_requests_per_client:
             message = f"this client has {settings.max_requests_per_client} requests in progress already"
             return 429, "too_many_requests", message, {"retry-after": "1"}
+        if guard.total_requests >= settings.max_requests and guard.receiving:
+            # Slow bodies from many addresses must not fill the cap: cut the oldest still arriving.
+            next(iter(guard.receiving)).evict_body()
         if guard.total_requests >= settings.max_requests:
             message = "the server has too many requests in progress; retry shortly"
             return 503, "busy", message, {"retry-after": "1"}
@@ -363,6 +384,7 @@ class GuardedH11Protocol(H11Protocol):
         guard.set_evictable(self, False)
         if b"content-length" in names or b"transfer-encoding" in names:
             self.body_timer = self.loop.call_later(settings.body_timeout_s, self._body_timeout)
+            guard.receiving[self] = None
         return None
 
     def _request_done(self) -> None:
@@ -375,9 +397,7 @@ class GuardedH11Protocol(H11Protocol):
         self.in_request = False
 
     def on_response_complete(self) -> None:  # noqa: D102 - uvicorn's hook
-        if self.body_timer is not None:
-            self.body_timer.cancel()
-            self.body_timer = None
+        self._body_done()
         self._request_done()
         if not self.released and not self.transport.is_closing():
             self.guard.set_evictable(self, True)
