@@ -173,3 +173,46 @@ def test_cli_acceleration_and_inverse(capsys):
     assert main(["acceleration", "ur5", "--qdot", qd, "--qddot", "1,2"]) == 1
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "--qddot" in err
+
+
+def _point_second_difference(r, q, qd, qdd, point, h=1e-3):
+    """d²/dt² of the point's position p_0_n + R_0_n r along q(t) = q + t q̇ + t²/2 q̈ (central differences)."""
+
+    def position(t):
+        T = r.pose(q + t * qd + 0.5 * t * t * qdd)
+        return T.p + T.R @ point
+
+    return (position(h) - 2 * position(0.0) + position(-h)) / h**2
+
+
+def test_inverse_acceleration_of_a_point_reaches_it_by_second_differences(robot, rng):
+    # UR5 with the three linear rows (deficient-free: 3 rows, 6 joints, redundant): the q̈ found for a
+    # point's commanded acceleration must give that point, by finite differences of its position, that a.
+    r = robot("ur5")
+    point = np.array([0.05, -0.02, 0.12])
+    for q in r.random_configurations(2, rng):
+        qd, a = rng.normal(size=6), rng.normal(size=3)
+        res = r.inverse_acceleration(q, qd, a, rows="linear", point=point)
+        assert res.case == "redundant" and res.point is not None
+        fd = _point_second_difference(r, q, qd, res.qddot, point)
+        assert_close(fd, a, 1e-5, "the point's acceleration under the solved q̈")
+        # Not the frame origin's: the origin's acceleration under the same q̈ differs.
+        origin = r.acceleration(q, qd, res.qddot, rows="linear").acceleration
+        assert np.abs(origin - a).max() > 1e-3
+        assert "point (0.05, -0.02, 0.12) m" in res.reference_point
+
+
+def test_cli_inverse_acceleration_point_and_its_errors(capsys):
+    q, qd = "0.1,-1.0,1.2,-0.3,0.8,0.2", "0.2,0.1,-0.3,0.4,0,0.1"
+    base = ["inverse-acceleration", "ur5", "--q", q, "--qdot", qd, "--acceleration", "0.1,0,0,0,0,0.2"]
+    assert main([*base, "--point", "0,0,0.1", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["point"] == [0.0, 0.0, 0.1] and data["case"] == "iso-constrained"
+    r = jacserve.load("ur5")
+    qv, qdv = np.array([float(x) for x in q.split(",")]), np.array([float(x) for x in qd.split(",")])
+    fd = _point_second_difference(r, qv, qdv, np.array(data["qddot"]), np.array([0.0, 0.0, 0.1]))
+    assert_close(fd, [0.1, 0, 0], 1e-5, "CLI q̈ gives the point's commanded linear acceleration")
+    for bad in ("1,2", "nan,0,0"):
+        assert main([*base, "--point", bad]) == 1
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "--point" in err

@@ -186,11 +186,13 @@ class Robot(KinematicModel):
         method: str = "auto",
         damping: float | None = None,
         tol: float | None = None,
+        point=None,
     ) -> InverseAccelerationResult:
         """Joint accelerations for a commanded ``[a; α]``: ``J q̈ = [a; α] - J̇ q̇`` by the m-vs-n case.
 
         ``rows`` defaults to :attr:`default_rows`; ``method``, ``damping`` and ``tol`` as for
-        :meth:`inverse_velocity`. See :mod:`jacserve.analysis.acceleration`.
+        :meth:`inverse_velocity`; ``point`` x,y,z [m] in ``frame``'s coordinates: the commanded
+        acceleration is that point's. See :mod:`jacserve.analysis.acceleration`.
         """
         return _acceleration.inverse_acceleration(
             self.state(q),
@@ -202,6 +204,7 @@ class Robot(KinematicModel):
             method,
             damping,
             tol,
+            point,
         )
 
     def jacobian_matrix(

@@ -126,11 +126,17 @@ def inverse_acceleration(
     method: str = "auto",
     damping: float | None = None,
     tol: float | None = None,
+    point=None,
 ) -> InverseAccelerationResult:
-    """Joint accelerations for a commanded ``[a; α]`` (selected ``rows``): ``J q̈ = [a; α] - J̇ q̇``."""
+    """Joint accelerations for a commanded ``[a; α]`` (selected ``rows``): ``J q̈ = [a; α] - J̇ q̇``.
+
+    ``point`` [m, in ``frame``'s coordinates]: ``a`` is the classical acceleration of that point
+    fixed on the frame, and J, J̇ are its Jacobian and J̇ (as :func:`acceleration` takes them).
+    """
     model = state.model
     qdot = model.configuration(qdot, what="qdot")
-    natural, words = _frame_words(state, frame, expressed_in, None)
+    r = parse_point(point)
+    natural, words = _frame_words(state, frame, expressed_in, r)
     idx, labels = acceleration_rows(rows)
     a = np.array(acceleration, dtype=float).reshape(-1)
     if a.shape != (len(idx),) or not np.all(np.isfinite(a)):
@@ -138,12 +144,22 @@ def inverse_acceleration(
             f"the acceleration needs {len(idx)} finite values for rows {','.join(labels)}",
             field="acceleration",
         )
-    _, bias = _parts(state, frame, qdot, natural, None)
+    _, bias = _parts(state, frame, qdot, natural, r)
     bias = bias[list(idx)]
     twist_rows = tuple(_TWIST_OF[label] for label in labels)
-    # The same solver as inverse velocity, on J of these rows, for the right-hand side a - J̇ q̇.
+    # The same solver as inverse velocity, on J of these rows (of P), for the right-hand side a - J̇ q̇.
     sol = velocity.inverse(
-        state, a - bias, frame, Form.CONVENTIONAL, twist_rows, expressed_in, method, damping, None, tol
+        state,
+        a - bias,
+        frame,
+        Form.CONVENTIONAL,
+        twist_rows,
+        expressed_in,
+        method,
+        damping,
+        None,
+        tol,
+        point=r,
     )
     return InverseAccelerationResult(
         qddot=sol.qdot,
@@ -166,4 +182,5 @@ def inverse_acceleration(
         qdot=qdot.copy(),
         notes=sol.notes,
         model=model.name,
+        point=r,
     )

@@ -38,6 +38,7 @@ from ..core.conventions import Form, parse_form, reference_point, row_labels, se
 from ..core.errors import InputError, SingularError
 from ..core.results import InverseVelocityResult, LinkVelocity, VelocityResult
 from ..kinematics.jacobian import jacobian_matrix, natural_frame
+from ..kinematics.point import point_matrix, point_words
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..kinematics.state import KinematicState
@@ -106,17 +107,24 @@ def inverse(
     tol: float | None = None,
     threshold: float | None = None,
     gain: float | None = None,
+    point: np.ndarray | None = None,
 ) -> InverseVelocityResult:
     """Joint rates for a commanded twist (see the module docstring for the rule per case).
 
     ``secondary`` is a joint motion ``q̇_0`` or ``"manipulability"`` (``q̇_0 = gain · ∂w/∂q``, gain
-    default 1); either is projected into the null space.
+    default 1); either is projected into the null space. ``point`` (3 coordinates [m] in ``frame``,
+    parsed) solves for the twist of that point fixed on the frame instead of the frame's origin.
     """
     form = parse_form(form)
     model = state.model
     natural = natural_frame(form, frame, model.base_frame, expressed_in)
     idx, labels = select_rows(rows, form)
-    J = jacobian_matrix(state, frame, form, expressed_in)[list(idx)]
+    if point is None:
+        J = jacobian_matrix(state, frame, form, expressed_in)[list(idx)]
+    else:  # the Jacobian of the point P fixed on the frame, same form and axes
+        if secondary is not None or gain is not None:
+            raise InputError("a secondary motion needs the frame origin's task, not a point", field="point")
+        J = point_matrix(state, frame, point, form, expressed_in)[list(idx)]
     m, n = J.shape
     xd = _checked_inputs(twist, labels, method, damping)
     scale = model.scaling(labels, frame)
@@ -160,7 +168,9 @@ def inverse(
         form=form.value,
         frame=frame,
         expressed_in=natural,
-        reference_point=reference_point(form, frame, model.base_frame),
+        reference_point=reference_point(form, frame, model.base_frame)
+        if point is None or form is Form.SCREW
+        else point_words(frame, point),
         q=state.q.copy(),
         notes=tuple(notes),
         model=model.name,

@@ -79,6 +79,9 @@ def add_inverse_acceleration(sub) -> None:
     )
     p.add_argument("--damping", type=float, help="damping λ for damped least squares (default: from σ_min)")
     p.add_argument("--tol", type=float, help="rank tolerance on the scaled singular values")
+    p.add_argument(
+        "--point", help="the acceleration is of this point fixed on --frame, x,y,z [m] in its coordinates"
+    )
 
 
 def _point(args):
@@ -147,6 +150,7 @@ def cmd_inverse_acceleration(args) -> tuple[object, str]:
         method=args.method,
         damping=args.damping,
         tol=args.tol,
+        point=_point(args),
     )
     text = [
         header(robot, q, f"inverse acceleration, rows {','.join(res.rows)}"),

@@ -916,6 +916,7 @@ class InverseAccelerationResult(_Result):
         residual: ``acceleration - (J q̈ + J̇ q̇)``; ``residual_norm`` its norm.
         method, case, rank, condition_number, damping, null_space, notes: as for inverse velocity
             (the same solver on ``J`` of the selected rows).
+        point: for a point on ``frame``, its coordinates there [m] (``a`` is that point's).
     """
 
     qddot: Vector
@@ -938,3 +939,4 @@ class InverseAccelerationResult(_Result):
     qdot: Vector
     notes: tuple[str, ...] = field(default=())
     model: str = ""
+    point: Vector | None = field(default=None, metadata=OMIT_NONE)

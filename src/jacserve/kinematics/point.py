@@ -30,7 +30,14 @@ from .jacobian import natural_frame
 if TYPE_CHECKING:  # pragma: no cover
     from .state import KinematicState
 
-__all__ = ["conventional_at", "from_conventional", "parse_point", "point_jacobian", "point_words"]
+__all__ = [
+    "conventional_at",
+    "from_conventional",
+    "parse_point",
+    "point_jacobian",
+    "point_matrix",
+    "point_words",
+]
 
 
 def parse_point(point) -> np.ndarray | None:
@@ -95,6 +102,19 @@ def from_conventional(
     return np.vstack((R_k_0 @ lin, R_k_0 @ ang))
 
 
+def point_matrix(
+    state: KinematicState, frame: str, point: np.ndarray, form: Form, expressed_in: str | None = None
+) -> np.ndarray:
+    """The full 6×n matrix of ``form`` for the point ``point`` [m] (parsed) fixed on ``frame``."""
+    model = state.model
+    natural = natural_frame(form, frame, model.base_frame, expressed_in)
+    J_0, p_0_P, R_0_n = conventional_at(state, frame, point)
+    R_k_0 = None
+    if form is Form.CONVENTIONAL and natural != model.base_frame:
+        R_k_0 = state.pose(natural).R.T  # R_k_0 = R_0_k^T
+    return from_conventional(J_0, p_0_P, R_0_n, form, R_k_0)
+
+
 def point_jacobian(
     state: KinematicState, frame: str, point, form, expressed_in: str | None = None, rows=None
 ) -> JacobianResult:
@@ -104,11 +124,7 @@ def point_jacobian(
     model = state.model
     natural = natural_frame(form, frame, model.base_frame, expressed_in)
     idx, labels = select_rows(rows, form)
-    J_0, p_0_P, R_0_n = conventional_at(state, frame, r)
-    R_k_0 = None
-    if form is Form.CONVENTIONAL and natural != model.base_frame:
-        R_k_0 = state.pose(natural).R.T  # R_k_0 = R_0_k^T
-    J = from_conventional(J_0, p_0_P, R_0_n, form, R_k_0)
+    J = point_matrix(state, frame, r, form, expressed_in)
     words = reference_point(form, frame, model.base_frame) if form is Form.SCREW else point_words(frame, r)
     return JacobianResult(
         matrix=J[list(idx)],

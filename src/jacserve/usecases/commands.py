@@ -381,6 +381,7 @@ def inverse_acceleration(
     method: str = "auto",
     damping: float | None = None,
     tol: float | None = None,
+    point=None,
 ) -> InverseAccelerationResult:
     """``jacserve inverse-acceleration``: ``q̈`` for a commanded ``[a; α]``, by the m-vs-n case."""
     return robot.inverse_acceleration(
@@ -393,4 +394,5 @@ def inverse_acceleration(
         method=method,
         damping=damping,
         tol=tol,
+        point=point,
     )
