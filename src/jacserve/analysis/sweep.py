@@ -161,8 +161,12 @@ class SweepSpec:
         return idx, Q
 
 
-def parse_grid(robot, text: str) -> tuple[tuple[int, float, float, int], ...]:
-    """``"joint1=-3.14:3.14:121,joint2=0:1.5:31"`` -> ((index, start, stop, count), ...)."""
+def parse_grid(robot, text: str, degrees: bool = False) -> tuple[tuple[int, float, float, int], ...]:
+    """``"joint1=-3.14:3.14:121,joint2=0:1.5:31"`` -> ((index, start, stop, count), ...).
+
+    With ``degrees`` the start and stop of revolute joints are in degrees (prismatic ones stay in
+    metres); the result is always in radians.
+    """
     out = []
     for item in (t for t in text.split(",") if t.strip()):
         name, sep, rng = item.partition("=")
@@ -175,6 +179,8 @@ def parse_grid(robot, text: str) -> tuple[tuple[int, float, float, int], ...]:
         if len(parts) != 3:
             raise InputError(f"--grid {name}: write start:stop:count, e.g. {name}=-3.14:3.14:61")
         a, b = (float(parse_vector(p, f"--grid {name}", 1)[0]) for p in parts[:2])
+        if degrees and robot.joints[robot.joint_names.index(name)].type != "prismatic":
+            a, b = float(np.deg2rad(a)), float(np.deg2rad(b))
         try:
             n = int(parts[2])
         except ValueError:

@@ -9,7 +9,7 @@ import numpy as np
 from ..core.errors import InputError
 from ..core.parsing import parse_vector
 from ..present import text as render
-from .common import joint_positions, limits_note, load_model, show_progress
+from .common import angle_unit, angles, joint_positions, joint_rates, limits_note, load_model, progress
 
 
 def _q_or_random(args, robot) -> np.ndarray:
@@ -29,16 +29,17 @@ def cmd_analyze(args) -> tuple[dict, str, int]:
 
     robot = load_model(args)
     q = _q_or_random(args, robot)
-    qdot = None if args.qdot is None else parse_vector(args.qdot, "--qdot")
+    qdot = None if args.qdot is None else joint_rates(args, robot, args.qdot)
     wrench = None if args.wrench is None else parse_vector(args.wrench, "--wrench", 6)
     map_joints = _map_joints(args, robot)
     if args.report:
         _check_report_path(args.report)
-    rep = analyze(robot, q, args.frame, args.rows, qdot, wrench, progress=lambda m: show_progress(args, m))
-    if args.report:
-        _write_report(args, robot, rep, map_joints)
-        rep = rep.with_(report=args.report)
-    show_progress(args, None)
+    with progress(args, "analyze") as update:
+        step = _Steps(update)
+        rep = analyze(robot, q, args.frame, args.rows, qdot, wrench, progress=step)
+        if args.report:
+            _write_report(args, robot, rep, map_joints, step)
+            rep = rep.with_(report=args.report)
     return (
         rep,
         limits_note(robot, q) + _analyze_text(robot, q, rep, args),
@@ -78,12 +79,21 @@ def _command_line(args) -> str:
     return " ".join(shlex.quote(p) for p in parts)
 
 
-def _write_report(args, robot, rep, map_joints) -> None:
+class _Steps:
+    """The analysis's ``progress(message)`` calls as steps of one progress bar (total unknown)."""
+
+    def __init__(self, update) -> None:
+        self.update, self.done = update, 0
+
+    def __call__(self, message: str) -> None:
+        self.update(self.done, None, message)
+        self.done += 1
+
+
+def _write_report(args, robot, rep, map_joints, step) -> None:
     from ..present import report as html_report
 
-    page, _ = html_report.build(
-        robot, rep, map_joints, progress=lambda m: show_progress(args, m), command=_command_line(args)
-    )
+    page, _ = html_report.build(robot, rep, map_joints, progress=step, command=_command_line(args))
     try:
         with open(args.report, "w", encoding="utf-8") as fh:
             fh.write(page)
@@ -93,11 +103,12 @@ def _write_report(args, robot, rep, map_joints) -> None:
 
 def _analyze_text(robot, q, rep, args) -> str:
     """The text of ``jacserve analyze``: one section per part of the analysis."""
-    text = [f"{robot.name} · analysis at q = {render.vector(q)}"]
-    text += _audit_text(rep["audit"])
+    unit = angle_unit(args)
+    text = [f"{robot.name} · analysis at q = {angles(args, robot, q)} [{unit}|m]"]
+    text += _audit_text(rep["audit"], args)
     text += _jacobians_text(rep["jacobians"])
-    text += _singularity_text(rep["singularity"], rep["nearest_singular"])
-    text += _velocity_text(rep["velocity"])
+    text += _singularity_text(rep["singularity"], _nearest_shown(args, robot, rep["nearest_singular"]), unit)
+    text += _velocity_text(rep["velocity"], args, robot)
     text += _statics_text(rep["statics"])
     text += _crosscheck_text(rep["crosscheck"])
     if args.report:
@@ -105,22 +116,43 @@ def _analyze_text(robot, q, rep, args) -> str:
     return "\n".join(text)
 
 
-def _audit_text(a) -> list[str]:
+def _nearest_shown(args, robot, nearest) -> list[dict]:
+    """The nearest singular configurations, their angle and distance in degrees under ``--deg``."""
+    out = []
+    for r in nearest:
+        r = {key: r[key] for key in ("joint", "at", "distance", "kind")}
+        angular = robot.joints[robot.joint_names.index(r["joint"])].type != "prismatic"
+        for key in ("at", "distance"):
+            if r[key] is not None and angular and getattr(args, "deg", False):
+                r[key] = float(np.rad2deg(r[key]))
+        out.append(r)
+    return out
+
+
+def _limits_shown(args, j) -> str:
+    """A joint's limits as text: ``[lower, upper]`` in rad|m, angles in degrees under ``--deg``."""
+    if j["limits"] is None:
+        return "unlimited"
+    lo, hi = j["limits"]
+    if getattr(args, "deg", False) and j["type"] != "prismatic":
+        lo, hi = np.rad2deg(lo), np.rad2deg(hi)
+    return f"[{render.fmt(lo)}, {render.fmt(hi)}]"
+
+
+def _audit_text(a, args) -> list[str]:
     return [
         "",
         "== model audit",
         f"n = {a['n']} · base {a['base_frame']} · frame {a['frame']} · chain {' → '.join(a['chain'])}",
         f"task rows {','.join(a['task_rows'])} · rows the arm moves at all: {','.join(a['active_rows'])}",
         render.table(
-            ["joint", "type", "axis", "limits"],
+            ["joint", "type", "axis", f"limits [{angle_unit(args)}|m]"],
             [
                 [
                     j["name"],
                     j["type"],
                     render.vector(j["axis"], 4),
-                    "unlimited"
-                    if j["limits"] is None
-                    else f"[{render.fmt(j['limits'][0])}, {render.fmt(j['limits'][1])}]",
+                    _limits_shown(args, j),
                 ]
                 for j in a["joints"]
             ],
@@ -144,7 +176,7 @@ def _jacobians_text(jacobians) -> list[str]:
     return text
 
 
-def _singularity_text(s, nearest) -> list[str]:
+def _singularity_text(s, nearest, unit: str = "rad") -> list[str]:
     return [
         "",
         f"== singularity (rows {','.join(s['rows'])}, {s['case']})",
@@ -156,7 +188,7 @@ def _singularity_text(s, nearest) -> list[str]:
         *[f"null motion: {d['text']}" for d in s["null_motions"]],
         "nearest singular configuration along each joint alone:",
         render.table(
-            ["joint", "at", "distance", "kind"],
+            ["joint", f"at [{unit}|m]", f"distance [{unit}|m]", "kind"],
             [
                 [
                     r["joint"],
@@ -170,12 +202,13 @@ def _singularity_text(s, nearest) -> list[str]:
     ]
 
 
-def _velocity_text(v) -> list[str]:
+def _velocity_text(v, args, robot) -> list[str]:
     if v is None:
         return []
     return [
         "",
         "== velocity (conventional twist of the frame)",
+        f"qdot = {angles(args, robot, v['qdot'])} [{angle_unit(args)}/s | m/s]; twist [m/s, rad/s]:",
         render.table(["row", "value"], [[r, render.fmt(x)] for r, x in zip(v["rows"], v["twist"])]),
     ]
 

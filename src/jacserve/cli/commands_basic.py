@@ -22,6 +22,7 @@ from .common import (
     limits_note,
     load_model,
     rows_line,
+    shown,
 )
 
 
@@ -200,7 +201,7 @@ def cmd_statics(args) -> tuple[dict, str]:
         direction=direction,  # refused here: it applies to --capacity
     )
     if tau is not None:
-        return res, _inverse_statics_text(robot, q, res)
+        return res, _inverse_statics_text(robot, q, res, args)
     extra = crosscheck_line(res)
     unit = {"revolute": "N·m", "continuous": "N·m", "prismatic": "N"}
     scale = float(np.max(np.abs(res.tau))) if len(res.tau) else 0.0
@@ -290,11 +291,11 @@ def _capacity(args, robot, q, wrench, tau, direction) -> tuple[object, str]:
     return res, limits_note(robot, q) + "\n".join(text) + crosscheck_line(res)
 
 
-def _inverse_statics_text(robot, q, res) -> str:
+def _inverse_statics_text(robot, q, res, args=None) -> str:
     tau = res.tau
     return "\n".join(
         [
-            header(robot, q, f"inverse statics: the tip wrench that tau balances ({res.case})"),  # q in rad
+            header(robot, q, f"inverse statics: the tip wrench that tau balances ({res.case})", args),
             f"tau = {render.vector(tau)} [N·m | N]",
             f"frame {res.frame} · expressed in {res.expressed_in} axes · moment about the {res.moment_about}",
             "",
@@ -332,8 +333,7 @@ def cmd_inverse_velocity(args) -> tuple[dict, str]:
         gain=args.gain,
     )
     data = res.to_dict()
-    qd = np.where([j.type != "prismatic" for j in robot.joints], np.rad2deg(res.qdot), res.qdot)
-    qd = qd if getattr(args, "deg", False) else res.qdot
+    qd = shown(args, robot, res.qdot)
     rows = [[j, render.fmt(v, 6, float(np.max(np.abs(qd))))] for j, v in zip(res.joints, qd)]
     n = len(res.moving_joints) or robot.n
     moving = "" if n == robot.n else f" joints that move {res.frame}"

@@ -5,10 +5,9 @@ from __future__ import annotations
 import sys
 
 from ..core.errors import InputError, JacserveError
-from ..core.parsing import parse_vector
 from ..model.registry import BUNDLED, EXAMPLE_ROBOT_DATA, NOT_ARMS
 from ..present import text as render
-from .common import load_model, progress, progress_enabled
+from .common import angle_unit, angles, joint_positions, load_model, progress, progress_enabled
 
 
 def _bytes(n: float) -> str:
@@ -66,8 +65,9 @@ def cmd_sweep(args) -> tuple[dict, str]:
     robot = load_model(args)
     if (args.grid is None) == (args.samples is None):
         raise InputError("give --grid JOINT=start:stop:count,… or --samples N")
-    grid = parse_grid(robot, args.grid) if args.grid is not None else None
-    q = None if args.q is None else parse_vector(args.q, "--q")
+    deg = bool(getattr(args, "deg", False))
+    grid = parse_grid(robot, args.grid, degrees=deg) if args.grid is not None else None
+    q = None if args.q is None else joint_positions(args, robot)
     spec = make_spec(
         robot,
         args.frame,
@@ -114,9 +114,9 @@ def _sweep_text(args, robot, spec, summary, size: dict) -> str:
     near = [
         [
             str(c["index"]),
-            render.vector(c["q"], 4),
+            angles(args, robot, c["q"], 4),
             f"{c['sigma_min']:.2e}",
-            render.vector(c["refined_q"], 4),
+            angles(args, robot, c["refined_q"], 4),
             ", ".join(x for x in (c["kind"] or "regular", c["location"]) if x),
         ]
         for c in summary["closest_to_singular"]
@@ -140,7 +140,13 @@ def _sweep_text(args, robot, spec, summary, size: dict) -> str:
                 "singularity, which is classified:"
             ),
             render.table(
-                ["index", "sampled q", "scaled σ_min there", "refined q", "kind"],
+                [
+                    "index",
+                    f"sampled q [{angle_unit(args)}|m]",
+                    "scaled σ_min there",
+                    f"refined q [{angle_unit(args)}|m]",
+                    "kind",
+                ],
                 near,
                 align_right=False,
             ),

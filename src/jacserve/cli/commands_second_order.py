@@ -9,7 +9,7 @@ from __future__ import annotations
 from ..core.parsing import parse_vector
 from ..present import text as render
 from ..usecases import commands
-from .common import header, joint_positions, limits_note, load_model
+from .common import angle_unit, angles, header, joint_positions, joint_rates, limits_note, load_model, shown
 
 __all__ = [
     "add_acceleration",
@@ -28,6 +28,11 @@ def _common(p, qdot_help: str) -> None:
     p.add_argument("model", metavar="MODEL", help="URDF path, bundled model name or example-robot-data name")
     p.add_argument(
         "--q", help="joint positions [rad|m], comma-separated, model joint order (default: neutral)"
+    )
+    p.add_argument(
+        "--deg",
+        action="store_true",
+        help="angles in degrees: --q, --qdot (deg/s) and --qddot (deg/s²) read and shown; JSON stays in rad",
     )
     p.add_argument("--frame", help="end-effector frame (default: the model's tip)")
     p.add_argument("--qdot", required=True, help=qdot_help)
@@ -92,14 +97,15 @@ def cmd_jacobian_dot(args) -> tuple[object, str]:
     """J̇ in a chosen form, frame and expressed-in frame."""
     robot = load_model(args)
     q = joint_positions(args, robot)
-    qdot = robot.configuration(parse_vector(args.qdot, "--qdot"), what="qdot")
+    qdot = joint_rates(args, robot, args.qdot)
     res = commands.jacobian_dot(
         robot, q, qdot, args.frame, args.form, args.expressed_in, args.rows, _point(args), args.orientation
     )
     form = res.form if res.orientation is None else f"{res.form} ({res.orientation})"
     text = "\n".join(
         [
-            header(robot, q, f"J̇, {form} form {_ORDER[res.form]}, along qdot = {render.vector(qdot)}"),
+            header(robot, q, f"J̇, {form} form {_ORDER[res.form]}", args),
+            f"along qdot = {angles(args, robot, qdot)} [{angle_unit(args)}/s | m/s]",
             f"frame {res.frame} · expressed in {res.expressed_in} · reference point: {res.reference_point}",
             "",
             render.matrix_table(res.matrix, res.rows, res.joints),
@@ -112,8 +118,8 @@ def cmd_acceleration(args) -> tuple[object, str]:
     """The direct acceleration problem."""
     robot = load_model(args)
     q = joint_positions(args, robot)
-    qdot = robot.configuration(parse_vector(args.qdot, "--qdot"), what="qdot")
-    qddot = robot.configuration(parse_vector(args.qddot, "--qddot"), what="qddot")
+    qdot = joint_rates(args, robot, args.qdot)
+    qddot = joint_rates(args, robot, args.qddot, "--qddot", "qddot")
     res = commands.acceleration(robot, q, qdot, qddot, args.frame, args.expressed_in, args.rows, _point(args))
     rows = [
         [label, render.fmt(a), render.fmt(b), render.fmt(a - b)]
@@ -121,8 +127,9 @@ def cmd_acceleration(args) -> tuple[object, str]:
     ]
     text = "\n".join(
         [
-            header(robot, q, "acceleration [a; α] = J q̈ + J̇ q̇ (a: classical, of the reference point)"),
-            f"qdot = {render.vector(qdot)} · qddot = {render.vector(qddot)}",
+            header(robot, q, "acceleration [a; α] = J q̈ + J̇ q̇ (a: classical, of the reference point)", args),
+            f"qdot = {angles(args, robot, qdot)} [{angle_unit(args)}/s | m/s] · "
+            f"qddot = {angles(args, robot, qddot)} [{angle_unit(args)}/s² | m/s²]",
             f"frame {res.frame} · expressed in {res.expressed_in} · reference point: {res.reference_point}",
             "",
             render.table(["row", "acceleration", "bias J̇ q̇", "J q̈"], rows),
@@ -137,7 +144,7 @@ def cmd_inverse_acceleration(args) -> tuple[object, str]:
     """Joint accelerations for a commanded acceleration."""
     robot = load_model(args)
     q = joint_positions(args, robot)
-    qdot = robot.configuration(parse_vector(args.qdot, "--qdot"), what="qdot")
+    qdot = joint_rates(args, robot, args.qdot)
     acc = parse_vector(args.acceleration, "--acceleration")
     res = commands.inverse_acceleration(
         robot,
@@ -153,7 +160,7 @@ def cmd_inverse_acceleration(args) -> tuple[object, str]:
         point=_point(args),
     )
     text = [
-        header(robot, q, f"inverse acceleration, rows {','.join(res.rows)}"),
+        header(robot, q, f"inverse acceleration, rows {','.join(res.rows)}", args),
         f"frame {res.frame} · expressed in {res.expressed_in} · reference point: {res.reference_point}",
         f"case: {res.case} (m = {len(res.rows)}, n = {robot.n}) · rank {res.rank} · "
         f"condition number {render.fmt(res.condition_number, 4)}",
@@ -161,7 +168,8 @@ def cmd_inverse_acceleration(args) -> tuple[object, str]:
         f"bias J̇ q̇ = {render.vector(res.bias)}",
         "",
         render.table(
-            ["joint", "qddot [rad/s² | m/s²]"], [[j, render.fmt(v)] for j, v in zip(res.joints, res.qddot)]
+            ["joint", f"qddot [{angle_unit(args)}/s² | m/s²]"],
+            [[j, render.fmt(v)] for j, v in zip(res.joints, shown(args, robot, res.qddot))],
         ),
         "",
         f"residual a - (J q̈ + J̇ q̇): {render.vector(res.residual)} (norm {render.fmt(res.residual_norm, 3)})",

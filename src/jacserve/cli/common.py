@@ -24,6 +24,7 @@ __all__ = [
     "progress_enabled",
     "rows_line",
     "show_progress",
+    "shown",
 ]
 
 
@@ -64,13 +65,21 @@ def joint_rates(args, robot, text: str, flag: str = "--qdot", what: str = "qdot"
     return robot.configuration(parse_vector(text, flag, degrees=deg, angular=_angular(robot)), what=what)
 
 
+def shown(args, robot, values, per_joint: bool = True) -> np.ndarray:
+    """Joint values (positions, rates, accelerations) as shown: angles in degrees under ``--deg``.
+
+    Prismatic joints stay in metres; with ``per_joint=False`` every value is an angle.
+    """
+    values = np.asarray(values, dtype=float)
+    if not getattr(args, "deg", False):
+        return values
+    mask = np.array(_angular(robot)) if per_joint else np.ones(values.size, bool)
+    return np.where(mask, np.rad2deg(values), values)
+
+
 def angles(args, robot, values, digits: int = 6, per_joint: bool = True) -> str:
     """Joint values as text: ``(a, b)`` in rad|m, or with ``--deg`` the angles in degrees."""
-    values = np.asarray(values, dtype=float)
-    if getattr(args, "deg", False):
-        mask = np.array(_angular(robot)) if per_joint else np.ones(values.size, bool)
-        values = np.where(mask, np.rad2deg(values), values)
-    return render.vector(values, digits)
+    return render.vector(shown(args, robot, values, per_joint), digits)
 
 
 def angle_unit(args) -> str:

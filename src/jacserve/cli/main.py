@@ -280,7 +280,7 @@ def _add_analyze(sub) -> None:
     p.add_argument(
         "--q", help="joint positions as for the other commands, or random[:SEED] (default: neutral)"
     )
-    p.add_argument("--deg", action="store_true", help="--q in degrees (JSON stays in rad)")
+    p.add_argument("--deg", action="store_true", help=_DEG_HELP)
     p.add_argument("--frame", help="end-effector frame (default: the model's tip)")
     p.add_argument("--rows", help=_ROWS_HELP)
     p.add_argument("--qdot", help="joint rates for the velocity section")
@@ -300,6 +300,11 @@ def _add_sweep(sub) -> None:
     p.add_argument("--q", help="where the joints not swept are held [rad|m] (default: neutral)")
     p.add_argument(
         "--grid", help="JOINT=start:stop:count,… (pi allowed), e.g. joint1=-pi:pi:121,joint2=-pi:pi:121"
+    )
+    p.add_argument(
+        "--deg",
+        action="store_true",
+        help="angles of --q and --grid in degrees, and shown so; JSON stays in rad",
     )
     p.add_argument("--samples", type=int, help="N random configurations within the limits")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
