@@ -71,9 +71,8 @@ def test_analyze_converts_q_and_qdot_and_shows_degrees(capsys):
     assert "qdot = (10, -20) [deg/s | m/s]" in text
     assert "[-180, 180]" in text  # the limits ±π, in degrees
     # The nearest singularity along joint2 alone is θ2 = 0 (det J = l1 l2 sin θ2), 60° away.
-    row = next(
-        line for line in run(capsys, "analyze", "planar-2r", *ARGS).splitlines() if line.startswith("joint2 ") and "boundary" in line
-    )
+    lines = run(capsys, "analyze", "planar-2r", *ARGS).splitlines()
+    row = next(line for line in lines if line.startswith("joint2 ") and "boundary" in line)
     assert row.split()[1:3] == ["0", "-60"]
 
 
