@@ -509,6 +509,21 @@ def needs_confirmation(size: dict) -> bool:
     )
 
 
+def _quantile(ordered: np.ndarray, p: float) -> float:
+    """The ``p`` quantile of sorted values that may hold ``inf``: numpy's default (linear) rule.
+
+    Written out because numpy interpolates ``a + (b - a) t`` even at ``t = 0``, which is
+    ``nan`` next to an infinite neighbour; here a value next to ``inf`` stays itself.
+    """
+    pos = p * (ordered.size - 1)
+    i, t = int(np.floor(pos)), pos - np.floor(pos)
+    a = float(ordered[i])
+    if t == 0.0 or i + 1 >= ordered.size:
+        return a
+    b = float(ordered[i + 1])
+    return b if np.isinf(b) else a + (b - a) * t
+
+
 def summarize(spec: SweepSpec, parts: Path, robot, top: int = 5) -> SweepSummary:
     """The sweep's summary, read back from its parts one chunk at a time.
 
@@ -525,7 +540,9 @@ def summarize(spec: SweepSpec, parts: Path, robot, top: int = 5) -> SweepSummary
     for c in range(spec.n_chunks):
         with np.load(_part(parts, c)) as d:
             for m in spec.measures:
-                v = d[m][np.isfinite(d[m])] if d[m].dtype.kind == "f" else d[m]
+                # NaN (a measure undefined there) is left out; inf (the condition number where J
+                # is rank deficient) is a value: the max of a sweep through a singularity is inf.
+                v = d[m][~np.isnan(d[m])] if d[m].dtype.kind == "f" else d[m]
                 if v.size:
                     lo[m], hi[m] = min(lo[m], float(v.min())), max(hi[m], float(v.max()))
                 samples[m].append(d[f"sample:{m}"])
@@ -535,11 +552,12 @@ def summarize(spec: SweepSpec, parts: Path, robot, top: int = 5) -> SweepSummary
     stats = {}
     for m in spec.measures:
         s = np.concatenate(samples[m]).astype(float)
-        s = s[np.isfinite(s)]
-        stats[m] = {
-            "min": lo[m] if np.isfinite(lo[m]) else None,
-            "max": hi[m] if np.isfinite(hi[m]) else None,
-            "quantiles": {str(p): float(np.quantile(s, p)) for p in _QUANTILES} if s.size else {},
+        s = np.sort(s[~np.isnan(s)])
+        seen = bool(s.size) or lo[m] <= hi[m]
+        stats[m] = {  # inf stays inf (null in JSON); None: no value at all
+            "min": lo[m] if seen else None,
+            "max": hi[m] if seen else None,
+            "quantiles": {str(p): _quantile(s, p) for p in _QUANTILES} if s.size else {},
         }
     idx, sm, qs = np.concatenate(near_i), np.concatenate(near_s), np.concatenate(near_q)
     order = np.lexsort((idx, sm))[:top]

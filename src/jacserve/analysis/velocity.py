@@ -162,7 +162,8 @@ def inverse(
         rank=svd.rank,
         damping=lam,
         amplification=float(np.linalg.norm(qd) / xnorm) if xnorm > 0 else 0.0,
-        max_amplification=float(np.inf if smin <= 0 else 1.0 / smin),
+        # Rank deficient: σ_min is round-off, the worst-case amplification infinite (as the condition).
+        max_amplification=float(np.inf if smin <= 0 or svd.rank < svd.s.size else 1.0 / smin),
         null_space=null,
         secondary=sec,
         form=form.value,

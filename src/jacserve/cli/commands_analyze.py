@@ -183,7 +183,7 @@ def _singularity_text(s, nearest, unit: str = "rad") -> list[str]:
         f"rank {s['rank']} · singular {s['singular']}"
         + (f" ({s['kind']})" if s["kind"] else "")
         + f" · σ = {render.vector(s['singular_values'])} · manipulability {render.fmt(s['manipulability'])}"
-        + f" · condition {render.fmt(s['condition_number']) if s['condition_number'] is not None else 'inf'}",
+        + f" · condition {render.condition(s['condition_number'])}",
         *[f"lost direction: {d['text']}" for d in s["lost_directions"]],
         *[f"null motion: {d['text']}" for d in s["null_motions"]],
         "nearest singular configuration along each joint alone:",

@@ -343,15 +343,14 @@ def cmd_inverse_velocity(args) -> tuple[dict, str]:
         *([render.prose(note)] if note else []),
         f"frame {res.frame} · expressed in {res.expressed_in} · reference point: {res.reference_point}",
         f"case: {res.case} (m = {len(res.rows)}, n = {n}{moving}) · rank {res.rank} · "
-        "condition number "
-        + ("inf (singular)" if res.condition_number == float("inf") else render.fmt(res.condition_number, 4)),
+        f"condition number {render.condition(res.condition_number, 4)}",
         f"method: {res.method}",
         "",
         render.table(["joint", f"qdot [{angle_unit(args)}/s | m/s]"], rows),
         "",
         f"residual ẋ - J q̇: {render.vector(res.residual)} (norm {render.fmt(res.residual_norm, 3)})",
         f"amplification |q̇|/|ẋ| = {render.fmt(res.amplification, 4)} · worst case 1/σ_min = "
-        f"{render.fmt(res.max_amplification, 4)}",
+        f"{render.condition(res.max_amplification, 4)}",
     ]
     if any(abs(x) > 1e-12 for x in res.unreachable):
         text.append(f"unreachable part of the twist: {render.vector(res.unreachable)}")

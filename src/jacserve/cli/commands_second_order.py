@@ -163,7 +163,7 @@ def cmd_inverse_acceleration(args) -> tuple[object, str]:
         header(robot, q, f"inverse acceleration, rows {','.join(res.rows)}", args),
         f"frame {res.frame} · expressed in {res.expressed_in} · reference point: {res.reference_point}",
         f"case: {res.case} (m = {len(res.rows)}, n = {robot.n}) · rank {res.rank} · "
-        f"condition number {render.fmt(res.condition_number, 4)}",
+        f"condition number {render.condition(res.condition_number, 4)}",
         f"method: {res.method}",
         f"bias J̇ q̇ = {render.vector(res.bias)}",
         "",

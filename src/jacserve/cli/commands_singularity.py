@@ -56,10 +56,6 @@ def _case_line(res) -> str:
     )
 
 
-def _condition(x: float) -> str:
-    return "inf (singular)" if x == float("inf") else render.fmt(x)
-
-
 def _at_q(args, robot, q, res) -> list[str]:
     """The full analysis at q."""
     text = [
@@ -75,7 +71,8 @@ def _at_q(args, robot, q, res) -> list[str]:
                 ("manipulability", render.fmt(res.manipulability)),
                 (
                     "condition number",
-                    _condition(res.condition_number) + f" (inverse {render.fmt(res.inverse_condition)})",
+                    render.condition(res.condition_number)
+                    + f" (inverse {render.fmt(res.inverse_condition)})",
                 ),
             ]
         ),
@@ -98,7 +95,7 @@ def _at_q(args, robot, q, res) -> list[str]:
             text.append(
                 f"{name}: σ = {render.vector(block.singular_values)}, "
                 f"manipulability {render.fmt(block.manipulability)}, "
-                f"condition {_condition(block.condition_number)}"
+                f"condition {render.condition(block.condition_number)}"
             )
     if res.singular:
         text.append("")

@@ -303,7 +303,8 @@ class InverseVelocityResult(_Result):
         method: how q̇ was computed, with the damping when damped least squares was used.
         case: ``iso-constrained``, ``redundant`` or ``deficient``.
         null_space: joint motions that move nothing (basis vectors, labelled by ``joints``).
-        amplification: ``|q̇| / |twist|`` for this command; ``max_amplification`` is ``1/sigma_min``.
+        amplification: ``|q̇| / |twist|`` for this command; ``max_amplification`` is ``1/sigma_min``
+            (``inf`` where J is rank deficient, as ``condition_number``; ``null`` in the JSON).
         secondary_objective: what the secondary motion pursues when it is not a given joint motion:
             ``manipulability`` (``gain · ∂w/∂q``, climbing the manipulability of the task rows).
     """
@@ -438,9 +439,11 @@ class SingularityResult(_Result):
     """The singularity report (definitions in :mod:`jacserve.analysis.singularity`).
 
     ``singular_values``, ``det``, ``manipulability`` and ``condition_number`` are those of the
-    Jacobian itself (its own units); ``rank`` counts the ``scaled_singular_values`` (of the
-    dimensionless ``J_s``, :mod:`jacserve.core.numerics`, with ``length_scale`` L [m]) above
-    ``tolerance``. ``manipulability_gradient`` (when asked for) is ``∂w/∂q``, one entry per joint of
+    Jacobian itself (its own units); ``condition_number`` is ``inf`` wherever J is rank deficient
+    (``rank`` below its size), ``null`` in the JSON, whatever round-off σ_min holds; ``rank``
+    counts the ``scaled_singular_values`` (of the dimensionless ``J_s``,
+    :mod:`jacserve.core.numerics`, with ``length_scale`` L [m]) above ``tolerance``.
+    ``manipulability_gradient`` (when asked for) is ``∂w/∂q``, one entry per joint of
     ``joints`` [w per rad or m], analytic (:mod:`jacserve.analysis.manipulability`); ``null``
     entries at a singularity, where w is not differentiable.
     """

@@ -23,6 +23,7 @@ __all__ = [
     "DISPLAY_RTOL",
     "WIDE",
     "WIDTH",
+    "condition",
     "fit",
     "fmt",
     "kv",
@@ -55,6 +56,14 @@ def fmt(x: float, digits: int = 6, scale: float = 0.0) -> str:
     if abs(x) < max(DISPLAY_ATOL, DISPLAY_RTOL * scale):
         x = 0.0  # also turns -0.0 into 0
     return f"{x:.{digits}g}"
+
+
+def condition(x: float | None, digits: int = 6) -> str:
+    """A condition number as text: ``inf (singular)`` where J is rank deficient.
+
+    The results hold ``inf`` there (``null`` in their JSON, which has no infinity).
+    """
+    return "inf (singular)" if x is None or x == float("inf") else fmt(x, digits)
 
 
 def vector(v: Sequence[float], digits: int = 6) -> str:
