@@ -410,13 +410,24 @@ def _join_vector_values(argv: Sequence[str]) -> list[str]:
     return out
 
 
-def _in_cli_words(exc: JacserveError) -> str:
+def _in_cli_words(exc: JacserveError, args=None) -> str:
     """The error's one line, led by the flag it is about (the library names the argument, not the flag)."""
     message = str(exc)
-    flag = _FLAGS.get(exc.field or "")
+    flag = _FLAGS.get(_frame_flag(exc, args) or exc.field or "")
     if flag is None or message.startswith(flag):
         return message
     return f"{flag}: {message}"
+
+
+def _frame_flag(exc: JacserveError, args) -> str | None:
+    """Which frame argument an unknown-frame error is about: the library says ``frame`` for all."""
+    if exc.field != "frame" or args is None:
+        return None
+    for name in ("expressed_in", "wrench_frame"):
+        value = getattr(args, name, None)
+        if value is not None and value != getattr(args, "frame", None) and f"frame {value!r}" in str(exc):
+            return name
+    return None
 
 
 #: Python API argument name -> the CLI flag that sets it.
@@ -492,7 +503,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if code and code[0]:
             return code[0]
     except JacserveError as exc:
-        sys.stderr.write(f"jacserve {args.command}: error: {_in_cli_words(exc)}\n")
+        sys.stderr.write(f"jacserve {args.command}: error: {_in_cli_words(exc, args)}\n")
         return 1
     except BrokenPipeError:  # e.g. `jacserve models | head`
         devnull = os.open(os.devnull, os.O_WRONLY)

@@ -152,15 +152,16 @@ def select_rows(rows: str | Sequence[str] | None, form: Form) -> tuple[tuple[int
     else:
         wanted = [str(r).strip().lower() for r in rows]
     if not wanted:
-        raise InputError(f"no task rows selected; valid rows: {', '.join(LINEAR_FIRST)}")
+        raise InputError(f"no task rows selected; valid rows: {', '.join(LINEAR_FIRST)}", field="rows")
     unknown = [r for r in wanted if r not in labels]
     if unknown:
         groups = ", ".join(ROW_GROUPS)
         raise InputError(
-            f"unknown task row {unknown[0]!r}; valid rows: {', '.join(LINEAR_FIRST)} (or {groups})"
+            f"unknown task row {unknown[0]!r}; valid rows: {', '.join(LINEAR_FIRST)} (or {groups})",
+            field="rows",
         )
     if len(set(wanted)) != len(wanted):
-        raise InputError(f"task row repeated in {','.join(wanted)}; name each row once")
+        raise InputError(f"task row repeated in {','.join(wanted)}; name each row once", field="rows")
     idx = tuple(labels.index(r) for r in wanted)
     return idx, tuple(wanted)
 
