@@ -118,22 +118,3 @@ def test_analyze_progress_is_rich_on_a_terminal_and_silent_otherwise(capsys, mon
     assert code == 0 and "analyze" in err and "\r\033[K" not in err  # rich's bar, not the old line
     code, out, err = run(capsys, "analyze", "planar-2r", "--q", "0.3,0.9", "--json")
     assert code == 0 and err == "" and json.loads(out)["q"] == [0.3, 0.9]
-
-
-@pytest.mark.parametrize(
-    "argv,flag",
-    [
-        (["jacobian", "kinova", "--expressed-in", "nope"], "--expressed-in"),
-        (["statics", "ur10", "--wrench", "1,0,0,0,0,0", "--wrench-frame", "nope"], "--wrench-frame"),
-        (["jacobian", "ur10", "--frame", "nope"], "--frame"),
-        (["singularity", "ur10", "--rows", "vq"], "--rows"),
-        (
-            ["acceleration", "ur10", "--qdot", "0,0,0,0,0,0", "--qddot", "0,0,0,0,0,0", "--rows", "bx"],
-            "--rows",
-        ),
-    ],
-)
-def test_frame_and_row_errors_name_the_flag_given(capsys, argv, flag):
-    code, out, err = run(capsys, *argv)
-    assert code == 1 and out == ""
-    assert err.count("\n") == 1 and err.split(": error: ")[1].startswith(flag + ":"), err

@@ -180,11 +180,10 @@ def cmd_statics(args) -> tuple[dict, str]:
     tau = None if args.tau is None else parse_vector(args.tau, "--tau")
     point = None if args.point is None else parse_vector(args.point, "--point", 3)
     direction = None if args.direction is None else parse_vector(args.direction, "--direction", 3)
-    if args.capacity:
-        return _capacity(args, robot, q, wrench, tau, direction)
     gravity_vector = (
         None if args.gravity_vector is None else parse_vector(args.gravity_vector, "--gravity-vector", 3)
     )
+    # One call for the three problems; the use case refuses the flags that do not apply to the one asked.
     res = commands.statics(
         robot,
         q,
@@ -198,8 +197,11 @@ def cmd_statics(args) -> tuple[dict, str]:
         rows=args.rows,
         crosscheck=args.crosscheck,
         gravity_vector=gravity_vector,
-        direction=direction,  # refused here: it applies to --capacity
+        capacity=args.capacity,
+        direction=direction,  # refused without --capacity
     )
+    if args.capacity:
+        return _capacity_text(args, robot, q, res)
     if tau is not None:
         return res, _inverse_statics_text(robot, q, res, args)
     extra = crosscheck_line(res)
@@ -234,24 +236,8 @@ def cmd_statics(args) -> tuple[dict, str]:
     return res, limits_note(robot, q) + "\n".join(text) + extra
 
 
-def _capacity(args, robot, q, wrench, tau, direction) -> tuple[object, str]:
+def _capacity_text(args, robot, q, res) -> tuple[object, str]:
     """``statics --capacity``: the force capacity from the effort limits, and its text."""
-    res = commands.statics(
-        robot,
-        q,
-        wrench=wrench,
-        tau=tau,
-        frame=args.frame,
-        pairing=args.pairing,
-        gravity=args.gravity,
-        rows=args.rows,
-        crosscheck=args.crosscheck,
-        capacity=True,
-        direction=direction,
-        gravity_vector=None
-        if args.gravity_vector is None
-        else parse_vector(args.gravity_vector, "--gravity-vector", 3),
-    )
     force = (
         "unbounded (the structure bears it)"
         if res.limiting_joint is None
@@ -263,7 +249,10 @@ def _capacity(args, robot, q, wrench, tau, direction) -> tuple[object, str]:
     )
     text = [
         header(
-            robot, q, f"force capacity of {res.frame} from the URDF effort limits (pure force at its origin)"
+            robot,
+            q,
+            f"force capacity of {res.frame} from the URDF effort limits (pure force at its origin)",
+            args,
         ),
         f"effort limits [N·m | N]: {limits}",
         "",

@@ -156,6 +156,12 @@ def statics(
     (which implies ``gravity``), ``wrench_frame``, ``point`` and ``crosscheck`` to a wrench only.
     """
     if capacity:
+        for name, value in (("wrench_frame", wrench_frame), ("point", point)):
+            if value is not None:
+                raise InputError(
+                    f"{name} applies to a wrench; the force capacity is of the frame origin (capacity)",
+                    field=name,
+                )
         return _capacity(
             robot, q, wrench, tau, frame, direction, rows, pairing, gravity, gravity_vector, crosscheck
         )
