@@ -119,12 +119,9 @@ def inverse(
     model = state.model
     natural = natural_frame(form, frame, model.base_frame, expressed_in)
     idx, labels = select_rows(rows, form)
-    if point is None:
-        J = jacobian_matrix(state, frame, form, expressed_in)[list(idx)]
-    else:  # the Jacobian of the point P fixed on the frame, same form and axes
-        if secondary is not None or gain is not None:
-            raise InputError("a secondary motion needs the frame origin's task, not a point", field="point")
-        J = point_matrix(state, frame, point, form, expressed_in)[list(idx)]
+    if point is not None and (secondary is not None or gain is not None):
+        raise InputError("a secondary motion needs the frame origin's task, not a point", field="point")
+    J = _task_matrix(state, frame, form, expressed_in, point)[list(idx)]
     m, n = J.shape
     xd = _checked_inputs(twist, labels, method, damping)
     scale = model.scaling(labels, frame)
@@ -169,15 +166,27 @@ def inverse(
         form=form.value,
         frame=frame,
         expressed_in=natural,
-        reference_point=reference_point(form, frame, model.base_frame)
-        if point is None or form is Form.SCREW
-        else point_words(frame, point),
+        reference_point=_reference_words(form, frame, model.base_frame, point),
         q=state.q.copy(),
         notes=tuple(notes),
         model=model.name,
         secondary_objective=objective,
         moving_joints=tuple(model.joint_names[i] for i in moving),
     )
+
+
+def _task_matrix(state: KinematicState, frame: str, form: Form, expressed_in, point) -> np.ndarray:
+    """The 6×n Jacobian of the frame origin, or of the point P fixed on the frame (same form, axes)."""
+    if point is None:
+        return jacobian_matrix(state, frame, form, expressed_in)
+    return point_matrix(state, frame, point, form, expressed_in)
+
+
+def _reference_words(form: Form, frame: str, base: str, point) -> str:
+    """The reference point in words: the form's, or P's (the screw form's is the same for every P)."""
+    if point is None or form is Form.SCREW:
+        return reference_point(form, frame, base)
+    return point_words(frame, point)
 
 
 def _checked_inputs(twist, labels: tuple[str, ...], method: str, damping: float | None) -> np.ndarray:

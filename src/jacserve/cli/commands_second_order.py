@@ -9,6 +9,7 @@ from __future__ import annotations
 from ..core.parsing import parse_vector
 from ..present import text as render
 from ..usecases import commands
+from .arguments import model_args
 from .common import angle_unit, angles, header, joint_positions, joint_rates, limits_note, load_model, shown
 
 __all__ = [
@@ -20,23 +21,14 @@ __all__ = [
     "cmd_jacobian_dot",
 ]
 
+_DEG_HELP = "angles in degrees: --q, --qdot (deg/s) and --qddot (deg/s²) read and shown; JSON stays in rad"
 _FORMS = ["conventional", "screw", "body", "analytical"]
 _ORDER = {"conventional": "[v; ω]", "screw": "[ω; v_o]", "body": "[ω_b; v_b]", "analytical": "[v; φ̇]"}
 
 
 def _common(p, qdot_help: str) -> None:
-    p.add_argument("model", metavar="MODEL", help="URDF path, bundled model name or example-robot-data name")
-    p.add_argument(
-        "--q", help="joint positions [rad|m], comma-separated, model joint order (default: neutral)"
-    )
-    p.add_argument(
-        "--deg",
-        action="store_true",
-        help="angles in degrees: --q, --qdot (deg/s) and --qddot (deg/s²) read and shown; JSON stays in rad",
-    )
-    p.add_argument("--frame", help="end-effector frame (default: the model's tip)")
+    model_args(p, deg_help=_DEG_HELP)
     p.add_argument("--qdot", required=True, help=qdot_help)
-    p.add_argument("--json", action="store_true", help="machine-readable JSON on stdout")
 
 
 def add_jacobian_dot(sub) -> None:

@@ -23,6 +23,9 @@ from ..core.errors import JacserveError
 from ..core.parsing import parse_vector
 from ..core.results import jsonable
 from ..present import text as render
+from .arguments import DEG_HELP as _DEG_HELP
+from .arguments import model_args as _model_args
+from .arguments import xacro_args as _xacro_args
 from .commands_analyze import cmd_analyze
 from .commands_basic import (
     cmd_info,
@@ -63,16 +66,11 @@ _VECTOR_OPTIONS = (
     "--gravity-vector",
 )
 
-_Q_HELP = (
-    "joint positions [rad|m, or deg with --deg], model joint order: 0.3,0.9 or (0.3, 0.9) or [0.3,0.9]; "
-    "pi/2 allowed (default: neutral, i.e. zero, or the midpoint of limits that exclude zero)"
-)
 _ROWS_HELP = (
     "task rows, e.g. vx,vy (or all, linear, angular, planar = vx,vy,wz); default: the model's "
     "default rows, vx,vy for the bundled planar arms (planar-2r, planar-3r) and all six otherwise "
     "(jacserve info MODEL shows them)"
 )
-_DEG_HELP = "angles in degrees: --q (and --qdot in deg/s) read and joint angles shown; JSON stays in rad"
 
 
 class _Parser(argparse.ArgumentParser):
@@ -103,32 +101,6 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], tuple[dict, str]]] = {
 
 
 # ---------------------------------------------------------------------------------------- the parser
-def _xacro_args(p: argparse.ArgumentParser) -> None:
-    """``--xacro-arg`` and ``--package-path``: how a ``.xacro`` MODEL is expanded."""
-    p.add_argument(
-        "--xacro-arg",
-        action="append",
-        metavar="NAME:=VALUE",
-        help="a .xacro MODEL's argument (repeatable)",
-    )
-    p.add_argument(
-        "--package-path",
-        action="append",
-        metavar="DIR",
-        help="where $(find PKG) and package://PKG look for PKG (repeatable; ROS_PACKAGE_PATH too)",
-    )
-
-
-def _model_args(p: argparse.ArgumentParser, q: bool = True) -> None:
-    p.add_argument("model", metavar="MODEL", help="URDF or .xacro path, bundled or example-robot-data name")
-    _xacro_args(p)
-    if q:
-        p.add_argument("--q", help=_Q_HELP)
-        p.add_argument("--deg", action="store_true", help=_DEG_HELP)
-        p.add_argument("--frame", help="end-effector frame (default: the model's tip; case-insensitive)")
-    p.add_argument("--json", action="store_true", help="machine-readable JSON on stdout")
-
-
 def _add_models(sub) -> None:
     """The ``models`` subcommand."""
     p = sub.add_parser("models", help="bundled and example-robot-data models")
