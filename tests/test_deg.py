@@ -121,3 +121,10 @@ def test_second_order_commands_convert_rates_and_accelerations(capsys):
 def test_inverse_statics_header_shows_degrees(capsys):
     text = run(capsys, "statics", "planar-2r", *ARGS, "--tau", "1,0.5")
     assert "q = (30, 60) [deg|m]" in text
+
+
+def test_the_report_provenance_repeats_deg(tmp_path, capsys):
+    page = tmp_path / "r.html"
+    run(capsys, "analyze", "planar-2r", *ARGS, "--report", page)
+    html = page.read_text(encoding="utf-8")
+    assert "--q 30,60" in html and "--deg" in html  # the command as given: its q is in degrees

@@ -76,6 +76,11 @@ def _command_line(args) -> str:
         value = getattr(args, flag, None)
         if value is not None:
             parts += [f"--{flag}", str(value)]
+    if getattr(args, "deg", False):  # --q and --qdot above are in degrees
+        parts.append("--deg")
+    for flag, values in (("--xacro-arg", args.xacro_arg), ("--package-path", args.package_path)):
+        for value in values or ():
+            parts += [flag, value]
     return " ".join(shlex.quote(p) for p in parts)
 
 
