@@ -7,6 +7,8 @@ the problem asked (``--point`` with ``--capacity``) are refused rather than igno
 
 from __future__ import annotations
 
+import json
+
 import pytest
 
 from jacserve.cli import main
@@ -40,3 +42,35 @@ def test_errors_name_the_flag_given(capsys, argv, flag):
     code, out, err = run(capsys, *argv)
     assert code == 1 and out == ""
     assert err.count("\n") == 1 and err.split(": error: ")[1].startswith(flag), err
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["jacobian-dot", "planar-2r", "--q", "4,0.5", "--qdot", "1,0"],
+        ["acceleration", "planar-2r", "--q", "4,0.5", "--qdot", "1,0", "--qddot", "0,0"],
+        ["inverse-acceleration", "planar-2r", "--q", "4,0.5", "--qdot", "1,0", "--acceleration", "1,0"],
+        ["jacobian", "planar-2r", "--q", "4,0.5"],
+        ["analyze", "planar-2r", "--q", "4,0.5"],
+    ],
+)
+def test_q_outside_the_limits_is_one_warning_on_stderr(capsys, argv):
+    # planar-2r's joints are limited to ±π: joint1 = 4 rad is outside.
+    code, out, err = run(capsys, *argv)
+    assert code == 0, err
+    assert err.count("q outside the joint limits: joint1 = 4") == 1
+    assert "outside" not in out.split("== model audit")[0]  # said once, on stderr, not again on stdout
+    code, out, _ = run(capsys, *argv, "--json")
+    assert any(w.startswith("q outside the joint limits") for w in json.loads(out)["warnings"])
+
+
+def test_a_jacobian_dot_at_a_singularity_warns_from_j_not_from_its_own_matrix(capsys):
+    # At θ2 = 0 the 2R arm is singular (det J = l1 l2 sin θ2); J̇ there is regular, and must not decide.
+    code, _, err = run(
+        capsys, "jacobian-dot", "planar-2r", "--q", "0.3,0", "--qdot", "1,0", "--rows", "vx,vy"
+    )
+    assert code == 0 and "at a singularity" in err
+    code, _, err = run(
+        capsys, "jacobian-dot", "planar-2r", "--q", "0.3,0.9", "--qdot", "1,0", "--rows", "vx,vy"
+    )
+    assert code == 0 and err == ""

@@ -154,8 +154,10 @@ class Robot(KinematicModel):
                     field="orientation",
                 )
             qdot = self.configuration(qdot, what="qdot")
-            return analytical.analytical_jacobian_dot(st, frame, qdot, orientation, rows, point, expressed_in)
-        return jacobian_dot.jacobian_dot(st, frame, qdot, form, expressed_in, rows, point)
+            res = analytical.analytical_jacobian_dot(st, frame, qdot, orientation, rows, point, expressed_in)
+        else:
+            res = jacobian_dot.jacobian_dot(st, frame, qdot, form, expressed_in, rows, point)
+        return result_warnings.annotate(self, res)
 
     def acceleration(
         self, q, qdot, qddot, frame: str | None = None, expressed_in: str | None = None, rows=None, point=None
@@ -171,9 +173,10 @@ class Robot(KinematicModel):
             rows: components, e.g. ``"ax,ay"`` (or the twist labels ``vx,vy``).
             point: a point fixed on ``frame``, x, y, z [m] in its coordinates.
         """
-        return _acceleration.acceleration(
+        res = _acceleration.acceleration(
             self.state(q), qdot, qddot, self.resolve_frame(frame), expressed_in, rows, point
         )
+        return result_warnings.annotate(self, res)
 
     def inverse_acceleration(
         self,
@@ -194,7 +197,7 @@ class Robot(KinematicModel):
         :meth:`inverse_velocity`; ``point`` x,y,z [m] in ``frame``'s coordinates: the commanded
         acceleration is that point's. See :mod:`jacserve.analysis.acceleration`.
         """
-        return _acceleration.inverse_acceleration(
+        res = _acceleration.inverse_acceleration(
             self.state(q),
             qdot,
             acceleration,
@@ -206,6 +209,7 @@ class Robot(KinematicModel):
             tol,
             point,
         )
+        return result_warnings.annotate(self, res)
 
     def jacobian_matrix(
         self,

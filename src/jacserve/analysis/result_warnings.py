@@ -28,6 +28,7 @@ import numpy as np
 from ..core import numerics
 from ..core.conventions import Form, row_labels, select_rows
 from ..core.errors import JacserveError
+from ..core.results import JacobianResult
 from ..kinematics.jacobian import jacobian_matrix
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -131,7 +132,8 @@ def annotate(model: KinematicModel, result: Any):
     if isinstance(q, np.ndarray) and q.shape == (model.n,) and isinstance(frame, str):
         lines.insert(0, limits_warning(model, q))
         rows, expressed_in = _task_rows(model, result)
-        matrix = getattr(result, "matrix", None)  # a conventional Jacobian result is its own task J
+        # A conventional Jacobian result is its own task J (a J̇ result's matrix is not J).
+        matrix = result.matrix if isinstance(result, JacobianResult) else None
         own = matrix if rows is getattr(result, "rows", None) and isinstance(matrix, np.ndarray) else None
         try:
             lines.insert(1, singularity_warning(model, q, frame, rows, expressed_in, own))

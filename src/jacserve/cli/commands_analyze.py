@@ -9,7 +9,7 @@ import numpy as np
 from ..core.errors import InputError
 from ..core.parsing import parse_vector
 from ..present import text as render
-from .common import angle_unit, angles, joint_positions, joint_rates, limits_note, load_model, progress
+from .common import angle_unit, angles, joint_positions, joint_rates, load_model, progress
 
 
 def _q_or_random(args, robot) -> np.ndarray:
@@ -42,7 +42,7 @@ def cmd_analyze(args) -> tuple[dict, str, int]:
             rep = rep.with_(report=args.report)
     return (
         rep,
-        limits_note(robot, q) + _analyze_text(robot, q, rep, args),
+        _analyze_text(robot, q, rep, args),
         0 if rep["crosscheck"]["passed"] else 1,
     )
 

@@ -19,7 +19,6 @@ from .common import (
     header,
     joint_positions,
     joint_rates,
-    limits_note,
     load_model,
     rows_line,
     shown,
@@ -134,7 +133,7 @@ def cmd_jacobian(args) -> tuple[dict, str]:
             render.matrix_table(J.matrix, J.rows, J.joints),
         ]
     )
-    return J, limits_note(robot, q) + text + extra
+    return J, text + extra
 
 
 def cmd_velocity(args) -> tuple[dict, str]:
@@ -169,7 +168,7 @@ def cmd_velocity(args) -> tuple[dict, str]:
             render.table(["link", "v (own frame)", "ω (own frame)", "v (base axes)", "ω (base axes)"], rows),
         ]
     )
-    return res, limits_note(robot, q) + text + extra
+    return res, text + extra
 
 
 def cmd_statics(args) -> tuple[dict, str]:
@@ -233,7 +232,7 @@ def cmd_statics(args) -> tuple[dict, str]:
         "inward trace (wrench on each link from its parent, own frame; f [N], n [N·m] about its origin):",
         render.table(["link", "joint", "f", "n", "joint share"], links),
     ]
-    return res, limits_note(robot, q) + "\n".join(text) + extra
+    return res, "\n".join(text) + extra
 
 
 def _capacity_text(args, robot, q, res) -> tuple[object, str]:
@@ -277,7 +276,7 @@ def _capacity_text(args, robot, q, res) -> tuple[object, str]:
         ),
     ]
     text += [f"note: {n}" for n in res.notes]
-    return res, limits_note(robot, q) + "\n".join(text) + crosscheck_line(res)
+    return res, "\n".join(text) + crosscheck_line(res)
 
 
 def _inverse_statics_text(robot, q, res, args=None) -> str:
@@ -353,7 +352,7 @@ def cmd_inverse_velocity(args) -> tuple[dict, str]:
             f"secondary motion added{what} (projected into the null space): {render.vector(res.secondary)}"
         )
     text += [f"note: {n}" for n in res.notes]
-    return data, limits_note(robot, q) + "\n".join(text)
+    return data, "\n".join(text)
 
 
 def _label(vector, names) -> str:

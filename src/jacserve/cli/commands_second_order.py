@@ -10,7 +10,7 @@ from ..core.parsing import parse_vector
 from ..present import text as render
 from ..usecases import commands
 from .arguments import model_args
-from .common import angle_unit, angles, header, joint_positions, joint_rates, limits_note, load_model, shown
+from .common import angle_unit, angles, header, joint_positions, joint_rates, load_model, shown
 
 __all__ = [
     "add_acceleration",
@@ -103,7 +103,7 @@ def cmd_jacobian_dot(args) -> tuple[object, str]:
             render.matrix_table(res.matrix, res.rows, res.joints),
         ]
     )
-    return res, limits_note(robot, q) + text
+    return res, text
 
 
 def cmd_acceleration(args) -> tuple[object, str]:
@@ -129,7 +129,7 @@ def cmd_acceleration(args) -> tuple[object, str]:
             "units: a [m/s²], α [rad/s²]",
         ]
     )
-    return res, limits_note(robot, q) + text
+    return res, text
 
 
 def cmd_inverse_acceleration(args) -> tuple[object, str]:
@@ -167,4 +167,4 @@ def cmd_inverse_acceleration(args) -> tuple[object, str]:
         f"residual a - (J q̈ + J̇ q̇): {render.vector(res.residual)} (norm {render.fmt(res.residual_norm, 3)})",
     ]
     text += [f"note: {n}" for n in res.notes]
-    return res, limits_note(robot, q) + "\n".join(text)
+    return res, "\n".join(text)

@@ -12,7 +12,7 @@ import numpy as np
 from ..core.errors import InputError
 from ..present import text as render
 from ..usecases import commands
-from .common import angle_unit, angles, header, joint_positions, limits_note, load_model, progress, rows_line
+from .common import angle_unit, angles, header, joint_positions, load_model, progress, rows_line
 
 
 def cmd_singularity(args) -> tuple[dict, str]:
@@ -44,7 +44,7 @@ def cmd_singularity(args) -> tuple[dict, str]:
         text = _at_q(args, robot, q, res)
         if note:
             text.insert(2, render.prose(note))
-    return data, limits_note(robot, q) + "\n".join(text)
+    return data, "\n".join(text)
 
 
 def _case_line(res) -> str:

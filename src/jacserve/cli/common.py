@@ -18,12 +18,10 @@ __all__ = [
     "header",
     "joint_positions",
     "joint_rates",
-    "limits_note",
     "load_model",
     "progress",
     "progress_enabled",
     "rows_line",
-    "show_progress",
     "shown",
 ]
 
@@ -87,12 +85,6 @@ def angle_unit(args) -> str:
     return "deg" if getattr(args, "deg", False) else "rad"
 
 
-def limits_note(robot, q) -> str:
-    """A note line naming the joints q puts outside their limits, or nothing."""
-    out = robot.outside_limits(q)
-    return f"note: q outside the limits of {', '.join(out)}\n" if out else ""
-
-
 def header(robot, q, what: str, args=None) -> str:
     """The two header lines of a command's text: model, what, q (in ``--deg`` if asked) and the joints."""
     unit = angle_unit(args) if args is not None else "rad"
@@ -122,14 +114,6 @@ def rows_line(robot, rows, frame: str | None) -> str | None:
 def progress_enabled(args) -> bool:
     """Whether to show progress: on a terminal (stderr), and never under ``--json``."""
     return not getattr(args, "json", False) and sys.stderr.isatty()
-
-
-def show_progress(args, message: str | None) -> None:
-    """A one-line progress display on a terminal; silent under --json or a pipe."""
-    if not progress_enabled(args):
-        return
-    sys.stderr.write("\r\033[K" + (message or ""))
-    sys.stderr.flush()
 
 
 @contextmanager

@@ -645,7 +645,9 @@ class SweepSummary(_Result):
 
     The measures are of the conventional Jacobian ``[v; w]`` of ``frame``, expressed in
     ``expressed_in``, task ``rows``. ``measures`` maps each measure to ``{"min", "max", "quantiles"}``
-    (exact min/max; quantiles exact when ``quantiles_exact``, else from a seeded sample). ``out`` is
+    (exact min/max; quantiles exact when ``quantiles_exact``, else from a seeded sample; ``inf``
+    where a singular configuration reaches them, e.g. the condition number; ``None`` for a measure
+    with no value, NaN everywhere). ``out`` is
     the file written.
     """
 
