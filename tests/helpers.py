@@ -73,3 +73,12 @@ def adjoint(T) -> np.ndarray:
     R, p = T[:3, :3], T[:3, 3]
     Z = np.zeros((3, 3))
     return np.block([[R, Z], [skew(p) @ R, R]])
+
+
+def run_cli(capsys, *argv) -> tuple[int, str, str]:
+    """Run ``jacserve ARGV`` in-process: its exit code, stdout and stderr (arguments str()-ed)."""
+    from jacserve.cli import main
+
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err

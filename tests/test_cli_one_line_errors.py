@@ -11,13 +11,9 @@ import json
 
 import pytest
 
-from jacserve.cli import main
+from helpers import run_cli
 
-
-def run(capsys, *argv):
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
+run = run_cli
 
 
 @pytest.mark.parametrize(

@@ -9,17 +9,15 @@ import json
 import numpy as np
 import pytest
 
-from jacserve.cli import main
 from jacserve.cli.main import get_argument_parser
 
-from helpers import assert_close
+from helpers import assert_close, run_cli
 
 L1, L2 = 0.5, 0.3
 
 
 def run(capsys, *argv):
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
+    code, out, err = run_cli(capsys, *argv)
     assert code == 0, err
     return out
 

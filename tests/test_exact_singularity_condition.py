@@ -16,15 +16,13 @@ import numpy as np
 import pytest
 
 import jacserve
-from jacserve.cli import main
+
+from helpers import run_cli
 
 SINGULAR = {"planar-2r": "0.3,0", "ur5": "0.1,-1.0,1.2,-0.3,0,0.2"}
 
 
-def run(capsys, *argv):
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
+run = run_cli
 
 
 def words(text: str) -> str:
