@@ -154,8 +154,10 @@ class Robot(KinematicModel):
                     field="orientation",
                 )
             qdot = self.configuration(qdot, what="qdot")
-            return analytical.analytical_jacobian_dot(st, frame, qdot, orientation, rows, point, expressed_in)
-        return jacobian_dot.jacobian_dot(st, frame, qdot, form, expressed_in, rows, point)
+            res = analytical.analytical_jacobian_dot(st, frame, qdot, orientation, rows, point, expressed_in)
+        else:
+            res = jacobian_dot.jacobian_dot(st, frame, qdot, form, expressed_in, rows, point)
+        return result_warnings.annotate(self, res)
 
     def acceleration(
         self, q, qdot, qddot, frame: str | None = None, expressed_in: str | None = None, rows=None, point=None
@@ -171,9 +173,10 @@ class Robot(KinematicModel):
             rows: components, e.g. ``"ax,ay"`` (or the twist labels ``vx,vy``).
             point: a point fixed on ``frame``, x, y, z [m] in its coordinates.
         """
-        return _acceleration.acceleration(
+        res = _acceleration.acceleration(
             self.state(q), qdot, qddot, self.resolve_frame(frame), expressed_in, rows, point
         )
+        return result_warnings.annotate(self, res)
 
     def inverse_acceleration(
         self,
@@ -186,13 +189,15 @@ class Robot(KinematicModel):
         method: str = "auto",
         damping: float | None = None,
         tol: float | None = None,
+        point=None,
     ) -> InverseAccelerationResult:
         """Joint accelerations for a commanded ``[a; α]``: ``J q̈ = [a; α] - J̇ q̇`` by the m-vs-n case.
 
         ``rows`` defaults to :attr:`default_rows`; ``method``, ``damping`` and ``tol`` as for
-        :meth:`inverse_velocity`. See :mod:`jacserve.analysis.acceleration`.
+        :meth:`inverse_velocity`; ``point`` x,y,z [m] in ``frame``'s coordinates: the commanded
+        acceleration is that point's. See :mod:`jacserve.analysis.acceleration`.
         """
-        return _acceleration.inverse_acceleration(
+        res = _acceleration.inverse_acceleration(
             self.state(q),
             qdot,
             acceleration,
@@ -202,7 +207,9 @@ class Robot(KinematicModel):
             method,
             damping,
             tol,
+            point,
         )
+        return result_warnings.annotate(self, res)
 
     def jacobian_matrix(
         self,

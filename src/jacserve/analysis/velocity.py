@@ -38,6 +38,7 @@ from ..core.conventions import Form, parse_form, reference_point, row_labels, se
 from ..core.errors import InputError, SingularError
 from ..core.results import InverseVelocityResult, LinkVelocity, VelocityResult
 from ..kinematics.jacobian import jacobian_matrix, natural_frame
+from ..kinematics.point import point_matrix, point_words
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..kinematics.state import KinematicState
@@ -106,17 +107,21 @@ def inverse(
     tol: float | None = None,
     threshold: float | None = None,
     gain: float | None = None,
+    point: np.ndarray | None = None,
 ) -> InverseVelocityResult:
     """Joint rates for a commanded twist (see the module docstring for the rule per case).
 
     ``secondary`` is a joint motion ``q̇_0`` or ``"manipulability"`` (``q̇_0 = gain · ∂w/∂q``, gain
-    default 1); either is projected into the null space.
+    default 1); either is projected into the null space. ``point`` (3 coordinates [m] in ``frame``,
+    parsed) solves for the twist of that point fixed on the frame instead of the frame's origin.
     """
     form = parse_form(form)
     model = state.model
     natural = natural_frame(form, frame, model.base_frame, expressed_in)
     idx, labels = select_rows(rows, form)
-    J = jacobian_matrix(state, frame, form, expressed_in)[list(idx)]
+    if point is not None and (secondary is not None or gain is not None):
+        raise InputError("a secondary motion needs the frame origin's task, not a point", field="point")
+    J = _task_matrix(state, frame, form, expressed_in, point)[list(idx)]
     m, n = J.shape
     xd = _checked_inputs(twist, labels, method, damping)
     scale = model.scaling(labels, frame)
@@ -154,19 +159,34 @@ def inverse(
         rank=svd.rank,
         damping=lam,
         amplification=float(np.linalg.norm(qd) / xnorm) if xnorm > 0 else 0.0,
-        max_amplification=float(np.inf if smin <= 0 else 1.0 / smin),
+        # Rank deficient: σ_min is round-off, the worst-case amplification infinite (as the condition).
+        max_amplification=float(np.inf if smin <= 0 or svd.rank < svd.s.size else 1.0 / smin),
         null_space=null,
         secondary=sec,
         form=form.value,
         frame=frame,
         expressed_in=natural,
-        reference_point=reference_point(form, frame, model.base_frame),
+        reference_point=_reference_words(form, frame, model.base_frame, point),
         q=state.q.copy(),
         notes=tuple(notes),
         model=model.name,
         secondary_objective=objective,
         moving_joints=tuple(model.joint_names[i] for i in moving),
     )
+
+
+def _task_matrix(state: KinematicState, frame: str, form: Form, expressed_in, point) -> np.ndarray:
+    """The 6×n Jacobian of the frame origin, or of the point P fixed on the frame (same form, axes)."""
+    if point is None:
+        return jacobian_matrix(state, frame, form, expressed_in)
+    return point_matrix(state, frame, point, form, expressed_in)
+
+
+def _reference_words(form: Form, frame: str, base: str, point) -> str:
+    """The reference point in words: the form's, or P's (the screw form's is the same for every P)."""
+    if point is None or form is Form.SCREW:
+        return reference_point(form, frame, base)
+    return point_words(frame, point)
 
 
 def _checked_inputs(twist, labels: tuple[str, ...], method: str, damping: float | None) -> np.ndarray:

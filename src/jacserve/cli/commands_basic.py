@@ -19,9 +19,9 @@ from .common import (
     header,
     joint_positions,
     joint_rates,
-    limits_note,
     load_model,
     rows_line,
+    shown,
 )
 
 
@@ -133,7 +133,7 @@ def cmd_jacobian(args) -> tuple[dict, str]:
             render.matrix_table(J.matrix, J.rows, J.joints),
         ]
     )
-    return J, limits_note(robot, q) + text + extra
+    return J, text + extra
 
 
 def cmd_velocity(args) -> tuple[dict, str]:
@@ -168,7 +168,7 @@ def cmd_velocity(args) -> tuple[dict, str]:
             render.table(["link", "v (own frame)", "ω (own frame)", "v (base axes)", "ω (base axes)"], rows),
         ]
     )
-    return res, limits_note(robot, q) + text + extra
+    return res, text + extra
 
 
 def cmd_statics(args) -> tuple[dict, str]:
@@ -179,11 +179,10 @@ def cmd_statics(args) -> tuple[dict, str]:
     tau = None if args.tau is None else parse_vector(args.tau, "--tau")
     point = None if args.point is None else parse_vector(args.point, "--point", 3)
     direction = None if args.direction is None else parse_vector(args.direction, "--direction", 3)
-    if args.capacity:
-        return _capacity(args, robot, q, wrench, tau, direction)
     gravity_vector = (
         None if args.gravity_vector is None else parse_vector(args.gravity_vector, "--gravity-vector", 3)
     )
+    # One call for the three problems; the use case refuses the flags that do not apply to the one asked.
     res = commands.statics(
         robot,
         q,
@@ -197,10 +196,13 @@ def cmd_statics(args) -> tuple[dict, str]:
         rows=args.rows,
         crosscheck=args.crosscheck,
         gravity_vector=gravity_vector,
-        direction=direction,  # refused here: it applies to --capacity
+        capacity=args.capacity,
+        direction=direction,  # refused without --capacity
     )
+    if args.capacity:
+        return _capacity_text(args, robot, q, res)
     if tau is not None:
-        return res, _inverse_statics_text(robot, q, res)
+        return res, _inverse_statics_text(robot, q, res, args)
     extra = crosscheck_line(res)
     unit = {"revolute": "N·m", "continuous": "N·m", "prismatic": "N"}
     scale = float(np.max(np.abs(res.tau))) if len(res.tau) else 0.0
@@ -230,27 +232,11 @@ def cmd_statics(args) -> tuple[dict, str]:
         "inward trace (wrench on each link from its parent, own frame; f [N], n [N·m] about its origin):",
         render.table(["link", "joint", "f", "n", "joint share"], links),
     ]
-    return res, limits_note(robot, q) + "\n".join(text) + extra
+    return res, "\n".join(text) + extra
 
 
-def _capacity(args, robot, q, wrench, tau, direction) -> tuple[object, str]:
+def _capacity_text(args, robot, q, res) -> tuple[object, str]:
     """``statics --capacity``: the force capacity from the effort limits, and its text."""
-    res = commands.statics(
-        robot,
-        q,
-        wrench=wrench,
-        tau=tau,
-        frame=args.frame,
-        pairing=args.pairing,
-        gravity=args.gravity,
-        rows=args.rows,
-        crosscheck=args.crosscheck,
-        capacity=True,
-        direction=direction,
-        gravity_vector=None
-        if args.gravity_vector is None
-        else parse_vector(args.gravity_vector, "--gravity-vector", 3),
-    )
     force = (
         "unbounded (the structure bears it)"
         if res.limiting_joint is None
@@ -262,7 +248,10 @@ def _capacity(args, robot, q, wrench, tau, direction) -> tuple[object, str]:
     )
     text = [
         header(
-            robot, q, f"force capacity of {res.frame} from the URDF effort limits (pure force at its origin)"
+            robot,
+            q,
+            f"force capacity of {res.frame} from the URDF effort limits (pure force at its origin)",
+            args,
         ),
         f"effort limits [N·m | N]: {limits}",
         "",
@@ -287,14 +276,14 @@ def _capacity(args, robot, q, wrench, tau, direction) -> tuple[object, str]:
         ),
     ]
     text += [f"note: {n}" for n in res.notes]
-    return res, limits_note(robot, q) + "\n".join(text) + crosscheck_line(res)
+    return res, "\n".join(text) + crosscheck_line(res)
 
 
-def _inverse_statics_text(robot, q, res) -> str:
+def _inverse_statics_text(robot, q, res, args=None) -> str:
     tau = res.tau
     return "\n".join(
         [
-            header(robot, q, f"inverse statics: the tip wrench that tau balances ({res.case})"),  # q in rad
+            header(robot, q, f"inverse statics: the tip wrench that tau balances ({res.case})", args),
             f"tau = {render.vector(tau)} [N·m | N]",
             f"frame {res.frame} · expressed in {res.expressed_in} axes · moment about the {res.moment_about}",
             "",
@@ -332,8 +321,7 @@ def cmd_inverse_velocity(args) -> tuple[dict, str]:
         gain=args.gain,
     )
     data = res.to_dict()
-    qd = np.where([j.type != "prismatic" for j in robot.joints], np.rad2deg(res.qdot), res.qdot)
-    qd = qd if getattr(args, "deg", False) else res.qdot
+    qd = shown(args, robot, res.qdot)
     rows = [[j, render.fmt(v, 6, float(np.max(np.abs(qd))))] for j, v in zip(res.joints, qd)]
     n = len(res.moving_joints) or robot.n
     moving = "" if n == robot.n else f" joints that move {res.frame}"
@@ -343,15 +331,14 @@ def cmd_inverse_velocity(args) -> tuple[dict, str]:
         *([render.prose(note)] if note else []),
         f"frame {res.frame} · expressed in {res.expressed_in} · reference point: {res.reference_point}",
         f"case: {res.case} (m = {len(res.rows)}, n = {n}{moving}) · rank {res.rank} · "
-        "condition number "
-        + ("inf (singular)" if res.condition_number == float("inf") else render.fmt(res.condition_number, 4)),
+        f"condition number {render.condition(res.condition_number, 4)}",
         f"method: {res.method}",
         "",
         render.table(["joint", f"qdot [{angle_unit(args)}/s | m/s]"], rows),
         "",
         f"residual ẋ - J q̇: {render.vector(res.residual)} (norm {render.fmt(res.residual_norm, 3)})",
         f"amplification |q̇|/|ẋ| = {render.fmt(res.amplification, 4)} · worst case 1/σ_min = "
-        f"{render.fmt(res.max_amplification, 4)}",
+        f"{render.condition(res.max_amplification, 4)}",
     ]
     if any(abs(x) > 1e-12 for x in res.unreachable):
         text.append(f"unreachable part of the twist: {render.vector(res.unreachable)}")
@@ -365,7 +352,7 @@ def cmd_inverse_velocity(args) -> tuple[dict, str]:
             f"secondary motion added{what} (projected into the null space): {render.vector(res.secondary)}"
         )
     text += [f"note: {n}" for n in res.notes]
-    return data, limits_note(robot, q) + "\n".join(text)
+    return data, "\n".join(text)
 
 
 def _label(vector, names) -> str:

@@ -9,7 +9,8 @@ from __future__ import annotations
 from ..core.parsing import parse_vector
 from ..present import text as render
 from ..usecases import commands
-from .common import header, joint_positions, limits_note, load_model
+from .arguments import model_args
+from .common import angle_unit, angles, header, joint_positions, joint_rates, load_model, shown
 
 __all__ = [
     "add_acceleration",
@@ -20,18 +21,14 @@ __all__ = [
     "cmd_jacobian_dot",
 ]
 
+_DEG_HELP = "angles in degrees: --q, --qdot (deg/s) and --qddot (deg/s²) read and shown; JSON stays in rad"
 _FORMS = ["conventional", "screw", "body", "analytical"]
 _ORDER = {"conventional": "[v; ω]", "screw": "[ω; v_o]", "body": "[ω_b; v_b]", "analytical": "[v; φ̇]"}
 
 
 def _common(p, qdot_help: str) -> None:
-    p.add_argument("model", metavar="MODEL", help="URDF path, bundled model name or example-robot-data name")
-    p.add_argument(
-        "--q", help="joint positions [rad|m], comma-separated, model joint order (default: neutral)"
-    )
-    p.add_argument("--frame", help="end-effector frame (default: the model's tip)")
+    model_args(p, deg_help=_DEG_HELP)
     p.add_argument("--qdot", required=True, help=qdot_help)
-    p.add_argument("--json", action="store_true", help="machine-readable JSON on stdout")
 
 
 def add_jacobian_dot(sub) -> None:
@@ -79,6 +76,9 @@ def add_inverse_acceleration(sub) -> None:
     )
     p.add_argument("--damping", type=float, help="damping λ for damped least squares (default: from σ_min)")
     p.add_argument("--tol", type=float, help="rank tolerance on the scaled singular values")
+    p.add_argument(
+        "--point", help="the acceleration is of this point fixed on --frame, x,y,z [m] in its coordinates"
+    )
 
 
 def _point(args):
@@ -89,28 +89,29 @@ def cmd_jacobian_dot(args) -> tuple[object, str]:
     """J̇ in a chosen form, frame and expressed-in frame."""
     robot = load_model(args)
     q = joint_positions(args, robot)
-    qdot = robot.configuration(parse_vector(args.qdot, "--qdot"), what="qdot")
+    qdot = joint_rates(args, robot, args.qdot)
     res = commands.jacobian_dot(
         robot, q, qdot, args.frame, args.form, args.expressed_in, args.rows, _point(args), args.orientation
     )
     form = res.form if res.orientation is None else f"{res.form} ({res.orientation})"
     text = "\n".join(
         [
-            header(robot, q, f"J̇, {form} form {_ORDER[res.form]}, along qdot = {render.vector(qdot)}"),
+            header(robot, q, f"J̇, {form} form {_ORDER[res.form]}", args),
+            f"along qdot = {angles(args, robot, qdot)} [{angle_unit(args)}/s | m/s]",
             f"frame {res.frame} · expressed in {res.expressed_in} · reference point: {res.reference_point}",
             "",
             render.matrix_table(res.matrix, res.rows, res.joints),
         ]
     )
-    return res, limits_note(robot, q) + text
+    return res, text
 
 
 def cmd_acceleration(args) -> tuple[object, str]:
     """The direct acceleration problem."""
     robot = load_model(args)
     q = joint_positions(args, robot)
-    qdot = robot.configuration(parse_vector(args.qdot, "--qdot"), what="qdot")
-    qddot = robot.configuration(parse_vector(args.qddot, "--qddot"), what="qddot")
+    qdot = joint_rates(args, robot, args.qdot)
+    qddot = joint_rates(args, robot, args.qddot, "--qddot", "qddot")
     res = commands.acceleration(robot, q, qdot, qddot, args.frame, args.expressed_in, args.rows, _point(args))
     rows = [
         [label, render.fmt(a), render.fmt(b), render.fmt(a - b)]
@@ -118,8 +119,9 @@ def cmd_acceleration(args) -> tuple[object, str]:
     ]
     text = "\n".join(
         [
-            header(robot, q, "acceleration [a; α] = J q̈ + J̇ q̇ (a: classical, of the reference point)"),
-            f"qdot = {render.vector(qdot)} · qddot = {render.vector(qddot)}",
+            header(robot, q, "acceleration [a; α] = J q̈ + J̇ q̇ (a: classical, of the reference point)", args),
+            f"qdot = {angles(args, robot, qdot)} [{angle_unit(args)}/s | m/s] · "
+            f"qddot = {angles(args, robot, qddot)} [{angle_unit(args)}/s² | m/s²]",
             f"frame {res.frame} · expressed in {res.expressed_in} · reference point: {res.reference_point}",
             "",
             render.table(["row", "acceleration", "bias J̇ q̇", "J q̈"], rows),
@@ -127,14 +129,14 @@ def cmd_acceleration(args) -> tuple[object, str]:
             "units: a [m/s²], α [rad/s²]",
         ]
     )
-    return res, limits_note(robot, q) + text
+    return res, text
 
 
 def cmd_inverse_acceleration(args) -> tuple[object, str]:
     """Joint accelerations for a commanded acceleration."""
     robot = load_model(args)
     q = joint_positions(args, robot)
-    qdot = robot.configuration(parse_vector(args.qdot, "--qdot"), what="qdot")
+    qdot = joint_rates(args, robot, args.qdot)
     acc = parse_vector(args.acceleration, "--acceleration")
     res = commands.inverse_acceleration(
         robot,
@@ -147,20 +149,22 @@ def cmd_inverse_acceleration(args) -> tuple[object, str]:
         method=args.method,
         damping=args.damping,
         tol=args.tol,
+        point=_point(args),
     )
     text = [
-        header(robot, q, f"inverse acceleration, rows {','.join(res.rows)}"),
+        header(robot, q, f"inverse acceleration, rows {','.join(res.rows)}", args),
         f"frame {res.frame} · expressed in {res.expressed_in} · reference point: {res.reference_point}",
         f"case: {res.case} (m = {len(res.rows)}, n = {robot.n}) · rank {res.rank} · "
-        f"condition number {render.fmt(res.condition_number, 4)}",
+        f"condition number {render.condition(res.condition_number, 4)}",
         f"method: {res.method}",
         f"bias J̇ q̇ = {render.vector(res.bias)}",
         "",
         render.table(
-            ["joint", "qddot [rad/s² | m/s²]"], [[j, render.fmt(v)] for j, v in zip(res.joints, res.qddot)]
+            ["joint", f"qddot [{angle_unit(args)}/s² | m/s²]"],
+            [[j, render.fmt(v)] for j, v in zip(res.joints, shown(args, robot, res.qddot))],
         ),
         "",
         f"residual a - (J q̈ + J̇ q̇): {render.vector(res.residual)} (norm {render.fmt(res.residual_norm, 3)})",
     ]
     text += [f"note: {n}" for n in res.notes]
-    return res, limits_note(robot, q) + "\n".join(text)
+    return res, "\n".join(text)

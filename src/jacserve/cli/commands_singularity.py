@@ -12,7 +12,7 @@ import numpy as np
 from ..core.errors import InputError
 from ..present import text as render
 from ..usecases import commands
-from .common import angle_unit, angles, header, joint_positions, limits_note, load_model, progress, rows_line
+from .common import angle_unit, angles, header, joint_positions, load_model, progress, rows_line
 
 
 def cmd_singularity(args) -> tuple[dict, str]:
@@ -44,7 +44,7 @@ def cmd_singularity(args) -> tuple[dict, str]:
         text = _at_q(args, robot, q, res)
         if note:
             text.insert(2, render.prose(note))
-    return data, limits_note(robot, q) + "\n".join(text)
+    return data, "\n".join(text)
 
 
 def _case_line(res) -> str:
@@ -54,10 +54,6 @@ def _case_line(res) -> str:
         f"frame {res.frame} · expressed in {res.expressed_in} · case {res.case} "
         f"(m = {len(res.rows)}, n = {n}{moving})"
     )
-
-
-def _condition(x: float) -> str:
-    return "inf (singular)" if x == float("inf") else render.fmt(x)
 
 
 def _at_q(args, robot, q, res) -> list[str]:
@@ -75,7 +71,8 @@ def _at_q(args, robot, q, res) -> list[str]:
                 ("manipulability", render.fmt(res.manipulability)),
                 (
                     "condition number",
-                    _condition(res.condition_number) + f" (inverse {render.fmt(res.inverse_condition)})",
+                    render.condition(res.condition_number)
+                    + f" (inverse {render.fmt(res.inverse_condition)})",
                 ),
             ]
         ),
@@ -98,7 +95,7 @@ def _at_q(args, robot, q, res) -> list[str]:
             text.append(
                 f"{name}: σ = {render.vector(block.singular_values)}, "
                 f"manipulability {render.fmt(block.manipulability)}, "
-                f"condition {_condition(block.condition_number)}"
+                f"condition {render.condition(block.condition_number)}"
             )
     if res.singular:
         text.append("")

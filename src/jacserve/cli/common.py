@@ -18,12 +18,11 @@ __all__ = [
     "header",
     "joint_positions",
     "joint_rates",
-    "limits_note",
     "load_model",
     "progress",
     "progress_enabled",
     "rows_line",
-    "show_progress",
+    "shown",
 ]
 
 
@@ -64,24 +63,26 @@ def joint_rates(args, robot, text: str, flag: str = "--qdot", what: str = "qdot"
     return robot.configuration(parse_vector(text, flag, degrees=deg, angular=_angular(robot)), what=what)
 
 
+def shown(args, robot, values, per_joint: bool = True) -> np.ndarray:
+    """Joint values (positions, rates, accelerations) as shown: angles in degrees under ``--deg``.
+
+    Prismatic joints stay in metres; with ``per_joint=False`` every value is an angle.
+    """
+    values = np.asarray(values, dtype=float)
+    if not getattr(args, "deg", False):
+        return values
+    mask = np.array(_angular(robot)) if per_joint else np.ones(values.size, bool)
+    return np.where(mask, np.rad2deg(values), values)
+
+
 def angles(args, robot, values, digits: int = 6, per_joint: bool = True) -> str:
     """Joint values as text: ``(a, b)`` in rad|m, or with ``--deg`` the angles in degrees."""
-    values = np.asarray(values, dtype=float)
-    if getattr(args, "deg", False):
-        mask = np.array(_angular(robot)) if per_joint else np.ones(values.size, bool)
-        values = np.where(mask, np.rad2deg(values), values)
-    return render.vector(values, digits)
+    return render.vector(shown(args, robot, values, per_joint), digits)
 
 
 def angle_unit(args) -> str:
     """``deg`` under ``--deg``, else ``rad``."""
     return "deg" if getattr(args, "deg", False) else "rad"
-
-
-def limits_note(robot, q) -> str:
-    """A note line naming the joints q puts outside their limits, or nothing."""
-    out = robot.outside_limits(q)
-    return f"note: q outside the limits of {', '.join(out)}\n" if out else ""
 
 
 def header(robot, q, what: str, args=None) -> str:
@@ -113,14 +114,6 @@ def rows_line(robot, rows, frame: str | None) -> str | None:
 def progress_enabled(args) -> bool:
     """Whether to show progress: on a terminal (stderr), and never under ``--json``."""
     return not getattr(args, "json", False) and sys.stderr.isatty()
-
-
-def show_progress(args, message: str | None) -> None:
-    """A one-line progress display on a terminal; silent under --json or a pipe."""
-    if not progress_enabled(args):
-        return
-    sys.stderr.write("\r\033[K" + (message or ""))
-    sys.stderr.flush()
 
 
 @contextmanager

@@ -23,6 +23,9 @@ from ..core.errors import JacserveError
 from ..core.parsing import parse_vector
 from ..core.results import jsonable
 from ..present import text as render
+from .arguments import DEG_HELP as _DEG_HELP
+from .arguments import model_args as _model_args
+from .arguments import xacro_args as _xacro_args
 from .commands_analyze import cmd_analyze
 from .commands_basic import (
     cmd_info,
@@ -63,16 +66,11 @@ _VECTOR_OPTIONS = (
     "--gravity-vector",
 )
 
-_Q_HELP = (
-    "joint positions [rad|m, or deg with --deg], model joint order: 0.3,0.9 or (0.3, 0.9) or [0.3,0.9]; "
-    "pi/2 allowed (default: neutral, i.e. zero, or the midpoint of limits that exclude zero)"
-)
 _ROWS_HELP = (
     "task rows, e.g. vx,vy (or all, linear, angular, planar = vx,vy,wz); default: the model's "
     "default rows, vx,vy for the bundled planar arms (planar-2r, planar-3r) and all six otherwise "
     "(jacserve info MODEL shows them)"
 )
-_DEG_HELP = "angles in degrees: --q (and --qdot in deg/s) read and joint angles shown; JSON stays in rad"
 
 
 class _Parser(argparse.ArgumentParser):
@@ -103,32 +101,6 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], tuple[dict, str]]] = {
 
 
 # ---------------------------------------------------------------------------------------- the parser
-def _xacro_args(p: argparse.ArgumentParser) -> None:
-    """``--xacro-arg`` and ``--package-path``: how a ``.xacro`` MODEL is expanded."""
-    p.add_argument(
-        "--xacro-arg",
-        action="append",
-        metavar="NAME:=VALUE",
-        help="a .xacro MODEL's argument (repeatable)",
-    )
-    p.add_argument(
-        "--package-path",
-        action="append",
-        metavar="DIR",
-        help="where $(find PKG) and package://PKG look for PKG (repeatable; ROS_PACKAGE_PATH too)",
-    )
-
-
-def _model_args(p: argparse.ArgumentParser, q: bool = True) -> None:
-    p.add_argument("model", metavar="MODEL", help="URDF or .xacro path, bundled or example-robot-data name")
-    _xacro_args(p)
-    if q:
-        p.add_argument("--q", help=_Q_HELP)
-        p.add_argument("--deg", action="store_true", help=_DEG_HELP)
-        p.add_argument("--frame", help="end-effector frame (default: the model's tip; case-insensitive)")
-    p.add_argument("--json", action="store_true", help="machine-readable JSON on stdout")
-
-
 def _add_models(sub) -> None:
     """The ``models`` subcommand."""
     p = sub.add_parser("models", help="bundled and example-robot-data models")
@@ -280,7 +252,7 @@ def _add_analyze(sub) -> None:
     p.add_argument(
         "--q", help="joint positions as for the other commands, or random[:SEED] (default: neutral)"
     )
-    p.add_argument("--deg", action="store_true", help="--q in degrees (JSON stays in rad)")
+    p.add_argument("--deg", action="store_true", help=_DEG_HELP)
     p.add_argument("--frame", help="end-effector frame (default: the model's tip)")
     p.add_argument("--rows", help=_ROWS_HELP)
     p.add_argument("--qdot", help="joint rates for the velocity section")
@@ -300,6 +272,11 @@ def _add_sweep(sub) -> None:
     p.add_argument("--q", help="where the joints not swept are held [rad|m] (default: neutral)")
     p.add_argument(
         "--grid", help="JOINT=start:stop:count,… (pi allowed), e.g. joint1=-pi:pi:121,joint2=-pi:pi:121"
+    )
+    p.add_argument(
+        "--deg",
+        action="store_true",
+        help="angles of --q and --grid in degrees, and shown so; JSON stays in rad",
     )
     p.add_argument("--samples", type=int, help="N random configurations within the limits")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
@@ -405,13 +382,24 @@ def _join_vector_values(argv: Sequence[str]) -> list[str]:
     return out
 
 
-def _in_cli_words(exc: JacserveError) -> str:
+def _in_cli_words(exc: JacserveError, args=None) -> str:
     """The error's one line, led by the flag it is about (the library names the argument, not the flag)."""
     message = str(exc)
-    flag = _FLAGS.get(exc.field or "")
+    flag = _FLAGS.get(_frame_flag(exc, args) or exc.field or "")
     if flag is None or message.startswith(flag):
         return message
     return f"{flag}: {message}"
+
+
+def _frame_flag(exc: JacserveError, args) -> str | None:
+    """Which frame argument an unknown-frame error is about: the library says ``frame`` for all."""
+    if exc.field != "frame" or args is None:
+        return None
+    for name in ("expressed_in", "wrench_frame"):
+        value = getattr(args, name, None)
+        if value is not None and value != getattr(args, "frame", None) and f"frame {value!r}" in str(exc):
+            return name
+    return None
 
 
 #: Python API argument name -> the CLI flag that sets it.
@@ -487,7 +475,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if code and code[0]:
             return code[0]
     except JacserveError as exc:
-        sys.stderr.write(f"jacserve {args.command}: error: {_in_cli_words(exc)}\n")
+        sys.stderr.write(f"jacserve {args.command}: error: {_in_cli_words(exc, args)}\n")
         return 1
     except BrokenPipeError:  # e.g. `jacserve models | head`
         devnull = os.open(os.devnull, os.O_WRONLY)

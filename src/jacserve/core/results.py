@@ -303,7 +303,8 @@ class InverseVelocityResult(_Result):
         method: how q̇ was computed, with the damping when damped least squares was used.
         case: ``iso-constrained``, ``redundant`` or ``deficient``.
         null_space: joint motions that move nothing (basis vectors, labelled by ``joints``).
-        amplification: ``|q̇| / |twist|`` for this command; ``max_amplification`` is ``1/sigma_min``.
+        amplification: ``|q̇| / |twist|`` for this command; ``max_amplification`` is ``1/sigma_min``
+            (``inf`` where J is rank deficient, as ``condition_number``; ``null`` in the JSON).
         secondary_objective: what the secondary motion pursues when it is not a given joint motion:
             ``manipulability`` (``gain · ∂w/∂q``, climbing the manipulability of the task rows).
     """
@@ -438,9 +439,11 @@ class SingularityResult(_Result):
     """The singularity report (definitions in :mod:`jacserve.analysis.singularity`).
 
     ``singular_values``, ``det``, ``manipulability`` and ``condition_number`` are those of the
-    Jacobian itself (its own units); ``rank`` counts the ``scaled_singular_values`` (of the
-    dimensionless ``J_s``, :mod:`jacserve.core.numerics`, with ``length_scale`` L [m]) above
-    ``tolerance``. ``manipulability_gradient`` (when asked for) is ``∂w/∂q``, one entry per joint of
+    Jacobian itself (its own units); ``condition_number`` is ``inf`` wherever J is rank deficient
+    (``rank`` below its size), ``null`` in the JSON, whatever round-off σ_min holds; ``rank``
+    counts the ``scaled_singular_values`` (of the dimensionless ``J_s``,
+    :mod:`jacserve.core.numerics`, with ``length_scale`` L [m]) above ``tolerance``.
+    ``manipulability_gradient`` (when asked for) is ``∂w/∂q``, one entry per joint of
     ``joints`` [w per rad or m], analytic (:mod:`jacserve.analysis.manipulability`); ``null``
     entries at a singularity, where w is not differentiable.
     """
@@ -642,7 +645,9 @@ class SweepSummary(_Result):
 
     The measures are of the conventional Jacobian ``[v; w]`` of ``frame``, expressed in
     ``expressed_in``, task ``rows``. ``measures`` maps each measure to ``{"min", "max", "quantiles"}``
-    (exact min/max; quantiles exact when ``quantiles_exact``, else from a seeded sample). ``out`` is
+    (exact min/max; quantiles exact when ``quantiles_exact``, else from a seeded sample; ``inf``
+    where a singular configuration reaches them, e.g. the condition number; ``None`` for a measure
+    with no value, NaN everywhere). ``out`` is
     the file written.
     """
 
@@ -916,6 +921,7 @@ class InverseAccelerationResult(_Result):
         residual: ``acceleration - (J q̈ + J̇ q̇)``; ``residual_norm`` its norm.
         method, case, rank, condition_number, damping, null_space, notes: as for inverse velocity
             (the same solver on ``J`` of the selected rows).
+        point: for a point on ``frame``, its coordinates there [m] (``a`` is that point's).
     """
 
     qddot: Vector
@@ -938,3 +944,4 @@ class InverseAccelerationResult(_Result):
     qdot: Vector
     notes: tuple[str, ...] = field(default=())
     model: str = ""
+    point: Vector | None = field(default=None, metadata=OMIT_NONE)

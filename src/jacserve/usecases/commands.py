@@ -156,6 +156,12 @@ def statics(
     (which implies ``gravity``), ``wrench_frame``, ``point`` and ``crosscheck`` to a wrench only.
     """
     if capacity:
+        for name, value in (("wrench_frame", wrench_frame), ("point", point)):
+            if value is not None:
+                raise InputError(
+                    f"{name} applies to a wrench; the force capacity is of the frame origin (capacity)",
+                    field=name,
+                )
         return _capacity(
             robot, q, wrench, tau, frame, direction, rows, pairing, gravity, gravity_vector, crosscheck
         )
@@ -381,6 +387,7 @@ def inverse_acceleration(
     method: str = "auto",
     damping: float | None = None,
     tol: float | None = None,
+    point=None,
 ) -> InverseAccelerationResult:
     """``jacserve inverse-acceleration``: ``q̈`` for a commanded ``[a; α]``, by the m-vs-n case."""
     return robot.inverse_acceleration(
@@ -393,4 +400,5 @@ def inverse_acceleration(
         method=method,
         damping=damping,
         tol=tol,
+        point=point,
     )
