@@ -161,3 +161,73 @@ def test_sweep_refuses_a_missing_directory_and_a_huge_grid(robot, tmp_path):
     assert not (tmp_path / "missing").exists()
     with pytest.raises(InputError, match="more than 1e12"):
         make_spec(r, grid=parse_grid(r, "joint1=0:1:10000000,joint2=0:1:10000000"))
+
+
+def _reference_chunk(r, spec, c):
+    """Every measure of chunk c from LAPACK (np.linalg.svd / det) on Pinocchio's Jacobians."""
+    from jacserve.core import numerics
+    from jacserve.core.conventions import select_rows
+
+    _, Q = spec.configurations(c)
+    labels = select_rows(spec.rows, "conventional")[1]
+    J = batched.jacobians(r, Q, spec.frame, "conventional", None, spec.rows)  # one Pinocchio call each
+    S = np.linalg.svd(J, compute_uv=False)
+    S_s = np.linalg.svd(r.scaling(labels, spec.frame).matrix(J), compute_uv=False)
+    out = {
+        "manipulability": np.prod(S, axis=1),
+        "sigma_min": S[:, -1],
+        "sigma_max": S[:, 0],
+        "condition": S[:, 0] / S[:, -1],
+        "inverse_condition": S[:, -1] / S[:, 0],
+        "rank": np.sum(S_s > numerics.RANK_RTOL * np.maximum(1.0, S_s[:, :1]), axis=1),
+        "smallest": np.sort(S_s[:, -1])[:10],
+    }
+    if J.shape[1] == J.shape[2]:
+        out["det"] = np.linalg.det(J)
+    for name, want in (("translation", ("vx", "vy", "vz")), ("rotation", ("wx", "wy", "wz"))):
+        sel = [i for i, lab in enumerate(labels) if lab in want]
+        out[f"manipulability_{name}"] = np.prod(np.linalg.svd(J[:, sel], compute_uv=False), axis=1)
+    return out, S[:, 0]
+
+
+@pytest.mark.parametrize(
+    "model, rows, grid",
+    [
+        ("ur5", None, None),
+        ("panda", "vx,vy,vz,wz", None),
+        ("planar-2r", "vx,vy,wz", "joint1=-pi:pi:9,joint2=-pi:pi:41"),  # through exact singularities
+    ],
+)
+def test_chunk_measures_equal_lapack_on_pinocchio(robot, model, rows, grid):
+    from jacserve.analysis.sweep import MEASURES, compute_chunk
+
+    r = robot(model)
+    measures = [m for m in MEASURES if m != "det" or rows is None or len(rows.split(",")) == r.n]
+    if grid is None:
+        spec = make_spec(r, rows=rows, samples=3000, chunk=1500, measures=measures)
+    else:
+        spec = make_spec(r, rows=rows, grid=parse_grid(r, grid), chunk=200, measures=measures)
+    for c in range(spec.n_chunks):
+        got = compute_chunk(spec, c)
+        want, smax = _reference_chunk(r, spec, c)
+        p = min(len(spec.rows.split(",")) if spec.rows else 6, r.n)  # singular values per configuration
+        for m in spec.measures:
+            w, g = want[m], got[m]
+            if m == "rank":
+                assert np.array_equal(g, w), m
+            elif m in ("condition", "inverse_condition"):
+                finite = want["sigma_min"] > 1e-6 * smax  # well defined: relative accuracy ~ eps cond
+                assert np.allclose(g[finite], w[finite], rtol=1e-9, atol=0), m
+            else:
+                # Each sigma within 1e-12 sigma_max; a product of k of them within k 1e-12 sigma_max^k.
+                k = {"manipulability": p, "det": p}.get(
+                    m, min(3, p) if m.startswith("manipulability_") else 1
+                )
+                assert np.max(np.abs(g - w) / smax**k) < k * 1e-12, m
+        atol = 1e-12 * np.max(smax)
+        assert np.allclose(
+            np.sort(got["smallest:sigma_min"]),
+            want["smallest"][: len(got["smallest:sigma_min"])],
+            rtol=0,
+            atol=atol,
+        )

@@ -45,7 +45,7 @@ from ..core.conventions import Form, select_rows
 from ..core.errors import InputError
 from ..core.parsing import parse_vector
 from ..core.results import ClosestToSingular, SweepSummary
-from ..kinematics import jacobian
+from ..kinematics import jacobian, svd
 from ..kinematics.model import KinematicModel
 from ..model.urdf import canonicalize
 
@@ -220,9 +220,8 @@ def compute_chunk(spec: SweepSpec, c: int) -> dict[str, np.ndarray]:
     idx, Q = spec.configurations(c)
     labels = select_rows(spec.rows, Form.CONVENTIONAL)[1]
     J = jacobian.batch_jacobians(model, Q, spec.frame, Form.CONVENTIONAL, None, spec.rows, None, "auto")
-    S = np.linalg.svd(J, compute_uv=False)
-    # The rank counts the singular values of the dimensionless J_s (core.numerics), like everywhere.
-    S_s = np.linalg.svd(model.scaling(labels, spec.frame).matrix(J), compute_uv=False)
+    S = svd.singular_values(J)
+    S_s, smin_s = _scaled_values(J, S, model.scaling(labels, spec.frame), _SMALLEST)
     smax, smin = S[:, 0], S[:, -1]
     out: dict[str, np.ndarray] = {"index": idx}
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -232,33 +231,60 @@ def compute_chunk(spec: SweepSpec, c: int) -> dict[str, np.ndarray]:
             "sigma_max": smax,
             "condition": np.where(smin > 0, smax / np.where(smin > 0, smin, 1.0), np.inf),
             "inverse_condition": np.where(smax > 0, smin / np.where(smax > 0, smax, 1.0), 0.0),
-            "rank": np.sum(S_s > numerics.RANK_RTOL * np.maximum(1.0, S_s[:, 0])[:, None], axis=1).astype(
-                np.int64
-            ),
         }
     for name in spec.measures:
         if name in values:
             out[name] = values[name]
+        elif name == "rank":
+            out[name] = S_s
         elif name == "det":
             if J.shape[1] != J.shape[2]:
                 raise InputError(f"det needs a square Jacobian; these rows give {J.shape[1]}×{J.shape[2]}")
-            out[name] = np.linalg.det(J)
+            out[name] = svd.determinants(J)
         else:  # manipulability_translation / _rotation
             want = ("vx", "vy", "vz") if name.endswith("translation") else ("wx", "wy", "wz")
             sel = [i for i, lab in enumerate(labels) if lab in want]
             out[name] = (
-                np.prod(np.linalg.svd(J[:, sel], compute_uv=False), axis=1)
-                if sel
-                else np.full(len(idx), np.nan)
+                np.prod(svd.singular_values(J, rows=sel), axis=1) if sel else np.full(len(idx), np.nan)
             )
     take = min(len(idx), max(1, -(-_SAMPLE_CAP // spec.n_chunks)))
     pick = np.sort(np.random.default_rng([spec.seed, c, 1]).choice(len(idx), take, replace=False))
     for name in spec.measures:
         out[f"sample:{name}"] = out[name][pick]
-    smin_s = S_s[:, -1]  # closeness to singular, judged on the dimensionless J_s like everywhere
+    # Closeness to singular, judged on the dimensionless J_s like everywhere (inf: certainly not
+    # among the closest, see _scaled_values).
     near = np.argsort(smin_s, kind="stable")[:_SMALLEST]
     out["smallest:index"], out["smallest:sigma_min"], out["smallest:q"] = idx[near], smin_s[near], Q[near]
     return out
+
+
+def _scaled_values(J: np.ndarray, S: np.ndarray, scaling, keep: int) -> tuple[np.ndarray, np.ndarray]:
+    """The rank of each ``J_s = S_r J S_c`` and its ``σ_min`` where it can be among the ``keep`` smallest.
+
+    The rank counts the singular values of ``J_s`` above ``RANK_RTOL max(1, σ_max(J_s))``
+    (:mod:`jacserve.core.numerics`). Since ``σ_i(J) d_lo <= σ_i(J_s) <= σ_i(J) d_hi``, with ``d_lo``,
+    ``d_hi`` the products of the smallest and the largest row and column scales, the singular values
+    ``S`` of ``J`` already decide the rank of most configurations and rule most out of the ``keep``
+    smallest ``σ_min(J_s)``; ``J_s``'s own singular values are computed for the rest only. The
+    results are those of computing them everywhere: the ruled-out ``σ_min(J_s)`` are returned as inf.
+    """
+    d_lo = float(np.min(scaling.rows) * np.min(scaling.cols))
+    d_hi = float(np.max(scaling.rows) * np.max(scaling.cols))
+    lo, hi = S * d_lo, S * d_hi
+    above = lo > numerics.RANK_RTOL * np.maximum(1.0, hi[:, :1])  # certainly counted
+    below = hi <= numerics.RANK_RTOL * np.maximum(1.0, lo[:, :1])  # certainly not counted
+    unsure = ~np.all(above | below, axis=1)
+    k = min(keep, len(S))
+    bound = np.partition(hi[:, -1], k - 1)[k - 1] if k else -np.inf
+    near = lo[:, -1] <= bound  # σ_min(J_s) can be among the keep smallest
+    exact = np.flatnonzero(unsure | near)
+    rank = np.sum(above, axis=1).astype(np.int64)
+    smin_s = np.full(len(S), np.inf)
+    if exact.size:
+        S_s = svd.singular_values(J[exact], row_scale=scaling.rows, col_scale=scaling.cols)
+        rank[exact] = np.sum(S_s > numerics.RANK_RTOL * np.maximum(1.0, S_s[:, :1]), axis=1)
+        smin_s[exact] = S_s[:, -1]
+    return rank, smin_s
 
 
 # ------------------------------------------------------------------------------------ parts on disk

@@ -69,6 +69,7 @@ __all__ = [
     "backend",
     "build_plan",
     "jacobians",
+    "kernel_lock",
     "limited_threads",
     "plan",
     "poses",
@@ -202,6 +203,11 @@ def _load_kernels():
         _state["import_s"] = time.perf_counter() - t0
         _state["kernels"] = _fastkernels
     return _state["kernels"]
+
+
+def kernel_lock() -> threading.Lock:
+    """The lock every numba kernel launch holds (numba's workqueue threading layer is not thread safe)."""
+    return _lock
 
 
 def backend() -> str:

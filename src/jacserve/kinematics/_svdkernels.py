@@ -1,0 +1,204 @@
+r"""numba kernels of :mod:`jacserve.kinematics.svd` (imported by it on first use; this imports numba).
+
+Singular values by the one-sided Jacobi method (Hestenes): the columns of the working matrix ``X``
+(``A`` itself, or ``Aᵀ`` when ``A`` is wide, so that there are ``P = min(m, n)`` columns of length
+``L = max(m, n)``) are rotated pairwise until they are mutually orthogonal; the singular values
+are then their norms. A pair ``(x_p, x_q)`` with ``α = |x_p|²``, ``β = |x_q|²``, ``γ = x_p · x_q`` is
+rotated when ``γ² > (L ε)² αβ`` by the rotation that zeroes ``γ``::
+
+    ζ = (β - α) / (2γ),  t = sign(ζ) / (|ζ| + √(1 + ζ²)),  c = 1 / √(1 + t²),  s = c t
+    x_p <- c x_p - s x_q,   x_q <- s x_p + c x_q
+
+It works on ``X`` itself, never on ``XᵀX`` (whose small eigenvalues would carry an absolute error of
+``ε σ_max²``, i.e. a relative error of ``ε (σ_max / σ_min)²`` in ``σ_min``): each singular value comes
+out with an error of a few ``ε σ_max`` at most, and of a few ``ε σ_i`` for matrices whose ill
+conditioning is in the scaling of their columns.
+
+Layout: as in :mod:`jacserve.kinematics._fastkernels`, a task owns chunks of :data:`B` matrices held
+component-major (entry i of column c of matrix b at ``X[(c L + i) B + b]``), so that every loop over
+``b`` is straight-line SIMD code; a matrix that needs no more rotation is rotated by ``c = 1, s = 0``
+(an exact no-op), so each matrix's result is the one it would have alone. A chunk sweeps until no
+matrix of it rotates (at most :data:`MAX_SWEEPS` sweeps).
+
+Determinants: LU with partial pivoting, one matrix at a time (``det = Π u_ii``, sign of the row swaps).
+
+Every kernel is ``fastmath=False``: IEEE results.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+__all__ = ["MAX_SWEEPS", "B", "determinant_kernel", "singular_values_kernel"]
+
+#: Matrices per chunk.
+B = 32
+#: Sweeps after which a chunk stops rotating (6×6 matrices converge in 5 to 8).
+MAX_SWEEPS = 40
+_EPS = 2.220446049250313e-16
+
+
+@njit(cache=True, fastmath=False, error_model="numpy")
+def _load(A, i0, nb, rsel, rs, cs, wide, L, P, X):
+    """Matrices ``i0 .. i0+nb-1`` (rows ``rsel``, scaled by ``rs`` and ``cs``) as columns of ``X``."""
+    m = rsel.shape[0]
+    n = cs.shape[0]
+    for b in range(nb):
+        for r in range(m):
+            row = A[i0 + b, rsel[r]]
+            for c in range(n):
+                v = row[c] * rs[r] * cs[c]
+                if wide:  # X = Aᵀ: column r, entry c
+                    X[(r * L + c) * B + b] = v
+                else:  # X = A: column c, entry r
+                    X[(c * L + r) * B + b] = v
+    for b in range(nb, B):
+        for k in range(P * L):
+            X[k * B + b] = 0.0
+
+
+@njit(cache=True, fastmath=False, error_model="numpy")
+def _norms(X, L, P, NRM, lanes) -> None:
+    """``NRM[c B + b] = |x_c|²`` of every column c of every matrix b of the chunk."""
+    for c in range(P):
+        for b in range(lanes):
+            NRM[c * B + b] = 0.0
+        for i in range(L):
+            x = X[(c * L + i) * B : (c * L + i + 1) * B]
+            for b in range(lanes):
+                NRM[c * B + b] += x[b] * x[b]
+
+
+@njit(cache=True, fastmath=False, error_model="numpy")
+def _rotate_pair(xp, xq, L, tol2, R, ap, aq, lanes) -> int:
+    """One Jacobi rotation of columns ``xp``, ``xq`` of every matrix of the chunk; how many rotated.
+
+    ``ap``, ``aq`` hold ``α = |x_p|²``, ``β = |x_q|²`` (from :func:`_norms` at the start of the
+    sweep), updated here as ``α - t γ``, ``β + t γ``: they only choose the angle and the threshold;
+    ``γ`` is always a fresh dot product. ``R`` is scratch, one row of ``B`` per quantity at constant
+    offsets (so the loops vectorize): ``γ`` 0, ``c`` B, ``s`` 2B, ``t γ`` 3B. ``lanes`` is ``B``,
+    passed at run time: a loop of a trip count known at compile time is unrolled instead, and its
+    square roots and divisions stay scalar.
+    """
+    for b in range(lanes):
+        R[b] = 0.0
+    for i in range(L):
+        u = xp[i * B : (i + 1) * B]
+        v = xq[i * B : (i + 1) * B]
+        for b in range(lanes):
+            R[b] += u[b] * v[b]
+    count = 0  # an integer: a float sum would not vectorize without reassociation
+    for b in range(lanes):
+        al, be, g = ap[b], aq[b], R[b]
+        rot = g * g > tol2 * (al * be)  # |γ| > L ε √(αβ)
+        # t = sign(ζ) / (|ζ| + √(1 + ζ²)) with ζ = (β - α) / 2γ, written without forming ζ:
+        # t = sign(β - α) 2γ / (|β - α| + √((β - α)² + 4γ²)), the smaller root.
+        d = be - al
+        t = np.copysign(1.0, d) * (2.0 * g) / (abs(d) + np.sqrt(d * d + 4.0 * (g * g)))
+        c = 1.0 / np.sqrt(1.0 + t * t)
+        # Not rotated: c = 1, s = 0 exactly, an exact no-op (selects, never products with a NaN).
+        R[B + b] = c if rot else 1.0
+        R[2 * B + b] = c * t if rot else 0.0
+        tg = t * g if rot else 0.0
+        ap[b] = max(al - tg, 0.0)
+        aq[b] = be + tg
+        count += 1 if rot else 0
+    if count == 0:
+        return 0
+    for i in range(L):
+        u = xp[i * B : (i + 1) * B]
+        v = xq[i * B : (i + 1) * B]
+        for b in range(lanes):
+            x, y = u[b], v[b]
+            u[b] = R[B + b] * x - R[2 * B + b] * y
+            v[b] = R[2 * B + b] * x + R[B + b] * y
+    return count
+
+
+@njit(cache=True, fastmath=False, error_model="numpy")
+def _chunk_values(X, L, P, nb, out, i0):
+    """The column norms of each matrix, sorted descending, into ``out[i0 + b]``."""
+    sv = np.empty(P)
+    for b in range(nb):
+        for c in range(P):
+            acc = 0.0
+            for i in range(L):
+                x = X[(c * L + i) * B + b]
+                acc += x * x
+            sv[c] = np.sqrt(acc)
+        for c in range(1, P):  # insertion sort, descending
+            x = sv[c]
+            k = c - 1
+            while k >= 0 and sv[k] < x:
+                sv[k + 1] = sv[k]
+                k -= 1
+            sv[k + 1] = x
+        for c in range(P):
+            out[i0 + b, c] = sv[c]
+
+
+@njit(parallel=True, cache=True, fastmath=False, nogil=True, error_model="numpy")
+def singular_values_kernel(A, rsel, rs, cs, out, lanes, ntasks):
+    """``out[i] = σ(diag(rs) A[i][rsel] diag(cs))`` descending, for every ``i`` (``out`` ``(N, P)``).
+
+    ``lanes`` must be :data:`B` (an argument, so that the compiler does not unroll the lane loops).
+    """
+    N = A.shape[0]
+    m, n = rsel.shape[0], cs.shape[0]
+    wide = m < n
+    L, P = max(m, n), min(m, n)
+    tol = L * _EPS
+    chunks = (N + B - 1) // B
+    for t in prange(ntasks):
+        X = np.empty(P * L * B)
+        R = np.empty(3 * B)
+        NRM = np.empty(P * B)
+        for chunk in range(t * chunks // ntasks, (t + 1) * chunks // ntasks):
+            i0 = chunk * B
+            nb = min(B, N - i0)
+            _load(A, i0, nb, rsel, rs, cs, wide, L, P, X)
+            for _ in range(MAX_SWEEPS):
+                rotated = 0
+                _norms(X, L, P, NRM, lanes)
+                for p in range(P - 1):
+                    xp = X[p * L * B : (p + 1) * L * B]
+                    for q in range(p + 1, P):
+                        xq = X[q * L * B : (q + 1) * L * B]
+                        rotated += _rotate_pair(
+                            xp, xq, L, tol * tol, R, NRM[p * B : (p + 1) * B], NRM[q * B : (q + 1) * B], lanes
+                        )
+                if rotated == 0:
+                    break
+            _chunk_values(X, L, P, nb, out, i0)
+
+
+@njit(parallel=True, cache=True, fastmath=False, nogil=True, error_model="numpy")
+def determinant_kernel(A, out, ntasks):
+    """``out[i] = det A[i]`` of square matrices, by LU with partial pivoting."""
+    N, n = A.shape[0], A.shape[1]
+    for t in prange(ntasks):
+        U = np.empty((n, n))
+        for i in range(t * N // ntasks, (t + 1) * N // ntasks):
+            for r in range(n):
+                for c in range(n):
+                    U[r, c] = A[i, r, c]
+            det = 1.0
+            for k in range(n):
+                piv, big = k, abs(U[k, k])
+                for r in range(k + 1, n):
+                    if abs(U[r, k]) > big:
+                        piv, big = r, abs(U[r, k])
+                if big == 0.0:
+                    det = 0.0
+                    break
+                if piv != k:
+                    det = -det
+                    for c in range(n):
+                        U[k, c], U[piv, c] = U[piv, c], U[k, c]
+                det *= U[k, k]
+                for r in range(k + 1, n):
+                    f = U[r, k] / U[k, k]
+                    for c in range(k + 1, n):
+                        U[r, c] -= f * U[k, c]
+            out[i] = det

@@ -1,0 +1,118 @@
+"""The batched singular values and determinants (kinematics/svd.py) against LAPACK and closed forms.
+
+Every figure is checked against ``np.linalg.svd`` / ``np.linalg.det`` (LAPACK, another algorithm) and,
+where the matrix is built from known singular values, against those. Tolerances are relative to
+``σ_max`` (the accuracy any backward-stable SVD has), 1e-12.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from jacserve.kinematics import fast, svd
+
+pytestmark = pytest.mark.skipif(
+    fast.backend() != "numba", reason="numba not installed: the kernels do not run"
+)
+
+TOL = 1e-12
+
+
+def _orthogonal(rng, n):
+    Q, R = np.linalg.qr(rng.standard_normal((n, n)))
+    return Q * np.sign(np.diag(R))
+
+
+def _built(rng, m, n, values):
+    """``U diag(values) Vᵀ`` (m, n) with random orthogonal U, V: its singular values are ``values``."""
+    S = np.zeros((m, n))
+    S[np.arange(len(values)), np.arange(len(values))] = values
+    return _orthogonal(rng, m) @ S @ _orthogonal(rng, n).T
+
+
+def _assert_values(got, want):
+    scale = np.max(want, axis=-1, keepdims=True)
+    err = np.max(np.abs(got - want) / np.where(scale > 0, scale, 1.0))
+    assert err <= TOL, err
+
+
+@pytest.mark.parametrize("shape", [(6, 6), (6, 7), (7, 6), (3, 6), (6, 3), (2, 6), (2, 2), (1, 5), (6, 1)])
+def test_random_matrices_equal_lapack(shape):
+    rng = np.random.default_rng(sum(shape))
+    A = rng.standard_normal((301, *shape)) * rng.uniform(0.01, 10.0, (301, 1, 1))
+    got = svd.singular_values(A)
+    assert got.shape == (301, min(shape))
+    _assert_values(got, np.linalg.svd(A, compute_uv=False))
+
+
+@pytest.mark.parametrize(
+    "values",
+    [
+        (1.0, 0.5, 1e-3, 1e-8, 1e-12, 0.0),  # rank-deficient, with a spread of small values
+        (1.0, 1.0, 1.0, 1.0 + 1e-10, 0.5, 0.5),  # clustered
+        (2.0, 2.0, 2.0, 2.0, 2.0, 2.0),  # all equal
+        (3.0, 1e-14, 1e-15, 0.0, 0.0, 0.0),  # nearly rank one
+        (0.0, 0.0, 0.0, 0.0, 0.0, 0.0),  # zero
+    ],
+)
+def test_near_singular_matrices_equal_their_built_values_and_lapack(values):
+    rng = np.random.default_rng(7)
+    A = np.stack([_built(rng, 6, 6, values) for _ in range(40)])
+    got = svd.singular_values(A)
+    want = np.broadcast_to(np.sort(values)[::-1], got.shape)
+    _assert_values(got, want)
+    _assert_values(got, np.linalg.svd(A, compute_uv=False))
+
+
+def test_wide_rank_deficient_and_row_subsets_with_scales():
+    rng = np.random.default_rng(3)
+    A = np.stack([_built(rng, 6, 7, (2.0, 1.0, 1e-9, 1e-9, 0.0, 0.0)) for _ in range(50)])
+    rows, rs, cs = [5, 0, 2], np.array([0.5, 2.0, 1.0]), rng.uniform(0.5, 2.0, 7)
+    got = svd.singular_values(A, rows=rows, row_scale=rs, col_scale=cs)
+    want = np.linalg.svd(A[:, rows] * rs[:, None] * cs[None, :], compute_uv=False)
+    _assert_values(got, want)
+
+
+def test_small_singular_values_of_column_graded_matrices_keep_their_relative_accuracy():
+    # A = G diag(d): G well conditioned, d graded over ten decades. One-sided Jacobi on A (not A^T A)
+    # keeps each sigma to a few eps relative: sigma_i lies within the bounds cond(G)^(+-1) d_i, and the
+    # product of all sigma is |det A| = |det G| prod(d), to the same relative accuracy.
+    rng = np.random.default_rng(11)
+    d = np.logspace(0, -10, 6)
+    G = np.stack([_orthogonal(rng, 6) + 0.1 * rng.standard_normal((6, 6)) for _ in range(30)])
+    A = G * d[None, None, :]
+    got = svd.singular_values(A)
+    want = np.abs(np.linalg.det(G)) * np.prod(d)
+    assert np.max(np.abs(np.prod(got, axis=1) / want - 1.0)) < 1e-12
+    kappa = np.linalg.cond(G)[:, None]
+    assert np.all(got[:, -1:] >= d[-1] / kappa * (1 - 1e-12))
+
+
+def test_a_matrix_gives_the_same_values_alone_and_anywhere_in_a_batch():
+    rng = np.random.default_rng(5)
+    A = rng.standard_normal((1000, 6, 6))
+    A[::7] = _built(rng, 6, 6, (1.0, 0.3, 0.1, 1e-6, 1e-9, 0.0))  # slow-converging ones among them
+    batch = svd.singular_values(A)
+    for i in (0, 1, 7, 31, 32, 500, 999):
+        assert np.array_equal(svd.singular_values(A[i : i + 1]), batch[i : i + 1])
+    with fast.limited_threads(1):
+        assert np.array_equal(svd.singular_values(A), batch)
+
+
+def test_determinants_equal_lapack():
+    rng = np.random.default_rng(2)
+    for n in (1, 2, 6, 7):
+        A = rng.standard_normal((200, n, n))
+        A[::5, 0] = A[::5, -1] if n > 1 else 0.0  # exactly singular ones (zero for n = 1)
+        got = svd.determinants(A)
+        scale = np.maximum(np.max(np.linalg.svd(A, compute_uv=False), axis=1), 1e-300) ** n
+        assert np.max(np.abs(got - np.linalg.det(A)) / scale) < TOL
+
+
+def test_native_path_is_lapack_and_empty_batches():
+    rng = np.random.default_rng(4)
+    A = rng.standard_normal((20, 6, 6))
+    assert np.array_equal(svd.singular_values(A, native=True), np.linalg.svd(A, compute_uv=False))
+    assert svd.singular_values(np.empty((0, 6, 6))).shape == (0, 6)
+    assert svd.determinants(np.empty((0, 3, 3))).shape == (0,)
