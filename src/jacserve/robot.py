@@ -14,6 +14,7 @@ joints, a displacement [m] for prismatic ones.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -41,7 +42,11 @@ from .model.urdf import ParseLimits, canonicalize
 __all__ = ["FAST_MIN_BATCH", "JointInfo", "Robot", "load", "load_urdf"]
 
 _FLOAT64 = np.dtype(np.float64)
+_isfinite = math.isfinite  # on a Python float: ~20x cheaper than np.isfinite
+_new_result = object.__new__
+_set_fields = object.__setattr__  # a frozen dataclass refuses setattr; object's own one does not
 _frame_jacobian = pin.computeFrameJacobian
+_LOCAL_WORLD_ALIGNED = pin.LOCAL_WORLD_ALIGNED  # Pinocchio's reference of the conventional form in {0}
 _CACHED_SPECS = 256  # resolved Jacobian requests kept per robot
 
 
@@ -58,6 +63,8 @@ class Robot(KinematicModel):
         super().__init__(urdf, **kwargs)
         self._specs: dict = {}  # (frame, form, expressed_in, rows) -> jacobian.JacobianSpec
         self._last_request: tuple | None = None  # jacobian_matrix's previous request and its spec
+        self._last_labelled: tuple | None = None  # jacobian's previous request, its spec and labels
+        self._labels: dict = {}  # id(spec) -> (spec, the label fields of its JacobianResult)
 
     # ------------------------------------------------------------------ Jacobians
     def jacobian(
@@ -79,18 +86,31 @@ class Robot(KinematicModel):
             rows: task-row selection, e.g. ``"vx,vy"`` (default all six).
         """
         q = self.quick_configuration(q).copy()  # the result keeps its own q
-        spec = self._jacobian_spec(frame, form, expressed_in, rows)
-        return JacobianResult.assemble(  # all fields given: the frozen __init__ without its cost
-            matrix=jacobian.pinocchio_matrix(self, self.data(), self.q_pin(q), spec),
-            rows=spec.labels,
-            joints=self.joint_names,
-            form=spec.form.value,
-            frame=spec.frame,
-            expressed_in=spec.expressed_in,
-            reference_point=spec.reference_point,
-            q=q,
-            model=self.name,
-        )
+        last = self._last_labelled
+        if (  # the same request as the previous call (see jacobian_matrix)
+            last is not None
+            and last[0] is frame
+            and last[1] is form
+            and last[2] is expressed_in
+            and last[3] is rows
+            and (rows is None or type(rows) is str)
+        ):
+            spec, labelled, direct = last[4], last[5], last[6]
+        else:
+            spec, labelled = self._labelled_request(frame, form, expressed_in, rows)
+            direct = spec.fid if self.q_is_pinocchio and spec.bare else None  # as in jacobian_matrix
+            self._last_labelled = (frame, form, expressed_in, rows, spec, labelled, direct)
+        if direct is not None:
+            matrix = _frame_jacobian(self.model, self.data(), q, direct, _LOCAL_WORLD_ALIGNED)
+        else:
+            matrix = jacobian.pinocchio_matrix(self, self.data(), self.q_pin(q), spec)
+        # Every field given (the labels precomputed per request): the frozen __init__ without its cost.
+        values = labelled.copy()
+        values["matrix"] = matrix
+        values["q"] = q
+        result = _new_result(JacobianResult)
+        _set_fields(result, "__dict__", values)
+        return result
 
     def jacobian_matrix(
         self,
@@ -115,17 +135,25 @@ class Robot(KinematicModel):
             and last[3] is rows
             and (rows is None or type(rows) is str)  # a list may have changed in place since
         ):
-            spec = last[4]
+            spec, direct = last[4], last[5]
         else:
             spec = self._jacobian_spec(frame, form, expressed_in, rows)
-            self._last_request = (frame, form, expressed_in, rows, spec)
-        if type(q) is not np.ndarray or q.dtype is not _FLOAT64 or q.shape != self._q_shape:
+            # conventional in {0}, all rows, q as Pinocchio's: Pinocchio's matrix as it is, for this frame id
+            direct = spec.fid if self.q_is_pinocchio and spec.bare else None
+            self._last_request = (frame, form, expressed_in, rows, spec, direct)
+        if (
+            type(q) is not np.ndarray
+            or q.dtype is not _FLOAT64
+            or q.shape != self._q_shape
+            or not _isfinite(sum(q.tolist()))  # NaN or inf anywhere (an overflowing sum: checked fully)
+        ):
             q = self.configuration(q)
-        elif not np.isfinite(sum(q.tolist())):  # NaN or inf anywhere (an overflowing sum: checked fully)
-            q = self.configuration(q)
-        data = self.data()
-        if self.q_is_pinocchio and spec.bare:  # conventional in {0}, all rows: Pinocchio's matrix as it is
-            return _frame_jacobian(self.model, data, q, spec.fid, spec.reference)
+        try:
+            data = self._local.data  # this thread's pin.Data (self.data(), without the call)
+        except AttributeError:
+            data = self.data()
+        if direct is not None:
+            return _frame_jacobian(self.model, data, q, direct, _LOCAL_WORLD_ALIGNED)
         return jacobian.pinocchio_matrix(self, data, self.q_pin(q), spec)
 
     def jacobians(
@@ -163,6 +191,26 @@ class Robot(KinematicModel):
         ``method`` as for :meth:`jacobians` (``pinocchio``: one ``forwardKinematics`` per configuration).
         """
         return jacobian.batch_poses(self, self.quick_configurations(Q), self.resolve_frame(frame), method)
+
+    def _labelled_request(self, frame, form, expressed_in, rows) -> tuple[jacobian.JacobianSpec, dict]:
+        """The resolved request and the label fields of its :class:`JacobianResult` (cached with it)."""
+        spec = self._jacobian_spec(frame, form, expressed_in, rows)
+        cached = self._labels.get(id(spec))
+        if cached is None or cached[0] is not spec:
+            fields = {
+                "rows": spec.labels,
+                "joints": self.joint_names,
+                "form": spec.form.value,
+                "frame": spec.frame,
+                "expressed_in": spec.expressed_in,
+                "reference_point": spec.reference_point,
+                "model": self.name,
+                "crosscheck": None,
+            }
+            if len(self._labels) >= _CACHED_SPECS:
+                self._labels.clear()
+            cached = self._labels[id(spec)] = (spec, fields)  # the spec is kept: its id stays unique
+        return spec, cached[1]
 
     def _jacobian_spec(self, frame, form, expressed_in, rows) -> jacobian.JacobianSpec:
         """The resolved request, cached by value per (frame, form, expressed_in, rows)."""
