@@ -186,7 +186,11 @@ def _urdf(extra_joint: str = "", j2_type: str = "revolute", j2_axis: str = "0 1 
     ],
     ids=["revolute-continuous-prismatic", "two-prismatic", "prismatic-mimic"],
 )
-def test_joint_kinds_fixed_joints_and_mid_chain_frames(urdf, rng):
+@pytest.mark.parametrize("backend", ["numba", "numpy"])
+def test_joint_kinds_fixed_joints_and_mid_chain_frames(urdf, rng, backend, monkeypatch):
+    if backend == "numpy":  # the NumPy twin of the kernel (numba unavailable)
+        monkeypatch.setitem(fast._state, "kernels", None)
+        monkeypatch.setitem(fast._state, "reason", "numba is not available (test)")
     r = jacserve.load_urdf(urdf, frame="tool")
     Q = r.random_configurations(70, rng)
     for frame in ("tool", "tool_joint", "side", "c", "j2", "a", "base"):
@@ -203,7 +207,11 @@ def test_joint_kinds_fixed_joints_and_mid_chain_frames(urdf, rng):
             assert_close(p[i], oMf.translation, TOL, f"p {frame}")
 
 
-def test_revolute_mimic_adds_its_column_to_the_primary(rng):
+@pytest.mark.parametrize("backend", ["numba", "numpy"])
+def test_revolute_mimic_adds_its_column_to_the_primary(rng, backend, monkeypatch):
+    if backend == "numpy":  # the NumPy twin of the kernel (numba unavailable)
+        monkeypatch.setitem(fast._state, "kernels", None)
+        monkeypatch.setitem(fast._state, "reason", "numba is not available (test)")
     # j2 revolute, mimicked by a revolute j5 further down the chain.
     urdf = (
         _urdf()
@@ -273,6 +281,27 @@ def no_numba(monkeypatch):
     """The fast path with numba unavailable (as where it is not installed)."""
     monkeypatch.setitem(fast._state, "kernels", None)
     monkeypatch.setitem(fast._state, "reason", "numba is not available (test)")
+
+
+@pytest.mark.parametrize("name", ["ur5", "panda", "planar-2r", "cylindrical-rpp", "baxter"])
+def test_numpy_twin_equals_pinocchio_in_every_form_and_rows(robot, rng, no_numba, name):
+    r = robot(name)
+    Q = r.random_configurations(5000, rng)  # more than one block of the NumPy twin
+    for frame, ks in _frames(r):
+        for form in ("conventional", "screw", "body"):
+            ref = pin_reference(r, Q[::97], frame, form)
+            assert_close(r.jacobians(Q, frame, form=form, method="fast")[::97], ref, TOL, f"{frame} {form}")
+            got = r.jacobians(Q[:50], frame, form=form, rows="wz,vx", method="fast")
+            labels = (
+                ("vx", "vy", "vz", "wx", "wy", "wz")
+                if form == "conventional"
+                else ("wx", "wy", "wz", "vx", "vy", "vz")
+            )
+            sel = [labels.index("wz"), labels.index("vx")]
+            assert_close(got, pin_reference(r, Q[:50], frame, form)[:, sel], TOL, f"{frame} {form} rows")
+        for k in ks:
+            got = r.jacobians(Q[:50], frame, expressed_in=k, method="fast")
+            assert_close(got, pin_reference(r, Q[:50], frame, expressed_in=k), TOL, f"{frame} in {k}")
 
 
 def test_fallback_without_numba_is_the_native_path(robot, rng, no_numba):
@@ -406,9 +435,19 @@ def test_bench_smoke_tiny(tmp_path):
     }
     for N in ("7", "70"):
         rec = entry["batched"][N]
-        assert set(rec) == {"pinocchio", "pinocchio-joint-jacobians", "native", "fast", "fast-1-thread"}
+        assert set(rec) == {
+            "pinocchio",
+            "pinocchio-lean",
+            "pinocchio-joint-jacobians",
+            "native",
+            "fast",
+            "fast-fresh",
+            "fast-1-thread",
+        }
         for r in rec.values():
             assert r["jacobians_per_s"] > 0 and r["ratio_to_pinocchio"] > 0
+            assert r["best_jacobians_per_s"] >= r["jacobians_per_s"] and r["spread"] >= 0
+            assert r["repeats"] == 1  # the rounds asked for
             assert r["max_abs_error"] < 1e-12
     for peer, rec in entry["peers"].items():
         assert rec["status"] in ("ok", "skipped", "error"), peer
@@ -416,3 +455,29 @@ def test_bench_smoke_tiny(tmp_path):
             assert "not installed" in rec["note"]
     assert (tmp_path / "t.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "planar-2r" in text and "Jacobians/s" in text
+    assert isinstance(data["warnings"], list)
+
+
+def test_interleaved_rounds_alternate_the_paths_and_busy_spreads_are_flagged():
+    from jacserve.verify import bench as harness
+
+    order = []
+    times = harness.interleaved({"a": lambda: order.append("a"), "b": lambda: order.append("b")}, 4)
+    assert order == ["a", "b"] + ["a", "b"] * 4  # one warm-up each, then A B A B ...
+    assert [len(t) for t in times.values()] == [4, 4]
+    st = harness.summary([2.0, 1.0, 4.0], count=10)
+    assert st["best_per_s"] == 10.0 and st["median_per_s"] == 5.0 and st["spread"] == 1.0
+    rec = {"pinocchio": {"spread": 0.5, "best_jacobians_per_s": 2.0, "jacobians_per_s": 1.0}}
+    data = {"models": {"m": {"batched": {"10": rec}, "single": {"pinocchio": {"spread": 0.01}}}}}
+    (line,) = harness.busy_warnings(data)
+    assert "m N=10" in line and "busy" in line
+
+
+def test_generated_chains_have_the_asked_joints():
+    from jacserve.verify.bench import chain_urdf
+
+    for n in (1, 6, 25):
+        r = jacserve.load_urdf(chain_urdf(n))
+        assert r.n == n
+        Q = r.random_configurations(20, np.random.default_rng(n))
+        assert_close(r.jacobians(Q, method="fast"), pin_reference(r, Q, r.default_frame), TOL)

@@ -12,10 +12,33 @@ import sys
 from .. import __version__
 from ..core.errors import InputError
 from ..present import text as render
-from ..verify.bench import BATCH_PATHS, DEFAULT_BATCHES, DEFAULT_MODELS, PEERS, measure
+from ..verify.bench import (
+    BATCH_PATHS,
+    DEFAULT_BATCHES,
+    DEFAULT_MODELS,
+    PEERS,
+    chain_urdf,
+    measure,
+    scaling_batch,
+    scaling_joints,
+)
+
+#: Joint counts of the generated chains and batch sizes of ``--scaling``.
+SCALING_JOINTS = (6, 12, 25, 50, 100)
+SCALING_BATCHES = (1000, 10_000, 100_000, 1_000_000, 10_000_000)
 
 # DEFAULT_BATCHES, DEFAULT_MODELS and PEERS are re-exported: this module serves old `jacserve.bench` callers.
-__all__ = ["DEFAULT_BATCHES", "DEFAULT_MODELS", "PEERS", "add_arguments", "run", "throughput_figure"]
+__all__ = [
+    "DEFAULT_BATCHES",
+    "DEFAULT_MODELS",
+    "PEERS",
+    "SCALING_BATCHES",
+    "SCALING_JOINTS",
+    "add_arguments",
+    "run",
+    "scaling",
+    "throughput_figure",
+]
 
 
 def add_arguments(parser) -> None:
@@ -41,6 +64,11 @@ def add_arguments(parser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="random seed of the configurations (default 0)")
     parser.add_argument("--peers", action="store_true", help="also time installed peer libraries")
     parser.add_argument("--plot", metavar="FILE.png", help="write throughput vs N per path as a PNG")
+    parser.add_argument(
+        "--scaling",
+        action="store_true",
+        help="also time cost vs joints (generated 6..100-joint chains) and vs N up to 1e7 (bounded memory)",
+    )
     parser.add_argument("--json", action="store_true", help="machine-readable JSON on stdout")
 
 
@@ -73,11 +101,24 @@ def run(args) -> tuple[dict, str]:
         peers=bool(getattr(args, "peers", False)),
         jacserve_version=__version__,
     )
+    if getattr(args, "scaling", False):
+        data["scaling"] = scaling(repeats, seed)
     if plot:
         with open(plot, "wb") as fh:
             fh.write(throughput_figure(data))
         data["plot"] = str(plot)
     return data, _text(data)
+
+
+def scaling(repeats: int, seed: int = 0) -> dict:
+    """Cost vs joints (generated chains, N = 10,000) and vs N (UR5, up to 1e7 in bounded memory)."""
+    from ..robot import load, load_urdf
+
+    chains = ((n, load_urdf(chain_urdf(n, seed), name=f"chain-{n}")) for n in SCALING_JOINTS)
+    return {
+        "joints": scaling_joints(chains, 10_000, repeats, seed),
+        "batch": scaling_batch(load("ur5"), SCALING_BATCHES, repeats, seed=seed),
+    }
 
 
 def _text(data: dict) -> str:
@@ -88,10 +129,15 @@ def _text(data: dict) -> str:
         f"machine: {data['machine']['platform']}, {data['machine']['cpu_count']} CPUs; fast path: "
         f"{st['backend']} on {data['threads']['fast']} thread(s)"
         + (f" ({st['reason']})" if st["reason"] else ""),
-        f"medians of {data['repeats']} runs after a warm-up; conventional form [v; w] in the base frame",
+        f"{data['repeats']} interleaved rounds after a warm-up (median, best run, spread = median/best - 1); "
+        "conventional form [v; w] in the base frame",
     ]
     for name, entry in data["models"].items():
         lines += _model_text(name, entry)
+    if "scaling" in data:
+        lines += _scaling_text(data["scaling"])
+    for warning in data.get("warnings", []):
+        lines.append(f"warning: {warning}")
     if data.get("plot"):
         lines += ["", f"plot written to {data['plot']}"]
     return "\n".join(lines)
@@ -104,9 +150,16 @@ def _model_text(name: str, entry: dict) -> list[str]:
         "",
         "single call:",
         render.table(
-            ["path", "µs/Jacobian", "× Pinocchio"],
+            ["path", "µs/Jacobian", "best run", "spread", "× Pinocchio", "best × best"],
             [
-                [path, f"{r['us_per_call']:.2f}", f"{r['ratio_to_pinocchio']:.2f}"]
+                [
+                    path,
+                    f"{r['us_per_call']:.2f}",
+                    f"{r['best_us_per_call']:.2f}",
+                    f"{r.get('spread', 0.0):.0%}",
+                    f"{r['ratio_to_pinocchio']:.2f}",
+                    f"{r.get('best_ratio_to_pinocchio', r['ratio_to_pinocchio']):.2f}",
+                ]
                 for path, r in entry["single"].items()
             ],
         ),
@@ -119,14 +172,26 @@ def _model_text(name: str, entry: dict) -> list[str]:
             path,
             f"{r['jacobians_per_s']:.3g}",
             f"{r['best_jacobians_per_s']:.3g}",
+            f"{r.get('spread', 0.0):.0%}",
             f"{r['us_per_jacobian']:.3f}",
             f"{r['ratio_to_pinocchio']:.1f}",
+            f"{r.get('best_ratio_to_pinocchio', r['ratio_to_pinocchio']):.1f}",
             f"{r['max_abs_error']:.1e}",
         ]
         for N, rec in entry["batched"].items()
         for path, r in rec.items()
     ]
-    headers = ["N", "path", "Jacobians/s", "best run", "µs/Jacobian", "× Pinocchio", "max |err|"]
+    headers = [
+        "N",
+        "path",
+        "Jacobians/s",
+        "best run",
+        "spread",
+        "µs/Jacobian",
+        "× Pinocchio",
+        "best × best",
+        "max |err|",
+    ]
     lines.append(render.table(headers, rows))
     for peer, rec in entry.get("peers", {}).items():
         if rec["status"] != "ok":
@@ -140,6 +205,31 @@ def _model_text(name: str, entry: dict) -> list[str]:
     return lines
 
 
+def _scaling_text(sc: dict) -> list[str]:
+    rows = [
+        [
+            n,
+            path,
+            f"{r['best_jacobians_per_s']:.3g}",
+            f"{r['ns_per_jacobian_per_joint']:.1f}",
+            f"{r['best_ratio_to_pinocchio']:.1f}",
+        ]
+        for n, rec in sc["joints"].items()
+        for path, r in rec.items()
+    ]
+    lines = ["", "cost vs joints (generated chains, N = 10000; best runs):"]
+    lines.append(render.table(["n", "path", "Jacobians/s", "ns/Jacobian/joint", "best × best"], rows))
+    b = sc["batch"]
+    rows = [
+        [N, path, f"{r['best_jacobians_per_s']:.3g}", f"{r['jacobians_per_s']:.3g}"]
+        for N, rec in b["batches"].items()
+        for path, r in rec.items()
+    ]
+    lines += ["", f"cost vs N ({b['model']}; above {b['chunk']}: chunks into one reused buffer):"]
+    lines.append(render.table(["N", "path", "best Jacobians/s", "median"], rows))
+    return lines
+
+
 def throughput_figure(data: dict) -> bytes:
     """PNG: throughput [Jacobians/s] vs batch size N per path, one panel per model (log-log)."""
     import matplotlib
@@ -150,9 +240,13 @@ def throughput_figure(data: dict) -> bytes:
     from ..present.plots import png
 
     models = list(data["models"].items())
-    fig, axes = plt.subplots(1, len(models), figsize=(5.2 * len(models), 4.4), squeeze=False)
+    extra = 2 if "scaling" in data else 0
+    panels = len(models) + extra
+    fig, axes = plt.subplots(1, panels, figsize=(5.2 * panels, 4.4), squeeze=False)
     for ax, (name, entry) in zip(axes[0], models):
         _model_panel(ax, name, entry)
+    if extra:
+        _scaling_panels(axes[0][len(models)], axes[0][len(models) + 1], data["scaling"])
     st = data["fast_path"]
     fig.suptitle(
         f"Jacobian throughput — {data['machine']['machine']}, {data['machine']['cpu_count']} CPUs, "
@@ -175,6 +269,27 @@ def _model_panel(ax, name: str, entry: dict) -> None:
     ax.set_ylabel("throughput [Jacobians/s]")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize="small")
+
+
+def _scaling_panels(ax_n, ax_N, sc: dict) -> None:
+    ns = [int(n) for n in sc["joints"]]
+    for path in ("pinocchio", "fast", "fast-fresh"):
+        rates = [sc["joints"][str(n)][path]["best_jacobians_per_s"] for n in ns]
+        ax_n.loglog(ns, rates, "o-", label=path)
+    ax_n.set_title("cost vs joints (generated chains, N = 10000)")
+    ax_n.set_xlabel("joints n")
+    ax_n.set_ylabel("throughput [Jacobians/s], best run")
+    ax_n.grid(True, which="both", alpha=0.3)
+    ax_n.legend(fontsize="small")
+    b = sc["batch"]["batches"]
+    for path in ("pinocchio", "fast-out", "fast-fresh"):
+        Ns = [int(N) for N in b if path in b[N]]
+        ax_N.loglog(Ns, [b[str(N)][path]["best_jacobians_per_s"] for N in Ns], "o-", label=path)
+    ax_N.set_title(f"cost vs N ({sc['batch']['model']}; chunked above {sc['batch']['chunk']})")
+    ax_N.set_xlabel("batch size N [configurations]")
+    ax_N.set_ylabel("throughput [Jacobians/s], best run")
+    ax_N.grid(True, which="both", alpha=0.3)
+    ax_N.legend(fontsize="small")
 
 
 def _main() -> int:  # pragma: no cover - `python -m jacserve.cli.bench` for a quick look

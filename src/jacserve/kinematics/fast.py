@@ -38,7 +38,9 @@ How
 Fallback
     numba is imported on first use of this module, never by ``import jacserve``. Where it is not
     installed, or compiling the kernel fails, or ``JACSERVE_DISABLE_NUMBA=1`` is set, the same calls
-    run the pure-NumPy native path (:func:`jacserve.native.jacobian`), silently; :func:`backend`
+    run the same algorithm in NumPy (:mod:`jacserve.kinematics._fastnumpy`, whole-array operations
+    over blocks of configurations), silently; ``native=True`` runs the independent NumPy
+    reimplementation (:func:`jacserve.native.jacobian`) instead; :func:`backend`
     says which one runs. Compiled code is cached on disk (numba ``cache=True``), so only the first
     process compiles. Kernel calls are serialized by a lock (numba's workqueue threading layer is
     not thread safe); the kernel itself runs on :func:`threads` threads and releases the GIL.
@@ -350,7 +352,11 @@ def jacobians(
         if buf is not out:
             out[...] = buf
         return out
-    # The NumPy native path (the reference the kernel is tested against).
+    if not native:  # numba unavailable: the same algorithm in NumPy, block by block
+        from . import _fastnumpy
+
+        return _fastnumpy.jacobians(Q, chain, k_chain, variant, idx, out)
+    # The NumPy native path (the independent reference the kernel is tested against).
     J = robot.native.jacobian(Q, frame, form.value, natural if in_k else None)
     out[...] = J[:, idx]
     return out
@@ -386,6 +392,11 @@ def poses(
             R_out[...] = R_buf
         if p_buf is not p_out:
             p_out[...] = p_buf
+        return R_out, p_out
+    if not native:  # numba unavailable: the same algorithm in NumPy
+        from . import _fastnumpy
+
+        _fastnumpy.poses(Q, chain, R_out, p_out)
         return R_out, p_out
     R, p = robot.native.pose(Q, frame)
     R_out[...], p_out[...] = R, p

@@ -5,20 +5,27 @@ For each model, on the same seeded configurations within the joint limits:
 * **single call** latency [µs per Jacobian] of Pinocchio's ``computeFrameJacobian``, of its
   ``computeJointJacobians`` + ``getFrameJacobian`` recipe, of :meth:`jacserve.Robot.jacobian`
   (the labelled result) and of :meth:`jacserve.Robot.jacobian_matrix` (the bare matrix);
-* **batched** throughput [Jacobians/s] at each batch size N of the Pinocchio loop (both recipes,
-  one call per configuration into a preallocated ``(N, 6, n)`` array), of the NumPy native path
-  and of the fast path (:mod:`jacserve.kinematics.fast`) on all its threads and on one, each also as a
-  ratio to the Pinocchio ``computeFrameJacobian`` loop, with its largest absolute difference
-  from that loop's result;
+* **batched** throughput [Jacobians/s] at each batch size N of the Pinocchio loop (one call per
+  configuration into a preallocated ``(N, 6, n)`` array: ``computeFrameJacobian`` as users write it,
+  the same call bound once without the reshape, the lowest-cost recipe from Python, and
+  ``computeJointJacobians`` + ``getFrameJacobian``), of the NumPy native path and of the fast path
+  (:mod:`jacserve.kinematics.fast`) into a reused ``out=`` buffer on all its threads and on one, and
+  with a fresh result per call; each also as a ratio to the ``computeFrameJacobian`` loop (median
+  to median, best to best), with its largest absolute difference from that loop's result;
 * with ``--peers``, whichever of pytorch_kinematics, roboticstoolbox and MuJoCo is installed
-  (each absent one is listed as skipped, with a note).
+  (each absent one is listed as skipped, with a note);
+* on request, cost vs the number of joints (generated chains, :func:`chain_urdf`,
+  :func:`scaling_joints`), vs the batch size in bounded memory (:func:`scaling_batch`) and the
+  throughput of a whole sweep (:func:`sweep_rate`).
 
-Every figure is the median of ``--repeats`` timed runs after one warm-up run (a run longer than
-a second is timed once or three times, and the JSON says how many; it also keeps the fastest run,
-which shows what a machine busy with other work hides), all in the conventional form
-``[v; w]`` of the model's tip frame in {0}. The JSON also records the versions, the thread count,
-the machine and the fast path's load costs. Timings are measurements of this machine at this
-moment: compare ratios, and never assert them in a test.
+How: every path of a figure is warmed up once, then timed in interleaved rounds (A B C … A B C,
+``--repeats`` rounds, fewer for runs over 0.25 s, at least 3), so that every path gets the same
+share of whatever else the machine does. Each figure keeps its median and its best run and their
+``spread`` (``median / best - 1``); ``warnings`` names each baseline figure that spread by more
+than :data:`BUSY_SPREAD` — a busy machine, whose medians are not to be trusted (compare best with
+best there). All in the conventional form ``[v; w]`` of the model's tip frame in {0}. The JSON also
+records the versions, the thread count, the machine and the fast path's load costs. Timings are
+measurements of this machine at this moment: compare ratios, and never assert them in a test.
 
 This module times robots it is given (any objects with the facade's ``jacobian``, ``jacobians``,
 ``model``, ``frame_id``, … methods); the command line (arguments, model loading, text and figure)
@@ -43,12 +50,20 @@ from ..core.errors import InputError
 
 __all__ = [
     "BATCH_PATHS",
+    "BUSY_SPREAD",
     "DEFAULT_BATCHES",
     "DEFAULT_MODELS",
     "PEERS",
     "Case",
+    "busy_warnings",
+    "chain_urdf",
+    "interleaved",
     "machine",
     "measure",
+    "scaling_batch",
+    "scaling_joints",
+    "summary",
+    "sweep_rate",
     "versions",
 ]
 
@@ -64,26 +79,74 @@ _SINGLE_CALLS = 2000  # calls per timed single-call run
 _LONG_RUN_S = 1.0  # a warm-up longer than this is timed once more only
 _MEDIUM_RUN_S = 0.25  # ... longer than this, three times at most
 #: The batched paths, in the order they are timed and drawn.
-BATCH_PATHS = ("pinocchio", "pinocchio-joint-jacobians", "native", "fast", "fast-1-thread")
+BATCH_PATHS = (
+    "pinocchio",
+    "pinocchio-lean",
+    "pinocchio-joint-jacobians",
+    "native",
+    "fast",
+    "fast-fresh",
+    "fast-1-thread",
+)
 
 
-#: Names that moved to :mod:`jacserve.cli.bench`, still reachable here (looked up on first use).
+#: A path whose median run is this much slower than its best marks the machine as busy.
+BUSY_SPREAD = 0.10
+
+
 # ---------------------------------------------------------------------------------- the harness
+def _repeats_for(warm_s: float, repeats: int) -> int:
+    """Timed runs for a path whose warm-up took ``warm_s`` [s]: fewer for long runs (at least 3)."""
+    if warm_s > _LONG_RUN_S:
+        return min(repeats, 3)
+    if warm_s > _MEDIUM_RUN_S:
+        return min(repeats, 5)
+    return repeats
+
+
+def interleaved(paths: dict[str, Callable[[], object]], repeats: int) -> dict[str, list[float]]:
+    """Wall times [s] of every path: each warmed up once, then ``repeats`` rounds of A B C … A B C.
+
+    Interleaving gives every path the same share of whatever else the machine does (a path timed
+    in one block would catch a busy second alone); the rounds are cut for long paths (see
+    :func:`_repeats_for`, at least 3 each so that a spread exists).
+    """
+    warm = {}
+    for name, fn in paths.items():
+        t0 = time.perf_counter()
+        fn()  # warm-up: compiles, allocates, fills caches
+        warm[name] = time.perf_counter() - t0
+    rounds = _repeats_for(max(warm.values(), default=0.0), repeats)
+    times: dict[str, list[float]] = {name: [] for name in paths}
+    for _ in range(rounds):
+        for name, fn in paths.items():
+            t0 = time.perf_counter()
+            fn()
+            times[name].append(time.perf_counter() - t0)
+    return times
+
+
+def summary(times: Sequence[float], count: int = 1) -> dict:
+    """Rates of ``count`` items per run: median and best [items/s], spread of the runs, and the runs.
+
+    ``spread`` is ``median / best - 1``: 0 on a quiet machine, above :data:`BUSY_SPREAD` when
+    something else took the cores during some runs.
+    """
+    med, best = statistics.median(times), min(times)
+    return {
+        "median_s": med,
+        "best_s": best,
+        "median_per_s": count / med,
+        "best_per_s": count / best,
+        "spread": med / best - 1.0,
+        "runs_s": list(times),
+    }
+
+
 def _median_time(fn: Callable[[], object], repeats: int) -> tuple[float, int, float]:
     """Median wall time [s] of ``fn()`` over timed runs after one warm-up run; the runs; the fastest run."""
-    t0 = time.perf_counter()
-    fn()  # warm-up: compiles, allocates, fills caches
-    warm = time.perf_counter() - t0
-    if warm > _LONG_RUN_S:
-        repeats = 1
-    elif warm > _MEDIUM_RUN_S:
-        repeats = min(repeats, 3)
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), repeats, min(times)
+    times = interleaved({"fn": fn}, repeats)["fn"]
+    return statistics.median(times), len(times), min(times)
 
 
 def versions(jacserve_version: str | None = None) -> dict:
@@ -141,6 +204,21 @@ class Case:
             out[i] = pin.computeFrameJacobian(model, data, q, fid, ref).reshape(6, -1)
         return out
 
+    def pin_lean_loop(self, N: int, out: np.ndarray) -> np.ndarray:
+        """The lowest-cost Python recipe: ``computeFrameJacobian`` bound once, its 6×n result as it is."""
+        if out.shape[2] == 1:  # Pinocchio returns a 6-vector for one joint
+            return self.pin_loop(N, out)
+        cfj, model, data, fid, ref = (
+            self.pin.computeFrameJacobian,
+            self.model,
+            self.data,
+            self.fid,
+            self.pin.LOCAL_WORLD_ALIGNED,
+        )
+        for i, q in enumerate(self.Q_pin[:N]):
+            out[i] = cfj(model, data, q, fid, ref)
+        return out
+
     def pin_joint_loop(self, N: int, out: np.ndarray) -> np.ndarray:
         """The first N Jacobians by ``computeJointJacobians`` + ``getFrameJacobian``, into out."""
         pin, model, data, fid, ref = self.pin, self.model, self.data, self.fid, self.pin.LOCAL_WORLD_ALIGNED
@@ -151,7 +229,7 @@ class Case:
 
 
 def _single_calls(case: Case, repeats: int) -> dict:
-    """µs per call of each single-configuration path, cycling through 64 configurations."""
+    """µs per call of each single-configuration path, cycling through 64 configurations, interleaved."""
     pin, robot, frame = case.pin, case.robot, case.frame
     model, data, fid, ref = case.model, case.data, case.fid, pin.LOCAL_WORLD_ALIGNED
     qs_pin = list(case.Q_pin[:64])
@@ -175,17 +253,20 @@ def _single_calls(case: Case, repeats: int) -> dict:
         "robot.jacobian": loop(lambda q: robot.jacobian(q, frame), qs),
         "robot.jacobian_matrix": loop(lambda q: robot.jacobian_matrix(q, frame), qs),
     }
+    times = interleaved(paths, repeats)
     out = {}
-    for name, fn in paths.items():
-        seconds, runs, best = _median_time(fn, repeats)
+    for name, runs in times.items():
+        st = summary(runs, _SINGLE_CALLS)
         out[name] = {
-            "us_per_call": seconds / _SINGLE_CALLS * 1e6,
-            "best_us_per_call": best / _SINGLE_CALLS * 1e6,
-            "repeats": runs,
+            "us_per_call": 1e6 / st["median_per_s"],
+            "best_us_per_call": 1e6 / st["best_per_s"],
+            "spread": st["spread"],
+            "repeats": len(runs),
         }
-    base = out["pinocchio"]["us_per_call"]
+    base, best = out["pinocchio"]["us_per_call"], out["pinocchio"]["best_us_per_call"]
     for rec in out.values():
         rec["ratio_to_pinocchio"] = rec["us_per_call"] / base
+        rec["best_ratio_to_pinocchio"] = rec["best_us_per_call"] / best
     return out
 
 
@@ -197,37 +278,48 @@ def _one_thread(fn: Callable[[], object]) -> object:
 
 
 def _batched(case: Case, batches: Sequence[int], repeats: int) -> dict:
-    """Jacobians/s of every batched path at each N, ratios to the Pinocchio loop and errors."""
+    """Jacobians/s of every batched path at each N (interleaved), ratios to the Pinocchio loop, errors.
+
+    ``fast`` and ``fast-1-thread`` write into a reused ``out=`` buffer; ``fast-fresh`` allocates its
+    result each call (what ``robot.jacobians(Q)`` costs).
+    """
     robot, frame = case.robot, case.frame
     out: dict = {}
     for N in batches:
         Q = case.Q[:N]
         bufs = {name: np.empty((N, 6, robot.n)) for name in BATCH_PATHS}
+        fresh: dict = {}
         paths = {
             "pinocchio": lambda N=N, b=bufs: case.pin_loop(N, b["pinocchio"]),
+            "pinocchio-lean": lambda N=N, b=bufs: case.pin_lean_loop(N, b["pinocchio-lean"]),
             "pinocchio-joint-jacobians": lambda N=N, b=bufs: case.pin_joint_loop(
                 N, b["pinocchio-joint-jacobians"]
             ),
             "native": lambda Q=Q, b=bufs: robot.jacobians(Q, frame, out=b["native"], method="native"),
             "fast": lambda Q=Q, b=bufs: robot.jacobians(Q, frame, out=b["fast"], method="fast"),
+            "fast-fresh": lambda Q=Q, f=fresh: f.update(J=robot.jacobians(Q, frame, method="fast")),
             "fast-1-thread": lambda Q=Q, b=bufs: _one_thread(
                 lambda: robot.jacobians(Q, frame, out=b["fast-1-thread"], method="fast")
             ),
         }
+        times = interleaved(paths, repeats)
+        bufs["fast-fresh"] = fresh["J"]
         rec: dict = {}
-        for name, fn in paths.items():
-            seconds, runs, best = _median_time(fn, repeats)
+        for name, runs in times.items():
+            st = summary(runs, N)
             rec[name] = {
-                "jacobians_per_s": N / seconds,
-                "us_per_jacobian": seconds / N * 1e6,
-                "seconds": seconds,
-                "best_jacobians_per_s": N / best,
-                "repeats": runs,
+                "jacobians_per_s": st["median_per_s"],
+                "us_per_jacobian": st["median_s"] / N * 1e6,
+                "seconds": st["median_s"],
+                "best_jacobians_per_s": st["best_per_s"],
+                "spread": st["spread"],
+                "repeats": len(runs),
             }
         reference = bufs["pinocchio"]
-        base = rec["pinocchio"]["jacobians_per_s"]
+        base, best = rec["pinocchio"]["jacobians_per_s"], rec["pinocchio"]["best_jacobians_per_s"]
         for name, r in rec.items():
             r["ratio_to_pinocchio"] = r["jacobians_per_s"] / base
+            r["best_ratio_to_pinocchio"] = r["best_jacobians_per_s"] / best
             r["max_abs_error"] = float(np.max(np.abs(bufs[name] - reference)))
         out[str(N)] = rec
     return out
@@ -327,11 +419,14 @@ def _peers(case: Case, batches: Sequence[int], repeats: int, base: dict) -> dict
                 reference = case.pin_loop(N, np.empty((N, 6, case.robot.n)))
                 fn = _PEER_RUNNERS[name](case, N, reference)
                 result = {}
-                seconds, runs, _ = _median_time(lambda fn=fn, result=result: result.update(J=fn()), repeats)
+                seconds, runs, best = _median_time(
+                    lambda fn=fn, result=result: result.update(J=fn()), repeats
+                )
                 J = np.asarray(result["J"], dtype=float)
                 rate = N / seconds
                 rec["batches"][str(N)] = {
                     "jacobians_per_s": rate,
+                    "best_jacobians_per_s": N / best,
                     "us_per_jacobian": seconds / N * 1e6,
                     "repeats": runs,
                     "ratio_to_pinocchio": rate / base[str(N)]["pinocchio"]["jacobians_per_s"],
@@ -358,7 +453,8 @@ def measure(
     """Time every path on each (name, robot) pair, already loaded; return the bench's JSON dict.
 
     ``frame`` is resolved by each robot (None: its tip); ``peers`` also times the installed peer
-    libraries. The dict has no ``plot`` key: writing the figure is the caller's.
+    libraries. The dict has no ``plot`` key: writing the figure is the caller's. ``warnings`` lists
+    the figures whose runs spread by more than :data:`BUSY_SPREAD` (a busy machine).
     """
     from ..kinematics import fast
 
@@ -376,7 +472,156 @@ def measure(
     }
     for name, robot in robots:
         data["models"][name] = _model_entry(robot, frame, batches, repeats, seed, peers)
+    data["warnings"] = busy_warnings(data)
     return data
+
+
+def busy_warnings(data: dict) -> list[str]:
+    """One line per baseline figure whose median run is more than :data:`BUSY_SPREAD` above its best."""
+    out = []
+    for name, entry in data.get("models", {}).items():
+        for N, rec in entry.get("batched", {}).items():
+            r = rec["pinocchio"]
+            if r["spread"] > BUSY_SPREAD:
+                out.append(
+                    f"{name} N={N}: the Pinocchio loop's runs spread by {r['spread']:.0%} (best "
+                    f"{r['best_jacobians_per_s']:.3g}, median {r['jacobians_per_s']:.3g} J/s): the machine "
+                    "was busy; compare best with best, and rerun on a quiet machine"
+                )
+        r = entry.get("single", {}).get("pinocchio")
+        if r is not None and r["spread"] > BUSY_SPREAD:
+            out.append(
+                f"{name} single call: the Pinocchio call's runs spread by {r['spread']:.0%}: busy machine"
+            )
+    return out
+
+
+# ---------------------------------------------------------------------------------- scaling
+def chain_urdf(n: int, seed: int = 0) -> str:
+    """A generated serial arm of ``n`` revolute joints (URDF text), for the cost-vs-n study.
+
+    Each joint sits 0.1 m along its parent's z, turned by a random rpy, with its axis along x, y or
+    z in turn: a general chain with nothing for a solver to exploit.
+    """
+    rng = np.random.default_rng([seed, n])
+    links = ['<link name="link0"/>']
+    joints = []
+    for i in range(1, n + 1):
+        r, p, y = rng.uniform(-np.pi, np.pi, 3)
+        axis = ("1 0 0", "0 1 0", "0 0 1")[i % 3]
+        links.append(f'<link name="link{i}"/>')
+        joints.append(
+            f'<joint name="j{i}" type="revolute"><parent link="link{i - 1}"/><child link="link{i}"/>'
+            f'<origin xyz="0 0 0.1" rpy="{r:.6f} {p:.6f} {y:.6f}"/><axis xyz="{axis}"/>'
+            '<limit lower="-3.14" upper="3.14" effort="1" velocity="1"/></joint>'
+        )
+    return f'<robot name="chain-{n}">' + "".join(links + joints) + "</robot>"
+
+
+def scaling_joints(robots: Iterable[tuple[int, Any]], N: int, repeats: int, seed: int = 0) -> dict:
+    """Cost vs the number of joints n: the Pinocchio loop and the fast path (fresh and ``out=``) at N.
+
+    ``robots`` gives (n, robot) pairs (e.g. :func:`chain_urdf` models); each figure as in
+    :func:`_batched`, plus ns per Jacobian per joint.
+    """
+    out = {}
+    for n, robot in robots:
+        case = Case(robot, robot.resolve_frame(None), np.random.default_rng(seed), N)
+        buf = np.empty((N, 6, robot.n))
+        paths = {
+            "pinocchio": lambda c=case, b=buf: c.pin_loop(N, b),
+            "fast": lambda c=case, b=buf: c.robot.jacobians(c.Q, c.frame, out=b, method="fast"),
+            "fast-fresh": lambda c=case: c.robot.jacobians(c.Q, c.frame, method="fast"),
+        }
+        rec = {}
+        for name, runs in interleaved(paths, repeats).items():
+            st = summary(runs, N)
+            rec[name] = {
+                "jacobians_per_s": st["median_per_s"],
+                "best_jacobians_per_s": st["best_per_s"],
+                "ns_per_jacobian_per_joint": st["best_s"] / N / n * 1e9,
+                "spread": st["spread"],
+                "repeats": len(runs),
+            }
+        for r in rec.values():
+            r["best_ratio_to_pinocchio"] = (
+                r["best_jacobians_per_s"] / rec["pinocchio"]["best_jacobians_per_s"]
+            )
+        out[str(n)] = rec
+    return out
+
+
+def scaling_batch(robot, Ns: Sequence[int], repeats: int, chunk: int = 100_000, seed: int = 0) -> dict:
+    """Cost vs the batch size N in bounded memory: the fast path, whole and in chunks into ``out=``.
+
+    Up to ``chunk`` configurations a batch is one call (``fresh``: a new result; ``out``: a reused
+    buffer); above, it is streamed as chunks of ``chunk`` configurations through one reused
+    ``(chunk, 6, n)`` buffer (what a consumer that reduces each chunk does; memory stays at one
+    chunk whatever N). Eight distinct chunks of configurations are cycled through, so the input
+    never sits in a cache. The Pinocchio loop, whose cost per Jacobian does not depend on N, is
+    timed up to ``chunk`` only.
+    """
+    frame = robot.resolve_frame(None)
+    rng = np.random.default_rng(seed)
+    pool = [robot.random_configurations(chunk, rng) for _ in range(8)]
+    buf = np.empty((chunk, 6, robot.n))
+    case = Case(robot, frame, rng, chunk)
+    out = {}
+    for N in Ns:
+        if N <= chunk:
+            Q, b = pool[0][:N], buf[:N]
+            paths = {
+                "pinocchio": lambda N=N, b=b: case.pin_loop(N, b),
+                "fast-out": lambda Q=Q, b=b: robot.jacobians(Q, frame, out=b, method="fast"),
+                "fast-fresh": lambda Q=Q: robot.jacobians(Q, frame, method="fast"),
+            }
+        else:
+
+            def streamed(N=N):
+                for k in range(N // chunk):
+                    robot.jacobians(pool[k % len(pool)], frame, out=buf, method="fast")
+
+            paths = {"fast-out": streamed}
+        rec = {}
+        for name, runs in interleaved(paths, repeats if N <= 10 * chunk else 1).items():
+            st = summary(runs, N)
+            rec[name] = {
+                "jacobians_per_s": st["median_per_s"],
+                "best_jacobians_per_s": st["best_per_s"],
+                "spread": st["spread"],
+                "repeats": len(runs),
+            }
+        out[str(N)] = rec
+    return {"model": robot.name, "frame": frame, "chunk": chunk, "batches": out}
+
+
+# ---------------------------------------------------------------------------------- sweeps
+def sweep_rate(robot, samples: int, measures: Sequence[str], chunk: int = 50_000, seed: int = 0) -> dict:
+    """Configurations/s of a whole random sweep (:func:`jacserve.analysis.sweep.run_sweep`) in this process.
+
+    Wall time from the spec to the written ``.npz`` and its summary (the refinement of the closest
+    configurations included), after one small warm-up sweep.
+    """
+    import tempfile
+    from pathlib import Path
+
+    from ..analysis.sweep import make_spec, run_sweep
+
+    with tempfile.TemporaryDirectory() as tmp:
+        warm = make_spec(robot, samples=2 * chunk, seed=seed + 1, chunk=chunk, measures=tuple(measures))
+        run_sweep(warm, Path(tmp, "warm.npz"), robot)
+        spec = make_spec(robot, samples=samples, seed=seed, chunk=chunk, measures=tuple(measures))
+        t0 = time.perf_counter()
+        run_sweep(spec, Path(tmp, "sweep.npz"), robot)
+        seconds = time.perf_counter() - t0
+    return {
+        "model": robot.name,
+        "samples": samples,
+        "chunk": chunk,
+        "measures": list(measures),
+        "seconds": seconds,
+        "configurations_per_s": samples / seconds,
+    }
 
 
 def _model_entry(

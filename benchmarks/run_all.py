@@ -1,0 +1,246 @@
+"""Regenerate every benchmark result and the figures table of benchmarks/README.md, in one run.
+
+Usage: python benchmarks/run_all.py [--repeats R] [--sweep-samples S] [--no-readme]
+
+One process (plus one subprocess for the NumPy fallback), the harness of ``jacserve bench``
+(:mod:`jacserve.verify.bench`): every path warmed up, timed in interleaved rounds, best and median
+kept. Writes
+
+* ``benchmarks/results/jacobians.json`` and ``jacobians.png``: ``jacserve bench planar-2r ur5 panda
+  --peers --scaling`` (single calls, batched paths at N = 1e3, 1e4, 1e5, the peers, cost vs joints
+  and vs N up to 1e7 in bounded memory);
+* ``benchmarks/results/sweep.json``: a whole UR5 sweep with every measure, and with the default ones;
+* ``benchmarks/results/fallback.json``: ``jacserve bench ur5`` with ``JACSERVE_DISABLE_NUMBA=1``;
+* ``benchmarks/results/figures.md``: the figures table (each figure beside its target), also written
+  between the ``figures`` markers of ``benchmarks/README.md`` and printed.
+
+About 3 to 5 minutes on a 2-core machine. Figures measured on a busy machine are flagged (the
+baseline's spread); rerun on a quiet one before quoting them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import jacserve
+from jacserve.analysis.sweep import MEASURES
+from jacserve.cli import bench as bench_cli
+from jacserve.core.results import jsonable
+from jacserve.verify.bench import BUSY_SPREAD, sweep_rate
+
+HERE = Path(__file__).resolve().parent
+RESULTS = HERE / "results"
+START, END = "<!-- figures:start (benchmarks/run_all.py) -->", "<!-- figures:end -->"
+DEFAULT_MEASURES = ("manipulability", "sigma_min", "condition", "rank")
+
+
+def _jacobians(repeats: int) -> dict:
+    parser = argparse.ArgumentParser()
+    bench_cli.add_arguments(parser)
+    args = parser.parse_args(
+        ["planar-2r", "ur5", "panda", "--peers", "--scaling", "--repeats", str(repeats)]
+        + ["--plot", str(RESULTS / "jacobians.png")]
+    )
+    data, text = bench_cli.run(args)
+    data["plot"] = "jacobians.png"
+    print(text, flush=True)
+    return data
+
+
+def _fallback(repeats: int) -> dict:
+    env = {**os.environ, "JACSERVE_DISABLE_NUMBA": "1"}
+    cmd = [
+        sys.executable,
+        "-m",
+        "jacserve",
+        "bench",
+        "ur5",
+        "--batch",
+        "10000",
+        "--repeats",
+        str(repeats),
+        "--json",
+    ]
+    out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
+    return json.loads(out.stdout)
+
+
+def _sweeps(samples: int) -> dict:
+    robot = jacserve.load("ur5")
+    return {
+        "all measures": sweep_rate(robot, samples, MEASURES),
+        "default measures": sweep_rate(robot, samples, DEFAULT_MEASURES),
+    }
+
+
+def _g(x: float) -> str:
+    return f"{x:.3g}"
+
+
+def _row(what, target, value, base_best=None, base_median=None, met=None, note=""):
+    base = f"{_g(base_best)} / {_g(base_median)}" if base_best is not None else "—"
+    mark = "" if met is None else (" ✓" if met else " ✗")
+    return f"| {what} | {target} | {value}{mark} | {base} | {note} |"
+
+
+def figures_table(jac: dict, sweeps: dict, fallback: dict) -> str:
+    """The figures table in Markdown: each figure beside its target, the baseline's best and median."""
+    lines = [
+        "| figure | target | measured (best run) | baseline best / median | note |",
+        "|---|---|---|---|---|",
+    ]
+    for model in ("ur5", "panda"):
+        rec = jac["models"][model]["batched"]["100000"]
+        pin = rec["pinocchio"]
+        b, m = pin["best_jacobians_per_s"], pin["jacobians_per_s"]
+        busy = f"baseline spread {pin['spread']:.0%}" + (" (busy)" if pin["spread"] > BUSY_SPREAD else "")
+        for path, target, goal in (
+            ("fast-fresh", "≥ 25× (aim 40×)", 25.0),
+            ("fast", "more than fresh", None),
+            ("fast-1-thread", "reported", None),
+        ):
+            r = rec[path]
+            ratio = r["best_jacobians_per_s"] / b
+            lines.append(
+                _row(
+                    f"{model} N=1e5, {path} [J/s]",
+                    target,
+                    f"{_g(r['best_jacobians_per_s'])} = {ratio:.1f}× best",
+                    b,
+                    m,
+                    None if goal is None else ratio >= goal,
+                    f"median {_g(r['jacobians_per_s'])}; {busy}",
+                )
+            )
+        lean = rec["pinocchio-lean"]
+        lines.append(
+            _row(
+                f"{model} N=1e5, Pinocchio lean recipe [J/s]",
+                "reported",
+                f"{_g(lean['best_jacobians_per_s'])}",
+                b,
+                m,
+                None,
+                "computeFrameJacobian bound once, no reshape",
+            )
+        )
+    single = jac["models"]["ur5"]["single"]
+    pin = single["pinocchio"]
+    for path, goal in (("robot.jacobian", 2.0), ("robot.jacobian_matrix", 1.3)):
+        r = single[path]
+        ratio = r["best_us_per_call"] / pin["best_us_per_call"]
+        lines.append(
+            _row(
+                f"ur5 single call, {path} [µs]",
+                f"≤ {goal}× raw Pinocchio",
+                f"{r['best_us_per_call']:.2f} = {ratio:.2f}×",
+                pin["best_us_per_call"],
+                pin["us_per_call"],
+                ratio <= goal,
+                f"median {r['us_per_call']:.2f} µs (baseline in µs)",
+            )
+        )
+    for name, rec in sweeps.items():
+        rate = rec["configurations_per_s"]
+        goal = 1e6 if name == "all measures" else None
+        lines.append(
+            _row(
+                f"ur5 sweep, {name} [configurations/s]",
+                "≥ 1e6" if goal else "reported",
+                _g(rate),
+                None,
+                None,
+                None if goal is None else rate >= goal,
+                f"{rec['samples']:.0e} samples, {rec['seconds']:.2f} s wall, summary included",
+            )
+        )
+    rec = fallback["models"]["ur5"]["batched"]["10000"]
+    pin, nat = rec["pinocchio"], rec["native"]
+    ratio = nat["best_jacobians_per_s"] / pin["best_jacobians_per_s"]
+    lines.append(
+        _row(
+            "ur5 N=1e4 without numba, NumPy path [J/s]",
+            "≥ 1× the Pinocchio loop",
+            f"{_g(nat['best_jacobians_per_s'])} = {ratio:.2f}×",
+            pin["best_jacobians_per_s"],
+            pin["jacobians_per_s"],
+            ratio >= 1.0,
+            f"backend {fallback['fast_path']['backend']}",
+        )
+    )
+    peers = []
+    for model, entry in jac["models"].items():
+        for peer, prec in entry.get("peers", {}).items():
+            if prec["status"] == "ok":
+                r = prec["batches"]["100000"]
+                peers.append(f"| {model} | {peer} {prec.get('version') or ''} | {_g(r['jacobians_per_s'])} |")
+            elif model == "ur5":
+                peers.append(f"| — | {peer} | {prec['status']}: {prec['note']} |")
+    m = jac["machine"]
+    v = jac["versions"]
+    head = (
+        f"Measured {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())} on {m['machine']}, "
+        f"{m['cpu_count']} CPUs, "
+        f"Python {v['python']}, NumPy {v['numpy']}, Pinocchio {v['pinocchio']}, numba {v['numba']}; "
+        f"fast path on {jac['threads']['fast']} threads. Ratios are best run to best run."
+    )
+    warn = [f"> warning: {w}" for w in jac.get("warnings", [])]
+    out = [
+        head,
+        "",
+        *lines,
+        "",
+        "Peers (N = 1e5, median Jacobians/s):",
+        "",
+        "| model | peer | Jacobians/s |",
+        "|---|---|---|",
+    ]
+    out += peers or ["| — | — | none installed |"]
+    if warn:
+        out += ["", *warn]
+    return "\n".join(out)
+
+
+def _write_readme(table: str) -> None:
+    readme = HERE / "README.md"
+    text = readme.read_text()
+    if START in text and END in text:
+        head, rest = text.split(START, 1)
+        _, tail = rest.split(END, 1)
+        readme.write_text(f"{head}{START}\n{table}\n{END}{tail}")
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--repeats", type=int, default=5, help="interleaved rounds per figure (default 5)")
+    p.add_argument(
+        "--sweep-samples", type=int, default=1_000_000, help="configurations per sweep (default 1e6)"
+    )
+    p.add_argument(
+        "--no-readme", action="store_true", help="do not rewrite the table in benchmarks/README.md"
+    )
+    args = p.parse_args()
+    RESULTS.mkdir(exist_ok=True)
+    t0 = time.perf_counter()
+    jac = _jacobians(args.repeats)
+    (RESULTS / "jacobians.json").write_text(json.dumps(jsonable(jac), indent=2) + "\n")
+    sweeps = _sweeps(args.sweep_samples)
+    (RESULTS / "sweep.json").write_text(json.dumps(jsonable(sweeps), indent=2) + "\n")
+    fallback = _fallback(args.repeats)
+    (RESULTS / "fallback.json").write_text(json.dumps(jsonable(fallback), indent=2) + "\n")
+    table = figures_table(jac, sweeps, fallback)
+    (RESULTS / "figures.md").write_text(table + "\n")
+    if not args.no_readme:
+        _write_readme(table)
+    print("\n" + table)
+    print(f"\n(all in {time.perf_counter() - t0:.0f} s; results in {RESULTS})")
+
+
+if __name__ == "__main__":
+    main()
