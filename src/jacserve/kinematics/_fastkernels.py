@@ -242,46 +242,51 @@ def _load_chunk(Q, i0, nb, Qt):
 
 
 @njit(cache=True, fastmath=False)
-def _columns(geom, ints, W, S, ZO, T, n, variant):
+def _columns(geom, ints, W, S, ZO, T, n, variant, nb):
     """The chunk's Jacobians into ``T``: configuration b's 6×n matrix (all six rows) at ``T[6n b:]``.
 
     ``variant`` 0: conventional in {0}, 1: screw, 2: body (``S`` holds ``R_0_n``), 3: conventional in
     {k} (``S`` holds ``R_0_k``). Columns from docs/conventions.md; a mimic joint adds ``multiplier ×`` its
-    column to its primary's. Unsigned indices: no wraparound code, so the loops vectorize.
+    column to its primary's. One configuration at a time, all its columns: its ``6n`` values are
+    written together into its own contiguous block (whole cache lines, in the final layout), not
+    spread over the chunk's passes.
     """
-    sn = U(6 * n)
-    nU = U(n)
-    for j in range(geom.shape[0]):
-        mul = geom[j, 12]
-        # Revolute or prismatic without a branch in the loop: rev, prism are exactly 1 or 0.
-        prism = 1.0 if ints[j, 0] == 1 else 0.0
-        rev = 1.0 - prism
-        first = ints[j, 2] == 1
-        tc = T[ints[j, 1] :]  # the joint's column
-        zo = ZO[6 * j * B : 6 * (j + 1) * B]
-        for b in range(U(B)):
-            zx, zy, zz = zo[b], zo[UB + b], zo[U2B + b]
-            ox, oy, oz = zo[U3B + b], zo[U4B + b], zo[U5B + b]
+    J = geom.shape[0]
+    for b in range(nb):
+        t = T[b * 6 * n : (b + 1) * 6 * n]
+        px, py, pz = W[9 * B + b], W[10 * B + b], W[11 * B + b]
+        if variant >= 2:
+            # Both blocks into the axes of {n} (body) or {k}: R_n_0 = R_0_n^T, R_k_0 = R_0_k^T.
+            r00, r01, r02 = S[b], S[B + b], S[2 * B + b]
+            r10, r11, r12 = S[3 * B + b], S[4 * B + b], S[5 * B + b]
+            r20, r21, r22 = S[6 * B + b], S[7 * B + b], S[8 * B + b]
+        else:
+            r00, r01, r02, r10, r11, r12, r20, r21, r22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
+        for j in range(J):
+            mul = geom[j, 12]
+            prism = ints[j, 0] == 1
+            col = ints[j, 1]
+            zo = 6 * j * B + b
+            zx, zy, zz = ZO[zo], ZO[zo + B], ZO[zo + 2 * B]
+            ox, oy, oz = ZO[zo + 3 * B], ZO[zo + 4 * B], ZO[zo + 5 * B]
             if variant == 1:
                 # Screw [w; v_o]: revolute [z; o x z], prismatic [0; z].
-                a0, a1, a2 = rev * zx, rev * zy, rev * zz
-                b0 = rev * (oy * zz - oz * zy) + prism * zx
-                b1 = rev * (oz * zx - ox * zz) + prism * zy
-                b2 = rev * (ox * zy - oy * zx) + prism * zz
+                if prism:
+                    a0, a1, a2, b0, b1, b2 = 0.0, 0.0, 0.0, zx, zy, zz
+                else:
+                    a0, a1, a2 = zx, zy, zz
+                    b0, b1, b2 = oy * zz - oz * zy, oz * zx - ox * zz, ox * zy - oy * zx
             else:
                 # Conventional [v; w] in {0}: revolute [z x (p_0_n - o); z], prismatic [z; 0].
-                dx, dy, dz = W[U9B + b] - ox, W[U10B + b] - oy, W[U11B + b] - oz
-                vx = rev * (zy * dz - zz * dy) + prism * zx
-                vy = rev * (zz * dx - zx * dz) + prism * zy
-                vz = rev * (zx * dy - zy * dx) + prism * zz
-                wx, wy, wz = rev * zx, rev * zy, rev * zz
+                if prism:
+                    vx, vy, vz, wx, wy, wz = zx, zy, zz, 0.0, 0.0, 0.0
+                else:
+                    dx, dy, dz = px - ox, py - oy, pz - oz
+                    vx, vy, vz = zy * dz - zz * dy, zz * dx - zx * dz, zx * dy - zy * dx
+                    wx, wy, wz = zx, zy, zz
                 if variant == 0:
                     a0, a1, a2, b0, b1, b2 = vx, vy, vz, wx, wy, wz
                 else:
-                    # Both blocks into the axes of {n} (body) or {k}: R_n_0 = R_0_n^T, R_k_0 = R_0_k^T.
-                    r00, r01, r02 = S[b], S[UB + b], S[U2B + b]
-                    r10, r11, r12 = S[U3B + b], S[U4B + b], S[U5B + b]
-                    r20, r21, r22 = S[U6B + b], S[U7B + b], S[U8B + b]
                     tv0 = r00 * vx + r10 * vy + r20 * vz
                     tv1 = r01 * vx + r11 * vy + r21 * vz
                     tv2 = r02 * vx + r12 * vy + r22 * vz
@@ -292,21 +297,20 @@ def _columns(geom, ints, W, S, ZO, T, n, variant):
                         a0, a1, a2, b0, b1, b2 = tw0, tw1, tw2, tv0, tv1, tv2
                     else:  # conventional in {k}: [v; w]
                         a0, a1, a2, b0, b1, b2 = tv0, tv1, tv2, tw0, tw1, tw2
-            d = b * sn
-            if first:
-                tc[d] = mul * a0
-                tc[d + nU] = mul * a1
-                tc[d + U(2) * nU] = mul * a2
-                tc[d + U(3) * nU] = mul * b0
-                tc[d + U(4) * nU] = mul * b1
-                tc[d + U(5) * nU] = mul * b2
+            if ints[j, 2] == 1:
+                t[col] = mul * a0
+                t[n + col] = mul * a1
+                t[2 * n + col] = mul * a2
+                t[3 * n + col] = mul * b0
+                t[4 * n + col] = mul * b1
+                t[5 * n + col] = mul * b2
             else:
-                tc[d] += mul * a0
-                tc[d + nU] += mul * a1
-                tc[d + U(2) * nU] += mul * a2
-                tc[d + U(3) * nU] += mul * b0
-                tc[d + U(4) * nU] += mul * b1
-                tc[d + U(5) * nU] += mul * b2
+                t[col] += mul * a0
+                t[n + col] += mul * a1
+                t[2 * n + col] += mul * a2
+                t[3 * n + col] += mul * b0
+                t[4 * n + col] += mul * b1
+                t[5 * n + col] += mul * b2
 
 
 @njit(parallel=True, cache=True, fastmath=False, nogil=True)
@@ -315,7 +319,8 @@ def jacobian_kernel(Q, geom, ints, tip, kgeom, kints, ktip, variant, sparse, row
 
     ``geom, ints, tip`` describe the chain to {n}; ``kgeom, kints, ktip`` the chain to {k} (variant 3).
     ``sparse``: some columns have no joint on the chain (they are zero). Each chunk goes straight into
-    ``out`` when it is whole and all six rows are wanted; otherwise through a scratch block.
+    ``out`` when all six rows are wanted; otherwise through a scratch block. Each task writes its own
+    configurations, so a fresh ``out``'s pages are first touched by the thread that fills them.
     """
     N = Q.shape[0]
     n = out.shape[2]
@@ -340,11 +345,11 @@ def jacobian_kernel(Q, geom, ints, tip, kgeom, kints, ktip, variant, sparse, row
             if variant == 3:
                 _fk(Qt, kgeom, kints, ktip, Wk, ZO, SCD)
             _fk(Qt, geom, ints, tip, W, ZO, SCD)
-            direct = full and nb == B
-            T = flat[i0 * 6 * n : (i0 + B) * 6 * n] if direct else Ja
+            direct = full
+            T = flat[i0 * 6 * n : (i0 + nb) * 6 * n] if direct else Ja
             if sparse:
                 T[:] = 0.0
-            _columns(geom, ints, W, W if variant == 2 else Wk, ZO, T, n, variant)
+            _columns(geom, ints, W, W if variant == 2 else Wk, ZO, T, n, variant, nb)
             if not direct:
                 # The selected rows of the first nb configurations, each (m, n) block contiguous.
                 for b in range(nb):
