@@ -116,3 +116,20 @@ def test_native_path_is_lapack_and_empty_batches():
     assert np.array_equal(svd.singular_values(A, native=True), np.linalg.svd(A, compute_uv=False))
     assert svd.singular_values(np.empty((0, 6, 6))).shape == (0, 6)
     assert svd.determinants(np.empty((0, 3, 3))).shape == (0,)
+
+
+@pytest.mark.parametrize(
+    "shape, rows", [((6, 6), [0, 1, 2]), ((6, 7), [3, 4, 5]), ((2, 2), None), ((6, 2), [0, 5, 1])]
+)
+def test_volumes_equal_the_product_of_lapack_singular_values(shape, rows):
+    rng = np.random.default_rng(len(shape) + shape[1])
+    A = rng.standard_normal((200, *shape))
+    A[::9] = 0.0
+    A[1::9, :, 0] = A[1::9, :, 1]  # rank-deficient ones
+    cs = rng.uniform(0.5, 2.0, shape[1])
+    got = svd.volumes(A, rows=rows, col_scale=cs)
+    M = (A if rows is None else A[:, rows]) * cs
+    S = np.linalg.svd(M, compute_uv=False)
+    k = S.shape[1]
+    scale = np.maximum(S[:, 0] ** k, 1e-300)
+    assert np.max(np.abs(got - np.prod(S, axis=1)) / scale) < k * TOL

@@ -244,9 +244,8 @@ def compute_chunk(spec: SweepSpec, c: int) -> dict[str, np.ndarray]:
         else:  # manipulability_translation / _rotation
             want = ("vx", "vy", "vz") if name.endswith("translation") else ("wx", "wy", "wz")
             sel = [i for i, lab in enumerate(labels) if lab in want]
-            out[name] = (
-                np.prod(svd.singular_values(J, rows=sel), axis=1) if sel else np.full(len(idx), np.nan)
-            )
+            # The product of the singular values of those rows, by a thin QR (no SVD needed).
+            out[name] = svd.volumes(J, rows=sel) if sel else np.full(len(idx), np.nan)
     take = min(len(idx), max(1, -(-_SAMPLE_CAP // spec.n_chunks)))
     pick = np.sort(np.random.default_rng([spec.seed, c, 1]).choice(len(idx), take, replace=False))
     for name in spec.measures:

@@ -21,6 +21,8 @@ component-major (entry i of column c of matrix b at ``X[(c L + i) B + b]``), so 
 matrix of it rotates (at most :data:`MAX_SWEEPS` sweeps).
 
 Determinants: LU with partial pivoting, one matrix at a time (``det = Π u_ii``, sign of the row swaps).
+Volumes (the product of the singular values, e.g. a manipulability): modified Gram–Schmidt, one
+matrix at a time (``Π |r_ii|`` of the thin QR).
 
 Every kernel is ``fastmath=False``: IEEE results.
 """
@@ -30,7 +32,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-__all__ = ["MAX_SWEEPS", "B", "determinant_kernel", "singular_values_kernel"]
+__all__ = ["MAX_SWEEPS", "B", "determinant_kernel", "singular_values_kernel", "volume_kernel"]
 
 #: Matrices per chunk.
 B = 32
@@ -202,3 +204,46 @@ def determinant_kernel(A, out, ntasks):
                     for c in range(k + 1, n):
                         U[r, c] -= f * U[k, c]
             out[i] = det
+
+
+@njit(parallel=True, cache=True, fastmath=False, nogil=True, error_model="numpy")
+def volume_kernel(A, rsel, rs, cs, out, ntasks):
+    """``out[i] = Π σ(diag(rs) A[i][rsel] diag(cs))``, by modified Gram–Schmidt on the working matrix.
+
+    The working matrix ``X`` (the block, or its transpose when wide) has ``P`` columns of length
+    ``L >= P``; with ``X = Q R`` (thin QR), ``Π σ_i(X) = √det(XᵀX) = Π |r_ii|``, each ``r_ii`` the norm of
+    column i once orthogonalised against the previous ones (backward stable: an error of a few
+    ``ε σ_max Π_{j≠i} σ_j``).
+    """
+    N = A.shape[0]
+    m, n = rsel.shape[0], cs.shape[0]
+    wide = m < n
+    L, P = max(m, n), min(m, n)
+    for t in prange(ntasks):
+        X = np.empty((P, L))
+        for i in range(t * N // ntasks, (t + 1) * N // ntasks):
+            for r in range(m):
+                for c in range(n):
+                    v = A[i, rsel[r], c] * rs[r] * cs[c]
+                    if wide:
+                        X[r, c] = v
+                    else:
+                        X[c, r] = v
+            vol = 1.0
+            for c in range(P):
+                nrm = 0.0
+                for k in range(L):
+                    nrm += X[c, k] * X[c, k]
+                nrm = np.sqrt(nrm)
+                vol *= nrm
+                if nrm == 0.0:
+                    break
+                for k in range(L):
+                    X[c, k] /= nrm
+                for d in range(c + 1, P):
+                    dot = 0.0
+                    for k in range(L):
+                        dot += X[c, k] * X[d, k]
+                    for k in range(L):
+                        X[d, k] -= dot * X[c, k]
+            out[i] = vol

@@ -19,7 +19,7 @@ import numpy as np
 
 from . import fast
 
-__all__ = ["determinants", "singular_values"]
+__all__ = ["determinants", "singular_values", "volumes"]
 
 _kernels: dict = {}
 
@@ -80,4 +80,25 @@ def determinants(A: np.ndarray, native: bool = False) -> np.ndarray:
     out = np.empty(A.shape[0])
     with fast.kernel_lock():
         kernels.determinant_kernel(A, out, _ntasks(A.shape[0], 256))
+    return out
+
+
+def volumes(A: np.ndarray, rows=None, row_scale=None, col_scale=None, native: bool = False) -> np.ndarray:
+    """``Π σ_i`` ``(N,)`` of ``diag(row_scale) A[:, rows] diag(col_scale)`` (as :func:`singular_values`).
+
+    The product of the singular values (``√det(M Mᵀ)`` for a wide ``M``), by a thin QR: what the
+    manipulability of a block of rows costs without its SVD.
+    """
+    A = np.ascontiguousarray(A, dtype=np.float64)
+    N, m, n = A.shape
+    rsel = np.arange(m, dtype=np.int64) if rows is None else np.asarray(rows, dtype=np.int64)
+    rs = np.ones(rsel.size) if row_scale is None else np.asarray(row_scale, dtype=np.float64)
+    cs = np.ones(n) if col_scale is None else np.asarray(col_scale, dtype=np.float64)
+    kernels = None if native else _load()
+    if kernels is None or N == 0 or rsel.size == 0:
+        M = A[:, rsel] * rs[:, None] * cs[None, :]
+        return np.prod(np.linalg.svd(M, compute_uv=False), axis=1) if N else np.empty(0)
+    out = np.empty(N)
+    with fast.kernel_lock():
+        kernels.volume_kernel(A, rsel, rs, cs, out, _ntasks(N, 256))
     return out
