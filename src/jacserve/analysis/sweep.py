@@ -482,7 +482,10 @@ def summarize(spec: SweepSpec, parts: Path, robot, top: int = 5) -> SweepSummary
         stats[m] = {
             "min": lo[m] if np.isfinite(lo[m]) else None,
             "max": hi[m] if np.isfinite(hi[m]) else None,
-            "quantiles": {str(p): float(np.quantile(s, p)) for p in _QUANTILES} if s.size else {},
+            # One call for all the quantiles (one partition of the sample, the same values as one by one).
+            "quantiles": dict(zip(map(str, _QUANTILES), map(float, np.quantile(s, _QUANTILES))))
+            if s.size
+            else {},
         }
     idx, sm, qs = np.concatenate(near_i), np.concatenate(near_s), np.concatenate(near_q)
     order = np.lexsort((idx, sm))[:top]

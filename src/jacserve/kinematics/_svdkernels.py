@@ -20,9 +20,8 @@ component-major (entry i of column c of matrix b at ``X[(c L + i) B + b]``), so 
 (an exact no-op), so each matrix's result is the one it would have alone. A chunk sweeps until no
 matrix of it rotates (at most :data:`MAX_SWEEPS` sweeps).
 
-Determinants: LU with partial pivoting, one matrix at a time (``det = Π u_ii``, sign of the row swaps).
-Volumes (the product of the singular values, e.g. a manipulability): modified Gram–Schmidt, one
-matrix at a time (``Π |r_ii|`` of the thin QR).
+Determinants and volumes (the product of the singular values, e.g. a manipulability): Householder
+QR in the same layout, ``det = det Q Π r_kk`` and ``Π σ = Π |r_kk|``.
 
 Every kernel is ``fastmath=False``: IEEE results.
 """
@@ -32,7 +31,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-__all__ = ["MAX_SWEEPS", "B", "determinant_kernel", "singular_values_kernel", "volume_kernel"]
+__all__ = ["MAX_SWEEPS", "B", "product_kernel", "singular_values_kernel"]
 
 #: Matrices per chunk.
 B = 32
@@ -175,75 +174,78 @@ def singular_values_kernel(A, rsel, rs, cs, out, lanes, ntasks):
             _chunk_values(X, L, P, nb, out, i0)
 
 
-@njit(parallel=True, cache=True, fastmath=False, nogil=True, error_model="numpy")
-def determinant_kernel(A, out, ntasks):
-    """``out[i] = det A[i]`` of square matrices, by LU with partial pivoting."""
-    N, n = A.shape[0], A.shape[1]
-    for t in prange(ntasks):
-        U = np.empty((n, n))
-        for i in range(t * N // ntasks, (t + 1) * N // ntasks):
-            for r in range(n):
-                for c in range(n):
-                    U[r, c] = A[i, r, c]
-            det = 1.0
-            for k in range(n):
-                piv, big = k, abs(U[k, k])
-                for r in range(k + 1, n):
-                    if abs(U[r, k]) > big:
-                        piv, big = r, abs(U[r, k])
-                if big == 0.0:
-                    det = 0.0
-                    break
-                if piv != k:
-                    det = -det
-                    for c in range(n):
-                        U[k, c], U[piv, c] = U[piv, c], U[k, c]
-                det *= U[k, k]
-                for r in range(k + 1, n):
-                    f = U[r, k] / U[k, k]
-                    for c in range(k + 1, n):
-                        U[r, c] -= f * U[k, c]
-            out[i] = det
+@njit(cache=True, fastmath=False, error_model="numpy")
+def _householder_products(X, L, P, R, lanes) -> None:
+    """Householder QR of every matrix of the chunk, in place: ``R[b] = Π r_kk``, ``R[B + b] = det Q``.
+
+    Column k's reflector maps ``x = X[k, k:]`` to ``α e_k`` with ``α = -sign(x_k) |x|`` (no
+    cancellation); it is a reflection (``det -1``) whenever ``|x| > 0``. Scratch rows at constant
+    offsets of ``R``: product 0, sign B, ``v_k`` 2B, ``2 / vᵀv`` 3B, dot 4B.
+    """
+    for b in range(lanes):
+        R[b] = 1.0
+        R[B + b] = 1.0
+    for k in range(P):
+        xk = X[k * L * B : (k + 1) * L * B]
+        for b in range(lanes):
+            R[4 * B + b] = 0.0
+        for i in range(k, L):
+            u = xk[i * B : (i + 1) * B]
+            for b in range(lanes):
+                R[4 * B + b] += u[b] * u[b]
+        d0 = xk[k * B : (k + 1) * B]
+        for b in range(lanes):
+            s2 = R[4 * B + b]
+            nrm = np.sqrt(s2)
+            x0 = d0[b]
+            alpha = -np.copysign(nrm, x0)
+            vtv = 2.0 * (s2 + abs(x0) * nrm)  # vᵀv for v = x - α e_k
+            refl = vtv > 0.0
+            R[b] *= alpha
+            R[B + b] = -R[B + b] if refl else R[B + b]
+            R[2 * B + b] = x0 - alpha
+            R[3 * B + b] = 2.0 / vtv if refl else 0.0
+        for d in range(k + 1, P):  # y <- y - v (2 vᵀy / vᵀv) for each later column y
+            xd = X[d * L * B : (d + 1) * L * B]
+            y0 = xd[k * B : (k + 1) * B]
+            for b in range(lanes):
+                R[4 * B + b] = R[2 * B + b] * y0[b]
+            for i in range(k + 1, L):
+                u = xk[i * B : (i + 1) * B]
+                y = xd[i * B : (i + 1) * B]
+                for b in range(lanes):
+                    R[4 * B + b] += u[b] * y[b]
+            for b in range(lanes):
+                f = R[4 * B + b] * R[3 * B + b]
+                y0[b] -= f * R[2 * B + b]
+                R[4 * B + b] = f
+            for i in range(k + 1, L):
+                u = xk[i * B : (i + 1) * B]
+                y = xd[i * B : (i + 1) * B]
+                for b in range(lanes):
+                    y[b] -= R[4 * B + b] * u[b]
 
 
 @njit(parallel=True, cache=True, fastmath=False, nogil=True, error_model="numpy")
-def volume_kernel(A, rsel, rs, cs, out, ntasks):
-    """``out[i] = Π σ(diag(rs) A[i][rsel] diag(cs))``, by modified Gram–Schmidt on the working matrix.
+def product_kernel(A, rsel, rs, cs, signed, out, lanes, ntasks):
+    """``out[i] = Π σ`` of ``diag(rs) A[i][rsel] diag(cs)``, or its ``det`` (square, ``signed``).
 
-    The working matrix ``X`` (the block, or its transpose when wide) has ``P`` columns of length
-    ``L >= P``; with ``X = Q R`` (thin QR), ``Π σ_i(X) = √det(XᵀX) = Π |r_ii|``, each ``r_ii`` the norm of
-    column i once orthogonalised against the previous ones (backward stable: an error of a few
-    ``ε σ_max Π_{j≠i} σ_j``).
+    By Householder QR of the working matrix ``X`` (``L x P``, as for the singular values):
+    ``Π σ_i(X) = Π |r_kk|`` and, for a square matrix, ``det = det Q Π r_kk``. Backward stable: an
+    error of a few ``ε σ_max Π_{j≠i} σ_j``. ``lanes`` must be :data:`B`.
     """
     N = A.shape[0]
     m, n = rsel.shape[0], cs.shape[0]
     wide = m < n
     L, P = max(m, n), min(m, n)
+    chunks = (N + B - 1) // B
     for t in prange(ntasks):
-        X = np.empty((P, L))
-        for i in range(t * N // ntasks, (t + 1) * N // ntasks):
-            for r in range(m):
-                for c in range(n):
-                    v = A[i, rsel[r], c] * rs[r] * cs[c]
-                    if wide:
-                        X[r, c] = v
-                    else:
-                        X[c, r] = v
-            vol = 1.0
-            for c in range(P):
-                nrm = 0.0
-                for k in range(L):
-                    nrm += X[c, k] * X[c, k]
-                nrm = np.sqrt(nrm)
-                vol *= nrm
-                if nrm == 0.0:
-                    break
-                for k in range(L):
-                    X[c, k] /= nrm
-                for d in range(c + 1, P):
-                    dot = 0.0
-                    for k in range(L):
-                        dot += X[c, k] * X[d, k]
-                    for k in range(L):
-                        X[d, k] -= dot * X[c, k]
-            out[i] = vol
+        X = np.empty(P * L * B)
+        R = np.empty(5 * B)
+        for chunk in range(t * chunks // ntasks, (t + 1) * chunks // ntasks):
+            i0 = chunk * B
+            nb = min(B, N - i0)
+            _load(A, i0, nb, rsel, rs, cs, wide, L, P, X)
+            _householder_products(X, L, P, R, lanes)
+            for b in range(nb):
+                out[i0 + b] = R[B + b] * R[b] if signed else abs(R[b])

@@ -7,10 +7,10 @@ forming a copy. :func:`determinants` gives ``det A`` of square matrices.
 
 The kernels (:mod:`jacserve.kinematics._svdkernels`: one-sided Jacobi on the matrix itself, so
 ``σ_min`` keeps an error of a few ``ε σ_max`` rather than the ``ε σ_max² / σ_min`` of an eigen
-decomposition of ``J Jᵀ``; LU with partial pivoting for ``det``) run on the batched fast path's
-numba threads. Where numba is not available or ``JACSERVE_DISABLE_NUMBA=1`` is set (see
-:func:`jacserve.kinematics.fast.backend`), the same calls run ``np.linalg.svd(..., compute_uv=False)``
-and ``np.linalg.det``.
+decomposition of ``J Jᵀ``; Householder QR for ``det`` and for the product of the singular values)
+run on the batched fast path's numba threads. Where numba is not available or
+``JACSERVE_DISABLE_NUMBA=1`` is set (see :func:`jacserve.kinematics.fast.backend`), the same calls
+run ``np.linalg.svd(..., compute_uv=False)`` and ``np.linalg.det``.
 """
 
 from __future__ import annotations
@@ -72,14 +72,18 @@ def singular_values(
 
 
 def determinants(A: np.ndarray, native: bool = False) -> np.ndarray:
-    """``det A[i]`` ``(N,)`` of square matrices ``A`` ``(N, n, n)`` (LU with partial pivoting)."""
+    """``det A[i]`` ``(N,)`` of square matrices ``A`` ``(N, n, n)`` (Householder QR)."""
     A = np.ascontiguousarray(A, dtype=np.float64)
     kernels = None if native else _load()
     if kernels is None or A.shape[0] == 0:
         return np.linalg.det(A)
-    out = np.empty(A.shape[0])
+    N, n = A.shape[0], A.shape[1]
+    if A.shape[2] != n:
+        raise ValueError(f"determinants of square matrices only, got {A.shape[1:]}")
+    out = np.empty(N)
+    rsel, ones = np.arange(n, dtype=np.int64), np.ones(n)
     with fast.kernel_lock():
-        kernels.determinant_kernel(A, out, _ntasks(A.shape[0], 256))
+        kernels.product_kernel(A, rsel, ones, ones, True, out, kernels.B, _ntasks(N, kernels.B))
     return out
 
 
@@ -100,5 +104,5 @@ def volumes(A: np.ndarray, rows=None, row_scale=None, col_scale=None, native: bo
         return np.prod(np.linalg.svd(M, compute_uv=False), axis=1) if N else np.empty(0)
     out = np.empty(N)
     with fast.kernel_lock():
-        kernels.volume_kernel(A, rsel, rs, cs, out, _ntasks(N, 256))
+        kernels.product_kernel(A, rsel, rs, cs, False, out, kernels.B, _ntasks(N, kernels.B))
     return out

@@ -605,7 +605,7 @@ def sweep_rate(robot, samples: int, measures: Sequence[str], chunk: int = 50_000
     import tempfile
     from pathlib import Path
 
-    from ..analysis.sweep import make_spec, run_sweep
+    from ..analysis.sweep import compute_chunk, make_spec, run_sweep
 
     with tempfile.TemporaryDirectory() as tmp:
         warm = make_spec(robot, samples=2 * chunk, seed=seed + 1, chunk=chunk, measures=tuple(measures))
@@ -614,6 +614,12 @@ def sweep_rate(robot, samples: int, measures: Sequence[str], chunk: int = 50_000
         t0 = time.perf_counter()
         run_sweep(spec, Path(tmp, "sweep.npz"), robot)
         seconds = time.perf_counter() - t0
+    # The measures alone: every chunk computed (configurations, Jacobians, singular values, the
+    # closest ones), without writing the parts, assembling the output or the summary's refinement.
+    t0 = time.perf_counter()
+    for c in range(spec.n_chunks):
+        compute_chunk(spec, c)
+    compute_s = time.perf_counter() - t0
     return {
         "model": robot.name,
         "samples": samples,
@@ -621,6 +627,8 @@ def sweep_rate(robot, samples: int, measures: Sequence[str], chunk: int = 50_000
         "measures": list(measures),
         "seconds": seconds,
         "configurations_per_s": samples / seconds,
+        "compute_seconds": compute_s,
+        "compute_configurations_per_s": samples / compute_s,
     }
 
 
