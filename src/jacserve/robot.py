@@ -85,7 +85,16 @@ class Robot(KinematicModel):
                 (Craig's ``^kJ``; default the base). The screw form is always in {0}, the body in {n}.
             rows: task-row selection, e.g. ``"vx,vy"`` (default all six).
         """
-        q = self.quick_configuration(q).copy()  # the result keeps its own q
+        # q checked as in jacobian_matrix (inlined: a method call is a tenth of the whole), then copied:
+        # the result keeps its own q.
+        if (
+            type(q) is not np.ndarray
+            or q.dtype is not _FLOAT64
+            or q.shape != self._q_shape
+            or not _isfinite(sum(q.tolist()))  # NaN or inf anywhere (an overflowing sum: checked fully)
+        ):
+            q = self.configuration(q)
+        q = q.copy()
         last = self._last_labelled
         if (  # the same request as the previous call (see jacobian_matrix)
             last is not None
@@ -100,12 +109,16 @@ class Robot(KinematicModel):
             spec, labelled = self._labelled_request(frame, form, expressed_in, rows)
             direct = spec.fid if self.q_is_pinocchio and spec.bare else None  # as in jacobian_matrix
             self._last_labelled = (frame, form, expressed_in, rows, spec, labelled, direct)
+        try:
+            data = self._local.data  # this thread's pin.Data (self.data(), without the call)
+        except AttributeError:
+            data = self.data()
         if direct is not None:
-            matrix = _frame_jacobian(self.model, self.data(), q, direct, _LOCAL_WORLD_ALIGNED)
+            matrix = _frame_jacobian(self.model, data, q, direct, _LOCAL_WORLD_ALIGNED)
         else:
-            matrix = jacobian.pinocchio_matrix(self, self.data(), self.q_pin(q), spec)
+            matrix = jacobian.pinocchio_matrix(self, data, self.q_pin(q), spec)
         # Every field given (the labels precomputed per request): the frozen __init__ without its cost.
-        values = labelled.copy()
+        values = labelled.copy()  # (a copy and two stores: half the cost of a {**labelled, ...} display)
         values["matrix"] = matrix
         values["q"] = q
         result = _new_result(JacobianResult)
