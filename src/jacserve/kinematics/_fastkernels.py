@@ -11,11 +11,16 @@ configurations are copied out.
 Scratch rows (per task):
     ``W``   pose of the current frame: ``R_0_i`` row-major 0:9, ``p_0_i`` [m] 9:12 (``Wk`` for {k});
     ``ZO``  per moving joint j, rows ``6j .. 6j+5``: ``z_j`` (3) and ``o_j`` [m] (3), in {0};
-    ``SCD`` ``sin q``, ``1 - cos q`` (revolute) and ``d = q`` [m] (prismatic) of the current joint;
+    ``SCD`` ``sin q``, ``cos q`` (revolute; 0 and 1 for prismatic) and ``d = q`` [m] (prismatic) of
+            the current joint;
     ``Qt``  the chunk's configurations, transposed.
 
-The Jacobians are written configuration-major (``out``'s own layout), straight into ``out`` when
-the chunk is whole and all six rows are wanted, else into a ``6n × B`` block that is then copied.
+The forward kinematics is vectorized over the chunk; the Jacobians are then written one
+configuration at a time, all its columns together into its own contiguous ``6n`` block in
+``out``'s own layout (whole cache lines, no transposition pass): straight into ``out`` when all six
+rows are wanted, else into a ``6n × B`` block whose selected rows are then copied. Each task writes
+only its own configurations, so a fresh ``out``'s pages are first touched (faulted in) by the
+thread that fills them, in parallel.
 
 Every kernel is ``fastmath=False``: no reassociation, no contraction, IEEE results.
 """
@@ -44,9 +49,6 @@ __all__ = [
 B = 64
 #: Above this |q| [rad] a chunk takes libm's sin/cos instead of the inlined polynomial.
 _LIMIT = 1.0e6
-U = np.uint64
-UB, U2B, U3B, U4B, U5B, U6B, U7B, U8B = (U(k * B) for k in range(1, 9))
-U9B, U10B, U11B = U(9 * B), U(10 * B), U(11 * B)
 # fdlibm: 2/pi, pi/2 in three 33-bit pieces (k * piece is exact for |k| < 2**20), and the minimax
 # coefficients of __kernel_sin / __kernel_cos on [-pi/4, pi/4].
 _TWO_OVER_PI = 6.36619772367581382433e-01

@@ -24,8 +24,9 @@ How
     instructions. The angle's ``sin`` and
     ``cos`` come from an inlined polynomial (fdlibm's kernels, Cody–Waite reduction, within 1 ulp of
     libm for ``|q| <= 1e6`` rad; beyond that the chunk uses libm), the one transcendental that would
-    otherwise not vectorize. The columns are then those of docs/conventions.md, written straight into
-    the caller's ``(N, m, n)`` array (a scratch block only for a row subset or the last chunk):
+    otherwise not vectorize. The columns are then those of docs/conventions.md, written one
+    configuration at a time into its own block of the caller's ``(N, m, n)`` array (its final layout,
+    whole cache lines; a scratch block only for a row subset):
 
     * conventional in {0}: revolute ``[z_i x (p_0_n - o_i); z_i]``, prismatic ``[z_i; 0]``;
     * conventional in {k}: both blocks rotated by ``R_k_0 = R_0_k^T``;
