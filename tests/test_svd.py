@@ -110,6 +110,10 @@ def test_determinants_equal_lapack():
         assert np.max(np.abs(got - np.linalg.det(A)) / scale) < TOL
 
 
+def test_the_compiled_kernels_run_where_numba_does():
+    assert svd.backend() == "numba"  # not a silent LAPACK stand-in (which these tests could not tell)
+
+
 def test_native_path_is_lapack_and_empty_batches():
     rng = np.random.default_rng(4)
     A = rng.standard_normal((20, 6, 6))

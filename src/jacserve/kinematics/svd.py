@@ -19,7 +19,7 @@ import numpy as np
 
 from . import fast
 
-__all__ = ["determinants", "singular_values", "volumes"]
+__all__ = ["backend", "determinants", "singular_values", "volumes"]
 
 _kernels: dict = {}
 
@@ -35,6 +35,11 @@ def _load():
             _svdkernels = None
         _kernels["module"] = _svdkernels
     return _kernels["module"]
+
+
+def backend() -> str:
+    """``"numba"`` when the compiled kernels run, ``"numpy"`` when LAPACK stands in."""
+    return "numba" if _load() is not None else "numpy"
 
 
 def _ntasks(N: int, chunk: int) -> int:
