@@ -1,12 +1,13 @@
 """Jacobian throughput of every path (Pinocchio loops, NumPy native, fast batched kernel), as JSON.
 
 Usage: python benchmarks/bench_jacobians.py [MODEL ...] [--batch N ...] [--repeats R] [--peers]
-       [--plot FILE.png] [--out FILE.json] [--json]
+       [--scaling] [--plot FILE.png] [--out FILE.json] [--json]
 
-The same harness as ``jacserve bench`` (:mod:`jacserve.bench`): one process, one warm-up run then
-the median of R timed runs per figure, ratios to the Pinocchio ``computeFrameJacobian`` loop and
-each path's largest difference from it. Writes ``benchmarks/results/jacobians.json`` by default
-(versions, thread count and machine included) and prints the tables (``--json``: the JSON).
+The same harness as ``jacserve bench`` (:mod:`jacserve.verify.bench`): one process, every path
+warmed up then timed in R interleaved rounds, best and median run and their spread per figure,
+ratios to the Pinocchio ``computeFrameJacobian`` loop and each path's largest difference from it.
+Writes ``benchmarks/results/jacobians.json`` by default (versions, thread count and machine
+included) and prints the tables (``--json``: the JSON).
 Figures depend on the machine and on what else it is doing: compare ratios, and run twice before
 believing a difference.
 """

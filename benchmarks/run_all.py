@@ -172,19 +172,25 @@ def figures_table(jac: dict, sweeps: dict, fallback: dict) -> str:
             )
         )
     rec = fallback["models"]["ur5"]["batched"]["10000"]
-    pin, nat = rec["pinocchio"], rec["native"]
-    ratio = nat["best_jacobians_per_s"] / pin["best_jacobians_per_s"]
-    lines.append(
-        _row(
-            "ur5 N=1e4 without numba, NumPy path [J/s]",
-            "≥ 1× the Pinocchio loop",
-            f"{_g(nat['best_jacobians_per_s'])} = {ratio:.2f}×",
-            pin["best_jacobians_per_s"],
-            pin["jacobians_per_s"],
-            ratio >= 1.0,
-            f"backend {fallback['fast_path']['backend']}",
+    pin = rec["pinocchio"]
+    for path, what, goal in (
+        ("fast", "the fast path's NumPy twin", 1.0),
+        ("native", "the native reference", None),
+    ):
+        r = rec[path]
+        ratio = r["best_jacobians_per_s"] / pin["best_jacobians_per_s"]
+        lines.append(
+            _row(
+                f"ur5 N=1e4 without numba, {what} [J/s]",
+                "≥ 1× the Pinocchio loop" if goal else "reported",
+                f"{_g(r['best_jacobians_per_s'])} = {ratio:.2f}×",
+                pin["best_jacobians_per_s"],
+                pin["jacobians_per_s"],
+                None if goal is None else ratio >= goal,
+                f"JACSERVE_DISABLE_NUMBA=1 (backend {fallback['fast_path']['backend']}); median "
+                f"{_g(r['jacobians_per_s'])}",
+            )
         )
-    )
     peers = []
     for model, entry in jac["models"].items():
         for peer, prec in entry.get("peers", {}).items():
