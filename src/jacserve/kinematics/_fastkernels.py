@@ -33,6 +33,7 @@ from numba import njit, prange
 
 __all__ = [
     "PARALLEL_MIN",
+    "TASKS_PER_THREAD",
     "B",
     "jacobian_kernel",
     "launch",
@@ -86,19 +87,29 @@ def set_threads(count: int) -> None:
 PARALLEL_MIN = 2048
 
 
-def launch(kernel, args: tuple, N: int) -> None:
-    """Run ``kernel(*args, ntasks)`` over ``N`` configurations: up to 4 tasks per thread, whole chunks."""
+#: Tasks per thread of a parallel launch, handed out one at a time (dynamic scheduling): a thread
+#: that another process slows down takes fewer of them instead of holding up the whole call.
+TASKS_PER_THREAD = 16
+
+
+def launch(kernel, args: tuple, N: int, chunk: int = B) -> None:
+    """Run ``kernel(*args, ntasks)`` over ``N`` items in whole chunks of ``chunk``, load-balanced.
+
+    Up to :data:`TASKS_PER_THREAD` tasks per thread, taken one at a time by whichever thread is
+    free (numba's parallel chunk size 1); a small batch runs on the calling thread alone.
+    """
     threads = num_threads() if N >= PARALLEL_MIN else 1
-    ntasks = max(1, min(-(-N // B), 4 * threads))
-    if threads == num_threads():
-        kernel(*args, ntasks)
-        return
+    ntasks = max(1, min(-(-N // chunk), TASKS_PER_THREAD * threads))
     previous = num_threads()
-    numba.set_num_threads(threads)  # this thread's next parallel launches only
+    chunksize = numba.set_parallel_chunksize(1)  # this thread's next parallel launches only
     try:
+        if threads != previous:
+            numba.set_num_threads(threads)
         kernel(*args, ntasks)
     finally:
-        numba.set_num_threads(previous)
+        numba.set_parallel_chunksize(chunksize)
+        if threads != previous:
+            numba.set_num_threads(previous)
 
 
 @njit(cache=True, fastmath=False, inline="always")

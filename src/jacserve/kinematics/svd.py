@@ -42,10 +42,12 @@ def backend() -> str:
     return "numba" if _load() is not None else "numpy"
 
 
-def _ntasks(N: int, chunk: int) -> int:
-    """Tasks of the parallel loop: up to 4 per thread, whole chunks (one task for a small batch)."""
-    threads = fast.threads() if N >= 4 * chunk else 1
-    return max(1, min(-(-N // chunk), 4 * threads))
+def _launch(kernel, args: tuple, N: int, chunk: int) -> None:
+    """``kernel(*args, ntasks)`` on the fast path's threads, load-balanced like its own kernels."""
+    from . import _fastkernels
+
+    with fast.kernel_lock():
+        _fastkernels.launch(kernel, args, N, chunk)
 
 
 def singular_values(
@@ -71,8 +73,7 @@ def singular_values(
         M = A[:, rsel] * rs[:, None] * cs[None, :]
         return np.linalg.svd(M, compute_uv=False) if N else np.empty((0, P))
     out = np.empty((N, P))
-    with fast.kernel_lock():
-        kernels.singular_values_kernel(A, rsel, rs, cs, out, kernels.B, _ntasks(N, kernels.B))
+    _launch(kernels.singular_values_kernel, (A, rsel, rs, cs, out, kernels.B), N, kernels.B)
     return out
 
 
@@ -87,8 +88,7 @@ def determinants(A: np.ndarray, native: bool = False) -> np.ndarray:
         raise ValueError(f"determinants of square matrices only, got {A.shape[1:]}")
     out = np.empty(N)
     rsel, ones = np.arange(n, dtype=np.int64), np.ones(n)
-    with fast.kernel_lock():
-        kernels.product_kernel(A, rsel, ones, ones, True, out, kernels.B, _ntasks(N, kernels.B))
+    _launch(kernels.product_kernel, (A, rsel, ones, ones, True, out, kernels.B), N, kernels.B)
     return out
 
 
@@ -108,6 +108,5 @@ def volumes(A: np.ndarray, rows=None, row_scale=None, col_scale=None, native: bo
         M = A[:, rsel] * rs[:, None] * cs[None, :]
         return np.prod(np.linalg.svd(M, compute_uv=False), axis=1) if N else np.empty(0)
     out = np.empty(N)
-    with fast.kernel_lock():
-        kernels.product_kernel(A, rsel, rs, cs, False, out, kernels.B, _ntasks(N, kernels.B))
+    _launch(kernels.product_kernel, (A, rsel, rs, cs, False, out, kernels.B), N, kernels.B)
     return out
