@@ -481,3 +481,19 @@ def test_generated_chains_have_the_asked_joints():
         assert r.n == n
         Q = r.random_configurations(20, np.random.default_rng(n))
         assert_close(r.jacobians(Q, method="fast"), pin_reference(r, Q, r.default_frame), TOL)
+
+
+def test_fresh_results_never_share_memory_with_a_live_one(robot, rng):
+    r = robot("ur5")
+    Q = r.random_configurations(30_000, rng)  # 8.6 MB results: from the pool of released ones
+    J1 = r.jacobians(Q)
+    J2 = r.jacobians(Q[::-1])
+    assert not np.shares_memory(J1, J2)
+    view = J2[5]
+    del J2  # released, but a view of it lives on: it must not be handed out again
+    J3 = r.jacobians(Q)
+    assert not np.shares_memory(J3, view) and not np.shares_memory(J3, J1)
+    assert np.array_equal(J3, J1) and np.array_equal(view, J1[-6])
+    del view, J3  # now it may be reused: the numbers are still every configuration's own
+    J4 = r.jacobians(Q[:, ::-1].copy() if r.n > 1 else Q)
+    assert_close(J4[::500], pin_reference(r, Q[::500, ::-1], r.default_frame), TOL)

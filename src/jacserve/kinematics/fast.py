@@ -50,6 +50,7 @@ Fallback
 from __future__ import annotations
 
 import os
+import sys
 import threading
 import time
 from collections.abc import Iterator
@@ -71,6 +72,7 @@ __all__ = [
     "axis_frame",
     "backend",
     "build_plan",
+    "fresh_output",
     "jacobians",
     "kernel_lock",
     "limited_threads",
@@ -299,6 +301,41 @@ def warm_up() -> dict:
     return status()
 
 
+# ---------------------------------------------------------------------------------- fresh outputs
+#: Results between these sizes [bytes] come from a small pool of released ones (see :func:`fresh_output`).
+POOL_MIN_BYTES, POOL_MAX_BYTES = 1 << 20, 64 << 20
+_POOL_TOTAL_BYTES = 160 << 20  # at most this much memory held by released results
+_pool: dict[tuple[int, ...], list[np.ndarray]] = {}
+_pool_lock = threading.Lock()
+
+
+def fresh_output(shape: tuple[int, ...]) -> np.ndarray:
+    """A new float64 array of ``shape`` that no one else references, for a result.
+
+    A large array fresh from the operating system costs a page fault per 4 KiB page on first write
+    (and the kernel zeroes each page), about as long as filling it. So results of 1 to 64 MiB are
+    taken from a pool of at most two per shape (160 MiB in all): a pooled array is handed out again
+    only once its last outside reference is gone (its reference count says so, views included),
+    exactly as a memory allocator reuses a freed block; any other size is ``np.empty``.
+    """
+    nbytes = 8 * int(np.prod(shape))
+    if not POOL_MIN_BYTES <= nbytes <= POOL_MAX_BYTES:
+        return np.empty(shape)
+    with _pool_lock:
+        kept = _pool.setdefault(shape, [])
+        for buf in kept:
+            if sys.getrefcount(buf) <= 3:  # the pool's list, this loop's name, getrefcount's argument
+                return buf
+        buf = np.empty(shape)
+        if len(kept) < 2:
+            held = sum(8 * b.size for k in _pool.values() for b in k)
+            if held + nbytes > _POOL_TOTAL_BYTES:  # make room: forget the other shapes' arrays
+                for other in [k for k in _pool if k != shape]:
+                    del _pool[other]
+            kept.append(buf)
+        return buf
+
+
 # ---------------------------------------------------------------------------------- public calls
 def _kernel_input(Q) -> np.ndarray:
     """``Q`` as a C-contiguous, writeable float64 ``(N, n)`` array (the type the kernel is compiled for)."""
@@ -340,7 +377,8 @@ def jacobians(
     robot.frame_id(natural)
     idx = np.asarray(select_rows(rows, form)[0], dtype=np.int64)
     Q = _kernel_input(Q)
-    out = check_out(out, (Q.shape[0], idx.size, robot.n))
+    shape = (Q.shape[0], idx.size, robot.n)
+    out = fresh_output(shape) if out is None else check_out(out, shape)
     if Q.shape[0] == 0:
         return out
     in_k = form is Form.CONVENTIONAL and natural != robot.base_frame
