@@ -17,7 +17,8 @@ How
 
     so the per-configuration work is one ``sincos``, one 3×3 product and a rotation about z per
     joint. The kernel
-    (numba ``@njit(parallel=True, cache=True, fastmath=False)``, in :mod:`jacserve.kinematics._fastkernels`)
+    (numba ``@njit(parallel=True, cache=True, fastmath={"contract"})``: fused multiply-adds, nothing
+    else of fast-math; in :mod:`jacserve.kinematics._fastkernels`)
     splits the batch into chunks of 64 configurations held in flat scratch buffers per thread (a few
     tens of KiB: they stay in the L1/L2 cache), loops over the chain's joints outside and over the
     chunk inside, so that the inner loops are straight-line code the compiler turns into SIMD
