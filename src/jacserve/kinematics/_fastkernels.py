@@ -99,11 +99,13 @@ TASKS_PER_THREAD = 16
 def launch(kernel, args: tuple, N: int, chunk: int = B) -> None:
     """Run ``kernel(*args, ntasks)`` over ``N`` items in whole chunks of ``chunk``, load-balanced.
 
-    Up to :data:`TASKS_PER_THREAD` tasks per thread, taken one at a time by whichever thread is
-    free (numba's parallel chunk size 1); a small batch runs on the calling thread alone.
+    Up to :data:`TASKS_PER_THREAD` tasks per thread (of 4 chunks at least), taken one at a time by
+    whichever thread is free (numba's parallel chunk size 1); a small batch runs on the calling
+    thread alone.
     """
     threads = num_threads() if N >= PARALLEL_MIN else 1
-    ntasks = max(1, min(-(-N // chunk), TASKS_PER_THREAD * threads))
+    # At least 4 chunks per task: a task's scratch buffers cost about a chunk's work to set up.
+    ntasks = max(1, min(-(-N // (4 * chunk)), TASKS_PER_THREAD * threads))
     previous = num_threads()
     chunksize = numba.set_parallel_chunksize(1)  # this thread's next parallel launches only
     try:
