@@ -9,7 +9,7 @@ kept. Writes
 * ``benchmarks/results/jacobians.json`` and ``jacobians.png``: ``jacserve bench planar-2r ur5 panda
   --peers --scaling`` (single calls, batched paths at N = 1e3, 1e4, 1e5, the peers, cost vs joints
   and vs N up to 1e7 in bounded memory);
-* ``benchmarks/results/sweep.json``: a whole UR5 sweep with every measure, and with the default ones;
+* ``benchmarks/results/sweep_rates.json``: a whole UR5 sweep with every measure, and with the default ones;
 * ``benchmarks/results/fallback.json``: ``jacserve bench ur5`` with ``JACSERVE_DISABLE_NUMBA=1``;
 * ``benchmarks/results/figures.md``: the figures table (each figure beside its target), also written
   between the ``figures`` markers of ``benchmarks/README.md`` and printed.
@@ -248,7 +248,7 @@ def main() -> None:
     jac = _jacobians(args.repeats)
     (RESULTS / "jacobians.json").write_text(json.dumps(jsonable(jac), indent=2) + "\n")
     sweeps = _sweeps(args.sweep_samples)
-    (RESULTS / "sweep.json").write_text(json.dumps(jsonable(sweeps), indent=2) + "\n")
+    (RESULTS / "sweep_rates.json").write_text(json.dumps(jsonable(sweeps), indent=2) + "\n")
     fallback = _fallback(args.repeats)
     (RESULTS / "fallback.json").write_text(json.dumps(jsonable(fallback), indent=2) + "\n")
     table = figures_table(jac, sweeps, fallback)
