@@ -497,3 +497,18 @@ def test_fresh_results_never_share_memory_with_a_live_one(robot, rng):
     del view, J3  # now it may be reused: the numbers are still every configuration's own
     J4 = r.jacobians(Q[:, ::-1].copy() if r.n > 1 else Q)
     assert_close(J4[::500], pin_reference(r, Q[::500, ::-1], r.default_frame), TOL)
+
+
+def test_scaling_studies_run_small():
+    from jacserve.verify.bench import chain_urdf, scaling_batch, scaling_joints
+
+    chains = [(n, jacserve.load_urdf(chain_urdf(n))) for n in (2, 5)]
+    joints = scaling_joints(chains, 300, 1)
+    assert set(joints) == {"2", "5"}
+    for rec in joints.values():
+        assert set(rec) == {"pinocchio", "fast", "fast-fresh"}
+        assert all(r["best_jacobians_per_s"] > 0 and r["ns_per_jacobian_per_joint"] > 0 for r in rec.values())
+    batch = scaling_batch(jacserve.load("planar-2r"), (100, 250, 500), 1, chunk=200)
+    assert set(batch["batches"]["100"]) == {"pinocchio", "fast-out", "fast-fresh"}
+    assert set(batch["batches"]["250"]) == {"fast-out"}  # streamed: 200 + 50, through one buffer
+    assert batch["batches"]["500"]["fast-out"]["jacobians_per_s"] > 0

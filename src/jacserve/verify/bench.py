@@ -578,8 +578,11 @@ def scaling_batch(robot, Ns: Sequence[int], repeats: int, chunk: int = 100_000, 
         else:
 
             def streamed(N=N):
-                for k in range(N // chunk):
+                whole, rest = divmod(N, chunk)
+                for k in range(whole):
                     robot.jacobians(pool[k % len(pool)], frame, out=buf, method="fast")
+                if rest:
+                    robot.jacobians(pool[whole % len(pool)][:rest], frame, out=buf[:rest], method="fast")
 
             paths = {"fast-out": streamed}
         rec = {}
