@@ -58,7 +58,10 @@ def add_arguments(parser) -> None:
         help=f"batch sizes (default: {' '.join(str(n) for n in DEFAULT_BATCHES)})",
     )
     parser.add_argument(
-        "--repeats", type=int, default=5, help="timed runs per figure, median taken (default 5)"
+        "--repeats",
+        type=int,
+        default=5,
+        help="interleaved timed rounds per figure; best, median and spread kept (default 5)",
     )
     parser.add_argument("--frame", help="end-effector frame (default: each model's tip)")
     parser.add_argument("--seed", type=int, default=0, help="random seed of the configurations (default 0)")
