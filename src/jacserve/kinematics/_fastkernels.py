@@ -11,8 +11,6 @@ configurations are copied out.
 Scratch rows (per task):
     ``W``   pose of the current frame: ``R_0_i`` row-major 0:9, ``p_0_i`` [m] 9:12 (``Wk`` for {k});
     ``ZO``  per moving joint j, rows ``6j .. 6j+5``: ``z_j`` (3) and ``o_j`` [m] (3), in {0};
-    ``SCD`` ``sin q``, ``cos q`` (revolute; 0 and 1 for prismatic) and ``d = q`` [m] (prismatic) of
-            the current joint;
     ``Qt``  the chunk's configurations, transposed.
 
 The forward kinematics is vectorized over the chunk; the Jacobians are then written one
@@ -138,8 +136,54 @@ def sincos(x):
     return sin_x, cos_x
 
 
+@njit(cache=True, fastmath={"contract"}, inline="always")
+def _advance(W, zo, b, s, c, d, cs):
+    """Configuration b of the chunk through one joint: ``W`` from the parent's pose to the joint's.
+
+    ``s``, ``c``: ``sin q``, ``cos q``; ``d``: the slide [m] (prismatic); ``cs``: the joint's ``C``
+    (row-major) and ``p_c``. The joint's ``z``, ``o`` in {0} go to ``zo``.
+    """
+    c00, c01, c02, c10, c11, c12, c20, c21, c22, px, py, pz = cs
+    r00, r01, r02 = W[0 * B + b], W[1 * B + b], W[2 * B + b]
+    r10, r11, r12 = W[3 * B + b], W[4 * B + b], W[5 * B + b]
+    r20, r21, r22 = W[6 * B + b], W[7 * B + b], W[8 * B + b]
+    # M = R_0_p' C: the joint's axis frame at q_j = 0, in {0}.
+    m00 = r00 * c00 + r01 * c10 + r02 * c20
+    m01 = r00 * c01 + r01 * c11 + r02 * c21
+    m02 = r00 * c02 + r01 * c12 + r02 * c22
+    m10 = r10 * c00 + r11 * c10 + r12 * c20
+    m11 = r10 * c01 + r11 * c11 + r12 * c21
+    m12 = r10 * c02 + r11 * c12 + r12 * c22
+    m20 = r20 * c00 + r21 * c10 + r22 * c20
+    m21 = r20 * c01 + r21 * c11 + r22 * c21
+    m22 = r20 * c02 + r21 * c12 + r22 * c22
+    # o_j = p_0_p' + R_0_p' p_c (+ d z_j, z_j = M e_z): the joint frame's origin in {0}.
+    ox = W[9 * B + b] + (r00 * px + r01 * py + r02 * pz) + d * m02
+    oy = W[10 * B + b] + (r10 * px + r11 * py + r12 * pz) + d * m12
+    oz = W[11 * B + b] + (r20 * px + r21 * py + r22 * pz) + d * m22
+    # R_0_j' = M Rz(q): Rz = [[c, -s, 0], [s, c, 0], [0, 0, 1]].
+    W[0 * B + b] = c * m00 + s * m01
+    W[1 * B + b] = c * m01 - s * m00
+    W[2 * B + b] = m02
+    W[3 * B + b] = c * m10 + s * m11
+    W[4 * B + b] = c * m11 - s * m10
+    W[5 * B + b] = m12
+    W[6 * B + b] = c * m20 + s * m21
+    W[7 * B + b] = c * m21 - s * m20
+    W[8 * B + b] = m22
+    W[9 * B + b] = ox
+    W[10 * B + b] = oy
+    W[11 * B + b] = oz
+    zo[b] = m02
+    zo[B + b] = m12
+    zo[2 * B + b] = m22
+    zo[3 * B + b] = ox
+    zo[4 * B + b] = oy
+    zo[5 * B + b] = oz
+
+
 @njit(cache=True, fastmath={"contract"})
-def _fk(Qt, geom, ints, tip, W, ZO, SCD):
+def _fk(Qt, geom, ints, tip, W, ZO):
     """``T_0_frame`` of the chunk into ``W``; every moving joint's ``z``, ``o`` into ``ZO``.
 
     Joint j in its axis frame {j'} (:class:`jacserve.kinematics.fast.ChainPlan`): with the parent's
@@ -165,12 +209,11 @@ def _fk(Qt, geom, ints, tip, W, ZO, SCD):
         # Slices keep every index below non-negative and affine in b (no wraparound: SIMD).
         qj = Qt[ints[j, 1] * B : (ints[j, 1] + 1) * B]
         zo = ZO[6 * j * B : 6 * (j + 1) * B]
+        cs = (g[0], g[1], g[2], g[3], g[4], g[5], g[6], g[7], g[8], g[9], g[10], g[11])
         # The joint's own position q_j = multiplier * q[source] + offset (1, 0 unless a mimic joint).
         if ints[j, 0] == 1:  # prismatic: no rotation (sin 0, cos 1), slide d = q_j along z
             for b in range(B):
-                SCD[b] = 0.0
-                SCD[B + b] = 1.0
-                SCD[2 * B + b] = mul * qj[b] + off
+                _advance(W, zo, b, 0.0, 1.0, mul * qj[b] + off, cs)
         else:
             big = 0.0
             for b in range(B):
@@ -178,55 +221,11 @@ def _fk(Qt, geom, ints, tip, W, ZO, SCD):
             if big <= _LIMIT:
                 for b in range(B):
                     s, c = sincos(mul * qj[b] + off)
-                    SCD[b] = s
-                    SCD[B + b] = c
-                    SCD[2 * B + b] = 0.0
+                    _advance(W, zo, b, s, c, 0.0, cs)
             else:
                 for b in range(B):
                     x = mul * qj[b] + off
-                    SCD[b] = np.sin(x)
-                    SCD[B + b] = np.cos(x)
-                    SCD[2 * B + b] = 0.0
-        c00, c01, c02, c10, c11, c12 = g[0], g[1], g[2], g[3], g[4], g[5]
-        c20, c21, c22, px, py, pz = g[6], g[7], g[8], g[9], g[10], g[11]
-        for b in range(B):
-            s, c, d = SCD[b], SCD[B + b], SCD[2 * B + b]
-            r00, r01, r02 = W[0 * B + b], W[1 * B + b], W[2 * B + b]
-            r10, r11, r12 = W[3 * B + b], W[4 * B + b], W[5 * B + b]
-            r20, r21, r22 = W[6 * B + b], W[7 * B + b], W[8 * B + b]
-            # M = R_0_p' C: the joint's axis frame at q_j = 0, in {0}.
-            m00 = r00 * c00 + r01 * c10 + r02 * c20
-            m01 = r00 * c01 + r01 * c11 + r02 * c21
-            m02 = r00 * c02 + r01 * c12 + r02 * c22
-            m10 = r10 * c00 + r11 * c10 + r12 * c20
-            m11 = r10 * c01 + r11 * c11 + r12 * c21
-            m12 = r10 * c02 + r11 * c12 + r12 * c22
-            m20 = r20 * c00 + r21 * c10 + r22 * c20
-            m21 = r20 * c01 + r21 * c11 + r22 * c21
-            m22 = r20 * c02 + r21 * c12 + r22 * c22
-            # o_j = p_0_p' + R_0_p' p_c (+ d z_j, z_j = M e_z): the joint frame's origin in {0}.
-            ox = W[9 * B + b] + (r00 * px + r01 * py + r02 * pz) + d * m02
-            oy = W[10 * B + b] + (r10 * px + r11 * py + r12 * pz) + d * m12
-            oz = W[11 * B + b] + (r20 * px + r21 * py + r22 * pz) + d * m22
-            # R_0_j' = M Rz(q): Rz = [[c, -s, 0], [s, c, 0], [0, 0, 1]].
-            W[0 * B + b] = c * m00 + s * m01
-            W[1 * B + b] = c * m01 - s * m00
-            W[2 * B + b] = m02
-            W[3 * B + b] = c * m10 + s * m11
-            W[4 * B + b] = c * m11 - s * m10
-            W[5 * B + b] = m12
-            W[6 * B + b] = c * m20 + s * m21
-            W[7 * B + b] = c * m21 - s * m20
-            W[8 * B + b] = m22
-            W[9 * B + b] = ox
-            W[10 * B + b] = oy
-            W[11 * B + b] = oz
-            zo[b] = m02
-            zo[B + b] = m12
-            zo[2 * B + b] = m22
-            zo[3 * B + b] = ox
-            zo[4 * B + b] = oy
-            zo[5 * B + b] = oz
+                    _advance(W, zo, b, np.sin(x), np.cos(x), 0.0, cs)
     t00, t01, t02, t10, t11, t12 = tip[0], tip[1], tip[2], tip[3], tip[4], tip[5]
     t20, t21, t22, tx, ty, tz = tip[6], tip[7], tip[8], tip[9], tip[10], tip[11]
     for b in range(B):
@@ -354,7 +353,6 @@ def jacobian_kernel(Q, geom, ints, tip, kgeom, kints, ktip, variant, sparse, row
         W = np.empty(12 * B)
         Wk = np.empty(12 * B)
         ZO = np.empty(nzo)
-        SCD = np.empty(3 * B)
         Qt = np.empty(Q.shape[1] * B)
         Ja = np.empty(6 * n * B)
         for chunk in range(t * chunks // ntasks, (t + 1) * chunks // ntasks):
@@ -362,8 +360,8 @@ def jacobian_kernel(Q, geom, ints, tip, kgeom, kints, ktip, variant, sparse, row
             nb = min(B, N - i0)
             _load_chunk(Q, i0, nb, Qt)
             if variant == 3:
-                _fk(Qt, kgeom, kints, ktip, Wk, ZO, SCD)
-            _fk(Qt, geom, ints, tip, W, ZO, SCD)
+                _fk(Qt, kgeom, kints, ktip, Wk, ZO)
+            _fk(Qt, geom, ints, tip, W, ZO)
             direct = full
             T = flat[i0 * 6 * n : (i0 + nb) * 6 * n] if direct else Ja
             if sparse:
@@ -387,13 +385,12 @@ def pose_kernel(Q, geom, ints, tip, R_out, p_out, ntasks):
     for t in prange(ntasks):
         W = np.empty(12 * B)
         ZO = np.empty(nzo)
-        SCD = np.empty(3 * B)
         Qt = np.empty(Q.shape[1] * B)
         for chunk in range(t * chunks // ntasks, (t + 1) * chunks // ntasks):
             i0 = chunk * B
             nb = min(B, N - i0)
             _load_chunk(Q, i0, nb, Qt)
-            _fk(Qt, geom, ints, tip, W, ZO, SCD)
+            _fk(Qt, geom, ints, tip, W, ZO)
             for b in range(nb):
                 for r in range(3):
                     for c in range(3):
