@@ -14,7 +14,7 @@ kept. Writes
 * ``benchmarks/results/figures.md``: the figures table (each figure beside its target), also written
   between the ``figures`` markers of ``benchmarks/README.md`` and printed.
 
-About 3 to 5 minutes on a 2-core machine. Figures measured on a busy machine are flagged (the
+About a minute on a 2-core machine (two on a busy one). Figures measured on a busy machine are flagged (the
 baseline's spread); rerun on a quiet one before quoting them.
 """
 
