@@ -11,13 +11,20 @@ configurations are copied out.
 Scratch rows (per task):
     ``W``   pose of the current frame: ``R_0_i`` row-major 0:9, ``p_0_i`` [m] 9:12 (``Wk`` for {k});
     ``ZO``  per moving joint j, rows ``6j .. 6j+5``: ``z_j`` (3) and ``o_j`` [m] (3), in {0};
-    ``SCD`` ``sin q``, ``1 - cos q`` (revolute) and ``d = q`` [m] (prismatic) of the current joint;
     ``Qt``  the chunk's configurations, transposed.
 
-The Jacobians are written configuration-major (``out``'s own layout), straight into ``out`` when
-the chunk is whole and all six rows are wanted, else into a ``6n × B`` block that is then copied.
+The forward kinematics is vectorized over the chunk; the Jacobians are then written one
+configuration at a time, all its columns together into its own contiguous ``6n`` block in
+``out``'s own layout (whole cache lines, no transposition pass): straight into ``out`` when all six
+rows are wanted, else into a ``6n × B`` block whose selected rows are then copied. Each task writes
+only its own configurations, so a fresh ``out``'s pages are first touched (faulted in) by the
+thread that fills them, in parallel.
 
-Every kernel is ``fastmath=False``: no reassociation, no contraction, IEEE results.
+Every kernel is ``fastmath={"contract"}``: a multiply followed by an add may become one fused
+multiply-add (a single IEEE rounding instead of two: ~10% faster, and never less accurate); no
+reassociation, no approximate functions, no assumption about NaN or inf. Every loop over a chunk
+runs exactly ``B`` iterations (no scalar remainder), so a configuration's arithmetic is the same
+wherever it sits in a batch.
 """
 
 from __future__ import annotations
@@ -28,6 +35,7 @@ from numba import njit, prange
 
 __all__ = [
     "PARALLEL_MIN",
+    "TASKS_PER_THREAD",
     "B",
     "jacobian_kernel",
     "launch",
@@ -44,9 +52,6 @@ __all__ = [
 B = 64
 #: Above this |q| [rad] a chunk takes libm's sin/cos instead of the inlined polynomial.
 _LIMIT = 1.0e6
-U = np.uint64
-UB, U2B, U3B, U4B, U5B, U6B, U7B, U8B = (U(k * B) for k in range(1, 9))
-U9B, U10B, U11B = U(9 * B), U(10 * B), U(11 * B)
 # fdlibm: 2/pi, pi/2 in three 33-bit pieces (k * piece is exact for |k| < 2**20), and the minimax
 # coefficients of __kernel_sin / __kernel_cos on [-pi/4, pi/4].
 _TWO_OVER_PI = 6.36619772367581382433e-01
@@ -84,22 +89,34 @@ def set_threads(count: int) -> None:
 PARALLEL_MIN = 2048
 
 
-def launch(kernel, args: tuple, N: int) -> None:
-    """Run ``kernel(*args, ntasks)`` over ``N`` configurations: up to 4 tasks per thread, whole chunks."""
+#: Tasks per thread of a parallel launch, handed out one at a time (dynamic scheduling): a thread
+#: that another process slows down takes fewer of them instead of holding up the whole call.
+TASKS_PER_THREAD = 16
+
+
+def launch(kernel, args: tuple, N: int, chunk: int = B) -> None:
+    """Run ``kernel(*args, ntasks)`` over ``N`` items in whole chunks of ``chunk``, load-balanced.
+
+    Up to :data:`TASKS_PER_THREAD` tasks per thread (of 4 chunks at least), taken one at a time by
+    whichever thread is free (numba's parallel chunk size 1); a small batch runs on the calling
+    thread alone.
+    """
     threads = num_threads() if N >= PARALLEL_MIN else 1
-    ntasks = max(1, min(-(-N // B), 4 * threads))
-    if threads == num_threads():
-        kernel(*args, ntasks)
-        return
+    # At least 4 chunks per task: a task's scratch buffers cost about a chunk's work to set up.
+    ntasks = max(1, min(-(-N // (4 * chunk)), TASKS_PER_THREAD * threads))
     previous = num_threads()
-    numba.set_num_threads(threads)  # this thread's next parallel launches only
+    chunksize = numba.set_parallel_chunksize(1)  # this thread's next parallel launches only
     try:
+        if threads != previous:
+            numba.set_num_threads(threads)
         kernel(*args, ntasks)
     finally:
-        numba.set_num_threads(previous)
+        numba.set_parallel_chunksize(chunksize)
+        if threads != previous:
+            numba.set_num_threads(previous)
 
 
-@njit(cache=True, fastmath=False, inline="always")
+@njit(cache=True, fastmath={"contract"}, inline="always")
 def sincos(x):
     """``(sin x, cos x)`` within 1 ulp of libm for ``|x| <= 1e6`` rad (branch-free, vectorizable)."""
     k = np.floor(x * _TWO_OVER_PI + 0.5)
@@ -119,8 +136,54 @@ def sincos(x):
     return sin_x, cos_x
 
 
-@njit(cache=True, fastmath=False)
-def _fk(Qt, geom, ints, tip, W, ZO, SCD):
+@njit(cache=True, fastmath={"contract"}, inline="always")
+def _advance(W, zo, b, s, c, d, cs):
+    """Configuration b of the chunk through one joint: ``W`` from the parent's pose to the joint's.
+
+    ``s``, ``c``: ``sin q``, ``cos q``; ``d``: the slide [m] (prismatic); ``cs``: the joint's ``C``
+    (row-major) and ``p_c``. The joint's ``z``, ``o`` in {0} go to ``zo``.
+    """
+    c00, c01, c02, c10, c11, c12, c20, c21, c22, px, py, pz = cs
+    r00, r01, r02 = W[0 * B + b], W[1 * B + b], W[2 * B + b]
+    r10, r11, r12 = W[3 * B + b], W[4 * B + b], W[5 * B + b]
+    r20, r21, r22 = W[6 * B + b], W[7 * B + b], W[8 * B + b]
+    # M = R_0_p' C: the joint's axis frame at q_j = 0, in {0}.
+    m00 = r00 * c00 + r01 * c10 + r02 * c20
+    m01 = r00 * c01 + r01 * c11 + r02 * c21
+    m02 = r00 * c02 + r01 * c12 + r02 * c22
+    m10 = r10 * c00 + r11 * c10 + r12 * c20
+    m11 = r10 * c01 + r11 * c11 + r12 * c21
+    m12 = r10 * c02 + r11 * c12 + r12 * c22
+    m20 = r20 * c00 + r21 * c10 + r22 * c20
+    m21 = r20 * c01 + r21 * c11 + r22 * c21
+    m22 = r20 * c02 + r21 * c12 + r22 * c22
+    # o_j = p_0_p' + R_0_p' p_c (+ d z_j, z_j = M e_z): the joint frame's origin in {0}.
+    ox = W[9 * B + b] + (r00 * px + r01 * py + r02 * pz) + d * m02
+    oy = W[10 * B + b] + (r10 * px + r11 * py + r12 * pz) + d * m12
+    oz = W[11 * B + b] + (r20 * px + r21 * py + r22 * pz) + d * m22
+    # R_0_j' = M Rz(q): Rz = [[c, -s, 0], [s, c, 0], [0, 0, 1]].
+    W[0 * B + b] = c * m00 + s * m01
+    W[1 * B + b] = c * m01 - s * m00
+    W[2 * B + b] = m02
+    W[3 * B + b] = c * m10 + s * m11
+    W[4 * B + b] = c * m11 - s * m10
+    W[5 * B + b] = m12
+    W[6 * B + b] = c * m20 + s * m21
+    W[7 * B + b] = c * m21 - s * m20
+    W[8 * B + b] = m22
+    W[9 * B + b] = ox
+    W[10 * B + b] = oy
+    W[11 * B + b] = oz
+    zo[b] = m02
+    zo[B + b] = m12
+    zo[2 * B + b] = m22
+    zo[3 * B + b] = ox
+    zo[4 * B + b] = oy
+    zo[5 * B + b] = oz
+
+
+@njit(cache=True, fastmath={"contract"})
+def _fk(Qt, geom, ints, tip, W, ZO):
     """``T_0_frame`` of the chunk into ``W``; every moving joint's ``z``, ``o`` into ``ZO``.
 
     Joint j in its axis frame {j'} (:class:`jacserve.kinematics.fast.ChainPlan`): with the parent's
@@ -146,12 +209,11 @@ def _fk(Qt, geom, ints, tip, W, ZO, SCD):
         # Slices keep every index below non-negative and affine in b (no wraparound: SIMD).
         qj = Qt[ints[j, 1] * B : (ints[j, 1] + 1) * B]
         zo = ZO[6 * j * B : 6 * (j + 1) * B]
+        cs = (g[0], g[1], g[2], g[3], g[4], g[5], g[6], g[7], g[8], g[9], g[10], g[11])
         # The joint's own position q_j = multiplier * q[source] + offset (1, 0 unless a mimic joint).
         if ints[j, 0] == 1:  # prismatic: no rotation (sin 0, cos 1), slide d = q_j along z
             for b in range(B):
-                SCD[b] = 0.0
-                SCD[B + b] = 1.0
-                SCD[2 * B + b] = mul * qj[b] + off
+                _advance(W, zo, b, 0.0, 1.0, mul * qj[b] + off, cs)
         else:
             big = 0.0
             for b in range(B):
@@ -159,55 +221,11 @@ def _fk(Qt, geom, ints, tip, W, ZO, SCD):
             if big <= _LIMIT:
                 for b in range(B):
                     s, c = sincos(mul * qj[b] + off)
-                    SCD[b] = s
-                    SCD[B + b] = c
-                    SCD[2 * B + b] = 0.0
+                    _advance(W, zo, b, s, c, 0.0, cs)
             else:
                 for b in range(B):
                     x = mul * qj[b] + off
-                    SCD[b] = np.sin(x)
-                    SCD[B + b] = np.cos(x)
-                    SCD[2 * B + b] = 0.0
-        c00, c01, c02, c10, c11, c12 = g[0], g[1], g[2], g[3], g[4], g[5]
-        c20, c21, c22, px, py, pz = g[6], g[7], g[8], g[9], g[10], g[11]
-        for b in range(B):
-            s, c, d = SCD[b], SCD[B + b], SCD[2 * B + b]
-            r00, r01, r02 = W[0 * B + b], W[1 * B + b], W[2 * B + b]
-            r10, r11, r12 = W[3 * B + b], W[4 * B + b], W[5 * B + b]
-            r20, r21, r22 = W[6 * B + b], W[7 * B + b], W[8 * B + b]
-            # M = R_0_p' C: the joint's axis frame at q_j = 0, in {0}.
-            m00 = r00 * c00 + r01 * c10 + r02 * c20
-            m01 = r00 * c01 + r01 * c11 + r02 * c21
-            m02 = r00 * c02 + r01 * c12 + r02 * c22
-            m10 = r10 * c00 + r11 * c10 + r12 * c20
-            m11 = r10 * c01 + r11 * c11 + r12 * c21
-            m12 = r10 * c02 + r11 * c12 + r12 * c22
-            m20 = r20 * c00 + r21 * c10 + r22 * c20
-            m21 = r20 * c01 + r21 * c11 + r22 * c21
-            m22 = r20 * c02 + r21 * c12 + r22 * c22
-            # o_j = p_0_p' + R_0_p' p_c (+ d z_j, z_j = M e_z): the joint frame's origin in {0}.
-            ox = W[9 * B + b] + (r00 * px + r01 * py + r02 * pz) + d * m02
-            oy = W[10 * B + b] + (r10 * px + r11 * py + r12 * pz) + d * m12
-            oz = W[11 * B + b] + (r20 * px + r21 * py + r22 * pz) + d * m22
-            # R_0_j' = M Rz(q): Rz = [[c, -s, 0], [s, c, 0], [0, 0, 1]].
-            W[0 * B + b] = c * m00 + s * m01
-            W[1 * B + b] = c * m01 - s * m00
-            W[2 * B + b] = m02
-            W[3 * B + b] = c * m10 + s * m11
-            W[4 * B + b] = c * m11 - s * m10
-            W[5 * B + b] = m12
-            W[6 * B + b] = c * m20 + s * m21
-            W[7 * B + b] = c * m21 - s * m20
-            W[8 * B + b] = m22
-            W[9 * B + b] = ox
-            W[10 * B + b] = oy
-            W[11 * B + b] = oz
-            zo[b] = m02
-            zo[B + b] = m12
-            zo[2 * B + b] = m22
-            zo[3 * B + b] = ox
-            zo[4 * B + b] = oy
-            zo[5 * B + b] = oz
+                    _advance(W, zo, b, np.sin(x), np.cos(x), 0.0, cs)
     t00, t01, t02, t10, t11, t12 = tip[0], tip[1], tip[2], tip[3], tip[4], tip[5]
     t20, t21, t22, tx, ty, tz = tip[6], tip[7], tip[8], tip[9], tip[10], tip[11]
     for b in range(B):
@@ -229,7 +247,7 @@ def _fk(Qt, geom, ints, tip, W, ZO, SCD):
         W[8 * B + b] = r20 * t02 + r21 * t12 + r22 * t22
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, fastmath={"contract"})
 def _load_chunk(Q, i0, nb, Qt):
     """Configurations ``i0 .. i0+nb-1`` transposed into ``Qt``; padding rows get ``q = 0``."""
     nq = Q.shape[1]
@@ -241,47 +259,52 @@ def _load_chunk(Q, i0, nb, Qt):
             Qt[k * B + b] = 0.0
 
 
-@njit(cache=True, fastmath=False)
-def _columns(geom, ints, W, S, ZO, T, n, variant):
+@njit(cache=True, fastmath={"contract"})
+def _columns(geom, ints, W, S, ZO, T, n, variant, nb):
     """The chunk's Jacobians into ``T``: configuration b's 6×n matrix (all six rows) at ``T[6n b:]``.
 
     ``variant`` 0: conventional in {0}, 1: screw, 2: body (``S`` holds ``R_0_n``), 3: conventional in
     {k} (``S`` holds ``R_0_k``). Columns from docs/conventions.md; a mimic joint adds ``multiplier ×`` its
-    column to its primary's. Unsigned indices: no wraparound code, so the loops vectorize.
+    column to its primary's. One configuration at a time, all its columns: its ``6n`` values are
+    written together into its own contiguous block (whole cache lines, in the final layout), not
+    spread over the chunk's passes.
     """
-    sn = U(6 * n)
-    nU = U(n)
-    for j in range(geom.shape[0]):
-        mul = geom[j, 12]
-        # Revolute or prismatic without a branch in the loop: rev, prism are exactly 1 or 0.
-        prism = 1.0 if ints[j, 0] == 1 else 0.0
-        rev = 1.0 - prism
-        first = ints[j, 2] == 1
-        tc = T[ints[j, 1] :]  # the joint's column
-        zo = ZO[6 * j * B : 6 * (j + 1) * B]
-        for b in range(U(B)):
-            zx, zy, zz = zo[b], zo[UB + b], zo[U2B + b]
-            ox, oy, oz = zo[U3B + b], zo[U4B + b], zo[U5B + b]
+    J = geom.shape[0]
+    for b in range(nb):
+        t = T[b * 6 * n : (b + 1) * 6 * n]
+        px, py, pz = W[9 * B + b], W[10 * B + b], W[11 * B + b]
+        if variant >= 2:
+            # Both blocks into the axes of {n} (body) or {k}: R_n_0 = R_0_n^T, R_k_0 = R_0_k^T.
+            r00, r01, r02 = S[b], S[B + b], S[2 * B + b]
+            r10, r11, r12 = S[3 * B + b], S[4 * B + b], S[5 * B + b]
+            r20, r21, r22 = S[6 * B + b], S[7 * B + b], S[8 * B + b]
+        else:
+            r00, r01, r02, r10, r11, r12, r20, r21, r22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
+        for j in range(J):
+            mul = geom[j, 12]
+            prism = ints[j, 0] == 1
+            col = ints[j, 1]
+            zo = 6 * j * B + b
+            zx, zy, zz = ZO[zo], ZO[zo + B], ZO[zo + 2 * B]
+            ox, oy, oz = ZO[zo + 3 * B], ZO[zo + 4 * B], ZO[zo + 5 * B]
             if variant == 1:
                 # Screw [w; v_o]: revolute [z; o x z], prismatic [0; z].
-                a0, a1, a2 = rev * zx, rev * zy, rev * zz
-                b0 = rev * (oy * zz - oz * zy) + prism * zx
-                b1 = rev * (oz * zx - ox * zz) + prism * zy
-                b2 = rev * (ox * zy - oy * zx) + prism * zz
+                if prism:
+                    a0, a1, a2, b0, b1, b2 = 0.0, 0.0, 0.0, zx, zy, zz
+                else:
+                    a0, a1, a2 = zx, zy, zz
+                    b0, b1, b2 = oy * zz - oz * zy, oz * zx - ox * zz, ox * zy - oy * zx
             else:
                 # Conventional [v; w] in {0}: revolute [z x (p_0_n - o); z], prismatic [z; 0].
-                dx, dy, dz = W[U9B + b] - ox, W[U10B + b] - oy, W[U11B + b] - oz
-                vx = rev * (zy * dz - zz * dy) + prism * zx
-                vy = rev * (zz * dx - zx * dz) + prism * zy
-                vz = rev * (zx * dy - zy * dx) + prism * zz
-                wx, wy, wz = rev * zx, rev * zy, rev * zz
+                if prism:
+                    vx, vy, vz, wx, wy, wz = zx, zy, zz, 0.0, 0.0, 0.0
+                else:
+                    dx, dy, dz = px - ox, py - oy, pz - oz
+                    vx, vy, vz = zy * dz - zz * dy, zz * dx - zx * dz, zx * dy - zy * dx
+                    wx, wy, wz = zx, zy, zz
                 if variant == 0:
                     a0, a1, a2, b0, b1, b2 = vx, vy, vz, wx, wy, wz
                 else:
-                    # Both blocks into the axes of {n} (body) or {k}: R_n_0 = R_0_n^T, R_k_0 = R_0_k^T.
-                    r00, r01, r02 = S[b], S[UB + b], S[U2B + b]
-                    r10, r11, r12 = S[U3B + b], S[U4B + b], S[U5B + b]
-                    r20, r21, r22 = S[U6B + b], S[U7B + b], S[U8B + b]
                     tv0 = r00 * vx + r10 * vy + r20 * vz
                     tv1 = r01 * vx + r11 * vy + r21 * vz
                     tv2 = r02 * vx + r12 * vy + r22 * vz
@@ -292,30 +315,30 @@ def _columns(geom, ints, W, S, ZO, T, n, variant):
                         a0, a1, a2, b0, b1, b2 = tw0, tw1, tw2, tv0, tv1, tv2
                     else:  # conventional in {k}: [v; w]
                         a0, a1, a2, b0, b1, b2 = tv0, tv1, tv2, tw0, tw1, tw2
-            d = b * sn
-            if first:
-                tc[d] = mul * a0
-                tc[d + nU] = mul * a1
-                tc[d + U(2) * nU] = mul * a2
-                tc[d + U(3) * nU] = mul * b0
-                tc[d + U(4) * nU] = mul * b1
-                tc[d + U(5) * nU] = mul * b2
+            if ints[j, 2] == 1:
+                t[col] = mul * a0
+                t[n + col] = mul * a1
+                t[2 * n + col] = mul * a2
+                t[3 * n + col] = mul * b0
+                t[4 * n + col] = mul * b1
+                t[5 * n + col] = mul * b2
             else:
-                tc[d] += mul * a0
-                tc[d + nU] += mul * a1
-                tc[d + U(2) * nU] += mul * a2
-                tc[d + U(3) * nU] += mul * b0
-                tc[d + U(4) * nU] += mul * b1
-                tc[d + U(5) * nU] += mul * b2
+                t[col] += mul * a0
+                t[n + col] += mul * a1
+                t[2 * n + col] += mul * a2
+                t[3 * n + col] += mul * b0
+                t[4 * n + col] += mul * b1
+                t[5 * n + col] += mul * b2
 
 
-@njit(parallel=True, cache=True, fastmath=False, nogil=True)
+@njit(parallel=True, cache=True, fastmath={"contract"}, nogil=True)
 def jacobian_kernel(Q, geom, ints, tip, kgeom, kints, ktip, variant, sparse, rowsel, out, ntasks):
     """``out[i] = J(Q[i])[rowsel]`` for every configuration (``variant``: see :func:`_columns`).
 
     ``geom, ints, tip`` describe the chain to {n}; ``kgeom, kints, ktip`` the chain to {k} (variant 3).
     ``sparse``: some columns have no joint on the chain (they are zero). Each chunk goes straight into
-    ``out`` when it is whole and all six rows are wanted; otherwise through a scratch block.
+    ``out`` when all six rows are wanted; otherwise through a scratch block. Each task writes its own
+    configurations, so a fresh ``out``'s pages are first touched by the thread that fills them.
     """
     N = Q.shape[0]
     n = out.shape[2]
@@ -330,7 +353,6 @@ def jacobian_kernel(Q, geom, ints, tip, kgeom, kints, ktip, variant, sparse, row
         W = np.empty(12 * B)
         Wk = np.empty(12 * B)
         ZO = np.empty(nzo)
-        SCD = np.empty(3 * B)
         Qt = np.empty(Q.shape[1] * B)
         Ja = np.empty(6 * n * B)
         for chunk in range(t * chunks // ntasks, (t + 1) * chunks // ntasks):
@@ -338,13 +360,13 @@ def jacobian_kernel(Q, geom, ints, tip, kgeom, kints, ktip, variant, sparse, row
             nb = min(B, N - i0)
             _load_chunk(Q, i0, nb, Qt)
             if variant == 3:
-                _fk(Qt, kgeom, kints, ktip, Wk, ZO, SCD)
-            _fk(Qt, geom, ints, tip, W, ZO, SCD)
-            direct = full and nb == B
-            T = flat[i0 * 6 * n : (i0 + B) * 6 * n] if direct else Ja
+                _fk(Qt, kgeom, kints, ktip, Wk, ZO)
+            _fk(Qt, geom, ints, tip, W, ZO)
+            direct = full
+            T = flat[i0 * 6 * n : (i0 + nb) * 6 * n] if direct else Ja
             if sparse:
                 T[:] = 0.0
-            _columns(geom, ints, W, W if variant == 2 else Wk, ZO, T, n, variant)
+            _columns(geom, ints, W, W if variant == 2 else Wk, ZO, T, n, variant, nb)
             if not direct:
                 # The selected rows of the first nb configurations, each (m, n) block contiguous.
                 for b in range(nb):
@@ -354,7 +376,7 @@ def jacobian_kernel(Q, geom, ints, tip, kgeom, kints, ktip, variant, sparse, row
                         dst[r * n : (r + 1) * n] = src[rowsel[r] * n : (rowsel[r] + 1) * n]
 
 
-@njit(parallel=True, cache=True, fastmath=False, nogil=True)
+@njit(parallel=True, cache=True, fastmath={"contract"}, nogil=True)
 def pose_kernel(Q, geom, ints, tip, R_out, p_out, ntasks):
     """``R_out[i], p_out[i] = T_0_frame(Q[i])`` for every configuration."""
     N = Q.shape[0]
@@ -363,13 +385,12 @@ def pose_kernel(Q, geom, ints, tip, R_out, p_out, ntasks):
     for t in prange(ntasks):
         W = np.empty(12 * B)
         ZO = np.empty(nzo)
-        SCD = np.empty(3 * B)
         Qt = np.empty(Q.shape[1] * B)
         for chunk in range(t * chunks // ntasks, (t + 1) * chunks // ntasks):
             i0 = chunk * B
             nb = min(B, N - i0)
             _load_chunk(Q, i0, nb, Qt)
-            _fk(Qt, geom, ints, tip, W, ZO, SCD)
+            _fk(Qt, geom, ints, tip, W, ZO)
             for b in range(nb):
                 for r in range(3):
                     for c in range(3):

@@ -17,15 +17,17 @@ How
 
     so the per-configuration work is one ``sincos``, one 3×3 product and a rotation about z per
     joint. The kernel
-    (numba ``@njit(parallel=True, cache=True, fastmath=False)``, in :mod:`jacserve.kinematics._fastkernels`)
+    (numba ``@njit(parallel=True, cache=True, fastmath={"contract"})``: fused multiply-adds, nothing
+    else of fast-math; in :mod:`jacserve.kinematics._fastkernels`)
     splits the batch into chunks of 64 configurations held in flat scratch buffers per thread (a few
     tens of KiB: they stay in the L1/L2 cache), loops over the chain's joints outside and over the
     chunk inside, so that the inner loops are straight-line code the compiler turns into SIMD
     instructions. The angle's ``sin`` and
     ``cos`` come from an inlined polynomial (fdlibm's kernels, Cody–Waite reduction, within 1 ulp of
     libm for ``|q| <= 1e6`` rad; beyond that the chunk uses libm), the one transcendental that would
-    otherwise not vectorize. The columns are then those of docs/conventions.md, written straight into
-    the caller's ``(N, m, n)`` array (a scratch block only for a row subset or the last chunk):
+    otherwise not vectorize. The columns are then those of docs/conventions.md, written one
+    configuration at a time into its own block of the caller's ``(N, m, n)`` array (its final layout,
+    whole cache lines; a scratch block only for a row subset):
 
     * conventional in {0}: revolute ``[z_i x (p_0_n - o_i); z_i]``, prismatic ``[z_i; 0]``;
     * conventional in {k}: both blocks rotated by ``R_k_0 = R_0_k^T``;
@@ -38,7 +40,9 @@ How
 Fallback
     numba is imported on first use of this module, never by ``import jacserve``. Where it is not
     installed, or compiling the kernel fails, or ``JACSERVE_DISABLE_NUMBA=1`` is set, the same calls
-    run the pure-NumPy native path (:func:`jacserve.native.jacobian`), silently; :func:`backend`
+    run the same algorithm in NumPy (:mod:`jacserve.kinematics._fastnumpy`, whole-array operations
+    over blocks of configurations), silently; ``native=True`` runs the independent NumPy
+    reimplementation (:func:`jacserve.native.jacobian`) instead; :func:`backend`
     says which one runs. Compiled code is cached on disk (numba ``cache=True``), so only the first
     process compiles. Kernel calls are serialized by a lock (numba's workqueue threading layer is
     not thread safe); the kernel itself runs on :func:`threads` threads and releases the GIL.
@@ -47,6 +51,7 @@ Fallback
 from __future__ import annotations
 
 import os
+import sys
 import threading
 import time
 from collections.abc import Iterator
@@ -68,7 +73,9 @@ __all__ = [
     "axis_frame",
     "backend",
     "build_plan",
+    "fresh_output",
     "jacobians",
+    "kernel_lock",
     "limited_threads",
     "plan",
     "poses",
@@ -204,6 +211,11 @@ def _load_kernels():
     return _state["kernels"]
 
 
+def kernel_lock() -> threading.Lock:
+    """The lock every numba kernel launch holds (numba's workqueue threading layer is not thread safe)."""
+    return _lock
+
+
 def backend() -> str:
     """``"numba"`` when the compiled kernel runs, ``"numpy"`` when the native NumPy path stands in."""
     return "numba" if _load_kernels() is not None else "numpy"
@@ -290,6 +302,41 @@ def warm_up() -> dict:
     return status()
 
 
+# ---------------------------------------------------------------------------------- fresh outputs
+#: Results between these sizes [bytes] come from a small pool of released ones (see :func:`fresh_output`).
+POOL_MIN_BYTES, POOL_MAX_BYTES = 1 << 20, 64 << 20
+_POOL_TOTAL_BYTES = 160 << 20  # at most this much memory held by released results
+_pool: dict[tuple[int, ...], list[np.ndarray]] = {}
+_pool_lock = threading.Lock()
+
+
+def fresh_output(shape: tuple[int, ...]) -> np.ndarray:
+    """A new float64 array of ``shape`` that no one else references, for a result.
+
+    A large array fresh from the operating system costs a page fault per 4 KiB page on first write
+    (and the kernel zeroes each page), about as long as filling it. So results of 1 to 64 MiB are
+    taken from a pool of at most two per shape (160 MiB in all): a pooled array is handed out again
+    only once its last outside reference is gone (its reference count says so, views included),
+    exactly as a memory allocator reuses a freed block; any other size is ``np.empty``.
+    """
+    nbytes = 8 * int(np.prod(shape))
+    if not POOL_MIN_BYTES <= nbytes <= POOL_MAX_BYTES:
+        return np.empty(shape)
+    with _pool_lock:
+        kept = _pool.setdefault(shape, [])
+        for buf in kept:
+            if sys.getrefcount(buf) <= 3:  # the pool's list, this loop's name, getrefcount's argument
+                return buf
+        buf = np.empty(shape)
+        if len(kept) < 2:
+            held = sum(8 * b.size for k in _pool.values() for b in k)
+            if held + nbytes > _POOL_TOTAL_BYTES:  # make room: forget the other shapes' arrays
+                for other in [k for k in _pool if k != shape]:
+                    del _pool[other]
+            kept.append(buf)
+        return buf
+
+
 # ---------------------------------------------------------------------------------- public calls
 def _kernel_input(Q) -> np.ndarray:
     """``Q`` as a C-contiguous, writeable float64 ``(N, n)`` array (the type the kernel is compiled for)."""
@@ -331,7 +378,8 @@ def jacobians(
     robot.frame_id(natural)
     idx = np.asarray(select_rows(rows, form)[0], dtype=np.int64)
     Q = _kernel_input(Q)
-    out = check_out(out, (Q.shape[0], idx.size, robot.n))
+    shape = (Q.shape[0], idx.size, robot.n)
+    out = fresh_output(shape) if out is None else check_out(out, shape)
     if Q.shape[0] == 0:
         return out
     in_k = form is Form.CONVENTIONAL and natural != robot.base_frame
@@ -344,7 +392,11 @@ def jacobians(
         if buf is not out:
             out[...] = buf
         return out
-    # The NumPy native path (the reference the kernel is tested against).
+    if not native:  # numba unavailable: the same algorithm in NumPy, block by block
+        from . import _fastnumpy
+
+        return _fastnumpy.jacobians(Q, chain, k_chain, variant, idx, out)
+    # The NumPy native path (the independent reference the kernel is tested against).
     J = robot.native.jacobian(Q, frame, form.value, natural if in_k else None)
     out[...] = J[:, idx]
     return out
@@ -380,6 +432,11 @@ def poses(
             R_out[...] = R_buf
         if p_buf is not p_out:
             p_out[...] = p_buf
+        return R_out, p_out
+    if not native:  # numba unavailable: the same algorithm in NumPy
+        from . import _fastnumpy
+
+        _fastnumpy.poses(Q, chain, R_out, p_out)
         return R_out, p_out
     R, p = robot.native.pose(Q, frame)
     R_out[...], p_out[...] = R, p
