@@ -170,7 +170,7 @@ def acceleration(robot: Robot, p: dict) -> dict:
 
 def inverse_acceleration(robot: Robot, p: dict) -> dict:
     """``POST /v1/models/{id}/inverse-acceleration``."""
-    kw = _params(p, "frame", "rows", "expressed_in", "method", "damping", "tol")
+    kw = _params(p, "frame", "rows", "expressed_in", "method", "damping", "tol", "point")
 
     def one(item):
         return commands.inverse_acceleration(

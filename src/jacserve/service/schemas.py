@@ -650,6 +650,9 @@ class InverseAccelerationRequest(_Request):
     tol: Tolerance | None = Field(
         None, description="rank tolerance on the scaled, dimensionless singular values (docs/conventions.md)"
     )
+    point: Point | None = Field(
+        None, description=_POINT.replace("its Jacobian", "the commanded acceleration")
+    )
 
 
 JacobianDotOut = response_model(_results.JacobianDotResult)
