@@ -449,8 +449,12 @@ def measure(
     frame: str | None = None,
     peers: bool = False,
     jacserve_version: str | None = None,
+    passes: int = 2,
 ) -> dict:
     """Time every path on each (name, robot) pair, already loaded; return the bench's JSON dict.
+
+    ``passes`` (default 2) times the models that many times, every other pass in reverse order; each
+    path reports its faster pass (best run), and the ratios are recomputed from those.
 
     ``frame`` is resolved by each robot (None: its tip); ``peers`` also times the installed peer
     libraries. The dict has no ``plot`` key: writing the figure is the caller's. ``warnings`` lists
@@ -470,10 +474,43 @@ def measure(
         "seed": seed,
         "models": {},
     }
-    for name, robot in robots:
-        data["models"][name] = _model_entry(robot, frame, batches, repeats, seed, peers)
+    # Two passes over the models, the second in reverse order, each path keeping its better pass: a
+    # machine that is slow for a while (the first model timed often is) then slows one model's
+    # baseline in one pass only, and no ratio rests on a baseline caught in a slow spell alone.
+    robots = list(robots)
+    data["passes"] = passes
+    for k in range(passes):
+        for name, robot in robots if k % 2 == 0 else robots[::-1]:
+            entry = _model_entry(robot, frame, batches, repeats, seed, peers and k == 0)
+            data["models"][name] = _better(data["models"][name], entry) if k else entry
     data["warnings"] = busy_warnings(data)
     return data
+
+
+def _better(a: dict, b: dict) -> dict:
+    """One model's entries of two passes merged: each path's faster pass, ratios recomputed from them."""
+    out = dict(a)
+    out["single"] = {
+        name: min(rec, b["single"][name], key=lambda r: r["best_us_per_call"])
+        for name, rec in a["single"].items()
+    }
+    base = out["single"]["pinocchio"]
+    for rec in out["single"].values():
+        rec["ratio_to_pinocchio"] = rec["us_per_call"] / base["us_per_call"]
+        rec["best_ratio_to_pinocchio"] = rec["best_us_per_call"] / base["best_us_per_call"]
+    out["batched"] = {}
+    for N, recs in a["batched"].items():
+        merged = {
+            name: dict(max(rec, b["batched"][N][name], key=lambda r: r["best_jacobians_per_s"]))
+            for name, rec in recs.items()
+        }
+        base = merged["pinocchio"]
+        for name, rec in merged.items():
+            rec["ratio_to_pinocchio"] = rec["jacobians_per_s"] / base["jacobians_per_s"]
+            rec["best_ratio_to_pinocchio"] = rec["best_jacobians_per_s"] / base["best_jacobians_per_s"]
+            rec["max_abs_error"] = max(recs[name]["max_abs_error"], b["batched"][N][name]["max_abs_error"])
+        out["batched"][N] = merged
+    return out
 
 
 def busy_warnings(data: dict) -> list[str]:
