@@ -63,6 +63,16 @@ def _load(A, i0, nb, rsel, rs, cs, wide, L, P, X):
 def _norms(X, L, P, NRM, lanes) -> None:
     """``NRM[c B + b] = |x_c|²`` of every column c of every matrix b of the chunk."""
     for c in range(P):
+        if L == 6:  # one pass, the sum in registers, in the same order
+            x = X[c * L * B : (c + 1) * L * B]
+            for b in range(lanes):
+                acc = 0.0 + x[b] * x[b]
+                acc += x[B + b] * x[B + b]
+                acc += x[2 * B + b] * x[2 * B + b]
+                acc += x[3 * B + b] * x[3 * B + b]
+                acc += x[4 * B + b] * x[4 * B + b]
+                NRM[c * B + b] = acc + x[5 * B + b] * x[5 * B + b]
+            continue
         for b in range(lanes):
             NRM[c * B + b] = 0.0
         for i in range(L):
@@ -82,13 +92,22 @@ def _rotate_pair(xp, xq, L, tol2, R, ap, aq, lanes) -> int:
     passed at run time: a loop of a trip count known at compile time is unrolled instead, and its
     square roots and divisions stay scalar.
     """
-    for b in range(lanes):
-        R[b] = 0.0
-    for i in range(L):
-        u = xp[i * B : (i + 1) * B]
-        v = xq[i * B : (i + 1) * B]
+    if L == 6:  # the usual case (6 task rows or joints): one pass, the sum in registers, same order
         for b in range(lanes):
-            R[b] += u[b] * v[b]
+            acc = 0.0 + xp[b] * xq[b]
+            acc += xp[B + b] * xq[B + b]
+            acc += xp[2 * B + b] * xq[2 * B + b]
+            acc += xp[3 * B + b] * xq[3 * B + b]
+            acc += xp[4 * B + b] * xq[4 * B + b]
+            R[b] = acc + xp[5 * B + b] * xq[5 * B + b]
+    else:
+        for b in range(lanes):
+            R[b] = 0.0
+        for i in range(L):
+            u = xp[i * B : (i + 1) * B]
+            v = xq[i * B : (i + 1) * B]
+            for b in range(lanes):
+                R[b] += u[b] * v[b]
     count = 0  # an integer: a float sum would not vectorize without reassociation
     for b in range(lanes):
         al, be, g = ap[b], aq[b], R[b]
@@ -107,6 +126,14 @@ def _rotate_pair(xp, xq, L, tol2, R, ap, aq, lanes) -> int:
         count += 1 if rot else 0
     if count == 0:
         return 0
+    if L == 6:  # one pass over the lanes: c and s loaded once
+        for b in range(lanes):
+            c, s = R[B + b], R[2 * B + b]
+            for i in range(6):
+                x, y = xp[i * B + b], xq[i * B + b]
+                xp[i * B + b] = c * x - s * y
+                xq[i * B + b] = s * x + c * y
+        return count
     for i in range(L):
         u = xp[i * B : (i + 1) * B]
         v = xq[i * B : (i + 1) * B]
