@@ -34,7 +34,7 @@ from numba import njit, prange
 __all__ = ["MAX_SWEEPS", "B", "product_kernel", "singular_values_kernel"]
 
 #: Matrices per chunk.
-B = 32
+B = 64
 #: Sweeps after which a chunk stops rotating (6×6 matrices converge in 5 to 8).
 MAX_SWEEPS = 40
 _EPS = 2.220446049250313e-16
