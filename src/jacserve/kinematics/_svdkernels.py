@@ -18,7 +18,10 @@ Layout: as in :mod:`jacserve.kinematics._fastkernels`, a task owns chunks of :da
 component-major (entry i of column c of matrix b at ``X[(c L + i) B + b]``), so that every loop over
 ``b`` is straight-line SIMD code; a matrix that needs no more rotation is rotated by ``c = 1, s = 0``
 (an exact no-op), so each matrix's result is the one it would have alone. A chunk sweeps until no
-matrix of it rotates (at most :data:`MAX_SWEEPS` sweeps).
+matrix of it rotates (at most :data:`MAX_SWEEPS` sweeps). Columns of length ``L = 6`` (a 6-row
+Jacobian, or 6 joints: the usual case) take a specialised branch that forms each dot product and
+applies each rotation in one pass over the lanes, the sums held in registers and added in the same
+order as the general loops (the same bits, ~20% less time: fewer loads and stores of the scratch).
 
 Determinants and volumes (the product of the singular values, e.g. a manipulability): Householder
 QR in the same layout, ``det = det Q Π r_kk`` and ``Π σ = Π |r_kk|``.
