@@ -205,4 +205,5 @@ def force_capacity(state: KinematicState, frame: str, direction=None, rows=None)
         q=state.q.copy(),
         notes=tuple(notes),
         model=model.name,
+        reference_point=f"origin of {frame}",
     )

@@ -593,6 +593,7 @@ class CapacityResult(_Result):
         ellipsoid: the effort-weighted force ellipsoid ``{f : |W⁻¹ J_vᵀ f| <= 1}``, ``W = diag(tau_max)``
             (inscribed in the polytope), semi-axes [N].
         effort_limits: ``tau_max`` per joint [N·m | N], from the URDF ``<limit effort>``.
+        reference_point: where the force acts (``origin of <frame>``).
     """
 
     max_force: float
@@ -611,6 +612,8 @@ class CapacityResult(_Result):
     notes: tuple[str, ...] = field(default=())
     model: str = ""
     crosscheck: Quantity | None = field(default=None, metadata=OMIT_NONE)
+    #: Where the pure force acts: the origin of ``frame`` (the statics pairing's reference point).
+    reference_point: str = ""
 
 
 # ---------------------------------------------------------------------------------------- sweep
@@ -907,6 +910,9 @@ class AccelerationResult(_Result):
     qdot: Vector
     qddot: Vector
     model: str = ""
+    #: The Jacobian form the rows follow: always ``conventional`` (``[a; α]``, linear first, {0} axes or
+    #: ``expressed_in``, the classical acceleration of ``reference_point``).
+    form: str = "conventional"
     point: Vector | None = field(default=None, metadata=OMIT_NONE)
 
 
@@ -944,4 +950,7 @@ class InverseAccelerationResult(_Result):
     qdot: Vector
     notes: tuple[str, ...] = field(default=())
     model: str = ""
+    #: The Jacobian form the rows follow: always ``conventional`` (``[a; α]``, linear first, {0} axes or
+    #: ``expressed_in``, the classical acceleration of ``reference_point``).
+    form: str = "conventional"
     point: Vector | None = field(default=None, metadata=OMIT_NONE)
