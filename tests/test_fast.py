@@ -499,6 +499,52 @@ def test_fresh_results_never_share_memory_with_a_live_one(robot, rng):
     assert_close(J4[::500], pin_reference(r, Q[::500, ::-1], r.default_frame), TOL)
 
 
+_STREAM_CASES = [
+    {"form": "conventional"},
+    {"form": "screw"},
+    {"form": "body"},
+    {"form": "conventional", "rows": "vz,wx"},
+    {"form": "body", "rows": "wz,vx,vy"},
+]
+
+
+@pytest.mark.parametrize("name", ["ur5", "panda", "cylindrical-rpp", "planar-2r", "baxter"])
+def test_streamed_stores_give_the_same_numbers(robot, rng, name, monkeypatch):
+    """Every output written by non-temporal stores (threshold 0) equals the cached stores' bit for bit."""
+    r = robot(name)
+    Q = r.random_configurations(3 * 64 + 37, rng)  # a partial last chunk: lines split across configurations
+    frame, others = _frames(r)[0]
+    cases = _STREAM_CASES + [{"expressed_in": others[0]}]
+    expected = [r.jacobians(Q, frame, method="fast", **case) for case in cases]  # small: not streamed
+    assert not any(fast.streams(J) for J in expected)
+    monkeypatch.setattr(fast, "STREAM_MIN_BYTES", 0)
+    for case, want in zip(cases, expected):
+        got = r.jacobians(Q, frame, method="fast", **case)
+        assert fast.streams(got), case  # a fresh result starts a cache line: it was streamed
+        assert np.array_equal(got, want), case
+        raw = np.empty(got.size + 1)
+        shifted = raw[1:].reshape(got.shape)  # 8 bytes off a line: cached stores, same numbers
+        if shifted.ctypes.data % 64:
+            assert not fast.streams(shifted)
+        assert np.array_equal(r.jacobians(Q, frame, method="fast", out=shifted, **case), want), case
+    # Independently of the cached path: Pinocchio, configuration by configuration.
+    got = r.jacobians(Q, frame, method="fast")
+    assert_close(got[::17], pin_reference(r, Q[::17], frame), TOL, name)
+
+
+def test_large_results_are_streamed_and_right(robot, rng):
+    """At the real threshold (a 12 MiB result, both threads), large fresh results are streamed."""
+    r = robot("panda")
+    N = 3 * fast.STREAM_MIN_BYTES // (8 * 6 * r.n) + 11  # 2 of the 6 rows are still 4 MiB
+    Q = r.random_configurations(N, rng)
+    J = r.jacobians(Q, method="fast")
+    assert J.nbytes >= fast.STREAM_MIN_BYTES and fast.streams(J)
+    assert_close(J[::997], pin_reference(r, Q[::997], r.default_frame), TOL)
+    assert np.array_equal(J[-40:], r.jacobians(Q[-40:], method="fast"))  # small: cached stores
+    sub = r.jacobians(Q, rows="wx,vy", method="fast")
+    assert fast.streams(sub) and np.array_equal(sub[:, 0], J[:, 3]) and np.array_equal(sub[:, 1], J[:, 1])
+
+
 def test_scaling_studies_run_small():
     from jacserve.verify.bench import chain_urdf, scaling_batch, scaling_joints
 

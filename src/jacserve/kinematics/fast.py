@@ -80,6 +80,7 @@ __all__ = [
     "plan",
     "poses",
     "status",
+    "streams",
     "threads",
     "warm_up",
 ]
@@ -297,7 +298,7 @@ def warm_up() -> dict:
         Q = np.zeros((1, 1))
         out = np.empty((1, 6, 1))
         rows = np.arange(6, dtype=np.int64)
-        _run("jacobian_kernel", Q, geom, ints, tip, geom, ints, tip, 0, False, rows, out)
+        _run("jacobian_kernel", Q, geom, ints, tip, geom, ints, tip, 0, False, rows, False, out)
         _run("pose_kernel", Q, geom, ints, tip, np.empty((1, 3, 3)), np.empty((1, 3)))
     return status()
 
@@ -310,6 +311,25 @@ _pool: dict[tuple[int, ...], list[np.ndarray]] = {}
 _pool_lock = threading.Lock()
 
 
+#: Outputs from this size [bytes] on (larger than a core's L2 cache) are written by streaming
+#: (non-temporal) stores when 64-byte aligned: see :mod:`jacserve.kinematics._streaming`.
+STREAM_MIN_BYTES = 4 << 20
+_ALIGN = 64  # bytes: a cache line
+
+
+def streams(out: np.ndarray) -> bool:
+    """Whether the kernel writes ``out`` by streaming stores: large, C-contiguous, 64-byte aligned."""
+    return out.nbytes >= STREAM_MIN_BYTES and out.flags.c_contiguous and out.ctypes.data % _ALIGN == 0
+
+
+def _aligned_empty(shape: tuple[int, ...]) -> np.ndarray:
+    """``np.empty(shape)`` whose first value starts a 64-byte cache line (so that it :func:`streams`)."""
+    count = int(np.prod(shape))
+    raw = np.empty(count + _ALIGN // 8)
+    skip = (-raw.ctypes.data % _ALIGN) // 8
+    return raw[skip : skip + count].reshape(shape)
+
+
 def fresh_output(shape: tuple[int, ...]) -> np.ndarray:
     """A new float64 array of ``shape`` that no one else references, for a result.
 
@@ -317,17 +337,21 @@ def fresh_output(shape: tuple[int, ...]) -> np.ndarray:
     (and the kernel zeroes each page), about as long as filling it. So results of 1 to 64 MiB are
     taken from a pool of at most two per shape (160 MiB in all): a pooled array is handed out again
     only once its last outside reference is gone (its reference count says so, views included),
-    exactly as a memory allocator reuses a freed block; any other size is ``np.empty``.
+    exactly as a memory allocator reuses a freed block; any other size is ``np.empty``. Results from
+    :data:`STREAM_MIN_BYTES` on start on a 64-byte boundary (a view of a slightly larger block).
     """
     nbytes = 8 * int(np.prod(shape))
     if not POOL_MIN_BYTES <= nbytes <= POOL_MAX_BYTES:
-        return np.empty(shape)
+        return _aligned_empty(shape) if nbytes >= STREAM_MIN_BYTES else np.empty(shape)
     with _pool_lock:
         kept = _pool.setdefault(shape, [])
         for buf in kept:
-            if sys.getrefcount(buf) <= 3:  # the pool's list, this loop's name, getrefcount's argument
+            # Free: no reference but the pool's list, this loop's name and getrefcount's argument, and
+            # for an aligned view none to the block under it but the view's own (a view of the view
+            # has that block as its base, so it counts there).
+            if sys.getrefcount(buf) <= 3 and (buf.base is None or sys.getrefcount(buf.base) <= 2):
                 return buf
-        buf = np.empty(shape)
+        buf = _aligned_empty(shape) if nbytes >= STREAM_MIN_BYTES else np.empty(shape)
         if len(kept) < 2:
             held = sum(8 * b.size for k in _pool.values() for b in k)
             if held + nbytes > _POOL_TOTAL_BYTES:  # make room: forget the other shapes' arrays
@@ -388,7 +412,8 @@ def jacobians(
     args = (Q, chain.geom, chain.ints, chain.kernel_tip, k_chain.geom, k_chain.ints, k_chain.kernel_tip)
     variant = _IN_K if in_k else _FORM_CODE[form]
     buf = _kernel_buffer(out)
-    if not native and _run("jacobian_kernel", *args, variant, chain.sparse, idx, buf):
+    stream = streams(buf)
+    if not native and _run("jacobian_kernel", *args, variant, chain.sparse, idx, stream, buf):
         if buf is not out:
             out[...] = buf
         return out

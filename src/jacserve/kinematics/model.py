@@ -152,7 +152,11 @@ class KinematicModel(KinematicTree):
     def quick_configurations(self, Q) -> np.ndarray:
         """:meth:`configurations`, not copying ``Q`` when it is a finite float64 ``(N, n)`` array."""
         if type(Q) is np.ndarray and Q.dtype is _FLOAT64 and Q.ndim == 2 and Q.shape[1] == self.n:
-            if np.isfinite(Q).all():
+            # A finite sum means every value is finite (NaN or inf anywhere makes it NaN or inf); one
+            # pass, no temporary. A sum that overflows (huge finite values) takes the full check.
+            with np.errstate(over="ignore", invalid="ignore"):
+                total = Q.sum()
+            if math.isfinite(total):
                 return Q  # read only, never written
         return self.configurations(Q)
 
