@@ -18,9 +18,11 @@ Scratch rows (per task):
 The forward kinematics is vectorized over the chunk; the Jacobians are then written one
 configuration at a time, all its columns together into its own contiguous ``6n`` block in
 ``out``'s own layout (whole cache lines, no transposition pass): straight into ``out`` when all six
-rows are wanted, else into a ``6n × B`` block whose selected rows are then copied. Each task writes
-only its own configurations, so a fresh ``out``'s pages are first touched (faulted in) by the
-thread that fills them, in parallel.
+rows are wanted, else into a ``6n × B`` block whose selected rows are then copied. A large output
+(``stream``) is instead staged a chunk at a time in that layout and copied out by non-temporal
+full-line stores (:mod:`jacserve.kinematics._streaming`): the output is never read into the cache.
+Each task writes only its own configurations, so a fresh ``out``'s pages are first touched
+(faulted in) by the thread that fills them, in parallel.
 
 Every kernel is ``fastmath={"contract"}``: a multiply followed by an add may become one fused
 multiply-add (a single IEEE rounding instead of two: ~10% faster, and never less accurate); no

@@ -27,7 +27,9 @@ How
     libm for ``|q| <= 1e6`` rad; beyond that the chunk uses libm), the one transcendental that would
     otherwise not vectorize. The columns are then those of docs/conventions.md, written one
     configuration at a time into its own block of the caller's ``(N, m, n)`` array (its final layout,
-    whole cache lines; a scratch block only for a row subset):
+    whole cache lines; a scratch block only for a row subset; an output of :data:`STREAM_MIN_BYTES`
+    or more that starts on a cache line, as large fresh results do, goes through a scratch chunk
+    and non-temporal stores, :func:`streams`):
 
     * conventional in {0}: revolute ``[z_i x (p_0_n - o_i); z_i]``, prismatic ``[z_i; 0]``;
     * conventional in {k}: both blocks rotated by ``R_k_0 = R_0_k^T``;
