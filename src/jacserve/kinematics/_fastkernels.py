@@ -9,10 +9,8 @@ which would otherwise stop it). A short last chunk is padded with ``q = 0`` and 
 configurations are copied out.
 
 Scratch rows (per task):
-    ``H``   the poses along the chain, one slot of 12 rows each: ``R_0_i`` row-major 0:9 and
-            ``p_0_i`` [m] 9:12 of {0}, of every moving joint's axis frame (whose third column is
-            ``z_j`` and origin ``o_j``, in {0}) and of the frame itself (``Hk``: the chain to {k});
-            each joint reads its parent's slot and writes its own, nothing else;
+    ``W``   pose of the current frame: ``R_0_i`` row-major 0:9, ``p_0_i`` [m] 9:12 (``Wk`` for {k});
+    ``ZO``  per moving joint j, rows ``6j .. 6j+5``: ``z_j`` (3) and ``o_j`` [m] (3), in {0};
     ``Qt``  the chunk's configurations, transposed.
 
 The forward kinematics is vectorized over the chunk; the Jacobians are then written one
@@ -143,19 +141,16 @@ def sincos(x):
 
 
 @njit(cache=True, fastmath={"contract"}, inline="always")
-def _advance(PW, b, s, c, d, cs):
-    """Configuration b of the chunk through one joint: the joint's pose from its parent's.
-
-    ``PW`` is two slots of the pose history: the parent's (rows 0:12), then the joint's (12:24). One
-    array and constant row offsets, so that the compiler sees the writes stay ahead of the reads.
+def _advance(W, zo, b, s, c, d, cs):
+    """Configuration b of the chunk through one joint: ``W`` from the parent's pose to the joint's.
 
     ``s``, ``c``: ``sin q``, ``cos q``; ``d``: the slide [m] (prismatic); ``cs``: the joint's ``C``
-    (row-major) and ``p_c``. The joint's ``z`` and ``o`` in {0} are ``W``'s third column and origin.
+    (row-major) and ``p_c``. The joint's ``z``, ``o`` in {0} go to ``zo``.
     """
     c00, c01, c02, c10, c11, c12, c20, c21, c22, px, py, pz = cs
-    r00, r01, r02 = PW[0 * B + b], PW[1 * B + b], PW[2 * B + b]
-    r10, r11, r12 = PW[3 * B + b], PW[4 * B + b], PW[5 * B + b]
-    r20, r21, r22 = PW[6 * B + b], PW[7 * B + b], PW[8 * B + b]
+    r00, r01, r02 = W[0 * B + b], W[1 * B + b], W[2 * B + b]
+    r10, r11, r12 = W[3 * B + b], W[4 * B + b], W[5 * B + b]
+    r20, r21, r22 = W[6 * B + b], W[7 * B + b], W[8 * B + b]
     # M = R_0_p' C: the joint's axis frame at q_j = 0, in {0}.
     m00 = r00 * c00 + r01 * c10 + r02 * c20
     m01 = r00 * c01 + r01 * c11 + r02 * c21
@@ -167,42 +162,38 @@ def _advance(PW, b, s, c, d, cs):
     m21 = r20 * c01 + r21 * c11 + r22 * c21
     m22 = r20 * c02 + r21 * c12 + r22 * c22
     # o_j = p_0_p' + R_0_p' p_c (+ d z_j, z_j = M e_z): the joint frame's origin in {0}.
-    ox = PW[9 * B + b] + (r00 * px + r01 * py + r02 * pz) + d * m02
-    oy = PW[10 * B + b] + (r10 * px + r11 * py + r12 * pz) + d * m12
-    oz = PW[11 * B + b] + (r20 * px + r21 * py + r22 * pz) + d * m22
+    ox = W[9 * B + b] + (r00 * px + r01 * py + r02 * pz) + d * m02
+    oy = W[10 * B + b] + (r10 * px + r11 * py + r12 * pz) + d * m12
+    oz = W[11 * B + b] + (r20 * px + r21 * py + r22 * pz) + d * m22
     # R_0_j' = M Rz(q): Rz = [[c, -s, 0], [s, c, 0], [0, 0, 1]].
-    PW[12 * B + b] = c * m00 + s * m01
-    PW[13 * B + b] = c * m01 - s * m00
-    PW[14 * B + b] = m02
-    PW[15 * B + b] = c * m10 + s * m11
-    PW[16 * B + b] = c * m11 - s * m10
-    PW[17 * B + b] = m12
-    PW[18 * B + b] = c * m20 + s * m21
-    PW[19 * B + b] = c * m21 - s * m20
-    PW[20 * B + b] = m22
-    PW[21 * B + b] = ox
-    PW[22 * B + b] = oy
-    PW[23 * B + b] = oz
-
-
-@njit(cache=True, inline="always")
-def _slot(H, k):
-    """Slot ``k`` of a pose history ``H``: 12 rows of ``B`` (``R`` row-major 0:9, ``p`` [m] 9:12)."""
-    return H[12 * k * B : 12 * (k + 1) * B]
+    W[0 * B + b] = c * m00 + s * m01
+    W[1 * B + b] = c * m01 - s * m00
+    W[2 * B + b] = m02
+    W[3 * B + b] = c * m10 + s * m11
+    W[4 * B + b] = c * m11 - s * m10
+    W[5 * B + b] = m12
+    W[6 * B + b] = c * m20 + s * m21
+    W[7 * B + b] = c * m21 - s * m20
+    W[8 * B + b] = m22
+    W[9 * B + b] = ox
+    W[10 * B + b] = oy
+    W[11 * B + b] = oz
+    zo[b] = m02
+    zo[B + b] = m12
+    zo[2 * B + b] = m22
+    zo[3 * B + b] = ox
+    zo[4 * B + b] = oy
+    zo[5 * B + b] = oz
 
 
 @njit(cache=True, fastmath={"contract"})
-def _fk(Qt, geom, ints, tip, H):
-    """Every pose along the chain for the chunk, into the slots of ``H`` (see :func:`_slot`).
-
-    Slot 0 is {0} (the identity), slot ``j + 1`` moving joint j's axis frame {j'} (its ``z_j`` is
-    the third column, ``o_j`` the origin), slot ``J + 1`` the frame itself, ``T_0_frame``.
+def _fk(Qt, geom, ints, tip, W, ZO):
+    """``T_0_frame`` of the chunk into ``W``; every moving joint's ``z``, ``o`` into ``ZO``.
 
     Joint j in its axis frame {j'} (:class:`jacserve.kinematics.fast.ChainPlan`): with the parent's
     ``R_0_p'``, ``p_0_p'`` in ``W``, ``M = R_0_p' C``, ``z_j = M e_z``, ``o_j = p_0_p' + R_0_p' p_c +
     d z_j`` and ``R_0_j' = M Rz(q)``.
     """
-    W = H[0 : 12 * B]
     for b in range(B):
         W[0 * B + b] = 1.0
         W[1 * B + b] = 0.0
@@ -216,18 +207,17 @@ def _fk(Qt, geom, ints, tip, H):
         W[9 * B + b] = 0.0
         W[10 * B + b] = 0.0
         W[11 * B + b] = 0.0
-    J = geom.shape[0]
-    for j in range(J):
-        PW = H[12 * j * B : 12 * (j + 2) * B]  # the parent's slot j and the joint's slot j + 1
+    for j in range(geom.shape[0]):
         g = geom[j]
         mul, off = g[12], g[13]
         # Slices keep every index below non-negative and affine in b (no wraparound: SIMD).
         qj = Qt[ints[j, 1] * B : (ints[j, 1] + 1) * B]
+        zo = ZO[6 * j * B : 6 * (j + 1) * B]
         cs = (g[0], g[1], g[2], g[3], g[4], g[5], g[6], g[7], g[8], g[9], g[10], g[11])
         # The joint's own position q_j = multiplier * q[source] + offset (1, 0 unless a mimic joint).
         if ints[j, 0] == 1:  # prismatic: no rotation (sin 0, cos 1), slide d = q_j along z
             for b in range(B):
-                _advance(PW, b, 0.0, 1.0, mul * qj[b] + off, cs)
+                _advance(W, zo, b, 0.0, 1.0, mul * qj[b] + off, cs)
         else:
             big = 0.0
             for b in range(B):
@@ -235,31 +225,30 @@ def _fk(Qt, geom, ints, tip, H):
             if big <= _LIMIT:
                 for b in range(B):
                     s, c = sincos(mul * qj[b] + off)
-                    _advance(PW, b, s, c, 0.0, cs)
+                    _advance(W, zo, b, s, c, 0.0, cs)
             else:
                 for b in range(B):
                     x = mul * qj[b] + off
-                    _advance(PW, b, np.sin(x), np.cos(x), 0.0, cs)
+                    _advance(W, zo, b, np.sin(x), np.cos(x), 0.0, cs)
     t00, t01, t02, t10, t11, t12 = tip[0], tip[1], tip[2], tip[3], tip[4], tip[5]
     t20, t21, t22, tx, ty, tz = tip[6], tip[7], tip[8], tip[9], tip[10], tip[11]
-    PW = H[12 * J * B : 12 * (J + 2) * B]  # the last joint's slot, then the frame's
     for b in range(B):
         # T_0_n = T_0_m T_m_n: the fixed joints after the last moving joint.
-        r00, r01, r02 = PW[0 * B + b], PW[1 * B + b], PW[2 * B + b]
-        r10, r11, r12 = PW[3 * B + b], PW[4 * B + b], PW[5 * B + b]
-        r20, r21, r22 = PW[6 * B + b], PW[7 * B + b], PW[8 * B + b]
-        PW[21 * B + b] = PW[9 * B + b] + (r00 * tx + r01 * ty + r02 * tz)
-        PW[22 * B + b] = PW[10 * B + b] + (r10 * tx + r11 * ty + r12 * tz)
-        PW[23 * B + b] = PW[11 * B + b] + (r20 * tx + r21 * ty + r22 * tz)
-        PW[12 * B + b] = r00 * t00 + r01 * t10 + r02 * t20
-        PW[13 * B + b] = r00 * t01 + r01 * t11 + r02 * t21
-        PW[14 * B + b] = r00 * t02 + r01 * t12 + r02 * t22
-        PW[15 * B + b] = r10 * t00 + r11 * t10 + r12 * t20
-        PW[16 * B + b] = r10 * t01 + r11 * t11 + r12 * t21
-        PW[17 * B + b] = r10 * t02 + r11 * t12 + r12 * t22
-        PW[18 * B + b] = r20 * t00 + r21 * t10 + r22 * t20
-        PW[19 * B + b] = r20 * t01 + r21 * t11 + r22 * t21
-        PW[20 * B + b] = r20 * t02 + r21 * t12 + r22 * t22
+        r00, r01, r02 = W[0 * B + b], W[1 * B + b], W[2 * B + b]
+        r10, r11, r12 = W[3 * B + b], W[4 * B + b], W[5 * B + b]
+        r20, r21, r22 = W[6 * B + b], W[7 * B + b], W[8 * B + b]
+        W[9 * B + b] = W[9 * B + b] + (r00 * tx + r01 * ty + r02 * tz)
+        W[10 * B + b] = W[10 * B + b] + (r10 * tx + r11 * ty + r12 * tz)
+        W[11 * B + b] = W[11 * B + b] + (r20 * tx + r21 * ty + r22 * tz)
+        W[0 * B + b] = r00 * t00 + r01 * t10 + r02 * t20
+        W[1 * B + b] = r00 * t01 + r01 * t11 + r02 * t21
+        W[2 * B + b] = r00 * t02 + r01 * t12 + r02 * t22
+        W[3 * B + b] = r10 * t00 + r11 * t10 + r12 * t20
+        W[4 * B + b] = r10 * t01 + r11 * t11 + r12 * t21
+        W[5 * B + b] = r10 * t02 + r11 * t12 + r12 * t22
+        W[6 * B + b] = r20 * t00 + r21 * t10 + r22 * t20
+        W[7 * B + b] = r20 * t01 + r21 * t11 + r22 * t21
+        W[8 * B + b] = r20 * t02 + r21 * t12 + r22 * t22
 
 
 @njit(cache=True, fastmath={"contract"})
@@ -275,15 +264,14 @@ def _load_chunk(Q, i0, nb, Qt):
 
 
 @njit(cache=True, fastmath={"contract"})
-def _columns(geom, ints, W, S, H, T, n, variant, nb):
+def _columns(geom, ints, W, S, ZO, T, n, variant, nb):
     """The chunk's Jacobians into ``T``: configuration b's 6×n matrix (all six rows) at ``T[6n b:]``.
 
     ``variant`` 0: conventional in {0}, 1: screw, 2: body (``S`` holds ``R_0_n``), 3: conventional in
-    {k} (``S`` holds ``R_0_k``); ``W`` holds ``T_0_n`` and ``H`` the chain's poses (:func:`_fk`).
-    Columns from docs/conventions.md; a mimic joint adds ``multiplier ×`` its column to its
-    primary's. One configuration at a time, all its columns: its ``6n`` values are written together
-    into its own contiguous block (whole cache lines, in the final layout), not spread over the
-    chunk's passes.
+    {k} (``S`` holds ``R_0_k``). Columns from docs/conventions.md; a mimic joint adds ``multiplier ×`` its
+    column to its primary's. One configuration at a time, all its columns: its ``6n`` values are
+    written together into its own contiguous block (whole cache lines, in the final layout), not
+    spread over the chunk's passes.
     """
     J = geom.shape[0]
     for b in range(nb):
@@ -300,9 +288,9 @@ def _columns(geom, ints, W, S, H, T, n, variant, nb):
             mul = geom[j, 12]
             prism = ints[j, 0] == 1
             col = ints[j, 1]
-            h = 12 * (j + 1) * B + b  # joint j's axis frame: z_j its third column, o_j its origin
-            zx, zy, zz = H[h + 2 * B], H[h + 5 * B], H[h + 8 * B]
-            ox, oy, oz = H[h + 9 * B], H[h + 10 * B], H[h + 11 * B]
+            zo = 6 * j * B + b
+            zx, zy, zz = ZO[zo], ZO[zo + B], ZO[zo + 2 * B]
+            ox, oy, oz = ZO[zo + 3 * B], ZO[zo + 4 * B], ZO[zo + 5 * B]
             if variant == 1:
                 # Screw [w; v_o]: revolute [z; o x z], prismatic [0; z].
                 if prism:
@@ -382,10 +370,11 @@ def jacobian_kernel(Q, geom, ints, tip, kgeom, kints, ktip, variant, sparse, row
         full = full and rowsel[r] == r
     flat = out.reshape(N * m * n)
     chunks = (N + B - 1) // B
-    J, Jk = geom.shape[0], kgeom.shape[0]
+    nzo = 6 * max(geom.shape[0], kgeom.shape[0], 1) * B
     for t in prange(ntasks):
-        H = np.empty(12 * (J + 2) * B)
-        Hk = np.empty(12 * (Jk + 2) * B if variant == 3 else 0)
+        W = np.empty(12 * B)
+        Wk = np.empty(12 * B)
+        ZO = np.empty(nzo)
         Qt = np.empty(Q.shape[1] * B)
         Ja = np.empty(6 * n * B)
         Js = np.empty(m * n * B if stream and not full else 0)
@@ -394,14 +383,13 @@ def jacobian_kernel(Q, geom, ints, tip, kgeom, kints, ktip, variant, sparse, row
             nb = min(B, N - i0)
             _load_chunk(Q, i0, nb, Qt)
             if variant == 3:
-                _fk(Qt, kgeom, kints, ktip, Hk)
-            _fk(Qt, geom, ints, tip, H)
-            W = _slot(H, J + 1)
+                _fk(Qt, kgeom, kints, ktip, Wk, ZO)
+            _fk(Qt, geom, ints, tip, W, ZO)
             direct = full and not stream
             T = flat[i0 * 6 * n : (i0 + nb) * 6 * n] if direct else Ja
             if sparse:
                 T[:] = 0.0
-            _columns(geom, ints, W, _slot(Hk, Jk + 1) if variant == 3 else W, H, T, n, variant, nb)
+            _columns(geom, ints, W, W if variant == 2 else Wk, ZO, T, n, variant, nb)
             if not full:
                 # The selected rows of the first nb configurations, each (m, n) block contiguous:
                 # into out, or into the staging block Js when streaming.
@@ -424,16 +412,16 @@ def pose_kernel(Q, geom, ints, tip, R_out, p_out, ntasks):
     """``R_out[i], p_out[i] = T_0_frame(Q[i])`` for every configuration."""
     N = Q.shape[0]
     chunks = (N + B - 1) // B
-    J = geom.shape[0]
+    nzo = 6 * max(geom.shape[0], 1) * B
     for t in prange(ntasks):
-        H = np.empty(12 * (J + 2) * B)
+        W = np.empty(12 * B)
+        ZO = np.empty(nzo)
         Qt = np.empty(Q.shape[1] * B)
         for chunk in range(t * chunks // ntasks, (t + 1) * chunks // ntasks):
             i0 = chunk * B
             nb = min(B, N - i0)
             _load_chunk(Q, i0, nb, Qt)
-            _fk(Qt, geom, ints, tip, H)
-            W = _slot(H, J + 1)
+            _fk(Qt, geom, ints, tip, W, ZO)
             for b in range(nb):
                 for r in range(3):
                     for c in range(3):
