@@ -533,9 +533,9 @@ def test_streamed_stores_give_the_same_numbers(robot, rng, name, monkeypatch):
 
 
 def test_large_results_are_streamed_and_right(robot, rng):
-    """At the real threshold (a 12 MiB result, both threads), large fresh results are streamed."""
+    """At the real threshold (three times it, both threads), large fresh results are streamed."""
     r = robot("panda")
-    N = 3 * fast.STREAM_MIN_BYTES // (8 * 6 * r.n) + 11  # 2 of the 6 rows are still 4 MiB
+    N = 3 * fast.STREAM_MIN_BYTES // (8 * 6 * r.n) + 11  # 2 of the 6 rows are still as large
     Q = r.random_configurations(N, rng)
     J = r.jacobians(Q, method="fast")
     assert J.nbytes >= fast.STREAM_MIN_BYTES and fast.streams(J)

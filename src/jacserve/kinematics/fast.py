@@ -313,9 +313,11 @@ _pool: dict[tuple[int, ...], list[np.ndarray]] = {}
 _pool_lock = threading.Lock()
 
 
-#: Outputs from this size [bytes] on (larger than a core's L2 cache) are written by streaming
-#: (non-temporal) stores when 64-byte aligned: see :mod:`jacserve.kinematics._streaming`.
-STREAM_MIN_BYTES = 4 << 20
+#: Outputs from this size [bytes] on are written by streaming (non-temporal) stores when 64-byte
+#: aligned (:mod:`jacserve.kinematics._streaming`). Measured by ``benchmarks/probe_stages.py`` on the
+#: 2-core machine of ``benchmarks/README.md``: a UR5 output of 2.4 or 4.7 MB is written faster
+#: through the cache (its lines are still there), one of 9.4 MB or more faster streamed.
+STREAM_MIN_BYTES = 8 << 20
 _ALIGN = 64  # bytes: a cache line
 
 
