@@ -1,6 +1,6 @@
 """Regenerate every benchmark result and the figures table of benchmarks/README.md, in one run.
 
-Usage: python benchmarks/run_all.py [--repeats R] [--sweep-samples S] [--no-readme]
+Usage: python benchmarks/run_all.py [--repeats R] [--sweep-samples S] [--no-readme] [--only peers]
 
 One process (plus one subprocess for the NumPy fallback), the harness of ``jacserve bench``
 (:mod:`jacserve.verify.bench`): every path warmed up, timed in interleaved rounds, best and median
@@ -12,7 +12,11 @@ kept. Writes
 * ``benchmarks/results/sweep_rates.json``: a whole UR5 sweep with every measure, and with the default ones;
 * ``benchmarks/results/fallback.json``: ``jacserve bench ur5`` with ``JACSERVE_DISABLE_NUMBA=1``;
 * ``benchmarks/results/figures.md``: the figures table (each figure beside its target), also written
-  between the ``figures`` markers of ``benchmarks/README.md`` and printed.
+  between the ``figures`` markers of ``benchmarks/README.md`` and printed;
+* ``benchmarks/results/peers.md``: the peers' table (from ``jacobians.json``).
+
+``--only peers`` times the peers alone (UR5 and Panda at N = 1e3, 1e4, 1e5, each interleaved with a
+Pinocchio loop) and writes ``results/peers.json`` and ``results/peers.md``, nothing else.
 
 About a minute on a 2-core machine (two on a busy one). Figures measured on a busy machine are flagged (the
 baseline's spread); rerun on a quiet one before quoting them.
@@ -32,7 +36,7 @@ import jacserve
 from jacserve.analysis.sweep import MEASURES
 from jacserve.cli import bench as bench_cli
 from jacserve.core.results import jsonable
-from jacserve.verify.bench import BUSY_SPREAD, sweep_rate
+from jacserve.verify.bench import BUSY_SPREAD, DEFAULT_BATCHES, measure_peers, sweep_rate
 
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results"
@@ -191,14 +195,6 @@ def figures_table(jac: dict, sweeps: dict, fallback: dict) -> str:
                 f"{_g(r['jacobians_per_s'])}",
             )
         )
-    peers = []
-    for model, entry in jac["models"].items():
-        for peer, prec in entry.get("peers", {}).items():
-            if prec["status"] == "ok":
-                r = prec["batches"]["100000"]
-                peers.append(f"| {model} | {peer} {prec.get('version') or ''} | {_g(r['jacobians_per_s'])} |")
-            elif model == "ur5":
-                peers.append(f"| — | {peer} | {prec['status']}: {prec['note']} |")
     m = jac["machine"]
     v = jac["versions"]
     head = (
@@ -213,15 +209,61 @@ def figures_table(jac: dict, sweeps: dict, fallback: dict) -> str:
         "",
         *lines,
         "",
-        "Peers (N = 1e5, median Jacobians/s):",
+        "Peers (N = 1e5; ratios to the Pinocchio loop timed in the same rounds):",
         "",
-        "| model | peer | Jacobians/s |",
-        "|---|---|---|",
+        peers_table(jac["models"], ("100000",)),
     ]
-    out += peers or ["| — | — | none installed |"]
     if warn:
         out += ["", *warn]
     return "\n".join(out)
+
+
+def peers_table(models: dict, batches=None) -> str:
+    """The peers in Markdown: J/s best and median, ratios to the Pinocchio loop of their rounds, errors."""
+    lines = [
+        "| model | peer | N | best J/s | median J/s | × Pinocchio loop, best / median | max abs error "
+        "| how |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for model, entry in models.items():
+        for peer, prec in entry.get("peers", {}).items():
+            if prec["status"] != "ok":
+                lines.append(f"| {model} | {peer} | — | — | — | — | — | {prec['status']}: {prec['note']} |")
+                continue
+            for N, r in prec["batches"].items():
+                if batches is not None and N not in batches:
+                    continue
+                timed = "" if r["n_timed"] == int(N) else f" (timed at {r['n_timed']}, per Jacobian)"
+                lines.append(
+                    f"| {model} | {peer} {prec.get('version') or ''} | {int(N):.0e}{timed} | "
+                    f"{_g(r['best_jacobians_per_s'])} | {_g(r['jacobians_per_s'])} | "
+                    f"{r['best_ratio_to_pinocchio']:.3f} / {r['ratio_to_pinocchio']:.3f} "
+                    f"(loop {_g(r['pinocchio_best_jacobians_per_s'])} / "
+                    f"{_g(r['pinocchio_jacobians_per_s'])}) | "
+                    f"{r['max_abs_error']:.1e} | {prec['api']} |"
+                )
+    return "\n".join(lines)
+
+
+def _peers_only(repeats: int) -> None:
+    """Time the peers alone on UR5 and Panda; write results/peers.json and results/peers.md."""
+    robots = ((name, jacserve.load(name)) for name in ("ur5", "panda"))
+    data = measure_peers(robots, DEFAULT_BATCHES, repeats, jacserve_version=jacserve.__version__)
+    (RESULTS / "peers.json").write_text(json.dumps(jsonable(data), indent=2) + "\n")
+    (RESULTS / "peers.md").write_text(_peers_md(data) + "\n")
+    print(_peers_md(data))
+
+
+def _peers_md(data: dict) -> str:
+    m, v = data["machine"], data["versions"]
+    head = (
+        f"Peers measured {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())} on {m['machine']}, "
+        f"{m['cpu_count']} CPUs, Python {v['python']}, NumPy {v['numpy']}, Pinocchio {v['pinocchio']}; "
+        "each peer timed in interleaved rounds with a Pinocchio computeFrameJacobian loop (the baseline), "
+        "after a warm-up; max abs error against that loop's Jacobians ([v; w] in the base frame)."
+    )
+    warn = [f"> warning: {w}" for w in data.get("warnings", [])]
+    return "\n".join([head, "", peers_table(data["models"]), *([""] + warn if warn else [])])
 
 
 def _write_readme(table: str) -> None:
@@ -242,11 +284,19 @@ def main() -> None:
     p.add_argument(
         "--no-readme", action="store_true", help="do not rewrite the table in benchmarks/README.md"
     )
+    p.add_argument(
+        "--only", choices=["peers"], help="run one part only: peers (writes results/peers.json, peers.md)"
+    )
     args = p.parse_args()
     RESULTS.mkdir(exist_ok=True)
     t0 = time.perf_counter()
+    if args.only == "peers":
+        _peers_only(args.repeats)
+        print(f"\n(peers in {time.perf_counter() - t0:.0f} s; results in {RESULTS})")
+        return
     jac = _jacobians(args.repeats)
     (RESULTS / "jacobians.json").write_text(json.dumps(jsonable(jac), indent=2) + "\n")
+    (RESULTS / "peers.md").write_text(_peers_md(jac) + "\n")
     sweeps = _sweeps(args.sweep_samples)
     (RESULTS / "sweep_rates.json").write_text(json.dumps(jsonable(sweeps), indent=2) + "\n")
     fallback = _fallback(args.repeats)

@@ -450,9 +450,11 @@ def test_bench_smoke_tiny(tmp_path):
             assert r["repeats"] == 1  # the rounds asked for
             assert r["max_abs_error"] < 1e-12
     for peer, rec in entry["peers"].items():
-        assert rec["status"] in ("ok", "skipped", "error"), peer
+        assert rec["status"] in ("ok", "skipped"), (peer, rec.get("note"))  # an installed peer must work
         if rec["status"] == "skipped":
             assert "not installed" in rec["note"]
+        else:
+            assert all(r["max_abs_error"] < 1e-12 for r in rec["batches"].values()), peer
     assert (tmp_path / "t.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "planar-2r" in text and "Jacobians/s" in text
     assert isinstance(data["warnings"], list)

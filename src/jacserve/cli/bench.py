@@ -206,15 +206,36 @@ def _model_text(name: str, entry: dict) -> list[str]:
         "max |err|",
     ]
     lines.append(render.table(headers, rows))
-    for peer, rec in entry.get("peers", {}).items():
+    lines += _peers_text(entry.get("peers", {}))
+    return lines
+
+
+def _peers_text(peers: dict) -> list[str]:
+    """The peers' figures: best and median, both ratios to the Pinocchio loop of their rounds, errors."""
+    lines, rows = [], []
+    for peer, rec in peers.items():
         if rec["status"] != "ok":
             lines.append(f"peer {peer}: {rec['status']} — {rec['note']}")
             continue
+        lines.append(f"peer {peer} {rec.get('version') or ''}: {rec.get('api', '')}")
         for N, r in rec["batches"].items():
-            lines.append(
-                f"peer {peer} N={N}: {r['jacobians_per_s']:.3g} Jacobians/s "
-                f"({r['ratio_to_pinocchio']:.2f} × Pinocchio)"
+            timed = r.get("n_timed", int(N))
+            rows.append(
+                [
+                    N if timed == int(N) else f"{N} (timed at {timed})",
+                    peer,
+                    f"{r['jacobians_per_s']:.3g}",
+                    f"{r['best_jacobians_per_s']:.3g}",
+                    f"{r.get('spread', 0.0):.0%}",
+                    f"{r['ratio_to_pinocchio']:.3f}",
+                    f"{r.get('best_ratio_to_pinocchio', r['ratio_to_pinocchio']):.3f}",
+                    "—" if r["max_abs_error"] is None else f"{r['max_abs_error']:.1e}",
+                ]
             )
+    if rows:
+        headers = ["N", "peer", "Jacobians/s", "best run", "spread", "× Pinocchio", "best × best"]
+        lines += ["peers (ratios to the Pinocchio loop timed in the same rounds):"]
+        lines.append(render.table([*headers, "max |err|"], rows))
     return lines
 
 

@@ -13,7 +13,10 @@ For each model, on the same seeded configurations within the joint limits:
   with a fresh result per call; each also as a ratio to the ``computeFrameJacobian`` loop (median
   to median, best to best), with its largest absolute difference from that loop's result;
 * with ``--peers``, whichever of pytorch_kinematics, roboticstoolbox and MuJoCo is installed
-  (each absent one is listed as skipped, with a note);
+  (each absent one is listed as skipped, with a note), through the adapters of
+  :mod:`jacserve.verify.peers`, each timed interleaved with a Pinocchio loop of its own rounds
+  (best, median, spread, both ratios, its largest difference from Pinocchio), at most
+  :data:`PEER_MAX_BATCH` configurations (figures per Jacobian above);
 * on request, cost vs the number of joints (generated chains, :func:`chain_urdf`,
   :func:`scaling_joints`), vs the batch size in bounded memory (:func:`scaling_batch`) and the
   throughput of a whole sweep (:func:`sweep_rate`).
@@ -35,7 +38,6 @@ reachable here for older callers, looked up lazily from there.
 
 from __future__ import annotations
 
-import importlib
 import importlib.util
 import os
 import platform
@@ -46,7 +48,8 @@ from typing import Any
 
 import numpy as np
 
-from ..core.errors import InputError
+from ..core.errors import UnsupportedModelError
+from . import peers
 
 __all__ = [
     "BATCH_PATHS",
@@ -54,12 +57,14 @@ __all__ = [
     "DEFAULT_BATCHES",
     "DEFAULT_MODELS",
     "PEERS",
+    "PEER_MAX_BATCH",
     "Case",
     "busy_warnings",
     "chain_urdf",
     "interleaved",
     "machine",
     "measure",
+    "measure_peers",
     "scaling_batch",
     "scaling_joints",
     "summary",
@@ -69,12 +74,10 @@ __all__ = [
 
 DEFAULT_MODELS = ("planar-2r", "ur5", "panda")
 DEFAULT_BATCHES = (1000, 10_000, 100_000)
-#: Peers timed with ``--peers``: import name -> how to install it.
-PEERS = {
-    "pytorch_kinematics": "pip install pytorch-kinematics",
-    "roboticstoolbox": "pip install roboticstoolbox-python",
-    "mujoco": "pip install mujoco",
-}
+#: Peers timed with ``--peers``: import name -> how to install it (the adapters: :mod:`.peers`).
+PEERS = peers.PEERS
+#: The most configurations a peer is timed on; above, its figures are per Jacobian at this N.
+PEER_MAX_BATCH = 100_000
 _SINGLE_CALLS = 2000  # calls per timed single-call run
 _LONG_RUN_S = 1.0  # a warm-up longer than this is timed once more only
 _MEDIUM_RUN_S = 0.25  # ... longer than this, three times at most
@@ -326,118 +329,119 @@ def _batched(case: Case, batches: Sequence[int], repeats: int) -> dict:
 
 
 # ---------------------------------------------------------------------------------- peers
-def _peer_pytorch_kinematics(case: Case, N: int, reference: np.ndarray) -> Callable[[], np.ndarray]:
-    import pytorch_kinematics as pk
-    import torch
+def _peer_batch(case: Case, N: int, repeats: int, names: Sequence[str]) -> dict:
+    """One N: each peer's adapter (:mod:`jacserve.verify.peers`) timed interleaved with the Pinocchio loop.
 
-    chain = pk.build_serial_chain_from_urdf(case.robot.urdf.xml.encode(), case.robot.link_of(case.frame))
-    chain = chain.to(dtype=torch.float64)
-    if len(chain.get_joint_parameter_names()) != case.robot.n:
-        raise InputError("its serial chain has other joints than the model's columns")
-    th = torch.as_tensor(case.Q[:N], dtype=torch.float64)
-    return lambda: chain.jacobian(th).numpy()  # [v; w] of the tip origin, base axes
-
-
-def _peer_roboticstoolbox(case: Case, N: int, reference: np.ndarray) -> Callable[[], np.ndarray]:
-    import tempfile
-
-    import roboticstoolbox as rtb
-
-    with tempfile.NamedTemporaryFile("w", suffix=".urdf", delete=False) as fh:
-        fh.write(case.robot.urdf.xml)
-    try:
-        arm = rtb.Robot.URDF(fh.name)
-    finally:
-        os.unlink(fh.name)
-    end = case.robot.link_of(case.frame)
-    Q = case.Q[:N]
-
-    def run_peer():
-        out = np.empty((N, 6, case.robot.n))
-        for i, q in enumerate(Q):
-            out[i] = arm.jacob0(q, end=end)  # [v; w] in the base frame
-        return out
-
-    return run_peer
-
-
-def _peer_mujoco(case: Case, N: int, reference: np.ndarray) -> Callable[[], np.ndarray]:
-    import mujoco
-
-    robot = case.robot
-    if any(j.mimics for j in robot.joints):
-        raise InputError("mimic joints would need MuJoCo equality constraints")
-    model = mujoco.MjModel.from_xml_string(robot.urdf.xml)
-    data = mujoco.MjData(model)
-    # MuJoCo fuses fixed links into their parents: the frame rides on the child link of the last
-    # moving joint of its chain, at the fixed offset the fast path's chain plan holds (its tip).
-    links = set(robot.chain(case.frame))
-    moving = [j for j in robot.urdf.joints if j.moving and j.child in links]
-    if not moving:
-        raise InputError(f"no moving joint between the base and {case.frame!r}")
-    from ..kinematics import fast
-
-    body = model.body(moving[-1].child).id
-    p_tip = fast.plan(robot, case.frame).tip[9:]  # origin of {n} in that link's frame [m]
-    dofs = [model.joint(name).dofadr[0] for name in robot.joint_names]
-    qadr = [model.joint(name).qposadr[0] for name in robot.joint_names]
-    jacp, jacr = np.zeros((3, model.nv)), np.zeros((3, model.nv))
-    Q = case.Q[:N]
-
-    def run_peer():
-        out = np.empty((N, 6, robot.n))
-        for i, q in enumerate(Q):
-            data.qpos[qadr] = q
-            mujoco.mj_kinematics(model, data)
-            mujoco.mj_comPos(model, data)
-            point = data.xpos[body] + data.xmat[body].reshape(3, 3) @ p_tip  # origin of {n} in {0}
-            mujoco.mj_jac(model, data, jacp, jacr, point, body)
-            out[i, :3], out[i, 3:] = jacp[:, dofs], jacr[:, dofs]
-        return out
-
-    return run_peer
-
-
-_PEER_RUNNERS = {
-    "pytorch_kinematics": _peer_pytorch_kinematics,
-    "roboticstoolbox": _peer_roboticstoolbox,
-    "mujoco": _peer_mujoco,
-}
-
-
-def _peers(case: Case, batches: Sequence[int], repeats: int, base: dict) -> dict:
-    """Each peer's throughput at each N, or why it was skipped."""
-    out = {}
-    for name, install in PEERS.items():
-        if importlib.util.find_spec(name) is None:
-            out[name] = {"status": "skipped", "note": f"not installed ({install})"}
-            continue
-        rec: dict = {"status": "ok", "version": None, "batches": {}}
+    The peers are timed at ``min(N, PEER_MAX_BATCH)`` configurations (``n_timed``; a Python loop
+    at 1e7 would take minutes per run), each figure per Jacobian. The baseline is the Pinocchio loop
+    of the same rounds, so every ratio compares runs that shared the machine. Returns name ->
+    its figures, or ``{"status": ..., "note": ...}`` when it could not be built or run.
+    """
+    n_timed = min(N, PEER_MAX_BATCH)
+    reference = case.pin_loop(n_timed, np.empty((n_timed, 6, case.robot.n)))
+    baseline = np.empty_like(reference)
+    paths: dict[str, Callable[[], object]] = {"pinocchio": lambda: case.pin_loop(n_timed, baseline)}
+    results: dict[str, dict] = {}
+    failed: dict[str, dict] = {}
+    for name in names:
         try:
-            rec["version"] = getattr(importlib.import_module(name), "__version__", None)
-            for N in batches:
-                reference = case.pin_loop(N, np.empty((N, 6, case.robot.n)))
-                fn = _PEER_RUNNERS[name](case, N, reference)
-                result = {}
-                seconds, runs, best = _median_time(
-                    lambda fn=fn, result=result: result.update(J=fn()), repeats
-                )
-                J = np.asarray(result["J"], dtype=float)
-                rate = N / seconds
-                rec["batches"][str(N)] = {
-                    "jacobians_per_s": rate,
-                    "best_jacobians_per_s": N / best,
-                    "us_per_jacobian": seconds / N * 1e6,
-                    "repeats": runs,
-                    "ratio_to_pinocchio": rate / base[str(N)]["pinocchio"]["jacobians_per_s"],
-                    "max_abs_error": (
-                        float(np.max(np.abs(J - reference))) if J.shape == reference.shape else None
-                    ),
-                }
+            fn = peers.build(name, case.robot, case.frame, case.Q[:n_timed])
+        except UnsupportedModelError as exc:
+            failed[name] = {"status": "unsupported", "note": str(exc)}
+            continue
         except Exception as exc:  # a peer's own failure is reported, not raised: the bench goes on
-            rec = {"status": "error", "note": f"{type(exc).__name__}: {exc}"}
-        out[name] = rec
+            failed[name] = {"status": "error", "note": f"{type(exc).__name__}: {exc}"}
+            continue
+        results[name] = {}
+        paths[name] = lambda fn=fn, res=results[name]: _guarded(fn, res)
+    times = interleaved(paths, repeats)
+    base = summary(times["pinocchio"], n_timed)
+    out: dict = dict(failed)
+    for name, res in results.items():
+        if "error" in res:
+            out[name] = {"status": "error", "note": res["error"]}
+            continue
+        st = summary(times[name], n_timed)
+        J = np.asarray(res["J"], dtype=float)
+        out[name] = {
+            "n_timed": n_timed,
+            "jacobians_per_s": st["median_per_s"],
+            "best_jacobians_per_s": st["best_per_s"],
+            "us_per_jacobian": st["median_s"] / n_timed * 1e6,
+            "best_us_per_jacobian": st["best_s"] / n_timed * 1e6,
+            "spread": st["spread"],
+            "repeats": len(times[name]),
+            "ratio_to_pinocchio": st["median_per_s"] / base["median_per_s"],
+            "best_ratio_to_pinocchio": st["best_per_s"] / base["best_per_s"],
+            "pinocchio_jacobians_per_s": base["median_per_s"],
+            "pinocchio_best_jacobians_per_s": base["best_per_s"],
+            "pinocchio_spread": base["spread"],
+            "max_abs_error": float(np.max(np.abs(J - reference))) if J.shape == reference.shape else None,
+        }
     return out
+
+
+def _guarded(fn: Callable[[], np.ndarray], res: dict) -> None:
+    """Run a peer's call, keeping its last result in ``res["J"]`` or its first failure in ``res["error"]``."""
+    if "error" in res:
+        return
+    try:
+        res["J"] = fn()
+    except Exception as exc:  # reported as the peer's error, the other paths go on
+        res["error"] = f"{type(exc).__name__}: {exc}"
+
+
+def _peers(case: Case, batches: Sequence[int], repeats: int) -> dict:
+    """Each peer's figures at each N (see :func:`_peer_batch`), or why it was skipped."""
+    out: dict = {}
+    names = []
+    for name, install in PEERS.items():
+        if not peers.installed(name):
+            out[name] = {"status": "skipped", "note": f"not installed ({install})"}
+        else:
+            names.append(name)
+            out[name] = {"status": "ok", "version": peers.peer_version(name), "api": peers.APIS[name]}
+            out[name]["batches"] = {}
+    for N in batches if names else ():
+        for name, rec in _peer_batch(case, N, repeats, names).items():
+            if "status" in rec:  # unsupported or failed at this N: the peer's whole entry says so
+                out[name] = {**rec, "version": out[name].get("version"), "api": peers.APIS[name]}
+                names.remove(name)
+            else:
+                out[name]["batches"][str(N)] = rec
+    return out
+
+
+def measure_peers(
+    robots: Iterable[tuple[str, Any]],
+    batches: Sequence[int],
+    repeats: int,
+    seed: int = 0,
+    frame: str | None = None,
+    jacserve_version: str | None = None,
+) -> dict:
+    """The peers alone on each (name, robot) pair: :func:`_peers` per model, with versions and machine.
+
+    What ``benchmarks/run_all.py --only peers`` writes; the same records as ``measure(...,
+    peers=True)`` gives under each model's ``peers``.
+    """
+    data: dict = {
+        "versions": versions(jacserve_version),
+        "machine": machine(),
+        "form": "conventional",
+        "repeats": repeats,
+        "batches": list(batches),
+        "peer_max_batch": PEER_MAX_BATCH,
+        "seed": seed,
+        "models": {},
+    }
+    for name, robot in robots:
+        f = robot.resolve_frame(frame)
+        case = Case(robot, f, np.random.default_rng(seed), min(max(batches), PEER_MAX_BATCH))
+        entry = {"model": robot.name, "frame": f, "n": robot.n, "peers": _peers(case, batches, repeats)}
+        data["models"][name] = entry
+    data["warnings"] = busy_warnings(data)
+    return data
 
 
 # ---------------------------------------------------------------------------------- the harness run
@@ -524,6 +528,17 @@ def busy_warnings(data: dict) -> list[str]:
                     f"{name} N={N}: the Pinocchio loop's runs spread by {r['spread']:.0%} (best "
                     f"{r['best_jacobians_per_s']:.3g}, median {r['jacobians_per_s']:.3g} J/s): the machine "
                     "was busy; compare best with best, and rerun on a quiet machine"
+                )
+        spreads = {  # one baseline per N, shared by the peers timed in its rounds
+            N: r["pinocchio_spread"]
+            for prec in entry.get("peers", {}).values()
+            for N, r in prec.get("batches", {}).items()
+        }
+        for N, spread in spreads.items():
+            if spread > BUSY_SPREAD:
+                out.append(
+                    f"{name} N={N}, peers: the Pinocchio loop timed beside them spread by {spread:.0%}: "
+                    "busy machine; compare best with best"
                 )
         r = entry.get("single", {}).get("pinocchio")
         if r is not None and r["spread"] > BUSY_SPREAD:
@@ -685,5 +700,5 @@ def _model_entry(
         "batched": _batched(case, batches, repeats),
     }
     if peers:
-        entry["peers"] = _peers(case, batches, repeats, entry["batched"])
+        entry["peers"] = _peers(case, batches, repeats)
     return entry
