@@ -219,17 +219,22 @@ def figures_table(jac: dict, sweeps: dict, fallback: dict) -> str:
 
 
 def peers_table(models: dict, batches=None) -> str:
-    """The peers in Markdown: J/s best and median, ratios to the Pinocchio loop of their rounds, errors."""
+    """The peers in Markdown: J/s best and median, ratios to the Pinocchio loop of their rounds, errors.
+
+    One row per model, peer and N, then one line per peer on how it is called.
+    """
     lines = [
-        "| model | peer | N | best J/s | median J/s | × Pinocchio loop, best / median | max abs error "
-        "| how |",
+        "| model | peer | N | best J/s | median J/s | × Pinocchio loop, best / median "
+        "| Pinocchio loop best / median J/s | max abs error |",
         "|---|---|---|---|---|---|---|---|",
     ]
+    how = {}
     for model, entry in models.items():
         for peer, prec in entry.get("peers", {}).items():
             if prec["status"] != "ok":
-                lines.append(f"| {model} | {peer} | — | — | — | — | — | {prec['status']}: {prec['note']} |")
+                lines.append(f"| {model} | {peer} | — | — | — | {prec['status']}: {prec['note']} | — | — |")
                 continue
+            how[peer] = prec["api"] + (f"; {prec['runtime']}" if prec.get("runtime") else "")
             for N, r in prec["batches"].items():
                 if batches is not None and N not in batches:
                     continue
@@ -237,11 +242,12 @@ def peers_table(models: dict, batches=None) -> str:
                 lines.append(
                     f"| {model} | {peer} {prec.get('version') or ''} | {int(N):.0e}{timed} | "
                     f"{_g(r['best_jacobians_per_s'])} | {_g(r['jacobians_per_s'])} | "
-                    f"{r['best_ratio_to_pinocchio']:.3f} / {r['ratio_to_pinocchio']:.3f} "
-                    f"(loop {_g(r['pinocchio_best_jacobians_per_s'])} / "
-                    f"{_g(r['pinocchio_jacobians_per_s'])}) | "
-                    f"{r['max_abs_error']:.1e} | {prec['api']} |"
+                    f"{r['best_ratio_to_pinocchio']:.3f} / {r['ratio_to_pinocchio']:.3f} | "
+                    f"{_g(r['pinocchio_best_jacobians_per_s'])} / {_g(r['pinocchio_jacobians_per_s'])} | "
+                    f"{r['max_abs_error']:.1e} |"
                 )
+    if how:
+        lines += [""] + [f"* {peer}: {text}" for peer, text in how.items()]
     return "\n".join(lines)
 
 

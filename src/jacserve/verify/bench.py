@@ -401,6 +401,7 @@ def _peers(case: Case, batches: Sequence[int], repeats: int) -> dict:
         else:
             names.append(name)
             out[name] = {"status": "ok", "version": peers.peer_version(name), "api": peers.APIS[name]}
+            out[name]["runtime"] = peers.runtime_note(name)
             out[name]["batches"] = {}
     for N in batches if names else ():
         for name, rec in _peer_batch(case, N, repeats, names).items():

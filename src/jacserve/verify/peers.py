@@ -48,6 +48,7 @@ __all__ = [
     "installed",
     "mujoco_urdf",
     "peer_version",
+    "runtime_note",
     "unsupported",
 ]
 
@@ -93,6 +94,15 @@ def peer_version(name: str) -> str | None:
         return version(DISTRIBUTIONS[name])
     except (PackageNotFoundError, KeyError):
         return None
+
+
+def runtime_note(name: str) -> str | None:
+    """What else decides the peer's speed here: for pytorch_kinematics, torch's version and threads."""
+    if name != "pytorch_kinematics" or importlib.util.find_spec("torch") is None:
+        return None
+    import torch
+
+    return f"torch {torch.__version__}, {torch.get_num_threads()} intra-op threads, CPU"
 
 
 # ---------------------------------------------------------------------------------- pure helpers
