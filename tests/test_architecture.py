@@ -691,7 +691,11 @@ def test_layer_graph_has_no_cycles():
 #: Private-looking but documented attributes, allowed on any object: namedtuple's public API.
 ALLOWED_PRIVATE_ATTRIBUTES = frozenset({"_replace", "_asdict", "_fields", "_make", "_field_defaults"})
 #: Documented private-named functions of the standard library.
-ALLOWED_PRIVATE_DOTTED = frozenset({"sys._getframe", "os._exit", "sys._current_frames"})
+ALLOWED_PRIVATE_DOTTED = frozenset({"sys._getframe", "os._exit", "sys._current_frames"}) | {
+    # xacro's $(find) hook, which xacrodoc (a roboticstoolbox dependency) replaces process-wide on
+    # import: model/xacro.py sets it for each expansion and puts it back (see its _resolving).
+    "substitution_args._eval_find",
+}
 #: Files exempt from the rule: hand-unrolled numba kernels.
 PRIVATE_ACCESS_EXEMPT = frozenset({"src/jacserve/kinematics/_fastkernels.py"})
 

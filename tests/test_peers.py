@@ -189,3 +189,21 @@ def test_each_peer_agrees_with_pinocchio_or_the_bench_says_it_is_missing(robot, 
         assert J.shape == (16, 6, r.n) and J.dtype == np.float64
         err = float(np.max(np.abs(J - pinocchio_jacobians(r, Q, frame))))
         assert err < 1e-12, f"{peer} on {r.name}/{frame}: max abs error {err:.2e}"
+
+
+# ---------------------------------------------------------------------------------- side effects
+def test_xacro_models_still_load_after_a_library_replaced_xacros_find(monkeypatch):
+    """roboticstoolbox imports xacrodoc, which replaces xacro's $(find) process-wide: jacserve's own
+    package lookup must still resolve $(find PKG) (it did not, once a bench run had imported it)."""
+    from pathlib import Path
+
+    from xacro import substitution_args
+
+    def foreign_find(pkg):  # what xacrodoc's lookup does for a package it was never told about
+        raise LookupError(f"Package not found: {pkg}")
+
+    monkeypatch.setattr(substitution_args, "_eval_find", foreign_find)
+    two_link = Path(__file__).parent / "fixtures" / "xacro" / "two_link_description" / "urdf"
+    r = jacserve.load(two_link / "two_link.urdf.xacro")
+    assert r.n == 2 and r.default_frame == "tip"
+    assert substitution_args._eval_find is foreign_find  # put back after the expansion

@@ -137,9 +137,13 @@ def _resolving(find):
 
     xacro resolves ``$(find PKG)`` with ``ament_index_python.packages.get_package_share_directory``
     (ROS 2), imported when first needed: for the expansion, that module is one whose function is
-    ``find`` (the real one, if installed, is put back afterwards).
+    ``find`` (the real one, if installed, is put back afterwards). ``$(find PKG)`` itself goes
+    through ``xacro.substitution_args._eval_find``, which another library may have replaced for the
+    whole process (xacrodoc does on import, pulled in by roboticstoolbox, a bench peer): it is set
+    to ``find`` for the expansion too, and put back afterwards.
     """
     import xacro
+    from xacro import substitution_args
 
     names = ("ament_index_python", "ament_index_python.packages")
     saved = {name: sys.modules.get(name) for name in names}
@@ -148,6 +152,7 @@ def _resolving(find):
     packages.get_package_share_directory = find
     index.packages = packages
     original_abs = xacro.abs_filename_spec
+    original_find = substitution_args._eval_find
 
     def abs_filename_spec(spec: str) -> str:
         match = _PACKAGE_URI.match(spec)
@@ -157,10 +162,12 @@ def _resolving(find):
 
     sys.modules.update({names[0]: index, names[1]: packages})
     xacro.abs_filename_spec = abs_filename_spec
+    substitution_args._eval_find = find
     try:
         yield
     finally:
         xacro.abs_filename_spec = original_abs
+        substitution_args._eval_find = original_find
         for name, module in saved.items():
             if module is None:
                 sys.modules.pop(name, None)
