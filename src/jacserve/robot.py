@@ -37,7 +37,7 @@ from .core.results import (
     StaticsResult,
     VelocityResult,
 )
-from .kinematics import analytical, jacobian, jacobian_dot
+from .kinematics import analytical, jacobian, jacobian_dot, single
 from .kinematics.jacobian import FAST_MIN_BATCH
 from .kinematics.model import KinematicModel
 from .kinematics.point import point_jacobian
@@ -49,12 +49,13 @@ from .model.urdf import ParseLimits, canonicalize
 __all__ = ["FAST_MIN_BATCH", "JointInfo", "Robot", "load", "load_urdf"]
 
 _FLOAT64 = np.dtype(np.float64)
+_NDARRAY = np.ndarray
 _isfinite = math.isfinite  # on a Python float: ~20x cheaper than np.isfinite
 _new_result = object.__new__
-_set_fields = object.__setattr__  # a frozen dataclass refuses setattr; object's own one does not
 _frame_jacobian = pin.computeFrameJacobian
 _LOCAL_WORLD_ALIGNED = pin.LOCAL_WORLD_ALIGNED  # Pinocchio's reference of the conventional form in {0}
-_CACHED_SPECS = 256  # resolved Jacobian requests kept per robot
+_CACHED_SPECS = 256  # resolved Jacobian requests (and their call plans) kept per robot
+_NOT_RECALLED = object()  # in a thread's last request: no argument is this (rows that may change in place)
 
 
 class Robot(KinematicModel):
@@ -69,9 +70,8 @@ class Robot(KinematicModel):
     def __init__(self, urdf, **kwargs) -> None:
         super().__init__(urdf, **kwargs)
         self._specs: dict = {}  # (frame, form, expressed_in, rows) -> jacobian.JacobianSpec
-        self._last_request: tuple | None = None  # jacobian_matrix's previous request and its spec
-        self._last_labelled: tuple | None = None  # jacobian's previous request, its spec and labels
-        self._labels: dict = {}  # id(spec) -> (spec, the label fields of its JacobianResult)
+        self._call_plans: dict = {}  # the same key -> kinematics.single.CallPlan
+        # Each thread's previous single-call request is self._local.last_call (see _call_plan).
 
     # ------------------------------------------------------------------ Jacobians
     def jacobian(
@@ -99,53 +99,45 @@ class Robot(KinematicModel):
                 coordinates (:mod:`jacserve.kinematics.point`).
             orientation: with ``form="analytical"``: ``rpy``, ``quaternion`` or ``exponential``.
         """
+        try:  # this thread's last request (see _call_plan): the same arguments reuse its plan
+            last_frame, last_form, last_in, last_rows, plan, data = self._local.last_call
+        except AttributeError:  # this thread's first call
+            last_frame = _NOT_RECALLED
         if (
-            point is not None
+            last_frame is not frame
+            or last_form is not form
+            or last_in is not expressed_in
+            or last_rows is not rows
+            or point is not None
             or orientation is not None
-            or (
-                form is not Form.CONVENTIONAL
-                and form == analytical.ANALYTICAL  # the default skips the compare
-            )
         ):
-            return self._jacobian_variant(q, frame, form, expressed_in, rows, point, orientation)
-        # q checked as in jacobian_matrix (inlined: a method call is a tenth of the whole), then copied:
-        # the result keeps its own q.
+            if (
+                point is not None
+                or orientation is not None
+                or (form is not Form.CONVENTIONAL and form == analytical.ANALYTICAL)  # never a plan
+            ):
+                return self._jacobian_variant(q, frame, form, expressed_in, rows, point, orientation)
+            plan, data = self._call_plan(frame, form, expressed_in, rows)
+        # q checked as in configuration(), in one cheap test for the common case (see jacobian_matrix)
         if (
-            type(q) is not np.ndarray
+            type(q) is not _NDARRAY
             or q.dtype is not _FLOAT64
-            or q.shape != self._q_shape
-            or not _isfinite(sum(q.tolist()))  # NaN or inf anywhere (an overflowing sum: checked fully)
+            or q.shape != plan.q_shape
+            or not _isfinite(sum(q.tolist(), 0.0))
         ):
             q = self.configuration(q)
-        q = q.copy()
-        last = self._last_labelled
-        if (  # the same request as the previous call (see jacobian_matrix)
-            last is not None
-            and last[0] is frame
-            and last[1] is form
-            and last[2] is expressed_in
-            and last[3] is rows
-            and (rows is None or type(rows) is str)
-        ):
-            spec, labelled, direct = last[4], last[5], last[6]
-        else:
-            spec, labelled = self._labelled_request(frame, form, expressed_in, rows)
-            direct = spec.fid if self.q_is_pinocchio and spec.bare else None  # as in jacobian_matrix
-            self._last_labelled = (frame, form, expressed_in, rows, spec, labelled, direct)
-        try:
-            data = self._local.data  # this thread's pin.Data (self.data(), without the call)
-        except AttributeError:
-            data = self.data()
+        q = q.copy()  # the result keeps its own q
+        direct = plan.direct
         if direct is not None:
             matrix = _frame_jacobian(self.model, data, q, direct, _LOCAL_WORLD_ALIGNED)
         else:
-            matrix = jacobian.pinocchio_matrix(self, data, self.q_pin(q), spec)
-        # Every field given (the labels precomputed per request): the frozen __init__ without its cost.
-        values = labelled.copy()  # (a copy and two stores: half the cost of a {**labelled, ...} display)
+            matrix = jacobian.pinocchio_matrix(self, data, self.q_pin(q), plan.spec)
+        # single.labelled_result(plan, matrix, q), inlined: the result's dict filled in one update
+        result = _new_result(JacobianResult)
+        values = result.__dict__
+        values.update(plan.labels)
         values["matrix"] = matrix
         values["q"] = q
-        result = _new_result(JacobianResult)
-        _set_fields(result, "__dict__", values)
         return result
 
     def _jacobian_variant(self, q, frame, form, expressed_in, rows, at, orientation) -> JacobianResult:
@@ -258,35 +250,30 @@ class Robot(KinematicModel):
         reference frame, rows) is resolved once and cached. ``q`` is checked for its length and for
         being finite, like everywhere else (a float64 array of n finite values passes in one cheap test).
         """
-        last = self._last_request
-        if (  # the same request as the previous call, by identity of immutable arguments (~0.4 µs saved)
-            last is not None
-            and last[0] is frame
-            and last[1] is form
-            and last[2] is expressed_in
-            and last[3] is rows
-            and (rows is None or type(rows) is str)  # a list may have changed in place since
-        ):
-            spec, direct = last[4], last[5]
-        else:
-            spec = self._jacobian_spec(frame, form, expressed_in, rows)
-            # conventional in {0}, all rows, q as Pinocchio's: Pinocchio's matrix as it is, for this frame id
-            direct = spec.fid if self.q_is_pinocchio and spec.bare else None
-            self._last_request = (frame, form, expressed_in, rows, spec, direct)
+        try:  # this thread's last request (see _call_plan): the same arguments reuse its plan
+            last_frame, last_form, last_in, last_rows, plan, data = self._local.last_call
+        except AttributeError:  # this thread's first call
+            last_frame = _NOT_RECALLED
         if (
-            type(q) is not np.ndarray
+            last_frame is not frame
+            or last_form is not form
+            or last_in is not expressed_in
+            or last_rows is not rows
+        ):
+            plan, data = self._call_plan(frame, form, expressed_in, rows)
+        # A float64 array of n values whose sum is finite is a valid q (NaN or inf anywhere makes the sum
+        # non-finite; so does an overflowing sum of finite values, which configuration() then accepts).
+        if (
+            type(q) is not _NDARRAY
             or q.dtype is not _FLOAT64
-            or q.shape != self._q_shape
-            or not _isfinite(sum(q.tolist()))  # NaN or inf anywhere (an overflowing sum: checked fully)
+            or q.shape != plan.q_shape
+            or not _isfinite(sum(q.tolist(), 0.0))
         ):
             q = self.configuration(q)
-        try:
-            data = self._local.data  # this thread's pin.Data (self.data(), without the call)
-        except AttributeError:
-            data = self.data()
+        direct = plan.direct
         if direct is not None:
             return _frame_jacobian(self.model, data, q, direct, _LOCAL_WORLD_ALIGNED)
-        return jacobian.pinocchio_matrix(self, data, self.q_pin(q), spec)
+        return jacobian.pinocchio_matrix(self, data, self.q_pin(q), plan.spec)
 
     def jacobians(
         self,
@@ -324,28 +311,25 @@ class Robot(KinematicModel):
         """
         return jacobian.batch_poses(self, self.quick_configurations(Q), self.resolve_frame(frame), method)
 
-    def _labelled_request(self, frame, form, expressed_in, rows) -> tuple[jacobian.JacobianSpec, dict]:
-        """The resolved request and the label fields of its :class:`JacobianResult` (cached with it)."""
+    def _call_plan(self, frame, form, expressed_in, rows) -> tuple[single.CallPlan, pin.Data]:
+        """A request's call plan and this thread's ``Data``, kept as this thread's last request.
+
+        Plans (:mod:`jacserve.kinematics.single`) are cached by value, like :meth:`_jacobian_spec`,
+        and shared between threads; the ``Data`` is this thread's own. The last request is recalled
+        by the identity of its arguments, so rows that may change in place (a list) are never
+        recalled: they are looked up anew on every call.
+        """
         spec = self._jacobian_spec(frame, form, expressed_in, rows)
-        cached = self._labels.get(id(spec))
-        if cached is None or cached[0] is not spec:
-            fields = {
-                "rows": spec.labels,
-                "joints": self.joint_names,
-                "form": spec.form.value,
-                "frame": spec.frame,
-                "expressed_in": spec.expressed_in,
-                "reference_point": spec.reference_point,
-                "model": self.name,
-                "crosscheck": None,
-                "point": None,
-                "orientation": None,
-                "warnings": (),  # the fast path fills none (the use cases do: result_warnings)
-            }
-            if len(self._labels) >= _CACHED_SPECS:
-                self._labels.clear()
-            cached = self._labels[id(spec)] = (spec, fields)  # the spec is kept: its id stays unique
-        return spec, cached[1]
+        plan = self._call_plans.get(id(spec))
+        if plan is None or plan.spec is not spec:
+            if len(self._call_plans) >= _CACHED_SPECS:
+                self._call_plans.clear()
+            # the plan keeps its spec alive, so the id stays unique while the plan is cached
+            plan = self._call_plans[id(spec)] = single.call_plan(self, spec)
+        data = self.data()
+        recalled = rows if rows is None or type(rows) is str else _NOT_RECALLED
+        self._local.last_call = (frame, form, expressed_in, recalled, plan, data)
+        return plan, data
 
     def _jacobian_spec(self, frame, form, expressed_in, rows) -> jacobian.JacobianSpec:
         """The resolved request, cached by value per (frame, form, expressed_in, rows)."""

@@ -1,0 +1,98 @@
+"""Single-configuration Jacobian calls: the call plan of one request, resolved once.
+
+At one configuration, :meth:`jacserve.Robot.jacobian` and :meth:`jacserve.Robot.jacobian_matrix`
+cost a fixed Python overhead around one Pinocchio ``computeFrameJacobian`` (~0.6 µs for the UR5 on
+a quiet machine; one Python-level step costs ~0.02-0.1 µs). Everything that does not depend on q is
+therefore done once per request ``(frame, form, expressed_in, rows)`` and kept in a :class:`CallPlan`:
+
+- ``spec``: the resolved :class:`~jacserve.kinematics.jacobian.JacobianSpec` (frame ids, Pinocchio
+  reference frame, row mapping);
+- ``direct``: Pinocchio's frame id of {n} when Pinocchio's ``LOCAL_WORLD_ALIGNED`` matrix is the
+  answer as it is (conventional form ``[v; ω]`` in {0}, all six rows in order, n > 1, and the public q
+  is Pinocchio's q: no continuous joint); then the hot path is that one call. ``None`` otherwise
+  (:func:`~jacserve.kinematics.jacobian.pinocchio_matrix` does the rest);
+- ``labels``: every field of the labelled :class:`~jacserve.core.results.JacobianResult` but its
+  ``matrix`` and ``q``, in the result's field order (the order ``__init__`` stores them in), so that
+  a result is one dict update away (:func:`labelled_result`);
+- ``q_shape``: the shape a checked q has, ``(n,)``.
+
+A plan holds no Pinocchio ``Data``: a ``Data`` is scratch space written by every call, so each
+thread uses its own (:meth:`~jacserve.kinematics.model.KinematicModel.data`); the caller keeps a
+plan together with its thread's ``Data``. Plans are immutable and may be shared between threads.
+"""
+
+from __future__ import annotations
+
+from dataclasses import MISSING, dataclass, fields
+
+from ..core.results import JacobianResult
+from .jacobian import JacobianSpec
+from .model import KinematicModel
+
+__all__ = ["CallPlan", "call_plan", "labelled_result"]
+
+_new_instance = object.__new__
+
+
+@dataclass(frozen=True, slots=True)
+class CallPlan:
+    """What a single Jacobian call needs besides q and this thread's Pinocchio ``Data``.
+
+    Attributes:
+        spec: the resolved request.
+        direct: Pinocchio's frame id of {n} when ``computeFrameJacobian(..., LOCAL_WORLD_ALIGNED)`` is
+            the answer as it is; ``None`` when the matrix needs its rows selected, re-expressed or q
+            converted (continuous joints).
+        labels: the labelled result's fields other than ``matrix`` and ``q`` (those two present, as
+            ``None``), in :class:`~jacserve.core.results.JacobianResult`'s field order. Never handed
+            out: results copy it.
+        q_shape: the shape of a checked public q, ``(n,)``.
+    """
+
+    spec: JacobianSpec
+    direct: int | None
+    labels: dict
+    q_shape: tuple[int]
+
+
+def call_plan(model: KinematicModel, spec: JacobianSpec) -> CallPlan:
+    """The call plan of ``spec`` on ``model``."""
+    known = {
+        "matrix": None,  # filled per call
+        "q": None,  # filled per call
+        "rows": spec.labels,
+        "joints": model.joint_names,
+        "form": spec.form.value,
+        "frame": spec.frame,
+        "expressed_in": spec.expressed_in,
+        "reference_point": spec.reference_point,
+        "model": model.name,
+        "warnings": (),  # the single call fills none (the use cases do: analysis.result_warnings)
+    }
+    labels = {}
+    for f in fields(JacobianResult):  # field order, and any field added later at its default
+        if f.name in known:
+            labels[f.name] = known[f.name]
+        elif f.default is not MISSING:
+            labels[f.name] = f.default
+        else:  # pragma: no cover - a new required field must be added to `known`
+            raise TypeError(f"CallPlan does not know JacobianResult's field {f.name!r}")
+    direct = spec.fid if model.q_is_pinocchio and spec.bare else None
+    return CallPlan(spec=spec, direct=direct, labels=labels, q_shape=(model.n,))
+
+
+def labelled_result(plan: CallPlan, matrix, q) -> JacobianResult:
+    """The :class:`JacobianResult` of ``plan`` for ``matrix`` at ``q`` (both kept as they are).
+
+    The result is built without the frozen dataclass ``__init__`` (one ``object.__setattr__`` per
+    field, ~1 µs): its instance dict is filled in one update, with the fields in ``__init__``'s order.
+    It is the same object ``JacobianResult(**fields)`` builds: same type, ``vars()``, ``repr``,
+    equality, pickling, :func:`dataclasses.replace`, and as frozen (setting a field raises).
+    :meth:`jacserve.Robot.jacobian` inlines these four lines (a call is ~5% of its cost).
+    """
+    result = _new_instance(JacobianResult)
+    values = result.__dict__  # a frozen dataclass refuses setattr, not an update of its dict
+    values.update(plan.labels)
+    values["matrix"] = matrix
+    values["q"] = q
+    return result
