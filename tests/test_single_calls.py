@@ -9,10 +9,12 @@ and against the native NumPy reimplementation. The labelled result is built with
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import pickle
 import sys
 import threading
+import types
 
 import numpy as np
 import pinocchio as pin
@@ -22,6 +24,7 @@ import jacserve
 from jacserve.core.results import JacobianResult
 from jacserve.kinematics import single
 from jacserve.kinematics.jacobian import jacobian_spec
+from jacserve.verify import bench
 
 from helpers import assert_close
 
@@ -311,3 +314,51 @@ def test_threads_each_use_their_own_data_and_get_their_own_answers(robot):
         sys.setswitchinterval(old)
     assert not failures, failures[:5]
     assert len({id(d) for d in datas}) == 4  # one pin.Data per thread
+
+
+# ---------------------------------------------------------------------------------- the bench
+def test_the_bench_times_exactly_these_calls(robot):
+    """The single-call figures time ``robot.jacobian(q, frame)``, ``robot.jacobian_matrix(q, frame)``
+    and the raw ``computeFrameJacobian(model, data, q, fid, LOCAL_WORLD_ALIGNED)``, equally often."""
+    r = robot("ur5")
+    calls = collections.Counter()
+
+    class Counting:  # the robot, counting the single calls made on it
+        def __getattr__(self, name):
+            return getattr(r, name)
+
+        def jacobian(self, q, frame):
+            calls["jacobian", frame, type(q), q.shape] += 1
+            return r.jacobian(q, frame)
+
+        def jacobian_matrix(self, q, frame):
+            calls["jacobian_matrix", frame, type(q), q.shape] += 1
+            return r.jacobian_matrix(q, frame)
+
+    def frame_jacobian(model, data, q, fid, ref):
+        assert model is r.model and data is not None and ref is pin.LOCAL_WORLD_ALIGNED
+        calls["computeFrameJacobian", fid, type(q), q.shape] += 1
+        return pin.computeFrameJacobian(model, data, q, fid, ref)
+
+    case = bench.Case(Counting(), "tool0", np.random.default_rng(0), 64)
+    case.pin = types.SimpleNamespace(
+        computeFrameJacobian=frame_jacobian,
+        computeJointJacobians=pin.computeJointJacobians,
+        getFrameJacobian=pin.getFrameJacobian,
+        LOCAL_WORLD_ALIGNED=pin.LOCAL_WORLD_ALIGNED,
+    )
+    out = bench._single_calls(case, 1)
+    rounds = out["robot.jacobian"]["repeats"]
+    assert rounds >= bench.SINGLE_ROUNDS and all(rec["repeats"] == rounds for rec in out.values())
+    each = bench._SINGLE_CALLS * (rounds + 1)  # the warm-up run, then the timed rounds
+    fid = r.frame_id("tool0")
+    assert calls == {
+        ("jacobian", "tool0", np.ndarray, (6,)): each,
+        ("jacobian_matrix", "tool0", np.ndarray, (6,)): each,
+        ("computeFrameJacobian", fid, np.ndarray, (6,)): each,
+    }
+    for rec in out.values():
+        assert rec["best_us_per_call"] <= rec["us_per_call"] and 0 < rec["loop_us_per_call"]
+        assert (
+            rec["best_ratio_to_pinocchio"] == rec["best_us_per_call"] / out["pinocchio"]["best_us_per_call"]
+        )

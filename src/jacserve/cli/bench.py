@@ -17,6 +17,7 @@ from ..verify.bench import (
     DEFAULT_BATCHES,
     DEFAULT_MODELS,
     PEERS,
+    SINGLE_ROUNDS,
     chain_urdf,
     measure,
     scaling_batch,
@@ -61,7 +62,8 @@ def add_arguments(parser) -> None:
         "--repeats",
         type=int,
         default=5,
-        help="interleaved timed rounds per figure; best, median and spread kept (default 5)",
+        help="interleaved timed rounds per figure (single calls: at least 25); best, median and "
+        "spread kept (default 5)",
     )
     parser.add_argument("--frame", help="end-effector frame (default: each model's tip)")
     parser.add_argument("--seed", type=int, default=0, help="random seed of the configurations (default 0)")
@@ -142,7 +144,8 @@ def _text(data: dict) -> str:
         f"machine: {data['machine']['platform']}, {data['machine']['cpu_count']} CPUs; fast path: "
         f"{st['backend']} on {data['threads']['fast']} thread(s)"
         + (f" ({st['reason']})" if st["reason"] else ""),
-        f"{data['repeats']} interleaved rounds after a warm-up (median, best run, spread = median/best - 1); "
+        f"{data['repeats']} interleaved rounds after a warm-up (single calls: at least {SINGLE_ROUNDS}; "
+        "median, best run, spread = median/best - 1); "
         "conventional form [v; w] in the base frame",
     ]
     for name, entry in data["models"].items():
@@ -154,6 +157,14 @@ def _text(data: dict) -> str:
     if data.get("plot"):
         lines += ["", f"plot written to {data['plot']}"]
     return "\n".join(lines)
+
+
+def _loop_note(single: dict) -> str:
+    """The single-call table's footnote: how the calls were made, and the bare loop's own cost."""
+    loop = next(iter(single.values()), {}).get("loop_us_per_call")
+    if loop is None:
+        return ""
+    return f"(each call bound once, in a bare loop; the loop alone: {loop:.3f} µs per call, in every figure)"
 
 
 def _model_text(name: str, entry: dict) -> list[str]:
@@ -176,6 +187,7 @@ def _model_text(name: str, entry: dict) -> list[str]:
                 for path, r in entry["single"].items()
             ],
         ),
+        _loop_note(entry["single"]),
         "",
         "batched (Jacobians/s; ratio to the Pinocchio computeFrameJacobian loop):",
     ]

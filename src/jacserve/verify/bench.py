@@ -4,7 +4,8 @@ For each model, on the same seeded configurations within the joint limits:
 
 * **single call** latency [µs per Jacobian] of Pinocchio's ``computeFrameJacobian``, of its
   ``computeJointJacobians`` + ``getFrameJacobian`` recipe, of :meth:`jacserve.Robot.jacobian`
-  (the labelled result) and of :meth:`jacserve.Robot.jacobian_matrix` (the bare matrix);
+  (the labelled result) and of :meth:`jacserve.Robot.jacobian_matrix` (the bare matrix), each
+  bound once and called in the same bare loop, at least 25 interleaved rounds (:func:`_single_calls`);
 * **batched** throughput [Jacobians/s] at each batch size N of the Pinocchio loop (one call per
   configuration into a preallocated ``(N, 6, n)`` array: ``computeFrameJacobian`` as users write it,
   the same call bound once without the reshape, the lowest-cost recipe from Python, and
@@ -54,6 +55,7 @@ __all__ = [
     "DEFAULT_BATCHES",
     "DEFAULT_MODELS",
     "PEERS",
+    "SINGLE_ROUNDS",
     "Case",
     "busy_warnings",
     "chain_urdf",
@@ -76,6 +78,8 @@ PEERS = {
     "mujoco": "pip install mujoco",
 }
 _SINGLE_CALLS = 2000  # calls per timed single-call run
+#: Interleaved single-call rounds at least, whatever ``repeats`` says (a round of the paths: ~10 ms).
+SINGLE_ROUNDS = 25
 _LONG_RUN_S = 1.0  # a warm-up longer than this is timed once more only
 _MEDIUM_RUN_S = 0.25  # ... longer than this, three times at most
 #: The batched paths, in the order they are timed and drawn.
@@ -229,31 +233,57 @@ class Case:
 
 
 def _single_calls(case: Case, repeats: int) -> dict:
-    """µs per call of each single-configuration path, cycling through 64 configurations, interleaved."""
+    """µs per call of each single-configuration path, cycling through 64 configurations, interleaved.
+
+    Each path is the call as a tight user loop makes it: the function bound once
+    (``f = robot.jacobian_matrix``, ``g = pin.computeFrameJacobian`` with its model, Data, frame id
+    and ``LOCAL_WORLD_ALIGNED`` made beforehand), then called in a bare ``for q in qs`` loop of
+    :data:`_SINGLE_CALLS` calls. The same loop calling a no-op with the same arguments is timed
+    with them (``loop_us_per_call``, in every figure alike: a few % of the baseline). A run is a few
+    ms, so at least :data:`SINGLE_ROUNDS` rounds are timed whatever ``repeats`` says.
+    """
     pin, robot, frame = case.pin, case.robot, case.frame
     model, data, fid, ref = case.model, case.data, case.fid, pin.LOCAL_WORLD_ALIGNED
-    qs_pin = list(case.Q_pin[:64])
-    qs = list(case.Q[:64])
-    k = len(qs)
+    cycles = -(-_SINGLE_CALLS // 64)
+    qs_pin = (list(case.Q_pin[:64]) * cycles)[:_SINGLE_CALLS]
+    qs = (list(case.Q[:64]) * cycles)[:_SINGLE_CALLS]
+    frame_jacobian = pin.computeFrameJacobian
+    joint_jacobians, get_frame_jacobian = pin.computeJointJacobians, pin.getFrameJacobian
+    labelled, bare = robot.jacobian, robot.jacobian_matrix
 
-    def loop(call, args):
-        def run_calls():
-            for i in range(_SINGLE_CALLS):
-                call(args[i % k])
+    def nothing(q, frame):
+        return None
 
-        return run_calls
+    def loop():
+        for q in qs:
+            nothing(q, frame)
 
-    def joint_recipe(q):
-        pin.computeJointJacobians(model, data, q)
-        return pin.getFrameJacobian(model, data, fid, ref)
+    def pinocchio():
+        for q in qs_pin:
+            frame_jacobian(model, data, q, fid, ref)
+
+    def joint_recipe():
+        for q in qs_pin:
+            joint_jacobians(model, data, q)
+            get_frame_jacobian(model, data, fid, ref)
+
+    def robot_jacobian():
+        for q in qs:
+            labelled(q, frame)
+
+    def robot_matrix():
+        for q in qs:
+            bare(q, frame)
 
     paths = {
-        "pinocchio": loop(lambda q: pin.computeFrameJacobian(model, data, q, fid, ref), qs_pin),
-        "pinocchio-joint-jacobians": loop(joint_recipe, qs_pin),
-        "robot.jacobian": loop(lambda q: robot.jacobian(q, frame), qs),
-        "robot.jacobian_matrix": loop(lambda q: robot.jacobian_matrix(q, frame), qs),
+        "pinocchio": pinocchio,
+        "pinocchio-joint-jacobians": joint_recipe,
+        "robot.jacobian": robot_jacobian,
+        "robot.jacobian_matrix": robot_matrix,
+        "loop": loop,
     }
-    times = interleaved(paths, repeats)
+    times = interleaved(paths, max(repeats, SINGLE_ROUNDS))
+    loop_us = 1e6 * min(times.pop("loop")) / _SINGLE_CALLS
     out = {}
     for name, runs in times.items():
         st = summary(runs, _SINGLE_CALLS)
@@ -262,6 +292,7 @@ def _single_calls(case: Case, repeats: int) -> dict:
             "best_us_per_call": 1e6 / st["best_per_s"],
             "spread": st["spread"],
             "repeats": len(runs),
+            "loop_us_per_call": loop_us,
         }
     base, best = out["pinocchio"]["us_per_call"], out["pinocchio"]["best_us_per_call"]
     for rec in out.values():
