@@ -1,10 +1,16 @@
 """Sweep throughput on UR5: configurations/s in this process vs on a Dask LocalCluster.
 
 Usage: python benchmarks/bench_sweep.py [--samples 400000] [--chunk 20000] [--workers 2] [--out FILE.json]
+       python benchmarks/bench_sweep.py --compute R [--measures all] [--samples 1000000] [--chunk 50000]
 
 Both runs compute the same chunks (same seed and chunking) and the script checks that their
 outputs are equal bit for bit before it reports the rates. Figures depend on the machine; the
 JSON records it.
+
+With ``--compute R`` it times only the measures (every chunk computed by
+:func:`jacserve.analysis.sweep.compute_chunk`, nothing written), ``R`` times after a warm-up, and
+prints the best and the median rate and the time of each step of one chunk (configurations,
+Jacobians, the measures): the figure ``benchmarks/run_all.py`` reports as "the measures".
 """
 
 from __future__ import annotations
@@ -20,7 +26,44 @@ from pathlib import Path
 import numpy as np
 
 import jacserve
+from jacserve.analysis.sweep import MEASURES, compute_chunk
 from jacserve.sweep import make_spec, run_sweep
+
+DEFAULT_MEASURES = ("manipulability", "sigma_min", "condition", "rank")
+
+
+def _compute_only(robot, spec, repeats: int) -> None:
+    """Print the rate of the measures alone (best and median of ``repeats``) and one chunk's steps."""
+    compute_chunk(spec, 0)  # builds the model, compiles and warms the kernels
+    rates = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for c in range(spec.n_chunks):
+            compute_chunk(spec, c)
+        rates.append(spec.total / (time.perf_counter() - t0))
+    Q, steps = spec.configurations(1)[1], {}
+    for name, step in (
+        ("configurations", lambda: spec.configurations(1)),
+        ("jacobians", lambda: robot.jacobians(Q, spec.frame, rows=spec.rows)),
+        ("whole chunk", lambda: compute_chunk(spec, 1)),
+    ):
+        steps[name] = min(_timed(step) for _ in range(5))
+    print(
+        f"{spec.model}: {spec.total} configurations, chunks of {spec.chunk}, "
+        f"measures {','.join(spec.measures)}"
+    )
+    print(
+        f"  the measures: best {max(rates):.3g}, median {np.median(rates):.3g} configurations/s "
+        f"({repeats} runs)"
+    )
+    for name, seconds in steps.items():
+        print(f"  one chunk, {name:15s} {1e3 * seconds:7.2f} ms (best of 5)")
+
+
+def _timed(step) -> float:
+    t0 = time.perf_counter()
+    step()
+    return time.perf_counter() - t0
 
 
 def main() -> None:
@@ -30,15 +73,15 @@ def main() -> None:
     p.add_argument("--chunk", type=int, default=20_000)
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--out", default=str(Path(__file__).with_name("results") / "sweep.json"))
+    p.add_argument("--measures", default=",".join(DEFAULT_MEASURES), help="comma-separated, or 'all'")
+    p.add_argument("--compute", type=int, default=0, metavar="R", help="time only the measures, R times")
     args = p.parse_args()
     robot = jacserve.load(args.model)
-    spec = make_spec(
-        robot,
-        samples=args.samples,
-        seed=0,
-        chunk=args.chunk,
-        measures=("manipulability", "sigma_min", "condition", "rank"),
-    )
+    measures = MEASURES if args.measures == "all" else tuple(args.measures.split(","))
+    spec = make_spec(robot, samples=args.samples, seed=0, chunk=args.chunk, measures=measures)
+    if args.compute:
+        _compute_only(robot, spec, args.compute)
+        return
     rows = {}
     with tempfile.TemporaryDirectory() as tmp:
         for name, kwargs in (
