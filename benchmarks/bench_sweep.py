@@ -35,12 +35,13 @@ DEFAULT_MEASURES = ("manipulability", "sigma_min", "condition", "rank")
 def _compute_only(robot, spec, repeats: int) -> None:
     """Print the rate of the measures alone (best and median of ``repeats``) and one chunk's steps."""
     compute_chunk(spec, 0)  # builds the model, compiles and warms the kernels
-    rates = []
+    rates, cpu = [], []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         for c in range(spec.n_chunks):
             compute_chunk(spec, c)
         rates.append(spec.total / (time.perf_counter() - t0))
+        cpu.append(spec.total / (time.process_time() - c0))
     Q, steps = spec.configurations(1)[1], {}
     for name, step in (
         ("configurations", lambda: spec.configurations(1)),
@@ -55,6 +56,9 @@ def _compute_only(robot, spec, repeats: int) -> None:
     print(
         f"  the measures: best {max(rates):.3g}, median {np.median(rates):.3g} configurations/s "
         f"({repeats} runs)"
+    )
+    print(
+        f"  per CPU second (all threads): best {max(cpu):.3g} configurations/s (less noisy on a busy machine)"
     )
     for name, seconds in steps.items():
         print(f"  one chunk, {name:15s} {1e3 * seconds:7.2f} ms (best of 5)")

@@ -251,71 +251,95 @@ def _model(spec: SweepSpec) -> KinematicModel:
 
 
 def compute_chunk(spec: SweepSpec, c: int) -> dict[str, np.ndarray]:
-    """The measures of chunk ``c``, its quantile sample and its configurations closest to singular."""
+    """The measures of chunk ``c``, its quantile sample and its configurations closest to singular.
+
+    Every measure comes from one pass of the compiled kernels over the chunk's Jacobians
+    (:func:`jacserve.kinematics.svd.measures`: the singular values, their product, the rank bounds,
+    ``det`` and the row-block volumes, each matrix while it is in cache); only the configurations
+    whose scaled rank or closeness to singular the bounds leave open get their scaled SVD apart.
+    """
     model = _model(spec)
     idx, Q = spec.configurations(c)
     labels = select_rows(spec.rows, Form.CONVENTIONAL)[1]
     J = jacobian.batch_jacobians(model, Q, spec.frame, Form.CONVENTIONAL, None, spec.rows, None, "auto")
-    S = svd.singular_values(J)
-    # The rank counts the singular values of the dimensionless J_s (core.numerics), like everywhere.
-    rank, smin_s = _scaled_values(J, S, model.scaling(labels, spec.frame), _SMALLEST)
-    smax, smin = S[:, 0], S[:, -1]
+    if "det" in spec.measures and J.shape[1] != J.shape[2]:
+        raise InputError(f"det needs a square Jacobian; these rows give {J.shape[1]}×{J.shape[2]}")
+    blocks = {}  # manipulability_translation / _rotation: the rows of that block, if any
+    for name, want in (("translation", ("vx", "vy", "vz")), ("rotation", ("wx", "wy", "wz"))):
+        if f"manipulability_{name}" in spec.measures:
+            blocks[f"{name}_rows"] = [i for i, lab in enumerate(labels) if lab in want]
+    scaling = model.scaling(labels, spec.frame)
+    # The rank counts the singular values of the dimensionless J_s (core.numerics), like everywhere:
+    # σ_i(J) d_lo <= σ_i(J_s) <= σ_i(J) d_hi, d_lo and d_hi the products of the extreme scales.
+    d_lo = float(np.min(scaling.rows) * np.min(scaling.cols))
+    d_hi = float(np.max(scaling.rows) * np.max(scaling.cols))
+    m = svd.measures(J, (d_lo, d_hi), numerics.RANK_RTOL, det="det" in spec.measures, **blocks)
+    rank, smin_s = _scaled_values(J, m, scaling, (d_lo, d_hi), _SMALLEST)
+    smax, smin = m["sigma_max"], m["sigma_min"]
     out: dict[str, np.ndarray] = {"index": idx}
-    regular = (smin > 0) & (rank == S.shape[1])  # rank deficient: sigma_min is round-off, condition inf
+    regular = (smin > 0) & (rank == min(J.shape[1:]))  # rank deficient: sigma_min is round-off, condition inf
     with np.errstate(divide="ignore", invalid="ignore"):
         values = {
-            "manipulability": np.prod(S, axis=1),
-            "sigma_min": smin,
-            "sigma_max": smax,
-            "condition": np.where(regular, smax / np.where(regular, smin, 1.0), np.inf),
-            "inverse_condition": np.where(regular & (smax > 0), smin / np.where(smax > 0, smax, 1.0), 0.0),
-            "rank": rank,
+            "manipulability": lambda: m["manipulability"],
+            "sigma_min": lambda: smin,
+            "sigma_max": lambda: smax,
+            "condition": lambda: np.where(regular, smax / np.where(regular, smin, 1.0), np.inf),
+            "inverse_condition": lambda: np.where(
+                regular & (smax > 0), smin / np.where(smax > 0, smax, 1.0), 0.0
+            ),
+            "rank": lambda: rank,
+            "det": lambda: m["det"],
         }
-    for name in spec.measures:
-        if name in values:
-            out[name] = values[name]
-        elif name == "det":
-            if J.shape[1] != J.shape[2]:
-                raise InputError(f"det needs a square Jacobian; these rows give {J.shape[1]}×{J.shape[2]}")
-            out[name] = svd.determinants(J)
-        else:  # manipulability_translation / _rotation
-            want = ("vx", "vy", "vz") if name.endswith("translation") else ("wx", "wy", "wz")
-            sel = [i for i, lab in enumerate(labels) if lab in want]
-            # The product of the singular values of those rows, by a thin QR (no SVD needed).
-            out[name] = svd.volumes(J, rows=sel) if sel else np.full(len(idx), np.nan)
+        for name in spec.measures:
+            if name in values:
+                out[name] = values[name]()
+            else:  # manipulability_translation / _rotation: Π σ of those rows (thin QR, no SVD)
+                key = name.removeprefix("manipulability_")
+                out[name] = m[key] if blocks[f"{key}_rows"] else np.full(len(idx), np.nan)
     take = min(len(idx), max(1, -(-_SAMPLE_CAP // spec.n_chunks)))
     pick = np.sort(np.random.default_rng([spec.seed, c, 1]).choice(len(idx), take, replace=False))
     for name in spec.measures:
         out[f"sample:{name}"] = out[name][pick]
     # Closeness to singular, judged on the dimensionless J_s like everywhere (inf: certainly not
     # among the closest, see _scaled_values).
-    near = np.argsort(smin_s, kind="stable")[:_SMALLEST]
+    near = _smallest(smin_s, _SMALLEST)
     out["smallest:index"], out["smallest:sigma_min"], out["smallest:q"] = idx[near], smin_s[near], Q[near]
     return out
 
 
-def _scaled_values(J: np.ndarray, S: np.ndarray, scaling, keep: int) -> tuple[np.ndarray, np.ndarray]:
+def _smallest(values: np.ndarray, k: int) -> np.ndarray:
+    """``np.argsort(values, kind="stable")[:k]`` without sorting the ruled-out (inf) values.
+
+    The finite values are sorted (stable: ties by index); inf, then NaN, follow in index order, as
+    a stable sort places them.
+    """
+    finite = np.flatnonzero(values < np.inf)
+    order = finite[np.argsort(values[finite], kind="stable")][:k]
+    if order.size < k:
+        inf, nan = np.flatnonzero(values == np.inf), np.flatnonzero(np.isnan(values))
+        order = np.concatenate([order, inf, nan])[:k]
+    return order
+
+
+def _scaled_values(J: np.ndarray, m: dict, scaling, bounds, keep: int) -> tuple[np.ndarray, np.ndarray]:
     """The rank of each ``J_s = S_r J S_c`` and its ``σ_min`` where it can be among the ``keep`` smallest.
 
     The rank counts the singular values of ``J_s`` above ``RANK_RTOL max(1, σ_max(J_s))``
     (:mod:`jacserve.core.numerics`). Since ``σ_i(J) d_lo <= σ_i(J_s) <= σ_i(J) d_hi``, with ``d_lo``,
-    ``d_hi`` the products of the smallest and the largest row and column scales, the singular values
-    ``S`` of ``J`` already decide the rank of most configurations and rule most out of the ``keep``
+    ``d_hi`` (``bounds``) the products of the smallest and the largest row and column scales, the
+    singular values of ``J`` already decide the rank of most configurations (``m["counted"]``, where
+    not ``m["unsure"]``: :func:`jacserve.kinematics.svd.measures`) and rule most out of the ``keep``
     smallest ``σ_min(J_s)``; ``J_s``'s own singular values are computed for the rest only. The
     results are those of computing them everywhere: the ruled-out ``σ_min(J_s)`` are returned as inf.
     """
-    d_lo = float(np.min(scaling.rows) * np.min(scaling.cols))
-    d_hi = float(np.max(scaling.rows) * np.max(scaling.cols))
-    lo, hi = S * d_lo, S * d_hi
-    above = lo > numerics.RANK_RTOL * np.maximum(1.0, hi[:, :1])  # certainly counted
-    below = hi <= numerics.RANK_RTOL * np.maximum(1.0, lo[:, :1])  # certainly not counted
-    unsure = ~np.all(above | below, axis=1)
-    k = min(keep, len(S))
-    bound = np.partition(hi[:, -1], k - 1)[k - 1] if k else -np.inf
-    near = lo[:, -1] <= bound  # σ_min(J_s) can be among the keep smallest
-    exact = np.flatnonzero(unsure | near)
-    rank = np.sum(above, axis=1).astype(np.int64)
-    smin_s = np.full(len(S), np.inf)
+    d_lo, d_hi = bounds
+    lo, hi = m["sigma_min"] * d_lo, m["sigma_min"] * d_hi
+    k = min(keep, len(J))
+    bound = np.partition(hi, k - 1)[k - 1] if k else -np.inf
+    near = lo <= bound  # σ_min(J_s) can be among the keep smallest
+    exact = np.flatnonzero(m["unsure"] | near)
+    rank = m["counted"]
+    smin_s = np.full(len(J), np.inf)
     if exact.size:
         S_s = svd.singular_values(J[exact], row_scale=scaling.rows, col_scale=scaling.cols)
         rank[exact] = np.sum(S_s > numerics.RANK_RTOL * np.maximum(1.0, S_s[:, :1]), axis=1)

@@ -34,7 +34,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-__all__ = ["MAX_SWEEPS", "B", "product_kernel", "singular_values_kernel"]
+__all__ = ["MAX_SWEEPS", "B", "measures_kernel", "product_kernel", "singular_values_kernel"]
 
 #: Matrices per chunk.
 B = 64
@@ -279,3 +279,95 @@ def product_kernel(A, rsel, rs, cs, signed, out, lanes, ntasks):
             _householder_products(X, L, P, R, lanes)
             for b in range(nb):
                 out[i0 + b] = R[B + b] * R[b] if signed else abs(R[b])
+
+
+@njit(cache=True, fastmath=False, error_model="numpy")
+def _rank_bounds(sv, P, d_lo, d_hi, rtol):
+    """``(counted, unsure)`` of the rank of ``J_s`` from ``J``'s singular values ``sv`` (descending).
+
+    ``σ_i(J) d_lo <= σ_i(J_s) <= σ_i(J) d_hi``: ``counted`` is how many are certainly above
+    ``rtol max(1, σ_max(J_s))``; ``unsure`` whether any is neither certainly above nor certainly
+    at or below it (written as NumPy's ``np.maximum``: a NaN propagates, then nothing is certain).
+    """
+    top_hi, top_lo = sv[0] * d_hi, sv[0] * d_lo
+    ref_hi = top_hi if (top_hi > 1.0 or top_hi != top_hi) else 1.0
+    ref_lo = top_lo if (top_lo > 1.0 or top_lo != top_lo) else 1.0
+    counted, unsure = 0, False
+    for c in range(P):
+        above = sv[c] * d_lo > rtol * ref_hi
+        below = sv[c] * d_hi <= rtol * ref_lo
+        counted += 1 if above else 0
+        unsure = unsure or not (above or below)
+    return counted, unsure
+
+
+@njit(cache=True, fastmath=False, error_model="numpy")
+def _jacobi(X, L, P, R, NRM, lanes) -> None:
+    """One-sided Jacobi sweeps on the chunk ``X`` until no matrix of it rotates (as the SVD kernel)."""
+    tol = L * _EPS
+    for _ in range(MAX_SWEEPS):
+        rotated = 0
+        _norms(X, L, P, NRM, lanes)
+        for p in range(P - 1):
+            xp = X[p * L * B : (p + 1) * L * B]
+            for q in range(p + 1, P):
+                xq = X[q * L * B : (q + 1) * L * B]
+                rotated += _rotate_pair(
+                    xp, xq, L, tol * tol, R, NRM[p * B : (p + 1) * B], NRM[q * B : (q + 1) * B], lanes
+                )
+        if rotated == 0:
+            break
+
+
+@njit(cache=True, fastmath=False, error_model="numpy")
+def _product(A, i0, nb, rsel, ones, X, R, lanes, signed, out):
+    """``out[i0 + b]`` = ``det`` (``signed``) or ``Π σ`` of rows ``rsel`` of each matrix of the chunk."""
+    m, n = rsel.shape[0], ones.shape[0]
+    L, P = max(m, n), min(m, n)
+    _load(A, i0, nb, rsel, ones[:m], ones, m < n, L, P, X)
+    _householder_products(X, L, P, R, lanes)
+    for b in range(nb):
+        out[i0 + b] = R[B + b] * R[b] if signed else abs(R[b])
+
+
+@njit(parallel=True, cache=True, fastmath=False, nogil=True, error_model="numpy")
+def measures_kernel(A, d_lo, d_hi, rtol, det, trows, rrows, out, lanes, ntasks):
+    """Every sweep measure of each ``A[i]`` ``(m, n)`` from one pass over the batch, into ``out`` ``(8, N)``.
+
+    Rows of ``out``: 0 ``σ_max``, 1 ``σ_min``, 2 ``Π σ`` (in descending order, as ``np.prod``),
+    3 and 4 the rank of ``J_s`` where the bounds ``d_lo``, ``d_hi`` decide it (see
+    :func:`_rank_bounds`; 3 the count, 4 ``1.0`` where undecided), 5 ``det`` (when ``det``; square),
+    6 and 7 ``Π σ`` of rows ``trows`` and of rows ``rrows`` (when not empty). The singular values
+    are those of :func:`singular_values_kernel`, the products those of :func:`product_kernel`: the
+    same operations in the same order, the same bits. ``lanes`` must be :data:`B`.
+    """
+    N, m, n = A.shape
+    L, P = max(m, n), min(m, n)
+    rsel = np.arange(m)
+    ones = np.ones(max(m, n))
+    chunks = (N + B - 1) // B
+    for t in prange(ntasks):
+        X = np.empty(P * L * B)
+        R = np.empty(5 * B)
+        NRM = np.empty(P * B)
+        SV = np.empty((B, P))
+        for chunk in range(t * chunks // ntasks, (t + 1) * chunks // ntasks):
+            i0 = chunk * B
+            nb = min(B, N - i0)
+            _load(A, i0, nb, rsel, ones[:m], ones[:n], m < n, L, P, X)
+            _jacobi(X, L, P, R, NRM, lanes)
+            _chunk_values(X, L, P, nb, SV, 0)
+            for b in range(nb):
+                sv = SV[b]
+                prod = sv[0]
+                for c in range(1, P):
+                    prod *= sv[c]
+                counted, unsure = _rank_bounds(sv, P, d_lo, d_hi, rtol)
+                out[0, i0 + b], out[1, i0 + b], out[2, i0 + b] = sv[0], sv[P - 1], prod
+                out[3, i0 + b], out[4, i0 + b] = counted, 1.0 if unsure else 0.0
+            if det:
+                _product(A, i0, nb, rsel, ones[:n], X, R, lanes, True, out[5])
+            if trows.shape[0]:
+                _product(A, i0, nb, trows, ones[:n], X, R, lanes, False, out[6])
+            if rrows.shape[0]:
+                _product(A, i0, nb, rrows, ones[:n], X, R, lanes, False, out[7])

@@ -19,7 +19,7 @@ import numpy as np
 
 from . import fast
 
-__all__ = ["backend", "determinants", "singular_values", "volumes"]
+__all__ = ["backend", "determinants", "measures", "singular_values", "volumes"]
 
 _kernels: dict = {}
 
@@ -110,3 +110,80 @@ def volumes(A: np.ndarray, rows=None, row_scale=None, col_scale=None, native: bo
     out = np.empty(N)
     _launch(kernels.product_kernel, (A, rsel, rs, cs, False, out, kernels.B), N, kernels.B)
     return out
+
+
+def measures(
+    A: np.ndarray,
+    bounds: tuple[float, float],
+    rtol: float,
+    det: bool = False,
+    translation_rows=(),
+    rotation_rows=(),
+    native: bool = False,
+) -> dict[str, np.ndarray]:
+    """The measures of a sweep chunk from one pass over ``A`` ``(N, m, n)``: σ, products, rank bounds.
+
+    Returns ``sigma_max``, ``sigma_min``, ``manipulability`` (``Π σ``, the product in descending
+    order), ``counted`` and ``unsure`` (the rank of the scaled ``J_s`` where the bounds
+    ``(d_lo, d_hi)`` with ``σ_i(J) d_lo <= σ_i(J_s) <= σ_i(J) d_hi`` decide it: the singular values
+    certainly above ``rtol max(1, σ_max(J_s))``, and where that count may be wrong), ``det`` (with
+    ``det``; square ``A``), ``translation`` and ``rotation`` (``Π σ`` of those rows; absent when no
+    rows are given). Each equals :func:`singular_values`, :func:`determinants` and :func:`volumes`
+    bit for bit: the same kernels, run in one launch on each chunk of matrices while it is in cache.
+    """
+    A = np.ascontiguousarray(A, dtype=np.float64)
+    N, m, n = A.shape
+    trows = np.asarray(translation_rows, dtype=np.int64)
+    rrows = np.asarray(rotation_rows, dtype=np.int64)
+    kernels = None if native else _load()
+    if kernels is None or N == 0 or min(m, n) == 0:
+        return _measures_numpy(A, bounds, rtol, det, trows, rrows, native)
+    if det and m != n:
+        raise ValueError(f"determinants of square matrices only, got {A.shape[1:]}")
+    out = np.empty((8, N))
+    d_lo, d_hi = float(bounds[0]), float(bounds[1])
+    args = (A, d_lo, d_hi, float(rtol), bool(det), trows, rrows, out, kernels.B)
+    _launch(kernels.measures_kernel, args, N, kernels.B)
+    names = (
+        "sigma_max",
+        "sigma_min",
+        "manipulability",
+        "counted",
+        "unsure",
+        "det",
+        "translation",
+        "rotation",
+    )
+    res = {k: v for k, v in zip(names, out, strict=True)}
+    res["counted"], res["unsure"] = res["counted"].astype(np.int64), res["unsure"] != 0.0
+    return _drop_absent(res, det, trows, rrows)
+
+
+def _measures_numpy(A, bounds, rtol, det, trows, rrows, native) -> dict[str, np.ndarray]:
+    """:func:`measures` from the separate calls (LAPACK where the kernels do not run)."""
+    S = singular_values(A, native=native)
+    d_lo, d_hi = bounds
+    lo, hi = S * d_lo, S * d_hi
+    above = lo > rtol * np.maximum(1.0, hi[:, :1])  # certainly counted
+    below = hi <= rtol * np.maximum(1.0, lo[:, :1])  # certainly not counted
+    res = {
+        "sigma_max": S[:, 0] if S.shape[1] else np.full(len(A), np.nan),
+        "sigma_min": S[:, -1] if S.shape[1] else np.full(len(A), np.nan),
+        "manipulability": np.prod(S, axis=1),
+        "counted": np.sum(above, axis=1).astype(np.int64),
+        "unsure": ~np.all(above | below, axis=1),
+    }
+    if det:
+        res["det"] = determinants(A, native=native)
+    if trows.size:
+        res["translation"] = volumes(A, rows=trows, native=native)
+    if rrows.size:
+        res["rotation"] = volumes(A, rows=rrows, native=native)
+    return _drop_absent(res, det, trows, rrows)
+
+
+def _drop_absent(res: dict, det: bool, trows: np.ndarray, rrows: np.ndarray) -> dict[str, np.ndarray]:
+    for key, present in (("det", det), ("translation", trows.size), ("rotation", rrows.size)):
+        if not present:
+            res.pop(key, None)
+    return res
