@@ -137,3 +137,74 @@ def test_volumes_equal_the_product_of_lapack_singular_values(shape, rows):
     k = S.shape[1]
     scale = np.maximum(S[:, 0] ** k, 1e-300)
     assert np.max(np.abs(got - np.prod(S, axis=1)) / scale) < k * TOL
+
+
+def _measures_reference(A, d_lo, d_hi, rtol):
+    """The sweep measures of ``A`` from LAPACK and NumPy formulas written out here."""
+    S = np.linalg.svd(A, compute_uv=False)
+    ref_hi = np.maximum(1.0, S[:, :1] * d_hi)
+    ref_lo = np.maximum(1.0, S[:, :1] * d_lo)
+    above, below = S * d_lo > rtol * ref_hi, S * d_hi <= rtol * ref_lo
+    return S, np.sum(above, axis=1), ~np.all(above | below, axis=1)
+
+
+@pytest.mark.parametrize(
+    "values",
+    [
+        (1.0, 0.5, 1e-3, 1e-8, 1e-12, 0.0),  # rank deficient; 1e-8 left undecided by the bounds
+        (1.0, 1.0, 1.0, 1.0 + 1e-10, 0.5, 0.5),  # clustered
+        (3.0, 1e-14, 1e-15, 0.0, 0.0, 0.0),  # nearly rank one
+        (2.0, 2.0, 2.0, 2.0, 2.0, 2.0),
+        (0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+    ],
+)
+def test_measures_of_one_pass_equal_lapack_and_the_separate_kernels(values):
+    rng = np.random.default_rng(13)
+    A = np.stack([_built(rng, 6, 6, values) for _ in range(150)])
+    A[::3] = rng.standard_normal((50, 6, 6))  # random ones among them, in the same chunks
+    d_lo, d_hi, rtol = 0.5, 2.0, 1e-8
+    got = svd.measures(A, (d_lo, d_hi), rtol, det=True, translation_rows=[0, 1, 2], rotation_rows=[3, 4, 5])
+    S, counted, unsure = _measures_reference(A, d_lo, d_hi, rtol)
+    scale = np.where(S[:, 0] > 0, S[:, 0], 1.0)
+    assert np.max(np.abs(got["sigma_max"] - S[:, 0]) / scale) <= TOL
+    assert np.max(np.abs(got["sigma_min"] - S[:, -1]) / scale) <= TOL
+    assert np.max(np.abs(got["manipulability"] - np.prod(S, axis=1)) / scale**6) <= 6 * TOL
+    assert np.max(np.abs(got["det"] - np.linalg.det(A)) / scale**6) <= 6 * TOL
+    for key, rows in (("translation", [0, 1, 2]), ("rotation", [3, 4, 5])):
+        S3 = np.linalg.svd(A[:, rows], compute_uv=False)
+        assert np.max(np.abs(got[key] - np.prod(S3, axis=1)) / scale**3) <= 3 * TOL, key
+    assert np.array_equal(got["counted"], counted)
+    assert np.array_equal(got["unsure"], unsure)
+    # One pass gives the separate kernels' numbers bit for bit.
+    alone = svd.singular_values(A)
+    assert np.array_equal(got["sigma_max"], alone[:, 0]) and np.array_equal(got["sigma_min"], alone[:, -1])
+    assert np.array_equal(got["manipulability"], np.prod(alone, axis=1))
+    assert np.array_equal(got["det"], svd.determinants(A))
+    assert np.array_equal(got["translation"], svd.volumes(A, rows=[0, 1, 2]))
+    assert np.array_equal(got["rotation"], svd.volumes(A, rows=[3, 4, 5]))
+
+
+@pytest.mark.parametrize("shape", [(6, 7), (4, 7), (3, 6), (6, 2)])
+def test_measures_of_other_shapes_equal_lapack(shape):
+    rng = np.random.default_rng(shape[0] * 10 + shape[1])
+    A = rng.standard_normal((257, *shape))
+    A[1::4, :, 0] = A[1::4, :, 1]  # rank deficient ones
+    rows = [i for i in (0, 1, 2) if i < shape[0]]
+    got = svd.measures(A, (1.0, 1.0), 1e-8, translation_rows=rows)
+    S, counted, unsure = _measures_reference(A, 1.0, 1.0, 1e-8)
+    assert "det" not in got and "rotation" not in got
+    assert np.max(np.abs(got["sigma_min"] - S[:, -1]) / S[:, 0]) <= TOL
+    assert np.array_equal(got["counted"], counted) and np.array_equal(got["unsure"], unsure)
+    S3 = np.linalg.svd(A[:, rows], compute_uv=False)
+    k = S3.shape[1]
+    assert np.max(np.abs(got["translation"] - np.prod(S3, axis=1)) / S[:, 0] ** k) <= k * TOL
+
+
+def test_measures_without_the_kernels_are_the_lapack_path():
+    rng = np.random.default_rng(8)
+    A = rng.standard_normal((40, 6, 6))
+    got = svd.measures(A, (0.5, 2.0), 1e-8, det=True, rotation_rows=[3, 4, 5], native=True)
+    S, counted, _ = _measures_reference(A, 0.5, 2.0, 1e-8)
+    assert np.array_equal(got["sigma_min"], S[:, -1]) and np.array_equal(got["counted"], counted)
+    assert np.array_equal(got["det"], np.linalg.det(A)) and "translation" not in got
+    assert svd.measures(np.empty((0, 6, 6)), (1.0, 1.0), 1e-8)["sigma_max"].shape == (0,)

@@ -199,7 +199,7 @@ def _reference_chunk(r, spec, c):
     ],
 )
 def test_chunk_measures_equal_lapack_on_pinocchio(robot, model, rows, grid):
-    from jacserve.analysis.sweep import MEASURES, compute_chunk
+    from jacserve.analysis.sweep import MEASURES
 
     r = robot(model)
     measures = [m for m in MEASURES if m != "det" or rows is None or len(rows.split(",")) == r.n]
@@ -207,6 +207,13 @@ def test_chunk_measures_equal_lapack_on_pinocchio(robot, model, rows, grid):
         spec = make_spec(r, rows=rows, samples=3000, chunk=1500, measures=measures)
     else:
         spec = make_spec(r, rows=rows, grid=parse_grid(r, grid), chunk=200, measures=measures)
+    _assert_chunks_equal_lapack(r, spec)
+
+
+def _assert_chunks_equal_lapack(r, spec):
+    """Every measure of every chunk of ``spec`` against :func:`_reference_chunk` (LAPACK)."""
+    from jacserve.analysis.sweep import compute_chunk
+
     for c in range(spec.n_chunks):
         got = compute_chunk(spec, c)
         want, smax = _reference_chunk(r, spec, c)
@@ -231,3 +238,39 @@ def test_chunk_measures_equal_lapack_on_pinocchio(robot, model, rows, grid):
             rtol=0,
             atol=atol,
         )
+
+
+@pytest.mark.parametrize(
+    "kind, grid",
+    [
+        # elbow (elbow_joint = 0, ±pi) and wrist (wrist_2_joint = 0, ±pi) singular lines, both at
+        # once, among regular configurations
+        ("elbow and wrist", "shoulder_lift_joint=-pi:pi:7,elbow_joint=-pi:pi:9,wrist_2_joint=-pi:pi:5"),
+        # at a shoulder singularity throughout: the base and last joints do not change it
+        ("shoulder", "shoulder_pan_joint=-pi:pi:13,wrist_3_joint=-pi:pi:7"),
+    ],
+)
+def test_ur5_measures_at_its_singularities_equal_lapack(robot, kind, grid):
+    from jacserve.analysis.scan import refine
+    from jacserve.analysis.sweep import MEASURES, compute_chunk
+
+    r = robot("ur5")
+    q = np.array([0.0, -1.2, 0.3, -1.0, 1.2, 0.0])
+    if kind == "shoulder":  # moved onto the shoulder singularity along shoulder_lift_joint
+        q, s, _ = refine(r, q, r.resolve_frame(None), None, None, [1], 1e-12)
+        assert s <= 1e-12
+    spec = make_spec(r, q=q, grid=parse_grid(r, grid), chunk=97, measures=MEASURES)
+    _assert_chunks_equal_lapack(r, spec)
+    rank = np.concatenate([compute_chunk(spec, c)["rank"] for c in range(spec.n_chunks)])
+    assert set(rank.tolist()) == ({5, 6} if kind != "shoulder" else {5})  # the singular ones are there
+
+
+def test_closest_configurations_are_those_of_a_stable_sort():
+    from jacserve.analysis import sweep
+
+    rng = np.random.default_rng(0)
+    for finite in (0, 3, 10, 40):
+        v = np.full(60, np.inf)
+        v[rng.choice(60, finite, replace=False)] = rng.choice([0.5, 0.25, 1e-9], finite)  # with ties
+        v[rng.choice(60, 5, replace=False)] = np.nan
+        assert np.array_equal(sweep._smallest(v, 10), np.argsort(v, kind="stable")[:10])

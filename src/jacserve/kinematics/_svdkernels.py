@@ -41,6 +41,9 @@ B = 64
 #: Sweeps after which a chunk stops rotating (6×6 matrices converge in 5 to 8).
 MAX_SWEEPS = 40
 _EPS = 2.220446049250313e-16
+#: A sweep whose rotations all have ``|γ| <= δ √(αβ)`` is the last one (see :func:`_jacobi`).
+_SMALL = 1e-8
+_LARGE_SHIFT = 20  # rotations per sweep (B lanes x P²/2 pairs) below 2**20; more only sweeps on
 
 
 @njit(cache=True, fastmath=False, error_model="numpy")
@@ -48,15 +51,12 @@ def _load(A, i0, nb, rsel, rs, cs, wide, L, P, X):
     """Matrices ``i0 .. i0+nb-1`` (rows ``rsel``, scaled by ``rs`` and ``cs``) as columns of ``X``."""
     m = rsel.shape[0]
     n = cs.shape[0]
-    for b in range(nb):
-        for r in range(m):
-            row = A[i0 + b, rsel[r]]
-            for c in range(n):
-                v = row[c] * rs[r] * cs[c]
-                if wide:  # X = Aᵀ: column r, entry c
-                    X[(r * L + c) * B + b] = v
-                else:  # X = A: column c, entry r
-                    X[(c * L + r) * B + b] = v
+    for r in range(m):
+        for c in range(n):
+            k = (r * L + c) * B if wide else (c * L + r) * B  # X = Aᵀ: column r, entry c; X = A: c, r
+            src = A[i0 : i0 + nb, rsel[r], c]
+            for b in range(nb):  # stores in a row of X: one vector store per 4 or 8 matrices
+                X[k + b] = src[b] * rs[r] * cs[c]
     for b in range(nb, B):
         for k in range(P * L):
             X[k * B + b] = 0.0
@@ -86,7 +86,10 @@ def _norms(X, L, P, NRM, lanes) -> None:
 
 @njit(cache=True, fastmath=False, error_model="numpy")
 def _rotate_pair(xp, xq, L, tol2, R, ap, aq, lanes) -> int:
-    """One Jacobi rotation of columns ``xp``, ``xq`` of every matrix of the chunk; how many rotated.
+    """One Jacobi rotation of columns ``xp``, ``xq`` of every matrix of the chunk.
+
+    Returns how many matrices rotated plus, shifted by :data:`_LARGE_SHIFT` bits, how many of them
+    by a large rotation (``|γ| > δ √(αβ)``, :data:`_SMALL`): one integer (a tuple costs ~10%).
 
     ``ap``, ``aq`` hold ``α = |x_p|²``, ``β = |x_q|²`` (from :func:`_norms` at the start of the
     sweep), updated here as ``α - t γ``, ``β + t γ``: they only choose the angle and the threshold;
@@ -111,15 +114,22 @@ def _rotate_pair(xp, xq, L, tol2, R, ap, aq, lanes) -> int:
             v = xq[i * B : (i + 1) * B]
             for b in range(lanes):
                 R[b] += u[b] * v[b]
-    count = 0  # an integer: a float sum would not vectorize without reassociation
+    count = 0  # integers: a float sum would not vectorize without reassociation
+    large = 0
     for b in range(lanes):
         al, be, g = ap[b], aq[b], R[b]
         rot = g * g > tol2 * (al * be)  # |γ| > L ε √(αβ)
+        large += 1 if g * g > _SMALL * _SMALL * (al * be) else 0  # |γ| > δ √(αβ)
         # t = sign(ζ) / (|ζ| + √(1 + ζ²)) with ζ = (β - α) / 2γ, written without forming ζ:
-        # t = sign(β - α) 2γ / (|β - α| + √((β - α)² + 4γ²)), the smaller root.
+        # t = sign(d) 2γ / u with d = β - α, r = √(d² + 4γ²), u = |d| + r (the smaller root),
+        # and c = 1 / √(1 + t²) = √(u / 2r) since 1 + t² = 2r / u: with w = 1 / (u r),
+        # t = sign(d) 2γ r w and c = √(u² w / 2): two square roots and one division.
         d = be - al
-        t = np.copysign(1.0, d) * (2.0 * g) / (abs(d) + np.sqrt(d * d + 4.0 * (g * g)))
-        c = 1.0 / np.sqrt(1.0 + t * t)
+        r = np.sqrt(d * d + 4.0 * (g * g))
+        u = abs(d) + r
+        w = 1.0 / (u * r)
+        t = np.copysign(1.0, d) * (2.0 * g) * (r * w)
+        c = np.sqrt(0.5 * (u * (u * w)))
         # Not rotated: c = 1, s = 0 exactly, an exact no-op (selects, never products with a NaN).
         R[B + b] = c if rot else 1.0
         R[2 * B + b] = c * t if rot else 0.0
@@ -136,7 +146,7 @@ def _rotate_pair(xp, xq, L, tol2, R, ap, aq, lanes) -> int:
                 x, y = xp[i * B + b], xq[i * B + b]
                 xp[i * B + b] = c * x - s * y
                 xq[i * B + b] = s * x + c * y
-        return count
+        return count + (large << _LARGE_SHIFT)
     for i in range(L):
         u = xp[i * B : (i + 1) * B]
         v = xq[i * B : (i + 1) * B]
@@ -144,20 +154,39 @@ def _rotate_pair(xp, xq, L, tol2, R, ap, aq, lanes) -> int:
             x, y = u[b], v[b]
             u[b] = R[B + b] * x - R[2 * B + b] * y
             v[b] = R[2 * B + b] * x + R[B + b] * y
-    return count
+    return count + (large << _LARGE_SHIFT)
 
 
 @njit(cache=True, fastmath=False, error_model="numpy")
-def _chunk_values(X, L, P, nb, out, i0):
-    """The column norms of each matrix, sorted descending, into ``out[i0 + b]``."""
+def _jacobi(X, L, P, R, NRM, lanes) -> None:
+    """One-sided Jacobi sweeps on the chunk ``X`` until it has converged (at most :data:`MAX_SWEEPS`)."""
+    tol = L * _EPS
+    for _ in range(MAX_SWEEPS):
+        rotated = 0  # rotations + (large rotations << _LARGE_SHIFT): one integer, kept in a register
+        _norms(X, L, P, NRM, lanes)
+        for p in range(P - 1):
+            xp = X[p * L * B : (p + 1) * L * B]
+            for q in range(p + 1, P):
+                xq = X[q * L * B : (q + 1) * L * B]
+                rotated += _rotate_pair(
+                    xp, xq, L, tol * tol, R, NRM[p * B : (p + 1) * B], NRM[q * B : (q + 1) * B], lanes
+                )
+        # Done when no matrix rotated, or when every rotation of this sweep was small (|γ| <= δ √(αβ)):
+        # Jacobi converges quadratically, the next sweep would find |γ| ~ δ² √(αβ), below L ε √(αβ).
+        if rotated >> _LARGE_SHIFT == 0:  # (no rotation at all included)
+            break
+
+
+@njit(cache=True, fastmath=False, error_model="numpy")
+def _chunk_values(X, L, P, nb, out, i0, NRM, lanes):
+    """The column norms of each matrix, sorted descending, into ``out[i0 + b]`` (``NRM``: scratch)."""
+    _norms(X, L, P, NRM, lanes)  # |x_c|², summed over the entries in order
+    for k in range(P * lanes):
+        NRM[k] = np.sqrt(NRM[k])
     sv = np.empty(P)
     for b in range(nb):
         for c in range(P):
-            acc = 0.0
-            for i in range(L):
-                x = X[(c * L + i) * B + b]
-                acc += x * x
-            sv[c] = np.sqrt(acc)
+            sv[c] = NRM[c * B + b]
         for c in range(1, P):  # insertion sort, descending
             x = sv[c]
             k = c - 1
@@ -179,7 +208,6 @@ def singular_values_kernel(A, rsel, rs, cs, out, lanes, ntasks):
     m, n = rsel.shape[0], cs.shape[0]
     wide = m < n
     L, P = max(m, n), min(m, n)
-    tol = L * _EPS
     chunks = (N + B - 1) // B
     for t in prange(ntasks):
         X = np.empty(P * L * B)
@@ -189,19 +217,8 @@ def singular_values_kernel(A, rsel, rs, cs, out, lanes, ntasks):
             i0 = chunk * B
             nb = min(B, N - i0)
             _load(A, i0, nb, rsel, rs, cs, wide, L, P, X)
-            for _ in range(MAX_SWEEPS):
-                rotated = 0
-                _norms(X, L, P, NRM, lanes)
-                for p in range(P - 1):
-                    xp = X[p * L * B : (p + 1) * L * B]
-                    for q in range(p + 1, P):
-                        xq = X[q * L * B : (q + 1) * L * B]
-                        rotated += _rotate_pair(
-                            xp, xq, L, tol * tol, R, NRM[p * B : (p + 1) * B], NRM[q * B : (q + 1) * B], lanes
-                        )
-                if rotated == 0:
-                    break
-            _chunk_values(X, L, P, nb, out, i0)
+            _jacobi(X, L, P, R, NRM, lanes)
+            _chunk_values(X, L, P, nb, out, i0, NRM, lanes)
 
 
 @njit(cache=True, fastmath=False, error_model="numpy")
@@ -302,24 +319,6 @@ def _rank_bounds(sv, P, d_lo, d_hi, rtol):
 
 
 @njit(cache=True, fastmath=False, error_model="numpy")
-def _jacobi(X, L, P, R, NRM, lanes) -> None:
-    """One-sided Jacobi sweeps on the chunk ``X`` until no matrix of it rotates (as the SVD kernel)."""
-    tol = L * _EPS
-    for _ in range(MAX_SWEEPS):
-        rotated = 0
-        _norms(X, L, P, NRM, lanes)
-        for p in range(P - 1):
-            xp = X[p * L * B : (p + 1) * L * B]
-            for q in range(p + 1, P):
-                xq = X[q * L * B : (q + 1) * L * B]
-                rotated += _rotate_pair(
-                    xp, xq, L, tol * tol, R, NRM[p * B : (p + 1) * B], NRM[q * B : (q + 1) * B], lanes
-                )
-        if rotated == 0:
-            break
-
-
-@njit(cache=True, fastmath=False, error_model="numpy")
 def _product(A, i0, nb, rsel, ones, X, R, lanes, signed, out):
     """``out[i0 + b]`` = ``det`` (``signed``) or ``Π σ`` of rows ``rsel`` of each matrix of the chunk."""
     m, n = rsel.shape[0], ones.shape[0]
@@ -356,7 +355,7 @@ def measures_kernel(A, d_lo, d_hi, rtol, det, trows, rrows, out, lanes, ntasks):
             nb = min(B, N - i0)
             _load(A, i0, nb, rsel, ones[:m], ones[:n], m < n, L, P, X)
             _jacobi(X, L, P, R, NRM, lanes)
-            _chunk_values(X, L, P, nb, SV, 0)
+            _chunk_values(X, L, P, nb, SV, 0, NRM, lanes)
             for b in range(nb):
                 sv = SV[b]
                 prod = sv[0]
