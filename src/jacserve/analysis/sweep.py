@@ -153,7 +153,10 @@ class SweepSpec:
         if self.grid is None:
             rng = np.random.default_rng([self.seed, c])
             lo, hi = np.asarray(self.lower), np.asarray(self.upper)
-            return idx, lo + (hi - lo) * rng.random((stop - start, base.size))
+            Q = rng.random((stop - start, base.size))
+            Q *= hi - lo  # lo + (hi - lo) r, in place: the same values, no temporaries
+            Q += lo
+            return idx, Q
         Q = np.tile(base, (stop - start, 1))
         counts = [g[3] for g in self.grid]
         for (joint, a, b, n), k in zip(self.grid, np.unravel_index(idx, counts)):

@@ -9,6 +9,10 @@ rotated when ``γ² > (L ε)² αβ`` by the rotation that zeroes ``γ``::
     ζ = (β - α) / (2γ),  t = sign(ζ) / (|ζ| + √(1 + ζ²)),  c = 1 / √(1 + t²),  s = c t
     x_p <- c x_p - s x_q,   x_q <- s x_p + c x_q
 
+computed as ``d = β - α``, ``r = √(d² + 4γ²)``, ``u = |d| + r``, ``w = 1 / (u r)``,
+``t = sign(d) 2γ r w``, ``c = √(u² w / 2)`` (the same values: ``1 + t² = 2r / u``): two square
+roots and one division per rotation, the costliest instructions of the sweep.
+
 It works on ``X`` itself, never on ``XᵀX`` (whose small eigenvalues would carry an absolute error of
 ``ε σ_max²``, i.e. a relative error of ``ε (σ_max / σ_min)²`` in ``σ_min``): each singular value comes
 out with an error of a few ``ε σ_max`` at most, and of a few ``ε σ_i`` for matrices whose ill
@@ -18,13 +22,22 @@ Layout: as in :mod:`jacserve.kinematics._fastkernels`, a task owns chunks of :da
 component-major (entry i of column c of matrix b at ``X[(c L + i) B + b]``), so that every loop over
 ``b`` is straight-line SIMD code; a matrix that needs no more rotation is rotated by ``c = 1, s = 0``
 (an exact no-op), so each matrix's result is the one it would have alone. A chunk sweeps until no
-matrix of it rotates (at most :data:`MAX_SWEEPS` sweeps). Columns of length ``L = 6`` (a 6-row
-Jacobian, or 6 joints: the usual case) take a specialised branch that forms each dot product and
-applies each rotation in one pass over the lanes, the sums held in registers and added in the same
+matrix of it rotates, or until a sweep whose rotations were all small (``|γ| <= δ √(αβ)``, ``δ =``
+:data:`_SMALL` ``= 1e-8``): cyclic Jacobi converges quadratically, so the next sweep would meet
+``|γ| ~ δ² √(αβ) = 1e-16 √(αβ)``, at or below the threshold, and rotate nothing or next to nothing
+(a change below the values' rounding); that check sweep is skipped (6 sweeps instead of 7 for UR5
+Jacobians; at most :data:`MAX_SWEEPS`). Columns of length ``L = 6`` (a 6-row Jacobian, or 6 joints:
+the usual case) take a specialised branch that forms each dot product and applies each rotation in
+one pass over the lanes, the sums held in registers and added in the same
 order as the general loops (the same bits, ~20% less time: fewer loads and stores of the scratch).
 
 Determinants and volumes (the product of the singular values, e.g. a manipulability): Householder
 QR in the same layout, ``det = det Q Π r_kk`` and ``Π σ = Π |r_kk|``.
+
+A sweep's measures (:func:`measures_kernel`): each chunk of matrices is loaded once into the
+layout, its singular values, their product and the rank bounds are formed, then ``det`` and the
+row-block volumes from the same chunk while it is in cache — one launch, the numbers of the
+separate kernels bit for bit.
 
 Every kernel is ``fastmath=False``: IEEE results.
 """

@@ -3,7 +3,9 @@ r"""Batched singular values and determinants of small matrices, on a compiled ke
 :func:`singular_values` gives, for a batch ``A`` ``(N, m, n)``, the singular values ``(N, min(m, n))``
 in descending order of ``diag(row_scale) A[:, rows] diag(col_scale)``: the Jacobian itself, its
 dimensionless ``J_s = S_r J S_c`` (:mod:`jacserve.core.numerics`) or a block of its rows, without
-forming a copy. :func:`determinants` gives ``det A`` of square matrices.
+forming a copy. :func:`determinants` gives ``det A`` of square matrices. :func:`measures` gives what
+a sweep chunk needs (σ_max, σ_min, Π σ, the bounds on the scaled rank, det, the volumes of row
+blocks) from one pass over the batch.
 
 The kernels (:mod:`jacserve.kinematics._svdkernels`: one-sided Jacobi on the matrix itself, so
 ``σ_min`` keeps an error of a few ``ε σ_max`` rather than the ``ε σ_max² / σ_min`` of an eigen
