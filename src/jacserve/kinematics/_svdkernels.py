@@ -9,6 +9,10 @@ rotated when ``γ² > (L ε)² αβ`` by the rotation that zeroes ``γ``::
     ζ = (β - α) / (2γ),  t = sign(ζ) / (|ζ| + √(1 + ζ²)),  c = 1 / √(1 + t²),  s = c t
     x_p <- c x_p - s x_q,   x_q <- s x_p + c x_q
 
+computed as ``d = β - α``, ``r = √(d² + 4γ²)``, ``u = |d| + r``, ``w = 1 / (u r)``,
+``t = sign(d) 2γ r w``, ``c = √(u² w / 2)`` (the same values: ``1 + t² = 2r / u``): two square
+roots and one division per rotation, the costliest instructions of the sweep.
+
 It works on ``X`` itself, never on ``XᵀX`` (whose small eigenvalues would carry an absolute error of
 ``ε σ_max²``, i.e. a relative error of ``ε (σ_max / σ_min)²`` in ``σ_min``): each singular value comes
 out with an error of a few ``ε σ_max`` at most, and of a few ``ε σ_i`` for matrices whose ill
@@ -18,13 +22,22 @@ Layout: as in :mod:`jacserve.kinematics._fastkernels`, a task owns chunks of :da
 component-major (entry i of column c of matrix b at ``X[(c L + i) B + b]``), so that every loop over
 ``b`` is straight-line SIMD code; a matrix that needs no more rotation is rotated by ``c = 1, s = 0``
 (an exact no-op), so each matrix's result is the one it would have alone. A chunk sweeps until no
-matrix of it rotates (at most :data:`MAX_SWEEPS` sweeps). Columns of length ``L = 6`` (a 6-row
-Jacobian, or 6 joints: the usual case) take a specialised branch that forms each dot product and
-applies each rotation in one pass over the lanes, the sums held in registers and added in the same
+matrix of it rotates, or until a sweep whose rotations were all small (``|γ| <= δ √(αβ)``, ``δ =``
+:data:`_SMALL` ``= 1e-8``): cyclic Jacobi converges quadratically, so the next sweep would meet
+``|γ| ~ δ² √(αβ) = 1e-16 √(αβ)``, at or below the threshold, and rotate nothing or next to nothing
+(a change below the values' rounding); that check sweep is skipped (6 sweeps instead of 7 for UR5
+Jacobians; at most :data:`MAX_SWEEPS`). Columns of length ``L = 6`` (a 6-row Jacobian, or 6 joints:
+the usual case) take a specialised branch that forms each dot product and applies each rotation in
+one pass over the lanes, the sums held in registers and added in the same
 order as the general loops (the same bits, ~20% less time: fewer loads and stores of the scratch).
 
 Determinants and volumes (the product of the singular values, e.g. a manipulability): Householder
 QR in the same layout, ``det = det Q Π r_kk`` and ``Π σ = Π |r_kk|``.
+
+A sweep's measures (:func:`measures_kernel`): each chunk of matrices is loaded once into the
+layout, its singular values, their product and the rank bounds are formed, then ``det`` and the
+row-block volumes from the same chunk while it is in cache — one launch, the numbers of the
+separate kernels bit for bit.
 
 Every kernel is ``fastmath=False``: IEEE results.
 """
@@ -34,13 +47,16 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-__all__ = ["MAX_SWEEPS", "B", "product_kernel", "singular_values_kernel"]
+__all__ = ["MAX_SWEEPS", "B", "measures_kernel", "product_kernel", "singular_values_kernel"]
 
 #: Matrices per chunk.
 B = 64
 #: Sweeps after which a chunk stops rotating (6×6 matrices converge in 5 to 8).
 MAX_SWEEPS = 40
 _EPS = 2.220446049250313e-16
+#: A sweep whose rotations all have ``|γ| <= δ √(αβ)`` is the last one (see :func:`_jacobi`).
+_SMALL = 1e-8
+_LARGE_SHIFT = 20  # rotations per sweep (B lanes x P²/2 pairs) below 2**20; more only sweeps on
 
 
 @njit(cache=True, fastmath=False, error_model="numpy")
@@ -48,15 +64,12 @@ def _load(A, i0, nb, rsel, rs, cs, wide, L, P, X):
     """Matrices ``i0 .. i0+nb-1`` (rows ``rsel``, scaled by ``rs`` and ``cs``) as columns of ``X``."""
     m = rsel.shape[0]
     n = cs.shape[0]
-    for b in range(nb):
-        for r in range(m):
-            row = A[i0 + b, rsel[r]]
-            for c in range(n):
-                v = row[c] * rs[r] * cs[c]
-                if wide:  # X = Aᵀ: column r, entry c
-                    X[(r * L + c) * B + b] = v
-                else:  # X = A: column c, entry r
-                    X[(c * L + r) * B + b] = v
+    for r in range(m):
+        for c in range(n):
+            k = (r * L + c) * B if wide else (c * L + r) * B  # X = Aᵀ: column r, entry c; X = A: c, r
+            src = A[i0 : i0 + nb, rsel[r], c]
+            for b in range(nb):  # stores in a row of X: one vector store per 4 or 8 matrices
+                X[k + b] = src[b] * rs[r] * cs[c]
     for b in range(nb, B):
         for k in range(P * L):
             X[k * B + b] = 0.0
@@ -86,7 +99,10 @@ def _norms(X, L, P, NRM, lanes) -> None:
 
 @njit(cache=True, fastmath=False, error_model="numpy")
 def _rotate_pair(xp, xq, L, tol2, R, ap, aq, lanes) -> int:
-    """One Jacobi rotation of columns ``xp``, ``xq`` of every matrix of the chunk; how many rotated.
+    """One Jacobi rotation of columns ``xp``, ``xq`` of every matrix of the chunk.
+
+    Returns how many matrices rotated plus, shifted by :data:`_LARGE_SHIFT` bits, how many of them
+    by a large rotation (``|γ| > δ √(αβ)``, :data:`_SMALL`): one integer (a tuple costs ~10%).
 
     ``ap``, ``aq`` hold ``α = |x_p|²``, ``β = |x_q|²`` (from :func:`_norms` at the start of the
     sweep), updated here as ``α - t γ``, ``β + t γ``: they only choose the angle and the threshold;
@@ -111,15 +127,22 @@ def _rotate_pair(xp, xq, L, tol2, R, ap, aq, lanes) -> int:
             v = xq[i * B : (i + 1) * B]
             for b in range(lanes):
                 R[b] += u[b] * v[b]
-    count = 0  # an integer: a float sum would not vectorize without reassociation
+    count = 0  # integers: a float sum would not vectorize without reassociation
+    large = 0
     for b in range(lanes):
         al, be, g = ap[b], aq[b], R[b]
         rot = g * g > tol2 * (al * be)  # |γ| > L ε √(αβ)
+        large += 1 if g * g > _SMALL * _SMALL * (al * be) else 0  # |γ| > δ √(αβ)
         # t = sign(ζ) / (|ζ| + √(1 + ζ²)) with ζ = (β - α) / 2γ, written without forming ζ:
-        # t = sign(β - α) 2γ / (|β - α| + √((β - α)² + 4γ²)), the smaller root.
+        # t = sign(d) 2γ / u with d = β - α, r = √(d² + 4γ²), u = |d| + r (the smaller root),
+        # and c = 1 / √(1 + t²) = √(u / 2r) since 1 + t² = 2r / u: with w = 1 / (u r),
+        # t = sign(d) 2γ r w and c = √(u² w / 2): two square roots and one division.
         d = be - al
-        t = np.copysign(1.0, d) * (2.0 * g) / (abs(d) + np.sqrt(d * d + 4.0 * (g * g)))
-        c = 1.0 / np.sqrt(1.0 + t * t)
+        r = np.sqrt(d * d + 4.0 * (g * g))
+        u = abs(d) + r
+        w = 1.0 / (u * r)
+        t = np.copysign(1.0, d) * (2.0 * g) * (r * w)
+        c = np.sqrt(0.5 * (u * (u * w)))
         # Not rotated: c = 1, s = 0 exactly, an exact no-op (selects, never products with a NaN).
         R[B + b] = c if rot else 1.0
         R[2 * B + b] = c * t if rot else 0.0
@@ -136,7 +159,7 @@ def _rotate_pair(xp, xq, L, tol2, R, ap, aq, lanes) -> int:
                 x, y = xp[i * B + b], xq[i * B + b]
                 xp[i * B + b] = c * x - s * y
                 xq[i * B + b] = s * x + c * y
-        return count
+        return count + (large << _LARGE_SHIFT)
     for i in range(L):
         u = xp[i * B : (i + 1) * B]
         v = xq[i * B : (i + 1) * B]
@@ -144,20 +167,39 @@ def _rotate_pair(xp, xq, L, tol2, R, ap, aq, lanes) -> int:
             x, y = u[b], v[b]
             u[b] = R[B + b] * x - R[2 * B + b] * y
             v[b] = R[2 * B + b] * x + R[B + b] * y
-    return count
+    return count + (large << _LARGE_SHIFT)
 
 
 @njit(cache=True, fastmath=False, error_model="numpy")
-def _chunk_values(X, L, P, nb, out, i0):
-    """The column norms of each matrix, sorted descending, into ``out[i0 + b]``."""
+def _jacobi(X, L, P, R, NRM, lanes) -> None:
+    """One-sided Jacobi sweeps on the chunk ``X`` until it has converged (at most :data:`MAX_SWEEPS`)."""
+    tol = L * _EPS
+    for _ in range(MAX_SWEEPS):
+        rotated = 0  # rotations + (large rotations << _LARGE_SHIFT): one integer, kept in a register
+        _norms(X, L, P, NRM, lanes)
+        for p in range(P - 1):
+            xp = X[p * L * B : (p + 1) * L * B]
+            for q in range(p + 1, P):
+                xq = X[q * L * B : (q + 1) * L * B]
+                rotated += _rotate_pair(
+                    xp, xq, L, tol * tol, R, NRM[p * B : (p + 1) * B], NRM[q * B : (q + 1) * B], lanes
+                )
+        # Done when no matrix rotated, or when every rotation of this sweep was small (|γ| <= δ √(αβ)):
+        # Jacobi converges quadratically, the next sweep would find |γ| ~ δ² √(αβ), below L ε √(αβ).
+        if rotated >> _LARGE_SHIFT == 0:  # (no rotation at all included)
+            break
+
+
+@njit(cache=True, fastmath=False, error_model="numpy")
+def _chunk_values(X, L, P, nb, out, i0, NRM, lanes):
+    """The column norms of each matrix, sorted descending, into ``out[i0 + b]`` (``NRM``: scratch)."""
+    _norms(X, L, P, NRM, lanes)  # |x_c|², summed over the entries in order
+    for k in range(P * lanes):
+        NRM[k] = np.sqrt(NRM[k])
     sv = np.empty(P)
     for b in range(nb):
         for c in range(P):
-            acc = 0.0
-            for i in range(L):
-                x = X[(c * L + i) * B + b]
-                acc += x * x
-            sv[c] = np.sqrt(acc)
+            sv[c] = NRM[c * B + b]
         for c in range(1, P):  # insertion sort, descending
             x = sv[c]
             k = c - 1
@@ -179,7 +221,6 @@ def singular_values_kernel(A, rsel, rs, cs, out, lanes, ntasks):
     m, n = rsel.shape[0], cs.shape[0]
     wide = m < n
     L, P = max(m, n), min(m, n)
-    tol = L * _EPS
     chunks = (N + B - 1) // B
     for t in prange(ntasks):
         X = np.empty(P * L * B)
@@ -189,19 +230,8 @@ def singular_values_kernel(A, rsel, rs, cs, out, lanes, ntasks):
             i0 = chunk * B
             nb = min(B, N - i0)
             _load(A, i0, nb, rsel, rs, cs, wide, L, P, X)
-            for _ in range(MAX_SWEEPS):
-                rotated = 0
-                _norms(X, L, P, NRM, lanes)
-                for p in range(P - 1):
-                    xp = X[p * L * B : (p + 1) * L * B]
-                    for q in range(p + 1, P):
-                        xq = X[q * L * B : (q + 1) * L * B]
-                        rotated += _rotate_pair(
-                            xp, xq, L, tol * tol, R, NRM[p * B : (p + 1) * B], NRM[q * B : (q + 1) * B], lanes
-                        )
-                if rotated == 0:
-                    break
-            _chunk_values(X, L, P, nb, out, i0)
+            _jacobi(X, L, P, R, NRM, lanes)
+            _chunk_values(X, L, P, nb, out, i0, NRM, lanes)
 
 
 @njit(cache=True, fastmath=False, error_model="numpy")
@@ -279,3 +309,77 @@ def product_kernel(A, rsel, rs, cs, signed, out, lanes, ntasks):
             _householder_products(X, L, P, R, lanes)
             for b in range(nb):
                 out[i0 + b] = R[B + b] * R[b] if signed else abs(R[b])
+
+
+@njit(cache=True, fastmath=False, error_model="numpy")
+def _rank_bounds(sv, P, d_lo, d_hi, rtol):
+    """``(counted, unsure)`` of the rank of ``J_s`` from ``J``'s singular values ``sv`` (descending).
+
+    ``σ_i(J) d_lo <= σ_i(J_s) <= σ_i(J) d_hi``: ``counted`` is how many are certainly above
+    ``rtol max(1, σ_max(J_s))``; ``unsure`` whether any is neither certainly above nor certainly
+    at or below it (written as NumPy's ``np.maximum``: a NaN propagates, then nothing is certain).
+    """
+    top_hi, top_lo = sv[0] * d_hi, sv[0] * d_lo
+    ref_hi = top_hi if (top_hi > 1.0 or top_hi != top_hi) else 1.0
+    ref_lo = top_lo if (top_lo > 1.0 or top_lo != top_lo) else 1.0
+    counted, unsure = 0, False
+    for c in range(P):
+        above = sv[c] * d_lo > rtol * ref_hi
+        below = sv[c] * d_hi <= rtol * ref_lo
+        counted += 1 if above else 0
+        unsure = unsure or not (above or below)
+    return counted, unsure
+
+
+@njit(cache=True, fastmath=False, error_model="numpy")
+def _product(A, i0, nb, rsel, ones, X, R, lanes, signed, out):
+    """``out[i0 + b]`` = ``det`` (``signed``) or ``Π σ`` of rows ``rsel`` of each matrix of the chunk."""
+    m, n = rsel.shape[0], ones.shape[0]
+    L, P = max(m, n), min(m, n)
+    _load(A, i0, nb, rsel, ones[:m], ones, m < n, L, P, X)
+    _householder_products(X, L, P, R, lanes)
+    for b in range(nb):
+        out[i0 + b] = R[B + b] * R[b] if signed else abs(R[b])
+
+
+@njit(parallel=True, cache=True, fastmath=False, nogil=True, error_model="numpy")
+def measures_kernel(A, d_lo, d_hi, rtol, det, trows, rrows, out, lanes, ntasks):
+    """Every sweep measure of each ``A[i]`` ``(m, n)`` from one pass over the batch, into ``out`` ``(8, N)``.
+
+    Rows of ``out``: 0 ``σ_max``, 1 ``σ_min``, 2 ``Π σ`` (in descending order, as ``np.prod``),
+    3 and 4 the rank of ``J_s`` where the bounds ``d_lo``, ``d_hi`` decide it (see
+    :func:`_rank_bounds`; 3 the count, 4 ``1.0`` where undecided), 5 ``det`` (when ``det``; square),
+    6 and 7 ``Π σ`` of rows ``trows`` and of rows ``rrows`` (when not empty). The singular values
+    are those of :func:`singular_values_kernel`, the products those of :func:`product_kernel`: the
+    same operations in the same order, the same bits. ``lanes`` must be :data:`B`.
+    """
+    N, m, n = A.shape
+    L, P = max(m, n), min(m, n)
+    rsel = np.arange(m)
+    ones = np.ones(max(m, n))
+    chunks = (N + B - 1) // B
+    for t in prange(ntasks):
+        X = np.empty(P * L * B)
+        R = np.empty(5 * B)
+        NRM = np.empty(P * B)
+        SV = np.empty((B, P))
+        for chunk in range(t * chunks // ntasks, (t + 1) * chunks // ntasks):
+            i0 = chunk * B
+            nb = min(B, N - i0)
+            _load(A, i0, nb, rsel, ones[:m], ones[:n], m < n, L, P, X)
+            _jacobi(X, L, P, R, NRM, lanes)
+            _chunk_values(X, L, P, nb, SV, 0, NRM, lanes)
+            for b in range(nb):
+                sv = SV[b]
+                prod = sv[0]
+                for c in range(1, P):
+                    prod *= sv[c]
+                counted, unsure = _rank_bounds(sv, P, d_lo, d_hi, rtol)
+                out[0, i0 + b], out[1, i0 + b], out[2, i0 + b] = sv[0], sv[P - 1], prod
+                out[3, i0 + b], out[4, i0 + b] = counted, 1.0 if unsure else 0.0
+            if det:
+                _product(A, i0, nb, rsel, ones[:n], X, R, lanes, True, out[5])
+            if trows.shape[0]:
+                _product(A, i0, nb, trows, ones[:n], X, R, lanes, False, out[6])
+            if rrows.shape[0]:
+                _product(A, i0, nb, rrows, ones[:n], X, R, lanes, False, out[7])
