@@ -30,12 +30,13 @@ import yourdfpy  # noqa: F401 - loaded now so that no task imports (opens files)
 
 from .. import native  # noqa: F401 - native: ditto
 from ..core.errors import InputError, JacserveError, UnsupportedModelError
-from ..core.results import jsonable
 from ..model.urdf import ParseLimits, canonicalize
 from ..robot import Robot
 from ..usecases import commands
+from ..usecases.jacobian_batch import jacobian_documents
 from . import npy  # loaded now: no task imports (opens files) later
 from .codes import status_of
+from .jsonout import ArrayDocument, encode
 from .store import model_id
 
 __all__ = ["ANALYSES", "Engine"]
@@ -93,8 +94,24 @@ def _params(p: dict, *names: str) -> dict:
 
 
 def jacobian(robot: Robot, p: dict) -> dict:
-    """``POST /v1/models/{id}/jacobian``."""
+    """``POST /v1/models/{id}/jacobian``.
+
+    A batch of plain conventional Jacobians is computed as one batch
+    (:func:`jacserve.usecases.jacobian_batch.jacobian_documents`: the same documents, float64
+    arrays in them); anything else, or a batch it does not cover, one configuration at a time.
+    """
     kw = _params(p, "frame", "form", "expressed_in", "rows", "crosscheck", "point", "orientation")
+    if _is_batch(p["q"]) and not kw.get("crosscheck") and "point" not in kw and "orientation" not in kw:
+        documents = jacobian_documents(
+            robot,
+            p["q"],
+            kw.get("frame"),
+            kw.get("form", "conventional"),
+            kw.get("expressed_in"),
+            kw.get("rows"),
+        )
+        if documents is not None:
+            return ArrayDocument(results=documents)
     return _batched(p, (), lambda item: commands.jacobian(robot, item["q"], **kw).to_dict())
 
 
@@ -218,10 +235,10 @@ class Engine:
         """Run one task; never raises (a failure is an error body)."""
         try:
             status, code, body = self._run(task)
-            text = json.dumps(jsonable(body), allow_nan=False, separators=(",", ":"))
+            text = encode(body)  # orjson: the standard library's document (jsonout)
         except Exception as exc:
             return self.error_reply(exc)
-        return status, code, text.encode()
+        return status, code, text
 
     def error_reply(self, exc: Exception) -> tuple[int, str | None, bytes]:
         """The ``(status, code, JSON body)`` answering an exception a task raised."""

@@ -1,0 +1,72 @@
+r"""Answer bodies as JSON bytes, by orjson: the document the standard library's encoding gives.
+
+The service's answers were ``json.dumps(jsonable(body), allow_nan=False)``; for a batch of
+results most of that time was :func:`jacserve.core.results.jsonable` walking every number in
+Python and ``json.dumps`` writing them. :func:`encode` writes the same *document* (decoded, equal
+value for value; floats in shortest round-trip form by both, so each decodes to the same double)
+with orjson:
+
+* **non-finite floats** are ``null``, as before: ``jsonable`` turns NaN and ±inf into ``None``
+  (``null`` means infinite, e.g. a condition number at a singularity), and orjson writes a NaN or
+  ±inf float (or float64 array element) as ``null``. No non-finite number reached
+  ``allow_nan=False`` before either, so no answer turns from 200 into an error or back;
+* **everything orjson does not write itself** (NumPy scalars and arrays, results, enums, any
+  object with ``to_dict``) goes through ``jsonable``, as before; dataclasses too
+  (``OPT_PASSTHROUGH_DATACLASS``: a result's JSON form is its ``to_dict()``, not its fields);
+* **anything orjson refuses** (non-string keys, integers past 64 bits, a string with lone
+  surrogates, nesting past its limit) is encoded by the standard library as before, so its answer
+  (and its error, if any) is exactly what it was.
+
+:class:`ArrayDocument` marks a body whose NumPy arrays are all float64 (the batched Jacobian
+documents of :mod:`jacserve.usecases.jacobian_batch`): orjson writes those arrays directly
+(``OPT_SERIALIZE_NUMPY``), the numbers ``tolist()`` gives. Other bodies keep NumPy out of orjson's
+hands, since it would write a float32 array in float32's shortest form where ``tolist()`` widens
+each element to the double it is.
+
+The bytes differ from the standard library's: no spaces, and text other than ASCII as UTF-8
+rather than ``\u`` escapes (the content type stays ``application/json``, whose encoding is UTF-8).
+"""
+
+from __future__ import annotations
+
+import json
+
+import orjson
+
+from ..core.results import jsonable
+
+__all__ = ["ArrayDocument", "encode", "encode_stdlib"]
+
+_OPTIONS = orjson.OPT_PASSTHROUGH_DATACLASS
+_ARRAY_OPTIONS = _OPTIONS | orjson.OPT_SERIALIZE_NUMPY
+
+
+class ArrayDocument(dict):
+    """A JSON body (a dict) whose NumPy arrays are all float64, C-contiguous: written directly."""
+
+
+def _default(value):
+    """What orjson cannot write itself, as :func:`jsonable` makes it (a result: its ``to_dict()``)."""
+    out = jsonable(value)
+    if out is value:  # jsonable knows no better: let orjson say so (then the standard library does)
+        raise TypeError(f"Type is not JSON serializable: {type(value).__name__}")
+    return out
+
+
+def encode_stdlib(body) -> bytes:
+    """The standard library's encoding (the service's answers before :func:`encode`)."""
+    return json.dumps(jsonable(body), allow_nan=False, separators=(",", ":")).encode()
+
+
+def encode(body) -> bytes:
+    """``body`` as JSON bytes: the document :func:`encode_stdlib` gives (see the module docstring).
+
+    Raises:
+        ValueError, TypeError: what the standard library raises for a body it cannot encode.
+    """
+    try:
+        return orjson.dumps(
+            body, default=_default, option=_ARRAY_OPTIONS if isinstance(body, ArrayDocument) else _OPTIONS
+        )
+    except orjson.JSONEncodeError:  # a TypeError: refused, the standard library decides
+        return encode_stdlib(body)

@@ -1,0 +1,73 @@
+"""A batch of ``jacserve jacobian`` results as JSON documents, computed as one batch.
+
+:func:`jacobian_documents` answers what ``[commands.jacobian(robot, q, ...).to_dict() for q in Q]``
+answers — the same fields in the same order, the same numbers to the last bit, the same warnings —
+for the plain conventional Jacobian (no cross-check, no point, no analytical form), without a
+result object per configuration:
+
+* the matrices by one :meth:`Robot.jacobians` call with ``method="pinocchio"``: one
+  ``computeFrameJacobian`` per configuration, the call :meth:`Robot.jacobian` makes (not the
+  compiled kernel, whose last bits differ);
+* the warnings by :func:`jacserve.analysis.batch_warnings.jacobian_warnings`;
+* the labels (rows, joints, form, frame, expressed-in frame, reference point, model) once, from
+  the first configuration's result computed the single way — which also checks the batch: if its
+  matrix or warnings are not the batch's first, the batch is not used.
+
+Each document's ``matrix`` and ``q`` are float64 NumPy rows of the batch's arrays (C-contiguous),
+for an encoder that writes arrays directly; :func:`jacserve.core.results.jsonable` turns them into
+the lists ``to_dict`` gives.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..analysis.batch_warnings import jacobian_warnings
+from ..core.conventions import Form
+from ..core.errors import JacserveError
+from ..robot import Robot
+from . import commands
+
+__all__ = ["jacobian_documents"]
+
+
+def jacobian_documents(
+    robot: Robot, Q, frame=None, form="conventional", expressed_in=None, rows=None
+) -> list[dict] | None:
+    """The ``to_dict()`` of each configuration's conventional Jacobian result, or ``None``.
+
+    Args:
+        robot: the model.
+        Q: ``(N, n)`` joint positions [rad or m] (nested lists or an array).
+        frame: end-effector frame {n} (default: the model's).
+        form: ``conventional`` (any other form: ``None``).
+        expressed_in: the frame whose axes the rows use (default the base).
+        rows: task-row selection, e.g. ``"vx,vy"`` (default the model's).
+
+    Returns:
+        One document per configuration, in order; ``None`` when this is not a batch it covers (a
+        form other than ``conventional``, a ragged or invalid ``Q``): the caller then runs the
+        single path, which also words any error.
+    """
+    if form not in ("conventional", Form.CONVENTIONAL):
+        return None
+    try:
+        Q = np.array(Q, dtype=np.float64)  # a copy: the documents keep their own q
+        if Q.ndim != 2 or Q.shape[0] == 0 or Q.shape[1] != robot.n or not np.isfinite(Q).all():
+            return None
+        first = commands.jacobian(robot, Q[0], frame, form, expressed_in, rows)
+        J = robot.jacobians(Q, frame, form, expressed_in, rows, method="pinocchio")
+        # annotate() passes the expressed-in frame on only when it is one of the model's frames.
+        named = first.expressed_in if first.expressed_in in robot.frames else None
+        warnings = jacobian_warnings(robot, Q, J, first.frame, tuple(first.rows), named)
+    except (JacserveError, ValueError, TypeError):
+        return None
+    template = first.to_dict()
+    if first.matrix.tobytes() != J[0].tobytes() or template["warnings"] != warnings[0]:
+        return None
+    documents = []
+    for k in range(Q.shape[0]):
+        document = template.copy()
+        document["matrix"], document["q"], document["warnings"] = J[k], Q[k], warnings[k]
+        documents.append(document)
+    return documents

@@ -1,0 +1,278 @@
+"""JSON batches: the orjson answers and the batched Jacobian documents are the documents of before.
+
+The reference for every answer is computed here, independently of the service's encoder: the
+library's per-configuration results (``commands.X(robot, q, ...).to_dict()``, one call per
+configuration) encoded by the standard library as the service did (``json.dumps(jsonable(...),
+allow_nan=False)``) and decoded again. Every float is compared to the bit (``float.hex`` and the
+sign of zero): orjson and the standard library both write shortest round-trip reprs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import json
+import math
+
+import numpy as np
+import pytest
+
+import jacserve
+from jacserve.analysis import batch_warnings
+from jacserve.core.results import jsonable
+from jacserve.service import schemas
+from jacserve.service.jsonout import ArrayDocument, encode
+from jacserve.usecases import commands
+from jacserve.usecases.jacobian_batch import jacobian_documents
+
+from test_jacobian_dot import MIMIC
+from test_service_support import client
+
+
+def stdlib_document(body):
+    """The service's encoding before orjson, decoded: ``json.loads(json.dumps(jsonable(body)))``."""
+    return json.loads(json.dumps(jsonable(body), allow_nan=False, separators=(",", ":")))
+
+
+def assert_same(got, want, where="body"):
+    """Equal documents: the same types, keys in the same order, every float to the bit."""
+    assert type(got) is type(want), (where, got, want)
+    if isinstance(want, dict):
+        assert list(got) == list(want), (where, list(got), list(want))
+        for key in want:
+            assert_same(got[key], want[key], f"{where}.{key}")
+    elif isinstance(want, list):
+        assert len(got) == len(want), (where, len(got), len(want))
+        for i, (g, w) in enumerate(zip(got, want)):
+            assert_same(g, w, f"{where}[{i}]")
+    elif isinstance(want, float):
+        assert got.hex() == want.hex() and math.copysign(1, got) == math.copysign(1, want), (where, got, want)
+    else:
+        assert got == want, (where, got, want)
+
+
+def ur5_batch(rng, N=40):
+    """Random configurations, one outside the limits, the zero configuration (singular), near ones."""
+    Q = rng.uniform(-np.pi, np.pi, (N, 6))
+    Q[1] = 0.0  # shoulder and wrist singular: rank 5
+    Q[2] = [0.1, -1.0, 1e-7, -0.3, 0.8, 0.2]  # elbow stretched: near the boundary
+    Q[3] = [0.1, -1.0, 1.2, -0.3, 1e-4, 0.2]  # wrist near-singular
+    Q[4, 0] = 7.0  # outside [-2π, 2π]
+    return Q
+
+
+# --------------------------------------------------------------------------------------------------
+# The encoder
+# --------------------------------------------------------------------------------------------------
+
+
+class _Colour(enum.Enum):
+    RED = "red"
+
+
+@dataclasses.dataclass(frozen=True)
+class _WithToDict:
+    x: float
+
+    def to_dict(self):
+        return {"x": self.x, "twice": 2 * self.x}
+
+
+@pytest.mark.parametrize(
+    "body",
+    [
+        {"a": [1.0, float("nan"), float("inf"), -float("inf"), -0.0, 5e-324, 1.7976931348623157e308]},
+        {"m": np.array([[1.0, np.nan], [np.inf, -0.0]]), "s": np.float64(np.nan), "i": np.int64(3)},
+        {"f32": np.array([0.1, 1 / 3], dtype=np.float32), "b": np.bool_(True), "t": (1, 2.5)},
+        {"strided": np.arange(12.0).reshape(3, 4)[:, ::2], "e": _Colour.RED, "d": _WithToDict(0.1)},
+        {"σ": "µ—ü", "nested": [{"x": [[0.1, 0.2]]}], "none": None, "big": 2**62},
+        [0.1, [0.2, [0.30000000000000004]]],
+    ],
+)
+def test_encode_writes_the_standard_librarys_document(body):
+    assert_same(json.loads(encode(body)), stdlib_document(body))
+
+
+@pytest.mark.parametrize(
+    "body",
+    [{1: "int key", "b": 2}, {"big": 2**70}, {"lone": "\ud800"}, {"deep": [[[[[[[[[[0.5]]]]]]]]]]}],
+)
+def test_what_orjson_refuses_is_encoded_by_the_standard_library(body):
+    assert_same(json.loads(encode(body)), stdlib_document(body))
+
+
+def test_an_array_document_writes_float64_arrays_directly_non_finite_as_null():
+    J = np.array([[[1.0, np.nan], [np.inf, -np.inf]], [[0.1, -0.0], [1e-300, 2.0 / 3.0]]])
+    body = ArrayDocument(results=[{"matrix": J[k], "q": J[k, 0]} for k in range(2)])
+    got = json.loads(encode(body))
+    assert_same(got, stdlib_document(dict(body)))
+    assert got["results"][0]["matrix"] == [[1.0, None], [None, None]]
+
+
+def _loop():
+    loop: list = []
+    loop.append(loop)
+    return {"loop": loop}
+
+
+@pytest.mark.parametrize("body", [_loop(), {"x": object()}])
+def test_errors_stay_the_standard_librarys(body):
+    with pytest.raises(Exception) as before:
+        stdlib_document(body)
+    with pytest.raises(Exception) as now:
+        encode(body)
+    assert type(now.value) is type(before.value), (now.value, before.value)
+
+
+# --------------------------------------------------------------------------------------------------
+# The batched Jacobian documents
+# --------------------------------------------------------------------------------------------------
+
+
+def _per_configuration(robot, Q, **kw):
+    return [commands.jacobian(robot, q, **kw).to_dict() for q in Q]
+
+
+@pytest.mark.parametrize(
+    ("name", "kw"),
+    [
+        ("ur5", {}),
+        ("ur5", {"rows": "vx,vy,vz", "expressed_in": "tool0"}),
+        ("ur5", {"frame": "wrist_2_link", "rows": "vx,vy,wz"}),
+        ("panda", {}),
+        ("cylindrical-rpp", {}),
+        ("mimic", {"rows": "vx,vz,wy"}),
+    ],
+)
+def test_batched_documents_equal_the_per_configuration_results(robot, rng, name, kw):
+    model = jacserve.load_urdf(MIMIC, name="mimic") if name == "mimic" else robot(name)
+    if name == "ur5":
+        Q = ur5_batch(rng)
+    else:
+        lo, hi = model.limits()
+        Q = rng.uniform(np.maximum(lo, -3.0), np.minimum(hi, 3.0), (30, model.n))
+        Q[1] = 0.0
+        Q[2] = np.minimum(hi, 3.0) + 0.5  # outside the limits
+    documents = jacobian_documents(model, Q.tolist(), **kw)
+    assert documents is not None
+    want = _per_configuration(model, Q.tolist(), **kw)
+    assert_same(stdlib_document(documents), stdlib_document(want))
+    assert_same(json.loads(encode(ArrayDocument(results=documents))), stdlib_document({"results": want}))
+    if name == "ur5" and not kw:
+        warned = [d["warnings"] for d in want]
+        assert any(w and w[0].startswith("at a singularity") for w in warned), warned
+        assert any(any(line.startswith("q outside") for line in w) for w in warned), warned
+
+
+@pytest.mark.parametrize("margin", [1.0, 1e6])
+def test_warnings_do_not_depend_on_which_configurations_the_batch_settles(robot, rng, monkeypatch, margin):
+    """MARGIN 1: the batched SVD decides every configuration; 1e6: the single call decides each."""
+    monkeypatch.setattr(batch_warnings, "MARGIN", margin)
+    model, Q = robot("ur5"), ur5_batch(rng, 60)
+    documents = jacobian_documents(model, Q)
+    assert_same(stdlib_document(documents), stdlib_document(_per_configuration(model, Q)))
+
+
+@pytest.mark.parametrize(
+    ("Q", "kw"),
+    [
+        ([[0.1] * 6, [0.2] * 5], {}),  # ragged: the single path words the error
+        ([[0.1] * 5, [0.2] * 5], {}),  # wrong length
+        ([[0.1] * 6], {"form": "screw"}),  # another form
+        ([[0.1] * 6], {"frame": "no_such_frame"}),
+    ],
+)
+def test_what_the_batch_does_not_cover_is_left_to_the_single_path(robot, Q, kw):
+    assert jacobian_documents(robot("ur5"), Q, **kw) is None
+
+
+# --------------------------------------------------------------------------------------------------
+# Every JSON batch endpoint, end to end through the service
+# --------------------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def api(tmp_path_factory):
+    with client(tmp_path_factory.mktemp("json-batches"), max_batch=64) as c:
+        yield c
+
+
+@pytest.fixture(scope="module")
+def ur5_id(api):
+    r = api.post("/v1/models", json={"name": "ur5"})
+    assert r.status_code in (200, 201), r.text
+    return r.json()["id"]
+
+
+def _cases(Q, rng):
+    qs = Q.tolist()
+    rates = rng.uniform(-1, 1, Q.shape).tolist()
+    twist = [0.1, -0.05, 0.02, 0.0, 0.1, -0.2]
+    wrench = [1.0, 2.0, 3.0, 0.1, 0.0, 0.5]
+    return [
+        ("jacobian", {"q": qs}, lambda r, k: commands.jacobian(r, qs[k])),
+        (
+            "jacobian",
+            {"q": qs, "rows": "vx,vy,wz", "expressed_in": "tool0"},
+            lambda r, k: commands.jacobian(r, qs[k], rows="vx,vy,wz", expressed_in="tool0"),
+        ),
+        ("jacobian", {"q": qs, "form": "body"}, lambda r, k: commands.jacobian(r, qs[k], form="body")),
+        (
+            "jacobian",
+            {"q": qs, "point": [0.0, 0.1, 0.0]},
+            lambda r, k: commands.jacobian(r, qs[k], point=[0.0, 0.1, 0.0]),
+        ),
+        ("velocity", {"q": qs, "qdot": rates}, lambda r, k: commands.velocity(r, qs[k], rates[k])),
+        (
+            "inverse-velocity",
+            {"q": qs, "twist": twist},
+            lambda r, k: commands.inverse_velocity(r, qs[k], twist),
+        ),
+        ("statics", {"q": qs, "wrench": wrench}, lambda r, k: commands.statics(r, qs[k], wrench=wrench)),
+        ("statics", {"q": qs, "tau": rates}, lambda r, k: commands.statics(r, qs[k], tau=rates[k])),
+        ("singularity", {"q": qs}, lambda r, k: commands.singularity(r, qs[k])),
+        (
+            "jacobian-dot",
+            {"q": qs, "qdot": rates},
+            lambda r, k: commands.jacobian_dot(r, qs[k], rates[k]),
+        ),
+        (
+            "acceleration",
+            {"q": qs, "qdot": rates, "qddot": rates},
+            lambda r, k: commands.acceleration(r, qs[k], rates[k], rates[k]),
+        ),
+        (
+            "inverse-acceleration",
+            {"q": qs, "qdot": rates, "acceleration": twist},
+            lambda r, k: commands.inverse_acceleration(r, qs[k], rates[k], twist),
+        ),
+    ]
+
+
+def test_every_json_batch_answers_the_document_of_the_per_configuration_results(api, ur5_id, robot, rng):
+    Q = ur5_batch(rng, 24)
+    model = robot("ur5")
+    nulls = 0
+    for analysis, body, one in _cases(Q, rng):
+        r = api.post(f"/v1/models/{ur5_id}/{analysis}", json=body)
+        assert r.status_code == 200, (analysis, r.text[:300])
+        assert r.headers["content-type"] == "application/json", r.headers
+        want = stdlib_document({"results": [one(model, k).to_dict() for k in range(len(Q))]})
+        got = json.loads(r.content)
+        assert_same(got, want, analysis)
+        nulls += json.dumps(want).count("null")
+        # The answer is what the published schema (OpenAPI) says it is.
+        out = getattr(schemas, f"{''.join(w.title() for w in analysis.split('-'))}BatchOut", None)
+        if out is not None:
+            out.model_validate(got)
+    assert nulls > 0  # a non-finite number (e.g. a condition number at a singularity) answered as null
+
+
+def test_batch_errors_are_worded_as_before(api, ur5_id):
+    r = api.post(f"/v1/models/{ur5_id}/jacobian", json={"q": [[0.1] * 6, [0.2] * 5]})
+    assert r.status_code == 422, r.text
+    assert "batch item 1" in r.json()["error"]["message"], r.text
+    body = b'{"q": [[0.1, 0.1, 0.1, 0.1, 0.1, 0.1], [NaN, 0.1, 0.1, 0.1, 0.1, Infinity]]}'
+    r = api.post(f"/v1/models/{ur5_id}/jacobian", content=body, headers={"content-type": "application/json"})
+    assert r.status_code == 422, r.text
+    assert r.json()["error"]["code"] == "invalid_request", r.text
