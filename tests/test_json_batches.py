@@ -24,7 +24,6 @@ from jacserve.service import schemas
 from jacserve.service.jsonout import ArrayDocument, encode
 from jacserve.usecases import commands
 from jacserve.usecases.jacobian_batch import jacobian_documents
-
 from test_jacobian_dot import MIMIC
 from test_service_support import client
 
