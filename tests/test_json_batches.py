@@ -21,7 +21,7 @@ import jacserve
 from jacserve.analysis import batch_warnings
 from jacserve.core.results import jsonable
 from jacserve.service import schemas
-from jacserve.service.jsonout import ArrayDocument, encode
+from jacserve.service.jsonout import ArrayDocument, decode, encode
 from jacserve.usecases import commands
 from jacserve.usecases.jacobian_batch import jacobian_documents
 from test_jacobian_dot import MIMIC
@@ -275,3 +275,32 @@ def test_batch_errors_are_worded_as_before(api, ur5_id):
     r = api.post(f"/v1/models/{ur5_id}/jacobian", content=body, headers={"content-type": "application/json"})
     assert r.status_code == 422, r.text
     assert r.json()["error"]["code"] == "invalid_request", r.text
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        b'{"q": [[0.1, -0.0, 1e-320, 1.7976931348623157e308], [1, 2]], "rows": "vx,vy"}',
+        b'{"q": [NaN, Infinity, -Infinity]}',  # json.loads takes these literals; orjson does not
+        b'{"big": 123456789012345678901234567890, "dup": 1, "dup": 2}',
+        b'{"lone": "\\ud800", "pair": "\\ud83d\\ude00", "s": "\\u03c3"}',
+        '{"text": "σ"}'.encode(),
+        '{"big": -1234567890123456789012}',  # text, not bytes
+        b'\xef\xbb\xbf{"bom": 1}',
+        '{"utf16": [1.5]}'.encode("utf-16"),
+        b'{"i64": [9223372036854775807, -9223372036854775808, 18446744073709551615]}',
+    ],
+)
+def test_decode_gives_json_loads_values(text):
+    got, want = decode(text), json.loads(text)
+    assert repr(got) == repr(want)  # nan included (nan != nan)
+    assert_same(json.loads(json.dumps(got)), json.loads(json.dumps(want)))
+
+
+@pytest.mark.parametrize("text", [b"", b"{", b'{"a": 1,}', b"[" * 100_000 + b"]" * 100_000, b"\xff"])
+def test_decode_refuses_what_json_loads_refuses(text):
+    with pytest.raises(Exception) as before:
+        json.loads(text)
+    with pytest.raises(Exception) as now:
+        decode(text)
+    assert type(now.value) is type(before.value), (now.value, before.value)

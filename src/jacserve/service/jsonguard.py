@@ -25,11 +25,10 @@ answers them).
 
 from __future__ import annotations
 
-import json
-
 import anyio.to_thread
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
+from .jsonout import decode
 from .middleware import send_json_error
 
 __all__ = [
@@ -78,7 +77,7 @@ def inspect_json(body: bytes, max_elements: int) -> str | None:
         max_elements: most values in all.
     """
     try:
-        data = json.loads(body)
+        data = decode(body)  # orjson, else json.loads: the values json.loads gives
     except (ValueError, RecursionError):
         return None  # not JSON: FastAPI answers it
     count = 0

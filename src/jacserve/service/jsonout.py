@@ -25,20 +25,31 @@ each element to the double it is.
 
 The bytes differ from the standard library's: no spaces, and text other than ASCII as UTF-8
 rather than ``\u`` escapes (the content type stays ``application/json``, whose encoding is UTF-8).
+
+:func:`decode` is the way in: orjson's parse, with the standard library's where orjson refuses
+a text that ``json.loads`` takes (``NaN`` and ``Infinity`` literals, lone surrogates, UTF-16) or
+reads it otherwise (an integer past 64 bits orjson makes a float: any run of 19 digits or more
+goes to the standard library), so it accepts and refuses exactly what ``json.loads`` does, with
+the same values.
 """
 
 from __future__ import annotations
 
 import json
+import re
 
 import orjson
 
 from ..core.results import jsonable
 
-__all__ = ["ArrayDocument", "encode", "encode_stdlib"]
+__all__ = ["ArrayDocument", "decode", "encode", "encode_stdlib"]
 
 _OPTIONS = orjson.OPT_PASSTHROUGH_DATACLASS
 _ARRAY_OPTIONS = _OPTIONS | orjson.OPT_SERIALIZE_NUMPY
+
+
+#: 19 digits in a row: maybe an integer past 64 bits (18 digits always fit), which orjson reads as a float.
+_LONG_DIGITS = re.compile(rb"[0-9]{19}")
 
 
 class ArrayDocument(dict):
@@ -70,3 +81,18 @@ def encode(body) -> bytes:
         )
     except orjson.JSONEncodeError:  # a TypeError: refused, the standard library decides
         return encode_stdlib(body)
+
+
+def decode(data: bytes | bytearray | memoryview | str):
+    """The value of JSON text ``data``, as ``json.loads`` gives it (see the module docstring).
+
+    Raises:
+        ValueError, RecursionError: what ``json.loads`` raises for text it refuses.
+    """
+    raw = data.encode("utf-8", "surrogatepass") if isinstance(data, str) else data
+    if _LONG_DIGITS.search(raw) is None:
+        try:
+            return orjson.loads(data)
+        except orjson.JSONDecodeError:  # a ValueError: refused, the standard library decides
+            pass
+    return json.loads(bytes(data) if isinstance(data, memoryview) else data)

@@ -148,6 +148,7 @@ def worker_main(conn, config: dict) -> None:
         _silence_output()
     _limit_resources(config["memory_mb"])
     from .analyses import Engine  # heavy (Pinocchio); already imported when preloaded by the forkserver
+    from .jsonout import decode  # orjson, else json.loads: the values json.loads gives
 
     engine = Engine(config)
     engine.warm_up()
@@ -162,9 +163,9 @@ def worker_main(conn, config: dict) -> None:
         headers: dict = {}
         if message[:1] == BINARY:  # b"B" + JSON task + b"\n" + raw payload (a .npy batch)
             split = message.index(b"\n")
-            task, payload = json.loads(message[1:split]), memoryview(message)[split + 1 :]
+            task, payload = decode(message[1:split]), memoryview(message)[split + 1 :]
         else:
-            task, payload = json.loads(message), None
+            task, payload = decode(message), None
         if task.get("op") == "stop":
             return
         recorder.start()
