@@ -15,8 +15,8 @@ time goes for one batch of each size, larger ones than the schema admits include
 element by element with the schema's own vector type): the body guard
 (:mod:`jacserve.service.jsonguard`), FastAPI's JSON parse, pydantic validation and ``model_dump``,
 the task's encoding for the worker pipe and its decoding in the worker, the analysis, and the
-answer's encoding (:func:`jacserve.service.jsonout.encode`, or the standard library's
-``json.dumps(jsonable(...))`` where that module is absent). What the end-to-end time has beyond
+answer's encoding (:func:`jacserve.service.jsonout.encode` and ``decode``, or the standard
+library's ``json.dumps(jsonable(...))`` and ``json.loads`` where that module is absent). What the end-to-end time has beyond
 their sum is the pipe, HTTP and the client's read.
 """
 
@@ -123,11 +123,13 @@ def stages(rows: int) -> dict:
     from jacserve.service.schemas import HARD_MAX_BATCH, JacobianRequest, JointVector
 
     try:
-        from jacserve.service.jsonout import encode
-    except ImportError:  # before the orjson answer path: the standard library's encoding
+        from jacserve.service.jsonout import decode, encode
+    except ImportError:  # before orjson: the standard library's encoding and parse
 
         def encode(body):
             return json.dumps(jsonable(body), allow_nan=False, separators=(",", ":")).encode()
+
+        decode = json.loads
 
     robot = jacserve.load("ur5")
     body = batch_body(rows)
@@ -144,7 +146,7 @@ def stages(rows: int) -> dict:
         params["q"] = q
     task = {"op": "analyse", "analysis": "jacobian", "model": {}, "params": params}
     wire, t["task_encode"] = _timed(lambda: json.dumps(task, allow_nan=False).encode())
-    task, t["task_decode"] = _timed(json.loads, wire)
+    task, t["task_decode"] = _timed(decode, wire)
     result, t["compute"] = _timed(analyses.ANALYSES["jacobian"], robot, task["params"])
     _, t["serialize"] = _timed(encode, result)
     return t

@@ -18,7 +18,6 @@ import numpy as np
 import pytest
 
 import jacserve
-from jacserve.analysis import batch_warnings
 from jacserve.core.results import jsonable
 from jacserve.service import schemas
 from jacserve.service.jsonout import ArrayDocument, decode, encode
@@ -163,13 +162,15 @@ def test_batched_documents_equal_the_per_configuration_results(robot, rng, name,
         assert any(any(line.startswith("q outside") for line in w) for w in warned), warned
 
 
-@pytest.mark.parametrize("margin", [1.0, 1e6])
-def test_warnings_do_not_depend_on_which_configurations_the_batch_settles(robot, rng, monkeypatch, margin):
-    """MARGIN 1: the batched SVD decides every configuration; 1e6: the single call decides each."""
-    monkeypatch.setattr(batch_warnings, "MARGIN", margin)
-    model, Q = robot("ur5"), ur5_batch(rng, 60)
-    documents = jacobian_documents(model, Q)
-    assert_same(stdlib_document(documents), stdlib_document(_per_configuration(model, Q)))
+def test_warnings_at_and_around_the_damping_threshold_are_the_single_calls(robot, rng):
+    """Wrist angles from 1e-4 to 0.3 rad: σ_min crosses DAMPING_RTOL · max(1, σ_max) among them."""
+    model = robot("ur5")
+    Q = np.tile([0.1, -1.0, 1.2, -0.3, 0.8, 0.2], (400, 1))
+    Q[:, 4] = np.geomspace(1e-4, 0.3, 400) * rng.choice([-1.0, 1.0], 400)
+    want = _per_configuration(model, Q)
+    lines = [w[0].split(":")[0] for w in (d["warnings"] for d in want) if w]
+    assert "near a singularity" in lines and len(lines) < len(Q), lines  # both sides of the threshold
+    assert_same(stdlib_document(jacobian_documents(model, Q)), stdlib_document(want))
 
 
 @pytest.mark.parametrize(

@@ -10,13 +10,12 @@ configuration:
   makes per configuration, element for element); the line itself comes from
   :func:`~result_warnings.limits_warning` for the configurations outside;
 * **near a singularity**: the singular values of every scaled, dimensionless ``J_s`` (the
-  characteristic-length scaling of :mod:`jacserve.core.numerics`) in one batched SVD. A
-  configuration is settled here when its ``σ_min`` is clearly above the damping threshold
-  ``DAMPING_RTOL · max(1, σ_max)`` (by the factor :data:`MARGIN`): then it is full rank too, since
-  the rank tolerance ``RANK_RTOL · max(1, σ_max)`` is smaller, and no line is due. Every other
-  configuration is handed to :func:`~result_warnings.singularity_warning` itself, so the verdict
-  and the text at and near the threshold are exactly the single call's, whatever the last bits of
-  a batched SVD.
+  characteristic-length scaling of :mod:`jacserve.core.numerics`) in one batched SVD — LAPACK's
+  routine on each matrix, as the single call runs it on its one matrix: the same values to the
+  bit — then, for each configuration whose ``σ_min`` is below the damping threshold
+  ``DAMPING_RTOL · max(1, σ_max)``, the line from :func:`~result_warnings.singularity_line`, the
+  function the single call words it with. Above the threshold no line is due: the rank is full
+  there too, since the rank tolerance ``RANK_RTOL · max(1, σ_max)`` is smaller.
 
 No result carries a damping line (a Jacobian has no damping).
 """
@@ -30,10 +29,7 @@ from ..core.conventions import Form, select_rows
 from ..core.errors import JacserveError
 from . import result_warnings
 
-__all__ = ["MARGIN", "jacobian_warnings"]
-
-#: A configuration with ``σ_min ≥ MARGIN · threshold`` needs no singularity line (dimensionless).
-MARGIN = 1.001
+__all__ = ["jacobian_warnings"]
 
 
 def jacobian_warnings(
@@ -61,20 +57,24 @@ def jacobian_warnings(
     try:
         scale = model.scaling(labels, frame)
         s = np.linalg.svd(scale.matrix(J), compute_uv=False)  # (N, min(m, n)), descending
+    except (JacserveError, ValueError, np.linalg.LinAlgError):
+        s = None  # the single call decides, one configuration at a time
+    if s is not None:
         smax, smin = s[:, 0], s[:, -1]
-        unsettled = ~(smin >= MARGIN * numerics.DAMPING_RTOL * np.maximum(1.0, smax))
-    except (JacserveError, ValueError, np.linalg.LinAlgError):  # the single call decides, one by one
-        unsettled = np.ones(Q.shape[0], dtype=bool)
+        near = ~(smin >= numerics.DAMPING_RTOL * np.maximum(1.0, smax))  # NaN included
+    else:
+        near = np.ones(Q.shape[0], dtype=bool)
     out: list[list[str]] = [[] for _ in range(Q.shape[0])]
-    for k in np.flatnonzero(outside | unsettled).tolist():
+    for k in np.flatnonzero(outside | near).tolist():
         lines = []
         if outside[k]:
             lines.append(result_warnings.limits_warning(model, Q[k]))
-        if unsettled[k]:
+        if near[k] and s is not None:
+            lines.append(result_warnings.singularity_line(s[k], labels, frame))
+        elif near[k]:
             try:
-                lines.append(
-                    result_warnings.singularity_warning(model, Q[k], frame, rows, expressed_in, J[k])
-                )
+                line = result_warnings.singularity_warning(model, Q[k], frame, rows, expressed_in, J[k])
+                lines.append(line)
             except JacserveError:  # as annotate: no verdict rather than a failure
                 pass
         out[k] = list(dict.fromkeys(line for line in lines if line))

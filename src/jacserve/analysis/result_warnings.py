@@ -34,7 +34,7 @@ from ..kinematics.jacobian import jacobian_matrix
 if TYPE_CHECKING:  # pragma: no cover
     from ..kinematics.model import KinematicModel
 
-__all__ = ["annotate", "damping_warning", "limits_warning", "singularity_warning"]
+__all__ = ["annotate", "damping_warning", "limits_warning", "singularity_line", "singularity_warning"]
 
 _CONVENTIONAL_ROWS = frozenset(row_labels(Form.CONVENTIONAL))
 _CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # model -> {key: value}
@@ -82,7 +82,11 @@ def singularity_warning(
     if J is None:
         J = jacobian_matrix(model.state(q), frame, Form.CONVENTIONAL, expressed_in)[list(idx)]
     scale = _cached(model, ("scaling", labels, frame), lambda: model.scaling(labels, frame))
-    s = np.linalg.svd(scale.matrix(J), compute_uv=False)
+    return singularity_line(np.linalg.svd(scale.matrix(J), compute_uv=False), labels, frame)
+
+
+def singularity_line(s: np.ndarray, labels, frame: str) -> str:
+    """:func:`singularity_warning`'s line from the scaled singular values ``s`` (descending) of ``J_s``."""
     smax, smin = float(s[0]), float(s[-1])
     rank = int(np.sum(s > numerics.rank_tolerance(smax)))
     where = f"rows {','.join(labels)} of {frame}"
