@@ -16,8 +16,8 @@ element by element with the schema's own vector type): the body guard
 (:mod:`jacserve.service.jsonguard`), FastAPI's JSON parse, pydantic validation and ``model_dump``,
 the task's encoding for the worker pipe and its decoding in the worker, the analysis, and the
 answer's encoding (:func:`jacserve.service.jsonout.encode` and ``decode``, or the standard
-library's ``json.dumps(jsonable(...))`` and ``json.loads`` where that module is absent). What the end-to-end time has beyond
-their sum is the pipe, HTTP and the client's read.
+library's ``json.dumps(jsonable(...))`` and ``json.loads`` where that module is absent). What the
+end-to-end time has beyond their sum is the pipe, HTTP and the client's read.
 """
 
 from __future__ import annotations
