@@ -28,15 +28,14 @@ rather than ``\u`` escapes (the content type stays ``application/json``, whose e
 
 :func:`decode` is the way in: orjson's parse, with the standard library's where orjson refuses
 a text that ``json.loads`` takes (``NaN`` and ``Infinity`` literals, lone surrogates, UTF-16) or
-reads it otherwise (an integer past 64 bits orjson makes a float: any run of 19 digits or more
-goes to the standard library), so it accepts and refuses exactly what ``json.loads`` does, with
+reads it otherwise (an integer past 64 bits orjson makes a float: any integer of 19 digits or
+more goes to the standard library), so it accepts and refuses exactly what ``json.loads`` does, with
 the same values.
 """
 
 from __future__ import annotations
 
 import json
-import re
 
 import orjson
 
@@ -48,8 +47,29 @@ _OPTIONS = orjson.OPT_PASSTHROUGH_DATACLASS
 _ARRAY_OPTIONS = _OPTIONS | orjson.OPT_SERIALIZE_NUMPY
 
 
-#: 19 digits in a row: maybe an integer past 64 bits (18 digits always fit), which orjson reads as a float.
-_LONG_DIGITS = re.compile(rb"[0-9]{19}")
+#: Every digit as ``d`` (a C-speed pass), to find runs of 19 digits or more with ``bytes.find``.
+_DIGITS = bytes.maketrans(b"0123456789", b"dddddddddd")
+#: 19 digits: the start of an integer orjson would read as a float (18 digits always fit in 64
+#: bits), or a fraction's or an exponent's digits (``0.0012345678901234567``).
+_RUN = b"d" * 19
+
+
+def _long_integer(raw: bytes) -> bool:
+    """Whether JSON text ``raw`` may hold an integer of 19 digits or more (in a string too)."""
+    marked = raw.translate(_DIGITS)
+    i = marked.find(_RUN)
+    while i >= 0:
+        before = raw[i - 1 : i]
+        if before == b"-":  # a sign: an integer's, unless an exponent's
+            if raw[i - 2 : i - 1] not in (b"e", b"E"):
+                return True
+        elif before not in (b".", b"e", b"E", b"+"):
+            return True
+        end = i + len(_RUN)
+        while marked[end : end + 1] == b"d":  # the rest of this run
+            end += 1
+        i = marked.find(_RUN, end)
+    return False
 
 
 class ArrayDocument(dict):
@@ -89,8 +109,11 @@ def decode(data: bytes | bytearray | memoryview | str):
     Raises:
         ValueError, RecursionError: what ``json.loads`` raises for text it refuses.
     """
-    raw = data.encode("utf-8", "surrogatepass") if isinstance(data, str) else data
-    if _LONG_DIGITS.search(raw) is None:
+    if isinstance(data, str):
+        raw = data.encode("utf-8", "surrogatepass")
+    else:
+        raw = data if isinstance(data, bytes) else bytes(data)
+    if not _long_integer(raw):
         try:
             return orjson.loads(data)
         except orjson.JSONDecodeError:  # a ValueError: refused, the standard library decides
