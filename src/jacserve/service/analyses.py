@@ -385,7 +385,8 @@ class Engine:
         tasks.append(
             {"op": "analyse", "analysis": "statics", "model": model, "params": {"q": q[0], "tau": [1, 0.5]}}
         )
-        for extra in ({"form": "analytical", "orientation": "rpy"}, {"point": [0.1, 0.0, 0.0]}):
+        # ({}: a plain batch, computed as one batch and written with float64 arrays.)
+        for extra in ({"form": "analytical", "orientation": "rpy"}, {"point": [0.1, 0.0, 0.0]}, {}):
             tasks.append(
                 {"op": "analyse", "analysis": "jacobian", "model": model, "params": {"q": q, **extra}}
             )
