@@ -262,9 +262,7 @@ def test_every_json_batch_answers_the_document_of_the_per_configuration_results(
         assert_same(got, want, analysis)
         nulls += json.dumps(want).count("null")
         # The answer is what the published schema (OpenAPI) says it is.
-        out = getattr(schemas, f"{''.join(w.title() for w in analysis.split('-'))}BatchOut", None)
-        if out is not None:
-            out.model_validate(got)
+        getattr(schemas, f"{''.join(w.title() for w in analysis.split('-'))}BatchOut").model_validate(got)
     assert nulls > 0  # a non-finite number (e.g. a condition number at a singularity) answered as null
 
 
