@@ -53,7 +53,7 @@ def stages(Q, geom, ints, tip, out, upto, stream):
             T = Ja if stream else flat[i0 * 6 * n : (i0 + nb) * 6 * n]
             kernels._columns(geom, ints, W, W, ZO, T, n, 0, nb)
             if stream:
-                kernels._stream_out(Ja, flat, i0 * 6 * n, nb * 6 * n)
+                kernels._stream_out(Ja, flat, i0 * 6 * n, nb * 6 * n, 0)  # out is aligned
     if stream:
         store_fence()
 

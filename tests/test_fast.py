@@ -524,11 +524,15 @@ def test_streamed_stores_give_the_same_numbers(robot, rng, name, monkeypatch):
         got = r.jacobians(Q, frame, method="fast", **case)
         assert fast.streams(got), case  # a fresh result starts a cache line: it was streamed
         assert np.array_equal(got, want), case
-        raw = np.empty(got.size + 1)
-        shifted = raw[1:].reshape(got.shape)  # 8 bytes off a line: cached stores, same numbers
-        if shifted.ctypes.data % 64:
-            assert not fast.streams(shifted)
-        assert np.array_equal(r.jacobians(Q, frame, method="fast", out=shifted, **case), want), case
+        raw = np.empty(got.size + 8)
+        for shift in range(8):  # an out= starting anywhere in a line: partial lines stored as usual
+            shifted = raw[shift : shift + got.size].reshape(got.shape)
+            shifted[...] = np.nan
+            assert fast.streams(shifted)
+            assert np.array_equal(r.jacobians(Q, frame, method="fast", out=shifted, **case), want), case
+        odd = np.empty(8 * got.size + 4, np.uint8)[4:].view(np.float64).reshape(got.shape)
+        assert not fast.streams(odd)  # values not 8-byte aligned: cached stores
+        assert np.array_equal(r.jacobians(Q, frame, method="fast", out=odd, **case), want), case
     # Independently of the cached path: Pinocchio, configuration by configuration.
     got = r.jacobians(Q, frame, method="fast")
     assert_close(got[::17], pin_reference(r, Q[::17], frame), TOL, name)

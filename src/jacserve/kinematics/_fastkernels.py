@@ -17,7 +17,7 @@ The forward kinematics is vectorized over the chunk; the Jacobians are then writ
 configuration at a time, all its columns together into its own contiguous ``6n`` block in
 ``out``'s own layout (whole cache lines, no transposition pass): straight into ``out`` when all six
 rows are wanted, else into a ``6n × B`` block whose selected rows are then copied. A large output
-(``stream``) is instead staged a chunk at a time in that layout and copied out by non-temporal
+(``lead`` >= 0) is instead staged a chunk at a time in that layout and copied out by non-temporal
 full-line stores (:mod:`jacserve.kinematics._streaming`): the output is never read into the cache.
 Each task writes only its own configurations, so a fresh ``out``'s pages are first touched
 (faulted in) by the thread that fills them, in parallel.
@@ -336,13 +336,17 @@ def _columns(geom, ints, W, S, ZO, T, n, variant, nb):
 
 
 @njit(cache=True, fastmath={"contract"})
-def _stream_out(src, flat, start, count):
+def _stream_out(src, flat, start, count, lead):
     """``flat[start : start + count] = src[:count]``: whole 64-byte lines by non-temporal stores.
 
-    ``flat[start]`` is 64-byte aligned (a chunk's first value, ``out`` aligned: see ``stream``); the
-    last ``count % 8`` values, a partial line, are stored as usual.
+    ``lead`` is the index of ``flat``'s first value that starts a cache line (0 to 7): the values
+    before the first line start in the range and after the last whole line, partial lines, are
+    stored as usual (a line split between two chunks gets both halves that way, from either task).
     """
-    k = 0
+    head = min((lead - start) % LINE, count)
+    for r in range(head):
+        flat[start + r] = src[r]
+    k = head
     while k + LINE <= count:
         stream_line(flat, start + k, src, k)
         k += LINE
@@ -351,13 +355,14 @@ def _stream_out(src, flat, start, count):
 
 
 @njit(parallel=True, cache=True, fastmath={"contract"}, nogil=True)
-def jacobian_kernel(Q, geom, ints, tip, kgeom, kints, ktip, variant, sparse, rowsel, stream, out, ntasks):
+def jacobian_kernel(Q, geom, ints, tip, kgeom, kints, ktip, variant, sparse, rowsel, lead, out, ntasks):
     """``out[i] = J(Q[i])[rowsel]`` for every configuration (``variant``: see :func:`_columns`).
 
     ``geom, ints, tip`` describe the chain to {n}; ``kgeom, kints, ktip`` the chain to {k} (variant 3).
-    ``sparse``: some columns have no joint on the chain (they are zero). ``stream`` (``out`` large and
-    64-byte aligned): each chunk is staged in scratch, in ``out``'s layout, and copied out with
-    non-temporal full-line stores (:mod:`jacserve.kinematics._streaming`); otherwise a chunk goes
+    ``sparse``: some columns have no joint on the chain (they are zero). ``lead`` >= 0 (``out`` large;
+    the index of its first value on a cache line): each chunk is staged in scratch, in ``out``'s
+    layout, and copied out with non-temporal full-line stores (:mod:`jacserve.kinematics._streaming`);
+    ``lead`` = -1: a chunk goes
     straight into ``out`` when all six rows are wanted, else through a scratch block. Each task
     writes its own configurations, so a fresh ``out``'s pages are first touched by the thread that
     fills them.
@@ -370,6 +375,7 @@ def jacobian_kernel(Q, geom, ints, tip, kgeom, kints, ktip, variant, sparse, row
         full = full and rowsel[r] == r
     flat = out.reshape(N * m * n)
     chunks = (N + B - 1) // B
+    stream = lead >= 0
     nzo = 6 * max(geom.shape[0], kgeom.shape[0], 1) * B
     for t in prange(ntasks):
         W = np.empty(12 * B)
@@ -402,7 +408,7 @@ def jacobian_kernel(Q, geom, ints, tip, kgeom, kints, ktip, variant, sparse, row
                     for r in range(m):
                         dst[r * n : (r + 1) * n] = src[rowsel[r] * n : (rowsel[r] + 1) * n]
             if stream:
-                _stream_out(Ja if full else Js, flat, i0 * m * n, nb * m * n)
+                _stream_out(Ja if full else Js, flat, i0 * m * n, nb * m * n, lead)
         if stream:
             store_fence()
 

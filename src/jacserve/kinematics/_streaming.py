@@ -5,9 +5,10 @@ costs twice: every cache line written is first read from memory (the "read for o
 then evicts something useful. A non-temporal store of a whole 64-byte line skips both: the line
 goes from a write-combining buffer straight to memory. The kernels stage each chunk of results in
 a small scratch buffer (in the cache) and copy it out with :func:`stream_line`, one full line per
-store, when the output is large (see ``STREAM_MIN_BYTES`` in :mod:`jacserve.kinematics.fast`) and
-64-byte aligned; :func:`store_fence` then makes the streamed lines visible to every thread before
-the kernel returns (non-temporal stores are weakly ordered).
+store, when the output is large (see ``STREAM_MIN_BYTES`` in :mod:`jacserve.kinematics.fast`): the
+whole lines of each chunk's range, its partial first and last lines by ordinary stores;
+:func:`store_fence` then makes the streamed lines visible to every thread before the kernel
+returns (non-temporal stores are weakly ordered).
 
 Both are plain LLVM: a ``<8 x double>`` store with ``!nontemporal`` metadata (x86: ``vmovntpd``;
 on other targets whatever the backend makes of the hint, at worst an ordinary store) and, on x86,

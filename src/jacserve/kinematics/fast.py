@@ -28,8 +28,7 @@ How
     otherwise not vectorize. The columns are then those of docs/conventions.md, written one
     configuration at a time into its own block of the caller's ``(N, m, n)`` array (its final layout,
     whole cache lines; a scratch block only for a row subset; an output of :data:`STREAM_MIN_BYTES`
-    or more that starts on a cache line, as large fresh results do, goes through a scratch chunk
-    and non-temporal stores, :func:`streams`):
+    or more goes through a scratch chunk and non-temporal stores, :func:`streams`):
 
     * conventional in {0}: revolute ``[z_i x (p_0_n - o_i); z_i]``, prismatic ``[z_i; 0]``;
     * conventional in {k}: both blocks rotated by ``R_k_0 = R_0_k^T``;
@@ -300,7 +299,7 @@ def warm_up() -> dict:
         Q = np.zeros((1, 1))
         out = np.empty((1, 6, 1))
         rows = np.arange(6, dtype=np.int64)
-        _run("jacobian_kernel", Q, geom, ints, tip, geom, ints, tip, 0, False, rows, False, out)
+        _run("jacobian_kernel", Q, geom, ints, tip, geom, ints, tip, 0, False, rows, -1, out)
         _run("pose_kernel", Q, geom, ints, tip, np.empty((1, 3, 3)), np.empty((1, 3)))
     return status()
 
@@ -313,21 +312,26 @@ _pool: dict[tuple[int, ...], list[np.ndarray]] = {}
 _pool_lock = threading.Lock()
 
 
-#: Outputs from this size [bytes] on are written by streaming (non-temporal) stores when 64-byte
-#: aligned (:mod:`jacserve.kinematics._streaming`). Measured by ``benchmarks/probe_stages.py`` on the
-#: 2-core machine of ``benchmarks/README.md``: a UR5 output of 2.4 or 4.7 MB is written faster
-#: through the cache (its lines are still there), one of 9.4 MB or more faster streamed.
+#: Outputs from this size [bytes] on are written by streaming (non-temporal) stores
+#: (:mod:`jacserve.kinematics._streaming`). Measured by ``benchmarks/probe_stages.py`` on the 2-core
+#: machine of ``benchmarks/README.md``: a UR5 output of 2.4 or 4.7 MB is written faster through the
+#: cache (its lines are still there), one of 9.4 MB or more faster streamed.
 STREAM_MIN_BYTES = 8 << 20
 _ALIGN = 64  # bytes: a cache line
 
 
 def streams(out: np.ndarray) -> bool:
-    """Whether the kernel writes ``out`` by streaming stores: large, C-contiguous, 64-byte aligned."""
-    return out.nbytes >= STREAM_MIN_BYTES and out.flags.c_contiguous and out.ctypes.data % _ALIGN == 0
+    """Whether the kernel writes ``out`` by streaming stores: large, C-contiguous, 8-byte aligned values."""
+    return out.nbytes >= STREAM_MIN_BYTES and out.flags.c_contiguous and out.ctypes.data % 8 == 0
+
+
+def _stream_lead(out: np.ndarray) -> int:
+    """The kernel's ``lead``: index of ``out``'s first value on a 64-byte line, or -1 (not streamed)."""
+    return (-out.ctypes.data % _ALIGN) // 8 if streams(out) else -1
 
 
 def _aligned_empty(shape: tuple[int, ...]) -> np.ndarray:
-    """``np.empty(shape)`` whose first value starts a 64-byte cache line (so that it :func:`streams`)."""
+    """``np.empty(shape)`` whose first value starts a 64-byte cache line (no partial line to stream)."""
     count = int(np.prod(shape))
     raw = np.empty(count + _ALIGN // 8)
     skip = (-raw.ctypes.data % _ALIGN) // 8
@@ -416,8 +420,8 @@ def jacobians(
     args = (Q, chain.geom, chain.ints, chain.kernel_tip, k_chain.geom, k_chain.ints, k_chain.kernel_tip)
     variant = _IN_K if in_k else _FORM_CODE[form]
     buf = _kernel_buffer(out)
-    stream = streams(buf)
-    if not native and _run("jacobian_kernel", *args, variant, chain.sparse, idx, stream, buf):
+    lead = _stream_lead(buf)
+    if not native and _run("jacobian_kernel", *args, variant, chain.sparse, idx, lead, buf):
         if buf is not out:
             out[...] = buf
         return out
