@@ -74,6 +74,14 @@ def fill(out, stream):
             flat[k] = 0.0
 
 
+#: The stage each cumulative figure adds to (its increment is printed beside it).
+_BUILDS_ON = {
+    "+ forward kinematics": "read Q",
+    "+ columns, cached stores": "+ forward kinematics",
+    "+ columns, streamed": "+ forward kinematics",
+}
+
+
 def _aligned(shape):
     count = int(np.prod(shape))
     raw = np.empty(count + LINE)
@@ -119,12 +127,11 @@ def main(argv=None) -> None:
                     times[label].append(time.process_time() - t0)
             mb = out.nbytes / 1e6
             print(f"{name} N={N} (output {mb:.1f} MB), one thread, best CPU ns per Jacobian:")
-            previous = 0.0
-            for label, t in times.items():
-                ns = min(t) / N * 1e9
-                step = f"  (+{ns - previous:.1f})" if label.startswith("+") else ""
+            best = {label: min(t) / N * 1e9 for label, t in times.items()}
+            for label, ns in best.items():
+                base = _BUILDS_ON.get(label)
+                step = f"  (+{ns - best[base]:.1f} over {base!r})" if base else ""
                 print(f"  {label:28s} {ns:7.1f}{step}")
-                previous = ns if not label.startswith("fill") else previous
             print()
 
 
