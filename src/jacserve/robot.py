@@ -250,6 +250,8 @@ class Robot(KinematicModel):
         reference frame, rows) is resolved once and cached. ``q`` is checked for its length and for
         being finite, like everywhere else (a float64 array of n finite values passes in one cheap test).
         """
+        # The recall below is jacobian()'s, written out again on purpose: a shared helper would add a
+        # Python call (~0.1 µs) to a ~1 µs hot path (benchmarks/probe_single_call.py).
         try:  # this thread's last request (see _call_plan): the same arguments reuse its plan
             last_frame, last_form, last_in, last_rows, plan, data = self._local.last_call
         except AttributeError:  # this thread's first call
