@@ -691,7 +691,9 @@ def test_layer_graph_has_no_cycles():
 #: Private-looking but documented attributes, allowed on any object: namedtuple's public API.
 ALLOWED_PRIVATE_ATTRIBUTES = frozenset({"_replace", "_asdict", "_fields", "_make", "_field_defaults"})
 #: Documented private-named functions of the standard library.
-ALLOWED_PRIVATE_DOTTED = frozenset({"sys._getframe", "os._exit", "sys._current_frames"}) | {
+ALLOWED_PRIVATE_DOTTED = frozenset(
+    {"sys._getframe", "os._exit", "sys._current_frames", "sys._is_gil_enabled"}
+) | {
     # xacro's $(find) hook, which xacrodoc (a roboticstoolbox dependency) replaces process-wide on
     # import: model/xacro.py sets it for each expansion and puts it back (see its _resolving).
     "substitution_args._eval_find",
@@ -732,6 +734,8 @@ def test_no_access_to_other_objects_private_attributes():
                 continue
             if isinstance(node, ast.Attribute) and dotted(node) in ALLOWED_PRIVATE_DOTTED:
                 continue
+            if isinstance(node, ast.Call) and f"{ast.unparse(value)}.{attr}" in ALLOWED_PRIVATE_DOTTED:
+                continue  # getattr(x, "_name") of an allowed x._name
             bad.append((module.rel, node.lineno, ast.unparse(node)))
     assert not bad, report(
         "accesses to another object's private attributes",

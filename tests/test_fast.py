@@ -538,6 +538,22 @@ def test_streamed_stores_give_the_same_numbers(robot, rng, name, monkeypatch):
     assert_close(got[::17], pin_reference(r, Q[::17], frame), TOL, name)
 
 
+def test_streamed_lines_split_between_threads(robot, rng, monkeypatch):
+    """On both threads, into an ``out=`` off a line: the lines split between two tasks come out right."""
+    r = robot("panda")  # 42 values a configuration: chunk edges fall inside lines
+    Q = r.random_configurations(3 * 2048 + 5, rng)  # above the kernels' PARALLEL_MIN
+    want = r.jacobians(Q, method="fast")
+    assert not fast.streams(want)
+    monkeypatch.setattr(fast, "STREAM_MIN_BYTES", 0)
+    raw = np.empty(want.size + 8)
+    for shift in (1, 3, 7):
+        out = raw[shift : shift + want.size].reshape(want.shape)
+        out[...] = np.nan
+        assert fast.streams(out)
+        with fast.limited_threads(2):
+            assert np.array_equal(r.jacobians(Q, method="fast", out=out), want), shift
+
+
 def test_large_results_are_streamed_and_right(robot, rng):
     """At the real threshold (three times it, both threads), large fresh results are streamed."""
     r = robot("panda")

@@ -13,6 +13,9 @@ returns (non-temporal stores are weakly ordered).
 Both are plain LLVM: a ``<8 x double>`` store with ``!nontemporal`` metadata (x86: ``vmovntpd``;
 on other targets whatever the backend makes of the hint, at worst an ordinary store) and, on x86,
 ``sfence`` (elsewhere a sequentially consistent ``fence``).
+
+numba's on-disk cache of the kernels follows :mod:`jacserve.kinematics._fastkernels` only: after
+an edit of this module alone, touch that file (or clear its ``__pycache__``) so they recompile.
 """
 
 from __future__ import annotations

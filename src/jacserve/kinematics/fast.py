@@ -338,6 +338,34 @@ def _aligned_empty(shape: tuple[int, ...]) -> np.ndarray:
     return raw[skip : skip + count].reshape(shape)
 
 
+def _free_counts() -> tuple[int, int] | None:
+    """The reference counts a pooled array and the block under its view show when nothing else holds them.
+
+    Measured once, with the very expressions :func:`fresh_output` uses (how many references a loop
+    name or an argument takes differs between interpreters). ``None`` where counts cannot say it:
+    a free-threaded build (deferred, per-thread counts), or counts that do not rise when the caller
+    holds one more reference; then nothing is pooled.
+    """
+    if not getattr(sys, "_is_gil_enabled", lambda: True)():
+        return None
+    kept = [_aligned_empty((8,))]
+    for buf in kept:  # the pool's loop, exactly
+        free = (sys.getrefcount(buf), sys.getrefcount(buf.base))
+    held = kept[0]  # one outside reference, as a caller's result
+    for buf in kept:
+        busy = (sys.getrefcount(buf), sys.getrefcount(buf.base))
+    view = held[2:]  # and a view of it, which counts on the block under it
+    for buf in kept:
+        viewed = sys.getrefcount(buf.base)
+    del held, view
+    if busy[0] <= free[0] or viewed <= free[1]:
+        return None
+    return free
+
+
+_FREE = _free_counts()
+
+
 def fresh_output(shape: tuple[int, ...]) -> np.ndarray:
     """A new float64 array of ``shape`` that no one else references, for a result.
 
@@ -349,17 +377,21 @@ def fresh_output(shape: tuple[int, ...]) -> np.ndarray:
     :data:`STREAM_MIN_BYTES` on start on a 64-byte boundary (a view of a slightly larger block).
     """
     nbytes = 8 * int(np.prod(shape))
-    if not POOL_MIN_BYTES <= nbytes <= POOL_MAX_BYTES:
-        return _aligned_empty(shape) if nbytes >= STREAM_MIN_BYTES else np.empty(shape)
+    fresh = _aligned_empty if nbytes >= STREAM_MIN_BYTES else np.empty
+    if not POOL_MIN_BYTES <= nbytes <= POOL_MAX_BYTES or _FREE is None:
+        return fresh(shape)
+    free_view, free_block = _FREE
     with _pool_lock:
         kept = _pool.setdefault(shape, [])
         for buf in kept:
-            # Free: no reference but the pool's list, this loop's name and getrefcount's argument, and
-            # for an aligned view none to the block under it but the view's own (a view of the view
-            # has that block as its base, so it counts there).
-            if sys.getrefcount(buf) <= 3 and (buf.base is None or sys.getrefcount(buf.base) <= 2):
+            # Free: no reference but the pool's own (the counts of _free_counts), and for an aligned
+            # view none to the block under it but the view's (a view of the view has that block as
+            # its base, so it counts there).
+            if sys.getrefcount(buf) <= free_view and (
+                buf.base is None or sys.getrefcount(buf.base) <= free_block
+            ):
                 return buf
-        buf = _aligned_empty(shape) if nbytes >= STREAM_MIN_BYTES else np.empty(shape)
+        buf = fresh(shape)
         if len(kept) < 2:
             held = sum(8 * b.size for k in _pool.values() for b in k)
             if held + nbytes > _POOL_TOTAL_BYTES:  # make room: forget the other shapes' arrays

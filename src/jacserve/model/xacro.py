@@ -152,7 +152,9 @@ def _resolving(find):
     packages.get_package_share_directory = find
     index.packages = packages
     original_abs = xacro.abs_filename_spec
-    original_find = substitution_args._eval_find
+    # xacro's own $(find) hook (private: absent in some future xacro, then left alone); another
+    # library may have replaced it process-wide (xacrodoc does on import).
+    original_find = getattr(substitution_args, "_eval_find", None)
 
     def abs_filename_spec(spec: str) -> str:
         match = _PACKAGE_URI.match(spec)
@@ -162,12 +164,15 @@ def _resolving(find):
 
     sys.modules.update({names[0]: index, names[1]: packages})
     xacro.abs_filename_spec = abs_filename_spec
-    substitution_args._eval_find = find
+    if original_find is not None:
+        substitution_args._eval_find = find
     try:
         yield
     finally:
         xacro.abs_filename_spec = original_abs
-        substitution_args._eval_find = original_find
+        # Put back only what is still ours: a hook someone installed meanwhile stays.
+        if original_find is not None and substitution_args._eval_find is find:
+            substitution_args._eval_find = original_find
         for name, module in saved.items():
             if module is None:
                 sys.modules.pop(name, None)

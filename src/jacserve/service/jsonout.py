@@ -12,7 +12,9 @@ with orjson:
   ``allow_nan=False`` before either, so no answer turns from 200 into an error or back;
 * **everything orjson does not write itself** (NumPy scalars and arrays, results, enums, any
   object with ``to_dict``) goes through ``jsonable``, as before; dataclasses too
-  (``OPT_PASSTHROUGH_DATACLASS``: a result's JSON form is its ``to_dict()``, not its fields);
+  (``OPT_PASSTHROUGH_DATACLASS``: a result's JSON form is its ``to_dict()``, not its fields), and
+  datetimes (``OPT_PASSTHROUGH_DATETIME``); only a ``uuid.UUID``, which no answer holds, would be
+  written by orjson where the standard library refused it;
 * **anything orjson refuses** (non-string keys, integers past 64 bits, a string with lone
   surrogates, nesting past its limit) is encoded by the standard library as before, so its answer
   (and its error, if any) is exactly what it was.
@@ -43,7 +45,8 @@ from ..core.results import jsonable
 
 __all__ = ["ArrayDocument", "decode", "encode", "encode_stdlib"]
 
-_OPTIONS = orjson.OPT_PASSTHROUGH_DATACLASS
+# Dataclasses and datetimes to _default (jsonable), as the standard library would have them.
+_OPTIONS = orjson.OPT_PASSTHROUGH_DATACLASS | orjson.OPT_PASSTHROUGH_DATETIME
 _ARRAY_OPTIONS = _OPTIONS | orjson.OPT_SERIALIZE_NUMPY
 
 
