@@ -65,6 +65,18 @@ def test_near_singular_matrices_equal_their_built_values_and_lapack(values):
     _assert_values(got, np.linalg.svd(A, compute_uv=False))
 
 
+@pytest.mark.parametrize("width", [1e-12, 1e-10, 1e-8, 1e-6, 1e-4])
+def test_clusters_of_every_width_equal_lapack(width):
+    """Four singular values within ``width`` of each other (the Jacobi sweeps' slowest case, where
+    the early stop after a sweep of rotations below 1e-8 is weakest): as accurate as LAPACK."""
+    rng = np.random.default_rng(int(-np.log10(width)))
+    values = (1.0, 0.7 + 3 * width, 0.7 + 2 * width, 0.7 + width, 0.7, 0.05)
+    A = np.stack([_built(rng, 6, 6, values) for _ in range(200)])
+    got = svd.singular_values(A)
+    _assert_values(got, np.broadcast_to(np.sort(values)[::-1], got.shape))
+    _assert_values(got, np.linalg.svd(A, compute_uv=False))
+
+
 def test_wide_rank_deficient_and_row_subsets_with_scales():
     rng = np.random.default_rng(3)
     A = np.stack([_built(rng, 6, 7, (2.0, 1.0, 1e-9, 1e-9, 0.0, 0.0)) for _ in range(50)])
