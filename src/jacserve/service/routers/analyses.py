@@ -13,7 +13,6 @@ from pydantic import BaseModel
 
 from ...core.errors import InputError
 from ..deps import PoolDep, SettingsDep, StoreDep
-from ..fairness import is_heavy
 from ..schemas import (
     CapacityOut,
     CheckOut,
@@ -29,7 +28,6 @@ from ..schemas import (
     StaticsRequest,
     VelocityOut,
     VelocityRequest,
-    batch_size,
 )
 from ..schemas import InverseVelocityBatchOut as _IVBatch
 from ..schemas import JacobianBatchOut as _JBatch
@@ -37,8 +35,9 @@ from ..schemas import SingularityBatchOut as _SBatch
 from ..schemas import StaticsBatchOut as _StBatch
 from ..schemas import VelocityBatchOut as _VBatch
 from ..settings import Settings
-from .common import ERRORS, NOT_FOUND, relay
-from .models import ModelId, lookup
+from .common import ERRORS, NOT_FOUND
+from .dispatch import run_analysis
+from .models import ModelId
 
 __all__ = ["router"]
 
@@ -50,21 +49,7 @@ _BATCHED = ("q", "qdot", "twist", "wrench", "tau")
 def _run(
     request: Request, model_id: str, analysis: str, body: BaseModel, store, pool, settings: Settings
 ) -> Response:
-    model = lookup(store, model_id)
-    params = body.model_dump()
-    configurations = 1
-    for key in _BATCHED:
-        size = batch_size(params.get(key))
-        if size is not None and size > settings.max_batch:
-            raise InputError(
-                f"{key} is a batch of {size}; this server takes at most {settings.max_batch} per request"
-            )
-        configurations = max(configurations, size or 1)
-    if analysis == "check":
-        configurations = int(params.get("samples") or 1)
-    heavy = is_heavy(configurations, int(model.info.get("n") or 1), check=analysis == "check")
-    task = {"op": "analyse", "analysis": analysis, "model": model.task_model(), "params": params}
-    return relay(request, pool.run(task, heavy=heavy))
+    return run_analysis(request, model_id, analysis, body, store, pool, settings, _BATCHED)
 
 
 @router.post("/jacobian", response_model=JacobianOut | _JBatch, summary="The Jacobian in a chosen form")

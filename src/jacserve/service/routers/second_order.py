@@ -11,7 +11,6 @@ from __future__ import annotations
 from fastapi import APIRouter, Request, Response
 from pydantic import BaseModel
 
-from ...core.errors import InputError
 from ..deps import PoolDep, SettingsDep, StoreDep
 from ..schemas import (
     AccelerationBatchOut,
@@ -23,11 +22,11 @@ from ..schemas import (
     JacobianDotBatchOut,
     JacobianDotOut,
     JacobianDotRequest,
-    batch_size,
 )
 from ..settings import Settings
-from .common import ERRORS, NOT_FOUND, relay
-from .models import ModelId, lookup
+from .common import ERRORS, NOT_FOUND
+from .dispatch import run_analysis
+from .models import ModelId
 
 __all__ = ["router"]
 
@@ -39,16 +38,7 @@ _BATCHED = ("q", "qdot", "qddot", "acceleration")
 def _run(
     request: Request, model_id: str, analysis: str, body: BaseModel, store, pool, settings: Settings
 ) -> Response:
-    model = lookup(store, model_id)
-    params = body.model_dump()
-    for key in _BATCHED:
-        size = batch_size(params.get(key))
-        if size is not None and size > settings.max_batch:
-            raise InputError(
-                f"{key} is a batch of {size}; this server takes at most {settings.max_batch} per request"
-            )
-    reply = pool.run({"op": "analyse", "analysis": analysis, "model": model.task_model(), "params": params})
-    return relay(request, reply)
+    return run_analysis(request, model_id, analysis, body, store, pool, settings, _BATCHED)
 
 
 @router.post(
