@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
-import shutil
 import sqlite3
 import threading
 from pathlib import Path
@@ -34,7 +32,7 @@ from jacserve.service.store import (
     parse_store,
 )
 from jacserve.service.store.postgres import PostgresStore, redact
-from test_store_support import Postgres, make_model
+from test_store_support import Postgres, damaged_store, make_model
 
 
 @pytest.fixture(scope="module")
@@ -213,32 +211,9 @@ def test_a_page_is_at_most_1000_models(tmp_path):
 
 
 # ---------------------------------------------------------------------- damaged SQLite files
-def _filled(tmp_path: Path, n: int = 300) -> Path:
-    path = tmp_path / "good.sqlite"
-    store = SQLiteStore(path, create_parent=False)
-    for k in range(n):
-        store.put(make_model(k, size=3000))
-    store.close()
-    return path
-
-
-def _damaged(tmp_path: Path, how: str) -> Path:
-    good = _filled(tmp_path)
-    path = tmp_path / f"{how}.sqlite"
-    shutil.copy(good, path)
-    size = path.stat().st_size
-    if how == "truncated":
-        os.truncate(path, size // 2)
-    else:
-        with open(path, "r+b") as f:
-            f.seek(0 if how == "garbage-header" else size // 2)
-            f.write(os.urandom(8192))
-    return path
-
-
 @pytest.mark.parametrize("how", ["garbage-header", "garbage-mid-file", "truncated"])
 def test_a_damaged_file_is_one_line_naming_it_at_open(tmp_path, how):
-    path = _damaged(tmp_path, how)
+    path = damaged_store(tmp_path, how)
     with pytest.raises(StoreCorruptError) as info:
         SQLiteStore(path, create_parent=False)
     message = str(info.value)

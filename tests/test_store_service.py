@@ -10,7 +10,6 @@ unknown ``--store`` scheme stop the server at start-up with one line on stderr, 
 from __future__ import annotations
 
 import os
-import shutil
 import subprocess
 import sys
 import threading
@@ -20,7 +19,7 @@ import pytest
 
 from jacserve.service.store import SQLiteStore, model_id
 from test_service_support import PLANAR_2R, ServerProcess, chain_urdf
-from test_store_support import Postgres, make_model
+from test_store_support import Postgres, damaged_store
 
 
 @pytest.fixture(scope="module")
@@ -124,27 +123,9 @@ def _serve(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run(cmd, capture_output=True, text=True, timeout=60, env={**os.environ})
 
 
-def _damage(tmp_path, how: str):
-    good = tmp_path / "good.sqlite"
-    s = SQLiteStore(good, create_parent=False)
-    for k in range(300):
-        s.put(make_model(k, size=3000))
-    s.close()
-    path = tmp_path / f"{how}.sqlite"
-    shutil.copy(good, path)
-    size = path.stat().st_size
-    if how == "truncated":
-        os.truncate(path, size // 2)
-    else:
-        with open(path, "r+b") as f:
-            f.seek(0 if how == "garbage-header" else size // 2)
-            f.write(os.urandom(8192))
-    return path
-
-
 @pytest.mark.parametrize("how", ["garbage-header", "garbage-mid-file", "truncated"])
 def test_a_damaged_store_stops_the_server_with_one_line(tmp_path, how):
-    path = _damage(tmp_path, how)
+    path = damaged_store(tmp_path, how)
     run = _serve("--store", str(path))
     assert run.returncode == 2, run.stderr[-2000:]
     assert run.stderr.count("\n") == 1 and "Traceback" not in run.stderr, run.stderr

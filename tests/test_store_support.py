@@ -8,13 +8,14 @@ temporary directory, listening on a Unix socket only. If it cannot start, the fi
 from __future__ import annotations
 
 import itertools
+import os
 import shutil
 import tempfile
 import time
 import uuid
 from pathlib import Path
 
-from jacserve.service.store import StoredModel, model_id
+from jacserve.service.store import SQLiteStore, StoredModel, model_id
 
 _databases = itertools.count()
 
@@ -53,3 +54,26 @@ def make_model(k: int = 0, name: str | None = None, source: str = "upload", size
     urdf = f'<robot name="{name}"><link name="l{k}"/></robot>\n' + padding
     info = {"n": k % 7, "joints": [], "frames": [{"name": f"l{k}", "kind": "link"}]}
     return StoredModel(model_id(urdf, name, None, None), name, urdf, None, None, info, source, time.time())
+
+
+#: The ways :func:`damaged_store` spoils a file.
+DAMAGES = ("garbage-header", "garbage-mid-file", "truncated")
+
+
+def damaged_store(tmp_path: Path, how: str, n: int = 300) -> Path:
+    """A SQLite store of ``n`` models, copied and spoilt ``how`` (one of :data:`DAMAGES`)."""
+    good = tmp_path / "good.sqlite"
+    store = SQLiteStore(good, create_parent=False)
+    for k in range(n):
+        store.put(make_model(k, size=3000))
+    store.close()
+    path = tmp_path / f"{how}.sqlite"
+    shutil.copy(good, path)
+    size = path.stat().st_size
+    if how == "truncated":
+        os.truncate(path, size // 2)
+    else:
+        with open(path, "r+b") as f:
+            f.seek(0 if how == "garbage-header" else size // 2)
+            f.write(os.urandom(8192))
+    return path
