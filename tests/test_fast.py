@@ -580,3 +580,51 @@ def test_scaling_studies_run_small():
     assert set(batch["batches"]["100"]) == {"pinocchio", "fast-out", "fast-fresh"}
     assert set(batch["batches"]["250"]) == {"fast-out"}  # streamed: 200 + 50, through one buffer
     assert batch["batches"]["500"]["fast-out"]["jacobians_per_s"] > 0
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_the_kernel_finds_a_non_finite_value_anywhere(robot, rng, bad):
+    """The kernel's own finiteness check: one bad value in any row, chunk, task or path raises."""
+    r = robot("ur5")
+    N = 3 * 2048 + 37  # both threads, several tasks, a partial last chunk
+    Q = r.random_configurations(N, rng)
+    cases = [{}, {"rows": "vz,wx"}, {"form": "body"}, {"expressed_in": "wrist_1_link"}]
+    out = np.empty((N, 6, r.n))
+    for row in (0, 63, 64, N // 2, N - 1):
+        for col in (0, r.n - 1):
+            Q_bad = Q.copy()
+            Q_bad[row, col] = bad
+            where = f"row {row}, joint {r.joint_names[col]}"
+            for case in cases:
+                with pytest.raises(jacserve.ConfigurationError, match=where):
+                    r.jacobians(Q_bad, method="fast", **case)
+            with pytest.raises(jacserve.ConfigurationError, match="non-finite"):
+                r.jacobians(Q_bad, method="fast", out=out)
+            for method in ("pinocchio", "native", "auto"):
+                with pytest.raises(jacserve.ConfigurationError, match="non-finite"):
+                    r.jacobians(Q_bad[max(0, row - 3) : row + 1], method=method)
+    # Streamed outputs check the same way.
+    Q_big = r.random_configurations(fast.STREAM_MIN_BYTES // (8 * 36) + 1, rng)
+    Q_big[-1, 2] = bad
+    with pytest.raises(jacserve.ConfigurationError, match="non-finite"):
+        r.jacobians(Q_big)
+
+
+def test_huge_finite_values_are_not_taken_for_non_finite(robot):
+    """The check multiplies by zero rather than summing: 1e308 values do not overflow into an error."""
+    r = robot("ur5")
+    Q = np.full((200, 6), 1.0e308)
+    Q[::2] *= -1.0
+    J = r.jacobians(Q, method="fast")
+    assert np.all(np.isfinite(J))
+    assert_close(J[::41], pin_reference(r, Q[::41], r.default_frame), 1e-9)
+
+
+def test_without_numba_non_finite_values_are_found_first(robot, rng, no_numba):
+    r = robot("panda")
+    Q = r.random_configurations(100, rng)
+    Q[57, 4] = np.nan
+    out = np.zeros((100, 6, r.n))
+    with pytest.raises(jacserve.ConfigurationError, match="row 57, joint panda_joint5"):
+        r.jacobians(Q, method="fast", out=out)
+    assert not out.any()  # checked before anything was written

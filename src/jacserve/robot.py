@@ -302,9 +302,9 @@ class Robot(KinematicModel):
                 configuration) or ``auto``: ``fast`` from :data:`FAST_MIN_BATCH` configurations
                 on, ``pinocchio`` below (where the kernel's fixed cost per call outweighs it).
         """
-        Q = self.quick_configurations(Q)
+        Q, checked = self.shaped_configurations(Q)  # values checked on the way (by the kernel)
         frame = self.resolve_frame(frame)
-        return jacobian.batch_jacobians(self, Q, frame, form, expressed_in, rows, out, method)
+        return jacobian.batch_jacobians(self, Q, frame, form, expressed_in, rows, out, method, checked)
 
     def poses(self, Q, frame: str | None = None, method: str = "auto") -> tuple[np.ndarray, np.ndarray]:
         """Batched ``T_0_frame``: ``R_0_n`` ``(N, 3, 3)`` and ``p_0_n`` ``(N, 3)`` [m] for ``Q`` ``(N, n)``.

@@ -98,8 +98,8 @@ PARALLEL_MIN = 2048
 TASKS_PER_THREAD = 16
 
 
-def launch(kernel, args: tuple, N: int, chunk: int = B) -> None:
-    """Run ``kernel(*args, ntasks)`` over ``N`` items in whole chunks of ``chunk``, load-balanced.
+def launch(kernel, args: tuple, N: int, chunk: int = B):
+    """``kernel(*args, ntasks)`` over ``N`` items in whole chunks of ``chunk``, load-balanced; its result.
 
     Up to :data:`TASKS_PER_THREAD` tasks per thread (of 4 chunks at least), taken one at a time by
     whichever thread is free (numba's parallel chunk size 1); a small batch runs on the calling
@@ -113,7 +113,7 @@ def launch(kernel, args: tuple, N: int, chunk: int = B) -> None:
     try:
         if threads != previous:
             numba.set_num_threads(threads)
-        kernel(*args, ntasks)
+        return kernel(*args, ntasks)
     finally:
         numba.set_parallel_chunksize(chunksize)
         if threads != previous:
@@ -263,6 +263,20 @@ def _load_chunk(Q, i0, nb, Qt):
             Qt[k * B + b] = 0.0
 
 
+@njit(cache=True, fastmath={"contract", "reassoc"})
+def _nonfinite(Qt):
+    """0.0 when every value of ``Qt`` is finite, else NaN: the sum of ``x * 0`` (NaN for inf or NaN).
+
+    Reassociation (this function's only fast-math beyond contraction) lets the sum vectorize; it
+    cannot change the answer: a sum of zeros is zero in any order, and a NaN term stays NaN.
+    ``x * 0`` is never folded to 0 (that would need "no NaNs" and "no signed zeros").
+    """
+    acc = 0.0
+    for i in range(Qt.shape[0]):
+        acc += Qt[i] * 0.0
+    return acc
+
+
 @njit(cache=True, fastmath={"contract"})
 def _columns(geom, ints, W, S, ZO, T, n, variant, nb):
     """The chunk's Jacobians into ``T``: configuration b's 6×n matrix (all six rows) at ``T[6n b:]``.
@@ -358,6 +372,11 @@ def _stream_out(src, flat, start, count, lead):
 def jacobian_kernel(Q, geom, ints, tip, kgeom, kints, ktip, variant, sparse, rowsel, lead, out, ntasks):
     """``out[i] = J(Q[i])[rowsel]`` for every configuration (``variant``: see :func:`_columns`).
 
+    Returns 0.0 when every value of ``Q`` is finite, else NaN (then ``out`` holds garbage): the
+    caller's finiteness check, done here on the chunks already in the cache instead of in a
+    separate pass over ``Q``. A non-finite angle cannot make the kernel misbehave: no index or loop
+    bound depends on a value of ``Q``.
+
     ``geom, ints, tip`` describe the chain to {n}; ``kgeom, kints, ktip`` the chain to {k} (variant 3).
     ``sparse``: some columns have no joint on the chain (they are zero). ``lead`` >= 0 (``out`` large;
     the index of its first value on a cache line): each chunk is staged in scratch, in ``out``'s
@@ -377,7 +396,9 @@ def jacobian_kernel(Q, geom, ints, tip, kgeom, kints, ktip, variant, sparse, row
     chunks = (N + B - 1) // B
     stream = lead >= 0
     nzo = 6 * max(geom.shape[0], kgeom.shape[0], 1) * B
+    nonfinite = 0.0
     for t in prange(ntasks):
+        bad = 0.0
         W = np.empty(12 * B)
         Wk = np.empty(12 * B)
         ZO = np.empty(nzo)
@@ -388,6 +409,7 @@ def jacobian_kernel(Q, geom, ints, tip, kgeom, kints, ktip, variant, sparse, row
             i0 = chunk * B
             nb = min(B, N - i0)
             _load_chunk(Q, i0, nb, Qt)
+            bad += _nonfinite(Qt)
             if variant == 3:
                 _fk(Qt, kgeom, kints, ktip, Wk, ZO)
             _fk(Qt, geom, ints, tip, W, ZO)
@@ -411,6 +433,8 @@ def jacobian_kernel(Q, geom, ints, tip, kgeom, kints, ktip, variant, sparse, row
                 _stream_out(Ja if full else Js, flat, i0 * m * n, nb * m * n, lead)
         if stream:
             store_fence()
+        nonfinite += bad
+    return nonfinite
 
 
 @njit(parallel=True, cache=True, fastmath={"contract"}, nogil=True)

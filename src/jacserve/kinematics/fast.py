@@ -267,25 +267,29 @@ def status() -> dict:
     }
 
 
-def _run(name: str, *args) -> bool:
-    """Call kernel ``name``; ``False`` (and the NumPy path from then on) if numba cannot run it."""
+#: What :func:`_run` returns when numba cannot run the kernel (the NumPy path runs instead).
+_FAILED = object()
+
+
+def _run(name: str, *args):
+    """Kernel ``name``'s result, or :data:`_FAILED` if numba cannot run it (then the NumPy path runs)."""
     kernels = _load_kernels()
     if kernels is None:
-        return False
+        return _FAILED
     fn = getattr(kernels, name)
     first = name not in _state["first_call_s"]
     t0 = time.perf_counter()
     try:
         with _lock:
-            kernels.launch(fn, args, args[0].shape[0])
+            result = kernels.launch(fn, args, args[0].shape[0])
     except Exception as exc:  # a numba typing/lowering/LLVM failure: run the NumPy path instead
         if not first:
             raise
         _state["kernels"], _state["reason"] = None, f"numba failed: {type(exc).__name__}: {exc}"
-        return False
+        return _FAILED
     if first:
         _state["first_call_s"][name] = time.perf_counter() - t0
-    return True
+    return result
 
 
 def warm_up() -> dict:
@@ -422,18 +426,24 @@ def jacobians(
     rows=None,
     out: np.ndarray | None = None,
     native: bool = False,
+    checked: bool = True,
 ) -> np.ndarray:
     """Batched Jacobians ``(N, m, n)`` of ``frame`` (see :meth:`jacserve.Robot.jacobians`).
 
     Args:
         robot: the model.
-        Q: checked configurations ``(N, n)`` [rad or m] (public q: one value per joint).
+        Q: configurations ``(N, n)`` [rad or m] (public q: one value per joint), float64; checked
+            finite unless ``checked`` is false.
         frame: end-effector frame {n}, checked.
         form: ``conventional``, ``screw`` or ``body``.
         expressed_in: conventional form only: the frame {k} whose axes the rows use (default {0}).
         rows: task-row selection (:func:`jacserve.core.conventions.select_rows`).
         out: optional ``(N, m, n)`` float64 buffer, overwritten and returned (C-contiguous: in place).
         native: run the NumPy native path (:func:`jacserve.native.jacobian`) instead of the kernel.
+        checked: whether ``Q`` is known to be finite. If not, the kernel checks it on the way
+            (no separate pass over ``Q``) and a non-finite value raises
+            :class:`~jacserve.errors.ConfigurationError` after it ran (``out`` then holds garbage);
+            the other paths check first.
     """
     from .jacobian import natural_frame
 
@@ -453,10 +463,15 @@ def jacobians(
     variant = _IN_K if in_k else _FORM_CODE[form]
     buf = _kernel_buffer(out)
     lead = _stream_lead(buf)
-    if not native and _run("jacobian_kernel", *args, variant, chain.sparse, idx, lead, buf):
+    nonfinite = _FAILED if native else _run("jacobian_kernel", *args, variant, chain.sparse, idx, lead, buf)
+    if nonfinite is not _FAILED:
+        if not checked and nonfinite != 0.0:  # NaN: some value of Q is inf or NaN
+            robot.configurations(Q)  # raises, saying so
         if buf is not out:
             out[...] = buf
         return out
+    if not checked:
+        robot.configurations(Q)
     if not native:  # numba unavailable: the same algorithm in NumPy, block by block
         from . import _fastnumpy
 
@@ -492,7 +507,8 @@ def poses(
         return R_out, p_out
     chain = plan(robot, frame)
     R_buf, p_buf = _kernel_buffer(R_out), _kernel_buffer(p_out)
-    if not native and _run("pose_kernel", Q, chain.geom, chain.ints, chain.kernel_tip, R_buf, p_buf):
+    args = (Q, chain.geom, chain.ints, chain.kernel_tip, R_buf, p_buf)
+    if not native and _run("pose_kernel", *args) is not _FAILED:
         if R_buf is not R_out:
             R_out[...] = R_buf
         if p_buf is not p_out:

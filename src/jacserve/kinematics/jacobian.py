@@ -243,15 +243,30 @@ def batch_method(method: str, N: int) -> str:
 
 
 def batch_jacobians(
-    model: KinematicModel, Q: np.ndarray, frame: str, form, expressed_in, rows, out, method: str
+    model: KinematicModel,
+    Q: np.ndarray,
+    frame: str,
+    form,
+    expressed_in,
+    rows,
+    out,
+    method: str,
+    checked: bool = True,
 ) -> np.ndarray:
-    """Batched Jacobians ``(N, m, n)`` of checked ``Q`` by the path that ``method`` names."""
+    """Batched Jacobians ``(N, m, n)`` of ``Q`` by the path that ``method`` names.
+
+    ``checked``: whether ``Q`` (float64 ``(N, n)``) was checked finite; if not, the batched kernel
+    checks it as it runs and every other path first (:meth:`KinematicModel.shaped_configurations`).
+    """
     method = batch_method(method, Q.shape[0])
     if method == "pinocchio":
+        Q = Q if checked else model.configurations(Q)
         return jacobians(model, Q, frame, form, expressed_in, rows, out)
     from . import fast
 
-    return fast.jacobians(model, Q, frame, form, expressed_in, rows, out, native=method == "native")
+    return fast.jacobians(
+        model, Q, frame, form, expressed_in, rows, out, native=method == "native", checked=checked
+    )
 
 
 def batch_poses(

@@ -160,6 +160,17 @@ class KinematicModel(KinematicTree):
                 return Q  # read only, never written
         return self.configurations(Q)
 
+    def shaped_configurations(self, Q) -> tuple[np.ndarray, bool]:
+        """``Q`` as a float64 ``(N, n)`` batch, and whether it was checked finite.
+
+        A float64 ``(N, n)`` array is taken as it is, unchecked (``False``): the batched kernel
+        checks its values on the way (:func:`jacserve.kinematics.fast.jacobians`), without a pass
+        of its own over ``Q``. Anything else goes through :meth:`configurations` (``True``).
+        """
+        if type(Q) is np.ndarray and Q.dtype is _FLOAT64 and Q.ndim == 2 and Q.shape[1] == self.n:
+            return Q, False
+        return self.configurations(Q), True
+
     # ------------------------------------------------------------------ kinematics
     def state(self, q) -> KinematicState:
         """Kinematics at ``q``, computed once (joint Jacobians and every frame placement)."""

@@ -308,8 +308,15 @@ class KinematicTree:
                 f"got {arr.shape}",
                 field=what,
             )
-        if not np.all(np.isfinite(arr)):
-            raise ConfigurationError(f"{what} contains non-finite values", field=what)
+        finite = np.isfinite(arr)
+        if not finite.all():
+            rows, cols = np.nonzero(~finite)
+            raise ConfigurationError(
+                f"{what} contains non-finite values in {rows.size} place(s), the first at row "
+                f"{rows[0]}, joint {self.joint_names[cols[0]]} ({arr[rows[0], cols[0]]}); every value "
+                "must be a finite number",
+                field=what,
+            )
         return arr
 
     def limits(self) -> tuple[np.ndarray, np.ndarray]:
