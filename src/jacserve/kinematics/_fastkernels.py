@@ -141,11 +141,12 @@ def sincos(x):
 
 
 @njit(cache=True, fastmath={"contract"}, inline="always")
-def _advance(W, zo, b, s, c, d, cs):
+def _advance(W, zo, b, s, c, d, cs, slides):
     """Configuration b of the chunk through one joint: ``W`` from the parent's pose to the joint's.
 
-    ``s``, ``c``: ``sin q``, ``cos q``; ``d``: the slide [m] (prismatic); ``cs``: the joint's ``C``
-    (row-major) and ``p_c``. The joint's ``z``, ``o`` in {0} go to ``zo``.
+    ``s``, ``c``: ``sin q``, ``cos q``; ``d``: the slide [m] of a prismatic joint (``slides``, a
+    constant at each call: a revolute joint's code has no ``d`` terms at all); ``cs``: the joint's
+    ``C`` (row-major) and ``p_c``. The joint's ``z``, ``o`` in {0} go to ``zo``.
     """
     c00, c01, c02, c10, c11, c12, c20, c21, c22, px, py, pz = cs
     r00, r01, r02 = W[0 * B + b], W[1 * B + b], W[2 * B + b]
@@ -162,9 +163,11 @@ def _advance(W, zo, b, s, c, d, cs):
     m21 = r20 * c01 + r21 * c11 + r22 * c21
     m22 = r20 * c02 + r21 * c12 + r22 * c22
     # o_j = p_0_p' + R_0_p' p_c (+ d z_j, z_j = M e_z): the joint frame's origin in {0}.
-    ox = W[9 * B + b] + (r00 * px + r01 * py + r02 * pz) + d * m02
-    oy = W[10 * B + b] + (r10 * px + r11 * py + r12 * pz) + d * m12
-    oz = W[11 * B + b] + (r20 * px + r21 * py + r22 * pz) + d * m22
+    ox = W[9 * B + b] + (r00 * px + r01 * py + r02 * pz)
+    oy = W[10 * B + b] + (r10 * px + r11 * py + r12 * pz)
+    oz = W[11 * B + b] + (r20 * px + r21 * py + r22 * pz)
+    if slides:
+        ox, oy, oz = ox + d * m02, oy + d * m12, oz + d * m22
     # R_0_j' = M Rz(q): Rz = [[c, -s, 0], [s, c, 0], [0, 0, 1]].
     W[0 * B + b] = c * m00 + s * m01
     W[1 * B + b] = c * m01 - s * m00
@@ -217,7 +220,7 @@ def _fk(Qt, geom, ints, tip, W, ZO):
         # The joint's own position q_j = multiplier * q[source] + offset (1, 0 unless a mimic joint).
         if ints[j, 0] == 1:  # prismatic: no rotation (sin 0, cos 1), slide d = q_j along z
             for b in range(B):
-                _advance(W, zo, b, 0.0, 1.0, mul * qj[b] + off, cs)
+                _advance(W, zo, b, 0.0, 1.0, mul * qj[b] + off, cs, True)
         else:
             big = 0.0
             for b in range(B):
@@ -225,11 +228,11 @@ def _fk(Qt, geom, ints, tip, W, ZO):
             if big <= _LIMIT:
                 for b in range(B):
                     s, c = sincos(mul * qj[b] + off)
-                    _advance(W, zo, b, s, c, 0.0, cs)
+                    _advance(W, zo, b, s, c, 0.0, cs, False)
             else:
                 for b in range(B):
                     x = mul * qj[b] + off
-                    _advance(W, zo, b, np.sin(x), np.cos(x), 0.0, cs)
+                    _advance(W, zo, b, np.sin(x), np.cos(x), 0.0, cs, False)
     t00, t01, t02, t10, t11, t12 = tip[0], tip[1], tip[2], tip[3], tip[4], tip[5]
     t20, t21, t22, tx, ty, tz = tip[6], tip[7], tip[8], tip[9], tip[10], tip[11]
     for b in range(B):
@@ -253,14 +256,18 @@ def _fk(Qt, geom, ints, tip, W, ZO):
 
 @njit(cache=True, fastmath={"contract"})
 def _load_chunk(Q, i0, nb, Qt):
-    """Configurations ``i0 .. i0+nb-1`` transposed into ``Qt``; padding rows get ``q = 0``."""
-    nq = Q.shape[1]
-    for b in range(nb):
-        for k in range(nq):
-            Qt[k * B + b] = Q[i0 + b, k]
-    for b in range(nb, B):
-        for k in range(nq):
-            Qt[k * B + b] = 0.0
+    """Configurations ``i0 .. i0+nb-1`` transposed into ``Qt``; padding rows get ``q = 0``.
+
+    One joint at a time, over the chunk inside (strided loads, unit-stride stores: it vectorizes;
+    half the time of a configuration-at-a-time copy, ``benchmarks/probe_stages.py``).
+    """
+    for k in range(Q.shape[1]):
+        col = Q[i0 : i0 + nb, k]
+        row = Qt[k * B : (k + 1) * B]
+        for b in range(nb):
+            row[b] = col[b]
+        for b in range(nb, B):
+            row[b] = 0.0
 
 
 @njit(cache=True, fastmath={"contract", "reassoc"})
@@ -277,6 +284,14 @@ def _nonfinite(Qt):
     return acc
 
 
+@njit(cache=True, fastmath={"contract"}, inline="always")
+def _revolute_column(ZO, zo, px, py, pz):
+    """A revolute joint's conventional column ``[z x (p_0_n - o); z]`` (``z``, ``o`` at ``ZO[zo::B]``)."""
+    zx, zy, zz = ZO[zo], ZO[zo + B], ZO[zo + 2 * B]
+    dx, dy, dz = px - ZO[zo + 3 * B], py - ZO[zo + 4 * B], pz - ZO[zo + 5 * B]
+    return zy * dz - zz * dy, zz * dx - zx * dz, zx * dy - zy * dx, zx, zy, zz
+
+
 @njit(cache=True, fastmath={"contract"})
 def _columns(geom, ints, W, S, ZO, T, n, variant, nb):
     """The chunk's Jacobians into ``T``: configuration b's 6×n matrix (all six rows) at ``T[6n b:]``.
@@ -288,6 +303,24 @@ def _columns(geom, ints, W, S, ZO, T, n, variant, nb):
     spread over the chunk's passes.
     """
     J = geom.shape[0]
+    plain = variant == 0  # conventional in {0}, every joint revolute, unscaled, in a column of its own
+    for j in range(J):
+        plain = plain and ints[j, 0] == 0 and ints[j, 2] == 1 and geom[j, 12] == 1.0
+    if plain:  # the common case, with none of the branches and products below (~5% of the kernel)
+        for b in range(nb):
+            t = T[b * 6 * n : (b + 1) * 6 * n]
+            px, py, pz = W[9 * B + b], W[10 * B + b], W[11 * B + b]
+            for j in range(J):
+                col = ints[j, 1]
+                zo = 6 * j * B + b
+                vx, vy, vz, wx, wy, wz = _revolute_column(ZO, zo, px, py, pz)
+                t[col] = vx
+                t[n + col] = vy
+                t[2 * n + col] = vz
+                t[3 * n + col] = wx
+                t[4 * n + col] = wy
+                t[5 * n + col] = wz
+        return
     for b in range(nb):
         t = T[b * 6 * n : (b + 1) * 6 * n]
         px, py, pz = W[9 * B + b], W[10 * B + b], W[11 * B + b]
@@ -317,9 +350,7 @@ def _columns(geom, ints, W, S, ZO, T, n, variant, nb):
                 if prism:
                     vx, vy, vz, wx, wy, wz = zx, zy, zz, 0.0, 0.0, 0.0
                 else:
-                    dx, dy, dz = px - ox, py - oy, pz - oz
-                    vx, vy, vz = zy * dz - zz * dy, zz * dx - zx * dz, zx * dy - zy * dx
-                    wx, wy, wz = zx, zy, zz
+                    vx, vy, vz, wx, wy, wz = _revolute_column(ZO, zo, px, py, pz)
                 if variant == 0:
                     a0, a1, a2, b0, b1, b2 = vx, vy, vz, wx, wy, wz
                 else:
