@@ -460,13 +460,24 @@ def test_bench_smoke_tiny(tmp_path):
     assert isinstance(data["warnings"], list)
 
 
-def test_interleaved_rounds_alternate_the_paths_and_busy_spreads_are_flagged():
+def test_interleaved_rounds_alternate_the_paths_and_busy_spreads_are_flagged(monkeypatch):
     from jacserve.verify import bench as harness
 
     order = []
     times = harness.interleaved({"a": lambda: order.append("a"), "b": lambda: order.append("b")}, 4)
     assert order == ["a", "b"] + ["a", "b"] * 4  # one warm-up each, then A B A B ...
     assert [len(t) for t in times.values()] == [4, 4]
+    order.clear()
+    clock = [0.0]  # a fake clock that each call of a path advances by one unit
+
+    def path(name):
+        return lambda: (order.append(name), clock.__setitem__(0, clock[0] + 1.0))
+
+    monkeypatch.setattr(harness.time, "perf_counter", lambda: clock[0])
+    times = harness.interleaved({"a": path("a"), "b": path("b")}, 3, primed=True)
+    monkeypatch.undo()
+    assert order == ["a", "b"] + ["a", "a", "b", "b"] * 3  # each timed run right after its untimed twin
+    assert times == {"a": [1.0] * 3, "b": [1.0] * 3}  # the twin is not in the timing
     st = harness.summary([2.0, 1.0, 4.0], count=10)
     assert st["best_per_s"] == 10.0 and st["median_per_s"] == 5.0 and st["spread"] == 1.0
     rec = {"pinocchio": {"spread": 0.5, "best_jacobians_per_s": 2.0, "jacobians_per_s": 1.0}}

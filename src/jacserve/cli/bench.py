@@ -189,7 +189,8 @@ def _model_text(name: str, entry: dict) -> list[str]:
         ),
         _loop_note(entry["single"]),
         "",
-        "batched (Jacobians/s; ratio to the Pinocchio computeFrameJacobian loop):",
+        "batched (Jacobians/s; ratio to the Pinocchio computeFrameJacobian loop; each timed run right after"
+        " an untimed run of the same path):",
     ]
     rows = [
         [

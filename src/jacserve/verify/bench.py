@@ -24,9 +24,14 @@ For each model, on the same seeded configurations within the joint limits:
 
 How: every path of a figure is warmed up once, then timed in interleaved rounds (A B C … A B C,
 ``--repeats`` rounds, fewer for runs over 0.25 s, at least 3), so that every path gets the same
-share of whatever else the machine does. Each figure keeps its median and its best run and their
-``spread`` (``median / best - 1``); ``warnings`` names each baseline figure that spread by more
-than :data:`BUSY_SPREAD` — a busy machine, whose medians are not to be trusted (compare best with
+share of whatever else the machine does. In the batched figures each timed run directly follows
+an untimed run of the same path (``primed``), so that each path is timed in its own steady state,
+not in the one the path before it left: the two-thread fast path right after the long one-thread
+Pinocchio and NumPy loops finds its second thread asleep and the second core idle (on the 2-core
+machine of ``benchmarks/README.md``, ``fast``, timed right after the NumPy loop, ran at 1.8e7 J/s
+unprimed against 2.1e7 primed, best runs; the Pinocchio loop was unchanged). Each figure keeps
+its median and its best run and their ``spread`` (``median / best - 1``); ``warnings`` names each
+baseline figure that spread by more than :data:`BUSY_SPREAD` — a busy machine, whose medians are not to be trusted (compare best with
 best there). All in the conventional form ``[v; w]`` of the model's tip frame in {0}. The JSON also
 records the versions, the thread count, the machine and the fast path's load costs. Timings are
 measurements of this machine at this moment: compare ratios, and never assert them in a test.
@@ -111,12 +116,17 @@ def _repeats_for(warm_s: float, repeats: int) -> int:
     return repeats
 
 
-def interleaved(paths: dict[str, Callable[[], object]], repeats: int) -> dict[str, list[float]]:
+def interleaved(
+    paths: dict[str, Callable[[], object]], repeats: int, primed: bool = False
+) -> dict[str, list[float]]:
     """Wall times [s] of every path: each warmed up once, then ``repeats`` rounds of A B C … A B C.
 
     Interleaving gives every path the same share of whatever else the machine does (a path timed
     in one block would catch a busy second alone); the rounds are cut for long paths (see
-    :func:`_repeats_for`, at least 3 each so that a spread exists).
+    :func:`_repeats_for`, at least 3 each so that a spread exists). ``primed``: each timed run
+    directly follows an untimed run of the same path, so that a path is timed in its own steady
+    state, not in the one the path before it left (a multi-threaded path after a long
+    single-threaded one finds the other cores idle, clocked down and its threads asleep).
     """
     warm = {}
     for name, fn in paths.items():
@@ -127,6 +137,8 @@ def interleaved(paths: dict[str, Callable[[], object]], repeats: int) -> dict[st
     times: dict[str, list[float]] = {name: [] for name in paths}
     for _ in range(rounds):
         for name, fn in paths.items():
+            if primed:
+                fn()
             t0 = time.perf_counter()
             fn()
             times[name].append(time.perf_counter() - t0)
@@ -336,7 +348,7 @@ def _batched(case: Case, batches: Sequence[int], repeats: int) -> dict:
                 lambda: robot.jacobians(Q, frame, out=b["fast-1-thread"], method="fast")
             ),
         }
-        times = interleaved(paths, repeats)
+        times = interleaved(paths, repeats, primed=True)
         bufs["fast-fresh"] = fresh["J"]
         rec: dict = {}
         for name, runs in times.items():
@@ -348,6 +360,7 @@ def _batched(case: Case, batches: Sequence[int], repeats: int) -> dict:
                 "best_jacobians_per_s": st["best_per_s"],
                 "spread": st["spread"],
                 "repeats": len(runs),
+                "primed": True,
             }
         reference = bufs["pinocchio"]
         base, best = rec["pinocchio"]["jacobians_per_s"], rec["pinocchio"]["best_jacobians_per_s"]
