@@ -48,7 +48,7 @@ def stages(Q, geom, ints, tip, out, upto, stream):
         nb = min(B, N - i0)
         kernels._load_chunk(Q, i0, nb, Qt)
         if upto >= 1:
-            kernels._fk(Qt, geom, ints, tip, W, ZO)
+            kernels._fk(Qt, geom, ints, tip, W, ZO, False)
         if upto >= 2:
             T = Ja if stream else flat[i0 * 6 * n : (i0 + nb) * 6 * n]
             kernels._columns(geom, ints, W, W, ZO, T, n, 0, nb)

@@ -190,12 +190,14 @@ def _advance(W, zo, b, s, c, d, cs, slides):
 
 
 @njit(cache=True, fastmath={"contract"})
-def _fk(Qt, geom, ints, tip, W, ZO):
+def _fk(Qt, geom, ints, tip, W, ZO, rotation):
     """``T_0_frame`` of the chunk into ``W``; every moving joint's ``z``, ``o`` into ``ZO``.
 
     Joint j in its axis frame {j'} (:class:`jacserve.kinematics.fast.ChainPlan`): with the parent's
     ``R_0_p'``, ``p_0_p'`` in ``W``, ``M = R_0_p' C``, ``z_j = M e_z``, ``o_j = p_0_p' + R_0_p' p_c +
-    d z_j`` and ``R_0_j' = M Rz(q)``.
+    d z_j`` and ``R_0_j' = M Rz(q)``. ``rotation``: whether ``R_0_frame`` is wanted too; if not, only
+    ``p_0_frame`` is (``W`` rows 0:9 then hold the last moving joint's ``R_0_j'``): the conventional
+    Jacobian in {0} needs no frame rotation.
     """
     for b in range(B):
         W[0 * B + b] = 1.0
@@ -243,6 +245,12 @@ def _fk(Qt, geom, ints, tip, W, ZO):
         W[9 * B + b] = W[9 * B + b] + (r00 * tx + r01 * ty + r02 * tz)
         W[10 * B + b] = W[10 * B + b] + (r10 * tx + r11 * ty + r12 * tz)
         W[11 * B + b] = W[11 * B + b] + (r20 * tx + r21 * ty + r22 * tz)
+    if not rotation:
+        return
+    for b in range(B):
+        r00, r01, r02 = W[0 * B + b], W[1 * B + b], W[2 * B + b]
+        r10, r11, r12 = W[3 * B + b], W[4 * B + b], W[5 * B + b]
+        r20, r21, r22 = W[6 * B + b], W[7 * B + b], W[8 * B + b]
         W[0 * B + b] = r00 * t00 + r01 * t10 + r02 * t20
         W[1 * B + b] = r00 * t01 + r01 * t11 + r02 * t21
         W[2 * B + b] = r00 * t02 + r01 * t12 + r02 * t22
@@ -442,8 +450,8 @@ def jacobian_kernel(Q, geom, ints, tip, kgeom, kints, ktip, variant, sparse, row
             _load_chunk(Q, i0, nb, Qt)
             bad += _nonfinite(Qt)
             if variant == 3:
-                _fk(Qt, kgeom, kints, ktip, Wk, ZO)
-            _fk(Qt, geom, ints, tip, W, ZO)
+                _fk(Qt, kgeom, kints, ktip, Wk, ZO, True)  # R_0_k only (ZO is overwritten next)
+            _fk(Qt, geom, ints, tip, W, ZO, variant == 2)  # R_0_n: the body form only
             direct = full and not stream
             T = flat[i0 * 6 * n : (i0 + nb) * 6 * n] if direct else Ja
             if sparse:
@@ -482,7 +490,7 @@ def pose_kernel(Q, geom, ints, tip, R_out, p_out, ntasks):
             i0 = chunk * B
             nb = min(B, N - i0)
             _load_chunk(Q, i0, nb, Qt)
-            _fk(Qt, geom, ints, tip, W, ZO)
+            _fk(Qt, geom, ints, tip, W, ZO, True)
             for b in range(nb):
                 for r in range(3):
                     for c in range(3):

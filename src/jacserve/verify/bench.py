@@ -31,10 +31,11 @@ Pinocchio and NumPy loops finds its second thread asleep and the second core idl
 machine of ``benchmarks/README.md``, ``fast``, timed right after the NumPy loop, ran at 1.8e7 J/s
 unprimed against 2.1e7 primed, best runs; the Pinocchio loop was unchanged). Each figure keeps
 its median and its best run and their ``spread`` (``median / best - 1``); ``warnings`` names each
-baseline figure that spread by more than :data:`BUSY_SPREAD` — a busy machine, whose medians are not to be trusted (compare best with
-best there). All in the conventional form ``[v; w]`` of the model's tip frame in {0}. The JSON also
-records the versions, the thread count, the machine and the fast path's load costs. Timings are
-measurements of this machine at this moment: compare ratios, and never assert them in a test.
+baseline figure that spread by more than :data:`BUSY_SPREAD` — a busy machine, whose medians are
+not to be trusted (compare best with best there). All in the conventional form ``[v; w]`` of the
+model's tip frame in {0}. The JSON also records the versions, the thread count, the machine and
+the fast path's load costs. Timings are measurements of this machine at this moment: compare
+ratios, and never assert them in a test.
 
 This module times robots it is given (any objects with the facade's ``jacobian``, ``jacobians``,
 ``model``, ``frame_id``, … methods); the command line (arguments, model loading, text and figure)
