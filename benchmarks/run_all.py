@@ -1,6 +1,6 @@
 """Regenerate every benchmark result and the figures table of benchmarks/README.md, in one run.
 
-Usage: python benchmarks/run_all.py [--repeats R] [--sweep-samples S] [--no-readme] [--only peers]
+Usage: python benchmarks/run_all.py [--repeats R (default 7)] [--sweep-samples S] [--no-readme] [--only peers]
 
 One process (plus one subprocess for the NumPy fallback), the harness of ``jacserve bench``
 (:mod:`jacserve.verify.bench`): every path warmed up, timed in interleaved rounds, best and median
@@ -283,7 +283,7 @@ def _write_readme(table: str) -> None:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--repeats", type=int, default=5, help="interleaved rounds per figure (default 5)")
+    p.add_argument("--repeats", type=int, default=7, help="interleaved rounds per figure (default 7)")
     p.add_argument(
         "--sweep-samples", type=int, default=1_000_000, help="configurations per sweep (default 1e6)"
     )
