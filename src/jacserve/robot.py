@@ -295,7 +295,10 @@ class Robot(KinematicModel):
             form: ``conventional``, ``screw`` or ``body`` (as for :meth:`jacobian`).
             expressed_in: conventional form only: the frame {k} whose axes the rows use.
             rows: task-row selection, e.g. ``"vx,vy"`` (default all six).
-            out: optional float64 ``(N, m, n)`` buffer, overwritten and returned (reuse it across calls).
+            out: optional float64 ``(N, m, n)`` buffer, overwritten and returned (reuse it across calls);
+                if ``Q`` holds a non-finite value, :class:`~jacserve.ConfigurationError` (naming the first
+                row and joint) is raised and ``out``'s contents are unspecified (the kernel checks
+                ``Q`` as it computes, instead of a pass of its own over ``Q`` first).
             method: ``fast`` (the compiled batched kernel of :mod:`jacserve.kinematics.fast`; the NumPy
                 native path where numba is unavailable), ``native`` (the NumPy native path,
                 :func:`jacserve.native.jacobian`), ``pinocchio`` (one ``computeFrameJacobian`` per

@@ -12,7 +12,8 @@ subclasses its h11 protocol (one instance per connection) and adds, per :class:`
   while answers waiting in send buffers exceed ``max_buffered_reply_bytes`` in all, the one stalled
   longest is dropped (a client that never reads cannot grow the server's memory);
 * **connection caps**: ``max_connections_per_client`` per client address and ``max_connections``
-  in all (lowered to fit ``RLIMIT_NOFILE``, with room left for the worker pool). A new connection
+  in all (lowered to fit ``RLIMIT_NOFILE``, with room left for the worker pool and the connections
+  accepted but not yet admitted or closed, :data:`ACCEPTS_IN_FLIGHT`). A new connection
   over a cap first **evicts** the oldest connection that has no request in progress (idle
   keep-alive, or headers still arriving), taken from the client holding the most connections; only
   when every connection has a request in progress is the new one refused (503). So sockets a few
@@ -44,6 +45,7 @@ import h11
 from uvicorn.protocols.http.h11_impl import H11Protocol
 
 __all__ = [
+    "ACCEPTS_IN_FLIGHT",
     "BACKLOG",
     "ConnectionGuard",
     "GuardedH11Protocol",
@@ -60,9 +62,15 @@ log = logging.getLogger("jacserve.service")
 #: worker pool's pipes and process handles, the fork server) [descriptors].
 FD_RESERVE_BASE = 64
 FD_RESERVE_PER_WORKER = 8
-#: The listen backlog. asyncio accepts up to this many connections in one go, before any of them
-#: is seen (and a surplus one closed), so the connection cap leaves this many descriptors free too.
-BACKLOG = 128
+#: The listen backlog, and so the most connections asyncio accepts in one go. A connection accepted
+#: in one loop iteration is set up in the next, seen by the guard (admitted, or refused) in the one
+#: after, and a connection that is closed then (refused, or an idle one evicted to make room) gives
+#: its descriptor back one iteration later: with a new batch accepted in each of those iterations,
+#: up to :data:`ACCEPTS_IN_FLIGHT` batches hold descriptors beyond the connection cap (measured:
+#: 600 connections against a 400-descriptor server peaked at its limit with a backlog of 128).
+BACKLOG = 64
+#: Batches of accepted connections whose descriptors the guard has not yet given back, at most.
+ACCEPTS_IN_FLIGHT = 4
 _LOG_EVERY_S = 10.0
 #: Largest request line plus headers [bytes] (431 past it).
 MAX_HEADER_BYTES = 16 * 1024
@@ -88,7 +96,8 @@ def fd_budget(workers: int) -> int:
 
     The soft ``RLIMIT_NOFILE`` is raised to the hard one (a server should not trip over a shell's
     default 1024 while the kernel allows more); what remains after :data:`FD_RESERVE_BASE` and
-    :data:`FD_RESERVE_PER_WORKER` per worker is for clients.
+    :data:`FD_RESERVE_PER_WORKER` per worker and :data:`ACCEPTS_IN_FLIGHT` batches of
+    :data:`BACKLOG` connections (accepted, not yet seen or not yet closed) is for clients.
     """
     soft, hard = resource.getrlimit(resource.RLIMIT_NOFILE)
     if hard == resource.RLIM_INFINITY or hard > soft:
@@ -98,7 +107,8 @@ def fd_budget(workers: int) -> int:
             soft = target
         except (ValueError, OSError):
             pass
-    return max(16, soft - FD_RESERVE_BASE - FD_RESERVE_PER_WORKER * workers - BACKLOG)
+    in_flight = ACCEPTS_IN_FLIGHT * BACKLOG
+    return max(16, soft - FD_RESERVE_BASE - FD_RESERVE_PER_WORKER * workers - in_flight)
 
 
 class _RateLimitedLog:
