@@ -23,7 +23,7 @@ For each model, on the same seeded configurations within the joint limits:
   throughput of a whole sweep (:func:`sweep_rate`).
 
 How: every path of a figure is warmed up once, then timed in interleaved rounds (A B C … A B C,
-``--repeats`` rounds, fewer for runs over 0.25 s, at least 3), so that every path gets the same
+``--repeats`` rounds, fewer for runs over 0.5 s, at least 3), so that every path gets the same
 share of whatever else the machine does. In the batched figures each timed run directly follows
 an untimed run of the same path (``primed``), so that each path is timed in its own steady state,
 not in the one the path before it left: the two-thread fast path right after the long one-thread
@@ -89,8 +89,8 @@ PEER_MAX_BATCH = 100_000
 _SINGLE_CALLS = 2000  # calls per timed single-call run
 #: Interleaved single-call rounds at least, whatever ``repeats`` says (a round of the paths: ~10 ms).
 SINGLE_ROUNDS = 25
-_LONG_RUN_S = 1.0  # a warm-up longer than this is timed once more only
-_MEDIUM_RUN_S = 0.25  # ... longer than this, three times at most
+_LONG_RUN_S = 1.0  # a round whose slowest warm-up took longer than this is timed 3 times at most
+_MEDIUM_RUN_S = 0.5  # ... longer than this, 5 times at most (the NumPy path at N = 1e5: ~0.35 s)
 #: The batched paths, in the order they are timed and drawn.
 BATCH_PATHS = (
     "pinocchio",
