@@ -26,10 +26,9 @@ How: every path of a figure is warmed up once, then timed in interleaved rounds 
 ``--repeats`` rounds, fewer for runs over 0.5 s, at least 3), so that every path gets the same
 share of whatever else the machine does. In the batched figures each timed run directly follows
 an untimed run of the same path (``primed``), so that each path is timed in its own steady state,
-not in the one the path before it left: the two-thread fast path right after the long one-thread
-Pinocchio and NumPy loops finds its second thread asleep and the second core idle (on the 2-core
-machine of ``benchmarks/README.md``, ``fast``, timed right after the NumPy loop, ran at 1.8e7 J/s
-unprimed against 2.1e7 primed, best runs; the Pinocchio loop was unchanged). Each figure keeps
+not in the one the path before it left (on the 2-core machine of ``benchmarks/README.md``, the
+two-thread ``fast``, timed right after the long one-thread NumPy loop, ran at 1.8e7 J/s unprimed
+against 2.1e7 primed, best runs; the Pinocchio loop was unchanged). Each figure keeps
 its median and its best run and their ``spread`` (``median / best - 1``); ``warnings`` names each
 baseline figure that spread by more than :data:`BUSY_SPREAD` — a busy machine, whose medians are
 not to be trusted (compare best with best there). All in the conventional form ``[v; w]`` of the
@@ -126,8 +125,8 @@ def interleaved(
     in one block would catch a busy second alone); the rounds are cut for long paths (see
     :func:`_repeats_for`, at least 3 each so that a spread exists). ``primed``: each timed run
     directly follows an untimed run of the same path, so that a path is timed in its own steady
-    state, not in the one the path before it left (a multi-threaded path after a long
-    single-threaded one finds the other cores idle, clocked down and its threads asleep).
+    state, not in the one the path before it left (a multi-threaded path timed right after a long
+    single-threaded one ran ~15% slower here).
     """
     warm = {}
     for name, fn in paths.items():
