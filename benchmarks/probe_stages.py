@@ -51,7 +51,7 @@ def stages(Q, geom, ints, tip, out, upto, stream):
             kernels._fk(Qt, geom, ints, tip, W, ZO, False)
         if upto >= 2:
             T = Ja if stream else flat[i0 * 6 * n : (i0 + nb) * 6 * n]
-            kernels._columns(geom, ints, W, W, ZO, T, n, 0, nb)
+            kernels._columns(geom, ints, W, W, ZO, T, n, 0, 0, nb)
             if stream:
                 kernels._stream_out(Ja, flat, i0 * 6 * n, nb * 6 * n, 0)  # out is aligned
     if stream:

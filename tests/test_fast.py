@@ -205,6 +205,24 @@ def test_joint_kinds_fixed_joints_and_mid_chain_frames(urdf, rng, backend, monke
             oMf = _pin_pose(r, Q[i], frame)
             assert_close(R[i], oMf.rotation, TOL, f"R {frame}")
             assert_close(p[i], oMf.translation, TOL, f"p {frame}")
+    if backend == "numba":
+        _assert_streamed_equal(r, Q, monkeypatch, ("tool", "c", "a"), {"expressed_in": "side"})
+
+
+def _assert_streamed_equal(r, Q, monkeypatch, frames, *extra):
+    """Every form and a row subset, streamed (threshold 0: a fresh, line-aligned result, written a
+    group of configurations at a time) and into an ``out=`` off a line, equal the cached stores' bit
+    for bit."""
+    cases = [{"form": "conventional"}, {"form": "screw"}, {"form": "body"}, {"rows": "wz,vx,vy"}, *extra]
+    want = {(f, i): r.jacobians(Q, f, method="fast", **c) for f in frames for i, c in enumerate(cases)}
+    with monkeypatch.context() as m:
+        m.setattr(fast, "STREAM_MIN_BYTES", 0)
+        for (f, i), expected in want.items():
+            got = r.jacobians(Q, f, method="fast", **cases[i])
+            assert fast.streams(got) and np.array_equal(got, expected), (f, cases[i])
+            raw = np.empty(expected.size + 3)
+            off = raw[3:].reshape(expected.shape)  # 24 bytes past the block's start: lead != 0
+            assert np.array_equal(r.jacobians(Q, f, method="fast", out=off, **cases[i]), expected), (f, i)
 
 
 @pytest.mark.parametrize("backend", ["numba", "numpy"])
@@ -232,6 +250,8 @@ def test_revolute_mimic_adds_its_column_to_the_primary(rng, backend, monkeypatch
         assert_close(
             r.jacobians(Q, form=form, method="fast"), r.jacobians(Q, form=form, method="native"), 1e-12, form
         )
+    if backend == "numba":
+        _assert_streamed_equal(r, Q, monkeypatch, ("tool", "c"))
 
 
 # ---------------------------------------------------------------------------------- poses

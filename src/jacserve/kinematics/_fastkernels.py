@@ -17,8 +17,12 @@ The forward kinematics is vectorized over the chunk; the Jacobians are then writ
 configuration at a time, all its columns together into its own contiguous ``6n`` block in
 ``out``'s own layout (whole cache lines, no transposition pass): straight into ``out`` when all six
 rows are wanted, else into a ``6n × B`` block whose selected rows are then copied. A large output
-(``lead`` >= 0) is instead staged a chunk at a time in that layout and copied out by non-temporal
-full-line stores (:mod:`jacserve.kinematics._streaming`): the output is never read into the cache.
+(``lead`` >= 0) is instead written by non-temporal full-line stores
+(:mod:`jacserve.kinematics._streaming`), never read into the cache: when it starts a cache line
+(``lead`` = 0, as every fresh result does) a *group* at a time, the fewest configurations whose
+values fill whole lines (1, 2, 4 or 8), computed into a block of a few lines and streamed at once,
+so that the scratch stays in L1 (6-10% faster than staging the chunk); otherwise, and for a
+chunk's short tail, the chunk is staged in that layout and copied out.
 Each task writes only its own configurations, so a fresh ``out``'s pages are first touched
 (faulted in) by the thread that fills them, in parallel.
 
@@ -301,8 +305,8 @@ def _revolute_column(ZO, zo, px, py, pz):
 
 
 @njit(cache=True, fastmath={"contract"})
-def _columns(geom, ints, W, S, ZO, T, n, variant, nb):
-    """The chunk's Jacobians into ``T``: configuration b's 6×n matrix (all six rows) at ``T[6n b:]``.
+def _columns(geom, ints, W, S, ZO, T, n, variant, lo, hi):
+    """Configurations ``lo .. hi-1`` of the chunk into ``T``: b's 6×n matrix at ``T[6n (b - lo):]``.
 
     ``variant`` 0: conventional in {0}, 1: screw, 2: body (``S`` holds ``R_0_n``), 3: conventional in
     {k} (``S`` holds ``R_0_k``). Columns from docs/conventions.md; a mimic joint adds ``multiplier ×`` its
@@ -315,8 +319,8 @@ def _columns(geom, ints, W, S, ZO, T, n, variant, nb):
     for j in range(J):
         plain = plain and ints[j, 0] == 0 and ints[j, 2] == 1 and geom[j, 12] == 1.0
     if plain:  # the common case, with none of the branches and products below (~5% of the kernel)
-        for b in range(nb):
-            t = T[b * 6 * n : (b + 1) * 6 * n]
+        for b in range(lo, hi):
+            t = T[(b - lo) * 6 * n : (b - lo + 1) * 6 * n]
             px, py, pz = W[9 * B + b], W[10 * B + b], W[11 * B + b]
             for j in range(J):
                 col = ints[j, 1]
@@ -329,8 +333,8 @@ def _columns(geom, ints, W, S, ZO, T, n, variant, nb):
                 t[4 * n + col] = wy
                 t[5 * n + col] = wz
         return
-    for b in range(nb):
-        t = T[b * 6 * n : (b + 1) * 6 * n]
+    for b in range(lo, hi):
+        t = T[(b - lo) * 6 * n : (b - lo + 1) * 6 * n]
         px, py, pz = W[9 * B + b], W[10 * B + b], W[11 * B + b]
         if variant >= 2:
             # Both blocks into the axes of {n} (body) or {k}: R_n_0 = R_0_n^T, R_k_0 = R_0_k^T.
@@ -388,6 +392,25 @@ def _columns(geom, ints, W, S, ZO, T, n, variant, nb):
                 t[5 * n + col] += mul * b2
 
 
+#: :func:`_columns` inlined where it is called (once per group of a chunk: a call per group costs
+#: more than the group's arithmetic); compiled from the same source.
+_columns_inline = njit(cache=True, fastmath={"contract"}, inline="always")(_columns.py_func)
+
+
+@njit(cache=True, fastmath={"contract"})
+def _select_rows(src, dst, rowsel, n, count):
+    """The selected rows of ``count`` full ``6 × n`` blocks of ``src`` into ``dst``, block by block.
+
+    ``src`` holds all six rows of each configuration (``6n`` values), ``dst`` the ``m`` rows of
+    ``rowsel`` in that order (``mn`` values per configuration).
+    """
+    m = rowsel.shape[0]
+    for b in range(count):
+        for r in range(m):
+            row = 6 * b + rowsel[r]
+            dst[(b * m + r) * n : (b * m + r + 1) * n] = src[row * n : (row + 1) * n]
+
+
 @njit(cache=True, fastmath={"contract"})
 def _stream_out(src, flat, start, count, lead):
     """``flat[start : start + count] = src[:count]``: whole 64-byte lines by non-temporal stores.
@@ -418,10 +441,10 @@ def jacobian_kernel(Q, geom, ints, tip, kgeom, kints, ktip, variant, sparse, row
 
     ``geom, ints, tip`` describe the chain to {n}; ``kgeom, kints, ktip`` the chain to {k} (variant 3).
     ``sparse``: some columns have no joint on the chain (they are zero). ``lead`` >= 0 (``out`` large;
-    the index of its first value on a cache line): each chunk is staged in scratch, in ``out``'s
-    layout, and copied out with non-temporal full-line stores (:mod:`jacserve.kinematics._streaming`);
-    ``lead`` = -1: a chunk goes
-    straight into ``out`` when all six rows are wanted, else through a scratch block. Each task
+    the index of its first value on a cache line): written by non-temporal full-line stores
+    (:mod:`jacserve.kinematics._streaming`), a group of configurations at a time when ``lead`` = 0
+    (whole lines each), else a chunk at a time staged in scratch in ``out``'s layout; ``lead`` = -1:
+    a chunk goes straight into ``out`` when all six rows are wanted, else through a scratch block. Each task
     writes its own configurations, so a fresh ``out``'s pages are first touched by the thread that
     fills them.
     """
@@ -435,6 +458,11 @@ def jacobian_kernel(Q, geom, ints, tip, kgeom, kints, ktip, variant, sparse, row
     chunks = (N + B - 1) // B
     stream = lead >= 0
     nzo = 6 * max(geom.shape[0], kgeom.shape[0], 1) * B
+    # A group: the fewest configurations whose values fill whole 64-byte lines (1, 2, 4 or 8).
+    g = 1
+    while (m * n * g) % LINE != 0:
+        g *= 2
+    grouped = stream and lead == 0
     nonfinite = 0.0
     for t in prange(ntasks):
         bad = 0.0
@@ -444,6 +472,8 @@ def jacobian_kernel(Q, geom, ints, tip, kgeom, kints, ktip, variant, sparse, row
         Qt = np.empty(Q.shape[1] * B)
         Ja = np.empty(6 * n * B)
         Js = np.empty(m * n * B if stream and not full else 0)
+        Ga = np.empty(6 * n * g if grouped else 0)
+        Gs = np.empty(m * n * g if grouped and not full else 0)
         for chunk in range(t * chunks // ntasks, (t + 1) * chunks // ntasks):
             i0 = chunk * B
             nb = min(B, N - i0)
@@ -452,22 +482,30 @@ def jacobian_kernel(Q, geom, ints, tip, kgeom, kints, ktip, variant, sparse, row
             if variant == 3:
                 _fk(Qt, kgeom, kints, ktip, Wk, ZO, True)  # R_0_k only (ZO is overwritten next)
             _fk(Qt, geom, ints, tip, W, ZO, variant == 2)  # R_0_n: the body form only
+            S = W if variant == 2 else Wk
+            if grouped and nb == B:
+                # A line-aligned output, a whole chunk: a group at a time into a block of a few
+                # lines, streamed at once (the scratch stays in L1, where a staged chunk would not).
+                for b0 in range(0, B, g):
+                    if sparse:
+                        Ga[:] = 0.0
+                    _columns_inline(geom, ints, W, S, ZO, Ga, n, variant, b0, b0 + g)
+                    if not full:
+                        _select_rows(Ga, Gs, rowsel, n, g)
+                    src = Ga if full else Gs
+                    base = (i0 + b0) * m * n  # a multiple of LINE: i0 is one of B, b0 of g
+                    for k in range(0, g * m * n, LINE):
+                        stream_line(flat, base + k, src, k)
+                continue
             direct = full and not stream
             T = flat[i0 * 6 * n : (i0 + nb) * 6 * n] if direct else Ja
             if sparse:
                 T[:] = 0.0
-            _columns(geom, ints, W, W if variant == 2 else Wk, ZO, T, n, variant, nb)
+            _columns(geom, ints, W, S, ZO, T, n, variant, 0, nb)
             if not full:
-                # The selected rows of the first nb configurations, each (m, n) block contiguous:
-                # into out, or into the staging block Js when streaming.
-                for b in range(nb):
-                    if stream:
-                        dst = Js[b * m * n : (b + 1) * m * n]
-                    else:
-                        dst = flat[(i0 + b) * m * n : (i0 + b + 1) * m * n]
-                    src = Ja[b * 6 * n : (b + 1) * 6 * n]
-                    for r in range(m):
-                        dst[r * n : (r + 1) * n] = src[rowsel[r] * n : (rowsel[r] + 1) * n]
+                # The selected rows, each (m, n) block contiguous: into out, or into the staging
+                # block Js when streaming.
+                _select_rows(Ja, Js if stream else flat[i0 * m * n : (i0 + nb) * m * n], rowsel, n, nb)
             if stream:
                 _stream_out(Ja if full else Js, flat, i0 * m * n, nb * m * n, lead)
         if stream:

@@ -3,10 +3,11 @@ r"""Non-temporal ("streaming") stores for the batched kernels (numba intrinsics;
 A large result is written once and not read back by the kernel, so sending it through the cache
 costs twice: every cache line written is first read from memory (the "read for ownership") and
 then evicts something useful. A non-temporal store of a whole 64-byte line skips both: the line
-goes from a write-combining buffer straight to memory. The kernels stage each chunk of results in
-a small scratch buffer (in the cache) and copy it out with :func:`stream_line`, one full line per
-store, when the output is large (see ``STREAM_MIN_BYTES`` in :mod:`jacserve.kinematics.fast`): the
-whole lines of each chunk's range, its partial first and last lines by ordinary stores;
+goes from a write-combining buffer straight to memory. When the output is large (see
+``STREAM_MIN_BYTES`` in :mod:`jacserve.kinematics.fast`) the kernels compute results into a small
+scratch block (in the cache) and copy it out with :func:`stream_line`, one full line per store: a
+few lines at a time into an output that starts a line, else a chunk at a time, its partial first
+and last lines by ordinary stores;
 :func:`store_fence` then makes the streamed lines visible to every thread before the kernel
 returns (non-temporal stores are weakly ordered).
 

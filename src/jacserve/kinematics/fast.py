@@ -28,7 +28,7 @@ How
     otherwise not vectorize. The columns are then those of docs/conventions.md, written one
     configuration at a time into its own block of the caller's ``(N, m, n)`` array (its final layout,
     whole cache lines; a scratch block only for a row subset; an output of :data:`STREAM_MIN_BYTES`
-    or more goes through a scratch chunk and non-temporal stores, :func:`streams`):
+    or more goes through a small scratch block and non-temporal stores, :func:`streams`):
 
     * conventional in {0}: revolute ``[z_i x (p_0_n - o_i); z_i]``, prismatic ``[z_i; 0]``;
     * conventional in {k}: both blocks rotated by ``R_k_0 = R_0_k^T``;
