@@ -648,7 +648,7 @@ def test_huge_finite_values_are_not_taken_for_non_finite(robot):
     Q[::2] *= -1.0
     J = r.jacobians(Q, method="fast")
     assert np.all(np.isfinite(J))
-    assert_close(J[::41], pin_reference(r, Q[::41], r.default_frame), 1e-9)
+    assert_close(J[::41], pin_reference(r, Q[::41], r.default_frame), TOL)
 
 
 def test_without_numba_non_finite_values_are_found_first(robot, rng, no_numba):
