@@ -8,7 +8,8 @@ STAMP  := $(VENV)/.installed
 
 install: $(STAMP)
 
-$(STAMP): pyproject.toml
+# hatch_build.py compiles the single-call C extension at install: a change to it or to its source reinstalls.
+$(STAMP): pyproject.toml hatch_build.py src/jacserve/kinematics/_singlecall.c
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e ".[test]"

@@ -140,9 +140,18 @@ def canonical(name: str) -> str:
     return name
 
 
+@cache
+def extension_modules() -> frozenset[str]:
+    """jacserve's C extension modules, named after their sources (``kinematics/_singlecall.c``)."""
+    return frozenset(
+        ".".join((PACKAGE, *path.relative_to(PACKAGE_DIR).with_suffix("").parts))
+        for path in PACKAGE_DIR.rglob("*.c")
+    )
+
+
 def is_module(name: str) -> bool:
     """Whether ``name`` is a module or package of jacserve (directly, or as an old name via _compat)."""
-    return name in modules() or canonical(name) in modules()
+    return name in modules() or canonical(name) in modules() or name in extension_modules()
 
 
 def is_private(name: str) -> bool:

@@ -72,6 +72,9 @@ class Robot(KinematicModel):
         self._specs: dict = {}  # (frame, form, expressed_in, rows) -> jacobian.JacobianSpec
         self._call_plans: dict = {}  # the same key -> kinematics.single.CallPlan
         # Each thread's previous single-call request is self._local.last_call (see _call_plan).
+        # The compiled single calls' state (kinematics.single; None without the C extension). Its
+        # name is single.STATE_KEY: the compiled jacobian / jacobian_matrix look it up there.
+        self._single_call_state = single.compiled_state(self)
 
     # ------------------------------------------------------------------ Jacobians
     def jacobian(
@@ -334,6 +337,9 @@ class Robot(KinematicModel):
         data = self.data()
         recalled = rows if rows is None or type(rows) is str else _NOT_RECALLED
         self._local.last_call = (frame, form, expressed_in, recalled, plan, data)
+        compiled = self._single_call_state
+        if compiled is not None and recalled is not _NOT_RECALLED:
+            single.remember(compiled, frame, form, expressed_in, recalled, plan, data)
         return plan, data
 
     def _jacobian_spec(self, frame, form, expressed_in, rows) -> jacobian.JacobianSpec:
@@ -496,6 +502,20 @@ class Robot(KinematicModel):
             gravity_vector,
         )
         return result_warnings.annotate(self, res)
+
+
+def _install_compiled_methods() -> None:
+    """The single calls' compiled hot path (:mod:`jacserve.kinematics.single`) on :class:`Robot`.
+
+    Where the C extension is importable, the class's ``jacobian`` and ``jacobian_matrix`` become its
+    method descriptors around the functions defined above, which still answer every call that the
+    compiled path does not take (``Robot.jacobian.__wrapped__`` is the function).
+    """
+    for name, method in single.compiled_methods(Robot.jacobian, Robot.jacobian_matrix).items():
+        setattr(Robot, name, method)
+
+
+_install_compiled_methods()
 
 
 def load_urdf(

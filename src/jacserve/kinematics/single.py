@@ -19,17 +19,61 @@ therefore done once per request ``(frame, form, expressed_in, rows)`` and kept i
 A plan holds no Pinocchio ``Data``: a ``Data`` is scratch space written by every call, so each
 thread uses its own (:meth:`~jacserve.kinematics.model.KinematicModel.data`); the caller keeps a
 plan together with its thread's ``Data``. Plans are immutable and may be shared between threads.
+
+The compiled hot path
+---------------------
+Even with the plan resolved, the interpreter's own work around the one Pinocchio call (the method
+call, the recall of the request, the checks of q, the result's dict) costs as much as the call. Where
+the C extension ``_singlecall`` (``_singlecall.c``, compiled when the package is installed) is
+importable, the robot class's ``jacobian`` and ``jacobian_matrix`` are its method descriptors
+(:func:`compiled_methods`, around the Python methods' functions) and every robot keeps a state of
+its own (:func:`compiled_state`: Pinocchio's model, each thread's request and ``Data``). A call does
+in C exactly what the Python method's hot path does, for the request that this thread's Python
+method last resolved to a ``direct`` plan (the Python method hands it over: :func:`remember`) and a
+q that is a float64 ndarray of n finite values; every other call goes to the Python function with
+its arguments unchanged. The numbers are Pinocchio's either way; the result is the
+same object. ``JACSERVE_DISABLE_EXTENSION=1`` (or an extension that did not build or import) leaves
+the Python methods alone: :data:`EXTENSION` says which is in use.
 """
 
 from __future__ import annotations
 
+import os
 from dataclasses import MISSING, dataclass, fields
 
+import pinocchio as pin
+
+from ..core.conventions import Form
 from ..core.results import JacobianResult
 from .jacobian import JacobianSpec
 from .model import KinematicModel
 
-__all__ = ["CallPlan", "call_plan", "labelled_result"]
+__all__ = [
+    "EXTENSION",
+    "STATE_KEY",
+    "CallPlan",
+    "call_plan",
+    "compiled_methods",
+    "compiled_state",
+    "labelled_result",
+    "remember",
+]
+
+
+def _load_extension():
+    """The ``_singlecall`` module and ``None``, or ``None`` and why it is not used."""
+    if os.environ.get("JACSERVE_DISABLE_EXTENSION", "").strip() not in ("", "0"):
+        return None, "disabled by JACSERVE_DISABLE_EXTENSION"
+    try:
+        from . import _singlecall
+    except ImportError as exc:  # not built (no C compiler at install time) or built for another Python
+        return None, f"not importable ({exc})"
+    return _singlecall, None
+
+
+_singlecall, _NOT_USED = _load_extension()
+#: ``"compiled"`` when the single calls take the C hot path, else why not (a sentence).
+EXTENSION: str = "compiled" if _singlecall is not None else _NOT_USED
 
 _new_instance = object.__new__
 
@@ -96,3 +140,48 @@ def labelled_result(plan: CallPlan, matrix, q) -> JacobianResult:
     values["matrix"] = matrix
     values["q"] = q
     return result
+
+
+#: The key of a robot's compiled-call state in its instance dict (see :func:`compiled_state`).
+STATE_KEY = "_single_call_state"
+
+
+def compiled_methods(jacobian_function, matrix_function) -> dict:
+    """The compiled ``jacobian`` and ``jacobian_matrix`` for the robot class, by name.
+
+    ``jacobian_function`` and ``matrix_function`` are the Python methods' functions: what every call
+    off the compiled path runs, with its arguments unchanged. Empty without the extension.
+    """
+    if _singlecall is None:
+        return {}
+    return {
+        "jacobian": _singlecall.Method(jacobian_function, STATE_KEY, JacobianResult),
+        "jacobian_matrix": _singlecall.Method(matrix_function, STATE_KEY),
+    }
+
+
+def compiled_state(model: KinematicModel):
+    """A new compiled-call state for ``model`` (kept in its instance dict under :data:`STATE_KEY`).
+
+    ``None`` without the extension.
+    """
+    if _singlecall is None:
+        return None
+    return _singlecall.State(
+        compute=pin.computeFrameJacobian,
+        model=model.model,
+        reference=pin.LOCAL_WORLD_ALIGNED,  # the conventional form's: [v; w] of {n}'s origin in {0}
+        form_default=Form.CONVENTIONAL,
+        n=model.n,
+    )
+
+
+def remember(state, frame, form, expressed_in, rows, plan: CallPlan, data) -> None:
+    """Hand this thread's request, if ``direct``, with its ``Data`` to the compiled calls' ``state``.
+
+    ``frame``, ``form``, ``expressed_in`` and ``rows`` are the call's own argument objects (the
+    compiled call recalls them by identity, as the Python methods do); rows that may change in place
+    (a list) must not be handed over.
+    """
+    if plan.direct is not None:
+        state.remember(frame, form, expressed_in, rows, plan.direct, data, plan.labels)
