@@ -20,8 +20,11 @@ themselves:
   labels: the whole of ``jacobian``'s work.
 
 Each row gives the best run per call, its ratio to the raw call's best and what the step adds. The
-steps mirror the library's code by hand (they are not imported from it), so the two method rows
-say how close the library is to its own steps. Nothing is asserted.
+steps mirror the Python methods' code by hand (they are not imported from it), so the two
+``…, Python`` rows (the methods' Python functions bound to the robot) say how close those are to
+their own steps. Where the C extension is in use (:mod:`jacserve.kinematics.single`), the last two
+rows are the methods as users call them, through its compiled hot path: the same Pinocchio call
+without the interpreter's steps around it. Nothing is asserted.
 """
 
 from __future__ import annotations
@@ -203,29 +206,38 @@ def main(argv: list[str] | None = None) -> str:
             raw(model, data, q, fid, _LWA)
 
     runs = {"loop alone": _loop(nothing, qs, frame), "raw Pinocchio": raw_loop}
+    # The methods' Python functions bound to the robot: the path without the C extension.
+    python_matrix, python_jacobian = robot.jacobian_matrix, robot.jacobian
+    if single.EXTENSION == "compiled":
+        python_matrix = type(robot).jacobian_matrix.__wrapped__.__get__(robot)
+        python_jacobian = type(robot).jacobian.__wrapped__.__get__(robot)
     for name, call in (
         ("forward", steps.forward),
         ("+ plan", steps.plan_recalled),
         ("+ array", steps.array_checked),
         ("+ finite", steps.finite_checked),
-        ("robot.jacobian_matrix", robot.jacobian_matrix),
+        ("robot.jacobian_matrix, Python", python_matrix),
         ("+ copy", steps.copied),
         ("+ result", steps.result),
-        ("robot.jacobian", robot.jacobian),
+        ("robot.jacobian, Python", python_jacobian),
     ):
         runs[name] = _loop(call, qs, frame)
+    if single.EXTENSION == "compiled":  # the methods as they are: their compiled hot path
+        runs["robot.jacobian_matrix"] = _loop(robot.jacobian_matrix, qs, frame)
+        runs["robot.jacobian"] = _loop(robot.jacobian, qs, frame)
     times = {name: [1e6 * t / len(qs) for t in ts] for name, ts in time_paths(runs, args.rounds).items()}
     base = min(times["raw Pinocchio"])
     lines = [
         f"{args.model} {frame}: {args.rounds} interleaved rounds of {len(qs)} calls; µs per call "
-        f"(Pinocchio {pin.__version__}, Python {platform.python_version()})",
-        f"{'path':24s} {'best':>7s} {'median':>7s} {'x raw':>6s} {'step adds':>9s}",
+        f"(Pinocchio {pin.__version__}, Python {platform.python_version()}; "
+        f"single calls: {single.EXTENSION})",
+        f"{'path':30s} {'best':>7s} {'median':>7s} {'x raw':>6s} {'step adds':>9s}",
     ]
     previous = None  # the best of the step before (a method row is compared with its last step)
     for name, ts in times.items():
         best = min(ts)
         adds = "" if previous is None or name.startswith("robot.") else f"{best - previous:+.3f}"
-        lines.append(f"{name:24s} {best:7.3f} {statistics.median(ts):7.3f} {best / base:6.2f} {adds:>9s}")
+        lines.append(f"{name:30s} {best:7.3f} {statistics.median(ts):7.3f} {best / base:6.2f} {adds:>9s}")
         if name != "loop alone" and not name.startswith("robot."):
             previous = best
     text = "\n".join(lines)

@@ -136,18 +136,27 @@ def figures_table(jac: dict, sweeps: dict, fallback: dict) -> str:
         )
     single = jac["models"]["ur5"]["single"]
     pin = single["pinocchio"]
-    for path, goal in (("robot.jacobian", 2.0), ("robot.jacobian_matrix", 1.3)):
-        r = single[path]
+    path_note = "compiled hot path" if jac["versions"].get("single_call") == "compiled" else "Python path"
+    for path, goal in (
+        ("robot.jacobian", 2.0),
+        ("robot.jacobian_matrix", 1.3),
+        ("robot.jacobian (Python path)", None),
+        ("robot.jacobian_matrix (Python path)", None),
+    ):
+        r = single.get(path)
+        if r is None:  # the Python path rows: only where the compiled one is in use
+            continue
         ratio = r["best_us_per_call"] / pin["best_us_per_call"]
+        note = "the Python function alone" if goal is None else path_note
         lines.append(
             _row(
                 f"ur5 single call, {path} [µs]",
-                f"≤ {goal}× raw Pinocchio",
+                f"≤ {goal}× raw Pinocchio" if goal else "reported",
                 f"{r['best_us_per_call']:.2f} = {ratio:.2f}×",
                 pin["best_us_per_call"],
                 pin["us_per_call"],
-                ratio <= goal,
-                f"median {r['us_per_call']:.2f} µs (baseline in µs)",
+                ratio <= goal if goal else None,
+                f"{note}; median {r['us_per_call']:.2f} µs (baseline in µs)",
             )
         )
     for name, rec in sweeps.items():

@@ -19,6 +19,7 @@ import pytest
 
 import jacserve
 from jacserve import bench, fast
+from jacserve.kinematics import single
 from jacserve.robot import FAST_MIN_BATCH
 
 from helpers import BUNDLED, ERD_ARMS, assert_close
@@ -445,14 +446,16 @@ def test_bench_smoke_tiny(tmp_path):
     json.dumps(data)  # JSON-ready as it is
     assert {"versions", "machine", "threads", "fast_path", "models"} <= set(data)
     assert {"python", "numpy", "pinocchio", "numba"} <= set(data["versions"])
+    assert data["versions"]["single_call"] == single.EXTENSION
     assert data["threads"]["cpu_count"] >= 1
     entry = data["models"]["planar-2r"]
+    compiled = single.EXTENSION == "compiled"  # then the methods' Python path is timed beside them
     assert set(entry["single"]) == {
         "pinocchio",
         "pinocchio-joint-jacobians",
         "robot.jacobian",
         "robot.jacobian_matrix",
-    }
+    } | ({"robot.jacobian (Python path)", "robot.jacobian_matrix (Python path)"} if compiled else set())
     for N in ("7", "70"):
         rec = entry["batched"][N]
         assert set(rec) == {

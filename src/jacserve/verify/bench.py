@@ -4,7 +4,8 @@ For each model, on the same seeded configurations within the joint limits:
 
 * **single call** latency [µs per Jacobian] of Pinocchio's ``computeFrameJacobian``, of its
   ``computeJointJacobians`` + ``getFrameJacobian`` recipe, of :meth:`jacserve.Robot.jacobian`
-  (the labelled result) and of :meth:`jacserve.Robot.jacobian_matrix` (the bare matrix), each
+  (the labelled result) and of :meth:`jacserve.Robot.jacobian_matrix` (the bare matrix), where they
+  take the compiled hot path also of their Python path (:mod:`jacserve.kinematics.single`), each
   bound once and called in the same bare loop, at least 25 interleaved rounds (:func:`_single_calls`);
 * **batched** throughput [Jacobians/s] at each batch size N of the Pinocchio loop (one call per
   configuration into a preallocated ``(N, 6, n)`` array: ``computeFrameJacobian`` as users write it,
@@ -169,14 +170,17 @@ def _median_time(fn: Callable[[], object], repeats: int) -> tuple[float, int, fl
 
 
 def versions(jacserve_version: str | None = None) -> dict:
-    """Versions of Python, NumPy, Pinocchio, numba (None if absent) and jacserve."""
+    """Versions of Python, NumPy, Pinocchio, numba (None if absent) and jacserve, and the single-call path."""
     import pinocchio as pin
+
+    from ..kinematics import single
 
     out = {
         "python": platform.python_version(),
         "numpy": np.__version__,
         "pinocchio": pin.__version__,
         "numba": None,
+        "single_call": single.EXTENSION,  # "compiled" (the C hot path) or why not
     }
     if importlib.util.find_spec("numba") is not None:
         import numba
@@ -295,8 +299,14 @@ def _single_calls(case: Case, repeats: int) -> dict:
         "pinocchio-joint-jacobians": joint_recipe,
         "robot.jacobian": robot_jacobian,
         "robot.jacobian_matrix": robot_matrix,
-        "loop": loop,
     }
+    # Where the methods take the compiled hot path (kinematics.single), their Python path beside them:
+    # the Python function bound to the robot, as the methods were before the extension.
+    for name in ("jacobian", "jacobian_matrix"):
+        function = getattr(getattr(type(robot), name, None), "__wrapped__", None)
+        if function is not None:
+            paths[f"robot.{name} (Python path)"] = _python_path(function.__get__(robot), qs, frame)
+    paths["loop"] = loop
     times = interleaved(paths, max(repeats, SINGLE_ROUNDS))
     loop_us = 1e6 * min(times.pop("loop")) / _SINGLE_CALLS
     out = {}
@@ -314,6 +324,16 @@ def _single_calls(case: Case, repeats: int) -> dict:
         rec["ratio_to_pinocchio"] = rec["us_per_call"] / base
         rec["best_ratio_to_pinocchio"] = rec["best_us_per_call"] / best
     return out
+
+
+def _python_path(method: Callable, qs: list, frame: str) -> Callable[[], None]:
+    """A run of ``method(q, frame)`` over ``qs`` in the bare loop of :func:`_single_calls`."""
+
+    def run() -> None:
+        for q in qs:
+            method(q, frame)
+
+    return run
 
 
 def _one_thread(fn: Callable[[], object]) -> object:
