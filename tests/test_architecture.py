@@ -550,7 +550,7 @@ def test_jacserve_imports_name_existing_modules():
     """Every import of a jacserve module names one that exists, by its layered name (not an old flat one)."""
     bad = []
     for imp in internal(all_imports()):
-        if imp.target not in modules():
+        if imp.target not in modules() and imp.target not in extension_modules():
             bad.append(f"{imp.describe()}  -> no module {imp.target}")
     # Old flat names work through _compat for users, but new code imports the layered names.
     moved = moved_names()

@@ -387,3 +387,17 @@ def test_the_python_path_alone_passes_the_single_call_suite():
     tail = run.stdout[-2000:] + run.stderr[-2000:]
     assert run.returncode == 0, tail
     assert " passed" in run.stdout and " failed" not in run.stdout, tail
+
+
+def test_a_module_built_from_an_older_source_is_not_used(monkeypatch):
+    # An in-place build left from an older _singlecall.c: its interface number differs.
+    import jacserve.kinematics
+
+    stale = types.ModuleType("jacserve.kinematics._singlecall")
+    monkeypatch.setitem(sys.modules, "jacserve.kinematics._singlecall", stale)
+    monkeypatch.setattr(jacserve.kinematics, "_singlecall", stale, raising=False)
+    monkeypatch.delenv("JACSERVE_DISABLE_EXTENSION", raising=False)
+    module, why = single._load_extension()
+    assert module is None and "older source" in why and "reinstall" in why
+    stale.API = single._API
+    assert single._load_extension() == (stale, None)

@@ -38,6 +38,10 @@
 #define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
 #include <numpy/arrayobject.h>
 
+/* The interface single.py expects (State, Method and their arguments): a module built from an older
+ * source says another number, and the library then takes the Python path instead. */
+#define SINGLECALL_API 1
+
 #define SLOTS 8     /* threads with an entry at once; more threads share the table round-robin */
 #define MAX_ARGS 7  /* q, frame, form, expressed_in, rows[, point, orientation] */
 
@@ -467,7 +471,8 @@ PyInit__singlecall(void)
     PyObject *m = PyModule_Create(&module);
     if (m == NULL) return NULL;
     if (PyModule_AddObjectRef(m, "State", (PyObject *)&StateType) < 0
-        || PyModule_AddObjectRef(m, "Method", (PyObject *)&MethodType) < 0) {
+        || PyModule_AddObjectRef(m, "Method", (PyObject *)&MethodType) < 0
+        || PyModule_AddIntConstant(m, "API", SINGLECALL_API) < 0) {
         Py_DECREF(m);
         return NULL;
     }

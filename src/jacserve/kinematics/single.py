@@ -68,7 +68,12 @@ def _load_extension():
         from . import _singlecall
     except ImportError as exc:  # not built (no C compiler at install time) or built for another Python
         return None, f"not importable ({exc})"
+    if getattr(_singlecall, "API", None) != _API:  # an in-place build left from an older source
+        return None, "built from an older source: reinstall jacserve (pip install -e .) to rebuild it"
     return _singlecall, None
+
+
+_API = 1  # the interface of _singlecall.c this module uses (its SINGLECALL_API)
 
 
 _singlecall, _NOT_USED = _load_extension()
