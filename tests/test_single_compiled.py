@@ -13,10 +13,12 @@ from __future__ import annotations
 import dataclasses
 import gc
 import os
+import pickle
 import subprocess
 import sys
 import threading
 import types
+import typing
 import weakref
 from pathlib import Path
 
@@ -227,33 +229,69 @@ def test_each_thread_has_its_own_entry():
 
 
 @needs_extension
-def test_more_threads_than_slots_still_get_their_own_data():
+def test_more_threads_than_slots_keep_their_entries_and_the_rest_take_the_python_path():
+    from jacserve.kinematics import _singlecall
+
     d = _dispatch()
     rec, state, holder, matrix, labels = d.rec, d.state, d.holder, d.matrix, d.labels
     q = np.zeros(3)
-    wrong, start = [], threading.Barrier(12)
+    threads_n = _singlecall.SLOTS + 6
+    kept, wrong, start = {}, [], threading.Barrier(threads_n)
 
     def work(k):
         start.wait()
         mine = f"data {k}"
+        kept[k] = state.remember(None, Form.CONVENTIONAL, None, None, k, mine, labels)
         for _ in range(200):
             got = matrix(holder, q)
-            if got == "slow":
-                state.remember(None, Form.CONVENTIONAL, None, None, k, mine, labels)
-            elif got[1][1:4:2] != (mine, k):  # the Data and frame id this call was given
-                wrong.append(k)
+            if got == "slow" if kept[k] else got != "slow":  # its entry, never another thread's taken
+                wrong.append((k, "path"))
+            elif kept[k] and got[1][1:4:2] != (mine, k):  # the Data and frame id this call was given
+                wrong.append((k, "data"))
 
     old = sys.getswitchinterval()
     sys.setswitchinterval(1e-6)
     try:
-        threads = [threading.Thread(target=work, args=(k,)) for k in range(12)]
+        threads = [threading.Thread(target=work, args=(k,)) for k in range(threads_n)]
         for t in threads:
             t.start()
         for t in threads:
             t.join()
     finally:
         sys.setswitchinterval(old)
-    assert not wrong and len(rec.compute_calls) > 12 * 100
+    assert not wrong, wrong[:5]
+    assert sum(kept.values()) == _singlecall.SLOTS and len(rec.compute_calls) == 200 * _singlecall.SLOTS
+    # the table is full of ended threads: single.remember frees their slots and takes one
+    plan = types.SimpleNamespace(direct=3, labels=labels)
+    single.remember(state, None, Form.CONVENTIONAL, None, None, plan, d.data)
+    assert state.remembered()[4] == 3 and matrix(holder, q)[1][1] is d.data
+
+
+def test_many_threads_on_one_arm_get_pinocchios_answers(robot):
+    r = robot("ur5")
+    Q = r.random_configurations(8, np.random.default_rng(3))
+    expected = [_pinocchio(r, q, "tool0") for q in Q]
+    wrong, start = [], threading.Barrier(24)  # more threads than the compiled path has slots
+
+    def work(k):
+        start.wait()
+        for rep in range(60):
+            i = (k + rep) % len(Q)
+            got = r.jacobian(Q[i], "tool0").matrix if rep % 2 else r.jacobian_matrix(Q[i], "tool0")
+            if not np.array_equal(got, expected[i]):
+                wrong.append((k, i))
+
+    old = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)
+    try:
+        threads = [threading.Thread(target=work, args=(k,)) for k in range(24)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+    finally:
+        sys.setswitchinterval(old)
+    assert not wrong, wrong[:5]
 
 
 @needs_extension
@@ -266,6 +304,26 @@ def test_remember_checks_what_it_is_given():
         state.remember(None, Form.CONVENTIONAL, None, None, 17, data, list(labels))  # labels: a dict
     with pytest.raises(TypeError):
         state.remember(None, Form.CONVENTIONAL, None, None, 17, data)
+    with pytest.raises(TypeError):
+        state.prune([threading.get_ident()])  # a set of thread identifiers
+    assert state.remember(None, Form.CONVENTIONAL, None, None, 17, data, labels) is True
+    state.prune({threading.get_ident()})  # this thread is alive: kept
+    assert state.remembered()[4] == 17
+    state.prune(set())
+    assert state.remembered() is None
+
+
+@needs_extension
+def test_a_result_type_must_be_a_plain_class_with_an_instance_dict():
+    from jacserve.kinematics import _singlecall
+
+    @dataclasses.dataclass(frozen=True, slots=True)
+    class NoDict:
+        matrix: object = None
+
+    for bad in (Exception, type, int, dict, NoDict, "JacobianResult"):
+        with pytest.raises(TypeError, match="result_type"):
+            _singlecall.Method(len, single.STATE_KEY, bad)
 
 
 # ------------------------------------------------------------------------------ real arms
@@ -369,6 +427,11 @@ def test_the_methods_read_like_the_python_ones():
         r = jacserve.load("planar-2r")
         assert inspect.signature(getattr(r, name)) == inspect.signature(function.__get__(r))
         assert "compiled" in repr(method)
+        assert method.__module__ == "jacserve.robot" and method.__defaults__ == function.__defaults__
+        assert method.__annotations__ == function.__annotations__
+        assert method.__kwdefaults__ == function.__kwdefaults__
+        assert typing.get_type_hints(method) == typing.get_type_hints(function)
+        assert pickle.loads(pickle.dumps(method)) is method  # by reference, as a function
 
 
 def test_the_python_path_alone_passes_the_single_call_suite():

@@ -26,8 +26,9 @@
  * Each thread keeps its own entry (request, Pinocchio frame id, its own pin.Data, labels) in a small
  * table keyed by the thread's identifier: a Data is scratch space written by every call, so two
  * threads never share one. An identifier is reused only after its thread has ended, and then no
- * other thread holds that Data. Neither type refers back to the robot: a robot is freed as soon as
- * its last reference goes, as before.
+ * other thread holds that Data. A thread's entry is never taken by another: once every slot is some
+ * thread's, a new thread takes the Python path until prune() frees the slots of ended threads.
+ * Neither type refers back to the robot: a robot is freed as soon as its last reference goes.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -40,9 +41,9 @@
 
 /* The interface single.py expects (State, Method and their arguments): a module built from an older
  * source says another number, and the library then takes the Python path instead. */
-#define SINGLECALL_API 1
+#define SINGLECALL_API 2
 
-#define SLOTS 8     /* threads with an entry at once; more threads share the table round-robin */
+#define SLOTS 16    /* threads with an entry at once: a thread beyond them takes the Python path */
 #define MAX_ARGS 7  /* q, frame, form, expressed_in, rows[, point, orientation] */
 
 /* ------------------------------------------------------------------------------------- State */
@@ -59,7 +60,6 @@ typedef struct {
     PyObject *reference;    /* pinocchio.LOCAL_WORLD_ALIGNED */
     PyObject *form_default; /* the methods' default form (Form.CONVENTIONAL) */
     Py_ssize_t n;           /* joints: the length of q */
-    unsigned int next_slot; /* the slot that the next thread takes when the table is full */
     Slot slots[SLOTS];
 } State;
 
@@ -83,11 +83,36 @@ state_remember(State *self, PyObject *args)
     for (int s = 0; s < SLOTS && slot < 0; s++) {
         if (self->slots[s].entry == NULL) slot = s;
     }
-    if (slot < 0) slot = (int)(self->next_slot++ % SLOTS);
+    if (slot < 0) { /* every slot is another thread's: never evicted, so that none of them loses its
+                     * fast path for good (its Python method still recalls the request: it would not
+                     * hand it over again); prune() frees the slots of threads that have ended */
+        Py_DECREF(entry);
+        Py_RETURN_FALSE;
+    }
     PyObject *old = self->slots[slot].entry;
     self->slots[slot].ident = ident;
     self->slots[slot].entry = entry;
     Py_XDECREF(old);
+    Py_RETURN_TRUE;
+}
+
+/* prune(live): drop the entries of threads whose identifiers are not in the set `live`. */
+static PyObject *
+state_prune(State *self, PyObject *live)
+{
+    if (!PyAnySet_Check(live)) {
+        PyErr_SetString(PyExc_TypeError, "prune: live must be a set of thread identifiers");
+        return NULL;
+    }
+    for (int s = 0; s < SLOTS; s++) {
+        if (self->slots[s].entry == NULL) continue;
+        PyObject *ident = PyLong_FromUnsignedLong(self->slots[s].ident);
+        if (ident == NULL) return NULL;
+        const int alive = PySet_Contains(live, ident);
+        Py_DECREF(ident);
+        if (alive < 0) return NULL;
+        if (!alive) Py_CLEAR(self->slots[s].entry);
+    }
     Py_RETURN_NONE;
 }
 
@@ -160,7 +185,9 @@ state_new(PyTypeObject *type, PyObject *args, PyObject *kwds)
 
 static PyMethodDef state_methods[] = {
     {"remember", (PyCFunction)state_remember, METH_VARARGS,
-     "remember(frame, form, expressed_in, rows, fid, data, labels): this thread's direct request."},
+     "remember(frame, form, expressed_in, rows, fid, data, labels) -> bool: this thread's direct request "
+     "(False: every slot is another thread's)."},
+    {"prune", (PyCFunction)state_prune, METH_O, "prune(live): drop the entries of threads not in the set live."},
     {"remembered", (PyCFunction)state_remembered, METH_NOARGS, "this thread's entry, or None."},
     {"forget", (PyCFunction)state_forget, METH_NOARGS, "forget every thread's request."},
     {NULL},
@@ -224,22 +251,22 @@ q_is_checked(PyObject *q, Py_ssize_t n)
     return 1;
 }
 
-/* The robot's State (borrowed), or NULL (no error set) when it has none. */
+/* The robot's State (a new reference), or NULL (no error set) when it has none. Looked up as an
+ * attribute, not through the instance dict: asking for the dict would make CPython give up the
+ * robot's inline attribute values, which slows every other attribute access on it (3.11, 3.12). */
 static State *
 robot_state(Method *self, PyObject *robot)
 {
-    PyObject *dict = PyObject_GenericGetDict(robot, NULL);
-    if (dict == NULL) {
-        PyErr_Clear(); /* not an object with a dict: the Python function says what is wrong */
-        return NULL;
-    }
-    PyObject *state = PyDict_GetItemWithError(dict, self->state_key);
-    Py_DECREF(dict); /* the dict keeps the State; the robot keeps the dict for the call */
+    PyObject *state = PyObject_GetAttr(robot, self->state_key);
     if (state == NULL) {
-        PyErr_Clear();
+        PyErr_Clear(); /* no State: the Python function says what is wrong, if anything */
         return NULL;
     }
-    return Py_IS_TYPE(state, &StateType) ? (State *)state : NULL;
+    if (!Py_IS_TYPE(state, &StateType)) {
+        Py_DECREF(state);
+        return NULL;
+    }
+    return (State *)state;
 }
 
 /* This thread's entry for the request (frame, form, expressed_in, rows), borrowed, or NULL. */
@@ -261,8 +288,8 @@ recalled(State *state, PyObject *frame, PyObject *form, PyObject *expressed_in, 
 }
 
 /* The labelled result: a copy of q, Pinocchio's matrix at it, and a JacobianResult built as
- * object.__new__(JacobianResult) with, as its instance dict, a copy of the labels (the fields in
- * order, matrix and q None) with matrix and q filled in: single.labelled_result's dict. */
+ * single.labelled_result builds it: object.__new__(JacobianResult), its instance dict updated with
+ * the labels (the fields in order, matrix and q None), then matrix and q filled in. */
 static PyObject *
 labelled(Method *self, State *state, PyObject *entry, PyArrayObject *q)
 {
@@ -279,13 +306,15 @@ labelled(Method *self, State *state, PyObject *entry, PyArrayObject *q)
     PyObject *matrix = PyObject_Vectorcall(state->compute, argv, 5, NULL);
     PyObject *values = NULL, *result = NULL;
     if (matrix == NULL) goto done;
-    values = PyDict_Copy(PyTuple_GET_ITEM(entry, 6));
-    if (values == NULL || PyDict_SetItem(values, str_matrix, matrix) < 0
-        || PyDict_SetItem(values, str_q, q_copy) < 0) {
-        goto done;
-    }
+    /* The instance's own dict, filled in place as labelled_result does (not a new dict set with
+     * PyObject_GenericSetDict: CPython 3.13.0 then still reads the object's inline values). */
     result = PyBaseObject_Type.tp_new((PyTypeObject *)self->result_type, empty_tuple, NULL);
-    if (result != NULL && PyObject_GenericSetDict(result, values, NULL) < 0) Py_CLEAR(result);
+    if (result == NULL) goto done;
+    values = PyObject_GenericGetDict(result, NULL);
+    if (values == NULL || PyDict_Update(values, PyTuple_GET_ITEM(entry, 6)) < 0
+        || PyDict_SetItem(values, str_matrix, matrix) < 0 || PyDict_SetItem(values, str_q, q_copy) < 0) {
+        Py_CLEAR(result);
+    }
 done:
     Py_XDECREF(values);
     Py_XDECREF(matrix);
@@ -319,12 +348,14 @@ method_vectorcall(PyObject *callable, PyObject *const *args, size_t nargsf, PyOb
     if (state == NULL) goto slow;
     PyObject *entry = recalled(state, a[1] ? a[1] : Py_None, a[2] ? a[2] : state->form_default,
                                a[3] ? a[3] : Py_None, a[4] ? a[4] : Py_None);
-    if (entry == NULL || !q_is_checked(a[0], state->n)) goto slow;
+    if (entry == NULL || !q_is_checked(a[0], state->n)) {
+        Py_DECREF(state);
+        goto slow;
+    }
 
-    /* The entry, and the State with it, kept alive while Pinocchio runs: a remember() from another
-     * thread may replace the entry, or the robot may lose its State, if the interpreter switches. */
+    /* The entry kept alive while Pinocchio runs (as the State is, by our reference): a remember()
+     * from another thread may replace it, or the robot lose its State, if the interpreter switches. */
     Py_INCREF(entry);
-    Py_INCREF(state);
     PyObject *result;
     if (self->result_type == NULL) { /* jacobian_matrix: Pinocchio's matrix as it is */
         PyObject *argv[5] = {state->model, PyTuple_GET_ITEM(entry, 5), a[0], PyTuple_GET_ITEM(entry, 4),
@@ -382,9 +413,18 @@ method_new(PyTypeObject *type, PyObject *args, PyObject *kwds)
     if (!PyArg_ParseTupleAndKeywords(args, kwds, "OU|O:Method", kwlist, &function, &state_key, &result_type)) {
         return NULL;
     }
-    if (result_type != Py_None && !PyType_Check(result_type)) {
-        PyErr_SetString(PyExc_TypeError, "Method: result_type must be a type or None");
-        return NULL;
+    if (result_type != Py_None) {
+        /* built by object.__new__ and given an instance dict (labelled()): a plain Python class */
+        PyTypeObject *t = (PyTypeObject *)result_type;
+        int has_dict = PyType_Check(result_type) && t->tp_dictoffset != 0;
+#ifdef Py_TPFLAGS_MANAGED_DICT
+        has_dict = has_dict || (PyType_Check(result_type) && PyType_HasFeature(t, Py_TPFLAGS_MANAGED_DICT));
+#endif
+        if (!PyType_Check(result_type) || t->tp_new != PyBaseObject_Type.tp_new || !has_dict) {
+            PyErr_SetString(PyExc_TypeError,
+                            "Method: result_type must be a class that object.__new__ builds, with an instance dict");
+            return NULL;
+        }
     }
     Method *self = (Method *)type->tp_alloc(type, 0);
     if (self == NULL) return NULL;
@@ -410,6 +450,18 @@ method_get_wrapped(Method *self, void *Py_UNUSED(closure))
     return Py_NewRef(self->function);
 }
 
+/* Pickled by reference, as a function is: its module and qualified name. */
+static PyObject *
+method_reduce(Method *self, PyObject *Py_UNUSED(ignored))
+{
+    return PyObject_GetAttrString(self->function, "__qualname__");
+}
+
+static PyMethodDef method_methods[] = {
+    {"__reduce__", (PyCFunction)method_reduce, METH_NOARGS, "pickled by reference, as the function is"},
+    {NULL},
+};
+
 static PyObject *
 method_repr(Method *self)
 {
@@ -421,6 +473,12 @@ static PyGetSetDef method_getset[] = {
     {"__name__", (getter)method_get_attr_of_function, NULL, "the Python method's name", "__name__"},
     {"__qualname__", (getter)method_get_attr_of_function, NULL, "the Python method's qualified name",
      "__qualname__"},
+    {"__module__", (getter)method_get_attr_of_function, NULL, "the Python method's module", "__module__"},
+    {"__annotations__", (getter)method_get_attr_of_function, NULL, "the Python method's annotations",
+     "__annotations__"},
+    {"__defaults__", (getter)method_get_attr_of_function, NULL, "the Python method's defaults", "__defaults__"},
+    {"__kwdefaults__", (getter)method_get_attr_of_function, NULL, "the Python method's keyword defaults",
+     "__kwdefaults__"},
     {"__wrapped__", (getter)method_get_wrapped, NULL, "the Python method's function (every call off the fast path)",
      NULL},
     {NULL},
@@ -442,6 +500,7 @@ static PyTypeObject MethodType = {
     .tp_vectorcall_offset = offsetof(Method, vectorcall),
     .tp_descr_get = method_descr_get,
     .tp_getset = method_getset,
+    .tp_methods = method_methods,
 };
 
 /* ------------------------------------------------------------------------------------ module */
@@ -472,7 +531,8 @@ PyInit__singlecall(void)
     if (m == NULL) return NULL;
     if (PyModule_AddObjectRef(m, "State", (PyObject *)&StateType) < 0
         || PyModule_AddObjectRef(m, "Method", (PyObject *)&MethodType) < 0
-        || PyModule_AddIntConstant(m, "API", SINGLECALL_API) < 0) {
+        || PyModule_AddIntConstant(m, "API", SINGLECALL_API) < 0
+        || PyModule_AddIntConstant(m, "SLOTS", SLOTS) < 0) {
         Py_DECREF(m);
         return NULL;
     }

@@ -39,6 +39,7 @@ the Python methods alone: :data:`EXTENSION` says which is in use.
 from __future__ import annotations
 
 import os
+import threading
 from dataclasses import MISSING, dataclass, fields
 
 import pinocchio as pin
@@ -73,7 +74,7 @@ def _load_extension():
     return _singlecall, None
 
 
-_API = 1  # the interface of _singlecall.c this module uses (its SINGLECALL_API)
+_API = 2  # the interface of _singlecall.c this module uses (its SINGLECALL_API)
 
 
 _singlecall, _NOT_USED = _load_extension()
@@ -186,7 +187,12 @@ def remember(state, frame, form, expressed_in, rows, plan: CallPlan, data) -> No
 
     ``frame``, ``form``, ``expressed_in`` and ``rows`` are the call's own argument objects (the
     compiled call recalls them by identity, as the Python methods do); rows that may change in place
-    (a list) must not be handed over.
+    (a list) must not be handed over. The state has a slot for each of ``_singlecall.SLOTS`` (16)
+    threads; a thread beyond those takes the Python path.
     """
-    if plan.direct is not None:
-        state.remember(frame, form, expressed_in, rows, plan.direct, data, plan.labels)
+    if plan.direct is None:
+        return
+    entry = (frame, form, expressed_in, rows, plan.direct, data, plan.labels)
+    if not state.remember(*entry):  # every slot is another thread's: free those of ended threads
+        state.prune({thread.ident for thread in threading.enumerate()})
+        state.remember(*entry)  # still full: this thread takes the Python path
