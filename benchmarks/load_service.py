@@ -486,8 +486,12 @@ def run_attacks(names, seconds: float, workers: int, out: str | None) -> int:
     return 0 if ok else 1
 
 
-def run_npy(rows: int, repeats: int, workers: int) -> int:
-    """End-to-end Jacobians/s of ``POST /v1/models/{id}/jacobians`` (``.npy`` in and out) on loopback."""
+def npy_figures(rows: int, repeats: int, workers: int) -> dict:
+    """End-to-end Jacobians/s of ``POST /v1/models/{id}/jacobians`` (``.npy`` in and out) on loopback.
+
+    A fresh server with ``workers`` workers; one warm-up request, then ``repeats`` timed ones on one
+    ``http.client`` connection: their best and median rate, the body and answer sizes.
+    """
     import http.client
     import io
 
@@ -515,10 +519,25 @@ def run_npy(rows: int, repeats: int, workers: int) -> int:
     finally:
         proc.terminate()
         proc.wait(30)
+    return {
+        "N": rows,
+        "best_j_per_s": max(rates),
+        "median_j_per_s": float(np.median(rates)),
+        "requests": repeats,
+        "body_bytes": len(body),
+        "answer_bytes": len(data),
+        "workers": workers,
+        "load_average": os.getloadavg()[0],
+    }
+
+
+def run_npy(rows: int, repeats: int, workers: int) -> int:
+    """Print :func:`npy_figures`."""
+    f = npy_figures(rows, repeats, workers)
     print(
-        f"POST /jacobians, ur5, N={rows}: median {np.median(rates):.3g} J/s, best {max(rates):.3g} J/s "
-        f"over {repeats} requests (.npy in {len(body)} B, out {len(data)} B; loopback, http.client; "
-        f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs)"
+        f"POST /jacobians, ur5, N={rows}: median {f['median_j_per_s']:.3g} J/s, best {f['best_j_per_s']:.3g} "
+        f"J/s over {repeats} requests (.npy in {f['body_bytes']} B, out {f['answer_bytes']} B; loopback, "
+        f"http.client; load average {f['load_average']:.1f} on {os.cpu_count()} CPUs)"
     )
     return 0
 

@@ -11,6 +11,9 @@ kept. Writes
   and vs N up to 1e7 in bounded memory);
 * ``benchmarks/results/sweep_rates.json``: a whole UR5 sweep with every measure, and with the default ones;
 * ``benchmarks/results/fallback.json``: ``jacserve bench ur5`` with ``JACSERVE_DISABLE_NUMBA=1``;
+* ``benchmarks/results/http.json``: the service end to end on loopback, a real server each: binary
+  ``.npy`` batches of 100,000 UR5 configurations (``load_service.py --npy``) and JSON batches of 256
+  and 1000 (``json_batches.py``);
 * ``benchmarks/results/figures.md``: the figures table (each figure beside its target), also written
   between the ``figures`` markers of ``benchmarks/README.md`` and printed;
 * ``benchmarks/results/peers.md``: the peers' table (from ``jacobians.json``).
@@ -57,6 +60,17 @@ def _jacobians(repeats: int) -> dict:
     return data
 
 
+def _http(repeats: int) -> dict:
+    """The service's batch endpoints end to end (load_service.py --npy, json_batches.py), a server each."""
+    sys.path.insert(0, str(HERE))
+    import json_batches
+    import load_service
+
+    binary = load_service.npy_figures(100_000, max(repeats, 10), workers=2)
+    print(f"http: binary N=1e5 best {binary['best_j_per_s']:.3g} J/s", flush=True)
+    return {"binary": binary, "json": json_batches.end_to_end([256, 1000], max(repeats, 7))}
+
+
 def _fallback(repeats: int) -> dict:
     env = {**os.environ, "JACSERVE_DISABLE_NUMBA": "1"}
     cmd = [
@@ -93,7 +107,7 @@ def _row(what, target, value, base_best=None, base_median=None, met=None, note="
     return f"| {what} | {target} | {value}{mark} | {base} | {note} |"
 
 
-def figures_table(jac: dict, sweeps: dict, fallback: dict) -> str:
+def figures_table(jac: dict, sweeps: dict, fallback: dict, http: dict) -> str:
     """The figures table in Markdown: each figure beside its target, the baseline's best and median."""
     lines = [
         "| figure | target | measured (best run) | baseline best / median | note |",
@@ -202,6 +216,31 @@ def figures_table(jac: dict, sweeps: dict, fallback: dict) -> str:
                 None if goal is None else ratio >= goal,
                 f"JACSERVE_DISABLE_NUMBA=1 (backend {fallback['fast_path']['backend']}); median "
                 f"{_g(r['jacobians_per_s'])}",
+            )
+        )
+    binary = http["binary"]
+    lines.append(
+        _row(
+            "ur5 N=1e5 over HTTP, binary .npy batches [J/s]",
+            "≥ 1e6",
+            _g(binary["best_j_per_s"]),
+            None,
+            None,
+            binary["best_j_per_s"] >= 1e6,
+            f"median {_g(binary['median_j_per_s'])} over {binary['requests']} requests end to end on "
+            f"loopback ({binary['body_bytes'] / 1e6:.1f} MB in, {binary['answer_bytes'] / 1e6:.1f} MB out)",
+        )
+    )
+    for row in http["json"]:
+        lines.append(
+            _row(
+                f"ur5 N={row['N']} over HTTP, JSON batches [J/s]",
+                "reported",
+                _g(row["best_j_per_s"]),
+                None,
+                None,
+                None,
+                f"median {_g(row['median_j_per_s'])} over {row['requests']} requests (orjson answers)",
             )
         )
     m = jac["machine"]
@@ -316,7 +355,9 @@ def main() -> None:
     (RESULTS / "sweep_rates.json").write_text(json.dumps(jsonable(sweeps), indent=2) + "\n")
     fallback = _fallback(args.repeats)
     (RESULTS / "fallback.json").write_text(json.dumps(jsonable(fallback), indent=2) + "\n")
-    table = figures_table(jac, sweeps, fallback)
+    http = _http(args.repeats)
+    (RESULTS / "http.json").write_text(json.dumps(jsonable(http), indent=2) + "\n")
+    table = figures_table(jac, sweeps, fallback, http)
     (RESULTS / "figures.md").write_text(table + "\n")
     if not args.no_readme:
         _write_readme(table)
