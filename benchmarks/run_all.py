@@ -21,7 +21,7 @@ kept. Writes
 ``--only peers`` times the peers alone (UR5 and Panda at N = 1e3, 1e4, 1e5, each interleaved with a
 Pinocchio loop) and writes ``results/peers.json`` and ``results/peers.md``, nothing else.
 
-About a minute on a 2-core machine (two on a busy one). Figures measured on a busy machine are flagged (the
+About 3 minutes on a 2-core machine (more on a busy one). Figures measured on a busy machine are flagged (the
 baseline's spread); rerun on a quiet one before quoting them.
 """
 
