@@ -121,6 +121,7 @@ def figures_table(jac: dict, sweeps: dict, fallback: dict, http: dict) -> str:
         for path, target, goal in (
             ("fast-fresh", "≥ 25× (aim 40×)", 25.0),
             ("fast", "more than fresh", None),
+            ("fast-np-empty", "reported", None),
             ("fast-1-thread", "reported", None),
         ):
             r = rec[path]

@@ -464,6 +464,7 @@ def test_bench_smoke_tiny(tmp_path):
             "pinocchio-joint-jacobians",
             "native",
             "fast",
+            "fast-np-empty",
             "fast-fresh",
             "fast-1-thread",
         }
@@ -586,6 +587,23 @@ def test_streamed_lines_split_between_threads(robot, rng, monkeypatch):
         assert fast.streams(out)
         with fast.limited_threads(2):
             assert np.array_equal(r.jacobians(Q, method="fast", out=out), want), shift
+
+
+@pytest.mark.parametrize("name", ["ur5", "panda"])
+def test_an_output_buffer_starts_a_line_and_gets_the_fresh_results_numbers(robot, rng, name, monkeypatch):
+    """``fast.output_buffer``: line-aligned, so a streamed ``out=`` takes the grouped path; same numbers."""
+    r = robot(name)
+    Q = r.random_configurations(4 * 64 + 9, rng)
+    want = r.jacobians(Q, method="fast")  # small: cached stores
+    monkeypatch.setattr(fast, "STREAM_MIN_BYTES", 0)
+    for shape in ((len(Q), 6, r.n), [len(Q), 6, r.n]):
+        buf = fast.output_buffer(shape)
+        assert buf.shape == want.shape and buf.dtype == np.float64 and buf.ctypes.data % 64 == 0
+        assert buf.flags.c_contiguous and buf.flags.writeable and fast.streams(buf)
+        buf[...] = np.nan
+        assert r.jacobians(Q, method="fast", out=buf) is buf
+        assert np.array_equal(buf, want)
+    assert_close(buf[::31], pin_reference(r, Q[::31], r.default_frame), TOL, name)
 
 
 def test_large_results_are_streamed_and_right(robot, rng):

@@ -78,6 +78,7 @@ __all__ = [
     "jacobians",
     "kernel_lock",
     "limited_threads",
+    "output_buffer",
     "plan",
     "poses",
     "status",
@@ -340,6 +341,17 @@ def _aligned_empty(shape: tuple[int, ...]) -> np.ndarray:
     raw = np.empty(count + _ALIGN // 8)
     skip = (-raw.ctypes.data % _ALIGN) // 8
     return raw[skip : skip + count].reshape(shape)
+
+
+def output_buffer(shape: tuple[int, ...]) -> np.ndarray:
+    """An uninitialised float64 ``out=`` buffer of ``shape`` for reuse across batched calls.
+
+    Like ``np.empty(shape)``, but its first value starts a 64-byte cache line, as a result of
+    ``robot.jacobians`` from 8 MiB on does: a streamed output that starts a line is written a group
+    of configurations at a time, the kernel's fastest path; ``np.empty``'s data usually start 16
+    bytes into a line, and such an output is staged a chunk at a time instead (same values).
+    """
+    return _aligned_empty(tuple(shape))
 
 
 def _free_counts() -> tuple[int, int] | None:

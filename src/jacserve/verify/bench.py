@@ -11,9 +11,10 @@ For each model, on the same seeded configurations within the joint limits:
   configuration into a preallocated ``(N, 6, n)`` array: ``computeFrameJacobian`` as users write it,
   the same call bound once without the reshape, the lowest-cost recipe from Python, and
   ``computeJointJacobians`` + ``getFrameJacobian``), of the NumPy native path and of the fast path
-  (:mod:`jacserve.kinematics.fast`) into a reused ``out=`` buffer on all its threads and on one, and
-  with a fresh result per call; each also as a ratio to the ``computeFrameJacobian`` loop (median
-  to median, best to best), with its largest absolute difference from that loop's result;
+  (:mod:`jacserve.kinematics.fast`) into a reused line-aligned ``out=`` buffer on all its threads
+  and on one, into an ``np.empty`` one, and with a fresh result per call; each also as a ratio to
+  the ``computeFrameJacobian`` loop (median to median, best to best), with its largest absolute
+  difference from that loop's result;
 * with ``--peers``, whichever of pytorch_kinematics, roboticstoolbox and MuJoCo is installed
   (each absent one is listed as skipped, with a note), through the adapters of
   :mod:`jacserve.verify.peers`, each timed interleaved with a Pinocchio loop of its own rounds
@@ -98,6 +99,7 @@ BATCH_PATHS = (
     "pinocchio-joint-jacobians",
     "native",
     "fast",
+    "fast-np-empty",
     "fast-fresh",
     "fast-1-thread",
 )
@@ -346,14 +348,21 @@ def _one_thread(fn: Callable[[], object]) -> object:
 def _batched(case: Case, batches: Sequence[int], repeats: int) -> dict:
     """Jacobians/s of every batched path at each N (interleaved), ratios to the Pinocchio loop, errors.
 
-    ``fast`` and ``fast-1-thread`` write into a reused ``out=`` buffer; ``fast-fresh`` allocates its
-    result each call (what ``robot.jacobians(Q)`` costs).
+    ``fast`` and ``fast-1-thread`` write into a reused ``out=`` buffer from
+    :func:`jacserve.kinematics.fast.output_buffer` (it starts a cache line, as a previous result
+    does), ``fast-np-empty`` into one from ``np.empty`` (usually 16 bytes into a line: staged a
+    chunk at a time); ``fast-fresh`` allocates its result each call (what ``robot.jacobians(Q)``
+    costs).
     """
+    from ..kinematics import fast
+
     robot, frame = case.robot, case.frame
     out: dict = {}
     for N in batches:
         Q = case.Q[:N]
         bufs = {name: np.empty((N, 6, robot.n)) for name in BATCH_PATHS}
+        bufs["fast"] = fast.output_buffer((N, 6, robot.n))
+        bufs["fast-1-thread"] = fast.output_buffer((N, 6, robot.n))
         fresh: dict = {}
         paths = {
             "pinocchio": lambda N=N, b=bufs: case.pin_loop(N, b["pinocchio"]),
@@ -363,6 +372,9 @@ def _batched(case: Case, batches: Sequence[int], repeats: int) -> dict:
             ),
             "native": lambda Q=Q, b=bufs: robot.jacobians(Q, frame, out=b["native"], method="native"),
             "fast": lambda Q=Q, b=bufs: robot.jacobians(Q, frame, out=b["fast"], method="fast"),
+            "fast-np-empty": lambda Q=Q, b=bufs: robot.jacobians(
+                Q, frame, out=b["fast-np-empty"], method="fast"
+            ),
             "fast-fresh": lambda Q=Q, f=fresh: f.update(J=robot.jacobians(Q, frame, method="fast")),
             "fast-1-thread": lambda Q=Q, b=bufs: _one_thread(
                 lambda: robot.jacobians(Q, frame, out=b["fast-1-thread"], method="fast")
