@@ -12,7 +12,6 @@ from __future__ import annotations
 import collections
 import dataclasses
 import pickle
-import sys
 import threading
 import types
 
@@ -26,7 +25,7 @@ from jacserve.kinematics import single
 from jacserve.kinematics.jacobian import jacobian_spec
 from jacserve.verify import bench
 
-from helpers import assert_close
+from helpers import assert_close, run_threads
 
 TOL = 1e-12
 # Row labels of each form, in the order of its 6 rows (docs/conventions.md, "Twists: the three forms").
@@ -302,16 +301,7 @@ def test_threads_each_use_their_own_data_and_get_their_own_answers(robot):
                 if np.max(np.abs(got - expected[i, k])) > TOL:
                     failures.append((shift, i, k))
 
-    old = sys.getswitchinterval()
-    sys.setswitchinterval(1e-6)  # switch threads as often as possible
-    try:
-        threads = [threading.Thread(target=work, args=(s,)) for s in range(4)]
-        for t in threads:
-            t.start()
-        for t in threads:
-            t.join()
-    finally:
-        sys.setswitchinterval(old)
+    run_threads(work, 4)  # switching threads as often as possible
     assert not failures, failures[:5]
     assert len({id(d) for d in datas}) == 4  # one pin.Data per thread
 

@@ -32,7 +32,7 @@ from jacserve.core.results import JacobianResult
 from jacserve.kinematics import single
 from jacserve.robot import Robot
 
-from helpers import assert_close
+from helpers import assert_close, run_threads
 
 DISABLED = os.environ.get("JACSERVE_DISABLE_EXTENSION", "").strip() not in ("", "0")
 needs_extension = pytest.mark.skipif(DISABLED, reason="JACSERVE_DISABLE_EXTENSION is set for this run")
@@ -105,15 +105,8 @@ def _dispatch(n=3):
 @needs_extension
 def test_the_remembered_request_and_a_checked_q_take_the_compiled_path():
     d = _dispatch()
-    rec, state, holder, matrix, labelled, data, labels = (
-        d.rec,
-        d.state,
-        d.holder,
-        d.matrix,
-        d.labelled,
-        d.data,
-        d.labels,
-    )
+    rec, state, holder, matrix, labelled = d.rec, d.state, d.holder, d.matrix, d.labelled
+    data, labels = d.data, d.labels
     q = np.array([0.1, -0.2, 0.3])
     assert matrix(holder, q) == "slow" and rec.slow_calls == [(holder, (q,), {})]  # nothing remembered yet
     rec.slow_calls.clear()
@@ -170,15 +163,8 @@ def _off_path_calls(q, Q32, frame_object):
 @needs_extension
 def test_every_other_call_goes_to_the_python_function_unchanged():
     d = _dispatch()
-    rec, state, holder, matrix, labelled, data, labels = (
-        d.rec,
-        d.state,
-        d.holder,
-        d.matrix,
-        d.labelled,
-        d.data,
-        d.labels,
-    )
+    rec, state, holder, matrix, labelled = d.rec, d.state, d.holder, d.matrix, d.labelled
+    data, labels = d.data, d.labels
     q = np.array([0.1, -0.2, 0.3])
     state.remember(None, Form.CONVENTIONAL, None, None, 17, data, labels)
     frame_object = "".join(["No", "ne"])  # not None: any frame but the remembered None
@@ -249,16 +235,7 @@ def test_more_threads_than_slots_keep_their_entries_and_the_rest_take_the_python
             elif kept[k] and got[1][1:4:2] != (mine, k):  # the Data and frame id this call was given
                 wrong.append((k, "data"))
 
-    old = sys.getswitchinterval()
-    sys.setswitchinterval(1e-6)
-    try:
-        threads = [threading.Thread(target=work, args=(k,)) for k in range(threads_n)]
-        for t in threads:
-            t.start()
-        for t in threads:
-            t.join()
-    finally:
-        sys.setswitchinterval(old)
+    run_threads(work, threads_n)
     assert not wrong, wrong[:5]
     assert sum(kept.values()) == _singlecall.SLOTS and len(rec.compute_calls) == 200 * _singlecall.SLOTS
     # the table is full of ended threads: single.remember frees their slots and takes one
@@ -281,16 +258,7 @@ def test_many_threads_on_one_arm_get_pinocchios_answers(robot):
             if not np.array_equal(got, expected[i]):
                 wrong.append((k, i))
 
-    old = sys.getswitchinterval()
-    sys.setswitchinterval(1e-6)
-    try:
-        threads = [threading.Thread(target=work, args=(k,)) for k in range(24)]
-        for t in threads:
-            t.start()
-        for t in threads:
-            t.join()
-    finally:
-        sys.setswitchinterval(old)
+    run_threads(work, 24)
     assert not wrong, wrong[:5]
 
 
