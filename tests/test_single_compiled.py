@@ -45,7 +45,10 @@ def test_the_extension_is_built_and_in_use():
         assert single.EXTENSION == "disabled by JACSERVE_DISABLE_EXTENSION"
         assert Robot.jacobian.__class__.__name__ == "function"
         return
-    assert single.EXTENSION == "compiled", single.EXTENSION
+    assert single.EXTENSION == "compiled", (
+        f"the single-call C extension is not in use ({single.EXTENSION}): install a C compiler (gcc or "
+        "clang) and reinstall (make test does), or set JACSERVE_DISABLE_EXTENSION=1 to test without it"
+    )
     from jacserve.kinematics import _singlecall
 
     assert type(Robot.jacobian) is _singlecall.Method and type(Robot.jacobian_matrix) is _singlecall.Method
