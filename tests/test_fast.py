@@ -606,6 +606,14 @@ def test_an_output_buffer_starts_a_line_and_gets_the_fresh_results_numbers(robot
     assert_close(buf[::31], pin_reference(r, Q[::31], r.default_frame), TOL, name)
 
 
+@pytest.mark.parametrize("shape", [(-1, 6, 6), (3.5, 6, 6), "abc", None, (2, "6")])
+def test_an_output_buffer_of_a_bad_shape_is_one_line(shape):
+    with pytest.raises(jacserve.InputError) as err:
+        fast.output_buffer(shape)
+    text = str(err.value)
+    assert "non-negative integers" in text and "\n" not in text, text
+
+
 def test_large_results_are_streamed_and_right(robot, rng):
     """At the real threshold (three times it, both threads), large fresh results are streamed."""
     r = robot("panda")

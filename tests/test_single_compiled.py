@@ -299,8 +299,15 @@ def test_a_result_type_must_be_a_plain_class_with_an_instance_dict():
 
 # ------------------------------------------------------------------------------ real arms
 def _pinocchio(r, q, frame):
-    """Pinocchio's conventional Jacobian of ``frame`` on a Data of its own."""
+    """Pinocchio's conventional Jacobian of ``frame`` on a Data of its own (the call the path makes)."""
     return pin.computeFrameJacobian(r.model, r.model.createData(), q, r.frame_id(frame), LWA)
+
+
+def _pinocchio_other_algorithm(r, q, frame):
+    """The same by another algorithm: ``computeJointJacobians`` + ``getFrameJacobian``."""
+    data = r.model.createData()
+    pin.computeJointJacobians(r.model, data, q)
+    return pin.getFrameJacobian(r.model, data, r.frame_id(frame), LWA)
 
 
 @pytest.mark.parametrize(
@@ -318,6 +325,7 @@ def test_compiled_answers_are_pinocchios_and_the_python_paths_bit_for_bit(robot,
             want = python_jacobian(r, q, frame)
             if r.q_is_pinocchio:  # (continuous joints: q is converted first, never the direct call)
                 assert_close(bare, _pinocchio(r, q, frame), 0.0, f"{name} {frame}")
+                assert_close(bare, _pinocchio_other_algorithm(r, q, frame), 1e-12, f"{name} {frame}")
             for res in (got, again):
                 assert type(res) is JacobianResult and list(vars(res)) == list(vars(want))
                 assert repr(res) == repr(want) and res.to_dict() == want.to_dict()
@@ -342,6 +350,7 @@ def test_strided_unaligned_and_read_only_q_equal_a_plain_copy(robot):
     unaligned_w[:] = plain
     read_only = plain.copy()
     read_only.flags.writeable = False
+    assert_close(want, _pinocchio_other_algorithm(r, plain, "tool0"), 1e-12)
     for given in (strided[::2], unaligned, read_only):
         for _ in range(2):
             res = r.jacobian(given, "tool0")

@@ -51,6 +51,7 @@ Fallback
 
 from __future__ import annotations
 
+import operator
 import os
 import sys
 import threading
@@ -63,6 +64,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..core.conventions import Form, parse_form, select_rows
+from ..core.errors import InputError
 from ..core.spatial import rpy_to_matrix, skew
 from .jacobian import check_out
 
@@ -350,8 +352,19 @@ def output_buffer(shape: tuple[int, ...]) -> np.ndarray:
     ``robot.jacobians`` from 8 MiB on does: a streamed output that starts a line is written a group
     of configurations at a time, the kernel's fastest path; ``np.empty``'s data usually start 16
     bytes into a line, and such an output is staged a chunk at a time instead (same values).
+    ``shape``: non-negative integers, e.g. ``(N, 6, n)``; anything else raises
+    :class:`~jacserve.core.errors.InputError`.
     """
-    return _aligned_empty(tuple(shape))
+    try:
+        dims = tuple(operator.index(d) for d in shape)
+    except TypeError:
+        dims = None
+    if dims is None or any(d < 0 for d in dims):
+        raise InputError(
+            f"output_buffer: shape must be non-negative integers such as (N, 6, n), got {shape!r}",
+            field="shape",
+        )
+    return _aligned_empty(dims)
 
 
 def _free_counts() -> tuple[int, int] | None:

@@ -288,26 +288,18 @@ def _single_calls(case: Case, repeats: int) -> dict:
             joint_jacobians(model, data, q)
             get_frame_jacobian(model, data, fid, ref)
 
-    def robot_jacobian():
-        for q in qs:
-            labelled(q, frame)
-
-    def robot_matrix():
-        for q in qs:
-            bare(q, frame)
-
     paths = {
         "pinocchio": pinocchio,
         "pinocchio-joint-jacobians": joint_recipe,
-        "robot.jacobian": robot_jacobian,
-        "robot.jacobian_matrix": robot_matrix,
+        "robot.jacobian": _call_loop(labelled, qs, frame),
+        "robot.jacobian_matrix": _call_loop(bare, qs, frame),
     }
     # Where the methods take the compiled hot path (kinematics.single), their Python path beside them:
     # the Python function bound to the robot, as the methods were before the extension.
     for name in ("jacobian", "jacobian_matrix"):
         function = getattr(getattr(type(robot), name, None), "__wrapped__", None)
         if function is not None:
-            paths[f"robot.{name} (Python path)"] = _python_path(function.__get__(robot), qs, frame)
+            paths[f"robot.{name} (Python path)"] = _call_loop(function.__get__(robot), qs, frame)
     paths["loop"] = loop
     times = interleaved(paths, max(repeats, SINGLE_ROUNDS))
     loop_us = 1e6 * min(times.pop("loop")) / _SINGLE_CALLS
@@ -328,7 +320,7 @@ def _single_calls(case: Case, repeats: int) -> dict:
     return out
 
 
-def _python_path(method: Callable, qs: list, frame: str) -> Callable[[], None]:
+def _call_loop(method: Callable, qs: list, frame: str) -> Callable[[], None]:
     """A run of ``method(q, frame)`` over ``qs`` in the bare loop of :func:`_single_calls`."""
 
     def run() -> None:
