@@ -229,7 +229,7 @@ def _cases(Q, rng):
             lambda r, k: commands.inverse_velocity(r, qs[k], twist),
         ),
         ("statics", {"q": qs, "wrench": wrench}, lambda r, k: commands.statics(r, qs[k], wrench=wrench)),
-        ("statics", {"q": qs, "tau": rates}, lambda r, k: commands.statics(r, qs[k], tau=rates[k])),
+        ("statics", {"q": qs, "tau": rates}, lambda r, k: commands.inverse_statics(r, qs[k], tau=rates[k])),
         ("singularity", {"q": qs}, lambda r, k: commands.singularity(r, qs[k])),
         (
             "jacobian-dot",

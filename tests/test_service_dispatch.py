@@ -10,7 +10,9 @@ from pydantic import BaseModel
 
 from jacserve.core.errors import InputError
 from jacserve.service.fairness import HEAVY_WORK, is_heavy
-from jacserve.service.routers import analyses, second_order
+from jacserve.service.routers import analyses
+from jacserve.service.schemas import request_model
+from jacserve.usecases.declarations import analyses as declared
 from jacserve.service.routers.dispatch import run_analysis
 
 
@@ -44,21 +46,48 @@ def _request():
     return types.SimpleNamespace(state=types.SimpleNamespace())
 
 
-@pytest.mark.parametrize("router", [second_order, analyses], ids=["second_order", "analyses"])
-def test_heavy_lane_and_cap_for_every_router(router):
-    """Through each router's own entry: a big batch goes heavy, one configuration does not."""
-    run = router._run
+def _route(name):
+    return next(r for r in analyses.router.routes if r.path.endswith(f"/{name}"))
+
+
+@pytest.mark.parametrize("name", list(declared()))
+def test_heavy_lane_and_cap_for_every_declared_route(name):
+    """Through each generated route's own endpoint: a big batch goes heavy, one configuration does not."""
+    analysis = declared()[name]
+    endpoint = _route(name).endpoint
+    body_model = request_model(analysis)
     settings = types.SimpleNamespace(max_batch=HEAVY_WORK)
     pool = _Pool()
-    big = HEAVY_WORK // 7 + 1  # configurations x 7 joints past the heavy line
-    run(_request(), "m", "acceleration", _Body(q=[[0.0] * 7] * big), _Store(), pool, settings)
-    run(_request(), "m", "acceleration", _Body(q=[0.0] * 7), _Store(), pool, settings)
-    assert [heavy for _, heavy in pool.calls] == [is_heavy(big, 7), is_heavy(1, 7)] == [True, False]
-    assert pool.calls[0][0]["analysis"] == "acceleration" and pool.calls[0][0]["model"] == {"id": "m"}
+    work = 7**analysis.cost_exponent
+    big = HEAVY_WORK // work + 1  # configurations x 7 joints (to the declared power) past the heavy line
+    required = {p.name: [0.0] * 7 for p in analysis.http_params()[1:] if p.required}
+    endpoint(
+        "m", body_model.model_construct(q=[[0.0] * 7] * big, **required), _request(), _Store(), pool, settings
+    )
+    endpoint("m", body_model.model_construct(q=[0.0] * 7, **required), _request(), _Store(), pool, settings)
+    assert [heavy for _, heavy in pool.calls] == [is_heavy(big, work), is_heavy(1, work)] == [True, False]
+    assert pool.calls[0][0]["analysis"] == name and pool.calls[0][0]["model"] == {"id": "m"}
     small = types.SimpleNamespace(max_batch=3)
     with pytest.raises(InputError, match="q is a batch of 4; this server takes at most 3 per request"):
-        run(_request(), "m", "jacobian", _Body(q=[[0.0] * 7] * 4), _Store(), pool, small)
+        endpoint(
+            "m", body_model.model_construct(q=[[0.0] * 7] * 4, **required), _request(), _Store(), pool, small
+        )
     assert len(pool.calls) == 2
+
+
+def test_heaviness_grows_with_the_declared_cost():
+    """A singularity batch of 19 on a 100-joint chain (an SVD each: ~n^3) is heavy; a Jacobian one is not."""
+    pool = _Pool()
+
+    class _Big(_Model):
+        info: ClassVar[dict] = {"n": 100}
+
+    store = types.SimpleNamespace(get=lambda model_id: _Big())
+    settings = types.SimpleNamespace(max_batch=1000)
+    for name in ("singularity", "jacobian"):
+        body = request_model(declared()[name]).model_construct(q=[[0.0] * 100] * 19)
+        _route(name).endpoint("m", body, _request(), store, pool, settings)
+    assert [heavy for _, heavy in pool.calls] == [True, False]
 
 
 def test_check_counts_its_samples():

@@ -1,4 +1,8 @@
-"""Helpers every ``jacserve`` command shares: loading the model, q, headers, notes, units, progress."""
+"""Helpers every ``jacserve`` command shares: loading the model, q, headers, notes, units, progress.
+
+The text helpers (headers, units under ``--deg``, the default-rows note) are
+:mod:`jacserve.present.texts`'s, re-exported here for the commands.
+"""
 
 from __future__ import annotations
 
@@ -9,7 +13,7 @@ from contextlib import contextmanager
 import numpy as np
 
 from ..core.parsing import parse_vector
-from ..present import text as render
+from ..present.texts import angle_unit, angles, crosscheck_line, header, rows_line, shown
 
 __all__ = [
     "angle_unit",
@@ -63,54 +67,6 @@ def joint_rates(args, robot, text: str, flag: str = "--qdot", what: str = "qdot"
     return robot.configuration(parse_vector(text, flag, degrees=deg, angular=_angular(robot)), what=what)
 
 
-def shown(args, robot, values, per_joint: bool = True) -> np.ndarray:
-    """Joint values (positions, rates, accelerations) as shown: angles in degrees under ``--deg``.
-
-    Prismatic joints stay in metres; with ``per_joint=False`` every value is an angle.
-    """
-    values = np.asarray(values, dtype=float)
-    if not getattr(args, "deg", False):
-        return values
-    mask = np.array(_angular(robot)) if per_joint else np.ones(values.size, bool)
-    return np.where(mask, np.rad2deg(values), values)
-
-
-def angles(args, robot, values, digits: int = 6, per_joint: bool = True) -> str:
-    """Joint values as text: ``(a, b)`` in rad|m, or with ``--deg`` the angles in degrees."""
-    return render.vector(shown(args, robot, values, per_joint), digits)
-
-
-def angle_unit(args) -> str:
-    """``deg`` under ``--deg``, else ``rad``."""
-    return "deg" if getattr(args, "deg", False) else "rad"
-
-
-def header(robot, q, what: str, args=None) -> str:
-    """The two header lines of a command's text: model, what, q (in ``--deg`` if asked) and the joints."""
-    unit = angle_unit(args) if args is not None else "rad"
-    shown = angles(args, robot, q) if args is not None else render.vector(q)
-    return f"{robot.name} · {what}\nq = {shown} [{unit}|m]  ({', '.join(robot.joint_names)})"
-
-
-def rows_line(robot, rows, frame: str | None) -> str | None:
-    """The line that says which default rows were used, and how to change them (CLI words)."""
-    from ..usecases.commands import default_rows_kind
-
-    kind = default_rows_kind(robot, rows, frame)
-    if kind == "model":
-        return (
-            f"rows {robot.default_rows}: the default of {robot.name} (its natural task); "
-            "--rows all for all six"
-        )
-    if kind == "planar":
-        return (
-            "note: this arm is planar (it moves only vx, vy, wz) and all six rows are analysed; a "
-            "singularity in its plane need not lower the rank. Add --rows vx,vy (the bundled planar "
-            "arms' default) or --rows planar (vx,vy,wz)"
-        )
-    return None
-
-
 def progress_enabled(args) -> bool:
     """Whether to show progress: on a terminal (stderr), and never under ``--json``."""
     return not getattr(args, "json", False) and sys.stderr.isatty()
@@ -147,14 +103,3 @@ def progress(args, description: str) -> Iterator[Callable[..., None]]:
         yield update
     finally:
         bar.stop()
-
-
-def crosscheck_line(result) -> str:
-    """The text line of an attached native residual (``--crosscheck``), or nothing."""
-    c = getattr(result, "crosscheck", None)
-    if c is None:
-        return ""
-    return (
-        f"\ncross-check vs native: max abs error {c.max_abs_error:.2e} "
-        f"(tolerance {c.tolerance:.0e} scaled) {'ok' if c.passed else 'FAILED'}"
-    )

@@ -12,6 +12,7 @@ Progress bars (rich) show on a terminal for long steps, never off one nor under 
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import os
 import sys
@@ -23,48 +24,22 @@ from ..core.errors import JacserveError
 from ..core.parsing import parse_vector
 from ..core.results import jsonable
 from ..present import text as render
+from ..usecases.declarations import analyses
+from . import derived
 from .arguments import DEG_HELP as _DEG_HELP
 from .arguments import model_args as _model_args
 from .arguments import xacro_args as _xacro_args
 from .commands_analyze import cmd_analyze
-from .commands_basic import (
-    cmd_info,
-    cmd_inverse_velocity,
-    cmd_jacobian,
-    cmd_models,
-    cmd_statics,
-    cmd_transform,
-    cmd_velocity,
-)
+from .commands_basic import cmd_info, cmd_models, cmd_transform
 from .commands_batch import cmd_bench, cmd_check, cmd_sweep
-from .commands_second_order import (
-    add_acceleration,
-    add_inverse_acceleration,
-    add_jacobian_dot,
-    cmd_acceleration,
-    cmd_inverse_acceleration,
-    cmd_jacobian_dot,
-)
 from .commands_singularity import cmd_singularity
 from .commands_view import add_view, run_view
 
-__all__ = ["COMMANDS", "get_argument_parser", "main", "parse_vector"]
+__all__ = ["COMMANDS", "commands", "get_argument_parser", "main", "parse_vector"]  # noqa: F822
 
-_VECTOR_OPTIONS = (
-    "--q",
-    "--qdot",
-    "--twist",
-    "--wrench",
-    "--pose",
-    "--matrix",
-    "--tau",
-    "--secondary",
-    "--qddot",
-    "--acceleration",
-    "--point",
-    "--direction",
-    "--gravity-vector",
-)
+#: Flags whose value may start with "-" (a vector such as -1,2), beyond the declared vectors.
+_OTHER_VECTOR_OPTIONS = ("--q", "--pose", "--matrix", "--twist", "--wrench")
+_VECTOR_KINDS = ("JOINT_POSITIONS", "JOINT_RATES", "JOINT_EFFORTS", "TASK_VECTOR", "WRENCH", "VECTOR3")
 
 _ROWS_HELP = (
     "task rows, e.g. vx,vy (or all, linear, angular, planar = vx,vy,wz); default: the model's "
@@ -81,23 +56,32 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
-COMMANDS: dict[str, Callable[[argparse.Namespace], tuple[dict, str]]] = {
+#: The commands that are not declared analyses (those are derived: :mod:`jacserve.cli.derived`).
+_OTHER_COMMANDS: dict[str, Callable[[argparse.Namespace], tuple[dict, str]]] = {
     "models": cmd_models,
     "info": cmd_info,
-    "jacobian": cmd_jacobian,
-    "velocity": cmd_velocity,
-    "statics": cmd_statics,
     "transform": cmd_transform,
     "check": cmd_check,
-    "inverse-velocity": cmd_inverse_velocity,
-    "singularity": cmd_singularity,
     "analyze": cmd_analyze,
     "sweep": cmd_sweep,
     "bench": cmd_bench,
-    "jacobian-dot": cmd_jacobian_dot,
-    "acceleration": cmd_acceleration,
-    "inverse-acceleration": cmd_inverse_acceleration,
 }
+derived.CUSTOM["singularity"] = cmd_singularity  # the analysis at q, and --scan / --grid / --plot
+
+
+def commands() -> dict[str, Callable[[argparse.Namespace], tuple[dict, str]]]:
+    """Every subcommand's function, by name: the declared analyses and the others."""
+    out = dict(_OTHER_COMMANDS)
+    for name, analysis in analyses().items():
+        out[name] = functools.partial(derived.run_command, analysis)
+    return out
+
+
+def __getattr__(name: str):
+    """``COMMANDS``: :func:`commands`, for scripts written against the old table."""
+    if name == "COMMANDS":
+        return commands()
+    raise AttributeError(name)
 
 
 # ---------------------------------------------------------------------------------------- the parser
@@ -112,126 +96,6 @@ def _add_info(sub) -> None:
     p = sub.add_parser("info", help="joints (name, type, axis, limits), frames, n, default rows")
     _model_args(p, q=False)
     p.add_argument("--deg", action="store_true", help="angle limits in degrees (JSON stays in rad)")
-
-
-def _add_jacobian(sub) -> None:
-    """The ``jacobian`` subcommand."""
-    p = sub.add_parser("jacobian", help="the Jacobian in a chosen form and frame")
-    _model_args(p)
-    p.add_argument(
-        "--form",
-        default="conventional",
-        choices=["conventional", "screw", "body", "analytical"],
-        help="conventional [v; ω] (default), screw [ω; v_o], body [ω_b; v_b], analytical [v; φ̇]",
-    )
-    p.add_argument(
-        "--expressed-in", help="conventional form only: frame whose axes the rows use (Craig's ^kJ)"
-    )
-    p.add_argument("--rows", help="task rows, e.g. vx,vy (or all, linear, angular, planar); default all six")
-    p.add_argument(
-        "--orientation",
-        choices=["rpy", "quaternion", "exponential"],
-        help="with --form analytical: the orientation whose rates the angular rows give",
-    )
-    p.add_argument(
-        "--point", help="the Jacobian of this point fixed on --frame, x,y,z [m] in its coordinates"
-    )
-    p.add_argument("--crosscheck", action="store_true", help="attach the native implementation's residual")
-
-
-def _add_velocity(sub) -> None:
-    """The ``velocity`` subcommand."""
-    p = sub.add_parser("velocity", help="direct velocity problem: twist = J q̇ and every link's velocity")
-    _model_args(p)
-    p.add_argument("--qdot", required=True, help="joint rates [rad/s|m/s], comma-separated")
-    p.add_argument("--form", default="conventional", choices=["conventional", "screw", "body"])
-    p.add_argument("--crosscheck", action="store_true", help="attach the native implementation's residual")
-
-
-def _add_inverse_velocity(sub) -> None:
-    """The ``inverse-velocity`` subcommand."""
-    p = sub.add_parser("inverse-velocity", help="joint rates for a commanded twist, by m-vs-n case")
-    _model_args(p)
-    p.add_argument(
-        "--twist", required=True, help="the commanded twist, one value per selected row, in --form"
-    )
-    p.add_argument("--form", default="conventional", choices=["conventional", "screw", "body"])
-    p.add_argument("--rows", help=_ROWS_HELP)
-    p.add_argument("--expressed-in", help="conventional form only: frame whose axes the rows use")
-    p.add_argument(
-        "--method",
-        default="auto",
-        choices=["auto", "exact", "pinv", "dls"],
-        help="auto (default): exact / minimum-norm / least-squares by case, damped near a singularity",
-    )
-    p.add_argument("--damping", type=float, help="damping λ for damped least squares (default: from σ_min)")
-    p.add_argument(
-        "--secondary",
-        help="a joint motion to project into the null space (redundant arms), or manipulability: "
-        "climb w along gain·∂w/∂q",
-    )
-    p.add_argument("--gain", type=float, help="with --secondary manipulability: the gain k (default 1)")
-    p.add_argument(
-        "--tol", type=float, help="rank tolerance on the scaled singular values (default 1e-8·max(1, σ_max))"
-    )
-
-
-def _add_singularity(sub) -> None:
-    """The ``singularity`` subcommand."""
-    p = sub.add_parser("singularity", help="rank, measures, lost directions, boundary vs interior; --scan")
-    _model_args(p)
-    p.add_argument("--rows", help=_ROWS_HELP)
-    p.add_argument("--expressed-in", help="frame whose axes the rows use (default the base)")
-    p.add_argument(
-        "--tol", type=float, help="rank tolerance on the scaled singular values (default 1e-8·max(1, σ_max))"
-    )
-    p.add_argument(
-        "--scan",
-        type=int,
-        nargs="?",
-        const=2000,
-        metavar="N",
-        help="search N random configurations (default 2000) for singular ones",
-    )
-    p.add_argument("--grid", metavar="J1,J2", help="search a grid over two joints (the others held at --q)")
-    p.add_argument("--steps", type=int, default=121, help="grid points per joint (default 121)")
-    p.add_argument("--seed", type=int, default=0, help="random seed for --scan (default 0)")
-    p.add_argument("--max-points", type=int, default=12, help="distinct singular configurations to report")
-    p.add_argument("--plot", metavar="FILE.png", help="write a manipulability map (and, planar, ellipses)")
-    p.add_argument(
-        "--gradient", action="store_true", help="add ∂w/∂q, the manipulability gradient (analytic)"
-    )
-
-
-def _add_statics(sub) -> None:
-    """The ``statics`` subcommand."""
-    p = sub.add_parser("statics", help="tau = JᵀF for a wrench the end effector exerts")
-    _model_args(p)
-    p.add_argument(
-        "--wrench",
-        help="fx,fy,fz,nx,ny,nz [N, N·m] in base axes, moment about the frame origin "
-        "(screw pairing: mx,my,mz,fx,fy,fz, moment about the base origin)",
-    )
-    p.add_argument("--tau", help="inverse statics: the tip wrench these joint torques balance")
-    p.add_argument("--rows", help="with --tau: wrench components, named by their twist rows (vx <-> fx)")
-    p.add_argument(
-        "--wrench-frame", help="the wrench is given at this frame of the same body (its axes, origin)"
-    )
-    p.add_argument("--point", help="the force acts at this point x,y,z [m] of --frame")
-    p.add_argument("--pairing", default="conventional", choices=["conventional", "screw"])
-    p.add_argument("--gravity", action="store_true", help="also report gravity torques, separately")
-    p.add_argument(
-        "--gravity-vector",
-        metavar="GX,GY,GZ",
-        help="the gravity of --gravity [m/s², base axes] (default 0,0,-9.81; implies --gravity)",
-    )
-    p.add_argument(
-        "--capacity",
-        action="store_true",
-        help="force capacity from the URDF effort limits: largest tip force, limiting joint, polytope",
-    )
-    p.add_argument("--direction", metavar="DX,DY,DZ", help="with --capacity: the force direction (base axes)")
-    p.add_argument("--crosscheck", action="store_true", help="attach the native implementation's residual")
 
 
 def _add_check(sub) -> None:
@@ -335,20 +199,13 @@ def _add_transform(sub) -> None:
 _SUBCOMMANDS: tuple[Callable[[Any], None], ...] = (
     _add_models,
     _add_info,
-    _add_jacobian,
-    _add_velocity,
-    _add_inverse_velocity,
-    _add_singularity,
-    _add_statics,
+    lambda sub: [derived.add_command(sub, a) for a in analyses().values()],
     _add_check,
     _add_analyze,
     _add_sweep,
     _add_bench,
     _add_serve,
     _add_transform,
-    add_jacobian_dot,
-    add_acceleration,
-    add_inverse_acceleration,
     add_view,
 )
 
@@ -368,13 +225,22 @@ def get_argument_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _vector_options() -> set[str]:
+    """The flags whose value is a vector of numbers (declared, and the other commands')."""
+    declared = {
+        p.option for a in analyses().values() for p in a.params if p.kind.name in _VECTOR_KINDS or p.words
+    }
+    return declared | set(_OTHER_VECTOR_OPTIONS) | {"--tau", "--gravity-vector"}
+
+
 def _join_vector_values(argv: Sequence[str]) -> list[str]:
     """Let ``--q -1,2`` through argparse (which takes ``-1,2`` for an option) as ``--q=-1,2``."""
+    vectors = _vector_options()
     out: list[str] = []
     it = iter(range(len(argv)))
     for i in it:
         arg = argv[i]
-        if arg in _VECTOR_OPTIONS and i + 1 < len(argv) and argv[i + 1].startswith("-"):
+        if arg in vectors and i + 1 < len(argv) and argv[i + 1].startswith("-"):
             out.append(f"{arg}={argv[i + 1]}")
             next(it, None)
         else:
@@ -385,7 +251,7 @@ def _join_vector_values(argv: Sequence[str]) -> list[str]:
 def _in_cli_words(exc: JacserveError, args=None) -> str:
     """The error's one line, led by the flag it is about (the library names the argument, not the flag)."""
     message = str(exc)
-    flag = _FLAGS.get(_frame_flag(exc, args) or exc.field or "")
+    flag = _flags().get(_frame_flag(exc, args) or exc.field or "")
     if flag is None or message.startswith(flag):
         return message
     return f"{flag}: {message}"
@@ -402,47 +268,32 @@ def _frame_flag(exc: JacserveError, args) -> str | None:
     return None
 
 
-#: Python API argument name -> the CLI flag that sets it.
-_FLAGS = {
+#: The other commands' arguments: Python API name -> the CLI flag that sets it.
+_OTHER_FLAGS = {
     name: "--" + name.replace("_", "-")
     for name in (
-        "q",
-        "qdot",
-        "twist",
-        "wrench",
-        "tau",
-        "rows",
-        "frame",
-        "form",
-        "expressed_in",
-        "method",
-        "damping",
-        "secondary",
-        "tol",
         "samples",
         "seed",
         "grid",
         "steps",
-        "point",
-        "wrench_frame",
-        "pairing",
         "pose",
         "matrix",
         "order",
         "chunk",
         "measure",
-        "qddot",
-        "acceleration",
-        "orientation",
-        "crosscheck",
-        "gain",
-        "direction",
-        "capacity",
-        "gradient",
-        "gravity_vector",
+        "twist",
+        "wrench",
     )
 }
-_FLAGS.update(xacro_args="--xacro-arg", package_paths="--package-path")
+_OTHER_FLAGS.update(xacro_args="--xacro-arg", package_paths="--package-path")
+
+
+def _flags() -> dict[str, str]:
+    """Python API argument name -> the CLI flag that sets it (the declared ones from their declarations)."""
+    out = dict(_OTHER_FLAGS)
+    for analysis in analyses().values():
+        out.update({p.name: p.option for p in analysis.params})
+    return out
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -465,7 +316,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return run_view(args)
     try:
         render.WIDE = bool(getattr(args, "wide", False))
-        data, text, *code = COMMANDS[args.command](args)
+        data, text, *code = commands()[args.command](args)
         out = json.dumps(_json(args, data), indent=2) if getattr(args, "json", False) else render.fit(text)
         if not getattr(args, "json", False):  # text mode: the result's warnings on stderr, one a line
             warned = data.get("warnings") if isinstance(data, dict) else getattr(data, "warnings", None)

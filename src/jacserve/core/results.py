@@ -41,6 +41,7 @@ __all__ = [
     "NearestSingular",
     "Quantity",
     "Residual",
+    "Result",
     "ScanResult",
     "SecondOrder",
     "SingularPoint",
@@ -954,3 +955,8 @@ class InverseAccelerationResult(_Result):
     #: ``expressed_in``, the classical acceleration of ``reference_point``).
     form: str = "conventional"
     point: Vector | None = field(default=None, metadata=OMIT_NONE)
+
+
+#: The base class of every result, for analyses declared outside jacserve (``warnings``, ``to_dict``,
+#: the labelled table); a subclass is a frozen dataclass like the ones above.
+Result = _Result

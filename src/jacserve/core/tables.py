@@ -17,7 +17,7 @@ import numpy as np
 
 from .display import Table
 
-__all__ = ["table_of"]
+__all__ = ["register_table", "table_of"]
 
 
 def _conventions(r) -> str:
@@ -158,6 +158,65 @@ def _analyze(r) -> Table:
     return Table(f"{r.model}: analysis at q", tuple(rows), ("value",), [[v] for v in rows.values()])
 
 
+def _jacobian_dot(r) -> Table:
+    return Table(
+        f"{_model(r)}J̇ = d/dt J along q̇, {r.form} form · {_conventions(r)} "
+        "[m/s², rad/s² per unit joint rate]",
+        tuple(r.rows),
+        tuple(r.joints),
+        np.asarray(r.matrix).tolist(),
+        notes=(f"q̇ = {np.asarray(r.qdot).tolist()} [rad/s or m/s]",),
+    )
+
+
+def _acceleration(r) -> Table:
+    units = ["m/s²" if row.startswith("a") or row.startswith("v") else "rad/s²" for row in r.rows]
+    a, bias = np.asarray(r.acceleration).tolist(), np.asarray(r.bias).tolist()
+    return Table(
+        f"{_model(r)}acceleration [a; α] = J q̈ + J̇ q̇ · {_conventions(r)}",
+        tuple(r.rows),
+        ("acceleration", "bias J̇ q̇", "unit"),
+        [[x, b, u] for x, b, u in zip(a, bias, units)],
+    )
+
+
+def _inverse_acceleration(r) -> Table:
+    return Table(
+        f"{_model(r)}joint accelerations q̈ [rad/s² or m/s²] for ({', '.join(r.rows)}), {r.method}, {r.case}",
+        tuple(r.joints),
+        ("qddot",),
+        [[x] for x in np.asarray(r.qddot).tolist()],
+        index_name="joint",
+        notes=(f"residual norm {r.residual_norm:.3g}",),
+    )
+
+
+def _capacity(r) -> Table:
+    limited = f"{r.max_force:.6g} N, limited by {r.limiting_joint}" if r.limiting_joint else "unbounded"
+    e = r.ellipsoid
+    notes = (
+        f"max force along {np.asarray(r.direction).tolist()} (base axes): {limited}",
+        "force ellipsoid semi-axes [N]: " + ", ".join(f"{x:.6g}" for x in np.asarray(e.lengths).tolist()),
+    )
+    if r.polytope_vertices is None:
+        return Table(
+            f"{_model(r)}force capacity of {r.frame} from the effort limits [N]",
+            ("max force",),
+            ("value",),
+            [[r.max_force]],
+            notes=notes,
+        )
+    vertices = np.asarray(r.polytope_vertices)
+    return Table(
+        f"{_model(r)}force polytope |J_vᵀ f| <= τ_max of {r.frame} [N], {len(vertices)} vertices",
+        tuple(str(k) for k in range(1, len(vertices) + 1)),
+        tuple(r.force_labels),
+        vertices.tolist(),
+        index_name="vertex",
+        notes=notes,
+    )
+
+
 def _scalars(r) -> Table:
     """Any other result: one row per field that is a number, a string or a short vector."""
     rows = {}
@@ -183,7 +242,16 @@ _TABLES: dict[str, Callable[[Any], Table]] = {
     "ScanResult": _scan,
     "CheckReport": _check,
     "AnalyzeResult": _analyze,
+    "JacobianDotResult": _jacobian_dot,
+    "AccelerationResult": _acceleration,
+    "InverseAccelerationResult": _inverse_acceleration,
+    "CapacityResult": _capacity,
 }
+
+
+def register_table(cls: type, build: Callable[[Any], Table]) -> None:
+    """Make ``build`` the table of results of type ``cls`` (a result declared outside this module)."""
+    _TABLES[cls.__name__] = build
 
 
 def table_of(result) -> Table:

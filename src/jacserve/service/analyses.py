@@ -30,23 +30,24 @@ import yourdfpy  # noqa: F401 - loaded now so that no task imports (opens files)
 
 from .. import native  # noqa: F401 - native: ditto
 from ..core.errors import InputError, JacserveError, UnsupportedModelError
+from ..core.results import jsonable
 from ..model.urdf import ParseLimits, canonicalize
 from ..robot import Robot
 from ..usecases import commands
-from ..usecases.jacobian_batch import jacobian_documents
+from ..usecases.declarations import Analysis, analyses, call
 from . import npy  # loaded now: no task imports (opens files) later
 from .codes import status_of
 from .jsonout import ArrayDocument, encode
 from .store import model_id
 
-__all__ = ["ANALYSES", "Engine"]
+__all__ = ["ANALYSES", "Engine", "handler"]  # noqa: F822
 
 _WARM_UP_URDF = """<robot name="warm-up">
   <link name="base"/><link name="l1"/><link name="tip"/>
   <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/>
     <axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
   <joint name="j2" type="continuous"><parent link="l1"/><child link="tip"/>
-    <origin xyz="0.5 0 0"/><axis xyz="0 0 1"/></joint>
+    <origin xyz="0.5 0 0"/><axis xyz="0 0 1"/><limit effort="2" velocity="1"/></joint>
 </robot>"""
 
 
@@ -88,127 +89,51 @@ def _batched(params: dict, keys: tuple[str, ...], one) -> dict:
     return {"results": results}
 
 
-def _params(p: dict, *names: str) -> dict:
-    """The request's model-wide parameters named ``names`` (those given; the rest keep their defaults)."""
-    return {k: p[k] for k in names if p.get(k) is not None}
-
-
-def jacobian(robot: Robot, p: dict) -> dict:
-    """``POST /v1/models/{id}/jacobian``.
-
-    A batch of plain conventional Jacobians is computed as one batch
-    (:func:`jacserve.usecases.jacobian_batch.jacobian_documents`: the same documents, float64
-    arrays in them); anything else, or a batch it does not cover, one configuration at a time.
-    """
-    kw = _params(p, "frame", "form", "expressed_in", "rows", "crosscheck", "point", "orientation")
-    if _is_batch(p["q"]) and not kw.get("crosscheck") and "point" not in kw and "orientation" not in kw:
-        documents = jacobian_documents(
-            robot,
-            p["q"],
-            kw.get("frame"),
-            kw.get("form", "conventional"),
-            kw.get("expressed_in"),
-            kw.get("rows"),
-        )
-        if documents is not None:
-            return ArrayDocument(results=documents)
-    return _batched(p, (), lambda item: commands.jacobian(robot, item["q"], **kw).to_dict())
-
-
-def velocity(robot: Robot, p: dict) -> dict:
-    """``POST /v1/models/{id}/velocity``."""
-    kw = _params(p, "frame", "form", "crosscheck")
-    return _batched(
-        p, ("qdot",), lambda item: commands.velocity(robot, item["q"], item["qdot"], **kw).to_dict()
-    )
-
-
-def inverse_velocity(robot: Robot, p: dict) -> dict:
-    """``POST /v1/models/{id}/inverse-velocity``."""
-    kw = _params(p, "frame", "form", "rows", "expressed_in", "method", "damping", "secondary", "tol", "gain")
-    return _batched(
-        p, ("twist",), lambda item: commands.inverse_velocity(robot, item["q"], item["twist"], **kw).to_dict()
-    )
-
-
-def statics(robot: Robot, p: dict) -> dict:
-    """``POST /v1/models/{id}/statics``: τ = JᵀF for ``wrench``, or inverse statics for ``tau``."""
-    kw = _params(
-        p,
-        "frame",
-        "pairing",
-        "gravity",
-        "wrench_frame",
-        "point",
-        "rows",
-        "crosscheck",
-        "gravity_vector",
-        "capacity",
-        "direction",
-    )
-    keys = ("tau",) if p.get("tau") is not None else ("wrench",) if p.get("wrench") is not None else ()
-
-    def one(item):
-        return commands.statics(
-            robot, item["q"], wrench=item.get("wrench"), tau=item.get("tau"), **kw
-        ).to_dict()
-
-    return _batched(p, keys, one)
-
-
-def singularity(robot: Robot, p: dict) -> dict:
-    """``POST /v1/models/{id}/singularity``."""
-    kw = _params(p, "frame", "rows", "expressed_in", "tol", "gradient")
-    return _batched(p, (), lambda item: commands.singularity(robot, item["q"], **kw).to_dict())
-
-
 def check(robot: Robot, p: dict) -> dict:
     """``POST /v1/models/{id}/check``: ``jacserve.verify.crosscheck.check(robot, samples, seed)``."""
     return commands.check(robot, int(p.get("samples", 20)), int(p.get("seed", 0))).to_dict()
 
 
-def jacobian_dot(robot: Robot, p: dict) -> dict:
-    """``POST /v1/models/{id}/jacobian-dot``."""
-    kw = _params(p, "frame", "form", "expressed_in", "rows", "point", "orientation")
-    return _batched(
-        p, ("qdot",), lambda item: commands.jacobian_dot(robot, item["q"], item["qdot"], **kw).to_dict()
-    )
+def handler(analysis: Analysis):
+    """The worker's function of a declared analysis: ``(robot, params) -> JSON document``.
+
+    One configuration answers its result's ``to_dict()``; a batch (``q`` a list of lists) the
+    declaration's batch path where it covers the request, else one result per configuration
+    (each per-configuration parameter one vector for all, or one per configuration).
+    """
+    keys = tuple(p.name for p in analysis.http_params()[1:] if p.per_configuration)
+    wide = tuple(p.name for p in analysis.http_params()[1:] if not p.per_configuration)
+
+    def run(robot: Robot, p: dict):
+        if analysis.batch is not None and _is_batch(p["q"]):
+            documents = analysis.batch(robot, p)
+            if documents is not None:
+                return ArrayDocument(results=documents)
+        model_wide = {k: p[k] for k in wide if p.get(k) is not None}
+
+        def one(item):
+            given = {**model_wide, **{k: item[k] for k in keys}}
+            return call(analysis, robot, item["q"], given).to_dict()
+
+        return _batched(p, keys, one)
+
+    run.__name__ = run.__qualname__ = analysis.name.replace("-", "_")
+    run.__doc__ = f"``POST /v1/models/{{id}}/{analysis.name}``: {analysis.summary}."
+    return run
 
 
-def acceleration(robot: Robot, p: dict) -> dict:
-    """``POST /v1/models/{id}/acceleration``."""
-    kw = _params(p, "frame", "expressed_in", "rows", "point")
-
-    def one(item):
-        return commands.acceleration(robot, item["q"], item["qdot"], item["qddot"], **kw).to_dict()
-
-    return _batched(p, ("qdot", "qddot"), one)
+def _analyses() -> dict:
+    """Analysis name (the URL's last segment) -> function of (robot, params) returning the JSON result."""
+    table = {name: handler(analysis) for name, analysis in analyses().items()}
+    table["check"] = check
+    return table
 
 
-def inverse_acceleration(robot: Robot, p: dict) -> dict:
-    """``POST /v1/models/{id}/inverse-acceleration``."""
-    kw = _params(p, "frame", "rows", "expressed_in", "method", "damping", "tol", "point")
-
-    def one(item):
-        return commands.inverse_acceleration(
-            robot, item["q"], item["qdot"], item["acceleration"], **kw
-        ).to_dict()
-
-    return _batched(p, ("qdot", "acceleration"), one)
-
-
-#: Analysis name (the URL's last segment) -> function of (robot, params) returning the JSON result.
-ANALYSES = {
-    "jacobian": jacobian,
-    "velocity": velocity,
-    "inverse-velocity": inverse_velocity,
-    "statics": statics,
-    "singularity": singularity,
-    "check": check,
-    "jacobian-dot": jacobian_dot,
-    "acceleration": acceleration,
-    "inverse-acceleration": inverse_acceleration,
-}
+def __getattr__(name: str):
+    """``ANALYSES``: the worker's dispatch table (derived from the declarations)."""
+    if name == "ANALYSES":
+        return _analyses()
+    raise AttributeError(name)
 
 
 def _error(status: int, code: str, message: str, field: str | None = None) -> tuple[int, str, dict]:
@@ -229,6 +154,7 @@ class Engine:
         self.config = config
         self.limits = ParseLimits(config["max_urdf_bytes"], config["max_links"], config["max_depth"])
         self.robots: OrderedDict[str, Robot] = OrderedDict()
+        self.analyses = _analyses()  # the declared analyses (plug-ins loaded now, before the audit)
 
     # ------------------------------------------------------------------ entry point
     def run(self, task: dict) -> tuple[int, str | None, bytes]:
@@ -284,10 +210,10 @@ class Engine:
         if op == "build":
             return 200, None, self.build(task)
         if op == "analyse":
-            analysis = ANALYSES.get(task.get("analysis"))
+            analysis = self.analyses.get(task.get("analysis"))
             if analysis is None:
                 raise InputError(
-                    f"unknown analysis {task.get('analysis')!r}; analyses: {', '.join(ANALYSES)}"
+                    f"unknown analysis {task.get('analysis')!r}; analyses: {', '.join(self.analyses)}"
                 )
             return 200, None, analysis(self.robot(task["model"]), task.get("params", {}))
         if op == "debug" and self.config.get("debug_hooks"):
@@ -368,28 +294,11 @@ class Engine:
         built = self.build(task)
         model = {k: built[k] for k in ("id", "urdf", "name", "default_frame", "default_rows")}
         q = [[0.3, 0.4], [0.1, -0.2]]
-        params = {
-            "jacobian": {"q": q, "form": "screw", "crosscheck": True},
-            "velocity": {"q": q, "qdot": [1.0, 0.5], "crosscheck": True},
-            "inverse-velocity": {"q": q, "twist": [0.1, 0.2], "rows": "vx,vy"},
-            "statics": {"q": q, "wrench": [1, 2, 0, 0, 0, 0.5], "gravity": True, "crosscheck": True},
-            "singularity": {"q": [0.3, 0.0], "rows": "vx,vy", "gradient": True},
-            "check": {"samples": 1, "seed": 0},
-            "jacobian-dot": {"q": q, "qdot": [1.0, 0.5], "form": "body", "point": [0.1, 0, 0]},
-            "acceleration": {"q": q, "qdot": [1.0, 0.5], "qddot": [0.2, 0.1], "expressed_in": "tip"},
-            "inverse-acceleration": {"q": q, "qdot": [1.0, 0.5], "acceleration": [0.1, 0.2], "rows": "ax,ay"},
-        }
-        tasks = [
-            {"op": "analyse", "analysis": name, "model": model, "params": p} for name, p in params.items()
-        ]
-        tasks.append(
-            {"op": "analyse", "analysis": "statics", "model": model, "params": {"q": q[0], "tau": [1, 0.5]}}
-        )
-        # ({}: a plain batch, computed as one batch and written with float64 arrays.)
-        for extra in ({"form": "analytical", "orientation": "rpy"}, {"point": [0.1, 0.0, 0.0]}, {}):
-            tasks.append(
-                {"op": "analyse", "analysis": "jacobian", "model": model, "params": {"q": q, **extra}}
-            )
+        tasks = [{"op": "analyse", "analysis": "check", "model": model, "params": {"samples": 1, "seed": 0}}]
+        for name, analysis in analyses().items():
+            for extra in analysis.warm_up or ({},):
+                params = {"q": q, **jsonable(dict(extra))}
+                tasks.append({"op": "analyse", "analysis": name, "model": model, "params": params})
         for t in tasks:
             status, _, body = self.run(t)
             if status != 200:  # an API drift between the service and the library: fail loudly, at start

@@ -32,7 +32,7 @@ from .jsonguard import JsonGuardMiddleware
 from .middleware import AccessLogMiddleware, BodyLimitMiddleware, HostCheckMiddleware
 from .pool import WorkerPool
 from .protocol import loop_exception_handler
-from .routers import analyses, batch, debug, health, models, registry, second_order, transforms
+from .routers import analyses, batch, debug, health, models, registry, transforms
 from .settings import Settings, get_settings
 from .store import open_store
 
@@ -86,7 +86,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     if settings is not None:
         app.dependency_overrides[get_settings] = lambda: settings
     install_error_handlers(app)
-    for module in (health, registry, models, analyses, batch, second_order, transforms, debug):
+    for module in (health, registry, models, analyses, batch, transforms, debug):
         app.include_router(module.router)
     install_docs(app)
     app.add_middleware(JsonGuardMiddleware)  # inside the body cap: it reads capped bodies only

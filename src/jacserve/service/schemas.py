@@ -34,42 +34,38 @@ from typing import Annotated, Any, Literal, Union
 from pydantic import BaseModel, ConfigDict, Field, create_model, model_validator
 
 from ..core import results as _results
+from ..core.errors import JacserveError
 from ..core.results import jsonable
+from ..usecases.declarations import Analysis, Kind, Param
 
 __all__ = [
     "HARD_MAX_BATCH",
     "HARD_MAX_DOF",
     "AccelerationOut",
-    "AccelerationRequest",
     "CapacityOut",
     "CheckOut",
     "CheckRequest",
     "ErrorOut",
     "HealthOut",
     "InverseAccelerationOut",
-    "InverseAccelerationRequest",
     "InverseStaticsOut",
     "InverseVelocityOut",
-    "InverseVelocityRequest",
     "JacobianDotOut",
-    "JacobianDotRequest",
     "JacobianOut",
-    "JacobianRequest",
     "ModelCreate",
     "ModelList",
     "ModelOut",
     "RegistryOut",
     "SingularityOut",
-    "SingularityRequest",
     "StaticsOut",
-    "StaticsRequest",
     "TransformOut",
     "TransformRequest",
     "VelocityOut",
-    "VelocityRequest",
+    "answer_models",
     "batch_size",
+    "request_model",
     "response_model",
-]
+]  # (and, from __getattr__, each analysis's <Name>Request and <Name>BatchOut)
 
 #: Most configurations one batched request may carry (the settings may allow fewer).
 HARD_MAX_BATCH = 1000
@@ -117,6 +113,97 @@ class _Request(BaseModel):
     model_config = ConfigDict(extra="forbid", strict=True, protected_namespaces=())
 
 
+#: The JSON type of each kind of declared parameter (the bounds make every answer finite).
+_KIND_TYPES = {
+    Kind.JOINT_POSITIONS: JointVectors,
+    Kind.JOINT_RATES: JointVectors,
+    Kind.JOINT_EFFORTS: TorqueVectors,
+    Kind.TASK_VECTOR: Twists,
+    Kind.WRENCH: Wrenches,
+    Kind.FRAME: Name,
+    Kind.ROWS: Rows,
+    Kind.FLAG: bool,
+    Kind.TEXT: Annotated[str, Field(max_length=256)],
+}
+
+
+def _param_type(p: Param) -> Any:
+    """The pydantic type of a declared parameter's JSON value."""
+    if p.kind is Kind.VECTOR3:
+        kind = Annotated[list[Metres], Field(min_length=3, max_length=3)]
+    elif p.kind is Kind.CHOICE:
+        kind = Literal[p.choices]  # type: ignore[valid-type]
+    elif p.kind in (Kind.NUMBER, Kind.INTEGER):
+        low = {} if p.low is None else {"gt" if p.low_open else "ge": p.low}
+        high = {} if p.high is None else {"le": p.high}
+        finite = {"allow_inf_nan": False} if p.kind is Kind.NUMBER else {}
+        kind = Annotated[float if p.kind is Kind.NUMBER else int, Field(**finite, **low, **high)]
+    else:
+        kind = _KIND_TYPES[p.kind]
+    if p.words:
+        kind = kind | Literal[p.words]  # type: ignore[valid-type]
+    return kind
+
+
+def _camel(name: str) -> str:
+    return "".join(part.capitalize() for part in name.split("-"))
+
+
+@functools.cache
+def request_model(analysis: Analysis) -> type[BaseModel]:
+    """The JSON request of a declared analysis (``<Name>Request``): its HTTP parameters, typed.
+
+    Strict (no unknown field, no coercion), each field bounded and described by its declaration
+    (units, default); the rules that tie fields together are the use case's (a 422 naming them).
+    """
+    definitions: dict[str, Any] = {}
+    for p in analysis.http_params():
+        kind = _param_type(p)
+        if p.required or p.kind is Kind.JOINT_POSITIONS:
+            definitions[p.name] = (kind, Field(description=p.described))
+        elif p.default is None:
+            definitions[p.name] = (kind | None, Field(None, description=p.described))
+        else:
+            definitions[p.name] = (kind, Field(p.default, description=p.described))
+    validators = {}
+    if analysis.validate is not None:
+        validators["_declared_rules"] = model_validator(mode="after")(
+            functools.partial(_rules, analysis.validate)
+        )
+    doc = analysis.description or analysis.summary
+    return create_model(
+        f"{_camel(analysis.name)}Request",
+        __base__=_Request,
+        __doc__=doc,
+        __module__=__name__,
+        __validators__=validators,
+        **definitions,
+    )
+
+
+def _rules(validate, body: BaseModel) -> BaseModel:
+    """The declaration's rules that tie fields together, as a validation error (422 invalid_request)."""
+    try:
+        validate(body.model_dump())
+    except JacserveError as exc:
+        raise ValueError(str(exc)) from None
+    return body
+
+
+@functools.cache
+def answer_models(analysis: Analysis) -> tuple[Any, type[BaseModel]]:
+    """The response models of a declared analysis: one result (a union of its types), and a batch."""
+    one = functools.reduce(lambda a, b: a | b, [response_model(cls) for cls in analysis.results])
+    batch = create_model(
+        f"{_camel(analysis.name)}BatchOut",
+        __base__=_Out,
+        __doc__="One result per configuration of the batch, in order.",
+        __module__=__name__,
+        results=(list[one], ...),
+    )
+    return one, batch
+
+
 class _Out(BaseModel):
     model_config = ConfigDict(protected_namespaces=())
 
@@ -147,121 +234,6 @@ class ModelCreate(_Request):
         if (self.urdf is None) == (self.name is None):
             raise ValueError("give exactly one of 'urdf' (URDF text) or 'name' (a model name)")
         return self
-
-
-class JacobianRequest(_Request):
-    """The Jacobian in a chosen form, frame and expressed-in frame."""
-
-    q: JointVectors = Field(description=_Q)
-    frame: Name | None = Field(None, description=_FRAME)
-    form: FormName | Literal["analytical"] = Field(
-        "conventional",
-        description="conventional [v; w], screw [w; v_o], body [w_b; v_b], or analytical [v; rates of "
-        "'orientation']",
-    )
-    rows: Rows | None = Field(None, description=_ROWS)
-    expressed_in: Name | None = Field(None, description=_EXPRESSED)
-    crosscheck: bool = Field(False, description="attach the native implementation's residual")
-    point: Point | None = Field(None, description=_POINT)
-    orientation: Literal["rpy", "quaternion", "exponential"] | None = Field(
-        None, description="with form 'analytical': URDF rpy, the unit quaternion (w, x, y, z) or log(R)"
-    )
-
-
-class VelocityRequest(_Request):
-    """The direct velocity problem: twist = J q̇ and every link's velocity."""
-
-    q: JointVectors = Field(description=_Q)
-    qdot: JointVectors = Field(description="joint rates [rad/s | m/s]")
-    frame: Name | None = Field(None, description=_FRAME)
-    form: FormName = "conventional"
-    crosscheck: bool = False
-
-
-class InverseVelocityRequest(_Request):
-    """Joint rates for a commanded twist, by the m-vs-n case."""
-
-    q: JointVectors = Field(description=_Q)
-    twist: Twists = Field(description="the commanded twist, one value per selected row, in the form's order")
-    frame: Name | None = Field(None, description=_FRAME)
-    form: FormName = "conventional"
-    rows: Rows | None = Field(None, description=_ROWS + " (default: the model's default rows)")
-    expressed_in: Name | None = Field(None, description=_EXPRESSED)
-    method: Literal["auto", "exact", "pinv", "dls"] = Field(
-        "auto", description="auto: exact / minimum-norm / least-squares by case, damped near a singularity"
-    )
-    damping: Annotated[float, Field(allow_inf_nan=False, ge=0, le=1e6)] | None = Field(
-        None, description="damping λ of damped least squares (default: from σ_min)"
-    )
-    secondary: JointVector | Literal["manipulability"] | None = Field(
-        None,
-        description="a joint motion projected into the null space, or 'manipulability': gain · ∂w/∂q, "
-        "which climbs the manipulability of the task rows",
-    )
-    tol: Tolerance | None = Field(
-        None, description="rank tolerance on the scaled, dimensionless singular values (docs/conventions.md)"
-    )
-    gain: Annotated[float, Field(allow_inf_nan=False, gt=0, le=1e6)] | None = Field(
-        None, description="with secondary 'manipulability': the gain k (default 1)"
-    )
-
-
-class StaticsRequest(_Request):
-    """Joint torques τ = JᵀF for a tip wrench, or (``tau``) the tip wrench a torque vector balances."""
-
-    q: JointVectors = Field(description=_Q)
-    wrench: Wrenches | None = Field(
-        None,
-        description="conventional pairing: fx,fy,fz,nx,ny,nz [N, N·m] in base axes, moment about the "
-        "frame origin; screw pairing: mx,my,mz,fx,fy,fz, moment about the base origin",
-    )
-    tau: TorqueVectors | None = Field(None, description="inverse statics: joint torques [N·m | N]")
-    frame: Name | None = Field(None, description=_FRAME)
-    pairing: Literal["conventional", "screw"] = "conventional"
-    gravity: bool = Field(False, description="also report the gravity torques, separately")
-    wrench_frame: Name | None = Field(None, description="the wrench is given at this frame of the same body")
-    point: Annotated[list[Metres], Field(min_length=3, max_length=3)] | None = Field(
-        None, description="the force acts at this point x,y,z [m] of the frame"
-    )
-    rows: Rows | None = Field(
-        None,
-        description="with tau: wrench components, named by their twist rows; with capacity: the force "
-        "components (its linear rows)",
-    )
-    crosscheck: bool = False
-    gravity_vector: Annotated[list[Metres], Field(min_length=3, max_length=3)] | None = Field(
-        None, description="the gravity of 'gravity' [m/s², base axes] (default 0,0,-9.81; implies gravity)"
-    )
-    capacity: bool = Field(
-        False, description="the force capacity from the URDF effort limits (instead of wrench or tau)"
-    )
-    direction: Annotated[list[Metres], Field(min_length=3, max_length=3)] | None = Field(
-        None, description="with capacity: the force direction dx,dy,dz (base axes)"
-    )
-
-    @model_validator(mode="after")
-    def _one_load(self) -> StaticsRequest:
-        if self.capacity:
-            if self.wrench is not None or self.tau is not None:
-                raise ValueError("'capacity' comes from the effort limits alone: no 'wrench' nor 'tau'")
-        elif (self.wrench is None) == (self.tau is None):
-            raise ValueError(
-                "give 'wrench' (torques for a tip wrench), 'tau' (the wrench they balance) or 'capacity'"
-            )
-        return self
-
-
-class SingularityRequest(_Request):
-    """Rank, measures, lost directions, null motions, boundary or interior."""
-
-    q: JointVectors = Field(description=_Q)
-    frame: Name | None = Field(None, description=_FRAME)
-    rows: Rows | None = Field(None, description=_ROWS + " (default: the model's default rows)")
-    expressed_in: Name | None = Field(None, description="frame whose axes the rows use (default the base)")
-    tol: Tolerance | None = Field(
-        None, description="rank tolerance on the scaled, dimensionless singular values (docs/conventions.md)"
-    )
-    gradient: bool = Field(False, description="add manipulability_gradient, the analytic ∂w/∂q")
 
 
 class CheckRequest(_Request):
@@ -527,36 +499,6 @@ TransformOut = response_model(_results.TransformResult)
 CapacityOut = response_model(_results.CapacityResult)
 
 
-class JacobianBatchOut(_Out):
-    """One result per configuration of the batch, in order."""
-
-    results: list[JacobianOut]  # type: ignore[valid-type]
-
-
-class VelocityBatchOut(_Out):
-    """One result per configuration of the batch, in order."""
-
-    results: list[VelocityOut]  # type: ignore[valid-type]
-
-
-class InverseVelocityBatchOut(_Out):
-    """One result per configuration of the batch, in order."""
-
-    results: list[InverseVelocityOut]  # type: ignore[valid-type]
-
-
-class StaticsBatchOut(_Out):
-    """One result per configuration of the batch, in order."""
-
-    results: list[StaticsOut | InverseStaticsOut | CapacityOut]  # type: ignore[valid-type]
-
-
-class SingularityBatchOut(_Out):
-    """One result per configuration of the batch, in order."""
-
-    results: list[SingularityOut]  # type: ignore[valid-type]
-
-
 class WorkersOut(_Out):
     """The worker pool: size, live processes, and what happened to them.
 
@@ -598,81 +540,19 @@ class HealthOut(_Out):
 
 
 # ---------------------------------------------------------------------------------------- second order
-class JacobianDotRequest(_Request):
-    """``J̇ = d/dt J_form(q + t q̇)``: the Jacobian's rate along the joint rates."""
-
-    q: JointVectors = Field(description=_Q)
-    qdot: JointVectors = Field(description="joint rates [rad/s | m/s] J̇ is taken along")
-    frame: Name | None = Field(None, description=_FRAME)
-    form: FormName | Literal["analytical"] = Field(
-        "conventional", description="conventional [v; w], screw [w; v_o], body [w_b; v_b] or analytical"
-    )
-    rows: Rows | None = Field(None, description=_ROWS)
-    expressed_in: Name | None = Field(None, description=_EXPRESSED)
-    point: Point | None = Field(None, description=_POINT.replace("its Jacobian", "its J̇"))
-    orientation: Literal["rpy", "quaternion", "exponential"] | None = Field(
-        None, description="with form 'analytical': URDF rpy, the unit quaternion (w, x, y, z) or log(R)"
-    )
-
-
-_ACC_ROWS = "components, e.g. 'ax,ay,alphaz' (or the twist labels 'vx,vy,wz', or a group)"
-
-
-class AccelerationRequest(_Request):
-    """``[a; α] = J q̈ + J̇ q̇``: classical acceleration of the frame origin, angular acceleration."""
-
-    q: JointVectors = Field(description=_Q)
-    qdot: JointVectors = Field(description="joint rates [rad/s | m/s]")
-    qddot: JointVectors = Field(description="joint accelerations [rad/s² | m/s²]")
-    frame: Name | None = Field(None, description=_FRAME)
-    rows: Rows | None = Field(None, description=_ACC_ROWS)
-    expressed_in: Name | None = Field(None, description="frame whose axes the result uses (default the base)")
-    point: Point | None = Field(None, description=_POINT.replace("its Jacobian", "its acceleration"))
-
-
-class InverseAccelerationRequest(_Request):
-    """Joint accelerations for a commanded ``[a; α]``, by the m-vs-n case."""
-
-    q: JointVectors = Field(description=_Q)
-    qdot: JointVectors = Field(description="joint rates [rad/s | m/s]")
-    acceleration: Twists = Field(
-        description="the commanded [a; α], one value per selected row [m/s², rad/s²]"
-    )
-    frame: Name | None = Field(None, description=_FRAME)
-    rows: Rows | None = Field(None, description=_ACC_ROWS + " (default: the model's default rows)")
-    expressed_in: Name | None = Field(None, description="frame whose axes the commanded acceleration uses")
-    method: Literal["auto", "exact", "pinv", "dls"] = Field(
-        "auto", description="auto: exact / minimum-norm / least-squares by case, damped near a singularity"
-    )
-    damping: Annotated[float, Field(allow_inf_nan=False, ge=0, le=1e6)] | None = Field(
-        None, description="damping λ of damped least squares (default: from σ_min)"
-    )
-    tol: Tolerance | None = Field(
-        None, description="rank tolerance on the scaled, dimensionless singular values (docs/conventions.md)"
-    )
-    point: Point | None = Field(
-        None, description=_POINT.replace("its Jacobian", "the commanded acceleration")
-    )
-
-
 JacobianDotOut = response_model(_results.JacobianDotResult)
 AccelerationOut = response_model(_results.AccelerationResult)
 InverseAccelerationOut = response_model(_results.InverseAccelerationResult)
 
 
-class JacobianDotBatchOut(_Out):
-    """One result per configuration of the batch, in order."""
+def __getattr__(name: str) -> Any:
+    """``JacobianRequest``, ``JacobianBatchOut``, …: the models generated from the declarations."""
+    from ..usecases.declarations import analyses
 
-    results: list[JacobianDotOut]  # type: ignore[valid-type]
-
-
-class AccelerationBatchOut(_Out):
-    """One result per configuration of the batch, in order."""
-
-    results: list[AccelerationOut]  # type: ignore[valid-type]
-
-
-class InverseAccelerationBatchOut(_Out):
-    """One result per configuration of the batch, in order."""
-
-    results: list[InverseAccelerationOut]  # type: ignore[valid-type]
+    for analysis in analyses().values():
+        camel = _camel(analysis.name)
+        if name == f"{camel}Request":
+            return request_model(analysis)
+        if name == f"{camel}BatchOut":
+            return answer_models(analysis)[1]
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

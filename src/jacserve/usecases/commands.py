@@ -13,7 +13,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..core.conventions import LINEAR_FIRST, Form, Order, parse_order, row_labels, wrench_labels
+from ..analysis.task_rows import default_rows_kind, rows_note
+from ..core.conventions import Form, Order, parse_order, row_labels, wrench_labels
 from ..core.errors import InputError
 from ..core.results import (
     AccelerationResult,
@@ -38,14 +39,18 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = [
     "acceleration",
     "check",
+    "check_statics_request",
     "default_rows_kind",
+    "force_capacity",
     "inverse_acceleration",
+    "inverse_statics",
     "inverse_velocity",
     "jacobian",
     "jacobian_dot",
     "rows_note",
     "singularity",
     "statics",
+    "statics_problem",
     "transform",
     "velocity",
 ]
@@ -133,65 +138,20 @@ def inverse_velocity(
 def statics(
     robot: Robot,
     q,
-    wrench=None,
-    tau=None,
+    wrench,
     frame=None,
     pairing="conventional",
     gravity: bool = False,
     wrench_frame=None,
     point=None,
-    rows=None,
     crosscheck: bool = False,
-    capacity: bool = False,
-    direction=None,
     gravity_vector=None,
-) -> StaticsResult | InverseStaticsResult | CapacityResult:
-    """``jacserve statics``: ``tau = J^T F`` for a tip ``wrench``, the wrench ``tau`` balances, or capacity.
+) -> StaticsResult:
+    """``jacserve statics --wrench``: ``tau = J^T F`` for a tip ``wrench`` (gravity apart, on request).
 
-    With ``capacity``: the force capacity from the URDF effort limits (:mod:`jacserve.analysis.capacity`).
-
-    The rules: exactly one of ``wrench``, ``tau`` and ``capacity``; ``rows`` selects the wrench
-    components of inverse statics, or the force components of the capacity (a wrench has all
-    six); ``direction`` applies to the capacity only; ``pairing``, ``gravity``, ``gravity_vector``
-    (which implies ``gravity``), ``wrench_frame``, ``point`` and ``crosscheck`` to a wrench only.
+    ``wrench_frame`` or ``point`` say where the wrench is given; ``gravity_vector`` implies
+    ``gravity``; ``crosscheck`` attaches the native implementation's residual.
     """
-    if capacity:
-        for name, value in (("wrench_frame", wrench_frame), ("point", point)):
-            if value is not None:
-                raise InputError(
-                    f"{name} applies to a wrench; the force capacity is of the frame origin (capacity)",
-                    field=name,
-                )
-        return _capacity(
-            robot, q, wrench, tau, frame, direction, rows, pairing, gravity, gravity_vector, crosscheck
-        )
-    if direction is not None:
-        raise InputError("direction applies to the force capacity (capacity)", field="direction")
-    if (wrench is None) == (tau is None):
-        raise InputError(
-            "give a wrench (torques for a tip wrench), tau (the wrench they balance) or capacity",
-            field="wrench",
-        )
-    if tau is not None:
-        for name, value, default in (("pairing", pairing, "conventional"), ("gravity", gravity, False)):
-            if value != default:
-                raise InputError(
-                    f"{name} applies to a wrench; inverse statics (tau) uses the conventional pairing",
-                    field=name,
-                )
-        for name, value in (
-            ("wrench_frame", wrench_frame),
-            ("point", point),
-            ("crosscheck", crosscheck),
-            ("gravity_vector", gravity_vector),
-        ):
-            if value is not None and value is not False:
-                raise InputError(f"{name} applies to a wrench, not to inverse statics (tau)", field=name)
-        return robot.inverse_statics(q, robot.configuration(tau, what="tau"), frame=frame, rows=rows)
-    if rows is not None:
-        raise InputError(
-            "rows selects the wrench components of inverse statics (tau); a wrench has all six", field="rows"
-        )
     result = robot.statics(
         q,
         wrench,
@@ -210,6 +170,95 @@ def statics(
     return _checked(robot, result, crosscheck)
 
 
+def inverse_statics(robot: Robot, q, tau, frame=None, rows=None) -> InverseStaticsResult:
+    """``jacserve statics --tau``: the tip wrench that joint torques ``tau`` balance.
+
+    ``rows`` selects the wrench components, named by their twist rows (``vx`` <-> ``fx``).
+    """
+    return _checked(robot, robot.inverse_statics(q, robot.configuration(tau, what="tau"), frame, rows), False)
+
+
+def force_capacity(
+    robot: Robot, q, frame=None, direction=None, rows=None, crosscheck: bool = False
+) -> CapacityResult:
+    """``jacserve statics --capacity``: the force capacity of ``frame`` from the URDF effort limits.
+
+    ``direction`` (base axes) asks the largest force along it; ``rows`` the force components.
+    """
+    return _checked(robot, robot.force_capacity(q, frame=frame, direction=direction, rows=rows), crosscheck)
+
+
+#: The arguments each statics problem takes beyond q and frame (the others do not apply to it).
+_STATICS_ARGUMENTS = {
+    "statics": ("wrench", "pairing", "gravity", "wrench_frame", "point", "crosscheck", "gravity_vector"),
+    "inverse statics": ("tau", "rows"),
+    "force capacity": ("capacity", "direction", "rows", "crosscheck"),
+}
+
+
+def _not_for(problem: str, name: str) -> str:
+    """Why argument ``name`` does not apply to ``problem`` (the words say which problem takes it)."""
+    if name == "rows":
+        return "rows selects the wrench components of inverse statics (tau); a wrench has all six"
+    if name == "direction":
+        return "direction applies to the force capacity (capacity)"
+    if problem == "inverse statics":
+        if name in ("pairing", "gravity"):
+            return f"{name} applies to a wrench; inverse statics (tau) uses the conventional pairing"
+        return f"{name} applies to a wrench, not to inverse statics (tau)"
+    if problem == "force capacity" and name in ("wrench_frame", "point"):
+        return f"{name} applies to a wrench; the force capacity is of the frame origin (capacity)"
+    if problem == "force capacity":
+        return f"{name} does not apply to the force capacity (capacity: from the effort limits alone)"
+    return f"{name} does not apply to {problem}"
+
+
+def check_statics_request(params) -> None:
+    """The statics request asks exactly one problem: a ``wrench``, ``tau`` or ``capacity``.
+
+    Raises:
+        InputError: none or two of them (``capacity`` with a wrench or tau included).
+    """
+    wrench, tau = params.get("wrench") is not None, params.get("tau") is not None
+    if params.get("capacity"):
+        if wrench or tau:
+            raise InputError(
+                "capacity comes from the effort limits alone: give neither a wrench nor tau", field="capacity"
+            )
+    elif wrench == tau:
+        raise InputError(
+            "give a wrench (torques for a tip wrench), tau (the wrench they balance) or capacity",
+            field="wrench",
+        )
+
+
+def statics_problem(robot: Robot, q, frame=None, capacity: bool = False, **given):
+    """``jacserve statics`` as its flags (and the HTTP fields) ask: one of the three statics problems.
+
+    Exactly one of ``wrench`` (:func:`statics`), ``tau`` (:func:`inverse_statics`) and
+    ``capacity`` (:func:`force_capacity`); an argument that the chosen problem does not take is
+    refused, naming the problem and why.
+    """
+    given = {k: v for k, v in given.items() if v is not None and v is not False}
+    if given.get("pairing") == "conventional":  # the default: every problem takes it
+        del given["pairing"]
+    if capacity:
+        problem, run = "force capacity", force_capacity
+    elif ("wrench" in given) == ("tau" in given):
+        raise InputError(
+            "give a wrench (torques for a tip wrench), tau (the wrench they balance) or capacity",
+            field="wrench",
+        )
+    else:
+        problem, run = ("statics", statics) if "wrench" in given else ("inverse statics", inverse_statics)
+    allowed = _STATICS_ARGUMENTS[problem]
+    for name in given:
+        if name not in allowed:
+            raise InputError(_not_for(problem, name), field=name)
+    kwargs = {k: v for k, v in given.items() if k != "capacity"}
+    return run(robot, q, frame=frame, **kwargs)
+
+
 def singularity(
     robot: Robot, q, frame=None, rows=None, expressed_in=None, tol=None, gradient: bool = False
 ) -> SingularityResult:
@@ -222,66 +271,6 @@ def singularity(
     result = robot.singularity(q, frame, rows, expressed_in, tol, gradient=gradient)
     note = rows_note(robot, rows, result.frame)
     return result.with_(notes=(*result.notes, note)) if note else result
-
-
-def _capacity(
-    robot: Robot, q, wrench, tau, frame, direction, rows, pairing, gravity, gravity_vector, crosscheck
-):
-    """``statics --capacity``: the force capacity; a wrench, tau and their options do not apply."""
-    given = {
-        "wrench": wrench is not None,
-        "tau": tau is not None,
-        "pairing": pairing != "conventional",
-        "gravity": bool(gravity),
-        "gravity_vector": gravity_vector is not None,
-    }
-    for name, present in given.items():
-        if present:
-            raise InputError(
-                f"{name} does not apply to the force capacity (capacity: from the effort limits alone)",
-                field=name,
-            )
-    result = robot.force_capacity(q, frame=frame, direction=direction, rows=rows)
-    return _checked(robot, result, crosscheck)
-
-
-_PLANAR_ROWS = ("vx", "vy", "wz")  # what an arm whose joint axes are all along base z can move
-_ACTIVE = 1e-12  # a row whose entries stay below this [m/rad, rad/rad] on every sample never moves
-
-
-def default_rows_kind(robot: Robot, rows, frame: str | None = None) -> str | None:
-    """Which default the task rows are: ``model``, ``planar`` or ``None`` (``rows`` were given).
-
-    A named planar arm analyses its bundled default rows (``vx,vy``): ``model``. The same URDF
-    loaded from its path has no such default and analyses all six rows, where a singularity in
-    its plane need not lower the rank: ``planar``, when the model has no default rows and its
-    Jacobian only ever moves ``vx, vy, wz`` (judged on random configurations). ``None`` otherwise.
-    """
-    if rows is not None:
-        return None
-    if robot.default_rows is not None:
-        return "model"
-    # The rows any joint moves, on seeded random configurations (no import here: the service's
-    # sandboxed workers run this after their imports are sealed).
-    J = robot.jacobians(robot.random_configurations(16, np.random.default_rng(0)), frame)
-    moving = tuple(r for r, k in zip(LINEAR_FIRST, np.max(np.abs(J), axis=(0, 2)) > _ACTIVE) if k)
-    return "planar" if moving == _PLANAR_ROWS else None
-
-
-def rows_note(robot: Robot, rows, frame: str | None = None) -> str | None:
-    """The note that makes the default task rows visible (see :func:`default_rows_kind`), or ``None``."""
-    kind = default_rows_kind(robot, rows, frame)
-    if kind == "model":
-        return (
-            f"rows {robot.default_rows}: the default of {robot.name!r} (its natural task); rows all for six"
-        )
-    if kind == "planar":
-        return (
-            "this arm is planar (it moves only vx, vy, wz) and all six rows are analysed, where a "
-            "singularity in its plane need not lower the rank; for its plane use rows vx,vy (the "
-            "bundled planar arms' default) or rows planar (vx,vy,wz)"
-        )
-    return None
 
 
 def check(robot: Robot, samples: int = 20, seed: int = 0) -> CheckReport:

@@ -28,7 +28,7 @@ from ..core.errors import JacserveError
 from ..robot import Robot
 from . import commands
 
-__all__ = ["jacobian_documents"]
+__all__ = ["batch_documents", "jacobian_documents"]
 
 
 def jacobian_documents(
@@ -71,3 +71,22 @@ def jacobian_documents(
         document["matrix"], document["q"], document["warnings"] = J[k], Q[k], warnings[k]
         documents.append(document)
     return documents
+
+
+def batch_documents(robot: Robot, params: dict) -> list[dict] | None:
+    """The ``jacobian`` declaration's batch path: :func:`jacobian_documents` for a request ``params``.
+
+    ``params`` is the JSON request (``q`` a batch, the other fields by name); ``None`` where the
+    batch path does not cover it (a cross-check, a point, the analytical form, or what
+    :func:`jacobian_documents` declines): the caller then runs one configuration at a time.
+    """
+    if params.get("crosscheck") or params.get("point") is not None or params.get("orientation") is not None:
+        return None
+    return jacobian_documents(
+        robot,
+        params["q"],
+        params.get("frame"),
+        params.get("form") or "conventional",
+        params.get("expressed_in"),
+        params.get("rows"),
+    )

@@ -1,128 +1,61 @@
 """``/v1/models/{id}/…``: the analyses, each the CLI command of the same name, run in a worker.
 
-Every endpoint answers exactly the CLI's ``--json`` output for one configuration, or
-``{"results": [...]}`` for a batch (``q`` a list of lists). The body is checked here (schema, the
-settings' batch and sample bounds, the model's existence) and the analysis itself runs in a
-worker process, whose JSON answer is relayed unparsed.
+One route per declared analysis (:mod:`jacserve.usecases.declarations`), generated from its
+declaration: ``POST /v1/models/{id}/<name>`` takes the request model built from its parameters
+(:func:`jacserve.service.schemas.request_model`) and answers exactly the CLI's ``--json`` output
+for one configuration, or ``{"results": [...]}`` for a batch (``q`` a list of lists). The body is
+checked here (schema, the settings' batch and sample bounds, the model's existence) and the
+analysis itself runs in a worker process, whose JSON answer is relayed unparsed. ``check`` (not
+an analysis at a configuration) is written out below.
+
+(No ``from __future__ import annotations`` here: FastAPI reads the generated handlers'
+annotations, which name the generated request models, as objects.)
 """
 
-from __future__ import annotations
+import inspect
 
 from fastapi import APIRouter, Request, Response
-from pydantic import BaseModel
 
 from ...core.errors import InputError
+from ...usecases.declarations import Analysis, analyses
 from ..deps import PoolDep, SettingsDep, StoreDep
-from ..schemas import (
-    CapacityOut,
-    CheckOut,
-    CheckRequest,
-    InverseStaticsOut,
-    InverseVelocityOut,
-    InverseVelocityRequest,
-    JacobianOut,
-    JacobianRequest,
-    SingularityOut,
-    SingularityRequest,
-    StaticsOut,
-    StaticsRequest,
-    VelocityOut,
-    VelocityRequest,
-)
-from ..schemas import InverseVelocityBatchOut as _IVBatch
-from ..schemas import JacobianBatchOut as _JBatch
-from ..schemas import SingularityBatchOut as _SBatch
-from ..schemas import StaticsBatchOut as _StBatch
-from ..schemas import VelocityBatchOut as _VBatch
-from ..settings import Settings
+from ..schemas import CheckOut, CheckRequest, answer_models, request_model
 from .common import ERRORS, NOT_FOUND
 from .dispatch import run_analysis
 from .models import ModelId
 
-__all__ = ["router"]
+__all__ = ["add_route", "router"]
 
 router = APIRouter(prefix="/v1/models/{model_id}", tags=["analyses"], responses={**ERRORS, **NOT_FOUND})
 
-_BATCHED = ("q", "qdot", "twist", "wrench", "tau")
+
+def add_route(target: APIRouter, analysis: Analysis) -> None:
+    """Add ``POST /<analysis.name>`` to ``target``: its request, response models and worker dispatch."""
+    body_model = request_model(analysis)
+    one, batch = answer_models(analysis)
+    batched = tuple(p.name for p in analysis.http_params() if p.per_configuration)
+    name = analysis.name
+
+    def handler(
+        model_id: ModelId, body, request: Request, store: StoreDep, pool: PoolDep, settings: SettingsDep
+    ) -> Response:
+        return run_analysis(
+            request, model_id, name, body, store, pool, settings, batched, analysis.cost_exponent
+        )
+
+    # The signature FastAPI reads: the body is this analysis's generated request model.
+    parameters = list(inspect.signature(handler).parameters.values())
+    parameters[1] = parameters[1].replace(annotation=body_model)
+    handler.__signature__ = inspect.signature(handler).replace(parameters=parameters)
+    handler.__name__ = handler.__qualname__ = name.replace("-", "_")
+    handler.__doc__ = f"``jacserve {name}``: {analysis.description or analysis.summary}"
+    target.add_api_route(
+        f"/{name}", handler, methods=["POST"], response_model=one | batch, summary=analysis.summary
+    )
 
 
-def _run(
-    request: Request, model_id: str, analysis: str, body: BaseModel, store, pool, settings: Settings
-) -> Response:
-    return run_analysis(request, model_id, analysis, body, store, pool, settings, _BATCHED)
-
-
-@router.post("/jacobian", response_model=JacobianOut | _JBatch, summary="The Jacobian in a chosen form")
-def jacobian(
-    model_id: ModelId,
-    body: JacobianRequest,
-    request: Request,
-    store: StoreDep,
-    pool: PoolDep,
-    settings: SettingsDep,
-) -> Response:
-    """``jacserve jacobian``: the m×n Jacobian with its row and column labels."""
-    return _run(request, model_id, "jacobian", body, store, pool, settings)
-
-
-@router.post("/velocity", response_model=VelocityOut | _VBatch, summary="Direct velocity: twist = J q̇")
-def velocity(
-    model_id: ModelId,
-    body: VelocityRequest,
-    request: Request,
-    store: StoreDep,
-    pool: PoolDep,
-    settings: SettingsDep,
-) -> Response:
-    """``jacserve velocity``: the end-effector twist and every link's velocity."""
-    return _run(request, model_id, "velocity", body, store, pool, settings)
-
-
-@router.post(
-    "/inverse-velocity",
-    response_model=InverseVelocityOut | _IVBatch,
-    summary="Inverse velocity: joint rates for a twist",
-)
-def inverse_velocity(
-    model_id: ModelId,
-    body: InverseVelocityRequest,
-    request: Request,
-    store: StoreDep,
-    pool: PoolDep,
-    settings: SettingsDep,
-) -> Response:
-    """``jacserve inverse-velocity``: by the m-vs-n case, damped near a singularity."""
-    return _run(request, model_id, "inverse-velocity", body, store, pool, settings)
-
-
-@router.post(
-    "/statics",
-    response_model=StaticsOut | InverseStaticsOut | CapacityOut | _StBatch,
-    summary="Statics: tau = JᵀF, inverse statics, or the force capacity",
-)
-def statics(
-    model_id: ModelId,
-    body: StaticsRequest,
-    request: Request,
-    store: StoreDep,
-    pool: PoolDep,
-    settings: SettingsDep,
-) -> Response:
-    """``jacserve statics``: τ for a tip wrench, the wrench a τ balances, or (capacity) the force capacity."""
-    return _run(request, model_id, "statics", body, store, pool, settings)
-
-
-@router.post("/singularity", response_model=SingularityOut | _SBatch, summary="Singularity analysis")
-def singularity(
-    model_id: ModelId,
-    body: SingularityRequest,
-    request: Request,
-    store: StoreDep,
-    pool: PoolDep,
-    settings: SettingsDep,
-) -> Response:
-    """``jacserve singularity``: rank, measures, lost directions, null motions, boundary or interior."""
-    return _run(request, model_id, "singularity", body, store, pool, settings)
+for _analysis in analyses().values():
+    add_route(router, _analysis)
 
 
 @router.post(
@@ -139,4 +72,4 @@ def check(
     """``jacserve check``: ``jacserve.crosscheck.check(robot, samples, seed)``."""
     if body.samples > settings.max_check_samples:
         raise InputError(f"samples is {body.samples}; this server takes at most {settings.max_check_samples}")
-    return _run(request, model_id, "check", body, store, pool, settings)
+    return run_analysis(request, model_id, "check", body, store, pool, settings, ())

@@ -32,8 +32,12 @@ def run_analysis(
     pool,
     settings: Settings,
     batched: Iterable[str],
+    cost_exponent: int = 1,
 ) -> Response:
     """Check ``body``'s batch fields (``batched``) against the cap, run ``analysis`` in a worker, relay it.
+
+    The request is heavy (kept off the last free worker) by its work: configurations times
+    ``n ** cost_exponent`` (the analysis's declared growth with the number of joints n).
 
     Raises:
         InputError: a batch field holds more than ``settings.max_batch`` configurations.
@@ -50,6 +54,7 @@ def run_analysis(
         configurations = max(configurations, size or 1)
     if analysis == "check":
         configurations = int(params.get("samples") or 1)
-    heavy = is_heavy(configurations, int(model.info.get("n") or 1), check=analysis == "check")
+    n = int(model.info.get("n") or 1)
+    heavy = is_heavy(configurations, n**cost_exponent, check=analysis == "check")
     task = {"op": "analyse", "analysis": analysis, "model": model.task_model(), "params": params}
     return relay(request, pool.run(task, heavy=heavy))
