@@ -19,9 +19,10 @@ import textwrap
 from pathlib import Path
 
 import pytest
-from helpers import run_cli
 
 from jacserve.usecases import declarations
+
+from helpers import run_cli
 
 # The bundled planar 2R arm: link lengths from its URDF (joint2's origin, the tip's origin).
 L1, L2 = 0.5, 0.3
@@ -133,7 +134,7 @@ def test_the_toy_answers_in_text_and_json(toy, capsys):
 
 def test_the_toy_gets_the_warnings_every_result_carries(toy, capsys):
     # q outside the limits (joint1 at 4.5 rad > pi), and a stretched arm: singular in rows vx, vy.
-    code, out, err = run_cli(capsys, "toy-reach", "planar-2r", "--q", "4.5,0")
+    code, _, err = run_cli(capsys, "toy-reach", "planar-2r", "--q", "4.5,0")
     assert code == 0
     assert "warning: q outside the joint limits: joint1 = 4.5" in err
     assert "warning: at a singularity: rank 1 < 2 (rows vx,vy of tip)" in err
@@ -155,7 +156,7 @@ def test_the_toy_prints_as_its_declared_table(toy):
 
 def test_an_unknown_analysis_lists_the_declared_ones():
     with pytest.raises(
-        declarations.InputError, match="unknown analysis 'reach'; analyses: .*jacobian, velocity"
+        declarations.InputError, match=r"unknown analysis 'reach'; analyses: .*jacobian, velocity"
     ):
         declarations.get("reach")
 

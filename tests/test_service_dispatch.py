@@ -11,9 +11,9 @@ from pydantic import BaseModel
 from jacserve.core.errors import InputError
 from jacserve.service.fairness import HEAVY_WORK, is_heavy
 from jacserve.service.routers import analyses
+from jacserve.service.routers.dispatch import run_analysis
 from jacserve.service.schemas import request_model
 from jacserve.usecases.declarations import analyses as declared
-from jacserve.service.routers.dispatch import run_analysis
 
 
 class _Body(BaseModel):

@@ -16,7 +16,7 @@ __all__ = ["BUILT_IN"]
 
 
 def _jacobian_batch(robot, params: dict):
-    """A JSON batch of plain Jacobians as one batch (:func:`jacserve.usecases.jacobian_batch.batch_documents`).
+    """A JSON batch of plain Jacobians as one batch (:mod:`jacserve.usecases.jacobian_batch`).
 
     Imported on use: the service's server process reads the declarations but never loads Pinocchio.
     """
