@@ -60,7 +60,6 @@ class KinematicModel(KinematicTree):
         self._map_joints()
         self._fids = self._frame_ids()
         self._local = threading.local()
-        self._q_shape = (self.n,)
         self._native = None
         self._plans: dict = {}  # frame -> kinematics.fast.ChainPlan, built on first use
 
@@ -138,17 +137,6 @@ class KinematicModel(KinematicTree):
         return q if self._q_is_pin else self.to_pinocchio(q)
 
     # ------------------------------------------------------------------ checked inputs, fast
-    def quick_configuration(self, q) -> np.ndarray:
-        """:meth:`configuration`, with the common case (n finite float64 values) checked in one sum."""
-        if (
-            type(q) is np.ndarray
-            and q.dtype is _FLOAT64
-            and q.shape == self._q_shape
-            and math.isfinite(sum(q.tolist()))  # NaN/inf anywhere makes the sum non-finite
-        ):
-            return q
-        return self.configuration(q)
-
     def quick_configurations(self, Q) -> np.ndarray:
         """:meth:`configurations`, not copying ``Q`` when it is a finite float64 ``(N, n)`` array."""
         if type(Q) is np.ndarray and Q.dtype is _FLOAT64 and Q.ndim == 2 and Q.shape[1] == self.n:

@@ -165,12 +165,6 @@ def summary(times: Sequence[float], count: int = 1) -> dict:
     }
 
 
-def _median_time(fn: Callable[[], object], repeats: int) -> tuple[float, int, float]:
-    """Median wall time [s] of ``fn()`` over timed runs after one warm-up run; the runs; the fastest run."""
-    times = interleaved({"fn": fn}, repeats)["fn"]
-    return statistics.median(times), len(times), min(times)
-
-
 def versions(jacserve_version: str | None = None) -> dict:
     """Versions of Python, NumPy, Pinocchio, numba (None if absent) and jacserve, and the single-call path."""
     import pinocchio as pin
