@@ -3,9 +3,12 @@
 Every ``.py`` file under ``src/jacserve`` is parsed with :mod:`ast` (nothing is imported, except in the
 two subprocess tests). The layers are the folders of the package::
 
-    core -> model -> native -> kinematics -> analysis -> verify -> present
+    core -> model -> kinematics -> analysis -> verify -> present
     -> robot.py (the facade) -> usecases/ (what the front ends call) -> cli/, service/, view/ (the front ends)
     __init__.py, _compat.py, __main__.py (entry points)
+
+and, beside that stack, native/ (the independent reimplementation): it imports core/ only, and only
+verify/ and the layers above it import it (:data:`NATIVE_IMPORTERS`).
 
 Each test checks one rule and, when it fails, lists every offending module, line or function, so
 that the message alone says what to fix.
@@ -305,10 +308,10 @@ ALLOWED: dict[str, frozenset[str]] = {
     "core": frozenset({"core"}),
     "model": frozenset({"core", "model"}),
     "native": frozenset({"core", "native"}),
-    "kinematics": frozenset({"core", "model", "native", "kinematics"}),
-    "analysis": frozenset({"core", "model", "kinematics", "native", "analysis"}),
+    "kinematics": frozenset({"core", "model", "kinematics"}),
+    "analysis": frozenset({"core", "model", "kinematics", "analysis"}),
     "verify": frozenset({"core", "model", "kinematics", "native", "analysis", "verify"}),
-    "present": frozenset({"core", "model", "kinematics", "analysis", "verify", "present"}),
+    "present": frozenset({"core", "model", "kinematics", "native", "analysis", "verify", "present"}),
     "robot": frozenset({*LIBRARY_PACKAGES, "robot"}),
     "usecases": frozenset(LIBRARY),
     "cli": frozenset(ALL_LAYERS) - {"service", "view"},
@@ -326,6 +329,10 @@ ALLOWED_MODULES: dict[str, frozenset[str]] = {
 
 #: Layers that never import Pinocchio (the native path must not check itself).
 NO_PINOCCHIO = ("core", "model", "native")
+#: The layers that may import native/: itself, verify/ (the cross-checks) and every layer above verify/.
+#: The native reimplementation is the independent check of the Pinocchio path, so the layers that
+#: compute the answers (kinematics/, analysis/) never use it, and it uses neither them nor Pinocchio.
+NATIVE_IMPORTERS = ("native", "verify", "present", *FACADE, *FRONT_ENDS, *ENTRY_POINTS)
 #: Modules that may import the Robot facade (jacserve.robot).
 MAY_IMPORT_ROBOT = ("robot", "usecases", "__init__", "_compat", "cli", "service", "view")
 
@@ -606,6 +613,34 @@ def test_core_model_native_never_import_pinocchio():
     assert not bad, report("Pinocchio imported in core/model/native", bad)
 
 
+def test_analysis_never_imports_pinocchio():
+    """No module under analysis/ imports Pinocchio, at module level or in a function.
+
+    Every Pinocchio call of an analysis is a named function of kinematics/.
+    """
+    bad = [
+        imp.describe() + ("" if imp.module_level else " (in a function)")
+        for imp in all_imports()
+        if layer_of(imp.importer.name) == "analysis" and imp.target.split(".")[0] == "pinocchio"
+    ]
+    assert not bad, report("Pinocchio imported in analysis/ (put the call in a kinematics/ function)", bad)
+
+
+def test_only_verify_and_the_layers_above_import_native():
+    """native/ is imported by verify/ and the layers above it only, never by kinematics/ or analysis/.
+
+    The layer table says the same: exactly the layers of :data:`NATIVE_IMPORTERS` may import native.
+    """
+    bad = [
+        f"{imp.describe()}  -> {layer_of(imp.importer.name)} imports {imp.target}"
+        for imp in internal(all_imports())
+        if layer_of(imp.target) == "native" and layer_of(imp.importer.name) not in NATIVE_IMPORTERS
+    ]
+    assert not bad, report("imports of native/ from below verify/", bad)
+    table = {layer for layer, allowed in ALLOWED.items() if "native" in allowed}
+    assert table == set(NATIVE_IMPORTERS), f"ALLOWED lets {sorted(table)} import native/"
+
+
 def test_package_init_does_not_import_pinocchio_at_module_level():
     """``jacserve/__init__.py`` imports Pinocchio only on first use of a name that needs it."""
     bad = [
@@ -673,6 +708,26 @@ def test_module_import_graph_has_no_cycles():
             steps = [graph[a][b].describe() for a, b in itertools.pairwise(cycle)]
             bad.append(" -> ".join(cycle) + "\n    " + "\n    ".join(steps))
     assert not bad, report("module-level import cycles", bad)
+
+
+def test_kinematics_modules_form_no_import_cycle_at_run_time():
+    """kinematics/'s modules import each other without a cycle, imports in functions included.
+
+    (``TYPE_CHECKING`` imports never run and do not count.) A lazy import inside a function hides a
+    cycle from the module-level check but not from the design: the shared piece belongs below both.
+    """
+    inside = {name for name in modules() if layer_of(name) == "kinematics"}
+    graph: dict[str, dict[str, Import]] = {name: {} for name in inside}
+    for imp in internal(all_imports()):
+        source, target = imp.importer.name, imp.target
+        if not imp.type_checking and source in inside and target in inside and source != target:
+            graph[source].setdefault(target, imp)
+    bad = []
+    for component in strongly_connected(graph):
+        for cycle in cycles_through(graph, component):
+            steps = [graph[a][b].describe() for a, b in itertools.pairwise(cycle)]
+            bad.append(" -> ".join(cycle) + "\n    " + "\n    ".join(steps))
+    assert not bad, report("run-time import cycles in kinematics/", bad)
 
 
 def test_layer_graph_has_no_cycles():

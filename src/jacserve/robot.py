@@ -45,6 +45,7 @@ from .model import xacro
 from .model.registry import ModelEntry, resolve
 from .model.tree import JointInfo
 from .model.urdf import ParseLimits, canonicalize
+from .verify import reference
 
 __all__ = ["FAST_MIN_BATCH", "JointInfo", "Robot", "load", "load_urdf"]
 
@@ -63,8 +64,9 @@ class Robot(KinematicModel):
 
     The structure (``name``, ``joints``, ``joint_names``, ``n``, ``frames``, ``base_frame``,
     ``default_frame``, ``default_rows``, ``limits()``, ``chain(frame)``, ``configuration(q)``, …)
-    and the Pinocchio handles (``model``, ``frame_id``, ``state(q)``, ``pose(q, frame)``,
-    ``native``) come from :class:`~jacserve.kinematics.model.KinematicModel`.
+    and the Pinocchio handles (``model``, ``frame_id``, ``state(q)``, ``pose(q, frame)``) come from
+    :class:`~jacserve.kinematics.model.KinematicModel`; ``native``, the independent native model, from
+    :mod:`jacserve.verify.reference`.
     """
 
     def __init__(self, urdf, **kwargs) -> None:
@@ -310,6 +312,8 @@ class Robot(KinematicModel):
         """
         Q, checked = self.shaped_configurations(Q)  # values checked on the way (by the kernel)
         frame = self.resolve_frame(frame)
+        if method == "native":  # the independent reimplementation: verify/'s, no kinematics path
+            return reference.jacobians(self, Q, frame, form, expressed_in, rows, out, checked)
         return jacobian.batch_jacobians(self, Q, frame, form, expressed_in, rows, out, method, checked)
 
     def poses(self, Q, frame: str | None = None, method: str = "auto") -> tuple[np.ndarray, np.ndarray]:
@@ -317,7 +321,15 @@ class Robot(KinematicModel):
 
         ``method`` as for :meth:`jacobians` (``pinocchio``: one ``forwardKinematics`` per configuration).
         """
-        return jacobian.batch_poses(self, self.quick_configurations(Q), self.resolve_frame(frame), method)
+        Q, frame = self.quick_configurations(Q), self.resolve_frame(frame)
+        if method == "native":  # the independent reimplementation: verify/'s, no kinematics path
+            return reference.poses(self, Q, frame)
+        return jacobian.batch_poses(self, Q, frame, method)
+
+    @property
+    def native(self):
+        """The independent native model of the same canonical URDF (:class:`jacserve.native.NativeModel`)."""
+        return reference.native_model(self)
 
     def _call_plan(self, frame, form, expressed_in, rows) -> tuple[single.CallPlan, pin.Data]:
         """A request's call plan and this thread's ``Data``, kept as this thread's last request.

@@ -49,6 +49,7 @@ __all__ = [
     "WRENCH_LINEAR_FIRST",
     "Form",
     "Order",
+    "natural_frame",
     "parse_form",
     "parse_order",
     "reference_point",
@@ -171,3 +172,19 @@ def reference_point(form: Form, frame: str, base: str) -> str:
     if form is Form.SCREW:
         return f"point of the {frame} body coincident with the origin of {base}"
     return f"origin of {frame}"
+
+
+def natural_frame(form: Form, frame: str, base: str, expressed_in: str | None) -> str:
+    """The frame whose axes the rows of ``form`` use; only the conventional form accepts another one.
+
+    Conventional: ``expressed_in`` (default the base {0}); screw: {0}; body: {n} (``frame``).
+    """
+    if form is Form.CONVENTIONAL:
+        return base if expressed_in is None else expressed_in
+    natural = base if form is Form.SCREW else frame
+    if expressed_in is not None and expressed_in != natural:
+        raise InputError(
+            f"the {form.value} form is expressed in {natural!r} by definition; --expressed-in "
+            f"applies to the conventional form only"
+        )
+    return natural

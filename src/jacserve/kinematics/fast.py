@@ -42,10 +42,10 @@ Fallback
     numba is imported on first use of this module, never by ``import jacserve``. Where it is not
     installed, or compiling the kernel fails, or ``JACSERVE_DISABLE_NUMBA=1`` is set, the same calls
     run the same algorithm in NumPy (:mod:`jacserve.kinematics._fastnumpy`, whole-array operations
-    over blocks of configurations), silently; ``native=True`` runs the independent NumPy
-    reimplementation (:func:`jacserve.native.jacobian`) instead; :func:`backend`
-    says which one runs. Compiled code is cached on disk (numba ``cache=True``), so only the first
-    process compiles. Kernel calls are serialized by a lock (numba's workqueue threading layer is
+    over blocks of configurations), silently; :func:`backend` says which one runs. (The independent
+    reimplementation, ``method="native"``, is no kinematics path: :mod:`jacserve.verify.reference`
+    runs it.) Compiled code is cached on disk (numba ``cache=True``), so only the first process
+    compiles. Kernel calls are serialized by a lock (numba's workqueue threading layer is
     not thread safe); the kernel itself runs on :func:`threads` threads and releases the GIL.
 """
 
@@ -63,10 +63,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..core.conventions import Form, parse_form, select_rows
+from ..core.conventions import Form, natural_frame, parse_form, select_rows
 from ..core.errors import InputError
 from ..core.spatial import rpy_to_matrix, skew
-from .jacobian import check_out
+from .buffers import check_out
 
 if TYPE_CHECKING:  # pragma: no cover
     from .model import KinematicModel
@@ -222,7 +222,7 @@ def kernel_lock() -> threading.Lock:
 
 
 def backend() -> str:
-    """``"numba"`` when the compiled kernel runs, ``"numpy"`` when the native NumPy path stands in."""
+    """``"numba"`` when the compiled kernel runs, ``"numpy"`` when the NumPy twin stands in."""
     return "numba" if _load_kernels() is not None else "numpy"
 
 
@@ -450,7 +450,6 @@ def jacobians(
     expressed_in: str | None = None,
     rows=None,
     out: np.ndarray | None = None,
-    native: bool = False,
     checked: bool = True,
 ) -> np.ndarray:
     """Batched Jacobians ``(N, m, n)`` of ``frame`` (see :meth:`jacserve.Robot.jacobians`).
@@ -464,14 +463,11 @@ def jacobians(
         expressed_in: conventional form only: the frame {k} whose axes the rows use (default {0}).
         rows: task-row selection (:func:`jacserve.core.conventions.select_rows`).
         out: optional ``(N, m, n)`` float64 buffer, overwritten and returned (C-contiguous: in place).
-        native: run the NumPy native path (:func:`jacserve.native.jacobian`) instead of the kernel.
         checked: whether ``Q`` is known to be finite. If not, the kernel checks it on the way
             (no separate pass over ``Q``) and a non-finite value raises
             :class:`~jacserve.errors.ConfigurationError` after it ran (``out`` then holds garbage);
             the other paths check first.
     """
-    from .jacobian import natural_frame
-
     form = parse_form(form)
     natural = natural_frame(form, frame, robot.base_frame, expressed_in)
     robot.frame_id(natural)
@@ -488,7 +484,7 @@ def jacobians(
     variant = _IN_K if in_k else _FORM_CODE[form]
     buf = _kernel_buffer(out)
     lead = _stream_lead(buf)
-    nonfinite = _FAILED if native else _run("jacobian_kernel", *args, variant, chain.sparse, idx, lead, buf)
+    nonfinite = _run("jacobian_kernel", *args, variant, chain.sparse, idx, lead, buf)
     if nonfinite is not _FAILED:
         if not checked and nonfinite != 0.0:  # NaN: some value of Q is inf or NaN
             robot.configurations(Q)  # raises, saying so
@@ -497,14 +493,9 @@ def jacobians(
         return out
     if not checked:
         robot.configurations(Q)
-    if not native:  # numba unavailable: the same algorithm in NumPy, block by block
-        from . import _fastnumpy
+    from . import _fastnumpy  # numba unavailable: the same algorithm in NumPy, block by block
 
-        return _fastnumpy.jacobians(Q, chain, k_chain, variant, idx, out)
-    # The NumPy native path (the independent reference the kernel is tested against).
-    J = robot.native.jacobian(Q, frame, form.value, natural if in_k else None)
-    out[...] = J[:, idx]
-    return out
+    return _fastnumpy.jacobians(Q, chain, k_chain, variant, idx, out)
 
 
 def poses(
@@ -512,7 +503,6 @@ def poses(
     Q: np.ndarray,
     frame: str,
     out: tuple[np.ndarray, np.ndarray] | None = None,
-    native: bool = False,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Batched ``T_0_frame``: ``R_0_n`` ``(N, 3, 3)`` and ``p_0_n`` ``(N, 3)`` [m].
 
@@ -521,7 +511,6 @@ def poses(
         Q: checked configurations ``(N, n)`` [rad or m].
         frame: the frame, checked.
         out: optional ``(R, p)`` float64 buffers of those shapes, overwritten and returned.
-        native: run the NumPy native path (:func:`jacserve.native.poses`) instead of the kernel.
     """
     Q = _kernel_input(Q)
     N = Q.shape[0]
@@ -533,17 +522,13 @@ def poses(
     chain = plan(robot, frame)
     R_buf, p_buf = _kernel_buffer(R_out), _kernel_buffer(p_out)
     args = (Q, chain.geom, chain.ints, chain.kernel_tip, R_buf, p_buf)
-    if not native and _run("pose_kernel", *args) is not _FAILED:
+    if _run("pose_kernel", *args) is not _FAILED:
         if R_buf is not R_out:
             R_out[...] = R_buf
         if p_buf is not p_out:
             p_out[...] = p_buf
         return R_out, p_out
-    if not native:  # numba unavailable: the same algorithm in NumPy
-        from . import _fastnumpy
+    from . import _fastnumpy  # numba unavailable: the same algorithm in NumPy
 
-        _fastnumpy.poses(Q, chain, R_out, p_out)
-        return R_out, p_out
-    R, p = robot.native.pose(Q, frame)
-    R_out[...], p_out[...] = R, p
+    _fastnumpy.poses(Q, chain, R_out, p_out)
     return R_out, p_out

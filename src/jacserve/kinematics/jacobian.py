@@ -17,9 +17,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
-from ..core.conventions import Form, parse_form, reference_point, select_rows
+from ..core.conventions import Form, natural_frame, parse_form, reference_point, select_rows
 from ..core.errors import InputError
 from ..core.results import JacobianResult
+from .buffers import check_out
 
 if TYPE_CHECKING:  # pragma: no cover
     from .model import KinematicModel
@@ -46,19 +47,6 @@ _PIN_REFERENCE = {
     Form.SCREW: pin.WORLD,
     Form.BODY: pin.LOCAL,
 }
-
-
-def natural_frame(form: Form, frame: str, base: str, expressed_in: str | None) -> str:
-    """The expressed-in frame of ``form``; only the conventional form accepts another one."""
-    if form is Form.CONVENTIONAL:
-        return base if expressed_in is None else expressed_in
-    natural = base if form is Form.SCREW else frame
-    if expressed_in is not None and expressed_in != natural:
-        raise InputError(
-            f"the {form.value} form is expressed in {natural!r} by definition; --expressed-in "
-            f"applies to the conventional form only"
-        )
-    return natural
 
 
 def _from_pinocchio(J: np.ndarray, form: Form, R_k_0: np.ndarray | None) -> np.ndarray:
@@ -129,21 +117,6 @@ def jacobians(
     Q_pin = model.to_pinocchio(Q)
     for i in range(N):
         out[i] = pinocchio_matrix(model, data, Q_pin[i], spec)
-    return out
-
-
-def check_out(out: np.ndarray | None, shape: tuple[int, ...], what: str = "out") -> np.ndarray:
-    """``out`` checked (float64, ``shape``, writeable), or a new array of that shape."""
-    if out is None:
-        return np.empty(shape)
-    if (
-        not isinstance(out, np.ndarray)
-        or out.shape != shape
-        or out.dtype != np.float64
-        or not out.flags.writeable
-    ):
-        got = f"{out.dtype} {out.shape}" if isinstance(out, np.ndarray) else type(out).__name__
-        raise InputError(f"{what} must be a writeable float64 array of shape {shape}, got {got}")
     return out
 
 
@@ -227,7 +200,9 @@ def pinocchio_matrix(
 #: ``method="auto"`` runs the batched kernel from this many configurations on (by measurement: below
 #: it, the kernel's fixed cost per call, a few microseconds, exceeds the Pinocchio loop's).
 FAST_MIN_BATCH = 16
-#: The batched paths: ``auto``, ``fast`` (the compiled kernel), ``native`` (NumPy), ``pinocchio`` (a loop).
+#: The batched paths: ``auto``, ``fast`` (the compiled kernel), ``native`` (the independent NumPy
+#: reimplementation: ``Robot.jacobians`` runs it through :mod:`jacserve.verify.reference`, never this
+#: module), ``pinocchio`` (a loop).
 BATCH_METHODS = ("auto", "fast", "native", "pinocchio")
 
 
@@ -239,6 +214,18 @@ def batch_method(method: str, N: int) -> str:
         )
     if method == "auto":
         return "fast" if N >= FAST_MIN_BATCH else "pinocchio"
+    return method
+
+
+def _kinematic_method(method: str, N: int) -> str:
+    """:func:`batch_method`, for the paths of this layer: ``fast`` or ``pinocchio``."""
+    method = batch_method(method, N)
+    if method == "native":
+        raise InputError(
+            "method 'native' is the independent reimplementation, run by Robot.jacobians / Robot.poses "
+            "(jacserve.verify.reference), not by the kinematics layer; valid here: auto, fast, pinocchio",
+            field="method",
+        )
     return method
 
 
@@ -258,26 +245,23 @@ def batch_jacobians(
     ``checked``: whether ``Q`` (float64 ``(N, n)``) was checked finite; if not, the batched kernel
     checks it as it runs and every other path first (:meth:`KinematicModel.shaped_configurations`).
     """
-    method = batch_method(method, Q.shape[0])
+    method = _kinematic_method(method, Q.shape[0])
     if method == "pinocchio":
         Q = Q if checked else model.configurations(Q)
         return jacobians(model, Q, frame, form, expressed_in, rows, out)
     from . import fast
 
-    return fast.jacobians(
-        model, Q, frame, form, expressed_in, rows, out, native=method == "native", checked=checked
-    )
+    return fast.jacobians(model, Q, frame, form, expressed_in, rows, out, checked=checked)
 
 
 def batch_poses(
     model: KinematicModel, Q: np.ndarray, frame: str, method: str
 ) -> tuple[np.ndarray, np.ndarray]:
     """Batched ``T_0_frame`` of checked ``Q``: ``R_0_n`` ``(N, 3, 3)``, ``p_0_n`` ``(N, 3)`` [m]."""
-    method = batch_method(method, Q.shape[0])
-    if method != "pinocchio":
+    if _kinematic_method(method, Q.shape[0]) == "fast":
         from . import fast
 
-        return fast.poses(model, Q, frame, native=method == "native")
+        return fast.poses(model, Q, frame)
     pm, data, fid = model.model, model.data(), model.frame_id(frame)
     R, p = np.empty((Q.shape[0], 3, 3)), np.empty((Q.shape[0], 3))
     for i, q_pin in enumerate(model.to_pinocchio(Q)):

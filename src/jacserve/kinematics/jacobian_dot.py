@@ -34,10 +34,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
-from ..core.conventions import Form, parse_form, reference_point, select_rows
+from ..core.conventions import Form, natural_frame, parse_form, reference_point, select_rows
 from ..core.results import JacobianDotResult
 from ..core.spatial import skew
-from .jacobian import natural_frame
 from .point import parse_point, point_words
 
 if TYPE_CHECKING:  # pragma: no cover

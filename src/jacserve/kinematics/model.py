@@ -9,7 +9,10 @@ configuration checks) plus what Pinocchio needs, built once from the canonical t
 * the one conversion of the public ``q`` (one value per joint variable) to Pinocchio's ``q``
   (a continuous joint stores ``(cos, sin)`` of its angle): :meth:`KinematicModel.to_pinocchio`;
 * a ``pin.Data`` per thread (:meth:`KinematicModel.data`: never shared across threads);
-* the batched kernels' chain plans and the independent native model, each built on first use.
+* the batched kernels' chain plans, each built on first use.
+
+The independent native model of the same text is not built here (kinematics/ never imports
+:mod:`jacserve.native`): ``Robot.native`` and :func:`jacserve.verify.reference.native_model` give it.
 """
 
 from __future__ import annotations
@@ -60,7 +63,6 @@ class KinematicModel(KinematicTree):
         self._map_joints()
         self._fids = self._frame_ids()
         self._local = threading.local()
-        self._native = None
         self._plans: dict = {}  # frame -> kinematics.fast.ChainPlan, built on first use
 
     def _map_joints(self) -> None:
@@ -176,15 +178,6 @@ class KinematicModel(KinematicTree):
 
             plan = self._plans[frame] = build_plan(self, frame)
         return plan
-
-    @property
-    def native(self):
-        """The independent native model of the same canonical URDF (:class:`jacserve.native.NativeModel`)."""
-        if self._native is None:
-            from ..native import NativeModel
-
-            self._native = NativeModel(self.urdf.xml)
-        return self._native
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.name!r}, n={self.n}, default_frame={self.default_frame!r})"

@@ -48,6 +48,7 @@ from ..core.spatial import log3
 from ..kinematics.jacobian import batch_jacobians, jacobian_matrix
 from ..kinematics.jacobian_dot import jacobian_dot_matrix
 from . import derived
+from .reference import native_model
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..kinematics.model import KinematicModel
@@ -130,7 +131,7 @@ _QUANTITIES = (
 
 def _check_second_order(robot, st, frame, qd, qdd, qs: dict) -> None:
     """Fold one configuration's J̇ and acceleration comparisons at ``frame`` into ``qs``."""
-    native, q = robot.native, st.q
+    native, q = native_model(robot), st.q
     for form in (Form.CONVENTIONAL, Form.SCREW, Form.BODY):
         J_dot = jacobian_dot_matrix(st, frame, qd, form)
         qs[f"jacobian_dot_{form.value}"].add(native.jacobian_dot(q, qd, frame, form.value), J_dot)
@@ -149,7 +150,7 @@ def _check_second_order(robot, st, frame, qd, qdd, qs: dict) -> None:
 
 def _check_frame(robot, st, frame, qd, F, qs: dict, qdd: np.ndarray) -> np.ndarray:
     """Fold one configuration's comparisons at ``frame`` into ``qs``; return the conventional J."""
-    native, q = robot.native, st.q
+    native, q = native_model(robot), st.q
     J_conv = jacobian_matrix(st, frame, Form.CONVENTIONAL)
     for form in (Form.CONVENTIONAL, Form.SCREW, Form.BODY):
         J = J_conv if form is Form.CONVENTIONAL else jacobian_matrix(st, frame, form)
@@ -189,7 +190,7 @@ def check(
     Qdd = rng.normal(size=Q.shape)  # drawn last: the earlier draws stay those of previous versions
     qs = {name: Quantity(name, what, tol) for name, what, tol in _QUANTITIES}
     links = [link.name for link in robot.urdf.links]
-    native_poses = robot.native.poses(Q)
+    native_poses = native_model(robot).poses(Q)
     singles = {frame: [] for frame in frames}
     for k, q in enumerate(Q):
         st = robot.state(q)
@@ -232,7 +233,7 @@ def _check_derived(robot, Q: np.ndarray, frames, rng: np.random.Generator, repor
 
 def verify(robot: KinematicModel, result) -> Quantity:
     """The native residual of one Jacobian, velocity, statics or capacity result (``--crosscheck``)."""
-    native = robot.native
+    native = native_model(robot)
     q = np.asarray(result.q)
     if isinstance(result, JacobianResult):
         form = result.form

@@ -25,6 +25,7 @@ from ..core.conventions import Form, select_rows
 from ..core.errors import JacserveError
 from ..core.results import Quantity
 from ..kinematics.jacobian import jacobian_matrix
+from .reference import native_model
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..kinematics.model import KinematicModel
@@ -95,7 +96,7 @@ def check_capacity(
     except JacserveError:  # no effort limits (or no linear rows): nothing to compare
         return False
     held = np.isfinite(along.effort_limits)  # the joints on the chain (the others hold nothing)
-    Jv = robot.native.jacobian(st.q, frame, "conventional")[:3, held]  # the native J, not Pinocchio's
+    Jv = native_model(robot).jacobian(st.q, frame, "conventional")[:3, held]  # the native J, not Pinocchio's
     tau_max = along.effort_limits[held]
     if np.isfinite(along.max_force):
         quantity.add(along.max_force, lp_max_force(Jv.T, tau_max, along.direction))
@@ -114,7 +115,7 @@ def native_capacity(robot: KinematicModel, result) -> tuple[np.ndarray, np.ndarr
     torques there, with ``J_v`` from the native implementation (only where the force is bounded).
     """
     held = np.isfinite(result.effort_limits)
-    Jv = robot.native.jacobian(np.asarray(result.q), result.frame, "conventional")[:3]
+    Jv = native_model(robot).jacobian(np.asarray(result.q), result.frame, "conventional")[:3]
     a = np.abs(Jv.T @ result.direction)[held]
     if not np.isfinite(result.max_force):
         return np.zeros(0), np.zeros(0)
