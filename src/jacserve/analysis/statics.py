@@ -15,8 +15,10 @@ Inverse statics answers which tip wrench a torque vector balances: the least-squ
 norm) solution of ``J^T F = tau``, with the torques no wrench can balance reported apart.
 
 The trace is Craig's inward iteration as Pinocchio's RNEA computes it with the reaction
-``-F`` applied to the end-effector body as an external force, at rest and with gravity off:
-``data.f[i]`` is then the wrench link i-1 exerts on link i, in frame i, moment about its origin.
+``-F`` applied to the end-effector body as an external force, at rest and with gravity off
+(:func:`jacserve.kinematics.dynamics.rest_wrenches`): the wrench link i-1 exerts on link i, in
+frame i, moment about its origin. The gravity torques are
+:func:`jacserve.kinematics.dynamics.gravity_torques`'s.
 """
 
 from __future__ import annotations
@@ -24,7 +26,6 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import numpy as np
-import pinocchio as pin
 
 from ..core import numerics
 from ..core.conventions import Form, parse_form, select_rows, wrench_labels
@@ -32,6 +33,7 @@ from ..core.errors import FrameError, InputError
 from ..core.numerics import case_of
 from ..core.results import InverseStaticsResult, LinkForce, StaticsResult
 from ..core.spatial import wrench_transform
+from ..kinematics import dynamics
 from ..kinematics.jacobian import jacobian_matrix
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -68,9 +70,7 @@ def gravity_torques(state: KinematicState, gravity_vector=None) -> tuple[np.ndar
     g = np.array(STANDARD_GRAVITY if gravity_vector is None else gravity_vector, dtype=float).reshape(-1)
     if g.shape != (3,) or not np.all(np.isfinite(g)):
         raise InputError("the gravity vector is 3 finite numbers gx,gy,gz [m/s²]", field="gravity_vector")
-    model = state.model.model.copy()  # the loaded model stays as it is
-    model.gravity = pin.Motion(g, np.zeros(3))  # gravity acceleration of the base, base axes
-    return pin.computeGeneralizedGravity(model, model.createData(), state.q_pin).copy(), g
+    return dynamics.gravity_torques(state, g), g
 
 
 def as_wrench(wrench) -> np.ndarray:
@@ -111,8 +111,7 @@ def relocate_wrench(
         raise InputError("give the wrench at a frame or at a point, not both")
     T_0_n = state.pose(frame)
     if wrench_frame is not None:
-        fk, fn = model.model.frames[model.frame_id(wrench_frame)], model.model.frames[model.frame_id(frame)]
-        if fk.parentJoint != fn.parentJoint:
+        if not model.rigidly_attached(wrench_frame, frame):
             raise FrameError(
                 f"frame {wrench_frame!r} is not on the same body as {frame!r}; a wrench can only be "
                 "moved between rigidly attached frames"
@@ -129,44 +128,22 @@ def relocate_wrench(
     return wrench
 
 
-def _external_forces(state: KinematicState, F: np.ndarray, frame: str) -> list[pin.Force]:
-    """Pinocchio external forces: the reaction ``-F`` on the body carrying ``frame``, in its joint frame."""
-    model = state.model
-    fid = model.frame_id(frame)
-    fr = model.model.frames[fid]
-    R_0_n = state.pose(frame).R
-    # Rotate [f; n] from base axes into {n}'s axes (same point: the origin of {n}) ...
-    F_n = pin.Force(R_0_n.T @ F[:3], R_0_n.T @ F[3:])
-    # ... then move it to the parent joint's frame (dual action of jMf).
-    F_j = fr.placement.act(F_n)
-    fext = [pin.Force.Zero() for _ in range(model.model.njoints)]
-    fext[fr.parentJoint] = -F_j  # the environment pushes back on the end effector with -F
-    return fext
-
-
 def rnea_torques(state: KinematicState, F: np.ndarray, frame: str) -> np.ndarray:
     """``tau`` from Pinocchio's RNEA at rest, gravity off, with ``-F`` on the end effector."""
-    model = state.model
-    zero = np.zeros(model.n)
-    return pin.rnea(
-        model.gravity_free, state.data, state.q_pin, zero, zero, _external_forces(state, F, frame)
-    ).copy()
+    return dynamics.rest_wrenches(state, F, frame)[0]
 
 
 def link_forces(state: KinematicState, F: np.ndarray, frame: str) -> tuple[LinkForce, ...]:
     """Craig's ``f_i``, ``n_i`` for every moving joint from the base to ``frame``."""
     model = state.model
-    rnea_torques(state, F, frame)  # fills state.data.f
+    _, wrenches = dynamics.rest_wrenches(state, F, frame)
     chain = set(model.chain(frame))
     out = []
     for j in model.urdf.joints:
         if not j.moving or j.child not in chain:
             continue
-        jid = model.model.getJointId(j.name)
-        wrench = state.data.f[jid]  # exerted on link i by link i-1, frame i, about its origin
-        R_0_i = state.data.oMi[jid].rotation
+        f, n, R_0_i = wrenches[j.name]  # exerted on link i by link i-1, frame i, about its origin
         axis = np.asarray(j.axis)
-        f, n = wrench.linear.copy(), wrench.angular.copy()
         tau = float(f @ axis) if j.type == "prismatic" else float(n @ axis)
         out.append(LinkForce(j.child, j.name, f, n, R_0_i @ f, R_0_i @ n, tau))
     return tuple(out)

@@ -6,7 +6,8 @@ Direct: end-effector twist and every link's velocity.
 the base to the end-effector frame also gets its own velocity, as Craig's outward iteration
 gives it: ``^i v_i`` (linear velocity of the link frame's origin) and ``^i w_i``, expressed in the
 link's frame, and the same vectors in base axes. Pinocchio computes them by
-``forwardKinematics(q, q̇)`` and ``getFrameVelocity`` (``LOCAL`` and ``LOCAL_WORLD_ALIGNED``).
+``forwardKinematics(q, q̇)`` and ``getFrameVelocity`` (``LOCAL`` and ``LOCAL_WORLD_ALIGNED``):
+:func:`jacserve.kinematics.frame_velocity.frame_velocities`.
 
 Inverse: joint rates for a commanded twist, by the m-vs-n case (m task rows, n the joints that can
 move the frame: on a tree, its branch only), from the SVD of the scaled, dimensionless
@@ -31,12 +32,12 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import numpy as np
-import pinocchio as pin
 
 from ..core import numerics
 from ..core.conventions import Form, parse_form, reference_point, row_labels, select_rows
 from ..core.errors import InputError, SingularError
 from ..core.results import InverseVelocityResult, LinkVelocity, VelocityResult
+from ..kinematics.frame_velocity import frame_velocities
 from ..kinematics.jacobian import jacobian_matrix, natural_frame
 from ..kinematics.point import point_matrix, point_words
 
@@ -51,27 +52,13 @@ METHODS = ("auto", "exact", "pinv", "dls")
 
 def link_velocities(state: KinematicState, qdot: np.ndarray, frame: str) -> tuple[LinkVelocity, ...]:
     """Velocity of every link from the base to ``frame`` (and of ``frame`` itself if it is not a link)."""
-    model, data = state.model, state.data
-    pin.forwardKinematics(model.model, data, state.q_pin, qdot)  # same q: placements unchanged, data.v set
-    names = list(model.chain(frame))
+    names = list(state.model.chain(frame))
     if frame not in names:
         names.append(frame)
-    out = []
-    for name in names:
-        fid = model.frame_id(name)
-        local = pin.getFrameVelocity(model.model, data, fid, pin.LOCAL)  # [v; w] in the link's own frame
-        aligned = pin.getFrameVelocity(model.model, data, fid, pin.LOCAL_WORLD_ALIGNED)  # same, base axes
-        out.append(
-            LinkVelocity(
-                name=name,
-                v=local.linear.copy(),
-                w=local.angular.copy(),
-                v_base=aligned.linear.copy(),
-                w_base=aligned.angular.copy(),
-                expressed_in=name,
-            )
-        )
-    return tuple(out)
+    return tuple(
+        LinkVelocity(name=name, v=fv.v, w=fv.w, v_base=fv.v_base, w_base=fv.w_base, expressed_in=name)
+        for name, fv in zip(names, frame_velocities(state, qdot, names), strict=True)
+    )
 
 
 def direct(state: KinematicState, qdot: np.ndarray, frame: str, form) -> VelocityResult:

@@ -54,8 +54,8 @@ def _rotate_dot(J: np.ndarray, J_dot: np.ndarray, R_k_0: np.ndarray, w_k: np.nda
 def _world(state: KinematicState, frame: str, qdot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Pinocchio's ``WORLD`` ``J_w`` and ``dJ_w`` of ``frame`` along ``qdot`` (both ``[v_o; ω]``, 6×n)."""
     model = state.model
-    pm, data = model.model, state.data
-    # Same q as the state: placements and J unchanged; data.dJ (and data.v) are set for qdot.
+    # On the thread's scratch Data, not the state's: it gets the placements and J at q, dJ and v for qdot.
+    pm, data = model.model, model.data()
     pin.computeJointJacobiansTimeVariation(pm, data, state.q_pin, qdot)
     fid = model.frame_id(frame)
     J_w = pin.getFrameJacobian(pm, data, fid, pin.WORLD).reshape(6, -1)
@@ -96,7 +96,7 @@ def jacobian_dot_matrix(
     if form is Form.CONVENTIONAL and natural == model.base_frame:
         return J_0_dot
     R_0_k = state.pose(natural).R  # {k}, or {n} itself for the body form
-    w_k = pin.getFrameJacobian(model.model, state.data, model.frame_id(natural), pin.WORLD).reshape(6, -1)
+    w_k = state.pinocchio_jacobian(natural, pin.WORLD)  # its angular rows give ω_k = J_w,ω(k) q̇
     J_k_dot = _rotate_dot(J_0, J_0_dot, R_0_k.T, w_k[3:] @ qdot)
     if form is Form.BODY:
         return np.vstack((J_k_dot[3:], J_k_dot[:3]))  # J_n [v_b; ω_b] -> body [ω_b; v_b]

@@ -104,11 +104,21 @@ class KinematicModel(KinematicTree):
             return self._fids[self.require_frame(frame)]  # ``Tool0`` -> ``tool0``, or a FrameError
 
     def data(self) -> pin.Data:
-        """A Pinocchio Data owned by the calling thread (never shared across threads)."""
+        """The calling thread's scratch Pinocchio Data (never shared across threads).
+
+        Every call that uses it computes there what it reads (a single Jacobian, a batch loop, J̇,
+        frame velocities, the RNEA), so nothing is left in it from one call to the next; a
+        :class:`KinematicState` keeps its own Data, which nothing writes after it is built.
+        """
         data = getattr(self._local, "data", None)
         if data is None:
             data = self._local.data = self.model.createData()
         return data
+
+    def rigidly_attached(self, frame_a: str, frame_b: str) -> bool:
+        """Whether two frames are on one rigid body (carried by the same Pinocchio joint)."""
+        frames = self.model.frames
+        return frames[self.frame_id(frame_a)].parentJoint == frames[self.frame_id(frame_b)].parentJoint
 
     @property
     def gravity_free(self) -> pin.Model:

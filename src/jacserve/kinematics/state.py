@@ -3,6 +3,12 @@
 Creating a :class:`KinematicState` runs Pinocchio's ``computeJointJacobians`` (which includes
 forward kinematics) and ``updateFramePlacements`` once, on a ``pin.Data`` owned by the state.
 ``q`` is held read-only; everything configuration-dependent hangs off the state.
+
+Nothing writes the state's Data after that: it holds the kinematics at q and nothing a
+rate-dependent call wrote. Whatever depends on the joint rates or on a wrench (``J̇``, frame
+velocities, the RNEA, the gravity torques) runs on the thread's scratch Data
+(:meth:`KinematicModel.data <jacserve.kinematics.model.KinematicModel.data>`), so two analyses at
+one state give what each gives at a fresh one.
 """
 
 from __future__ import annotations
@@ -28,7 +34,7 @@ class KinematicState:
         q: the configuration, read-only.
         q_pin: Pinocchio's configuration vector (continuous joints as cos, sin).
         data: the ``pin.Data`` holding joint placements ``oMi``, frame placements ``oMf`` and
-            the joint Jacobians, all expressed in {0}.
+            the joint Jacobians, all expressed in {0}; read it, never write it.
     """
 
     __slots__ = ("data", "model", "q", "q_pin")
