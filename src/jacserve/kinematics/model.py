@@ -9,7 +9,10 @@ configuration checks) plus what Pinocchio needs, built once from the canonical t
 * the one conversion of the public ``q`` (one value per joint variable) to Pinocchio's ``q``
   (a continuous joint stores ``(cos, sin)`` of its angle): :meth:`KinematicModel.to_pinocchio`;
 * a ``pin.Data`` per thread (:meth:`KinematicModel.data`: never shared across threads);
-* the batched kernels' chain plans and the independent native model, each built on first use.
+* the batched kernels' chain plans, each built on first use.
+
+The independent native model of the same text is not built here (kinematics/ never imports
+:mod:`jacserve.native`): ``Robot.native`` and :func:`jacserve.verify.reference.native_model` give it.
 """
 
 from __future__ import annotations
@@ -60,8 +63,6 @@ class KinematicModel(KinematicTree):
         self._map_joints()
         self._fids = self._frame_ids()
         self._local = threading.local()
-        self._q_shape = (self.n,)
-        self._native = None
         self._plans: dict = {}  # frame -> kinematics.fast.ChainPlan, built on first use
 
     def _map_joints(self) -> None:
@@ -103,11 +104,21 @@ class KinematicModel(KinematicTree):
             return self._fids[self.require_frame(frame)]  # ``Tool0`` -> ``tool0``, or a FrameError
 
     def data(self) -> pin.Data:
-        """A Pinocchio Data owned by the calling thread (never shared across threads)."""
+        """The calling thread's scratch Pinocchio Data (never shared across threads).
+
+        Every call that uses it computes there what it reads (a single Jacobian, a batch loop, J̇,
+        frame velocities, the RNEA), so nothing is left in it from one call to the next; a
+        :class:`KinematicState` keeps its own Data, which nothing writes after it is built.
+        """
         data = getattr(self._local, "data", None)
         if data is None:
             data = self._local.data = self.model.createData()
         return data
+
+    def rigidly_attached(self, frame_a: str, frame_b: str) -> bool:
+        """Whether two frames are on one rigid body (carried by the same Pinocchio joint)."""
+        frames = self.model.frames
+        return frames[self.frame_id(frame_a)].parentJoint == frames[self.frame_id(frame_b)].parentJoint
 
     @property
     def gravity_free(self) -> pin.Model:
@@ -138,17 +149,6 @@ class KinematicModel(KinematicTree):
         return q if self._q_is_pin else self.to_pinocchio(q)
 
     # ------------------------------------------------------------------ checked inputs, fast
-    def quick_configuration(self, q) -> np.ndarray:
-        """:meth:`configuration`, with the common case (n finite float64 values) checked in one sum."""
-        if (
-            type(q) is np.ndarray
-            and q.dtype is _FLOAT64
-            and q.shape == self._q_shape
-            and math.isfinite(sum(q.tolist()))  # NaN/inf anywhere makes the sum non-finite
-        ):
-            return q
-        return self.configuration(q)
-
     def quick_configurations(self, Q) -> np.ndarray:
         """:meth:`configurations`, not copying ``Q`` when it is a finite float64 ``(N, n)`` array."""
         if type(Q) is np.ndarray and Q.dtype is _FLOAT64 and Q.ndim == 2 and Q.shape[1] == self.n:
@@ -188,15 +188,6 @@ class KinematicModel(KinematicTree):
 
             plan = self._plans[frame] = build_plan(self, frame)
         return plan
-
-    @property
-    def native(self):
-        """The independent native model of the same canonical URDF (:class:`jacserve.native.NativeModel`)."""
-        if self._native is None:
-            from ..native import NativeModel
-
-            self._native = NativeModel(self.urdf.xml)
-        return self._native
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.name!r}, n={self.n}, default_frame={self.default_frame!r})"
