@@ -26,18 +26,29 @@ means motion stays possible both ways (typically joint axes lining up): an *inte
 ``x`` is taken relative to ``x(q*)`` and scaled by L, the verdict does not depend on where the
 base is mounted nor on the unit of length.
 
-Location, by which joints' axes become dependent (:func:`location`). The *dependent joints* are
-the smallest set of columns of ``J_s`` that is rank deficient at q* (at the rank tolerance) but
-not at every q (three seeded random configurations): a structural dependency, e.g. a column
-that is zero for the chosen rows, never counts. Numbering the joints that move the frame 1..n
-from the base, with the last three the *wrist* when n >= 5:
+Location, from the geometry of the singular configuration (:func:`locate`), the textbook cases.
+Number the revolute joints that move the frame 1..n from the base; when n >= 5 the last three are
+the *wrist* (w1, w2, w3), the joints before it the *arm*; the *shoulder point* S is the point of
+the joint-2 axis nearest the joint-1 axis, the *wrist point* W the point of the w1 axis nearest
+the w2 axis (the wrist centre of a spherical wrist, UR's wrist-2 origin) and the *wrist centre*
+C the point of the w2 axis nearest the w3 axis (the same point for a spherical wrist; UR's
+wrist-3 origin, Panda's joint-6 origin). Each test holds at q* and at none of three seeded random
+configurations (so a property of the arm itself, e.g. an axis through S, never counts):
 
-* ``shoulder``: the set holds joint 1 and the arm has a wrist (the base axis lines up with the
-  others: a wrist point on the joint-1 axis, or on the UR arms' shoulder cylinder; Panda's
-  joints 1 and 3 collinear);
-* ``wrist``: else, the set holds at least two wrist joints (wrist axes parallel or collinear: a
-  spherical wrist's joints 4 and 6, UR's wrist 1 and wrist 3 with the arm's parallel axes);
-* ``elbow``: else (the arm stretched out or folded back: the planar arms, UR's elbow at 0 or π).
+* ``wrist``: two wrist axes line up (a spherical wrist's joints 4 and 6 collinear; UR's wrist 1
+  and wrist 3 parallel);
+* ``elbow``: the arm is stretched out or folded back: ``|W - S|`` is stationary in an arm joint
+  after joint 1 (``(W - S) . (z_e x (W - o_e)) = 0``), so that joint's motion along the arm is
+  lost (a KR6-like arm with its elbow offset a3 an angle atan2(a3, d4) away from its nominal
+  stretched pose);
+* ``shoulder``: the wrist centre C on the joint-1 axis; with a shoulder offset (UR), on the
+  plane through the joint-1 axis parallel to the joint-2 axis (the shoulder cylinder).
+
+An arm with fewer than five moving joints has no wrist: W and C are the frame's origin, and the
+elbow and shoulder tests apply (a planar arm stretched or folded is an ``elbow`` singularity).
+Tested in that order; none holds (or a prismatic joint takes part): ``None``. The *dependent
+joints*, reported beside it, are the smallest set of columns of ``J_s`` that is rank deficient
+at q* (at the rank tolerance) but not at every q (three seeded random configurations).
 
 Only the joints that can move the frame count (:meth:`~jacserve.model.tree.KinematicTree.moving_columns`):
 on a tree, the m-vs-n case, the rank decision and the measures use that branch's columns.
@@ -63,13 +74,14 @@ if TYPE_CHECKING:  # pragma: no cover
     from ..kinematics.model import KinematicModel
     from ..kinematics.state import KinematicState
 
-__all__ = ["HESSIAN_STEP", "LOCATIONS", "analyze", "case_of", "label", "location", "measures"]
+__all__ = ["HESSIAN_STEP", "LOCATIONS", "analyze", "case_of", "label", "locate", "location", "measures"]
 
 HESSIAN_STEP = numerics.HESSIAN_STEP
 #: The names :func:`location` gives a singularity.
 LOCATIONS = ("shoulder", "elbow", "wrist")
 _STRUCTURE_SAMPLES = 3  # random configurations a dependency must fail on to count as this q's
 _MAX_SUBSET_JOINTS = 12  # the dependent-joint search enumerates subsets of at most this many joints
+_GEOMETRY_TOL = 1e-6  # the location tests: sines of angles, and distances in units of L
 
 
 def label(vector: np.ndarray, names, threshold: float = 0.05, signed: bool = False) -> str:
@@ -292,7 +304,7 @@ def analyze(
         if collinear:
             notes.append("collinear joint axes: " + "; ".join(f"{a} and {b}" for a, b in collinear))
         dependent = dependent_joints(model, frame, list(idx), expressed_in, dec, cols)
-        where = location([cols.index(i) for i in dependent], n) if dependent else None
+        where = locate(model, np.asarray(q, dtype=float), frame)
     # At a singularity (rank decided on J_s) J's own sigma_min is round-off: the condition is inf.
     condition = np.inf if singular else allm.condition_number
     return SingularityResult(
@@ -360,10 +372,11 @@ def dependent_joints(model: KinematicModel, frame: str, idx, expressed_in, dec, 
 
 
 def location(positions, n: int) -> str | None:
-    """``shoulder``, ``elbow`` or ``wrist`` from the dependent joints' positions (0-based, of n).
+    """The earlier rule, by the dependent joints' positions (0-based, of n); kept for callers.
 
-    The rule is the module docstring's: joint 1 with a wrist (n >= 5) is the shoulder; two of
-    the last three joints is the wrist; anything else the elbow.
+    Joint 1 with a wrist (n >= 5) is the shoulder; two of the last three joints the wrist;
+    anything else the elbow. It names only the UR arms' singularities right (a stretched elbow
+    with a spherical wrist comes out ``wrist``): :func:`analyze` uses :func:`locate`.
     """
     positions = set(positions)
     if not positions:
@@ -374,6 +387,81 @@ def location(positions, n: int) -> str | None:
     if len(positions & wrist) >= 2:
         return "wrist"
     return "elbow"
+
+
+class _Lines:
+    """The axis lines of the revolute joints that move a frame, at one configuration, in {0}."""
+
+    def __init__(self, model: KinematicModel, q: np.ndarray, frame: str, names) -> None:
+        st = model.state(q)
+        specs = {j.name: j for j in model.joints}
+        self.z, self.o = [], []
+        for name in names:
+            T = st.pose(specs[name].child)  # joint frame = child link frame
+            self.z.append(T.R @ np.asarray(specs[name].axis, dtype=float))
+            self.o.append(T.p)
+        self.tip = st.pose(frame).p
+
+    def nearest(self, i: int, k: int) -> np.ndarray:
+        """The point of axis ``i`` nearest axis ``k`` (its origin when the two are parallel) [m]."""
+        zi, zk, d = self.z[i], self.z[k], self.o[k] - self.o[i]
+        c = float(zi @ zk)
+        if 1.0 - c * c < _GEOMETRY_TOL**2:
+            return self.o[i]
+        return self.o[i] + zi * float((d @ zi - c * (d @ zk)) / (1.0 - c * c))
+
+
+def _tests(lines: _Lines, n: int, length: float) -> dict[str, list[float]]:
+    """The location tests' values at one configuration (dimensionless; zero where one holds).
+
+    ``wrist``: the sines between wrist axes; ``elbow``: for each arm joint after joint 1, the
+    sine of the angle between ``W - S`` and the plane normal to that joint's motion of W;
+    ``shoulder``: the wrist centre's distance (over L) from the joint-1 axis, or from the plane
+    through it parallel to the joint-2 axis. See the module docstring.
+    """
+    z, o = lines.z, lines.o
+    wrist = list(range(n - 3, n)) if n >= 5 else []
+    if wrist:
+        S, W, C = lines.nearest(1, 0), lines.nearest(wrist[0], wrist[1]), lines.nearest(wrist[1], wrist[2])
+    else:
+        S = lines.nearest(0, 1) if n > 1 else o[0]
+        W = C = lines.tip
+    out: dict[str, list[float]] = {"wrist": [], "elbow": [], "shoulder": []}
+    for a, b in itertools.combinations(wrist, 2):
+        out["wrist"].append(float(np.linalg.norm(np.cross(z[a], z[b]))))
+    for e in range(1, wrist[0] if wrist else n):
+        motion = np.cross(z[e], W - o[e])  # W's velocity per unit rate of joint e [m/rad]
+        scale = np.linalg.norm(W - S) * np.linalg.norm(motion)
+        out["elbow"].append(float((W - S) @ motion / scale) if scale > _GEOMETRY_TOL * length**2 else np.inf)
+    if n > 1 and np.linalg.norm(np.cross(z[0], z[1])) > _GEOMETRY_TOL:
+        normal = np.cross(z[0], z[1])  # the plane through the joint-1 axis parallel to joint 2's
+        out["shoulder"].append(float((C - o[0]) @ normal / np.linalg.norm(normal)) / length)
+    else:
+        out["shoulder"].append(float(np.linalg.norm(np.cross(C - o[0], z[0]))) / length)
+    return out
+
+
+def locate(model: KinematicModel, q: np.ndarray, frame: str) -> str | None:
+    """``wrist``, ``elbow`` or ``shoulder``: the textbook singularity at ``q``, from its geometry.
+
+    The tests and their order are the module docstring's; a test counts where it holds at ``q``
+    (within 1e-6) and at none of the seeded random configurations. ``None`` when none does, or
+    when a prismatic joint moves the frame (the textbook cases are of revolute arms).
+    """
+    cols = list(model.moving_columns(frame)) or list(range(model.n))
+    names = [model.joint_names[i] for i in cols]
+    types = {j.name: j.type for j in model.joints}
+    if any(types[name] == "prismatic" for name in names):
+        return None
+    length = model.characteristic_length(None)
+    here, *elsewhere = (
+        _tests(_Lines(model, x, frame, names), len(names), length) for x in (q, *_structure_samples(model))
+    )
+    for where in ("wrist", "elbow", "shoulder"):
+        for k, value in enumerate(here[where]):
+            if abs(value) <= _GEOMETRY_TOL and all(abs(t[where][k]) > _GEOMETRY_TOL for t in elsewhere):
+                return where
+    return None
 
 
 _MOVED_TO_SCAN = ("joint_sweep", "nearest_along_joints", "refine", "scan")
