@@ -693,6 +693,56 @@ def test_layer_graph_has_no_cycles():
     assert not bad, report("layer cycles", bad)
 
 
+#: Runtime import cycles allowed for now, each as the set of its modules. kinematics.fast <->
+#: kinematics.jacobian is being removed on another branch (issue 23, item 9): drop it from here
+#: once that is merged.
+ALLOWED_RUNTIME_CYCLES = (frozenset({f"{PACKAGE}.kinematics.fast", f"{PACKAGE}.kinematics.jacobian"}),)
+
+
+def runtime_graph() -> dict[str, dict[str, Import]]:
+    """Module -> {imported jacserve module: first such import}, for every import that can run.
+
+    Module-level imports, imports in functions (lazy ones run on first call) and literal
+    ``importlib.import_module`` calls count; those under ``if TYPE_CHECKING:`` never run and do
+    not. An import of ``jacserve.a.b`` is an edge to ``jacserve.a.b`` itself (its package's
+    ``__init__`` is not counted). Self-edges are left out.
+    """
+    graph: dict[str, dict[str, Import]] = {name: {} for name in modules()}
+    for imp in internal(all_imports()):
+        if not imp.type_checking and imp.target in modules() and imp.target != imp.importer.name:
+            graph[imp.importer.name].setdefault(imp.target, imp)
+    return graph
+
+
+def test_runtime_import_graph_has_no_cycles():
+    """No module imports, at module level or in a function, a module that imports it back.
+
+    A function-level import only defers a cycle: the two modules still depend on each other,
+    and the one below the other in the design should not need the one above. Every cycle is
+    listed with its imports, except those in :data:`ALLOWED_RUNTIME_CYCLES`.
+    """
+    graph = runtime_graph()
+    bad = []
+    for component in strongly_connected(graph):
+        for cycle in cycles_through(graph, component):
+            if frozenset(cycle) in ALLOWED_RUNTIME_CYCLES:
+                continue
+            steps = [graph[a][b].describe() for a, b in itertools.pairwise(cycle)]
+            bad.append(" -> ".join(cycle) + "\n    " + "\n    ".join(steps))
+    assert not bad, report("runtime import cycles (function-level imports included)", bad)
+
+
+def test_the_runtime_cycle_check_sees_function_level_imports():
+    """The runtime graph has the edges a lazy import makes (and the module-level graph has not)."""
+    lazy = [i for i in internal(all_imports()) if not i.module_level and not i.type_checking]
+    lazy = [i for i in lazy if i.target in modules() and i.target != i.importer.name]
+    assert lazy, "no function-level import of a jacserve module found: the check would be vacuous"
+    runtime, module_level = runtime_graph(), module_graph()
+    for imp in lazy:
+        assert imp.target in runtime[imp.importer.name], imp.describe()
+    assert any(imp.target not in module_level[imp.importer.name] for imp in lazy)
+
+
 # --------------------------------------------------------------------------------------------------
 # Private attributes and names
 # --------------------------------------------------------------------------------------------------

@@ -13,7 +13,7 @@ import importlib.abc
 import importlib.util
 import sys
 
-__all__ = ["MOVED", "install"]
+__all__ = ["MOVED", "MOVED_NAMES", "install"]
 
 #: Old module name -> the module that holds it now.
 MOVED: dict[str, str] = {
@@ -38,6 +38,18 @@ MOVED: dict[str, str] = {
     "jacserve.report": "jacserve.present.report",
 }
 
+#: Names an old module held that live in another module now: old module -> {name: its module}.
+#: They are set on the module when it is imported by its old name (the flat ``jacserve.singularity``
+#: held the search, now :mod:`jacserve.analysis.scan`, which itself imports the singularity module).
+MOVED_NAMES: dict[str, dict[str, str]] = {
+    "jacserve.singularity": {
+        "joint_sweep": "jacserve.analysis.scan",
+        "nearest_along_joints": "jacserve.analysis.scan",
+        "refine": "jacserve.analysis.scan",
+        "scan": "jacserve.analysis.scan",
+    },
+}
+
 
 class _MovedFinder(importlib.abc.MetaPathFinder, importlib.abc.Loader):
     """Finds an old name and loads it as the new module itself."""
@@ -51,6 +63,8 @@ class _MovedFinder(importlib.abc.MetaPathFinder, importlib.abc.Loader):
     def create_module(self, spec):
         """The new module (imported now), not a new empty one."""
         module = importlib.import_module(MOVED[spec.name])
+        for name, holder in MOVED_NAMES.get(spec.name, {}).items():
+            setattr(module, name, getattr(importlib.import_module(holder), name))
         self._own_spec = module.__spec__
         return module
 

@@ -462,15 +462,3 @@ def locate(model: KinematicModel, q: np.ndarray, frame: str) -> str | None:
             if abs(value) <= _GEOMETRY_TOL and all(abs(t[where][k]) > _GEOMETRY_TOL for t in elsewhere):
                 return where
     return None
-
-
-_MOVED_TO_SCAN = ("joint_sweep", "nearest_along_joints", "refine", "scan")
-
-
-def __getattr__(name: str):
-    """``jacserve.analysis.singularity.scan`` etc.: the search moved to :mod:`jacserve.analysis.scan`."""
-    if name in _MOVED_TO_SCAN:
-        from . import scan
-
-        return getattr(scan, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
