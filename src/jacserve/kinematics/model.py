@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from ..core.conventions import LINEAR_FIRST
 from ..core.errors import URDFError
 from ..model.tree import KinematicTree
 from ..model.urdf import CanonicalURDF
@@ -63,6 +64,7 @@ class KinematicModel(KinematicTree):
         self._q_shape = (self.n,)
         self._native = None
         self._plans: dict = {}  # frame -> kinematics.fast.ChainPlan, built on first use
+        self._moving_rows: dict[str, tuple[str, ...]] = {}  # frame -> the rows its joints move
 
     def _map_joints(self) -> None:
         """Map each column to Pinocchio's q/v indices and verify both agree on the joint order."""
@@ -188,6 +190,40 @@ class KinematicModel(KinematicTree):
 
             plan = self._plans[frame] = build_plan(self, frame)
         return plan
+
+    def moving_rows(self, frame: str) -> tuple[str, ...]:
+        """The rows of the conventional Jacobian ``J_0`` of ``frame`` that some joint moves (once per frame).
+
+        Decided from the structure, not by sampling Jacobians: the joint axes and origins on the
+        frame's chain, at one seeded random configuration, in base axes. A revolute joint's column
+        is ``[z x (p - o); z]`` (``o`` on its axis, ``p`` the frame's origin), a prismatic joint's
+        ``[z; 0]``; a row moves when some column's entry is above 1e-12 (times L [m] for the v
+        rows). Rotations about axes parallel to one base direction keep every later such axis
+        parallel to it, so an arm whose revolute axes are all along base z and whose prismatic
+        axes are normal to it moves ``vx, vy, wz`` only at every q: the planar arms. An entry that
+        is non-zero somewhere (an analytic function of q) is non-zero at almost every q, so the
+        random configuration sees every row that moves. Returns the labels in ``vx..wz`` order.
+        """
+        frame = self.require_frame(frame)
+        rows = self._moving_rows.get(frame)
+        if rows is None:
+            rows = self._moving_rows[frame] = self._rows_moved(frame)
+        return rows
+
+    def _rows_moved(self, frame: str) -> tuple[str, ...]:
+        """:meth:`moving_rows`, computed."""
+        st = self.state(self.random_configurations(1, np.random.default_rng(0))[0])
+        p = st.pose(frame).p  # the frame's origin in {0} [m]
+        tol = np.r_[np.full(3, 1e-12 * max(1.0, self.characteristic_length(None))), np.full(3, 1e-12)]
+        moved = np.zeros(6, dtype=bool)
+        for joint in self.chain_joints(frame):
+            if not joint.moving:
+                continue
+            T = st.pose(joint.child)  # the joint frame = its child link's frame, axis in its axes
+            z = T.R @ np.asarray(joint.axis, dtype=float)  # the axis in {0}
+            column = np.r_[z, 0, 0, 0] if joint.type == "prismatic" else np.r_[np.cross(z, p - T.p), z]
+            moved |= np.abs(column) > tol
+        return tuple(label for label, k in zip(LINEAR_FIRST, moved) if k)
 
     @property
     def native(self):

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..core.conventions import LINEAR_FIRST, Form, Order, parse_order, row_labels, wrench_labels
+from ..core.conventions import Form, Order, parse_order, row_labels, wrench_labels
 from ..core.errors import InputError
 from ..core.results import (
     AccelerationResult,
@@ -246,7 +246,6 @@ def _capacity(
 
 
 _PLANAR_ROWS = ("vx", "vy", "wz")  # what an arm whose joint axes are all along base z can move
-_ACTIVE = 1e-12  # a row whose entries stay below this [m/rad, rad/rad] on every sample never moves
 
 
 def default_rows_kind(robot: Robot, rows, frame: str | None = None) -> str | None:
@@ -255,17 +254,14 @@ def default_rows_kind(robot: Robot, rows, frame: str | None = None) -> str | Non
     A named planar arm analyses its bundled default rows (``vx,vy``): ``model``. The same URDF
     loaded from its path has no such default and analyses all six rows, where a singularity in
     its plane need not lower the rank: ``planar``, when the model has no default rows and its
-    Jacobian only ever moves ``vx, vy, wz`` (judged on random configurations). ``None`` otherwise.
+    Jacobian only ever moves ``vx, vy, wz`` (from its joint axes, once per model:
+    :meth:`~jacserve.kinematics.model.KinematicModel.moving_rows`). ``None`` otherwise.
     """
     if rows is not None:
         return None
     if robot.default_rows is not None:
         return "model"
-    # The rows any joint moves, on seeded random configurations (no import here: the service's
-    # sandboxed workers run this after their imports are sealed).
-    J = robot.jacobians(robot.random_configurations(16, np.random.default_rng(0)), frame)
-    moving = tuple(r for r, k in zip(LINEAR_FIRST, np.max(np.abs(J), axis=(0, 2)) > _ACTIVE) if k)
-    return "planar" if moving == _PLANAR_ROWS else None
+    return "planar" if robot.moving_rows(robot.resolve_frame(frame)) == _PLANAR_ROWS else None
 
 
 def rows_note(robot: Robot, rows, frame: str | None = None) -> str | None:
