@@ -20,7 +20,8 @@ from pathlib import Path
 
 import pytest
 
-from jacserve.usecases import declarations
+from jacserve.core.errors import InputError
+from jacserve.usecases import catalog, declarations
 
 from helpers import run_cli
 
@@ -149,16 +150,14 @@ def test_the_toy_flags_are_checked_in_one_line(toy, capsys):
 def test_the_toy_prints_as_its_declared_table(toy):
     import jacserve
 
-    result = declarations.call(declarations.get("toy-reach"), jacserve.load("planar-2r"), [0.3, 0.9], {})
+    result = declarations.call(catalog.get("toy-reach"), jacserve.load("planar-2r"), [0.3, 0.9], {})
     assert str(result).splitlines()[0] == "reach of tip [m]"
     assert "<table" in result._repr_html_()
 
 
 def test_an_unknown_analysis_lists_the_declared_ones():
-    with pytest.raises(
-        declarations.InputError, match=r"unknown analysis 'reach'; analyses: .*jacobian, velocity"
-    ):
-        declarations.get("reach")
+    with pytest.raises(InputError, match=r"unknown analysis 'reach'; analyses: .*jacobian, velocity"):
+        catalog.get("reach")
 
 
 def test_the_toy_is_an_http_route_in_the_openapi_with_warnings(plugin, tmp_path):

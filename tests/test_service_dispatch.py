@@ -13,7 +13,7 @@ from jacserve.service.fairness import HEAVY_WORK, is_heavy
 from jacserve.service.routers import analyses
 from jacserve.service.routers.dispatch import run_analysis
 from jacserve.service.schemas import request_model
-from jacserve.usecases.declarations import analyses as declared
+from jacserve.usecases.catalog import analyses as declared
 
 
 class _Body(BaseModel):

@@ -3,16 +3,14 @@
 A named planar arm analyses its bundled default rows (``vx,vy``): ``model``. The same URDF loaded
 from its path has no such default and analyses all six rows, where a singularity in its plane need
 not lower the rank: ``planar``, when the model has no default rows and its Jacobian only ever moves
-``vx, vy, wz``. The CLI and the service word the note each in their own terms (flags or fields).
+``vx, vy, wz`` (from its joint axes, once per model:
+:meth:`~jacserve.kinematics.model.KinematicModel.moving_rows`). The CLI and the service word the
+note each in their own terms (flags or fields).
 """
 
 from __future__ import annotations
 
 from typing import TYPE_CHECKING
-
-import numpy as np
-
-from ..core.conventions import LINEAR_FIRST
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..kinematics.model import KinematicModel
@@ -20,7 +18,6 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["default_rows_kind", "rows_note"]
 
 _PLANAR_ROWS = ("vx", "vy", "wz")  # what an arm whose joint axes are all along base z can move
-_ACTIVE = 1e-12  # a row whose entries stay below this [m/rad, rad/rad] on every sample never moves
 
 
 def default_rows_kind(model: KinematicModel, rows, frame: str | None = None) -> str | None:
@@ -32,11 +29,8 @@ def default_rows_kind(model: KinematicModel, rows, frame: str | None = None) -> 
         return None
     if model.default_rows is not None:
         return "model"
-    # The rows any joint moves, on seeded random configurations (no import here: the service's
-    # isolated workers run this after their imports are sealed).
-    J = model.jacobians(model.random_configurations(16, np.random.default_rng(0)), frame)
-    moving = tuple(r for r, k in zip(LINEAR_FIRST, np.max(np.abs(J), axis=(0, 2)) > _ACTIVE) if k)
-    return "planar" if moving == _PLANAR_ROWS else None
+    # From the joint axes, once per model and frame (no batched Jacobian: a structural fact).
+    return "planar" if model.moving_rows(model.resolve_frame(frame)) == _PLANAR_ROWS else None
 
 
 def rows_note(model: KinematicModel, rows, frame: str | None = None) -> str | None:

@@ -24,7 +24,7 @@ from ..core.errors import JacserveError
 from ..core.parsing import parse_vector
 from ..core.results import jsonable
 from ..present import text as render
-from ..usecases.declarations import analyses
+from ..usecases.catalog import analyses
 from . import derived
 from .arguments import DEG_HELP as _DEG_HELP
 from .arguments import model_args as _model_args

@@ -34,7 +34,8 @@ from ..core.results import jsonable
 from ..model.urdf import ParseLimits, canonicalize
 from ..robot import Robot
 from ..usecases import commands
-from ..usecases.declarations import Analysis, analyses, call
+from ..usecases.catalog import analyses
+from ..usecases.declarations import Analysis, call
 from . import npy  # loaded now: no task imports (opens files) later
 from .codes import status_of
 from .jsonout import ArrayDocument, encode

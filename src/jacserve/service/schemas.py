@@ -547,7 +547,7 @@ InverseAccelerationOut = response_model(_results.InverseAccelerationResult)
 
 def __getattr__(name: str) -> Any:
     """``JacobianRequest``, ``JacobianBatchOut``, …: the models generated from the declarations."""
-    from ..usecases.declarations import analyses
+    from ..usecases.catalog import analyses
 
     for analysis in analyses().values():
         camel = _camel(analysis.name)

@@ -7,12 +7,31 @@ dispatch and warm-up are all derived from the declarations below; the use cases 
 
 from __future__ import annotations
 
+import logging
+import threading
+from collections.abc import Mapping
+
 from ..core import results
+from ..core.errors import InputError
 from ..present import texts
 from . import commands
-from .declarations import EXPRESSED_IN, FRAME, POINT, ROWS, Analysis, Kind, Param, Q, register
+from .declarations import (
+    ENTRY_POINT_GROUP,
+    EXPRESSED_IN,
+    FRAME,
+    POINT,
+    ROWS,
+    Analysis,
+    Kind,
+    Param,
+    Q,
+    register,
+    registered,
+)
 
-__all__ = ["BUILT_IN"]
+__all__ = ["BUILT_IN", "analyses", "get"]
+
+_log = logging.getLogger(__name__)
 
 
 def _jacobian_batch(robot, params: dict):
@@ -365,3 +384,40 @@ BUILT_IN = tuple(
         INVERSE_ACCELERATION,
     )
 )
+
+_LOADED = False
+_LOCK = threading.Lock()
+
+
+def _load_plugins() -> None:
+    """The analyses of installed packages (entry points in ``jacserve.analyses``), once."""
+    global _LOADED
+    from importlib.metadata import entry_points
+
+    with _LOCK:
+        if _LOADED:
+            return
+        for point in entry_points(group=ENTRY_POINT_GROUP):
+            try:
+                loaded = point.load()  # a module that registers its analyses, or an Analysis
+            except Exception as exc:  # a broken plug-in must not take the tool down
+                _log.warning("analysis plug-in %s could not be loaded: %s", point.value, exc)
+                continue
+            if isinstance(loaded, Analysis):
+                register(loaded)
+        _LOADED = True
+
+
+def analyses() -> Mapping[str, Analysis]:
+    """Every declared analysis by name: the built-in ones, then the plug-ins', in declaration order."""
+    if not _LOADED:
+        _load_plugins()
+    return registered()
+
+
+def get(name: str) -> Analysis:
+    """The analysis ``name``; :class:`InputError` listing the declared names if there is none."""
+    found = analyses().get(name)
+    if found is None:
+        raise InputError(f"unknown analysis {name!r}; analyses: {', '.join(analyses())}", field="analysis")
+    return found

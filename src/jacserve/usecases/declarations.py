@@ -21,20 +21,16 @@ analysis and gives its result the ``warnings`` every result carries.
 
 The built-in analyses are declared in :mod:`jacserve.usecases.catalog`. A package adds one with
 an entry point in the group ``jacserve.analyses`` naming a module that calls :func:`register`
-(or an :class:`Analysis` object); :func:`analyses` loads them, so the CLI, the service's workers
-and its routes all see it.
+(or an :class:`Analysis` object); :func:`jacserve.usecases.catalog.analyses` loads them, so the
+CLI, the service's workers and its routes all see it.
 """
 
 from __future__ import annotations
 
 import enum
-import logging
-import threading
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, replace
 from typing import Any
-
-from ..core.errors import InputError
 
 __all__ = [
     "ENTRY_POINT_GROUP",
@@ -46,16 +42,13 @@ __all__ = [
     "Kind",
     "Param",
     "Q",
-    "analyses",
     "call",
-    "get",
     "register",
+    "registered",
 ]
 
 #: The entry-point group of analyses declared by other packages.
 ENTRY_POINT_GROUP = "jacserve.analyses"
-
-_log = logging.getLogger(__name__)
 
 
 class Kind(enum.Enum):
@@ -257,16 +250,15 @@ class Analysis:
         return tuple(p for p in self.params if p.cli)
 
 
+#: Every declared analysis by name, in declaration order (:func:`register` adds to it).
 _REGISTRY: dict[str, Analysis] = {}
-_LOADED = False
-_LOCK = threading.Lock()
 
 
 def register(analysis: Analysis) -> Analysis:
     """Add ``analysis`` to the declared analyses (a name already declared is replaced); returns it."""
     if not isinstance(analysis, Analysis):
         raise TypeError(f"register() takes an Analysis, got {type(analysis).__name__}")
-    if analysis.params[:1] != (Q,) and (not analysis.params or analysis.params[0].name != "q"):
+    if not analysis.params or analysis.params[0].name != "q":
         raise ValueError(f"analysis {analysis.name!r}: its first parameter must be q")
     if analysis.table is not None:
         from ..core.tables import register_table
@@ -277,40 +269,9 @@ def register(analysis: Analysis) -> Analysis:
     return analysis
 
 
-def _load() -> None:
-    """The built-in declarations, then those of installed packages (entry points), once."""
-    global _LOADED
-    with _LOCK:
-        if _LOADED:
-            return
-        from importlib.metadata import entry_points
-
-        from . import catalog  # noqa: F401 - registers the built-in analyses
-
-        for point in entry_points(group=ENTRY_POINT_GROUP):
-            try:
-                loaded = point.load()
-            except Exception as exc:  # a broken plug-in must not take the tool down
-                _log.warning("analysis plug-in %s could not be loaded: %s", point.value, exc)
-                continue
-            if isinstance(loaded, Analysis):
-                register(loaded)
-        _LOADED = True
-
-
-def analyses() -> Mapping[str, Analysis]:
-    """Every declared analysis by name, built-in first, in declaration order."""
-    if not _LOADED:
-        _load()
+def registered() -> dict[str, Analysis]:
+    """The analyses registered so far (:func:`jacserve.usecases.catalog.analyses` loads them all)."""
     return dict(_REGISTRY)
-
-
-def get(name: str) -> Analysis:
-    """The analysis ``name``; :class:`InputError` listing the valid names if there is none."""
-    found = analyses().get(name)
-    if found is None:
-        raise InputError(f"unknown analysis {name!r}; analyses: {', '.join(analyses())}", field="analysis")
-    return found
 
 
 def call(analysis: Analysis, robot, q, params: Mapping[str, Any]):

@@ -17,7 +17,8 @@ import inspect
 from fastapi import APIRouter, Request, Response
 
 from ...core.errors import InputError
-from ...usecases.declarations import Analysis, analyses
+from ...usecases.catalog import analyses
+from ...usecases.declarations import Analysis
 from ..deps import PoolDep, SettingsDep, StoreDep
 from ..schemas import CheckOut, CheckRequest, answer_models, request_model
 from .common import ERRORS, NOT_FOUND
