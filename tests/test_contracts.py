@@ -1,0 +1,113 @@
+"""Contracts that hold by construction: walked over every declared analysis and every result type.
+
+* every declared analysis answers, through the CLI and through :func:`declarations.call`, a result
+  with the same ``warnings`` (and its JSON carries them);
+* every result type of :mod:`jacserve.core.results` prints as a labelled table of its own;
+* every CLI flag with choices refuses a bad value listing exactly the declared choices, and the
+  library's own error for a bad form lists the forms the Jacobian's parser accepts.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+import jacserve
+from jacserve.core import results, tables
+from jacserve.core.errors import InputError
+from jacserve.usecases import catalog, declarations
+from jacserve.usecases.declarations import Kind
+
+from helpers import run_cli
+
+# planar-2r, outside joint1's limits and stretched (q2 = 0): both warnings are due on every result.
+_Q = (4.5, 0.0)
+_VECTORS = {
+    Kind.JOINT_RATES: "0.1,0.2",
+    Kind.JOINT_EFFORTS: "1,2",
+    Kind.TASK_VECTOR: "0.1,0.2",
+    Kind.WRENCH: "1,0,0,0,0,0",
+}
+
+
+def _argv(analysis) -> list[str]:
+    argv = [analysis.name, "planar-2r", "--q", ",".join(map(str, _Q))]
+    for p in analysis.cli_params()[1:]:
+        if p.required:
+            argv += [p.option, _VECTORS[p.kind]]
+    if analysis.name == "statics":
+        argv += ["--wrench", _VECTORS[Kind.WRENCH]]
+    return argv
+
+
+@pytest.mark.parametrize("name", list(catalog.analyses()))
+def test_every_declared_analysis_carries_its_warnings_on_every_path(name, capsys):
+    analysis = catalog.get(name)
+    code, out, err = run_cli(capsys, *_argv(analysis), "--json")
+    assert code == 0, err
+    doc = json.loads(out)
+    assert any(w.startswith("q outside the joint limits: joint1 = 4.5") for w in doc["warnings"]), doc
+    robot = jacserve.load("planar-2r")
+    given = {}
+    for p in analysis.params[1:]:
+        if p.required:
+            given[p.name] = np.array(_VECTORS[p.kind].split(","), dtype=float)
+    if name == "statics":
+        given["wrench"] = np.array(_VECTORS[Kind.WRENCH].split(","), dtype=float)
+    result = declarations.call(analysis, robot, np.array(_Q), given)
+    assert list(result.warnings) == doc["warnings"]
+    code, text, err = run_cli(capsys, *_argv(analysis))
+    assert code == 0 and text.strip()
+    assert [line.removeprefix("warning: ") for line in err.splitlines()] == doc["warnings"]
+
+
+def _result_types():
+    for name in results.__all__:
+        cls = getattr(results, name)
+        if cls is results.Result:  # the base class
+            continue
+        if isinstance(cls, type) and dataclasses.is_dataclass(cls) and name.endswith(("Result", "Report")):
+            yield cls
+
+
+@pytest.mark.parametrize("cls", list(_result_types()), ids=lambda c: c.__name__)
+def test_every_result_type_has_a_labelled_table_of_its_own(cls):
+    # The generic table (one row per scalar field) is for parts and for analyses declared elsewhere.
+    assert cls.__name__ in tables._TABLES, f"{cls.__name__} prints only the generic field table"
+
+
+@pytest.mark.parametrize(
+    ("name", "param"),
+    [(a.name, p.name) for a in catalog.analyses().values() for p in a.cli_params() if p.kind is Kind.CHOICE],
+)
+def test_every_choice_error_lists_the_declared_choices(name, param, capsys):
+    analysis = catalog.get(name)
+    p = analysis.param(param)
+    with pytest.raises(SystemExit):
+        run_cli(capsys, *_argv(analysis), p.option, "bogus")
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert "(choose from " + ", ".join(f"'{c}'" for c in p.choices) + ")" in err, err
+
+
+def test_the_library_lists_the_forms_its_jacobian_accepts():
+    forms = catalog.get("jacobian").param("form").choices
+    robot = jacserve.load("planar-2r")
+    with pytest.raises(InputError) as raised:
+        robot.jacobian([0.1, 0.2], form="scre")
+    assert str(raised.value).endswith("valid forms: " + ", ".join(forms)), raised.value
+    for accepted in forms:
+        kwargs = {"orientation": "rpy"} if accepted == "analytical" else {}
+        robot.jacobian([0.1, 0.2], form=accepted, **kwargs)  # each listed form is accepted
+    with pytest.raises(InputError) as raised:
+        robot.jacobian_dot([0.1, 0.2], [1.0, 0.5], form="scre")
+    assert str(raised.value).endswith(
+        "valid forms: " + ", ".join(catalog.get("jacobian-dot").param("form").choices)
+    )
+    velocity_forms = catalog.get("velocity").param("form").choices
+    with pytest.raises(InputError) as raised:
+        robot.velocity([0.1, 0.2], [1.0, 0.5], form="scre")
+    assert str(raised.value).endswith("valid forms: " + ", ".join(velocity_forms)), raised.value
