@@ -191,7 +191,10 @@ def _limited(lower, upper, jtype="revolute") -> str:
     "lower,upper,jtype",
     [
         ("-1e16", "1e16", "revolute"),  # iris's rotors
-        ("-1e6", "1e6", "revolute"),  # the threshold itself
+        ("-1e6", "1e6", "revolute"),
+        ("-999999", "999999", "revolute"),  # rtb-data frankie's mobile base
+        ("-999999", "999999", "prismatic"),
+        ("-9999", "9999", "revolute"),  # the threshold itself (core.numerics.PLACEHOLDER_LIMIT)
         ("-1e16", "0", "revolute"),  # one placeholder bound makes the joint unlimited
         ("-1e7", "1e7", "prismatic"),
     ],
@@ -206,7 +209,7 @@ def test_placeholder_limits_are_read_as_unlimited(lower, upper, jtype):
     assert np.all(np.abs(Q[:, 0]) <= span)  # sampled over one turn (1 m), not over ±1e16
 
 
-@pytest.mark.parametrize("bound", [200.0, 12.57, 999_999.0])
+@pytest.mark.parametrize("bound", [200.0, 12.57, 9000.0])  # below the placeholder threshold (9999)
 def test_multi_turn_revolute_limits_are_kept_and_noted(bound):
     r = jacserve.load_urdf(_limited(-bound, bound))
     assert (r.joints[0].lower, r.joints[0].upper) == (-bound, bound)

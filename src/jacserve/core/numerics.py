@@ -25,9 +25,28 @@ Tolerances (all on the scaled, dimensionless Jacobian unless stated)
     prismatic joint]; :data:`CROSSCHECK_RTOL` / :data:`FD_RTOL`, :data:`FD_STEP` — the cross-check's;
     :data:`LP_RTOL` — the force capacity against a linear program.
 
+Scale-aware comparisons (``jacserve check``)
+    A comparison folds ``|actual - reference|`` in against ``tol * scale``. Between Pinocchio and
+    the native code ``scale = max(1, |reference|)``. A central difference ``(f(x+h) - f(x-h)) / 2h``
+    also carries the round-off of the two evaluations, divided by the step: an evaluation errs by
+    about ``eps (|x| |f'| + |f|)`` (the argument's own rounding, ``|x|`` large, times the slope,
+    and the value's rounding), so :func:`fd_scale` widens the scale to cover
+    ``FD_ROUNDOFF * eps (|x| |f'| + |f|) / h`` — a large but legal ``q`` (a continuous joint at
+    1e4 rad, a long prismatic stroke) then cannot fail on round-off, while at ordinary ``q`` the
+    scale stays ``max(1, |reference|)``. The caller passes the magnitudes in consistent units:
+    ``|q|`` [rad or m], ``|J|`` and the value ``|p| + L`` [m] for the Jacobian of forward
+    kinematics, and so on.
+
+Placeholder limits
+    A ``<limit>`` bound of magnitude ``>=`` :data:`PLACEHOLDER_LIMIT` (9999 rad or m) is how URDFs
+    write "no limit" (``±9999``, ``±999999``, ``±1e16``): the joint is read as unlimited, and the
+    model's notes (``jacserve info``) say so. 9999 rad is 1591 turns and 9999 m ten kilometres,
+    beyond any arm; real multi-turn ranges (±200 rad) and long rails stay limits.
+
 Sampling
     An unlimited revolute or continuous joint is sampled over ``[-pi, pi]`` rad, an unlimited
-    prismatic joint over ``[-L, L]`` m (:func:`sampling_range`).
+    prismatic joint over ``[-L, L]`` m (:func:`sampling_range`); a placeholder-limited one is
+    unlimited, so it is sampled so too.
 """
 
 from __future__ import annotations
@@ -43,17 +62,20 @@ __all__ = [
     "CROSSCHECK_RTOL",
     "CURVATURE_RTOL",
     "DAMPING_RTOL",
+    "FD_ROUNDOFF",
     "FD_RTOL",
     "FD_STEP",
     "HESSIAN_STEP",
     "LIMIT_SLACK",
     "LP_RTOL",
+    "PLACEHOLDER_LIMIT",
     "RANK_RTOL",
     "UNLIMITED_ANGLE",
     "Scaling",
     "case_of",
     "characteristic_length",
     "damped_solve",
+    "fd_scale",
     "nakamura_damping",
     "null_space",
     "orthonormal",
@@ -83,6 +105,12 @@ LP_RTOL = 1e-7
 LIMIT_SLACK = 1e-12
 #: Half-range sampled for an unlimited revolute or continuous joint [rad].
 UNLIMITED_ANGLE = np.pi
+#: A ``<limit>`` bound of this magnitude or more [rad or m] is a placeholder for "no limit".
+PLACEHOLDER_LIMIT = 9999.0
+#: Safety factor on the round-off estimate of a central difference (:func:`fd_scale`): the few
+#: rounded operations of each evaluation, and the margin of a bound that must never be tight.
+FD_ROUNDOFF = 16.0
+_EPS = float(np.finfo(float).eps)
 
 
 def case_of(m: int, n: int) -> str:
@@ -196,6 +224,28 @@ def orthonormal(rows: np.ndarray) -> np.ndarray:
     Q, R = np.linalg.qr(rows.T)
     keep = np.abs(np.diag(R)) > 1e-12 * max(1.0, float(np.max(np.abs(R))))
     return Q[:, keep].T
+
+
+def fd_scale(
+    reference: float, argument: float, slope: float, value: float, h: float, tol: float = FD_RTOL
+) -> float:
+    """The scale of a finite-difference comparison: ``max(1, |reference|, round-off / tol)``.
+
+    Args:
+        reference: the largest entry of the derivative compared [units of f per unit x].
+        argument: ``|x|``, the largest entry of the point differenced at [rad or m]: an
+            evaluation rounds it (a mimic's ``multiplier q + offset``) by about ``eps |x|``.
+        slope: how much that rounding moves f: the largest ``|∂f/∂x|`` it goes through.
+        value: ``|f|``, the magnitude an evaluation of f errs relative to [units of f].
+        h: the step [rad or m].
+        tol: the comparison's tolerance (dimensionless).
+
+    Returns:
+        The factor the tolerance is multiplied by: ``max(1, |reference|)``, widened where the
+        round-off ``FD_ROUNDOFF * eps (|x| |∂f/∂x| + |f|) / h`` would not fit in it.
+    """
+    roundoff = FD_ROUNDOFF * _EPS * (abs(argument) * abs(slope) + abs(value)) / h
+    return max(1.0, abs(reference), roundoff / tol)
 
 
 def sampling_range(

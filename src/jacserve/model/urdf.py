@@ -41,6 +41,7 @@ import defusedxml
 import defusedxml.ElementTree as SafeET
 import numpy as np
 
+from ..core import numerics
 from ..core.errors import UnsupportedModelError, URDFError
 from ..core.spatial import Pose, matrix_to_rpy, rpy_to_matrix
 
@@ -65,9 +66,11 @@ MOVING_TYPES = ("revolute", "continuous", "prismatic")
 _KNOWN_TYPES = (*MOVING_TYPES, "fixed")
 _UNSUPPORTED_TYPES = ("floating", "planar")
 #: A revolute or prismatic ``<limit>`` bound of this magnitude or more [rad or m] is a placeholder
-#: for "no limit" (iris's rotors write ±1e16) and the joint is read as unlimited. Anything smaller
-#: is a real limit and is kept, multi-turn revolute ranges (±200 rad, 31.8 turns) included.
-_PLACEHOLDER_LIMIT = 1e6
+#: for "no limit" (iris's rotors write ±1e16, rtb-data's mobile bases ±999999) and the joint is read
+#: as unlimited: the numerical policy's threshold (:data:`jacserve.core.numerics.PLACEHOLDER_LIMIT`).
+#: Anything smaller is a real limit and is kept, multi-turn revolute ranges (±200 rad, 31.8 turns)
+#: included.
+_PLACEHOLDER_LIMIT = numerics.PLACEHOLDER_LIMIT
 #: One turn [rad]; revolute limits beyond it (by more than the slack [rad], so that a rounded
 #: ±6.28319 is not flagged) are kept and noted as multi-turn.
 _TURN = 2.0 * np.pi
@@ -322,9 +325,10 @@ def _position_limits(
         notes.append(f"{where}: limits lower = upper = 0 read as no limits")
         return None, None
     largest = max(abs(lower), abs(upper))
-    if largest >= _PLACEHOLDER_LIMIT:  # e.g. ±1e16 as "unlimited" (iris rotors)
+    if largest >= _PLACEHOLDER_LIMIT:  # e.g. ±1e16 (iris rotors) or ±999999 as "unlimited"
         notes.append(
-            f"{where}: limits [{lower:g}, {upper:g}] are placeholders for no limit, read as unlimited"
+            f"{where}: limits [{lower:g}, {upper:g}] are placeholders for no limit "
+            f"(|bound| >= {_PLACEHOLDER_LIMIT:g}), read as unlimited"
         )
         return None, None
     if jtype == "revolute" and largest > _TURN + _TURN_SLACK:
