@@ -46,7 +46,8 @@ __all__ = ["MAX_VERTEX_CANDIDATES", "effort_limits", "force_capacity", "polytope
 #: Most (subset, sign) candidates the vertex enumeration tries; beyond, the vertices are not reported.
 MAX_VERTEX_CANDIDATES = 200_000
 _ZERO_RTOL = 1e-12  # a torque coefficient below this (relative to the largest) resists nothing
-_FEASIBLE_RTOL = 1e-9  # a vertex may exceed a limit by this fraction (rounding)
+_FEASIBLE_RTOL = 1e-9  # a vertex may pass a face by this fraction of its own size (rounding)
+_PARALLEL_TOL = 1e-12  # |det| of d unit face normals below this: the faces do not meet in a point
 _FORCE = {"vx": "fx", "vy": "fy", "vz": "fz"}
 
 
@@ -78,28 +79,42 @@ def effort_limits(model: KinematicModel, frame: str) -> np.ndarray:
 def polytope_vertices(A: np.ndarray, tau_max: np.ndarray) -> np.ndarray | None:
     """The vertices of ``{f : |A f| <= tau_max}`` (``A`` n×d, one constraint pair per row).
 
+    Each row is first divided by its norm (with its limit): ``|â_i f| <= tau_max_i / |a_i|``, the
+    faces' unit normals and their distances from the origin [N]. Every decision is then geometric
+    and independent of how much one joint's row dwarfs another's (a mobile base 1e3 m from its
+    rotation axis next to a wrist 0.1 m from the tip): faces meet in a point when their normals'
+    determinant is not negligible, and a vertex is feasible when no face is exceeded by more than
+    a fraction of the vertex's own size. A zero row (a joint that resists no force here) bounds
+    nothing and is left out.
+
     Returns:
         ``(k, d)`` vertices, for d = 2 in counter-clockwise order; ``None`` when the polytope is
-        unbounded (rank of ``A`` below d) or has too many candidates to enumerate.
+        unbounded (rank of ``A`` below d), has too many candidates to enumerate, or no face
+        subset meets in a point (numerically unbounded).
     """
     d = A.shape[1]
     keep = np.isfinite(tau_max)
     A, tau_max = A[keep], tau_max[keep]
-    if d == 0 or np.linalg.matrix_rank(A) < d:
+    norms = np.linalg.norm(A, axis=1)
+    resists = norms > _ZERO_RTOL * max(float(np.max(norms, initial=0.0)), np.finfo(float).tiny)
+    A_hat, dist = A[resists] / norms[resists, None], tau_max[resists] / norms[resists]  # unit normals, [N]
+    if d == 0 or not len(A_hat) or np.linalg.matrix_rank(A_hat) < d:
         return None
-    subsets = list(itertools.combinations(range(A.shape[0]), d))
+    subsets = list(itertools.combinations(range(A_hat.shape[0]), d))
     if len(subsets) * 2**d > MAX_VERTEX_CANDIDATES:
         return None
     signs = np.array(list(itertools.product((-1.0, 1.0), repeat=d)))
     found = []
-    scale = float(np.max(np.abs(A)))
     for subset in subsets:
-        As = A[list(subset)]
-        if abs(np.linalg.det(As / scale)) < 1e-12:
+        As = A_hat[list(subset)]
+        if abs(np.linalg.det(As)) < _PARALLEL_TOL:
             continue  # these faces do not meet in a point
-        F = np.linalg.solve(As, (signs * tau_max[list(subset)]).T).T  # one candidate per sign pattern
-        ok = np.all(np.abs(F @ A.T) <= tau_max * (1 + _FEASIBLE_RTOL), axis=1)
+        F = np.linalg.solve(As, (signs * dist[list(subset)]).T).T  # one candidate per sign pattern
+        slack = _FEASIBLE_RTOL * np.max(np.abs(F), axis=1, keepdims=True)  # [N], the vertex's own size
+        ok = np.all(np.abs(F @ A_hat.T) <= dist + slack, axis=1)
         found.extend(F[ok])
+    if not found:
+        return None
     V = _unique(np.array(found).reshape(-1, d))
     if d == 2:
         V = V[np.argsort(np.arctan2(V[:, 1], V[:, 0]))]  # counter-clockwise about the origin
@@ -110,7 +125,7 @@ def _unique(V: np.ndarray) -> np.ndarray:
     """Rows of ``V`` without near-duplicates (several subsets meeting at one vertex)."""
     if not len(V):
         return V
-    tol = 1e-9 * max(1.0, float(np.max(np.abs(V))))
+    tol = 1e-9 * float(np.max(np.abs(V)))  # relative to the polytope's size, whatever its unit
     out: list[np.ndarray] = []
     for v in V:
         if not any(np.max(np.abs(v - u)) <= tol for u in out):

@@ -702,11 +702,18 @@ class Quantity:
     max_abs_error: float = 0.0
     max_scaled_error: float = 0.0
 
-    def add(self, actual, reference) -> None:
-        """Fold in one comparison: ``|actual - reference|`` scaled by ``max(1, |reference|)``."""
+    def add(self, actual, reference, scale: float = 1.0) -> None:
+        """Fold in one comparison: ``|actual - reference|`` scaled by ``max(1, |reference|, scale)``.
+
+        ``scale`` is the comparison's own magnitude where its round-off outgrows ``|reference|``
+        (a finite difference at a large q: :func:`jacserve.core.numerics.fd_scale`). A NaN
+        error stays NaN (and never passes).
+        """
         actual, reference = np.asarray(actual, dtype=float), np.asarray(reference, dtype=float)
         err = float(np.max(np.abs(actual - reference))) if actual.size else 0.0
-        scale = max(1.0, float(np.max(np.abs(reference))) if reference.size else 1.0)
+        scale = max(1.0, float(scale), float(np.max(np.abs(reference))) if reference.size else 1.0)
+        if err != err:  # NaN: kept from here on (max(nan, x) is nan, max(x, nan) would drop it)
+            self.max_abs_error = self.max_scaled_error = err
         self.max_abs_error = max(self.max_abs_error, err)
         self.max_scaled_error = max(self.max_scaled_error, err / scale)
 

@@ -21,7 +21,9 @@ compares
   the force capacity vs linear programs on the native Jacobian (:mod:`jacserve.verify.derived`).
 
 Tolerances: ``1e-9`` between Pinocchio and the native code, ``1e-6`` against finite differences
-(step ``1e-6``), each scaled by ``max(1, |reference|)``.
+(step ``1e-6``), each scaled by ``max(1, |reference|)``; the finite differences also by their
+round-off at the configuration (:func:`jacserve.core.numerics.fd_scale`: ``|q|``, ``|J|``, the
+characteristic length), so that a large but legal q cannot fail by round-off alone.
 """
 
 from __future__ import annotations
@@ -78,15 +80,19 @@ def finite_difference_jacobian(
     """Conventional ``[v; w]`` Jacobian in {0} by central differences of Pinocchio's FK.
 
     Linear rows: ``(p(q + h e_i) - p(q - h e_i)) / 2h``; angular rows:
-    ``log(R(q + h e_i) R(q - h e_i)^T) / 2h`` (the rotation vector in {0} axes).
+    ``log(R(q + h e_i) R(q - h e_i)^T) / 2h`` (the rotation vector in {0} axes). ``2h`` is the
+    step actually taken, ``(q + h e_i)_i - (q - h e_i)_i``: at a large ``q_i`` (a continuous joint
+    at 1e4 rad) the rounded ``q_i ± h`` are not exactly ``2h`` apart.
     """
     J = np.zeros((6, robot.n))
     for i in range(robot.n):
-        e = np.zeros(robot.n)
-        e[i] = h
-        Tp, Tm = robot.pose(q + e, frame), robot.pose(q - e, frame)
-        J[:3, i] = (Tp.p - Tm.p) / (2 * h)
-        J[3:, i] = log3(Tp.R @ Tm.R.T) / (2 * h)
+        plus, minus = np.array(q, dtype=float), np.array(q, dtype=float)
+        plus[i] += h
+        minus[i] -= h
+        step = plus[i] - minus[i]  # exact (Sterbenz): the two are within a factor 2
+        Tp, Tm = robot.pose(plus, frame), robot.pose(minus, frame)
+        J[:3, i] = (Tp.p - Tm.p) / step
+        J[3:, i] = log3(Tp.R @ Tm.R.T) / step
     return J
 
 
@@ -128,6 +134,35 @@ _QUANTITIES = (
 )
 
 
+def _jacobian_fd_scale(robot, st, frame: str, J: np.ndarray) -> float:
+    """The scale of the FD Jacobian comparison (:func:`jacserve.core.numerics.fd_scale`).
+
+    Forward kinematics errs by about ``eps (|p| + L)`` [m] (positions summed along the chain) and
+    ``eps`` [rad], and by the rounding ``eps |q_i|`` of the differenced joint's value (a mimic's
+    ``multiplier q + offset``) times its column, at most ``|J|``.
+    """
+    J_peak = float(np.max(np.abs(J)))
+    value = _position_scale(robot, st, frame)
+    return numerics.fd_scale(J_peak, float(np.max(np.abs(st.q))), J_peak, value, FD_STEP)
+
+
+def _jacobian_dot_fd_scale(robot, st, frame: str, J: np.ndarray, J_dot: np.ndarray) -> float:
+    """The scale of the FD ``J̇`` comparison (:func:`jacserve.core.numerics.fd_scale`).
+
+    The difference is of J at ``q ± h q̇``: rounding every ``q_i`` by ``eps |q_i|`` moves J by
+    ``|∂J/∂q_i|`` times that, at most ``max(1, |J|)`` per joint (a column turned about a unit
+    axis, or an angular entry), ``n max(1, |J|)`` in all; J itself errs by ``eps (|p| + L)``.
+    """
+    slope = robot.n * max(1.0, float(np.max(np.abs(J))))
+    value = _position_scale(robot, st, frame)
+    return numerics.fd_scale(float(np.max(np.abs(J_dot))), float(np.max(np.abs(st.q))), slope, value, FD_STEP)
+
+
+def _position_scale(robot, st, frame: str) -> float:
+    """``|p| + L`` [m]: the size of the positions forward kinematics sums to reach ``frame``."""
+    return float(np.max(np.abs(st.pose(frame).p))) + robot.characteristic_length(frame)
+
+
 def _check_second_order(robot, st, frame, qd, qdd, qs: dict) -> None:
     """Fold one configuration's J̇ and acceleration comparisons at ``frame`` into ``qs``."""
     native, q = robot.native, st.q
@@ -135,9 +170,10 @@ def _check_second_order(robot, st, frame, qd, qdd, qs: dict) -> None:
         J_dot = jacobian_dot_matrix(st, frame, qd, form)
         qs[f"jacobian_dot_{form.value}"].add(native.jacobian_dot(q, qd, frame, form.value), J_dot)
         if form is Form.CONVENTIONAL:
+            J = jacobian_matrix(st, frame, form)
             fd = finite_difference_jacobian_dot(robot, q, qd, frame, form)
-            qs["jacobian_dot_fd"].add(fd, J_dot)
-            acc = jacobian_matrix(st, frame, form) @ qdd + J_dot @ qd
+            qs["jacobian_dot_fd"].add(fd, J_dot, _jacobian_dot_fd_scale(robot, st, frame, J, J_dot))
+            acc = J @ qdd + J_dot @ qd
     local = jacobian_dot_matrix(st, frame, qd, Form.CONVENTIONAL, frame)
     qs["jacobian_dot_local"].add(native.jacobian_dot(q, qd, frame, "conventional", frame), local)
     pm, data = robot.model, robot.model.createData()
@@ -156,7 +192,9 @@ def _check_frame(robot, st, frame, qd, F, qs: dict, qdd: np.ndarray) -> np.ndarr
         qs[f"jacobian_{form.value}"].add(native.jacobian(q, frame, form.value), J)
     J_local = jacobian_matrix(st, frame, Form.CONVENTIONAL, frame)
     qs["jacobian_local"].add(native.jacobian(q, frame, "conventional", frame), J_local)
-    qs["jacobian_fd"].add(finite_difference_jacobian(robot, q, frame), J_conv)
+    qs["jacobian_fd"].add(
+        finite_difference_jacobian(robot, q, frame), J_conv, _jacobian_fd_scale(robot, st, frame, J_conv)
+    )
     nat_v = native.link_velocities(q, qd, frame)
     for lv in link_velocities(st, qd, frame):
         if lv.name in nat_v:
@@ -217,15 +255,22 @@ def _check_derived(robot, Q: np.ndarray, frames, rng: np.random.Generator, repor
     except ImportError:
         report.warnings.append("capacity_lp not checked: SciPy (scipy.optimize.linprog) is not installed")
         cap = None
-    has_limits = cap is not None
+    checked, unlimited = False, []  # the frames whose chain has no effort limits are skipped
     for q in Q:
         st = robot.state(q)
         for frame in frames:
             derived.check_gradient(robot, st, frame, grad)
-            if has_limits:
-                has_limits = derived.check_capacity(robot, st, frame, rng, cap)
-    if cap is not None and has_limits:
+            if cap is not None and frame not in unlimited:
+                if derived.check_capacity(robot, st, frame, rng, cap):
+                    checked = True
+                else:
+                    unlimited.append(frame)
+    if cap is not None and checked:
         report.quantities.append(cap)
+        if unlimited:
+            report.warnings.append(
+                f"capacity_lp not checked at {', '.join(unlimited)}: no effort limits on the chain"
+            )
     elif cap is not None:
         report.warnings.append("capacity_lp not checked: the model has no effort limits on its chain")
 

@@ -8,8 +8,13 @@ r"""Cross-checks of the derived analyses: the manipulability gradient and the fo
   linear programs on the native implementation's Jacobian, solved by SciPy's ``linprog`` (HiGHS):
   the largest force along a random direction (``max s`` subject to ``|s J_vᵀ d| <= tau_max``) and
   the polytope's support ``max cᵀ f`` subject to ``|J_vᵀ f| <= tau_max`` vs the best vertex. Only
-  on models with effort limits and where the polytope is bounded; without SciPy it is skipped and
-  the report says so in its warnings.
+  on the frames whose chain has effort limits (the others are named in the report's warnings),
+  and only what exists: the force where it is bounded, the support where the polytope has
+  vertices; without SciPy it is skipped and the report says so in its warnings.
+
+Both are scale-aware: the differences divide by the step actually taken, and the tolerances are
+scaled by the magnitudes involved (:func:`jacserve.core.numerics.fd_scale`; the force's own size for
+the linear programs), so a large but legal q cannot fail on round-off.
 """
 
 from __future__ import annotations
@@ -52,9 +57,15 @@ def capacity_quantity() -> Quantity:
 
 
 def check_gradient(robot: KinematicModel, st: KinematicState, frame: str, quantity: Quantity) -> None:
-    """Fold the analytic gradient at ``st.q`` vs central differences of w into ``quantity``."""
+    """Fold the analytic gradient at ``st.q`` vs central differences of w into ``quantity``.
+
+    Each difference divides by the step actually taken, ``(q + h e_i)_i - (q - h e_i)_i`` (at a
+    large q the rounded ``q ± h`` is not ``2h`` apart), and the comparison is scaled by
+    :func:`~jacserve.core.numerics.fd_scale`: the round-off of w (about ``eps (|J|_F + |p| + L) / s_i``
+    relative, summed over the singular values) and of the argument ``|q|``.
+    """
     rows = robot.default_rows
-    _, grad, singular = manipulability_gradient(st, frame, rows)
+    w0, grad, singular = manipulability_gradient(st, frame, rows)
     if singular:
         return
     idx = list(select_rows(rows, Form.CONVENTIONAL)[0])
@@ -64,12 +75,35 @@ def check_gradient(robot: KinematicModel, st: KinematicState, frame: str, quanti
         return float(np.prod(np.linalg.svd(J, compute_uv=False)[: min(J.shape)]))
 
     h, q = numerics.FD_STEP, st.q
-    steps = np.eye(robot.n) * h
-    quantity.add(grad, [(w(q + e) - w(q - e)) / (2 * h) for e in steps])
+    fd = np.zeros(robot.n)
+    for i in range(robot.n):
+        plus, minus = q.copy(), q.copy()
+        plus[i] += h
+        minus[i] -= h
+        fd[i] = (w(plus) - w(minus)) / (plus[i] - minus[i])
+    J = jacobian_matrix(st, frame, Form.CONVENTIONAL)[idx]
+    s = np.linalg.svd(J, compute_uv=False)[: min(J.shape)]
+    # J's entries err by ~eps (|J|_F + |p| + L) (each column is an axis times a difference of
+    # positions), so w errs by that over each s_i, relative (not singular here: every s_i > 0).
+    entries = float(np.linalg.norm(J)) + _peak(st.pose(frame).p) + robot.characteristic_length(frame)
+    conditioning = float(np.sum(entries / s))
+    scale = numerics.fd_scale(_peak(grad), _peak(q), _peak(grad), abs(float(w0)) * conditioning, h)
+    quantity.add(grad, fd, scale)
+
+
+def _peak(x) -> float:
+    """The largest magnitude in ``x`` (0 for an empty one)."""
+    x = np.asarray(x, dtype=float)
+    return float(np.max(np.abs(x))) if x.size else 0.0
 
 
 def lp_max_force(A: np.ndarray, tau_max: np.ndarray, d: np.ndarray) -> float:
-    """``max s`` subject to ``|s A d| <= tau_max``, ``s >= 0``, by ``scipy.optimize.linprog``."""
+    """``max s`` subject to ``|s A d| <= tau_max``, ``s >= 0``, by ``scipy.optimize.linprog``.
+
+    Returns:
+        The optimum [N]; ``inf`` when the LP is unbounded (no joint resists ``d``) or fails (a
+        failure then shows as an infinite error, never as agreement).
+    """
     from scipy.optimize import linprog
 
     a = (A @ d).reshape(-1, 1)
@@ -78,17 +112,34 @@ def lp_max_force(A: np.ndarray, tau_max: np.ndarray, d: np.ndarray) -> float:
 
 
 def lp_support(A: np.ndarray, tau_max: np.ndarray, c: np.ndarray) -> float:
-    """``max cᵀ f`` subject to ``|A f| <= tau_max`` (f free), by ``scipy.optimize.linprog``."""
+    """``max cᵀ f`` subject to ``|A f| <= tau_max`` (f free), by ``scipy.optimize.linprog``.
+
+    The rows are divided by their norms first (``|â_i f| <= tau_max_i / |a_i|``: unit face normals
+    and their distances [N]), so that one joint's row dwarfing another's (a mobile base far from
+    its rotation axis) does not meet the solver's absolute tolerances; rows that resist nothing are
+    left out. ``inf`` when the LP is unbounded or fails.
+    """
     from scipy.optimize import linprog
 
-    res = linprog(-c, A_ub=np.vstack((A, -A)), b_ub=np.r_[tau_max, tau_max], bounds=[(None, None)] * c.size)
+    norms = np.linalg.norm(A, axis=1)
+    keep = norms > 0
+    A_hat, dist = A[keep] / norms[keep, None], tau_max[keep] / norms[keep]
+    res = linprog(-c, A_ub=np.vstack((A_hat, -A_hat)), b_ub=np.r_[dist, dist], bounds=[(None, None)] * c.size)
     return float(-res.fun) if res.status == 0 else float("inf")
 
 
 def check_capacity(
     robot: KinematicModel, st: KinematicState, frame: str, rng: np.random.Generator, quantity: Quantity
 ) -> bool:
-    """Fold the capacity at ``st.q`` vs the linear programs into ``quantity``; False without effort limits."""
+    """Fold the capacity at ``st.q`` vs the linear programs into ``quantity``.
+
+    What exists is compared: the force along a random direction where it is bounded, and the
+    polytope's support where it has vertices (an unbounded polytope has none: nothing to compare).
+    Each is scaled by its own size: the force, and ``|c| max |v|`` for the support along ``c``.
+
+    Returns:
+        False where the chain to ``frame`` has no effort limits (nothing compared), else True.
+    """
     d = rng.normal(size=3)
     try:
         along = force_capacity(st, frame, direction=d)
@@ -99,11 +150,13 @@ def check_capacity(
     tau_max = along.effort_limits[held]
     if np.isfinite(along.max_force):
         quantity.add(along.max_force, lp_max_force(Jv.T, tau_max, along.direction))
-    if along.polytope_vertices is not None:
+    V = along.polytope_vertices
+    if V is not None and len(V):
         idx = [i for i in select_rows(robot.default_rows, Form.CONVENTIONAL)[0] if i < 3]
         c = rng.normal(size=len(idx))
-        best = float(np.max(along.polytope_vertices @ c))
-        quantity.add(best, lp_support(Jv[idx].T, tau_max, c))
+        best = float(np.max(V @ c))
+        size = float(np.linalg.norm(c)) * float(np.max(np.linalg.norm(V, axis=1)))  # [N]
+        quantity.add(best, lp_support(Jv[idx].T, tau_max, c), size)
     return True
 
 
