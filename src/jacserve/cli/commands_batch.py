@@ -179,8 +179,23 @@ def _check_table(report) -> str:
     )
 
 
-#: The quantities of a check that compare against something else than the native implementation.
-_NOT_NATIVE = ("jacobian_fd", "manipulability_gradient", "capacity_lp")
+def _worst(report, names: tuple[str, ...]) -> float:
+    """The largest absolute error [the quantities' units] among ``names`` in ``report`` (0 if none)."""
+    return max((q.max_abs_error for q in report.quantities if q.name in names), default=0.0)
+
+
+def _check_all_row(report) -> list[str]:
+    """One model's row of ``check --all``: the worst error vs the native code, and vs FD apart."""
+    from ..verify.crosscheck import FD_QUANTITIES, NATIVE_QUANTITIES
+
+    return [
+        report.model,
+        str(len(report.frames)),
+        str(report.samples),
+        f"{_worst(report, NATIVE_QUANTITIES):.1e}",
+        f"{_worst(report, FD_QUANTITIES):.1e}",
+        "ok" if report.passed else "FAILED",
+    ]
 
 
 def cmd_check(args) -> tuple[dict, str, int]:
@@ -216,24 +231,11 @@ def cmd_check(args) -> tuple[dict, str, int]:
         update(len(entries), len(entries))
     skipped += [{"name": k, "reason": v} for k, v in NOT_ARMS.items()]
     passed = all(r.passed for r in reports)
-    rows = []
-    for r in reports:
-        nat = max(q.max_abs_error for q in r.quantities if q.name not in _NOT_NATIVE)
-        fd = next(q.max_abs_error for q in r.quantities if q.name == "jacobian_fd")
-        rows.append(
-            [
-                r.model,
-                str(len(r.frames)),
-                str(r.samples),
-                f"{nat:.1e}",
-                f"{fd:.1e}",
-                "ok" if r.passed else "FAILED",
-            ]
-        )
+    rows = [_check_all_row(r) for r in reports]
     text = "\n".join(
         [
             render.table(
-                ["model", "frames", "samples", "max err vs native", "max err vs FD", ""],
+                ["model", "frames", "samples", "max err vs native", "max err vs finite differences", ""],
                 rows,
                 align_right=False,
             ),

@@ -55,9 +55,11 @@ if TYPE_CHECKING:  # pragma: no cover
     from ..kinematics.model import KinematicModel
 
 __all__ = [
+    "FD_QUANTITIES",
     "FD_STEP",
     "FD_TOLERANCE",
     "MAX_SAMPLES",
+    "NATIVE_QUANTITIES",
     "TOLERANCE",
     "CheckReport",
     "Quantity",
@@ -132,6 +134,26 @@ _QUANTITIES = (
     ("jacobian_dot_fd", "Pinocchio vs central finite differences of J along qdot", FD_TOLERANCE),
     ("acceleration", "J qdd + Jdot qd vs Pinocchio getFrameClassicalAcceleration", TOLERANCE),
 )
+
+
+#: The quantities that compare Pinocchio with the native reimplementation (tolerance 1e-9).
+NATIVE_QUANTITIES = (
+    "fk",
+    "jacobian_conventional",
+    "jacobian_screw",
+    "jacobian_body",
+    "jacobian_local",
+    "link_velocities",
+    "statics_native",
+    "link_forces",
+    "jacobian_dot_conventional",
+    "jacobian_dot_screw",
+    "jacobian_dot_body",
+    "jacobian_dot_local",
+)
+#: The quantities that compare against central finite differences (tolerance 1e-6, scaled by
+#: their round-off as well): J of forward kinematics, J̇ of J along q̇, ``∂w/∂q`` of w.
+FD_QUANTITIES = ("jacobian_fd", "jacobian_dot_fd", "manipulability_gradient")
 
 
 def _jacobian_fd_scale(robot, st, frame: str, J: np.ndarray) -> float:
