@@ -906,6 +906,21 @@ def test_no_function_longer_than_80_lines():
     assert not bad, report(f"functions longer than {MAX_FUNCTION_LINES} lines", (line for _, line in bad))
 
 
+MAX_CLASS_LINES = 300
+
+
+def test_no_class_longer_than_300_lines():
+    """No class spans more than 300 lines: logic lives where it belongs, not in one god object."""
+    bad = []
+    for module in modules().values():
+        for node in ast.walk(module.tree):
+            if isinstance(node, ast.ClassDef):
+                length = node.end_lineno - node.lineno + 1
+                if length > MAX_CLASS_LINES:
+                    bad.append(f"{module.rel}:{node.lineno}: class {node.name} is {length} lines")
+    assert not bad, report(f"classes longer than {MAX_CLASS_LINES} lines", bad)
+
+
 # --------------------------------------------------------------------------------------------------
 # No linear algebra in the front ends
 # --------------------------------------------------------------------------------------------------

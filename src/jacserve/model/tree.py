@@ -24,7 +24,7 @@ from ..core import numerics
 from ..core.errors import ConfigurationError, FrameError, UnsupportedModelError, choices
 from .urdf import CanonicalURDF
 
-__all__ = ["PREFERRED_TIPS", "JointInfo", "KinematicTree"]
+__all__ = ["PREFERRED_TIPS", "JointInfo", "KinematicTree", "frame_kinds", "tip_of"]
 
 #: Substrings of a tool frame's name, in order of preference, for the default end-effector frame.
 PREFERRED_TIPS = ("tool0", "tcp", "tool", "flange", "ee_link", "end_effector", "eef", "tip")
@@ -96,10 +96,10 @@ class KinematicTree:
         self.default_rows = default_rows
         self.joints = self._joint_variables()
         self.joint_names = tuple(j.name for j in self.joints)
-        self._frame_kinds = self._frame_names()
+        self._frame_kinds = frame_kinds(urdf)
         self._parent_link = {j.child: j.parent for j in urdf.joints}
         self._lengths: dict[str | None, float] = {}
-        self.default_frame = default_frame if default_frame is not None else self._guess_tip()
+        self.default_frame = default_frame if default_frame is not None else tip_of(urdf)
         if self.default_frame is not None and self.default_frame not in self._frame_kinds:
             raise FrameError(f"default frame {self.default_frame!r} is not a frame of {self.name!r}")
 
@@ -117,54 +117,6 @@ class KinematicTree:
             )
             for k, j in enumerate(moving)
         )
-
-    def _frame_names(self) -> dict[str, str]:
-        """Frame name -> kind (``link``, ``fixed-joint``, ``joint``), in Pinocchio's frame order.
-
-        Pinocchio adds the root link, then each joint's frame and its child link's, depth-first;
-        where a link and a joint share a name, the link's frame is the one the name chooses.
-        """
-        rank = {"link": 0, "fixed-joint": 1, "joint": 2}
-        kinds: dict[str, str] = {self.urdf.root: "link"}
-        for j in self.urdf.joints:
-            for name, kind in ((j.name, "fixed-joint" if j.type == "fixed" else "joint"), (j.child, "link")):
-                if name not in kinds or rank[kind] < rank[kinds[name]]:
-                    kinds[name] = kind
-        return kinds
-
-    def _guess_tip(self) -> str | None:
-        """The tip of a serial chain, if the moving joints form one; else ``None``."""
-        child_joints: dict[str, list] = {}
-        for j in self.urdf.joints:
-            child_joints.setdefault(j.parent, []).append(j)
-
-        def moving_below(link: str) -> bool:
-            stack = [link]
-            while stack:
-                for j in child_joints.get(stack.pop(), []):
-                    if j.moving:  # mimic joints move too
-                        return True
-                    stack.append(j.child)
-            return False
-
-        # The chain must not branch into two moving sub-chains anywhere.
-        for joints in child_joints.values():
-            if sum(1 for j in joints if j.moving or moving_below(j.child)) > 1:
-                return None
-        last = [j for j in self.urdf.joints if j.moving][-1].child  # depth-first: the deepest moving joint
-        # Descend through fixed joints to a conventionally named tool frame, if any.
-        candidates, stack = [last], [last]
-        while stack:
-            for j in child_joints.get(stack.pop(), []):
-                if j.type == "fixed":
-                    candidates.append(j.child)
-                    stack.append(j.child)
-        for key in PREFERRED_TIPS:
-            for c in candidates:
-                if key in c.lower():
-                    return c
-        leaves = [c for c in candidates if not child_joints.get(c)]
-        return leaves[0] if len(leaves) == 1 else last
 
     # ------------------------------------------------------------------ names
     @property
@@ -383,6 +335,60 @@ class KinematicTree:
             "notes": list(self.urdf.notes),
             "source": str(self.source) if self.source else None,
         }
+
+
+def frame_kinds(urdf: CanonicalURDF) -> dict[str, str]:
+    """Frame name -> kind (``link``, ``fixed-joint``, ``joint``), in Pinocchio's frame order.
+
+    Pinocchio adds the root link, then each joint's frame and its child link's, depth-first;
+    where a link and a joint share a name, the link's frame is the one the name chooses.
+    """
+    rank = {"link": 0, "fixed-joint": 1, "joint": 2}
+    kinds: dict[str, str] = {urdf.root: "link"}
+    for j in urdf.joints:
+        for name, kind in ((j.name, "fixed-joint" if j.type == "fixed" else "joint"), (j.child, "link")):
+            if name not in kinds or rank[kind] < rank[kinds[name]]:
+                kinds[name] = kind
+    return kinds
+
+
+def tip_of(urdf: CanonicalURDF) -> str | None:
+    """The tip of a serial chain, if the moving joints of ``urdf`` form one; else ``None``.
+
+    The deepest moving joint's child link, or below it through fixed joints a conventionally
+    named tool frame (:data:`PREFERRED_TIPS`), or the one leaf there.
+    """
+    child_joints: dict[str, list] = {}
+    for j in urdf.joints:
+        child_joints.setdefault(j.parent, []).append(j)
+
+    def moving_below(link: str) -> bool:
+        stack = [link]
+        while stack:
+            for j in child_joints.get(stack.pop(), []):
+                if j.moving:  # mimic joints move too
+                    return True
+                stack.append(j.child)
+        return False
+
+    # The chain must not branch into two moving sub-chains anywhere.
+    for joints in child_joints.values():
+        if sum(1 for j in joints if j.moving or moving_below(j.child)) > 1:
+            return None
+    last = [j for j in urdf.joints if j.moving][-1].child  # depth-first: the deepest moving joint
+    # Descend through fixed joints to a conventionally named tool frame, if any.
+    candidates, stack = [last], [last]
+    while stack:
+        for j in child_joints.get(stack.pop(), []):
+            if j.type == "fixed":
+                candidates.append(j.child)
+                stack.append(j.child)
+    for key in PREFERRED_TIPS:
+        for c in candidates:
+            if key in c.lower():
+                return c
+    leaves = [c for c in candidates if not child_joints.get(c)]
+    return leaves[0] if len(leaves) == 1 else last
 
 
 def _as_float_array(value, what: str) -> np.ndarray:

@@ -221,10 +221,9 @@ def check_statics_request(params) -> None:
     """
     wrench, tau = params.get("wrench") is not None, params.get("tau") is not None
     if params.get("capacity"):
-        if wrench or tau:
-            raise InputError(
-                "capacity comes from the effort limits alone: give neither a wrench nor tau", field="capacity"
-            )
+        for name, given in (("wrench", wrench), ("tau", tau)):
+            if given:
+                raise InputError(_not_for("force capacity", name), field=name)
     elif wrench == tau:
         raise InputError(
             "give a wrench (torques for a tip wrench), tau (the wrench they balance) or capacity",
