@@ -410,3 +410,34 @@ def test_analyze_reports_the_joints_that_move_the_frame_on_a_tree(capsys, robot)
     assert data["audit"]["n"] == 17  # the model's joints, as before
     assert data["audit"]["moving_joints"] == [j for j in r.joint_names if j in chain]
     assert data["singularity"]["case"] == "redundant" and len(data["singularity"]["moving_joints"]) == 7
+
+
+# ------------------------------------------------------------------ issue 23, part B
+@pytest.mark.parametrize("n", [0, -3, 1_000_001])
+def test_a_bad_scan_size_names_the_scan_flag(capsys, n):
+    code, _, err = run(capsys, "singularity", "planar-2r", f"--scan={n}")
+    assert code == 1 and err.count("\n") == 1, err
+    assert err.startswith("jacserve singularity: error: --scan: ") and "--samples" not in err, err
+    assert "between 1 and 1000000" in err and f"got {n}" in err, err
+    code, _, err = run(capsys, "check", "planar-2r", "--samples", "0")  # check's flag stays --samples
+    assert code == 1 and "--samples" in err and "--scan" not in err, err
+
+
+@pytest.mark.parametrize("spec", ["folder", "folder/", "./folder"])
+def test_a_directory_as_model_says_it_is_one_and_what_model_may_be(capsys, tmp_path, monkeypatch, spec):
+    folder = tmp_path / "folder"
+    folder.mkdir()
+    (folder / "arm.urdf").write_text((MODELS / "planar_2r.urdf").read_text())
+    monkeypatch.chdir(tmp_path)
+    for command in ("info", "jacobian"):
+        code, _, err = run(capsys, command, spec)
+        assert code == 1 and err.count("\n") == 1, err
+        assert f"{spec} is a directory" in err and "no such URDF file" not in err, err
+        assert "URDF or .xacro file" in err and "jacserve models" in err and "arm.urdf" in err, err
+
+
+def test_a_directory_named_like_a_model_does_not_hide_the_model(capsys, tmp_path, monkeypatch):
+    (tmp_path / "planar-2r").mkdir()
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run(capsys, "info", "planar-2r")
+    assert code == 0 and "n = 2 joints" in out, err

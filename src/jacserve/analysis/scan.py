@@ -220,7 +220,10 @@ def scan(
         Q, free, values = _grid(model, q, grid, steps)
     else:
         if not 1 <= samples <= _MAX_SAMPLES:
-            raise InputError(f"a scan takes between 1 and {_MAX_SAMPLES} samples", field="samples")
+            raise InputError(
+                f"a scan takes between 1 and {_MAX_SAMPLES} random configurations, got {samples}",
+                field="samples",
+            )
         Q = model.random_configurations(samples, np.random.default_rng(seed))
         free = list(range(model.n))
     S = scaled_sigmas(model, Q, frame, rows, expressed_in)

@@ -386,6 +386,7 @@ def _in_cli_words(exc: JacserveError, args=None) -> str:
     """The error's one line, led by the flag it is about (the library names the argument, not the flag)."""
     message = str(exc)
     flag = _FLAGS.get(_frame_flag(exc, args) or exc.field or "")
+    flag = _COMMAND_FLAGS.get((getattr(args, "command", None), exc.field), flag)
     if flag is None or message.startswith(flag):
         return message
     return f"{flag}: {message}"
@@ -443,6 +444,8 @@ _FLAGS = {
     )
 }
 _FLAGS.update(xacro_args="--xacro-arg", package_paths="--package-path")
+#: (command, API argument name) -> the flag where one command spells it differently.
+_COMMAND_FLAGS = {("singularity", "samples"): "--scan"}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

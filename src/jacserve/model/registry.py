@@ -364,6 +364,8 @@ def resolve(spec: str) -> ResolvedModel:
     path = Path(spec).expanduser()
     if path.is_file():
         return ResolvedModel(spec, path, None, (path.resolve().parent,))
+    if path.is_dir() and ("/" in spec or (find_entry(spec) is None and _norm(spec) not in NOT_ARMS)):
+        raise ModelNotFoundError(_directory_message(spec, path))
     if path.suffix.lower() in (".urdf", ".xml", ".xacro") or "/" in spec:
         raise ModelNotFoundError(f"no such URDF file: {spec}")
     entry = find_entry(spec)
@@ -383,6 +385,19 @@ def resolve(spec: str) -> ResolvedModel:
             "root link as fixed anyway, pass the URDF file's path"
         )
     raise ModelNotFoundError(unknown_model_message(spec, erd is not None))
+
+
+def _directory_message(spec: str, path: Path) -> str:
+    """The one line for a MODEL that is a directory: what MODEL may be, and the model files in it."""
+    try:
+        found = sorted(p.name for p in path.iterdir() if p.suffix.lower() in (".urdf", ".xacro"))
+    except OSError:
+        found = []
+    inside = f"; it holds {', '.join(found[:3])}{', …' if len(found) > 3 else ''}" if found else ""
+    return (
+        f"{spec} is a directory, not a model: MODEL is a URDF or .xacro file, a bundled model name or an "
+        f"example-robot-data name (`jacserve models` lists the names){inside}"
+    )
 
 
 def unknown_model_message(spec: str, with_example_robot_data: bool = True) -> str:
