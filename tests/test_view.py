@@ -8,6 +8,7 @@ stops the server with SIGINT. Every number is checked against the seed arm's clo
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import shutil
@@ -209,3 +210,133 @@ def test_a_port_in_use_is_a_one_line_error(capsys):
         assert main(["view", "planar-2r", "--port", str(port)]) == 1
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and f"127.0.0.1:{port}" in err and "--port" in err
+
+
+# ------------------------------------------------------------------ issue 23, part A
+XACRO = REPO / "tests" / "fixtures" / "xacro"
+TWO_LINK = XACRO / "two_link_description" / "urdf" / "two_link.urdf.xacro"
+ONE_LINK = XACRO / "workspace" / "one_link.urdf.xacro"
+
+
+@pytest.fixture
+def served(monkeypatch):
+    """``jacserve view`` run in-process up to uvicorn, whose ``run`` hands the app to the test instead."""
+    import uvicorn
+
+    apps = []
+
+    def run(self):
+        apps.append(self.config.app)
+        self.started = True
+
+    monkeypatch.setattr(uvicorn.Server, "run", run)
+    return apps
+
+
+def _sliders(page: str) -> dict:
+    pattern = r'<label for="q-([\w-]+)">[\w-]+ \[(\w+)\]: .*?min="([^"]+)" max="([^"]+)" [^>]*value="([^"]+)"'
+    return {m[0]: (m[1], *map(float, m[2:])) for m in re.findall(pattern, page)}
+
+
+def test_view_takes_the_xacro_options_and_deg(capsys, served, tmp_path):
+    from fastapi.testclient import TestClient
+
+    from jacserve.cli import main
+
+    l1, l2 = 0.7, 0.25  # the xacro arguments: a planar 2R arm of these link lengths [m]
+    argv = ["view", TWO_LINK, "--xacro-arg", "l1:=0.7", "--xacro-arg", "l2:=0.25", "--package-path", XACRO]
+    code = main(
+        [
+            str(a)
+            for a in [
+                *argv,
+                "--deg",
+                "--q",
+                "30,45",
+                "--rows",
+                "vx,vy",
+                "--port",
+                "0",
+                "--json",
+                "--report-dir",
+                tmp_path,
+            ]
+        ]
+    )
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    announced = json.loads(out)
+    assert announced["model"] == "two_link" and announced["degrees"] is True
+    assert re.fullmatch(r"http://127\.0\.0\.1:[1-9]\d*/", announced["url"]), (
+        announced
+    )  # --port 0: a real port
+    with TestClient(served[0]) as c:
+        page = c.get("/").text
+        # --deg: the sliders in degrees over ±180° (the unlimited joints' ±π), starting at --q 30,45.
+        sliders = _sliders(page)
+        assert set(sliders) == {"link1_joint", "link2_joint"}, page
+        for name, start in (("link1_joint", 30.0), ("link2_joint", 45.0)):
+            unit, lo, hi, value = sliders[name]
+            assert unit == "deg" and lo == pytest.approx(-180.0) and hi == pytest.approx(180.0)
+            assert value == start  # shown as given, not 29.999999999999996 from the radians
+        joints = json.loads(re.search(r"const joints = (\[.*?\]);", page).group(1))
+        assert all(j["si"] == pytest.approx(np.pi / 180) for j in joints)  # the script asks in rad
+        # The arm at the start q is the xacro-argument arm: σ_min of its closed-form J.
+        s = c.get("/api/state").json()
+        q = np.deg2rad([30.0, 45.0])
+        assert_close(s["q"], q, 1e-12, "start q in rad")
+        t1, t12 = q[0], q[0] + q[1]
+        J = np.array(
+            [
+                [-l1 * np.sin(t1) - l2 * np.sin(t12), -l2 * np.sin(t12)],
+                [l1 * np.cos(t1) + l2 * np.cos(t12), l2 * np.cos(t12)],
+            ]
+        )
+        assert_close(s["readouts"]["sigma_min"], np.linalg.svd(J, compute_uv=False)[-1], 1e-12, "σ_min")
+        assert_close(s["readouts"]["manipulability"], l1 * l2 * abs(np.sin(q[1])), 1e-12, "w")
+
+
+def test_view_without_deg_keeps_radians(capsys, served):
+    from fastapi.testclient import TestClient
+
+    from jacserve.cli import main
+
+    assert main(["view", "planar-2r", "--q", "0.3,0.9", "--port", "0"]) == 0, capsys.readouterr().err
+    with TestClient(served[0]) as c:
+        sliders = _sliders(c.get("/").text)
+    assert sliders["joint1"] == ("rad", pytest.approx(-np.pi), pytest.approx(np.pi), pytest.approx(0.3))
+    assert sliders["joint2"][0] == "rad" and sliders["joint2"][3] == pytest.approx(0.9)
+
+
+def test_view_package_path_finds_the_packages_and_its_absence_is_one_line(capsys, served):
+    from jacserve.cli import main
+
+    assert main(["view", str(ONE_LINK), "--port", "0"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--package-path" in err and "common_macros" in err, err
+    paths = ["--package-path", str(XACRO / "pkgs"), "--package-path", str(XACRO)]
+    assert main(["view", str(ONE_LINK), *paths, "--port", "0"]) == 0
+    assert "one_link at http://127.0.0.1:" in capsys.readouterr().err
+    assert served[0].title == "jacserve view: one_link"
+    assert main(["view", "planar-2r", "--xacro-arg", "a:=1", "--port", "0"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and ".xacro MODEL" in err, err
+
+
+@pytest.mark.parametrize("command", ["view", "serve"])
+@pytest.mark.parametrize("port", ["99999", "-1", "65536", "abc"])
+def test_a_bad_port_is_one_line(capsys, served, command, port):
+    from jacserve.cli import main
+
+    argv = [command, "planar-2r", f"--port={port}"] if command == "view" else [command, f"--port={port}"]
+    if port == "abc":  # argparse's own one line, exit status 2
+        with pytest.raises(SystemExit) as ended:
+            main(argv)
+        code = ended.value.code
+    else:
+        code = main(argv)
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "Traceback" not in err, err
+    assert err.startswith(f"jacserve {command}: error:") and "--port" in err, err
+    assert port == "abc" or "1-65535" in err, err
+    assert not served  # no server was started

@@ -5,16 +5,23 @@ from __future__ import annotations
 import sys
 
 from ..core.errors import JacserveError
+from .arguments import model_args
 
 __all__ = ["add_view", "run_view"]
 
+_DEG_HELP = (
+    "angles in degrees: --q read so, and the sliders of revolute joints in degrees "
+    "(prismatic ones stay in metres; the page's requests and JSON stay in rad)"
+)
+
 
 def add_view(sub) -> None:
-    """The ``view`` subcommand."""
+    """The ``view`` subcommand: the model options every analysis command has, then the view's own."""
     from ..view.server import add_arguments  # cheap: neither FastAPI nor Pinocchio at import
 
     p = sub.add_parser("view", help="a live page: a slider per joint, the arm in 3D, σ_min, a report button")
-    add_arguments(p)
+    model_args(p, deg_help=_DEG_HELP)  # MODEL, --xacro-arg, --package-path, --q, --deg, --frame, --json
+    add_arguments(p, model=False)
 
 
 def run_view(args) -> int:

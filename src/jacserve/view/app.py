@@ -40,10 +40,17 @@ __all__ = ["ViewSession", "create_app"]
 
 
 class ViewSession:
-    """The model, frame and rows the view shows, and where its reports go."""
+    """The model, frame and rows the view shows, and where its reports go.
 
-    def __init__(self, robot: Robot, frame: str | None, rows, report_dir: Path, q=None) -> None:
+    ``degrees``: the page's sliders of revolute and continuous joints are in degrees (the page
+    converts them to radians before it asks; every route stays in SI units).
+    """
+
+    def __init__(
+        self, robot: Robot, frame: str | None, rows, report_dir: Path, q=None, degrees: bool = False
+    ) -> None:
         self.robot = robot
+        self.degrees = bool(degrees)
         self.frame = robot.resolve_frame(frame)
         self.rows = rows if rows is not None else robot.default_rows
         self.report_dir = Path(report_dir)
@@ -54,18 +61,28 @@ class ViewSession:
         self._lock = threading.Lock()
 
     def joints(self) -> list[dict]:
-        """Each joint's slider: name, range [rad or m] (the sampling range), start value, unit."""
+        """Each joint's slider: name, range (the sampling range), start value, unit, ``si``.
+
+        The range and start are in the unit shown: deg for revolute and continuous joints under
+        ``degrees``, else rad, and m for prismatic joints; ``si`` is the SI value of one shown unit
+        (π/180 for deg, else 1).
+        """
         lo, hi = self.robot.sampling_range()
-        return [
-            {
-                "name": j.name,
-                "lo": float(lo[i]),
-                "hi": float(hi[i]),
-                "value": float(self.q0[i]),
-                "unit": "m" if j.type == "prismatic" else "rad",
-            }
-            for i, j in enumerate(self.robot.joints)
-        ]
+        out = []
+        for i, j in enumerate(self.robot.joints):
+            unit = "m" if j.type == "prismatic" else "deg" if self.degrees else "rad"
+            si = np.pi / 180.0 if unit == "deg" else 1.0
+            out.append(
+                {
+                    "name": j.name,
+                    "lo": _shown(lo[i] / si),
+                    "hi": _shown(hi[i] / si),
+                    "value": _shown(self.q0[i] / si),
+                    "unit": unit,
+                    "si": si,
+                }
+            )
+        return out
 
     def state(self, q: np.ndarray) -> dict:
         """The arm at q: the plotly figure and the readouts (see the module docstring)."""
@@ -100,6 +117,11 @@ class ViewSession:
     def configuration(self, values) -> np.ndarray:
         """A q from the page, checked (one value per joint, finite)."""
         return self.robot.configuration(values)
+
+
+def _shown(value: float) -> float:
+    """A slider value to 12 significant digits: 30°, not 29.999999999999996° from the radians."""
+    return float(f"{float(value):.12g}")
 
 
 def _error(exc: JacserveError) -> JSONResponse:

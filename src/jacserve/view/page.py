@@ -3,7 +3,8 @@
 The page loads plotly's JavaScript from the view's own server (``/plotly.js``, the copy inside the
 installed plotly package), so it works offline. Every slider move asks ``/api/state`` for the arm
 at the new q (one request in flight at a time; the latest q wins) and redraws with
-``Plotly.react``; the button posts the current q to ``/api/report``.
+``Plotly.react``; the button posts the current q to ``/api/report``. Each slider is in its joint's
+unit as shown (degrees under ``jacserve view --deg``); the script asks the server in radians and metres.
 """
 
 from __future__ import annotations
@@ -27,7 +28,8 @@ button{margin-top:1em;padding:.4em .8em}
 _SCRIPT = """
 const joints = JOINTS;
 let busy = false, pending = false;
-function q() { return joints.map(j => Number(document.getElementById('q-' + j.name).value)); }
+// The sliders show each joint in its unit (deg, rad or m); the server is asked in SI (rad, m).
+function q() { return joints.map(j => Number(document.getElementById('q-' + j.name).value) * j.si); }
 function fmt(x) {
   if (x === null) return '∞';
   if (Number.isInteger(x) && Math.abs(x) < 1e6) return String(x);
@@ -88,7 +90,8 @@ def page(model: str, frame: str, rows: tuple[str, ...], joints: list[dict]) -> s
         model: the model's name.
         frame: the end-effector frame.
         rows: the task rows of the measures.
-        joints: per joint ``{"name", "lo", "hi", "value", "unit"}`` (the slider's range and start).
+        joints: per joint ``{"name", "lo", "hi", "value", "unit"}`` (the slider's range and start,
+            in ``unit``) and optionally ``si``, the SI value of one ``unit`` (π/180 for deg; default 1).
     """
     sliders = "".join(
         f'<label for="q-{html.escape(j["name"])}">{html.escape(j["name"])} [{j["unit"]}]: '
@@ -100,7 +103,9 @@ def page(model: str, frame: str, rows: tuple[str, ...], joints: list[dict]) -> s
     readouts = "".join(
         f'<tr><td>{html.escape(label)}</td><td id="r-{key}">…</td></tr>' for key, label in READOUTS.items()
     )
-    script = _SCRIPT.replace("JOINTS", json.dumps([{"name": j["name"]} for j in joints]))
+    script = _SCRIPT.replace(
+        "JOINTS", json.dumps([{"name": j["name"], "si": j.get("si", 1.0)} for j in joints])
+    )
     return (
         '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
         f"<title>jacserve view: {html.escape(model)}</title><style>{_CSS}</style>"
