@@ -55,7 +55,7 @@ def test_every_command_with_a_q_has_deg():
     with_q = [name for name, p in sub.items() if any(a.dest == "q" for a in p._actions)]
     assert {"analyze", "sweep", "jacobian-dot", "acceleration", "inverse-acceleration"} <= set(with_q)
     lacking = [name for name in with_q if not any(a.dest == "deg" for a in sub[name]._actions)]
-    assert lacking == ["view"]  # the live page's --q only places its sliders, which show radians
+    assert lacking == []  # view too: its --q and sliders in degrees (tests/test_view.py)
 
 
 def test_analyze_converts_q_and_qdot_and_shows_degrees(capsys):
