@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -129,3 +131,100 @@ def test_a_secondary_motion_outside_the_null_space_is_said_to_add_nothing(robot)
     q = r.neutral()  # joints 1 and 3 collinear: the null space is θ1' = -θ3'
     res = r.inverse_velocity(q, [0.1, 0, 0, 0, 0, 0.2], secondary=[1, 0, 1, 0, 0, 0, 0])
     assert any("adds nothing" in n for n in res.notes)
+
+
+# ------------------------------------------------------------------ issue 23, part C
+# An R-R-R-P-P-P chain with a large length scale (L = 60.5 m by construction, see the fixture): the
+# scaled metric multiplies prismatic rates by 1/L, so a minimum in it is far from the plain one.
+RRRPPP = Path(__file__).parent / "fixtures" / "rrrppp_large.urdf"
+Q6 = np.array([0.3, -0.4, 0.7, 0.5, -1.0, 0.8])
+
+
+@pytest.fixture(scope="module")
+def rrrppp():
+    import jacserve
+
+    r = jacserve.load(RRRPPP)
+    assert r.characteristic_length("tip") == pytest.approx(60.5, abs=1e-12)  # the fixture's sum
+    return r
+
+
+def _scaled_minimum(J, xd, rows, L):
+    """The minimum of |S_c⁻¹ q̇| (what inverse velocity gave before): S_c pinv(S_r J S_c) S_r ẋ."""
+    S_r = np.array([1 / L if r.startswith("v") else 1.0 for r in rows])
+    S_c = np.array([1.0, 1.0, 1.0, L, L, L])
+    return S_c * (np.linalg.pinv(S_r[:, None] * J * S_c) @ (S_r * xd))
+
+
+@pytest.mark.parametrize("rows", ["vx,vy,vz", "vx,vy,vz,wz", "vx,wy", "wx,wy,wz"])
+def test_minimum_norm_is_numpy_pinv_on_a_large_prismatic_chain(rrrppp, rng, rows):
+    labels = rows.split(",")
+    xd = rng.normal(size=len(labels))
+    J = rrrppp.jacobian(Q6, rows=rows).matrix
+    res = rrrppp.inverse_velocity(Q6, xd, rows=rows)
+    assert res.case == "redundant" and res.method == "minimum-norm J^+ ẋ", res.method
+    expected = np.linalg.pinv(J) @ xd
+    assert_close(res.qdot, expected, 1e-10, f"q̇ = pinv(J) ẋ, rows {rows}")
+    assert_close(J @ res.qdot, xd, 1e-10, "J q̇ = ẋ")
+    if any(label.startswith("v") for label in labels):  # the scaled minimum is another answer here
+        other = _scaled_minimum(J, xd, labels, 60.5)
+        assert np.linalg.norm(other - expected) > 1e-3 * np.linalg.norm(expected)
+        assert np.linalg.norm(res.qdot) < np.linalg.norm(other)  # and a larger plain norm
+    same = rrrppp.inverse_velocity(Q6, xd, rows=rows, method="pinv")
+    assert_close(same.qdot, res.qdot, 0, "auto is pinv here")
+
+
+def test_secondary_motion_is_projected_beside_the_plain_minimum(rrrppp, rng):
+    xd, q0 = rng.normal(size=3), rng.normal(size=6)
+    J = rrrppp.jacobian(Q6, rows="vx,vy,vz").matrix
+    res = rrrppp.inverse_velocity(Q6, xd, rows="vx,vy,vz", secondary=q0)
+    P = np.eye(6) - np.linalg.pinv(J) @ J
+    assert_close(res.qdot, np.linalg.pinv(J) @ xd + P @ q0, 1e-10, "J^+ ẋ + (I - J^+ J) q̇_0")
+    assert res.method.startswith("minimum-norm J^+ ẋ + (I - J^+ J) q̇_0")
+
+
+def test_least_squares_weighs_the_residual_in_the_scaled_rows_and_says_so(rrrppp, rng):
+    """Frame link3: only joints 1-3 move it (L = 30 m up to there), six rows: deficient."""
+    xd = rng.normal(size=6)
+    J = rrrppp.jacobian(Q6, frame="link3").matrix
+    res = rrrppp.inverse_velocity(Q6, xd, frame="link3", method="pinv")
+    assert res.case == "deficient"
+    assert res.method == (
+        "least-squares (S_r J)^+ S_r ẋ (residual weighted by S_r: linear rows over L, angular rows 1)"
+    )
+    w = np.array([1 / 30.0] * 3 + [1.0] * 3)  # S_r: the fixture's L up to link3 is 10 + 20 m
+    expected = np.linalg.lstsq(w[:, None] * J[:, :3], w * xd, rcond=None)[0]
+    assert_close(res.qdot, np.r_[expected, 0, 0, 0], 1e-10, "weighted least squares")
+    # Rows all angular: the weights are equal, the answer is the plain pinv(J) ẋ and named so.
+    ang = rrrppp.inverse_velocity(Q6, xd[3:], frame="link2", rows="angular", method="pinv")
+    J2 = rrrppp.jacobian(Q6, frame="link2", rows="angular").matrix
+    assert ang.case == "deficient" and ang.rank == 2 and ang.method == "least-squares J^+ ẋ", ang.method
+    assert_close(ang.qdot, np.linalg.pinv(J2) @ xd[3:], 1e-10, "plain least squares")
+
+
+def test_at_a_singularity_pinv_is_the_least_plain_norm_of_the_least_squares_solutions(rrrppp, rng):
+    """θ2 = π/2: joints 1 and 3 both turn about the base z axis (gimbal lock): rank 3 of rows wx,wy,wz,vx."""
+    q = np.array([0.3, np.pi / 2, 0.7, 0.5, -1.0, 0.8])
+    xd = rng.normal(size=4)
+    rows = "wx,wy,wz,vx"
+    J = rrrppp.jacobian(q, rows=rows).matrix
+    res = rrrppp.inverse_velocity(q, xd, rows=rows, method="pinv")
+    assert res.rank == 3 and res.method.startswith("minimum-norm least-squares (S_r J)^+ S_r ẋ"), res.method
+    w = np.array([1.0, 1.0, 1.0, 1 / 60.5])
+    assert_close(res.qdot, np.linalg.pinv(w[:, None] * J, rcond=1e-9) @ (w * xd), 1e-9, "(S_r J)^+ S_r ẋ")
+
+
+def test_inverse_acceleration_minimum_norm_is_numpy_pinv(rrrppp, rng):
+    import pinocchio as pin
+
+    qd, a = rng.normal(size=6), rng.normal(size=3)
+    res = rrrppp.inverse_acceleration(Q6, qd, a, rows="linear")
+    assert res.case == "redundant" and res.method == "minimum-norm J^+ (a - J̇ q̇)", res.method
+    # The bias J̇ q̇ from Pinocchio's recursive classical acceleration at q̈ = 0, not jacserve's J̇.
+    m = rrrppp.model
+    d = m.createData()
+    pin.forwardKinematics(m, d, rrrppp.to_pinocchio(Q6), qd, np.zeros(6))
+    pin.updateFramePlacements(m, d)
+    bias = pin.getFrameClassicalAcceleration(m, d, rrrppp.frame_id("tip"), pin.LOCAL_WORLD_ALIGNED).linear
+    J = rrrppp.jacobian(Q6, rows="linear").matrix
+    assert_close(res.qddot, np.linalg.pinv(J) @ (a - bias), 1e-10, "q̈ = pinv(J) (a - J̇ q̇)")

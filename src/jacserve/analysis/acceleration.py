@@ -14,7 +14,9 @@ along {k}'s moving axes (which ``d/dt (J_k q̇)`` would be).
 
 Inverse: ``J_k q̈ = [a; α] - bias`` for the commanded rows, solved by
 :func:`jacserve.analysis.velocity.inverse` (exact, minimum-norm or least squares by case, damped
-near a singularity, every decision on the scaled Jacobian).
+near a singularity, every decision on the scaled Jacobian): the minimum norm is the plain one,
+``numpy.linalg.pinv(J) @ (a - J̇ q̇)``; least squares weighs the residual in the scaled rows. The
+result's ``method`` says which was computed.
 """
 
 from __future__ import annotations

@@ -15,15 +15,23 @@ length, prismatic columns times it), with rank tolerance ``tol``
 (default ``1e-8 max(1, sigma_max)`` of ``J_s``), so that no decision depends on the unit of length:
 
 * iso-constrained (m = n), well conditioned: the exact solve ``q̇ = J^-1 ẋ``;
-* redundant (n > m): the minimum-norm solution ``q̇ = J^+ ẋ``, a null-space basis, and an optional
-  secondary motion projected into the null space: ``+ (I - J^+ J) q̇_0``; the secondary
-  ``manipulability`` is ``q̇_0 = gain · ∂w/∂q`` (:mod:`jacserve.analysis.manipulability`), which
-  climbs the manipulability w of the task rows without changing ``J q̇``;
-* deficient (n < m): the least-squares solution ``J^+ ẋ``, its residual, and the part of ``ẋ``
-  outside the range of J;
+* redundant (n > m): the minimum-norm solution ``q̇ = J^+ ẋ`` — the plain one, least
+  ``Σ q̇_i²`` in SI units (rad/s, m/s), ``numpy.linalg.pinv(J) @ ẋ``, not the minimum in the scaled
+  metric — a null-space basis, and an optional secondary motion projected into the null space:
+  ``+ (I - J^+ J) q̇_0``; the secondary ``manipulability`` is ``q̇_0 = gain · ∂w/∂q``
+  (:mod:`jacserve.analysis.manipulability`), which climbs the manipulability w of the task rows
+  without changing ``J q̇``;
+* deficient (n < m): the least-squares solution, its residual, and the part of ``ẋ`` outside the
+  range of J. The residual is weighed in the scaled rows (``|S_r (ẋ - J q̇)|``, linear rows over
+  L): ``(S_r J)^+ S_r ẋ``, which is ``J^+ ẋ`` when the rows are all linear or all angular;
+* rank deficient, with ``pinv``: the least-squares solutions as above, and of them the one of least
+  plain norm;
 * near a singularity (scaled ``sigma_min`` below ``threshold``, default ``1e-2 max(1, sigma_max)``) or
-  when a damping is given: damped least squares ``q̇ = J^T (J J^T + lambda^2 I)^-1 ẋ`` with
+  when a damping is given: damped least squares on the scaled matrix,
+  ``q̇ = S_c J_s^T (J_s J_s^T + lambda^2 I)^-1 S_r ẋ`` with
   ``lambda = threshold sqrt(1 - (sigma_min / threshold)^2)`` unless given (Nakamura's rule).
+
+The result's ``method`` says which of these was computed.
 """
 
 from __future__ import annotations
@@ -128,10 +136,9 @@ def inverse(
     svd = _Solver(scale.matrix(J), tol, threshold)  # every decision on the dimensionless J_s
     moving = model.moving_columns(frame) or tuple(range(n))  # the case counts the joints that move it
     case = numerics.case_of(m, len(moving))
-    method, lam, label, notes = _choose(svd, method, damping, case)
-    # J q̇ = ẋ  <=>  J_s q̇_s = ẋ_s with ẋ_s = S_r ẋ and q̇ = S_c q̇_s.
-    qd = scale.cols * svd.solve(scale.rows * xd, method, lam)
-    null = numerics.orthonormal(scale.cols * svd.null) if svd.null.size else np.zeros((0, n))
+    uniform = bool(np.all(scale.rows == scale.rows[0]))  # S_r ∝ I: the scaled residual is the plain one
+    method, lam, label, notes = _choose(svd, method, damping, case, len(moving), uniform)
+    qd, null = _solution(svd, scale, xd, method, lam, n)
     sec, objective = None, None
     if secondary is not None or gain is not None:
         task = (frame, form, labels, natural, tol)
@@ -173,6 +180,17 @@ def inverse(
         secondary_objective=objective,
         moving_joints=tuple(model.joint_names[i] for i in moving),
     )
+
+
+def _solution(svd: _Solver, scale, xd: np.ndarray, method: str, lam: float, n: int):
+    """``q̇`` by ``method`` and an orthonormal basis (rows) of the null space of J, both unscaled."""
+    # J q̇ = ẋ  <=>  J_s q̇_s = ẋ_s with ẋ_s = S_r ẋ and q̇ = S_c q̇_s.
+    qd = scale.cols * svd.solve(scale.rows * xd, method, lam)
+    # null(J) = S_c null(J_s), orthonormalised in the plain (unscaled) joint space.
+    null = numerics.orthonormal(scale.cols * svd.null) if svd.null.size else np.zeros((0, n))
+    if method != "dls":  # every solution is qd plus a null motion; the least plain |q̇| has none
+        qd = numerics.minimum_norm(qd, null)
+    return qd, null
 
 
 def _task_matrix(state: KinematicState, frame: str, form: Form, expressed_in, point) -> np.ndarray:
@@ -265,8 +283,13 @@ class _Solver:
         return numerics.damped_solve(self.U, self.s, self.Vt, b, lam)
 
 
-def _choose(svd: _Solver, method: str, damping: float | None, case: str) -> tuple[str, float, str, list[str]]:
-    """The method ``auto`` stands for, the damping, the method's label and notes."""
+def _choose(
+    svd: _Solver, method: str, damping: float | None, case: str, moving: int, uniform: bool
+) -> tuple[str, float, str, list[str]]:
+    """The method ``auto`` stands for, the damping, the method's label and notes.
+
+    ``moving``: how many joints move the frame; ``uniform``: the row scales are all equal.
+    """
     notes: list[str] = []
     if method == "auto":
         if damping is not None:
@@ -289,14 +312,24 @@ def _choose(svd: _Solver, method: str, damping: float | None, case: str) -> tupl
             )
         return method, 0.0, "exact solve J^-1 ẋ", notes
     if method == "pinv":
-        kind = {"redundant": "minimum-norm", "deficient": "least-squares"}.get(case, "pseudo-inverse")
-        return method, 0.0, f"{kind} J^+ ẋ", notes
+        return method, 0.0, _pinv_label(svd, moving, uniform), notes
     if damping is None:
         lam = numerics.nakamura_damping(svd.smin, svd.threshold)
         how = f"chosen from scaled sigma_min = {svd.smin:.3g}"
     else:
         lam, how = float(damping), "given"
-    return method, lam, f"damped least squares, λ = {lam:.4g} ({how})", notes
+    return method, lam, f"damped least squares on the scaled J_s, λ = {lam:.4g} ({how})", notes
+
+
+def _pinv_label(svd: _Solver, moving: int, uniform: bool) -> str:
+    """What ``pinv`` computes here: plain minimum norm, least squares (weighted by ``S_r`` unless uniform)."""
+    minimum = svd.rank < moving  # a null space of the joints that move the frame: the least |q̇| of many
+    if svd.rank == svd.U.shape[0]:  # every task row reachable: no residual to weigh
+        return "minimum-norm J^+ ẋ" if minimum else "pseudo-inverse J^+ ẋ"
+    words = "minimum-norm least-squares" if minimum else "least-squares"
+    if uniform:
+        return f"{words} J^+ ẋ"
+    return f"{words} (S_r J)^+ S_r ẋ (residual weighted by S_r: linear rows over L, angular rows 1)"
 
 
 def _secondary(model, secondary, null: np.ndarray, label: str) -> tuple[np.ndarray, str, list[str]]:

@@ -54,6 +54,7 @@ __all__ = [
     "case_of",
     "characteristic_length",
     "damped_solve",
+    "minimum_norm",
     "nakamura_damping",
     "null_space",
     "orthonormal",
@@ -167,6 +168,14 @@ def pinv_solve(U: np.ndarray, s: np.ndarray, Vt: np.ndarray, b: np.ndarray, tol:
     """
     k = s.size
     return Vt[:k].T @ (reciprocal(s, tol) * (U[:, :k].T @ b))
+
+
+def minimum_norm(x: np.ndarray, null: np.ndarray) -> np.ndarray:
+    """``x`` less its part in the null space spanned by the orthonormal rows ``null`` ``(d, n)``.
+
+    Of the solutions ``x + N a`` of a linear problem, the one of least Euclidean norm.
+    """
+    return x - null.T @ (null @ x) if null.size else x
 
 
 def damped_solve(U: np.ndarray, s: np.ndarray, Vt: np.ndarray, b: np.ndarray, lam: float) -> np.ndarray:
