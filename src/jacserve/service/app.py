@@ -4,10 +4,11 @@
 concept (:mod:`jacserve.service.routers`), settings through the ``lru_cache``'d
 :func:`~jacserve.service.settings.get_settings` dependency, state in ``app.state`` set up by the
 lifespan hook (not in module globals): the store (:func:`~jacserve.service.store.open_store`), the
-API keys (:mod:`jacserve.service.auth`) and the
-:class:`~jacserve.service.pool.WorkerPool`. The lifespan resolves the settings through
+API keys (:mod:`jacserve.service.auth`) and the :class:`~jacserve.service.pool.WorkerPool`; with
+the ``debug_hooks`` setting on it also mounts the test hooks of :mod:`jacserve.service.routers.debug`
+(without it, ``/v1/debug/…`` does not exist). The lifespan resolves the settings through
 ``app.dependency_overrides`` too, so a test that overrides ``get_settings`` configures the store,
-the pool and the handlers at once. On shutdown (uvicorn handles SIGTERM and SIGINT, lets the
+the pool, the handlers and the debug routes at once. On shutdown (uvicorn handles SIGTERM and SIGINT, lets the
 requests in flight finish) the lifespan stops the workers and closes the store.
 
 Handlers are plain ``def`` (run in the thread pool): each blocks on a worker's pipe while the
@@ -56,6 +57,7 @@ async def lifespan(app: FastAPI):
     app.state.store = open_store(settings)  # SQLite or PostgreSQL (--store)
     app.state.pool = WorkerPool(settings)
     app.state.started = time.monotonic()
+    _mount_debug(app, settings)
     # Errors no task catches (accept() failing with EMFILE, ...): rate-limited JSON lines, not a
     # traceback per attempt.
     asyncio.get_running_loop().set_exception_handler(loop_exception_handler)
@@ -65,6 +67,18 @@ async def lifespan(app: FastAPI):
     finally:
         await anyio.to_thread.run_sync(app.state.pool.close)
         app.state.store.close()
+
+
+def _mount_debug(app: FastAPI, settings: Settings) -> None:
+    """Mount ``/v1/debug`` (:mod:`.routers.debug`) when ``debug_hooks`` is on, once per app.
+
+    Done in the lifespan, where the settings are resolved (``dependency_overrides`` included): with
+    the hooks off the routes do not exist at all (a plain 404 for every method and body), and they
+    are never in the OpenAPI schema.
+    """
+    if settings.debug_hooks and not getattr(app.state, "debug_mounted", False):
+        app.include_router(debug.router)
+        app.state.debug_mounted = True
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -86,8 +100,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     if settings is not None:
         app.dependency_overrides[get_settings] = lambda: settings
     install_error_handlers(app)
-    for module in (health, registry, models, analyses, batch, second_order, transforms, debug):
-        app.include_router(module.router)
+    for module in (health, registry, models, analyses, batch, second_order, transforms):
+        app.include_router(module.router)  # /v1/debug: mounted by the lifespan, with debug_hooks only
     install_docs(app)
     app.add_middleware(JsonGuardMiddleware)  # inside the body cap: it reads capped bodies only
     app.add_middleware(BodyLimitMiddleware)
