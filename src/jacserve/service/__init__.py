@@ -10,8 +10,9 @@ Layout (one concept per module):
 * :mod:`.settings` — the injectable settings; :mod:`.store` — the model store (SQLite, or
   PostgreSQL shared by replicas); :mod:`.auth` — API keys, ownership, per-key limits;
   :mod:`.preflight` — start-up checks of the store and the keys file;
-* :mod:`.pool`, :mod:`.worker`, :mod:`.analyses` — the sandboxed worker processes in which every
-  URDF is parsed and every analysis runs (the server process never imports Pinocchio);
+* :mod:`.pool`, :mod:`.worker`, :mod:`.analyses` — the isolated (resource-limited, audited; not
+  sandboxed) worker processes in which every URDF is parsed and every analysis runs (the server
+  process never imports Pinocchio);
 * :mod:`.middleware` — body-size cap and JSON access log; :mod:`.server` — ``jacserve serve``.
 
 Run it with ``python -m jacserve.service --port 8000`` (or ``jacserve serve``).

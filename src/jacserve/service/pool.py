@@ -1,4 +1,7 @@
-"""The worker pool: a fixed number of sandboxed worker processes, each replaced when it fails.
+"""The worker pool: a fixed number of isolated worker processes, each replaced when it fails.
+
+Isolated, resource-limited and audited (:mod:`jacserve.service.worker` says what that does and does
+not cover): not a sandbox.
 
 Why not ``concurrent.futures.ProcessPoolExecutor``: when one of its workers dies the whole pool
 breaks (every request in flight fails), and a task past its time limit cannot be stopped without
@@ -85,6 +88,8 @@ class PoolStats:
     crashes: int = 0
     timeouts: int = 0
     last_failure: str | None = None
+    #: The workers' audit events (file, process, network use recorded during tasks; nothing is
+    #: refused): ``workers.sandbox_events`` of ``GET /health``, a name kept for compatibility.
     sandbox_events: list[str] = field(default_factory=list)
 
 
@@ -154,7 +159,7 @@ class _Worker:
 
 
 class WorkerPool:
-    """``settings.workers`` sandboxed workers; :meth:`run` sends a task to one of them."""
+    """``settings.workers`` isolated workers; :meth:`run` sends a task to one of them."""
 
     def __init__(self, settings: Settings) -> None:
         self.settings = settings

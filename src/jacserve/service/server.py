@@ -7,7 +7,7 @@ store). Options override the ``JACSERVE_*`` environment (:mod:`jacserve.service.
 
 One process serves HTTP (an asyncio loop and a thread pool) and opens the store (SQLite or
 PostgreSQL, checked before uvicorn starts: :mod:`jacserve.service.preflight`); the CPU work runs
-in ``--workers`` sandboxed worker processes. Connections go through
+in ``--workers`` isolated worker processes. Connections go through
 :mod:`jacserve.service.protocol` (uvicorn's h11 protocol with header, body and write timeouts,
 per-client and global connection and request caps, JSON answers for its own errors);
 ``--limit-concurrency`` is the cap on requests in progress (503 past it), and idle keep-alive
@@ -69,7 +69,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the ``serve`` options to ``parser``."""
     parser.add_argument("--host", default="127.0.0.1", help="interface to listen on (default 127.0.0.1)")
     parser.add_argument("--port", type=int, default=8000, help="TCP port (default 8000)")
-    parser.add_argument("--workers", type=int, help="sandboxed worker processes for the analyses (default 2)")
+    parser.add_argument("--workers", type=int, help="isolated worker processes for the analyses (default 2)")
     parser.add_argument(
         "--store",
         metavar="STORE",

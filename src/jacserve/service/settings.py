@@ -66,7 +66,7 @@ class Settings:
 
     Attributes:
         store_path: SQLite file of the model store.
-        workers: number of sandboxed worker processes running model building and analyses.
+        workers: number of isolated worker processes running model building and analyses.
         start_method: ``forkserver`` (default where available: fast restarts) or ``spawn``.
         request_timeout_s: wall-clock limit of one worker task [s]; past it the worker is killed.
         queue_timeout_s: how long a request waits for a free worker before a 503 [s].

@@ -1,4 +1,12 @@
-"""The sandboxed worker process: where untrusted URDF is parsed and every analysis runs.
+"""The isolated worker process: where untrusted URDF is parsed and every analysis runs.
+
+Isolated, resource-limited and audited — not sandboxed: a worker is an ordinary child process of
+the server, with the server's user, file system and network. What it has is its own address space
+(a crash takes only it), kernel resource limits and a Python audit hook that *records* file,
+process and network use while a task runs (it blocks nothing). There is no seccomp filter, no
+namespace, chroot or privilege drop, and native code is not audited; the defence against a hostile
+URDF is its validation and canonicalisation (:mod:`jacserve.model.urdf`), this process boundary
+and these limits.
 
 Pinocchio's URDF parser and its kinematics functions are native code; a hostile model that
 slips past validation could still crash them (segfault, abort) or make them run or allocate
@@ -18,8 +26,9 @@ request with it. A worker, on start:
   (``sys.addaudithook``) that records file opens, directory listings, process starts and socket
   use while a task runs. With every module already loaded, a task has no reason to touch the
   file system at all; anything recorded is reported to the server (``GET /health``,
-  ``workers.sandbox_events``). Native code below Python is not audited; it is fed the canonical
-  URDF only, which has no mesh or file reference left in it.
+  ``workers.sandbox_events``, a name kept for compatibility: they are audit events, recorded, not
+  refused). Native code below Python is not audited; it is fed the canonical URDF only, which has
+  no mesh or file reference left in it.
 
 Protocol: the server sends one JSON task per message; the worker answers one message: a JSON
 envelope line ``{"status", "code", "events"}``, a newline, then the JSON response body, passed
