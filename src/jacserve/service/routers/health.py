@@ -2,7 +2,7 @@
 
 ``status`` is ``ok`` when every worker slot holds a live worker; ``degraded`` when a slot is being
 refilled (200) or no worker is alive (503, so that a load balancer stops sending requests until
-the pool has refilled itself). Worker process ids, the last failure's text and the sandbox audit
+the pool has refilled itself). Worker process ids, the last failure's text and the workers' audit
 events name processes and paths: they are shown only to a privileged request — one whose
 ``request.state.key_holder`` is true (set by the access-control layer for a client that presented
 an API key) — or to every client with the ``health_details`` setting; others get ``null`` there.
@@ -38,7 +38,7 @@ def is_privileged(request: Request, settings) -> bool:
     responses={503: {"model": HealthOut, "description": "no worker alive (the pool is refilling)"}},
 )
 def health(request: Request, pool: PoolDep, store: StoreDep, settings: SettingsDep) -> JSONResponse:
-    """``status`` ok, or degraded while the pool refills; ``workers`` says how the sandbox has fared."""
+    """``status`` ok, or degraded while the pool refills; ``workers`` says how the isolated workers have fared."""
     serving = pool.serving()
     workers = pool.health()
     workers["sandbox_event_count"] = len(workers["sandbox_events"])
