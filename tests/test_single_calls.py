@@ -20,6 +20,7 @@ import pinocchio as pin
 import pytest
 
 import jacserve
+from jacserve.analysis.result_warnings import annotate
 from jacserve.core.results import JacobianResult
 from jacserve.kinematics import single
 from jacserve.kinematics.jacobian import jacobian_spec
@@ -124,7 +125,9 @@ def test_single_calls_equal_pinocchio_by_another_algorithm_and_the_native_code(r
             assert labelled.joints == r.joint_names and labelled.model == r.name
             assert labelled.expressed_in == (expressed_in or (frame if form == "body" else r.base_frame))
             assert_close(labelled.q, q, 0.0)
-            assert labelled.warnings == () and labelled.crosscheck is None and labelled.point is None
+            assert labelled.crosscheck is None and labelled.point is None
+            # its warnings: the lines analysis.result_warnings.annotate adds to the same result
+            assert labelled.warnings == annotate(r, labelled.with_(warnings=())).warnings, what
 
 
 def test_equal_arguments_by_value_give_the_same_answer(robot):

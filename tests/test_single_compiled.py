@@ -1,24 +1,25 @@
 """The single calls' compiled hot path (kinematics/_singlecall.c) against the Python path and Pinocchio.
 
-The C extension must take exactly the calls that the Python methods' hot path takes unchecked (this
-thread's remembered direct request, q a float64 ndarray of n finite values) and hand every other
-call to the Python function with its arguments unchanged. The dispatch is checked with recording
-stand-ins for Pinocchio and for the Python function; the answers on real arms against Pinocchio on
-a Data of its own and against the Python function (``Robot.jacobian.__wrapped__``), bit for bit;
-and the whole single-call suite is run once more without the extension. Nothing is timed here.
+The C extension's ``Calls`` (the base of kinematics.single.SingleCalls) must take exactly the calls
+that the Python path takes unchecked (this thread's remembered direct request, q a float64 ndarray
+of n finite values) and hand every other call to the Python path with its arguments unchanged. The
+dispatch is checked with recording stand-ins for Pinocchio and for the Python path; the answers on
+real arms against Pinocchio on a Data of its own and against the Python path alone (a SingleCalls
+with the compiled path off), bit for bit; and the whole single-call suite is run once more without
+the extension. Nothing is timed here.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import gc
+import inspect
 import os
 import pickle
 import subprocess
 import sys
 import threading
 import types
-import typing
 import weakref
 from pathlib import Path
 
@@ -27,6 +28,7 @@ import pinocchio as pin
 import pytest
 
 import jacserve
+from jacserve.analysis.result_warnings import annotate, deferred_warnings
 from jacserve.core.conventions import Form
 from jacserve.core.results import JacobianResult
 from jacserve.kinematics import single
@@ -41,9 +43,11 @@ LWA = pin.LOCAL_WORLD_ALIGNED
 
 def test_the_extension_is_built_and_in_use():
     # A fresh install compiles it (hatch_build.py); only the variable turns it off.
+    r = jacserve.load("planar-2r")
+    assert inspect.isfunction(Robot.jacobian) and inspect.isfunction(Robot.jacobian_matrix)  # plain methods
     if DISABLED:
         assert single.EXTENSION == "disabled by JACSERVE_DISABLE_EXTENSION"
-        assert Robot.jacobian.__class__.__name__ == "function"
+        assert single.SingleCalls.__mro__[1].__name__ == "_Interpreted"
         return
     assert single.EXTENSION == "compiled", (
         f"the single-call C extension is not in use ({single.EXTENSION}): install a C compiler (gcc or "
@@ -51,178 +55,143 @@ def test_the_extension_is_built_and_in_use():
     )
     from jacserve.kinematics import _singlecall
 
-    assert type(Robot.jacobian) is _singlecall.Method and type(Robot.jacobian_matrix) is _singlecall.Method
-    r = jacserve.load("planar-2r")
-    assert type(vars(r)[single.STATE_KEY]) is _singlecall.State
+    assert issubclass(single.SingleCalls, _singlecall.Calls) and isinstance(r._single, _singlecall.Calls)
 
 
 # ------------------------------------------------------------------------------ the dispatch
-class _Recorder:
-    """Stand-ins for Pinocchio's call and for the Python function, recording what each was given."""
-
-    def __init__(self):
-        self.compute_calls, self.slow_calls = [], []
-
-    def compute(self, *args):
-        self.compute_calls.append(args)
-        return ("computed", args)
-
-    def slow_matrix(self, robot, *args, **kwargs):
-        self.slow_calls.append((robot, args, kwargs))
-        return "slow"
-
-    def slow_jacobian(self, robot, *args, **kwargs):
-        self.slow_calls.append((robot, args, kwargs))
-        return "slow"
-
-
-class _Holder:
-    """A robot stand-in: an object whose instance dict holds a compiled State."""
-
-
-def _dispatch(n=3):
+def _dispatch(n=3, bound=True):
+    """A ``Calls`` whose compute and Python path are recording stand-ins (Pinocchio's, the robot's)."""
     from jacserve.kinematics import _singlecall
 
-    rec = _Recorder()
+    class Recording(_singlecall.Calls):
+        def __init__(self):
+            self.compute_calls, self.slow_calls = [], []
+
+        def compute(self, *args):
+            self.compute_calls.append(args)
+            return ("computed", args)
+
+        def _jacobian(self, *args, **kwargs):
+            self.slow_calls.append(("jacobian", args, kwargs))
+            return "slow"
+
+        def _matrix(self, *args, **kwargs):
+            self.slow_calls.append(("matrix", args, kwargs))
+            return "slow"
+
+    calls = Recording()
     model, data, reference = object(), object(), object()
-    state = _singlecall.State(
-        compute=rec.compute, model=model, reference=reference, form_default=Form.CONVENTIONAL, n=n
-    )
-    holder = _Holder()
-    setattr(holder, single.STATE_KEY, state)
+    if bound:
+        calls.bind(compute=calls.compute, model=model, reference=reference, result_type=JacobianResult, n=n)
     labels = {f.name: None for f in dataclasses.fields(JacobianResult)}
-    labels["rows"] = ("a", "b")
-    return types.SimpleNamespace(
-        rec=rec,
-        state=state,
-        holder=holder,
-        matrix=_singlecall.Method(rec.slow_matrix, single.STATE_KEY),
-        labelled=_singlecall.Method(rec.slow_jacobian, single.STATE_KEY, JacobianResult),
-        model=model,
-        data=data,
-        reference=reference,
-        labels=labels,
-    )
+    labels["rows"], labels["warnings"] = ("a", "b"), ("a warning",)
+    return types.SimpleNamespace(calls=calls, model=model, data=data, reference=reference, labels=labels)
+
+
+CONV = Form.CONVENTIONAL
+REQUEST = (None, CONV, None, None)  # frame, form, expressed_in, rows: the robot's defaults
 
 
 @needs_extension
 def test_the_remembered_request_and_a_checked_q_take_the_compiled_path():
     d = _dispatch()
-    rec, state, holder, matrix, labelled = d.rec, d.state, d.holder, d.matrix, d.labelled
-    data, labels = d.data, d.labels
+    calls, data, labels = d.calls, d.data, d.labels
     q = np.array([0.1, -0.2, 0.3])
-    assert matrix(holder, q) == "slow" and rec.slow_calls == [(holder, (q,), {})]  # nothing remembered yet
-    rec.slow_calls.clear()
-    state.remember(None, Form.CONVENTIONAL, None, None, 17, data, labels)
-    got = matrix(holder, q)
-    assert got == (
-        "computed",
-        (d.model, data, q, 17, d.reference),
-    )  # Pinocchio's matrix as it is, on q itself
-    for kwargs in ({"frame": None}, {"form": Form.CONVENTIONAL}, {"expressed_in": None, "rows": None}):
-        assert matrix(holder, q, **kwargs)[0] == "computed", kwargs
-    assert matrix(holder, q=q)[0] == "computed"
-    assert matrix(holder, q, None, Form.CONVENTIONAL, None, None)[0] == "computed"
-
-    res = labelled(holder, q, point=None, orientation=None)
+    assert calls.matrix(q, *REQUEST) == "slow" and calls.slow_calls == [("matrix", (q, *REQUEST), {})]
+    calls.slow_calls.clear()
+    calls.remember(*REQUEST, 17, data, labels)
+    assert calls.matrix(q, *REQUEST) == ("computed", (d.model, data, q, 17, d.reference))  # on q itself
+    res = calls.jacobian(q, *REQUEST)
     assert type(res) is JacobianResult
     assert list(vars(res)) == list(labels)  # the fields in order, matrix and q filled in
-    assert res.rows == ("a", "b") and res.matrix[0] == "computed"
+    assert res.rows == ("a", "b") and res.matrix[0] == "computed" and res.warnings == ("a warning",)
     assert res.q is res.matrix[1][2] and res.q is not q and np.array_equal(res.q, q)  # its own copy
     assert res.q.flags.c_contiguous and res.q.flags.writeable and res.q.dtype == np.float64
     assert labels["matrix"] is None and labels["q"] is None  # the labels are copied, never filled
-    assert not rec.slow_calls
+    assert not calls.slow_calls
 
 
-def _off_path_calls(q, Q32, frame_object):
-    """(args, kwargs) that the compiled path must hand to the Python function unchanged."""
+def _off_path_calls(q, frame_object):
+    """(args, kwargs) that the compiled path must hand to the Python path unchanged."""
     big = q.astype(">f8")
     nan, inf = q.copy(), q.copy()
     nan[1], inf[2] = np.nan, -np.inf
     return [
         ((), {}),  # no q
-        ((q.tolist(),), {}),  # a list
-        ((tuple(q.tolist()),), {}),
-        ((q.astype(np.int64),), {}),
-        ((Q32,), {}),  # float32
-        ((big,), {}),  # float64, not in native byte order
-        ((q[:2],), {}),  # too short
-        ((np.append(q, 0.0),), {}),  # too long
-        ((q.reshape(3, 1),), {}),  # 2-d
-        ((np.float64(0.5),), {}),  # 0-d
-        ((nan,), {}),
-        ((inf,), {}),
-        ((q.view(np.matrix),), {}),  # an ndarray subclass
-        ((q, frame_object), {}),  # an equal frame name, another object: looked up again
-        ((q,), {"form": "conventional"}),  # an equal form, another object
-        ((q,), {"expressed_in": "base"}),
-        ((q,), {"rows": "vx"}),
-        ((q,), {"bogus": 1}),  # the Python function raises its own TypeError
-        ((q, None), {"frame": None}),  # given twice
-        ((q, None, None, None, None, None, None, None), {}),  # too many
+        ((q,), {}),  # no request
+        ((q, None, CONV, None), {}),  # too few
+        ((q, *REQUEST, None), {}),  # too many
+        ((q,), {"frame": None, "form": CONV, "expressed_in": None, "rows": None}),  # by keyword
+        ((q.tolist(), *REQUEST), {}),  # a list
+        ((tuple(q.tolist()), *REQUEST), {}),
+        ((q.astype(np.int64), *REQUEST), {}),
+        ((q.astype(np.float32), *REQUEST), {}),
+        ((big, *REQUEST), {}),  # float64, not in native byte order
+        ((q[:2], *REQUEST), {}),  # too short
+        ((np.append(q, 0.0), *REQUEST), {}),  # too long
+        ((q.reshape(3, 1), *REQUEST), {}),  # 2-d
+        ((np.float64(0.5), *REQUEST), {}),  # 0-d
+        ((nan, *REQUEST), {}),
+        ((inf, *REQUEST), {}),
+        ((q.view(np.matrix), *REQUEST), {}),  # an ndarray subclass
+        ((q, frame_object, CONV, None, None), {}),  # an equal frame name, another object
+        ((q, None, "conventional", None, None), {}),  # an equal form, another object
+        ((q, None, CONV, "base", None), {}),
+        ((q, None, CONV, None, "vx"), {}),
     ]
 
 
 @needs_extension
-def test_every_other_call_goes_to_the_python_function_unchanged():
+def test_every_other_call_goes_to_the_python_path_unchanged():
     d = _dispatch()
-    rec, state, holder, matrix, labelled = d.rec, d.state, d.holder, d.matrix, d.labelled
-    data, labels = d.data, d.labels
+    calls = d.calls
     q = np.array([0.1, -0.2, 0.3])
-    state.remember(None, Form.CONVENTIONAL, None, None, 17, data, labels)
+    calls.remember(*REQUEST, 17, d.data, d.labels)
     frame_object = "".join(["No", "ne"])  # not None: any frame but the remembered None
-    cases = _off_path_calls(q, q.astype(np.float32), frame_object)
-    for method in (matrix, labelled):
-        for args, kwargs in cases:
-            rec.slow_calls.clear()
-            assert method(holder, *args, **kwargs) == "slow", (args, kwargs)
-            robot, got_args, got_kwargs = rec.slow_calls[-1]
-            assert robot is holder and len(got_args) == len(args), (args, kwargs)
+    for name in ("jacobian", "matrix"):
+        for args, kwargs in _off_path_calls(q, frame_object):
+            calls.slow_calls.clear()
+            assert getattr(calls, name)(*args, **kwargs) == "slow", (args, kwargs)
+            path, got_args, got_kwargs = calls.slow_calls[-1]
+            assert path == name and len(got_args) == len(args), (args, kwargs)
             assert all(a is b for a, b in zip(got_args, args)) and got_kwargs.keys() == kwargs.keys()
             assert all(got_kwargs[k] is kwargs[k] for k in kwargs)
-    for extra in ({"point": (0, 0, 0.1)}, {"orientation": "rpy"}):  # the labelled call's variants
-        assert labelled(holder, q, **extra) == "slow"
-        assert matrix(holder, q, **extra) == "slow"  # not a parameter of jacobian_matrix
-    assert not rec.compute_calls
-    # no State, or another object under its key: the Python function answers
-    for stranger in (_Holder(), 42, None):
-        assert matrix(stranger, q) == "slow" and rec.slow_calls[-1][0] is stranger
-    other = _Holder()
-    setattr(other, single.STATE_KEY, "not a state")
-    assert matrix(other, q) == "slow"
-    assert not rec.compute_calls
+    assert not calls.compute_calls
+    unbound = _dispatch(bound=False).calls  # nothing bound: every call is the Python path's
+    unbound.remember(*REQUEST, 17, d.data, d.labels)
+    assert unbound.matrix(q, *REQUEST) == "slow" and unbound.jacobian(q, *REQUEST) == "slow"
 
 
 @needs_extension
 def test_each_thread_has_its_own_entry():
     d = _dispatch()
-    state, holder, matrix, data, labels = d.state, d.holder, d.matrix, d.data, d.labels
+    calls, data, labels = d.calls, d.data, d.labels
     q = np.zeros(3)
-    state.remember(None, Form.CONVENTIONAL, None, None, 17, data, labels)
+    calls.remember(*REQUEST, 17, data, labels)
     seen = []
 
     def other_thread():
-        seen.append(matrix(holder, q))  # this thread remembered nothing
-        state.remember(None, Form.CONVENTIONAL, None, None, 5, "its data", labels)
-        seen.append(matrix(holder, q))
-        seen.append(state.remembered()[4:6])
+        seen.append(calls.matrix(q, *REQUEST))  # this thread remembered nothing
+        calls.remember(*REQUEST, 5, "its data", labels)
+        seen.append(calls.matrix(q, *REQUEST))
+        seen.append(calls.remembered()[4:6])
 
     t = threading.Thread(target=other_thread)
     t.start()
     t.join()
     assert seen[0] == "slow" and seen[1][1][1:4:2] == ("its data", 5) and seen[2] == (5, "its data")
-    assert matrix(holder, q)[1][1] is data  # ours kept
-    assert state.remembered()[4] == 17
-    state.forget()
-    assert state.remembered() is None and matrix(holder, q) == "slow"
+    assert calls.matrix(q, *REQUEST)[1][1] is data  # ours kept
+    assert calls.remembered()[4] == 17
+    calls.forget()
+    assert calls.remembered() is None and calls.matrix(q, *REQUEST) == "slow"
 
 
 @needs_extension
-def test_more_threads_than_slots_keep_their_entries_and_the_rest_take_the_python_path():
+def test_more_threads_than_slots_keep_their_entries_and_the_rest_take_the_python_path(robot):
     from jacserve.kinematics import _singlecall
 
     d = _dispatch()
-    rec, state, holder, matrix, labels = d.rec, d.state, d.holder, d.matrix, d.labels
+    calls, labels = d.calls, d.labels
     q = np.zeros(3)
     threads_n = _singlecall.SLOTS + 6
     kept, wrong, start = {}, [], threading.Barrier(threads_n)
@@ -230,9 +199,9 @@ def test_more_threads_than_slots_keep_their_entries_and_the_rest_take_the_python
     def work(k):
         start.wait()
         mine = f"data {k}"
-        kept[k] = state.remember(None, Form.CONVENTIONAL, None, None, k, mine, labels)
+        kept[k] = calls.remember(*REQUEST, k, mine, labels)
         for _ in range(200):
-            got = matrix(holder, q)
+            got = calls.matrix(q, *REQUEST)
             if got == "slow" if kept[k] else got != "slow":  # its entry, never another thread's taken
                 wrong.append((k, "path"))
             elif kept[k] and got[1][1:4:2] != (mine, k):  # the Data and frame id this call was given
@@ -240,11 +209,45 @@ def test_more_threads_than_slots_keep_their_entries_and_the_rest_take_the_python
 
     run_threads(work, threads_n)
     assert not wrong, wrong[:5]
-    assert sum(kept.values()) == _singlecall.SLOTS and len(rec.compute_calls) == 200 * _singlecall.SLOTS
-    # the table is full of ended threads: single.remember frees their slots and takes one
-    plan = types.SimpleNamespace(direct=3, labels=labels)
-    single.remember(state, None, Form.CONVENTIONAL, None, None, plan, d.data)
-    assert state.remembered()[4] == 3 and matrix(holder, q)[1][1] is d.data
+    assert sum(kept.values()) == _singlecall.SLOTS and len(calls.compute_calls) == 200 * _singlecall.SLOTS
+    # On a robot: its table full of ended threads, a new request frees their slots and takes one.
+    r = robot("planar-2r")
+    ended = [
+        threading.Thread(target=r._single.remember, args=(*REQUEST, k, f"data {k}", labels))
+        for k in range(_singlecall.SLOTS)
+    ]
+    for t in ended:
+        t.start()
+        t.join()
+    r.jacobian_matrix(np.zeros(2), "base")  # a request of its own: handed over
+    assert r._single.remembered()[0] == "base"
+
+
+@needs_extension
+def test_remember_and_bind_check_what_they_are_given():
+    d = _dispatch()
+    calls, data, labels = d.calls, d.data, d.labels
+    with pytest.raises(TypeError):
+        calls.remember(*REQUEST, "17", data, labels)  # fid: an int
+    with pytest.raises(TypeError):
+        calls.remember(*REQUEST, 17, data, list(labels))  # labels: a dict
+    with pytest.raises(TypeError):
+        calls.remember(*REQUEST, 17, data)
+    with pytest.raises(TypeError):
+        calls.prune([threading.get_ident()])  # a set of thread identifiers
+    assert calls.remember(*REQUEST, 17, data, labels) is True
+    calls.prune({threading.get_ident()})  # this thread is alive: kept
+    assert calls.remembered()[4] == 17
+    calls.prune(set())
+    assert calls.remembered() is None
+
+    @dataclasses.dataclass(frozen=True, slots=True)
+    class NoDict:
+        matrix: object = None
+
+    for bad in (Exception, type, int, dict, NoDict, "JacobianResult"):
+        with pytest.raises(TypeError, match="result_type"):
+            calls.bind(compute=len, model=None, reference=None, result_type=bad, n=3)
 
 
 def test_many_threads_on_one_arm_get_pinocchios_answers(robot):
@@ -265,38 +268,6 @@ def test_many_threads_on_one_arm_get_pinocchios_answers(robot):
     assert not wrong, wrong[:5]
 
 
-@needs_extension
-def test_remember_checks_what_it_is_given():
-    d = _dispatch()
-    state, data, labels = d.state, d.data, d.labels
-    with pytest.raises(TypeError):
-        state.remember(None, Form.CONVENTIONAL, None, None, "17", data, labels)  # fid: an int
-    with pytest.raises(TypeError):
-        state.remember(None, Form.CONVENTIONAL, None, None, 17, data, list(labels))  # labels: a dict
-    with pytest.raises(TypeError):
-        state.remember(None, Form.CONVENTIONAL, None, None, 17, data)
-    with pytest.raises(TypeError):
-        state.prune([threading.get_ident()])  # a set of thread identifiers
-    assert state.remember(None, Form.CONVENTIONAL, None, None, 17, data, labels) is True
-    state.prune({threading.get_ident()})  # this thread is alive: kept
-    assert state.remembered()[4] == 17
-    state.prune(set())
-    assert state.remembered() is None
-
-
-@needs_extension
-def test_a_result_type_must_be_a_plain_class_with_an_instance_dict():
-    from jacserve.kinematics import _singlecall
-
-    @dataclasses.dataclass(frozen=True, slots=True)
-    class NoDict:
-        matrix: object = None
-
-    for bad in (Exception, type, int, dict, NoDict, "JacobianResult"):
-        with pytest.raises(TypeError, match="result_type"):
-            _singlecall.Method(len, single.STATE_KEY, bad)
-
-
 # ------------------------------------------------------------------------------ real arms
 def _pinocchio(r, q, frame):
     """Pinocchio's conventional Jacobian of ``frame`` on a Data of its own (the call the path makes)."""
@@ -315,14 +286,13 @@ def _pinocchio_other_algorithm(r, q, frame):
 )
 def test_compiled_answers_are_pinocchios_and_the_python_paths_bit_for_bit(robot, rng, name):
     r = robot(name)
-    python_jacobian = Robot.jacobian.__wrapped__ if not DISABLED else Robot.jacobian
-    python_matrix = Robot.jacobian_matrix.__wrapped__ if not DISABLED else Robot.jacobian_matrix
+    python = single.SingleCalls(r, deferred_warnings, annotate, compiled=False)  # the Python path alone
     middle = r.joints[len(r.joints) // 2].child
     for frame in (r.default_frame, middle):
         for q in r.random_configurations(20, rng):
             got, again = r.jacobian(q, frame), r.jacobian(q, frame)  # the second one recalled
             bare = r.jacobian_matrix(q, frame)
-            want = python_jacobian(r, q, frame)
+            want = python.jacobian(q, frame, Form.CONVENTIONAL, None, None)
             if r.q_is_pinocchio:  # (continuous joints: q is converted first, never the direct call)
                 assert_close(bare, _pinocchio(r, q, frame), 0.0, f"{name} {frame}")
                 assert_close(bare, _pinocchio_other_algorithm(r, q, frame), 1e-12, f"{name} {frame}")
@@ -330,12 +300,12 @@ def test_compiled_answers_are_pinocchios_and_the_python_paths_bit_for_bit(robot,
                 assert type(res) is JacobianResult and list(vars(res)) == list(vars(want))
                 assert repr(res) == repr(want) and res.to_dict() == want.to_dict()
                 assert_close(res.matrix, want.matrix, 0.0, name)
-            assert_close(bare, python_matrix(r, q, frame), 0.0, name)
+            assert_close(bare, python.matrix(q, frame, Form.CONVENTIONAL, None, None), 0.0, name)
             assert not np.shares_memory(got.q, q) and not np.shares_memory(got.matrix, again.matrix)
     if r.q_is_pinocchio and not DISABLED:
-        assert vars(r)[single.STATE_KEY].remembered()[0] is middle  # the direct request, handed over
+        assert r._single.remembered()[0] is middle  # the direct request, handed over
     if not r.q_is_pinocchio and not DISABLED:
-        assert vars(r)[single.STATE_KEY].remembered() is None  # never direct: always the Python path
+        assert r._single.remembered() is None  # never direct: always the Python path
 
 
 def test_strided_unaligned_and_read_only_q_equal_a_plain_copy(robot):
@@ -394,24 +364,20 @@ def test_a_subclass_that_overrides_the_methods_is_called(robot):
     assert r.calls == 3
 
 
-@needs_extension
-def test_the_methods_read_like_the_python_ones():
-    import inspect
+def test_the_methods_are_the_classs_own_plain_functions():
+    # Nothing replaces Robot's methods at import: the class reads as its source says.
+    import jacserve.robot as module
 
+    source = inspect.getsource(module)
     for name in ("jacobian", "jacobian_matrix"):
-        method, function = getattr(Robot, name), getattr(Robot, name).__wrapped__
-        assert inspect.isfunction(function) and function.__name__ == name
-        assert method.__doc__ == function.__doc__ and method.__name__ == name
-        assert method.__qualname__ == f"Robot.{name}"
-        assert inspect.signature(method) == inspect.signature(function)
-        r = jacserve.load("planar-2r")
-        assert inspect.signature(getattr(r, name)) == inspect.signature(function.__get__(r))
-        assert "compiled" in repr(method)
-        assert method.__module__ == "jacserve.robot" and method.__defaults__ == function.__defaults__
-        assert method.__annotations__ == function.__annotations__
-        assert method.__kwdefaults__ == function.__kwdefaults__
-        assert typing.get_type_hints(method) == typing.get_type_hints(function)
-        assert pickle.loads(pickle.dumps(method)) is method  # by reference, as a function
+        function = Robot.__dict__[name]
+        assert inspect.isfunction(function) and function.__qualname__ == f"Robot.{name}"
+        assert f"    def {name}(" in source and inspect.getsourcefile(function) == inspect.getsourcefile(
+            module
+        )
+    assert not hasattr(module, "_install_compiled_methods")
+    r = jacserve.load("planar-2r")
+    assert pickle.loads(pickle.dumps(r.jacobian)).__name__ == "jacobian"  # a bound method, pickled
 
 
 def test_the_python_path_alone_passes_the_single_call_suite():

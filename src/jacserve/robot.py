@@ -14,12 +14,10 @@ joints, a displacement [m] for prismatic ones.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
-import pinocchio as pin
 
 from .analysis import acceleration as _acceleration
 from .analysis import capacity, manipulability, result_warnings, singularity, statics, velocity
@@ -37,25 +35,15 @@ from .core.results import (
     StaticsResult,
     VelocityResult,
 )
-from .kinematics import analytical, jacobian, jacobian_dot, single
+from .kinematics import jacobian, single
 from .kinematics.jacobian import FAST_MIN_BATCH
 from .kinematics.model import KinematicModel
-from .kinematics.point import point_jacobian
 from .model import xacro
 from .model.registry import ModelEntry, resolve
 from .model.tree import JointInfo
 from .model.urdf import ParseLimits, canonicalize
 
 __all__ = ["FAST_MIN_BATCH", "JointInfo", "Robot", "load", "load_urdf"]
-
-_FLOAT64 = np.dtype(np.float64)
-_NDARRAY = np.ndarray
-_isfinite = math.isfinite  # on a Python float: ~20x cheaper than np.isfinite
-_new_result = object.__new__
-_frame_jacobian = pin.computeFrameJacobian
-_LOCAL_WORLD_ALIGNED = pin.LOCAL_WORLD_ALIGNED  # Pinocchio's reference of the conventional form in {0}
-_CACHED_SPECS = 256  # resolved Jacobian requests (and their call plans) kept per robot
-_NOT_RECALLED = object()  # in a thread's last request: no argument is this (rows that may change in place)
 
 
 class Robot(KinematicModel):
@@ -65,18 +53,14 @@ class Robot(KinematicModel):
     ``default_frame``, ``default_rows``, ``limits()``, ``chain(frame)``, ``configuration(q)``, …)
     and the Pinocchio handles (``model``, ``frame_id``, ``state(q)``, ``pose(q, frame)``,
     ``native``) come from :class:`~jacserve.kinematics.model.KinematicModel`.
+
+    It pickles as its canonical URDF and options, so ``ProcessPoolExecutor().map(robot.jacobian, qs)`` works.
     """
 
     def __init__(self, urdf, **kwargs) -> None:
         super().__init__(urdf, **kwargs)
-        self._specs: dict = {}  # (frame, form, expressed_in, rows) -> jacobian.JacobianSpec
-        self._call_plans: dict = {}  # the same key -> kinematics.single.CallPlan
-        # Each thread's previous single-call request is self._local.last_call (see _call_plan).
-        # The compiled single calls' state (kinematics.single; None without the C extension). Its
-        # name is single.STATE_KEY: the compiled jacobian / jacobian_matrix look it up there.
-        self._single_call_state = single.compiled_state(self)
+        self._single = single.SingleCalls(self, result_warnings.deferred_warnings, result_warnings.annotate)
 
-    # ------------------------------------------------------------------ Jacobians
     def jacobian(
         self,
         q,
@@ -102,60 +86,9 @@ class Robot(KinematicModel):
                 coordinates (:mod:`jacserve.kinematics.point`).
             orientation: with ``form="analytical"``: ``rpy``, ``quaternion`` or ``exponential``.
         """
-        try:  # this thread's last request (see _call_plan): the same arguments reuse its plan
-            last_frame, last_form, last_in, last_rows, plan, data = self._local.last_call
-        except AttributeError:  # this thread's first call
-            last_frame = _NOT_RECALLED
-        if (
-            last_frame is not frame
-            or last_form is not form
-            or last_in is not expressed_in
-            or last_rows is not rows
-            or point is not None
-            or orientation is not None
-        ):
-            if (
-                point is not None
-                or orientation is not None
-                or (form is not Form.CONVENTIONAL and form == analytical.ANALYTICAL)  # never a plan
-            ):
-                return self._jacobian_variant(q, frame, form, expressed_in, rows, point, orientation)
-            plan, data = self._call_plan(frame, form, expressed_in, rows)
-        # q checked as in configuration(), in one cheap test for the common case (see jacobian_matrix)
-        if (
-            type(q) is not _NDARRAY
-            or q.dtype is not _FLOAT64
-            or q.shape != plan.q_shape
-            or not _isfinite(sum(q.tolist(), 0.0))
-        ):
-            q = self.configuration(q)
-        q = q.copy()  # the result keeps its own q
-        direct = plan.direct
-        if direct is not None:
-            matrix = _frame_jacobian(self.model, data, q, direct, _LOCAL_WORLD_ALIGNED)
-        else:
-            matrix = jacobian.pinocchio_matrix(self, data, self.q_pin(q), plan.spec)
-        # single.labelled_result(plan, matrix, q), inlined: the result's dict filled in one update
-        result = _new_result(JacobianResult)
-        values = result.__dict__
-        values.update(plan.labels)
-        values["matrix"] = matrix
-        values["q"] = q
-        return result
-
-    def _jacobian_variant(self, q, frame, form, expressed_in, rows, at, orientation) -> JacobianResult:
-        """:meth:`jacobian` of a point, or in the analytical form."""
-        st, frame = self.state(q), self.resolve_frame(frame)
-        if form == analytical.ANALYTICAL:
-            if orientation is None:
-                raise InputError(
-                    "the analytical form needs an orientation: rpy, quaternion or exponential",
-                    field="orientation",
-                )
-            return analytical.analytical_jacobian(st, frame, orientation, rows, at, expressed_in)
-        if orientation is not None:
-            raise InputError("orientation applies to the analytical form only", field="orientation")
-        return point_jacobian(st, frame, at, form, expressed_in, rows)
+        if point is None and orientation is None:  # one Pinocchio call, planned once per request
+            return self._single.jacobian(q, frame, form, expressed_in, rows)
+        return self._single.variant(q, frame, form, expressed_in, rows, point, orientation)
 
     def jacobian_dot(
         self,
@@ -173,19 +106,7 @@ class Robot(KinematicModel):
         Arguments as for :meth:`jacobian` (every form, the analytical one with its ``orientation``),
         with ``qdot`` the joint rates [rad/s or m/s]. See :mod:`jacserve.kinematics.jacobian_dot`.
         """
-        st, frame = self.state(q), self.resolve_frame(frame)
-        if form == analytical.ANALYTICAL or orientation is not None:
-            if form != analytical.ANALYTICAL or orientation is None:
-                raise InputError(
-                    "orientation (rpy, quaternion or exponential) goes with the analytical form, and "
-                    "the analytical form needs one",
-                    field="orientation",
-                )
-            qdot = self.configuration(qdot, what="qdot")
-            res = analytical.analytical_jacobian_dot(st, frame, qdot, orientation, rows, point, expressed_in)
-        else:
-            res = jacobian_dot.jacobian_dot(st, frame, qdot, form, expressed_in, rows, point)
-        return result_warnings.annotate(self, res)
+        return self._single.jacobian_dot(q, qdot, frame, form, expressed_in, rows, point, orientation)
 
     def acceleration(
         self, q, qdot, qddot, frame: str | None = None, expressed_in: str | None = None, rows=None, point=None
@@ -201,9 +122,8 @@ class Robot(KinematicModel):
             rows: components, e.g. ``"ax,ay"`` (or the twist labels ``vx,vy``).
             point: a point fixed on ``frame``, x, y, z [m] in its coordinates.
         """
-        res = _acceleration.acceleration(
-            self.state(q), qdot, qddot, self.resolve_frame(frame), expressed_in, rows, point
-        )
+        st, frame = self.state(q), self.resolve_frame(frame)
+        res = _acceleration.acceleration(st, qdot, qddot, frame, expressed_in, rows, point)
         return result_warnings.annotate(self, res)
 
     def inverse_acceleration(
@@ -225,18 +145,9 @@ class Robot(KinematicModel):
         :meth:`inverse_velocity`; ``point`` x,y,z [m] in ``frame``'s coordinates: the commanded
         acceleration is that point's. See :mod:`jacserve.analysis.acceleration`.
         """
-        res = _acceleration.inverse_acceleration(
-            self.state(q),
-            qdot,
-            acceleration,
-            self.resolve_frame(frame),
-            self.default_rows if rows is None else rows,
-            expressed_in,
-            method,
-            damping,
-            tol,
-            point,
-        )
+        st, frame, rows = self._task(q, frame, rows)
+        args = (qdot, acceleration, frame, rows, expressed_in, method, damping, tol, point)
+        res = _acceleration.inverse_acceleration(st, *args)
         return result_warnings.annotate(self, res)
 
     def jacobian_matrix(
@@ -249,36 +160,11 @@ class Robot(KinematicModel):
     ) -> np.ndarray:
         """The bare ``(m, n)`` matrix of :meth:`jacobian` (same arguments), for tight loops.
 
-        One Pinocchio ``computeFrameJacobian`` on this thread's ``pin.Data``; the request (frame id,
-        reference frame, rows) is resolved once and cached. ``q`` is checked for its length and for
-        being finite, like everywhere else (a float64 array of n finite values passes in one cheap test).
+        One Pinocchio ``computeFrameJacobian``, the request resolved once (:mod:`jacserve.kinematics.single`);
+        ``q`` is checked for its length and for being finite, like everywhere else. A bare array
+        carries no warnings: :meth:`jacobian`'s result does (q outside the limits, a singularity).
         """
-        # The recall below is jacobian()'s, written out again on purpose: a shared helper would add a
-        # Python call (~0.1 µs) to a ~1 µs hot path (benchmarks/probe_single_call.py).
-        try:  # this thread's last request (see _call_plan): the same arguments reuse its plan
-            last_frame, last_form, last_in, last_rows, plan, data = self._local.last_call
-        except AttributeError:  # this thread's first call
-            last_frame = _NOT_RECALLED
-        if (
-            last_frame is not frame
-            or last_form is not form
-            or last_in is not expressed_in
-            or last_rows is not rows
-        ):
-            plan, data = self._call_plan(frame, form, expressed_in, rows)
-        # A float64 array of n values whose sum is finite is a valid q (NaN or inf anywhere makes the sum
-        # non-finite; so does an overflowing sum of finite values, which configuration() then accepts).
-        if (
-            type(q) is not _NDARRAY
-            or q.dtype is not _FLOAT64
-            or q.shape != plan.q_shape
-            or not _isfinite(sum(q.tolist(), 0.0))
-        ):
-            q = self.configuration(q)
-        direct = plan.direct
-        if direct is not None:
-            return _frame_jacobian(self.model, data, q, direct, _LOCAL_WORLD_ALIGNED)
-        return jacobian.pinocchio_matrix(self, data, self.q_pin(q), plan.spec)
+        return self._single.matrix(q, frame, form, expressed_in, rows)
 
     def jacobians(
         self,
@@ -319,51 +205,17 @@ class Robot(KinematicModel):
         """
         return jacobian.batch_poses(self, self.quick_configurations(Q), self.resolve_frame(frame), method)
 
-    def _call_plan(self, frame, form, expressed_in, rows) -> tuple[single.CallPlan, pin.Data]:
-        """A request's call plan and this thread's ``Data``, kept as this thread's last request.
-
-        Plans (:mod:`jacserve.kinematics.single`) are cached by value, like :meth:`_jacobian_spec`,
-        and shared between threads; the ``Data`` is this thread's own. The last request is recalled
-        by the identity of its arguments, so rows that may change in place (a list) are never
-        recalled: they are looked up anew on every call.
-        """
-        spec = self._jacobian_spec(frame, form, expressed_in, rows)
-        plan = self._call_plans.get(id(spec))
-        if plan is None or plan.spec is not spec:
-            if len(self._call_plans) >= _CACHED_SPECS:
-                self._call_plans.clear()
-            # the plan keeps its spec alive, so the id stays unique while the plan is cached
-            plan = self._call_plans[id(spec)] = single.call_plan(self, spec)
-        data = self.data()
-        recalled = rows if rows is None or type(rows) is str else _NOT_RECALLED
-        self._local.last_call = (frame, form, expressed_in, recalled, plan, data)
-        compiled = self._single_call_state
-        if compiled is not None and recalled is not _NOT_RECALLED:
-            single.remember(compiled, frame, form, expressed_in, recalled, plan, data)
-        return plan, data
-
-    def _jacobian_spec(self, frame, form, expressed_in, rows) -> jacobian.JacobianSpec:
-        """The resolved request, cached by value per (frame, form, expressed_in, rows)."""
-        try:
-            key = (frame, form, expressed_in, rows if rows is None or isinstance(rows, str) else tuple(rows))
-            spec = self._specs.get(key)
-        except TypeError:  # unhashable row labels: resolve without the cache
-            key, spec = None, None
-        if spec is None:
-            spec = jacobian.jacobian_spec(self, self.resolve_frame(frame), form, expressed_in, rows)
-            if key is not None:
-                if len(self._specs) >= _CACHED_SPECS:
-                    self._specs.clear()
-                self._specs[key] = spec
-        return spec
-
     # ------------------------------------------------------------------ analyses
+    def _task(self, q, frame: str | None, rows) -> tuple:
+        """The state at ``q``, the resolved ``frame`` and the task ``rows`` (default :attr:`default_rows`)."""
+        return self.state(q), self.resolve_frame(frame), self.default_rows if rows is None else rows
+
     def velocity(
         self, q, qdot, frame: str | None = None, form: str | Form = Form.CONVENTIONAL
     ) -> VelocityResult:
         """Direct velocity problem: the twist ``J(q) q̇`` of ``frame`` and every link's velocity."""
-        st = self.state(q)
-        res = velocity.direct(st, self.configuration(qdot, what="qdot"), self.resolve_frame(frame), form)
+        st, frame = self.state(q), self.resolve_frame(frame)
+        res = velocity.direct(st, self.configuration(qdot, what="qdot"), frame, form)
         return result_warnings.annotate(self, res)
 
     def inverse_velocity(
@@ -387,18 +239,9 @@ class Robot(KinematicModel):
         into the null space, or ``"manipulability"``: ``gain · ∂w/∂q`` (gain default 1), which climbs
         the task rows' manipulability. See :mod:`jacserve.analysis.velocity`.
         """
+        st, frame, rows = self._task(q, frame, rows)
         res = velocity.inverse(
-            self.state(q),
-            twist,
-            self.resolve_frame(frame),
-            form,
-            self.default_rows if rows is None else rows,
-            expressed_in,
-            method,
-            damping,
-            secondary,
-            tol,
-            gain=gain,
+            st, twist, frame, form, rows, expressed_in, method, damping, secondary, tol, gain=gain
         )
         return result_warnings.annotate(self, res)
 
@@ -416,10 +259,9 @@ class Robot(KinematicModel):
         ``rows`` defaults to :attr:`default_rows` (the bundled planar arms analyse rows vx,vy);
         ``gradient`` adds ``manipulability_gradient``, ``∂w/∂q`` (:meth:`manipulability_gradient`).
         """
+        q, frame = self.configuration(q), self.resolve_frame(frame)
         rows = self.default_rows if rows is None else rows
-        res = singularity.analyze(
-            self, self.configuration(q), self.resolve_frame(frame), rows, expressed_in, tol
-        )
+        res = singularity.analyze(self, q, frame, rows, expressed_in, tol)
         if gradient:
             grad = self.manipulability_gradient(q, frame, rows, expressed_in, tol)
             notes = res.notes + ((manipulability.SINGULAR_NOTE,) if np.isnan(grad).any() else ())
@@ -440,11 +282,8 @@ class Robot(KinematicModel):
         (default :attr:`default_rows`). NaN entries at a singularity, where w is not differentiable.
         See :mod:`jacserve.analysis.manipulability`.
         """
-        rows = self.default_rows if rows is None else rows
-        st = self.state(q)
-        return manipulability.manipulability_gradient(st, self.resolve_frame(frame), rows, expressed_in, tol)[
-            1
-        ]
+        st, frame, rows = self._task(q, frame, rows)
+        return manipulability.manipulability_gradient(st, frame, rows, expressed_in, tol)[1]
 
     def force_capacity(self, q, frame: str | None = None, direction=None, rows=None) -> CapacityResult:
         """The force capacity from the URDF effort limits (:mod:`jacserve.analysis.capacity`).
@@ -491,31 +330,9 @@ class Robot(KinematicModel):
             gravity_vector: the gravity of ``gravity``, ``(gx, gy, gz)`` [m/s²] in base axes
                 (default ``(0, 0, -9.81)``; giving it implies ``gravity``), reported as ``gravity_vector``.
         """
-        res = statics.joint_torques(
-            self.state(q),
-            wrench,
-            self.resolve_frame(frame),
-            pairing,
-            gravity,
-            wrench_frame,
-            point,
-            gravity_vector,
-        )
+        st, frame = self.state(q), self.resolve_frame(frame)
+        res = statics.joint_torques(st, wrench, frame, pairing, gravity, wrench_frame, point, gravity_vector)
         return result_warnings.annotate(self, res)
-
-
-def _install_compiled_methods() -> None:
-    """The single calls' compiled hot path (:mod:`jacserve.kinematics.single`) on :class:`Robot`.
-
-    Where the C extension is importable, the class's ``jacobian`` and ``jacobian_matrix`` become its
-    method descriptors around the functions defined above, which still answer every call that the
-    compiled path does not take (``Robot.jacobian.__wrapped__`` is the function).
-    """
-    for name, method in single.compiled_methods(Robot.jacobian, Robot.jacobian_matrix).items():
-        setattr(Robot, name, method)
-
-
-_install_compiled_methods()
 
 
 def load_urdf(

@@ -16,6 +16,11 @@ per concern to its ``warnings`` (:class:`jacserve.core.results` gives every resu
 Only the result's own fields are read, so any result type gets the same treatment, including
 ones added later. A result without ``q`` and ``frame`` (a sweep's summary, a transform) is
 returned as it is.
+
+:class:`DeferredWarnings` is the same for the conventional Jacobians of one request, as a recipe
+that a result keeps until its ``warnings`` are first read (:class:`jacserve.core.results._Warnings`):
+the single Jacobian calls (:mod:`jacserve.kinematics.single`) leave their warnings so. It holds the
+joint limits and the scaling of the request, not the model: a result never keeps its robot alive.
 """
 
 from __future__ import annotations
@@ -34,7 +39,15 @@ from ..kinematics.jacobian import jacobian_matrix
 if TYPE_CHECKING:  # pragma: no cover
     from ..kinematics.model import KinematicModel
 
-__all__ = ["annotate", "damping_warning", "limits_warning", "singularity_line", "singularity_warning"]
+__all__ = [
+    "DeferredWarnings",
+    "annotate",
+    "damping_warning",
+    "deferred_warnings",
+    "limits_warning",
+    "singularity_line",
+    "singularity_warning",
+]
 
 _CONVENTIONAL_ROWS = frozenset(row_labels(Form.CONVENTIONAL))
 _CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # model -> {key: value}
@@ -50,19 +63,31 @@ def _cached(model: KinematicModel, key, make):
     return per_model[key]
 
 
+class _JointLimits:
+    """A model's joint limits as the limits warning reads them: ranges, names, units."""
+
+    __slots__ = ("hi", "lo", "names", "units")
+
+    def __init__(self, model: KinematicModel) -> None:
+        self.lo, self.hi = model.limits()
+        self.names = model.joint_names
+        self.units = tuple("m" if j.type == "prismatic" else "rad" for j in model.joints)
+
+    def line(self, q: np.ndarray) -> str:
+        """:func:`limits_warning`'s line for ``q``."""
+        lo, hi, slack = self.lo, self.hi, numerics.LIMIT_SLACK
+        outside = np.flatnonzero((q < lo - slack) | (q > hi + slack))
+        if not outside.size:
+            return ""
+        parts = [
+            f"{self.names[i]} = {q[i]:.6g} not in [{lo[i]:.6g}, {hi[i]:.6g}] {self.units[i]}" for i in outside
+        ]
+        return "q outside the joint limits: " + "; ".join(parts)
+
+
 def limits_warning(model: KinematicModel, q: np.ndarray) -> str:
     """``q outside the joint limits: …`` naming each joint, its value and range; ``""`` when within."""
-    lo, hi = _cached(model, "limits", model.limits)
-    slack = numerics.LIMIT_SLACK
-    if not np.any((q < lo - slack) | (q > hi + slack)):
-        return ""
-    out = model.outside_limits(q)
-    parts = []
-    for name in out:
-        i = model.joint_names.index(name)
-        unit = "m" if model.joints[i].type == "prismatic" else "rad"
-        parts.append(f"{name} = {q[i]:.6g} not in [{lo[i]:.6g}, {hi[i]:.6g}] {unit}")
-    return "q outside the joint limits: " + "; ".join(parts)
+    return _cached(model, "joint limits", lambda: _JointLimits(model)).line(q)
 
 
 def singularity_warning(
@@ -144,3 +169,36 @@ def annotate(model: KinematicModel, result: Any):
         except JacserveError:  # rows the frame's Jacobian cannot take: no verdict rather than a failure
             pass
     return result.with_warnings(*lines)
+
+
+class DeferredWarnings:
+    """The warnings of a conventional Jacobian result of one request, computed from the result alone.
+
+    Called with a :class:`~jacserve.core.results.JacobianResult` of the request (its ``q``, its
+    ``matrix``: the conventional task Jacobian itself), it gives the lines :func:`annotate` adds to
+    that result, in the same order: q outside the joint limits, near or at a singularity.
+    """
+
+    __slots__ = ("_frame", "_labels", "_limits", "_scale")
+
+    def __init__(self, model: KinematicModel, frame: str, labels: tuple[str, ...]) -> None:
+        self._limits = _cached(model, "joint limits", lambda: _JointLimits(model))
+        self._scale = _cached(model, ("scaling", labels, frame), lambda: model.scaling(labels, frame))
+        self._frame, self._labels = frame, labels
+
+    def __call__(self, result: JacobianResult) -> tuple[str, ...]:
+        """The result's warning lines (none: ``()``)."""
+        s = np.linalg.svd(self._scale.matrix(result.matrix), compute_uv=False)
+        lines = (self._limits.line(result.q), singularity_line(s, self._labels, self._frame))
+        return tuple(dict.fromkeys(line for line in lines if line))
+
+
+def deferred_warnings(model: KinematicModel, frame: str, form: str, rows: tuple[str, ...]):
+    """The :class:`DeferredWarnings` of a Jacobian request; ``None`` unless its form is conventional.
+
+    (Another form's warnings read the conventional Jacobian at q, which the result does not hold:
+    :func:`annotate` computes them.)
+    """
+    if form != Form.CONVENTIONAL.value or not set(rows) <= _CONVENTIONAL_ROWS:
+        return None
+    return DeferredWarnings(model, frame, tuple(rows))

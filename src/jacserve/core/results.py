@@ -119,30 +119,124 @@ class _Shown:
         return self.as_table().dataframe()
 
 
+class _Warnings:
+    """The ``warnings`` field of every result: a tuple of lines, or, until first read, their recipe.
+
+    A result may hold, in place of the tuple, a callable that computes the lines from the result
+    itself (``recipe(result) -> lines``): the single Jacobian calls leave their warnings so
+    (:mod:`jacserve.kinematics.single`), to keep the cost out of a call whose warnings are rarely
+    read. The first read computes them and keeps the tuple; :meth:`_Result.to_dict`, ``==``,
+    ``repr``, pickling and :func:`dataclasses.replace` all read the field, so they see the lines.
+    """
+
+    def __get__(self, result, owner=None):
+        if result is None:  # the class's attribute: the field's default (none)
+            return ()
+        values = result.__dict__
+        lines = values.get("warnings", ())
+        if type(lines) is not tuple:  # a recipe: computed once, kept
+            lines = values["warnings"] = tuple(lines(result))
+        return lines
+
+    def __set__(self, result, lines) -> None:
+        result.__dict__["warnings"] = lines  # only the dataclass __init__ gets here: results are frozen
+
+
+def _same(a: Any, b: Any) -> bool:
+    """Value equality of two field values (see :meth:`_Result.__eq__`)."""
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        if not (isinstance(a, np.ndarray) and isinstance(b, np.ndarray)) or a.shape != b.shape:
+            return False
+        nan_aware = a.dtype.kind in "fc" and b.dtype.kind in "fc"
+        return bool(np.array_equal(a, b, equal_nan=nan_aware))
+    if isinstance(a, (tuple, list)) and isinstance(b, (tuple, list)):
+        return type(a) is type(b) and len(a) == len(b) and all(map(_same, a, b))
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
+    if isinstance(a, float) and isinstance(b, float) and a != a and b != b:
+        return True  # NaN equals NaN here, as in the arrays
+    return bool(a == b)
+
+
+def _shape(array: np.ndarray) -> str:
+    return "×".join(str(size) for size in array.shape) or "scalar"
+
+
+def _labels(names: tuple) -> str:
+    """Row or joint labels, short: ``vx,vy`` or ``vx..wz``."""
+    return ",".join(names) if len(names) <= 3 else f"{names[0]}..{names[-1]}"
+
+
+def _summary(name: str, value: Any) -> str | None:
+    """One field of :meth:`_Result.__repr__`: an array's shape, a short string or labels; else ``None``."""
+    if isinstance(value, np.ndarray):
+        return f"{name} {_shape(value)}"
+    if isinstance(value, str):
+        return f"{name} {value!r}" if len(value) <= 40 else None
+    if isinstance(value, tuple) and value and all(isinstance(v, str) for v in value):
+        return f"{name} {_labels(value)}"
+    return None
+
+
 @dataclass(frozen=True, kw_only=True)
 class _Result(_Shown):
     """The base of every result: the fields below come after each result's own, by keyword only.
 
+    Results are values: ``==`` compares the type and every field by value (arrays by shape and
+    element by element, exactly; NaN equals NaN at the same place, so that a result equals its
+    copy and its pickled round trip; nested results and tuples recursively). They hold arrays, so
+    they are not hashable: ``hash(result)`` raises ``TypeError``, as for a list. ``repr`` is a short
+    summary (the type, each array's shape, the short fields); ``print`` shows the labelled table.
+    Every result pickles and copies by its fields (its warnings computed first).
+
     Attributes:
         warnings: one-line warnings about the result (q outside the joint limits, near a
             singularity, damping applied, …); empty when there is none. In the JSON of a top-level
-            result always; in a nested part only when it has some.
+            result always; in a nested part only when it has some. (See :class:`_Warnings`.)
     """
 
-    warnings: tuple[str, ...] = ()
+    warnings: tuple[str, ...] = _Warnings()  # type: ignore[assignment]
 
-    @classmethod
-    def assemble(cls, **values: Any):
-        """Construct without the frozen dataclass ``__init__``.
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        """Every result type compares, hashes and shows itself as :class:`_Result` does.
 
-        One dict update instead of one ``object.__setattr__`` per field (~1.5 µs saved on the
-        single-call path). Every field must be given (``warnings`` may be left out: none); the
-        instance is as frozen as one built by ``__init__``.
+        Set before the ``@dataclass`` decorator runs, which then leaves them alone (it writes its
+        own ``__eq__``, ``__hash__`` and ``__repr__`` only where the class has none).
         """
-        obj = object.__new__(cls)
-        obj.__dict__["warnings"] = ()
-        obj.__dict__.update(values)
-        return obj
+        super().__init_subclass__(**kwargs)
+        for name in ("__eq__", "__hash__", "__repr__"):
+            if name not in cls.__dict__:
+                setattr(cls, name, getattr(_Result, name))
+
+    def __eq__(self, other: object) -> bool:
+        """Same type and every field equal by value (see the class docstring)."""
+        if type(other) is not type(self):
+            return NotImplemented
+        return all(_same(getattr(self, f.name), getattr(other, f.name)) for f in fields(self))
+
+    def __hash__(self) -> int:
+        """Results are not hashable (they hold arrays): ``TypeError``."""
+        raise TypeError(f"unhashable type: {type(self).__name__!r} (a result holds arrays)")
+
+    def __repr__(self) -> str:
+        """A short summary: the type, each array's shape, the short strings and labels, the warnings.
+
+        E.g. ``JacobianResult(matrix 6×6, rows vx..wz, joints shoulder_pan_joint..wrist_3_joint, form
+        'conventional', frame 'tool0', …)``; ``print`` gives the numbers in a labelled table.
+        """
+        parts = [
+            part
+            for f in fields(self)
+            if f.name != "warnings" and (part := _summary(f.name, getattr(self, f.name))) is not None
+        ]
+        count = len(self.warnings)
+        if count:
+            parts.append(f"{count} warning{'s' if count > 1 else ''}")
+        return f"{type(self).__name__}({', '.join(parts)})"
+
+    def __getstate__(self) -> dict[str, Any]:
+        """The fields by name, warnings computed (what pickle and :mod:`copy` keep)."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON-ready form: field name -> value, arrays as nested lists (``warnings`` last)."""

@@ -1,34 +1,29 @@
 /* jacserve.kinematics._singlecall: the single Jacobian call's hot path without a Python frame.
  *
- * Two types (see kinematics/single.py for how the robot uses them):
+ * One type, Calls, the base of kinematics.single.SingleCalls (a Python subclass, one per robot; see
+ * that module): Pinocchio's computeFrameJacobian, the robot's pin.Model, n, the result type and
+ * each thread's remembered request. Its two methods take the request positionally:
  *
- *   Method  stands, on the Robot class, for `jacobian` or `jacobian_matrix` (the Python methods'
- *           functions, kept as `function`). A method descriptor, like a Python function: it binds
- *           to a robot, and `robot.jacobian(q)` calls it with the robot first, without a bound
- *           object.
- *   State   one per robot, in its instance dict under the key the Method knows: Pinocchio's
- *           computeFrameJacobian, the robot's pin.Model, n, and each thread's remembered request.
+ *   calls.matrix(q, frame, form, expressed_in, rows): computeFrameJacobian(model, data, q, fid,
+ *       LOCAL_WORLD_ALIGNED), the conventional [v; w] Jacobian of {n}'s origin in {0}, as it is;
+ *   calls.jacobian(q, frame, form, expressed_in, rows): the same on a copy of q, returned as a
+ *       JacobianResult whose instance dict is the plan's labels with "matrix" and "q" filled in
+ *       (single.labelled_result; the labels' "warnings" is the request's recipe, read later).
  *
- * Called with this thread's last *direct* request (the same frame, form, expressed_in and rows
- * objects as the call that the Python method handed over through `State.remember`) and a q that is
- * a float64 ndarray of n finite values, a Method does in C what the Python method's hot path does:
- *
- *   jacobian_matrix: computeFrameJacobian(model, data, q, fid, LOCAL_WORLD_ALIGNED), the conventional
- *                    [v; w] Jacobian of {n}'s origin in {0}, Pinocchio's matrix as it is;
- *   jacobian:        the same on a copy of q, returned as a JacobianResult whose instance dict is
- *                    the plan's labels with "matrix" and "q" filled in (single.labelled_result).
- *
- * Every other call (another request, q of another type, shape or byte order, a non-finite value, a
- * keyword the fast path does not know, a robot without a State) goes to the Python function with
- * its arguments unchanged, which checks them and answers or raises as it always does. The numbers
- * are Pinocchio's either way: the fast path only skips the interpreter's work around the same call.
+ * for this thread's last *direct* request (the same frame, form, expressed_in and rows objects as
+ * the call that the Python path handed over through `remember`) and a q that is a float64 ndarray of
+ * n finite values. Every other call (another request, q of another type, shape or byte order, a
+ * non-finite value, another number of arguments, keywords) goes to the subclass's Python path,
+ * `self._jacobian(...)` / `self._matrix(...)`, with its arguments unchanged, which checks them and
+ * answers or raises as it always does. The numbers are Pinocchio's either way: the fast path only
+ * skips the interpreter's work around the same call.
  *
  * Each thread keeps its own entry (request, Pinocchio frame id, its own pin.Data, labels) in a small
  * table keyed by the thread's identifier: a Data is scratch space written by every call, so two
  * threads never share one. An identifier is reused only after its thread has ended, and then no
  * other thread holds that Data. A thread's entry is never taken by another: once every slot is some
  * thread's, a new thread takes the Python path until prune() frees the slots of ended threads.
- * Neither type refers back to the robot: a robot is freed as soon as its last reference goes.
+ * Nothing here refers back to the robot: a robot is freed as soon as its last reference goes.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -39,14 +34,14 @@
 #define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
 #include <numpy/arrayobject.h>
 
-/* The interface single.py expects (State, Method and their arguments): a module built from an older
+/* The interface single.py expects (Calls, Method and their arguments): a module built from an older
  * source says another number, and the library then takes the Python path instead. */
-#define SINGLECALL_API 2
+#define SINGLECALL_API 3
 
 #define SLOTS 16    /* threads with an entry at once: a thread beyond them takes the Python path */
-#define MAX_ARGS 7  /* q, frame, form, expressed_in, rows[, point, orientation] */
+#define NARGS 5 /* q, frame, form, expressed_in, rows */
 
-/* ------------------------------------------------------------------------------------- State */
+/* ------------------------------------------------------------------------------------- Calls */
 
 typedef struct {
     unsigned long ident; /* PyThread_get_thread_ident() of the thread that remembered it */
@@ -55,18 +50,20 @@ typedef struct {
 
 typedef struct {
     PyObject_HEAD
-    PyObject *compute;      /* pinocchio.computeFrameJacobian */
-    PyObject *model;        /* the robot's pin.Model */
-    PyObject *reference;    /* pinocchio.LOCAL_WORLD_ALIGNED */
-    PyObject *form_default; /* the methods' default form (Form.CONVENTIONAL) */
-    Py_ssize_t n;           /* joints: the length of q */
+    PyObject *compute;     /* pinocchio.computeFrameJacobian; NULL until bind() */
+    PyObject *model;       /* the robot's pin.Model */
+    PyObject *reference;   /* pinocchio.LOCAL_WORLD_ALIGNED */
+    PyObject *result_type; /* JacobianResult */
+    Py_ssize_t n;          /* joints: the length of q */
     Slot slots[SLOTS];
-} State;
+} Calls;
 
-static PyTypeObject StateType;
+static PyTypeObject CallsType;
+static PyObject *str_matrix, *str_q, *str_python_jacobian, *str_python_matrix, *empty_tuple;
+static PyArray_Descr *float64_descr; /* np.dtype(np.float64): a checked q's dtype is this object */
 
 static PyObject *
-state_remember(State *self, PyObject *args)
+calls_remember(Calls *self, PyObject *args)
 {
     PyObject *frame, *form, *expressed_in, *rows, *fid, *data, *labels;
     if (!PyArg_ParseTuple(args, "OOOOO!OO!:remember", &frame, &form, &expressed_in, &rows, &PyLong_Type, &fid,
@@ -98,7 +95,7 @@ state_remember(State *self, PyObject *args)
 
 /* prune(live): drop the entries of threads whose identifiers are not in the set `live`. */
 static PyObject *
-state_prune(State *self, PyObject *live)
+calls_prune(Calls *self, PyObject *live)
 {
     if (!PyAnySet_Check(live)) {
         PyErr_SetString(PyExc_TypeError, "prune: live must be a set of thread identifiers");
@@ -117,14 +114,14 @@ state_prune(State *self, PyObject *live)
 }
 
 static PyObject *
-state_forget(State *self, PyObject *Py_UNUSED(ignored))
+calls_forget(Calls *self, PyObject *Py_UNUSED(ignored))
 {
     for (int s = 0; s < SLOTS; s++) Py_CLEAR(self->slots[s].entry);
     Py_RETURN_NONE;
 }
 
 static PyObject *
-state_remembered(State *self, PyObject *Py_UNUSED(ignored))
+calls_remembered(Calls *self, PyObject *Py_UNUSED(ignored))
 {
     const unsigned long ident = PyThread_get_thread_ident();
     for (int s = 0; s < SLOTS; s++) {
@@ -134,107 +131,82 @@ state_remembered(State *self, PyObject *Py_UNUSED(ignored))
 }
 
 static int
-state_traverse(State *self, visitproc visit, void *arg)
+calls_traverse(Calls *self, visitproc visit, void *arg)
 {
     Py_VISIT(self->compute);
     Py_VISIT(self->model);
     Py_VISIT(self->reference);
-    Py_VISIT(self->form_default);
+    Py_VISIT(self->result_type);
     for (int s = 0; s < SLOTS; s++) Py_VISIT(self->slots[s].entry);
     return 0;
 }
 
 static int
-state_clear(State *self)
+calls_clear(Calls *self)
 {
     Py_CLEAR(self->compute);
     Py_CLEAR(self->model);
     Py_CLEAR(self->reference);
-    Py_CLEAR(self->form_default);
+    Py_CLEAR(self->result_type);
     for (int s = 0; s < SLOTS; s++) Py_CLEAR(self->slots[s].entry);
     return 0;
 }
 
 static void
-state_dealloc(State *self)
+calls_dealloc(Calls *self)
 {
     PyObject_GC_UnTrack(self);
-    state_clear(self);
+    calls_clear(self);
     Py_TYPE(self)->tp_free((PyObject *)self);
 }
 
 static PyObject *
-state_new(PyTypeObject *type, PyObject *args, PyObject *kwds)
+calls_new(PyTypeObject *type, PyObject *Py_UNUSED(args), PyObject *Py_UNUSED(kwds))
 {
-    static char *kwlist[] = {"compute", "model", "reference", "form_default", "n", NULL};
-    PyObject *compute, *model, *reference, *form_default;
+    return type->tp_alloc(type, 0); /* the subclass's __init__ takes the arguments, then bind()s */
+}
+
+/* The result type: built by object.__new__ and given an instance dict (labelled()). */
+static int
+plain_result_type(PyObject *result_type)
+{
+    if (!PyType_Check(result_type)) return 0;
+    PyTypeObject *t = (PyTypeObject *)result_type;
+    int has_dict = t->tp_dictoffset != 0;
+#ifdef Py_TPFLAGS_MANAGED_DICT
+    has_dict = has_dict || PyType_HasFeature(t, Py_TPFLAGS_MANAGED_DICT);
+#endif
+    return t->tp_new == PyBaseObject_Type.tp_new && has_dict;
+}
+
+static PyObject *
+calls_bind(Calls *self, PyObject *args, PyObject *kwds)
+{
+    static char *kwlist[] = {"compute", "model", "reference", "result_type", "n", NULL};
+    PyObject *compute, *model, *reference, *result_type;
     Py_ssize_t n;
-    if (!PyArg_ParseTupleAndKeywords(args, kwds, "OOOOn:State", kwlist, &compute, &model, &reference,
-                                     &form_default, &n)) {
+    if (!PyArg_ParseTupleAndKeywords(args, kwds, "OOOOn:bind", kwlist, &compute, &model, &reference,
+                                     &result_type, &n)) {
         return NULL;
     }
-    State *self = (State *)type->tp_alloc(type, 0);
-    if (self == NULL) return NULL;
-    self->compute = Py_NewRef(compute);
-    self->model = Py_NewRef(model);
-    self->reference = Py_NewRef(reference);
-    self->form_default = Py_NewRef(form_default);
+    if (!plain_result_type(result_type)) {
+        PyErr_SetString(PyExc_TypeError,
+                        "bind: result_type must be a class that object.__new__ builds, with an instance dict");
+        return NULL;
+    }
+    Py_XSETREF(self->compute, Py_NewRef(compute));
+    Py_XSETREF(self->model, Py_NewRef(model));
+    Py_XSETREF(self->reference, Py_NewRef(reference));
+    Py_XSETREF(self->result_type, Py_NewRef(result_type));
     self->n = n;
-    return (PyObject *)self;
+    for (int s = 0; s < SLOTS; s++) Py_CLEAR(self->slots[s].entry); /* requests of the old model */
+    Py_RETURN_NONE;
 }
 
-static PyMethodDef state_methods[] = {
-    {"remember", (PyCFunction)state_remember, METH_VARARGS,
-     "remember(frame, form, expressed_in, rows, fid, data, labels) -> bool: this thread's direct request "
-     "(False: every slot is another thread's)."},
-    {"prune", (PyCFunction)state_prune, METH_O, "prune(live): drop the entries of threads not in the set live."},
-    {"remembered", (PyCFunction)state_remembered, METH_NOARGS, "this thread's entry, or None."},
-    {"forget", (PyCFunction)state_forget, METH_NOARGS, "forget every thread's request."},
-    {NULL},
-};
+/* --------------------------------------------------------------------------------- fast path */
 
-static PyTypeObject StateType = {
-    PyVarObject_HEAD_INIT(NULL, 0)
-    .tp_name = "jacserve.kinematics._singlecall.State",
-    .tp_basicsize = sizeof(State),
-    .tp_flags = Py_TPFLAGS_DEFAULT | Py_TPFLAGS_HAVE_GC,
-    .tp_doc = "A robot's single-call state: Pinocchio's model and each thread's remembered request.",
-    .tp_new = state_new,
-    .tp_dealloc = (destructor)state_dealloc,
-    .tp_traverse = (traverseproc)state_traverse,
-    .tp_clear = (inquiry)state_clear,
-    .tp_methods = state_methods,
-};
-
-/* ------------------------------------------------------------------------------------ Method */
-
-typedef struct {
-    PyObject_HEAD
-    vectorcallfunc vectorcall;
-    PyObject *function;    /* the Python method's function: every call the fast path does not take */
-    PyObject *state_key;   /* the key of the robot's State in its instance dict */
-    PyObject *result_type; /* JacobianResult for `jacobian`; NULL for `jacobian_matrix` */
-    int nparams;           /* after the robot: 5 (jacobian_matrix) or 7 (jacobian: point, orientation) */
-} Method;
-
-static PyObject *param_names[MAX_ARGS]; /* interned: q, frame, form, expressed_in, rows, point, orientation */
-static PyObject *str_matrix, *str_q, *empty_tuple;
-static PyArray_Descr *float64_descr; /* np.dtype(np.float64): a checked q's dtype is this object */
-
-static int
-param_index(PyObject *name, int nparams)
-{
-    for (int i = 0; i < nparams; i++) {
-        if (name == param_names[i]) return i; /* keywords in source are interned */
-    }
-    for (int i = 0; i < nparams; i++) {
-        if (PyUnicode_Check(name) && PyUnicode_Compare(name, param_names[i]) == 0) return i;
-    }
-    return -1;
-}
-
-/* q as the Python hot path accepts it unchecked: exactly an ndarray of dtype float64 (native
- * order), shape (n,), every value finite. Anything else is for the Python function to check. */
+/* q as the Python path accepts it unchecked: exactly an ndarray of dtype float64 (native order),
+ * shape (n,), every value finite. Anything else is for the Python path to check. */
 static int
 q_is_checked(PyObject *q, Py_ssize_t n)
 {
@@ -251,35 +223,17 @@ q_is_checked(PyObject *q, Py_ssize_t n)
     return 1;
 }
 
-/* The robot's State (a new reference), or NULL (no error set) when it has none. Looked up as an
- * attribute, not through the instance dict: asking for the dict would make CPython give up the
- * robot's inline attribute values, which slows every other attribute access on it (3.11, 3.12). */
-static State *
-robot_state(Method *self, PyObject *robot)
-{
-    PyObject *state = PyObject_GetAttr(robot, self->state_key);
-    if (state == NULL) {
-        PyErr_Clear(); /* no State: the Python function says what is wrong, if anything */
-        return NULL;
-    }
-    if (!Py_IS_TYPE(state, &StateType)) {
-        Py_DECREF(state);
-        return NULL;
-    }
-    return (State *)state;
-}
-
-/* This thread's entry for the request (frame, form, expressed_in, rows), borrowed, or NULL. */
+/* This thread's entry for the request args[1..4] (frame, form, expressed_in, rows), borrowed, or
+ * NULL: another request, or none remembered. */
 static PyObject *
-recalled(State *state, PyObject *frame, PyObject *form, PyObject *expressed_in, PyObject *rows)
+recalled(Calls *calls, PyObject *const *args)
 {
     const unsigned long ident = PyThread_get_thread_ident();
     for (int s = 0; s < SLOTS; s++) {
-        PyObject *entry = state->slots[s].entry;
-        if (entry != NULL && state->slots[s].ident == ident) {
-            if (PyTuple_GET_ITEM(entry, 0) != frame || PyTuple_GET_ITEM(entry, 1) != form
-                || PyTuple_GET_ITEM(entry, 2) != expressed_in || PyTuple_GET_ITEM(entry, 3) != rows) {
-                return NULL;
+        PyObject *entry = calls->slots[s].entry;
+        if (entry != NULL && calls->slots[s].ident == ident) {
+            for (int i = 0; i < 4; i++) {
+                if (PyTuple_GET_ITEM(entry, i) != args[i + 1]) return NULL;
             }
             return entry;
         }
@@ -287,28 +241,28 @@ recalled(State *state, PyObject *frame, PyObject *form, PyObject *expressed_in, 
     return NULL;
 }
 
-/* The labelled result: a copy of q, Pinocchio's matrix at it, and a JacobianResult built as
- * single.labelled_result builds it: object.__new__(JacobianResult), its instance dict updated with
+/* The labelled result: a copy of q, Pinocchio's matrix at it, and a result built as
+ * single.labelled_result builds it: object.__new__(result_type), its instance dict updated with
  * the labels (the fields in order, matrix and q None), then matrix and q filled in. */
 static PyObject *
-labelled(Method *self, State *state, PyObject *entry, PyArrayObject *q)
+labelled(Calls *calls, PyObject *entry, PyArrayObject *q)
 {
-    npy_intp length = state->n;
+    npy_intp length = calls->n;
     PyObject *q_copy = PyArray_SimpleNew(1, &length, NPY_DOUBLE);
     if (q_copy == NULL) return NULL;
     const char *from = PyArray_BYTES(q);
     const npy_intp stride = PyArray_STRIDE(q, 0);
     double *to = (double *)PyArray_DATA((PyArrayObject *)q_copy);
-    for (Py_ssize_t i = 0; i < state->n; i++) memcpy(to + i, from + i * stride, sizeof(double));
+    for (Py_ssize_t i = 0; i < calls->n; i++) memcpy(to + i, from + i * stride, sizeof(double));
 
-    PyObject *argv[5] = {state->model, PyTuple_GET_ITEM(entry, 5), q_copy, PyTuple_GET_ITEM(entry, 4),
-                         state->reference};
-    PyObject *matrix = PyObject_Vectorcall(state->compute, argv, 5, NULL);
+    PyObject *argv[5] = {calls->model, PyTuple_GET_ITEM(entry, 5), q_copy, PyTuple_GET_ITEM(entry, 4),
+                         calls->reference};
+    PyObject *matrix = PyObject_Vectorcall(calls->compute, argv, 5, NULL);
     PyObject *values = NULL, *result = NULL;
     if (matrix == NULL) goto done;
     /* The instance's own dict, filled in place as labelled_result does (not a new dict set with
      * PyObject_GenericSetDict: CPython 3.13.0 then still reads the object's inline values). */
-    result = PyBaseObject_Type.tp_new((PyTypeObject *)self->result_type, empty_tuple, NULL);
+    result = PyBaseObject_Type.tp_new((PyTypeObject *)calls->result_type, empty_tuple, NULL);
     if (result == NULL) goto done;
     values = PyObject_GenericGetDict(result, NULL);
     if (values == NULL || PyDict_Update(values, PyTuple_GET_ITEM(entry, 6)) < 0
@@ -322,185 +276,89 @@ done:
     return result;
 }
 
-/* method(robot, q, frame=None, form=CONVENTIONAL, expressed_in=None, rows=None[, point, orientation]) */
+/* The Python path: self.<name>(*args), the arguments unchanged. */
 static PyObject *
-method_vectorcall(PyObject *callable, PyObject *const *args, size_t nargsf, PyObject *kwnames)
+python_path(Calls *self, PyObject *name, PyObject *const *args, Py_ssize_t nargs, PyObject *kwnames)
 {
-    Method *self = (Method *)callable;
-    const Py_ssize_t nargs = PyVectorcall_NARGS(nargsf);
-    PyObject *a[MAX_ARGS] = {NULL}; /* the arguments after the robot, NULL where not given */
-    State *state = NULL;
-    if (nargs < 1 || nargs > 1 + self->nparams) goto slow;
-    for (Py_ssize_t i = 1; i < nargs; i++) a[i - 1] = args[i];
-    if (kwnames != NULL) {
-        const Py_ssize_t nkw = PyTuple_GET_SIZE(kwnames);
-        for (Py_ssize_t k = 0; k < nkw; k++) {
-            const int i = param_index(PyTuple_GET_ITEM(kwnames, k), self->nparams);
-            if (i < 0 || a[i] != NULL) goto slow; /* unknown, or given twice: the Python error */
-            a[i] = args[nargs + k];
-        }
+    PyObject *argv[1 + NARGS + 8];
+    const Py_ssize_t nkw = kwnames == NULL ? 0 : PyTuple_GET_SIZE(kwnames);
+    if (nargs + nkw > NARGS + 8) { /* more than the Python path takes: its TypeError, by the slow way */
+        PyObject *method = PyObject_GetAttr((PyObject *)self, name);
+        if (method == NULL) return NULL;
+        PyObject *result = PyObject_Vectorcall(method, args, nargs, kwnames);
+        Py_DECREF(method);
+        return result;
     }
-    if (a[0] == NULL) goto slow; /* no q */
-    for (int i = 5; i < self->nparams; i++) { /* point, orientation: only None takes a plan */
-        if (a[i] != NULL && a[i] != Py_None) goto slow;
-    }
-    state = robot_state(self, args[0]);
-    if (state == NULL) goto slow;
-    PyObject *entry = recalled(state, a[1] ? a[1] : Py_None, a[2] ? a[2] : state->form_default,
-                               a[3] ? a[3] : Py_None, a[4] ? a[4] : Py_None);
-    if (entry == NULL || !q_is_checked(a[0], state->n)) {
-        Py_DECREF(state);
-        goto slow;
-    }
+    argv[0] = (PyObject *)self;
+    for (Py_ssize_t i = 0; i < nargs + nkw; i++) argv[i + 1] = args[i];
+    return PyObject_VectorcallMethod(name, argv, 1 + nargs, kwnames);
+}
 
-    /* The entry kept alive while Pinocchio runs (as the State is, by our reference): a remember()
-     * from another thread may replace it, or the robot lose its State, if the interpreter switches. */
+/* calls.jacobian / calls.matrix: the compiled path, or the Python path (see the top of the file). */
+static PyObject *
+single_call(Calls *self, PyObject *const *args, Py_ssize_t nargs, PyObject *kwnames, int labelled_call)
+{
+    PyObject *name = labelled_call ? str_python_jacobian : str_python_matrix;
+    if (nargs != NARGS || kwnames != NULL || self->compute == NULL) {
+        return python_path(self, name, args, nargs, kwnames);
+    }
+    PyObject *entry = recalled(self, args);
+    if (entry == NULL || !q_is_checked(args[0], self->n)) return python_path(self, name, args, nargs, NULL);
+    /* The entry kept alive while Pinocchio runs: a remember() from another thread may replace it
+     * if the interpreter switches threads. (The caller holds self.) */
     Py_INCREF(entry);
     PyObject *result;
-    if (self->result_type == NULL) { /* jacobian_matrix: Pinocchio's matrix as it is */
-        PyObject *argv[5] = {state->model, PyTuple_GET_ITEM(entry, 5), a[0], PyTuple_GET_ITEM(entry, 4),
-                             state->reference};
-        result = PyObject_Vectorcall(state->compute, argv, 5, NULL);
+    if (labelled_call) {
+        result = labelled(self, entry, (PyArrayObject *)args[0]);
     }
-    else {
-        result = labelled(self, state, entry, (PyArrayObject *)a[0]);
+    else { /* Pinocchio's matrix as it is */
+        PyObject *argv[5] = {self->model, PyTuple_GET_ITEM(entry, 5), args[0], PyTuple_GET_ITEM(entry, 4),
+                             self->reference};
+        result = PyObject_Vectorcall(self->compute, argv, 5, NULL);
     }
-    Py_DECREF(state);
     Py_DECREF(entry);
     return result;
-slow:
-    return PyObject_Vectorcall(self->function, args, nargsf, kwnames);
 }
 
 static PyObject *
-method_descr_get(PyObject *self, PyObject *obj, PyObject *Py_UNUSED(type))
+calls_jacobian(Calls *self, PyObject *const *args, Py_ssize_t nargs, PyObject *kwnames)
 {
-    if (obj == NULL || obj == Py_None) return Py_NewRef(self); /* Robot.jacobian: the method itself */
-    return PyMethod_New(self, obj);                           /* robot.jacobian: bound, like a function */
-}
-
-static int
-method_traverse(Method *self, visitproc visit, void *arg)
-{
-    Py_VISIT(self->function);
-    Py_VISIT(self->state_key);
-    Py_VISIT(self->result_type);
-    return 0;
-}
-
-static int
-method_clear(Method *self)
-{
-    Py_CLEAR(self->function);
-    Py_CLEAR(self->state_key);
-    Py_CLEAR(self->result_type);
-    return 0;
-}
-
-static void
-method_dealloc(Method *self)
-{
-    PyObject_GC_UnTrack(self);
-    method_clear(self);
-    Py_TYPE(self)->tp_free((PyObject *)self);
+    return single_call(self, args, nargs, kwnames, 1);
 }
 
 static PyObject *
-method_new(PyTypeObject *type, PyObject *args, PyObject *kwds)
+calls_matrix(Calls *self, PyObject *const *args, Py_ssize_t nargs, PyObject *kwnames)
 {
-    static char *kwlist[] = {"function", "state_key", "result_type", NULL};
-    PyObject *function, *state_key, *result_type = Py_None;
-    if (!PyArg_ParseTupleAndKeywords(args, kwds, "OU|O:Method", kwlist, &function, &state_key, &result_type)) {
-        return NULL;
-    }
-    if (result_type != Py_None) {
-        /* built by object.__new__ and given an instance dict (labelled()): a plain Python class */
-        PyTypeObject *t = (PyTypeObject *)result_type;
-        int has_dict = PyType_Check(result_type) && t->tp_dictoffset != 0;
-#ifdef Py_TPFLAGS_MANAGED_DICT
-        has_dict = has_dict || (PyType_Check(result_type) && PyType_HasFeature(t, Py_TPFLAGS_MANAGED_DICT));
-#endif
-        if (!PyType_Check(result_type) || t->tp_new != PyBaseObject_Type.tp_new || !has_dict) {
-            PyErr_SetString(PyExc_TypeError,
-                            "Method: result_type must be a class that object.__new__ builds, with an instance dict");
-            return NULL;
-        }
-    }
-    Method *self = (Method *)type->tp_alloc(type, 0);
-    if (self == NULL) return NULL;
-    self->vectorcall = method_vectorcall;
-    self->function = Py_NewRef(function);
-    Py_INCREF(state_key);
-    PyUnicode_InternInPlace(&state_key);
-    self->state_key = state_key;
-    self->result_type = result_type == Py_None ? NULL : Py_NewRef(result_type);
-    self->nparams = result_type == Py_None ? 5 : 7; /* labelled: jacobian's point and orientation too */
-    return (PyObject *)self;
+    return single_call(self, args, nargs, kwnames, 0);
 }
 
-static PyObject *
-method_get_attr_of_function(Method *self, void *closure)
-{
-    return PyObject_GetAttrString(self->function, (const char *)closure);
-}
-
-static PyObject *
-method_get_wrapped(Method *self, void *Py_UNUSED(closure))
-{
-    return Py_NewRef(self->function);
-}
-
-/* Pickled by reference, as a function is: its module and qualified name. */
-static PyObject *
-method_reduce(Method *self, PyObject *Py_UNUSED(ignored))
-{
-    return PyObject_GetAttrString(self->function, "__qualname__");
-}
-
-static PyMethodDef method_methods[] = {
-    {"__reduce__", (PyCFunction)method_reduce, METH_NOARGS, "pickled by reference, as the function is"},
+static PyMethodDef calls_methods[] = {
+    {"jacobian", (PyCFunction)(void (*)(void))calls_jacobian, METH_FASTCALL | METH_KEYWORDS,
+     "jacobian(q, frame, form, expressed_in, rows) -> JacobianResult (the compiled path, or self._jacobian)."},
+    {"matrix", (PyCFunction)(void (*)(void))calls_matrix, METH_FASTCALL | METH_KEYWORDS,
+     "matrix(q, frame, form, expressed_in, rows) -> the bare matrix (the compiled path, or self._matrix)."},
+    {"bind", (PyCFunction)(void (*)(void))calls_bind, METH_VARARGS | METH_KEYWORDS,
+     "bind(compute, model, reference, result_type, n): what the compiled path calls (forgets every request)."},
+    {"remember", (PyCFunction)calls_remember, METH_VARARGS,
+     "remember(frame, form, expressed_in, rows, fid, data, labels) -> bool: this thread's direct request "
+     "(False: every slot is another thread's)."},
+    {"prune", (PyCFunction)calls_prune, METH_O, "prune(live): drop the entries of threads not in the set live."},
+    {"remembered", (PyCFunction)calls_remembered, METH_NOARGS, "this thread's entry, or None."},
+    {"forget", (PyCFunction)calls_forget, METH_NOARGS, "forget every thread's request."},
     {NULL},
 };
 
-static PyObject *
-method_repr(Method *self)
-{
-    return PyUnicode_FromFormat("<compiled %R>", self->function);
-}
-
-static PyGetSetDef method_getset[] = {
-    {"__doc__", (getter)method_get_attr_of_function, NULL, "the Python method's docstring", "__doc__"},
-    {"__name__", (getter)method_get_attr_of_function, NULL, "the Python method's name", "__name__"},
-    {"__qualname__", (getter)method_get_attr_of_function, NULL, "the Python method's qualified name",
-     "__qualname__"},
-    {"__module__", (getter)method_get_attr_of_function, NULL, "the Python method's module", "__module__"},
-    {"__annotations__", (getter)method_get_attr_of_function, NULL, "the Python method's annotations",
-     "__annotations__"},
-    {"__defaults__", (getter)method_get_attr_of_function, NULL, "the Python method's defaults", "__defaults__"},
-    {"__kwdefaults__", (getter)method_get_attr_of_function, NULL, "the Python method's keyword defaults",
-     "__kwdefaults__"},
-    {"__wrapped__", (getter)method_get_wrapped, NULL, "the Python method's function (every call off the fast path)",
-     NULL},
-    {NULL},
-};
-
-static PyTypeObject MethodType = {
+static PyTypeObject CallsType = {
     PyVarObject_HEAD_INIT(NULL, 0)
-    .tp_name = "jacserve.kinematics._singlecall.Method",
-    .tp_basicsize = sizeof(Method),
-    .tp_flags = Py_TPFLAGS_DEFAULT | Py_TPFLAGS_HAVE_GC | Py_TPFLAGS_HAVE_VECTORCALL
-                | Py_TPFLAGS_METHOD_DESCRIPTOR,
-    .tp_doc = "A Robot's single-call Jacobian method with its hot path in C (see the module).",
-    .tp_new = method_new,
-    .tp_dealloc = (destructor)method_dealloc,
-    .tp_traverse = (traverseproc)method_traverse,
-    .tp_clear = (inquiry)method_clear,
-    .tp_repr = (reprfunc)method_repr,
-    .tp_call = PyVectorcall_Call,
-    .tp_vectorcall_offset = offsetof(Method, vectorcall),
-    .tp_descr_get = method_descr_get,
-    .tp_getset = method_getset,
-    .tp_methods = method_methods,
+    .tp_name = "jacserve.kinematics._singlecall.Calls",
+    .tp_basicsize = sizeof(Calls),
+    .tp_flags = Py_TPFLAGS_DEFAULT | Py_TPFLAGS_HAVE_GC | Py_TPFLAGS_BASETYPE,
+    .tp_doc = "A robot's single Jacobian calls with their hot path in C (the base of kinematics.single.SingleCalls).",
+    .tp_new = calls_new,
+    .tp_dealloc = (destructor)calls_dealloc,
+    .tp_traverse = (traverseproc)calls_traverse,
+    .tp_clear = (inquiry)calls_clear,
+    .tp_methods = calls_methods,
 };
 
 /* ------------------------------------------------------------------------------------ module */
@@ -516,21 +374,20 @@ PyMODINIT_FUNC
 PyInit__singlecall(void)
 {
     import_array();
-    static const char *names[MAX_ARGS] = {"q", "frame", "form", "expressed_in", "rows", "point", "orientation"};
-    for (int i = 0; i < MAX_ARGS; i++) {
-        param_names[i] = PyUnicode_InternFromString(names[i]);
-        if (param_names[i] == NULL) return NULL;
-    }
     str_matrix = PyUnicode_InternFromString("matrix");
     str_q = PyUnicode_InternFromString("q");
+    str_python_jacobian = PyUnicode_InternFromString("_jacobian");
+    str_python_matrix = PyUnicode_InternFromString("_matrix");
     empty_tuple = PyTuple_New(0);
     float64_descr = PyArray_DescrFromType(NPY_DOUBLE);
-    if (str_matrix == NULL || str_q == NULL || empty_tuple == NULL || float64_descr == NULL) return NULL;
-    if (PyType_Ready(&StateType) < 0 || PyType_Ready(&MethodType) < 0) return NULL;
+    if (str_matrix == NULL || str_q == NULL || str_python_jacobian == NULL || str_python_matrix == NULL
+        || empty_tuple == NULL || float64_descr == NULL) {
+        return NULL;
+    }
+    if (PyType_Ready(&CallsType) < 0) return NULL;
     PyObject *m = PyModule_Create(&module);
     if (m == NULL) return NULL;
-    if (PyModule_AddObjectRef(m, "State", (PyObject *)&StateType) < 0
-        || PyModule_AddObjectRef(m, "Method", (PyObject *)&MethodType) < 0
+    if (PyModule_AddObjectRef(m, "Calls", (PyObject *)&CallsType) < 0
         || PyModule_AddIntConstant(m, "API", SINGLECALL_API) < 0
         || PyModule_AddIntConstant(m, "SLOTS", SLOTS) < 0) {
         Py_DECREF(m);

@@ -200,3 +200,22 @@ class KinematicModel(KinematicTree):
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.name!r}, n={self.n}, default_frame={self.default_frame!r})"
+
+    def __reduce__(self):
+        """Pickled and copied as its canonical URDF and options; unpickling builds it anew.
+
+        (Its Pinocchio model and each thread's ``Data`` are rebuilt, never pickled; locked joints are
+        fixed joints of the canonical URDF.)
+        """
+        options = {
+            "name": self.name,
+            "default_frame": self.default_frame,
+            "source": self.source,
+            "default_rows": self.default_rows,
+        }
+        return _rebuilt, (type(self), self.urdf, options)
+
+
+def _rebuilt(cls: type[KinematicModel], urdf: CanonicalURDF, options: dict) -> KinematicModel:
+    """A model of class ``cls`` built anew from its canonical URDF and options (unpickling)."""
+    return cls(urdf, **options)

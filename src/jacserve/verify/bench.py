@@ -46,6 +46,7 @@ reachable here for older callers, looked up lazily from there.
 
 from __future__ import annotations
 
+import functools
 import importlib.util
 import os
 import platform
@@ -295,11 +296,16 @@ def _single_calls(case: Case, repeats: int) -> dict:
         "robot.jacobian_matrix": _call_loop(bare, qs, frame),
     }
     # Where the methods take the compiled hot path (kinematics.single), their Python path beside them:
-    # the Python function bound to the robot, as the methods were before the extension.
-    for name in ("jacobian", "jacobian_matrix"):
-        function = getattr(getattr(type(robot), name, None), "__wrapped__", None)
-        if function is not None:
-            paths[f"robot.{name} (Python path)"] = _call_loop(function.__get__(robot), qs, frame)
+    # the robot's single calls built again with the compiled path off, called as the methods call them.
+    from ..analysis import result_warnings
+    from ..core.conventions import Form
+    from ..kinematics import single
+
+    if single.EXTENSION == "compiled":
+        python = single.SingleCalls(robot, result_warnings.deferred_warnings, result_warnings.annotate, False)
+        for name, method in (("jacobian", python.jacobian), ("jacobian_matrix", python.matrix)):
+            request = functools.partial(method, form=Form.CONVENTIONAL, expressed_in=None, rows=None)
+            paths[f"robot.{name} (Python path)"] = _call_loop(request, qs, frame)
     paths["loop"] = loop
     times = interleaved(paths, max(repeats, SINGLE_ROUNDS))
     loop_us = 1e6 * min(times.pop("loop")) / _SINGLE_CALLS
