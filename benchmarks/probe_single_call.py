@@ -20,16 +20,18 @@ themselves:
   labels: the whole of ``jacobian``'s work.
 
 Each row gives the best run per call, its ratio to the raw call's best and what the step adds. The
-steps mirror the Python methods' code by hand (they are not imported from it), so the two
-``…, Python`` rows (the methods' Python functions bound to the robot) say how close those are to
-their own steps. Where the C extension is in use (:mod:`jacserve.kinematics.single`), the last two
-rows are the methods as users call them, through its compiled hot path: the same Pinocchio call
-without the interpreter's steps around it. Nothing is asserted.
+steps mirror the Python path's code by hand (they are not imported from it), so the two
+``…, Python`` rows (the robot's single calls with the compiled path off, as without the extension)
+say how close those are to their own steps. The last two rows are the methods as users call them:
+``robot.jacobian_matrix`` and ``robot.jacobian``, plain methods that call the robot's single calls
+(:mod:`jacserve.kinematics.single`), through the compiled hot path where the C extension is in use.
+Nothing is asserted.
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import math
 import platform
 import statistics
@@ -40,6 +42,8 @@ import numpy as np
 import pinocchio as pin
 
 import jacserve
+from jacserve.analysis import result_warnings
+from jacserve.core.conventions import Form
 from jacserve.core.results import JacobianResult
 from jacserve.kinematics import single
 from jacserve.kinematics.jacobian import jacobian_spec
@@ -206,11 +210,12 @@ def main(argv: list[str] | None = None) -> str:
             raw(model, data, q, fid, _LWA)
 
     runs = {"loop alone": _loop(nothing, qs, frame), "raw Pinocchio": raw_loop}
-    # The methods' Python functions bound to the robot: the path without the C extension.
-    python_matrix, python_jacobian = robot.jacobian_matrix, robot.jacobian
-    if single.EXTENSION == "compiled":
-        python_matrix = type(robot).jacobian_matrix.__wrapped__.__get__(robot)
-        python_jacobian = type(robot).jacobian.__wrapped__.__get__(robot)
+    # The methods' Python path: the robot's single calls built again with the compiled path off,
+    # called with the request as the methods pass it (without the methods' own Python frame).
+    python = single.SingleCalls(robot, result_warnings.deferred_warnings, result_warnings.annotate, False)
+    request = {"form": Form.CONVENTIONAL, "expressed_in": None, "rows": None}
+    python_matrix = functools.partial(python.matrix, **request)
+    python_jacobian = functools.partial(python.jacobian, **request)
     for name, call in (
         ("forward", steps.forward),
         ("+ plan", steps.plan_recalled),
@@ -222,9 +227,8 @@ def main(argv: list[str] | None = None) -> str:
         ("robot.jacobian, Python", python_jacobian),
     ):
         runs[name] = _loop(call, qs, frame)
-    if single.EXTENSION == "compiled":  # the methods as they are: their compiled hot path
-        runs["robot.jacobian_matrix"] = _loop(robot.jacobian_matrix, qs, frame)
-        runs["robot.jacobian"] = _loop(robot.jacobian, qs, frame)
+    runs["robot.jacobian_matrix"] = _loop(robot.jacobian_matrix, qs, frame)  # the methods as they are
+    runs["robot.jacobian"] = _loop(robot.jacobian, qs, frame)
     times = {name: [1e6 * t / len(qs) for t in ts] for name, ts in time_paths(runs, args.rounds).items()}
     base = min(times["raw Pinocchio"])
     lines = [
