@@ -38,7 +38,7 @@ def is_privileged(request: Request, settings) -> bool:
     responses={503: {"model": HealthOut, "description": "no worker alive (the pool is refilling)"}},
 )
 def health(request: Request, pool: PoolDep, store: StoreDep, settings: SettingsDep) -> JSONResponse:
-    """``status`` ok, or degraded while the pool refills; ``workers`` says how the isolated workers have fared."""
+    """``status`` ok, or degraded while the pool refills; ``workers`` how the workers have fared."""
     serving = pool.serving()
     workers = pool.health()
     workers["sandbox_event_count"] = len(workers["sandbox_events"])
