@@ -111,3 +111,37 @@ def test_the_library_lists_the_forms_its_jacobian_accepts():
     with pytest.raises(InputError) as raised:
         robot.velocity([0.1, 0.2], [1.0, 0.5], form="scre")
     assert str(raised.value).endswith("valid forms: " + ", ".join(velocity_forms)), raised.value
+
+
+_PLANAR_4R = """<robot name="planar_4r">
+  <link name="base"/><link name="l1"/><link name="l2"/><link name="l3"/><link name="l4"/><link name="tip"/>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 0 1"/>
+    <limit lower="-3" upper="3" effort="40" velocity="1"/></joint>
+  <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/>
+    <origin xyz="0.4 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-3" upper="3" effort="30" velocity="1"/></joint>
+  <joint name="j3" type="revolute"><parent link="l2"/><child link="l3"/>
+    <origin xyz="0.3 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-3" upper="3" effort="20" velocity="1"/></joint>
+  <joint name="j4" type="revolute"><parent link="l3"/><child link="l4"/>
+    <origin xyz="0.2 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-3" upper="3" effort="10" velocity="1"/></joint>
+  <joint name="t" type="fixed"><parent link="l4"/><child link="tip"/><origin xyz="0.1 0 0"/></joint>
+</robot>"""
+
+
+@pytest.mark.parametrize("flags", [["--capacity"], ["--tau", "1,2,3,4"]], ids=["capacity", "tau"])
+def test_statics_warnings_judge_the_selected_rows(flags, tmp_path, capsys):
+    """Rows vx,vy of a planar 4R from its path: regular (rank 2 = m), as singularity says; all rows not."""
+    urdf = tmp_path / "planar_4r.urdf"
+    urdf.write_text(_PLANAR_4R)
+    q = "0.3,0.5,-0.4,0.6"
+    code, out, err = run_cli(capsys, "singularity", urdf, "--q", q, "--rows", "vx,vy", "--json")
+    assert code == 0 and json.loads(out)["rank"] == 2 and not json.loads(out)["singular"]
+    code, out, err = run_cli(capsys, "statics", urdf, "--q", q, *flags, "--rows", "vx,vy", "--json")
+    assert code == 0, err
+    assert not any("singularity" in w for w in json.loads(out)["warnings"]), json.loads(out)["warnings"]
+    # Without rows: all of them (six, or the capacity's fx,fy,fz), where a planar arm is singular.
+    code, out, err = run_cli(capsys, "statics", urdf, "--q", q, *flags, "--json")
+    assert code == 0, err
+    assert any(w.startswith("at a singularity: rank") for w in json.loads(out)["warnings"])

@@ -140,8 +140,12 @@ def damping_warning(damping: float) -> str:
 
 
 def _task_rows(model: KinematicModel, result: Any):
-    """The result's rows when they are conventional-form rows of the conventional form, else the model's."""
-    rows = getattr(result, "rows", None)
+    """The result's rows when they are conventional-form rows of the conventional form, else the model's.
+
+    A result of selected wrench or force components (inverse statics, force capacity) says its
+    rows as ``task_rows``: the twist rows they pair with.
+    """
+    rows = getattr(result, "task_rows", None) or getattr(result, "rows", None)  # a wrench's: its twist rows
     form = getattr(result, "form", "conventional")
     if form == "conventional" and rows and set(rows) <= _CONVENTIONAL_ROWS:
         expressed_in = getattr(result, "expressed_in", None)

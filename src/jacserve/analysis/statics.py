@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..core import numerics
-from ..core.conventions import Form, parse_form, select_rows, wrench_labels
+from ..core.conventions import Form, parse_pairing, select_rows, wrench_labels
 from ..core.errors import FrameError, InputError
 from ..core.numerics import case_of
 from ..core.results import InverseStaticsResult, LinkForce, StaticsResult
@@ -163,9 +163,7 @@ def joint_torques(
 
     ``gravity_vector`` [m/s², base axes] sets the gravity of ``gravity`` (and implies it).
     """
-    pairing = parse_form(pairing)
-    if pairing is Form.BODY:
-        raise InputError("statics pairings are conventional ([f; n]) and screw ([m_o; f])")
+    pairing = parse_pairing(pairing)
     model = state.model
     w = as_wrench(wrench)
     if wrench_frame is not None or point is not None:

@@ -55,7 +55,7 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["METHODS", "direct", "inverse", "link_velocities"]
 
 #: Inverse-velocity methods: ``auto`` picks by case and switches to ``dls`` near a singularity.
-METHODS = ("auto", "exact", "pinv", "dls")
+METHODS = numerics.INVERSE_METHODS  # (core/numerics.py: the front ends list them too)
 
 
 def link_velocities(state: KinematicState, qdot: np.ndarray, frame: str) -> tuple[LinkVelocity, ...]:

@@ -42,8 +42,12 @@ from enum import Enum
 from .errors import InputError
 
 __all__ = [
+    "ANALYTICAL",
     "ANGULAR_FIRST",
+    "FORMS",
+    "JACOBIAN_FORMS",
     "LINEAR_FIRST",
+    "PAIRINGS",
     "ROW_GROUPS",
     "WRENCH_ANGULAR_FIRST",
     "WRENCH_LINEAR_FIRST",
@@ -51,7 +55,9 @@ __all__ = [
     "Order",
     "natural_frame",
     "parse_form",
+    "parse_jacobian_form",
     "parse_order",
+    "parse_pairing",
     "reference_point",
     "row_labels",
     "select_rows",
@@ -98,13 +104,49 @@ _FORM_ORDER = {
 }
 
 
+#: The analytical form: the conventional form's linear rows, then the rates of an orientation
+#: representation (:mod:`jacserve.kinematics.analytical`); a Jacobian and J̇ take it, a twist does not.
+ANALYTICAL = "analytical"
+#: The forms of a twist, a velocity and an inverse velocity.
+FORMS = tuple(f.value for f in Form)
+#: The forms a Jacobian and J̇ take.
+JACOBIAN_FORMS = (*FORMS, ANALYTICAL)
+#: The wrench orderings statics pairs with: conventional ``[f; n]`` and screw ``[m_o; f]``.
+PAIRINGS = (Form.CONVENTIONAL.value, Form.SCREW.value)
+
+
 def parse_form(form: str | Form) -> Form:
     """Return the :class:`Form` named by ``form``; raise :class:`InputError` listing the valid ones."""
     try:
         return Form(form)
     except ValueError:
-        valid = ", ".join(f.value for f in Form)
-        raise InputError(f"unknown form {form!r}; valid forms: {valid}") from None
+        raise InputError(f"unknown form {form!r}; valid forms: {', '.join(FORMS)}", field="form") from None
+
+
+def parse_jacobian_form(form: str | Form) -> Form | str:
+    """The form of a Jacobian or J̇ request: a :class:`Form`, or :data:`ANALYTICAL`.
+
+    Raises:
+        InputError: any other form, listing :data:`JACOBIAN_FORMS`.
+    """
+    if form == ANALYTICAL:
+        return ANALYTICAL
+    try:
+        return Form(form)
+    except ValueError:
+        valid = ", ".join(JACOBIAN_FORMS)
+        raise InputError(f"unknown form {form!r}; valid forms: {valid}", field="form") from None
+
+
+def parse_pairing(pairing: str | Form) -> Form:
+    """The wrench ordering named by ``pairing`` (:data:`PAIRINGS`); :class:`InputError` listing them."""
+    if pairing in PAIRINGS or pairing in (Form.CONVENTIONAL, Form.SCREW):
+        return Form(pairing)
+    valid = ", ".join(PAIRINGS)
+    raise InputError(
+        f"unknown pairing {pairing!r}; valid pairings: {valid} (conventional [f; n], screw [m_o; f])",
+        field="pairing",
+    )
 
 
 def parse_order(order: str | Order) -> Order:

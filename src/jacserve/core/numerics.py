@@ -66,6 +66,7 @@ __all__ = [
     "FD_RTOL",
     "FD_STEP",
     "HESSIAN_STEP",
+    "INVERSE_METHODS",
     "LIMIT_SLACK",
     "LP_RTOL",
     "PLACEHOLDER_LIMIT",
@@ -85,6 +86,10 @@ __all__ = [
     "reciprocal",
     "sampling_range",
 ]
+
+#: The methods of an inverse velocity or acceleration: ``auto`` (exact / minimum-norm /
+#: least-squares by the m-vs-n case, damped near a singularity), ``exact``, ``pinv``, ``dls``.
+INVERSE_METHODS = ("auto", "exact", "pinv", "dls")
 
 #: Relative rank tolerance on the scaled singular values (dimensionless).
 RANK_RTOL = 1e-8

@@ -461,6 +461,22 @@ class InverseStaticsResult(_Result):
     q: Vector
     model: str = ""
 
+    @property
+    def task_rows(self) -> tuple[str, ...]:
+        """The twist rows that pair with the selected wrench components (fx <-> vx, nz <-> wz).
+
+        (Its task rows: what the warnings judge.)
+        """
+        return _twist_rows(self.wrench_labels)
+
+
+def _twist_rows(labels) -> tuple[str, ...]:
+    """The conventional twist rows that pair with wrench or force labels (power: twistᵀ·wrench)."""
+    return tuple(_TWIST_OF_WRENCH[label] for label in labels)
+
+
+_TWIST_OF_WRENCH = {"fx": "vx", "fy": "vy", "fz": "vz", "nx": "wx", "ny": "wy", "nz": "wz"}
+
 
 @dataclass(frozen=True)
 class WrenchGiven(_Result):
@@ -709,6 +725,11 @@ class CapacityResult(_Result):
     crosscheck: Quantity | None = field(default=None, metadata=OMIT_NONE)
     #: Where the pure force acts: the origin of ``frame`` (the statics pairing's reference point).
     reference_point: str = ""
+
+    @property
+    def task_rows(self) -> tuple[str, ...]:
+        """The twist rows that pair with the force components (``fx`` <-> ``vx``): its task rows."""
+        return _twist_rows(self.force_labels)
 
 
 # ---------------------------------------------------------------------------------------- sweep

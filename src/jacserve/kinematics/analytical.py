@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..core.conventions import ANALYTICAL as _ANALYTICAL
 from ..core.conventions import ROW_GROUPS
 from ..core.errors import InputError
 from ..core.orientation import ORIENTATION_LABELS, parse_orientation, rate_map, rate_map_dot
@@ -29,7 +30,7 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["ANALYTICAL", "analytical_jacobian", "analytical_jacobian_dot", "analytical_rows"]
 
 #: The form name of the analytical Jacobian (beside the three of :class:`jacserve.core.conventions.Form`).
-ANALYTICAL = "analytical"
+ANALYTICAL = _ANALYTICAL  # the form's name (core/conventions.py)
 _LINEAR = ("vx", "vy", "vz")
 
 

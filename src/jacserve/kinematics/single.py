@@ -54,7 +54,7 @@ from dataclasses import MISSING, dataclass, fields
 import numpy as np
 import pinocchio as pin
 
-from ..core.conventions import Form
+from ..core.conventions import Form, parse_jacobian_form
 from ..core.errors import InputError
 from ..core.results import JacobianDotResult, JacobianResult
 from . import analytical, jacobian, jacobian_dot
@@ -321,6 +321,7 @@ class SingleCalls(_singlecall.Calls if _singlecall is not None else _Interpreted
         except TypeError:  # unhashable row labels: resolve without the cache
             key, spec = None, None
         if spec is None:
+            parse_jacobian_form(form)  # a bad form's error lists every form a Jacobian takes
             model = self._model()
             spec = jacobian.jacobian_spec(model, model.resolve_frame(frame), form, expressed_in, rows)
             if key is not None:
@@ -357,6 +358,7 @@ def variant_jacobian_dot(
 
     See :mod:`jacserve.kinematics.jacobian_dot`; the result has no warnings.
     """
+    parse_jacobian_form(form)  # a bad form's error lists every form J̇ takes
     if form == ANALYTICAL or orientation is not None:
         if form != ANALYTICAL or orientation is None:
             raise InputError(

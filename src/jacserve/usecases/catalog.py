@@ -11,8 +11,9 @@ import logging
 import threading
 from collections.abc import Mapping
 
-from ..core import results
+from ..core import conventions, numerics, results
 from ..core.errors import InputError
+from ..core.orientation import Orientation
 from ..present import texts
 from . import commands
 from .declarations import (
@@ -44,9 +45,10 @@ def _jacobian_batch(robot, params: dict):
     return batch_documents(robot, params)
 
 
-_FORMS = ("conventional", "screw", "body")
-_ORIENTATIONS = ("rpy", "quaternion", "exponential")
-_METHODS = ("auto", "exact", "pinv", "dls")
+# Each choice list is the one its parser checks against (so the errors and the CLI list the same).
+_FORMS = conventions.FORMS
+_ORIENTATIONS = tuple(o.value for o in Orientation)
+_METHODS = numerics.INVERSE_METHODS
 
 _FORM = Param(
     "form",
@@ -57,7 +59,7 @@ _FORM = Param(
 )
 _FORM_ANALYTICAL = _FORM.but(
     help="conventional [v; ω], screw [ω; v_o], body [ω_b; v_b], analytical [v; φ̇] (rates of --orientation)",
-    choices=(*_FORMS, "analytical"),
+    choices=conventions.JACOBIAN_FORMS,
 )
 _ORIENTATION = Param(
     "orientation",
@@ -208,7 +210,13 @@ STATICS = Analysis(
             default_text="the end-effector frame",
         ),
         POINT.but(help="the force acts at this point x,y,z [m] of the frame"),
-        Param("pairing", Kind.CHOICE, "the wrench's ordering", default="conventional", choices=_FORMS[:2]),
+        Param(
+            "pairing",
+            Kind.CHOICE,
+            "the wrench's ordering",
+            default="conventional",
+            choices=conventions.PAIRINGS,
+        ),
         Param("gravity", Kind.FLAG, "also report gravity torques, separately", default=False),
         Param(
             "gravity_vector",
