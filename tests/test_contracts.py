@@ -145,3 +145,32 @@ def test_statics_warnings_judge_the_selected_rows(flags, tmp_path, capsys):
     code, out, err = run_cli(capsys, "statics", urdf, "--q", q, *flags, "--json")
     assert code == 0, err
     assert any(w.startswith("at a singularity: rank") for w in json.loads(out)["warnings"])
+
+
+@pytest.mark.parametrize(
+    ("name", "param", "call", "words"),
+    [
+        (
+            "jacobian",
+            "orientation",
+            lambda r: r.jacobian([0.1, 0.2], form="analytical", orientation="x"),
+            "orientations",
+        ),
+        (
+            "inverse-velocity",
+            "method",
+            lambda r: r.inverse_velocity([0.1, 0.2], [0.1, 0.2], method="x"),
+            "methods",
+        ),
+        ("statics", "pairing", lambda r: r.statics([0.1, 0.2], [1, 0, 0, 0, 0, 0], pairing="x"), "pairings"),
+        ("velocity", "form", lambda r: r.velocity([0.1, 0.2], [1.0, 0.5], form="x"), "forms"),
+    ],
+)
+def test_the_library_errors_list_what_the_declarations_offer(name, param, call, words):
+    """The library's parser and the front ends' choices are one list: the error names exactly it."""
+    choices = catalog.get(name).param(param).choices
+    with pytest.raises(InputError) as raised:
+        call(jacserve.load("planar-2r"))
+    message = str(raised.value)
+    assert f"valid {words}: " + ", ".join(choices) in message, message
+    assert raised.value.field == param

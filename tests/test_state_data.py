@@ -128,3 +128,19 @@ def test_rate_dependent_calls_on_many_threads_give_each_thread_its_numbers(robot
     for k in range(count):
         for a, b in zip(got[k], expected[k], strict=True):
             assert_close(a, b, 0.0, f"thread {k}")
+
+
+def test_statics_link_wrenches_in_base_axes_follow_q_not_an_earlier_call():
+    """The inward trace's base-axes forces are R_0_link f at this q, whatever ran before on the thread."""
+    robot = jacserve.load("ur5")
+    rng = np.random.default_rng(3)
+    wrench = np.array([1.0, -2.0, 3.0, 0.1, 0.2, -0.3])
+    for _ in range(3):
+        q, other = rng.uniform(-np.pi, np.pi, (2, robot.n))
+        robot.velocity(other, rng.normal(size=robot.n))  # the scratch Data now holds `other`
+        robot.jacobian_dot(other, rng.normal(size=robot.n))
+        result = robot.statics(q, wrench)
+        for link in result.links:
+            R_0_link = robot.pose(q, link.name).R  # Pinocchio's frame placement at q
+            assert np.allclose(link.f_base, R_0_link @ link.f, atol=1e-12), link.name
+            assert np.allclose(link.n_base, R_0_link @ link.n, atol=1e-12), link.name

@@ -85,9 +85,11 @@ def rest_wrenches(
     pm, data = model.gravity_free, model.data()
     zero = np.zeros(model.model.nv)
     tau = pin.rnea(pm, data, state.q_pin, zero, zero, _external_forces(state, F, frame)).copy()
+    # The RNEA updates the scratch Data's joint forces f and local placements liMi, not oMi: the
+    # joints' orientations in {0} are the state's (the kinematics at q).
     wrenches = {
         pm.names[i]: JointWrench(
-            data.f[i].linear.copy(), data.f[i].angular.copy(), data.oMi[i].rotation.copy()
+            data.f[i].linear.copy(), data.f[i].angular.copy(), state.data.oMi[i].rotation.copy()
         )
         for i in range(1, pm.njoints)
     }
