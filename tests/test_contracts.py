@@ -76,7 +76,7 @@ def _result_types():
 @pytest.mark.parametrize("cls", list(_result_types()), ids=lambda c: c.__name__)
 def test_every_result_type_has_a_labelled_table_of_its_own(cls):
     # The generic table (one row per scalar field) is for parts and for analyses declared elsewhere.
-    assert cls.__name__ in tables._TABLES, f"{cls.__name__} prints only the generic field table"
+    assert tables.has_table(cls), f"{cls.__name__} prints only the generic field table"
 
 
 @pytest.mark.parametrize(

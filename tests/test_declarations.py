@@ -104,7 +104,7 @@ def toy(plugin):
         yield jacserve_toy
     finally:
         sys.path.remove(str(plugin))
-        declarations._REGISTRY.pop("toy-reach", None)
+        declarations.unregister("toy-reach")
         sys.modules.pop("jacserve_toy", None)
 
 

@@ -17,7 +17,7 @@ import numpy as np
 
 from .display import Table
 
-__all__ = ["register_table", "table_of"]
+__all__ = ["has_table", "register_table", "table_of"]
 
 
 def _conventions(r) -> str:
@@ -252,6 +252,11 @@ _TABLES: dict[str, Callable[[Any], Table]] = {
 def register_table(cls: type, build: Callable[[Any], Table]) -> None:
     """Make ``build`` the table of results of type ``cls`` (a result declared outside this module)."""
     _TABLES[cls.__name__] = build
+
+
+def has_table(cls: type) -> bool:
+    """Whether results of type ``cls`` have a table of their own (not the generic field table)."""
+    return cls.__name__ in _TABLES
 
 
 def table_of(result) -> Table:

@@ -45,6 +45,7 @@ __all__ = [
     "call",
     "register",
     "registered",
+    "unregister",
 ]
 
 #: The entry-point group of analyses declared by other packages.
@@ -267,6 +268,11 @@ def register(analysis: Analysis) -> Analysis:
             register_table(cls, analysis.table)
     _REGISTRY[analysis.name] = analysis
     return analysis
+
+
+def unregister(name: str) -> Analysis | None:
+    """Remove the analysis ``name`` (a plug-in's, in a test); returns it, or ``None`` if none was."""
+    return _REGISTRY.pop(name, None)
 
 
 def registered() -> dict[str, Analysis]:
