@@ -29,29 +29,37 @@ __all__ = [
     "CrosscheckSection",
     "Direction",
     "Ellipsoid",
+    "FrameDiff",
     "InverseAccelerationResult",
     "InverseStaticsResult",
     "InverseVelocityResult",
     "JacobianDotResult",
     "JacobianResult",
+    "JointChange",
     "LinkForce",
     "LinkVelocity",
     "Matrix",
     "Measures",
+    "ModelChanges",
+    "ModelDiffResult",
     "NearestSingular",
     "Quantity",
+    "RegressCheck",
+    "RegressReport",
     "Residual",
     "Result",
     "ScanResult",
     "SecondOrder",
     "SingularPoint",
     "SingularityResult",
+    "SnapshotResult",
     "StaticsResult",
     "StaticsSection",
     "SweepSummary",
     "TransformResult",
     "Vector",
     "VelocityResult",
+    "WorkspaceDiff",
     "WrenchGiven",
     "jsonable",
 ]
@@ -1077,6 +1085,213 @@ class InverseAccelerationResult(_Result):
     #: ``expressed_in``, the classical acceleration of ``reference_point``).
     form: str = "conventional"
     point: Vector | None = field(default=None, metadata=OMIT_NONE)
+
+
+# ---------------------------------------------------------------------------------------- regression
+@dataclass(frozen=True)
+class JointChange(_Result):
+    """One field of one joint that differs between model A and model B (:mod:`jacserve.verify.modeldiff`).
+
+    Attributes:
+        joint: the joint's name in B (in A for a renamed joint's old name, see ``ModelChanges``).
+        field: ``type``, ``axis``, ``origin_xyz``, ``origin_rpy``, ``lower``, ``upper``, ``effort``,
+            ``velocity``, ``mimic``, ``parent`` or ``child``.
+        a: the value in A (JSON-ready: a number, a string, a list or ``None``).
+        b: the value in B.
+        delta: how far it moved: ``|Δxyz|`` [m] for ``origin_xyz``, the angle between the two
+            [rad] for ``axis`` and ``origin_rpy`` (the origin rotations), ``b - a`` for a limit,
+            an effort or a velocity; ``None`` where no number says it (type, mimic, links).
+        unit: the unit of ``delta`` (``m``, ``rad``, ``rad or m``, ``N·m or N``, …; empty for none).
+    """
+
+    joint: str
+    field: str
+    a: Any
+    b: Any
+    delta: float | None = None
+    unit: str = ""
+
+
+@dataclass(frozen=True)
+class ModelChanges(_Result):
+    """How model B differs from model A, joint by joint (:func:`jacserve.verify.modeldiff.structure_diff`).
+
+    A joint of B is the same joint as one of A when it has the same name, or, *renamed*, when it
+    has the same place in the chain (its parent joint is the same), type, axis and origin under a new
+    name; the joints of A left over were removed, those of B added.
+
+    Attributes:
+        model_a, model_b: the two models' names.
+        identical: no joint or frame differs in any field compared.
+        joints_added: joints only in B; ``joints_removed``: only in A (every joint, fixed ones too).
+        joints_renamed: ``{"from": name in A, "to": name in B}`` per renamed joint.
+        joint_changes: the fields that differ in the joints both models have.
+        frames_added, frames_removed: the frames (links, joint frames) only in B / only in A.
+    """
+
+    model_a: str
+    model_b: str
+    identical: bool
+    joints_added: tuple[str, ...] = ()
+    joints_removed: tuple[str, ...] = ()
+    joints_renamed: tuple[dict, ...] = ()
+    joint_changes: tuple[JointChange, ...] = ()
+    frames_added: tuple[str, ...] = ()
+    frames_removed: tuple[str, ...] = ()
+
+    @property
+    def structural(self) -> bool:
+        """Whether joints were added, removed or renamed (the configurations no longer match by name)."""
+        return bool(self.joints_added or self.joints_removed or self.joints_renamed)
+
+
+@dataclass(frozen=True)
+class RegressCheck(_Result):
+    """One quantity at one frame recomputed against a golden snapshot (:mod:`jacserve.verify.regress`).
+
+    Attributes:
+        quantity: the quantity's name (``jacobian``, ``pose``, ``gravity``, …: the ``--tol`` names).
+        frame: the frame it is of (``None`` for a quantity of the whole arm: the gravity torques).
+        max_error: the worst scaled error over the configurations: ``|now - golden|`` (largest entry;
+            for ``position`` the distance) divided by ``max(1, |golden|)`` at that configuration
+            (dimensionless; see docs/snapshot-format.md).
+        tolerance: the scaled error allowed (dimensionless).
+        passed: ``max_error <= tolerance`` (NaN never passes).
+        configuration: the index of the configuration where ``max_error`` occurs (into the snapshot's ``q``).
+        q: that configuration [rad or m].
+        label: its kind: ``seeded``, ``neutral``, ``corner`` or ``singular``.
+        max_abs_error: the unscaled error there, in ``unit``.
+        unit: the quantity's unit.
+        key: the array's key in the snapshot file.
+    """
+
+    quantity: str
+    frame: str | None
+    max_error: float
+    tolerance: float
+    passed: bool
+    configuration: int
+    q: Vector
+    label: str
+    max_abs_error: float = 0.0
+    unit: str = ""
+    key: str = ""
+
+
+@dataclass(frozen=True)
+class RegressReport(_Result):
+    """A golden snapshot recomputed and compared (:func:`jacserve.verify.regress.compare`).
+
+    Attributes:
+        passed: every check passed and no joint was added, removed or renamed.
+        model: the model compared (its name).
+        snapshot: the golden file (its path, or its model's name when it was made in memory).
+        checks: one per quantity and frame, in the snapshot's order.
+        model_changes: how the model compared differs from the snapshot's (``None``: the snapshot's own).
+        versions: ``{"snapshot": {...}, "now": {...}}``: jacserve, Pinocchio, NumPy and Python then and now.
+        notes: one-line notes (a frame the model lacks, numbers not compared because the joints differ, …).
+    """
+
+    passed: bool
+    model: str
+    snapshot: str
+    checks: tuple[RegressCheck, ...]
+    model_changes: ModelChanges | None
+    versions: dict
+    notes: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class SnapshotResult(_Result):
+    """A golden snapshot written (:func:`jacserve.verify.snapshot.save`): what it holds.
+
+    Attributes:
+        path: the file written.
+        model: the model's name.
+        frames: the frames recorded.
+        rows: the task rows of the singular values, manipulability and force capacity.
+        configurations: how many configurations, by label (``seeded``, ``neutral``, ``corner``, ``singular``).
+        quantities: the quantity keys recorded.
+        bytes: the file's size [bytes].
+        canonical_sha256: the sha256 of the canonical URDF text.
+        seed: the random seed.
+    """
+
+    path: str
+    model: str
+    frames: tuple[str, ...]
+    rows: tuple[str, ...]
+    configurations: dict
+    quantities: tuple[str, ...]
+    bytes: int
+    canonical_sha256: str
+    seed: int
+
+
+@dataclass(frozen=True)
+class FrameDiff(_Result):
+    """The largest differences of one frame between two models over a sampled workspace.
+
+    Attributes:
+        frame: the frame.
+        max_position_error: the largest ``|p_B - p_A|`` of the frame's origin [m].
+        position_configuration: the sample where it occurs; ``position_q`` that configuration [rad or m].
+        max_rotation_error: the largest angle between the frame's orientations [rad].
+        max_jacobian_error: the largest entry of ``|J_B - J_A|`` (conventional, {0}) [m/rad, rad/rad, …].
+        jacobian_configuration: the sample where it occurs; ``jacobian_q`` that configuration.
+        column_errors: the largest ``|J_B - J_A|`` of each column (joint), over the samples.
+        cause: the joint that causes the differences: the changed joint (origin, axis or type)
+            nearest the base on the frame's chain; ``None`` when no joint on it changed.
+    """
+
+    frame: str
+    max_position_error: float
+    position_configuration: int
+    position_q: Vector
+    max_rotation_error: float
+    max_jacobian_error: float
+    jacobian_configuration: int
+    jacobian_q: Vector
+    column_errors: Vector
+    joints: tuple[str, ...]
+    cause: str | None = None
+
+
+@dataclass(frozen=True)
+class WorkspaceDiff(_Result):
+    """Two models' poses and Jacobians over one sampled workspace (:mod:`jacserve.verify.modeldiff`).
+
+    Attributes:
+        compared: whether they were compared (only when both have the same joint list).
+        samples: the configurations sampled, uniform in the union of both models' sampling ranges.
+        seed: the random seed.
+        frames: one :class:`FrameDiff` per frame both models have (of those asked).
+        note: why nothing was compared, or an empty string.
+    """
+
+    compared: bool
+    samples: int
+    seed: int
+    frames: tuple[FrameDiff, ...] = ()
+    note: str = ""
+
+
+@dataclass(frozen=True)
+class ModelDiffResult(_Result):
+    """``jacserve diff A B``: two models joint by joint, then over a sampled workspace.
+
+    Attributes:
+        model_a, model_b: the names (or paths) of the two models.
+        identical: no joint or frame differs and no sampled pose or Jacobian differs.
+        changes: the joint-by-joint differences.
+        workspace: the sampled differences (``compared`` false when the joint lists differ).
+    """
+
+    model_a: str
+    model_b: str
+    identical: bool
+    changes: ModelChanges
+    workspace: WorkspaceDiff
 
 
 #: The base class of every result, for analyses declared outside jacserve (``warnings``, ``to_dict``,

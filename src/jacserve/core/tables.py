@@ -17,7 +17,7 @@ import numpy as np
 
 from .display import Table
 
-__all__ = ["register_table", "table_of"]
+__all__ = ["change_lines", "register_table", "table_of"]
 
 
 def _conventions(r) -> str:
@@ -217,6 +217,120 @@ def _capacity(r) -> Table:
     )
 
 
+def _value(v) -> str:
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    if isinstance(v, (list, tuple)):
+        return "(" + ", ".join(_value(x) for x in v) + ")"
+    return str(v)
+
+
+def change_lines(c) -> tuple[str, ...]:
+    """A model change report (``ModelChanges``) in sentences: joints added, removed, renamed, moved."""
+    lines = [f"joint added: {name}" for name in c.joints_added]
+    lines += [f"joint removed: {name}" for name in c.joints_removed]
+    lines += [
+        f"joint renamed: {r['from']} -> {r['to']} (same place, type, axis, origin)" for r in c.joints_renamed
+    ]
+    for j in c.joint_changes:
+        moved = "" if j.delta is None else f" (by {j.delta:.3g} {j.unit})".replace("  ", " ")
+        words = {"origin_xyz": "origin moved", "origin_rpy": "origin turned", "axis": "axis turned"}
+        what = words.get(j.field, f"{j.field} changed")
+        lines.append(f"joint {j.joint}: {what}{moved}: {_value(j.a)} -> {_value(j.b)}")
+    lines += [f"frame added: {f}" for f in c.frames_added]
+    lines += [f"frame removed: {f}" for f in c.frames_removed]
+    return tuple(lines)
+
+
+def _changes(r) -> Table:
+    lines = change_lines(r)
+    return Table(
+        f"changes from {r.model_a} to {r.model_b}" + (": none" if r.identical else ""),
+        tuple(str(k) for k in range(1, len(lines) + 1)),
+        ("change",),
+        [[line] for line in lines],
+        index_name="#",
+    )
+
+
+def _check_row(c) -> list:
+    q = ", ".join(f"{x:.4g}" for x in np.asarray(c.q).tolist())
+    where = f"#{c.configuration} {c.label} q=({q})"
+    return [c.frame or "-", c.max_error, c.max_abs_error, c.tolerance, where, "ok" if c.passed else "FAILED"]
+
+
+def _regress(r) -> Table:
+    notes = [*r.notes]
+    if r.model_changes is not None:
+        notes += change_lines(r.model_changes)
+    then, now = r.versions.get("snapshot", {}), r.versions.get("now", {})
+    differ = [f"{k} {then.get(k)} -> {now.get(k)}" for k in now if then.get(k) != now.get(k)]
+    if differ:
+        notes.append("versions: " + ", ".join(differ))
+    return Table(
+        f"regression of {r.model} against {r.snapshot} → {'passed' if r.passed else 'FAILED'} "
+        "(worst error per quantity and frame, scaled by max(1, |golden|))",
+        tuple(c.quantity for c in r.checks),
+        ("frame", "scaled error", "abs error", "tolerance", "where (configuration)", "passed"),
+        [_check_row(c) for c in r.checks],
+        index_name="quantity",
+        scientific=("scaled error", "abs error", "tolerance"),
+        notes=tuple(notes),
+    )
+
+
+def _snapshot(r) -> Table:
+    counts = ", ".join(f"{v} {k}" for k, v in r.configurations.items())
+    rows = {
+        "file": r.path,
+        "size [bytes]": r.bytes,
+        "frames": ",".join(r.frames),
+        "task rows": ",".join(r.rows),
+        "configurations": counts,
+        "quantities": len(r.quantities),
+        "seed": r.seed,
+        "canonical sha256": r.canonical_sha256,
+    }
+    return Table(
+        f"snapshot of {r.model}", tuple(rows), ("value",), [[v] for v in rows.values()], index_name="field"
+    )
+
+
+def _workspace(r) -> Table:
+    return Table(
+        f"sampled workspace: {r.samples} configurations, seed {r.seed}"
+        + ("" if r.compared else " (not compared)"),
+        tuple(f.frame for f in r.frames),
+        ("max |Δp| [m]", "max rotation [rad]", "max |ΔJ|", "cause (joint)"),
+        [
+            [f.max_position_error, f.max_rotation_error, f.max_jacobian_error, f.cause or "-"]
+            for f in r.frames
+        ],
+        index_name="frame",
+        scientific=("max |Δp| [m]", "max rotation [rad]", "max |ΔJ|"),
+        notes=(r.note,) if r.note else (),
+    )
+
+
+def _model_diff(r) -> Table:
+    lines = change_lines(r.changes)
+    w = r.workspace
+    notes = tuple(
+        f"{f.frame}: max |Δp| {f.max_position_error:.3g} m, rotation {f.max_rotation_error:.3g} rad, "
+        f"|ΔJ| {f.max_jacobian_error:.3g}, cause {f.cause or '-'}"
+        for f in w.frames
+    ) + ((w.note,) if w.note else ())
+    return Table(
+        f"{r.model_a} vs {r.model_b}: "
+        + ("identical" if r.identical else f"{len(lines)} joint/frame changes"),
+        tuple(str(k) for k in range(1, len(lines) + 1)),
+        ("change",),
+        [[line] for line in lines],
+        index_name="#",
+        notes=notes,
+    )
+
+
 def _scalars(r) -> Table:
     """Any other result: one row per field that is a number, a string or a short vector."""
     rows = {}
@@ -246,6 +360,11 @@ _TABLES: dict[str, Callable[[Any], Table]] = {
     "AccelerationResult": _acceleration,
     "InverseAccelerationResult": _inverse_acceleration,
     "CapacityResult": _capacity,
+    "ModelChanges": _changes,
+    "RegressReport": _regress,
+    "SnapshotResult": _snapshot,
+    "WorkspaceDiff": _workspace,
+    "ModelDiffResult": _model_diff,
 }
 
 
