@@ -198,6 +198,30 @@ def _check_all_row(report) -> list[str]:
     ]
 
 
+def _check_cases(report) -> list:
+    """The JUnit cases of one model's cross-check: one per quantity."""
+    from ..verify.junit import JUnitCase
+
+    return [
+        JUnitCase(
+            q.name,
+            f"jacserve.check.{report.model}",
+            q.passed,
+            f"{q.compared}: max abs error {q.max_abs_error:.3e}, scaled {q.max_scaled_error:.3e} "
+            f"vs tolerance {q.tolerance:.1e} ({report.samples} samples, seed {report.seed})",
+        )
+        for q in report.quantities
+    ]
+
+
+def _write_check_junit(args, reports) -> None:
+    """``--junit FILE.xml``: the cross-check of every model as JUnit test cases."""
+    if getattr(args, "junit", None):
+        from .commands_regress import write_junit
+
+        write_junit(args.junit, "jacserve check", [c for r in reports for c in _check_cases(r)])
+
+
 def cmd_check(args) -> tuple[dict, str, int]:
     """Pinocchio vs native vs finite differences on seeded random configurations."""
     from ..robot import load
@@ -218,6 +242,7 @@ def cmd_check(args) -> tuple[dict, str, int]:
                 "passed" if report.passed else "FAILED",
             ]
         )
+        _write_check_junit(args, [report])
         return report.to_dict(), text, 0 if report.passed else 1
     reports, skipped = [], []
     entries = (*BUNDLED, *EXAMPLE_ROBOT_DATA)
@@ -231,6 +256,7 @@ def cmd_check(args) -> tuple[dict, str, int]:
         update(len(entries), len(entries))
     skipped += [{"name": k, "reason": v} for k, v in NOT_ARMS.items()]
     passed = all(r.passed for r in reports)
+    _write_check_junit(args, reports)
     rows = [_check_all_row(r) for r in reports]
     text = "\n".join(
         [

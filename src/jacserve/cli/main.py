@@ -32,6 +32,7 @@ from .arguments import xacro_args as _xacro_args
 from .commands_analyze import cmd_analyze
 from .commands_basic import cmd_info, cmd_models, cmd_transform
 from .commands_batch import cmd_bench, cmd_check, cmd_sweep
+from .commands_regress import add_diff, add_regress, add_snapshot, cmd_diff, cmd_regress, cmd_snapshot
 from .commands_singularity import cmd_singularity
 from .commands_view import add_view, run_view
 
@@ -65,6 +66,9 @@ _OTHER_COMMANDS: dict[str, Callable[[argparse.Namespace], tuple[dict, str]]] = {
     "analyze": cmd_analyze,
     "sweep": cmd_sweep,
     "bench": cmd_bench,
+    "snapshot": cmd_snapshot,
+    "regress": cmd_regress,
+    "diff": cmd_diff,
 }
 derived.CUSTOM["singularity"] = cmd_singularity  # the analysis at q, and --scan / --grid / --plot
 
@@ -106,6 +110,9 @@ def _add_check(sub) -> None:
     p.add_argument("--samples", type=int, default=20, help="random configurations per model (default 20)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--json", action="store_true", help="machine-readable JSON on stdout")
+    p.add_argument(
+        "--junit", metavar="FILE.xml", help="write a JUnit report: one test case per quantity (and model)"
+    )
     _xacro_args(p)
 
 
@@ -204,6 +211,9 @@ _SUBCOMMANDS: tuple[Callable[[Any], None], ...] = (
     _add_analyze,
     _add_sweep,
     _add_bench,
+    add_snapshot,
+    add_regress,
+    add_diff,
     _add_serve,
     _add_transform,
     add_view,

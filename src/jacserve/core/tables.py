@@ -237,8 +237,10 @@ def change_lines(c) -> tuple[str, ...]:
         words = {"origin_xyz": "origin moved", "origin_rpy": "origin turned", "axis": "axis turned"}
         what = words.get(j.field, f"{j.field} changed")
         lines.append(f"joint {j.joint}: {what}{moved}: {_value(j.a)} -> {_value(j.b)}")
-    lines += [f"frame added: {f}" for f in c.frames_added]
-    lines += [f"frame removed: {f}" for f in c.frames_removed]
+    for what, names in (("added", c.frames_added), ("removed", c.frames_removed)):
+        if names:
+            shown = ", ".join(names[:8]) + (f", … ({len(names) - 8} more)" if len(names) > 8 else "")
+            lines.append(f"frame{'s' if len(names) > 1 else ''} {what}: {shown}")
     return tuple(lines)
 
 
@@ -254,8 +256,8 @@ def _changes(r) -> Table:
 
 
 def _check_row(c) -> list:
-    q = ", ".join(f"{x:.4g}" for x in np.asarray(c.q).tolist())
-    where = f"#{c.configuration} {c.label} q=({q})"
+    q = ",".join(f"{x:.3g}" for x in np.asarray(c.q).tolist())
+    where = f"#{c.configuration} {c.label} ({q})"
     return [c.frame or "-", c.max_error, c.max_abs_error, c.tolerance, where, "ok" if c.passed else "FAILED"]
 
 
@@ -271,10 +273,10 @@ def _regress(r) -> Table:
         f"regression of {r.model} against {r.snapshot} → {'passed' if r.passed else 'FAILED'} "
         "(worst error per quantity and frame, scaled by max(1, |golden|))",
         tuple(c.quantity for c in r.checks),
-        ("frame", "scaled error", "abs error", "tolerance", "where (configuration)", "passed"),
+        ("frame", "scaled err", "abs err", "tol", "worst at #, label (q)", ""),
         [_check_row(c) for c in r.checks],
         index_name="quantity",
-        scientific=("scaled error", "abs error", "tolerance"),
+        scientific=("scaled err", "abs err", "tol"),
         notes=tuple(notes),
     )
 

@@ -308,6 +308,8 @@ def load(path) -> Snapshot:
     path = Path(path)
     if not path.is_file():
         raise InputError(f"no snapshot file {path}", field="file")
+    if not zipfile.is_zipfile(path):
+        raise _not_a_snapshot(path, "not an .npz archive: truncated, or another kind of file")
     try:
         with np.load(path, allow_pickle=False) as z:
             if "header" not in z.files:
