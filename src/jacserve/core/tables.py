@@ -256,15 +256,21 @@ def _changes(r) -> Table:
 
 
 def _check_row(c) -> list:
-    q = ",".join(f"{x:.3g}" for x in np.asarray(c.q).tolist())
-    where = f"#{c.configuration} {c.label} ({q})"
-    return [c.frame or "-", c.max_error, c.max_abs_error, c.tolerance, where, "ok" if c.passed else "FAILED"]
+    where = f"#{c.configuration} {c.label}"
+    return [c.frame or "-", "ok" if c.passed else "FAILED", c.max_error, c.max_abs_error, c.tolerance, where]
+
+
+def _worst_q(c) -> str:
+    """Where a failed check is worst: the configuration's q [rad or m]."""
+    q = ", ".join(f"{x:.6g}" for x in np.asarray(c.q).tolist())
+    return f"{c.quantity} of {c.frame or 'the joints'} is worst at #{c.configuration} {c.label}: q = ({q})"
 
 
 def _regress(r) -> Table:
     notes = [*r.notes]
-    if r.model_changes is not None:
+    if r.model_changes is not None:  # what changed in the model first: it explains the errors below
         notes += change_lines(r.model_changes)
+    notes += [_worst_q(c) for c in r.checks if not c.passed]
     then, now = r.versions.get("snapshot", {}), r.versions.get("now", {})
     differ = [f"{k} {then.get(k)} -> {now.get(k)}" for k in now if then.get(k) != now.get(k)]
     if differ:
@@ -273,7 +279,7 @@ def _regress(r) -> Table:
         f"regression of {r.model} against {r.snapshot} → {'passed' if r.passed else 'FAILED'} "
         "(worst error per quantity and frame, scaled by max(1, |golden|))",
         tuple(c.quantity for c in r.checks),
-        ("frame", "scaled err", "abs err", "tol", "worst at #, label (q)", ""),
+        ("frame", "", "scaled err", "abs err", "tol", "worst at"),
         [_check_row(c) for c in r.checks],
         index_name="quantity",
         scientific=("scaled err", "abs err", "tol"),
