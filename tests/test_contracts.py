@@ -174,3 +174,59 @@ def test_the_library_errors_list_what_the_declarations_offer(name, param, call, 
     message = str(raised.value)
     assert f"valid {words}: " + ", ".join(choices) in message, message
     assert raised.value.field == param
+
+
+def test_the_acceleration_table_gives_alpha_in_rad_per_s2():
+    table = jacserve.load("planar-2r").acceleration([0.3, 0.9], [1, 2], [0.1, 0.2]).as_table()
+    units = dict(zip(table.index, (row[-1] for row in table.cells)))
+    assert units == {"ax": "m/s²", "ay": "m/s²", "az": "m/s²"} | {f"alpha{c}": "rad/s²" for c in "xyz"}
+
+
+@pytest.mark.parametrize("q", [(0.3, 0.0), (0.3, 0.9)])
+def test_the_singularity_warning_does_not_depend_on_the_twist_form(q):
+    """All six rows of any twist form are one invertible transform of the conventional six."""
+    robot = jacserve.load("planar-2r")
+    singular = catalog.get("singularity").run(robot, q, rows="all").singular
+    for form in ("conventional", "screw", "body"):
+        warned = any("singularity" in w for w in robot.jacobian(q, form=form, rows="all").warnings)
+        assert warned == singular, (form, q)
+
+
+@pytest.mark.parametrize(
+    ("argv", "line"),
+    [
+        (
+            ["singularity", "planar-2r", "--scan", "5", "--seed", "-1"],
+            "--seed: -1 is out of range; it must be >= 0",
+        ),
+        (["singularity", "planar-2r", "--scan", "5", "--max-points", "0"], "--max-points: 0 is out of range"),
+        (
+            ["singularity", "planar-2r", "--grid", "joint1,joint2", "--steps", "2"],
+            "--steps: 2 is out of range",
+        ),
+        (
+            ["statics", "planar-2r", "--direction", "1,0,0"],
+            "--direction: direction applies to the force capacity",
+        ),
+        (
+            ["statics", "planar-2r", "--capacity", "--rows", "vx,wz"],
+            "--rows: force capacity is of a pure force",
+        ),
+        (["view", "planar-2r", "--q", "1,2,3"], "jacserve view: error: --q: q has 3 values"),
+    ],
+)
+def test_declared_bounds_and_rules_hold_on_every_command(argv, line, capsys):
+    code, out, err = run_cli(capsys, *argv)
+    assert code == 1 and out == "" and err.count("\n") == 1
+    assert line in err, err
+
+
+def test_the_statics_use_case_still_takes_the_keywords_of_the_one_it_was_split_from():
+    from jacserve.usecases import commands
+
+    robot = jacserve.load("planar-2r")
+    q = [0.3, 0.9]
+    assert commands.statics(robot, q, tau=[1.0, 2.0]) == commands.inverse_statics(robot, q, [1.0, 2.0])
+    assert commands.statics(robot, q, capacity=True) == commands.force_capacity(robot, q)
+    with pytest.raises(TypeError, match="unexpected keyword argument 'bogus'"):
+        commands.statics(robot, q, bogus=1)

@@ -180,6 +180,13 @@ def force_capacity(state: KinematicState, frame: str, direction=None, rows=None)
     model = state.model
     idx, labels = select_rows(model.default_rows if rows is None else rows, Form.CONVENTIONAL)
     linear = [i for i in idx if i < 3]
+    angular = [lab for i, lab in zip(idx, labels) if i >= 3]
+    if rows is not None and angular:  # asked for: never dropped in silence (the default's are)
+        raise InputError(
+            f"force capacity is of a pure force at the frame origin: its rows are linear (vx, vy, vz), "
+            f"not {', '.join(angular)}",
+            field="rows",
+        )
     if not linear:
         raise InputError("force capacity needs linear task rows (vx, vy, vz)", field="rows")
     force_labels = tuple(_FORCE[lab] for lab in labels if lab in _FORCE)

@@ -147,6 +147,10 @@ def _task_rows(model: KinematicModel, result: Any):
     """
     rows = getattr(result, "task_rows", None) or getattr(result, "rows", None)  # a wrench's: its twist rows
     form = getattr(result, "form", "conventional")
+    if form in ("screw", "body") and rows and set(rows) == _CONVENTIONAL_ROWS:
+        # All six rows of another twist form: an invertible 6×6 transform of the conventional six
+        # (Ad of a pose, a block swap), so their rank and singular directions are the same.
+        return row_labels(Form.CONVENTIONAL), None
     if form == "conventional" and rows and set(rows) <= _CONVENTIONAL_ROWS:
         expressed_in = getattr(result, "expressed_in", None)
         return rows, expressed_in if expressed_in in model.frames else None

@@ -24,14 +24,17 @@ def add_view(sub) -> None:
     add_arguments(p, model=False)
 
 
-def run_view(args) -> int:
-    """Serve the view until interrupted (a long-running command: its own exit codes)."""
+def run_view(args, in_cli_words=None) -> int:
+    """Serve the view until interrupted (a long-running command: its own exit codes).
+
+    ``in_cli_words(exc, args)`` words an error as the other commands do (led by its flag).
+    """
     from ..view.server import run
 
     try:
         return run(args)
     except JacserveError as exc:
-        sys.stderr.write(f"jacserve view: error: {exc}\n")
+        sys.stderr.write(f"jacserve view: error: {in_cli_words(exc, args) if in_cli_words else exc}\n")
         return 1
     except KeyboardInterrupt:
         return 0

@@ -17,11 +17,11 @@ from typing import Any
 
 from ..core.errors import InputError
 from ..core.parsing import parse_vector
-from ..usecases.declarations import Analysis, Kind, Param, call
+from ..usecases.declarations import Analysis, Kind, Param, call, words
 from .arguments import xacro_args
 from .common import joint_positions, joint_rates, load_model
 
-__all__ = ["CUSTOM", "add_command", "flag_of", "help_of", "run_command"]
+__all__ = ["CUSTOM", "add_command", "run_command"]
 
 #: A CLI command that replaces the generic one for an analysis, by name (filled by cli/main.py).
 CUSTOM: dict[str, Callable[[argparse.Namespace], tuple[Any, str]]] = {}
@@ -29,19 +29,11 @@ CUSTOM: dict[str, Callable[[argparse.Namespace], tuple[Any, str]]] = {}
 _MODEL_HELP = "URDF or .xacro path, bundled or example-robot-data name"
 
 
-def help_of(p: Param) -> str:
-    """The parameter's help with its real default stated (``(default: conventional)``)."""
-    return p.described
-
-
-def flag_of(p: Param) -> str:
-    """The CLI flag of a parameter."""
-    return p.option
-
-
 def _deg_help(analysis: Analysis) -> str:
     """``--deg``'s help: which of this command's flags it turns to degrees."""
     rates = [p.option for p in analysis.cli_params() if p.kind is Kind.JOINT_RATES]
+    if not rates:
+        return "angles in degrees: --q read and joint angles shown; JSON stays in rad"
     named = ", ".join(["--q", *rates])
     return (
         f"angles in degrees: {named} read (rates in deg/s, deg/s²) and joint angles shown; JSON stays in rad"
@@ -50,7 +42,8 @@ def _deg_help(analysis: Analysis) -> str:
 
 def add_command(sub, analysis: Analysis) -> argparse.ArgumentParser:
     """Add the subcommand of ``analysis`` to the subparsers ``sub``; returns its parser."""
-    p = sub.add_parser(analysis.name, help=analysis.summary, description=analysis.description or None)
+    summary = words(analysis.summary, "cli")
+    p = sub.add_parser(analysis.name, help=summary, description=words(analysis.description, "cli") or None)
     p.add_argument("model", metavar="MODEL", help=_MODEL_HELP)
     xacro_args(p)
     for param in analysis.cli_params():
@@ -63,7 +56,7 @@ def add_command(sub, analysis: Analysis) -> argparse.ArgumentParser:
 
 def _add(p: argparse.ArgumentParser, param: Param) -> None:
     """One flag for ``param``."""
-    kwargs: dict[str, Any] = {"help": help_of(param), "dest": param.name}
+    kwargs: dict[str, Any] = {"help": param.described("cli"), "dest": param.name}
     if param.kind is Kind.FLAG:
         p.add_argument(param.option, action="store_true", **kwargs)
         return
@@ -108,7 +101,11 @@ def _value(param: Param, args: argparse.Namespace, robot) -> Any:
 def run_command(analysis: Analysis, args: argparse.Namespace) -> tuple[Any, str]:
     """Run the subcommand of ``analysis``: ``(result, text)``."""
     custom = CUSTOM.get(analysis.name)
-    if custom is not None:
+    if custom is not None:  # its own command, with the declared bounds checked first
+        for param in analysis.cli_params():
+            value = getattr(args, param.name, None)
+            if value is not None and param.kind in (Kind.NUMBER, Kind.INTEGER):
+                _in_bounds(param, value)
         return custom(args)
     robot = load_model(args)
     q = joint_positions(args, robot)

@@ -25,6 +25,7 @@ from ..core.parsing import parse_vector
 from ..core.results import jsonable
 from ..present import text as render
 from ..usecases.catalog import analyses
+from ..usecases.declarations import ROWS, Kind
 from . import derived
 from .arguments import DEG_HELP as _DEG_HELP
 from .arguments import model_args as _model_args
@@ -38,15 +39,13 @@ from .commands_view import add_view, run_view
 
 __all__ = ["COMMANDS", "commands", "get_argument_parser", "main", "parse_vector"]  # noqa: F822
 
-#: Flags whose value may start with "-" (a vector such as -1,2), beyond the declared vectors.
-_OTHER_VECTOR_OPTIONS = ("--q", "--pose", "--matrix", "--twist", "--wrench")
-_VECTOR_KINDS = ("JOINT_POSITIONS", "JOINT_RATES", "JOINT_EFFORTS", "TASK_VECTOR", "WRENCH", "VECTOR3")
-
-_ROWS_HELP = (
-    "task rows, e.g. vx,vy (or all, linear, angular, planar = vx,vy,wz); default: the model's "
-    "default rows, vx,vy for the bundled planar arms (planar-2r, planar-3r) and all six otherwise "
-    "(jacserve info MODEL shows them)"
+#: The other commands' flags whose value may start with "-" (a vector such as -1,2): transform's.
+_OTHER_VECTOR_OPTIONS = ("--pose", "--matrix")
+_VECTOR_KINDS = frozenset(
+    {Kind.JOINT_POSITIONS, Kind.JOINT_RATES, Kind.JOINT_EFFORTS, Kind.TASK_VECTOR, Kind.WRENCH, Kind.VECTOR3}
 )
+
+_ROWS_HELP = ROWS.described("cli")  # the declared task rows, as every analysis command says them
 
 
 class _Parser(argparse.ArgumentParser):
@@ -237,10 +236,8 @@ def get_argument_parser() -> argparse.ArgumentParser:
 
 def _vector_options() -> set[str]:
     """The flags whose value is a vector of numbers (declared, and the other commands')."""
-    declared = {
-        p.option for a in analyses().values() for p in a.params if p.kind.name in _VECTOR_KINDS or p.words
-    }
-    return declared | set(_OTHER_VECTOR_OPTIONS) | {"--tau", "--gravity-vector"}
+    declared = {p.option for a in analyses().values() for p in a.params if p.kind in _VECTOR_KINDS}
+    return declared | set(_OTHER_VECTOR_OPTIONS)
 
 
 def _join_vector_values(argv: Sequence[str]) -> list[str]:
@@ -328,7 +325,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             sys.stderr.write(f"jacserve serve: error: {exc}\n")
             return 1
     if args.command == "view":  # long-running, like serve
-        return run_view(args)
+        return run_view(args, _in_cli_words)
     try:
         render.WIDE = bool(getattr(args, "wide", False))
         data, text, *code = commands()[args.command](args)

@@ -177,13 +177,21 @@ def _labels(names: tuple) -> str:
 
 
 def _summary(name: str, value: Any) -> str | None:
-    """One field of :meth:`_Result.__repr__`: an array's shape, a short string or labels; else ``None``."""
+    """One field of :meth:`_Result.__repr__`: an array shape, a short string, labels, a scalar (or None)."""
     if isinstance(value, np.ndarray):
         return f"{name} {_shape(value)}"
     if isinstance(value, str):
         return f"{name} {value!r}" if len(value) <= 40 else None
     if isinstance(value, tuple) and value and all(isinstance(v, str) for v in value):
         return f"{name} {_labels(value)}"
+    if isinstance(value, (bool, np.bool_)):
+        return f"{name} {bool(value)}"
+    if isinstance(value, (int, float, np.integer, np.floating)):  # the scalars that matter most
+        return (
+            f"{name} {float(value):.6g}"
+            if isinstance(value, (float, np.floating))
+            else f"{name} {int(value)}"
+        )
     return None
 
 
@@ -195,7 +203,8 @@ class _Result(_Shown):
     element by element, exactly; NaN equals NaN at the same place, so that a result equals its
     copy and its pickled round trip; nested results and tuples recursively). They hold arrays, so
     they are not hashable: ``hash(result)`` raises ``TypeError``, as for a list. ``repr`` is a short
-    summary (the type, each array's shape, the short fields); ``print`` shows the labelled table.
+    summary (the type, each array's shape, the short fields and the scalars); ``print`` shows the
+    labelled table.
     Every result pickles and copies by its fields (its warnings computed first).
 
     Attributes:

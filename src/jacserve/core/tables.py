@@ -170,7 +170,8 @@ def _jacobian_dot(r) -> Table:
 
 
 def _acceleration(r) -> Table:
-    units = ["m/s²" if row.startswith("a") or row.startswith("v") else "rad/s²" for row in r.rows]
+    # a (ax..az; vx..vz when asked by twist labels) in m/s², α (alphax..alphaz; wx..wz) in rad/s²
+    units = ["rad/s²" if row.startswith(("alpha", "w")) else "m/s²" for row in r.rows]
     a, bias = np.asarray(r.acceleration).tolist(), np.asarray(r.bias).tolist()
     return Table(
         f"{_model(r)}acceleration [a; α] = J q̈ + J̇ q̇ · {_conventions(r)}",

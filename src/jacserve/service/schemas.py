@@ -36,7 +36,7 @@ from pydantic import BaseModel, ConfigDict, Field, create_model, model_validator
 from ..core import results as _results
 from ..core.errors import JacserveError
 from ..core.results import jsonable
-from ..usecases.declarations import Analysis, Kind, Param
+from ..usecases.declarations import Analysis, Kind, Param, words
 
 __all__ = [
     "HARD_MAX_BATCH",
@@ -160,17 +160,17 @@ def request_model(analysis: Analysis) -> type[BaseModel]:
     for p in analysis.http_params():
         kind = _param_type(p)
         if p.required or p.kind is Kind.JOINT_POSITIONS:
-            definitions[p.name] = (kind, Field(description=p.described))
+            definitions[p.name] = (kind, Field(description=p.described("http")))
         elif p.default is None:
-            definitions[p.name] = (kind | None, Field(None, description=p.described))
+            definitions[p.name] = (kind | None, Field(None, description=p.described("http")))
         else:
-            definitions[p.name] = (kind, Field(p.default, description=p.described))
+            definitions[p.name] = (kind, Field(p.default, description=p.described("http")))
     validators = {}
     if analysis.validate is not None:
         validators["_declared_rules"] = model_validator(mode="after")(
             functools.partial(_rules, analysis.validate)
         )
-    doc = analysis.description or analysis.summary
+    doc = words(analysis.description or analysis.summary, "http")
     return create_model(
         f"{_camel(analysis.name)}Request",
         __base__=_Request,

@@ -58,19 +58,19 @@ _FORM = Param(
     choices=_FORMS,
 )
 _FORM_ANALYTICAL = _FORM.but(
-    help="conventional [v; ω], screw [ω; v_o], body [ω_b; v_b], analytical [v; φ̇] (rates of --orientation)",
+    help="conventional [v; ω], screw [ω; v_o], body [ω_b; v_b], analytical [v; φ̇] (rates of {orientation})",
     choices=conventions.JACOBIAN_FORMS,
 )
 _ORIENTATION = Param(
     "orientation",
     Kind.CHOICE,
-    "with form analytical: the orientation whose rates the angular rows give: URDF rpy, the unit "
+    "with {form} analytical: the orientation whose rates the angular rows give: URDF rpy, the unit "
     "quaternion (w, x, y, z) or the rotation vector log(R)",
     choices=_ORIENTATIONS,
     default_text="none; required by the analytical form",
 )
 _CROSSCHECK = Param("crosscheck", Kind.FLAG, "attach the native implementation's residual", default=False)
-_QDOT = Param("qdot", Kind.JOINT_RATES, "joint rates [rad/s|m/s, deg/s with --deg]", required=True)
+_QDOT = Param("qdot", Kind.JOINT_RATES, "joint rates [rad/s | m/s]", required=True)
 _TOL = Param(
     "tol",
     Kind.NUMBER,
@@ -166,7 +166,7 @@ INVERSE_VELOCITY = Analysis(
         Param(
             "gain",
             Kind.NUMBER,
-            "with secondary manipulability: the gain k",
+            "with {secondary} manipulability: the gain k",
             low=0.0,
             low_open=True,
             high=1e6,
@@ -183,7 +183,8 @@ INVERSE_VELOCITY = Analysis(
 
 STATICS = Analysis(
     "statics",
-    "tau = JᵀF for a wrench the end effector exerts; --tau: the wrench it balances; --capacity",
+    "tau = JᵀF for a wrench the end effector exerts; with {tau}: the wrench it balances; "
+    "with {capacity}: the force capacity",
     commands.statics_problem,
     (
         Q,
@@ -199,7 +200,7 @@ STATICS = Analysis(
         ),
         FRAME,
         ROWS.but(
-            help="with tau: wrench components, named by their twist rows (vx <-> fx); with capacity: "
+            help="with {tau}: wrench components, named by their twist rows (vx <-> fx); with {capacity}: "
             "the force components",
             default_text="all six",
         ),
@@ -221,7 +222,7 @@ STATICS = Analysis(
         Param(
             "gravity_vector",
             Kind.VECTOR3,
-            "the gravity of --gravity [m/s², base axes] (implies --gravity)",
+            "the gravity of {gravity} [m/s², base axes] (implies {gravity})",
             metavar="GX,GY,GZ",
             default_text="0,0,-9.81",
         ),
@@ -234,7 +235,7 @@ STATICS = Analysis(
         Param(
             "direction",
             Kind.VECTOR3,
-            "with capacity: the force direction (base axes)",
+            "with {capacity}: the force direction (base axes)",
             metavar="DX,DY,DZ",
             default_text="every direction: the polytope",
         ),
@@ -253,7 +254,7 @@ STATICS = Analysis(
 
 SINGULARITY = Analysis(
     "singularity",
-    "rank, measures, lost directions, boundary vs interior; --scan",
+    "rank, measures, lost directions, boundary vs interior",
     commands.singularity,
     (
         Q,
@@ -265,8 +266,9 @@ SINGULARITY = Analysis(
         Param(
             "scan",
             Kind.INTEGER,
-            "search N random configurations for singular ones (--scan alone: 2000)",
+            "search N random configurations for singular ones ({scan} alone: 2000)",
             low=1,
+            high=1_000_000,
             const=2000,
             metavar="N",
             http=False,
@@ -276,14 +278,23 @@ SINGULARITY = Analysis(
         Param(
             "grid",
             Kind.TEXT,
-            "search a grid over two joints (the others held at --q)",
+            "search a grid over two joints (the others held at {q})",
             metavar="J1,J2",
             http=False,
             argument=False,
             default_text="no grid",
         ),
-        Param("steps", Kind.INTEGER, "grid points per joint", default=121, low=2, http=False, argument=False),
-        Param("seed", Kind.INTEGER, "random seed for --scan", default=0, low=0, http=False, argument=False),
+        Param(
+            "steps",
+            Kind.INTEGER,
+            "grid points per joint",
+            default=121,
+            low=3,
+            high=1001,
+            http=False,
+            argument=False,
+        ),
+        Param("seed", Kind.INTEGER, "random seed for {scan}", default=0, low=0, http=False, argument=False),
         Param(
             "max_points",
             Kind.INTEGER,
@@ -315,7 +326,7 @@ JACOBIAN_DOT = Analysis(
     commands.jacobian_dot,
     (
         Q,
-        _QDOT.but(help="joint rates [rad/s|m/s, deg/s with --deg] J̇ is taken along"),
+        _QDOT.but(help="joint rates [rad/s | m/s] J̇ is taken along"),
         FRAME,
         _FORM_ANALYTICAL,
         EXPRESSED_IN,
@@ -336,9 +347,7 @@ ACCELERATION = Analysis(
     (
         Q,
         _QDOT,
-        Param(
-            "qddot", Kind.JOINT_RATES, "joint accelerations [rad/s²|m/s², deg/s² with --deg]", required=True
-        ),
+        Param("qddot", Kind.JOINT_RATES, "joint accelerations [rad/s² | m/s²]", required=True),
         FRAME,
         EXPRESSED_IN.but(help="the frame whose axes the result uses"),
         _ACC_ROWS.but(default_text="all six"),

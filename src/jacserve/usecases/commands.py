@@ -138,7 +138,7 @@ def inverse_velocity(
 def statics(
     robot: Robot,
     q,
-    wrench,
+    wrench=None,
     frame=None,
     pairing="conventional",
     gravity: bool = False,
@@ -146,12 +146,24 @@ def statics(
     point=None,
     crosscheck: bool = False,
     gravity_vector=None,
+    **problem,
 ) -> StaticsResult:
     """``jacserve statics --wrench``: ``tau = J^T F`` for a tip ``wrench`` (gravity apart, on request).
 
     ``wrench_frame`` or ``point`` say where the wrench is given; ``gravity_vector`` implies
     ``gravity``; ``crosscheck`` attaches the native implementation's residual.
+
+    The keywords ``tau``, ``capacity``, ``direction`` and ``rows``, which the one statics use case
+    took before it was split, are still taken (scripts call it so): the call then goes to
+    :func:`statics_problem`, which picks :func:`inverse_statics` or :func:`force_capacity`.
     """
+    legacy = set(problem) - {"tau", "capacity", "direction", "rows"}
+    if legacy:
+        raise TypeError(f"statics() got an unexpected keyword argument {sorted(legacy)[0]!r}")
+    if problem or wrench is None:
+        given = {"pairing": pairing, "gravity": gravity, "wrench_frame": wrench_frame, "point": point}
+        given.update(crosscheck=crosscheck, gravity_vector=gravity_vector, **problem)
+        return statics_problem(robot, q, frame=frame, wrench=wrench, **given)
     result = robot.statics(
         q,
         wrench,
@@ -220,6 +232,8 @@ def check_statics_request(params) -> None:
         InputError: none or two of them (``capacity`` with a wrench or tau included).
     """
     wrench, tau = params.get("wrench") is not None, params.get("tau") is not None
+    if not params.get("capacity") and params.get("direction") is not None:
+        raise InputError(_not_for("statics", "direction"), field="direction")
     if params.get("capacity"):
         for name, given in (("wrench", wrench), ("tau", tau)):
             if given:

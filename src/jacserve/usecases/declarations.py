@@ -15,8 +15,9 @@ An :class:`Analysis` says, once, everything a front end needs of an analysis at 
   labelled table).
 
 From these, :mod:`jacserve.cli.derived` builds each subcommand with its flags and help (stating
-the real defaults), :mod:`jacserve.service.routes` each route with its request and response
-schemas (hence the OpenAPI), and the worker's dispatch table and warm-up; :func:`call` runs an
+the real defaults), :mod:`jacserve.service.routers.analyses` and :mod:`jacserve.service.schemas`
+each route with its request and response schemas (hence the OpenAPI), and
+:mod:`jacserve.service.analyses` the worker's dispatch table and warm-up; :func:`call` runs an
 analysis and gives its result the ``warnings`` every result carries.
 
 The built-in analyses are declared in :mod:`jacserve.usecases.catalog`. A package adds one with
@@ -28,6 +29,7 @@ CLI, the service's workers and its routes all see it.
 from __future__ import annotations
 
 import enum
+import re
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, replace
 from typing import Any
@@ -46,6 +48,7 @@ __all__ = [
     "register",
     "registered",
     "unregister",
+    "words",
 ]
 
 #: The entry-point group of analyses declared by other packages.
@@ -133,18 +136,23 @@ class Param:
         """The CLI flag (``--expressed-in``)."""
         return self.flag or "--" + self.name.replace("_", "-")
 
-    @property
-    def described(self) -> str:
-        """The help with its real default stated (``… (default: conventional)``): CLI and OpenAPI."""
+    def described(self, front: str = "cli") -> str:
+        """The help as front end ``front`` (``cli`` or ``http``) says it, with its real default stated.
+
+        ``{name}`` in a help text names another parameter: ``--name`` on the CLI, ``'name'`` over
+        HTTP; each front end adds what only it needs to say (the CLI: how a vector is written and
+        ``--deg``; HTTP: what a batch is).
+        """
+        text = words(self.help, front) + _FRONT_NOTES.get((self.kind, front), "")
         if "default" in self.help:
-            return self.help
+            return text
         if self.default_text is not None:
-            default = self.default_text
+            default = words(self.default_text, front)
         elif self.kind is Kind.FLAG or self.default is None:
-            return self.help
+            return text
         else:
             default = str(self.default)
-        return f"{self.help} (default: {default})"
+        return f"{text} (default: {default})"
 
     @property
     def per_configuration(self) -> bool:
@@ -156,13 +164,33 @@ class Param:
         return replace(self, **changes)
 
 
+_NAMED = re.compile(r"\{([a-z_]+)\}")
+
+#: What each front end adds to a kind of parameter's help.
+_FRONT_NOTES = {
+    (Kind.JOINT_POSITIONS, "cli"): "; 0.3,0.9 or (0.3, 0.9) or [0.3,0.9], pi/2 allowed; degrees with --deg",
+    (Kind.JOINT_RATES, "cli"): "; comma-separated, in degrees with --deg",
+    (Kind.JOINT_POSITIONS, "http"): "; a list of lists is a batch",
+    (Kind.JOINT_RATES, "http"): "; in a batch, one vector for all configurations or one per configuration",
+    (Kind.JOINT_EFFORTS, "http"): "; in a batch, one vector for all configurations or one per configuration",
+    (Kind.TASK_VECTOR, "http"): "; in a batch, one vector for all configurations or one per configuration",
+    (Kind.WRENCH, "http"): "; in a batch, one wrench for all configurations or one per configuration",
+}
+
+
+def words(text: str, front: str) -> str:
+    """``text`` with each ``{name}`` as front end ``front`` names the parameter: ``--name`` or ``'name'``."""
+    if front == "cli":
+        return _NAMED.sub(lambda m: "--" + m.group(1).replace("_", "-"), text)
+    return _NAMED.sub(lambda m: f"'{m.group(1)}'", text)
+
+
 # ---------------------------------------------------------------------------------------- shared parts
 #: The configuration: every analysis at one q takes it first.
 Q = Param(
     "q",
     Kind.JOINT_POSITIONS,
-    "joint positions [rad|m, or deg with --deg], model joint order: 0.3,0.9 or (0.3, 0.9) or "
-    "[0.3,0.9]; pi/2 allowed; a list of lists is a batch over HTTP",
+    "joint positions [rad | m], one per joint in the model's joint order",
     default_text="neutral, i.e. zero, or the midpoint of limits that exclude zero",
 )
 #: The end-effector frame {n}.
@@ -202,7 +230,7 @@ class Analysis:
 
     Attributes:
         name: the CLI subcommand and the URL's last segment.
-        summary: one line: the CLI's help and the OpenAPI summary.
+        summary: one line: the CLI's help and the OpenAPI summary (``{name}`` names a parameter).
         run: the use case, ``run(robot, q, **params)`` -> a result of ``results``.
         params: its request, ``q`` first.
         results: the result types it answers (the first is the main one).

@@ -18,7 +18,7 @@ from fastapi import APIRouter, Request, Response
 
 from ...core.errors import InputError
 from ...usecases.catalog import analyses
-from ...usecases.declarations import Analysis
+from ...usecases.declarations import Analysis, words
 from ..deps import PoolDep, SettingsDep, StoreDep
 from ..schemas import CheckOut, CheckRequest, answer_models, request_model
 from .common import ERRORS, NOT_FOUND
@@ -49,9 +49,13 @@ def add_route(target: APIRouter, analysis: Analysis) -> None:
     parameters[1] = parameters[1].replace(annotation=body_model)
     handler.__signature__ = inspect.signature(handler).replace(parameters=parameters)
     handler.__name__ = handler.__qualname__ = name.replace("-", "_")
-    handler.__doc__ = f"``jacserve {name}``: {analysis.description or analysis.summary}"
+    handler.__doc__ = f"``jacserve {name}``: {words(analysis.description or analysis.summary, 'http')}"
     target.add_api_route(
-        f"/{name}", handler, methods=["POST"], response_model=one | batch, summary=analysis.summary
+        f"/{name}",
+        handler,
+        methods=["POST"],
+        response_model=one | batch,
+        summary=words(analysis.summary, "http"),
     )
 
 
