@@ -4,7 +4,8 @@ Every ``.py`` file under ``src/jacserve`` is parsed with :mod:`ast` (nothing is 
 two subprocess tests). The layers are the folders of the package::
 
     core -> model -> kinematics -> analysis -> verify -> present
-    -> robot.py (the facade) -> usecases/ (what the front ends call) -> cli/, service/, view/ (the front ends)
+    -> robot.py (the facade) -> usecases/ (what the front ends call) -> cli/, service/, view/, testing/
+    (the front ends; testing/ is the pytest plugin)
     __init__.py, _compat.py, __main__.py (entry points)
 
 and, beside that stack, native/ (the independent reimplementation): it imports core/ only, and only
@@ -298,7 +299,7 @@ def internal(imports: Iterable[Import]) -> list[Import]:
 
 LIBRARY_PACKAGES = ("core", "model", "native", "kinematics", "analysis", "verify", "present")
 FACADE = ("robot", "usecases")  # jacserve/robot.py, then jacserve/usecases/ above it
-FRONT_ENDS = ("cli", "service", "view")  # view: `jacserve view`, the live page
+FRONT_ENDS = ("cli", "service", "view", "testing")  # view: `jacserve view`; testing: the pytest plugin
 ENTRY_POINTS = ("__init__", "_compat", "__main__")
 LIBRARY = (*LIBRARY_PACKAGES, *FACADE)
 ALL_LAYERS = (*LIBRARY, *FRONT_ENDS, *ENTRY_POINTS)
@@ -314,9 +315,10 @@ ALLOWED: dict[str, frozenset[str]] = {
     "present": frozenset({"core", "model", "kinematics", "native", "analysis", "verify", "present"}),
     "robot": frozenset({*LIBRARY_PACKAGES, "robot"}),
     "usecases": frozenset(LIBRARY),
-    "cli": frozenset(ALL_LAYERS) - {"service", "view"},
-    "service": frozenset(ALL_LAYERS) - {"cli", "view"},
-    "view": frozenset(ALL_LAYERS) - {"cli", "service"},
+    "cli": frozenset(ALL_LAYERS) - {"service", "view", "testing"},
+    "service": frozenset(ALL_LAYERS) - {"cli", "view", "testing"},
+    "view": frozenset(ALL_LAYERS) - {"cli", "service", "testing"},
+    "testing": frozenset(ALL_LAYERS) - {"cli", "service", "view"},
     "__init__": frozenset(ALL_LAYERS),
     "_compat": frozenset(ALL_LAYERS),
     "__main__": frozenset(ALL_LAYERS),
@@ -334,7 +336,7 @@ NO_PINOCCHIO = ("core", "model", "native")
 #: compute the answers (kinematics/, analysis/) never use it, and it uses neither them nor Pinocchio.
 NATIVE_IMPORTERS = ("native", "verify", "present", *FACADE, *FRONT_ENDS, *ENTRY_POINTS)
 #: Modules that may import the Robot facade (jacserve.robot).
-MAY_IMPORT_ROBOT = ("robot", "usecases", "__init__", "_compat", "cli", "service", "view")
+MAY_IMPORT_ROBOT = ("robot", "usecases", "__init__", "_compat", *FRONT_ENDS)
 
 
 def layer_of(name: str) -> str | None:
@@ -662,7 +664,7 @@ def test_library_never_imports_front_ends():
 
 
 def test_front_ends_do_not_import_each_other():
-    """cli, service and view are independent, except that cli may import their ``server`` modules."""
+    """cli, service, view and testing are independent, except that cli may import two ``server`` modules."""
     bad = []
     for imp in internal(all_imports()):
         source, target = layer_of(imp.importer.name), layer_of(imp.target)
