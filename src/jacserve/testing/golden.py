@@ -157,7 +157,8 @@ class JacserveSnapshot:
         except pytest.fail.Exception:  # pytest-regressions wrote the golden (and fails, saying where)
             written = "rewrote" if "message" in outcome else "recorded"
             why = outcome.get("report", outcome.get("message"))  # what the old golden said, if any
-            lines = [f"{UPDATE_OPTION} {written} the jacserve golden {shown}; the next run checks it"]
+            flag = UPDATE_OPTION if self.update else "--force-regen"
+            lines = [f"{flag} {written} the jacserve golden {shown}; the next run checks it"]
             failure = "\n".join([*lines, *([f"the golden it replaced: {why}"] if why else [])])
         except AssertionError:  # check_fn's: its message alone, without pytest-regressions' frames
             if "message" not in outcome:
