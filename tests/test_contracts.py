@@ -202,7 +202,7 @@ def test_the_singularity_warning_does_not_depend_on_the_twist_form(q):
         (["singularity", "planar-2r", "--scan", "5", "--max-points", "0"], "--max-points: 0 is out of range"),
         (
             ["singularity", "planar-2r", "--grid", "joint1,joint2", "--steps", "2"],
-            "--steps: 2 is out of range",
+            "--steps: a grid has between 3",
         ),
         (
             ["statics", "planar-2r", "--direction", "1,0,0"],

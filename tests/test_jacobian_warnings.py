@@ -51,7 +51,7 @@ def _paths(arm, q, rows=None):
     yield "rows", arm.jacobian(qa, rows=rows or "vx,vy")
     yield "rows, recalled", arm.jacobian(qa, rows=rows or "vx,vy")
     yield "expressed in the tip", arm.jacobian(qa, expressed_in="tip", rows=rows)
-    yield "screw form", arm.jacobian(qa, form="screw")
+    yield "screw form, rows", arm.jacobian(qa, form="screw", rows="vx,vy")  # all six: see test_contracts
     yield "body form, rows", arm.jacobian(qa, form="body", rows="vx,vy")
     yield "point", arm.jacobian(qa, point=(0.0, 0.0, 0.0), rows=rows)
     yield "analytical", arm.jacobian(qa, form="analytical", orientation="rpy", rows=rows)

@@ -182,8 +182,8 @@ def _summary(name: str, value: Any) -> str | None:
         return f"{name} {_shape(value)}"
     if isinstance(value, str):
         return f"{name} {value!r}" if len(value) <= 40 else None
-    if isinstance(value, tuple) and value and all(isinstance(v, str) for v in value):
-        return f"{name} {_labels(value)}"
+    if isinstance(value, tuple) and value and all(isinstance(v, str) and len(v) <= 40 for v in value):
+        return f"{name} {_labels(value)}"  # labels (rows, joints), not sentences (notes)
     if isinstance(value, (bool, np.bool_)):
         return f"{name} {bool(value)}"
     if isinstance(value, (int, float, np.integer, np.floating)):  # the scalars that matter most

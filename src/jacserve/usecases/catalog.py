@@ -267,9 +267,7 @@ SINGULARITY = Analysis(
             "scan",
             Kind.INTEGER,
             "search N random configurations for singular ones ({scan} alone: 2000)",
-            low=1,
-            high=1_000_000,
-            const=2000,
+            const=2000,  # its bounds are the scan's (analysis/scan.py), which words them
             metavar="N",
             http=False,
             argument=False,
@@ -287,10 +285,8 @@ SINGULARITY = Analysis(
         Param(
             "steps",
             Kind.INTEGER,
-            "grid points per joint",
+            "grid points per joint (3 to 1001)",
             default=121,
-            low=3,
-            high=1001,
             http=False,
             argument=False,
         ),
