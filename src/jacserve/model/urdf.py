@@ -8,6 +8,9 @@ paths see the same model, and it is where untrusted XML is defused:
   a size cap; a link cap and a chain-depth cap bound what the parsers downstream will build;
 * structure is checked: one named ``<robot>`` (urdfdom refuses a nameless one too), unique link
   and joint names of at most :data:`MAX_NAME_CHARS` characters, existing parents and children,
+  names without invisible characters (:func:`name_problem`: control, format — bidi overrides,
+  zero-width — line and paragraph separators, and spaces other than U+0020; names are echoed
+  in answers, terminals and HTTP headers),
   one parent per link, one root, no loops, known joint types, finite numbers, non-zero axes,
   ``lower <= upper``, mimic references that exist;
 * magnitudes are bounded (:data:`MAX_LENGTH` for positions, :data:`MAX_ANGLE` for angles,
@@ -32,6 +35,7 @@ paths see the same model, and it is where untrusted XML is defused:
 from __future__ import annotations
 
 import hashlib
+import unicodedata
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from xml.etree.ElementTree import Element, ParseError
@@ -59,6 +63,8 @@ __all__ = [
     "Mimic",
     "ParseLimits",
     "canonicalize",
+    "check_name",
+    "name_problem",
 ]
 
 #: Joint types that carry a joint velocity variable.
@@ -214,11 +220,58 @@ def _float(
     return value
 
 
+#: Unicode general categories a name may not hold: controls (CR, LF, tab, …), format characters
+#: (bidi overrides such as U+202E, zero-width U+200B), surrogates, line and paragraph separators.
+#: Space separators (``Zs``) are refused too, except the plain space U+0020.
+_INVISIBLE_CATEGORIES = frozenset({"Cc", "Cf", "Cs", "Zl", "Zp"})
+_UNNAMED = {"Cc": "a control character", "Cs": "a surrogate", "Cf": "a format character"}
+
+
+def name_problem(value: str) -> str | None:
+    """What makes ``value`` unusable as a name, or ``None``: the first invisible character, described.
+
+    A name (robot, link, joint, frame) may hold any visible character and the space U+0020, but
+    no character of the categories Cc, Cf, Cs, Zl or Zp and no space separator (Zs) other than
+    U+0020: such names would look like another name on a terminal, or break a header line.
+
+    Returns:
+        e.g. ``"U+202E (RIGHT-TO-LEFT OVERRIDE) at position 3"``, or ``None`` if the name is fine.
+    """
+    for k, char in enumerate(value):
+        category = unicodedata.category(char)
+        if category in _INVISIBLE_CATEGORIES or (category == "Zs" and char != " "):
+            label = unicodedata.name(char, "") or _UNNAMED.get(category, category)
+            return f"U+{ord(char):04X} ({label}) at position {k}"
+    return None
+
+
+def check_name(value: str, what: str, *, field: str | None = None) -> str:
+    """``value`` if it is a usable name (:func:`name_problem`), else a one-line :class:`URDFError`.
+
+    Args:
+        value: the name.
+        what: how to call it in the message (``"a link"``, ``"the frame"``).
+        field: the argument the error is about, when there is one.
+
+    Raises:
+        URDFError: the name holds a control, format or separator character; the message names
+            the name and the character.
+    """
+    problem = name_problem(value)
+    if problem is not None:
+        raise URDFError(
+            f"{what} name {value[:40]!r} holds {problem}; names may not hold control, format (bidi, "
+            "zero-width) or separator characters other than the space U+0020",
+            field=field,
+        )
+    return value
+
+
 def _name(value: str | None, what: str) -> str | None:
-    """``value`` if it is at most :data:`MAX_NAME_CHARS` characters (``None`` passes through)."""
+    """``value`` if it is a usable name of at most :data:`MAX_NAME_CHARS` characters (``None`` passes)."""
     if value is not None and len(value) > MAX_NAME_CHARS:
         raise URDFError(f"{what} name {value[:40]!r}… is {len(value)} characters; at most {MAX_NAME_CHARS}")
-    return value
+    return value if value is None else check_name(value, what)
 
 
 def _parse_xml(text: str | bytes, limits: ParseLimits, source: str) -> Element:

@@ -14,19 +14,42 @@ bounded to :data:`MAX_HEADER_BYTES`. Worker side, :func:`compute` runs the batch
 (``Robot.jacobians``, the compiled fast path) on the array as it arrived (no copy) and answers
 the ``(N, m, n)`` array's ``.npy`` bytes plus the labels echoed in the response headers.
 A configuration holding NaN or infinity is refused (422, naming its row).
+
+The labels travel in ``X-Jacserve-*`` response headers (:func:`label_headers`), each value
+percent-encoded UTF-8 (RFC 3986, :func:`header_value`): a header line holds visible ASCII only, so a
+legal non-ASCII frame name (``gelenk_ü``) goes out as ``gelenk_%C3%BC`` and any name, however
+odd, can never break the answer's head. A name of visible ASCII without ``%`` reads as it is;
+``urllib.parse.unquote`` recovers every name exactly.
 """
 
 from __future__ import annotations
 
 import ast
+import re
 import struct
+from urllib.parse import quote
 
-__all__ = ["MAGIC", "MAX_HEADER_BYTES", "NpyError", "compute", "npy_header", "parse_request"]
+__all__ = [
+    "LABELS",
+    "MAGIC",
+    "MAX_HEADER_BYTES",
+    "NpyError",
+    "compute",
+    "header_value",
+    "label_headers",
+    "npy_header",
+    "parse_request",
+]
 
 MAGIC = b"\x93NUMPY"
 #: Longest ``.npy`` header accepted [bytes] (NumPy writes 128 for a 2-D float64 array).
 MAX_HEADER_BYTES = 4096
 _FLOAT64_LE = "<f8"
+#: The labels :func:`compute` answers, in the order of their ``X-Jacserve-*`` headers.
+LABELS = ("form", "frame", "rows", "expressed_in", "reference_point", "shape")
+#: Characters a header value keeps as they are: visible ASCII and the space, but not ``%``.
+_HEADER_SAFE = "".join(chr(c) for c in range(0x20, 0x7F) if chr(c) != "%")
+_EDGE_SPACES = re.compile(r"^ +| +$")
 
 
 class NpyError(ValueError):
@@ -39,6 +62,29 @@ def npy_header(shape: tuple[int, ...], descr: str = _FLOAT64_LE) -> bytes:
     pad = 64 - (len(MAGIC) + 4 + len(text) + 1) % 64
     text = text + " " * (pad % 64) + "\n"
     return MAGIC + b"\x01\x00" + struct.pack("<H", len(text)) + text.encode("latin-1")
+
+
+def header_value(text: str) -> str:
+    """``text`` as a header value: percent-encoded UTF-8 of everything but visible ASCII and ``%``.
+
+    Controls (CR, LF), non-ASCII characters and ``%`` itself become ``%XX`` escapes, and so do
+    spaces at either end (a parser would drop them); ``urllib.parse.unquote`` undoes it. A
+    lone surrogate (not encodable as UTF-8) is written as ``?`` rather than failing the answer.
+    """
+    encoded = quote(text, safe=_HEADER_SAFE, errors="replace")
+    return _EDGE_SPACES.sub(lambda m: "%20" * len(m.group()), encoded)
+
+
+def label_headers(labels: dict) -> dict[str, str]:
+    """The ``X-Jacserve-*`` response headers of a worker's labels (:func:`compute`), values encoded.
+
+    ``frame`` becomes ``X-Jacserve-Frame``, ``expressed_in`` ``X-Jacserve-Expressed-In``, and so on.
+    """
+    return {
+        f"X-Jacserve-{key.replace('_', '-').title()}": header_value(str(labels[key]))
+        for key in LABELS
+        if key in labels
+    }
 
 
 def parse_request(body: bytes, n: int, max_rows: int) -> tuple[int, int]:

@@ -6,8 +6,10 @@ The body is an ``(N, n)`` little-endian float64 array in NumPy's ``.npy`` format
 expressed-in frame are query parameters (the names of ``POST /v1/models/{id}/jacobian``) and are
 echoed in response headers, with the reference point and shape:
 ``X-Jacserve-Form``, ``X-Jacserve-Frame``, ``X-Jacserve-Rows``, ``X-Jacserve-Expressed-In``,
-``X-Jacserve-Reference-Point``, ``X-Jacserve-Shape``. A bad array (wrong dtype, order, shape or
-length, NaN or infinity, too many rows) is a JSON ``422``, before any work is queued.
+``X-Jacserve-Reference-Point``, ``X-Jacserve-Shape``, each value percent-encoded UTF-8
+(:func:`jacserve.service.npy.header_value`: ``gelenk_ü`` is ``gelenk_%C3%BC``). A bad array
+(wrong dtype, order, shape or length, NaN or infinity, too many rows) is a JSON ``422``, before
+any work is queued.
 
 The answer goes out in 1 MiB slices of the worker's buffer, each waiting for the socket to drain:
 no copy of the whole array into the send buffer (measured about 1.3-1.8x the throughput of one
@@ -26,7 +28,7 @@ from ...core.errors import InputError
 from ..deps import PoolDep, SettingsDep, StoreDep
 from ..errors import ServiceError
 from ..fairness import is_heavy
-from ..npy import NpyError, parse_request
+from ..npy import NpyError, label_headers, parse_request
 from .common import ERRORS, NOT_FOUND, error_doc, relay
 from .models import ModelId, lookup
 
@@ -43,7 +45,6 @@ class _MediaTypeError(ServiceError):
 
 
 _NAME = r"^[^\x00-\x1f]{1,256}$"
-_HEADERS = ("form", "frame", "rows", "expressed_in", "reference_point", "shape")
 
 
 def _compute(request: Request, model_id: str, body: bytes, params: dict, store, pool, settings) -> Response:
@@ -66,8 +67,7 @@ def _compute(request: Request, model_id: str, body: bytes, params: dict, store, 
     reply = pool.run(task, heavy=is_heavy(N, n), payload=body)
     if reply.status != 200:
         return relay(request, reply)
-    labels = reply.headers or {}
-    headers = {f"X-Jacserve-{k.replace('_', '-').title()}": str(labels[k]) for k in _HEADERS if k in labels}
+    headers = label_headers(reply.headers or {})  # percent-encoded: a name never breaks the head
     headers["Content-Length"] = str(len(reply.body))
     return StreamingResponse(_chunks(memoryview(reply.body)), media_type=MEDIA_TYPE, headers=headers)
 

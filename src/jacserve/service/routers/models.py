@@ -8,6 +8,10 @@ registry (bundled models or example-robot-data): a name is looked up in the regi
 taken as a path. The answer is ``Robot.info()`` (the CLI's ``info`` JSON) with the model's
 ``id``; ``201`` when the model is new, ``200`` when the same model was already stored — for this
 API key: with ``--api-keys`` each key has its own models (:mod:`jacserve.service.auth`).
+
+Names are checked here too: ``frame`` and the ``lock`` joint names may not hold control,
+format (bidi, zero-width) or separator characters (:func:`jacserve.model.urdf.check_name`, the
+rule the URDF's own names follow).
 """
 
 from __future__ import annotations
@@ -18,7 +22,7 @@ from typing import Annotated
 from fastapi import APIRouter, Path, Query, Request
 from fastapi.responses import JSONResponse, Response
 
-from ...core.errors import ModelNotFoundError, UnsupportedModelError, choices
+from ...core.errors import InputError, ModelNotFoundError, UnsupportedModelError, URDFError, choices
 from ...model.registry import (
     BUNDLED,
     EXAMPLE_ROBOT_DATA,
@@ -27,6 +31,7 @@ from ...model.registry import (
     example_robot_data_dir,
     find_entry,
 )
+from ...model.urdf import check_name
 from ..deps import PoolDep, StoreDep
 from ..errors import StoreFullError
 from ..schemas import ModelCreate, ModelList, ModelOut
@@ -65,6 +70,17 @@ def lookup(store: OwnedStore, id: str) -> StoredModel:
             f"no model with id {id}; upload one with POST /v1/models, list them with GET /v1/models"
         )
     return model
+
+
+def _check_names(body: ModelCreate) -> None:
+    """Refuse a ``frame`` or ``lock`` name with a control, format or separator character (422)."""
+    names = [("frame", "the frame", body.frame)] if body.frame is not None else []
+    names += [("lock", "the locked joint", joint) for joint in body.lock or {}]
+    for field, what, name in names:
+        try:
+            check_name(name, what)
+        except URDFError as exc:
+            raise InputError(str(exc), field=field) from None
 
 
 def _registry_task(body: ModelCreate) -> dict:
@@ -119,6 +135,7 @@ def _registry_task(body: ModelCreate) -> dict:
 )
 def create_model(body: ModelCreate, request: Request, pool: PoolDep, store: StoreDep) -> Response:
     """Validate, build and store a model; answer its description and id."""
+    _check_names(body)
     if body.urdf is not None:
         task = {
             "op": "build",
