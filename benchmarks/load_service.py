@@ -23,7 +23,12 @@ use 127.0.0.2 and 127.0.0.3): ``idle-sockets`` (300 connections that send nothin
 1.8 MB ``{"q": [[""]*600]*1000}``), ``non-reading`` (24 clients asking for the biggest answer the
 server allows, never reading it), ``time-limit`` (two clients looping ``check`` on a 100-joint
 chain past a 3 s limit) and ``fd-exhaustion`` (the server under ``ulimit -n 1024``: two time-limit
-checks, then 1300 idle connections; afterwards, does a valid request succeed within 15 s?). Per
+checks, then 1300 idle connections; afterwards, does a valid request succeed within 15 s?),
+``header-names`` (issue 24 item 7: a loop uploading arms whose tip link holds CR/LF, U+202E or
+U+200B and asking their ``.npy`` Jacobians, whose ``X-Jacserve-Frame`` header carries that name)
+and ``model-churn`` (issue 24 item 11: a loop uploading a new model, deleting it and walking the
+listing by cursor; the store's model count at the end says whether deletes happen). The attacker's
+own answers are counted and printed beside each of these two. Per
 attack it prints the valid client's request count, p50/p99 latency and statuses, the server
 process's peak RSS and its log line count; exit status 1 unless every valid request answered 200
 with p99 under 1 s, RSS stayed under 1 GiB and the pool recovered. ``--npy N`` times binary
@@ -33,6 +38,7 @@ batches (``POST /v1/models/{id}/jacobians``) of N configurations end to end.
 from __future__ import annotations
 
 import argparse
+import io
 import json
 import os
 import platform
@@ -193,7 +199,16 @@ def percentile(values, q):
 # Attacks (--attacks): each against a fresh server, with one valid client measuring what it sees.
 # ---------------------------------------------------------------------------------------------------
 
-ATTACK_NAMES = ("idle-sockets", "slowloris", "validation-bomb", "non-reading", "time-limit", "fd-exhaustion")
+ATTACK_NAMES = (
+    "idle-sockets",
+    "slowloris",
+    "validation-bomb",
+    "non-reading",
+    "time-limit",
+    "fd-exhaustion",
+    "header-names",
+    "model-churn",
+)
 VALID_IP, ATTACK_IPS = "127.0.0.1", ("127.0.0.2", "127.0.0.3")
 
 
@@ -359,6 +374,76 @@ def attack_fd(port, stop, ctx):
         s.close()
 
 
+def _attacker_client(url: str, ip: str) -> httpx.Client:
+    return httpx.Client(base_url=url, timeout=10.0, transport=httpx.HTTPTransport(local_address=ip))
+
+
+def _tally(ctx: dict, key: str) -> None:
+    tally = ctx.setdefault("attacker", Counter())
+    tally[key] += 1
+
+
+def attack_header_names(port, stop, ctx):
+    """Upload arms whose tip name holds CR/LF, U+202E or U+200B; ask each one's ``.npy`` Jacobians."""
+    url = f"http://127.0.0.1:{port}"
+    tips = ["tip&#13;&#10;X-Evil: 1", "tip\u202egpj", "ti\u200bp"]
+    q = np.zeros((4, 1))
+    buf = io.BytesIO()
+    np.save(buf, q)
+    body = buf.getvalue()
+    k = 0
+    while not stop.is_set() and k < 2000:
+        tip = tips[k % len(tips)]
+        urdf = (
+            f'<robot name="r{k}"><link name="base"/><link name="{tip}"/><joint name="j" type="revolute">'
+            f'<parent link="base"/><child link="{tip}"/><axis xyz="0 0 1"/>'
+            '<limit lower="-3" upper="3" effort="1" velocity="1"/></joint></robot>'
+        )
+        k += 1
+        with _attacker_client(url, ATTACK_IPS[k % 2]) as c:
+            try:
+                r = c.post("/v1/models", json={"urdf": urdf})
+                _tally(ctx, f"upload {r.status_code}")
+                if r.status_code in (200, 201):
+                    a = c.post(
+                        f"/v1/models/{r.json()['id']}/jacobians",
+                        content=body,
+                        headers={"content-type": "application/x-npy"},
+                    )
+                    _tally(ctx, f"npy {a.status_code}")
+            except httpx.HTTPError as exc:
+                _tally(ctx, f"npy transport:{type(exc).__name__}")
+
+
+def attack_model_churn(port, stop, ctx):
+    """Upload a new model, delete it, walk the listing by cursor; in a loop (at most 2000 rounds)."""
+    url = f"http://127.0.0.1:{port}"
+    k = 0
+    with _attacker_client(url, ATTACK_IPS[0]) as c:
+        while not stop.is_set() and k < 2000:
+            k += 1
+            try:
+                urdf = _chain(2).replace('name="chain"', f'name="churn{k}"', 1)  # a new model each time
+                r = c.post("/v1/models", json={"urdf": urdf})
+                _tally(ctx, f"upload {r.status_code}")
+                if r.status_code in (200, 201):
+                    mid = r.json()["id"]
+                    _tally(ctx, f"delete {c.delete(f'/v1/models/{mid}').status_code}")
+                if k % 10 == 0:
+                    page = c.get("/v1/models", params={"limit": 50}).json()
+                    pages = 1
+                    while page.get("next_cursor") and pages < 100:
+                        page = c.get("/v1/models", params={"limit": 50, "cursor": page["next_cursor"]}).json()
+                        pages += 1
+                    _tally(ctx, "listing walks")
+            except httpx.HTTPError as exc:
+                _tally(ctx, f"transport:{type(exc).__name__}")
+        try:
+            ctx["attacker"]["models left in the store"] = c.get("/v1/models").json()["total"]
+        except (httpx.HTTPError, KeyError, ValueError):
+            pass
+
+
 _ATTACKS = {
     "idle-sockets": attack_idle,
     "slowloris": attack_slowloris,
@@ -366,6 +451,8 @@ _ATTACKS = {
     "non-reading": attack_nonreading,
     "time-limit": attack_time_limit,
     "fd-exhaustion": attack_fd,
+    "header-names": attack_header_names,
+    "model-churn": attack_model_churn,
 }
 
 
@@ -454,6 +541,7 @@ def run_attack(name: str, seconds: float, workers: int) -> dict:
         "server_alive": alive,
         "pool_recovered_after_s": recovered,
         "server_log_lines": log_lines,
+        "attacker_answers": dict(sorted(ctx.get("attacker", {}).items())),
     }
 
 
@@ -468,6 +556,8 @@ def run_attacks(names, seconds: float, workers: int, out: str | None) -> int:
             rec = r["pool_recovered_after_s"]
             notes += f"; pool recovered: {f'after {rec} s' if rec is not None else 'NO (15 s)'}"
         notes += f"; log lines {r['server_log_lines']}; alive {r['server_alive']}"
+        if r["attacker_answers"]:
+            notes += "; attacker: " + ", ".join(f"{k}: {v}" for k, v in r["attacker_answers"].items())
         print(
             f"{name:16} {r['valid_requests']:7d} {r['p50_ms']:9.1f} {r['p99_ms']:9.1f} "
             f"{r['server_peak_rss_mb']:11.1f}  {notes}",

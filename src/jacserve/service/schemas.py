@@ -345,6 +345,10 @@ class ModelList(_Out):
     total: int
     limit: int
     offset: int
+    next_cursor: str | None = Field(
+        None,
+        description="pass as cursor to get the next page (stable under uploads and deletes); null: the last",
+    )
 
 
 class RegistryEntryOut(_Out):

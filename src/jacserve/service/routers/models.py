@@ -1,4 +1,4 @@
-"""``/v1/models``: upload or name a model, list the stored models, describe one.
+"""``/v1/models``: upload or name a model, list the stored models, describe one, delete one.
 
 ``POST /v1/models`` takes ``{"urdf": "<robot …>"}`` or ``{"name": "ur5"}`` (optional ``frame``,
 the default end-effector frame, and ``lock``, joints held fixed). The URDF is parsed, validated
@@ -9,6 +9,14 @@ taken as a path. The answer is ``Robot.info()`` (the CLI's ``info`` JSON) with t
 ``id``; ``201`` when the model is new, ``200`` when the same model was already stored — for this
 API key: with ``--api-keys`` each key has its own models (:mod:`jacserve.service.auth`).
 
+``DELETE /v1/models/{id}`` removes the model for the request's owner (``204``; ``404`` if the
+owner holds no such model, another key's included): the store forgets it for every replica on the
+same database, so ``GET`` and every analysis answer ``404`` next, on every replica (each request
+reads the store before a worker is asked, so a worker's cached build is never reached). A model
+two keys uploaded stays for the other key. ``GET /v1/models`` pages by ``offset`` or by
+``cursor``: each answer's ``next_cursor`` (``null`` on the last page) continues after its last
+row, stable under concurrent uploads and deletes (:meth:`SQLStore.page`).
+
 Names are checked here too: ``frame`` and the ``lock`` joint names may not hold control,
 format (bidi, zero-width) or separator characters (:func:`jacserve.model.urdf.check_name`, the
 rule the URDF's own names follow).
@@ -16,6 +24,10 @@ rule the URDF's own names follow).
 
 from __future__ import annotations
 
+import base64
+import binascii
+import math
+import re
 import time
 from typing import Annotated
 
@@ -39,7 +51,7 @@ from ..store import OwnedStore, StoredModel, model_id
 from ..store import StoreFullError as _StoreFull
 from .common import ERRORS, NOT_FOUND, error_doc, relay
 
-__all__ = ["ModelId", "lookup", "model_out", "router"]
+__all__ = ["ModelId", "decode_cursor", "encode_cursor", "lookup", "model_out", "router"]
 
 router = APIRouter(prefix="/v1/models", tags=["models"], responses=ERRORS)
 
@@ -66,10 +78,42 @@ def lookup(store: OwnedStore, id: str) -> StoredModel:
     """
     model = store.get(id)
     if model is None:
-        raise ModelNotFoundError(
-            f"no model with id {id}; upload one with POST /v1/models, list them with GET /v1/models"
-        )
+        raise _not_found(id)
     return model
+
+
+def _not_found(id: str) -> ModelNotFoundError:
+    return ModelNotFoundError(
+        f"no model with id {id}; upload one with POST /v1/models, list them with GET /v1/models"
+    )
+
+
+_CURSOR_ID = re.compile(r"^[0-9a-f]{64}$")
+
+
+def encode_cursor(created_at: float, id: str) -> str:
+    """The opaque cursor of a listing row: URL-safe base64 of ``1:<created_at>:<id>``."""
+    return base64.urlsafe_b64encode(f"1:{float(created_at)!r}:{id}".encode()).decode().rstrip("=")
+
+
+def decode_cursor(cursor: str) -> tuple[float, str]:
+    """``(created_at, id)`` of a cursor :func:`encode_cursor` wrote.
+
+    Raises:
+        InputError: not such a cursor (``field="cursor"``).
+    """
+    try:
+        text = base64.urlsafe_b64decode(cursor + "=" * (-len(cursor) % 4)).decode("ascii")
+        version, created, id = text.split(":")
+        created_at = float(created)
+    except (ValueError, binascii.Error, UnicodeDecodeError):
+        created_at, version, id = math.nan, "", ""
+    if version != "1" or not math.isfinite(created_at) or not _CURSOR_ID.match(id):
+        raise InputError(
+            "cursor is not a cursor this server wrote; pass the next_cursor of a GET /v1/models answer",
+            field="cursor",
+        )
+    return created_at, id
 
 
 def _check_names(body: ModelCreate) -> None:
@@ -177,9 +221,31 @@ def list_models(
     store: StoreDep,
     limit: Annotated[int, Query(ge=1, le=1000, description="at most this many")] = 100,
     offset: Annotated[int, Query(ge=0, le=10**9, description="skip this many")] = 0,
+    cursor: Annotated[
+        str | None,
+        Query(
+            min_length=1,
+            max_length=200,
+            pattern=r"^[A-Za-z0-9_\-]+$",
+            description="continue after the last row of a page: that page's next_cursor (with offset 0)",
+        ),
+    ] = None,
 ) -> dict:
-    """Stored models, oldest first (read from the store's index: no URDF is read)."""
-    models, total = store.list(limit, offset)
+    """Stored models, oldest first (read from the store's index: no URDF is read).
+
+    Page with ``cursor`` (each answer's ``next_cursor``) to see every model exactly once while
+    others are uploaded or deleted; ``offset`` pages shift when an earlier model is deleted.
+    """
+    after = None
+    if cursor is not None:
+        if offset:
+            raise InputError(
+                "give cursor or offset, not both (a cursor page starts after its row)", field="offset"
+            )
+        after = decode_cursor(cursor)
+    page = store.page(limit, offset=offset, after=after)
+    models, total = page.models, page.total
+    last = models[-1] if models and page.more else None
     return {
         "models": [
             {
@@ -195,6 +261,7 @@ def list_models(
         "total": total,
         "limit": limit,
         "offset": offset,
+        "next_cursor": encode_cursor(last.created_at, last.id) if last is not None else None,
     }
 
 
@@ -202,6 +269,20 @@ def list_models(
 def get_model(model_id: ModelId, store: StoreDep) -> Response:
     """Joints, frames, defaults and notes of a stored model."""
     return JSONResponse(model_out(lookup(store, model_id)))
+
+
+@router.delete(
+    "/{model_id}",
+    status_code=204,
+    response_class=Response,
+    responses={204: {"description": "deleted: GET and analyses of this id answer 404 from now"}, **NOT_FOUND},
+    summary="Delete a stored model",
+)
+def delete_model(model_id: ModelId, store: StoreDep) -> Response:
+    """Forget the model for this API key (or for everyone without ``--api-keys``), on every replica."""
+    if not store.delete(model_id):  # none, or another key's: the same 404 (no leak)
+        raise _not_found(model_id)
+    return Response(status_code=204)
 
 
 @router.get(

@@ -18,6 +18,7 @@ from .base import (
     MAX_NAME_CHARS,
     SCHEMA_VERSION,
     ListedModel,
+    ModelPage,
     Quota,
     QuotaExceededError,
     SQLStore,
@@ -37,6 +38,7 @@ __all__ = [
     "MAX_NAME_CHARS",
     "SCHEMA_VERSION",
     "ListedModel",
+    "ModelPage",
     "ModelStore",
     "OwnedStore",
     "Quota",
@@ -115,8 +117,9 @@ def open_store(settings) -> SQLStore:
 class OwnedStore:
     """The store as one request's owner sees it: only the owner's models, within the owner's quota.
 
-    The routers call ``get``, ``list``, ``put`` and ``count`` on it exactly as on a store; a model
-    another owner holds is simply absent (``None``, hence 404).
+    The routers call ``get``, ``list``, ``page``, ``put``, ``delete`` and ``count`` on it exactly as
+    on a store; a model another owner holds is simply absent (``None``, hence 404; ``delete``
+    answers ``False``).
     """
 
     def __init__(self, store: SQLStore, owner: str = "", quota: Quota | None = None) -> None:
@@ -131,6 +134,17 @@ class OwnedStore:
     def list(self, limit: int = 100, offset: int = 0) -> tuple[list[ListedModel], int]:
         """A page of the owner's models and their total."""
         return self.store.list(limit, offset, self.owner)
+
+    def page(self, limit: int = 100, *, offset: int = 0, after: tuple[float, str] | None = None) -> ModelPage:
+        """A page of the owner's models, from ``offset`` or after a ``(created_at, id)``.
+
+        See :meth:`SQLStore.page`.
+        """
+        return self.store.page(limit, self.owner, offset=offset, after=after)
+
+    def delete(self, id: str) -> bool:
+        """Delete the owner's model ``id``; whether the owner held it (another owner's copy stays)."""
+        return self.store.delete(id, self.owner)
 
     def put(self, model: StoredModel) -> tuple[StoredModel, bool]:
         """Store ``model`` for the owner (within the quota); see :meth:`SQLStore.put`."""

@@ -25,6 +25,13 @@ Three tables (schema version :data:`SCHEMA_VERSION`):
   two owner rows: each key sees its own ``201``/``200`` and its own ``created_at``, and a key
   never learns whether another key holds a model.
 
+A model is deleted for one owner (:meth:`SQLStore.delete`): that owner's row goes, and the
+content and index rows go with the last owner, in one write transaction, so every replica on the
+database stops seeing it at once and a concurrent upload of the same URDF either finds it whole
+or stores it anew. Listings page by ``offset`` or by a keyset cursor (:meth:`SQLStore.page`:
+the ``(created_at, id)`` of the last row seen): a cursor page starts after that row whatever was
+inserted or deleted meanwhile, so a model present throughout is listed exactly once.
+
 Every upload is one transaction that first takes the store's write lock (SQLite ``BEGIN
 IMMEDIATE``, PostgreSQL a transaction-scoped advisory lock), then checks the caps (models and
 bytes in the store, models and bytes of the owner) and upserts (``INSERT … ON CONFLICT DO
@@ -45,6 +52,7 @@ __all__ = [
     "MAX_NAME_CHARS",
     "SCHEMA_VERSION",
     "ListedModel",
+    "ModelPage",
     "Quota",
     "QuotaExceededError",
     "SQLStore",
@@ -196,6 +204,21 @@ class ListedModel:
 
 
 @dataclass(frozen=True)
+class ModelPage:
+    """One page of an owner's listing.
+
+    Attributes:
+        models: the page, oldest first (by ``created_at``, then id).
+        total: how many models the owner holds in all.
+        more: whether models follow the page (ask again after its last row).
+    """
+
+    models: list[ListedModel]
+    total: int
+    more: bool
+
+
+@dataclass(frozen=True)
 class StoreLimits:
     """Caps the store enforces itself, in the same transaction as the upload.
 
@@ -306,17 +329,57 @@ class SQLStore:
 
         Reads the index only: the cost is the page, not the models' sizes.
         """
+        page = self.page(limit, owner, offset=offset)
+        return page.models, page.total
+
+    def page(
+        self, limit: int = 100, owner: str = "", *, offset: int = 0, after: tuple[float, str] | None = None
+    ) -> ModelPage:
+        """Up to ``limit`` of the owner's models, oldest first: from ``offset``, or after a row.
+
+        Args:
+            limit: page size (clamped to 1..1000).
+            owner: whose models.
+            offset: rows to skip (with ``after``: skipped after that row).
+            after: ``(created_at, id)`` of the last row of the previous page (keyset paging:
+                stable under concurrent inserts and deletes).
+
+        Reads the index only: the cost is the page, not the models' sizes.
+        """
         limit = max(1, min(int(limit), 1000))  # bounded page, whatever the caller asks
+        where, params = "o.owner = ?", [owner]
+        if after is not None:
+            where += " AND (o.created_at > ? OR (o.created_at = ? AND o.model_id > ?))"
+            params += [float(after[0]), float(after[0]), str(after[1])]
         with self._transaction() as execute:
             rows = execute(
                 "SELECT i.id, i.name, i.n, i.default_frame, o.source, o.created_at, i.urdf_sha256, "
-                "i.size_bytes FROM model_owners o JOIN model_index i ON i.id = o.model_id "
-                "WHERE o.owner = ? ORDER BY o.created_at, o.model_id LIMIT ? OFFSET ?",
-                (owner, limit, int(offset)),
+                f"i.size_bytes FROM model_owners o JOIN model_index i ON i.id = o.model_id WHERE {where} "
+                "ORDER BY o.created_at, o.model_id LIMIT ? OFFSET ?",
+                (*params, limit + 1, int(offset)),  # one more row: whether another page follows
             )
             total = execute("SELECT COUNT(*) FROM model_owners WHERE owner = ?", (owner,))[0][0]
-        listed = [ListedModel(r[0], r[1], int(r[2]), r[3], r[4], float(r[5]), r[6], int(r[7])) for r in rows]
-        return listed, int(total)
+        listed = [
+            ListedModel(r[0], r[1], int(r[2]), r[3], r[4], float(r[5]), r[6], int(r[7])) for r in rows[:limit]
+        ]
+        return ModelPage(listed, int(total), len(rows) > limit)
+
+    def delete(self, id: str, owner: str = "") -> bool:
+        """Delete ``owner``'s model ``id``; whether the owner held it.
+
+        The owner's row goes; the content and index rows go too when no other owner holds the
+        model. One write transaction: a replica's concurrent upload waits for it and then finds
+        the model whole or absent, never half-deleted.
+        """
+        with self._transaction(write=True) as execute:
+            held = execute("SELECT 1 FROM model_owners WHERE owner = ? AND model_id = ?", (owner, id))
+            if not held:
+                return False
+            execute("DELETE FROM model_owners WHERE owner = ? AND model_id = ?", (owner, id))
+            if not execute("SELECT 1 FROM model_owners WHERE model_id = ? LIMIT 1", (id,)):
+                execute("DELETE FROM model_content WHERE id = ?", (id,))
+                execute("DELETE FROM model_index WHERE id = ?", (id,))
+        return True
 
     def count(self, owner: str | None = None) -> int:
         """How many models ``owner`` holds (``None``: distinct models in the whole store)."""

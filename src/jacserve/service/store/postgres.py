@@ -48,6 +48,7 @@ _SCHEMA = (
         owner TEXT NOT NULL, model_id TEXT NOT NULL, source TEXT NOT NULL,
         created_at DOUBLE PRECISION NOT NULL, PRIMARY KEY (owner, model_id))""",
     "CREATE INDEX IF NOT EXISTS model_owners_by_time ON model_owners (owner, created_at, model_id)",
+    "CREATE INDEX IF NOT EXISTS model_owners_by_model ON model_owners (model_id)",  # delete's last-owner test
 )
 
 
