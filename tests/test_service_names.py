@@ -69,9 +69,10 @@ def server(tmp_path_factory):
 def test_an_upload_with_an_invisible_character_in_a_name_is_a_one_line_422(server, key):
     name, code = BAD[key]
     with server.client() as c:
+        before = c.get("/v1/models").json()["total"]
         error = assert_error(c.post("/v1/models", json={"urdf": _urdf(name)}), 422)
         assert code in error["message"] and "\n" not in error["message"], error
-        assert c.get("/v1/models").json()["total"] == len(BAD)  # only the legacy models: nothing stored
+        assert c.get("/v1/models").json()["total"] == before  # nothing stored
 
 
 @pytest.mark.parametrize(
