@@ -23,7 +23,14 @@ use 127.0.0.2 and 127.0.0.3): ``idle-sockets`` (300 connections that send nothin
 1.8 MB ``{"q": [[""]*600]*1000}``), ``non-reading`` (24 clients asking for the biggest answer the
 server allows, never reading it), ``time-limit`` (two clients looping ``check`` on a 100-joint
 chain past a 3 s limit) and ``fd-exhaustion`` (the server under ``ulimit -n 1024``: two time-limit
-checks, then 1300 idle connections; afterwards, does a valid request succeed within 15 s?). Per
+checks, then 1300 idle connections; afterwards, does a valid request succeed within 15 s?).
+Issue 24 adds ``duplicate-content-type`` (a loop of the 1.8 MB validation bomb sent with
+``Content-Type: application/json`` and then ``Content-Type: application/x-npy``: FastAPI read the
+first, the body cap and the JSON guard the last), ``host-forms`` (a loop of ``GET /health`` with no
+``Host`` in HTTP/1.0 and with ``Host: 127.0.0.1:evil``) and ``answer-shapes`` (a loop of an
+absolute-form ``POST http://127.0.0.1:PORT/v1/models/{id}/jacobian``, ``GET /v1/models/`` and
+``HEAD /health``); for these the attacker's answers are counted too (``attacker``: status, and
+``-nobody`` for an answer with an empty body where a JSON one belongs). Per
 attack it prints the valid client's request count, p50/p99 latency and statuses, the server
 process's peak RSS and its log line count; exit status 1 unless every valid request answered 200
 with p99 under 1 s, RSS stayed under 1 GiB and the pool recovered. ``--npy N`` times binary
@@ -193,7 +200,17 @@ def percentile(values, q):
 # Attacks (--attacks): each against a fresh server, with one valid client measuring what it sees.
 # ---------------------------------------------------------------------------------------------------
 
-ATTACK_NAMES = ("idle-sockets", "slowloris", "validation-bomb", "non-reading", "time-limit", "fd-exhaustion")
+ATTACK_NAMES = (
+    "idle-sockets",
+    "slowloris",
+    "validation-bomb",
+    "non-reading",
+    "time-limit",
+    "fd-exhaustion",
+    "duplicate-content-type",
+    "host-forms",
+    "answer-shapes",
+)
 VALID_IP, ATTACK_IPS = "127.0.0.1", ("127.0.0.2", "127.0.0.3")
 
 
@@ -359,6 +376,73 @@ def attack_fd(port, stop, ctx):
         s.close()
 
 
+def _exchange(port: int, request: bytes, timeout: float = 30.0) -> tuple[str, bytes]:
+    """Send one ``Connection: close`` request from the first attack address; (status, body)."""
+    s = _connect(port, ATTACK_IPS[0], timeout=timeout)
+    if s is None:
+        return "connect-failed", b""
+    data = b""
+    try:
+        s.sendall(request)
+        while chunk := s.recv(65536):
+            data += chunk
+    except OSError as exc:
+        return f"transport:{type(exc).__name__}", b""
+    finally:
+        s.close()
+    head, _, body = data.partition(b"\r\n\r\n")
+    parts = head.split(b" ", 2)
+    return (parts[1].decode() if len(parts) > 1 else "no-answer"), body
+
+
+def _count(ctx: dict, key: str) -> None:
+    ctx.setdefault("attacker", Counter())[key] += 1
+
+
+def attack_duplicate_ctype(port, stop, ctx):
+    """The 1.8 MB bomb with two ``Content-Type`` headers, JSON first (issue 24, item 2)."""
+    body = json.dumps({"q": [[""] * 600] * 1000}, separators=(",", ":")).encode()
+    head = (
+        f"POST /v1/models/{ctx['planar']}/jacobian HTTP/1.1\r\nHost: 127.0.0.1\r\n"
+        "Content-Type: application/json\r\nContent-Type: application/x-npy\r\n"
+        f"Content-Length: {len(body)}\r\nConnection: close\r\n\r\n"
+    )
+    while not stop.is_set():
+        _count(ctx, _exchange(port, head.encode() + body)[0])
+
+
+def attack_host_forms(port, stop, ctx):
+    """``GET /health`` with no ``Host`` (HTTP/1.0) and with ``Host: 127.0.0.1:evil`` (issue 24, item 6)."""
+    requests = (
+        b"GET /health HTTP/1.0\r\n\r\n",
+        b"GET /health HTTP/1.1\r\nHost: 127.0.0.1:evil\r\nConnection: close\r\n\r\n",
+    )
+    while not stop.is_set():
+        for name, request in zip(("no-host", "port-evil"), requests, strict=True):
+            _count(ctx, f"{name}:{_exchange(port, request)[0]}")
+        stop.wait(0.01)
+
+
+def attack_answer_shapes(port, stop, ctx):
+    """Absolute-form target, trailing slash, ``HEAD /health``: status, and ``-nobody`` (issue 24, item 8)."""
+    body = b'{"q": [0.1, 0.2]}'
+    absolute = (
+        f"POST http://127.0.0.1:{port}/v1/models/{ctx['planar']}/jacobian HTTP/1.1\r\nHost: 127.0.0.1\r\n"
+        f"Content-Type: application/json\r\nContent-Length: {len(body)}\r\nConnection: close\r\n\r\n"
+    ).encode() + body
+    requests = {
+        "absolute": absolute,
+        "slash": b"GET /v1/models/ HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n",
+        "head": b"HEAD /health HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n",
+    }
+    while not stop.is_set():
+        for name, request in requests.items():
+            status, answer = _exchange(port, request)
+            empty = "-nobody" if name != "head" and not answer.startswith(b"{") else ""
+            _count(ctx, f"{name}:{status}{empty}")
+        stop.wait(0.01)
+
+
 _ATTACKS = {
     "idle-sockets": attack_idle,
     "slowloris": attack_slowloris,
@@ -366,6 +450,9 @@ _ATTACKS = {
     "non-reading": attack_nonreading,
     "time-limit": attack_time_limit,
     "fd-exhaustion": attack_fd,
+    "duplicate-content-type": attack_duplicate_ctype,
+    "host-forms": attack_host_forms,
+    "answer-shapes": attack_answer_shapes,
 }
 
 
@@ -454,6 +541,7 @@ def run_attack(name: str, seconds: float, workers: int) -> dict:
         "server_alive": alive,
         "pool_recovered_after_s": recovered,
         "server_log_lines": log_lines,
+        "attacker": dict(sorted(ctx.get("attacker", {}).items())),
     }
 
 
@@ -468,6 +556,8 @@ def run_attacks(names, seconds: float, workers: int, out: str | None) -> int:
             rec = r["pool_recovered_after_s"]
             notes += f"; pool recovered: {f'after {rec} s' if rec is not None else 'NO (15 s)'}"
         notes += f"; log lines {r['server_log_lines']}; alive {r['server_alive']}"
+        if r["attacker"]:
+            notes += "; attacker " + ", ".join(f"{k}: {v}" for k, v in r["attacker"].items())
         print(
             f"{name:16} {r['valid_requests']:7d} {r['p50_ms']:9.1f} {r['p99_ms']:9.1f} "
             f"{r['server_peak_rss_mb']:11.1f}  {notes}",

@@ -30,7 +30,7 @@ from .auth import ApiKeyMiddleware, load_api_keys
 from .docs import install_docs
 from .errors import install_error_handlers
 from .jsonguard import JsonGuardMiddleware
-from .middleware import AccessLogMiddleware, BodyLimitMiddleware, HostCheckMiddleware
+from .middleware import AccessLogMiddleware, BodyLimitMiddleware, HostCheckMiddleware, RequestHeadMiddleware
 from .pool import WorkerPool
 from .protocol import loop_exception_handler
 from .routers import analyses, batch, debug, health, models, registry, transforms
@@ -97,6 +97,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         docs_url=None,  # /docs is served from the package (no CDN): see jacserve.service.docs
         redoc_url=None,
     )
+    app.router.redirect_slashes = False  # RequestHeadMiddleware serves /v1/models/ as /v1/models
     if settings is not None:
         app.dependency_overrides[get_settings] = lambda: settings
     install_error_handlers(app)
@@ -107,5 +108,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.add_middleware(BodyLimitMiddleware)
     app.add_middleware(ApiKeyMiddleware)  # outside the body cap: no key, no body read
     app.add_middleware(HostCheckMiddleware)
+    app.add_middleware(RequestHeadMiddleware)  # duplicate headers, absolute-form targets, trailing /
     app.add_middleware(AccessLogMiddleware)  # added last: outermost, so it sees every answer
     return app

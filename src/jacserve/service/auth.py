@@ -177,11 +177,15 @@ class ApiKeyMiddleware:
 
 
 def _bearer(scope: Scope) -> bytes | None:
-    """The key of an ``Authorization: Bearer KEY`` header, or ``None``."""
-    for name, value in scope.get("headers", ()):
-        if name == b"authorization":
-            scheme, _, token = value.strip().partition(b" ")
-            if scheme.lower() == b"bearer" and token.strip():
-                return token.strip()
-            return b""  # present but not a bearer token: a wrong key, not an anonymous request
-    return None
+    """The key of an ``Authorization: Bearer KEY`` header, or ``None``.
+
+    Two ``Authorization`` headers are no key (``b""``: 401), whichever of them is valid; the request
+    layer refuses them before this (400 ``duplicate_header``).
+    """
+    values = [value for name, value in scope.get("headers", ()) if name == b"authorization"]
+    if not values:
+        return None
+    scheme, _, token = values[0].strip().partition(b" ")
+    if len(values) == 1 and scheme.lower() == b"bearer" and token.strip():
+        return token.strip()
+    return b""  # present but not one bearer token: a wrong key, not an anonymous request

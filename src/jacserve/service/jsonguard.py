@@ -19,8 +19,10 @@ allowed: no analysis request has that many, and a bomb of them is refused withou
 for ``POST /v1/models``, whose URDF text may hold any words; its body is parsed and walked.)
 
 A body that passes is handed on unchanged, so what pydantic then checks is small and well-formed
-enough to be quick. Bodies that are not JSON, or do not parse, are handed on as they are (FastAPI
-answers them).
+enough to be quick. Every body is inspected but an ``application/x-npy`` one (the reading of
+``Content-Type`` the body cap makes, :func:`jacserve.service.middleware.is_npy`, so the two cannot
+disagree: a body that gets the ``.npy`` cap is one FastAPI does not parse as JSON). Bodies that are
+not JSON, or do not parse, are handed on as they are (FastAPI answers them).
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ import anyio.to_thread
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from .jsonout import decode
-from .middleware import send_json_error
+from .middleware import is_npy, send_json_error
 
 __all__ = [
     "MAX_DEPTH",
@@ -116,8 +118,7 @@ class JsonGuardMiddleware:
         if scope["type"] != "http" or scope.get("method") not in ("POST", "PUT", "PATCH"):
             await self.app(scope, receive, send)
             return
-        ctype = dict(scope.get("headers", ())).get(b"content-type", b"application/json")
-        if not ctype.split(b";")[0].strip().lower().endswith(b"json"):
+        if is_npy(scope):  # the one body FastAPI does not read as JSON that may be large
             await self.app(scope, receive, send)
             return
         chunks, more = [], True

@@ -1,5 +1,7 @@
 """``GET /health``: liveness, and the worker pool's counters (restarts, crashes, time-outs, audit).
 
+``HEAD /health`` answers the same status and headers with no body (load-balancer probes).
+
 ``status`` is ``ok`` when every worker slot holds a live worker; ``degraded`` when a slot is being
 refilled (200) or no worker is alive (503, so that a load balancer stops sending requests until
 the pool has refilled itself). Worker process ids, the last failure's text and the workers' audit
@@ -52,3 +54,13 @@ def health(request: Request, pool: PoolDep, store: StoreDep, settings: SettingsD
         "workers": workers,
     }
     return JSONResponse(body, status_code=503 if serving == "down" else 200)
+
+
+@router.head(
+    "/health",
+    summary="Liveness only: GET /health's status and headers, no body",
+    responses={503: {"description": "no worker alive (the pool is refilling)"}},
+)
+def health_head(request: Request, pool: PoolDep, store: StoreDep, settings: SettingsDep) -> JSONResponse:
+    """``GET /health`` for probes that send ``HEAD``: the same status (200, or 503) and headers."""
+    return health(request, pool, store, settings)
