@@ -17,6 +17,7 @@ def error_doc(description: str) -> dict:
 
 #: Error answers every API route may give (documented in the OpenAPI schema).
 ERRORS: dict[int | str, dict] = {
+    400: error_doc("a header or query parameter given twice, or a malformed or foreign Host"),
     413: error_doc("request body over the size cap"),
     422: error_doc("invalid request, model, frame, configuration or input; or over a time or memory limit"),
     500: error_doc("internal error (a bug)"),
