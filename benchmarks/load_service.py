@@ -28,7 +28,14 @@ checks, then 1300 idle connections; afterwards, does a valid request succeed wit
 U+200B and asking their ``.npy`` Jacobians, whose ``X-Jacserve-Frame`` header carries that name)
 and ``model-churn`` (issue 24 item 11: a loop uploading a new model, deleting it and walking the
 listing by cursor; the store's model count at the end says whether deletes happen). The attacker's
-own answers are counted and printed beside each of these two. Per
+own answers are counted and printed beside each of these two. Issue 24 also adds
+``duplicate-content-type`` (a loop of the 1.8 MB validation bomb sent with
+``Content-Type: application/json`` and then ``Content-Type: application/x-npy``: FastAPI read the
+first, the body cap and the JSON guard the last), ``host-forms`` (a loop of ``GET /health`` with no
+``Host`` in HTTP/1.0 and with ``Host: 127.0.0.1:evil``) and ``answer-shapes`` (a loop of an
+absolute-form ``POST http://127.0.0.1:PORT/v1/models/{id}/jacobian``, ``GET /v1/models/`` and
+``HEAD /health``); for these the attacker's answers are counted too (``attacker``: status, and
+``-nobody`` for an answer with an empty body where a JSON one belongs). Per
 attack it prints the valid client's request count, p50/p99 latency and statuses, the server
 process's peak RSS and its log line count; exit status 1 unless every valid request answered 200
 with p99 under 1 s, RSS stayed under 1 GiB and the pool recovered. ``--npy N`` times binary
@@ -208,6 +215,9 @@ ATTACK_NAMES = (
     "fd-exhaustion",
     "header-names",
     "model-churn",
+    "duplicate-content-type",
+    "host-forms",
+    "answer-shapes",
 )
 VALID_IP, ATTACK_IPS = "127.0.0.1", ("127.0.0.2", "127.0.0.3")
 
@@ -439,9 +449,74 @@ def attack_model_churn(port, stop, ctx):
             except httpx.HTTPError as exc:
                 _tally(ctx, f"transport:{type(exc).__name__}")
         try:
-            ctx["attacker"]["models left in the store"] = c.get("/v1/models").json()["total"]
+            ctx.setdefault("attacker", Counter())["models left in the store"] = c.get("/v1/models").json()[
+                "total"
+            ]
         except (httpx.HTTPError, KeyError, ValueError):
             pass
+
+
+def _exchange(port: int, request: bytes, timeout: float = 30.0) -> tuple[str, bytes]:
+    """Send one ``Connection: close`` request from the first attack address; (status, body)."""
+    s = _connect(port, ATTACK_IPS[0], timeout=timeout)
+    if s is None:
+        return "connect-failed", b""
+    data = b""
+    try:
+        s.sendall(request)
+        while chunk := s.recv(65536):
+            data += chunk
+    except OSError as exc:
+        return f"transport:{type(exc).__name__}", b""
+    finally:
+        s.close()
+    head, _, body = data.partition(b"\r\n\r\n")
+    parts = head.split(b" ", 2)
+    return (parts[1].decode() if len(parts) > 1 else "no-answer"), body
+
+
+def attack_duplicate_ctype(port, stop, ctx):
+    """The 1.8 MB bomb with two ``Content-Type`` headers, JSON first (issue 24, item 2)."""
+    body = json.dumps({"q": [[""] * 600] * 1000}, separators=(",", ":")).encode()
+    head = (
+        f"POST /v1/models/{ctx['planar']}/jacobian HTTP/1.1\r\nHost: 127.0.0.1\r\n"
+        "Content-Type: application/json\r\nContent-Type: application/x-npy\r\n"
+        f"Content-Length: {len(body)}\r\nConnection: close\r\n\r\n"
+    )
+    while not stop.is_set():
+        _tally(ctx, _exchange(port, head.encode() + body)[0])
+
+
+def attack_host_forms(port, stop, ctx):
+    """``GET /health`` with no ``Host`` (HTTP/1.0) and with ``Host: 127.0.0.1:evil`` (issue 24, item 6)."""
+    requests = (
+        b"GET /health HTTP/1.0\r\n\r\n",
+        b"GET /health HTTP/1.1\r\nHost: 127.0.0.1:evil\r\nConnection: close\r\n\r\n",
+    )
+    while not stop.is_set():
+        for name, request in zip(("no-host", "port-evil"), requests, strict=True):
+            _tally(ctx, f"{name}:{_exchange(port, request)[0]}")
+        stop.wait(0.01)
+
+
+def attack_answer_shapes(port, stop, ctx):
+    """Absolute-form target, trailing slash, ``HEAD /health``: status, and ``-nobody`` (issue 24, item 8)."""
+    body = b'{"q": [0.1, 0.2]}'
+    absolute = (
+        f"POST http://127.0.0.1:{port}/v1/models/{ctx['planar']}/jacobian HTTP/1.1\r\nHost: 127.0.0.1\r\n"
+        f"Content-Type: application/json\r\nContent-Length: {len(body)}\r\nConnection: close\r\n\r\n"
+    ).encode() + body
+    requests = {
+        "absolute": absolute,
+        "slash": b"GET /v1/models/ HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n",
+        "head": b"HEAD /health HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n",
+    }
+    while not stop.is_set():
+        for name, request in requests.items():
+            status, answer = _exchange(port, request)
+            empty = "-nobody" if name != "head" and not answer.startswith(b"{") else ""
+            _tally(ctx, f"{name}:{status}{empty}")
+        stop.wait(0.01)
 
 
 _ATTACKS = {
@@ -453,6 +528,9 @@ _ATTACKS = {
     "fd-exhaustion": attack_fd,
     "header-names": attack_header_names,
     "model-churn": attack_model_churn,
+    "duplicate-content-type": attack_duplicate_ctype,
+    "host-forms": attack_host_forms,
+    "answer-shapes": attack_answer_shapes,
 }
 
 
@@ -541,7 +619,7 @@ def run_attack(name: str, seconds: float, workers: int) -> dict:
         "server_alive": alive,
         "pool_recovered_after_s": recovered,
         "server_log_lines": log_lines,
-        "attacker_answers": dict(sorted(ctx.get("attacker", {}).items())),
+        "attacker": dict(sorted(ctx.get("attacker", {}).items())),
     }
 
 
@@ -556,8 +634,8 @@ def run_attacks(names, seconds: float, workers: int, out: str | None) -> int:
             rec = r["pool_recovered_after_s"]
             notes += f"; pool recovered: {f'after {rec} s' if rec is not None else 'NO (15 s)'}"
         notes += f"; log lines {r['server_log_lines']}; alive {r['server_alive']}"
-        if r["attacker_answers"]:
-            notes += "; attacker: " + ", ".join(f"{k}: {v}" for k, v in r["attacker_answers"].items())
+        if r["attacker"]:
+            notes += "; attacker " + ", ".join(f"{k}: {v}" for k, v in r["attacker"].items())
         print(
             f"{name:16} {r['valid_requests']:7d} {r['p50_ms']:9.1f} {r['p99_ms']:9.1f} "
             f"{r['server_peak_rss_mb']:11.1f}  {notes}",
