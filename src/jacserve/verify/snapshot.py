@@ -270,7 +270,8 @@ def record(robot, frames=None, rows=None, samples: int = 256, seed: int = 0, com
         "canonical_urdf": robot.urdf.xml,
         "canonical_sha256": robot.urdf.sha256,
         "source_sha256": _source_sha256(robot),
-        "source": str(robot.source) if getattr(robot, "source", None) else None,
+        # the file's name only: a golden is committed and shared, and a path is this machine's
+        "source": Path(robot.source).name if getattr(robot, "source", None) else None,
         "joints": list(robot.joint_names),
         "frames": list(frames),
         "rows": list(labels_rows),
