@@ -196,9 +196,10 @@ def _frame_values(model, st, frame: str, qdot: np.ndarray, idx, rows, efforts: b
         "singular_values": s,
         "manipulability": np.array([np.prod(s)]),
     }
-    if efforts:
-        weakest = _capacity.force_capacity(st, frame, None, rows)
-        along = [_capacity.force_capacity(st, frame, d, rows).max_force for d in _DIRECTIONS]
+    force_rows = tuple(label for label in select_rows(rows, Form.CONVENTIONAL)[1] if label.startswith("v"))
+    if efforts and force_rows:  # a pure force: the task rows' linear part are its components
+        weakest = _capacity.force_capacity(st, frame, None, force_rows)
+        along = [_capacity.force_capacity(st, frame, d, force_rows).max_force for d in _DIRECTIONS]
         out["capacity"] = np.array([weakest.max_force, *along])
         out["force_ellipsoid"] = np.asarray(weakest.ellipsoid.lengths, dtype=float)
     return out
