@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import datetime as dt
+import hashlib
 import json
 import math
 import os
@@ -51,8 +52,10 @@ __all__ = [
     "ScriptError",
     "build_report",
     "default_venv",
+    "golden_facts",
     "main",
     "parse_args",
+    "pyproject",
     "render",
     "summarize",
 ]
@@ -95,7 +98,7 @@ def _spec(text: str) -> str:
         raise argparse.ArgumentTypeError(
             f"{text!r} is not a spec of 'pin' (Pinocchio's wheels), e.g. 'pin==3.9.0'"
         )
-    return str(requirement)
+    return text.strip()
 
 
 def _positive(text: str) -> float:
@@ -146,14 +149,17 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 
 def default_venv(spec: str, cache: Path | None = None) -> Path:
-    """Where the environment for ``spec`` lives by default: ``<cache>/jacserve/pinocchio-venvs/<spec>-pyXY``.
+    """Where the environment for ``spec`` lives by default: ``<cache>/jacserve/pinocchio-venvs/NAME``.
 
-    ``cache`` is ``$XDG_CACHE_HOME`` or ``~/.cache`` unless given.
+    NAME is the spec's characters, a hash of it (two specs never share a folder) and the Python
+    version; ``cache`` is ``$XDG_CACHE_HOME`` or ``~/.cache`` unless given.
     """
     if cache is None:
         cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    slug = re.sub(r"[^A-Za-z0-9.]+", "_", spec).strip("_")
-    return cache / "jacserve" / "pinocchio-venvs" / f"{slug}-py{sys.version_info[0]}{sys.version_info[1]}"
+    slug = re.sub(r"[^A-Za-z0-9.]+", "_", spec).strip("_")[:40]
+    digest = hashlib.sha256(spec.encode()).hexdigest()[:8]  # '>=3.4,<4' and '<=3.4,>4' differ
+    python = f"py{sys.version_info[0]}{sys.version_info[1]}"
+    return cache / "jacserve" / "pinocchio-venvs" / f"{slug}-{digest}-{python}"
 
 
 # ------------------------------------------------------------------------------------------ processes
@@ -226,13 +232,18 @@ def _python(venv: Path) -> Path:
     return venv / ("Scripts/python.exe" if os.name == "nt" else "bin/python")
 
 
-def _runtime_requirements() -> list[str]:
-    """jacserve's declared dependencies but Pinocchio's, and its build requirements (pyproject.toml)."""
+def pyproject() -> dict:
+    """This source tree's pyproject.toml, parsed."""
     try:
         import tomllib
     except ImportError:  # Python 3.10: pip's own copy of the same parser
         from pip._vendor import tomli as tomllib
-    project = tomllib.loads((REPO / "pyproject.toml").read_text())
+    return tomllib.loads((REPO / "pyproject.toml").read_text())
+
+
+def _runtime_requirements() -> list[str]:
+    """jacserve's declared dependencies but Pinocchio's, and its build requirements (pyproject.toml)."""
+    project = pyproject()
     dependencies = [d for d in project["project"]["dependencies"] if Requirement(d).name.lower() != "pin"]
     return dependencies + list(project["build-system"]["requires"])
 
@@ -313,6 +324,20 @@ def install_repo(venv: Path, deadline: Deadline) -> dict:
     return json.loads(run.stdout.strip().splitlines()[-1])
 
 
+def golden_facts(golden: Path) -> dict:
+    """What a golden file holds (its header, read with NumPy and JSON): configurations by kind, frames."""
+    import numpy as np
+
+    with np.load(golden) as archive:
+        header = json.loads(str(archive["header"]))
+    labels = list(header.get("configurations") or ())
+    return {
+        "configurations": len(labels),
+        "by_kind": {kind: labels.count(kind) for kind in dict.fromkeys(labels)},
+        "frames": list(header.get("frames") or ()),
+    }
+
+
 def regress_there(venv: Path, golden: Path, model: str, deadline: Deadline) -> dict:
     """``jacserve regress GOLDEN --json`` in the other environment; its report (a dict)."""
     command = [str(_python(venv)), "-m", "jacserve", "regress", str(golden), "--json"]
@@ -337,15 +362,16 @@ def _ratio(check: dict) -> float:
     return error / tolerance
 
 
-def summarize(model: str, regress: dict) -> dict:
+def summarize(model: str, regress: dict, golden: dict | None = None) -> dict:
     """One model's regress report cut to what the comparison says.
 
     Args:
         model: the model's name as it was asked.
         regress: ``jacserve regress --json``'s document (``passed``, ``checks``, ``versions``, ``notes``).
+        golden: :func:`golden_facts` of its golden file (copied into the summary).
 
     Returns:
-        ``{model, passed, checks, quantities, failed, notes}``: ``quantities`` has one entry per
+        ``{model, passed, golden, checks, quantities, failed, notes}``: ``quantities`` has one entry per
         quantity, its worst check over the frames (the largest error / tolerance): ``max_error``
         (scaled, dimensionless), ``max_abs_error`` (in ``unit``), ``tolerance``, the ``frame``,
         ``configuration`` and ``label`` where it occurs, ``frames`` (how many were checked) and
@@ -380,6 +406,7 @@ def summarize(model: str, regress: dict) -> dict:
     return {
         "model": model,
         "passed": bool(regress.get("passed")) and not failed,
+        "golden": golden or {},
         "checks": len(checks),
         "quantities": rows,
         "failed": failed,
@@ -439,6 +466,12 @@ def render(report: dict) -> str:
                 f"{model['model']:<12} {row['quantity']:<24} {_number(row['max_error']):>11} "
                 f"{_number(row['tolerance']):>10}  {verdict:<6} {where}"
             )
+        golden = model.get("golden") or {}
+        if golden:
+            kinds = ", ".join(f"{kind} {count}" for kind, count in golden["by_kind"].items())
+            lines.append(
+                f"{model['model']:<12} {model['checks']} checks at {golden['configurations']} q ({kinds})"
+            )
         lines += [f"{model['model']:<12} note: {note}" for note in model["notes"]]
     lines.append("passed" if report["passed"] else "FAILED: differences beyond tolerance (see above)")
     return "\n".join(lines)
@@ -457,7 +490,10 @@ def run(args: argparse.Namespace) -> dict:
         venv.parent.mkdir(parents=True, exist_ok=True)
         environment = prepare_venv(venv, args.pin, deadline)
         environment.update(install_repo(venv, deadline))
-        summaries = [summarize(m, regress_there(venv, goldens[m], m, deadline)) for m in args.models]
+        summaries = [
+            summarize(m, regress_there(venv, goldens[m], m, deadline), golden_facts(goldens[m]))
+            for m in args.models
+        ]
     return build_report(args.pin, environment, summaries, time.monotonic() - start)
 
 

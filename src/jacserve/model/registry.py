@@ -320,11 +320,16 @@ def _norm(name: str) -> str:
 
 
 def bundled_dir() -> Path:
-    """Directory of the bundled URDFs: inside the installed package, else the repository's ``models/``."""
-    packaged = Path(__file__).with_name("_models")
+    """Directory of the bundled URDFs: inside the installed package, else the repository's ``models/``.
+
+    A wheel holds them in ``jacserve/_models`` (pyproject's force-include), beside this module's
+    package ``jacserve/model/``; a source tree in ``models/`` beside ``src/``.
+    """
+    package = Path(__file__).resolve().parents[1]  # .../jacserve (this file: jacserve/model/registry.py)
+    packaged = package / "_models"
     if packaged.is_dir():
         return packaged
-    return Path(__file__).resolve().parents[3] / "models"
+    return package.parents[1] / "models"
 
 
 @lru_cache(maxsize=1)
