@@ -17,10 +17,15 @@ import json
 import sys
 from pathlib import Path
 
+import numpy as np
+import pinocchio as pin
 import pytest
 from packaging.requirements import Requirement
 
+import jacserve
+from jacserve.core.errors import URDFError
 from jacserve.model import registry
+from test_jacobian_dot import MIMIC
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -280,3 +285,43 @@ def test_bundled_models_in_a_wheels_layout(tmp_path, monkeypatch):
 def test_bundled_models_in_the_source_tree():
     assert registry.bundled_dir() == ROOT / "models"
     assert (registry.bundled_dir() / "planar_2r.urdf").is_file()
+
+
+# ------------------------------------------------------------------------------------------ Pinocchio 3.4
+def _pinocchio_3_4_parser(monkeypatch):
+    """``pin.buildModelFromXML`` as Pinocchio 3.4 binds it: no ``mimic`` keyword (Boost: a TypeError)."""
+    real, calls = pin.buildModelFromXML, []
+
+    def old_parser(xml, *args, **kwargs):
+        calls.append(kwargs)
+        if kwargs:
+            raise TypeError(
+                "Python argument types in None.buildModelFromXML(str) did not match C++ signature"
+            )
+        return real(xml, *args)
+
+    old_parser.__doc__ = "buildModelFromXML( (str)urdf_xml_stream) -> Model :"
+    monkeypatch.setattr(pin, "buildModelFromXML", old_parser)
+    return calls
+
+
+def test_a_model_without_mimic_joints_builds_on_pinocchio_3_4(monkeypatch):
+    calls = _pinocchio_3_4_parser(monkeypatch)
+    robot = jacserve.load_urdf((ROOT / "models" / "planar_2r.urdf").read_text(), name="old-parser-2r")
+    assert calls == [{}]
+    q1, q2, l1, l2 = 0.3, 0.9, 0.5, 0.3  # the URDF's link lengths [m]
+    J_closed = [  # planar 2R tip: v_x, v_y rows, closed form
+        [-l1 * np.sin(q1) - l2 * np.sin(q1 + q2), -l2 * np.sin(q1 + q2)],
+        [l1 * np.cos(q1) + l2 * np.cos(q1 + q2), l2 * np.cos(q1 + q2)],
+    ]
+    J_0 = np.asarray(robot.jacobian([q1, q2]).matrix)
+    assert np.allclose(J_0[:2], J_closed, atol=1e-12)
+
+
+def test_mimic_joints_on_pinocchio_3_4_one_line(monkeypatch):
+    _pinocchio_3_4_parser(monkeypatch)
+    with pytest.raises(URDFError) as error:
+        jacserve.load_urdf(MIMIC, name="old-parser-mimic")
+    message = str(error.value)
+    assert "\n" not in message
+    assert "cannot build mimic joints (j4)" in message and "pin 3.7 or later" in message

@@ -55,11 +55,7 @@ class KinematicModel(KinematicTree):
         super().__init__(
             urdf, name=name, default_frame=default_frame, source=source, default_rows=default_rows
         )
-        has_mimic = any(j.mimic is not None for j in urdf.joints)
-        try:
-            self.model = pin.buildModelFromXML(urdf.xml, mimic=has_mimic)
-        except Exception as exc:  # Pinocchio's parser errors come as RuntimeError/ValueError
-            raise URDFError(f"Pinocchio could not build the model: {exc}") from None
+        self.model = _build(urdf)
         self._gravity_free: pin.Model | None = None
         self._map_joints()
         self._fids = self._frame_ids()
@@ -246,3 +242,23 @@ class KinematicModel(KinematicTree):
 def _rebuilt(cls: type[KinematicModel], urdf: CanonicalURDF, options: dict) -> KinematicModel:
     """A model of class ``cls`` built anew from its canonical URDF and options (unpickling)."""
     return cls(urdf, **options)
+
+
+def _build(urdf: CanonicalURDF) -> pin.Model:
+    """Pinocchio's model of ``urdf``, its mimic joints Pinocchio's mimic joints; ``URDFError`` saying why not.
+
+    ``mimic=True`` is passed only when a joint mimics another: Pinocchio 3.4's parser has no ``mimic``
+    argument (3.7 and later have), so a model without mimic joints builds there too.
+    """
+    mimics = [j.name for j in urdf.joints if j.mimic is not None]
+    try:
+        return pin.buildModelFromXML(urdf.xml, mimic=True) if mimics else pin.buildModelFromXML(urdf.xml)
+    except TypeError as exc:  # Boost.Python's ArgumentError: no such signature in this Pinocchio
+        if not mimics or "mimic" in (pin.buildModelFromXML.__doc__ or ""):
+            raise URDFError(f"Pinocchio could not build the model: {exc}") from None
+        raise URDFError(
+            f"this Pinocchio ({pin.__version__}) cannot build mimic joints ({', '.join(mimics)}): its URDF "
+            "parser has no mimic argument; use pin 3.7 or later"
+        ) from None
+    except Exception as exc:  # Pinocchio's parser errors come as RuntimeError/ValueError
+        raise URDFError(f"Pinocchio could not build the model: {exc}") from None
