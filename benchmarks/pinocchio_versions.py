@@ -269,14 +269,16 @@ def prepare_venv(venv: Path, spec: str, deadline: Deadline) -> dict:
     if marker.is_file():
         recorded = json.loads(marker.read_text())
         same = recorded.get("spec") == spec and recorded.get("requirements") == requirements
+        same = same and recorded.get("complete", False)
         if same and "error" not in (found := _installed(venv, deadline)):
             return {**recorded, "pinocchio": found["pinocchio"], "reused": True}
-        shutil.rmtree(venv)  # made by this script for another spec or dependencies, or broken: made again
+        shutil.rmtree(venv)  # made by this script for another spec or dependencies, unfinished or broken
     elif venv.exists() and any(venv.iterdir()):
         raise ScriptError(f"--venv {venv} exists and was not made by this script; name a new folder")
     made = deadline.run([sys.executable, "-m", "venv", str(venv)], "create the virtual environment")
     if made.returncode != 0:
         raise ScriptError(f"create {venv}: {last_line(made.stderr + made.stdout)}")
+    marker.write_text(json.dumps({"spec": spec, "complete": False}))  # ours: a failed run's is made again
     pip = [str(_python(venv)), "-m", "pip", "install", "--quiet", "--disable-pip-version-check"]
     run = deadline.run([*pip, spec, *requirements], f"pip install {spec}", env=_there_env())
     if run.returncode != 0:
@@ -291,7 +293,13 @@ def prepare_venv(venv: Path, spec: str, deadline: Deadline) -> dict:
         found = _installed(venv, deadline)
     if "error" in found:
         raise ScriptError(f"pin {found.get('pin', '?')} does not import in {venv}: {found['error']}")
-    recorded = {"spec": spec, "requirements": requirements, "pin": found["pin"], "fixes": fixes}
+    recorded = {
+        "spec": spec,
+        "requirements": requirements,
+        "pin": found["pin"],
+        "fixes": fixes,
+        "complete": True,
+    }
     marker.write_text(json.dumps(recorded))
     return {**recorded, "pinocchio": found["pinocchio"], "reused": False}
 

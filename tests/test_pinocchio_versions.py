@@ -325,3 +325,14 @@ def test_mimic_joints_on_pinocchio_3_4_one_line(monkeypatch):
     message = str(error.value)
     assert "\n" not in message
     assert "cannot build mimic joints (j4)" in message and "pin 3.7 or later" in message
+
+
+def test_a_failed_runs_folder_is_made_again(tmp_path):
+    venv = tmp_path / "venv"
+    venv.mkdir()
+    (venv / pv.MARKER).write_text(json.dumps({"spec": "pin>=3.4,<4", "complete": False}))
+    (venv / "half-installed").write_text("")
+    deadline = pv.Deadline(1e-9)  # spent: nothing is installed
+    with pytest.raises(pv.ScriptError, match="out of time"):
+        pv.prepare_venv(venv, "pin>=3.4,<4", deadline)
+    assert not venv.exists()  # not refused as someone else's folder
