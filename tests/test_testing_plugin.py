@@ -364,7 +364,7 @@ def test_a_changed_model_fails_naming_the_joint_and_the_tip_error(arm):
     assert f"regression of planar_2r against {GOLDEN.as_posix()} → FAILED" in out
     # The tip moves 1 mm along link 2 at every q: |Δp| = 1e-3 m, scaled by max(1, |p|) = 1.
     position = next(line for line in out.splitlines() if line.split()[:2] == ["position", "tip"])
-    assert position.split()[2:4] == ["1.00e-03", "1.00e-03"] and position.endswith("FAILED"), position
+    assert position.split()[2:5] == ["FAILED", "1.00e-03", "1.00e-03"], position
     assert "joint tip_joint: origin moved (by 0.001 m): (0.3, 0, 0) -> (0.301, 0, 0)" in out
     assert "pytest --jacserve-update rewrites the golden" in out
 

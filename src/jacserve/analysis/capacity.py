@@ -41,7 +41,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from ..kinematics.model import KinematicModel
     from ..kinematics.state import KinematicState
 
-__all__ = ["MAX_VERTEX_CANDIDATES", "effort_limits", "force_capacity", "polytope_vertices"]
+__all__ = ["MAX_VERTEX_CANDIDATES", "effort_limits", "force_capacity", "force_rows", "polytope_vertices"]
 
 #: Most (subset, sign) candidates the vertex enumeration tries; beyond, the vertices are not reported.
 MAX_VERTEX_CANDIDATES = 200_000
@@ -164,6 +164,15 @@ def _unit_direction(direction) -> np.ndarray:
             "a direction is 3 finite numbers dx,dy,dz, not all zero (base axes)", field="direction"
         )
     return d / np.linalg.norm(d)
+
+
+def force_rows(rows) -> tuple[str, ...]:
+    """The linear part (``vx vy vz``) of task rows: the force components a pure force at the origin has.
+
+    A caller holding task rows (a report, a snapshot) passes these, since :func:`force_capacity`
+    refuses angular rows asked for.
+    """
+    return tuple(label for label in select_rows(rows, Form.CONVENTIONAL)[1] if label.startswith("v"))
 
 
 def force_capacity(state: KinematicState, frame: str, direction=None, rows=None) -> CapacityResult:

@@ -280,7 +280,7 @@ def _regress(r) -> Table:
         f"regression of {r.model} against {r.snapshot} → {'passed' if r.passed else 'FAILED'} "
         "(worst error per quantity and frame, scaled by max(1, |golden|))",
         tuple(c.quantity for c in r.checks),
-        ("frame", "", "scaled err", "abs err", "tol", "worst at"),
+        ("frame", "result", "scaled err", "abs err", "tol", "worst at"),
         [_check_row(c) for c in r.checks],
         index_name="quantity",
         scientific=("scaled err", "abs err", "tol"),

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..analysis.capacity import force_capacity
+from ..analysis.capacity import force_capacity, force_rows
 from ..core.errors import JacserveError
 from . import plots
 
@@ -108,8 +108,10 @@ def _axis(label: str) -> int:
 
 def report_figure(robot: Robot, q: np.ndarray, frame: str, rows) -> tuple[dict, bytes] | None:
     """The report's capacity figure at q: ``(data, png)``, or ``None`` when the model has no effort limits."""
-    try:
-        result = force_capacity(robot.state(q), frame, rows=rows)
+    try:  # the figure is of the task rows' force components (their linear part)
+        result = force_capacity(
+            robot.state(q), frame, rows=force_rows(robot.model.default_rows if rows is None else rows)
+        )
     except JacserveError:  # no effort limits (or no linear task rows): no figure
         return None
     fig, data = polytope_figure(result)

@@ -196,7 +196,7 @@ def _frame_values(model, st, frame: str, qdot: np.ndarray, idx, rows, efforts: b
         "singular_values": s,
         "manipulability": np.array([np.prod(s)]),
     }
-    force_rows = tuple(label for label in select_rows(rows, Form.CONVENTIONAL)[1] if label.startswith("v"))
+    force_rows = _capacity.force_rows(rows)
     if efforts and force_rows:  # a pure force: the task rows' linear part are its components
         weakest = _capacity.force_capacity(st, frame, None, force_rows)
         along = [_capacity.force_capacity(st, frame, d, force_rows).max_force for d in _DIRECTIONS]
