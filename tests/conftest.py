@@ -23,6 +23,16 @@ def robot():
     return _robot
 
 
+@pytest.fixture(scope="module")
+def postgres():
+    """A PostgreSQL server for one test module (tests/test_store_support.py); stopped after it."""
+    from test_store_support import Postgres
+
+    server = Postgres()
+    yield server
+    server.stop()
+
+
 @pytest.fixture
 def rng():
     return np.random.default_rng(20261214)

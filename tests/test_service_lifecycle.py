@@ -19,7 +19,6 @@ import pytest
 
 from jacserve.service import create_app
 from test_service_support import ServerProcess, assert_error
-from test_store_support import Postgres
 
 KEY_A = "a" * 20 + "-alice-key"
 KEY_B = "b" * 20 + "-bob-key"
@@ -64,13 +63,6 @@ def server(tmp_path_factory):
     root = tmp_path_factory.mktemp("lifecycle")
     with ServerProcess(root / "m.sqlite", root / "log", "--workers", "1") as s:
         yield s
-
-
-@pytest.fixture(scope="module")
-def postgres():
-    pg = Postgres()
-    yield pg
-    pg.stop()
 
 
 def test_delete_is_204_and_then_every_route_of_the_model_is_404(server):

@@ -32,14 +32,7 @@ from jacserve.service.store import (
     parse_store,
 )
 from jacserve.service.store.postgres import PostgresStore, redact
-from test_store_support import Postgres, damaged_store, make_model
-
-
-@pytest.fixture(scope="module")
-def postgres():
-    server = Postgres()
-    yield server
-    server.stop()
+from test_store_support import damaged_store, make_model
 
 
 @pytest.fixture(params=["sqlite", "postgresql"])

@@ -15,14 +15,7 @@ import pytest
 
 from jacserve.service.store import ModelPage, Quota, QuotaExceededError, SQLiteStore
 from jacserve.service.store.postgres import PostgresStore
-from test_store_support import Postgres, make_model
-
-
-@pytest.fixture(scope="module")
-def postgres():
-    server = Postgres()
-    yield server
-    server.stop()
+from test_store_support import make_model
 
 
 @pytest.fixture(params=["sqlite", "postgresql"])

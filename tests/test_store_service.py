@@ -19,14 +19,7 @@ import pytest
 
 from jacserve.service.store import SQLiteStore, model_id
 from test_service_support import PLANAR_2R, ServerProcess, chain_urdf
-from test_store_support import Postgres, damaged_store
-
-
-@pytest.fixture(scope="module")
-def postgres():
-    server = Postgres()
-    yield server
-    server.stop()
+from test_store_support import damaged_store
 
 
 @pytest.fixture(params=["sqlite", "postgresql"])

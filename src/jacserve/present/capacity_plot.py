@@ -110,7 +110,7 @@ def report_figure(robot: Robot, q: np.ndarray, frame: str, rows) -> tuple[dict, 
     """The report's capacity figure at q: ``(data, png)``, or ``None`` when the model has no effort limits."""
     try:  # the figure is of the task rows' force components (their linear part)
         result = force_capacity(
-            robot.state(q), frame, rows=force_rows(robot.model.default_rows if rows is None else rows)
+            robot.state(q), frame, rows=force_rows(robot.default_rows if rows is None else rows)
         )
     except JacserveError:  # no effort limits (or no linear task rows): no figure
         return None
