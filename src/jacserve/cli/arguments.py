@@ -8,12 +8,14 @@ from __future__ import annotations
 
 import argparse
 
-__all__ = ["DEG_HELP", "Q_HELP", "model_args", "xacro_args"]
+__all__ = ["DEG_HELP", "MODEL_HELP", "Q_HELP", "model_args", "xacro_args"]
 
 Q_HELP = (
     "joint positions [rad|m, or deg with --deg], model joint order: 0.3,0.9 or (0.3, 0.9) or [0.3,0.9]; "
     "pi/2 allowed (default: neutral, i.e. zero, or the midpoint of limits that exclude zero)"
 )
+#: What a MODEL may be, as every command's help says it.
+MODEL_HELP = "URDF or .xacro path (a .xacro is expanded: --xacro-arg), bundled or example-robot-data name"
 DEG_HELP = "angles in degrees: --q (and --qdot in deg/s) read and joint angles shown; JSON stays in rad"
 
 
@@ -23,7 +25,7 @@ def xacro_args(p: argparse.ArgumentParser) -> None:
         "--xacro-arg",
         action="append",
         metavar="NAME:=VALUE",
-        help="a .xacro MODEL's argument (repeatable)",
+        help="a .xacro MODEL's argument (repeatable; default: the file's own defaults)",
     )
     p.add_argument(
         "--package-path",
@@ -35,7 +37,7 @@ def xacro_args(p: argparse.ArgumentParser) -> None:
 
 def model_args(p: argparse.ArgumentParser, q: bool = True, deg_help: str = DEG_HELP) -> None:
     """MODEL with its xacro options, and (``q``) ``--q``, ``--deg`` and ``--frame``; then ``--json``."""
-    p.add_argument("model", metavar="MODEL", help="URDF or .xacro path, bundled or example-robot-data name")
+    p.add_argument("model", metavar="MODEL", help=MODEL_HELP)
     xacro_args(p)
     if q:
         p.add_argument("--q", help=Q_HELP)

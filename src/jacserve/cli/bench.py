@@ -48,7 +48,8 @@ def add_arguments(parser) -> None:
         "models",
         nargs="*",
         metavar="MODEL",
-        help=f"models to time (default: {' '.join(DEFAULT_MODELS)})",
+        help=f"models to time: URDF or .xacro paths, bundled or example-robot-data names "
+        f"(default: {' '.join(DEFAULT_MODELS)})",
     )
     parser.add_argument(
         "--batch",

@@ -18,15 +18,13 @@ from typing import Any
 from ..core.errors import InputError
 from ..core.parsing import parse_vector
 from ..usecases.declarations import Analysis, Kind, Param, call, words
-from .arguments import xacro_args
+from .arguments import MODEL_HELP, xacro_args
 from .common import joint_positions, joint_rates, load_model
 
 __all__ = ["CUSTOM", "add_command", "run_command"]
 
 #: A CLI command that replaces the generic one for an analysis, by name (filled by cli/main.py).
 CUSTOM: dict[str, Callable[[argparse.Namespace], tuple[Any, str]]] = {}
-
-_MODEL_HELP = "URDF or .xacro path, bundled or example-robot-data name"
 
 
 def _deg_help(analysis: Analysis) -> str:
@@ -44,7 +42,7 @@ def add_command(sub, analysis: Analysis) -> argparse.ArgumentParser:
     """Add the subcommand of ``analysis`` to the subparsers ``sub``; returns its parser."""
     summary = words(analysis.summary, "cli")
     p = sub.add_parser(analysis.name, help=summary, description=words(analysis.description, "cli") or None)
-    p.add_argument("model", metavar="MODEL", help=_MODEL_HELP)
+    p.add_argument("model", metavar="MODEL", help=MODEL_HELP)
     xacro_args(p)
     for param in analysis.cli_params():
         _add(p, param)

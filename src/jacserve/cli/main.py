@@ -1,6 +1,6 @@
 """The ``jacserve`` command line: parser built apart from ``main``, dispatch by table.
 
-Every analysis command takes a MODEL (URDF path, bundled name or example-robot-data name),
+Every analysis command takes a MODEL (URDF or .xacro path, bundled name or example-robot-data name),
 ``--q`` (comma-separated joint positions [rad or m] in the model's joint order; ``pi``
 multiples such as ``-pi/2`` are accepted, and ``(0.3, 0.9)``, ``[0.3,0.9]`` or a trailing comma),
 ``--deg`` (angles in degrees, in and out; the JSON stays in SI radians), ``--frame``, ``--json``
@@ -28,6 +28,7 @@ from ..usecases.catalog import analyses
 from ..usecases.declarations import ROWS, Kind
 from . import derived
 from .arguments import DEG_HELP as _DEG_HELP
+from .arguments import MODEL_HELP as _MODEL_HELP
 from .arguments import model_args as _model_args
 from .arguments import xacro_args as _xacro_args
 from .commands_analyze import cmd_analyze
@@ -104,7 +105,7 @@ def _add_info(sub) -> None:
 def _add_check(sub) -> None:
     """The ``check`` subcommand."""
     p = sub.add_parser("check", help="Pinocchio vs native vs finite differences (regression tests)")
-    p.add_argument("model", metavar="MODEL", nargs="?", help="a model, or use --all")
+    p.add_argument("model", metavar="MODEL", nargs="?", help=f"{_MODEL_HELP}; or use --all")
     p.add_argument("--all", action="store_true", help="every bundled and example-robot-data arm")
     p.add_argument("--samples", type=int, default=20, help="random configurations per model (default 20)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
@@ -118,7 +119,7 @@ def _add_check(sub) -> None:
 def _add_analyze(sub) -> None:
     """The ``analyze`` subcommand."""
     p = sub.add_parser("analyze", help="the main job: everything at one configuration, --report FILE.html")
-    p.add_argument("model", metavar="MODEL", help="URDF path, bundled model name or example-robot-data name")
+    p.add_argument("model", metavar="MODEL", help=_MODEL_HELP)
     p.add_argument(
         "--q", help="joint positions as for the other commands, or random[:SEED] (default: neutral)"
     )
@@ -136,7 +137,7 @@ def _add_analyze(sub) -> None:
 def _add_sweep(sub) -> None:
     """The ``sweep`` subcommand."""
     p = sub.add_parser("sweep", help="Jacobian measures over a joint grid or random samples, chunked, Dask")
-    p.add_argument("model", metavar="MODEL", help="URDF path, bundled model name or example-robot-data name")
+    p.add_argument("model", metavar="MODEL", help=_MODEL_HELP)
     p.add_argument("--frame", help="end-effector frame (default: the model's tip)")
     p.add_argument("--rows", help=_ROWS_HELP)
     p.add_argument("--q", help="where the joints not swept are held [rad|m] (default: neutral)")
@@ -154,7 +155,8 @@ def _add_sweep(sub) -> None:
         "--measure",
         default="manipulability,sigma_min,condition,rank",
         help="comma-separated: manipulability, sigma_min, sigma_max, condition, inverse_condition, "
-        "rank, det, manipulability_translation, manipulability_rotation",
+        "rank, det, manipulability_translation, manipulability_rotation "
+        "(default: manipulability,sigma_min,condition,rank)",
     )
     p.add_argument("--out", required=True, help="RESULT.npz or RESULT.parquet")
     p.add_argument("--chunk", type=int, default=10_000, help="configurations per chunk (default 10000)")
@@ -197,7 +199,13 @@ def _add_transform(sub) -> None:
     p.add_argument("--matrix", help="the 4×4 T_a_b, 16 numbers row-major")
     p.add_argument("--twist", help="a twist of frame b, 6 numbers in --order")
     p.add_argument("--wrench", help="a wrench at frame b, 6 numbers in --order (force first if linear-first)")
-    p.add_argument("--order", default="linear-first", choices=["linear-first", "angular-first"])
+    p.add_argument(
+        "--order",
+        default="linear-first",
+        choices=["linear-first", "angular-first"],
+        help="the 6-vectors' order: linear-first [v; ω] / [f; n] or angular-first [ω; v] / [n; f] "
+        "(default: linear-first)",
+    )
     p.add_argument("--json", action="store_true", help="machine-readable JSON on stdout")
 
 
@@ -228,10 +236,15 @@ def get_argument_parser() -> argparse.ArgumentParser:
         add(sub)
     for name, p in sub.choices.items():
         if name != "serve":
-            p.add_argument(
-                "--wide", action="store_true", help="let tables run wider than 100 columns (default: cut)"
-            )
+            p.add_argument("--wide", action="store_true", help=_WIDE_HELP.get(name, _WIDE_HELP[None]))
     return parser
+
+
+#: ``--wide``'s help, by command: what it does there.
+_WIDE_HELP = {
+    None: "let tables run wider than 100 columns (default: cut into blocks that fit)",
+    "view": "no effect: the page prints no table (it fits its window); accepted as by every command",
+}
 
 
 def _vector_options() -> set[str]:

@@ -20,13 +20,14 @@ Every log line is one JSON object: the access log (one line per request, see
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import logging
 import sys
 import time
 from pathlib import Path
 
-__all__ = ["LOG_CONFIG", "JsonFormatter", "add_arguments", "run"]
+__all__ = ["LOG_CONFIG", "SETTING_OPTIONS", "JsonFormatter", "add_arguments", "run"]
 
 
 class JsonFormatter(logging.Formatter):
@@ -65,11 +66,36 @@ LOG_CONFIG: dict = {
 }
 
 
+#: The options that override a setting (:class:`~jacserve.service.settings.Settings`): dest -> field.
+SETTING_OPTIONS = {
+    "workers": "workers",
+    "request_timeout": "request_timeout_s",
+    "max_body_bytes": "max_body_bytes",
+    "worker_memory_mb": "worker_memory_mb",
+    "limit_concurrency": "max_requests",
+    "allowed_hosts": "allowed_hosts",
+    "max_connections": "max_connections",
+    "max_connections_per_client": "max_connections_per_client",
+    "header_timeout": "header_timeout_s",
+}
+
+
+def _default(field: str) -> str:
+    """``(default N, or $JACSERVE_FIELD)``: a setting's default as the help states it."""
+    from .settings import ENV_PREFIX, Settings
+
+    value = {f.name: f.default for f in dataclasses.fields(Settings)}[field]
+    shown = f"{value:g}" if isinstance(value, float) else str(value)
+    return f"(default {shown}, or ${ENV_PREFIX}{field.upper()})"
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add the ``serve`` options to ``parser``."""
+    """Add the ``serve`` options to ``parser``; each help states the option's default."""
     parser.add_argument("--host", default="127.0.0.1", help="interface to listen on (default 127.0.0.1)")
-    parser.add_argument("--port", type=int, default=8000, help="TCP port (default 8000)")
-    parser.add_argument("--workers", type=int, help="isolated worker processes for the analyses (default 2)")
+    parser.add_argument("--port", type=int, default=8000, help="TCP port (default 8000; 0: any free port)")
+    parser.add_argument(
+        "--workers", type=int, help=f"isolated worker processes for the analyses {_default('workers')}"
+    )
     parser.add_argument(
         "--store",
         metavar="STORE",
@@ -77,30 +103,46 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "or postgresql://… shared by replicas",
     )
     parser.add_argument(
-        "--request-timeout", type=float, metavar="S", help="time limit of one request's work [s]"
+        "--request-timeout",
+        type=float,
+        metavar="S",
+        help=f"time limit of one request's work [s] {_default('request_timeout_s')}",
     )
     parser.add_argument(
-        "--max-body-bytes", type=int, metavar="N", help="request body cap [bytes] (default 2e6)"
+        "--max-body-bytes",
+        type=int,
+        metavar="N",
+        help=f"request body cap [bytes] {_default('max_body_bytes')}",
     )
     parser.add_argument(
-        "--worker-memory-mb", type=int, metavar="MB", help="address-space cap per worker [MiB]"
+        "--worker-memory-mb",
+        type=int,
+        metavar="MB",
+        help=f"address-space cap per worker [MiB] {_default('worker_memory_mb')}",
     )
     parser.add_argument(
         "--limit-concurrency",
         type=int,
         metavar="N",
-        help="requests in progress before 503 (default 256)",
+        help=f"requests in progress before 503 {_default('max_requests')}",
     )
     parser.add_argument(
         "--graceful-timeout",
         type=float,
         default=10.0,
         metavar="S",
-        help="shutdown wait for requests in flight [s]",
+        help="shutdown wait for requests in flight [s] (default 10)",
     )
-    parser.add_argument("--log-level", default="info", choices=["debug", "info", "warning", "error"])
     parser.add_argument(
-        "--api-keys", metavar="FILE", help="require Authorization: Bearer KEY, keys one per line in FILE"
+        "--log-level",
+        default="info",
+        choices=["debug", "info", "warning", "error"],
+        help="the least severe JSON log line written to stderr (default: info)",
+    )
+    parser.add_argument(
+        "--api-keys",
+        metavar="FILE",
+        help="require Authorization: Bearer KEY, keys one per line in FILE (default: no keys, open)",
     )
     parser.add_argument(
         "--allowed-hosts",
@@ -108,16 +150,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="Host header names accepted (default: the bound address and localhost; '*': any)",
     )
     parser.add_argument(
-        "--max-connections", type=int, metavar="N", help="open connections in all (default 1000)"
+        "--max-connections",
+        type=int,
+        metavar="N",
+        help=f"open connections in all, fitted to ulimit -n {_default('max_connections')}",
     )
     parser.add_argument(
         "--max-connections-per-client",
         type=int,
         metavar="N",
-        help="open connections per client address (default 100)",
+        help=f"open connections per client address {_default('max_connections_per_client')}",
     )
     parser.add_argument(
-        "--header-timeout", type=float, metavar="S", help="time to send a request's headers [s] (default 10)"
+        "--header-timeout",
+        type=float,
+        metavar="S",
+        help=f"time to send a request's headers [s] {_default('header_timeout_s')}",
     )
 
 
@@ -147,15 +195,7 @@ def run(args: argparse.Namespace) -> int:
         settings = Settings.from_env().replace(
             **store_settings(args.store),
             api_keys_file=getattr(args, "api_keys", None),
-            workers=args.workers,
-            request_timeout_s=args.request_timeout,
-            max_body_bytes=args.max_body_bytes,
-            worker_memory_mb=args.worker_memory_mb,
-            max_requests=args.limit_concurrency,
-            allowed_hosts=args.allowed_hosts,
-            max_connections=args.max_connections,
-            max_connections_per_client=args.max_connections_per_client,
-            header_timeout_s=args.header_timeout,
+            **{name: getattr(args, dest, None) for dest, name in SETTING_OPTIONS.items()},
         )
         if not settings.allowed_hosts and args.host not in ("0.0.0.0", "::", ""):
             # The default: the bound host and localhost. Bound to every interface, the middleware

@@ -164,7 +164,8 @@ class Param:
         return replace(self, **changes)
 
 
-_NAMED = re.compile(r"\{([a-z_]+)\}")
+#: ``{name}``: a parameter, named as each front end spells it; ``{{n}}``: the literal ``{n}`` (a frame).
+_NAMED = re.compile(r"\{\{([^{}]*)\}\}|\{([a-z_]+)\}")
 
 #: What each front end adds to a kind of parameter's help.
 _FRONT_NOTES = {
@@ -179,10 +180,17 @@ _FRONT_NOTES = {
 
 
 def words(text: str, front: str) -> str:
-    """``text`` with each ``{name}`` as front end ``front`` names the parameter: ``--name`` or ``'name'``."""
-    if front == "cli":
-        return _NAMED.sub(lambda m: "--" + m.group(1).replace("_", "-"), text)
-    return _NAMED.sub(lambda m: f"'{m.group(1)}'", text)
+    """``text`` with each ``{name}`` as front end ``front`` names the parameter: ``--name`` or ``'name'``.
+
+    A doubled ``{{n}}`` is the frame ``{n}`` itself, written as such by both front ends.
+    """
+
+    def named(m: re.Match) -> str:
+        if m.group(1) is not None:
+            return "{" + m.group(1) + "}"
+        return "--" + m.group(2).replace("_", "-") if front == "cli" else f"'{m.group(2)}'"
+
+    return _NAMED.sub(named, text)
 
 
 # ---------------------------------------------------------------------------------------- shared parts
@@ -197,7 +205,7 @@ Q = Param(
 FRAME = Param(
     "frame",
     Kind.FRAME,
-    "end-effector frame {n} (case-insensitive)",
+    "end-effector frame {{n}} (case-insensitive)",
     default_text="the model's default frame, its tip",
 )
 #: The task rows.

@@ -28,7 +28,7 @@ def add_arguments(parser: argparse.ArgumentParser, model: bool = True) -> None:
     """
     if model:
         parser.add_argument(
-            "model", metavar="MODEL", help="URDF path, bundled model name or example-robot-data name"
+            "model", metavar="MODEL", help="URDF or .xacro path, bundled or example-robot-data name"
         )
         parser.add_argument("--q", help="the sliders' start, comma-separated [rad|m] (default: neutral)")
         parser.add_argument("--frame", help="end-effector frame (default: the model's tip)")
@@ -36,7 +36,10 @@ def add_arguments(parser: argparse.ArgumentParser, model: bool = True) -> None:
     parser.add_argument("--host", default="127.0.0.1", help="interface to listen on (default 127.0.0.1)")
     parser.add_argument("--port", type=int, default=8050, help="TCP port (default 8050; 0: any free port)")
     parser.add_argument(
-        "--report-dir", default=".", metavar="DIR", help="where the report button writes (default: here)"
+        "--report-dir",
+        default=".",
+        metavar="DIR",
+        help="where the report button writes (default: ., the current folder)",
     )
 
 

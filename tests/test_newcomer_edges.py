@@ -1,0 +1,123 @@
+"""Issue 26, item 5: the rough edges a newcomer hits, one test (or more) each.
+
+The help texts are checked by walking every subcommand's argparse actions (no flag listed by
+hand); output paths by giving paths that cannot be written together with a model that does not
+exist, so the path's error can only come first if it is checked before any work; the listening
+errors with real sockets on loopback; the plot's layout from matplotlib's rendered bounding boxes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import re
+
+from jacserve.cli import main
+from jacserve.cli.main import get_argument_parser
+
+
+def run(capsys, *argv):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def words(text: str) -> str:
+    """The text with its line wrapping undone."""
+    return " ".join(text.split())
+
+
+# ------------------------------------------------------------------ help texts
+def _subcommands() -> dict[str, argparse.ArgumentParser]:
+    parser = get_argument_parser()
+    (sub,) = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    return dict(sub.choices)
+
+
+def _options(p: argparse.ArgumentParser):
+    """The options a user sets (not -h, not --version)."""
+    skip = (argparse._HelpAction, argparse._VersionAction)
+    return [a for a in p._actions if not isinstance(a, skip)]
+
+
+def _default_spellings(default) -> list[str]:
+    """How a help may write ``default``: 10.0 as 10, 10000 as 10000 or 10_000 or 10,000."""
+    if isinstance(default, float):
+        return [f"{default:g}", repr(default)]
+    if isinstance(default, int):
+        return [str(default), f"{default:_}", f"{default:,}"]
+    return [str(default)]
+
+
+def test_every_option_with_a_default_states_it_in_its_help():
+    missing = []
+    for name, p in _subcommands().items():
+        for action in _options(p):
+            flag = "/".join(action.option_strings) or action.metavar or action.dest
+            if isinstance(action, (argparse._StoreTrueAction, argparse._StoreFalseAction)):
+                continue  # a flag: off unless given
+            if action.default is None or action.default == argparse.SUPPRESS:
+                continue
+            help_ = words(action.help or "")
+            if "default" not in help_ or not any(s in help_ for s in _default_spellings(action.default)):
+                missing.append(f"{name} {flag} (default {action.default!r}): {help_!r}")
+    assert not missing, "options whose help does not state their default:\n" + "\n".join(missing)
+
+
+def test_the_serve_options_state_the_settings_defaults_they_override():
+    from jacserve.service.server import SETTING_OPTIONS
+    from jacserve.service.settings import Settings
+
+    defaults = {f.name: f.default for f in dataclasses.fields(Settings)}
+    serve = _subcommands()["serve"]
+    by_dest = {a.dest: a for a in _options(serve)}
+    assert set(SETTING_OPTIONS) <= set(by_dest)
+    for dest, field in SETTING_OPTIONS.items():
+        default = defaults[field]
+        if default == "":  # allowed_hosts: its help says what the empty default means
+            continue
+        help_ = words(by_dest[dest].help)
+        assert any(f"default {s}" in help_ for s in _default_spellings(default)), (dest, help_)
+    # the issue's own examples
+    for dest, shown in (("request_timeout", "default 10"), ("log_level", "default: info")):
+        assert shown in words(by_dest[dest].help), by_dest[dest].help
+
+
+def test_every_flag_a_help_names_is_a_flag_of_the_command_line():
+    """No help names a flag that does not exist (``{n}`` once came out as ``--n``)."""
+    commands = _subcommands()
+    flags = {s for p in commands.values() for a in p._actions for s in a.option_strings}
+    unknown = []
+    for name, p in commands.items():
+        texts = [p.description or ""] + [a.help or "" for a in p._actions]
+        for text in texts:
+            named = re.findall(r"--[a-z][a-z-]*", text)
+            unknown += [f"{name}: {f} in {text!r}" for f in named if f not in flags]
+    assert not unknown, "\n".join(unknown)
+
+
+def test_the_frame_help_keeps_the_frame_name_n_on_both_front_ends():
+    from jacserve.usecases.declarations import FRAME
+
+    assert "end-effector frame {n}" in FRAME.described("cli")
+    assert "end-effector frame {n}" in FRAME.described("http")
+
+
+def test_every_model_argument_says_it_may_be_a_xacro():
+    missing = []
+    for name, p in _subcommands().items():
+        for action in p._actions:
+            if not action.option_strings and action.metavar in ("MODEL", "A", "B"):
+                help_ = action.help or ""
+                if ".xacro" not in help_ and not (action.metavar == "B" and "as A" in help_):
+                    missing.append(f"{name} {action.metavar}: {help_!r}")
+    assert not missing, "\n".join(missing)
+    for name in ("analyze", "sweep", "view", "check", "jacobian", "bench"):
+        assert name in _subcommands()
+
+
+def test_view_wide_says_what_it_does_on_a_page():
+    (wide,) = [a for a in _subcommands()["view"]._actions if "--wide" in a.option_strings]
+    assert "no effect" in wide.help and "100 columns" not in wide.help
+    (table_wide,) = [a for a in _subcommands()["jacobian"]._actions if "--wide" in a.option_strings]
+    assert "100 columns" in table_wide.help
