@@ -12,6 +12,8 @@ import argparse
 import dataclasses
 import re
 
+import pytest
+
 from jacserve.cli import main
 from jacserve.cli.main import get_argument_parser
 
@@ -121,3 +123,67 @@ def test_view_wide_says_what_it_does_on_a_page():
     assert "no effect" in wide.help and "100 columns" not in wide.help
     (table_wide,) = [a for a in _subcommands()["jacobian"]._actions if "--wide" in a.option_strings]
     assert "100 columns" in table_wide.help
+
+
+# ------------------------------------------------------------------ output paths, refused first
+#: Each command that writes a file, with its output flag. The model does not exist, so an error
+#: about the path can only come first if the path is checked before the model is even loaded.
+OUTPUTS = [
+    ("analyze", "no-such-arm", "--report", "r.html"),
+    ("singularity", "no-such-arm", "--grid", "joint1,joint2", "--plot", "map.png"),
+    ("check", "no-such-arm", "--junit", "c.xml"),
+    ("sweep", "no-such-arm", "--grid", "joint1=0:1:3", "--out", "s.npz"),
+    ("snapshot", "no-such-arm", "--out", "g.npz"),
+    ("bench", "no-such-arm", "--plot", "b.png"),
+    ("regress", "no-such-golden.npz", "--junit", "r.xml"),
+]
+
+
+def _with_folder(argv: tuple, folder) -> list[str]:
+    """``argv`` with its output file moved into ``folder``."""
+    return [*argv[:-1], str(folder / argv[-1])]
+
+
+@pytest.mark.parametrize("argv", OUTPUTS, ids=[f"{a[0]} {a[-2]}" for a in OUTPUTS])
+def test_an_output_under_a_missing_folder_or_a_file_is_refused_before_any_work(capsys, tmp_path, argv):
+    a_file = tmp_path / "a-file.txt"
+    a_file.write_text("not a folder")
+    creates = argv[-2] == "--junit"  # a JUnit report makes its missing folders itself
+    cases = [(a_file / "sub", f"{a_file} is a file, not a folder")]
+    if not creates:
+        cases.append((tmp_path / "missing" / "dir", f"folder {tmp_path / 'missing' / 'dir'} does not exist"))
+    for folder, why in cases:
+        code, out, err = run(capsys, *_with_folder(argv, folder))
+        assert code == 1 and out == "" and err.count("\n") == 1, err
+        assert err.startswith(f"jacserve {argv[0]}: error: {argv[-2]} ") and why in err, err
+        assert "no-such" not in err, err  # the path, not the missing model, is what it says
+
+
+def test_an_output_path_that_is_a_folder_is_refused(capsys, tmp_path):
+    code, _, err = run(capsys, "analyze", "no-such-arm", "--report", tmp_path)
+    assert code == 1 and err.count("\n") == 1 and "is a folder; give a file path" in err, err
+
+
+def test_a_report_dir_that_cannot_be_made_is_refused_before_the_model_loads(capsys, tmp_path):
+    a_file = tmp_path / "a-file.txt"
+    a_file.write_text("not a folder")
+    for bad in (a_file, a_file / "reports"):
+        code, _, err = run(capsys, "view", "no-such-arm", "--port", "0", "--report-dir", bad)
+        assert code == 1 and err.count("\n") == 1, err
+        assert err.startswith("jacserve view: error: --report-dir ") and "no-such" not in err, err
+
+
+def test_a_plot_of_a_random_scan_is_refused_before_the_scan(capsys):
+    code, _, err = run(capsys, "singularity", "no-such-arm", "--scan", "50", "--plot", "map.png")
+    assert code == 1 and "--plot draws a grid scan" in err and "no-such" not in err, err
+
+
+def test_an_output_in_an_existing_folder_is_written(capsys, tmp_path):
+    out = tmp_path / "map.png"
+    code, _, err = run(
+        capsys, "singularity", "planar-2r", "--grid", "joint1,joint2", "--steps", "11", "--plot", out
+    )
+    assert code == 0 and out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", err
+    junit = tmp_path / "made" / "here" / "c.xml"  # --junit makes its folders, as before
+    code, _, err = run(capsys, "check", "planar-2r", "--samples", "2", "--junit", junit)
+    assert code == 0 and junit.read_text().startswith("<?xml"), err

@@ -27,13 +27,13 @@ def cmd_analyze(args) -> tuple[dict, str, int]:
     """The main job: audit, Jacobians, singularity, velocity, statics and cross-check at q."""
     from ..usecases.analyze import analyze
 
+    if args.report:  # before any work (cli/main.py has checked that its folder can be written)
+        _check_report_path(args.report)
     robot = load_model(args)
     q = _q_or_random(args, robot)
     qdot = None if args.qdot is None else joint_rates(args, robot, args.qdot)
     wrench = None if args.wrench is None else parse_vector(args.wrench, "--wrench", 6)
     map_joints = _map_joints(args, robot)
-    if args.report:
-        _check_report_path(args.report)
     with progress(args, "analyze") as update:
         step = _Steps(update)
         rep = analyze(robot, q, args.frame, args.rows, qdot, wrench, progress=step)

@@ -17,6 +17,7 @@ from .common import angle_unit, angles, header, joint_positions, load_model, pro
 
 def cmd_singularity(args) -> tuple[dict, str]:
     """Singularity analysis at q, and optionally a scan for singular configurations."""
+    _check_scan_options(args)  # before any work: a scan that could not end as asked is refused now
     robot = load_model(args)
     q = joint_positions(args, robot)
     res = commands.singularity(
@@ -45,6 +46,14 @@ def cmd_singularity(args) -> tuple[dict, str]:
         if note:
             text.insert(2, render.prose(note))
     return data, "\n".join(text)
+
+
+def _check_scan_options(args) -> None:
+    """``--scan`` with ``--grid``, or ``--plot`` with a random scan: refused in one line."""
+    if args.grid is not None and args.scan is not None:
+        raise InputError("give --scan N (random samples) or --grid J1,J2, not both")
+    if args.plot is not None and args.scan is not None:
+        raise InputError("--plot draws a grid scan: add --grid J1,J2 (or drop --scan)")
 
 
 def _case_line(res) -> str:
@@ -137,8 +146,6 @@ def _scan(args, robot, q, data: dict) -> str:
 
     frame = robot.resolve_frame(args.frame)
     grid = None
-    if args.grid is not None and args.scan is not None:
-        raise InputError("give --scan N (random samples) or --grid J1,J2, not both")
     if args.grid is not None:
         grid = tuple(t.strip() for t in args.grid.split(","))
     elif args.scan is None:  # --plot alone: a grid over two joints

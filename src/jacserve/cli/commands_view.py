@@ -6,6 +6,7 @@ import sys
 
 from ..core.errors import JacserveError
 from .arguments import model_args
+from .common import check_output_folder
 
 __all__ = ["add_view", "run_view"]
 
@@ -32,6 +33,7 @@ def run_view(args, in_cli_words=None) -> int:
     from ..view.server import run
 
     try:
+        check_output_folder(args.report_dir, "--report-dir")  # before the model loads
         return run(args)
     except JacserveError as exc:
         sys.stderr.write(f"jacserve view: error: {in_cli_words(exc, args) if in_cli_words else exc}\n")

@@ -6,18 +6,23 @@ The text helpers (headers, units under ``--deg``, the default-rows note) are
 
 from __future__ import annotations
 
+import os
 import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from pathlib import Path
 
 import numpy as np
 
+from ..core.errors import InputError
 from ..core.parsing import parse_vector
 from ..present.texts import angle_unit, angles, crosscheck_line, header, rows_line, shown
 
 __all__ = [
     "angle_unit",
     "angles",
+    "check_output_folder",
+    "check_output_path",
     "crosscheck_line",
     "header",
     "joint_positions",
@@ -42,6 +47,47 @@ def load_model(args):
     if not xacro_args and not package_paths:
         return load(args.model)
     return load(args.model, xacro_args=xacro_args, package_paths=package_paths)
+
+
+def _writable_folder(folder: Path, flag: str, value: str, creates: bool) -> None:
+    """Refuse ``folder`` unless files can be written in it (``creates``: or it can be made)."""
+    existing = folder
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent  # the first folder of the path that exists
+    if not existing.is_dir():
+        raise InputError(f"{flag} {value}: {existing} is a file, not a folder")
+    if existing != folder and not creates:
+        raise InputError(f"{flag} {value}: folder {folder} does not exist; create it first")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise InputError(f"{flag} {value}: folder {existing} is not writable")
+
+
+def check_output_path(value: str, flag: str, creates_folders: bool = False) -> None:
+    """Refuse, before any work, a file path the command could not write (one line naming ``flag``).
+
+    Args:
+        value: the path as given.
+        flag: the option that gave it (``--report``).
+        creates_folders: whether the command makes missing folders itself (``--junit`` does).
+
+    Raises:
+        InputError: the path is a folder, its folder does not exist (and is not made), is a file
+            or is not writable, or the file exists and is not writable.
+    """
+    path = Path(value).expanduser()
+    if path.is_dir():
+        raise InputError(f"{flag} {value}: is a folder; give a file path in it")
+    _writable_folder(path.absolute().parent, flag, value, creates_folders)
+    if path.exists() and not os.access(path, os.W_OK):
+        raise InputError(f"{flag} {value}: the file exists and is not writable")
+
+
+def check_output_folder(value: str, flag: str) -> None:
+    """Refuse, before any work, a folder the command could neither write in nor make."""
+    path = Path(value).expanduser().absolute()
+    if path.exists() and not path.is_dir():
+        raise InputError(f"{flag} {value}: is a file, not a folder")
+    _writable_folder(path, flag, value, creates=True)
 
 
 def _angular(robot) -> list[bool]:

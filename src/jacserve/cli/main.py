@@ -37,6 +37,7 @@ from .commands_batch import cmd_bench, cmd_check, cmd_sweep
 from .commands_regress import add_diff, add_regress, add_snapshot, cmd_diff, cmd_regress, cmd_snapshot
 from .commands_singularity import cmd_singularity
 from .commands_view import add_view, run_view
+from .common import check_output_path
 
 __all__ = ["COMMANDS", "commands", "get_argument_parser", "main", "parse_vector"]  # noqa: F822
 
@@ -321,6 +322,26 @@ def _flags() -> dict[str, str]:
 _COMMAND_FLAGS = {("singularity", "samples"): "--scan"}
 
 
+#: The files each command writes: (dest, flag, whether it makes missing folders itself).
+_OUTPUTS = {
+    "analyze": (("report", "--report", False),),
+    "singularity": (("plot", "--plot", False),),
+    "check": (("junit", "--junit", True),),
+    "regress": (("junit", "--junit", True),),
+    "sweep": (("out", "--out", False),),
+    "snapshot": (("out", "--out", False),),
+    "bench": (("plot", "--plot", False),),
+}
+
+
+def _check_outputs(args) -> None:
+    """Refuse, before the command does any work, an output path it could not write."""
+    for dest, flag, creates in _OUTPUTS.get(args.command, ()):
+        value = getattr(args, dest, None)
+        if value:
+            check_output_path(value, flag, creates_folders=creates)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; return the exit code."""
     argv = _join_vector_values(list(sys.argv[1:] if argv is None else argv))
@@ -341,6 +362,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return run_view(args, _in_cli_words)
     try:
         render.WIDE = bool(getattr(args, "wide", False))
+        _check_outputs(args)
         data, text, *code = commands()[args.command](args)
         out = json.dumps(_json(args, data), indent=2) if getattr(args, "json", False) else render.fit(text)
         if not getattr(args, "json", False):  # text mode: the result's warnings on stderr, one a line
