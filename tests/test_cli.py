@@ -121,7 +121,7 @@ def test_transform_angular_first_twist(capsys):
         (["singularity", "planar-2r", "--scan", "10", "--grid", "joint1,joint2"], "not both"),
         (
             ["singularity", "planar-2r", "--grid", "joint1,joint2", "--plot", "/nonexistent-dir/x.png"],
-            "No such file or directory",
+            "--plot /nonexistent-dir/x.png: folder /nonexistent-dir does not exist",
         ),
         (["check", "ur5", "--samples", "100000000"], "between 1 and 100000"),
         (["bench", "planar-2r", "--plot", "/nonexistent-dir/b.png"], "does not exist"),
