@@ -10,7 +10,12 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 import re
+import socket
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 
@@ -187,3 +192,66 @@ def test_an_output_in_an_existing_folder_is_written(capsys, tmp_path):
     junit = tmp_path / "made" / "here" / "c.xml"  # --junit makes its folders, as before
     code, _, err = run(capsys, "check", "planar-2r", "--samples", "2", "--junit", junit)
     assert code == 0 and junit.read_text().startswith("<?xml"), err
+
+
+# ------------------------------------------------------------------ serve and view: where they listen
+#: An address no machine has (TEST-NET-1, RFC 5737): binding to it fails without any traffic.
+FOREIGN_HOST = "192.0.2.1"
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _jacserve(*argv, timeout: float = 120) -> subprocess.CompletedProcess:
+    """``python -m jacserve ARGV`` in a subprocess with this checkout's sources (bounded in time)."""
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO / "src"), os.environ.get("PYTHONPATH", "")])}
+    return subprocess.run(
+        [sys.executable, "-m", "jacserve", *map(str, argv)],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env=env,
+        stdin=subprocess.DEVNULL,
+    )
+
+
+def test_listen_problem_names_a_busy_port_and_a_foreign_address():
+    from jacserve.core.listening import listen_problem
+
+    with socket.create_server(("127.0.0.1", 0)) as busy:
+        port = busy.getsockname()[1]
+        assert "is in use" in listen_problem("127.0.0.1", port)
+    foreign = listen_problem(FOREIGN_HOST, 8050)
+    assert f"{FOREIGN_HOST} is not an address of this machine" in foreign and "in use" not in foreign
+    assert listen_problem("127.0.0.1", 0) is None  # any free port
+
+
+def test_serve_on_a_port_in_use_is_one_line_and_starts_no_worker(tmp_path):
+    with socket.create_server(("127.0.0.1", 0)) as busy:
+        port = busy.getsockname()[1]
+        done = _jacserve("serve", "--port", port, "--store", tmp_path / "models.sqlite")
+    assert done.returncode == 1 and done.stdout == "", done.stderr
+    assert done.stderr == (
+        f"jacserve serve: error: cannot listen on 127.0.0.1:{port}: port {port} is in use; "
+        "choose another --port (0: any free port)\n"
+    )
+
+
+def test_serve_on_an_address_not_on_this_machine_says_so(tmp_path):
+    done = _jacserve("serve", "--host", FOREIGN_HOST, "--port", "0", "--store", tmp_path / "models.sqlite")
+    assert done.returncode == 1 and done.stderr.count("\n") == 1, done.stderr
+    assert f"{FOREIGN_HOST} is not an address of this machine" in done.stderr and "in use" not in done.stderr
+
+
+def test_view_on_a_port_in_use_says_so_before_loading_the_model(capsys):
+    with socket.create_server(("127.0.0.1", 0)) as busy:
+        port = busy.getsockname()[1]
+        code, _, err = run(capsys, "view", "no-such-arm", "--port", port)
+    assert code == 1 and err == (
+        f"jacserve view: error: cannot listen on 127.0.0.1:{port}: port {port} is in use; "
+        "choose another --port (0: any free port)\n"
+    )
+
+
+def test_view_on_an_address_not_on_this_machine_says_so_not_port_in_use(capsys):
+    code, _, err = run(capsys, "view", "planar-2r", "--host", FOREIGN_HOST)
+    assert code == 1 and err.count("\n") == 1, err
+    assert f"{FOREIGN_HOST} is not an address of this machine" in err and "in use" not in err, err

@@ -12,7 +12,9 @@ in ``--workers`` isolated worker processes. Connections go through
 per-client and global connection and request caps, JSON answers for its own errors);
 ``--limit-concurrency`` is the cap on requests in progress (503 past it), and idle keep-alive
 connections close after 5 s. A bad option (a port outside 1-65535, a store in a folder that does
-not exist) is one line on stderr and exit status 2.
+not exist) is one line on stderr and exit status 2; a port in use, or a ``--host`` that is not an
+address of this machine, is one line and exit status 1, before any worker starts
+(:mod:`jacserve.core.listening`).
 Every log line is one JSON object: the access log (one line per request, see
 :mod:`jacserve.service.middleware`) and uvicorn's own messages.
 """
@@ -26,6 +28,8 @@ import logging
 import sys
 import time
 from pathlib import Path
+
+from ..core.listening import listen_problem
 
 __all__ = ["LOG_CONFIG", "SETTING_OPTIONS", "JsonFormatter", "add_arguments", "run"]
 
@@ -204,6 +208,10 @@ def run(args: argparse.Namespace) -> int:
     except (ValueError, TypeError) as exc:
         sys.stderr.write(f"jacserve serve: error: {exc}\n")
         return 2
+    problem = listen_problem(args.host, args.port)  # a busy port, a foreign host: before any worker
+    if problem is not None:
+        sys.stderr.write(f"jacserve serve: error: {problem}\n")
+        return 1
     problem = check_startup(settings)  # the store and the keys file, before uvicorn starts
     if problem is not None:
         sys.stderr.write(f"jacserve serve: error: {problem}\n")
@@ -230,5 +238,8 @@ def run(args: argparse.Namespace) -> int:
         )
     )
     logging.getLogger("uvicorn.error").addFilter(QuietUvicornFilter())
-    server.run()
+    try:
+        server.run()
+    except SystemExit:  # uvicorn's exit when its start-up fails (its log says why): ours is 1
+        pass
     return 0 if server.started else 1

@@ -15,6 +15,8 @@ import json
 import socket
 import sys
 
+from ..core.listening import listen_problem
+
 __all__ = ["add_arguments", "run"]
 
 
@@ -44,25 +46,17 @@ def add_arguments(parser: argparse.ArgumentParser, model: bool = True) -> None:
 
 
 def _cannot_listen(host: str, port: int) -> str:
+    """The one line for a server that did not start listening (another process took the port)."""
     return f"jacserve view: error: cannot listen on {host}:{port} (in use? choose another --port)\n"
-
-
-def _can_listen(host: str, port: int) -> bool:
-    """Whether ``host:port`` can be bound now (checked before announcing the URL)."""
-    try:
-        with socket.create_server((host, port)):
-            return True
-    except (OSError, OverflowError):
-        return False
 
 
 def _free_port(host: str) -> int:
     """A port free on ``host`` now (``--port 0``: the URL announced is the one served)."""
     try:
-        with socket.create_server((host, 0)) as s:
+        with socket.create_server((host, 0), family=socket.AF_INET6 if ":" in host else socket.AF_INET) as s:
             return int(s.getsockname()[1])
     except OSError:
-        return 0  # the host itself cannot be bound: _can_listen says so
+        return 0  # the host itself cannot be bound: listen_problem says why
 
 
 def _load(args: argparse.Namespace):
@@ -103,6 +97,10 @@ def run(args: argparse.Namespace) -> int:
             "valid ports: 1-65535 (0: any free port)\n"
         )
         return 2
+    problem = listen_problem(args.host, args.port)  # before the model loads: a busy port, a foreign host
+    if problem is not None:
+        sys.stderr.write(f"jacserve view: error: {problem}\n")
+        return 1
     robot = _load(args)
     degrees = bool(getattr(args, "deg", False))
     session = ViewSession(
@@ -111,8 +109,9 @@ def run(args: argparse.Namespace) -> int:
     app = create_app(session)
     host = args.host
     port = args.port or _free_port(host)
-    if not _can_listen(host, port):
-        sys.stderr.write(_cannot_listen(host, port))
+    problem = listen_problem(host, port)  # again: the model took a while, the port may be taken now
+    if problem is not None:
+        sys.stderr.write(f"jacserve view: error: {problem}\n")
         return 1
     url = f"http://{host}:{port}/"
     sys.stderr.write(
