@@ -255,3 +255,64 @@ def test_view_on_an_address_not_on_this_machine_says_so_not_port_in_use(capsys):
     code, _, err = run(capsys, "view", "planar-2r", "--host", FOREIGN_HOST)
     assert code == 1 and err.count("\n") == 1, err
     assert f"{FOREIGN_HOST} is not an address of this machine" in err and "in use" not in err, err
+
+
+# ------------------------------------------------------------------ singularity --grid … --plot
+def _plotted(capsys, monkeypatch, tmp_path, *extra):
+    """What ``singularity planar-2r --grid joint1,joint2 --plot`` draws, measured as matplotlib laid
+    it out just before writing the PNG (``png()`` closes the figure)."""
+    from jacserve.present import plots
+
+    drawn = []
+    real_png = plots.png
+
+    def measure(fig):
+        fig.canvas.draw()
+        renderer = fig.canvas.get_renderer()
+        (bar,) = [a for a in fig.axes if a.get_label() == "<colorbar>"]
+        others = [a for a in fig.axes if a is not bar]
+        drawn.append(
+            {
+                "dpi": fig.dpi,
+                "bar_label": bar.yaxis.label.get_text(),
+                "bar_label_box": bar.yaxis.label.get_window_extent(renderer),
+                "right_label": others[-1].yaxis.label.get_text(),
+                "right_axis_box": others[-1].yaxis.get_tightbbox(renderer),  # "y [m]" and its ticks
+                "panels": [a.get_tightbbox(renderer) for a in others],
+                "stars": [
+                    (list(line.get_xdata()), list(line.get_ydata()))
+                    for line in others[0].get_lines()
+                    if line.get_marker() == "*" and len(line.get_xdata())
+                ],
+                "legend": [t.get_text() for t in others[0].get_legend().get_texts()],
+            }
+        )
+        return real_png(fig)
+
+    monkeypatch.setattr(plots, "png", measure)
+    out = tmp_path / "map.png"
+    argv = ("singularity", "planar-2r", "--grid", "joint1,joint2", "--steps", "21", "--plot", out, *extra)
+    code, _, err = run(capsys, *argv)
+    assert code == 0 and out.exists(), err
+    (figure,) = drawn
+    return figure
+
+
+@pytest.mark.parametrize("q", ["0.3,0.9", "-2,-1", "2.5,0.9"])  # the last two: the right panel's y < 0
+def test_the_colour_bar_label_keeps_clear_of_the_right_panel(capsys, monkeypatch, tmp_path, q):
+    fig = _plotted(capsys, monkeypatch, tmp_path, f"--q={q}")
+    label, right = fig["bar_label_box"], fig["right_axis_box"]
+    assert fig["bar_label"].startswith("manipulability") and fig["right_label"] == "y [m]"
+    assert label.width > 0 and right.width > 0
+    assert not label.overlaps(right)
+    gap_pt = (right.x0 - label.x1) / fig["dpi"] * 72
+    assert gap_pt >= 10, f"only {gap_pt:.1f} pt between the colour-bar label and the right panel"
+    the_map, arm = fig["panels"]
+    assert not the_map.overlaps(arm)
+
+
+def test_the_map_stars_the_given_q_and_nothing_without_it(capsys, monkeypatch, tmp_path):
+    fig = _plotted(capsys, monkeypatch, tmp_path, "--q", "0.3,0.9")
+    assert fig["stars"] == [([0.3], [0.9])] and "the current q" in fig["legend"]
+    fig = _plotted(capsys, monkeypatch, tmp_path)  # no --q: the scan holds nothing, no star
+    assert fig["stars"] == [] and "the current q" not in fig["legend"]

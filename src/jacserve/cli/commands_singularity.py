@@ -217,12 +217,7 @@ def _plot(args, robot, q, frame, res, data) -> str:
 
     if res.grid is None:
         raise InputError("--plot draws a grid scan: add --grid J1,J2 (or drop --scan)")
-    plt = plots.pyplot()
-    planar = plots.is_planar(robot, q)
-    fig, axes = plt.subplots(1, 2 if planar else 1, figsize=(12 if planar else 6.4, 5.0), squeeze=False)
-    plots.manipulability_map(res, robot, axes[0][0])
-    if planar:
-        plots.arm_figure(robot, q, frame, axes[0][1])
+    fig = plots.scan_figure(robot, q, frame, res, star=args.q is not None)
     with open(args.plot, "wb") as fh:
         fh.write(plots.png(fig))
     data["plot"] = args.plot

@@ -28,6 +28,7 @@ __all__ = [
     "manipulability_map",
     "png",
     "pyplot",
+    "scan_figure",
     "workspace_map",
 ]
 
@@ -135,6 +136,31 @@ def manipulability_map(scan: ScanResult, robot: Robot, ax=None, q: np.ndarray | 
     ax.set_title(f"{robot.name}: manipulability, frame {scan.frame}, rows {','.join(scan.rows)}")
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), fontsize=7, framealpha=0.8, ncol=1)
     return ax
+
+
+def scan_figure(robot: Robot, q: np.ndarray, frame: str, scan: ScanResult, star: bool = True):
+    """``singularity --grid … --plot``: the manipulability map and, for a planar arm, the arm at q.
+
+    The figure is laid out by matplotlib's constrained layout, so the colour bar's label, the
+    legend under the map and the right panel's axis labels never overlap.
+
+    Args:
+        robot: the model.
+        q: the configuration the other joints are held at (and the arm is drawn at).
+        frame: the end-effector frame.
+        scan: the grid scan to map.
+        star: mark ``q`` on the map with a white star (the CLI does when ``--q`` is given).
+    """
+    plt = _plt()
+    planar = is_planar(robot, q)
+    fig, axes = plt.subplots(
+        1, 2 if planar else 1, figsize=(12.8 if planar else 6.4, 5.6), squeeze=False, layout="constrained"
+    )
+    fig.get_layout_engine().set(w_pad=0.1, wspace=0.08)
+    manipulability_map(scan, robot, axes[0][0], q=q if star else None)
+    if planar:
+        arm_figure(robot, q, frame, axes[0][1])
+    return fig
 
 
 def arm_figure(robot: Robot, q: np.ndarray, frame: str, ax=None, planes=("xy",)):
