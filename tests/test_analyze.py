@@ -253,7 +253,7 @@ def test_report_at_a_singularity_draws_the_lost_direction_and_numbers_singular_p
     assert len(points) == len(data["map"].points) >= 1
     assert [p[0] for p in points] == [str(k) for k in range(1, len(points) + 1)]
     for row, p in zip(points, data["map"].points):
-        assert row[1] == (p.kind or "unclassified")
+        assert row[2] == (p.kind or "unclassified")
         assert min(abs(p.q[1]), abs(abs(p.q[1]) - np.pi)) < 1e-6  # on θ2 = 0 or ±π (closed form)
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import os
 import re
 import socket
@@ -17,6 +18,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from jacserve.cli import main
@@ -316,3 +318,75 @@ def test_the_map_stars_the_given_q_and_nothing_without_it(capsys, monkeypatch, t
     assert fig["stars"] == [([0.3], [0.9])] and "the current q" in fig["legend"]
     fig = _plotted(capsys, monkeypatch, tmp_path)  # no --q: the scan holds nothing, no star
     assert fig["stars"] == [] and "the current q" not in fig["legend"]
+
+
+# ------------------------------------------------------------------ the report's singular configurations
+def _report_points(page: str) -> tuple[str, list[dict]]:
+    """The summary line and the rows (by column name) of the report's table of singular configurations."""
+    at = page.index("<h3>Singular configurations on the map</h3>")
+    rest = page[at:]
+    summary = re.sub(r"<[^>]+>", "", rest.split("<p>", 1)[1].split("</p>", 1)[0])
+    table = rest.split("<table>", 1)[1].split("</table>", 1)[0]
+    heads = [re.sub(r"<[^>]+>", "", h) for h in re.findall(r"<th>(.*?)</th>", table)]
+    rows = [
+        dict(zip(heads, (re.sub(r"<[^>]+>", "", c) for c in re.findall(r"<td>(.*?)</td>", row))))
+        for row in re.findall(r"<tr>(.*?)</tr>", table.split("<tbody>", 1)[1])
+    ]
+    return summary, rows
+
+
+@pytest.mark.parametrize("steps", [81, 21])  # 81: the report's own grid; 21: points at both θ2 = -π and π
+def test_the_report_groups_the_singular_configurations_by_curve_with_their_location(robot, steps):
+    from jacserve.present import report as html_report
+    from jacserve.usecases.analyze import analyze
+
+    r = robot("planar-2r")
+    q = np.array([0.3, 0.9])
+    page, data = html_report.build(r, analyze(r, q), steps=steps)
+    summary, rows = _report_points(page)
+    points = data["map"].points
+    assert len(rows) == len(points) == 12
+    assert [row["#"] for row in rows] == [str(k) for k in range(1, 13)]  # numbered as on the map
+    # det J = l1 l2 sin θ2: the singular set is θ2 = 0 and θ2 = ±π (one angle), two curves
+    theta2 = np.array([p.q[1] for p in points])
+    on_zero = np.abs(theta2) < 1e-6
+    assert np.all(on_zero | (np.abs(np.abs(theta2) - np.pi) < 1e-6))
+    curves = [int(row["curve"]) for row in rows]
+    assert {curves[k] for k in np.flatnonzero(on_zero)} != {curves[k] for k in np.flatnonzero(~on_zero)}
+    assert len({curves[k] for k in np.flatnonzero(on_zero)}) == 1
+    assert len({curves[k] for k in np.flatnonzero(~on_zero)}) == 1
+    assert curves == sorted(curves)  # grouped: each curve's rows together
+    if steps == 21:
+        assert (theta2 > 3).any() and (theta2 < -3).any()  # θ2 = π and -π both found, one curve
+    assert "12 singular configurations on 2 singular curves" in words(summary), summary
+    # the location column is the one the CLI's scan shows for the same points
+    assert [row["location"] for row in rows] == [p.location or "-" for p in points]
+    assert {row["location"] for row in rows} == {"elbow"}  # the planar 2R's only singularity: its elbow
+
+
+def test_the_report_location_matches_the_cli_scan_of_the_same_grid(capsys, robot):
+    from jacserve.present import report as html_report
+    from jacserve.usecases.analyze import analyze
+
+    r = robot("ur5")
+    q = np.array([0.1, -1.0, 1.2, -0.3, 0.8, 0.2])
+    page, _ = html_report.build(r, analyze(r, q), map_joints=("elbow_joint", "wrist_2_joint"), steps=21)
+    _, rows = _report_points(page)
+    code, out, err = run(
+        capsys,
+        "singularity",
+        "ur5",
+        "--q",
+        "0.1,-1.0,1.2,-0.3,0.8,0.2",
+        "--grid",
+        "elbow_joint,wrist_2_joint",
+        "--steps",
+        "21",
+        "--json",
+    )
+    assert code == 0, err
+    cli = json.loads(out)["scan"]["points"]  # the same grid scan: the same points, in another order
+    assert len(rows) == len(cli) >= 2
+    assert sorted(row["location"] for row in rows) == sorted(p["location"] or "-" for p in cli)
+    assert sorted(row["kind"] for row in rows) == sorted(p["kind"] for p in cli)
+    assert {"wrist", "elbow"} <= {row["location"] for row in rows}  # q5 = 0 or ±π, and q3 = 0 or ±π

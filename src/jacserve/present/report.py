@@ -22,6 +22,7 @@ vectors), the velocity (input q̇, units), the statics (gravity torques apart), 
 from __future__ import annotations
 
 import base64
+import dataclasses
 import hashlib
 import html
 import sys
@@ -32,6 +33,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..analysis.scan import scan
+from ..analysis.scan_curves import singular_curves
 from . import capacity_plot, plots, scene, view3d
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -149,7 +151,9 @@ def build(
     Returns:
         ``(html, data)``; ``data`` holds ``scene`` (the :class:`~jacserve.present.scene.ArmScene`
         drawn), ``view3d`` (the plotly figure), ``arm`` (the static drawing's semi-axes),
-        ``sweeps``, ``map`` (the scan) and, for planar arms, ``workspace``.
+        ``sweeps``, ``map`` (the scan, its points in curve order), ``curves`` (each point's singular
+        curve: :func:`~jacserve.analysis.scan_curves.singular_curves`) and, for planar arms,
+        ``workspace``.
     """
     say = progress or (lambda _msg: None)
     q = np.asarray(report["q"], dtype=float)
@@ -179,19 +183,19 @@ def build(
         say("figure: manipulability map")
         names = robot.joint_names
         pair = map_joints or ((names[0], names[1]) if robot.n == 2 else (names[1], names[2]))
-        sc = scan(robot, q, frame, rows=rows, grid=pair, steps=steps, max_points=12)
-        data["map"] = sc
+        sc, curves = _by_curve(robot, scan(robot, q, frame, rows=rows, grid=pair, steps=steps, max_points=12))
+        data["map"], data["curves"] = sc, curves
         ax = plots.manipulability_map(sc, robot, q=q)
         figures.append(
             _figure(
                 "Manipulability map",
                 f"Manipulability over {pair[0]} × {pair[1]} (others at q), the singular curves in red, "
                 "the current q as a white star and the refined singular configurations numbered as in "
-                "the table below, coloured by kind (boundary red, interior orange).",
+                "the table below (curve by curve), coloured by kind (boundary red, interior orange).",
                 plots.png(ax.figure),
             )
         )
-        points = _points_table(robot, sc)
+        points = _points_table(robot, sc, curves)
 
     if planar:
         figures.append(_workspace_figure(robot, frame, data, say))
@@ -259,22 +263,60 @@ def _arm(robot: Robot, q: np.ndarray, frame: str, rows, data: dict) -> tuple[str
     return interactive, drawing
 
 
-def _points_table(robot: Robot, sc) -> str:
-    """The map's refined singular configurations, numbered as on the map."""
+def _by_curve(robot: Robot, sc):
+    """The scan with its points in curve order (along each curve by the swept joints), and their curves."""
+    if not sc.points:
+        return sc, ()
+    curves = singular_curves(robot, sc)
+    ia, ib = (robot.joint_names.index(j) for j in sc.grid["joints"])
+    order = sorted(range(len(sc.points)), key=lambda k: (curves[k], sc.points[k].q[ia], sc.points[k].q[ib]))
+    points = tuple(sc.points[k] for k in order)
+    return dataclasses.replace(sc, points=points), tuple(curves[k] for k in order)
+
+
+def _points_table(robot: Robot, sc, curves: tuple[int, ...]) -> str:
+    """The map's refined singular configurations, grouped by the singular curve they lie on.
+
+    Numbered as on the map; the location (wrist, elbow, shoulder) is the one the CLI's scan shows.
+    """
     if not sc.points:
         return "<p>No singular configuration found on the map's grid.</p>"
-    return "<h3>Singular configurations on the map</h3>" + _table(
-        ["#", "kind", f"q [{', '.join(u for u, _ in _units(robot))}]", "σ_min (scaled)", "lost direction"],
-        [
+    groups = sorted(set(curves))
+    numbers = {c: [k for k, on in enumerate(curves, 1) if on == c] for c in groups}  # consecutive
+    spans = "; ".join(
+        f"curve {c}: #{ks[0]}" + (f"–#{ks[-1]}" if len(ks) > 1 else "") for c, ks in numbers.items()
+    )
+    summary = (
+        f"<p>{len(sc.points)} singular configuration{'s' if len(sc.points) != 1 else ''} on "
+        f"{len(groups)} singular curve{'s' if len(groups) != 1 else ''} of the map's grid (a curve: one "
+        f"connected red line; a joint swept over a full turn has its two ends joined): {spans}.</p>"
+    )
+    return (
+        "<h3>Singular configurations on the map</h3>"
+        + summary
+        + _table(
             [
-                str(k),
-                f'<span style="color:{_KIND_CSS.get(p.kind, "#777")}">{p.kind or "unclassified"}</span>',
-                _vec(p.q, 4),
-                _sci(p.sigma_min),
-                html.escape(p.lost_direction),
-            ]
-            for k, p in enumerate(sc.points, 1)
-        ],
+                "#",
+                "curve",
+                "kind",
+                "location",
+                f"q [{', '.join(u for u, _ in _units(robot))}]",
+                "σ_min (scaled)",
+                "lost direction",
+            ],
+            [
+                [
+                    str(k),
+                    str(c),
+                    f'<span style="color:{_KIND_CSS.get(p.kind, "#777")}">{p.kind or "unclassified"}</span>',
+                    html.escape(p.location or "-"),
+                    _vec(p.q, 4),
+                    _sci(p.sigma_min),
+                    html.escape(p.lost_direction),
+                ]
+                for k, (p, c) in enumerate(zip(sc.points, curves), 1)
+            ],
+        )
     )
 
 
