@@ -13,6 +13,7 @@ import dataclasses
 import json
 import os
 import re
+import shutil
 import socket
 import subprocess
 import sys
@@ -390,3 +391,52 @@ def test_the_report_location_matches_the_cli_scan_of_the_same_grid(capsys, robot
     assert sorted(row["location"] for row in rows) == sorted(p["location"] or "-" for p in cli)
     assert sorted(row["kind"] for row in rows) == sorted(p["kind"] for p in cli)
     assert {"wrist", "elbow"} <= {row["location"] for row in rows}  # q5 = 0 or ±π, and q3 = 0 or ±π
+
+
+# ------------------------------------------------------------------ make demo and the README
+LONG_STEPS = ("-m venv", "pip install", "jacserve analyze", "pytest")
+
+
+@pytest.mark.skipif(
+    shutil.which("make") is None, reason="make is not installed (the README's set-up needs it)"
+)
+@pytest.mark.parametrize("target", ["demo", "test"])
+def test_make_says_what_it_does_before_each_long_step(target):
+    """``make -n -B`` lists every recipe line without running it: each long step follows an echo."""
+    done = subprocess.run(
+        ["make", "-n", "-B", target, "VENV=.venv-dry-run"],  # -n: nothing is made, not even the venv
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=True,
+    )
+    lines = done.stdout.splitlines()
+    long_steps = [
+        i
+        for i, line in enumerate(lines)
+        if not line.startswith("echo ") and any(step in line for step in LONG_STEPS)
+    ]
+    assert len(long_steps) >= 3, lines  # the venv, pip twice (and the demo's analysis or the tests)
+    for i in long_steps:
+        assert i > 0 and lines[i - 1].startswith("echo ") and "jacserve:" in lines[i - 1], lines[
+            i - 1 : i + 1
+        ]
+
+
+def _setup_section() -> str:
+    text = (REPO / "README.md").read_text(encoding="utf-8")
+    return text.split("## Set-up", 1)[1].split("\n## ", 1)[0]
+
+
+def test_the_readme_says_make_test_needs_chromium_and_how_to_install_it():
+    setup = words(_setup_section())
+    assert "`make test` also needs **Chromium** for its browser tests" in setup
+    assert "skipped" in setup and "`.ci/run` installs it" in setup
+    assert "`sudo apt-get install chromium`" in setup
+    ci = (REPO / ".ci" / "run").read_text(encoding="utf-8")
+    assert "apt-get install -y -qq chromium" in ci  # what the README says .ci/run does, it does
+    # the browser tests skip without it, as the README says
+    for name in ("test_analyze.py", "test_view.py"):
+        source = (REPO / "tests" / name).read_text(encoding="utf-8")
+        assert 'shutil.which("chromium")' in source and "skipif" in source, name
