@@ -4,7 +4,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: install demo test lint clean
+.PHONY: install demo test lint screenshots clean
 
 install: $(STAMP)
 
@@ -31,7 +31,12 @@ test: install
 	$(PY) -m pytest -q
 
 lint: install
-	$(PY) -m ruff check src tests benchmarks
+	$(PY) -m ruff check src tests benchmarks scripts
+
+# The README's screenshots (docs/img/report.png, docs/img/view.png), shot anew in headless Chromium.
+screenshots: install
+	@echo "jacserve: regenerating docs/img with headless Chromium (the report and jacserve view)"
+	$(PY) scripts/make_screenshots.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache

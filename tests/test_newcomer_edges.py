@@ -440,3 +440,74 @@ def test_the_readme_says_make_test_needs_chromium_and_how_to_install_it():
     for name in ("test_analyze.py", "test_view.py"):
         source = (REPO / "tests" / name).read_text(encoding="utf-8")
         assert 'shutil.which("chromium")' in source and "skipif" in source, name
+
+
+# ------------------------------------------------------------------ docs/img: made by a script
+def _screenshots_script():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        "make_screenshots", REPO / "scripts" / "make_screenshots.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _png_size(path: Path) -> tuple[int, int]:
+    head = path.read_bytes()[:24]
+    assert head[:8] == b"\x89PNG\r\n\x1a\n", path
+    return int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
+
+
+def test_every_screenshot_in_the_readme_is_made_by_the_script_from_the_readme_command():
+    script = _screenshots_script()
+    readme = (REPO / "README.md").read_text(encoding="utf-8")
+    images = set(re.findall(r"\]\(docs/img/(\w+)\.png\)", readme))
+    assert images == set(script.SHOTS) == {p.stem for p in (REPO / "docs" / "img").glob("*.png")}
+    for name, (size, argv) in script.SHOTS.items():
+        assert "jacserve " + " ".join(argv) in readme, argv  # the command the README shows beside it
+        assert _png_size(REPO / "docs" / "img" / f"{name}.png") == size
+    assert script.VIEW_READOUTS["condition_number"] == "∞" and script.VIEW_READOUTS["rank"] == "5"
+
+
+@pytest.mark.skipif(
+    shutil.which("make") is None, reason="make is not installed (the README's set-up needs it)"
+)
+def test_make_screenshots_runs_the_script():
+    done = subprocess.run(
+        ["make", "-n", "-B", "screenshots", "VENV=.venv-dry-run"],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=True,
+    )
+    assert ".venv-dry-run/bin/python scripts/make_screenshots.py" in done.stdout, done.stdout
+
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+@pytest.mark.skipif(
+    not CHROMIUM and not os.environ.get("JACSERVE_REQUIRE_CHROMIUM"),
+    reason="Chromium is not installed here (.ci/run installs it and requires this test)",
+)
+def test_the_view_screenshot_is_shot_at_the_wrist_singularity_showing_infinity(tmp_path):
+    assert CHROMIUM, "JACSERVE_REQUIRE_CHROMIUM is set but chromium is missing"
+    done = subprocess.run(
+        [
+            sys.executable,
+            str(REPO / "scripts" / "make_screenshots.py"),
+            "--only",
+            "view",
+            "--out",
+            str(tmp_path),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=400,
+    )
+    assert done.returncode == 0, done.stderr
+    assert _png_size(tmp_path / "view.png") == (1200, 700)
+    assert "'condition_number': '∞'" in done.stdout and "'rank': '5'" in done.stdout, done.stdout

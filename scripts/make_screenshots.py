@@ -1,0 +1,171 @@
+"""Regenerate the README's screenshots in docs/img from the current code (``make screenshots``).
+
+* ``docs/img/report.png``: the top of the report of ``jacserve analyze planar-2r --q 0.3,0.9
+  --qdot 0.1,0.2 --report …`` (the pose and the 3D view), as headless Chromium draws it;
+* ``docs/img/view.png``: ``jacserve view ur5 --q 0.1,-1.0,1.2,-0.3,0,0.2`` at its wrist singularity
+  (q5 = 0: rank 5, condition number ∞), served on a free loopback port and shot once its page has
+  asked the server for the arm and filled its readouts.
+
+Each shot is checked before it is written: the view's readouts must show the singularity (the
+page's DOM, dumped by the same browser), so a screenshot of a broken page is never committed.
+Needs a ``chromium`` (or ``chromium-browser``) command; nothing is fetched from the network. Run
+from the checkout: ``python scripts/make_screenshots.py [--out DIR] [--only report|view]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import os
+import re
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+import urllib.request
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+
+#: The shots: name -> (window size [px], the command the README shows for it).
+SHOTS = {
+    "report": ((1000, 1150), ["analyze", "planar-2r", "--q", "0.3,0.9", "--qdot", "0.1,0.2"]),
+    "view": ((1200, 700), ["view", "ur5", "--q", "0.1,-1.0,1.2,-0.3,0,0.2"]),
+}
+#: What the view's readouts must show at its wrist singularity before the shot is kept.
+VIEW_READOUTS = {"rank": "5", "singular": "yes", "condition_number": "∞", "kind": "interior"}
+
+
+def find_chromium() -> str | None:
+    """The Chromium command on PATH, if any."""
+    return shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+def _env() -> dict[str, str]:
+    """The environment of the jacserve subprocesses: this checkout's sources first."""
+    path = os.pathsep.join(p for p in (str(REPO / "src"), os.environ.get("PYTHONPATH", "")) if p)
+    return {**os.environ, "PYTHONPATH": path}
+
+
+def _browser(chromium: str, profile: Path, size: tuple[int, int], *args: str) -> subprocess.CompletedProcess:
+    """Headless Chromium on a local page (``args``: what to do and the URL), bounded in time."""
+    sandbox = ["--no-sandbox"] if hasattr(os, "geteuid") and os.geteuid() == 0 else []  # root only
+    command = [
+        chromium,
+        "--headless",
+        *sandbox,
+        "--disable-gpu",
+        "--no-first-run",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--hide-scrollbars",
+        f"--user-data-dir={profile}",
+        f"--window-size={size[0]},{size[1]}",
+        "--virtual-time-budget=15000",  # let plotly draw and the page ask its server
+        *args,
+    ]
+    return subprocess.run(command, capture_output=True, text=True, timeout=180, check=True)
+
+
+def _free_port() -> int:
+    """A TCP port free on loopback now."""
+    with socket.create_server(("127.0.0.1", 0)) as s:
+        return int(s.getsockname()[1])
+
+
+def shoot_report(chromium: str, out: Path, work: Path) -> str:
+    """``report.png``: the report of the README's command, its top as a browser shows it."""
+    size, argv = SHOTS["report"]
+    page = work / "planar-2r.html"
+    subprocess.run(
+        [sys.executable, "-m", "jacserve", *argv, "--report", str(page)],
+        env=_env(),
+        check=True,
+        capture_output=True,
+        timeout=600,
+    )
+    _browser(chromium, work / "profile-report", size, f"--screenshot={out}", page.as_uri())
+    return f"{out}: {' '.join(['jacserve', *argv])} --report …, top {size[0]}×{size[1]} px"
+
+
+@contextlib.contextmanager
+def _served(argv: list[str]):
+    """``jacserve view`` on a free loopback port until the block ends; yields its URL."""
+    port = _free_port()
+    command = [sys.executable, "-m", "jacserve", *argv, "--port", str(port)]
+    proc = subprocess.Popen(command, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    url = f"http://127.0.0.1:{port}/"
+    try:
+        deadline = time.monotonic() + 120
+        while True:  # bounded wait for the page to answer
+            if proc.poll() is not None:
+                raise RuntimeError(f"jacserve view stopped: {proc.stderr.read().decode().strip()}")
+            try:
+                with urllib.request.urlopen(url, timeout=2):
+                    break
+            except OSError:
+                if time.monotonic() > deadline:
+                    raise RuntimeError("jacserve view did not answer within 120 s") from None
+                time.sleep(0.3)
+        yield url
+    finally:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait(timeout=30)
+
+
+def readouts(dom: str) -> dict[str, str]:
+    """The view page's readouts (``<td id="r-KEY">VALUE</td>``) from its dumped DOM."""
+    return dict(re.findall(r'<td id="r-(\w+)"[^>]*>([^<]*)</td>', dom))
+
+
+def shoot_view(chromium: str, out: Path, work: Path) -> str:
+    """``view.png``: the live page at the UR5's wrist singularity, once it shows ∞ and rank 5."""
+    size, argv = SHOTS["view"]
+    with _served(argv) as url:
+        dom = _browser(chromium, work / "profile-dom", size, "--dump-dom", url).stdout
+        shown = readouts(dom)
+        wrong = {k: shown.get(k) for k, v in VIEW_READOUTS.items() if shown.get(k) != v}
+        if wrong:
+            raise RuntimeError(f"the view does not show the singularity: {wrong} (expected {VIEW_READOUTS})")
+        _browser(chromium, work / "profile-view", size, f"--screenshot={out}", url)
+    return f"{out}: {' '.join(['jacserve', *argv])}, {size[0]}×{size[1]} px; readouts {shown}"
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Shoot every screenshot (or ``--only`` those) into ``--out``; 0 when all were written."""
+    parser = argparse.ArgumentParser(description="Regenerate docs/img's screenshots with headless Chromium.")
+    parser.add_argument("--out", type=Path, default=REPO / "docs" / "img", help="folder (default docs/img)")
+    parser.add_argument("--only", choices=sorted(SHOTS), action="append", help="one shot (repeatable)")
+    args = parser.parse_args(argv)
+    chromium = find_chromium()
+    if chromium is None:
+        sys.stderr.write(
+            "make_screenshots: needs chromium (Debian: apt-get install chromium; "
+            "Ubuntu: apt-get install chromium-browser)\n"
+        )
+        return 2
+    if not args.out.is_dir():
+        sys.stderr.write(f"make_screenshots: --out {args.out} is not a folder\n")
+        return 2
+    shots = {"report": shoot_report, "view": shoot_view}
+    with tempfile.TemporaryDirectory(prefix="jacserve-shots-") as tmp:
+        for name in args.only or sorted(SHOTS):
+            try:
+                print(shots[name](chromium, args.out / f"{name}.png", Path(tmp)))
+            except (RuntimeError, subprocess.SubprocessError) as exc:
+                sys.stderr.write(f"make_screenshots: {name}: {exc}\n")
+                return 1
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
