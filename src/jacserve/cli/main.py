@@ -1,6 +1,6 @@
 """The ``jacserve`` command line: parser built apart from ``main``, dispatch by table.
 
-Every analysis command takes a MODEL (URDF path, bundled name or example-robot-data name),
+Every analysis command takes a MODEL (URDF or .xacro path, bundled name or example-robot-data name),
 ``--q`` (comma-separated joint positions [rad or m] in the model's joint order; ``pi``
 multiples such as ``-pi/2`` are accepted, and ``(0.3, 0.9)``, ``[0.3,0.9]`` or a trailing comma),
 ``--deg`` (angles in degrees, in and out; the JSON stays in SI radians), ``--frame``, ``--json``
@@ -28,6 +28,7 @@ from ..usecases.catalog import analyses
 from ..usecases.declarations import ROWS, Kind
 from . import derived
 from .arguments import DEG_HELP as _DEG_HELP
+from .arguments import MODEL_HELP as _MODEL_HELP
 from .arguments import model_args as _model_args
 from .arguments import xacro_args as _xacro_args
 from .commands_analyze import cmd_analyze
@@ -36,6 +37,7 @@ from .commands_batch import cmd_bench, cmd_check, cmd_sweep
 from .commands_regress import add_diff, add_regress, add_snapshot, cmd_diff, cmd_regress, cmd_snapshot
 from .commands_singularity import cmd_singularity
 from .commands_view import add_view, run_view
+from .common import check_output_path
 
 __all__ = ["COMMANDS", "commands", "get_argument_parser", "main", "parse_vector"]  # noqa: F822
 
@@ -104,7 +106,7 @@ def _add_info(sub) -> None:
 def _add_check(sub) -> None:
     """The ``check`` subcommand."""
     p = sub.add_parser("check", help="Pinocchio vs native vs finite differences (regression tests)")
-    p.add_argument("model", metavar="MODEL", nargs="?", help="a model, or use --all")
+    p.add_argument("model", metavar="MODEL", nargs="?", help=f"{_MODEL_HELP}; or use --all")
     p.add_argument("--all", action="store_true", help="every bundled and example-robot-data arm")
     p.add_argument("--samples", type=int, default=20, help="random configurations per model (default 20)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
@@ -118,7 +120,7 @@ def _add_check(sub) -> None:
 def _add_analyze(sub) -> None:
     """The ``analyze`` subcommand."""
     p = sub.add_parser("analyze", help="the main job: everything at one configuration, --report FILE.html")
-    p.add_argument("model", metavar="MODEL", help="URDF path, bundled model name or example-robot-data name")
+    p.add_argument("model", metavar="MODEL", help=_MODEL_HELP)
     p.add_argument(
         "--q", help="joint positions as for the other commands, or random[:SEED] (default: neutral)"
     )
@@ -136,7 +138,7 @@ def _add_analyze(sub) -> None:
 def _add_sweep(sub) -> None:
     """The ``sweep`` subcommand."""
     p = sub.add_parser("sweep", help="Jacobian measures over a joint grid or random samples, chunked, Dask")
-    p.add_argument("model", metavar="MODEL", help="URDF path, bundled model name or example-robot-data name")
+    p.add_argument("model", metavar="MODEL", help=_MODEL_HELP)
     p.add_argument("--frame", help="end-effector frame (default: the model's tip)")
     p.add_argument("--rows", help=_ROWS_HELP)
     p.add_argument("--q", help="where the joints not swept are held [rad|m] (default: neutral)")
@@ -154,7 +156,8 @@ def _add_sweep(sub) -> None:
         "--measure",
         default="manipulability,sigma_min,condition,rank",
         help="comma-separated: manipulability, sigma_min, sigma_max, condition, inverse_condition, "
-        "rank, det, manipulability_translation, manipulability_rotation",
+        "rank, det, manipulability_translation, manipulability_rotation "
+        "(default: manipulability,sigma_min,condition,rank)",
     )
     p.add_argument("--out", required=True, help="RESULT.npz or RESULT.parquet")
     p.add_argument("--chunk", type=int, default=10_000, help="configurations per chunk (default 10000)")
@@ -197,7 +200,13 @@ def _add_transform(sub) -> None:
     p.add_argument("--matrix", help="the 4×4 T_a_b, 16 numbers row-major")
     p.add_argument("--twist", help="a twist of frame b, 6 numbers in --order")
     p.add_argument("--wrench", help="a wrench at frame b, 6 numbers in --order (force first if linear-first)")
-    p.add_argument("--order", default="linear-first", choices=["linear-first", "angular-first"])
+    p.add_argument(
+        "--order",
+        default="linear-first",
+        choices=["linear-first", "angular-first"],
+        help="the 6-vectors' order: linear-first [v; ω] / [f; n] or angular-first [ω; v] / [n; f] "
+        "(default: linear-first)",
+    )
     p.add_argument("--json", action="store_true", help="machine-readable JSON on stdout")
 
 
@@ -228,10 +237,15 @@ def get_argument_parser() -> argparse.ArgumentParser:
         add(sub)
     for name, p in sub.choices.items():
         if name != "serve":
-            p.add_argument(
-                "--wide", action="store_true", help="let tables run wider than 100 columns (default: cut)"
-            )
+            p.add_argument("--wide", action="store_true", help=_WIDE_HELP.get(name, _WIDE_HELP[None]))
     return parser
+
+
+#: ``--wide``'s help, by command: what it does there.
+_WIDE_HELP = {
+    None: "let tables run wider than 100 columns (default: cut into blocks that fit)",
+    "view": "no effect: the page prints no table (it fits its window); accepted as by every command",
+}
 
 
 def _vector_options() -> set[str]:
@@ -308,6 +322,26 @@ def _flags() -> dict[str, str]:
 _COMMAND_FLAGS = {("singularity", "samples"): "--scan"}
 
 
+#: The files each command writes: (dest, flag, whether it makes missing folders itself).
+_OUTPUTS = {
+    "analyze": (("report", "--report", False),),
+    "singularity": (("plot", "--plot", False),),
+    "check": (("junit", "--junit", True),),
+    "regress": (("junit", "--junit", True),),
+    "sweep": (("out", "--out", False),),
+    "snapshot": (("out", "--out", False),),
+    "bench": (("plot", "--plot", False),),
+}
+
+
+def _check_outputs(args) -> None:
+    """Refuse, before the command does any work, an output path it could not write."""
+    for dest, flag, creates in _OUTPUTS.get(args.command, ()):
+        value = getattr(args, dest, None)
+        if value:
+            check_output_path(value, flag, creates_folders=creates)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; return the exit code."""
     argv = _join_vector_values(list(sys.argv[1:] if argv is None else argv))
@@ -328,6 +362,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return run_view(args, _in_cli_words)
     try:
         render.WIDE = bool(getattr(args, "wide", False))
+        _check_outputs(args)
         data, text, *code = commands()[args.command](args)
         out = json.dumps(_json(args, data), indent=2) if getattr(args, "json", False) else render.fit(text)
         if not getattr(args, "json", False):  # text mode: the result's warnings on stderr, one a line
