@@ -163,5 +163,5 @@ def test_a_row_damaged_while_serving_is_a_503_json_not_a_500(tmp_path):
             raw.execute("UPDATE model_content SET urdf = urdf || ' ' WHERE id = ?", (mid,))
         assert c.get("/v1/models").json()["total"] == 1  # the index still lists it
         err = assert_error(c.get(f"/v1/models/{mid}"), 503, "store_corrupt")
-        assert mid in err["message"]
+        assert str(tmp_path) not in err["message"]  # the log says where and which model (issue 24)
         assert_error(c.post(f"/v1/models/{mid}/jacobian", json={"q": [0.1, 0.2]}), 503, "store_corrupt")

@@ -10,7 +10,9 @@ The one place where exceptions become HTTP answers (each front end formats user 
   ``request_too_large`` by :mod:`jacserve.service.middleware`, before any of this runs;
 * :class:`jacserve.service.store.StoreError` subclasses carry their own ``code`` and status: store
   full (409), a key's quota (429, ``Retry-After``), a model over the per-model caps (422), the
-  database unreachable or damaged (503 ``store_unavailable`` / ``store_corrupt``);
+  database unreachable or damaged (503 ``store_unavailable`` / ``store_corrupt``). Those two say
+  only that the store is down or damaged: where the database is (its URL, a socket or file path)
+  and what failed go to the server log, never to a client (:data:`STORE_DOWN`);
 * request validation errors (pydantic) are ``422 invalid_request``, with ``details`` listing each
   problem's location and message (never the input, which may be megabytes);
 * routing errors (unknown path 404, wrong method 405) keep their status; a body FastAPI cannot
@@ -31,10 +33,12 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from ..core.errors import JacserveError
 from .codes import STATUS, status_of
-from .store import StoreError
+from .store import QuotaExceededError, StoredTooLargeError, StoreError
+from .store import StoreFullError as _StoreFull
 
 __all__ = [
     "STATUS",
+    "STORE_DOWN",
     "BusyError",
     "ServiceError",
     "StoreFullError",
@@ -46,6 +50,14 @@ __all__ = [
 ]
 
 log = logging.getLogger("jacserve.service")
+
+#: The answer to a store failure whose text names where the database is (503): code -> message.
+STORE_DOWN = {
+    "store_unavailable": "the model store is unavailable just now; try again shortly",
+    "store_corrupt": "the model store could not read this data: it is damaged; the server's operator "
+    "has the details in the server log",
+}
+_STORE_SAFE = (_StoreFull, QuotaExceededError, StoredTooLargeError)  # their text names no location
 
 _HTTP_CODES = {
     400: "bad_request",
@@ -137,7 +149,12 @@ def install_error_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(StoreError)
     async def _store(request: Request, exc: StoreError) -> JSONResponse:
-        return error_response(request, exc.status, exc.code, str(exc), exc.headers)
+        if isinstance(exc, _STORE_SAFE):
+            return error_response(request, exc.status, exc.code, str(exc), exc.headers)
+        # The database's URL, socket or file path: for the log only.
+        log.warning("store failure on %s %s: %s: %s", request.method, request.url.path, exc.code, exc)
+        message = STORE_DOWN.get(exc.code, STORE_DOWN["store_unavailable"])
+        return error_response(request, exc.status, exc.code, message, exc.headers)
 
     @app.exception_handler(RequestValidationError)
     async def _validation(request: Request, exc: RequestValidationError) -> JSONResponse:
