@@ -35,7 +35,12 @@ first, the body cap and the JSON guard the last), ``host-forms`` (a loop of ``GE
 ``Host`` in HTTP/1.0 and with ``Host: 127.0.0.1:evil``) and ``answer-shapes`` (a loop of an
 absolute-form ``POST http://127.0.0.1:PORT/v1/models/{id}/jacobian``, ``GET /v1/models/`` and
 ``HEAD /health``); for these the attacker's answers are counted too (``attacker``: status, and
-``-nobody`` for an answer with an empty body where a JSON one belongs). Per
+``-nobody`` for an answer with an empty body where a JSON one belongs). Item 3 adds
+``address-rotation`` (four threads, each request from a new loopback address
+127.0.0.10-254, two asking for a ``singularity`` batch of 19 on a 100-joint chain, two a
+``velocity`` batch of 19 on it: work that counted as light by configurations × joints, yet runs
+for seconds; the per-address penalty and a new address's place in the round robin no longer help
+the attacker). Per
 attack it prints the valid client's request count, p50/p99 latency and statuses, the server
 process's peak RSS and its log line count; exit status 1 unless every valid request answered 200
 with p99 under 1 s, RSS stayed under 1 GiB and the pool recovered. ``--npy N`` times binary
@@ -218,6 +223,7 @@ ATTACK_NAMES = (
     "duplicate-content-type",
     "host-forms",
     "answer-shapes",
+    "address-rotation",
 )
 VALID_IP, ATTACK_IPS = "127.0.0.1", ("127.0.0.2", "127.0.0.3")
 
@@ -519,6 +525,39 @@ def attack_answer_shapes(port, stop, ctx):
         stop.wait(0.01)
 
 
+def attack_address_rotation(port, stop, ctx):
+    """Four threads of slow batches on the 100-joint chain, each request from a new loopback address."""
+    q = [[0.1] * 100] * 19
+    requests = [
+        _http_request(f"/v1/models/{ctx['chain']}/singularity", json.dumps({"q": q}).encode()),
+        _http_request(
+            f"/v1/models/{ctx['chain']}/velocity", json.dumps({"q": q, "qdot": [0.1] * 100}).encode()
+        ),
+    ]
+    addresses = iter(f"127.0.0.{10 + k % 245}" for k in range(1_000_000))
+    lock = threading.Lock()
+
+    def loop(request):
+        while not stop.is_set():
+            with lock:
+                ip = next(addresses)
+            s = _connect(port, ip, timeout=60)
+            if s is None:
+                continue
+            try:
+                s.sendall(request)
+                s.settimeout(60)
+                s.recv(65536)
+            except OSError:
+                pass
+            s.close()
+
+    threads = [threading.Thread(target=loop, args=(requests[k % 2],), daemon=True) for k in range(4)]
+    for t in threads:
+        t.start()
+    stop.wait()
+
+
 _ATTACKS = {
     "idle-sockets": attack_idle,
     "slowloris": attack_slowloris,
@@ -531,6 +570,7 @@ _ATTACKS = {
     "duplicate-content-type": attack_duplicate_ctype,
     "host-forms": attack_host_forms,
     "answer-shapes": attack_answer_shapes,
+    "address-rotation": attack_address_rotation,
 }
 
 

@@ -20,7 +20,16 @@ from pathlib import Path
 import pytest
 
 from jacserve.service import pool as pool_module
-from jacserve.service.fairness import ClientShares, FairQueue, TooManyTasksError, is_heavy
+from jacserve.service.fairness import (
+    SHORT_S,
+    ClientShares,
+    Cost,
+    CostBook,
+    FairQueue,
+    TooManyTasksError,
+    client_group,
+    is_heavy,
+)
 from test_service_support import PLANAR_2R, REPO, ServerProcess, assert_error, chain_urdf, client, free_port
 
 
@@ -190,23 +199,28 @@ def test_fair_queue_keeps_the_last_worker_from_heavy_tasks():
 def test_fair_queue_serves_the_client_served_longest_ago_first():
     q = FairQueue(reserve=False)
     q.put("w")
-    assert q.get("a", 1) == "w"  # a holds the only worker
+    for name in ("a", "b"):  # a was served, then b
+        q.put(q.get(name, 1), name, held=True)
+    assert q.get("x", 1) == "w"  # x holds the only worker
     order: list[str] = []
 
     def wait(name):
+        worker = q.get(name, 10)
         order.append(name)
-        q.put(q.get(name, 10), name, held=True)
+        q.put(worker, name, held=True)
 
-    waiters = [threading.Thread(target=wait, args=(name,)) for name in ("a", "b")]
-    for t in waiters:  # a queues first, then b
+    waiters = [threading.Thread(target=wait, args=(name,)) for name in ("b", "a")]
+    for t in waiters:  # b queues first, then a
         t.start()
-        time.sleep(0.2)
-    order.clear()
-    q.put("w", "a", held=True)  # both hold nothing now; b was never served: b goes first
+        for _ in range(200):  # until it waits (bounded)
+            if len(q._waiting) == waiters.index(t) + 1:
+                break
+            time.sleep(0.01)
+    q.put("w", "x", held=True)  # both hold nothing; a was served longest ago: a goes first
     for t in waiters:
         t.join(10)
     assert q.qsize() == 1
-    assert q._served["b"] < q._served["a"]
+    assert order == ["a", "b"]
 
 
 def test_a_client_past_the_time_limit_may_not_take_the_last_worker():
@@ -253,6 +267,129 @@ def test_heavy_requests_of_two_clients_leave_a_worker_for_a_third(tmp_path):
             t.join(60)
     assert answers == [200, 200, 200]
     assert light_done_with < 2  # the light requests did not wait for both heavy ones
+
+
+# ------------------------------------------------------------------ changing address (issue 24, item 3)
+def test_ipv6_clients_count_by_their_64_and_ipv4_by_the_address():
+    same = {
+        client_group(a) for a in ("2001:db8:1:2::1", "2001:db8:1:2:ffff:ffff:ffff:fffe", "2001:db8:1:2::9")
+    }
+    assert same == {"2001:db8:1:2::/64"}
+    assert client_group("2001:db8:1:3::1") == "2001:db8:1:3::/64"
+    assert client_group("::1") == "::/64"
+    assert client_group("::ffff:192.0.2.7") == "192.0.2.7"  # IPv4-mapped: the IPv4 address
+    assert client_group("127.0.0.2") == "127.0.0.2" and client_group("127.0.0.3") == "127.0.0.3"
+    assert client_group("testclient") == "testclient" and client_group(None) is None
+
+
+def test_a_never_seen_client_waits_behind_one_served_before():
+    q = FairQueue(reserve=False)
+    q.put("w")
+    q.put(q.get("valid", 1), "valid", held=True)  # the valid client was served once
+    assert q.get("x", 1) == "w"  # x holds the only worker
+    order: list[str] = []
+
+    def wait(name):
+        worker = q.get(name, 10)
+        order.append(name)
+        q.put(worker, name, held=True)
+
+    waiters = [threading.Thread(target=wait, args=(name,)) for name in ("new-address", "valid")]
+    for t in waiters:  # the new address queues first, then the valid client
+        t.start()
+        for _ in range(200):  # until it waits (bounded)
+            if len(q._waiting) == waiters.index(t) + 1:
+                break
+            time.sleep(0.01)
+    q.put("w", "x", held=True)
+    for t in waiters:
+        t.join(10)
+    assert order == ["valid", "new-address"]  # a new address counts as served just now
+
+
+def test_the_cost_book_keeps_measured_and_unknown_slow_work_off_the_last_worker():
+    book = CostBook()
+    tiny = Cost.of("velocity", "m", {}, 1, 100)
+    assert not book.admit(tiny)  # unmeasured, small declared work: the one probe
+    other = Cost.of("velocity", "m2", {}, 1, 100)
+    assert book.admit(other)  # a second task of unknown cost while the probe runs: heavy
+    book.release(tiny)
+    assert not book.admit(other)
+    book.observe(other, 3 * SHORT_S)  # it ran long: its kind is slow now, for any batch size
+    book.release(other)
+    assert book.admit(Cost.of("velocity", "m2", {}, 1, 100))
+    assert book.admit(Cost.of("velocity", "m3", {}, 1, 100))  # a new model: the analysis ran slow
+    assert book.admit(Cost.of("jacobian", "m", {}, 19, 1900))  # unmeasured, large declared work
+    measured = Cost.of("jacobian", "m", {}, 256, 25_600)
+    book.observe(measured, SHORT_S / 10)  # measured short: light whatever its declared work
+    assert not book.admit(measured)
+    assert not book.admit(Cost.of("jacobian", "m", {"frame": "other"}, 1, 100))  # another kind: the probe
+    assert book.admit(Cost.of("statics", "m", {}, 1, 100))  # unknown too, while the probe runs: heavy
+
+
+def test_the_pool_records_a_long_task_before_it_ends(tmp_path):
+    with client(tmp_path, workers=2, debug_hooks=True) as c:
+        pool = c.app.state.pool
+        cost = Cost.of("debug-sleep", "m", {}, 1, 1)
+        sleeper = threading.Thread(
+            target=pool.run, args=({"op": "debug", "action": "sleep", "seconds": 3},), kwargs={"cost": cost}
+        )
+        sleeper.start()
+        seen = None
+        for _ in range(250):  # bounded: until the running task is known long
+            seen = pool.costs.expected_s(cost)
+            if seen is not None or not sleeper.is_alive():
+                break
+            time.sleep(0.01)
+        still_running = sleeper.is_alive()
+        sleeper.join(30)
+    assert seen is not None and seen >= SHORT_S and still_running
+    assert pool.costs.expected_s(cost) >= 3.0  # and its whole time once it ended
+
+
+def test_a_new_address_per_request_leaves_the_valid_client_only_200s(tmp_path):
+    # Four threads, each request from a new loopback address, asking for slow batches that counted
+    # as light (configurations x joints under 2000): the valid client used to get 503s.
+    import httpx
+
+    env = {"JACSERVE_QUEUE_TIMEOUT_S": "4"}
+    args = ("--workers", "2", "--request-timeout", "3")
+    with ServerProcess(tmp_path / "m.sqlite", tmp_path / "log", *args, env=env) as s:
+        with s.client(timeout=60) as c:
+            chain = c.post("/v1/models", json={"urdf": chain_urdf(100)}).json()["id"]
+            planar = c.post("/v1/models", json={"name": "planar-2r"}).json()["id"]
+        q = [[0.1] * 100] * 19
+        bodies = [("singularity", {"q": q}), ("velocity", {"q": q, "qdot": [0.1] * 100})]
+        stop, lock, sent = threading.Event(), threading.Lock(), []
+
+        def attacker(k):
+            name, body = bodies[k % 2]
+            for _ in range(12):  # bounded; each request from an address never used before
+                if stop.is_set():
+                    return
+                with lock:
+                    ip = f"127.0.0.{20 + len(sent)}"
+                    sent.append(ip)
+                transport = httpx.HTTPTransport(local_address=ip)
+                with httpx.Client(base_url=s.url, transport=transport, timeout=30) as a:
+                    try:
+                        a.post(f"/v1/models/{chain}/{name}", json=body)
+                    except httpx.HTTPError:
+                        pass
+
+        threads = [threading.Thread(target=attacker, args=(k,)) for k in range(4)]
+        for t in threads:
+            t.start()
+        time.sleep(1.0)  # the attack holds the workers
+        answers = []
+        with s.client(timeout=30) as c:
+            for _ in range(4):
+                answers.append(c.post(f"/v1/models/{planar}/jacobian", json={"q": [0.1, 0.2]}).status_code)
+        stop.set()
+        for t in threads:
+            t.join(60)
+    assert answers == [200, 200, 200, 200], answers
+    assert len(sent) >= 4
 
 
 # ------------------------------------------------------------------ bad options

@@ -9,7 +9,7 @@ import pytest
 from pydantic import BaseModel
 
 from jacserve.core.errors import InputError
-from jacserve.service.fairness import HEAVY_WORK, is_heavy
+from jacserve.service.fairness import HEAVY_WORK, CostBook, is_heavy
 from jacserve.service.routers import analyses
 from jacserve.service.routers.dispatch import run_analysis
 from jacserve.service.schemas import request_model
@@ -22,6 +22,7 @@ class _Body(BaseModel):
 
 
 class _Model:
+    id = "m"
     info: ClassVar[dict] = {"n": 7}
 
     def task_model(self):
@@ -37,7 +38,11 @@ class _Pool:
     def __init__(self):
         self.calls = []
 
-    def run(self, task, heavy=False):
+    def run(self, task, heavy=False, cost=None):
+        if cost is not None:  # the pool's own judgement, on a fresh book (no kind measured yet)
+            book = CostBook()
+            heavy = book.admit(cost)
+            book.release(cost)
         self.calls.append((task, heavy))
         return types.SimpleNamespace(code=None, body=b"{}", status=200)
 
@@ -76,7 +81,11 @@ def test_heavy_lane_and_cap_for_every_declared_route(name):
 
 
 def test_heaviness_grows_with_the_declared_cost():
-    """A singularity batch of 19 on a 100-joint chain (an SVD each: ~n^3) is heavy; a Jacobian one is not."""
+    """A singularity batch of 19 on a 100-joint chain (an SVD each: ~n^3) is heavy; a Jacobian of 4 is not.
+
+    (A Jacobian batch of 19 on it is heavy too until measured: unmeasured work over
+    ``UNMEASURED_WORK``.)
+    """
     pool = _Pool()
 
     class _Big(_Model):
@@ -84,8 +93,8 @@ def test_heaviness_grows_with_the_declared_cost():
 
     store = types.SimpleNamespace(get=lambda model_id: _Big())
     settings = types.SimpleNamespace(max_batch=1000)
-    for name in ("singularity", "jacobian"):
-        body = request_model(declared()[name]).model_construct(q=[[0.0] * 100] * 19)
+    for name, size in (("singularity", 19), ("jacobian", 4)):
+        body = request_model(declared()[name]).model_construct(q=[[0.0] * 100] * size)
         _route(name).endpoint("m", body, _request(), store, pool, settings)
     assert [heavy for _, heavy in pool.calls] == [True, False]
 

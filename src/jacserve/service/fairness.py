@@ -17,26 +17,51 @@ A refusal is ``429 too_many_requests`` with ``Retry-After``. The client is the T
 address, set for each request by :class:`jacserve.service.middleware.AccessLogMiddleware` in the
 :data:`current_client` context variable (FastAPI runs the handlers in threads that inherit it).
 Requests without a client (in-process calls, tests) are not counted.
+
+A client is an address *group* (:func:`client_group`): an IPv4 address by itself, an IPv6 address by
+its /64 network (one user is routinely given a whole /64, millions of addresses), so that changing
+address inside one's own network neither sheds a penalty nor wins a fresh share. A group never
+seen before counts as *just served* in the round robin (:class:`FairQueue`): a new address waits
+behind the clients that have been waiting longest, not before them.
+
+Which tasks may take the last free worker (:class:`CostBook`): only those expected to be short.
+The expectation comes from what the pool has measured: each kind of request (the analysis, the
+model and the options that are not per configuration) has its worker time per configuration
+recorded, and a request expected to run past :data:`SHORT_S` is *heavy*. A kind never measured
+yet is judged by its declared work (configurations × ``n ** cost_exponent``, see
+:func:`jacserve.usecases.declarations.Analysis`) against :data:`UNMEASURED_WORK`, and by what
+its analysis has cost per unit of work on other models; and only one request of unmeasured cost
+may hold a worker it took as light at a time. A task still running after :data:`SHORT_S` is
+recorded as long at once, before it ends, so that the requests queued behind it of the same kind
+are heavy already.
 """
 
 from __future__ import annotations
 
 import contextlib
+import ipaddress
+import json
 import math
 import queue
 import threading
 import time
 from collections import Counter
 from contextvars import ContextVar
+from dataclasses import dataclass
 
 from .errors import ServiceError
 
 __all__ = [
     "HEAVY_WORK",
     "PENALTY_FACTOR",
+    "SHORT_S",
+    "UNMEASURED_WORK",
     "ClientShares",
+    "Cost",
+    "CostBook",
     "FairQueue",
     "TooManyTasksError",
+    "client_group",
     "current_client",
     "is_heavy",
 ]
@@ -50,11 +75,127 @@ PENALTY_FACTOR = 2.0
 #: which runs finite differences and the native path per sample). A 256-configuration batch on a
 #: 6-joint arm (1536) is light; the same batch on a 100-joint chain (25600) is heavy.
 HEAVY_WORK = 2000
+#: A task expected to hold its worker longer than this [s] is heavy (it may not take the last
+#: free worker); a valid client beside slow ones then waits at most about this long for a worker.
+SHORT_S = 0.25
+#: A kind of request not measured yet may take the last free worker only up to this declared work
+#: (configurations × n^cost_exponent: 5 configurations of a 100-joint chain for a linear analysis,
+#: one of a 7-joint arm for a cubic one): unknown cost is not known to be short.
+UNMEASURED_WORK = 500
+_KINDS_KEPT = 4096  # measured kinds remembered (the oldest forgotten first)
 
 
 def is_heavy(configurations: int, dof: int, check: bool = False) -> bool:
     """Whether a task of ``configurations`` on a ``dof``-joint model counts as heavy."""
     return configurations * max(1, dof) * (10 if check else 1) > HEAVY_WORK
+
+
+def client_group(address: str | None) -> str | None:
+    """The client an address counts as: an IPv4 address itself, an IPv6 address its /64 network.
+
+    An IPv4-mapped IPv6 address (``::ffff:192.0.2.1``) is its IPv4 address; anything that is not an
+    IP address (a Unix socket peer, a test client's name) is kept as it is.
+    """
+    if address is None:
+        return None
+    try:
+        ip = ipaddress.ip_address(address.split("%", 1)[0])  # an IPv6 zone (fe80::1%eth0) dropped
+    except ValueError:
+        return address
+    if isinstance(ip, ipaddress.IPv6Address):
+        if ip.ipv4_mapped is not None:
+            return str(ip.ipv4_mapped)
+        return str(ipaddress.IPv6Network((ip, 64), strict=False))
+    return str(ip)
+
+
+@dataclass(frozen=True)
+class Cost:
+    """What a task is, for :class:`CostBook`: its kind, its size and its declared work.
+
+    Attributes:
+        analysis: the analysis (what its cost per unit of work is learnt under).
+        kind: the exact kind: the analysis, the model and the options that are not per
+            configuration (what its time per configuration is measured under).
+        configurations: configurations (or samples) in the request.
+        work: the declared work, configurations × n^cost_exponent (× 10 for ``check``).
+    """
+
+    analysis: str
+    kind: str
+    configurations: int
+    work: float
+
+    @classmethod
+    def of(cls, analysis: str, model_id: str, options: dict, configurations: int, work: float) -> Cost:
+        """The cost of ``analysis`` on model ``model_id`` with ``options`` (the non-batched params)."""
+        kind = json.dumps([analysis, model_id, options], sort_keys=True, default=str)
+        return cls(analysis, kind, max(1, int(configurations)), float(work))
+
+
+class CostBook:
+    """Measured worker time per kind of request, and which requests may take the last free worker.
+
+    Thread-safe. :meth:`admit` says whether a task is heavy (and, for a task of unmeasured cost
+    admitted as light, makes it the one such task in flight); :meth:`observe` records a worker
+    time (a lower bound while the task still runs); :meth:`release` ends an admitted task.
+
+    Args:
+        short_s: a task expected to run longer than this [s] is heavy.
+    """
+
+    def __init__(self, short_s: float = SHORT_S) -> None:
+        self.short_s = short_s
+        self._per_config: dict[str, float] = {}  # kind -> worker seconds per configuration
+        self._per_work: dict[str, float] = {}  # analysis -> worker seconds per unit of declared work
+        self._probe: Cost | None = None  # the task of unmeasured cost holding a worker as light
+        self._lock = threading.Lock()
+
+    def expected_s(self, cost: Cost) -> float | None:
+        """The worker time expected for ``cost`` [s] from its kind's measurements, or ``None``."""
+        with self._lock:
+            rate = self._per_config.get(cost.kind)
+        return None if rate is None else rate * cost.configurations
+
+    def admit(self, cost: Cost) -> bool:
+        """Whether ``cost`` is heavy; a light task of unmeasured cost becomes the probe until released."""
+        with self._lock:
+            rate = self._per_config.get(cost.kind)
+            if rate is not None:
+                return rate * cost.configurations > self.short_s
+            per_work = self._per_work.get(cost.analysis, 0.0)
+            if cost.work > UNMEASURED_WORK or per_work * cost.work > self.short_s:
+                return True
+            if self._probe is not None:  # one task of unknown cost at a time may take the last worker
+                return True
+            self._probe = cost
+            return False
+
+    def observe(self, cost: Cost, seconds: float) -> None:
+        """``cost``'s task has held its worker ``seconds`` [s] (so far, or in all).
+
+        The estimates rise at once and fall by a quarter of the difference per observation, so a
+        kind that was slow once stays suspect for a while.
+        """
+        with self._lock:
+            if cost.kind not in self._per_config and len(self._per_config) >= _KINDS_KEPT:
+                self._per_config.pop(next(iter(self._per_config)))
+            per_config = seconds / cost.configurations
+            self._per_config[cost.kind] = _rise(self._per_config.get(cost.kind), per_config)
+            if seconds > self.short_s:  # long enough that the per-task overhead does not matter
+                per_work = seconds / max(cost.work, 1.0)
+                self._per_work[cost.analysis] = _rise(self._per_work.get(cost.analysis), per_work)
+
+    def release(self, cost: Cost) -> None:
+        """``cost``'s task no longer holds a worker."""
+        with self._lock:
+            if self._probe is cost:
+                self._probe = None
+
+
+def _rise(old: float | None, new: float) -> float:
+    """An estimate that takes a higher value at once and a lower one a quarter at a time."""
+    return new if old is None or new >= old else old + 0.25 * (new - old)
 
 
 class TooManyTasksError(ServiceError):
@@ -143,7 +284,9 @@ class FairQueue:
     requests each make a third client wait for all forty. Here each waiting request holds a
     ticket; when a worker is free it goes to the ticket whose client holds the fewest workers
     now, then whose client was served longest ago (round robin), then the oldest ticket. A client
-    with nothing running is served next, whatever others have queued.
+    with nothing running is served next, whatever others have queued. A client never seen before
+    counts as served just now: a new address goes behind the clients already waiting, so that a
+    new address per request buys no place in the queue.
     """
 
     def __init__(self, reserve: bool = True) -> None:
@@ -151,7 +294,7 @@ class FairQueue:
         self._idle: list = []
         self._waiting: list[tuple[int, str | None, bool]] = []
         self._holding: Counter[str | None] = Counter()
-        self._served: dict[str | None, int] = {}  # client -> when it was last served (a serve count)
+        self._served: dict[str | None, float] = {}  # client -> when it was last served (a serve count)
         self._serves = 0
         self._seq = 0
         self._cond = threading.Condition()
@@ -183,6 +326,8 @@ class FairQueue:
         with self._cond:
             self._seq += 1
             ticket = (self._seq, client, heavy)
+            if client not in self._served:  # never seen: as if served just now, behind those waiting
+                self._served[client] = self._serves + 0.5
             self._waiting.append(ticket)
             try:
                 while self._first() != ticket:

@@ -22,9 +22,12 @@ back-off (0.1 s doubling to 5 s), logging the failure once per streak and then a
 until a worker stands in it again. ``GET /health`` says ``degraded`` while a slot is vacant (and
 answers 503 while no worker is alive at all).
 
-Fairness (:mod:`jacserve.service.fairness`): one client address may hold at most ``workers - 1``
-workers at once (one if the pool has one), and a client whose request ran into the time limit may
-not take the last idle worker for a while; either answers ``429`` with ``Retry-After``.
+Fairness (:mod:`jacserve.service.fairness`): one client (an IPv4 address, or an IPv6 /64) may hold
+at most ``workers - 1`` workers at once (one if the pool has one), and a client whose request ran
+into the time limit may not take the last idle worker for a while; either answers ``429`` with
+``Retry-After``. The last idle worker is kept for work expected to be short: the pool measures the
+worker time of each kind of request (:class:`~jacserve.service.fairness.CostBook`), and a task
+still running after :data:`~jacserve.service.fairness.SHORT_S` is recorded as long before it ends.
 
 A request that crashes its worker is not retried on another one: the request is the likely cause.
 A worker found dead *before* a task was sent (killed from outside while idle) is replaced and the
@@ -47,7 +50,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 from .errors import BusyError, ServiceError, TimeLimitError, WorkerCrashedError
-from .fairness import ClientShares, FairQueue, current_client
+from .fairness import SHORT_S, ClientShares, Cost, CostBook, FairQueue, client_group, current_client
 from .settings import Settings
 from .worker import BINARY, read_raw, worker_main
 
@@ -187,6 +190,7 @@ class WorkerPool:
         self.vacant = 0  # slots whose worker could not be started yet (see _refill)
         self._refiller: threading.Thread | None = None
         self.shares = ClientShares(self.size, settings.request_timeout_s)
+        self.costs = CostBook()  # measured worker time per kind of request
 
     # ------------------------------------------------------------------ lifecycle
     def start(self) -> None:
@@ -252,7 +256,12 @@ class WorkerPool:
 
     # ------------------------------------------------------------------ tasks
     def run(
-        self, task: dict, timeout: float | None = None, heavy: bool = False, payload: bytes | None = None
+        self,
+        task: dict,
+        timeout: float | None = None,
+        heavy: bool = False,
+        payload: bytes | None = None,
+        cost: Cost | None = None,
     ) -> Reply:
         """Send ``task`` to an idle worker and return its reply.
 
@@ -262,6 +271,9 @@ class WorkerPool:
             payload: raw bytes sent after the task (a binary task; see :mod:`jacserve.service.worker`).
             heavy: a heavy task (:func:`jacserve.service.fairness.is_heavy`): it never takes the
                 last idle worker of a pool of two or more.
+            cost: what the task is (:class:`~jacserve.service.fairness.Cost`): its worker time is
+                measured, and whether it is heavy is decided from what its kind has cost so far
+                (``heavy`` is then ignored).
 
         Raises:
             BusyError: no worker free within ``queue_timeout_s``.
@@ -276,12 +288,37 @@ class WorkerPool:
         if self._closed:
             raise ServiceError("the server is shutting down")
         # The test hooks (/v1/debug) stall workers on purpose: they do not count against a client.
-        client = current_client.get() if task.get("op") != "debug" else None
+        client = client_group(current_client.get()) if task.get("op") != "debug" else None
         with self.shares.hold(client, self.idle()):
-            reply = self._run(data, timeout, client, heavy)
-        return reply
+            if cost is None:
+                return self._run(data, timeout, client, heavy, None)
+            heavy = self.costs.admit(cost)
+            try:
+                return self._run(data, timeout, client, heavy, cost)
+            finally:
+                self.costs.release(cost)
 
-    def _run(self, data: bytes, timeout: float, client: str | None, heavy: bool) -> Reply:
+    def _answered(self, worker: _Worker, timeout: float, cost: Cost | None) -> bool:
+        """Wait up to ``timeout`` [s] for ``worker``'s answer; past :data:`SHORT_S` record it as long.
+
+        True also when the pipe closed (the worker died) or was closed under us (shutting down).
+        """
+        t0 = time.monotonic()
+        try:
+            if cost is not None and timeout > SHORT_S:
+                if worker.conn.poll(SHORT_S):
+                    self.costs.observe(cost, time.monotonic() - t0)
+                    return True
+                self.costs.observe(cost, time.monotonic() - t0)  # still running: long, known now
+                timeout -= time.monotonic() - t0
+            answered = worker.conn.poll(max(timeout, 0.0))
+        except (OSError, ValueError):
+            return True
+        if cost is not None:
+            self.costs.observe(cost, time.monotonic() - t0)
+        return answered
+
+    def _run(self, data: bytes, timeout: float, client: str | None, heavy: bool, cost: Cost | None) -> Reply:
         try:
             worker: _Worker | None = self._idle.get(client, self.settings.queue_timeout_s, heavy)
         except queue.Empty:
@@ -308,10 +345,7 @@ class WorkerPool:
             else:
                 clean = True
                 raise WorkerCrashedError("no worker could be started; see the server log")
-            try:
-                answered = worker.conn.poll(timeout)  # True also when the pipe closed: the worker died
-            except (OSError, ValueError):  # closed under us: the pool is shutting down
-                answered = True
+            answered = self._answered(worker, timeout, cost)
             if not answered:
                 reason = f"worker {worker.pid} ran past the {timeout:g} s time limit"
                 worker = self._replace(worker, reason, counter="timeouts")

@@ -1,9 +1,12 @@
 """Running one analysis request in a worker: the batch caps, the heavy lane, the relayed answer.
 
 Shared by the first-order (:mod:`.analyses`) and second-order (:mod:`.second_order`) routers:
-each body field that may hold a batch is checked against the server's ``max_batch``, and a request
-of many configurations times joints goes to the pool as *heavy*
-(:func:`jacserve.service.fairness.is_heavy`), so that it never takes the last free worker.
+each body field that may hold a batch is checked against the server's ``max_batch``, and the
+request goes to the pool with its :class:`~jacserve.service.fairness.Cost`: its kind (the
+analysis, the model and the options that are not per configuration), its configurations and its
+declared work, configurations × ``n ** cost_exponent``. The pool keeps a request off the last
+free worker when its kind has been measured slow, or, not measured yet, when its declared work is
+large (:class:`~jacserve.service.fairness.CostBook`).
 """
 
 from __future__ import annotations
@@ -14,7 +17,7 @@ from fastapi import Request, Response
 from pydantic import BaseModel
 
 from ...core.errors import InputError
-from ..fairness import is_heavy
+from ..fairness import Cost
 from ..schemas import batch_size
 from ..settings import Settings
 from .common import relay
@@ -36,8 +39,10 @@ def run_analysis(
 ) -> Response:
     """Check ``body``'s batch fields (``batched``) against the cap, run ``analysis`` in a worker, relay it.
 
-    The request is heavy (kept off the last free worker) by its work: configurations times
-    ``n ** cost_exponent`` (the analysis's declared growth with the number of joints n).
+    The pool decides whether the request is heavy (kept off the last free worker) from what its
+    kind has cost so far, or, not measured yet, from its work: configurations times
+    ``n ** cost_exponent`` (the analysis's declared growth with the number of joints n; × 10 for
+    ``check``).
 
     Raises:
         InputError: a batch field holds more than ``settings.max_batch`` configurations.
@@ -54,7 +59,10 @@ def run_analysis(
         configurations = max(configurations, size or 1)
     if analysis == "check":
         configurations = int(params.get("samples") or 1)
-    n = int(model.info.get("n") or 1)
-    heavy = is_heavy(configurations, n**cost_exponent, check=analysis == "check")
+    n = max(1, int(model.info.get("n") or 1))
+    work = configurations * n**cost_exponent * (10 if analysis == "check" else 1)
+    per_configuration = {*batched, "samples"} if analysis == "check" else set(batched)
+    options = {k: v for k, v in params.items() if k not in per_configuration}
+    cost = Cost.of(analysis, model.id, options, configurations, work)
     task = {"op": "analyse", "analysis": analysis, "model": model.task_model(), "params": params}
-    return relay(request, pool.run(task, heavy=heavy))
+    return relay(request, pool.run(task, cost=cost))
