@@ -54,12 +54,14 @@ from .fairness import SHORT_S, ClientShares, Cost, CostBook, FairQueue, client_g
 from .settings import Settings
 from .worker import BINARY, read_raw, worker_main
 
-__all__ = ["PoolStats", "Reply", "WorkerPool"]
+__all__ = ["PoolStartError", "PoolStats", "Reply", "WorkerPool"]
 
 _PRELOAD = ["jacserve.service.analyses"]
 _ENVELOPE_BYTES = 64 * 1024  # the reply's envelope line, on top of the body cap
 _MAX_EVENTS_KEPT = 50
 _REFILL_FIRST_S, _REFILL_MAX_S, _REFILL_LOG_EVERY_S = 0.1, 5.0, 30.0
+_KERNELS_SLOW_S, _KERNELS_TIMEOUT_S = 5.0, 900.0  # a worker's numba kernels: log past, give up past [s]
+_START_ADVICE = "on a busy machine raise JACSERVE_WORKER_START_TIMEOUT_S or start fewer --workers"
 
 log = logging.getLogger("jacserve.service")
 
@@ -100,6 +102,10 @@ class _StartError(Exception):
     pass
 
 
+class PoolStartError(RuntimeError):
+    """The pool could not start its workers (one line: what failed and what to do)."""
+
+
 def _exit_description(process) -> str:
     code = process.exitcode
     if code is None:
@@ -130,19 +136,41 @@ class _Worker:
         self.ready = False
         self.pid = self.process.pid
 
-    def wait_ready(self, timeout: float) -> None:
+    def wait_ready(self, timeout: float, on_slow_kernels=None) -> None:
+        """Wait for the ready message: ``timeout`` [s], not counting the kernels' preparation.
+
+        A worker says when it compiles or loads the numba kernels (see :mod:`.worker`); that is
+        waited for up to :data:`_KERNELS_TIMEOUT_S`, and ``on_slow_kernels()`` is called once if it
+        lasts over :data:`_KERNELS_SLOW_S` (a first start compiling them). The timer then starts.
+
+        Raises:
+            _StartError: no ready message in time, or the worker died first.
+        """
         if self.ready:
             return
         try:
-            if not self.conn.poll(timeout):
-                raise _StartError(f"worker did not start within {timeout:g} s")
-            message = json.loads(self.conn.recv_bytes(4096))
+            message = self._message(timeout, f"worker did not start within {timeout:g} s")
+            if message.get("preparing"):
+                if not self.conn.poll(_KERNELS_SLOW_S) and on_slow_kernels is not None:
+                    on_slow_kernels()
+                self._message(
+                    _KERNELS_TIMEOUT_S,
+                    f"the worker's numba kernels did not compile within {_KERNELS_TIMEOUT_S:g} s; "
+                    "set JACSERVE_DISABLE_NUMBA=1 to serve without them",
+                )
+                message = self._message(timeout, f"worker did not start within {timeout:g} s")
         except (EOFError, OSError, ValueError):
             self.process.join(1.0)
             raise _StartError(f"worker failed to start ({_exit_description(self.process)})") from None
         self.ready = bool(message.get("ready"))
         if not self.ready:  # pragma: no cover - protocol error
             raise _StartError("worker sent no ready message")
+
+    def _message(self, timeout: float, late: str) -> dict:
+        """The worker's next start-up message, within ``timeout`` [s] (``late``: the error past it)."""
+        if not self.conn.poll(timeout):
+            raise _StartError(f"{late}; {_START_ADVICE}")
+        return json.loads(self.conn.recv_bytes(4096))
 
     def stop(self, timeout: float = 2.0) -> None:
         try:
@@ -159,6 +187,38 @@ class _Worker:
             self.process.join(5.0)
         finally:
             self.conn.close()
+
+
+def _answered(worker: _Worker, timeout: float, costs: CostBook, cost: Cost | None) -> bool:
+    """Wait up to ``timeout`` [s] for ``worker``'s answer; past :data:`SHORT_S` record it as long.
+
+    True also when the pipe closed (the worker died) or was closed under us (shutting down).
+    """
+    t0 = time.monotonic()
+    try:
+        if cost is not None and timeout > SHORT_S:
+            if worker.conn.poll(SHORT_S):
+                costs.observe(cost, time.monotonic() - t0)
+                return True
+            costs.observe(cost, time.monotonic() - t0)  # still running: long, known now
+            timeout -= time.monotonic() - t0
+        answered = worker.conn.poll(max(timeout, 0.0))
+    except (OSError, ValueError):
+        return True
+    if cost is not None:
+        costs.observe(cost, time.monotonic() - t0)
+    return answered
+
+
+def _say_compiling(said: list) -> None:
+    """Log, once per pool start (``said`` remembers), that the workers compile their kernels."""
+    if not said:
+        said.append(True)
+        log.info(
+            "worker pool: compiling the numba kernels (the first start on this machine does, "
+            "later starts load them from the disk cache); waiting up to %g s",
+            _KERNELS_TIMEOUT_S,
+        )
 
 
 class WorkerPool:
@@ -196,16 +256,21 @@ class WorkerPool:
     def start(self) -> None:
         """Start every worker and wait until each is ready.
 
+        The workers' numba kernels are compiled or loaded before their start timer runs (one log
+        line when that takes a while: a first start compiling them).
+
         Raises:
-            RuntimeError: a worker did not start (e.g. the analyses failed their warm-up).
+            PoolStartError: a worker did not start (e.g. the analyses failed their warm-up); a
+                ``RuntimeError``, its message one line.
         """
         workers = [self._new_worker() for _ in range(self.size)]
+        said: list = []
         for w in workers:
             try:
-                w.wait_ready(self.settings.worker_start_timeout_s)
+                w.wait_ready(self.settings.worker_start_timeout_s, lambda: _say_compiling(said))
             except _StartError as exc:
                 self.close()
-                raise RuntimeError(f"jacserve service: {exc}") from None
+                raise PoolStartError(f"jacserve service: {exc}") from None
             self._idle.put(w)
 
     def close(self) -> None:
@@ -239,20 +304,7 @@ class WorkerPool:
 
     def health(self) -> dict:
         """The counters of ``GET /health``."""
-        s = self.stats
-        return {
-            "size": self.size,
-            "vacant": self.vacant,
-            "pids": self.pids(),
-            "alive": self.alive(),
-            "idle": self.idle(),
-            "tasks": s.tasks,
-            "restarts": s.restarts,
-            "crashes": s.crashes,
-            "timeouts": s.timeouts,
-            "last_failure": s.last_failure,
-            "sandbox_events": list(s.sandbox_events),
-        }
+        return _counters(self)
 
     # ------------------------------------------------------------------ tasks
     def run(
@@ -298,26 +350,6 @@ class WorkerPool:
             finally:
                 self.costs.release(cost)
 
-    def _answered(self, worker: _Worker, timeout: float, cost: Cost | None) -> bool:
-        """Wait up to ``timeout`` [s] for ``worker``'s answer; past :data:`SHORT_S` record it as long.
-
-        True also when the pipe closed (the worker died) or was closed under us (shutting down).
-        """
-        t0 = time.monotonic()
-        try:
-            if cost is not None and timeout > SHORT_S:
-                if worker.conn.poll(SHORT_S):
-                    self.costs.observe(cost, time.monotonic() - t0)
-                    return True
-                self.costs.observe(cost, time.monotonic() - t0)  # still running: long, known now
-                timeout -= time.monotonic() - t0
-            answered = worker.conn.poll(max(timeout, 0.0))
-        except (OSError, ValueError):
-            return True
-        if cost is not None:
-            self.costs.observe(cost, time.monotonic() - t0)
-        return answered
-
     def _run(self, data: bytes, timeout: float, client: str | None, heavy: bool, cost: Cost | None) -> Reply:
         try:
             worker: _Worker | None = self._idle.get(client, self.settings.queue_timeout_s, heavy)
@@ -345,7 +377,7 @@ class WorkerPool:
             else:
                 clean = True
                 raise WorkerCrashedError("no worker could be started; see the server log")
-            answered = self._answered(worker, timeout, cost)
+            answered = _answered(worker, timeout, self.costs, cost)
             if not answered:
                 reason = f"worker {worker.pid} ran past the {timeout:g} s time limit"
                 worker = self._replace(worker, reason, counter="timeouts")
@@ -488,3 +520,21 @@ class WorkerPool:
             worker = _Worker(self._ctx, self.config, self._count)
             self._workers.append(worker)
             return worker
+
+
+def _counters(pool: WorkerPool) -> dict:
+    """The pool's counters, as ``GET /health`` shows them."""
+    s = pool.stats
+    return {
+        "size": pool.size,
+        "vacant": pool.vacant,
+        "pids": pool.pids(),
+        "alive": pool.alive(),
+        "idle": pool.idle(),
+        "tasks": s.tasks,
+        "restarts": s.restarts,
+        "crashes": s.crashes,
+        "timeouts": s.timeouts,
+        "last_failure": s.last_failure,
+        "sandbox_events": list(s.sandbox_events),
+    }

@@ -16,7 +16,9 @@ not exist) is one line on stderr and exit status 2; a port in use, or a ``--host
 address of this machine, is one line and exit status 1, before any worker starts
 (:mod:`jacserve.core.listening`).
 Every log line is one JSON object: the access log (one line per request, see
-:mod:`jacserve.service.middleware`) and uvicorn's own messages.
+:mod:`jacserve.service.middleware`) and uvicorn's own messages. A first start on a machine compiles
+the workers' numba kernels before their start timer runs, saying so in one line; a pool that cannot
+start is one line saying what to do, not a traceback.
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ from pathlib import Path
 
 from ..core.listening import listen_problem
 
-__all__ = ["LOG_CONFIG", "SETTING_OPTIONS", "JsonFormatter", "add_arguments", "run"]
+__all__ = ["LOG_CONFIG", "SETTING_OPTIONS", "JsonFormatter", "StartupFailureFilter", "add_arguments", "run"]
 
 
 class JsonFormatter(logging.Formatter):
@@ -51,6 +53,25 @@ class JsonFormatter(logging.Formatter):
         if record.exc_info:
             out["exception"] = self.formatException(record.exc_info)
         return json.dumps(out)
+
+
+class StartupFailureFilter(logging.Filter):
+    """The worker pool's start-up failure as its one line, not the traceback Starlette relays.
+
+    A pool that cannot start (:class:`~jacserve.service.pool.PoolStartError`: a worker that did
+    not start in time, a warm-up that failed) fails the app's lifespan, and uvicorn logs the
+    lifespan's traceback as one message; this keeps its last line, which says what to do.
+    """
+
+    _MARK = "PoolStartError: "
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        """Shorten a pool start-up traceback to its message; pass every other record unchanged."""
+        message = record.getMessage()
+        if message.startswith("Traceback") and self._MARK in message:
+            record.msg = message.rsplit(self._MARK, 1)[1].strip().splitlines()[0]
+            record.args = ()
+        return True
 
 
 #: ``logging.config.dictConfig`` for uvicorn: every logger to stderr through :class:`JsonFormatter`.
@@ -238,6 +259,7 @@ def run(args: argparse.Namespace) -> int:
         )
     )
     logging.getLogger("uvicorn.error").addFilter(QuietUvicornFilter())
+    logging.getLogger("uvicorn.error").addFilter(StartupFailureFilter())
     try:
         server.run()
     except SystemExit:  # uvicorn's exit when its start-up fails (its log says why): ours is 1

@@ -22,6 +22,9 @@ request with it. A worker, on start:
   a client (nor mixed into the server's JSON logs);
 * ignores SIGINT and SIGTERM: the server's lifespan hook stops its workers itself, after the
   requests in flight (a worker also exits when the server's end of its pipe closes);
+* compiles (the first start on a machine) or loads from numba's disk cache the batched kernels,
+  saying so to the server first (``{"preparing": "kernels"}``, then ``{"prepared": "kernels"}``):
+  the server's start timer does not run meanwhile (:mod:`jacserve.service.pool`);
 * imports and exercises every analysis once (:meth:`Engine.warm_up`), then installs an audit hook
   (``sys.addaudithook``) that records file opens, directory listings, process starts and socket
   use while a task runs. With every module already loaded, a task has no reason to touch the
@@ -159,6 +162,13 @@ def worker_main(conn, config: dict) -> None:
     from .analyses import Engine  # heavy (Pinocchio); already imported when preloaded by the forkserver
     from .jsonout import decode  # orjson, else json.loads: the values json.loads gives
 
+    # The compiled kernels first, outside the server's start timer: the first start on a machine
+    # compiles them (a minute or more on a busy one), later starts load them from numba's disk cache.
+    conn.send_bytes(b'{"preparing": "kernels"}')
+    from ..kinematics import fast
+
+    fast.warm_up()
+    conn.send_bytes(b'{"prepared": "kernels"}')
     engine = Engine(config)
     engine.warm_up()
     recorder = _Recorder()
