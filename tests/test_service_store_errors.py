@@ -50,12 +50,13 @@ def test_an_unreachable_database_names_no_url_to_key_holders_or_anonymous(tmp_pa
             raise StoreUnavailableError(_WHERE)
 
         store = c.app.state.store
-        for name in ("count", "get", "list"):
+        for name in ("count", "get", "list", "page", "delete"):
             monkeypatch.setattr(store, name, down)
         with caplog.at_level(logging.WARNING, logger="jacserve.service"):
             anonymous = c.get("/health")  # /health answers without a key
             holder = c.get("/health", headers={"Authorization": f"Bearer {_KEY}"})
             listing = c.get("/v1/models", headers={"Authorization": f"Bearer {_KEY}"})
-    for r in (anonymous, holder, listing):
+            deleting = c.delete("/v1/models/" + "a" * 64, headers={"Authorization": f"Bearer {_KEY}"})
+    for r in (anonymous, holder, listing, deleting):
         _assert_generic(assert_error(r, 503, "store_unavailable"))
     assert "db.internal.example" in caplog.text
