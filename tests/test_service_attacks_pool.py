@@ -282,6 +282,19 @@ def test_ipv6_clients_count_by_their_64_and_ipv4_by_the_address():
     assert client_group("testclient") == "testclient" and client_group(None) is None
 
 
+def test_the_fair_queue_keeps_serving_past_ten_thousand_addresses():
+    # One request from each of 10 002 addresses (an IPv6 /48 holds 65 536 /64s): the queue forgets
+    # the clients neither waiting nor holding, and goes on handing out its workers.
+    q = FairQueue(reserve=False)
+    q.put("w")
+    for k in range(10_002):
+        client = f"2001:db8:0:{k:x}::/64"
+        assert q.get(client, 1) == "w"
+        q.put("w", client, held=True)
+    assert q.get("valid", 1) == "w"
+    assert len(q._served) <= 10_001
+
+
 def test_a_never_seen_client_waits_behind_one_served_before():
     q = FairQueue(reserve=False)
     q.put("w")

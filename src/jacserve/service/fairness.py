@@ -337,7 +337,7 @@ class FairQueue:
                     self._cond.wait(left)
                 self._holding[client] += 1
                 if len(self._served) > 10_000:  # many addresses: keep those waiting or holding
-                    keep = {c for _, c in self._waiting} | set(self._holding)
+                    keep = {waiting[1] for waiting in self._waiting} | set(self._holding)
                     self._served = {c: t for c, t in self._served.items() if c in keep}
                 self._serves += 1
                 self._served[client] = self._serves
