@@ -19,6 +19,7 @@ from pathlib import Path
 
 import pytest
 
+from jacserve.service import fairness
 from jacserve.service import pool as pool_module
 from jacserve.service.fairness import (
     SHORT_S,
@@ -318,6 +319,19 @@ def test_a_never_seen_client_waits_behind_one_served_before():
     for t in waiters:
         t.join(10)
     assert order == ["valid", "new-address"]  # a new address counts as served just now
+
+
+def test_new_kinds_push_out_the_least_recently_seen_and_a_kind_is_a_fixed_size_key():
+    book = CostBook()
+    valid = Cost.of("jacobian", "planar", {}, 1, 2)
+    book.observe(valid, 0.001)  # measured short: light
+    for k in range(fairness._KINDS_KEPT + 10):  # a client inventing kinds
+        book.observe(Cost.of("jacobian", "m", {"frame": f"f{k}" + "x" * 1000}, 1, 2), 0.001)
+        if k % 1000 == 0:
+            book.observe(valid, 0.001)  # the valid client's kind, in use all along
+    assert book.expected_s(valid) is not None  # remembered: the oldest-inserted is not what goes
+    assert book.expected_s(Cost.of("jacobian", "m", {"frame": "f0" + "x" * 1000}, 1, 2)) is None
+    assert len(Cost.of("jacobian", "m", {"frame": "x" * 100_000}, 1, 2).kind) == 32
 
 
 def test_the_cost_book_keeps_measured_and_unknown_slow_work_off_the_last_worker():

@@ -39,6 +39,7 @@ are heavy already.
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import ipaddress
 import json
 import math
@@ -82,7 +83,7 @@ SHORT_S = 0.25
 #: (configurations × n^cost_exponent: 5 configurations of a 100-joint chain for a linear analysis,
 #: one of a 7-joint arm for a cubic one): unknown cost is not known to be short.
 UNMEASURED_WORK = 500
-_KINDS_KEPT = 4096  # measured kinds remembered (the oldest forgotten first)
+_KINDS_KEPT = 4096  # measured kinds remembered (the least recently seen forgotten first)
 
 
 def is_heavy(configurations: int, dof: int, check: bool = False) -> bool:
@@ -115,8 +116,9 @@ class Cost:
 
     Attributes:
         analysis: the analysis (what its cost per unit of work is learnt under).
-        kind: the exact kind: the analysis, the model and the options that are not per
-            configuration (what its time per configuration is measured under).
+        kind: the exact kind: a digest of the analysis, the model and the options that are not
+            per configuration (what its time per configuration is measured under; a fixed 32
+            characters, however long the options' text).
         configurations: configurations (or samples) in the request.
         work: the declared work, configurations × n^cost_exponent (× 10 for ``check``).
     """
@@ -129,7 +131,8 @@ class Cost:
     @classmethod
     def of(cls, analysis: str, model_id: str, options: dict, configurations: int, work: float) -> Cost:
         """The cost of ``analysis`` on model ``model_id`` with ``options`` (the non-batched params)."""
-        kind = json.dumps([analysis, model_id, options], sort_keys=True, default=str)
+        text = json.dumps([analysis, model_id, options], sort_keys=True, default=str)
+        kind = hashlib.blake2b(text.encode(), digest_size=16).hexdigest()
         return cls(analysis, kind, max(1, int(configurations)), float(work))
 
 
@@ -139,6 +142,13 @@ class CostBook:
     Thread-safe. :meth:`admit` says whether a task is heavy (and, for a task of unmeasured cost
     admitted as light, makes it the one such task in flight); :meth:`observe` records a worker
     time (a lower bound while the task still runs); :meth:`release` ends an admitted task.
+    At most ``_KINDS_KEPT`` kinds are remembered, the least recently observed forgotten first, so
+    that a client inventing new kinds (new options, new models) cannot push out the ones in use.
+
+    A kind's cost can still depend on the configurations (the singularity report's second-order
+    test runs only at a singular ``q``): a request of a kind measured short may then hold the
+    last worker longer than expected, once; past :data:`SHORT_S` its kind is recorded long, and
+    the requests of that kind admitted from then on are heavy.
 
     Args:
         short_s: a task expected to run longer than this [s] is heavy.
@@ -178,10 +188,11 @@ class CostBook:
         kind that was slow once stays suspect for a while.
         """
         with self._lock:
-            if cost.kind not in self._per_config and len(self._per_config) >= _KINDS_KEPT:
+            old = self._per_config.pop(cost.kind, None)  # put back last: the most recently seen
+            if len(self._per_config) >= _KINDS_KEPT:
                 self._per_config.pop(next(iter(self._per_config)))
             per_config = seconds / cost.configurations
-            self._per_config[cost.kind] = _rise(self._per_config.get(cost.kind), per_config)
+            self._per_config[cost.kind] = _rise(old, per_config)
             if seconds > self.short_s:  # long enough that the per-task overhead does not matter
                 per_work = seconds / max(cost.work, 1.0)
                 self._per_work[cost.analysis] = _rise(self._per_work.get(cost.analysis), per_work)
