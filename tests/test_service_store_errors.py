@@ -60,3 +60,15 @@ def test_an_unreachable_database_names_no_url_to_key_holders_or_anonymous(tmp_pa
     for r in (anonymous, holder, listing, deleting):
         _assert_generic(assert_error(r, 503, "store_unavailable"))
     assert "db.internal.example" in caplog.text
+
+
+def test_a_damaged_row_asked_for_in_a_loop_is_one_log_line_with_a_count(tmp_path, caplog):
+    with client(tmp_path) as c, caplog.at_level(logging.WARNING, logger="jacserve.service"):
+        mid = c.post("/v1/models", json={"urdf": PLANAR_2R}).json()["id"]
+        with sqlite3.connect(tmp_path / "models.sqlite") as raw:  # damage the row behind the server
+            raw.execute("UPDATE model_content SET urdf = urdf || ' ' WHERE id = ?", (mid,))
+        answers = [c.get(f"/v1/models/{mid}") for _ in range(20)]
+    for r in answers:
+        _assert_generic(assert_error(r, 503, "store_corrupt"), str(tmp_path), mid)
+    lines = [r.getMessage() for r in caplog.records if "store failure" in r.getMessage()]
+    assert len(lines) == 1 and mid in lines[0], lines  # the operator is told which model, once

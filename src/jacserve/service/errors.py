@@ -12,7 +12,8 @@ The one place where exceptions become HTTP answers (each front end formats user 
   full (409), a key's quota (429, ``Retry-After``), a model over the per-model caps (422), the
   database unreachable or damaged (503 ``store_unavailable`` / ``store_corrupt``). Those two say
   only that the store is down or damaged: where the database is (its URL, a socket or file path)
-  and what failed go to the server log, never to a client (:data:`STORE_DOWN`);
+  and what failed go to the server log, never to a client (:data:`STORE_DOWN`); the same failure
+  repeated is logged once per 10 s, with the count of those not logged;
 * request validation errors (pydantic) are ``422 invalid_request``, with ``details`` listing each
   problem's location and message (never the input, which may be megabytes);
 * routing errors (unknown path 404, wrong method 405) keep their status; a body FastAPI cannot
@@ -25,6 +26,9 @@ The error code is also put in ``request.state.error_code`` for the access log.
 from __future__ import annotations
 
 import logging
+import math
+import threading
+import time
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
@@ -58,6 +62,34 @@ STORE_DOWN = {
     "has the details in the server log",
 }
 _STORE_SAFE = (_StoreFull, QuotaExceededError, StoredTooLargeError)  # their text names no location
+_STORE_LOG_EVERY_S = 10.0  # one failure's details logged at most this often [s], the repeats counted
+
+
+class _StoreFailureLog:
+    """Logs a store failure's details (where the database is, what failed) for the operator.
+
+    The same failure repeated (a damaged row asked for in a loop) is one line per
+    :data:`_STORE_LOG_EVERY_S`, which says how many were not logged since the last. Thread-safe.
+    """
+
+    def __init__(self) -> None:
+        self._logged: dict[str, list] = {}  # the failure's text -> [when logged, repeats since]
+        self._lock = threading.Lock()
+
+    def __call__(self, request: Request, exc: StoreError) -> None:
+        text = f"{exc.code}: {exc}"
+        now = time.monotonic()
+        with self._lock:
+            last, repeats = self._logged.get(text, (-math.inf, 0))
+            if now - last < _STORE_LOG_EVERY_S:
+                self._logged[text][1] += 1
+                return
+            if len(self._logged) >= 1000:  # many distinct failures: forget the old ones
+                self._logged.clear()
+            self._logged[text] = [now, 0]
+        more = f" (and {repeats} more like it in the last {now - last:.0f} s)" if repeats else ""
+        log.warning("store failure on %s %s: %s%s", request.method, request.url.path, text, more)
+
 
 _HTTP_CODES = {
     400: "bad_request",
@@ -137,6 +169,7 @@ def _summary(details: list[dict]) -> str:
 
 def install_error_handlers(app: FastAPI) -> None:
     """Register the handlers above on ``app``."""
+    store_failure = _StoreFailureLog()
 
     @app.exception_handler(JacserveError)
     async def _jacserve(request: Request, exc: JacserveError) -> JSONResponse:
@@ -151,8 +184,7 @@ def install_error_handlers(app: FastAPI) -> None:
     async def _store(request: Request, exc: StoreError) -> JSONResponse:
         if isinstance(exc, _STORE_SAFE):
             return error_response(request, exc.status, exc.code, str(exc), exc.headers)
-        # The database's URL, socket or file path: for the log only.
-        log.warning("store failure on %s %s: %s: %s", request.method, request.url.path, exc.code, exc)
+        store_failure(request, exc)  # the database's URL, socket or file path: for the log only
         message = STORE_DOWN.get(exc.code, STORE_DOWN["store_unavailable"])
         return error_response(request, exc.status, exc.code, message, exc.headers)
 
