@@ -40,7 +40,9 @@ absolute-form ``POST http://127.0.0.1:PORT/v1/models/{id}/jacobian``, ``GET /v1/
 127.0.0.10-254, two asking for a ``singularity`` batch of 19 on a 100-joint chain, two a
 ``velocity`` batch of 19 on it: work that counted as light by configurations × joints, yet runs
 for seconds; the per-address penalty and a new address's place in the round robin no longer help
-the attacker). Per
+the attacker); item 10 adds ``store-errors`` (a stored model's row damaged behind the server's back
+and asked for in a loop, and uploads waiting on the store's write lock, held by the benchmark:
+does a 503 name the database file or its folder?). Per
 attack it prints the valid client's request count, p50/p99 latency and statuses, the server
 process's peak RSS and its log line count; exit status 1 unless every valid request answered 200
 with p99 under 1 s, RSS stayed under 1 GiB and the pool recovered. ``--npy N`` times binary
@@ -54,6 +56,7 @@ import io
 import json
 import os
 import platform
+import re
 import socket
 import subprocess
 import sys
@@ -224,6 +227,7 @@ ATTACK_NAMES = (
     "host-forms",
     "answer-shapes",
     "address-rotation",
+    "store-errors",
 )
 VALID_IP, ATTACK_IPS = "127.0.0.1", ("127.0.0.2", "127.0.0.3")
 
@@ -526,7 +530,11 @@ def attack_answer_shapes(port, stop, ctx):
 
 
 def attack_address_rotation(port, stop, ctx):
-    """Four threads of slow batches on the 100-joint chain, each request from a new loopback address."""
+    """Four threads of slow batches on the 100-joint chain, each request from a new loopback address.
+
+    The attacker's answers before the end are counted by analysis, status and error code
+    (``attacker``).
+    """
     q = [[0.1] * 100] * 19
     requests = [
         _http_request(f"/v1/models/{ctx['chain']}/singularity", json.dumps({"q": q}).encode()),
@@ -537,7 +545,7 @@ def attack_address_rotation(port, stop, ctx):
     addresses = iter(f"127.0.0.{10 + k % 245}" for k in range(1_000_000))
     lock = threading.Lock()
 
-    def loop(request):
+    def loop(name, request):
         while not stop.is_set():
             with lock:
                 ip = next(addresses)
@@ -547,15 +555,80 @@ def attack_address_rotation(port, stop, ctx):
             try:
                 s.sendall(request)
                 s.settimeout(60)
-                s.recv(65536)
-            except OSError:
-                pass
+                head = s.recv(65536)
+                parts = head.split(b" ", 2)
+                status = parts[1].decode() if len(parts) > 1 else "no-answer"
+                code = re.search(rb'"code":\s*"([a-z_]+)"', head) if status != "200" else None
+                status += f" {code[1].decode()}" if code else ""
+            except OSError as exc:
+                status = f"transport:{type(exc).__name__}"
             s.close()
+            if not stop.is_set():  # not the requests cut short as the benchmark stops the server
+                with lock:
+                    _tally(ctx, f"{name} {status}")
 
-    threads = [threading.Thread(target=loop, args=(requests[k % 2],), daemon=True) for k in range(4)]
+    names = ("singularity", "velocity")
+    threads = [
+        threading.Thread(target=loop, args=(names[k % 2], requests[k % 2]), daemon=True) for k in range(4)
+    ]
     for t in threads:
         t.start()
     stop.wait()
+
+
+def attack_store_errors(port, stop, ctx):
+    """A damaged model and a locked store: do the 503s say where the database is? (issue 24, item 10)
+
+    A 3-joint chain is uploaded and its stored row edited behind the server's back; a loop then
+    asks for it (``503 store_corrupt`` at once). Meanwhile the store's write lock is held, and two
+    threads upload new models: each waits out the store's 30 s busy timeout (``503
+    store_unavailable``; run the attack 35 s or more to see them). Each answer is counted by its
+    status and code, with ``-names-store`` where the body names the database file or its folder.
+    """
+    import sqlite3
+
+    url = f"http://127.0.0.1:{port}"
+    path = Path(ctx["store"])
+    hidden = (str(path.parent).encode(), path.name.encode(), b"sqlite")
+    with _attacker_client(url, ATTACK_IPS[0]) as c:
+        victim = c.post("/v1/models", json={"urdf": _chain(3)}).json()["id"]
+    raw = sqlite3.connect(path, isolation_level=None, timeout=30)
+    raw.execute("UPDATE model_content SET urdf = urdf || ' ' WHERE id = ?", (victim,))
+    raw.execute("BEGIN IMMEDIATE")  # the write lock, until the attack ends
+
+    def count(kind: str, r: httpx.Response) -> None:
+        code = r.json().get("error", {}).get("code") if r.status_code >= 400 else None
+        leak = "-names-store" if any(h in r.content for h in hidden) else ""
+        if not stop.is_set():
+            _tally(ctx, f"{kind} {r.status_code} {code}{leak}")
+
+    def upload(k: int) -> None:
+        with httpx.Client(
+            base_url=url, timeout=45, transport=httpx.HTTPTransport(local_address=ATTACK_IPS[1])
+        ) as c:
+            n = 0
+            while not stop.is_set() and n < 100:
+                n += 1
+                urdf = _chain(2).replace('name="chain"', f'name="locked{k}-{n}"', 1)
+                try:
+                    count("upload", c.post("/v1/models", json={"urdf": urdf}))
+                except httpx.HTTPError as exc:
+                    _tally(ctx, f"upload transport:{type(exc).__name__}")
+
+    uploaders = [threading.Thread(target=upload, args=(k,), daemon=True) for k in range(2)]
+    for t in uploaders:
+        t.start()
+    try:
+        with _attacker_client(url, ATTACK_IPS[0]) as c:
+            while not stop.is_set():
+                try:
+                    count("damaged", c.get(f"/v1/models/{victim}"))
+                except httpx.HTTPError as exc:
+                    _tally(ctx, f"damaged transport:{type(exc).__name__}")
+                stop.wait(0.05)
+    finally:
+        raw.execute("ROLLBACK")
+        raw.close()
 
 
 _ATTACKS = {
@@ -571,6 +644,7 @@ _ATTACKS = {
     "host-forms": attack_host_forms,
     "answer-shapes": attack_answer_shapes,
     "address-rotation": attack_address_rotation,
+    "store-errors": attack_store_errors,
 }
 
 
@@ -607,6 +681,7 @@ def run_attack(name: str, seconds: float, workers: int) -> dict:
     port = int(url.rsplit(":", 1)[1])
     try:
         ctx = _setup_models(url)
+        ctx["store"] = str(tmp / "models.sqlite")
         peak = _Peak(proc.pid)
         peak.start()
         ctx["peak"] = peak
