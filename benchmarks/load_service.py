@@ -42,7 +42,9 @@ absolute-form ``POST http://127.0.0.1:PORT/v1/models/{id}/jacobian``, ``GET /v1/
 for seconds; the per-address penalty and a new address's place in the round robin no longer help
 the attacker); item 10 adds ``store-errors`` (a stored model's row damaged behind the server's back
 and asked for in a loop, and uploads waiting on the store's write lock, held by the benchmark:
-does a 503 name the database file or its folder?). Per
+does a 503 name the database file or its folder?) and item 9 ``cold-start`` (a server whose
+workers compile numba's kernels, its cache empty, under a 20 s worker start timer: does it start,
+and does its log hold a traceback?). Per
 attack it prints the valid client's request count, p50/p99 latency and statuses, the server
 process's peak RSS and its log line count; exit status 1 unless every valid request answered 200
 with p99 under 1 s, RSS stayed under 1 GiB and the pool recovered. ``--npy N`` times binary
@@ -108,10 +110,19 @@ def free_port() -> int:
 
 
 def start_server(
-    store: Path, log: Path, workers: int, debug: bool, extra=(), nofile: int | None = None
+    store: Path,
+    log: Path,
+    workers: int,
+    debug: bool,
+    extra=(),
+    nofile: int | None = None,
+    env_extra: dict | None = None,
+    ready_s: float = 60.0,
 ) -> tuple[subprocess.Popen, str]:
+    """Start ``python -m jacserve.service``; wait up to ``ready_s`` [s] for ``/health`` to answer 200."""
     port = free_port()
     env = {**os.environ, "JACSERVE_DEBUG_HOOKS": "1" if debug else "0", "JACSERVE_HEALTH_DETAILS": "1"}
+    env.update(env_extra or {})
     cmd = [sys.executable, "-m", "jacserve.service", "--port", str(port), "--store", str(store)]
     cmd += ["--workers", str(workers), "--log-level", "warning", *extra]
 
@@ -125,7 +136,7 @@ def start_server(
         cmd, stdout=subprocess.DEVNULL, stderr=open(log, "wb"), env=env, cwd=REPO, preexec_fn=limit_fds
     )
     url = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 60
+    deadline = time.monotonic() + ready_s
     while time.monotonic() < deadline:
         if proc.poll() is not None:
             raise SystemExit(f"server exited with {proc.returncode}: {log.read_text()[-1500:]}")
@@ -135,7 +146,7 @@ def start_server(
         except httpx.HTTPError:
             time.sleep(0.1)
     proc.kill()
-    raise SystemExit("server did not start within 60 s")
+    raise SystemExit(f"server did not start within {ready_s:g} s")
 
 
 def request_mix(ur5: str, planar: str, rng: np.random.Generator) -> list[tuple[str, float, object]]:
@@ -228,6 +239,7 @@ ATTACK_NAMES = (
     "answer-shapes",
     "address-rotation",
     "store-errors",
+    "cold-start",
 )
 VALID_IP, ATTACK_IPS = "127.0.0.1", ("127.0.0.2", "127.0.0.3")
 
@@ -738,11 +750,72 @@ def run_attack(name: str, seconds: float, workers: int) -> dict:
     }
 
 
+def run_cold_start(seconds: float, workers: int) -> dict:
+    """A first start on this machine (issue 24, item 9): numba's cache empty, a 20 s start timer.
+
+    The server starts with ``NUMBA_CACHE_DIR`` in a fresh folder, so that its workers compile the
+    kernels (tens of seconds on a busy 2-core machine), and ``JACSERVE_WORKER_START_TIMEOUT_S=20``.
+    ``attacker`` says how long the start took (or that it failed) and how many traceback lines
+    the log holds; once started, the valid client runs ``seconds`` as beside an attack.
+    """
+    tmp = Path(tempfile.mkdtemp(prefix="jacserve-cold-"))
+    log = tmp / "server.log"
+    env = {"NUMBA_CACHE_DIR": str(tmp / "numba-cache"), "JACSERVE_WORKER_START_TIMEOUT_S": "20"}
+    t0 = time.monotonic()
+    records, peak, alive, note = [], None, False, {}
+    try:
+        proc, url = start_server(tmp / "models.sqlite", log, workers, False, env_extra=env, ready_s=960)
+    except SystemExit:
+        note["start failed after s"] = round(time.monotonic() - t0, 1)
+        errors = [json.loads(line) for line in log.read_text().splitlines() if '"error"' in line]
+        said = [(e.get("exception") or e.get("message", "")).strip().splitlines() for e in errors]
+        note["start failure"] = said[0][-1][:200] if said and said[0] else "no error logged"
+    else:
+        note["started after s"] = round(time.monotonic() - t0, 1)
+        try:
+            with httpx.Client(base_url=url, timeout=60) as c:
+                planar = c.post("/v1/models", json={"name": "planar-2r"}).json()["id"]
+            peak = _Peak(proc.pid)
+            peak.start()
+            stop = threading.Event()
+            path, body = f"/v1/models/{planar}/jacobian", {"q": [0.1, 0.2]}
+            valid = threading.Thread(target=_valid_loop, args=(url, path, body, stop, records))
+            valid.start()
+            time.sleep(seconds)
+            stop.set()
+            valid.join(15)
+            peak.stop.set()
+            peak.join()
+            alive = proc.poll() is None
+        finally:
+            proc.terminate()
+            try:
+                proc.wait(30)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+    text = log.read_text(errors="replace") if log.exists() else ""
+    note["traceback lines in the log"] = text.count("Traceback")
+    lat = [dt for _, dt in records]
+    return {
+        "attack": "cold-start",
+        "valid_requests": len(records),
+        "p50_ms": round(percentile(lat, 50), 1),
+        "p99_ms": round(percentile(lat, 99), 1),
+        "statuses": dict(sorted(Counter(str(st) for st, _ in records).items())) or {"not started": 1},
+        "server_peak_rss_mb": round(peak.peak, 1) if peak else 0.0,
+        "server_alive": alive,
+        "pool_recovered_after_s": None,
+        "server_log_lines": len(text.splitlines()),
+        "attacker": note,
+    }
+
+
 def run_attacks(names, seconds: float, workers: int, out: str | None) -> int:
     results = []
     print(f"{'attack':16} {'valid n':>7} {'p50 ms':>9} {'p99 ms':>9} {'peak RSS MB':>11}  statuses / notes")
     for name in names:
-        r = run_attack(name, seconds, workers)
+        r = run_cold_start(seconds, workers) if name == "cold-start" else run_attack(name, seconds, workers)
         results.append(r)
         notes = ", ".join(f"{k}: {v}" for k, v in r["statuses"].items())
         if r["attack"] == "fd-exhaustion":
