@@ -334,6 +334,23 @@ def test_new_kinds_push_out_the_least_recently_seen_and_a_kind_is_a_fixed_size_k
     assert len(Cost.of("jacobian", "m", {"frame": "x" * 100_000}, 1, 2).kind) == 32
 
 
+def test_a_task_still_running_only_raises_what_its_kind_is_expected_to_cost():
+    book = CostBook()
+    # A singularity batch of 19 on a 100-joint chain (declared work 19 x 100^3), found long at
+    # SHORT_S while it runs: one configuration of it (10^6) is still heavy by its declared work.
+    big = Cost.of("singularity", "chain100", {}, 19, 19 * 100**3)
+    book.observe(big, SHORT_S * 1.01, running=True)
+    one = Cost.of("singularity", "chain100", {}, 1, 100**3)
+    assert book.admit(one)
+    # A kind measured at 0.02 s per configuration (a 19-batch took 0.38 s): a task of it still
+    # running at 0.25 s (0.013 s per configuration so far) does not make a 19-batch look lighter.
+    kind = Cost.of("velocity", "chain100", {}, 19, 1900)
+    book.observe(kind, 0.38)
+    book.observe(kind, 0.25, running=True)
+    assert book.expected_s(kind) == pytest.approx(0.38)
+    assert book.admit(kind)
+
+
 def test_the_cost_book_keeps_measured_and_unknown_slow_work_off_the_last_worker():
     book = CostBook()
     tiny = Cost.of("velocity", "m", {}, 1, 100)

@@ -32,8 +32,8 @@ yet is judged by its declared work (configurations × ``n ** cost_exponent``, se
 :func:`jacserve.usecases.declarations.Analysis`) against :data:`UNMEASURED_WORK`, and by what
 its analysis has cost per unit of work on other models; and only one request of unmeasured cost
 may hold a worker it took as light at a time. A task still running after :data:`SHORT_S` is
-recorded as long at once, before it ends, so that the requests queued behind it of the same kind
-are heavy already.
+recorded as long at once, before it ends, so that the requests of the same kind that come from
+then on are heavy already (those already queued keep the judgement they were admitted with).
 """
 
 from __future__ import annotations
@@ -156,7 +156,8 @@ class CostBook:
 
     def __init__(self, short_s: float = SHORT_S) -> None:
         self.short_s = short_s
-        self._per_config: dict[str, float] = {}  # kind -> worker seconds per configuration
+        self._per_config: dict[str, float] = {}  # kind -> worker seconds per configuration (ended tasks)
+        self._floor: dict[str, float] = {}  # kind -> at least this, from a task of it still running
         self._per_work: dict[str, float] = {}  # analysis -> worker seconds per unit of declared work
         self._probe: Cost | None = None  # the task of unmeasured cost holding a worker as light
         self._lock = threading.Lock()
@@ -164,44 +165,64 @@ class CostBook:
     def expected_s(self, cost: Cost) -> float | None:
         """The worker time expected for ``cost`` [s] from its kind's measurements, or ``None``."""
         with self._lock:
-            rate = self._per_config.get(cost.kind)
-        return None if rate is None else rate * cost.configurations
+            known = [
+                r for r in (self._per_config.get(cost.kind), self._floor.get(cost.kind)) if r is not None
+            ]
+        return max(known) * cost.configurations if known else None
 
     def admit(self, cost: Cost) -> bool:
-        """Whether ``cost`` is heavy; a light task of unmeasured cost becomes the probe until released."""
+        """Whether ``cost`` is heavy; a light task of unmeasured cost becomes the probe until released.
+
+        A kind whose only measurement is a task still running is not measured yet: its declared work
+        still counts (a smaller batch of a kind found long is not let through by that task's
+        lower bound).
+        """
         with self._lock:
-            rate = self._per_config.get(cost.kind)
+            rate, floor = self._per_config.get(cost.kind), self._floor.get(cost.kind, 0.0)
             if rate is not None:
-                return rate * cost.configurations > self.short_s
+                return max(rate, floor) * cost.configurations > self.short_s
             per_work = self._per_work.get(cost.analysis, 0.0)
-            if cost.work > UNMEASURED_WORK or per_work * cost.work > self.short_s:
+            if floor * cost.configurations > self.short_s or cost.work > UNMEASURED_WORK:
+                return True
+            if per_work * cost.work > self.short_s:
                 return True
             if self._probe is not None:  # one task of unknown cost at a time may take the last worker
                 return True
             self._probe = cost
             return False
 
-    def observe(self, cost: Cost, seconds: float) -> None:
-        """``cost``'s task has held its worker ``seconds`` [s] (so far, or in all).
+    def observe(self, cost: Cost, seconds: float, running: bool = False) -> None:
+        """``cost``'s task has held its worker ``seconds`` [s]: in all, or so far (``running``).
 
-        The estimates rise at once and fall by a quarter of the difference per observation, so a
-        kind that was slow once stays suspect for a while.
+        A task that ended sets its kind's estimate, which rises at once and falls by a quarter of
+        the difference per task, so a kind that was slow once stays suspect for a while. A task
+        still running gives a lower bound, which only ever raises what is expected of its kind.
         """
+        per_config = seconds / cost.configurations
         with self._lock:
-            old = self._per_config.pop(cost.kind, None)  # put back last: the most recently seen
-            if len(self._per_config) >= _KINDS_KEPT:
-                self._per_config.pop(next(iter(self._per_config)))
-            per_config = seconds / cost.configurations
-            self._per_config[cost.kind] = _rise(old, per_config)
+            if running:
+                _keep(self._floor, cost.kind, max(self._floor.get(cost.kind, 0.0), per_config))
+            else:
+                self._floor.pop(cost.kind, None)
+                _keep(self._per_config, cost.kind, _rise(self._per_config.get(cost.kind), per_config))
             if seconds > self.short_s:  # long enough that the per-task overhead does not matter
-                per_work = seconds / max(cost.work, 1.0)
-                self._per_work[cost.analysis] = _rise(self._per_work.get(cost.analysis), per_work)
+                per_work, old = seconds / max(cost.work, 1.0), self._per_work.get(cost.analysis)
+                new = max(old or 0.0, per_work) if running else _rise(old, per_work)
+                self._per_work[cost.analysis] = new
 
     def release(self, cost: Cost) -> None:
         """``cost``'s task no longer holds a worker."""
         with self._lock:
             if self._probe is cost:
                 self._probe = None
+
+
+def _keep(table: dict[str, float], kind: str, value: float) -> None:
+    """Set ``table[kind]`` as the most recently seen; past ``_KINDS_KEPT`` forget the least recent."""
+    table.pop(kind, None)
+    if len(table) >= _KINDS_KEPT:
+        table.pop(next(iter(table)))
+    table[kind] = value
 
 
 def _rise(old: float | None, new: float) -> float:

@@ -200,7 +200,7 @@ def _answered(worker: _Worker, timeout: float, costs: CostBook, cost: Cost | Non
             if worker.conn.poll(SHORT_S):
                 costs.observe(cost, time.monotonic() - t0)
                 return True
-            costs.observe(cost, time.monotonic() - t0)  # still running: long, known now
+            costs.observe(cost, time.monotonic() - t0, running=True)  # long, known now
             timeout -= time.monotonic() - t0
         answered = worker.conn.poll(max(timeout, 0.0))
     except (OSError, ValueError):
