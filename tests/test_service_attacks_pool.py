@@ -351,6 +351,18 @@ def test_a_task_still_running_only_raises_what_its_kind_is_expected_to_cost():
     assert book.admit(kind)
 
 
+def test_single_configurations_measured_slow_per_configuration_leave_a_batch_light():
+    # One planar-2r Jacobian takes 5 ms, nearly all of it the task's overhead: a batch of 100 of
+    # them is not 100 x 5 ms. It is judged in its own size class (unmeasured, declared work 200).
+    book = CostBook()
+    for _ in range(3):
+        book.observe(Cost.of("jacobian", "planar", {}, 1, 2), 0.005)
+    assert book.expected_s(Cost.of("jacobian", "planar", {}, 100, 200)) is None
+    assert not book.admit(Cost.of("jacobian", "planar", {}, 100, 200))
+    assert Cost.of("jacobian", "planar", {}, 5, 10).kind == Cost.of("jacobian", "planar", {}, 16, 32).kind
+    assert Cost.of("jacobian", "planar", {}, 4, 8).kind != Cost.of("jacobian", "planar", {}, 5, 10).kind
+
+
 def test_the_cost_book_keeps_measured_and_unknown_slow_work_off_the_last_worker():
     book = CostBook()
     tiny = Cost.of("velocity", "m", {}, 1, 100)

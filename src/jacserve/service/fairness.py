@@ -26,9 +26,9 @@ behind the clients that have been waiting longest, not before them.
 
 Which tasks may take the last free worker (:class:`CostBook`): only those expected to be short.
 The expectation comes from what the pool has measured: each kind of request (the analysis, the
-model and the options that are not per configuration) has its worker time per configuration
-recorded, and a request expected to run past :data:`SHORT_S` is *heavy*. A kind never measured
-yet is judged by its declared work (configurations × ``n ** cost_exponent``, see
+model, the options that are not per configuration and the batch's size class) has its worker
+time per configuration recorded, and a request expected to run past :data:`SHORT_S` is *heavy*.
+A kind never measured yet is judged by its declared work (configurations × ``n ** cost_exponent``, see
 :func:`jacserve.usecases.declarations.Analysis`) against :data:`UNMEASURED_WORK`, and by what
 its analysis has cost per unit of work on other models; and only one request of unmeasured cost
 may hold a worker it took as light at a time. A task still running after :data:`SHORT_S` is
@@ -116,9 +116,10 @@ class Cost:
 
     Attributes:
         analysis: the analysis (what its cost per unit of work is learnt under).
-        kind: the exact kind: a digest of the analysis, the model and the options that are not
-            per configuration (what its time per configuration is measured under; a fixed 32
-            characters, however long the options' text).
+        kind: the exact kind: a digest of the analysis, the model, the options that are not
+            per configuration and the batch's size class (1, 2–4, 5–16, 17–64, …: a task's fixed
+            overhead weighs on one configuration as it does not on 256), what its time per
+            configuration is measured under; a fixed 32 characters, however long the options.
         configurations: configurations (or samples) in the request.
         work: the declared work, configurations × n^cost_exponent (× 10 for ``check``).
     """
@@ -131,9 +132,11 @@ class Cost:
     @classmethod
     def of(cls, analysis: str, model_id: str, options: dict, configurations: int, work: float) -> Cost:
         """The cost of ``analysis`` on model ``model_id`` with ``options`` (the non-batched params)."""
-        text = json.dumps([analysis, model_id, options], sort_keys=True, default=str)
+        configurations = max(1, int(configurations))
+        size_class = ((configurations - 1).bit_length() + 1) // 2  # ceil(log4): 1, 2-4, 5-16, ...
+        text = json.dumps([analysis, model_id, options, size_class], sort_keys=True, default=str)
         kind = hashlib.blake2b(text.encode(), digest_size=16).hexdigest()
-        return cls(analysis, kind, max(1, int(configurations)), float(work))
+        return cls(analysis, kind, configurations, float(work))
 
 
 class CostBook:
