@@ -567,7 +567,12 @@ def attack_address_rotation(port, stop, ctx):
             try:
                 s.sendall(request)
                 s.settimeout(60)
-                head = s.recv(65536)
+                head = b""
+                while len(head) < 65536:  # the status line, and an error's code from its body
+                    chunk = s.recv(65536)
+                    head += chunk
+                    if not chunk or head.startswith(b"HTTP/1.1 200") or b'"code"' in head:
+                        break
                 parts = head.split(b" ", 2)
                 status = parts[1].decode() if len(parts) > 1 else "no-answer"
                 code = re.search(rb'"code":\s*"([a-z_]+)"', head) if status != "200" else None

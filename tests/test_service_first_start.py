@@ -19,11 +19,11 @@ from jacserve.service import pool as pool_module
 from test_service_support import REPO, free_port
 
 
-def test_the_kernels_preparation_is_not_timed_and_a_slow_one_is_said_once(monkeypatch):
-    monkeypatch.setattr(pool_module, "_KERNELS_SLOW_S", 0.05)
+def _prepared_worker(*waits) -> None:
+    """A worker whose kernels take 0.6 s, then warms up quickly: ``wait_ready(*waits)`` finds it ready."""
     parent, child = multiprocessing.Pipe(duplex=True)
 
-    def worker_side():  # a worker whose kernels take 0.6 s, then warms up quickly
+    def worker_side():
         child.send_bytes(b'{"preparing": "kernels"}')
         time.sleep(0.6)
         child.send_bytes(b'{"prepared": "kernels"}')
@@ -31,12 +31,24 @@ def test_the_kernels_preparation_is_not_timed_and_a_slow_one_is_said_once(monkey
 
     worker = object.__new__(pool_module._Worker)
     worker.conn, worker.ready = parent, False
-    said = []
     sender = threading.Thread(target=worker_side)
     sender.start()
-    worker.wait_ready(0.3, lambda: said.append(1))  # 0.3 s timer, 0.6 s of kernels: not timed
-    sender.join(5)
-    assert worker.ready and said == [1]
+    try:
+        worker.wait_ready(*waits)
+    finally:
+        sender.join(5)
+    assert worker.ready
+
+
+def test_the_kernels_preparation_is_not_timed():
+    _prepared_worker(0.3)  # a 0.3 s timer, 0.6 s of kernels: ready (main: no ready message)
+
+
+def test_a_slow_kernels_preparation_is_said_once(monkeypatch):
+    monkeypatch.setattr(pool_module, "_KERNELS_SLOW_S", 0.05, raising=False)
+    said: list = []
+    _prepared_worker(0.3, lambda: said.append(1))
+    assert said == [1]
 
 
 def test_a_worker_that_does_not_start_in_time_is_one_line_saying_what_to_do(tmp_path):
