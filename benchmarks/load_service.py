@@ -35,7 +35,16 @@ first, the body cap and the JSON guard the last), ``host-forms`` (a loop of ``GE
 ``Host`` in HTTP/1.0 and with ``Host: 127.0.0.1:evil``) and ``answer-shapes`` (a loop of an
 absolute-form ``POST http://127.0.0.1:PORT/v1/models/{id}/jacobian``, ``GET /v1/models/`` and
 ``HEAD /health``); for these the attacker's answers are counted too (``attacker``: status, and
-``-nobody`` for an answer with an empty body where a JSON one belongs). Per
+``-nobody`` for an answer with an empty body where a JSON one belongs). Item 3 adds
+``address-rotation`` (four threads, each request from a new loopback address
+127.0.0.10-254, two asking for a ``singularity`` batch of 19 on a 100-joint chain, two a
+``velocity`` batch of 19 on it: work that counted as light by configurations × joints, yet runs
+for seconds; the per-address penalty and a new address's place in the round robin no longer help
+the attacker); item 10 adds ``store-errors`` (a stored model's row damaged behind the server's back
+and asked for in a loop, and uploads waiting on the store's write lock, held by the benchmark:
+does a 503 name the database file or its folder?) and item 9 ``cold-start`` (a server whose
+workers compile numba's kernels, its cache empty, under a 20 s worker start timer: does it start,
+and does its log hold a traceback?). Per
 attack it prints the valid client's request count, p50/p99 latency and statuses, the server
 process's peak RSS and its log line count; exit status 1 unless every valid request answered 200
 with p99 under 1 s, RSS stayed under 1 GiB and the pool recovered. ``--npy N`` times binary
@@ -49,6 +58,7 @@ import io
 import json
 import os
 import platform
+import re
 import socket
 import subprocess
 import sys
@@ -100,10 +110,19 @@ def free_port() -> int:
 
 
 def start_server(
-    store: Path, log: Path, workers: int, debug: bool, extra=(), nofile: int | None = None
+    store: Path,
+    log: Path,
+    workers: int,
+    debug: bool,
+    extra=(),
+    nofile: int | None = None,
+    env_extra: dict | None = None,
+    ready_s: float = 60.0,
 ) -> tuple[subprocess.Popen, str]:
+    """Start ``python -m jacserve.service``; wait up to ``ready_s`` [s] for ``/health`` to answer 200."""
     port = free_port()
     env = {**os.environ, "JACSERVE_DEBUG_HOOKS": "1" if debug else "0", "JACSERVE_HEALTH_DETAILS": "1"}
+    env.update(env_extra or {})
     cmd = [sys.executable, "-m", "jacserve.service", "--port", str(port), "--store", str(store)]
     cmd += ["--workers", str(workers), "--log-level", "warning", *extra]
 
@@ -117,7 +136,7 @@ def start_server(
         cmd, stdout=subprocess.DEVNULL, stderr=open(log, "wb"), env=env, cwd=REPO, preexec_fn=limit_fds
     )
     url = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 60
+    deadline = time.monotonic() + ready_s
     while time.monotonic() < deadline:
         if proc.poll() is not None:
             raise SystemExit(f"server exited with {proc.returncode}: {log.read_text()[-1500:]}")
@@ -127,7 +146,7 @@ def start_server(
         except httpx.HTTPError:
             time.sleep(0.1)
     proc.kill()
-    raise SystemExit("server did not start within 60 s")
+    raise SystemExit(f"server did not start within {ready_s:g} s")
 
 
 def request_mix(ur5: str, planar: str, rng: np.random.Generator) -> list[tuple[str, float, object]]:
@@ -218,6 +237,9 @@ ATTACK_NAMES = (
     "duplicate-content-type",
     "host-forms",
     "answer-shapes",
+    "address-rotation",
+    "store-errors",
+    "cold-start",
 )
 VALID_IP, ATTACK_IPS = "127.0.0.1", ("127.0.0.2", "127.0.0.3")
 
@@ -519,6 +541,113 @@ def attack_answer_shapes(port, stop, ctx):
         stop.wait(0.01)
 
 
+def attack_address_rotation(port, stop, ctx):
+    """Four threads of slow batches on the 100-joint chain, each request from a new loopback address.
+
+    The attacker's answers before the end are counted by analysis, status and error code
+    (``attacker``).
+    """
+    q = [[0.1] * 100] * 19
+    requests = [
+        _http_request(f"/v1/models/{ctx['chain']}/singularity", json.dumps({"q": q}).encode()),
+        _http_request(
+            f"/v1/models/{ctx['chain']}/velocity", json.dumps({"q": q, "qdot": [0.1] * 100}).encode()
+        ),
+    ]
+    addresses = iter(f"127.0.0.{10 + k % 245}" for k in range(1_000_000))
+    lock = threading.Lock()
+
+    def loop(name, request):
+        while not stop.is_set():
+            with lock:
+                ip = next(addresses)
+            s = _connect(port, ip, timeout=60)
+            if s is None:
+                continue
+            try:
+                s.sendall(request)
+                s.settimeout(60)
+                head = b""
+                while len(head) < 65536:  # the status line, and an error's code from its body
+                    chunk = s.recv(65536)
+                    head += chunk
+                    if not chunk or head.startswith(b"HTTP/1.1 200") or b'"code"' in head:
+                        break
+                parts = head.split(b" ", 2)
+                status = parts[1].decode() if len(parts) > 1 else "no-answer"
+                code = re.search(rb'"code":\s*"([a-z_]+)"', head) if status != "200" else None
+                status += f" {code[1].decode()}" if code else ""
+            except OSError as exc:
+                status = f"transport:{type(exc).__name__}"
+            s.close()
+            if not stop.is_set():  # not the requests cut short as the benchmark stops the server
+                with lock:
+                    _tally(ctx, f"{name} {status}")
+
+    names = ("singularity", "velocity")
+    threads = [
+        threading.Thread(target=loop, args=(names[k % 2], requests[k % 2]), daemon=True) for k in range(4)
+    ]
+    for t in threads:
+        t.start()
+    stop.wait()
+
+
+def attack_store_errors(port, stop, ctx):
+    """A damaged model and a locked store: do the 503s say where the database is? (issue 24, item 10)
+
+    A 3-joint chain is uploaded and its stored row edited behind the server's back; a loop then
+    asks for it (``503 store_corrupt`` at once). Meanwhile the store's write lock is held, and two
+    threads upload new models: each waits out the store's 30 s busy timeout (``503
+    store_unavailable``; run the attack 35 s or more to see them). Each answer is counted by its
+    status and code, with ``-names-store`` where the body names the database file or its folder.
+    """
+    import sqlite3
+
+    url = f"http://127.0.0.1:{port}"
+    path = Path(ctx["store"])
+    hidden = (str(path.parent).encode(), path.name.encode(), b"sqlite")
+    with _attacker_client(url, ATTACK_IPS[0]) as c:
+        victim = c.post("/v1/models", json={"urdf": _chain(3)}).json()["id"]
+    raw = sqlite3.connect(path, isolation_level=None, timeout=30)
+    raw.execute("UPDATE model_content SET urdf = urdf || ' ' WHERE id = ?", (victim,))
+    raw.execute("BEGIN IMMEDIATE")  # the write lock, until the attack ends
+
+    def count(kind: str, r: httpx.Response) -> None:
+        code = r.json().get("error", {}).get("code") if r.status_code >= 400 else None
+        leak = "-names-store" if any(h in r.content for h in hidden) else ""
+        if not stop.is_set():
+            _tally(ctx, f"{kind} {r.status_code} {code}{leak}")
+
+    def upload(k: int) -> None:
+        with httpx.Client(
+            base_url=url, timeout=45, transport=httpx.HTTPTransport(local_address=ATTACK_IPS[1])
+        ) as c:
+            n = 0
+            while not stop.is_set() and n < 100:
+                n += 1
+                urdf = _chain(2).replace('name="chain"', f'name="locked{k}-{n}"', 1)
+                try:
+                    count("upload", c.post("/v1/models", json={"urdf": urdf}))
+                except httpx.HTTPError as exc:
+                    _tally(ctx, f"upload transport:{type(exc).__name__}")
+
+    uploaders = [threading.Thread(target=upload, args=(k,), daemon=True) for k in range(2)]
+    for t in uploaders:
+        t.start()
+    try:
+        with _attacker_client(url, ATTACK_IPS[0]) as c:
+            while not stop.is_set():
+                try:
+                    count("damaged", c.get(f"/v1/models/{victim}"))
+                except httpx.HTTPError as exc:
+                    _tally(ctx, f"damaged transport:{type(exc).__name__}")
+                stop.wait(0.05)
+    finally:
+        raw.execute("ROLLBACK")
+        raw.close()
+
+
 _ATTACKS = {
     "idle-sockets": attack_idle,
     "slowloris": attack_slowloris,
@@ -531,6 +660,8 @@ _ATTACKS = {
     "duplicate-content-type": attack_duplicate_ctype,
     "host-forms": attack_host_forms,
     "answer-shapes": attack_answer_shapes,
+    "address-rotation": attack_address_rotation,
+    "store-errors": attack_store_errors,
 }
 
 
@@ -567,6 +698,7 @@ def run_attack(name: str, seconds: float, workers: int) -> dict:
     port = int(url.rsplit(":", 1)[1])
     try:
         ctx = _setup_models(url)
+        ctx["store"] = str(tmp / "models.sqlite")
         peak = _Peak(proc.pid)
         peak.start()
         ctx["peak"] = peak
@@ -623,11 +755,72 @@ def run_attack(name: str, seconds: float, workers: int) -> dict:
     }
 
 
+def run_cold_start(seconds: float, workers: int) -> dict:
+    """A first start on this machine (issue 24, item 9): numba's cache empty, a 20 s start timer.
+
+    The server starts with ``NUMBA_CACHE_DIR`` in a fresh folder, so that its workers compile the
+    kernels (tens of seconds on a busy 2-core machine), and ``JACSERVE_WORKER_START_TIMEOUT_S=20``.
+    ``attacker`` says how long the start took (or that it failed) and how many traceback lines
+    the log holds; once started, the valid client runs ``seconds`` as beside an attack.
+    """
+    tmp = Path(tempfile.mkdtemp(prefix="jacserve-cold-"))
+    log = tmp / "server.log"
+    env = {"NUMBA_CACHE_DIR": str(tmp / "numba-cache"), "JACSERVE_WORKER_START_TIMEOUT_S": "20"}
+    t0 = time.monotonic()
+    records, peak, alive, note = [], None, False, {}
+    try:
+        proc, url = start_server(tmp / "models.sqlite", log, workers, False, env_extra=env, ready_s=960)
+    except SystemExit:
+        note["start failed after s"] = round(time.monotonic() - t0, 1)
+        errors = [json.loads(line) for line in log.read_text().splitlines() if '"error"' in line]
+        said = [(e.get("exception") or e.get("message", "")).strip().splitlines() for e in errors]
+        note["start failure"] = said[0][-1][:200] if said and said[0] else "no error logged"
+    else:
+        note["started after s"] = round(time.monotonic() - t0, 1)
+        try:
+            with httpx.Client(base_url=url, timeout=60) as c:
+                planar = c.post("/v1/models", json={"name": "planar-2r"}).json()["id"]
+            peak = _Peak(proc.pid)
+            peak.start()
+            stop = threading.Event()
+            path, body = f"/v1/models/{planar}/jacobian", {"q": [0.1, 0.2]}
+            valid = threading.Thread(target=_valid_loop, args=(url, path, body, stop, records))
+            valid.start()
+            time.sleep(seconds)
+            stop.set()
+            valid.join(15)
+            peak.stop.set()
+            peak.join()
+            alive = proc.poll() is None
+        finally:
+            proc.terminate()
+            try:
+                proc.wait(30)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+    text = log.read_text(errors="replace") if log.exists() else ""
+    note["traceback lines in the log"] = text.count("Traceback")
+    lat = [dt for _, dt in records]
+    return {
+        "attack": "cold-start",
+        "valid_requests": len(records),
+        "p50_ms": round(percentile(lat, 50), 1),
+        "p99_ms": round(percentile(lat, 99), 1),
+        "statuses": dict(sorted(Counter(str(st) for st, _ in records).items())) or {"not started": 1},
+        "server_peak_rss_mb": round(peak.peak, 1) if peak else 0.0,
+        "server_alive": alive,
+        "pool_recovered_after_s": None,
+        "server_log_lines": len(text.splitlines()),
+        "attacker": note,
+    }
+
+
 def run_attacks(names, seconds: float, workers: int, out: str | None) -> int:
     results = []
     print(f"{'attack':16} {'valid n':>7} {'p50 ms':>9} {'p99 ms':>9} {'peak RSS MB':>11}  statuses / notes")
     for name in names:
-        r = run_attack(name, seconds, workers)
+        r = run_cold_start(seconds, workers) if name == "cold-start" else run_attack(name, seconds, workers)
         results.append(r)
         notes = ", ".join(f"{k}: {v}" for k, v in r["statuses"].items())
         if r["attack"] == "fd-exhaustion":

@@ -10,7 +10,10 @@ The one place where exceptions become HTTP answers (each front end formats user 
   ``request_too_large`` by :mod:`jacserve.service.middleware`, before any of this runs;
 * :class:`jacserve.service.store.StoreError` subclasses carry their own ``code`` and status: store
   full (409), a key's quota (429, ``Retry-After``), a model over the per-model caps (422), the
-  database unreachable or damaged (503 ``store_unavailable`` / ``store_corrupt``);
+  database unreachable or damaged (503 ``store_unavailable`` / ``store_corrupt``). Those two say
+  only that the store is down or damaged: where the database is (its URL, a socket or file path)
+  and what failed go to the server log, never to a client (:data:`STORE_DOWN`); the same failure
+  repeated is logged once per 10 s, with the count of those not logged;
 * request validation errors (pydantic) are ``422 invalid_request``, with ``details`` listing each
   problem's location and message (never the input, which may be megabytes);
 * routing errors (unknown path 404, wrong method 405) keep their status; a body FastAPI cannot
@@ -23,6 +26,9 @@ The error code is also put in ``request.state.error_code`` for the access log.
 from __future__ import annotations
 
 import logging
+import math
+import threading
+import time
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
@@ -31,10 +37,12 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from ..core.errors import JacserveError
 from .codes import STATUS, status_of
-from .store import StoreError
+from .store import QuotaExceededError, StoredTooLargeError, StoreError
+from .store import StoreFullError as _StoreFull
 
 __all__ = [
     "STATUS",
+    "STORE_DOWN",
     "BusyError",
     "ServiceError",
     "StoreFullError",
@@ -46,6 +54,42 @@ __all__ = [
 ]
 
 log = logging.getLogger("jacserve.service")
+
+#: The answer to a store failure whose text names where the database is (503): code -> message.
+STORE_DOWN = {
+    "store_unavailable": "the model store is unavailable just now; try again shortly",
+    "store_corrupt": "the model store could not read this data: it is damaged; the server's operator "
+    "has the details in the server log",
+}
+_STORE_SAFE = (_StoreFull, QuotaExceededError, StoredTooLargeError)  # their text names no location
+_STORE_LOG_EVERY_S = 10.0  # one failure's details logged at most this often [s], the repeats counted
+
+
+class _StoreFailureLog:
+    """Logs a store failure's details (where the database is, what failed) for the operator.
+
+    The same failure repeated (a damaged row asked for in a loop) is one line per
+    :data:`_STORE_LOG_EVERY_S`, which says how many were not logged since the last. Thread-safe.
+    """
+
+    def __init__(self) -> None:
+        self._logged: dict[str, list] = {}  # the failure's text -> [when logged, repeats since]
+        self._lock = threading.Lock()
+
+    def __call__(self, request: Request, exc: StoreError) -> None:
+        text = f"{exc.code}: {exc}"
+        now = time.monotonic()
+        with self._lock:
+            last, repeats = self._logged.get(text, (-math.inf, 0))
+            if now - last < _STORE_LOG_EVERY_S:
+                self._logged[text][1] += 1
+                return
+            if len(self._logged) >= 1000:  # many distinct failures: forget the old ones
+                self._logged.clear()
+            self._logged[text] = [now, 0]
+        more = f" (and {repeats} more like it in the last {now - last:.0f} s)" if repeats else ""
+        log.warning("store failure on %s %s: %s%s", request.method, request.url.path, text, more)
+
 
 _HTTP_CODES = {
     400: "bad_request",
@@ -125,6 +169,7 @@ def _summary(details: list[dict]) -> str:
 
 def install_error_handlers(app: FastAPI) -> None:
     """Register the handlers above on ``app``."""
+    store_failure = _StoreFailureLog()
 
     @app.exception_handler(JacserveError)
     async def _jacserve(request: Request, exc: JacserveError) -> JSONResponse:
@@ -137,7 +182,11 @@ def install_error_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(StoreError)
     async def _store(request: Request, exc: StoreError) -> JSONResponse:
-        return error_response(request, exc.status, exc.code, str(exc), exc.headers)
+        if isinstance(exc, _STORE_SAFE):
+            return error_response(request, exc.status, exc.code, str(exc), exc.headers)
+        store_failure(request, exc)  # the database's URL, socket or file path: for the log only
+        message = STORE_DOWN.get(exc.code, STORE_DOWN["store_unavailable"])
+        return error_response(request, exc.status, exc.code, message, exc.headers)
 
     @app.exception_handler(RequestValidationError)
     async def _validation(request: Request, exc: RequestValidationError) -> JSONResponse:
