@@ -122,6 +122,36 @@ def test_every_result_equals_its_pickled_and_copied_twins(every_result):
         assert res == res
 
 
+def test_every_result_type_is_a_frozen_dataclass_with_the_shared_methods():
+    # Every result type in the module, built or not: frozen (assignment and deletion raise the dataclass
+    # error), with _Result's ==, hash and repr, whatever the decorator was told to generate.
+    types = [
+        obj
+        for obj in vars(results).values()
+        if isinstance(obj, type) and issubclass(obj, results._Result) and obj is not results._Result
+    ]
+    assert len(types) >= 35, [t.__name__ for t in types]
+    for cls in types:
+        assert dataclasses.is_dataclass(cls) and cls.__dataclass_params__.frozen, cls.__name__
+        for name in ("__eq__", "__hash__", "__repr__"):
+            assert cls.__dict__[name] is results._Result.__dict__[name], (cls.__name__, name)
+
+
+def test_assigning_or_deleting_a_field_of_a_result_raises(every_result):
+    for res in every_result:
+        name = dataclasses.fields(res)[0].name
+        with pytest.raises(dataclasses.FrozenInstanceError, match=f"cannot assign to field '{name}'"):
+            setattr(res, name, None)
+        with pytest.raises(dataclasses.FrozenInstanceError, match=f"cannot delete field '{name}'"):
+            delattr(res, name)
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            res.warnings = ("x",)
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            res.new_attribute = 1
+        changed = res.with_(warnings=("x",))
+        assert changed.warnings == ("x",) and changed != res and type(changed) is type(res)
+
+
 def test_equality_is_by_value_and_tells_differences(ur5, arm):
     a, b = ur5.jacobian(Q_UR5), ur5.jacobian(Q_UR5.copy())
     assert a == b and a is not b and a.matrix is not b.matrix  # equal values, not the same arrays

@@ -195,7 +195,7 @@ def _summary(name: str, value: Any) -> str | None:
     return None
 
 
-@dataclass(frozen=True, kw_only=True)
+@dataclass(frozen=True, kw_only=True, eq=False, repr=False)
 class _Result(_Shown):
     """The base of every result: the fields below come after each result's own, by keyword only.
 
@@ -219,7 +219,9 @@ class _Result(_Shown):
         """Every result type compares, hashes and shows itself as :class:`_Result` does.
 
         Set before the ``@dataclass`` decorator runs, which then leaves them alone (it writes its
-        own ``__eq__``, ``__hash__`` and ``__repr__`` only where the class has none).
+        own ``__eq__``, ``__hash__`` and ``__repr__`` only where the class has none). The result types
+        here are declared ``@dataclass(frozen=True, eq=False, repr=False)``: the decorator would compile
+        an ``__eq__`` and a ``__repr__`` only to discard them, a third of its work at import.
         """
         super().__init_subclass__(**kwargs)
         for name in ("__eq__", "__hash__", "__repr__"):
@@ -287,7 +289,7 @@ class _Result(_Shown):
         return type(self)(**values)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class JacobianResult(_Result):
     """A Jacobian with its conventions.
 
@@ -320,7 +322,7 @@ class JacobianResult(_Result):
     orientation: str | None = field(default=None, metadata=OMIT_NONE)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class LinkVelocity(_Result):
     """One link's velocity: origin linear velocity ``v`` [m/s] and angular velocity ``w`` [rad/s].
 
@@ -336,7 +338,7 @@ class LinkVelocity(_Result):
     expressed_in: str
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class VelocityResult(_Result):
     """The direct velocity problem: the end-effector twist ``J q̇`` and every link's velocity."""
 
@@ -354,7 +356,7 @@ class VelocityResult(_Result):
     crosscheck: Quantity | None = field(default=None, metadata=OMIT_NONE)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class LinkForce(_Result):
     """The wrench link i-1 exerts on link i across joint i (Craig's ``f_i``, ``n_i``).
 
@@ -372,7 +374,7 @@ class LinkForce(_Result):
     tau: float
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class StaticsResult(_Result):
     """Static joint torques ``tau = J^T F`` balancing a tip wrench (gravity excluded).
 
@@ -403,7 +405,7 @@ class StaticsResult(_Result):
     gravity_vector: Vector | None = field(default=None, metadata=OMIT_NONE)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class InverseVelocityResult(_Result):
     """The inverse velocity problem: joint rates ``q̇`` for a commanded twist.
 
@@ -450,7 +452,7 @@ class InverseVelocityResult(_Result):
     moving_joints: tuple[str, ...] = ()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class InverseStaticsResult(_Result):
     """Which tip wrench a joint torque vector balances: least squares ``J^T F = tau``.
 
@@ -495,7 +497,7 @@ def _twist_rows(labels) -> tuple[str, ...]:
 _TWIST_OF_WRENCH = {"fx": "vx", "fy": "vy", "fz": "vz", "nx": "wx", "ny": "wy", "nz": "wz"}
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class WrenchGiven(_Result):
     """A wrench as the user gave it, before it was moved to the end-effector frame.
 
@@ -511,7 +513,7 @@ class WrenchGiven(_Result):
 
 
 # ---------------------------------------------------------------------------------------- singularity
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class Direction(_Result):
     """A labelled unit direction: a task direction (``labels`` = rows) or a joint motion (joints)."""
 
@@ -526,7 +528,7 @@ class Direction(_Result):
         return {name: float(x) for name, x in zip(self.labels, self.vector)}
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class Ellipsoid(_Result):
     """Principal axes (unit vectors, one per row of ``axes``) and semi-axis lengths (``null``: infinite)."""
 
@@ -535,7 +537,7 @@ class Ellipsoid(_Result):
     lengths: Vector
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class Measures(_Result):
     """SVD measures of a block of rows (all rows, translation rows or rotation rows)."""
 
@@ -549,7 +551,7 @@ class Measures(_Result):
     force_ellipsoid: Ellipsoid
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class SecondOrder(_Result):
     """The second-order test along one lost direction: eigenvalues of ``N^T H_u N`` and the verdict.
 
@@ -562,7 +564,7 @@ class SecondOrder(_Result):
     verdict: str
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class SingularityResult(_Result):
     """The singularity report (definitions in :mod:`jacserve.analysis.singularity`).
 
@@ -617,7 +619,7 @@ class SingularityResult(_Result):
     moving_joints: tuple[str, ...] = ()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class SingularPoint(_Result):
     """One singular configuration found by a scan, refined and classified.
 
@@ -647,7 +649,7 @@ class SingularPoint(_Result):
     null_motion_vector: dict | None = None
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class ScanResult(_Result):
     """Singular configurations found by a scan, refined and classified.
 
@@ -681,7 +683,7 @@ class ScanResult(_Result):
         return out
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class NearestSingular(_Result):
     """The nearest singular configuration along one joint alone (the others at q).
 
@@ -697,7 +699,7 @@ class NearestSingular(_Result):
 
 
 # ---------------------------------------------------------------------------------------- force capacity
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class CapacityResult(_Result):
     """The force capacity of the tip from the URDF effort limits (:mod:`jacserve.analysis.capacity`).
 
@@ -750,7 +752,7 @@ class CapacityResult(_Result):
 
 
 # ---------------------------------------------------------------------------------------- sweep
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class ClosestToSingular(_Result):
     """A swept configuration close to singular, refined onto the singularity nearby and classified.
 
@@ -775,7 +777,7 @@ class ClosestToSingular(_Result):
     location: str | None = None
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class SweepSummary(_Result):
     """A sweep's summary (:func:`jacserve.analysis.sweep.run_sweep`), read back from its parts.
 
@@ -802,7 +804,7 @@ class SweepSummary(_Result):
 
 
 # ---------------------------------------------------------------------------------------- transform
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class TransformResult(_Result):
     """A 6×6 twist or wrench transform of a pose ``T_a_b`` (frame b's vector into frame a's).
 
@@ -903,7 +905,7 @@ class CheckReport(_Shown):
 
 
 # ---------------------------------------------------------------------------------------- analyze
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class Audit(_Result):
     """The model audit of an analysis: structure, the chain to the frame, rows, anything unusual.
 
@@ -930,7 +932,7 @@ class Audit(_Result):
     moving_joints: tuple[str, ...] = ()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class StaticsSection(_Result):
     """Statics in an analysis: the given wrench's result, or unit tip forces along the base axes.
 
@@ -945,7 +947,7 @@ class StaticsSection(_Result):
     gravity_tau: Vector | None = field(default=None, metadata=OMIT_NONE)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class Residual(_Result):
     """The native residual of one result of an analysis: ``of`` names the result."""
 
@@ -958,7 +960,7 @@ class Residual(_Result):
     passed: bool
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class CrosscheckSection(_Result):
     """The analysis's cross-check: each result's native residual and a short check of the model."""
 
@@ -967,7 +969,7 @@ class CrosscheckSection(_Result):
     passed: bool
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class AnalyzeResult(_Result):
     """Everything at one configuration (:func:`jacserve.analysis.analyze.analyze`), typed.
 
@@ -991,7 +993,7 @@ class AnalyzeResult(_Result):
 
 
 # ---------------------------------------------------------------------------------------- second order
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class JacobianDotResult(_Result):
     """The time derivative ``J̇ = d/dt J_form(q + t q̇)`` at t = 0 of a Jacobian, with its conventions.
 
@@ -1023,7 +1025,7 @@ class JacobianDotResult(_Result):
     orientation: str | None = field(default=None, metadata=OMIT_NONE)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class AccelerationResult(_Result):
     """The end-effector acceleration ``[a; α] = J q̈ + J̇ q̇`` (conventional form).
 
@@ -1056,7 +1058,7 @@ class AccelerationResult(_Result):
     point: Vector | None = field(default=None, metadata=OMIT_NONE)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class InverseAccelerationResult(_Result):
     """Joint accelerations ``q̈`` for a commanded ``[a; α]``: ``J q̈ = [a; α] - J̇ q̇``, by the m-vs-n case.
 
@@ -1097,7 +1099,7 @@ class InverseAccelerationResult(_Result):
 
 
 # ---------------------------------------------------------------------------------------- regression
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class JointChange(_Result):
     """One field of one joint that differs between model A and model B (:mod:`jacserve.verify.modeldiff`).
 
@@ -1121,7 +1123,7 @@ class JointChange(_Result):
     unit: str = ""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class ModelChanges(_Result):
     """How model B differs from model A, joint by joint (:func:`jacserve.verify.modeldiff.structure_diff`).
 
@@ -1154,7 +1156,7 @@ class ModelChanges(_Result):
         return bool(self.joints_added or self.joints_removed or self.joints_renamed)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class RegressCheck(_Result):
     """One quantity at one frame recomputed against a golden snapshot (:mod:`jacserve.verify.regress`).
 
@@ -1187,7 +1189,7 @@ class RegressCheck(_Result):
     key: str = ""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class RegressReport(_Result):
     """A golden snapshot recomputed and compared (:func:`jacserve.verify.regress.compare`).
 
@@ -1210,7 +1212,7 @@ class RegressReport(_Result):
     notes: tuple[str, ...] = ()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class SnapshotResult(_Result):
     """A golden snapshot written (:func:`jacserve.verify.snapshot.save`): what it holds.
 
@@ -1237,7 +1239,7 @@ class SnapshotResult(_Result):
     seed: int
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class FrameDiff(_Result):
     """The largest differences of one frame between two models over a sampled workspace.
 
@@ -1266,7 +1268,7 @@ class FrameDiff(_Result):
     cause: str | None = None
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class WorkspaceDiff(_Result):
     """Two models' poses and Jacobians over one sampled workspace (:mod:`jacserve.verify.modeldiff`).
 
@@ -1285,7 +1287,7 @@ class WorkspaceDiff(_Result):
     note: str = ""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class ModelDiffResult(_Result):
     """``jacserve diff A B``: two models joint by joint, then over a sampled workspace.
 
