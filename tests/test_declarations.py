@@ -198,3 +198,34 @@ def test_the_toy_is_found_by_a_fresh_cli_process(plugin):
     )
     assert out.returncode == 0, out.stderr
     assert abs(json.loads(out.stdout)["distance"] - _reach((0.3, 0.9))) < 1e-12
+
+
+def test_the_plugin_scan_sees_the_toy_where_importlib_metadata_does(plugin, tmp_path):
+    from importlib.metadata import distributions, entry_points
+
+    from jacserve.usecases.plugin_scan import may_declare
+
+    group = declarations.ENTRY_POINT_GROUP
+    assert may_declare(group, [str(plugin)])
+    assert [p.name for d in distributions(path=[str(plugin)]) for p in d.entry_points if p.group == group]
+    assert not may_declare("jacserve.no-such-group", [str(plugin)])
+    # A distribution without entry points, one naming another group, a missing folder: nothing.
+    bare = tmp_path / "bare"
+    (bare / "other-1.0.dist-info").mkdir(parents=True)
+    (bare / "third-1.0.dist-info").mkdir()
+    (bare / "third-1.0.dist-info" / "entry_points.txt").write_text("[console_scripts]\nthird = third:main\n")
+    (bare / "old.egg-info").write_text("Metadata-Version: 1.0\n")  # an egg-info that is a file
+    assert not may_declare(group, [str(bare), str(tmp_path / "missing")])
+    assert not list(distributions(path=[str(bare)]))[0].entry_points.select(group=group)
+    # An .egg folder's EGG-INFO (as importlib.metadata reads it), a zip on the path: looked for.
+    egg = tmp_path / "toy-0.1.egg" / "EGG-INFO"
+    egg.mkdir(parents=True)
+    (egg / "entry_points.txt").write_text(f"[{group}]\ntoy = jacserve_toy:TOY\n")
+    assert may_declare(group, [str(egg.parent)])
+    (tmp_path / "plugins.zip").write_bytes(b"PK\x05\x06" + bytes(18))  # an empty zip archive
+    assert may_declare(group, [str(tmp_path / "plugins.zip")])
+    # On this interpreter's path: wherever importlib.metadata finds entry points, the scan does too.
+    for name in (group, "console_scripts", "pytest11", "jacserve.no-such-group"):
+        if entry_points(group=name):
+            assert may_declare(name), name
+    assert not entry_points(group="jacserve.no-such-group") and not may_declare("jacserve.no-such-group")

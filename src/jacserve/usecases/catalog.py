@@ -29,6 +29,7 @@ from .declarations import (
     register,
     registered,
 )
+from .plugin_scan import may_declare
 
 __all__ = ["BUILT_IN", "analyses", "get"]
 
@@ -403,14 +404,22 @@ _LOCK = threading.Lock()
 
 
 def _load_plugins() -> None:
-    """The analyses of installed packages (entry points in ``jacserve.analyses``), once."""
-    global _LOADED
-    from importlib.metadata import entry_points
+    """The analyses of installed packages (entry points in ``jacserve.analyses``), once.
 
+    importlib.metadata is imported only where a distribution may declare one
+    (:func:`~jacserve.usecases.plugin_scan.may_declare`): most installs have no plug-in, and its
+    import and scan are a large part of a CLI command's start-up.
+    """
+    global _LOADED
     with _LOCK:
         if _LOADED:
             return
-        for point in entry_points(group=ENTRY_POINT_GROUP):
+        points = ()
+        if may_declare(ENTRY_POINT_GROUP):
+            from importlib.metadata import entry_points
+
+            points = entry_points(group=ENTRY_POINT_GROUP)
+        for point in points:
             try:
                 loaded = point.load()  # a module that registers its analyses, or an Analysis
             except Exception as exc:  # a broken plug-in must not take the tool down
