@@ -7,6 +7,11 @@ multiples such as ``-pi/2`` are accepted, and ``(0.3, 0.9)``, ``[0.3,0.9]`` or a
 and ``--wide`` (tables wider than 100 columns instead of cut into blocks). Errors are one line
 on stderr and exit code 1 (2 for a malformed command line); never a traceback for user error.
 Progress bars (rich) show on a terminal for long steps, never off one nor under ``--json``.
+
+A command line builds the parser of its own subcommand alone and imports that command's module
+alone (:func:`get_argument_parser` with ``command``): ``jacserve jacobian`` never imports the
+benchmarks, the service or the reports. ``jacserve``, ``jacserve --help`` or an unknown command build
+the whole parser.
 """
 
 from __future__ import annotations
@@ -16,7 +21,7 @@ import functools
 import json
 import os
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 from .. import __version__
@@ -25,18 +30,12 @@ from ..core.parsing import parse_vector
 from ..core.results import jsonable
 from ..present import text as render
 from ..usecases.catalog import analyses
-from ..usecases.declarations import ROWS, Kind
+from ..usecases.declarations import ROWS, Analysis, Kind
 from . import derived
 from .arguments import DEG_HELP as _DEG_HELP
 from .arguments import MODEL_HELP as _MODEL_HELP
 from .arguments import model_args as _model_args
 from .arguments import xacro_args as _xacro_args
-from .commands_analyze import cmd_analyze
-from .commands_basic import cmd_info, cmd_models, cmd_transform
-from .commands_batch import cmd_bench, cmd_check, cmd_sweep
-from .commands_regress import add_diff, add_regress, add_snapshot, cmd_diff, cmd_regress, cmd_snapshot
-from .commands_singularity import cmd_singularity
-from .commands_view import add_view, run_view
 from .common import check_output_path
 
 __all__ = ["COMMANDS", "commands", "get_argument_parser", "main", "parse_vector"]  # noqa: F822
@@ -58,28 +57,61 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
-#: The commands that are not declared analyses (those are derived: :mod:`jacserve.cli.derived`).
-_OTHER_COMMANDS: dict[str, Callable[[argparse.Namespace], tuple[dict, str]]] = {
-    "models": cmd_models,
-    "info": cmd_info,
-    "transform": cmd_transform,
-    "check": cmd_check,
-    "analyze": cmd_analyze,
-    "sweep": cmd_sweep,
-    "bench": cmd_bench,
-    "snapshot": cmd_snapshot,
-    "regress": cmd_regress,
-    "diff": cmd_diff,
-}
-derived.CUSTOM["singularity"] = cmd_singularity  # the analysis at q, and --scan / --grid / --plot
+#: The commands that are not declared analyses (those are derived: :mod:`jacserve.cli.derived`), each
+#: the function ``cmd_<name>`` of its module (:func:`_other_command`), imported when it runs.
+_OTHER_COMMANDS = (
+    "models",
+    "info",
+    "transform",
+    "check",
+    "analyze",
+    "sweep",
+    "bench",
+    "snapshot",
+    "regress",
+    "diff",
+)
+
+
+def _other_command(name: str) -> Callable[[argparse.Namespace], tuple[dict, str]]:
+    """The function of the command ``name`` of :data:`_OTHER_COMMANDS` (its module imported now)."""
+    if name in ("models", "info", "transform"):
+        from . import commands_basic as module
+    elif name in ("check", "sweep", "bench"):
+        from . import commands_batch as module
+    elif name == "analyze":
+        from . import commands_analyze as module
+    elif name in ("snapshot", "regress", "diff"):
+        from . import commands_regress as module
+    else:
+        raise KeyError(name)
+    return getattr(module, f"cmd_{name}")
+
+
+def _singularity(args: argparse.Namespace) -> tuple[dict, str]:
+    """``jacserve singularity``: the analysis at q, and --scan / --grid / --plot (imported when it runs)."""
+    from .commands_singularity import cmd_singularity
+
+    return cmd_singularity(args)
+
+
+derived.CUSTOM["singularity"] = _singularity
 
 
 def commands() -> dict[str, Callable[[argparse.Namespace], tuple[dict, str]]]:
     """Every subcommand's function, by name: the declared analyses and the others."""
-    out = dict(_OTHER_COMMANDS)
+    out = {name: _other_command(name) for name in _OTHER_COMMANDS}
     for name, analysis in analyses().items():
         out[name] = functools.partial(derived.run_command, analysis)
     return out
+
+
+def _command(name: str) -> Callable[[argparse.Namespace], tuple[dict, str]]:
+    """The function of the subcommand ``name`` alone (what :func:`commands` has under that name)."""
+    analysis = analyses().get(name)
+    if analysis is not None:
+        return functools.partial(derived.run_command, analysis)
+    return _other_command(name)
 
 
 def __getattr__(name: str):
@@ -210,31 +242,61 @@ def _add_transform(sub) -> None:
     p.add_argument("--json", action="store_true", help="machine-readable JSON on stdout")
 
 
-#: One builder per subcommand, in the order ``jacserve --help`` lists them.
-_SUBCOMMANDS: tuple[Callable[[Any], None], ...] = (
-    _add_models,
-    _add_info,
-    lambda sub: [derived.add_command(sub, a) for a in analyses().values()],
-    _add_check,
-    _add_analyze,
-    _add_sweep,
-    _add_bench,
-    add_snapshot,
-    add_regress,
-    add_diff,
-    _add_serve,
-    _add_transform,
-    add_view,
-)
+def _add_regress_command(name: str) -> Callable[[Any], None]:
+    """The builder of ``snapshot``, ``regress`` or ``diff`` (:mod:`.commands_regress`, imported on use)."""
+
+    def add(sub) -> None:
+        from . import commands_regress
+
+        getattr(commands_regress, f"add_{name}")(sub)
+
+    return add
 
 
-def get_argument_parser() -> argparse.ArgumentParser:
-    """The full ``jacserve`` parser (subcommands in :data:`COMMANDS`)."""
+def _add_view(sub) -> None:
+    """The ``view`` subcommand (:mod:`.commands_view`)."""
+    from .commands_view import add_view
+
+    add_view(sub)
+
+
+#: The builders of the subcommands that are not declared analyses, by name; ``jacserve --help`` lists
+#: models and info, then the declared analyses, then the others in this order.
+_BUILDERS: dict[str, Callable[[Any], None]] = {
+    "models": _add_models,
+    "info": _add_info,
+    "check": _add_check,
+    "analyze": _add_analyze,
+    "sweep": _add_sweep,
+    "bench": _add_bench,
+    "snapshot": _add_regress_command("snapshot"),
+    "regress": _add_regress_command("regress"),
+    "diff": _add_regress_command("diff"),
+    "serve": _add_serve,
+    "transform": _add_transform,
+    "view": _add_view,
+}
+_BEFORE_ANALYSES = ("models", "info")
+
+
+def get_argument_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The ``jacserve`` parser: every subcommand, or ``command``'s alone.
+
+    ``command``: a subcommand's name (a declared analysis or another command): the parser has that
+    subcommand alone, with the same flags, help and errors as in the full parser, and the other
+    commands' modules stay unimported (what :func:`main` parses a command line with). ``None`` or a
+    name that is no subcommand: every subcommand (whose error lists them).
+    """
     parser = _Parser(prog="jacserve", description="Velocity and static-force analysis of URDF arms.")
     parser.add_argument("--version", action="version", version=f"jacserve {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    for add in _SUBCOMMANDS:
-        add(sub)
+    declared = analyses()
+    if command in declared:
+        derived.add_command(sub, declared[command])
+    elif command in _BUILDERS:
+        _BUILDERS[command](sub)
+    else:
+        _add_all(sub, declared)
     for name, p in sub.choices.items():
         if name != "serve":
             p.add_argument("--wide", action="store_true", help=_WIDE_HELP.get(name, _WIDE_HELP[None]))
@@ -246,6 +308,22 @@ _WIDE_HELP = {
     None: "let tables run wider than 100 columns (default: cut into blocks that fit)",
     "view": "no effect: the page prints no table (it fits its window); accepted as by every command",
 }
+
+
+def _add_all(sub, declared: Mapping[str, Analysis]) -> None:
+    """Every subcommand, in the order ``jacserve --help`` lists them."""
+    for name in _BEFORE_ANALYSES:
+        _BUILDERS[name](sub)
+    for analysis in declared.values():
+        derived.add_command(sub, analysis)
+    for name, add in _BUILDERS.items():
+        if name not in _BEFORE_ANALYSES:
+            add(sub)
+
+
+def _command_of(argv: Sequence[str]) -> str | None:
+    """The subcommand a command line names: its first word, unless that is an option (``--help``)."""
+    return argv[0] if argv and not argv[0].startswith("-") else None
 
 
 def _vector_options() -> set[str]:
@@ -345,7 +423,7 @@ def _check_outputs(args) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; return the exit code."""
     argv = _join_vector_values(list(sys.argv[1:] if argv is None else argv))
-    parser = get_argument_parser()
+    parser = get_argument_parser(_command_of(argv))
     args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help()
@@ -359,11 +437,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             sys.stderr.write(f"jacserve serve: error: {exc}\n")
             return 1
     if args.command == "view":  # long-running, like serve
+        from .commands_view import run_view
+
         return run_view(args, _in_cli_words)
     try:
         render.WIDE = bool(getattr(args, "wide", False))
         _check_outputs(args)
-        data, text, *code = commands()[args.command](args)
+        data, text, *code = _command(args.command)(args)
         out = json.dumps(_json(args, data), indent=2) if getattr(args, "json", False) else render.fit(text)
         if not getattr(args, "json", False):  # text mode: the result's warnings on stderr, one a line
             warned = data.get("warnings") if isinstance(data, dict) else getattr(data, "warnings", None)
