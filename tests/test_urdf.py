@@ -378,3 +378,44 @@ def test_a_link_and_a_joint_of_one_name_list_the_link_and_lose_no_frame(tmp_path
     path.write_text(text)
     frames = jacserve.load(str(path), frame="c").info()["frames"]
     assert [f["kind"] for f in frames if f["name"] == "b"] == ["link"]  # one frame "b": the link
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        "plain",
+        "",
+        'say "hi"',
+        "it's",
+        """both ' and " """,
+        "a<b>&c",
+        "&amp; already",
+        "tab\there",
+        "x\ny\rz",
+        "ü ∂",
+    ],
+)
+def test_attribute_quoting_is_the_standard_library_s(text):
+    from xml.sax.saxutils import quoteattr  # the reference the canonical writer used to import
+
+    assert urdf_module.quoteattr(text) == quoteattr(text)
+
+
+def test_names_with_quotes_and_markup_survive_the_canonical_text():
+    names = ("j'1", 'j"2')
+    links = ("base & co", "<b>", "c'\"")
+    text = (
+        "<robot name='r&amp;d &quot;arm&quot;'>"
+        + "".join(
+            f"<link name='{n.replace('&', '&amp;').replace('<', '&lt;').replace(chr(39), '&apos;')}'/>"
+            for n in links
+        )
+        + rev("j&apos;1", "base &amp; co", "&lt;b>")
+        + rev('j"2', "&lt;b>", "c&apos;&quot;", xyz="1 0 0")
+        + "</robot>"
+    )
+    c = canonicalize(text)
+    assert c.name == 'r&d "arm"' and [j.name for j in c.joints] == list(names)
+    assert [link.name for link in c.links] == list(links)
+    again = canonicalize(c.xml)
+    assert again.xml == c.xml and [j.name for j in again.joints] == list(names)

@@ -9,7 +9,6 @@ and monkeypatching behave exactly as before). New code imports the layered names
 from __future__ import annotations
 
 import importlib
-import importlib.abc
 import importlib.util
 import sys
 
@@ -51,8 +50,13 @@ MOVED_NAMES: dict[str, dict[str, str]] = {
 }
 
 
-class _MovedFinder(importlib.abc.MetaPathFinder, importlib.abc.Loader):
-    """Finds an old name and loads it as the new module itself."""
+class _MovedFinder:
+    """Finds an old name and loads it as the new module itself.
+
+    A meta-path finder and loader by its methods (``find_spec``; ``create_module`` and
+    ``exec_module``), as the import system asks of one; not derived from :mod:`importlib.abc`, whose
+    import (importlib.resources, tempfile, shutil, random) would cost every command's start-up.
+    """
 
     def find_spec(self, fullname, path=None, target=None):
         """A spec for the old names only; every other import is left to the usual finders."""

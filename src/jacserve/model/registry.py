@@ -336,10 +336,13 @@ def bundled_dir() -> Path:
 def example_robot_data_dir() -> Path | None:
     """The installed example-robot-data ``robots/`` directory, or ``None`` if it is not installed."""
     tail = Path("cmeel.prefix", "share", "example-robot-data", "robots")
-    candidates = [Path(p) for p in sys.path if p] + [
-        Path(sysconfig.get_paths()[k]) for k in ("purelib", "platlib")
-    ]
-    for base in candidates:
+
+    def candidates():
+        yield from (Path(p) for p in sys.path if p)
+        paths = sysconfig.get_paths()  # only if sys.path has none: it loads the build configuration
+        yield from (Path(paths[k]) for k in ("purelib", "platlib"))
+
+    for base in candidates():
         robots = base / tail
         if robots.is_dir():
             return robots

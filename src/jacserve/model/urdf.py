@@ -34,12 +34,10 @@ paths see the same model, and it is where untrusted XML is defused:
 
 from __future__ import annotations
 
-import hashlib
 import unicodedata
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from xml.etree.ElementTree import Element, ParseError
-from xml.sax.saxutils import quoteattr
 
 import defusedxml
 import defusedxml.ElementTree as SafeET
@@ -170,6 +168,8 @@ class CanonicalURDF:
     @property
     def sha256(self) -> str:
         """Content hash of the canonical text (the service's model id)."""
+        import hashlib  # on use: loading a model needs no hash
+
         return hashlib.sha256(self.xml.encode()).hexdigest()
 
     def joint(self, name: str) -> JointSpec:
@@ -492,6 +492,34 @@ def _lock(joint: JointSpec, value: float) -> JointSpec:
 
 def _num(x: float) -> str:
     return repr(float(x))
+
+
+#: What an XML attribute value escapes (besides its quote): the markup characters, then the
+#: whitespace that attribute-value normalisation would turn into spaces.
+_ATTRIBUTE_ESCAPES = (
+    ("&", "&amp;"),
+    (">", "&gt;"),
+    ("<", "&lt;"),
+    ("\n", "&#10;"),
+    ("\r", "&#13;"),
+    ("\t", "&#9;"),
+)
+
+
+def quoteattr(text: str) -> str:
+    """``text`` as a quoted XML attribute value: what :func:`xml.sax.saxutils.quoteattr` gives.
+
+    Written here because importing :mod:`xml.sax.saxutils` imports urllib.request, http.client and
+    ssl (about 10 ms of every command's start-up) for one small function. Double quotes, unless the
+    value holds one and no single quote; with both, the double ones become ``&quot;``.
+    """
+    for char, entity in _ATTRIBUTE_ESCAPES:
+        text = text.replace(char, entity)
+    if '"' not in text:
+        return f'"{text}"'
+    if "'" not in text:
+        return f"'{text}'"
+    return '"' + text.replace('"', "&quot;") + '"'
 
 
 def _vec(v) -> str:

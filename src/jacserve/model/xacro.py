@@ -29,7 +29,6 @@ import threading
 import types
 from collections.abc import Iterable, Mapping
 from pathlib import Path
-from xml.dom.minidom import parse as _parse_xml_file
 
 from ..core.errors import InputError, URDFError
 
@@ -78,8 +77,10 @@ def _package_name(folder: Path) -> str | None:
     manifest = folder / "package.xml"
     if not manifest.is_file():
         return None
+    from xml.dom.minidom import parse  # on use: a plain URDF never looks for a package
+
     try:
-        names = _parse_xml_file(str(manifest)).getElementsByTagName("name")
+        names = parse(str(manifest)).getElementsByTagName("name")
     except Exception:  # a broken manifest names nothing
         return None
     return names[0].firstChild.data.strip() if names and names[0].firstChild else None

@@ -7,7 +7,6 @@ dispatch and warm-up are all derived from the declarations below; the use cases 
 
 from __future__ import annotations
 
-import logging
 import threading
 from collections.abc import Mapping
 
@@ -32,8 +31,6 @@ from .declarations import (
 from .plugin_scan import may_declare
 
 __all__ = ["BUILT_IN", "analyses", "get"]
-
-_log = logging.getLogger(__name__)
 
 
 def _jacobian_batch(robot, params: dict):
@@ -423,7 +420,11 @@ def _load_plugins() -> None:
             try:
                 loaded = point.load()  # a module that registers its analyses, or an Analysis
             except Exception as exc:  # a broken plug-in must not take the tool down
-                _log.warning("analysis plug-in %s could not be loaded: %s", point.value, exc)
+                import logging  # on use: a command that loads no broken plug-in never logs
+
+                logging.getLogger(__name__).warning(
+                    "analysis plug-in %s could not be loaded: %s", point.value, exc
+                )
                 continue
             if isinstance(loaded, Analysis):
                 register(loaded)

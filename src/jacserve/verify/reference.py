@@ -21,10 +21,10 @@ import numpy as np
 
 from ..core.conventions import Form, natural_frame, parse_form, select_rows
 from ..kinematics.buffers import check_out
-from ..native import NativeModel
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..kinematics.model import KinematicModel
+    from ..native import NativeModel
 
 __all__ = ["jacobians", "native_model", "poses"]
 
@@ -34,7 +34,9 @@ _CACHED_MODELS = 64
 
 @lru_cache(maxsize=_CACHED_MODELS)
 def _native_of(xml: str) -> NativeModel:
-    """The native model of one canonical URDF text, parsed once."""
+    """The native model of one canonical URDF text, parsed once (:mod:`jacserve.native` imported on use)."""
+    from ..native import NativeModel
+
     return NativeModel(xml)
 
 
