@@ -164,3 +164,22 @@ def test_the_command_table_holds_every_command_s_own_function():
     assert table["jacobian"].func.__name__ == "run_command" and table["jacobian"].args[0].name == "jacobian"
     module = sys.modules["jacserve.cli.main"]
     assert set(module.COMMANDS) == set(table)
+
+
+def test_analyze_and_a_default_scan_leave_numba_unloaded(tmp_path):
+    # A CLI command at one configuration is a short-lived process: its small batches (the audit's
+    # samples, the joint sweeps, a default scan) run on the Pinocchio loop, not on numba's kernels.
+    code, modules = _imported(tmp_path, "analyze", "ur5", "--q", Q, "--json")
+    assert code == 0 and "jacserve.usecases.analyze" in modules
+    assert not _loaded(modules, ("numba", "llvmlite", "jacserve.kinematics._fastkernels", "matplotlib"))
+    code, modules = _imported(tmp_path, "singularity", "ur5", "--q", Q, "--scan", "--json")
+    assert code == 0 and "jacserve.analysis.scan" in modules
+    assert not _loaded(modules, ("numba", "jacserve.kinematics._fastkernels"))
+
+
+def test_a_grid_past_the_cold_batch_loads_the_kernels(tmp_path):
+    pytest.importorskip("numba")
+    # 500 × 500 configurations: past FAST_COLD_BATCH, the kernel is worth loading.
+    grid = ("--grid", "shoulder_lift_joint,elbow_joint", "--steps", "500", "--json")
+    code, modules = _imported(tmp_path, "singularity", "ur5", "--q", Q, *grid)
+    assert code == 0 and "jacserve.kinematics._fastkernels" in modules

@@ -381,6 +381,42 @@ def test_every_method_agrees_and_auto_picks_by_size(robot, rng):
         assert_close(r.jacobians(Q[:3], form="screw", method=method), ref[:3], TOL, method)
 
 
+def test_a_short_lived_process_keeps_small_batches_off_unloaded_kernels(monkeypatch):
+    from jacserve.kinematics import jacobian as kin
+
+    cold = kin.FAST_COLD_BATCH
+    assert FAST_MIN_BATCH < cold
+    for is_loaded in (False, True):
+        monkeypatch.setattr(fast, "loaded", lambda is_loaded=is_loaded: is_loaded)
+        # A library call (a long-running process): the kernel from FAST_MIN_BATCH on, loaded or not.
+        assert [kin.batch_method("auto", n) for n in (FAST_MIN_BATCH - 1, FAST_MIN_BATCH, cold)] == [
+            "pinocchio",
+            "fast",
+            "fast",
+        ]
+        with kin.short_lived():
+            small = "fast" if is_loaded else "pinocchio"
+            assert kin.batch_method("auto", FAST_MIN_BATCH - 1) == "pinocchio"
+            assert kin.batch_method("auto", FAST_MIN_BATCH) == small
+            assert kin.batch_method("auto", cold - 1) == small
+            assert kin.batch_method("auto", cold) == "fast"
+            for method in ("fast", "pinocchio", "native"):  # a named path is always that path
+                assert kin.batch_method(method, 3) == method
+        assert kin.batch_method("auto", FAST_MIN_BATCH) == "fast"  # the block's end restores the rule
+
+
+def test_short_lived_batches_equal_the_kernel_s(robot, rng, monkeypatch):
+    from jacserve.kinematics import jacobian as kin
+
+    r = robot("ur5")
+    Q = r.random_configurations(FAST_MIN_BATCH + 5, rng)
+    monkeypatch.setattr(fast, "loaded", lambda: False)
+    with kin.short_lived():
+        small = r.jacobians(Q)
+    assert_close(small, pin_reference(r, Q, r.default_frame), TOL)
+    assert_close(small, r.jacobians(Q, method="fast"), TOL)
+
+
 def test_pinocchio_loop_expresses_in_frames_off_the_chain(robot, rng):
     # computeFrameJacobian updates only the joints supporting {n}: {k} beyond {n} needs its own pass.
     r = robot("panda")

@@ -194,7 +194,7 @@ class Robot(KinematicModel):
                 native path where numba is unavailable), ``native`` (the NumPy native path,
                 :func:`jacserve.native.jacobian`), ``pinocchio`` (one ``computeFrameJacobian`` per
                 configuration) or ``auto``: ``fast`` from :data:`FAST_MIN_BATCH` configurations
-                on, ``pinocchio`` below (where the kernel's fixed cost per call outweighs it).
+                on, ``pinocchio`` below (:func:`jacserve.kinematics.jacobian.batch_method`).
         """
         Q, checked = self.shaped_configurations(Q)  # values checked on the way (by the kernel)
         frame = self.resolve_frame(frame)

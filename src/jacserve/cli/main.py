@@ -17,6 +17,7 @@ the whole parser.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import functools
 import json
 import os
@@ -443,7 +444,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         render.WIDE = bool(getattr(args, "wide", False))
         _check_outputs(args)
-        data, text, *code = _command(args.command)(args)
+        with _batches(args.command):
+            data, text, *code = _command(args.command)(args)
         out = json.dumps(_json(args, data), indent=2) if getattr(args, "json", False) else render.fit(text)
         if not getattr(args, "json", False):  # text mode: the result's warnings on stderr, one a line
             warned = data.get("warnings") if isinstance(data, dict) else getattr(data, "warnings", None)
@@ -477,6 +479,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     finally:
         render.WIDE = False
     return 0
+
+
+def _batches(command: str) -> contextlib.AbstractContextManager:
+    """How the command's batches run: as a short-lived process's for the analyses at one configuration.
+
+    The declared analyses (``singularity --scan`` included) and ``analyze`` run in
+    :func:`jacserve.kinematics.jacobian.short_lived`: their batches are small, and loading numba's
+    kernels for them would cost more than it saves. The others (``check``, which checks the kernel,
+    ``sweep``, ``bench``, …) run theirs as a library call does.
+    """
+    if command != "analyze" and command not in analyses():
+        return contextlib.nullcontext()
+    from ..kinematics.jacobian import short_lived
+
+    return short_lived()
 
 
 def _json(args, data):

@@ -80,6 +80,7 @@ __all__ = [
     "jacobians",
     "kernel_lock",
     "limited_threads",
+    "loaded",
     "output_buffer",
     "plan",
     "poses",
@@ -214,6 +215,15 @@ def _load_kernels():
         _state["import_s"] = time.perf_counter() - t0
         _state["kernels"] = _fastkernels
     return _state["kernels"]
+
+
+def loaded() -> bool:
+    """Whether this process has loaded the compiled kernels (or found that it cannot), loading nothing.
+
+    ``True`` once numba and the kernels are imported, or known missing, disabled or failing: their
+    one-time cost is behind the process.
+    """
+    return _state["kernels"] is not None or _state["reason"] is not None
 
 
 def kernel_lock() -> threading.Lock:

@@ -11,6 +11,9 @@ Pinocchio's frame Jacobians are linear-first ``[v; w]``:
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
+from contextvars import ContextVar
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -28,6 +31,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = [
     "BATCH_METHODS",
+    "FAST_COLD_BATCH",
     "FAST_MIN_BATCH",
     "JacobianSpec",
     "batch_jacobians",
@@ -40,6 +44,7 @@ __all__ = [
     "jacobians",
     "natural_frame",
     "pinocchio_matrix",
+    "short_lived",
 ]
 
 _PIN_REFERENCE = {
@@ -200,6 +205,12 @@ def pinocchio_matrix(
 #: ``method="auto"`` runs the batched kernel from this many configurations on (by measurement: below
 #: it, the kernel's fixed cost per call, a few microseconds, exceeds the Pinocchio loop's).
 FAST_MIN_BATCH = 16
+#: ``method="auto"`` inside :func:`short_lived` runs the batched kernel only from this many configurations
+#: on, until the process has loaded it: loading it (numba's import and its cached kernels, about 0.5 s
+#: and 120 MB on a 2-core machine) costs more than it saves on a smaller batch, which the Pinocchio loop
+#: computes at about 1 µs a configuration (UR5).
+FAST_COLD_BATCH = 200_000
+_SHORT_LIVED: ContextVar[bool] = ContextVar("jacserve_short_lived", default=False)
 #: The batched paths: ``auto``, ``fast`` (the compiled kernel), ``native`` (the independent NumPy
 #: reimplementation: ``Robot.jacobians`` runs it through :mod:`jacserve.verify.reference`, never this
 #: module), ``pinocchio`` (a loop).
@@ -207,14 +218,44 @@ BATCH_METHODS = ("auto", "fast", "native", "pinocchio")
 
 
 def batch_method(method: str, N: int) -> str:
-    """The batched path ``method`` names for a batch of ``N`` (``auto``: by :data:`FAST_MIN_BATCH`)."""
+    """The batched path ``method`` names for a batch of ``N``.
+
+    ``auto``: the kernel from :data:`FAST_MIN_BATCH` configurations on, the Pinocchio loop below; in a
+    short-lived process (:func:`short_lived`) whose kernels are not loaded yet, from
+    :data:`FAST_COLD_BATCH` on.
+    """
     if method not in BATCH_METHODS:
         raise InputError(
             f"unknown batched method {method!r}; valid methods: {', '.join(BATCH_METHODS)}", field="method"
         )
     if method == "auto":
-        return "fast" if N >= FAST_MIN_BATCH else "pinocchio"
+        if N < FAST_MIN_BATCH:
+            return "pinocchio"
+        if N < FAST_COLD_BATCH and _SHORT_LIVED.get():
+            from . import fast  # cheap: numba is imported when a kernel first runs, not here
+
+            if not fast.loaded():
+                return "pinocchio"
+        return "fast"
     return method
+
+
+@contextmanager
+def short_lived() -> Iterator[None]:
+    """Within the ``with`` block (this thread, this context), the process is short-lived: one command.
+
+    ``method="auto"`` then keeps to the Pinocchio loop below :data:`FAST_COLD_BATCH` configurations as
+    long as the compiled kernels are not loaded (a larger batch, or ``method="fast"``, loads them; from
+    then on :data:`FAST_MIN_BATCH` rules again). What the CLI's commands at one configuration run in:
+    their batches (an audit's samples, joint sweeps, a report's figures, a scan of a few thousand
+    configurations) are small. Outside it (a long-running process: the service, a notebook), the kernels
+    are loaded once and every batch from :data:`FAST_MIN_BATCH` on gains.
+    """
+    token = _SHORT_LIVED.set(True)
+    try:
+        yield
+    finally:
+        _SHORT_LIVED.reset(token)
 
 
 def _kinematic_method(method: str, N: int) -> str:
