@@ -183,3 +183,20 @@ def test_a_grid_past_the_cold_batch_loads_the_kernels(tmp_path):
     grid = ("--grid", "shoulder_lift_joint,elbow_joint", "--steps", "500", "--json")
     code, modules = _imported(tmp_path, "singularity", "ur5", "--q", Q, *grid)
     assert code == 0 and "jacserve.kinematics._fastkernels" in modules
+
+
+@pytest.mark.parametrize("columns", [None, "100", "57", "0", "wide"])
+def test_the_help_is_as_wide_as_argparse_s_own(monkeypatch, columns):
+    import shutil
+
+    module = sys.modules["jacserve.cli.main"]
+    if columns is None:
+        monkeypatch.delenv("COLUMNS", raising=False)
+    else:
+        monkeypatch.setenv("COLUMNS", columns)
+    expected = shutil.get_terminal_size().columns - 2  # what argparse.HelpFormatter would take
+    assert module._Formatter("jacserve")._width == expected
+    assert module._Formatter("jacserve", width=40)._width == 40
+    parser = get_argument_parser("jacobian")
+    own = argparse.ArgumentParser(prog="jacserve jacobian", description=parser.description)
+    assert parser._get_formatter()._width == own._get_formatter()._width == expected

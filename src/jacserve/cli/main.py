@@ -19,7 +19,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import functools
-import json
 import os
 import sys
 from collections.abc import Callable, Mapping, Sequence
@@ -50,8 +49,39 @@ _VECTOR_KINDS = frozenset(
 _ROWS_HELP = ROWS.described("cli")  # the declared task rows, as every analysis command says them
 
 
+class _Formatter(argparse.HelpFormatter):
+    """argparse's help formatter, the terminal's width found as :func:`shutil.get_terminal_size` finds it.
+
+    argparse makes one for every flag it adds, and its own would import :mod:`shutil` (and with it
+    zlib, bz2 and lzma) for the width: a few milliseconds of every command's start-up.
+    """
+
+    def __init__(self, prog, indent_increment=2, max_help_position=24, width=None) -> None:
+        super().__init__(
+            prog, indent_increment, max_help_position, _terminal_columns() - 2 if width is None else width
+        )
+
+
+def _terminal_columns() -> int:
+    """The terminal's width in columns: ``COLUMNS`` if a positive number, else stdout's terminal, else 80."""
+    try:
+        columns = int(os.environ["COLUMNS"])
+    except (KeyError, ValueError):
+        columns = 0
+    if columns <= 0:
+        try:
+            columns = os.get_terminal_size(sys.__stdout__.fileno()).columns
+        except (AttributeError, ValueError, OSError):
+            columns = 0
+    return columns or 80
+
+
 class _Parser(argparse.ArgumentParser):
-    """An argument parser whose errors are one line."""
+    """An argument parser whose errors are one line (and whose help is formatted by :class:`_Formatter`)."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        kwargs.setdefault("formatter_class", _Formatter)
+        super().__init__(*args, **kwargs)
 
     def error(self, message: str) -> None:  # type: ignore[override]
         sys.stderr.write(f"{self.prog}: error: {message} (see {self.prog} --help)\n")
@@ -446,7 +476,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         _check_outputs(args)
         with _batches(args.command):
             data, text, *code = _command(args.command)(args)
-        out = json.dumps(_json(args, data), indent=2) if getattr(args, "json", False) else render.fit(text)
+        out = _json_text(args, data) if getattr(args, "json", False) else render.fit(text)
         if not getattr(args, "json", False):  # text mode: the result's warnings on stderr, one a line
             warned = data.get("warnings") if isinstance(data, dict) else getattr(data, "warnings", None)
             sys.stderr.writelines(f"warning: {line}\n" for line in warned or ())
@@ -494,6 +524,13 @@ def _batches(command: str) -> contextlib.AbstractContextManager:
     from ..kinematics.jacobian import short_lived
 
     return short_lived()
+
+
+def _json_text(args, data) -> str:
+    """The ``--json`` output (:mod:`json` imported on use: a text command never writes JSON)."""
+    import json
+
+    return json.dumps(_json(args, data), indent=2)
 
 
 def _json(args, data):

@@ -13,7 +13,6 @@ and ``-0`` show as 0, an infinite value as ``inf``. The DataFrame keeps the exac
 
 from __future__ import annotations
 
-import html
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -94,7 +93,8 @@ class Table:
 
     def html(self) -> str:
         """An HTML table with the title as its caption and the notes under it."""
-        esc = html.escape
+        from html import escape as esc  # on use: a terminal's command never writes HTML
+
         head = "".join(f"<th>{esc(str(c))}</th>" for c in (self.index_name, *self.columns))
         body = "".join(
             f"<tr><th>{esc(str(i))}</th>"

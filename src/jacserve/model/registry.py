@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import difflib
 import sys
-import sysconfig
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -339,7 +338,9 @@ def example_robot_data_dir() -> Path | None:
 
     def candidates():
         yield from (Path(p) for p in sys.path if p)
-        paths = sysconfig.get_paths()  # only if sys.path has none: it loads the build configuration
+        import sysconfig  # only if sys.path has none: it loads the build configuration
+
+        paths = sysconfig.get_paths()
         yield from (Path(paths[k]) for k in ("purelib", "platlib"))
 
     for base in candidates():
