@@ -39,6 +39,8 @@ NEVER_FOR_ONE_CONFIGURATION = (
     "jacserve.present.plots",
     "jacserve.native",
     "jacserve.analysis.sweep",
+    "jacserve.analysis.scan",
+    "jacserve.core.report_results",
     "jacserve.cli.commands_analyze",
     "jacserve.cli.commands_batch",
     "jacserve.cli.commands_regress",

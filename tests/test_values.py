@@ -16,6 +16,8 @@ import dataclasses
 import inspect
 import multiprocessing
 import pickle
+import subprocess
+import sys
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
@@ -125,11 +127,9 @@ def test_every_result_equals_its_pickled_and_copied_twins(every_result):
 def test_every_result_type_is_a_frozen_dataclass_with_the_shared_methods():
     # Every result type in the module, built or not: frozen (assignment and deletion raise the dataclass
     # error), with _Result's ==, hash and repr, whatever the decorator was told to generate.
-    types = [
-        obj
-        for obj in vars(results).values()
-        if isinstance(obj, type) and issubclass(obj, results._Result) and obj is not results._Result
-    ]
+    named = [getattr(results, name) for name in results.__all__]  # those imported on first use too
+    types = [obj for obj in named if isinstance(obj, type) and issubclass(obj, results._Result)]
+    types = [obj for obj in types if obj is not results._Result]
     assert len(types) >= 35, [t.__name__ for t in types]
     for cls in types:
         assert dataclasses.is_dataclass(cls) and cls.__dataclass_params__.frozen, cls.__name__
@@ -174,7 +174,7 @@ def test_results_are_not_hashable_all_alike(every_result):
     for res in every_result:
         with pytest.raises(TypeError, match="unhashable"):
             hash(res)
-    for cls in vars(results).values():
+    for cls in (getattr(results, name) for name in results.__all__):
         if isinstance(cls, type) and issubclass(cls, results._Result):
             assert cls.__eq__ is results._Result.__eq__ and cls.__hash__ is results._Result.__hash__
             assert cls.__repr__ is results._Result.__repr__, cls
@@ -253,3 +253,26 @@ def test_the_robot_class_stays_under_300_lines():
 
 def test_assemble_is_gone():
     assert not hasattr(results._Result, "assemble")
+
+
+def test_report_result_types_are_named_by_results_and_imported_on_first_use():
+    # In a fresh interpreter: importing the results defines the analyses' types, not the reports';
+    # the first report type asked for imports them all, the same objects as their own module's.
+    probe = (
+        "import pickle, sys\n"
+        "from jacserve.core import results\n"
+        "before = 'jacserve.core.report_results' in sys.modules\n"
+        "scan = results.ScanResult\n"
+        "from jacserve.core import report_results\n"
+        "same = all(getattr(results, n) is getattr(report_results, n) for n in report_results.__all__)\n"
+        # a pickle made before the move names the type by its old module: it loads the same type
+        "old = pickle.loads(b'cjacserve.core.results\\nSnapshotResult\\n.')\n"
+        "old = old is report_results.SnapshotResult\n"
+        "named = set(report_results.__all__) <= set(results.__all__)\n"
+        "print(before, same, old, 'ScanResult' in dir(results), named)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["False", "True", "True", "True", "True"]
+    with pytest.raises(AttributeError, match="has no attribute 'NoSuchResult'"):
+        results.NoSuchResult  # noqa: B018

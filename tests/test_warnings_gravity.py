@@ -27,7 +27,7 @@ def test_every_result_type_has_warnings():
         cls
         for _, cls in inspect.getmembers(results, inspect.isclass)
         if dataclasses.is_dataclass(cls)
-        and cls.__module__ == results.__name__
+        and cls.__module__ in (results.__name__, "jacserve.core.report_results")  # every type of jacserve
         and cls is not results.Quantity  # one compared number inside a check, not a result
     ]
     assert len(kinds) > 20

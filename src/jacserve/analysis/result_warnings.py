@@ -18,7 +18,7 @@ ones added later. A result without ``q`` and ``frame`` (a sweep's summary, a tra
 returned as it is.
 
 :class:`DeferredWarnings` is the same for the conventional Jacobians of one request, as a recipe
-that a result keeps until its ``warnings`` are first read (:class:`jacserve.core.results._Warnings`):
+that a result keeps until its ``warnings`` are first read (:class:`jacserve.core.result_base._Warnings`):
 the single Jacobian calls (:mod:`jacserve.kinematics.single`) leave their warnings so. It holds the
 joint limits and the scaling of the request, not the model: a result never keeps its robot alive.
 """

@@ -1,4 +1,4 @@
-"""Every result type of jacserve, defined once: each matrix or 6-vector travels with its conventions.
+"""Every result type of jacserve by name: each matrix or 6-vector travels with its conventions.
 
 Each result is a frozen dataclass whose field names are the JSON field names of the CLI's
 ``--json`` and of the HTTP service; :meth:`to_dict` gives that JSON form (NumPy arrays become
@@ -6,18 +6,26 @@ lists, infinities ``null``), and the service's OpenAPI schema is generated from 
 definitions (:mod:`jacserve.service.schemas`). Array fields say their shape in their type:
 :data:`Vector` (a list of numbers) or :data:`Matrix` (a list of lists); optional extras whose
 metadata says ``omit_none`` are left out of the JSON when unset (``crosscheck``, ``wrench_given``).
+
+What every result is (``Result``, :func:`jsonable`) is :mod:`jacserve.core.result_base`; the result
+types of the analyses, the checks and ``analyze`` are defined here; those of scans, sweeps,
+regressions, snapshots and model diffs in :mod:`jacserve.core.report_results`, imported on their
+first use by name here (``results.ScanResult``), so that a command at one configuration does not
+define them at start-up.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
-from typing import Annotated, Any
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
-from .display import Table
-from .tables import table_of
+from .result_base import OMIT_NONE, Matrix, Result, Shown, Vector, jsonable
 
+_Result = Result  # the base, by the name the definitions below (and older code) give it
+
+#: Every result type by name; those marked are :mod:`jacserve.core.report_results`'s (:func:`__getattr__`).
 __all__ = [
     "OMIT_NONE",
     "AccelerationResult",
@@ -25,268 +33,44 @@ __all__ = [
     "Audit",
     "CapacityResult",
     "CheckReport",
-    "ClosestToSingular",
+    "ClosestToSingular",  # noqa: F822 (report_results, on first use)
     "CrosscheckSection",
     "Direction",
     "Ellipsoid",
-    "FrameDiff",
+    "FrameDiff",  # noqa: F822 (report_results, on first use)
     "InverseAccelerationResult",
     "InverseStaticsResult",
     "InverseVelocityResult",
     "JacobianDotResult",
     "JacobianResult",
-    "JointChange",
+    "JointChange",  # noqa: F822 (report_results, on first use)
     "LinkForce",
     "LinkVelocity",
     "Matrix",
     "Measures",
-    "ModelChanges",
-    "ModelDiffResult",
+    "ModelChanges",  # noqa: F822 (report_results, on first use)
+    "ModelDiffResult",  # noqa: F822 (report_results, on first use)
     "NearestSingular",
     "Quantity",
-    "RegressCheck",
-    "RegressReport",
+    "RegressCheck",  # noqa: F822 (report_results, on first use)
+    "RegressReport",  # noqa: F822 (report_results, on first use)
     "Residual",
     "Result",
-    "ScanResult",
+    "ScanResult",  # noqa: F822 (report_results, on first use)
     "SecondOrder",
-    "SingularPoint",
+    "SingularPoint",  # noqa: F822 (report_results, on first use)
     "SingularityResult",
-    "SnapshotResult",
+    "SnapshotResult",  # noqa: F822 (report_results, on first use)
     "StaticsResult",
     "StaticsSection",
-    "SweepSummary",
+    "SweepSummary",  # noqa: F822 (report_results, on first use)
     "TransformResult",
     "Vector",
     "VelocityResult",
-    "WorkspaceDiff",
+    "WorkspaceDiff",  # noqa: F822 (report_results, on first use)
     "WrenchGiven",
     "jsonable",
 ]
-
-#: A 1-D float array; JSON: a list of numbers (``null`` for an infinite entry).
-Vector = Annotated[np.ndarray, "vector"]
-#: A 2-D float array; JSON: a list of rows.
-Matrix = Annotated[np.ndarray, "matrix"]
-#: Field metadata: leave the field out of the JSON while it is ``None``.
-OMIT_NONE = {"omit_none": True}
-
-
-def jsonable(value: Any, nested: bool = False) -> Any:
-    """Convert NumPy arrays and scalars, tuples and nested dataclasses into JSON-ready values.
-
-    ``nested``: ``value`` is part of a result (a field of one), whose own parts show their
-    ``warnings`` only when they have some; a result itself always shows them.
-    """
-    if isinstance(value, np.ndarray):
-        return (
-            jsonable(value.tolist())
-            if value.dtype.kind == "f" and not np.all(np.isfinite(value))
-            else value.tolist()
-        )
-    if isinstance(value, float) and not np.isfinite(value):
-        return None  # JSON has no inf/nan: null means infinite (e.g. the condition number at a singularity)
-    if isinstance(value, (np.floating, np.integer, np.bool_)):
-        return jsonable(value.item())
-    if isinstance(value, dict):
-        return {k: jsonable(v, nested) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [jsonable(v, nested) for v in value]
-    if isinstance(value, _Result) and nested:  # a part of a result: its warnings only when it has some
-        out = value.to_dict()
-        if not out.get("warnings"):
-            out.pop("warnings", None)
-        return out
-    if hasattr(value, "to_dict"):
-        return value.to_dict()
-    if hasattr(value, "value") and hasattr(type(value), "__members__"):  # an Enum
-        return value.value
-    return value
-
-
-class _Shown:
-    """How a result shows itself (:mod:`jacserve.core.tables`): ``print``, IPython, notebooks, pandas."""
-
-    def as_table(self) -> Table:
-        """The result as a labelled table: title with its conventions, row and column labels."""
-        return table_of(self)
-
-    def __str__(self) -> str:
-        """The labelled table as text (``print(robot.jacobian(q))``)."""
-        return self.as_table().text()
-
-    def _repr_pretty_(self, p, cycle: bool) -> None:
-        """IPython's pretty printer: the labelled table."""
-        p.text(f"{type(self).__name__}(...)" if cycle else str(self))
-
-    def _repr_html_(self) -> str:
-        """A notebook's rich display: the labelled table as HTML."""
-        return self.as_table().html()
-
-    def to_dataframe(self):
-        """The labelled table as a pandas DataFrame (needs the extra ``jacserve[pandas]``)."""
-        return self.as_table().dataframe()
-
-
-class _Warnings:
-    """The ``warnings`` field of every result: a tuple of lines, or, until first read, their recipe.
-
-    A result may hold, in place of the tuple, a callable that computes the lines from the result
-    itself (``recipe(result) -> lines``): the single Jacobian calls leave their warnings so
-    (:mod:`jacserve.kinematics.single`), to keep the cost out of a call whose warnings are rarely
-    read. The first read computes them and keeps the tuple; :meth:`_Result.to_dict`, ``==``,
-    ``repr``, pickling and :func:`dataclasses.replace` all read the field, so they see the lines.
-    """
-
-    def __get__(self, result, owner=None):
-        if result is None:  # the class's attribute: the field's default (none)
-            return ()
-        values = result.__dict__
-        lines = values.get("warnings", ())
-        if type(lines) is not tuple:  # a recipe: computed once, kept
-            lines = values["warnings"] = tuple(lines(result))
-        return lines
-
-    def __set__(self, result, lines) -> None:
-        result.__dict__["warnings"] = lines  # only the dataclass __init__ gets here: results are frozen
-
-
-def _same(a: Any, b: Any) -> bool:
-    """Value equality of two field values (see :meth:`_Result.__eq__`)."""
-    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
-        if not (isinstance(a, np.ndarray) and isinstance(b, np.ndarray)) or a.shape != b.shape:
-            return False
-        nan_aware = a.dtype.kind in "fc" and b.dtype.kind in "fc"
-        return bool(np.array_equal(a, b, equal_nan=nan_aware))
-    if isinstance(a, (tuple, list)) and isinstance(b, (tuple, list)):
-        return type(a) is type(b) and len(a) == len(b) and all(map(_same, a, b))
-    if isinstance(a, dict) and isinstance(b, dict):
-        return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
-    if isinstance(a, float) and isinstance(b, float) and a != a and b != b:
-        return True  # NaN equals NaN here, as in the arrays
-    return bool(a == b)
-
-
-def _shape(array: np.ndarray) -> str:
-    return "×".join(str(size) for size in array.shape) or "scalar"
-
-
-def _labels(names: tuple) -> str:
-    """Row or joint labels, short: ``vx,vy`` or ``vx..wz``."""
-    return ",".join(names) if len(names) <= 3 else f"{names[0]}..{names[-1]}"
-
-
-def _summary(name: str, value: Any) -> str | None:
-    """One field of :meth:`_Result.__repr__`: an array shape, a short string, labels, a scalar (or None)."""
-    if isinstance(value, np.ndarray):
-        return f"{name} {_shape(value)}"
-    if isinstance(value, str):
-        return f"{name} {value!r}" if len(value) <= 40 else None
-    if isinstance(value, tuple) and value and all(isinstance(v, str) and len(v) <= 40 for v in value):
-        return f"{name} {_labels(value)}"  # labels (rows, joints), not sentences (notes)
-    if isinstance(value, (bool, np.bool_)):
-        return f"{name} {bool(value)}"
-    if isinstance(value, (int, float, np.integer, np.floating)):  # the scalars that matter most
-        return (
-            f"{name} {float(value):.6g}"
-            if isinstance(value, (float, np.floating))
-            else f"{name} {int(value)}"
-        )
-    return None
-
-
-@dataclass(frozen=True, kw_only=True, eq=False, repr=False)
-class _Result(_Shown):
-    """The base of every result: the fields below come after each result's own, by keyword only.
-
-    Results are values: ``==`` compares the type and every field by value (arrays by shape and
-    element by element, exactly; NaN equals NaN at the same place, so that a result equals its
-    copy and its pickled round trip; nested results and tuples recursively). They hold arrays, so
-    they are not hashable: ``hash(result)`` raises ``TypeError``, as for a list. ``repr`` is a short
-    summary (the type, each array's shape, the short fields and the scalars); ``print`` shows the
-    labelled table.
-    Every result pickles and copies by its fields (its warnings computed first).
-
-    Attributes:
-        warnings: one-line warnings about the result (q outside the joint limits, near a
-            singularity, damping applied, …); empty when there is none. In the JSON of a top-level
-            result always; in a nested part only when it has some. (See :class:`_Warnings`.)
-    """
-
-    warnings: tuple[str, ...] = _Warnings()  # type: ignore[assignment]
-
-    def __init_subclass__(cls, **kwargs: Any) -> None:
-        """Every result type compares, hashes and shows itself as :class:`_Result` does.
-
-        Set before the ``@dataclass`` decorator runs, which then leaves them alone (it writes its
-        own ``__eq__``, ``__hash__`` and ``__repr__`` only where the class has none). The result types
-        here are declared ``@dataclass(frozen=True, eq=False, repr=False)``: the decorator would compile
-        an ``__eq__`` and a ``__repr__`` only to discard them, a third of its work at import.
-        """
-        super().__init_subclass__(**kwargs)
-        for name in ("__eq__", "__hash__", "__repr__"):
-            if name not in cls.__dict__:
-                setattr(cls, name, getattr(_Result, name))
-
-    def __eq__(self, other: object) -> bool:
-        """Same type and every field equal by value (see the class docstring)."""
-        if type(other) is not type(self):
-            return NotImplemented
-        return all(_same(getattr(self, f.name), getattr(other, f.name)) for f in fields(self))
-
-    def __hash__(self) -> int:
-        """Results are not hashable (they hold arrays): ``TypeError``."""
-        raise TypeError(f"unhashable type: {type(self).__name__!r} (a result holds arrays)")
-
-    def __repr__(self) -> str:
-        """A short summary: the type, each array's shape, the short strings and labels, the warnings.
-
-        E.g. ``JacobianResult(matrix 6×6, rows vx..wz, joints shoulder_pan_joint..wrist_3_joint, form
-        'conventional', frame 'tool0', …)``; ``print`` gives the numbers in a labelled table.
-        """
-        parts = [
-            part
-            for f in fields(self)
-            if f.name != "warnings" and (part := _summary(f.name, getattr(self, f.name))) is not None
-        ]
-        count = len(self.warnings)
-        if count:
-            parts.append(f"{count} warning{'s' if count > 1 else ''}")
-        return f"{type(self).__name__}({', '.join(parts)})"
-
-    def __getstate__(self) -> dict[str, Any]:
-        """The fields by name, warnings computed (what pickle and :mod:`copy` keep)."""
-        return {f.name: getattr(self, f.name) for f in fields(self)}
-
-    def to_dict(self) -> dict[str, Any]:
-        """The JSON-ready form: field name -> value, arrays as nested lists (``warnings`` last)."""
-        out = {}
-        for f in fields(self):  # type: ignore[arg-type]
-            if f.name == "warnings":
-                continue
-            value = getattr(self, f.name)
-            if value is None and f.metadata.get("omit_none"):
-                continue
-            out[f.name] = jsonable(value, nested=True)
-        out["warnings"] = list(self.warnings)
-        return out
-
-    def with_warnings(self, *lines: str):
-        """A copy with ``lines`` added to its warnings (each once, in order)."""
-        merged = tuple(dict.fromkeys((*self.warnings, *(line for line in lines if line))))
-        return self if merged == self.warnings else self.with_(warnings=merged)
-
-    def __getitem__(self, name: str) -> Any:
-        """Field access by name (``result["kind"]``), as for the JSON dicts these results replaced."""
-        if name not in self.__dataclass_fields__:  # type: ignore[attr-defined]
-            raise KeyError(name)
-        return getattr(self, name)
-
-    def with_(self, **changes: Any):
-        """A copy with some fields replaced (the result itself stays frozen)."""
-        values = {f.name: getattr(self, f.name) for f in fields(self)}  # type: ignore[arg-type]
-        values.update(changes)
-        return type(self)(**values)
 
 
 @dataclass(frozen=True, eq=False, repr=False)
@@ -620,70 +404,6 @@ class SingularityResult(_Result):
 
 
 @dataclass(frozen=True, eq=False, repr=False)
-class SingularPoint(_Result):
-    """One singular configuration found by a scan, refined and classified.
-
-    Attributes:
-        q: the refined configuration [rad or m].
-        sigma_min: the smallest scaled singular value there (dimensionless).
-        iterations: Newton steps the refinement took.
-        kind: ``boundary`` or ``interior``.
-        lost_direction, null_motion: the first lost task direction and joint motion, in words.
-        collinear_axes: pairs of joints whose axes are collinear there.
-        location: ``wrist``, ``elbow`` or ``shoulder`` (``None``: no such name applies).
-        dependent_joints: the smallest set of joints whose axes are dependent there.
-        lost_direction_vector: the lost task direction as a labelled vector ``{"vx": …, …}``.
-        null_motion_vector: the joint motion as a labelled vector ``{"joint1": …, …}`` [unit norm].
-    """
-
-    q: Vector
-    sigma_min: float
-    iterations: int
-    kind: str | None
-    lost_direction: str
-    null_motion: str
-    collinear_axes: tuple[tuple[str, str], ...]
-    location: str | None = None
-    dependent_joints: tuple[str, ...] = ()
-    lost_direction_vector: dict | None = None
-    null_motion_vector: dict | None = None
-
-
-@dataclass(frozen=True, eq=False, repr=False)
-class ScanResult(_Result):
-    """Singular configurations found by a scan, refined and classified.
-
-    Attributes:
-        mode: ``grid`` (two joints swept, the others held at ``q``) or ``samples`` (random q).
-        points: one record per distinct singular configuration.
-        grid: for a grid scan, the swept joints and values and where manipulability is smallest;
-            the full fields (``sigma_min``, ``manipulability``, ``det``) are kept on the object,
-            not in JSON.
-    """
-
-    mode: str
-    frame: str
-    rows: tuple[str, ...]
-    joints: tuple[str, ...]
-    threshold: float
-    candidates: int
-    points: tuple[SingularPoint, ...]
-    grid: dict | None = None
-    samples: int = 0
-    seed: int = 0
-    model: str = ""
-
-    def to_dict(self) -> dict:
-        """JSON form (without the full grid fields)."""
-        out = super().to_dict()
-        if out.get("grid"):
-            out["grid"] = {
-                k: v for k, v in out["grid"].items() if k not in ("sigma_min", "manipulability", "det")
-            }
-        return out
-
-
-@dataclass(frozen=True, eq=False, repr=False)
 class NearestSingular(_Result):
     """The nearest singular configuration along one joint alone (the others at q).
 
@@ -749,58 +469,6 @@ class CapacityResult(_Result):
     def task_rows(self) -> tuple[str, ...]:
         """The twist rows that pair with the force components (``fx`` <-> ``vx``): its task rows."""
         return _twist_rows(self.force_labels)
-
-
-# ---------------------------------------------------------------------------------------- sweep
-@dataclass(frozen=True, eq=False, repr=False)
-class ClosestToSingular(_Result):
-    """A swept configuration close to singular, refined onto the singularity nearby and classified.
-
-    Attributes:
-        index: its flat index in the sweep (the output file's ``index``).
-        q: the swept configuration [rad or m]; ``sigma_min`` the smallest scaled singular value there.
-        refined_q: the singular configuration refinement reached; ``refined_sigma_min`` its scaled σ_min.
-        kind: ``boundary`` or ``interior`` at ``refined_q`` (``None``: not singular there).
-        lost_direction: the lost task direction there, in words.
-        lost_direction_vector: the same direction as a labelled vector ``{"vx": …, …}``.
-        location: ``wrist``, ``elbow`` or ``shoulder`` at ``refined_q`` (``None``: no such name).
-    """
-
-    index: int
-    q: Vector
-    sigma_min: float
-    refined_q: Vector
-    refined_sigma_min: float
-    kind: str | None
-    lost_direction: str
-    lost_direction_vector: dict | None = None
-    location: str | None = None
-
-
-@dataclass(frozen=True, eq=False, repr=False)
-class SweepSummary(_Result):
-    """A sweep's summary (:func:`jacserve.analysis.sweep.run_sweep`), read back from its parts.
-
-    The measures are of the conventional Jacobian ``[v; w]`` of ``frame``, expressed in
-    ``expressed_in``, task ``rows``. ``measures`` maps each measure to ``{"min", "max", "quantiles"}``
-    (exact min/max; quantiles exact when ``quantiles_exact``, else from a seeded sample; ``inf``
-    where a singular configuration reaches them, e.g. the condition number; ``None`` for a measure
-    with no value, NaN everywhere). ``out`` is
-    the file written.
-    """
-
-    model: str
-    frame: str
-    form: str
-    expressed_in: str
-    rows: tuple[str, ...]
-    configurations: int
-    chunks: int
-    chunk: int
-    measures: dict
-    quantiles_exact: bool
-    closest_to_singular: tuple[ClosestToSingular, ...]
-    out: str | None = field(default=None, metadata=OMIT_NONE)
 
 
 # ---------------------------------------------------------------------------------------- transform
@@ -874,7 +542,7 @@ class Quantity:
 
 
 @dataclass
-class CheckReport(_Shown):
+class CheckReport(Shown):
     """The outcome of a cross-check of one model (:func:`jacserve.verify.crosscheck.check`)."""
 
     model: str
@@ -1098,213 +766,34 @@ class InverseAccelerationResult(_Result):
     point: Vector | None = field(default=None, metadata=OMIT_NONE)
 
 
-# ---------------------------------------------------------------------------------------- regression
-@dataclass(frozen=True, eq=False, repr=False)
-class JointChange(_Result):
-    """One field of one joint that differs between model A and model B (:mod:`jacserve.verify.modeldiff`).
-
-    Attributes:
-        joint: the joint's name in B (in A for a renamed joint's old name, see ``ModelChanges``).
-        field: ``type``, ``axis``, ``origin_xyz``, ``origin_rpy``, ``lower``, ``upper``, ``effort``,
-            ``velocity``, ``mimic``, ``parent`` or ``child``.
-        a: the value in A (JSON-ready: a number, a string, a list or ``None``).
-        b: the value in B.
-        delta: how far it moved: ``|Δxyz|`` [m] for ``origin_xyz``, the angle between the two
-            [rad] for ``axis`` and ``origin_rpy`` (the origin rotations), ``b - a`` for a limit,
-            an effort or a velocity; ``None`` where no number says it (type, mimic, links).
-        unit: the unit of ``delta`` (``m``, ``rad``, ``rad or m``, ``N·m or N``, …; empty for none).
-    """
-
-    joint: str
-    field: str
-    a: Any
-    b: Any
-    delta: float | None = None
-    unit: str = ""
+#: The result types of :mod:`jacserve.core.report_results`, imported on their first use here.
+_REPORT_TYPES = frozenset(
+    {
+        "ClosestToSingular",
+        "FrameDiff",
+        "JointChange",
+        "ModelChanges",
+        "ModelDiffResult",
+        "RegressCheck",
+        "RegressReport",
+        "ScanResult",
+        "SingularPoint",
+        "SnapshotResult",
+        "SweepSummary",
+        "WorkspaceDiff",
+    }
+)
 
 
-@dataclass(frozen=True, eq=False, repr=False)
-class ModelChanges(_Result):
-    """How model B differs from model A, joint by joint (:func:`jacserve.verify.modeldiff.structure_diff`).
+def __getattr__(name: str) -> Any:
+    """A result type of :mod:`jacserve.core.report_results`, imported on first use (PEP 562)."""
+    if name not in _REPORT_TYPES:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    from . import report_results
 
-    A joint of B is the same joint as one of A when it has the same name, or, *renamed*, when it
-    has the same place in the chain (its parent joint is the same), type, axis and origin under a new
-    name; the joints of A left over were removed, those of B added.
-
-    Attributes:
-        model_a, model_b: the two models' names.
-        identical: no joint or frame differs in any field compared.
-        joints_added: joints only in B; ``joints_removed``: only in A (every joint, fixed ones too).
-        joints_renamed: ``{"from": name in A, "to": name in B}`` per renamed joint.
-        joint_changes: the fields that differ in the joints both models have.
-        frames_added, frames_removed: the frames (links, joint frames) only in B / only in A.
-    """
-
-    model_a: str
-    model_b: str
-    identical: bool
-    joints_added: tuple[str, ...] = ()
-    joints_removed: tuple[str, ...] = ()
-    joints_renamed: tuple[dict, ...] = ()
-    joint_changes: tuple[JointChange, ...] = ()
-    frames_added: tuple[str, ...] = ()
-    frames_removed: tuple[str, ...] = ()
-
-    @property
-    def structural(self) -> bool:
-        """Whether joints were added, removed or renamed (the configurations no longer match by name)."""
-        return bool(self.joints_added or self.joints_removed or self.joints_renamed)
+    globals().update({n: getattr(report_results, n) for n in _REPORT_TYPES})
+    return globals()[name]
 
 
-@dataclass(frozen=True, eq=False, repr=False)
-class RegressCheck(_Result):
-    """One quantity at one frame recomputed against a golden snapshot (:mod:`jacserve.verify.regress`).
-
-    Attributes:
-        quantity: the quantity's name (``jacobian``, ``pose``, ``gravity``, …: the ``--tol`` names).
-        frame: the frame it is of (``None`` for a quantity of the whole arm: the gravity torques).
-        max_error: the worst scaled error over the configurations: ``|now - golden|`` (largest entry;
-            for ``position`` the distance) divided by ``max(1, |golden|)`` at that configuration
-            (dimensionless; see docs/snapshot-format.md).
-        tolerance: the scaled error allowed (dimensionless).
-        passed: ``max_error <= tolerance`` (NaN never passes).
-        configuration: the index of the configuration where ``max_error`` occurs (into the snapshot's ``q``).
-        q: that configuration [rad or m].
-        label: its kind: ``seeded``, ``neutral``, ``corner`` or ``singular``.
-        max_abs_error: the unscaled error there, in ``unit``.
-        unit: the quantity's unit.
-        key: the array's key in the snapshot file.
-    """
-
-    quantity: str
-    frame: str | None
-    max_error: float
-    tolerance: float
-    passed: bool
-    configuration: int
-    q: Vector
-    label: str
-    max_abs_error: float = 0.0
-    unit: str = ""
-    key: str = ""
-
-
-@dataclass(frozen=True, eq=False, repr=False)
-class RegressReport(_Result):
-    """A golden snapshot recomputed and compared (:func:`jacserve.verify.regress.compare`).
-
-    Attributes:
-        passed: every check passed and no joint was added, removed or renamed.
-        model: the model compared (its name).
-        snapshot: the golden file (its path, or its model's name when it was made in memory).
-        checks: one per quantity and frame, in the snapshot's order.
-        model_changes: how the model compared differs from the snapshot's (``None``: the snapshot's own).
-        versions: ``{"snapshot": {...}, "now": {...}}``: jacserve, Pinocchio, NumPy and Python then and now.
-        notes: one-line notes (a frame the model lacks, numbers not compared because the joints differ, …).
-    """
-
-    passed: bool
-    model: str
-    snapshot: str
-    checks: tuple[RegressCheck, ...]
-    model_changes: ModelChanges | None
-    versions: dict
-    notes: tuple[str, ...] = ()
-
-
-@dataclass(frozen=True, eq=False, repr=False)
-class SnapshotResult(_Result):
-    """A golden snapshot written (:func:`jacserve.verify.snapshot.save`): what it holds.
-
-    Attributes:
-        path: the file written.
-        model: the model's name.
-        frames: the frames recorded.
-        rows: the task rows of the singular values, manipulability and force capacity.
-        configurations: how many configurations, by label (``seeded``, ``neutral``, ``corner``, ``singular``).
-        quantities: the quantity keys recorded.
-        bytes: the file's size [bytes].
-        canonical_sha256: the sha256 of the canonical URDF text.
-        seed: the random seed.
-    """
-
-    path: str
-    model: str
-    frames: tuple[str, ...]
-    rows: tuple[str, ...]
-    configurations: dict
-    quantities: tuple[str, ...]
-    bytes: int
-    canonical_sha256: str
-    seed: int
-
-
-@dataclass(frozen=True, eq=False, repr=False)
-class FrameDiff(_Result):
-    """The largest differences of one frame between two models over a sampled workspace.
-
-    Attributes:
-        frame: the frame.
-        max_position_error: the largest ``|p_B - p_A|`` of the frame's origin [m].
-        position_configuration: the sample where it occurs; ``position_q`` that configuration [rad or m].
-        max_rotation_error: the largest angle between the frame's orientations [rad].
-        max_jacobian_error: the largest entry of ``|J_B - J_A|`` (conventional, {0}) [m/rad, rad/rad, …].
-        jacobian_configuration: the sample where it occurs; ``jacobian_q`` that configuration.
-        column_errors: the largest ``|J_B - J_A|`` of each column (joint), over the samples.
-        cause: the joint that causes the differences: the changed joint (origin, axis or type)
-            nearest the base on the frame's chain; ``None`` when no joint on it changed.
-    """
-
-    frame: str
-    max_position_error: float
-    position_configuration: int
-    position_q: Vector
-    max_rotation_error: float
-    max_jacobian_error: float
-    jacobian_configuration: int
-    jacobian_q: Vector
-    column_errors: Vector
-    joints: tuple[str, ...]
-    cause: str | None = None
-
-
-@dataclass(frozen=True, eq=False, repr=False)
-class WorkspaceDiff(_Result):
-    """Two models' poses and Jacobians over one sampled workspace (:mod:`jacserve.verify.modeldiff`).
-
-    Attributes:
-        compared: whether they were compared (only when both have the same joint list).
-        samples: the configurations sampled, uniform in the union of both models' sampling ranges.
-        seed: the random seed.
-        frames: one :class:`FrameDiff` per frame both models have (of those asked).
-        note: why nothing was compared, or an empty string.
-    """
-
-    compared: bool
-    samples: int
-    seed: int
-    frames: tuple[FrameDiff, ...] = ()
-    note: str = ""
-
-
-@dataclass(frozen=True, eq=False, repr=False)
-class ModelDiffResult(_Result):
-    """``jacserve diff A B``: two models joint by joint, then over a sampled workspace.
-
-    Attributes:
-        model_a, model_b: the names (or paths) of the two models.
-        identical: no joint or frame differs and no sampled pose or Jacobian differs.
-        changes: the joint-by-joint differences.
-        workspace: the sampled differences (``compared`` false when the joint lists differ).
-    """
-
-    model_a: str
-    model_b: str
-    identical: bool
-    changes: ModelChanges
-    workspace: WorkspaceDiff
-
-
-#: The base class of every result, for analyses declared outside jacserve (``warnings``, ``to_dict``,
-#: the labelled table); a subclass is a frozen dataclass like the ones above.
-Result = _Result
+def __dir__() -> list[str]:
+    return sorted({*globals(), *__all__})

@@ -17,7 +17,7 @@ and kept in a :class:`CallPlan`:
 - ``labels``: every field of the labelled result but its ``matrix`` and ``q``, in the result's
   field order, so that a result is one dict update away (:func:`labelled_result`). Its
   ``warnings`` is the request's recipe (``warnings(result) -> lines``, given by the robot), which
-  the result keeps until they are first read (:class:`jacserve.core.results._Warnings`), or
+  the result keeps until they are first read (:class:`jacserve.core.result_base._Warnings`), or
   ``()`` where there is none: then the result is annotated as it is built;
 - ``q_shape``: the shape a checked q has, ``(n,)``.
 
