@@ -1,0 +1,198 @@
+"""Start-up of the CLI beside a minimal Pinocchio script: each command's wall time and peak memory.
+
+Usage: python benchmarks/startup.py [--rounds 5] [--tree LABEL=SRC ...] [--json OUT.json] [--no-analyze]
+
+The baseline is the minimal script of issue 25: import pinocchio, load the UR5 URDF (example-robot-data's
+file, the one ``jacserve … ur5`` loads), compute and print one frame Jacobian. Beside it, in fresh
+processes:
+
+* ``jacserve jacobian ur5 --q 0.1,0.2,0.3,0.4,0.5,0.6``;
+* ``jacserve singularity ur5 --q …`` (same q);
+* ``jacserve analyze ur5 --q … --report r.html`` (a temporary file; ``--no-analyze`` leaves it out).
+
+Every command runs once first (warm-up: bytecode caches written, the numba cache filled, the page
+cache warm), then ``--rounds`` interleaved rounds (minimal, jacobian, singularity, analyze, minimal,
+…): a busy machine slows every command of a round alike. Each process's wall time is from its start to
+its exit (``python -m jacserve …``); its CPU time (user + system) and its peak resident memory are its
+own (``os.wait4``). The report gives each command's best and median wall time, its ratio to the
+minimal script's (best to best, median to median), its best CPU time with that ratio (less sensitive
+than wall time to other work on a busy machine) and its largest peak.
+
+``--tree LABEL=SRC`` (repeatable) times the commands of more than one source tree in the same rounds,
+e.g. ``--tree main=../main/src --tree branch=src``: each tree's ``src`` goes first on ``PYTHONPATH``.
+Without it the jacserve that ``python -m jacserve`` imports here is timed. ``PYTHONDONTWRITEBYTECODE``
+is dropped from the children's environment, so that the warm-up writes the bytecode a user's install
+has. Nothing is asserted; the targets (issue 25) are printed beside the ratios.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+__all__ = ["MINIMAL", "main", "measure"]
+
+Q = "0.1,0.2,0.3,0.4,0.5,0.6"
+
+#: The baseline: the minimal Pinocchio script of issue 25 (argv[1]: the UR5 URDF).
+MINIMAL = """\
+import sys, pinocchio as pin, numpy as np
+m = pin.buildModelFromUrdf(sys.argv[1]); d = m.createData()
+q = np.array([0.1,0.2,0.3,0.4,0.5,0.6]); fid = m.getFrameId("tool0")
+pin.computeFrameJacobian(m, d, q, fid, pin.LOCAL_WORLD_ALIGNED)
+print(pin.getFrameJacobian(m, d, fid, pin.LOCAL_WORLD_ALIGNED))
+"""
+
+#: command -> (its arguments after ``python -m jacserve``, its target as a ratio to the minimal script).
+COMMANDS = {
+    "jacobian": (["jacobian", "ur5", "--q", Q], "≤ 1.5×"),
+    "singularity": (["singularity", "ur5", "--q", Q], "≤ 2×"),
+    "analyze --report": (["analyze", "ur5", "--q", Q, "--report", "{report}"], "≤ 3 s, peak < 250 MB"),
+}
+
+
+def _ur5_urdf() -> str:
+    """The example-robot-data UR5 URDF that ``jacserve … ur5`` resolves to."""
+    from jacserve.model.registry import resolve
+
+    return str(resolve("ur5").path)
+
+
+def _run(argv: list[str], env: dict[str, str]) -> tuple[float, float, float]:
+    """Run one process to its end: wall time [s], CPU time (user + system) [s], peak resident memory [MB].
+
+    Raises ``RuntimeError`` if it failed.
+    """
+    start = time.perf_counter()
+    proc = subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    _, status, usage = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - start
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    err = proc.stderr.read().decode(errors="replace") if proc.stderr else ""
+    if proc.stderr:
+        proc.stderr.close()
+    if proc.returncode != 0:
+        raise RuntimeError(f"{' '.join(argv)} exited {proc.returncode}: {err.strip()[-500:]}")
+    cpu = usage.ru_utime + usage.ru_stime
+    return wall, cpu, usage.ru_maxrss / 1024.0  # ru_maxrss is in KiB on Linux
+
+
+def measure(rounds: int = 5, trees: dict[str, str] | None = None, analyze: bool = True) -> dict:
+    """Time the minimal script and every command (of every tree) in interleaved rounds (module docstring)."""
+    urdf = _ur5_urdf()
+    base_env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    with tempfile.TemporaryDirectory() as tmp:
+        script = Path(tmp, "minimal.py")
+        script.write_text(MINIMAL)
+        report = str(Path(tmp, "r.html"))
+        jobs: dict[str, tuple[list[str], dict[str, str]]] = {
+            "minimal": ([sys.executable, str(script), urdf], base_env)
+        }
+        for label, src in (trees or {"": ""}).items():
+            env = dict(base_env)
+            if src:
+                env["PYTHONPATH"] = os.pathsep.join(
+                    filter(None, (str(Path(src).resolve()), env.get("PYTHONPATH")))
+                )
+            for name, (args, _target) in COMMANDS.items():
+                if name.startswith("analyze") and not analyze:
+                    continue
+                argv = [sys.executable, "-m", "jacserve", *(a.format(report=report) for a in args)]
+                jobs[f"{label}: {name}" if label else name] = (argv, env)
+        for argv, env in jobs.values():  # warm-up
+            _run(argv, env)
+        times: dict[str, list[float]] = {name: [] for name in jobs}
+        cpus: dict[str, list[float]] = {name: [] for name in jobs}
+        peaks: dict[str, list[float]] = {name: [] for name in jobs}
+        for _ in range(rounds):
+            for name, (argv, env) in jobs.items():
+                wall, cpu, peak = _run(argv, env)
+                times[name].append(wall)
+                cpus[name].append(cpu)
+                peaks[name].append(peak)
+    base_best, base_median = min(times["minimal"]), statistics.median(times["minimal"])
+    base_cpu = min(cpus["minimal"])
+    rows = []
+    for name in jobs:
+        best, median = min(times[name]), statistics.median(times[name])
+        command = name.split(": ", 1)[-1]
+        rows.append(
+            {
+                "command": name,
+                "best_s": best,
+                "median_s": median,
+                "ratio_best": best / base_best,
+                "ratio_median": median / base_median,
+                "cpu_best_s": min(cpus[name]),
+                "ratio_cpu_best": min(cpus[name]) / base_cpu,
+                "peak_mb": max(peaks[name]),
+                "target": COMMANDS[command][1] if command in COMMANDS else "baseline",
+                "runs_s": times[name],
+            }
+        )
+    return {
+        "machine": f"{platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}",
+        "load_average": os.getloadavg(),
+        "rounds": rounds,
+        "urdf": Path(urdf).name,
+        "rows": rows,
+    }
+
+
+def table(result: dict) -> str:
+    """The figures as a Markdown table."""
+    lines = [
+        f"{result['machine']}; {result['rounds']} interleaved rounds after a warm-up; load average "
+        + ", ".join(f"{x:.1f}" for x in result["load_average"]),
+        "",
+        "| command | best [s] | median [s] | × minimal, best / median | CPU best [s] (× minimal) "
+        "| peak [MB] | target |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for row in result["rows"]:
+        lines.append(
+            f"| {row['command']} | {row['best_s']:.3f} | {row['median_s']:.3f} | "
+            f"{row['ratio_best']:.2f} / {row['ratio_median']:.2f} | "
+            f"{row['cpu_best_s']:.3f} ({row['ratio_cpu_best']:.2f}) | {row['peak_mb']:.0f} | "
+            f"{row['target']} |"
+        )
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Parse the arguments, measure, print the table (and write the JSON)."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "--rounds", type=int, default=5, help="interleaved rounds after the warm-up (default 5)"
+    )
+    parser.add_argument(
+        "--tree", action="append", default=[], metavar="LABEL=SRC", help="a source tree to time"
+    )
+    parser.add_argument("--json", metavar="OUT.json", help="also write the figures as JSON")
+    parser.add_argument("--no-analyze", action="store_true", help="leave out analyze --report")
+    args = parser.parse_args(argv)
+    if args.rounds < 1:
+        parser.error("--rounds must be at least 1")
+    trees = {}
+    for spec in args.tree:
+        label, sep, src = spec.partition("=")
+        if not sep or not label or not Path(src).is_dir():
+            parser.error(f"--tree {spec!r}: expected LABEL=SRC with SRC a directory")
+        trees[label] = src
+    result = measure(args.rounds, trees or None, analyze=not args.no_analyze)
+    print(table(result))
+    if args.json:
+        Path(args.json).write_text(json.dumps(result, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
