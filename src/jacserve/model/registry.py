@@ -12,7 +12,6 @@ No file is touched at import time; directories are located on first use.
 
 from __future__ import annotations
 
-import difflib
 import sys
 from dataclasses import dataclass
 from functools import lru_cache
@@ -413,7 +412,9 @@ def unknown_model_message(spec: str, with_example_robot_data: bool = True) -> st
     """The one short line for a MODEL spec that names nothing: the closest names, if any."""
     names = [e.name for e in (*BUNDLED, *EXAMPLE_ROBOT_DATA)]
     by_key = {_norm(n): n for n in names}
-    close = [by_key[k] for k in difflib.get_close_matches(_norm(spec), list(by_key), n=3, cutoff=0.6)]
+    from difflib import get_close_matches  # on use: only an unknown name needs suggestions
+
+    close = [by_key[k] for k in get_close_matches(_norm(spec), list(by_key), n=3, cutoff=0.6)]
     hint = f"did you mean {' or '.join(map(repr, close))}? " if close else ""
     missing = "" if with_example_robot_data else " (example-robot-data is not installed)"
     return (

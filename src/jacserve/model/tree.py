@@ -14,7 +14,6 @@ and continuous joints, a displacement [m] for prismatic ones. Mimic joints follo
 
 from __future__ import annotations
 
-import difflib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -146,7 +145,9 @@ class KinematicTree:
             folded = [f for f in self._frame_kinds if f.casefold() == frame.casefold()]
             if len(folded) == 1:
                 return folded[0]
-            close = folded or difflib.get_close_matches(frame, self.frames, n=3, cutoff=0.6)
+            from difflib import get_close_matches  # on use: only an unknown frame needs suggestions
+
+            close = folded or get_close_matches(frame, self.frames, n=3, cutoff=0.6)
             if close:
                 raise FrameError(
                     f"unknown frame {frame!r} in model {self.name!r}; did you mean "
