@@ -12,9 +12,7 @@ No file is touched at import time; directories are located on first use.
 
 from __future__ import annotations
 
-import difflib
 import sys
-import sysconfig
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -336,10 +334,15 @@ def bundled_dir() -> Path:
 def example_robot_data_dir() -> Path | None:
     """The installed example-robot-data ``robots/`` directory, or ``None`` if it is not installed."""
     tail = Path("cmeel.prefix", "share", "example-robot-data", "robots")
-    candidates = [Path(p) for p in sys.path if p] + [
-        Path(sysconfig.get_paths()[k]) for k in ("purelib", "platlib")
-    ]
-    for base in candidates:
+
+    def candidates():
+        yield from (Path(p) for p in sys.path if p)
+        import sysconfig  # only if sys.path has none: it loads the build configuration
+
+        paths = sysconfig.get_paths()
+        yield from (Path(paths[k]) for k in ("purelib", "platlib"))
+
+    for base in candidates():
         robots = base / tail
         if robots.is_dir():
             return robots
@@ -409,7 +412,9 @@ def unknown_model_message(spec: str, with_example_robot_data: bool = True) -> st
     """The one short line for a MODEL spec that names nothing: the closest names, if any."""
     names = [e.name for e in (*BUNDLED, *EXAMPLE_ROBOT_DATA)]
     by_key = {_norm(n): n for n in names}
-    close = [by_key[k] for k in difflib.get_close_matches(_norm(spec), list(by_key), n=3, cutoff=0.6)]
+    from difflib import get_close_matches  # on use: only an unknown name needs suggestions
+
+    close = [by_key[k] for k in get_close_matches(_norm(spec), list(by_key), n=3, cutoff=0.6)]
     hint = f"did you mean {' or '.join(map(repr, close))}? " if close else ""
     missing = "" if with_example_robot_data else " (example-robot-data is not installed)"
     return (

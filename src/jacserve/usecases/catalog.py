@@ -7,7 +7,6 @@ dispatch and warm-up are all derived from the declarations below; the use cases 
 
 from __future__ import annotations
 
-import logging
 import threading
 from collections.abc import Mapping
 
@@ -29,10 +28,9 @@ from .declarations import (
     register,
     registered,
 )
+from .plugin_scan import may_declare
 
 __all__ = ["BUILT_IN", "analyses", "get"]
-
-_log = logging.getLogger(__name__)
 
 
 def _jacobian_batch(robot, params: dict):
@@ -403,18 +401,30 @@ _LOCK = threading.Lock()
 
 
 def _load_plugins() -> None:
-    """The analyses of installed packages (entry points in ``jacserve.analyses``), once."""
-    global _LOADED
-    from importlib.metadata import entry_points
+    """The analyses of installed packages (entry points in ``jacserve.analyses``), once.
 
+    importlib.metadata is imported only where a distribution may declare one
+    (:func:`~jacserve.usecases.plugin_scan.may_declare`): most installs have no plug-in, and its
+    import and scan are a large part of a CLI command's start-up.
+    """
+    global _LOADED
     with _LOCK:
         if _LOADED:
             return
-        for point in entry_points(group=ENTRY_POINT_GROUP):
+        points = ()
+        if may_declare(ENTRY_POINT_GROUP):
+            from importlib.metadata import entry_points
+
+            points = entry_points(group=ENTRY_POINT_GROUP)
+        for point in points:
             try:
                 loaded = point.load()  # a module that registers its analyses, or an Analysis
             except Exception as exc:  # a broken plug-in must not take the tool down
-                _log.warning("analysis plug-in %s could not be loaded: %s", point.value, exc)
+                import logging  # on use: a command that loads no broken plug-in never logs
+
+                logging.getLogger(__name__).warning(
+                    "analysis plug-in %s could not be loaded: %s", point.value, exc
+                )
                 continue
             if isinstance(loaded, Analysis):
                 register(loaded)
