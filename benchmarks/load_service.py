@@ -44,7 +44,15 @@ the attacker); item 10 adds ``store-errors`` (a stored model's row damaged behin
 and asked for in a loop, and uploads waiting on the store's write lock, held by the benchmark:
 does a 503 name the database file or its folder?) and item 9 ``cold-start`` (a server whose
 workers compile numba's kernels, its cache empty, under a 20 s worker start timer: does it start,
-and does its log hold a traceback?). Per
+and does its log hold a traceback?). Items 1, 4, 5 and 8b add ``unread-npy`` (120 requests from
+10 addresses for a 100000-configuration UR5 ``.npy`` batch, a 28.8 MB answer each, never read),
+``unread-pipelines`` (750 connections from 30 addresses, each pipelining 2000
+``GET /openapi.json`` and never reading), ``slow-bodies-fd`` (the server under ``ulimit -n 512``,
+where the connection cap falls below the request cap: 600 slow bodies from 60 addresses,
+reconnecting when cut) and ``oversized`` (a loop of 30 MB bodies and 5 MB heads; the attacker's
+tally counts how many saw their JSON 413 / 431 and how many a connection reset). The non-reading
+attackers use a 4 KiB receive window and 536-byte segments, so that the server's send buffers fill
+after a few KiB (as over a real network). Per
 attack it prints the valid client's request count, p50/p99 latency and statuses, the server
 process's peak RSS and its log line count; exit status 1 unless every valid request answered 200
 with p99 under 1 s, RSS stayed under 1 GiB and the pool recovered. ``--npy N`` times binary
@@ -240,6 +248,10 @@ ATTACK_NAMES = (
     "address-rotation",
     "store-errors",
     "cold-start",
+    "unread-npy",
+    "unread-pipelines",
+    "slow-bodies-fd",
+    "oversized",
 )
 VALID_IP, ATTACK_IPS = "127.0.0.1", ("127.0.0.2", "127.0.0.3")
 
@@ -648,6 +660,146 @@ def attack_store_errors(port, stop, ctx):
         raw.close()
 
 
+def _non_reader(port: int, ip: str) -> socket.socket | None:
+    """A connection that will not read: a 4 KiB window and 536-byte segments (set before connecting)."""
+    s = socket.socket()
+    try:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+        s.setsockopt(socket.IPPROTO_TCP, socket.TCP_MAXSEG, 536)
+        s.settimeout(5)
+        s.bind((ip, 0))
+        s.connect(("127.0.0.1", port))
+    except OSError:
+        s.close()
+        return None
+    return s
+
+
+def attack_unread_npy(port, stop, ctx):
+    """120 requests from 10 addresses for a 100000-configuration UR5 ``.npy`` batch, never read."""
+    with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=60) as c:
+        ur5 = c.post("/v1/models", json={"name": "ur5"}).json()["id"]
+    buf = io.BytesIO()
+    np.save(buf, np.random.default_rng(0).uniform(-np.pi, np.pi, (100_000, 6)))
+    body = buf.getvalue()
+    head = f"POST /v1/models/{ur5}/jacobians HTTP/1.1\r\nHost: 127.0.0.1\r\n"
+    request = (
+        head + f"Content-Type: application/x-npy\r\nContent-Length: {len(body)}\r\n\r\n"
+    ).encode() + body
+    held = []
+    for k in range(120):
+        if stop.is_set():
+            break
+        s = _non_reader(port, f"127.0.10.{k % 10 + 1}")
+        if s is None:
+            continue
+        try:
+            s.sendall(request)
+        except OSError:
+            pass
+        held.append(s)
+    stop.wait()
+    for s in held:
+        s.close()
+
+
+def attack_unread_pipelines(port, stop, ctx):
+    """750 connections from 30 addresses, each pipelining 2000 ``GET /openapi.json``, never read."""
+    pipeline = b"GET /openapi.json HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n" * 2000
+    held = []
+    for k in range(750):
+        if stop.is_set():
+            break
+        s = _non_reader(port, f"127.0.11.{k % 30 + 1}")
+        if s is None:
+            continue
+        s.setblocking(False)  # what does not fit in the buffers now is not sent: never blocks
+        try:
+            s.send(pipeline)
+        except OSError:
+            pass
+        held.append(s)
+    stop.wait()
+    for s in held:
+        s.close()
+
+
+def attack_slow_bodies_fd(port, stop, ctx):
+    """Under ``ulimit -n 512``: 600 slow bodies from 60 addresses, a byte each every 0.5 s, reconnecting."""
+    head = (
+        b"POST /v1/transforms HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: application/json\r\n"
+        b"Content-Length: 100000\r\n\r\n{"
+    )
+    conns: dict = {}
+    k = 0
+    while not stop.is_set():
+        while len(conns) < 600 and not stop.is_set():
+            k += 1
+            s = _connect(port, f"127.0.12.{k % 60 + 1}", timeout=1)
+            if s is None:
+                break
+            try:
+                s.sendall(head)
+            except OSError:
+                s.close()
+                continue
+            conns[s] = 0
+        for s in list(conns):
+            try:
+                s.send(b" ")
+            except OSError:
+                s.close()
+                del conns[s]
+        stop.wait(0.5)
+    for s in conns:
+        s.close()
+
+
+def _answer_or_reset(port: int, raw: bytes) -> str:
+    """Send ``raw`` while reading: ``"json"`` if a whole JSON error came back and the server closed
+    cleanly, ``"reset"`` if the connection was reset, else ``"other"``."""
+    s = _connect(port, ATTACK_IPS[1], timeout=10)
+    if s is None:
+        return "other"
+    sender = threading.Thread(target=lambda: _send_quietly(s, raw), daemon=True)
+    sender.start()
+    data, how = b"", "other"
+    try:
+        while chunk := s.recv(65536):
+            data += chunk
+        how = "eof"
+    except ConnectionResetError:
+        how = "reset"
+    except OSError:
+        pass
+    sender.join(10)
+    s.close()
+    if how == "reset":
+        return "reset"
+    body = data.partition(b"\r\n\r\n")[2]
+    try:
+        return "json" if how == "eof" and "error" in json.loads(body) else "other"
+    except ValueError:
+        return "other"
+
+
+def _send_quietly(s: socket.socket, raw: bytes) -> None:
+    try:
+        s.sendall(raw)
+    except OSError:
+        pass
+
+
+def attack_oversized(port, stop, ctx):
+    """A loop of 30 MB bodies and 5 MB heads: does each attacker see its JSON 413 / 431, or a reset?"""
+    body = b"POST /v1/transforms HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: application/json\r\n"
+    body += b"Content-Length: 30000000\r\n\r\n" + b"x" * 30_000_000
+    head = b"GET /health HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Big: " + b"a" * 5_000_000 + b"\r\n\r\n"
+    while not stop.is_set():
+        for kind, raw in (("413", body), ("431", head)):
+            _tally(ctx, f"{kind}:{_answer_or_reset(port, raw)}")
+
+
 _ATTACKS = {
     "idle-sockets": attack_idle,
     "slowloris": attack_slowloris,
@@ -662,6 +814,10 @@ _ATTACKS = {
     "answer-shapes": attack_answer_shapes,
     "address-rotation": attack_address_rotation,
     "store-errors": attack_store_errors,
+    "unread-npy": attack_unread_npy,
+    "unread-pipelines": attack_unread_pipelines,
+    "slow-bodies-fd": attack_slow_bodies_fd,
+    "oversized": attack_oversized,
 }
 
 
@@ -693,7 +849,7 @@ def run_attack(name: str, seconds: float, workers: int) -> dict:
     tmp = Path(tempfile.mkdtemp(prefix="jacserve-attack-"))
     log = tmp / "server.log"
     extra = ["--request-timeout", "3"] if name in ("time-limit", "fd-exhaustion") else []
-    nofile = 1024 if name == "fd-exhaustion" else None
+    nofile = {"fd-exhaustion": 1024, "slow-bodies-fd": 512}.get(name)
     proc, url = start_server(tmp / "models.sqlite", log, workers, False, extra, nofile)
     port = int(url.rsplit(":", 1)[1])
     try:

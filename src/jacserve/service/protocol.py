@@ -8,25 +8,41 @@ subclasses its h11 protocol (one instance per connection) and adds, per :class:`
 * **header timeout**: a request's headers must be complete within ``header_timeout_s`` of the
   connection opening or of the previous answer; bytes trickling in do not extend it (slowloris);
 * **body timeout**: its body within ``body_timeout_s`` of the headers;
-* **write timeout**: a client that leaves an answer unread for ``write_timeout_s`` is dropped, and
-  while answers waiting in send buffers exceed ``max_buffered_reply_bytes`` in all, the one stalled
-  longest is dropped (a client that never reads cannot grow the server's memory);
+* **write timeout**: a client that leaves an answer unread for ``write_timeout_s`` is dropped;
+* **answer memory**: every answer the server holds for its client counts against
+  ``max_buffered_reply_bytes``, from the moment it starts (its whole ``Content-Length``: the body
+  waits in the app, a streaming generator or the transport until it is sent) until the app is done
+  with it, plus whatever waits in a send buffer. An answer that does not fit first drops the
+  clients that have stalled longest without reading; if it still does not fit it is replaced by
+  ``503 busy`` with ``Retry-After`` (answers up to :data:`SMALL_REPLY_BYTES` always go out: a
+  request cap's worth of them is small). So clients that never read cannot grow the server's memory
+  past the budget, however many answers they ask for;
 * **connection caps**: ``max_connections_per_client`` per client address and ``max_connections``
   in all (lowered to fit ``RLIMIT_NOFILE``, with room left for the worker pool and the connections
   accepted but not yet admitted or closed, :data:`ACCEPTS_IN_FLIGHT`). A new connection
   over a cap first **evicts** the oldest connection that has no request in progress (idle
-  keep-alive, or headers still arriving), taken from the client holding the most connections; only
-  when every connection has a request in progress is the new one refused (503). So sockets a few
-  clients hold open cannot lock everyone else out;
+  keep-alive, headers still arriving, or lingering after an error), taken from the client holding
+  the most connections; at the global cap, when every connection has a request in progress, it
+  then cuts the oldest request whose body is still arriving (503 ``body_evicted``) or drops the
+  connection stalled longest on an answer it does not read; only when none of these exists is the
+  new one refused (503). So sockets a few clients hold open — idle, sending slowly or not reading —
+  cannot lock everyone else out, even when the descriptor limit puts the connection cap below the
+  request cap;
 * **request caps**: ``max_requests`` in progress in all (503) and ``max_requests_per_client``
   per address (429), both with ``Retry-After``; at the global cap the oldest request whose body is
-  still arriving is cut (503 ``body_evicted``) to make room, so slow bodies sent from many
-  addresses cannot hold the cap for ``body_timeout_s``;
+  still arriving is cut (503 ``body_evicted``), else the connection stalled longest on an answer it
+  does not read is dropped, to make room: slow bodies or unread (pipelined) answers from many
+  addresses cannot hold the cap for ``body_timeout_s`` or ``write_timeout_s``;
 * **head size**: request line and headers over :data:`MAX_HEADER_BYTES` are refused 431;
 * **framing**: a request with both ``Content-Length`` and ``Transfer-Encoding`` (the request
   smuggling ambiguity, RFC 9112 §6.1) is refused 400;
 * every answer this layer gives itself — 400, 408, 429, 431, 503 — is the service's JSON error
-  ``{"error": {"code", "message"}}``, never plain text.
+  ``{"error": {"code", "message"}}``, never plain text;
+* **lingering close**: a connection closed while its client may still be sending (an error answer
+  before the body or head was read: 413, 431, 408, a refusal) is half-closed after the answer and
+  what the client still sends is read and discarded, up to ``linger_bytes`` or ``linger_s``, before
+  it closes (RFC 9112 §9.6): closing with unread data would send a reset, and the client would lose
+  the JSON answer it was sent.
 
 Only the connection layer sees connections, so these limits live here; the ASGI app never knows
 them. The client address is the TCP peer: behind a reverse proxy every request comes from the
@@ -47,6 +63,7 @@ from uvicorn.protocols.http.h11_impl import H11Protocol
 __all__ = [
     "ACCEPTS_IN_FLIGHT",
     "BACKLOG",
+    "SMALL_REPLY_BYTES",
     "ConnectionGuard",
     "GuardedH11Protocol",
     "QuietUvicornFilter",
@@ -74,6 +91,10 @@ ACCEPTS_IN_FLIGHT = 4
 _LOG_EVERY_S = 10.0
 #: Largest request line plus headers [bytes] (431 past it).
 MAX_HEADER_BYTES = 16 * 1024
+#: Answers up to this size are never refused for want of answer memory [bytes] (asyncio's send
+#: buffer high-water mark: such an answer goes to the socket in one write).
+SMALL_REPLY_BYTES = 64 * 1024
+_MEMORY_CAP = "dropped a client that does not read its answers (server memory cap)"
 
 
 def error_bytes(status: int, code: str, message: str, headers: dict[str, str] | None = None) -> bytes:
@@ -145,20 +166,24 @@ class ConnectionGuard:
         # Connections with no request in progress, oldest first, per client address.
         self.evictable: dict[str, OrderedDict[GuardedH11Protocol, None]] = {}
         self.open = 0
+        # Connections whose send buffer is full (the client is not reading), longest stalled first.
         self.stalled: OrderedDict[GuardedH11Protocol, float] = OrderedDict()
         # Requests whose body is still arriving, oldest first (may be cut at the request cap).
         self.receiving: OrderedDict[GuardedH11Protocol, None] = OrderedDict()
+        # Bytes of the answers started and not yet let go by the app (``Content-Length`` each).
+        self.answers = 0
         self.log = _RateLimitedLog()
         self.evicted = 0
         self.refused = 0
+        self.dropped = 0
 
     # -------------------------------------------------------------- connections
     def admit(self, conn: GuardedH11Protocol) -> bool:
-        """Count a new connection in; evict an idle one to make room, or return False (refuse it)."""
+        """Count a new connection in; evict one to make room, or return False (refuse it)."""
         ip = conn.ip
         if self.per_client[ip] >= self.settings.max_connections_per_client and not self._evict(ip):
             return False
-        if self.open >= self.max_connections and not self._evict(None):
+        if self.open >= self.max_connections and not (self._evict(None) or self._evict_busy()):
             return False
         self.per_client[ip] += 1
         self.open += 1
@@ -166,7 +191,7 @@ class ConnectionGuard:
         return True
 
     def release(self, conn: GuardedH11Protocol) -> None:
-        """The connection closed."""
+        """The connection closed (or is counted out now because it is being closed)."""
         self.set_evictable(conn, False)
         self.stalled.pop(conn, None)
         self.per_client[conn.ip] -= 1
@@ -195,28 +220,118 @@ class ConnectionGuard:
         if not queue:
             return False
         victim = next(iter(queue))
-        self.set_evictable(victim, False)
-        self.evicted += 1
+        self._count_out(victim)
         victim.evict()
-        # The victim's descriptor is freed when its transport closes; count it out now.
-        victim.released = True
-        self.release(victim)
         return True
 
+    def _evict_busy(self) -> bool:
+        """At the connection cap with no idle connection: cut a slow body, or drop an unread answer.
+
+        The descriptor is needed now, so the victim is counted out at once and not left to linger.
+        """
+        victim = next(iter(self.receiving), None)
+        if victim is not None:
+            self._count_out(victim)
+            victim.evict_body()
+            return True
+        victim = self._unread_request()
+        if victim is None:
+            return False
+        self._count_out(victim)
+        victim.drop("dropped a client that does not read its answers (connection cap)")
+        return True
+
+    def _count_out(self, victim: GuardedH11Protocol) -> None:
+        # The victim's descriptor is freed when its transport closes; count it out now.
+        self.evicted += 1
+        victim.released = True
+        self.release(victim)
+
+    # -------------------------------------------------------------- requests
+    def make_room_for_request(self) -> None:
+        """At the request cap: cut the oldest body still arriving, else drop the oldest unread answer."""
+        if self.receiving:
+            next(iter(self.receiving)).evict_body()  # slow bodies from many addresses
+            return
+        victim = self._unread_request()
+        if victim is not None:  # answers (pipelined, or one big one) that their clients do not read
+            victim.drop("dropped a client that does not read its answers (request cap)")
+
+    def _unread_request(self) -> GuardedH11Protocol | None:
+        """The connection stalled longest with a request in progress (its answer is not being read)."""
+        return next((c for c in self.stalled if c.counted), None)
+
     # -------------------------------------------------------------- answers not read
+    def held(self) -> int:
+        """Answer bytes the server holds for its clients [bytes]: answers started, and send buffers."""
+        return self.answers + sum(c.buffered() for c in self.stalled)
+
+    def reserve(self, conn: GuardedH11Protocol, size: int) -> bool:
+        """Count an answer of ``size`` bytes in before it starts; False: it does not fit (503 instead).
+
+        To make room, the connections stalled longest (not reading) are dropped first.
+        """
+        budget = self.settings.max_buffered_reply_bytes
+        if size > SMALL_REPLY_BYTES:
+            if size > budget:
+                return False
+            while self.held() + size > budget:
+                victim = next((c for c in self.stalled if c is not conn), None)
+                if victim is None:
+                    self.log.warning("answers", "refused an answer: the answer memory is held by readers")
+                    return False
+                victim.drop(_MEMORY_CAP)
+        conn.committed += size
+        self.answers += size
+        return True
+
+    def settle(self, conn: GuardedH11Protocol, size: int) -> None:
+        """The app let go of an answer counted in by :meth:`reserve` (dropped ones are counted out)."""
+        size = min(size, conn.committed)
+        conn.committed -= size
+        self.answers -= size
+
+    def forget(self, conn: GuardedH11Protocol) -> None:
+        """Count out a connection being dropped: its answers and its place among the stalled."""
+        self.stalled.pop(conn, None)
+        self.receiving.pop(conn, None)
+        self.answers -= conn.committed
+        conn.committed = 0
+
     def stall(self, conn: GuardedH11Protocol) -> None:
         """The connection's send buffer is full: the client is not reading (yet)."""
         self.stalled[conn] = time.monotonic()
-        total = sum(c.buffered() for c in self.stalled)
-        while total > self.settings.max_buffered_reply_bytes and self.stalled:
-            victim, _ = self.stalled.popitem(last=False)
-            total -= victim.buffered()
-            self.log.warning("buffer", "dropped a client that does not read its answers (server memory cap)")
-            victim.abort()
+        while self.held() > self.settings.max_buffered_reply_bytes and self.stalled:
+            next(iter(self.stalled)).drop(_MEMORY_CAP)
 
     def unstall(self, conn: GuardedH11Protocol) -> None:
         """The connection's send buffer drained."""
         self.stalled.pop(conn, None)
+
+
+class _Transport:
+    """The connection's transport as uvicorn sees it: ``close`` may linger (see the module docstring).
+
+    While the connection lingers it is closing to every user (``is_closing``) and writes are dropped;
+    everything else goes to the real transport.
+    """
+
+    def __init__(self, transport, protocol: GuardedH11Protocol) -> None:
+        self.real = transport
+        self._protocol = protocol
+
+    def __getattr__(self, name: str):
+        return getattr(self.real, name)
+
+    def is_closing(self) -> bool:
+        return self.real.is_closing() or self._protocol.lingering
+
+    def write(self, data) -> None:
+        if not self._protocol.lingering:
+            self.real.write(data)
+
+    def close(self) -> None:
+        self._protocol.close_gently()
 
 
 class GuardedH11Protocol(H11Protocol):
@@ -228,14 +343,18 @@ class GuardedH11Protocol(H11Protocol):
         super().__init__(*args, **kwargs)
         self.conn = _CheckedConnection(self.conn, self)
         self.refusal: tuple | None = None
+        self._inner_app, self.app = self.app, self._counted_app
+        self.lingering = self.lost = False
+        self.committed = 0
 
     def connection_made(self, transport) -> None:  # noqa: D102 - asyncio.Protocol
         super().connection_made(transport)
+        self.transport = _Transport(transport, self)
         self.ip = self.client[0] if self.client else "?"
         self.released = False
         self.in_request = False
         self.counted = False
-        self.header_timer = self.body_timer = self.write_timer = None
+        self.header_timer = self.body_timer = self.write_timer = self.linger_timer = None
         if not self.guard.admit(self):
             self.guard.refused += 1
             self.released = True
@@ -247,10 +366,12 @@ class GuardedH11Protocol(H11Protocol):
         self._arm_header_timer()
 
     def connection_lost(self, exc) -> None:  # noqa: D102 - asyncio.Protocol
-        for timer in (self.header_timer, self.body_timer, self.write_timer):
+        self.lost = True
+        self.lingering = False
+        for timer in (self.header_timer, self.body_timer, self.write_timer, self.linger_timer):
             if timer is not None:
                 timer.cancel()
-        self.guard.receiving.pop(self, None)
+        self.guard.forget(self)
         self._request_done()
         if not self.released:
             self.released = True
@@ -285,6 +406,8 @@ class GuardedH11Protocol(H11Protocol):
         """Stop a request whose body is still arriving: the app sees a disconnect, the client JSON."""
         self._body_done()
         if self.transport.is_closing() or self.cycle is None or self.cycle.response_started:
+            if self.released:  # counted out to free its descriptor: close it whatever its state
+                self.abort()
             return
         self.cycle.disconnected = True
         self.cycle.message_event.set()
@@ -292,7 +415,11 @@ class GuardedH11Protocol(H11Protocol):
         self._answer(status, code, message)
 
     def evict_body(self) -> None:
-        """Cut to make room at the request cap (the oldest request still sending its body)."""
+        """Cut to make room at a cap (the oldest request still sending its body).
+
+        A connection counted out already (at the connection cap) is closed at once; any other one
+        lingers (:meth:`close_gently`).
+        """
         self._cut_body(503, "body_evicted", "the server needed room for requests that are complete; retry")
 
     def _t(self, which: str) -> str:
@@ -303,10 +430,41 @@ class GuardedH11Protocol(H11Protocol):
             self.transport.write(error_bytes(status, code, message, headers))
             self.transport.close()
 
+    # -------------------------------------------------------------- closing
+    def close_gently(self) -> None:
+        """Close; or, if the client may still be sending, half-close and linger (module docstring)."""
+        real = self.transport.real
+        if self.lingering:
+            return  # the linger ends by itself
+        if self.lost or self.released or real.is_closing() or not self._client_may_send():
+            real.close()
+            return
+        self.lingering = True
+        self.linger_left = self.guard.settings.linger_bytes
+        for timer in (self.header_timer, self.body_timer):
+            if timer is not None:
+                timer.cancel()
+        self.header_timer = self.body_timer = None
+        self.guard.receiving.pop(self, None)
+        self.guard.set_evictable(self, True)  # its exchange is over: the first to go at a cap
+        if real.can_write_eof():
+            real.write_eof()  # the answer, then FIN: the client reads it to the end
+        real.resume_reading()
+        self.linger_timer = self.loop.call_later(self.guard.settings.linger_s, real.close)
+
+    def _client_may_send(self) -> bool:
+        """Whether the client may still be sending bytes of its request (closing would reset them)."""
+        state = self.conn.their_state
+        if state in (h11.SEND_BODY, h11.ERROR):
+            return True
+        return state in (h11.IDLE, h11.DONE) and bool(self.conn.trailing_data[0])
+
     # -------------------------------------------------------------- eviction and flow control
     def evict(self) -> None:
         """Closed to make room for a new connection (it had no request in progress)."""
-        if self.conn.their_state is h11.IDLE and not self.conn.trailing_data[0]:
+        if self.lingering:
+            self.transport.real.close()
+        elif self.conn.their_state is h11.IDLE and not self.conn.trailing_data[0]:
             self.transport.close()
         else:
             self._answer(503, "connection_evicted", "the server needed this idle connection; retry")
@@ -322,11 +480,20 @@ class GuardedH11Protocol(H11Protocol):
         """Drop the connection and whatever it had not read."""
         self.transport.abort()
 
+    def drop(self, why: str) -> None:
+        """Drop a client that does not read its answers: its answers and its request are counted out now."""
+        self.guard.forget(self)
+        self._request_done()
+        self.guard.dropped += 1
+        self.guard.log.warning(why, why)
+        self.abort()
+
     def pause_writing(self) -> None:  # noqa: D102 - asyncio.Protocol
         super().pause_writing()
         if self.write_timer is None:
             self.write_timer = self.loop.call_later(self.guard.settings.write_timeout_s, self._write_timeout)
-        self.guard.stall(self)
+        if not self.lost:
+            self.guard.stall(self)
 
     def resume_writing(self) -> None:  # noqa: D102 - asyncio.Protocol
         super().resume_writing()
@@ -337,13 +504,38 @@ class GuardedH11Protocol(H11Protocol):
 
     def _write_timeout(self) -> None:
         self.write_timer = None
-        self.guard.log.warning(
-            "write", f"dropped a client that left an answer unread for {self._t('write')} s"
-        )
-        self.abort()
+        self.drop(f"dropped a client that left an answer unread for {self._t('write')} s")
+
+    # -------------------------------------------------------------- answers
+    async def _counted_app(self, scope, receive, send) -> None:
+        """The ASGI app, with each answer counted against the answer memory (or replaced by a 503)."""
+        size, refused = 0, False
+
+        async def counted_send(message) -> None:
+            nonlocal size, refused
+            if message["type"] == "http.response.start":
+                declared = _content_length(message.get("headers", ()))
+                if not self.guard.reserve(self, declared):
+                    refused = True
+                    await _send_busy(send)
+                    return
+                size = declared
+            elif refused:
+                return  # the app's own answer is not sent
+            await send(message)
+
+        try:
+            await self._inner_app(scope, receive, counted_send)
+        finally:
+            self.guard.settle(self, size)
 
     # -------------------------------------------------------------- requests
     def data_received(self, data: bytes) -> None:  # noqa: D102 - asyncio.Protocol
+        if self.lingering:  # read and discard what the client still sends, up to a bound
+            self.linger_left -= len(data)
+            if self.linger_left < 0:
+                self.transport.real.close()
+            return
         if self.released and not self.in_request:
             return  # refused or evicted: nothing more is read
         super().data_received(data)
@@ -382,9 +574,8 @@ class GuardedH11Protocol(H11Protocol):
         if guard.requests[self.ip] >= settings.max_requests_per_client:
             message = f"this client has {settings.max_requests_per_client} requests in progress already"
             return 429, "too_many_requests", message, {"retry-after": "1"}
-        if guard.total_requests >= settings.max_requests and guard.receiving:
-            # Slow bodies from many addresses must not fill the cap: cut the oldest still arriving.
-            next(iter(guard.receiving)).evict_body()
+        if guard.total_requests >= settings.max_requests:
+            guard.make_room_for_request()
         if guard.total_requests >= settings.max_requests:
             message = "the server has too many requests in progress; retry shortly"
             return 503, "busy", message, {"retry-after": "1"}
@@ -418,6 +609,30 @@ class GuardedH11Protocol(H11Protocol):
         status, code, message, headers = self.refusal or (400, "bad_http_request", msg, None)
         self.refusal = None
         self._answer(status, code, message, headers)
+
+
+def _content_length(headers) -> int:
+    """An answer's declared ``Content-Length`` [bytes] (0 when it has none: chunked or empty)."""
+    for name, value in headers:
+        if name.lower() == b"content-length":
+            try:
+                return max(0, int(value))
+            except ValueError:
+                return 0
+    return 0
+
+
+async def _send_busy(send) -> None:
+    """Answer ``503 busy`` (JSON, ``Retry-After``) in place of an answer the answer memory cannot hold."""
+    message = "the server holds too many answers its clients have not read yet; retry shortly"
+    body = json.dumps({"error": {"code": "busy", "message": message}}).encode()
+    headers = [
+        (b"content-type", b"application/json"),
+        (b"content-length", str(len(body)).encode()),
+        (b"retry-after", b"1"),
+    ]
+    await send({"type": "http.response.start", "status": 503, "headers": headers})
+    await send({"type": "http.response.body", "body": body, "more_body": False})
 
 
 class _CheckedConnection:

@@ -27,8 +27,13 @@ Connection and client limits (:mod:`jacserve.service.protocol`, :mod:`jacserve.s
   has no request in progress is closed first, from the client holding the most, so idle sockets of
   a few clients never lock everyone out.
 * ``max_requests`` 256 requests in progress (503 past it), ``max_requests_per_client`` 16 (429).
-* ``max_buffered_reply_bytes`` 256 MB of answers waiting in the send buffers of clients that do not
-  read; past it the longest-stalled connection is dropped. ``max_reply_bytes`` 64 MB per answer.
+* ``max_buffered_reply_bytes`` 256 MB of answers the server holds for its clients (each answer's
+  whole body from the moment it starts until it is sent, and the send buffers); an answer that does
+  not fit drops the clients stalled longest without reading, else it is a ``503 busy`` with
+  ``Retry-After``. ``max_reply_bytes`` 64 MB per answer.
+* ``linger_s`` 5 s and ``linger_bytes`` 64 MiB: after an error answer given before the request was
+  read (413, 431, 408, a refusal) the server reads and discards up to this much of what the client
+  still sends, so that the client sees the JSON answer rather than a connection reset.
 * ``max_json_elements`` 200000 values in one JSON body, ``max_name_chars`` 256 for a robot name.
 * ``allowed_hosts`` (comma-separated; empty: the bound address, ``localhost``, ``127.0.0.1``,
   ``::1``; ``*``: any) for the ``Host`` header.
@@ -97,7 +102,11 @@ class Settings:
         max_connections_per_client: open connections of one client address.
         max_requests: requests in progress at once (503 past it).
         max_requests_per_client: requests of one client address in progress at once (429 past it).
-        max_buffered_reply_bytes: answer bytes waiting for clients that do not read [bytes].
+        max_buffered_reply_bytes: answer bytes the server may hold for its clients (answers started
+            and not yet sent, and send buffers) [bytes].
+        linger_s: how long a connection closed after an early error answer keeps discarding what
+            its client still sends [s].
+        linger_bytes: how much of what such a client still sends is discarded at most [bytes].
         max_reply_bytes: largest answer of one request [bytes] (a bigger one is ``413 reply_too_large``).
         max_json_elements: values (numbers, strings, lists, objects) in one JSON request body.
         max_name_chars: longest robot name a model may have [characters].
@@ -147,6 +156,8 @@ class Settings:
     health_details: bool = False
     max_npy_rows: int = 100_000
     max_npy_body_bytes: int = 100_000 * 16 * 8 + 4096
+    linger_s: float = 5.0
+    linger_bytes: int = 64 * 1024 * 1024
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "store_path", Path(self.store_path).expanduser())
