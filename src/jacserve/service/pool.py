@@ -59,6 +59,8 @@ __all__ = ["PoolStartError", "PoolStats", "Reply", "WorkerPool"]
 _PRELOAD = ["jacserve.service.analyses"]
 _ENVELOPE_BYTES = 64 * 1024  # the reply's envelope line, on top of the body cap
 _MAX_EVENTS_KEPT = 50
+#: A task as it goes to a worker: its JSON head, then its binary payload if any (joined as it is sent).
+_Parts = tuple[bytes, ...]
 _REFILL_FIRST_S, _REFILL_MAX_S, _REFILL_LOG_EVERY_S = 0.1, 5.0, 30.0
 _KERNELS_SLOW_S, _KERNELS_TIMEOUT_S = 5.0, 900.0  # a worker's numba kernels: log past, give up past [s]
 _START_ADVICE = "on a busy machine raise JACSERVE_WORKER_START_TIMEOUT_S or start fewer --workers"
@@ -334,9 +336,9 @@ class WorkerPool:
             ServiceError: the pool is closed.
         """
         timeout = self.settings.request_timeout_s if timeout is None else timeout
-        data = json.dumps(task, allow_nan=False).encode()
-        if payload is not None:
-            data = BINARY + data + b"\n" + payload
+        head = json.dumps(task, allow_nan=False).encode()
+        # Joined only as it is sent: a binary body waiting for a worker is held once, not twice.
+        data = (head,) if payload is None else (BINARY + head + b"\n", payload)
         if self._closed:
             raise ServiceError("the server is shutting down")
         # The test hooks (/v1/debug) stall workers on purpose: they do not count against a client.
@@ -350,7 +352,7 @@ class WorkerPool:
             finally:
                 self.costs.release(cost)
 
-    def _run(self, data: bytes, timeout: float, client: str | None, heavy: bool, cost: Cost | None) -> Reply:
+    def _run(self, data: _Parts, timeout: float, client: str | None, heavy: bool, cost: Cost | None) -> Reply:
         try:
             worker: _Worker | None = self._idle.get(client, self.settings.queue_timeout_s, heavy)
         except queue.Empty:
@@ -364,7 +366,7 @@ class WorkerPool:
             for _attempt in range(3):
                 try:
                     worker.wait_ready(self.settings.worker_start_timeout_s)
-                    worker.conn.send_bytes(data)
+                    worker.conn.send_bytes(b"".join(data))
                     break
                 except (_StartError, OSError):  # found dead before the task: not the request's fault
                     worker = self._replace(worker, f"worker {worker.pid} found dead", wait=True)

@@ -114,6 +114,23 @@ def _default(field: str) -> str:
     return f"(default {shown}, or ${ENV_PREFIX}{field.upper()})"
 
 
+def _return_freed_buffers_to_the_os() -> None:
+    """Have glibc hand every freed block over 1 MiB back to the OS at once (``M_MMAP_THRESHOLD``).
+
+    By default glibc raises its mmap threshold as large blocks are freed (up to 32 MiB), so the
+    request and answer bodies of a burst (megabytes each) are later served from the heap, and once
+    freed they stay in the process: its RSS stays at the burst's peak, not at the bytes the
+    connection layer's body memory counts (``max_buffered_reply_bytes``). With the threshold fixed,
+    each such block is its own mapping and is unmapped when freed. Other C libraries: nothing.
+    """
+    try:
+        import ctypes
+
+        ctypes.CDLL(None).mallopt(-3, 1 << 20)  # M_MMAP_THRESHOLD = -3 in glibc's malloc.h
+    except (OSError, AttributeError):  # pragma: no cover - not glibc
+        pass
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the ``serve`` options to ``parser``; each help states the option's default."""
     parser.add_argument("--host", default="127.0.0.1", help="interface to listen on (default 127.0.0.1)")
@@ -242,6 +259,7 @@ def run(args: argparse.Namespace) -> int:
     level = args.log_level.upper()
     config["loggers"]["jacserve"]["level"] = level
     config["loggers"]["uvicorn"]["level"] = level
+    _return_freed_buffers_to_the_os()
     guard = ConnectionGuard(settings, min(settings.max_connections, fd_budget(settings.workers)))
     server = uvicorn.Server(
         uvicorn.Config(
