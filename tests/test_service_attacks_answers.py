@@ -11,7 +11,10 @@ from __future__ import annotations
 
 import io
 import json
+import os
+import select
 import socket
+import struct
 import threading
 import time
 
@@ -29,8 +32,10 @@ def _npy(Q: np.ndarray) -> bytes:
     return buf.getvalue()
 
 
-def _request(method: str, path: str, body: bytes = b"", ctype: str = "application/json") -> bytes:
-    head = f"{method} {path} HTTP/1.1\r\nHost: 127.0.0.1\r\n"
+def _request(
+    method: str, path: str, body: bytes = b"", ctype: str = "application/json", close: bool = False
+) -> bytes:
+    head = f"{method} {path} HTTP/1.1\r\nHost: 127.0.0.1\r\n" + ("Connection: close\r\n" if close else "")
     if body or method == "POST":
         head += f"Content-Type: {ctype}\r\nContent-Length: {len(body)}\r\n"
     return (head + "\r\n").encode() + body
@@ -103,6 +108,11 @@ def _wait_until_stalled(server: ServerProcess, path_part: str, limit: float = 40
     return last
 
 
+def _valid_ur5(server: ServerProcess, ur5: str) -> int:
+    with server.client(timeout=10.0) as c:
+        return c.post(f"/v1/models/{ur5}/jacobian", json={"q": [0.1, -1.0, 1.2, -0.3, 0.8, 0.2]}).status_code
+
+
 def _valid(server: ServerProcess, planar: str) -> int:
     with server.client(timeout=10.0) as c:  # a new client: a fresh connection from 127.0.0.1
         return c.post(f"/v1/models/{planar}/jacobian", json={"q": [0.1, 0.2]}).status_code
@@ -116,7 +126,10 @@ ANSWER = ROWS * 36 * 8
 @pytest.fixture(scope="module")
 def budget_server(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("answers")
-    env = {"JACSERVE_MAX_BUFFERED_REPLY_BYTES": str(int(2.5 * ANSWER))}  # room for two such answers
+    env = {
+        "JACSERVE_MAX_BUFFERED_REPLY_BYTES": str(int(2.5 * ANSWER)),  # room for two such answers
+        "JACSERVE_WRITE_TIMEOUT_S": "600",  # no client is let go for the write timeout in these tests
+    }
     with ServerProcess(tmp / "m.sqlite", tmp / "log", "--workers", "1", env=env) as s:
         with s.client() as c:
             s.ur5 = c.post("/v1/models", json={"name": "ur5"}).json()["id"]
@@ -135,7 +148,7 @@ def test_answers_nobody_reads_are_held_only_up_to_the_answer_memory(budget_serve
     for sock in socks:
         sock.sendall(request)
     # The answers that did not fit are let go (their clients dropped, or 503): the app logs them.
-    _wait_for_log(s, "/jacobians", before + 4)
+    assert _wait_for_log(s, "/jacobians", before + 4) >= before + 4
     assert _valid(s, s.planar) == 200  # a small answer beside them goes out
     results = [_read_all(sock) for sock in socks]
     for sock in socks:
@@ -150,6 +163,33 @@ def test_answers_nobody_reads_are_held_only_up_to_the_answer_memory(budget_serve
     assert r.status_code == 200 and len(r.content) == len(complete[0].partition(b"\r\n\r\n")[2])
 
 
+def test_a_client_gone_mid_answer_costs_no_log_lines(tmp_path):
+    # When a client reset its connection in the middle of a streaming answer, the answer's
+    # remaining 1 MiB chunks were written to the dead transport (the app learns of the loss one
+    # loop iteration later) and asyncio logged a plain-text line for each: 20-odd per client,
+    # 900 in the unread-npy attack.
+    with ServerProcess(tmp_path / "m.sqlite", tmp_path / "log", "--workers", "1") as s:
+        with s.client(timeout=30.0) as c:
+            ur5 = c.post("/v1/models", json={"name": "ur5"}).json()["id"]
+        body = _npy(np.random.default_rng(3).uniform(-3, 3, (100_000, 6)))  # a 28.8 MB answer
+        for _ in range(4):
+            sock = socket.create_connection(("127.0.0.1", s.port), timeout=30)
+            sock.sendall(_request("POST", f"/v1/models/{ur5}/jacobians", body, "application/x-npy"))
+            got = 0
+            while got < 2 << 20:  # the first 2 MiB, then a reset (SO_LINGER 0)
+                chunk = sock.recv(1 << 16)
+                if not chunk:
+                    break
+                got += len(chunk)
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))
+            sock.close()
+        assert _wait_for_log(s, "/jacobians", 4) == 4
+        assert _valid_ur5(s, ur5) == 200
+        log = s.log.read_text()
+    assert "socket.send() raised exception" not in log
+    assert all(line.startswith("{") for line in log.splitlines()), log[-2000:]
+
+
 def test_an_answer_larger_than_the_answer_memory_is_a_json_503(tmp_path):
     env = {"JACSERVE_MAX_BUFFERED_REPLY_BYTES": str(ANSWER // 2)}
     with ServerProcess(tmp_path / "m.sqlite", tmp_path / "log", "--workers", "1", env=env) as s:
@@ -161,6 +201,73 @@ def test_an_answer_larger_than_the_answer_memory_is_a_json_503(tmp_path):
             assert r.headers["retry-after"] == "1"
             small = c.post(f"/v1/models/{ur5}/jacobians", content=_npy(Q[:100]), headers=NPY)
             assert small.status_code == 200 and len(small.content) > 100 * 36 * 8
+
+
+def test_request_bodies_count_against_the_body_memory(tmp_path):
+    # Request bodies were not counted: many large bodies (120 x 4.8 MB .npy batches waiting for a
+    # worker or for their answers to be read) took the server past 1 GB. Two clients each send
+    # 5 MB of an 8 MB body and stop; with room for 6 MB, the second is cut with a JSON 503.
+    env = {"JACSERVE_MAX_BUFFERED_REPLY_BYTES": str(6_000_000)}
+    with ServerProcess(tmp_path / "m.sqlite", tmp_path / "log", "--workers", "1", env=env) as s:
+        with s.client() as c:
+            planar = c.post("/v1/models", json={"urdf": PLANAR_2R, "frame": "link2"}).json()["id"]
+        head = (
+            f"POST /v1/models/{planar}/jacobians HTTP/1.1\r\nHost: 127.0.0.1\r\n"
+            f"Content-Type: application/x-npy\r\nContent-Length: 8000000\r\n\r\n"
+        ).encode()
+        socks = []
+        for k in range(2):
+            sock = socket.create_connection(
+                ("127.0.0.1", s.port), timeout=10, source_address=(f"127.0.5.{k + 2}", 0)
+            )
+            sock.sendall(head + b"\0" * 5_000_000)
+            socks.append(sock)
+        ready, _, _ = select.select(socks, [], [], 20)  # bounded: whichever is answered first
+        assert ready, "neither body was cut"
+        data, how = _read_all(ready[0], limit=10)
+        assert _status(data) == 503 and how == "eof", data[:300]
+        assert _json_body(data)["error"]["code"] == "busy" and b"retry-after: 1" in data.lower()
+        assert _valid(s, planar) == 200  # small bodies always go through
+        for sock in socks:
+            sock.close()
+
+
+def _rss_mb(pid: int) -> float:
+    for line in open(f"/proc/{pid}/status"):
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+    return 0.0
+
+
+@pytest.mark.skipif(
+    not hasattr(socket, "TCP_MAXSEG") or not os.path.exists("/proc/self/status"), reason="Linux"
+)
+def test_the_memory_of_a_burst_of_large_answers_goes_back_to_the_os(tmp_path):
+    # glibc raised its mmap threshold as the first large answers were freed, so later ones came
+    # from the heap and stayed in the process once freed: after a burst held by clients that did
+    # not read, the RSS stayed at the burst's peak (900 MB after the unread-npy attack, idle).
+    with ServerProcess(tmp_path / "m.sqlite", tmp_path / "log", "--workers", "1") as s:
+        with s.client(timeout=30.0) as c:
+            ur5 = c.post("/v1/models", json={"name": "ur5"}).json()["id"]
+            body = _npy(np.random.default_rng(2).uniform(-3, 3, (ROWS, 6)))
+            assert c.post(f"/v1/models/{ur5}/jacobians", content=body, headers=NPY).status_code == 200
+        baseline = _rss_mb(s.process.pid)
+        request = _request("POST", f"/v1/models/{ur5}/jacobians", body, "application/x-npy", close=True)
+        socks = [_non_reader(s.port, f"127.0.8.{k + 2}") for k in range(12)]
+        for sock in socks:
+            sock.sendall(request)
+        peak, deadline = baseline, time.monotonic() + 60
+        while time.monotonic() < deadline and peak < baseline + 100:  # the answers pile up
+            time.sleep(0.2)
+            peak = max(peak, _rss_mb(s.process.pid))
+        results = [_read_all(sock) for sock in socks]
+        for sock in socks:
+            sock.close()
+        _wait_for_log(s, "/jacobians", 13)  # every answer is done
+        after = _rss_mb(s.process.pid)
+    assert peak >= baseline + 100, (baseline, peak)  # the burst did hold its answers
+    assert sum(len(d) > ANSWER for d, _ in results) == 12
+    assert after < baseline + 0.25 * (peak - baseline), (baseline, peak, after)
 
 
 # ------------------------------------------------------------------ 4. unread pipelines and the request cap
@@ -182,6 +289,33 @@ def test_pipelines_nobody_reads_cannot_hold_the_request_cap(tmp_path):
         for sock in socks:
             sock.close()
     assert statuses == [200] * 4
+
+
+def test_a_pipeline_nobody_reads_holds_no_request_slot_and_resumes_when_read(tmp_path):
+    # An answer waiting in a full send buffer held its request slot, and the next pipelined request
+    # started anyway: four such pipelines filled a request cap of 4. Now they hold none (the valid
+    # client is served without dropping anyone), and each gets every answer once it reads.
+    args = ("--workers", "1", "--limit-concurrency", "4")
+    per = 40
+    with ServerProcess(tmp_path / "m.sqlite", tmp_path / "log", *args) as s:
+        with s.client() as c:
+            planar = c.post("/v1/models", json={"urdf": PLANAR_2R, "frame": "link2"}).json()["id"]
+        pipeline = _request("GET", "/openapi.json") * (per - 1) + _request("GET", "/openapi.json", close=True)
+        socks = [_non_reader(s.port, f"127.0.6.{k + 2}") for k in range(4)]
+        for sock in socks:
+            sock.sendall(pipeline)
+        stalled = _wait_until_stalled(s, "/openapi.json")
+        assert stalled < 4 * per  # the pipelines did stall
+        statuses = [_valid(s, planar) for _ in range(4)]
+        answers = []
+        for sock in socks:
+            data, how = _read_all(sock, limit=60)
+            answers.append((data.count(b"HTTP/1.1 200 OK\r\n"), how))
+            sock.close()
+        log = s.log.read_text()
+    assert statuses == [200] * 4
+    assert answers == [(per, "eof")] * 4, answers
+    assert "does not read its answers" not in log
 
 
 # ------------------------------------------------------------------ 5. the connection cap
@@ -211,6 +345,29 @@ def test_slow_bodies_cannot_hold_a_connection_cap_below_the_request_cap(tmp_path
     assert _status(data) in (0, 503)  # cut to make room: a 503 body_evicted if it got through
     if data:
         assert _json_body(data)["error"]["code"] == "body_evicted"
+
+
+def test_at_the_connection_cap_the_client_holding_most_makes_room(tmp_path):
+    # A fresh connection has no request yet, so it looked idle: at the cap the next attacker's
+    # connection evicted the valid client's fresh one (the only "idle" one) rather than one of the
+    # attacker's slow bodies. Now room is made at the expense of the client holding the most.
+    args = ("--workers", "1", "--max-connections", "6")
+    with ServerProcess(tmp_path / "m.sqlite", tmp_path / "log", *args) as s:
+        with s.client() as c:
+            planar = c.post("/v1/models", json={"urdf": PLANAR_2R, "frame": "link2"}).json()["id"]
+        slow = [_slow_body(s.port, f"127.0.7.{k % 2 + 2}") for k in range(6)]  # 3 each from 2 addresses
+        time.sleep(0.3)  # pacing only: the server has admitted them all
+        valid = socket.create_connection(("127.0.0.1", s.port), timeout=10)  # connected, no request yet
+        time.sleep(0.3)
+        slow.append(_slow_body(s.port, "127.0.7.2"))  # the cap again: one of the attacker's must go
+        time.sleep(0.3)
+        body = json.dumps({"q": [0.1, 0.2]}).encode()
+        valid.sendall(_request("POST", f"/v1/models/{planar}/jacobian", body, close=True))
+        data, how = _read_all(valid, limit=15)
+        valid.close()
+        for sock in slow:
+            sock.close()
+    assert _status(data) == 200 and how == "eof", (how, data[:300])
 
 
 def test_unread_answers_cannot_hold_the_connection_cap(tmp_path):

@@ -9,30 +9,36 @@ subclasses its h11 protocol (one instance per connection) and adds, per :class:`
   connection opening or of the previous answer; bytes trickling in do not extend it (slowloris);
 * **body timeout**: its body within ``body_timeout_s`` of the headers;
 * **write timeout**: a client that leaves an answer unread for ``write_timeout_s`` is dropped;
-* **answer memory**: every answer the server holds for its client counts against
-  ``max_buffered_reply_bytes``, from the moment it starts (its whole ``Content-Length``: the body
-  waits in the app, a streaming generator or the transport until it is sent) until the app is done
-  with it, plus whatever waits in a send buffer. An answer that does not fit first drops the
-  clients that have stalled longest without reading; if it still does not fit it is replaced by
-  ``503 busy`` with ``Retry-After`` (answers up to :data:`SMALL_REPLY_BYTES` always go out: a
-  request cap's worth of them is small). So clients that never read cannot grow the server's memory
-  past the budget, however many answers they ask for;
+* **body memory**: every body the server holds for its clients counts against
+  ``max_buffered_reply_bytes``: an answer from the moment it starts (its whole ``Content-Length``:
+  the body waits in the app, a streaming generator or the transport until it is sent), a request
+  body as its bytes arrive (it is held until the answer is done), each until the app is done with
+  the request; plus whatever waits in a send buffer. An answer or a request body that does not fit
+  first drops the clients that have stalled longest without reading; if it still does not fit it is
+  replaced by (or cut with) ``503 busy`` with ``Retry-After`` (bodies up to
+  :data:`SMALL_REPLY_BYTES` always go through: a request cap's worth of them is small). So clients
+  that never read, or that send many large bodies, cannot grow the server's memory past the
+  budget, however many requests they make;
 * **connection caps**: ``max_connections_per_client`` per client address and ``max_connections``
   in all (lowered to fit ``RLIMIT_NOFILE``, with room left for the worker pool and the connections
   accepted but not yet admitted or closed, :data:`ACCEPTS_IN_FLIGHT`). A new connection
-  over a cap first **evicts** the oldest connection that has no request in progress (idle
-  keep-alive, headers still arriving, or lingering after an error), taken from the client holding
-  the most connections; at the global cap, when every connection has a request in progress, it
-  then cuts the oldest request whose body is still arriving (503 ``body_evicted``) or drops the
-  connection stalled longest on an answer it does not read; only when none of these exists is the
-  new one refused (503). So sockets a few clients hold open — idle, sending slowly or not reading —
-  cannot lock everyone else out, even when the descriptor limit puts the connection cap below the
-  request cap;
+  over a client's cap first **evicts** that client's oldest connection that has no request in
+  progress (idle keep-alive, headers still arriving, lingering after an error, or an answer
+  waiting unread); over the global cap it makes room at the expense of the client holding the
+  most connections: its oldest such connection, else its oldest request whose body is still
+  arriving (503 ``body_evicted``), else its connection stalled longest on an answer it does not
+  read; then the next client's. Only when no client has any of these is the new one refused (503).
+  So sockets a few clients hold open — idle, sending slowly or not reading — cannot lock everyone
+  else out, even when the descriptor limit puts the connection cap below the request cap, and a
+  fresh connection of a client with few (it has no request yet) is not the one closed;
 * **request caps**: ``max_requests`` in progress in all (503) and ``max_requests_per_client``
   per address (429), both with ``Retry-After``; at the global cap the oldest request whose body is
   still arriving is cut (503 ``body_evicted``), else the connection stalled longest on an answer it
-  does not read is dropped, to make room: slow bodies or unread (pipelined) answers from many
-  addresses cannot hold the cap for ``body_timeout_s`` or ``write_timeout_s``;
+  does not read is dropped, to make room: slow bodies or unread answers from many addresses
+  cannot hold the cap for ``body_timeout_s`` or ``write_timeout_s``;
+* **pipelines**: an answer written while the client is not reading (its send buffer is full) ends
+  the request: it holds no request slot, and the client's next pipelined request starts only once
+  it has taken that answer. So a pipeline nobody reads costs one answer, not one per request;
 * **head size**: request line and headers over :data:`MAX_HEADER_BYTES` are refused 431;
 * **framing**: a request with both ``Content-Length`` and ``Transfer-Encoding`` (the request
   smuggling ambiguity, RFC 9112 §6.1) is refused 400;
@@ -91,7 +97,7 @@ ACCEPTS_IN_FLIGHT = 4
 _LOG_EVERY_S = 10.0
 #: Largest request line plus headers [bytes] (431 past it).
 MAX_HEADER_BYTES = 16 * 1024
-#: Answers up to this size are never refused for want of answer memory [bytes] (asyncio's send
+#: Answers up to this size are never refused for want of body memory [bytes] (asyncio's send
 #: buffer high-water mark: such an answer goes to the socket in one write).
 SMALL_REPLY_BYTES = 64 * 1024
 _MEMORY_CAP = "dropped a client that does not read its answers (server memory cap)"
@@ -166,8 +172,10 @@ class ConnectionGuard:
         # Connections with no request in progress, oldest first, per client address.
         self.evictable: dict[str, OrderedDict[GuardedH11Protocol, None]] = {}
         self.open = 0
-        # Connections whose send buffer is full (the client is not reading), longest stalled first.
-        self.stalled: OrderedDict[GuardedH11Protocol, float] = OrderedDict()
+        # Connections whose send buffer is full (the client is not reading), longest stalled first,
+        # with the bytes in that buffer when it stalled (it only drains while stalled), and their sum.
+        self.stalled: OrderedDict[GuardedH11Protocol, int] = OrderedDict()
+        self.stalled_bytes = 0
         # Requests whose body is still arriving, oldest first (may be cut at the request cap).
         self.receiving: OrderedDict[GuardedH11Protocol, None] = OrderedDict()
         # Bytes of the answers started and not yet let go by the app (``Content-Length`` each).
@@ -183,7 +191,7 @@ class ConnectionGuard:
         ip = conn.ip
         if self.per_client[ip] >= self.settings.max_connections_per_client and not self._evict(ip):
             return False
-        if self.open >= self.max_connections and not (self._evict(None) or self._evict_busy()):
+        if self.open >= self.max_connections and not self._evict_at_cap():
             return False
         self.per_client[ip] += 1
         self.open += 1
@@ -193,7 +201,7 @@ class ConnectionGuard:
     def release(self, conn: GuardedH11Protocol) -> None:
         """The connection closed (or is counted out now because it is being closed)."""
         self.set_evictable(conn, False)
-        self.stalled.pop(conn, None)
+        self.unstall(conn)
         self.per_client[conn.ip] -= 1
         if self.per_client[conn.ip] <= 0:
             del self.per_client[conn.ip]
@@ -209,13 +217,8 @@ class ConnectionGuard:
             if not queue:
                 del self.evictable[conn.ip]
 
-    def _evict(self, ip: str | None) -> bool:
-        """Close the oldest idle connection of ``ip`` (``None``: of the client holding the most)."""
-        if ip is None:
-            candidates = [a for a in self.evictable if self.evictable[a]]
-            if not candidates:
-                return False
-            ip = max(candidates, key=lambda a: self.per_client[a])
+    def _evict(self, ip: str) -> bool:
+        """Close the oldest idle connection of ``ip``."""
         queue = self.evictable.get(ip)
         if not queue:
             return False
@@ -224,22 +227,36 @@ class ConnectionGuard:
         victim.evict()
         return True
 
-    def _evict_busy(self) -> bool:
-        """At the connection cap with no idle connection: cut a slow body, or drop an unread answer.
+    def _evict_at_cap(self) -> bool:
+        """At the connection cap: make room at the expense of the client holding the most connections.
 
-        The descriptor is needed now, so the victim is counted out at once and not left to linger.
+        From that client (else the next): its oldest idle connection; else its oldest request whose
+        body is still arriving (503 ``body_evicted``); else its connection stalled longest on an
+        answer it does not read. The descriptor is needed now: the victim is counted out at once
+        and closed, not left to linger. So a client with one fresh connection (which looks idle
+        until its headers arrive) is not closed for one holding hundreds of slow bodies.
         """
-        victim = next(iter(self.receiving), None)
-        if victim is not None:
-            self._count_out(victim)
-            victim.evict_body()
-            return True
-        victim = self._unread_request()
-        if victim is None:
-            return False
-        self._count_out(victim)
-        victim.drop("dropped a client that does not read its answers (connection cap)")
-        return True
+        receiving: dict[str, GuardedH11Protocol] = {}
+        for c in self.receiving:
+            receiving.setdefault(c.ip, c)
+        unread: dict[str, GuardedH11Protocol] = {}
+        for c in self.stalled:
+            if c.counted:
+                unread.setdefault(c.ip, c)
+        for ip in sorted(self.per_client, key=self.per_client.__getitem__, reverse=True):
+            if self._evict(ip):
+                return True
+            victim = receiving.get(ip)
+            if victim is not None:
+                self._count_out(victim)
+                victim.evict_body()
+                return True
+            victim = unread.get(ip)
+            if victim is not None:
+                self._count_out(victim)
+                victim.drop("dropped a client that does not read its answers (connection cap)")
+                return True
+        return False
 
     def _count_out(self, victim: GuardedH11Protocol) -> None:
         # The victim's descriptor is freed when its transport closes; count it out now.
@@ -263,27 +280,54 @@ class ConnectionGuard:
 
     # -------------------------------------------------------------- answers not read
     def held(self) -> int:
-        """Answer bytes the server holds for its clients [bytes]: answers started, and send buffers."""
-        return self.answers + sum(c.buffered() for c in self.stalled)
+        """Body bytes the server holds for its clients [bytes], at most: bodies counted in, send buffers.
 
-    def reserve(self, conn: GuardedH11Protocol, size: int) -> bool:
-        """Count an answer of ``size`` bytes in before it starts; False: it does not fit (503 instead).
+        The send buffers of stalled connections count as they were when they stalled (O(1));
+        :meth:`_recount` measures them again before a client is refused or dropped for the excess.
+        """
+        return self.answers + self.stalled_bytes
 
-        To make room, the connections stalled longest (not reading) are dropped first.
+    def _recount(self) -> None:
+        """Measure the send buffers of the stalled connections again (they may have drained since)."""
+        for c in self.stalled:
+            self.stalled[c] = c.buffered()
+        self.stalled_bytes = sum(self.stalled.values())
+
+    def reserve(self, conn: GuardedH11Protocol, size: int, total: int | None = None) -> bool:
+        """Count ``size`` bytes of a body in; False: they do not fit (a 503 instead).
+
+        An answer is counted whole before it starts, a request body as its bytes arrive. The check
+        applies to bodies over :data:`SMALL_REPLY_BYTES` in all (``total``: the whole body so far,
+        default ``size``). To make room, the connections stalled longest (not reading) are dropped
+        first.
         """
         budget = self.settings.max_buffered_reply_bytes
-        if size > SMALL_REPLY_BYTES:
+        if (size if total is None else total) > SMALL_REPLY_BYTES:
             if size > budget:
                 return False
+            if self.held() + size > budget:
+                self._recount()
             while self.held() + size > budget:
                 victim = next((c for c in self.stalled if c is not conn), None)
                 if victim is None:
-                    self.log.warning("answers", "refused an answer: the answer memory is held by readers")
+                    self.log.warning("answers", "refused a body: the body memory is held by readers")
                     return False
                 victim.drop(_MEMORY_CAP)
         conn.committed += size
         self.answers += size
         return True
+
+    def hold_body(self, conn: GuardedH11Protocol, size: int) -> None:
+        """Count ``size`` bytes of ``conn``'s request body in as they arrive, or cut it (503 ``busy``)."""
+        held = conn.held_request
+        if held is None or not held.open:
+            return
+        if self.reserve(conn, size, total=held.bytes + size):
+            held.bytes += size
+            return
+        held.open = False
+        message = "the server holds too many request and answer bodies; retry shortly"
+        conn.cut_body(503, "busy", message, {"retry-after": "1"})
 
     def settle(self, conn: GuardedH11Protocol, size: int) -> None:
         """The app let go of an answer counted in by :meth:`reserve` (dropped ones are counted out)."""
@@ -293,27 +337,32 @@ class ConnectionGuard:
 
     def forget(self, conn: GuardedH11Protocol) -> None:
         """Count out a connection being dropped: its answers and its place among the stalled."""
-        self.stalled.pop(conn, None)
+        self.unstall(conn)
         self.receiving.pop(conn, None)
         self.answers -= conn.committed
         conn.committed = 0
 
     def stall(self, conn: GuardedH11Protocol) -> None:
         """The connection's send buffer is full: the client is not reading (yet)."""
-        self.stalled[conn] = time.monotonic()
+        self.unstall(conn)
+        self.stalled[conn] = size = conn.buffered()
+        self.stalled_bytes += size
+        if self.held() > self.settings.max_buffered_reply_bytes:
+            self._recount()
         while self.held() > self.settings.max_buffered_reply_bytes and self.stalled:
             next(iter(self.stalled)).drop(_MEMORY_CAP)
 
     def unstall(self, conn: GuardedH11Protocol) -> None:
-        """The connection's send buffer drained."""
-        self.stalled.pop(conn, None)
+        """The connection's send buffer drained (or the connection is gone)."""
+        self.stalled_bytes -= self.stalled.pop(conn, 0)
 
 
 class _Transport:
     """The connection's transport as uvicorn sees it: ``close`` may linger (see the module docstring).
 
-    While the connection lingers it is closing to every user (``is_closing``) and writes are dropped;
-    everything else goes to the real transport.
+    While the connection lingers it is closing to every user (``is_closing``). Writes to a closing
+    transport are dropped: after an abort (a dropped client) asyncio would log one line for each
+    chunk a streaming answer still writes. Everything else goes to the real transport.
     """
 
     def __init__(self, transport, protocol: GuardedH11Protocol) -> None:
@@ -327,7 +376,7 @@ class _Transport:
         return self.real.is_closing() or self._protocol.lingering
 
     def write(self, data) -> None:
-        if not self._protocol.lingering:
+        if not self.is_closing():
             self.real.write(data)
 
     def close(self) -> None:
@@ -344,16 +393,15 @@ class GuardedH11Protocol(H11Protocol):
         self.conn = _CheckedConnection(self.conn, self)
         self.refusal: tuple | None = None
         self._inner_app, self.app = self.app, self._counted_app
-        self.lingering = self.lost = False
+        self.lingering = self.lost = self.deferred = False
         self.committed = 0
+        self.held_request: _Held | None = None
 
     def connection_made(self, transport) -> None:  # noqa: D102 - asyncio.Protocol
         super().connection_made(transport)
         self.transport = _Transport(transport, self)
         self.ip = self.client[0] if self.client else "?"
-        self.released = False
-        self.in_request = False
-        self.counted = False
+        self.released = self.in_request = self.counted = False
         self.header_timer = self.body_timer = self.write_timer = self.linger_timer = None
         if not self.guard.admit(self):
             self.guard.refused += 1
@@ -394,7 +442,7 @@ class GuardedH11Protocol(H11Protocol):
         self._answer(408, "header_timeout", f"the request headers took longer than {self._t('header')} s")
 
     def _body_timeout(self) -> None:
-        self._cut_body(408, "body_timeout", f"the request body took longer than {self._t('body')} s")
+        self.cut_body(408, "body_timeout", f"the request body took longer than {self._t('body')} s")
 
     def _body_done(self) -> None:
         if self.body_timer is not None:
@@ -402,9 +450,11 @@ class GuardedH11Protocol(H11Protocol):
             self.body_timer = None
         self.guard.receiving.pop(self, None)
 
-    def _cut_body(self, status: int, code: str, message: str) -> None:
+    def cut_body(self, status: int, code: str, message: str, headers: dict[str, str] | None = None) -> None:
         """Stop a request whose body is still arriving: the app sees a disconnect, the client JSON."""
         self._body_done()
+        if self.held_request is not None:
+            self.held_request.open = False
         if self.transport.is_closing() or self.cycle is None or self.cycle.response_started:
             if self.released:  # counted out to free its descriptor: close it whatever its state
                 self.abort()
@@ -412,7 +462,7 @@ class GuardedH11Protocol(H11Protocol):
         self.cycle.disconnected = True
         self.cycle.message_event.set()
         self._request_done()
-        self._answer(status, code, message)
+        self._answer(status, code, message, headers)
 
     def evict_body(self) -> None:
         """Cut to make room at a cap (the oldest request still sending its body).
@@ -420,7 +470,7 @@ class GuardedH11Protocol(H11Protocol):
         A connection counted out already (at the connection cap) is closed at once; any other one
         lingers (:meth:`close_gently`).
         """
-        self._cut_body(503, "body_evicted", "the server needed room for requests that are complete; retry")
+        self.cut_body(503, "body_evicted", "the server needed room for requests that are complete; retry")
 
     def _t(self, which: str) -> str:
         return f"{getattr(self.guard.settings, which + '_timeout_s'):g}"
@@ -462,7 +512,9 @@ class GuardedH11Protocol(H11Protocol):
     # -------------------------------------------------------------- eviction and flow control
     def evict(self) -> None:
         """Closed to make room for a new connection (it had no request in progress)."""
-        if self.lingering:
+        if self.deferred:  # its last answer waits unread in the send buffer: nothing more can reach it
+            self.abort()
+        elif self.lingering:
             self.transport.real.close()
         elif self.conn.their_state is h11.IDLE and not self.conn.trailing_data[0]:
             self.transport.close()
@@ -501,6 +553,11 @@ class GuardedH11Protocol(H11Protocol):
             self.write_timer.cancel()
             self.write_timer = None
         self.guard.unstall(self)
+        if self.deferred:  # the client took its answer: on to its next (pipelined) request
+            self.deferred = False
+            if not self.transport.is_closing():
+                self._arm_header_timer()
+                super().on_response_complete()
 
     def _write_timeout(self) -> None:
         self.write_timer = None
@@ -508,8 +565,8 @@ class GuardedH11Protocol(H11Protocol):
 
     # -------------------------------------------------------------- answers
     async def _counted_app(self, scope, receive, send) -> None:
-        """The ASGI app, with each answer counted against the answer memory (or replaced by a 503)."""
-        size, refused = 0, False
+        """The ASGI app, with each answer counted against the body memory (or replaced by a 503)."""
+        size, refused, held = 0, False, self.held_request
 
         async def counted_send(message) -> None:
             nonlocal size, refused
@@ -527,6 +584,9 @@ class GuardedH11Protocol(H11Protocol):
         try:
             await self._inner_app(scope, receive, counted_send)
         finally:
+            if held is not None:
+                held.open = False
+                size += held.bytes
             self.guard.settle(self, size)
 
     # -------------------------------------------------------------- requests
@@ -547,6 +607,8 @@ class GuardedH11Protocol(H11Protocol):
             if refusal is not None:
                 self.refusal = refusal
                 raise h11.RemoteProtocolError(refusal[2])
+        elif isinstance(event, h11.Data):
+            self.guard.hold_body(self, len(event.data))
         elif isinstance(event, h11.EndOfMessage):
             self._body_done()
 
@@ -580,6 +642,7 @@ class GuardedH11Protocol(H11Protocol):
             message = "the server has too many requests in progress; retry shortly"
             return 503, "busy", message, {"retry-after": "1"}
         self.in_request = self.counted = True
+        self.held_request = _Held()
         guard.requests[self.ip] += 1
         guard.total_requests += 1
         guard.set_evictable(self, False)
@@ -597,11 +660,19 @@ class GuardedH11Protocol(H11Protocol):
             self.guard.total_requests -= 1
         self.in_request = False
 
-    def on_response_complete(self) -> None:  # noqa: D102 - uvicorn's hook
+    def on_response_complete(self) -> None:
+        """The answer is written: the request is done; the next pipelined one waits until it is read.
+
+        While the answer waits in a full send buffer (the client is not reading) the connection
+        holds no request slot and starts no next request: :meth:`resume_writing` goes on.
+        """
         self._body_done()
         self._request_done()
         if not self.released and not self.transport.is_closing():
             self.guard.set_evictable(self, True)
+            if self.flow.write_paused:
+                self.deferred = True
+                return
             self._arm_header_timer()
         super().on_response_complete()
 
@@ -609,6 +680,16 @@ class GuardedH11Protocol(H11Protocol):
         status, code, message, headers = self.refusal or (400, "bad_http_request", msg, None)
         self.refusal = None
         self._answer(status, code, message, headers)
+
+
+class _Held:
+    """Request body bytes counted against the body memory (until the app is done with the request)."""
+
+    __slots__ = ("bytes", "open")
+
+    def __init__(self) -> None:
+        self.bytes = 0
+        self.open = True
 
 
 def _content_length(headers) -> int:
@@ -623,7 +704,7 @@ def _content_length(headers) -> int:
 
 
 async def _send_busy(send) -> None:
-    """Answer ``503 busy`` (JSON, ``Retry-After``) in place of an answer the answer memory cannot hold."""
+    """Answer ``503 busy`` (JSON, ``Retry-After``) in place of an answer the body memory cannot hold."""
     message = "the server holds too many answers its clients have not read yet; retry shortly"
     body = json.dumps({"error": {"code": "busy", "message": message}}).encode()
     headers = [

@@ -23,14 +23,15 @@ Connection and client limits (:mod:`jacserve.service.protocol`, :mod:`jacserve.s
   the previous answer; a byte at a time does not extend it), ``body_timeout_s`` 30 s for its body,
   ``write_timeout_s`` 30 s for a client to take an answer it asked for.
 * ``max_connections`` 1000 open connections (lowered to fit the process's file-descriptor limit),
-  ``max_connections_per_client`` 100 per client address; at either cap the oldest connection that
-  has no request in progress is closed first, from the client holding the most, so idle sockets of
-  a few clients never lock everyone out.
+  ``max_connections_per_client`` 100 per client address; at either cap a connection of the client
+  holding the most makes room (the oldest with no request in progress, else a slow body, else an
+  unread answer), so the sockets of a few clients never lock everyone out.
 * ``max_requests`` 256 requests in progress (503 past it), ``max_requests_per_client`` 16 (429).
-* ``max_buffered_reply_bytes`` 256 MB of answers the server holds for its clients (each answer's
-  whole body from the moment it starts until it is sent, and the send buffers); an answer that does
-  not fit drops the clients stalled longest without reading, else it is a ``503 busy`` with
-  ``Retry-After``. ``max_reply_bytes`` 64 MB per answer.
+* ``max_buffered_reply_bytes`` 256 MB of bodies the server holds for its clients (each answer's
+  whole body from the moment it starts until it is sent, each request body as it arrives until its
+  answer is done, and the send buffers); a body over 64 KiB that does not fit drops the clients
+  stalled longest without reading, else it is a ``503 busy`` with ``Retry-After``.
+  ``max_reply_bytes`` 64 MB per answer.
 * ``linger_s`` 5 s and ``linger_bytes`` 64 MiB: after an error answer given before the request was
   read (413, 431, 408, a refusal) the server reads and discards up to this much of what the client
   still sends, so that the client sees the JSON answer rather than a connection reset.
@@ -102,8 +103,8 @@ class Settings:
         max_connections_per_client: open connections of one client address.
         max_requests: requests in progress at once (503 past it).
         max_requests_per_client: requests of one client address in progress at once (429 past it).
-        max_buffered_reply_bytes: answer bytes the server may hold for its clients (answers started
-            and not yet sent, and send buffers) [bytes].
+        max_buffered_reply_bytes: body bytes the server may hold for its clients (answers started
+            and not yet sent, request bodies of requests in progress, and send buffers) [bytes].
         linger_s: how long a connection closed after an early error answer keeps discarding what
             its client still sends [s].
         linger_bytes: how much of what such a client still sends is discarded at most [bytes].
