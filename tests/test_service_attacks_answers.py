@@ -21,7 +21,7 @@ import time
 import numpy as np
 import pytest
 
-from test_service_support import PLANAR_2R, ServerProcess, assert_error
+from test_service_support import PLANAR_2R, ServerProcess, assert_error, client
 
 NPY = {"content-type": "application/x-npy"}
 
@@ -316,6 +316,30 @@ def test_a_pipeline_nobody_reads_holds_no_request_slot_and_resumes_when_read(tmp
     assert statuses == [200] * 4
     assert answers == [(per, "eof")] * 4, answers
     assert "does not read its answers" not in log
+
+
+def test_the_openapi_schema_is_encoded_once_not_per_request(tmp_path, monkeypatch):
+    # FastAPI's /openapi.json encodes the 100 KB schema for every request (about 1 ms of the event
+    # loop each): 750 pipelines asking for it kept the loop busy for seconds.
+    import starlette.responses
+
+    encoded = []
+    dumps = starlette.responses.json.dumps
+
+    def counting_dumps(obj, *args, **kwargs):
+        out = dumps(obj, *args, **kwargs)
+        if isinstance(obj, dict) and "paths" in obj:
+            encoded.append(len(out))
+        return out
+
+    monkeypatch.setattr(starlette.responses.json, "dumps", counting_dumps)
+    with client(tmp_path) as c:
+        answers = [c.get("/openapi.json") for _ in range(3)]
+        schema = c.app.openapi()
+    assert [r.status_code for r in answers] == [200] * 3
+    assert all(r.headers["content-type"] == "application/json" for r in answers)
+    assert all(r.json() == schema for r in answers)  # the schema itself, unchanged
+    assert len(encoded) == 1, encoded
 
 
 # ------------------------------------------------------------------ 5. the connection cap

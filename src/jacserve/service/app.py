@@ -27,7 +27,7 @@ from fastapi import FastAPI
 
 from .. import __version__
 from .auth import ApiKeyMiddleware, load_api_keys
-from .docs import install_docs
+from .docs import install_docs, install_openapi
 from .errors import install_error_handlers
 from .jsonguard import JsonGuardMiddleware
 from .middleware import AccessLogMiddleware, BodyLimitMiddleware, HostCheckMiddleware, RequestHeadMiddleware
@@ -93,7 +93,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         version=__version__,
         description=_DESCRIPTION,
         lifespan=lifespan,
-        openapi_url="/openapi.json",
+        openapi_url=None,  # served by jacserve.service.docs.install_openapi (encoded once)
         docs_url=None,  # /docs is served from the package (no CDN): see jacserve.service.docs
         redoc_url=None,
     )
@@ -104,6 +104,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     for module in (health, registry, models, analyses, batch, transforms):
         app.include_router(module.router)  # /v1/debug: mounted by the lifespan, with debug_hooks only
     install_docs(app)
+    install_openapi(app)
     app.add_middleware(JsonGuardMiddleware)  # inside the body cap: it reads capped bodies only
     app.add_middleware(BodyLimitMiddleware)
     app.add_middleware(ApiKeyMiddleware)  # outside the body cap: no key, no body read

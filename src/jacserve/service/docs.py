@@ -4,15 +4,18 @@ FastAPI's default ``/docs`` loads Swagger UI's script and styles from a CDN, so 
 without internet access (or behind a strict proxy) it is a blank page. This page has its script
 and styles inline: it fetches ``/openapi.json`` from this server and lists every endpoint with
 its method, summary, description, request body fields and answers. ``/openapi.json`` stays the
-machine-readable contract.
+machine-readable contract: :func:`install_openapi` serves it, encoded once per schema.
 """
 
 from __future__ import annotations
 
-from fastapi import FastAPI
-from fastapi.responses import HTMLResponse
+from fastapi import FastAPI, Request
+from fastapi.responses import HTMLResponse, JSONResponse, Response
 
-__all__ = ["DOCS_HTML", "install_docs"]
+__all__ = ["DOCS_HTML", "OPENAPI_PATH", "install_docs", "install_openapi"]
+
+#: Where the OpenAPI schema is served.
+OPENAPI_PATH = "/openapi.json"
 
 DOCS_HTML = """<!doctype html>
 <html lang="en"><head><meta charset="utf-8"><title>jacserve API</title>
@@ -68,3 +71,22 @@ def install_docs(app: FastAPI) -> None:
     @app.get("/docs", include_in_schema=False)
     def docs() -> HTMLResponse:
         return HTMLResponse(DOCS_HTML)
+
+
+def install_openapi(app: FastAPI) -> None:
+    """Serve ``app.openapi()`` at :data:`OPENAPI_PATH` (not itself in the schema), encoded once.
+
+    FastAPI's own route (``openapi_url``) encodes the 100 KB schema for every request, about 1 ms
+    of the event loop each: hundreds of connections pipelining ``GET /openapi.json`` kept the loop
+    busy for seconds. Here the bytes are kept until ``app.openapi()`` returns another schema (it
+    builds a new one when routes are added, e.g. the debug hooks at start).
+    """
+    rendered: dict = {}
+
+    async def openapi_json(request: Request) -> Response:
+        schema = app.openapi()
+        if rendered.get("schema") is not schema:
+            rendered["schema"], rendered["body"] = schema, JSONResponse(schema).body
+        return Response(rendered["body"], media_type="application/json")
+
+    app.add_route(OPENAPI_PATH, openapi_json, include_in_schema=False)
