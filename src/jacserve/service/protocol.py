@@ -19,7 +19,10 @@ subclasses its h11 protocol (one instance per connection) and adds, per :class:`
   :data:`SMALL_REPLY_BYTES` always go through: a request cap's worth of them is small). So clients
   that never read, or that send many large bodies, cannot grow the server's memory past the
   budget, however many requests they make;
-* **connection caps**: ``max_connections_per_client`` per client address and ``max_connections``
+* **clients**: an IPv4 address is one client, an IPv6 address counts as its /64 network
+  (:func:`jacserve.service.fairness.client_group`, as in the worker pool's fairness): one user
+  holds millions of IPv6 addresses, not millions of per-client caps;
+* **connection caps**: ``max_connections_per_client`` per client and ``max_connections``
   in all (lowered to fit ``RLIMIT_NOFILE``, with room left for the worker pool and the connections
   accepted but not yet admitted or closed, :data:`ACCEPTS_IN_FLIGHT`). A new connection
   over a client's cap first **evicts** that client's oldest connection that has no request in
@@ -65,6 +68,8 @@ from collections import Counter, OrderedDict
 
 import h11
 from uvicorn.protocols.http.h11_impl import H11Protocol
+
+from .fairness import client_group
 
 __all__ = [
     "ACCEPTS_IN_FLIGHT",
@@ -400,7 +405,7 @@ class GuardedH11Protocol(H11Protocol):
     def connection_made(self, transport) -> None:  # noqa: D102 - asyncio.Protocol
         super().connection_made(transport)
         self.transport = _Transport(transport, self)
-        self.ip = self.client[0] if self.client else "?"
+        self.ip = client_group(self.client[0]) if self.client else "?"  # the client: IPv6 by /64
         self.released = self.in_request = self.counted = False
         self.header_timer = self.body_timer = self.write_timer = self.linger_timer = None
         if not self.guard.admit(self):
