@@ -675,6 +675,33 @@ def _non_reader(port: int, ip: str) -> socket.socket | None:
     return s
 
 
+def _hold_unread(port, stop, count: int, net: str, addresses: int, data: bytes, blocking: bool) -> None:
+    """Open ``count`` connections from ``addresses`` addresses of ``net``.x, send ``data``, never read.
+
+    ``blocking``: send all of ``data`` (it waits while the server reads); else only what fits in the
+    buffers now. The connections stay open until ``stop``.
+    """
+    held = []
+    for k in range(count):
+        if stop.is_set():
+            break
+        s = _non_reader(port, f"{net}.{k % addresses + 1}")
+        if s is None:
+            continue
+        try:
+            if blocking:
+                s.sendall(data)
+            else:
+                s.setblocking(False)  # what does not fit in the buffers now is not sent: never blocks
+                s.send(data)
+        except OSError:
+            pass
+        held.append(s)
+    stop.wait()
+    for s in held:
+        s.close()
+
+
 def attack_unread_npy(port, stop, ctx):
     """120 requests from 10 addresses for a 100000-configuration UR5 ``.npy`` batch, never read."""
     with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=60) as c:
@@ -686,42 +713,13 @@ def attack_unread_npy(port, stop, ctx):
     request = (
         head + f"Content-Type: application/x-npy\r\nContent-Length: {len(body)}\r\n\r\n"
     ).encode() + body
-    held = []
-    for k in range(120):
-        if stop.is_set():
-            break
-        s = _non_reader(port, f"127.0.10.{k % 10 + 1}")
-        if s is None:
-            continue
-        try:
-            s.sendall(request)
-        except OSError:
-            pass
-        held.append(s)
-    stop.wait()
-    for s in held:
-        s.close()
+    _hold_unread(port, stop, 120, "127.0.10", 10, request, blocking=True)
 
 
 def attack_unread_pipelines(port, stop, ctx):
     """750 connections from 30 addresses, each pipelining 2000 ``GET /openapi.json``, never read."""
     pipeline = b"GET /openapi.json HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n" * 2000
-    held = []
-    for k in range(750):
-        if stop.is_set():
-            break
-        s = _non_reader(port, f"127.0.11.{k % 30 + 1}")
-        if s is None:
-            continue
-        s.setblocking(False)  # what does not fit in the buffers now is not sent: never blocks
-        try:
-            s.send(pipeline)
-        except OSError:
-            pass
-        held.append(s)
-    stop.wait()
-    for s in held:
-        s.close()
+    _hold_unread(port, stop, 750, "127.0.11", 30, pipeline, blocking=False)
 
 
 def attack_slow_bodies_fd(port, stop, ctx):

@@ -84,6 +84,11 @@ def run_cli(capsys, *argv) -> tuple[int, str, str]:
     return code, out, err
 
 
+def words(text: str) -> str:
+    """The text with its line wrapping undone (the CLI wraps prose at 100 columns)."""
+    return " ".join(text.split())
+
+
 def run_threads(work, count: int) -> None:
     """``work(k)`` on ``count`` threads at once (k = 0 … count-1), switching between them as often as
     the interpreter can (switch interval 1 µs), until all have returned."""

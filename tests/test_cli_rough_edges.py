@@ -21,21 +21,11 @@ from jacserve.cli import main
 from jacserve.core.parsing import parse_vector
 from jacserve.present import text as render
 
-from helpers import assert_close
+from helpers import assert_close, words
+from helpers import run_cli as run
 
 MODELS = Path(__file__).resolve().parents[1] / "models"
 L1, L2 = 0.5, 0.3
-
-
-def run(capsys, *argv):
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def words(text: str) -> str:
-    """The text with its line wrapping undone (the CLI wraps prose at 100 columns)."""
-    return " ".join(text.split())
 
 
 def run_json(capsys, *argv):

@@ -17,16 +17,12 @@ import pytest
 
 import jacserve
 
-from helpers import run_cli
+from helpers import run_cli, words
 
 SINGULAR = {"planar-2r": "0.3,0", "ur5": "0.1,-1.0,1.2,-0.3,0,0.2"}
 
 
 run = run_cli
-
-
-def words(text: str) -> str:
-    return " ".join(text.split())
 
 
 @pytest.mark.parametrize("model", SINGULAR)

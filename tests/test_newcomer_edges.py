@@ -22,19 +22,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from jacserve.cli import main
 from jacserve.cli.main import get_argument_parser
 
-
-def run(capsys, *argv):
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def words(text: str) -> str:
-    """The text with its line wrapping undone."""
-    return " ".join(text.split())
+from helpers import run_cli as run
+from helpers import words
 
 
 # ------------------------------------------------------------------ help texts
