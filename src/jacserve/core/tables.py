@@ -308,7 +308,8 @@ def _snapshot(r) -> Table:
 def _workspace(r) -> Table:
     return Table(
         f"sampled workspace: {r.samples} configurations, seed {r.seed}"
-        + ("" if r.compared else " (not compared)"),
+        + ("" if r.compared else " (not compared)")
+        + " · pose of each frame's origin in {0}; J conventional [v; ω] in {0} at that origin",
         tuple(f.frame for f in r.frames),
         ("max |Δp| [m]", "max rotation [rad]", "max |ΔJ|", "cause (joint)"),
         [
