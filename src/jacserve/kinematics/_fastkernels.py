@@ -45,9 +45,12 @@ __all__ = [
     "PARALLEL_MIN",
     "TASKS_PER_THREAD",
     "B",
+    "forward_kinematics",
     "jacobian_kernel",
     "launch",
+    "load_chunk",
     "max_threads",
+    "nonfinite",
     "num_threads",
     "numba_version",
     "pose_kernel",
@@ -534,3 +537,7 @@ def pose_kernel(Q, geom, ints, tip, R_out, p_out, ntasks):
                     for c in range(3):
                         R_out[i0 + b, r, c] = W[(3 * r + c) * B + b]
                     p_out[i0 + b, r] = W[(9 + r) * B + b]
+
+
+#: The chunk stages the second-order kernels (:mod:`jacserve.kinematics._dotkernels`) share.
+forward_kinematics, load_chunk, nonfinite = _fk, _load_chunk, _nonfinite

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["BLOCK", "jacobians", "poses"]
+__all__ = ["BLOCK", "cross", "forward_kinematics", "jacobians", "poses"]
 
 #: Configurations per block.
 BLOCK = 4096
@@ -98,3 +98,7 @@ def poses(Q, chain, R_out: np.ndarray, p_out: np.ndarray) -> None:
         R, p, _, _ = _fk(Q[i0 : i0 + BLOCK], chain.geom, chain.ints, chain.kernel_tip)
         R_out[i0 : i0 + BLOCK] = np.moveaxis(R, 2, 0)
         p_out[i0 : i0 + BLOCK] = p.T
+
+
+#: The block stages the second-order NumPy twin (:mod:`jacserve.kinematics._dotnumpy`) shares.
+forward_kinematics, cross = _fk, _cross
