@@ -21,6 +21,7 @@ import numpy as np
 
 from .analysis import acceleration as _acceleration
 from .analysis import capacity, manipulability, result_warnings, singularity, statics, velocity
+from .analysis.second_order import BatchedSecondOrder
 from .core.conventions import Form
 from .core.errors import InputError, URDFError
 from .core.results import (
@@ -47,14 +48,15 @@ from .verify import reference
 __all__ = ["FAST_MIN_BATCH", "JointInfo", "Robot", "load", "load_urdf"]
 
 
-class Robot(KinematicModel):
+class Robot(BatchedSecondOrder, KinematicModel):
     """A fixed-base URDF arm on Pinocchio, with every analysis one method away.
 
     The structure (``name``, ``joints``, ``joint_names``, ``n``, ``frames``, ``base_frame``,
     ``default_frame``, ``default_rows``, ``limits()``, ``chain(frame)``, ``configuration(q)``, …)
     and the Pinocchio handles (``model``, ``frame_id``, ``state(q)``, ``pose(q, frame)``) come from
     :class:`~jacserve.kinematics.model.KinematicModel`; ``native``, the independent native model, from
-    :mod:`jacserve.verify.reference`.
+    :mod:`jacserve.verify.reference`. The batched second order, ``jacobians_dot(Q, Qdot, …)`` and
+    ``accelerations(Q, Qdot, Qddot, …)``, from :class:`~jacserve.analysis.second_order.BatchedSecondOrder`.
 
     It pickles as its canonical URDF and options, so ``ProcessPoolExecutor().map(robot.jacobian, qs)`` works.
     """
