@@ -4,7 +4,9 @@ One kernel, :func:`dot_kernel`, gives either ``J̇`` ``(N, m, n)`` in a form or 
 ``[a; α] = J q̈ + J̇ q̇`` ``(N, m)`` of N configurations and joint rates. Chunks of :data:`B`
 configurations go through the forward kinematics of :mod:`jacserve.kinematics._fastkernels`
 (vectorized over the chunk: every moving joint's ``z_j``, ``o_j`` in {0}, and the frame's pose);
-then, one configuration at a time:
+then, over the chunk (each inner loop runs over its B configurations with unit stride, so that
+the compiler can turn it into SIMD instructions; scratch rows per component: column c, row r of
+configuration b at ``[(6c + r) B + b]``):
 
 1. the joint screws ``S_j = [z_j; o_j x z_j]`` (revolute) or ``[0; z_j]`` (prismatic), angular
    first, in {0}, and their rates ``Ṡ_j = V_j x S_j``: the spatial motion cross product
@@ -18,7 +20,7 @@ then, one configuration at a time:
    ``J̇_k = R_k_0 (J̇_0 - [ω_k]x J_0)`` blockwise, ``ω_k`` the angular velocity of {k} [rad/s];
 4. the acceleration ``J_0 q̈ + J̇_0 q̇`` [m/s², rad/s²], in {k}'s axes ``R_k_0`` times it.
 
-The selected rows of each configuration go straight into its block of the output. Compiled like
+The selected rows of each configuration are then copied into its block of the output. Compiled like
 the first-order kernels (``parallel=True, cache=True, fastmath={"contract"}``): fused
 multiply-adds, nothing else of fast-math, so a configuration's result does not depend on its
 place in the batch.
@@ -38,151 +40,223 @@ JACOBIAN_DOT, ACCELERATION = 0, 1
 
 
 @njit(cache=True, fastmath={"contract"})
-def _screws(geom, ints, ZO, Qdt, b, n, T, D, V):
-    """Configuration b's screw-form ``J`` into ``T`` and ``J̇`` into ``D`` (6n each, row-major).
+def _screws(geom, ints, ZO, Qdt, V, JT, DT):
+    """The chunk's screw-form ``J`` into ``JT`` and ``J̇`` into ``DT``; the end body's twist into ``V``.
 
-    ``V`` gets the end body's twist ``[ω; v_o]`` (6). Rows ``[w; m]``: angular, then the linear
-    velocity of the body point at the origin of {0}.
+    Rows ``[w; m]``: angular, then the velocity of the body point at the origin of {0}. ``V`` rows
+    ``[ω; v_o]`` [rad/s, m/s]. Branch-free over the chunk: a prismatic joint's screw is
+    ``[0; z]``, a revolute one's ``[z; o x z]``, by the weights ``rv``, ``pv``.
     """
-    T[:] = 0.0
-    D[:] = 0.0
-    wx = wy = wz = mx = my = mz = 0.0  # the twist of the body carrying the current joint
+    JT[:] = 0.0
+    DT[:] = 0.0
+    V[:] = 0.0
+    w0, w1, w2 = V[0:B], V[B : 2 * B], V[2 * B : 3 * B]
+    m0, m1, m2 = V[3 * B : 4 * B], V[4 * B : 5 * B], V[5 * B : 6 * B]
     for j in range(geom.shape[0]):
         mul = geom[j, 12]
         col = ints[j, 1]
-        zo = 6 * j * B + b
-        zx, zy, zz = ZO[zo], ZO[zo + B], ZO[zo + 2 * B]
-        if ints[j, 0] == 1:  # prismatic: [0; z]
-            sx = sy = sz = 0.0
-            ux, uy, uz = zx, zy, zz
-        else:  # revolute: [z; o x z]
-            ox, oy, oz = ZO[zo + 3 * B], ZO[zo + 4 * B], ZO[zo + 5 * B]
-            sx, sy, sz = zx, zy, zz
-            ux, uy, uz = oy * zz - oz * zy, oz * zx - ox * zz, ox * zy - oy * zx
-        # Ṡ = V x S = [ω x s; v_o x s + ω x u].
-        ax, ay, az = wy * sz - wz * sy, wz * sx - wx * sz, wx * sy - wy * sx
-        bx = (my * sz - mz * sy) + (wy * uz - wz * uy)
-        by = (mz * sx - mx * sz) + (wz * ux - wx * uz)
-        bz = (mx * sy - my * sx) + (wx * uy - wy * ux)
-        T[col] += mul * sx
-        T[n + col] += mul * sy
-        T[2 * n + col] += mul * sz
-        T[3 * n + col] += mul * ux
-        T[4 * n + col] += mul * uy
-        T[5 * n + col] += mul * uz
-        D[col] += mul * ax
-        D[n + col] += mul * ay
-        D[2 * n + col] += mul * az
-        D[3 * n + col] += mul * bx
-        D[4 * n + col] += mul * by
-        D[5 * n + col] += mul * bz
-        rate = mul * Qdt[col * B + b]
-        wx, wy, wz = wx + rate * sx, wy + rate * sy, wz + rate * sz
-        mx, my, mz = mx + rate * ux, my + rate * uy, mz + rate * uz
-    V[0], V[1], V[2], V[3], V[4], V[5] = wx, wy, wz, mx, my, mz
+        pv = 1.0 if ints[j, 0] == 1 else 0.0
+        rv = 1.0 - pv
+        z0, z1, z2 = (
+            ZO[6 * j * B : (6 * j + 1) * B],
+            ZO[(6 * j + 1) * B : (6 * j + 2) * B],
+            ZO[(6 * j + 2) * B : (6 * j + 3) * B],
+        )
+        o0, o1, o2 = (
+            ZO[(6 * j + 3) * B : (6 * j + 4) * B],
+            ZO[(6 * j + 4) * B : (6 * j + 5) * B],
+            ZO[(6 * j + 5) * B : (6 * j + 6) * B],
+        )
+        qd = Qdt[col * B : (col + 1) * B]
+        c0 = 6 * col * B
+        J0, J1, J2 = JT[c0 : c0 + B], JT[c0 + B : c0 + 2 * B], JT[c0 + 2 * B : c0 + 3 * B]
+        J3, J4, J5 = JT[c0 + 3 * B : c0 + 4 * B], JT[c0 + 4 * B : c0 + 5 * B], JT[c0 + 5 * B : c0 + 6 * B]
+        D0, D1, D2 = DT[c0 : c0 + B], DT[c0 + B : c0 + 2 * B], DT[c0 + 2 * B : c0 + 3 * B]
+        D3, D4, D5 = DT[c0 + 3 * B : c0 + 4 * B], DT[c0 + 4 * B : c0 + 5 * B], DT[c0 + 5 * B : c0 + 6 * B]
+        for b in range(B):
+            zx, zy, zz, ox, oy, oz = z0[b], z1[b], z2[b], o0[b], o1[b], o2[b]
+            sx, sy, sz = rv * zx, rv * zy, rv * zz
+            ux = rv * (oy * zz - oz * zy) + pv * zx
+            uy = rv * (oz * zx - ox * zz) + pv * zy
+            uz = rv * (ox * zy - oy * zx) + pv * zz
+            wx, wy, wz, mx, my, mz = w0[b], w1[b], w2[b], m0[b], m1[b], m2[b]
+            # Ṡ = V x S = [ω x s; v_o x s + ω x u].
+            J0[b] += mul * sx
+            J1[b] += mul * sy
+            J2[b] += mul * sz
+            J3[b] += mul * ux
+            J4[b] += mul * uy
+            J5[b] += mul * uz
+            D0[b] += mul * (wy * sz - wz * sy)
+            D1[b] += mul * (wz * sx - wx * sz)
+            D2[b] += mul * (wx * sy - wy * sx)
+            D3[b] += mul * ((my * sz - mz * sy) + (wy * uz - wz * uy))
+            D4[b] += mul * ((mz * sx - mx * sz) + (wz * ux - wx * uz))
+            D5[b] += mul * ((mx * sy - my * sx) + (wx * uy - wy * ux))
+            rate = mul * qd[b]
+            w0[b], w1[b], w2[b] = wx + rate * sx, wy + rate * sy, wz + rate * sz
+            m0[b], m1[b], m2[b] = mx + rate * ux, my + rate * uy, mz + rate * uz
 
 
 @njit(cache=True, fastmath={"contract"})
-def _conventional(T, D, V, px, py, pz, n):
-    """``T``, ``D`` from the screw form to the conventional ``[v_P; ω]`` at P = (px, py, pz) [m] in {0}."""
-    wx, wy, wz = V[0], V[1], V[2]
-    # ṗ = v_o + ω x p: the velocity of P.
-    qx = V[3] + (wy * pz - wz * py)
-    qy = V[4] + (wz * px - wx * pz)
-    qz = V[5] + (wx * py - wy * px)
-    for c in range(n):
-        jx, jy, jz = T[c], T[n + c], T[2 * n + c]
-        dx, dy, dz = D[c], D[n + c], D[2 * n + c]
-        # v = m - p x w; v̇ = ṁ - p x ẇ - ṗ x w; angular rows below the linear ones.
-        vx = T[3 * n + c] - (py * jz - pz * jy)
-        vy = T[4 * n + c] - (pz * jx - px * jz)
-        vz = T[5 * n + c] - (px * jy - py * jx)
-        ex = D[3 * n + c] - (py * dz - pz * dy) - (qy * jz - qz * jy)
-        ey = D[4 * n + c] - (pz * dx - px * dz) - (qz * jx - qx * jz)
-        ez = D[5 * n + c] - (px * dy - py * dx) - (qx * jy - qy * jx)
-        T[c], T[n + c], T[2 * n + c] = vx, vy, vz
-        T[3 * n + c], T[4 * n + c], T[5 * n + c] = jx, jy, jz
-        D[c], D[n + c], D[2 * n + c] = ex, ey, ez
-        D[3 * n + c], D[4 * n + c], D[5 * n + c] = dx, dy, dz
+def _reference_point(W, point, P):
+    """``P`` := the point in {0} [m]: ``p_0_n + R_0_n r`` (where ``point[3]`` is set) or ``p_0_n``."""
+    rx, ry, rz, flag = point[0], point[1], point[2], point[3]
+    for i in range(3):
+        Pi = P[i * B : (i + 1) * B]
+        pi = W[(9 + i) * B : (10 + i) * B]
+        ra, rb, rc = (
+            W[3 * i * B : (3 * i + 1) * B],
+            W[(3 * i + 1) * B : (3 * i + 2) * B],
+            W[(3 * i + 2) * B : (3 * i + 3) * B],
+        )
+        if flag != 0.0:
+            for b in range(B):
+                Pi[b] = pi[b] + (ra[b] * rx + rb[b] * ry + rc[b] * rz)
+        else:
+            for b in range(B):
+                Pi[b] = pi[b]
 
 
 @njit(cache=True, fastmath={"contract"})
-def _in_frame(T, D, S, b, w, n, swap):
-    """``D`` := ``R_k_0 (J̇_0 - [ω_k]x J_0)`` blockwise (``S``: ``R_0_k`` rows of the chunk; ``w``: ω_k).
+def _conventional(JT, DT, V, P, n):
+    """``JT``, ``DT`` from the screw form to the conventional ``[v_P; ω]`` at ``P`` [m] in {0}, in place.
 
-    ``swap``: angular block first (the body form).
+    ``v = m - p x w``, ``v̇ = ṁ - p x ẇ - ṗ x w`` with ``ṗ = v_o + ω x p`` the velocity of P.
     """
-    r00, r01, r02 = S[b], S[B + b], S[2 * B + b]
-    r10, r11, r12 = S[3 * B + b], S[4 * B + b], S[5 * B + b]
-    r20, r21, r22 = S[6 * B + b], S[7 * B + b], S[8 * B + b]
-    wx, wy, wz = w[0], w[1], w[2]
-    top, bottom = (3, 0) if swap else (0, 3)
-    for blk in range(2):
-        src = 3 * blk
-        dst = bottom if blk == 1 else top
-        for c in range(n):
-            jx, jy, jz = T[src * n + c], T[(src + 1) * n + c], T[(src + 2) * n + c]
-            ex = D[src * n + c] - (wy * jz - wz * jy)
-            ey = D[(src + 1) * n + c] - (wz * jx - wx * jz)
-            ez = D[(src + 2) * n + c] - (wx * jy - wy * jx)
-            T[(6 + dst) * n + c] = r00 * ex + r10 * ey + r20 * ez
-            T[(7 + dst) * n + c] = r01 * ex + r11 * ey + r21 * ez
-            T[(8 + dst) * n + c] = r02 * ex + r12 * ey + r22 * ez
-    for r in range(6 * n):
-        D[r] = T[6 * n + r]
+    w0, w1, w2, m0, m1, m2 = (
+        V[0:B],
+        V[B : 2 * B],
+        V[2 * B : 3 * B],
+        V[3 * B : 4 * B],
+        V[4 * B : 5 * B],
+        V[5 * B : 6 * B],
+    )
+    p0, p1, p2 = P[0:B], P[B : 2 * B], P[2 * B : 3 * B]
+    for c in range(n):
+        c0 = 6 * c * B
+        J0, J1, J2 = JT[c0 : c0 + B], JT[c0 + B : c0 + 2 * B], JT[c0 + 2 * B : c0 + 3 * B]
+        J3, J4, J5 = JT[c0 + 3 * B : c0 + 4 * B], JT[c0 + 4 * B : c0 + 5 * B], JT[c0 + 5 * B : c0 + 6 * B]
+        D0, D1, D2 = DT[c0 : c0 + B], DT[c0 + B : c0 + 2 * B], DT[c0 + 2 * B : c0 + 3 * B]
+        D3, D4, D5 = DT[c0 + 3 * B : c0 + 4 * B], DT[c0 + 4 * B : c0 + 5 * B], DT[c0 + 5 * B : c0 + 6 * B]
+        for b in range(B):
+            px, py, pz = p0[b], p1[b], p2[b]
+            wx, wy, wz = w0[b], w1[b], w2[b]
+            qx = m0[b] + (wy * pz - wz * py)
+            qy = m1[b] + (wz * px - wx * pz)
+            qz = m2[b] + (wx * py - wy * px)
+            jx, jy, jz = J0[b], J1[b], J2[b]
+            dx, dy, dz = D0[b], D1[b], D2[b]
+            vx = J3[b] - (py * jz - pz * jy)
+            vy = J4[b] - (pz * jx - px * jz)
+            vz = J5[b] - (px * jy - py * jx)
+            ex = D3[b] - (py * dz - pz * dy) - (qy * jz - qz * jy)
+            ey = D4[b] - (pz * dx - px * dz) - (qz * jx - qx * jz)
+            ez = D5[b] - (px * dy - py * dx) - (qx * jy - qy * jx)
+            J0[b], J1[b], J2[b], J3[b], J4[b], J5[b] = vx, vy, vz, jx, jy, jz
+            D0[b], D1[b], D2[b], D3[b], D4[b], D5[b] = ex, ey, ez, dx, dy, dz
 
 
 @njit(cache=True, fastmath={"contract"})
-def _angular_velocity(kgeom, kints, ZOk, Qdt, b, w):
+def _angular_velocity(kgeom, kints, ZOk, Qdt, w):
     """``w`` := ω of the chain's last body [rad/s] in {0}: ``Σ q̇_j z_j`` over its revolute joints."""
-    wx = wy = wz = 0.0
+    w[:] = 0.0
+    w0, w1, w2 = w[0:B], w[B : 2 * B], w[2 * B : 3 * B]
     for j in range(kgeom.shape[0]):
         if kints[j, 0] == 0:
-            rate = kgeom[j, 12] * Qdt[kints[j, 1] * B + b]
-            zo = 6 * j * B + b
-            wx, wy, wz = wx + rate * ZOk[zo], wy + rate * ZOk[zo + B], wz + rate * ZOk[zo + 2 * B]
-    w[0], w[1], w[2] = wx, wy, wz
+            mul = kgeom[j, 12]
+            qd = Qdt[kints[j, 1] * B : (kints[j, 1] + 1) * B]
+            z0, z1, z2 = (
+                ZOk[6 * j * B : (6 * j + 1) * B],
+                ZOk[(6 * j + 1) * B : (6 * j + 2) * B],
+                ZOk[(6 * j + 2) * B : (6 * j + 3) * B],
+            )
+            for b in range(B):
+                rate = mul * qd[b]
+                w0[b] += rate * z0[b]
+                w1[b] += rate * z1[b]
+                w2[b] += rate * z2[b]
 
 
 @njit(cache=True, fastmath={"contract"})
-def _acceleration(T, D, Qdt, Qddt, S, b, n, rotate, acc):
-    """``acc`` := ``J_0 q̈ + J̇_0 q̇`` of configuration b, in {k}'s axes (``S``: ``R_0_k``) if ``rotate``."""
-    for r in range(6):
-        s = 0.0
-        for c in range(n):
-            s += T[r * n + c] * Qddt[c * B + b] + D[r * n + c] * Qdt[c * B + b]
-        acc[r] = s
-    if rotate:
+def _in_frame(JT, DT, S, w, n, swap, OT):
+    """``OT`` := ``R_k_0 (J̇_0 - [ω_k]x J_0)`` blockwise (``S``: ``R_0_k`` rows; ``w``: ω_k rows [rad/s]).
+
+    ``swap``: the angular block first (the body form).
+    """
+    w0, w1, w2 = w[0:B], w[B : 2 * B], w[2 * B : 3 * B]
+    r00, r01, r02 = S[0:B], S[B : 2 * B], S[2 * B : 3 * B]
+    r10, r11, r12 = S[3 * B : 4 * B], S[4 * B : 5 * B], S[5 * B : 6 * B]
+    r20, r21, r22 = S[6 * B : 7 * B], S[7 * B : 8 * B], S[8 * B : 9 * B]
+    for c in range(n):
         for blk in range(2):
-            x, y, z = acc[3 * blk], acc[3 * blk + 1], acc[3 * blk + 2]
-            for i in range(3):
-                acc[3 * blk + i] = S[i * B + b] * x + S[(3 + i) * B + b] * y + S[(6 + i) * B + b] * z
+            src = (6 * c + 3 * blk) * B
+            dst = (6 * c + 3 * (1 - blk if swap else blk)) * B
+            Ja, Jb, Jc = JT[src : src + B], JT[src + B : src + 2 * B], JT[src + 2 * B : src + 3 * B]
+            Da, Db, Dc = DT[src : src + B], DT[src + B : src + 2 * B], DT[src + 2 * B : src + 3 * B]
+            Oa, Ob, Oc = OT[dst : dst + B], OT[dst + B : dst + 2 * B], OT[dst + 2 * B : dst + 3 * B]
+            for b in range(B):
+                jx, jy, jz, wx, wy, wz = Ja[b], Jb[b], Jc[b], w0[b], w1[b], w2[b]
+                ex = Da[b] - (wy * jz - wz * jy)
+                ey = Db[b] - (wz * jx - wx * jz)
+                ez = Dc[b] - (wx * jy - wy * jx)
+                Oa[b] = r00[b] * ex + r10[b] * ey + r20[b] * ez
+                Ob[b] = r01[b] * ex + r11[b] * ey + r21[b] * ez
+                Oc[b] = r02[b] * ex + r12[b] * ey + r22[b] * ez
 
 
 @njit(cache=True, fastmath={"contract"})
-def _one(geom, ints, kgeom, kints, W, Wk, ZO, ZOk, Qdt, Qddt, b, n, variant, point, mode, T, D, V, w):
-    """Configuration b's ``J̇`` (``D``, 6n) or acceleration (``D[:6]``) in the variant's form."""
-    _screws(geom, ints, ZO, Qdt, b, n, T, D, V)
-    if variant == 1 and mode == JACOBIAN_DOT:
-        return  # screw: [ω; v_o] rows as they are
-    px, py, pz = W[9 * B + b], W[10 * B + b], W[11 * B + b]
-    if point[3] != 0.0:  # P = p_0_n + R_0_n r
-        rx, ry, rz = point[0], point[1], point[2]
-        px += W[b] * rx + W[B + b] * ry + W[2 * B + b] * rz
-        py += W[3 * B + b] * rx + W[4 * B + b] * ry + W[5 * B + b] * rz
-        pz += W[6 * B + b] * rx + W[7 * B + b] * ry + W[8 * B + b] * rz
-    _conventional(T, D, V, px, py, pz, n)
-    if mode == ACCELERATION:
-        _acceleration(T, D, Qdt, Qddt, Wk, b, n, variant == 3, V)
+def _acceleration(JT, DT, Qdt, Qddt, S, n, rotate, A):
+    """``A`` := ``J_0 q̈ + J̇_0 q̇`` rows [m/s², rad/s²], in {k}'s axes (``S``: ``R_0_k``) if ``rotate``."""
+    A[:] = 0.0
+    for c in range(n):
+        qd, qdd = Qdt[c * B : (c + 1) * B], Qddt[c * B : (c + 1) * B]
         for r in range(6):
-            D[r] = V[r]
+            a = A[r * B : (r + 1) * B]
+            j = JT[(6 * c + r) * B : (6 * c + r + 1) * B]
+            d = DT[(6 * c + r) * B : (6 * c + r + 1) * B]
+            for b in range(B):
+                a[b] += j[b] * qdd[b] + d[b] * qd[b]
+    if not rotate:
         return
+    for blk in range(2):
+        a0, a1, a2 = (
+            A[3 * blk * B : (3 * blk + 1) * B],
+            A[(3 * blk + 1) * B : (3 * blk + 2) * B],
+            A[(3 * blk + 2) * B : (3 * blk + 3) * B],
+        )
+        for b in range(B):
+            x, y, z = a0[b], a1[b], a2[b]
+            a0[b] = S[b] * x + S[3 * B + b] * y + S[6 * B + b] * z
+            a1[b] = S[B + b] * x + S[4 * B + b] * y + S[7 * B + b] * z
+            a2[b] = S[2 * B + b] * x + S[5 * B + b] * y + S[8 * B + b] * z
+
+
+@njit(cache=True, fastmath={"contract"})
+def _chunk(geom, ints, kgeom, kints, W, Wk, ZO, ZOk, Qdt, Qddt, variant, point, mode, S):
+    """One chunk's ``J̇`` or accelerations in the scratch ``S`` (``JT, DT, OT, V, P, w, A``).
+
+    Returns where the result is: 0 ``DT`` (column c, row r at ``[(6c + r) B]``), 1 ``OT`` (the
+    same layout) or 2 ``A`` (row r at ``[r B]``).
+    """
+    JT, DT, OT, V, P, w, A = S
+    n = JT.shape[0] // (6 * B)
+    _screws(geom, ints, ZO, Qdt, V, JT, DT)
+    if variant == 1 and mode == JACOBIAN_DOT:
+        return 0  # screw: [ω; v_o] rows as they are
+    _reference_point(W, point, P)
+    _conventional(JT, DT, V, P, n)
+    if mode == ACCELERATION:
+        _acceleration(JT, DT, Qdt, Qddt, Wk, n, variant == 3, A)
+        return 2
+    if variant == 0:
+        return 0
     if variant == 2:  # body: {n}'s axes, ω_n of the end body, angular first
-        w[0], w[1], w[2] = V[0], V[1], V[2]
-        _in_frame(T, D, W, b, w, n, True)
-    elif variant == 3:
-        _angular_velocity(kgeom, kints, ZOk, Qdt, b, w)
-        _in_frame(T, D, Wk, b, w, n, False)
+        _in_frame(JT, DT, W, V, n, True, OT)
+    else:
+        _angular_velocity(kgeom, kints, ZOk, Qdt, w)
+        _in_frame(JT, DT, Wk, w, n, False, OT)
+    return 1
 
 
 @njit(parallel=True, cache=True, fastmath={"contract"}, nogil=True)
@@ -195,22 +269,26 @@ def dot_kernel(Q, Qd, Qdd, geom, ints, tip, kgeom, kints, ktip, variant, point, 
     coordinates, used where ``flag`` is non-zero. Returns 0.0 when ``Q``, ``Qd`` and ``Qdd`` are all
     finite, else NaN (the output then holds garbage).
     """
-    N, nq = Q.shape
-    n = nq
+    N, n = Q.shape
     m = rowsel.shape[0]
     width = m * n if mode == JACOBIAN_DOT else m
     chunks = (N + B - 1) // B
-    nzo = 6 * max(geom.shape[0], 1) * B
-    nzok = 6 * max(kgeom.shape[0], 1) * B
+    nzo, nzok = 6 * max(geom.shape[0], 1) * B, 6 * max(kgeom.shape[0], 1) * B
     rotation = variant == 2 or point[3] != 0.0
     nonfinite_sum = 0.0
     for t in prange(ntasks):
         bad = 0.0
-        W, Wk = np.empty(12 * B), np.empty(12 * B)
-        ZO, ZOk = np.empty(nzo), np.empty(nzok)
-        Qt, Qdt, Qddt = np.empty(nq * B), np.empty(nq * B), np.empty(nq * B)
-        T, D = np.empty(12 * n), np.empty(6 * n)
-        V, w = np.empty(6), np.empty(3)
+        W, Wk, ZO, ZOk = np.empty(12 * B), np.empty(12 * B), np.empty(nzo), np.empty(nzok)
+        Qt, Qdt, Qddt = np.empty(n * B), np.empty(n * B), np.empty(n * B)
+        S = (
+            np.empty(6 * n * B),
+            np.empty(6 * n * B),
+            np.empty(6 * n * B),
+            np.empty(6 * B),
+            np.empty(3 * B),
+            np.empty(3 * B),
+            np.empty(6 * B),
+        )
         for chunk in range(t * chunks // ntasks, (t + 1) * chunks // ntasks):
             i0 = chunk * B
             nb = min(B, N - i0)
@@ -223,17 +301,32 @@ def dot_kernel(Q, Qd, Qdd, geom, ints, tip, kgeom, kints, ktip, variant, point, 
             if variant == 3:
                 forward_kinematics(Qt, kgeom, kints, ktip, Wk, ZOk, True)
             forward_kinematics(Qt, geom, ints, tip, W, ZO, rotation)
-            for b in range(nb):
-                frames = (W, Wk, ZO, ZOk)
-                _one(geom, ints, kgeom, kints, *frames, Qdt, Qddt, b, n, variant, point, mode, T, D, V, w)
-                base = (i0 + b) * width
-                if mode == ACCELERATION:
-                    for r in range(m):
-                        flat[base + r] = D[rowsel[r]]
-                else:
-                    for r in range(m):
-                        src = rowsel[r] * n
-                        for c in range(n):
-                            flat[base + r * n + c] = D[src + c]
+            where = _chunk(geom, ints, kgeom, kints, W, Wk, ZO, ZOk, Qdt, Qddt, variant, point, mode, S)
+            _copy_out(
+                S[1] if where == 0 else (S[2] if where == 1 else S[6]),
+                where == 2,
+                rowsel,
+                n,
+                nb,
+                i0 * width,
+                flat,
+            )
         nonfinite_sum += bad
     return nonfinite_sum
+
+
+@njit(cache=True, fastmath={"contract"})
+def _copy_out(src, vector, rowsel, n, nb, start, flat):
+    """The selected rows of the chunk's first ``nb`` configurations into ``flat`` from ``start``."""
+    m = rowsel.shape[0]
+    if vector:  # accelerations: row r of configuration b at src[r B + b]
+        for b in range(nb):
+            for r in range(m):
+                flat[start + b * m + r] = src[rowsel[r] * B + b]
+        return
+    for b in range(nb):
+        base = start + b * m * n
+        for r in range(m):
+            row = rowsel[r]
+            for c in range(n):
+                flat[base + r * n + c] = src[(6 * c + row) * B + b]
