@@ -220,8 +220,48 @@ def _model_text(name: str, entry: dict) -> list[str]:
         "max |err|",
     ]
     lines.append(render.table(headers, rows))
+    lines += _second_order_text(entry.get("second_order", {}))
     lines += _peers_text(entry.get("peers", {}))
     return lines
+
+
+def _second_order_text(second: dict) -> list[str]:
+    """The batched J̇ and accelerations beside their Pinocchio loops: rates, ratios, errors."""
+    rows = [
+        [
+            N,
+            path,
+            f"{r['per_s']:.3g}",
+            f"{r['best_per_s']:.3g}",
+            f"{r.get('spread', 0.0):.0%}",
+            f"{r['us_per_item']:.3f}",
+            f"{r['ratio_to_baseline']:.1f}",
+            f"{r['best_ratio_to_baseline']:.1f}",
+            f"{r['max_abs_error']:.1e}",
+        ]
+        for N, rec in second.items()
+        for path, r in rec.items()
+    ]
+    if not rows:
+        return []
+    headers = [
+        "N",
+        "path",
+        "per s",
+        "best run",
+        "spread",
+        "µs each",
+        "× Pinocchio",
+        "best × best",
+        "max |err|",
+    ]
+    return [
+        "",
+        "second order (J̇ conventional, ratio to the computeJointJacobiansTimeVariation + "
+        "getFrameJacobianTimeVariation loop; accelerations [a; α], ratio to the forwardKinematics(q, q̇, q̈) + "
+        "getFrameClassicalAcceleration loop):",
+        render.table(headers, rows),
+    ]
 
 
 def _peers_text(peers: dict) -> list[str]:

@@ -39,170 +39,191 @@ __all__ = ["ACCELERATION", "JACOBIAN_DOT", "dot_kernel", "launch"]
 JACOBIAN_DOT, ACCELERATION = 0, 1
 
 
-@njit(cache=True, fastmath={"contract"})
-def _screws(geom, ints, ZO, Qdt, V, JT, DT):
-    """The chunk's screw-form ``J`` into ``JT`` and ``J̇`` into ``DT``; the end body's twist into ``V``.
+# Rows of the work block X (one quantity of the chunk's B configurations per row, at X[row B + b]).
+# Every computing loop reads and writes X alone, at offsets that are compile-time constants, so that
+# the compiler sees that its rows do not overlap and turns the loop over b into SIMD instructions
+# (separate scratch arrays would make it give up: it cannot prove they do not alias); the rows
+# are copied in from the chunk's scratch and out to it by loops of two arrays each.
+_ZO, _V, _J, _D, _QD, _P, _W, _R, _O = 0, 6, 12, 18, 24, 25, 28, 31, 40
+#: Rows of the work block.
+X_ROWS = 46
 
-    Rows ``[w; m]``: angular, then the velocity of the body point at the origin of {0}. ``V`` rows
-    ``[ω; v_o]`` [rad/s, m/s]. Branch-free over the chunk: a prismatic joint's screw is
-    ``[0; z]``, a revolute one's ``[z; o x z]``, by the weights ``rv``, ``pv``.
+
+@njit(cache=True, fastmath={"contract"})
+def _copy(dst, src):
+    """``dst[:] = src`` (same length)."""
+    for k in range(src.shape[0]):
+        dst[k] = src[k]
+
+
+@njit(cache=True, fastmath={"contract"})
+def _add(dst, src):
+    """``dst[:] += src`` (same length)."""
+    for k in range(src.shape[0]):
+        dst[k] += src[k]
+
+
+@njit(cache=True, fastmath={"contract"})
+def _screw_rates(X, mul, rv, pv):
+    """One joint over the chunk: its screw ``mul S`` into rows ``_J``, ``mul Ṡ`` into ``_D``; ``V += q̇ S``.
+
+    ``z``, ``o`` in rows ``_ZO``, the twist ``V = [ω; v_o]`` of the body carrying the joint in
+    ``_V``, the rate of its column in ``_QD``. Branch-free: a revolute joint (``rv`` 1, ``pv`` 0)
+    has ``S = [z; o x z]``, a prismatic one (``rv`` 0, ``pv`` 1) ``[0; z]``; ``Ṡ = V x S =
+    [ω x s; v_o x s + ω x u]``.
+    """
+    for b in range(B):
+        zx, zy, zz = X[_ZO * B + b], X[(_ZO + 1) * B + b], X[(_ZO + 2) * B + b]
+        ox, oy, oz = X[(_ZO + 3) * B + b], X[(_ZO + 4) * B + b], X[(_ZO + 5) * B + b]
+        sx, sy, sz = rv * zx, rv * zy, rv * zz
+        ux = rv * (oy * zz - oz * zy) + pv * zx
+        uy = rv * (oz * zx - ox * zz) + pv * zy
+        uz = rv * (ox * zy - oy * zx) + pv * zz
+        wx, wy, wz = X[_V * B + b], X[(_V + 1) * B + b], X[(_V + 2) * B + b]
+        mx, my, mz = X[(_V + 3) * B + b], X[(_V + 4) * B + b], X[(_V + 5) * B + b]
+        X[_J * B + b] = mul * sx
+        X[(_J + 1) * B + b] = mul * sy
+        X[(_J + 2) * B + b] = mul * sz
+        X[(_J + 3) * B + b] = mul * ux
+        X[(_J + 4) * B + b] = mul * uy
+        X[(_J + 5) * B + b] = mul * uz
+        X[_D * B + b] = mul * (wy * sz - wz * sy)
+        X[(_D + 1) * B + b] = mul * (wz * sx - wx * sz)
+        X[(_D + 2) * B + b] = mul * (wx * sy - wy * sx)
+        X[(_D + 3) * B + b] = mul * ((my * sz - mz * sy) + (wy * uz - wz * uy))
+        X[(_D + 4) * B + b] = mul * ((mz * sx - mx * sz) + (wz * ux - wx * uz))
+        X[(_D + 5) * B + b] = mul * ((mx * sy - my * sx) + (wx * uy - wy * ux))
+        rate = mul * X[_QD * B + b]
+        X[_V * B + b] = wx + rate * sx
+        X[(_V + 1) * B + b] = wy + rate * sy
+        X[(_V + 2) * B + b] = wz + rate * sz
+        X[(_V + 3) * B + b] = mx + rate * ux
+        X[(_V + 4) * B + b] = my + rate * uy
+        X[(_V + 5) * B + b] = mz + rate * uz
+
+
+@njit(cache=True, fastmath={"contract"})
+def _screws(geom, ints, ZO, Qdt, X, JT, DT):
+    """The chunk's screw-form ``J`` into ``JT`` and ``J̇`` into ``DT``; the end body's twist in rows ``_V``.
+
+    Rows ``[w; m]``: angular, then the velocity of the body point at the origin of {0}; the twist
+    ``[ω; v_o]`` [rad/s, m/s]. A mimic joint adds its ``multiplier ×`` screw to its primary's column.
     """
     JT[:] = 0.0
     DT[:] = 0.0
-    V[:] = 0.0
-    w0, w1, w2 = V[0:B], V[B : 2 * B], V[2 * B : 3 * B]
-    m0, m1, m2 = V[3 * B : 4 * B], V[4 * B : 5 * B], V[5 * B : 6 * B]
+    X[_V * B : (_V + 6) * B] = 0.0
     for j in range(geom.shape[0]):
-        mul = geom[j, 12]
         col = ints[j, 1]
         pv = 1.0 if ints[j, 0] == 1 else 0.0
-        rv = 1.0 - pv
-        z0, z1, z2 = (
-            ZO[6 * j * B : (6 * j + 1) * B],
-            ZO[(6 * j + 1) * B : (6 * j + 2) * B],
-            ZO[(6 * j + 2) * B : (6 * j + 3) * B],
-        )
-        o0, o1, o2 = (
-            ZO[(6 * j + 3) * B : (6 * j + 4) * B],
-            ZO[(6 * j + 4) * B : (6 * j + 5) * B],
-            ZO[(6 * j + 5) * B : (6 * j + 6) * B],
-        )
-        qd = Qdt[col * B : (col + 1) * B]
-        c0 = 6 * col * B
-        J0, J1, J2 = JT[c0 : c0 + B], JT[c0 + B : c0 + 2 * B], JT[c0 + 2 * B : c0 + 3 * B]
-        J3, J4, J5 = JT[c0 + 3 * B : c0 + 4 * B], JT[c0 + 4 * B : c0 + 5 * B], JT[c0 + 5 * B : c0 + 6 * B]
-        D0, D1, D2 = DT[c0 : c0 + B], DT[c0 + B : c0 + 2 * B], DT[c0 + 2 * B : c0 + 3 * B]
-        D3, D4, D5 = DT[c0 + 3 * B : c0 + 4 * B], DT[c0 + 4 * B : c0 + 5 * B], DT[c0 + 5 * B : c0 + 6 * B]
-        for b in range(B):
-            zx, zy, zz, ox, oy, oz = z0[b], z1[b], z2[b], o0[b], o1[b], o2[b]
-            sx, sy, sz = rv * zx, rv * zy, rv * zz
-            ux = rv * (oy * zz - oz * zy) + pv * zx
-            uy = rv * (oz * zx - ox * zz) + pv * zy
-            uz = rv * (ox * zy - oy * zx) + pv * zz
-            wx, wy, wz, mx, my, mz = w0[b], w1[b], w2[b], m0[b], m1[b], m2[b]
-            # Ṡ = V x S = [ω x s; v_o x s + ω x u].
-            J0[b] += mul * sx
-            J1[b] += mul * sy
-            J2[b] += mul * sz
-            J3[b] += mul * ux
-            J4[b] += mul * uy
-            J5[b] += mul * uz
-            D0[b] += mul * (wy * sz - wz * sy)
-            D1[b] += mul * (wz * sx - wx * sz)
-            D2[b] += mul * (wx * sy - wy * sx)
-            D3[b] += mul * ((my * sz - mz * sy) + (wy * uz - wz * uy))
-            D4[b] += mul * ((mz * sx - mx * sz) + (wz * ux - wx * uz))
-            D5[b] += mul * ((mx * sy - my * sx) + (wx * uy - wy * ux))
-            rate = mul * qd[b]
-            w0[b], w1[b], w2[b] = wx + rate * sx, wy + rate * sy, wz + rate * sz
-            m0[b], m1[b], m2[b] = mx + rate * ux, my + rate * uy, mz + rate * uz
+        _copy(X[_ZO * B : (_ZO + 6) * B], ZO[6 * j * B : 6 * (j + 1) * B])
+        _copy(X[_QD * B : (_QD + 1) * B], Qdt[col * B : (col + 1) * B])
+        _screw_rates(X, geom[j, 12], 1.0 - pv, pv)
+        _add(JT[6 * col * B : 6 * (col + 1) * B], X[_J * B : (_J + 6) * B])
+        _add(DT[6 * col * B : 6 * (col + 1) * B], X[_D * B : (_D + 6) * B])
 
 
 @njit(cache=True, fastmath={"contract"})
-def _reference_point(W, point, P):
-    """``P`` := the point in {0} [m]: ``p_0_n + R_0_n r`` (where ``point[3]`` is set) or ``p_0_n``."""
+def _reference_point(W, point, X):
+    """Rows ``_P`` := the point in {0} [m]: ``p_0_n + R_0_n r`` (where ``point[3]`` is set) or ``p_0_n``."""
     rx, ry, rz, flag = point[0], point[1], point[2], point[3]
     for i in range(3):
-        Pi = P[i * B : (i + 1) * B]
-        pi = W[(9 + i) * B : (10 + i) * B]
-        ra, rb, rc = (
-            W[3 * i * B : (3 * i + 1) * B],
-            W[(3 * i + 1) * B : (3 * i + 2) * B],
-            W[(3 * i + 2) * B : (3 * i + 3) * B],
-        )
+        Pi = X[(_P + i) * B : (_P + i + 1) * B]
+        _copy(Pi, W[(9 + i) * B : (10 + i) * B])
         if flag != 0.0:
+            R = W[3 * i * B : (3 * i + 3) * B]
             for b in range(B):
-                Pi[b] = pi[b] + (ra[b] * rx + rb[b] * ry + rc[b] * rz)
-        else:
-            for b in range(B):
-                Pi[b] = pi[b]
+                Pi[b] += R[b] * rx + R[B + b] * ry + R[2 * B + b] * rz
 
 
 @njit(cache=True, fastmath={"contract"})
-def _conventional(JT, DT, V, P, n):
-    """``JT``, ``DT`` from the screw form to the conventional ``[v_P; ω]`` at ``P`` [m] in {0}, in place.
+def _conventional_rows(X):
+    """Rows ``_J``, ``_D`` of one column from the screw form to the conventional ``[v_P; ω]``, in place.
 
-    ``v = m - p x w``, ``v̇ = ṁ - p x ẇ - ṗ x w`` with ``ṗ = v_o + ω x p`` the velocity of P.
+    ``v = m - p x w``, ``v̇ = ṁ - p x ẇ - ṗ x w`` with ``ṗ = v_o + ω x p`` the velocity of P
+    (rows ``_P``; the end twist in rows ``_V``).
     """
-    w0, w1, w2, m0, m1, m2 = (
-        V[0:B],
-        V[B : 2 * B],
-        V[2 * B : 3 * B],
-        V[3 * B : 4 * B],
-        V[4 * B : 5 * B],
-        V[5 * B : 6 * B],
-    )
-    p0, p1, p2 = P[0:B], P[B : 2 * B], P[2 * B : 3 * B]
-    for c in range(n):
-        c0 = 6 * c * B
-        J0, J1, J2 = JT[c0 : c0 + B], JT[c0 + B : c0 + 2 * B], JT[c0 + 2 * B : c0 + 3 * B]
-        J3, J4, J5 = JT[c0 + 3 * B : c0 + 4 * B], JT[c0 + 4 * B : c0 + 5 * B], JT[c0 + 5 * B : c0 + 6 * B]
-        D0, D1, D2 = DT[c0 : c0 + B], DT[c0 + B : c0 + 2 * B], DT[c0 + 2 * B : c0 + 3 * B]
-        D3, D4, D5 = DT[c0 + 3 * B : c0 + 4 * B], DT[c0 + 4 * B : c0 + 5 * B], DT[c0 + 5 * B : c0 + 6 * B]
-        for b in range(B):
-            px, py, pz = p0[b], p1[b], p2[b]
-            wx, wy, wz = w0[b], w1[b], w2[b]
-            qx = m0[b] + (wy * pz - wz * py)
-            qy = m1[b] + (wz * px - wx * pz)
-            qz = m2[b] + (wx * py - wy * px)
-            jx, jy, jz = J0[b], J1[b], J2[b]
-            dx, dy, dz = D0[b], D1[b], D2[b]
-            vx = J3[b] - (py * jz - pz * jy)
-            vy = J4[b] - (pz * jx - px * jz)
-            vz = J5[b] - (px * jy - py * jx)
-            ex = D3[b] - (py * dz - pz * dy) - (qy * jz - qz * jy)
-            ey = D4[b] - (pz * dx - px * dz) - (qz * jx - qx * jz)
-            ez = D5[b] - (px * dy - py * dx) - (qx * jy - qy * jx)
-            J0[b], J1[b], J2[b], J3[b], J4[b], J5[b] = vx, vy, vz, jx, jy, jz
-            D0[b], D1[b], D2[b], D3[b], D4[b], D5[b] = ex, ey, ez, dx, dy, dz
+    for b in range(B):
+        px, py, pz = X[_P * B + b], X[(_P + 1) * B + b], X[(_P + 2) * B + b]
+        wx, wy, wz = X[_V * B + b], X[(_V + 1) * B + b], X[(_V + 2) * B + b]
+        qx = X[(_V + 3) * B + b] + (wy * pz - wz * py)
+        qy = X[(_V + 4) * B + b] + (wz * px - wx * pz)
+        qz = X[(_V + 5) * B + b] + (wx * py - wy * px)
+        jx, jy, jz = X[_J * B + b], X[(_J + 1) * B + b], X[(_J + 2) * B + b]
+        dx, dy, dz = X[_D * B + b], X[(_D + 1) * B + b], X[(_D + 2) * B + b]
+        vx = X[(_J + 3) * B + b] - (py * jz - pz * jy)
+        vy = X[(_J + 4) * B + b] - (pz * jx - px * jz)
+        vz = X[(_J + 5) * B + b] - (px * jy - py * jx)
+        ex = X[(_D + 3) * B + b] - (py * dz - pz * dy) - (qy * jz - qz * jy)
+        ey = X[(_D + 4) * B + b] - (pz * dx - px * dz) - (qz * jx - qx * jz)
+        ez = X[(_D + 5) * B + b] - (px * dy - py * dx) - (qx * jy - qy * jx)
+        X[_J * B + b], X[(_J + 1) * B + b], X[(_J + 2) * B + b] = vx, vy, vz
+        X[(_J + 3) * B + b], X[(_J + 4) * B + b], X[(_J + 5) * B + b] = jx, jy, jz
+        X[_D * B + b], X[(_D + 1) * B + b], X[(_D + 2) * B + b] = ex, ey, ez
+        X[(_D + 3) * B + b], X[(_D + 4) * B + b], X[(_D + 5) * B + b] = dx, dy, dz
 
 
 @njit(cache=True, fastmath={"contract"})
-def _angular_velocity(kgeom, kints, ZOk, Qdt, w):
-    """``w`` := ω of the chain's last body [rad/s] in {0}: ``Σ q̇_j z_j`` over its revolute joints."""
+def _conventional(JT, DT, X, n):
+    """``JT``, ``DT`` from the screw form to the conventional form at P (rows ``_P``), column by column."""
+    for c in range(n):
+        Jc, Dc = JT[6 * c * B : 6 * (c + 1) * B], DT[6 * c * B : 6 * (c + 1) * B]
+        _copy(X[_J * B : (_J + 6) * B], Jc)
+        _copy(X[_D * B : (_D + 6) * B], Dc)
+        _conventional_rows(X)
+        _copy(Jc, X[_J * B : (_J + 6) * B])
+        _copy(Dc, X[_D * B : (_D + 6) * B])
+
+
+@njit(cache=True, fastmath={"contract"})
+def _angular_velocity(kgeom, kints, ZOk, Qdt, X):
+    """Rows ``_W`` := ω of the chain's last body [rad/s] in {0}: ``Σ q̇_j z_j`` over its revolute joints."""
+    w = X[_W * B : (_W + 3) * B]
     w[:] = 0.0
-    w0, w1, w2 = w[0:B], w[B : 2 * B], w[2 * B : 3 * B]
     for j in range(kgeom.shape[0]):
         if kints[j, 0] == 0:
             mul = kgeom[j, 12]
             qd = Qdt[kints[j, 1] * B : (kints[j, 1] + 1) * B]
-            z0, z1, z2 = (
-                ZOk[6 * j * B : (6 * j + 1) * B],
-                ZOk[(6 * j + 1) * B : (6 * j + 2) * B],
-                ZOk[(6 * j + 2) * B : (6 * j + 3) * B],
-            )
+            z = ZOk[6 * j * B : (6 * j + 3) * B]
             for b in range(B):
                 rate = mul * qd[b]
-                w0[b] += rate * z0[b]
-                w1[b] += rate * z1[b]
-                w2[b] += rate * z2[b]
+                w[b] += rate * z[b]
+                w[B + b] += rate * z[B + b]
+                w[2 * B + b] += rate * z[2 * B + b]
 
 
 @njit(cache=True, fastmath={"contract"})
-def _in_frame(JT, DT, S, w, n, swap, OT):
-    """``OT`` := ``R_k_0 (J̇_0 - [ω_k]x J_0)`` blockwise (``S``: ``R_0_k`` rows; ``w``: ω_k rows [rad/s]).
+def _rotated_rows(X, swap):
+    """Rows ``_O`` := ``R_k_0 (J̇_0 - [ω_k]x J_0)`` of one column, blockwise; angular first if ``swap``.
+
+    ``J_0``, ``J̇_0`` in rows ``_J``, ``_D``; ``ω_k`` in ``_W``; ``R_0_k`` (row-major) in ``_R``.
+    """
+    for blk in range(2):
+        src = 3 * blk
+        dst = _O + (3 * (1 - blk) if swap else 3 * blk)
+        for b in range(B):
+            wx, wy, wz = X[_W * B + b], X[(_W + 1) * B + b], X[(_W + 2) * B + b]
+            jx, jy, jz = X[(_J + src) * B + b], X[(_J + src + 1) * B + b], X[(_J + src + 2) * B + b]
+            ex = X[(_D + src) * B + b] - (wy * jz - wz * jy)
+            ey = X[(_D + src + 1) * B + b] - (wz * jx - wx * jz)
+            ez = X[(_D + src + 2) * B + b] - (wx * jy - wy * jx)
+            for i in range(3):
+                X[(dst + i) * B + b] = (
+                    X[(_R + i) * B + b] * ex + X[(_R + 3 + i) * B + b] * ey + X[(_R + 6 + i) * B + b] * ez
+                )
+
+
+@njit(cache=True, fastmath={"contract"})
+def _in_frame(JT, DT, S, n, swap, X, OT):
+    """``OT`` := ``R_k_0 (J̇_0 - [ω_k]x J_0)`` blockwise (``S``: ``R_0_k`` rows; ω_k in rows ``_W``).
 
     ``swap``: the angular block first (the body form).
     """
-    w0, w1, w2 = w[0:B], w[B : 2 * B], w[2 * B : 3 * B]
-    r00, r01, r02 = S[0:B], S[B : 2 * B], S[2 * B : 3 * B]
-    r10, r11, r12 = S[3 * B : 4 * B], S[4 * B : 5 * B], S[5 * B : 6 * B]
-    r20, r21, r22 = S[6 * B : 7 * B], S[7 * B : 8 * B], S[8 * B : 9 * B]
+    _copy(X[_R * B : (_R + 9) * B], S[0 : 9 * B])
     for c in range(n):
-        for blk in range(2):
-            src = (6 * c + 3 * blk) * B
-            dst = (6 * c + 3 * (1 - blk if swap else blk)) * B
-            Ja, Jb, Jc = JT[src : src + B], JT[src + B : src + 2 * B], JT[src + 2 * B : src + 3 * B]
-            Da, Db, Dc = DT[src : src + B], DT[src + B : src + 2 * B], DT[src + 2 * B : src + 3 * B]
-            Oa, Ob, Oc = OT[dst : dst + B], OT[dst + B : dst + 2 * B], OT[dst + 2 * B : dst + 3 * B]
-            for b in range(B):
-                jx, jy, jz, wx, wy, wz = Ja[b], Jb[b], Jc[b], w0[b], w1[b], w2[b]
-                ex = Da[b] - (wy * jz - wz * jy)
-                ey = Db[b] - (wz * jx - wx * jz)
-                ez = Dc[b] - (wx * jy - wy * jx)
-                Oa[b] = r00[b] * ex + r10[b] * ey + r20[b] * ez
-                Ob[b] = r01[b] * ex + r11[b] * ey + r21[b] * ez
-                Oc[b] = r02[b] * ex + r12[b] * ey + r22[b] * ez
+        _copy(X[_J * B : (_J + 6) * B], JT[6 * c * B : 6 * (c + 1) * B])
+        _copy(X[_D * B : (_D + 6) * B], DT[6 * c * B : 6 * (c + 1) * B])
+        _rotated_rows(X, swap)
+        _copy(OT[6 * c * B : 6 * (c + 1) * B], X[_O * B : (_O + 6) * B])
 
 
 @njit(cache=True, fastmath={"contract"})
@@ -234,28 +255,29 @@ def _acceleration(JT, DT, Qdt, Qddt, S, n, rotate, A):
 
 @njit(cache=True, fastmath={"contract"})
 def _chunk(geom, ints, kgeom, kints, W, Wk, ZO, ZOk, Qdt, Qddt, variant, point, mode, S):
-    """One chunk's ``J̇`` or accelerations in the scratch ``S`` (``JT, DT, OT, V, P, w, A``).
+    """One chunk's ``J̇`` or accelerations in the scratch ``S`` (``JT, DT, OT, X, A``).
 
     Returns where the result is: 0 ``DT`` (column c, row r at ``[(6c + r) B]``), 1 ``OT`` (the
     same layout) or 2 ``A`` (row r at ``[r B]``).
     """
-    JT, DT, OT, V, P, w, A = S
+    JT, DT, OT, X, A = S
     n = JT.shape[0] // (6 * B)
-    _screws(geom, ints, ZO, Qdt, V, JT, DT)
+    _screws(geom, ints, ZO, Qdt, X, JT, DT)
     if variant == 1 and mode == JACOBIAN_DOT:
         return 0  # screw: [ω; v_o] rows as they are
-    _reference_point(W, point, P)
-    _conventional(JT, DT, V, P, n)
+    _reference_point(W, point, X)
+    _conventional(JT, DT, X, n)
     if mode == ACCELERATION:
         _acceleration(JT, DT, Qdt, Qddt, Wk, n, variant == 3, A)
         return 2
     if variant == 0:
         return 0
     if variant == 2:  # body: {n}'s axes, ω_n of the end body, angular first
-        _in_frame(JT, DT, W, V, n, True, OT)
+        _copy(X[_W * B : (_W + 3) * B], X[_V * B : (_V + 3) * B])
+        _in_frame(JT, DT, W, n, True, X, OT)
     else:
-        _angular_velocity(kgeom, kints, ZOk, Qdt, w)
-        _in_frame(JT, DT, Wk, w, n, False, OT)
+        _angular_velocity(kgeom, kints, ZOk, Qdt, X)
+        _in_frame(JT, DT, Wk, n, False, X, OT)
     return 1
 
 
@@ -284,9 +306,7 @@ def dot_kernel(Q, Qd, Qdd, geom, ints, tip, kgeom, kints, ktip, variant, point, 
             np.empty(6 * n * B),
             np.empty(6 * n * B),
             np.empty(6 * n * B),
-            np.empty(6 * B),
-            np.empty(3 * B),
-            np.empty(3 * B),
+            np.empty(X_ROWS * B),
             np.empty(6 * B),
         )
         for chunk in range(t * chunks // ntasks, (t + 1) * chunks // ntasks):
@@ -303,7 +323,7 @@ def dot_kernel(Q, Qd, Qdd, geom, ints, tip, kgeom, kints, ktip, variant, point, 
             forward_kinematics(Qt, geom, ints, tip, W, ZO, rotation)
             where = _chunk(geom, ints, kgeom, kints, W, Wk, ZO, ZOk, Qdt, Qddt, variant, point, mode, S)
             _copy_out(
-                S[1] if where == 0 else (S[2] if where == 1 else S[6]),
+                S[1] if where == 0 else (S[2] if where == 1 else S[4]),
                 where == 2,
                 rowsel,
                 n,

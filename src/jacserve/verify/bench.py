@@ -15,6 +15,13 @@ For each model, on the same seeded configurations within the joint limits:
   and on one, into an ``np.empty`` one, and with a fresh result per call; each also as a ratio to
   the ``computeFrameJacobian`` loop (median to median, best to best), with its largest absolute
   difference from that loop's result;
+* **second order** throughput [per second] at each N: the batched ``J̇``
+  (:meth:`jacserve.Robot.jacobians_dot` into a reused ``out=``, on all threads and on one) beside
+  the Pinocchio loop of ``computeJointJacobiansTimeVariation`` + ``getFrameJacobianTimeVariation``
+  (``LOCAL_WORLD_ALIGNED``, the conventional form), and the batched accelerations
+  (:meth:`jacserve.Robot.accelerations`) beside the loop of ``forwardKinematics(q, q̇, q̈)`` +
+  ``getFrameClassicalAcceleration``, each with its ratio to its loop (median to median, best to best)
+  and its largest difference from it (:func:`second_order`; seeded joint rates and accelerations);
 * with ``--peers``, whichever of pytorch_kinematics, roboticstoolbox and MuJoCo is installed
   (each absent one is listed as skipped, with a note), through the adapters of
   :mod:`jacserve.verify.peers`, each timed interleaved with a Pinocchio loop of its own rounds
@@ -67,6 +74,7 @@ __all__ = [
     "DEFAULT_MODELS",
     "PEERS",
     "PEER_MAX_BATCH",
+    "SECOND_ORDER_PATHS",
     "SINGLE_ROUNDS",
     "Case",
     "busy_warnings",
@@ -77,6 +85,7 @@ __all__ = [
     "measure_peers",
     "scaling_batch",
     "scaling_joints",
+    "second_order",
     "summary",
     "sweep_rate",
     "versions",
@@ -104,6 +113,16 @@ BATCH_PATHS = (
     "fast-fresh",
     "fast-1-thread",
 )
+
+#: The batched second-order paths, in the order they are timed, each with the Pinocchio loop its
+#: ratios are to.
+SECOND_ORDER_PATHS = {
+    "pinocchio-jacobian-dot": "pinocchio-jacobian-dot",
+    "fast-jacobians-dot": "pinocchio-jacobian-dot",
+    "fast-jacobians-dot-1-thread": "pinocchio-jacobian-dot",
+    "pinocchio-acceleration": "pinocchio-acceleration",
+    "fast-accelerations": "pinocchio-acceleration",
+}
 
 
 #: A path whose median run is this much slower than its best marks the machine as busy.
@@ -237,6 +256,32 @@ class Case:
         )
         for i, q in enumerate(self.Q_pin[:N]):
             out[i] = cfj(model, data, q, fid, ref)
+        return out
+
+    @functools.cached_property
+    def rates(self) -> tuple[np.ndarray, np.ndarray]:
+        """Joint rates [rad/s or m/s] and accelerations [rad/s² or m/s²] ``(N, n)`` beside ``Q``, seeded."""
+        rng = np.random.default_rng([len(self.Q), self.robot.n])
+        return rng.normal(size=self.Q.shape), rng.normal(size=self.Q.shape)
+
+    def pin_dot_loop(self, N: int, out: np.ndarray) -> np.ndarray:
+        """The first N ``J̇`` by ``computeJointJacobiansTimeVariation`` + ``getFrameJacobianTimeVariation``."""
+        pin, model, data, fid, ref = self.pin, self.model, self.data, self.fid, self.pin.LOCAL_WORLD_ALIGNED
+        variation, get = pin.computeJointJacobiansTimeVariation, pin.getFrameJacobianTimeVariation
+        Qd = self.rates[0]
+        for i, q in enumerate(self.Q_pin[:N]):
+            variation(model, data, q, Qd[i])
+            out[i] = get(model, data, fid, ref)
+        return out
+
+    def pin_acceleration_loop(self, N: int, out: np.ndarray) -> np.ndarray:
+        """The first N ``[a; α]`` by ``forwardKinematics(q, q̇, q̈)`` + ``getFrameClassicalAcceleration``."""
+        pin, model, data, fid, ref = self.pin, self.model, self.data, self.fid, self.pin.LOCAL_WORLD_ALIGNED
+        kinematics, classical = pin.forwardKinematics, pin.getFrameClassicalAcceleration
+        Qd, Qdd = self.rates
+        for i, q in enumerate(self.Q_pin[:N]):
+            kinematics(model, data, q, Qd[i], Qdd[i])
+            out[i] = classical(model, data, fid, ref).vector
         return out
 
     def pin_joint_loop(self, N: int, out: np.ndarray) -> np.ndarray:
@@ -394,6 +439,62 @@ def _batched(case: Case, batches: Sequence[int], repeats: int) -> dict:
             r["max_abs_error"] = float(np.max(np.abs(bufs[name] - reference)))
         out[str(N)] = rec
     return out
+
+
+def second_order(case: Case, batches: Sequence[int], repeats: int) -> dict:
+    """Per second of each :data:`SECOND_ORDER_PATHS` path at each N (interleaved, primed), ratios, errors.
+
+    ``J̇`` in the conventional form of the case's frame; the batched paths write into reused
+    buffers. Each record: ``per_s`` (median), ``best_per_s``, ``us_per_item``, ``spread``, ``repeats``,
+    ``baseline`` (the Pinocchio loop it is compared with), ``ratio_to_baseline``,
+    ``best_ratio_to_baseline`` and ``max_abs_error`` (against that loop's result).
+    """
+    robot, frame, n = case.robot, case.frame, case.robot.n
+    out: dict = {}
+    for N in batches:
+        Q, (Qd, Qdd) = case.Q[:N], (a[:N] for a in case.rates)
+        bufs = {name: np.empty((N, 6, n) if "dot" in name else (N, 6)) for name in SECOND_ORDER_PATHS}
+        acc: dict = {}
+        paths = {
+            "pinocchio-jacobian-dot": lambda N=N, b=bufs: case.pin_dot_loop(N, b["pinocchio-jacobian-dot"]),
+            "fast-jacobians-dot": lambda Q=Q, Qd=Qd, b=bufs: robot.jacobians_dot(
+                Q, Qd, frame, out=b["fast-jacobians-dot"]
+            ),
+            "fast-jacobians-dot-1-thread": lambda Q=Q, Qd=Qd, b=bufs: _one_thread(
+                lambda: robot.jacobians_dot(Q, Qd, frame, out=b["fast-jacobians-dot-1-thread"])
+            ),
+            "pinocchio-acceleration": lambda N=N, b=bufs: case.pin_acceleration_loop(
+                N, b["pinocchio-acceleration"]
+            ),
+            "fast-accelerations": lambda Q=Q, Qd=Qd, Qdd=Qdd, acc=acc: acc.update(
+                A=robot.accelerations(Q, Qd, Qdd, frame)
+            ),
+        }
+        times = interleaved(paths, repeats, primed=True)
+        bufs["fast-accelerations"] = acc["A"]
+        rec = {}
+        for name, runs in times.items():
+            st = summary(runs, N)
+            rec[name] = {
+                "per_s": st["median_per_s"],
+                "best_per_s": st["best_per_s"],
+                "us_per_item": st["median_s"] / N * 1e6,
+                "spread": st["spread"],
+                "repeats": len(runs),
+                "baseline": SECOND_ORDER_PATHS[name],
+                "max_abs_error": float(np.max(np.abs(bufs[name] - bufs[SECOND_ORDER_PATHS[name]]))),
+            }
+        out[str(N)] = _second_order_ratios(rec)
+    return out
+
+
+def _second_order_ratios(rec: dict) -> dict:
+    """``rec`` with each path's ratios to its baseline (median to median, best to best) set."""
+    for r in rec.values():
+        base = rec[r["baseline"]]
+        r["ratio_to_baseline"] = r["per_s"] / base["per_s"]
+        r["best_ratio_to_baseline"] = r["best_per_s"] / base["best_per_s"]
+    return rec
 
 
 # ---------------------------------------------------------------------------------- peers
@@ -583,6 +684,16 @@ def _better(a: dict, b: dict) -> dict:
             rec["best_ratio_to_pinocchio"] = rec["best_jacobians_per_s"] / base["best_jacobians_per_s"]
             rec["max_abs_error"] = max(recs[name]["max_abs_error"], b["batched"][N][name]["max_abs_error"])
         out["batched"][N] = merged
+    if "second_order" in a and "second_order" in b:
+        out["second_order"] = {
+            N: _second_order_ratios(
+                {
+                    name: dict(max(rec, b["second_order"][N][name], key=lambda r: r["best_per_s"]))
+                    for name, rec in recs.items()
+                }
+            )
+            for N, recs in a["second_order"].items()
+        }
     return out
 
 
@@ -597,6 +708,13 @@ def busy_warnings(data: dict) -> list[str]:
                     f"{name} N={N}: the Pinocchio loop's runs spread by {r['spread']:.0%} (best "
                     f"{r['best_jacobians_per_s']:.3g}, median {r['jacobians_per_s']:.3g} J/s): the machine "
                     "was busy; compare best with best, and rerun on a quiet machine"
+                )
+        for N, rec in entry.get("second_order", {}).items():
+            r = rec["pinocchio-jacobian-dot"]
+            if r["spread"] > BUSY_SPREAD:
+                out.append(
+                    f"{name} N={N}: the Pinocchio J̇ loop's runs spread by {r['spread']:.0%}: busy machine; "
+                    "compare best with best"
                 )
         spreads = {  # one baseline per N, shared by the peers timed in its rounds
             N: r["pinocchio_spread"]
@@ -767,6 +885,7 @@ def _model_entry(
         "n": robot.n,
         "single": _single_calls(case, repeats),
         "batched": _batched(case, batches, repeats),
+        "second_order": second_order(case, batches, repeats),
     }
     if peers:
         entry["peers"] = _peers(case, batches, repeats)
