@@ -9,6 +9,7 @@ kept. Writes
 * ``benchmarks/results/jacobians.json`` and ``jacobians.png``: ``jacserve bench planar-2r ur5 panda
   --peers --scaling`` (single calls, batched paths at N = 1e3, 1e4, 1e5, the peers, cost vs joints
   and vs N up to 1e7 in bounded memory);
+  and the batched second order (J̇ and accelerations beside their Pinocchio loops);
 * ``benchmarks/results/sweep_rates.json``: a whole UR5 sweep with every measure, and with the default ones;
 * ``benchmarks/results/fallback.json``: ``jacserve bench ur5`` with ``JACSERVE_DISABLE_NUMBA=1``;
 * ``benchmarks/results/http.json``: the service end to end on loopback, a real server each: binary
@@ -149,6 +150,7 @@ def figures_table(jac: dict, sweeps: dict, fallback: dict, http: dict) -> str:
                 "computeFrameJacobian bound once, no reshape",
             )
         )
+    lines += second_order_rows(jac)
     single = jac["models"]["ur5"]["single"]
     pin = single["pinocchio"]
     path_note = "compiled hot path" if jac["versions"].get("single_call") == "compiled" else "Python path"
@@ -265,6 +267,41 @@ def figures_table(jac: dict, sweeps: dict, fallback: dict, http: dict) -> str:
     if warn:
         out += ["", *warn]
     return "\n".join(out)
+
+
+def second_order_rows(jac: dict) -> list[str]:
+    """Rows of the batched J̇ and accelerations at N = 1e5 (UR5, Panda) beside their Pinocchio loops.
+
+    From the bench's ``second_order`` records (:func:`jacserve.verify.bench.second_order`): J̇ against
+    the computeJointJacobiansTimeVariation + getFrameJacobianTimeVariation loop (target ≥ 10×),
+    accelerations against forwardKinematics(q, q̇, q̈) + getFrameClassicalAcceleration.
+    """
+    rows = []
+    for model in ("ur5", "panda"):
+        rec = jac["models"][model].get("second_order", {}).get("100000")
+        if rec is None:
+            continue
+        for path, target, goal in (
+            ("fast-jacobians-dot", "≥ 10× the Pinocchio J̇ loop", 10.0),
+            ("fast-jacobians-dot-1-thread", "reported", None),
+            ("fast-accelerations", "reported", None),
+        ):
+            r, base = rec[path], rec[rec[path]["baseline"]]
+            busy = f"baseline spread {base['spread']:.0%}"
+            busy += " (busy)" if base["spread"] > BUSY_SPREAD else ""
+            rows.append(
+                _row(
+                    f"{model} N=1e5, {path} [per s]",
+                    target,
+                    f"{_g(r['best_per_s'])} = {r['best_ratio_to_baseline']:.1f}× best",
+                    base["best_per_s"],
+                    base["per_s"],
+                    None if goal is None else r["best_ratio_to_baseline"] >= goal,
+                    f"median {_g(r['per_s'])} = {r['ratio_to_baseline']:.1f}×; {busy}; "
+                    f"max abs error {r['max_abs_error']:.1e}",
+                )
+            )
+    return rows
 
 
 def peers_table(models: dict, batches=None) -> str:
