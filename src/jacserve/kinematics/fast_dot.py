@@ -38,7 +38,7 @@ from .buffers import check_out
 if TYPE_CHECKING:  # pragma: no cover
     from .model import KinematicModel
 
-__all__ = ["accelerations", "jacobians_dot", "status"]
+__all__ = ["accelerations", "jacobians_dot", "status", "warm_up"]
 
 _VARIANT = {Form.CONVENTIONAL: 0, Form.SCREW: 1, Form.BODY: 2}
 _IN_K = 3
@@ -88,6 +88,23 @@ def _run(args: tuple, N: int) -> float | None:
     if first:
         _state["first_call_s"] = time.perf_counter() - t0
     return result
+
+
+def warm_up() -> dict:
+    """Compile (or load from numba's disk cache) the second-order kernel now, on a tiny problem.
+
+    Returns :func:`status`. One call types every variant: the form, the mode and the point are
+    values, not types, of the kernel's arguments.
+    """
+    if _kernels() is not None:
+        geom = np.zeros((1, 14))
+        geom[0, [0, 4, 8, 12]] = 1.0
+        ints = np.array([[0, 0, 1]], dtype=np.int64)
+        tip = np.r_[np.eye(3).ravel(), np.zeros(3)]
+        Q = np.zeros((1, 1))
+        rows = np.arange(6, dtype=np.int64)
+        _run((Q, Q, Q, geom, ints, tip, geom, ints, tip, 0, np.zeros(4), rows, 0, np.empty(6)), 1)
+    return status()
 
 
 def _input(A) -> np.ndarray:

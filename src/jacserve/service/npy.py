@@ -15,6 +15,14 @@ bounded to :data:`MAX_HEADER_BYTES`. Worker side, :func:`compute` runs the batch
 the ``(N, m, n)`` array's ``.npy`` bytes plus the labels echoed in the response headers.
 A configuration holding NaN or infinity is refused (422, naming its row).
 
+Second order (:data:`QUANTITIES`): with ``quantity=jacobian_dot`` the body is ``(N, 2n)``, each row
+a configuration and its joint rates ``[q | qdot]`` [rad or m | rad/s or m/s], and the answer the
+``(N, m, n)`` ``J̇`` of the form (``Robot.jacobians_dot``); with ``quantity=acceleration`` it is
+``(N, 3n)``, ``[q | qdot | qddot]`` (joint accelerations in rad/s² or m/s²), and the answer the
+``(N, m)`` ``[a; α]`` [m/s², rad/s²] (``Robot.accelerations``, conventional, rows ``ax … alphaz``).
+Both take a ``point`` (x, y, z [m] in the frame's coordinates). ``quantity=jacobian``, the default,
+is the first-order endpoint as it always was: an existing client sends and gets what it did.
+
 The labels travel in ``X-Jacserve-*`` response headers (:func:`label_headers`), each value
 percent-encoded UTF-8 (RFC 3986, :func:`header_value`): a header line holds visible ASCII only, so a
 legal non-ASCII frame name (``gelenk_ü``) goes out as ``gelenk_%C3%BC`` and any name, however
@@ -33,6 +41,7 @@ __all__ = [
     "LABELS",
     "MAGIC",
     "MAX_HEADER_BYTES",
+    "QUANTITIES",
     "NpyError",
     "compute",
     "header_value",
@@ -46,7 +55,9 @@ MAGIC = b"\x93NUMPY"
 MAX_HEADER_BYTES = 4096
 _FLOAT64_LE = "<f8"
 #: The labels :func:`compute` answers, in the order of their ``X-Jacserve-*`` headers.
-LABELS = ("form", "frame", "rows", "expressed_in", "reference_point", "shape")
+LABELS = ("form", "frame", "rows", "expressed_in", "reference_point", "shape", "quantity")
+#: What the endpoint computes, and the blocks of ``n`` columns each request row holds for it.
+QUANTITIES = {"jacobian": ("q",), "jacobian_dot": ("q", "qdot"), "acceleration": ("q", "qdot", "qddot")}
 #: Characters a header value keeps as they are: visible ASCII and the space, but not ``%``.
 _HEADER_SAFE = "".join(chr(c) for c in range(0x20, 0x7F) if chr(c) != "%")
 _EDGE_SPACES = re.compile(r"^ +| +$")
@@ -87,13 +98,14 @@ def label_headers(labels: dict) -> dict[str, str]:
     }
 
 
-def parse_request(body: bytes, n: int, max_rows: int) -> tuple[int, int]:
+def parse_request(body: bytes, n: int, max_rows: int, quantity: str = "jacobian") -> tuple[int, int]:
     """Check a request body and return ``(N, data_offset)``.
 
     Args:
         body: the raw body.
         n: the model's joint variables.
         max_rows: most configurations.
+        quantity: a key of :data:`QUANTITIES`: each row holds that many blocks of ``n`` values.
 
     Raises:
         NpyError: not a ``.npy`` array of ``(N, n)`` little-endian float64 in C order, ``N`` out of
@@ -126,8 +138,14 @@ def parse_request(body: bytes, n: int, max_rows: int) -> tuple[int, int]:
     if not (isinstance(shape, tuple) and len(shape) == 2 and all(isinstance(d, int) for d in shape)):
         raise NpyError(f"the array's shape is {shape!r}; send a 2-D array (N, {n}) of configurations")
     rows, cols = shape
-    if cols != n:
-        raise NpyError(f"the array has {cols} columns; this model has {n} joint variables: send (N, {n})")
+    blocks = QUANTITIES[quantity]
+    if cols != n * len(blocks):
+        if len(blocks) == 1:
+            raise NpyError(f"the array has {cols} columns; this model has {n} joint variables: send (N, {n})")
+        raise NpyError(
+            f"the array has {cols} columns; quantity={quantity} takes rows [{' | '.join(blocks)}] of this "
+            f"model's {n} joint variables each: send (N, {n * len(blocks)})"
+        )
     if not 1 <= rows <= max_rows:
         raise NpyError(f"the array has {rows} configurations; this server takes 1 to {max_rows} per request")
     offset = start + size
@@ -155,16 +173,21 @@ def compute(robot, params: dict, payload: memoryview) -> tuple[bytearray, dict[s
     import numpy as np
 
     N, offset = int(params["rows"]), int(params["offset"])
-    Q = np.frombuffer(payload, dtype="<f8", count=N * robot.n, offset=offset).reshape(N, robot.n)
+    quantity = params.get("quantity") or "jacobian"
+    width = robot.n * len(QUANTITIES[quantity])
+    A = np.frombuffer(payload, dtype="<f8", count=N * width, offset=offset).reshape(N, width)
     kw = {k: params[k] for k in ("frame", "form", "expressed_in") if params.get(k) is not None}
     if params.get("rows_sel") is not None:
         kw["rows"] = params["rows_sel"]
-    bad = ~np.isfinite(Q).all(axis=1)
+    bad = ~np.isfinite(A).all(axis=1)
     if bad.any():
         from ..core.errors import ConfigurationError
 
         k = int(np.flatnonzero(bad)[0])
         raise ConfigurationError(f"configuration {k} of the array holds NaN or infinity; send finite values")
+    if quantity != "jacobian":
+        return _second_order(robot, A, quantity, kw, params.get("point"))
+    Q = A
     first = robot.jacobian(Q[0], **kw)  # the labels of every row of the answer
     shape = (N, len(first.rows), robot.n)
     header = npy_header(shape)
@@ -182,5 +205,51 @@ def compute(robot, params: dict, payload: memoryview) -> tuple[bytearray, dict[s
         "expressed_in": str(first.expressed_in),
         "reference_point": str(first.reference_point),
         "shape": ",".join(str(d) for d in J.shape),
+        "quantity": quantity,
+    }
+    return answer, labels
+
+
+def _answer(shape: tuple[int, ...]):
+    """The ``.npy`` answer buffer of ``shape`` (header written) and a float64 view of its data block."""
+    import numpy as np
+
+    header = npy_header(shape)
+    answer = bytearray(len(header) + 8 * int(np.prod(shape)))
+    answer[: len(header)] = header
+    return answer, np.frombuffer(answer, dtype="<f8", offset=len(header)).reshape(shape)
+
+
+def _second_order(robot, A, quantity: str, kw: dict, point) -> tuple[bytearray, dict[str, str]]:
+    """``J̇`` ``(N, m, n)`` or accelerations ``(N, m)`` of a checked ``[q | qdot (| qddot)]`` array."""
+    n = robot.n
+    Q, Qd = A[:, :n], A[:, n : 2 * n]
+    if quantity == "jacobian_dot":
+        first = robot.jacobian_dot(Q[0], Qd[0], point=point, **kw)  # the labels of every row
+        answer, out = _answer((A.shape[0], len(first.rows), n))
+        robot.jacobians_dot(Q, Qd, point=point, out=out, **kw)
+        form = first.form
+    else:
+        if kw.pop("form", "conventional") != "conventional":
+            from ..core.errors import InputError
+
+            raise InputError(
+                "quantity=acceleration is the conventional [a; α] of the frame; leave form out "
+                "(or form=conventional)",
+                field="form",
+            )
+        Qdd = A[:, 2 * n :]
+        first = robot.acceleration(Q[0], Qd[0], Qdd[0], point=point, **kw)
+        answer, out = _answer((A.shape[0], len(first.rows)))
+        out[...] = robot.accelerations(Q, Qd, Qdd, point=point, **kw)
+        form = "conventional"
+    labels = {
+        "form": form,
+        "frame": str(first.frame),
+        "rows": ",".join(first.rows),
+        "expressed_in": str(first.expressed_in),
+        "reference_point": str(first.reference_point),
+        "shape": ",".join(str(d) for d in out.shape),
+        "quantity": quantity,
     }
     return answer, labels

@@ -165,9 +165,10 @@ def worker_main(conn, config: dict) -> None:
     # The compiled kernels first, outside the server's start timer: the first start on a machine
     # compiles them (a minute or more on a busy one), later starts load them from numba's disk cache.
     conn.send_bytes(b'{"preparing": "kernels"}')
-    from ..kinematics import fast
+    from ..kinematics import fast, fast_dot
 
     fast.warm_up()
+    fast_dot.warm_up()  # the batched J̇ and accelerations of the binary endpoint
     conn.send_bytes(b'{"prepared": "kernels"}')
     engine = Engine(config)
     engine.warm_up()
