@@ -40,6 +40,7 @@ NEVER_FOR_ONE_CONFIGURATION = (
     "jacserve.native",
     "jacserve.analysis.sweep",
     "jacserve.analysis.scan",
+    "jacserve.kinematics.fast_dot",
     "jacserve.core.report_results",
     "jacserve.cli.commands_analyze",
     "jacserve.cli.commands_batch",

@@ -19,7 +19,6 @@ import numpy as np
 
 from ..core.conventions import ANALYTICAL, Form, natural_frame, parse_form, select_rows
 from ..core.errors import ConfigurationError, InputError
-from ..kinematics import fast_dot
 from ..kinematics.point import parse_point
 from .acceleration import acceleration_rows
 
@@ -90,6 +89,8 @@ class BatchedSecondOrder:
         self.frame_id(natural_frame(form, frame, self.base_frame, expressed_in))
         idx = np.asarray(select_rows(rows, form)[0], dtype=np.int64)
         r = parse_point(point)
+        from ..kinematics import fast_dot  # the batched kernels: imported on first use
+
         return fast_dot.jacobians_dot(self, Q, Qdot, frame, form, idx, expressed_in, r, out, checked)
 
     def accelerations(
@@ -114,6 +115,8 @@ class BatchedSecondOrder:
         self.frame_id(natural_frame(Form.CONVENTIONAL, frame, self.base_frame, expressed_in))
         idx = np.asarray(acceleration_rows(rows)[0], dtype=np.int64)
         r = parse_point(point)
+        from ..kinematics import fast_dot  # the batched kernels: imported on first use
+
         return fast_dot.accelerations(self, Q, Qdot, Qddot, frame, idx, expressed_in, r, checked)
 
 
