@@ -223,6 +223,71 @@ def test_the_numpy_twin_called_directly_equals_the_kernel(robot, rng):
     assert_close(twin, r.accelerations(Q, Qd, Qdd, frame, expressed_in=mid), TOL, "twin accelerations")
 
 
+@pytest.mark.parametrize("name", list(MODELS))
+@pytest.mark.parametrize("orientation", ["rpy", "quaternion", "exponential"])
+def test_analytical_jacobians_dot_equal_the_single_configuration_ones(robot, rng, backend, name, orientation):
+    r = load(robot, name)
+    tip, mid, _ = _cases(r, name)
+    Q, Qd, _ = _batch(r, rng, 25)
+    last = {"rpy": "yaw_dot", "quaternion": "qz_dot", "exponential": "rx_dot"}[orientation]
+    for frame, kw in ((tip, {}), (mid, {"point": POINT}), (tip, {"rows": f"{last},vx"})):
+        got = r.jacobians_dot(Q, Qd, frame, form="analytical", orientation=orientation, **kw)
+        ref = np.array(
+            [
+                r.jacobian_dot(Q[i], Qd[i], frame, form="analytical", orientation=orientation, **kw).matrix
+                for i in range(len(Q))
+            ]
+        )
+        assert_close(got, ref, TOL, f"{name} {frame} {orientation} {kw}")
+    # and the derivative of the batched analytical Jacobians' matrices along q̇ (none exists batched:
+    # each from the single call, at shifted configurations)
+    fd = richardson(
+        lambda t: np.array(
+            [
+                r.jacobian(Q[i] + t * Qd[i], tip, form="analytical", orientation=orientation).matrix
+                for i in range(5)
+            ]
+        )
+    )
+    got = r.jacobians_dot(Q[:5], Qd[:5], tip, form="analytical", orientation=orientation)
+    assert_close(got, fd, FD_TOL, f"{name} analytical {orientation} vs differences")
+
+
+PITCH_ARM = """<robot name="pitch"><link name="base"/><link name="a"/><link name="tip"/>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="a"/><axis xyz="0 1 0"/>
+    <limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+  <joint name="j2" type="revolute"><parent link="a"/><child link="tip"/><origin xyz="0.3 0 0"/>
+    <axis xyz="0 0 1"/>
+    <limit lower="-3" upper="3" effort="1" velocity="1"/></joint></robot>"""
+
+
+def test_analytical_at_a_representation_singularity_names_the_configuration(robot, rng):
+    """rpy: pitch = π/2 (a turn of π/2 about y); the rotation vector: a half turn (UR5 at q = 0)."""
+    r = jacserve.load_urdf(PITCH_ARM, frame="tip")
+    Q, Qd = np.array([[0.1, 0.2], [0.3, -0.4], [np.pi / 2, 0.0]]), np.ones((3, 2))
+    with pytest.raises(jacserve.SingularError) as info:
+        r.jacobians_dot(Q, Qd, form="analytical", orientation="rpy")
+    assert "configuration 2" in _one_line_text(info.value) and "gimbal lock" in str(info.value)
+    with pytest.raises(jacserve.SingularError):  # the single call agrees
+        r.jacobian_dot(Q[2], Qd[2], form="analytical", orientation="rpy")
+    r.jacobians_dot(Q[:2], Qd[:2], form="analytical", orientation="rpy")  # away from it: fine
+    ur5 = robot("ur5")
+    Q, Qd, _ = _batch(ur5, rng, 4)
+    Q[1] = 0.0
+    with pytest.raises(jacserve.SingularError) as info:
+        ur5.jacobians_dot(Q, Qd, "tool0", form="analytical", orientation="exponential")
+    assert "configuration 1" in _one_line_text(info.value) and "quaternion" in str(info.value)
+    with pytest.raises(jacserve.SingularError):
+        ur5.jacobian_dot(Q[1], Qd[1], "tool0", form="analytical", orientation="exponential")
+    ur5.jacobians_dot(Q, Qd, "tool0", form="analytical", orientation="quaternion")  # none there
+
+
+def _one_line_text(exc) -> str:
+    text = str(exc)
+    assert "\n" not in text and text, text
+    return text
+
+
 # ------------------------------------------------------------------------------------- accelerations
 @pytest.mark.parametrize("name", list(MODELS))
 def test_accelerations_equal_pinocchio_classical_acceleration(robot, rng, backend, name):
@@ -298,7 +363,15 @@ def test_bad_input_gets_one_line_errors(robot, rng, monkeypatch, backend_name):
         (lambda: r.accelerations(Q, Qd, Qdd[:7]), ConfigurationError, "Qddot has 7 rows and Q has 300"),
         (lambda: r.accelerations(Q, Qd, "x"), ConfigurationError, "Qddot"),
         (lambda: r.jacobians_dot(Q, Qd, form="polar"), InputError, "unknown form 'polar'"),
-        (lambda: r.jacobians_dot(Q, Qd, form="analytical"), InputError, "conventional, screw or body"),
+        (lambda: r.jacobians_dot(Q, Qd, form="analytical"), InputError, "needs one"),
+        (lambda: r.jacobians_dot(Q, Qd, orientation="rpy"), InputError, "goes with the analytical form"),
+        (lambda: r.jacobians_dot(Q, Qd, form="analytical", orientation="euler"), InputError, "euler"),
+        (
+            lambda: r.jacobians_dot(Q, Qd, form="analytical", orientation="rpy", expressed_in="tool0"),
+            InputError,
+            "expressed_in applies to the conventional form",
+        ),
+        (lambda: r.jacobians_dot(Q, Qd, form="analytical", orientation="rpy", rows="wx"), InputError, "wx"),
         (lambda: r.jacobians_dot(Q, Qd, frame="nope"), FrameError, "unknown frame 'nope'"),
         (lambda: r.jacobians_dot(Q, Qd, form="screw", expressed_in="tool0"), InputError, "conventional"),
         (lambda: r.jacobians_dot(Q, Qd, rows="vx,zz"), InputError, "zz"),

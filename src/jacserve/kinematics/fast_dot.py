@@ -6,6 +6,9 @@ For configurations ``Q`` ``(N, n)`` [rad or m] and joint rates ``Qdot`` ``(N, n)
   (in {0} or the axes of a frame {k}), screw or body form, of a frame's origin or of a point fixed
   on it, task rows selected; the same matrices as :mod:`jacserve.kinematics.jacobian_dot` computes
   one configuration at a time through Pinocchio;
+* :func:`analytical_jacobians_dot`: the analytical form's ``J̇_A = [J̇_0,v; Ė J_0,ω + E J̇_0,ω]``
+  (:mod:`jacserve.kinematics.analytical`), from the batched ``J_0``, ``J̇_0`` and the whole-array
+  rate maps of :mod:`jacserve.core.orientation_batch`;
 * :func:`accelerations`: ``[a; α] = J_0 q̈ + J̇_0 q̇`` [m/s², rad/s²] with ``Qddot`` ``(N, n)``
   [rad/s² or m/s²]: the classical acceleration of the frame's origin (or point) and the angular
   acceleration, in {0}'s axes or, re-expressed, in {k}'s (``R_k_0`` times the vector, as
@@ -38,7 +41,7 @@ from .buffers import check_out
 if TYPE_CHECKING:  # pragma: no cover
     from .model import KinematicModel
 
-__all__ = ["accelerations", "jacobians_dot", "status", "warm_up"]
+__all__ = ["accelerations", "analytical_jacobians_dot", "jacobians_dot", "status", "warm_up"]
 
 _VARIANT = {Form.CONVENTIONAL: 0, Form.SCREW: 1, Form.BODY: 2}
 _IN_K = 3
@@ -222,3 +225,49 @@ def accelerations(
     from . import _dotnumpy  # numba unavailable: the same algorithm in NumPy, block by block
 
     return _dotnumpy.accelerations(Q, Qdot, Qddot, chain, k_chain, in_k, idx, point, out)
+
+
+def analytical_jacobians_dot(
+    robot: KinematicModel,
+    Q: np.ndarray,
+    Qdot: np.ndarray,
+    frame: str,
+    orientation,
+    idx: np.ndarray,
+    point: np.ndarray | None = None,
+    out: np.ndarray | None = None,
+    checked: bool = True,
+) -> np.ndarray:
+    """The analytical ``J̇_A`` ``(N, m, n)`` of ``frame`` (or ``point`` on it) for ``orientation``.
+
+    Args:
+        robot: the model.
+        Q: ``(N, n)`` float64 configurations [rad or m], shape checked.
+        Qdot: ``(N, n)`` float64 joint rates [rad/s or m/s], shape checked.
+        frame: the end-effector frame {n}, checked.
+        orientation: ``rpy``, ``quaternion`` or ``exponential`` (of ``R_0_n``).
+        idx: rows of ``[vx vy vz`` then the orientation's rates``]``.
+        point: 3 coordinates [m] in ``frame``'s frame, or ``None`` (its origin).
+        out: optional ``(N, m, n)`` float64 buffer, overwritten and returned.
+        checked: whether the values are known finite (as for :func:`jacobians_dot`).
+
+    Raises:
+        SingularError: a configuration at its representation's singularity (the first named).
+    """
+    from ..core.orientation_batch import rate_maps, rate_maps_dot
+
+    J_0_dot = jacobians_dot(
+        robot, Q, Qdot, frame, Form.CONVENTIONAL, np.arange(6), None, point, None, checked
+    )
+    J_0 = fast.jacobians(robot, Q, frame, Form.CONVENTIONAL)  # Q now known finite
+    R, _ = fast.poses(robot, Q, frame)
+    if point is not None:  # v_P = v_n + ω x (R_0_n r)
+        arm = np.einsum("nij,j->ni", R, np.asarray(point, dtype=float))
+        J_0[:, :3] -= np.cross(arm[:, :, None], J_0[:, 3:], axis=1)
+    omega = np.einsum("nrc,nc->nr", J_0[:, 3:], np.asarray(Qdot, dtype=float))
+    E, E_dot = rate_maps(R, orientation), rate_maps_dot(R, orientation, omega)
+    J_A_dot = np.concatenate((J_0_dot[:, :3], E_dot @ J_0[:, 3:] + E @ J_0_dot[:, 3:]), axis=1)
+    shape = (Q.shape[0], idx.size, robot.n)
+    out = np.empty(shape) if out is None else check_out(out, shape)
+    out[...] = J_A_dot[:, idx]
+    return out
