@@ -10,6 +10,8 @@ runs), and the twin's module is also called directly.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -21,6 +23,8 @@ from jacserve.core.errors import ConfigurationError, FrameError, InputError
 from jacserve.kinematics import _dotnumpy, fast_dot
 
 from helpers import assert_close
+
+FIXTURES = Path(__file__).resolve().parent / "fixtures"
 
 TOL = 1e-12
 FD_TOL = 1e-7  # central differences with Richardson extrapolation (error O(h^4), h = 1e-3)
@@ -176,6 +180,25 @@ def test_jacobians_dot_are_central_differences_of_the_batched_jacobians(robot, r
 
         got = r.jacobians_dot(Q, Qd, frame, point=POINT)
         assert_close(got, richardson(at_point), FD_TOL, f"{name} point")
+
+
+def test_tree_branches_and_the_base_frame(rng, backend):
+    """A mobile manipulator (a 5 km rail, a mimic finger): frames expressed in another branch's frame."""
+    r = jacserve.load(str(FIXTURES / "mobile_gripper.urdf"))
+    Q, Qd, Qdd = _batch(r, rng, 20)
+    for frame, k in (
+        ("right_finger", "camera_link"),
+        ("camera_link", "left_finger"),
+        ("base_footprint", "hand"),
+    ):
+        for form, kw in (("conventional", {"expressed_in": k}), ("body", {}), ("screw", {})):
+            got = r.jacobians_dot(Q, Qd, frame, form=form, point=POINT, **kw)
+            ref = [r.jacobian_dot(Q[i], Qd[i], frame, form=form, point=POINT, **kw).matrix for i in range(20)]
+            assert_close(got, np.array(ref), TOL, f"{frame} {form} {kw}")
+        got = r.accelerations(Q, Qd, Qdd, frame, expressed_in=k)
+        ref = [r.acceleration(Q[i], Qd[i], Qdd[i], frame, expressed_in=k).acceleration for i in range(20)]
+        assert_close(got, np.array(ref), TOL, f"{frame} accelerations in {k}")
+    assert not r.jacobians_dot(Q, Qd, "base_footprint").any()  # no joint moves the base
 
 
 def test_mimic_rates_follow_the_primary(rng, backend):
