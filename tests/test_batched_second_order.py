@@ -68,6 +68,8 @@ def backend(request, monkeypatch):
     if request.param == "numpy":
         monkeypatch.setitem(fast._state, "kernels", None)
         monkeypatch.setitem(fast._state, "reason", "numba is not available (test)")
+    elif fast.backend() != "numba":  # JACSERVE_DISABLE_NUMBA=1, or numba missing: the twin runs alone
+        pytest.skip(f"the compiled kernel does not run here: {fast.status()['reason']}")
     yield request.param
     assert fast_dot.status()["backend"] == request.param
 

@@ -97,16 +97,20 @@ def warm_up() -> dict:
     """Compile (or load from numba's disk cache) the second-order kernel now, on a tiny problem.
 
     Returns :func:`status`. One call types every variant: the form, the mode and the point are
-    values, not types, of the kernel's arguments.
+    values, not types, of the kernel's arguments. Without numba, the NumPy twins are imported
+    instead (a service worker's task then opens no module file).
     """
-    if _kernels() is not None:
-        geom = np.zeros((1, 14))
-        geom[0, [0, 4, 8, 12]] = 1.0
-        ints = np.array([[0, 0, 1]], dtype=np.int64)
-        tip = np.r_[np.eye(3).ravel(), np.zeros(3)]
-        Q = np.zeros((1, 1))
-        rows = np.arange(6, dtype=np.int64)
-        _run((Q, Q, Q, geom, ints, tip, geom, ints, tip, 0, np.zeros(4), rows, 0, np.empty(6)), 1)
+    if _kernels() is None:  # the NumPy twins (and fast's, under them) imported now, not in a task
+        from . import _dotnumpy  # noqa: F401
+
+        return status()
+    geom = np.zeros((1, 14))
+    geom[0, [0, 4, 8, 12]] = 1.0
+    ints = np.array([[0, 0, 1]], dtype=np.int64)
+    tip = np.r_[np.eye(3).ravel(), np.zeros(3)]
+    Q = np.zeros((1, 1))
+    rows = np.arange(6, dtype=np.int64)
+    _run((Q, Q, Q, geom, ints, tip, geom, ints, tip, 0, np.zeros(4), rows, 0, np.empty(6)), 1)
     return status()
 
 
