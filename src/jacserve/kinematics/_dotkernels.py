@@ -109,8 +109,14 @@ def _screws(geom, ints, ZO, Qdt, X, JT, DT):
     Rows ``[w; m]``: angular, then the velocity of the body point at the origin of {0}; the twist
     ``[ω; v_o]`` [rad/s, m/s]. A mimic joint adds its ``multiplier ×`` screw to its primary's column.
     """
-    JT[:] = 0.0
-    DT[:] = 0.0
+    n = JT.shape[0] // (6 * B)
+    first = 0
+    for j in range(geom.shape[0]):
+        first += ints[j, 2]
+    sparse = first < n  # some column has no joint on the chain: it stays zero
+    if sparse:
+        JT[:] = 0.0
+        DT[:] = 0.0
     X[_V * B : (_V + 6) * B] = 0.0
     for j in range(geom.shape[0]):
         col = ints[j, 1]
@@ -118,8 +124,13 @@ def _screws(geom, ints, ZO, Qdt, X, JT, DT):
         _copy(X[_ZO * B : (_ZO + 6) * B], ZO[6 * j * B : 6 * (j + 1) * B])
         _copy(X[_QD * B : (_QD + 1) * B], Qdt[col * B : (col + 1) * B])
         _screw_rates(X, geom[j, 12], 1.0 - pv, pv)
-        _add(JT[6 * col * B : 6 * (col + 1) * B], X[_J * B : (_J + 6) * B])
-        _add(DT[6 * col * B : 6 * (col + 1) * B], X[_D * B : (_D + 6) * B])
+        Jc, Dc = JT[6 * col * B : 6 * (col + 1) * B], DT[6 * col * B : 6 * (col + 1) * B]
+        if ints[j, 2] == 1 and not sparse:  # the column's first joint writes it, a mimic one adds
+            _copy(Jc, X[_J * B : (_J + 6) * B])
+            _copy(Dc, X[_D * B : (_D + 6) * B])
+        else:
+            _add(Jc, X[_J * B : (_J + 6) * B])
+            _add(Dc, X[_D * B : (_D + 6) * B])
 
 
 @njit(cache=True, fastmath={"contract"})
