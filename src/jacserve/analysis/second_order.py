@@ -5,9 +5,8 @@ configurations ``Q`` ``(N, n)`` [rad or m], joint rates ``Qdot`` [rad/s or m/s] 
 accelerations ``Qddot`` [rad/s² or m/s²], the frame, form, rows and point, and hands them to the
 compiled kernels of :mod:`jacserve.kinematics.fast_dot`. The results are the batched twins of the
 single-configuration :meth:`jacserve.Robot.jacobian_dot` (conventional, screw, body or analytical
-form) and
-:meth:`jacserve.Robot.acceleration`, with the same keyword arguments and the same labels, as bare
-arrays: ``(N, m, n)`` and ``(N, m)``.
+form) and :meth:`jacserve.Robot.acceleration`, with the same keyword arguments and the same labels,
+as bare arrays: ``(N, m, n)`` and ``(N, m)``.
 
 Every bad input is a one-line :class:`~jacserve.core.errors.ConfigurationError` or
 :class:`~jacserve.core.errors.InputError`: a wrong shape, a non-finite value (naming the array, the
