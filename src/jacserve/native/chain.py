@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.errors import FrameError, URDFError, choices
+from .yourdfpy_import import import_yourdfpy
 
 __all__ = ["NativeJoint", "NativeTree", "parse"]
 
@@ -103,7 +104,7 @@ class NativeTree:
 
 def parse(xml: str) -> NativeTree:
     """Parse a canonical URDF (from memory) with yourdfpy into a :class:`NativeTree`."""
-    import yourdfpy  # imported here: it pulls in trimesh, which the CLI need not load
+    yourdfpy = import_yourdfpy()  # imported on first use, without trimesh (.yourdfpy_import)
 
     logging.getLogger("yourdfpy").setLevel(logging.CRITICAL)  # its fallbacks log; we validate instead
     try:
