@@ -122,10 +122,11 @@ def test_report_is_valid_self_contained_html_with_real_pngs(seed_report):
         assert 300 <= w <= 3000 and 200 <= h <= 3000
     outside_scripts = re.sub(r"<script[^>]*>.*?</script>", "", text, flags=re.S)  # plotly.js holds URLs
     assert not re.search(r"(src|href)=\"(http|file|/)", outside_scripts)  # nothing outside the file
-    # The 3D view: plotly's own script embedded (no CDN), one plot div.
+    # The 3D view: plotly's script embedded (compressed, no CDN), one plot div.
     assert 'id="jacserve-3d"' in text and "Plotly.newPlot" in text
     assert not re.search(r"<script[^>]+src=", text)
-    assert len(re.findall(r"<script", text)) >= 2 and len(text) > 3_000_000  # plotly.js is ~4.6 MB
+    assert text.count('<script type="application/gzip;base64" id="jacserve-plotly-gz">') == 1
+    assert len(text.encode()) < 1_500_000  # plotly's full bundle alone was 4.7 MB (issue 26)
 
 
 def _cells(page: str, heading: str) -> list[list[str]]:

@@ -94,9 +94,13 @@ def test_the_page_has_a_slider_per_joint_and_its_own_plotly(view):
         assert all(float(lo) < float(hi) for _, lo, hi in sliders)
         assert 'id="report"' in page and '<script src="plotly.js">' in page and "http" not in page
         js = c.get("/plotly.js")
-        from plotly.offline import get_plotlyjs
+        import hashlib
 
-        assert js.status_code == 200 and js.text == get_plotlyjs()
+        from jacserve.present import plotly_bundle
+
+        # The vendored gl3d partial bundle, as published (its sha256 in present/vendor/README.md).
+        assert js.status_code == 200 and js.headers["content-type"].startswith("text/javascript")
+        assert hashlib.sha256(js.content).hexdigest() == plotly_bundle.SHA256
 
 
 def test_moving_the_sliders_updates_the_arm_and_the_measures(view):

@@ -15,7 +15,7 @@ import numpy as np
 
 from ..analysis.capacity import force_capacity, force_rows
 from ..core.errors import JacserveError
-from . import plots
+from . import plots, raster
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..core.results import CapacityResult
@@ -116,4 +116,4 @@ def report_figure(robot: Robot, q: np.ndarray, frame: str, rows) -> tuple[dict, 
         return None
     fig, data = polytope_figure(result)
     data["result"] = result
-    return data, plots.png(fig)
+    return data, raster.compact_png(fig)

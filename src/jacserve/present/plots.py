@@ -90,7 +90,7 @@ def manipulability_map(scan: ScanResult, robot: Robot, ax=None, q: np.ndarray | 
     g = scan.grid
     own = ax is None
     if own:
-        _, ax = plt.subplots(figsize=(6.4, 5.0))
+        _, ax = plt.subplots(figsize=(6.4, 5.0), layout="constrained")  # the legend below fits in
     va, vb = g["values"]
     im = ax.pcolormesh(va, vb, g["manipulability"].T, shading="auto", cmap="viridis")
     ax.figure.colorbar(im, ax=ax, label="manipulability w = ∏σ")

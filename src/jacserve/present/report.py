@@ -34,7 +34,7 @@ import numpy as np
 
 from ..analysis.scan import scan
 from ..analysis.scan_curves import singular_curves
-from . import capacity_plot, plots, scene, view3d
+from . import capacity_plot, plots, raster, scene, view3d
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..core.results import AnalyzeResult
@@ -174,7 +174,7 @@ def build(
             "Singular values along each joint",
             f"Each joint swept over its range, the others "
             f"held at q; task rows {','.join(rows)}; the red line marks q.",
-            plots.png(fig),
+            raster.compact_png(fig),
         )
     )
 
@@ -192,7 +192,7 @@ def build(
                 f"Manipulability over {pair[0]} × {pair[1]} (others at q), the singular curves in red, "
                 "the current q as a white star and the refined singular configurations numbered as in "
                 "the table below (curve by curve), coloured by kind (boundary red, interior orange).",
-                plots.png(ax.figure),
+                raster.compact_png(ax.figure),
             )
         )
         points = _points_table(robot, sc, curves)
@@ -219,7 +219,7 @@ def _workspace_figure(robot: Robot, frame: str, data: dict, say) -> str:
     return _figure(
         "Workspace",
         "Random reachable tip positions coloured by manipulability (rows vx, vy).",
-        plots.png(fig),
+        raster.compact_png(fig),
     )
 
 
@@ -258,7 +258,7 @@ def _arm(robot: Robot, q: np.ndarray, frame: str, rows, data: dict) -> tuple[str
         "The arm at q",
         f"The same scene, static: ellipses/ellipsoids of rows {','.join(arm.rows)} at one scale, "
         f"{arm.scale_text()} (velocity [m/s per rad/s] blue, force [N per N·m] orange).",
-        plots.png(fig),
+        raster.compact_png(fig),
     )
     return interactive, drawing
 

@@ -2,8 +2,8 @@
 
 :func:`figure` draws an :class:`~jacserve.present.scene.ArmScene` as a plotly figure, in base
 coordinates {0} [m] with equal axis scales; :func:`html_div` turns it into an HTML fragment that
-embeds plotly's own JavaScript (``include_plotlyjs=True``), so the report works offline from one
-file. ``jacserve view`` sends :func:`figure`'s JSON to its page on every slider move.
+embeds plotly's JavaScript (the gl3d partial bundle, compressed: :mod:`.embed3d`), so the report
+works offline from one file. ``jacserve view`` sends :func:`figure`'s JSON to its page on every slider move.
 
 Colours are fixed so a screenshot test can find them: links :data:`LINK_COLOUR`, velocity ellipsoid
 blue, force ellipsoid orange, lost direction red, frame axes x red, y green, z blue.
@@ -226,17 +226,17 @@ def _bounds(scene: ArmScene, half: float | None) -> tuple[np.ndarray, np.ndarray
 
 
 def html_div(fig, div_id: str = DIV_ID, include_js: bool = True) -> str:
-    """The figure as an HTML fragment, plotly's JavaScript embedded (works offline)."""
-    return fig.to_html(
-        full_html=False,
-        include_plotlyjs=include_js,
-        div_id=div_id,
-        config={"displaylogo": False, "responsive": True},
-    )
+    """The figure as an HTML fragment, plotly's JavaScript embedded compressed (works offline).
+
+    See :func:`jacserve.present.embed3d.html_fragment`.
+    """
+    from .embed3d import html_fragment
+
+    return html_fragment(fig, div_id, include_js)
 
 
 def plotly_js() -> str:
-    """The plotly JavaScript bundle, from the installed package (no CDN)."""
-    from plotly.offline import get_plotlyjs
+    """The plotly JavaScript bundle: the vendored gl3d partial bundle (:mod:`.plotly_bundle`), no CDN."""
+    from .plotly_bundle import javascript
 
-    return get_plotlyjs()
+    return javascript()
