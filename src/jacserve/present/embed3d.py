@@ -49,8 +49,11 @@ _LOADER = """(function () {
       var text = atob(document.getElementById(%(bundle)s).textContent.trim());
       var bytes = new Uint8Array(text.length);
       for (var i = 0; i < text.length; i++) bytes[i] = text.charCodeAt(i);
-      var stream = new Blob([bytes]).stream().pipeThrough(new DecompressionStream("gzip"));
-      (0, eval)(await new Response(stream).text());
+      var gunzip = new DecompressionStream("gzip");
+      var writer = gunzip.writable.getWriter();
+      writer.write(bytes);
+      writer.close();
+      (0, eval)(await new Response(gunzip.readable).text());
     })();
   }
   window.jacservePlotly.then(draw).catch(fail);
