@@ -39,7 +39,7 @@ from .core.results import (
 from .kinematics import jacobian, single
 from .kinematics.jacobian import FAST_MIN_BATCH
 from .kinematics.model import KinematicModel
-from .model import xacro
+from .model import mjcf, xacro
 from .model.registry import ModelEntry, resolve
 from .model.tree import JointInfo
 from .model.urdf import ParseLimits, canonicalize
@@ -359,7 +359,16 @@ def load_urdf(
     source: Path | None = None,
     rows: str | None = None,
 ) -> Robot:
-    """Build a :class:`Robot` from URDF text (validated and canonicalised first)."""
+    """Build a :class:`Robot` from URDF text (validated and canonicalised first).
+
+    MJCF text (a ``<mujoco>`` root) is read too, as an upload: it may reference no file
+    (:mod:`jacserve.model.mjcf`).
+    """
+    if mjcf.is_mjcf(text):
+        canonical = mjcf.canonicalize_mjcf(
+            text, source=str(source or name or "MJCF"), lock=lock, limits=limits
+        )
+        return Robot(canonical, name=name, default_frame=frame, source=source, default_rows=rows)
     canonical = canonicalize(text, source=str(source or name or "URDF"), lock=lock, limits=limits)
     return Robot(canonical, name=name, default_frame=frame, source=source, default_rows=rows)
 
@@ -372,10 +381,11 @@ def load(
     xacro_args=None,
     package_paths=None,
 ) -> Robot:
-    """Load a MODEL: a URDF or ``.xacro`` path, a bundled model name or an example-robot-data name.
+    """Load a MODEL: a URDF, ``.xacro`` or MJCF path, a bundled model name or an example-robot-data name.
 
     Args:
-        spec: e.g. ``"ur5"``, ``"planar-2r"``, ``"path/to/arm.urdf"`` or ``"path/to/arm.urdf.xacro"``.
+        spec: e.g. ``"ur5"``, ``"planar-2r"``, ``"path/to/arm.urdf"``, ``"path/to/arm.urdf.xacro"`` or
+            ``"path/to/arm.xml"`` (MJCF, MuJoCo's XML: its includes and assets under its folder).
         frame: override the default end-effector frame.
         lock: joints to hold fixed, name -> value [rad or m] (added to the registry's own locks).
         xacro_args: a ``.xacro`` file's arguments: ``["name:=value", …]`` or a mapping.
@@ -399,6 +409,11 @@ def load(
             text = resolved.path.read_bytes()
         except OSError as exc:
             raise URDFError(f"cannot read {resolved.path}: {exc.strerror}") from None
+        if mjcf.is_mjcf(text):  # MuJoCo's XML: compiled by MuJoCo's rules into a canonical URDF
+            canonical = mjcf.canonicalize_mjcf(
+                text, source=str(resolved.path), folder=resolved.path.resolve().parent, lock=locks
+            )
+            return Robot(canonical, name=name, default_frame=frame, source=resolved.path)
     return load_urdf(
         text,
         name=name,

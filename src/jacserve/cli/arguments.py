@@ -15,7 +15,7 @@ Q_HELP = (
     "pi/2 allowed (default: neutral, i.e. zero, or the midpoint of limits that exclude zero)"
 )
 #: What a MODEL may be, as every command's help says it.
-MODEL_HELP = "URDF or .xacro path, bundled or example-robot-data name"
+MODEL_HELP = "URDF, .xacro or MJCF .xml path, bundled or example-robot-data name"
 DEG_HELP = "angles in degrees: --q (and --qdot in deg/s) read and joint angles shown; JSON stays in rad"
 
 

@@ -48,7 +48,7 @@ def add_arguments(parser) -> None:
         "models",
         nargs="*",
         metavar="MODEL",
-        help=f"models to time: URDF or .xacro paths, bundled or example-robot-data names "
+        help=f"models to time: URDF, .xacro or MJCF .xml paths, bundled or example-robot-data names "
         f"(default: {' '.join(DEFAULT_MODELS)})",
     )
     parser.add_argument(

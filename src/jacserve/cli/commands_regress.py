@@ -27,7 +27,8 @@ __all__ = [
 ]
 
 _MODEL_HELP = (
-    "URDF or .xacro path (a .xacro is expanded with --xacro-arg), bundled or example-robot-data name"
+    "URDF, .xacro or MJCF .xml path (a .xacro is expanded with --xacro-arg), bundled or "
+    "example-robot-data name"
 )
 
 

@@ -36,7 +36,7 @@ __all__ = [
 
 
 def load_model(args):
-    """The model ``args.model`` names (a URDF or .xacro path, bundled or example-robot-data name).
+    """The model ``args.model`` names (a URDF, .xacro or MJCF path, bundled or example-robot-data name).
 
     A ``.xacro`` file is expanded with ``--xacro-arg NAME:=VALUE`` and ``--package-path DIR``.
     """

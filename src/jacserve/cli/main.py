@@ -1,6 +1,6 @@
 """The ``jacserve`` command line: parser built apart from ``main``, dispatch by table.
 
-Every analysis command takes a MODEL (URDF or .xacro path, bundled name or example-robot-data name),
+Every analysis command takes a MODEL (URDF, .xacro or MJCF .xml path, bundled or example-robot-data name),
 ``--q`` (comma-separated joint positions [rad or m] in the model's joint order; ``pi``
 multiples such as ``-pi/2`` are accepted, and ``(0.3, 0.9)``, ``[0.3,0.9]`` or a trailing comma),
 ``--deg`` (angles in degrees, in and out; the JSON stays in SI radians), ``--frame``, ``--json``

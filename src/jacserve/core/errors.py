@@ -17,6 +17,7 @@ __all__ = [
     "FrameError",
     "InputError",
     "JacserveError",
+    "MJCFError",
     "MissingDependencyError",
     "ModelNotFoundError",
     "SingularError",
@@ -66,6 +67,13 @@ class URDFError(JacserveError):
     """The URDF text is malformed, unsafe or structurally invalid."""
 
     code = "invalid_urdf"
+
+
+class MJCFError(URDFError):
+    """The MJCF text is malformed, unsafe, reads a file outside its folder, or is not read exactly.
+
+    Exactly: as MuJoCo compiles it. An invalid model text, as a bad URDF (422 over HTTP).
+    """
 
 
 class UnsupportedModelError(JacserveError):

@@ -2,7 +2,7 @@
 
 A MODEL spec is resolved, in this order, as
 
-1. a path to a URDF file;
+1. a path to a URDF, ``.xacro`` or MJCF file;
 2. a bundled model name (``models/`` in the repository, shipped inside the wheel);
 3. an example-robot-data robot name (``ur5``, ``panda``, …), looked up under the installed
    ``cmeel.prefix/share/example-robot-data/robots/`` (example-robot-data 6.x ships data only).
@@ -398,13 +398,13 @@ def resolve(spec: str) -> ResolvedModel:
 def _directory_message(spec: str, path: Path) -> str:
     """The one line for a MODEL that is a directory: what MODEL may be, and the model files in it."""
     try:
-        found = sorted(p.name for p in path.iterdir() if p.suffix.lower() in (".urdf", ".xacro"))
+        found = sorted(p.name for p in path.iterdir() if p.suffix.lower() in (".urdf", ".xacro", ".xml"))
     except OSError:
         found = []
     inside = f"; it holds {', '.join(found[:3])}{', …' if len(found) > 3 else ''}" if found else ""
     return (
-        f"{spec} is a directory, not a model: MODEL is a URDF or .xacro file, a bundled model name or an "
-        f"example-robot-data name (`jacserve models` lists the names){inside}"
+        f"{spec} is a directory, not a model: MODEL is a URDF, .xacro or MJCF file, a bundled model name or "
+        f"an example-robot-data name (`jacserve models` lists the names){inside}"
     )
 
 

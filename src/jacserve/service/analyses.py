@@ -31,6 +31,7 @@ import yourdfpy  # noqa: F401 - loaded now so that no task imports (opens files)
 from .. import native  # noqa: F401 - native: ditto
 from ..core.errors import InputError, JacserveError, UnsupportedModelError
 from ..core.results import jsonable
+from ..model.mjcf import canonicalize_mjcf, is_mjcf
 from ..model.urdf import ParseLimits, canonicalize
 from ..robot import Robot
 from ..usecases import commands
@@ -223,15 +224,24 @@ class Engine:
 
     # ------------------------------------------------------------------ models
     def build(self, task: dict) -> dict:
-        """Validate and canonicalise URDF text, build the model, and describe it.
+        """Validate and canonicalise URDF text (or MJCF text), build the model, and describe it.
+
+        An MJCF text (a ``<mujoco>`` root) is compiled into a canonical URDF
+        (:func:`jacserve.model.mjcf.canonicalize_mjcf`) with no folder: it may reference no file
+        (no ``<include>``, no mesh or texture), and one that does is refused (422).
 
         Task keys: ``urdf`` (text), ``name`` (``None``: the URDF's robot name), ``frame`` (default
         end-effector frame, ``None``: the tip), ``lock`` (name -> value), ``rows`` (default task
         rows), ``source`` (``upload`` or ``registry``).
         """
-        canonical = canonicalize(
-            task["urdf"], source=task.get("name") or "URDF", lock=task.get("lock"), limits=self.limits
-        )
+        if is_mjcf(task["urdf"]):
+            canonical = canonicalize_mjcf(
+                task["urdf"], source=task.get("name") or "MJCF", lock=task.get("lock"), limits=self.limits
+            )
+        else:
+            canonical = canonicalize(
+                task["urdf"], source=task.get("name") or "URDF", lock=task.get("lock"), limits=self.limits
+            )
         robot = self._robot(canonical, task.get("name"), task.get("frame"), task.get("rows"))
         self._check_names(robot)
         info = robot.info()

@@ -214,7 +214,8 @@ class ModelCreate(_Request):
 
     urdf: str | None = Field(
         None,
-        description="URDF text (untrusted: no DOCTYPE or entities; size, link and depth caps apply; "
+        description="URDF text, or MJCF text (a <mujoco> root: one self-contained file, no <include> "
+        "and no asset files) (untrusted: no DOCTYPE or entities; size, link and depth caps apply; "
         "geometry is dropped)",
     )
     name: str | None = Field(

@@ -30,7 +30,9 @@ def add_arguments(parser: argparse.ArgumentParser, model: bool = True) -> None:
     """
     if model:
         parser.add_argument(
-            "model", metavar="MODEL", help="URDF or .xacro path, bundled or example-robot-data name"
+            "model",
+            metavar="MODEL",
+            help="URDF, .xacro or MJCF .xml path, bundled or example-robot-data name",
         )
         parser.add_argument("--q", help="the sliders' start, comma-separated [rad|m] (default: neutral)")
         parser.add_argument("--frame", help="end-effector frame (default: the model's tip)")
