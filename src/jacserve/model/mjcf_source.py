@@ -39,7 +39,9 @@ MAX_INCLUDES = 100
 MAX_INCLUDE_DEPTH = 8
 #: Asset elements whose ``file`` attribute names a file to read, and the compiler folder it is under.
 ASSET_TAGS = {"mesh": "meshdir", "skin": "meshdir", "texture": "texturedir", "hfield": "assetdir"}
-_ROOT = re.compile(rb"^\s*(?:<\?xml[^>]*\?>\s*)?(?:<!--.*?-->\s*)*<mujoco[\s>/]", re.S)
+_ROOT = re.compile(
+    rb"^\s*(?:<\?xml[^>]*\?>\s*)?(?:<!--.*?-->\s*|<!DOCTYPE[^\[>]*(?:\[.*?\])?\s*>\s*)*<mujoco[\s>/]", re.S
+)
 
 
 def is_mjcf(data: str | bytes) -> bool:

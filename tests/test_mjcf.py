@@ -1,0 +1,325 @@
+"""MJCF models (issue 26 item 3): read as MuJoCo compiles them, checked against MuJoCo itself.
+
+The reference is MuJoCo (the ``mujoco`` package, a test dependency): after ``mj_kinematics`` and
+``mj_comPos``, ``mj_jacBody`` and ``mj_jacSite`` give ``jacp``/``jacr`` in world axes at the body's
+or site's origin — jacserve's conventional form ``[v; ω]`` expressed in {0} — and ``xpos``/``xmat``
+the poses. Columns are matched by joint name (MuJoCo's dof order may differ from jacserve's joint
+order), and q is MuJoCo's qpos of each joint. Gravity torques are MuJoCo's ``qfrc_bias`` at rest.
+
+The fixtures (tests/fixtures/mjcf) each hold a feature that changes kinematics: a rotated and
+offset jointless top body (which Pinocchio 4.1's own MJCF reader misplaces), degree and radian
+angles, an extrinsic Euler sequence, default classes, a ``<frame>``, two joints in one body, joint
+anchors, ``ref``, a slide joint, sites placed by every orientation form, and includes.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import jacserve
+from jacserve.core.errors import MJCFError, UnsupportedModelError
+from jacserve.model.mjcf import canonicalize_mjcf, is_mjcf
+
+from helpers import run_cli, words
+
+FIXTURES = Path(__file__).parent / "fixtures" / "mjcf"
+ARMS = ("rotated_top.xml", "features.xml", "included.xml")
+
+
+def _mujoco():
+    return pytest.importorskip("mujoco", reason="the MuJoCo cross-check needs the mujoco package")
+
+
+def _compare(path: Path, samples: int = 6) -> float:
+    """Worst difference between jacserve and MuJoCo over bodies and sites at seeded random qpos."""
+    mujoco = _mujoco()
+    m = mujoco.MjModel.from_xml_path(str(path))
+    d = mujoco.MjData(m)
+    robot = jacserve.load(path)
+    names = robot.joint_names
+    assert sorted(names) == sorted(m.joint(k).name for k in range(m.njnt))
+    qadr = [int(m.joint(n).qposadr[0]) for n in names]
+    dofs = [int(m.joint(n).dofadr[0]) for n in names]
+    rng = np.random.default_rng(20261222)
+    worst, checked = 0.0, set()
+    for _ in range(samples):
+        d.qpos[:] = m.qpos0 + rng.uniform(-1.0, 1.0, m.nq)
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        q = d.qpos[qadr]
+        frames = [("body", k, m.body(k).name) for k in range(1, m.nbody)]
+        frames += [("site", k, m.site(k).name) for k in range(m.nsite)]
+        for kind, k, name in frames:
+            jacp, jacr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+            if kind == "body":
+                mujoco.mj_jacBody(m, d, jacp, jacr, k)
+                p, R = d.xpos[k], d.xmat[k].reshape(3, 3)
+            else:
+                mujoco.mj_jacSite(m, d, jacp, jacr, k)
+                p, R = d.site_xpos[k], d.site_xmat[k].reshape(3, 3)
+            expected = np.vstack([jacp, jacr])[:, dofs]
+            J = robot.jacobian(q, frame=name)
+            assert J.expressed_in == robot.base_frame == "world"
+            pose = robot.pose(q, name)
+            error = max(
+                float(np.max(np.abs(J.matrix - expected))),
+                float(np.max(np.abs(pose.p - p))),
+                float(np.max(np.abs(pose.R - R))),
+            )
+            assert error < 1e-9, (path.name, kind, name, error)
+            worst = max(worst, error)
+            checked.add(name)
+    assert checked == {n for *_, n in frames}
+    return worst
+
+
+@pytest.mark.parametrize("fixture", ARMS)
+def test_jacobians_and_poses_of_every_body_and_site_equal_mujocos(fixture):
+    assert _compare(FIXTURES / fixture) < 1e-9
+
+
+@pytest.mark.parametrize("fixture", ARMS)
+def test_gravity_torques_equal_mujocos_bias_at_rest(fixture):
+    mujoco = _mujoco()
+    path = FIXTURES / fixture
+    m = mujoco.MjModel.from_xml_path(str(path))
+    d = mujoco.MjData(m)
+    robot = jacserve.load(path)
+    d.qpos[:] = m.qpos0 + np.linspace(0.2, -0.3, m.nq)
+    mujoco.mj_forward(m, d)  # qvel = 0: qfrc_bias is the gravity term
+    q = d.qpos[[int(m.joint(n).qposadr[0]) for n in robot.joint_names]]
+    tau = robot.statics(q, [0.0] * 6, gravity=True).gravity_tau
+    expected = d.qfrc_bias[[int(m.joint(n).dofadr[0]) for n in robot.joint_names]]
+    assert np.max(np.abs(np.asarray(tau) - expected)) < 1e-9, (tau, expected)
+
+
+def test_pinocchios_own_mjcf_reader_misplaces_the_rotated_offset_top_body():
+    """Why jacserve compiles MJCF itself: Pinocchio 4.1's reader puts the jointless top body at the origin."""
+    pin = pytest.importorskip("pinocchio")
+    mujoco = _mujoco()
+    path = FIXTURES / "rotated_top.xml"
+    m = mujoco.MjModel.from_xml_path(str(path))
+    d = mujoco.MjData(m)
+    mujoco.mj_kinematics(m, d)
+    mount = m.body("mount").id
+    robot = jacserve.load(path)
+    assert np.allclose(robot.pose([0.0, 0.0], "mount").p, d.xpos[mount], atol=1e-12)
+    model = pin.buildModelFromMJCF(str(path))
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, pin.neutral(model))
+    placed = data.oMf[model.getFrameId("mount")].translation
+    if np.allclose(placed, d.xpos[mount], atol=1e-9):
+        pytest.skip(f"this Pinocchio ({pin.__version__}) places the top body right")
+    assert np.linalg.norm(placed - d.xpos[mount]) > 0.1
+
+
+def test_frames_are_bodies_sites_and_joints_and_a_wrong_one_lists_them(capsys):
+    robot = jacserve.load(FIXTURES / "features.xml")
+    assert {"base", "upper", "fore", "wrist", "tip", "side", "up", "flange", "world_marker"} <= set(
+        robot.frames
+    )
+    assert {"shoulder", "elbow_a", "elbow_b", "slide", "roll"} <= set(robot.frames)
+    assert robot.default_frame == "flange"  # the tool-like site below the last joint
+    assert robot.joint_names == ("shoulder", "elbow_a", "elbow_b", "slide", "roll")  # MuJoCo's qpos order
+    code, out, err = run_cli(
+        capsys, "jacobian", FIXTURES / "features.xml", "--q", "0,0,0,0,0", "--frame", "nope"
+    )
+    assert code != 0 and out == "" and len(err.strip().splitlines()) == 1, err
+    assert "unknown frame 'nope'" in err and "flange" in err and "Traceback" not in err
+
+
+def test_cli_reads_an_mjcf_model_with_includes(capsys):
+    code, out, err = run_cli(capsys, "info", FIXTURES / "included.xml", "--json")
+    assert code == 0, err
+    import json
+
+    info = json.loads(out)
+    assert info["n"] == 3 and info["default_frame"] == "tool" and info["base_frame"] == "world"
+    assert [j["name"] for j in info["joints"]] == ["j1", "j2", "j3"]
+    assert info["joints"][1]["limits"] == pytest.approx([-150 * np.pi / 180, 150 * np.pi / 180])
+
+
+def test_hinge_ref_makes_q_mujocos_qpos():
+    """A hinge with ref: at q = ref the arm is as written (the placement MuJoCo compiles at qpos0)."""
+    text = """<mujoco><compiler angle="radian"/><worldbody>
+      <body name="a"><joint name="j" axis="0 0 1" ref="0.5"/>
+        <site name="s" pos="1 0 0"/></body></worldbody></mujoco>"""
+    robot = jacserve.load_urdf(text)
+    assert np.allclose(robot.pose([0.5], "s").p, [1.0, 0.0, 0.0], atol=1e-15)
+    assert np.allclose(robot.pose([0.0], "s").p, [np.cos(0.5), -np.sin(0.5), 0.0], atol=1e-15)
+    assert any("ref 0.5" in note for note in robot.info()["notes"])
+
+
+def test_a_lock_holds_an_mjcf_joint_at_its_qpos():
+    robot = jacserve.load(FIXTURES / "included.xml", lock={"j3": 0.2})
+    full = jacserve.load(FIXTURES / "included.xml")
+    assert robot.joint_names == ("j1", "j2")
+    assert np.allclose(robot.pose([0.1, 0.3], "tool").p, full.pose([0.1, 0.3, 0.2], "tool").p, atol=1e-12)
+
+
+def test_snapshot_native_and_pinocchio_agree_on_an_mjcf_model():
+    """The canonical URDF feeds the native reimplementation too: both paths give MuJoCo's Jacobian."""
+    robot = jacserve.load(FIXTURES / "features.xml")
+    q = np.array([0.3, -0.2, 0.5, 0.1, 0.7])
+    native = robot.native.jacobian(q, "flange")
+    assert np.max(np.abs(np.asarray(native) - robot.jacobian(q, frame="flange").matrix)) < 1e-12
+
+
+def _write(folder: Path, name: str, text: str) -> Path:
+    path = folder / name
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text)
+    return path
+
+
+_ARM = '<body name="b"><joint name="j"/><site name="s" pos="1 0 0"/></body>'
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        (
+            '<mujoco><worldbody><include file="../outside.xml"/></worldbody></mujoco>',
+            "outside the model's folder",
+        ),
+        ('<mujoco><worldbody><include file="/etc/passwd"/></worldbody></mujoco>', "absolute path"),
+        (
+            '<mujoco><worldbody><include file="missing.xml"/></worldbody></mujoco>',
+            "cannot read included file",
+        ),
+        (
+            f'<mujoco><asset><mesh name="m" file="../../m.stl"/></asset><worldbody>{_ARM}</worldbody>'
+            "</mujoco>",
+            "outside the model's folder",
+        ),
+        (
+            '<mujoco><compiler meshdir="/tmp"/><asset><mesh name="m" file="m.stl"/></asset>'
+            f"<worldbody>{_ARM}</worldbody></mujoco>",
+            "absolute path",
+        ),
+        ('<mujoco><worldbody><body name="b"><joint type="ball"/></body></worldbody></mujoco>', "ball joint"),
+        ('<mujoco><worldbody><body name="b"><freejoint/></body></worldbody></mujoco>', "free joint"),
+        (
+            '<mujoco><worldbody><body name="b"><joint name="j"/><site fromto="0 0 0 1 0 0"/></body>'
+            "</worldbody></mujoco>",
+            "fromto",
+        ),
+        (f'<mujoco><compiler coordinate="global"/><worldbody>{_ARM}</worldbody></mujoco>', "global"),
+        (
+            '<mujoco><worldbody><body name="b"><joint name="b2"/><site name="b"/></body></worldbody>'
+            "</mujoco>",
+            "unique",
+        ),
+        (
+            '<mujoco><worldbody><body name="b" quat="1 0 0 0" euler="0 0 1"><joint/></body></worldbody>'
+            "</mujoco>",
+            "2 orientations",
+        ),
+        (
+            '<mujoco><worldbody><body name="b" childclass="x"><joint/></body></worldbody></mujoco>',
+            "childclass 'x'",
+        ),
+        ('<mujoco><worldbody><body name="b"><joint range="1 0"/></body></worldbody></mujoco>', "lower bound"),
+        (
+            '<mujoco><worldbody><body name="b"><joint axis="0 0 0"/></body></worldbody></mujoco>',
+            "zero vector",
+        ),
+        ('<mujoco><worldbody><body name="b" pos="0 nan 0"><joint/></body></worldbody></mujoco>', "finite"),
+        ('<mujoco><worldbody><joint name="j"/></worldbody></mujoco>', "outside a body"),
+        ('<mujoco><worldbody><composite type="grid"/></worldbody></mujoco>', "<composite>"),
+        ('<!DOCTYPE x [<!ENTITY a "b">]><mujoco/>', "DOCTYPE"),
+        ("<mujoco><worldbody><body>", "malformed XML"),
+    ],
+)
+def test_bad_mjcf_is_one_line_naming_the_problem(tmp_path, capsys, text, message):
+    folder = tmp_path / "model"
+    path = _write(folder, "arm.xml", text)
+    _write(tmp_path, "outside.xml", f"<mujoco>{_ARM}</mujoco>")
+    with pytest.raises((MJCFError, UnsupportedModelError), match=None) as info:
+        jacserve.load(path)
+    assert message in str(info.value) and "\n" not in str(info.value), str(info.value)
+    code, out, err = run_cli(capsys, "info", path)
+    assert code != 0 and out == "" and len(err.strip().splitlines()) == 1 and message in words(err), err
+
+
+def test_an_include_through_a_symbolic_link_out_of_the_folder_is_refused(tmp_path):
+    outside = _write(tmp_path, "secret/part.xml", f"<mujoco>{_ARM}</mujoco>")
+    folder = tmp_path / "model"
+    folder.mkdir()
+    (folder / "link.xml").symlink_to(outside)
+    path = _write(folder, "arm.xml", '<mujoco><worldbody><include file="link.xml"/></worldbody></mujoco>')
+    with pytest.raises(MJCFError, match="outside the model's folder"):
+        jacserve.load(path)
+
+
+def test_includes_and_files_are_refused_without_a_folder():
+    with pytest.raises(MJCFError, match="not allowed in an uploaded MJCF"):
+        canonicalize_mjcf('<mujoco><include file="a.xml"/></mujoco>')
+    with pytest.raises(MJCFError, match="may reference no file"):
+        canonicalize_mjcf(
+            f'<mujoco><asset><mesh name="m" file="m.stl"/></asset><worldbody>{_ARM}</worldbody></mujoco>'
+        )
+
+
+def test_caps_apply_to_mjcf_as_to_urdf():
+    from jacserve.model.urdf import ParseLimits
+
+    deep = "".join(f'<body name="b{k}"><joint name="j{k}"/>' for k in range(30)) + "</body>" * 30
+    with pytest.raises(MJCFError, match="nested deeper than 20"):
+        canonicalize_mjcf(f"<mujoco><worldbody>{deep}</worldbody></mujoco>", limits=ParseLimits(max_depth=20))
+    with pytest.raises(MJCFError, match="more than 10 bodies"):
+        canonicalize_mjcf(f"<mujoco><worldbody>{deep}</worldbody></mujoco>", limits=ParseLimits(max_links=10))
+    with pytest.raises(MJCFError, match="over the 100-byte limit"):
+        canonicalize_mjcf(
+            f"<mujoco><worldbody>{deep}</worldbody></mujoco>", limits=ParseLimits(max_bytes=100)
+        )
+
+
+def test_detection_is_by_the_root_element():
+    assert is_mjcf(b'<?xml version="1.0"?>\n<!-- an arm -->\n<mujoco model="x">')
+    assert is_mjcf("<mujoco/>") and not is_mjcf('<robot name="r"/>') and not is_mjcf("<?xml?><robot/>")
+
+
+# ---------------------------------------------------------------------------------------- the service
+@pytest.fixture(scope="module")
+def api(tmp_path_factory):
+    from test_service_support import client
+
+    with client(tmp_path_factory.mktemp("mjcf_api"), workers=1) as c:
+        yield c
+
+
+def test_service_takes_a_self_contained_mjcf_upload(api):
+    text = (FIXTURES / "features.xml").read_text()
+    r = api.post("/v1/models", json={"urdf": text})
+    assert r.status_code in (200, 201), r.text
+    body = r.json()
+    assert body["n"] == 5 and body["default_frame"] == "flange" and body["model"] == "features"
+    q = [0.3, -0.2, 0.5, 0.1, 0.7]
+    answer = api.post(f"/v1/models/{body['id']}/jacobian", json={"q": q, "frame": "tip"})
+    assert answer.status_code == 200, answer.text
+    expected = jacserve.load(FIXTURES / "features.xml").jacobian(q, frame="tip").matrix
+    assert np.max(np.abs(np.array(answer.json()["matrix"]) - expected)) < 1e-12
+    canonical = api.get(f"/v1/models/{body['id']}/urdf")
+    assert canonical.status_code == 200 and canonical.text.startswith("<robot")
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ((FIXTURES / "included.xml").read_text(), "not allowed in an uploaded MJCF"),
+        (
+            f'<mujoco><asset><mesh name="m" file="arm.stl"/></asset><worldbody>{_ARM}</worldbody></mujoco>',
+            "may reference no file",
+        ),
+        ('<mujoco><worldbody><body name="b"><joint type="ball"/></body></worldbody></mujoco>', "ball joint"),
+    ],
+)
+def test_service_refuses_mjcf_with_includes_or_files_in_one_line(api, text, message):
+    from test_service_support import assert_error
+
+    error = assert_error(api.post("/v1/models", json={"urdf": text}), 422)
+    assert message in error["message"] and "\n" not in error["message"], error
