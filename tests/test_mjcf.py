@@ -50,8 +50,9 @@ def _compare(path: Path, samples: int = 6) -> float:
         mujoco.mj_kinematics(m, d)
         mujoco.mj_comPos(m, d)
         q = d.qpos[qadr]
-        frames = [("body", k, m.body(k).name) for k in range(1, m.nbody)]
-        frames += [("site", k, m.site(k).name) for k in range(m.nsite)]
+        # an unnamed body or site is named by its kind and MuJoCo id
+        frames = [("body", k, m.body(k).name or f"body{k}") for k in range(1, m.nbody)]
+        frames += [("site", k, m.site(k).name or f"site{k}") for k in range(m.nsite)]
         for kind, k, name in frames:
             jacp, jacr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
             if kind == "body":
@@ -153,6 +154,16 @@ def test_hinge_ref_makes_q_mujocos_qpos():
     assert any("ref 0.5" in note for note in robot.info()["notes"])
 
 
+def test_limited_false_ignores_the_range_and_an_unlimited_hinge_is_continuous():
+    text = """<mujoco><worldbody><body name="a"><joint name="j" range="-10 10" limited="false"/>
+      <body name="b"><joint name="k" range="-10 10"/><site name="s" pos="1 0 0"/></body></body>
+      </worldbody></mujoco>"""
+    robot = jacserve.load_urdf(text)
+    j, k = robot.joints
+    assert (j.type, j.lower, j.upper) == ("continuous", None, None)
+    assert (k.type, k.lower, k.upper) == ("revolute", pytest.approx(-np.pi / 18), pytest.approx(np.pi / 18))
+
+
 def test_a_lock_holds_an_mjcf_joint_at_its_qpos():
     robot = jacserve.load(FIXTURES / "included.xml", lock={"j3": 0.2})
     full = jacserve.load(FIXTURES / "included.xml")
@@ -229,6 +240,11 @@ _ARM = '<body name="b"><joint name="j"/><site name="s" pos="1 0 0"/></body>'
         ),
         ('<mujoco><worldbody><body name="b" pos="0 nan 0"><joint/></body></worldbody></mujoco>', "finite"),
         ('<mujoco><worldbody><joint name="j"/></worldbody></mujoco>', "outside a body"),
+        (
+            '<mujoco><compiler autolimits="false"/><worldbody><body name="b"><joint range="0 1"/></body>'
+            "</worldbody></mujoco>",
+            "no limited attribute",
+        ),
         ('<mujoco><worldbody><composite type="grid"/></worldbody></mujoco>', "<composite>"),
         ('<!DOCTYPE x [<!ENTITY a "b">]><mujoco/>', "DOCTYPE"),
         ("<mujoco><worldbody><body>", "malformed XML"),
@@ -281,6 +297,10 @@ def test_caps_apply_to_mjcf_as_to_urdf():
 def test_detection_is_by_the_root_element():
     assert is_mjcf(b'<?xml version="1.0"?>\n<!-- an arm -->\n<mujoco model="x">')
     assert is_mjcf("<mujoco/>") and not is_mjcf('<robot name="r"/>') and not is_mjcf("<?xml?><robot/>")
+    assert is_mjcf(b'\xef\xbb\xbf<!DOCTYPE m [<!ENTITY a "b">]>\n<mujoco>') and not is_mjcf("<mujocox/>")
+    # a URDF full of comments is scanned once (a regular expression of lazy groups backtracked for minutes)
+    assert not is_mjcf("<?xml version='1.0'?>\n" + "<!-- a -- comment -->\n" * 2000 + '<robot name="r"/>')
+    assert not is_mjcf("<!-- never closed " + "-" * 70000)
 
 
 # ---------------------------------------------------------------------------------------- the service

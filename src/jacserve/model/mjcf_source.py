@@ -39,19 +39,40 @@ MAX_INCLUDES = 100
 MAX_INCLUDE_DEPTH = 8
 #: Asset elements whose ``file`` attribute names a file to read, and the compiler folder it is under.
 ASSET_TAGS = {"mesh": "meshdir", "skin": "meshdir", "texture": "texturedir", "hfield": "assetdir"}
-_ROOT = re.compile(
-    rb"^\s*(?:<\?xml[^>]*\?>\s*)?(?:<!--.*?-->\s*|<!DOCTYPE[^\[>]*(?:\[.*?\])?\s*>\s*)*<mujoco[\s>/]", re.S
-)
+#: How far into a model text its first element is looked for [bytes].
+_SNIFF_BYTES = 65536
 
 
 def is_mjcf(data: str | bytes) -> bool:
-    """Whether a model text is MJCF: its first element is ``<mujoco>`` (after a declaration or comments)."""
-    head = data[:65536]
+    """Whether a model text is MJCF: its first element is ``<mujoco>``.
+
+    Scanned once, left to right, over the first :data:`_SNIFF_BYTES` bytes: a byte-order mark,
+    white space, the XML declaration, comments and a DOCTYPE are skipped (no regular expression:
+    one with repeated lazy comment groups backtracks for minutes on a URDF full of comments).
+    """
+    head = data[:_SNIFF_BYTES]
     if isinstance(head, str):
         head = head.encode("utf-8", errors="replace")
-    return (
-        head.startswith(b"\xef\xbb\xbf<mujoco") or _ROOT.match(head.removeprefix(b"\xef\xbb\xbf")) is not None
-    )
+    k = 3 if head.startswith(b"\xef\xbb\xbf") else 0
+    while True:
+        while k < len(head) and head[k : k + 1].isspace():
+            k += 1
+        if head.startswith(b"<?", k):
+            end, closing = head.find(b"?>", k), 2
+        elif head.startswith(b"<!--", k):
+            end, closing = head.find(b"-->", k + 4), 3
+        elif head.startswith(b"<!DOCTYPE", k):
+            bracket, end, closing = head.find(b"[", k), head.find(b">", k), 1
+            if 0 <= bracket < end:  # an internal subset: up to its closing "]>"
+                end = head.find(b"]", bracket)
+                end = head.find(b">", end) if end >= 0 else -1
+        else:
+            break
+        if end < 0:
+            return False
+        k = end + closing
+    tag = head[k : k + 8]
+    return tag.startswith(b"<mujoco") and (len(tag) == 7 or tag[7:8] in b" \t\r\n>/")
 
 
 def _document(data: bytes, source: str) -> Element:
