@@ -75,8 +75,8 @@ def is_mjcf(data: str | bytes) -> bool:
     return tag.startswith(b"<mujoco") and (len(tag) == 7 or tag[7:8] in b" \t\r\n>/")
 
 
-def _document(data: bytes, source: str) -> Element:
-    """One MJCF document, parsed safely; its root must be ``<mujoco>``."""
+def _document(data: bytes, source: str, roots: tuple[str, ...] = ("mujoco",)) -> Element:
+    """One MJCF document, parsed safely; its root must be one of ``roots``."""
     try:
         root = SafeET.fromstring(data, forbid_dtd=True, forbid_entities=True, forbid_external=True)
     except defusedxml.DTDForbidden:
@@ -87,26 +87,28 @@ def _document(data: bytes, source: str) -> Element:
         raise MJCFError(f"{source}: unsafe XML refused ({type(exc).__name__})") from None
     except ParseError as exc:
         raise MJCFError(f"{source}: malformed XML: {exc}") from None
-    if root.tag != "mujoco":
-        raise MJCFError(f"{source}: the root element is <{root.tag}>, an MJCF file needs <mujoco>")
+    if root.tag not in roots:
+        raise MJCFError(
+            f"{source}: the root element is <{root.tag}>, an MJCF file needs <{'> or <'.join(roots)}>"
+        )
     return root
 
 
 def _inside(folder: Path, name: str, what: str, source: str) -> Path:
     """``folder / name``, refused unless it is a relative path that stays under ``folder``."""
     if not name.strip():
-        raise MJCFError(f"{source}: {what} has an empty file attribute")
+        raise MJCFError(f"{source}: {what} is empty")
     path = Path(name)
     if path.is_absolute() or name.startswith(("/", "\\")) or re.match(r"^[A-Za-z]:", name):
         raise MJCFError(
-            f"{source}: {what} file {name[:80]!r} is an absolute path; files are read only under the "
+            f"{source}: {what} {name[:80]!r} is an absolute path; files are read only under the "
             f"model's folder {folder}, by relative paths"
         )
     base = folder.resolve()
     target = (base / path).resolve()
     if not target.is_relative_to(base):
         raise MJCFError(
-            f"{source}: {what} file {name[:80]!r} lies outside the model's folder {folder}; files are "
+            f"{source}: {what} {name[:80]!r} lies outside the model's folder {folder}; files are "
             "read only under it"
         )
     return target
@@ -146,7 +148,7 @@ class _Expander:
             raise MJCFError(f"{self.source}: an <include> has no file attribute")
         if depth >= MAX_INCLUDE_DEPTH:
             raise MJCFError(f"{self.source}: includes nested deeper than {MAX_INCLUDE_DEPTH}")
-        path = _inside(self.folder, name, "<include>", self.source)
+        path = _inside(self.folder, name, "<include> file", self.source)
         if path in self.seen:
             raise MJCFError(f"{self.source}: {name!r} is included twice; MuJoCo includes each file once")
         self.seen.add(path)
@@ -162,7 +164,8 @@ class _Expander:
                 f"{self.source}: the model and its includes are {self.total} bytes, over the "
                 f"{self.limits.max_bytes}-byte limit"
             )
-        root = _document(data, f"{self.source} (included {name})")
+        # an included file's root only wraps what it adds: <mujoco>, or the older <mujocoinclude>
+        root = _document(data, f"{self.source} (included {name})", ("mujoco", "mujocoinclude"))
         self.expand(root, depth + 1)
         return list(root)
 
@@ -178,15 +181,17 @@ def _check_assets(root: Element, folder: Path | None, source: str) -> None:
         name = el.get("file") if isinstance(el.tag, str) else None
         if name is None:
             continue
-        what = f"<{el.tag}>"
+        what = f"<{el.tag}> file"
         if folder is None:
             raise MJCFError(
-                f"{source}: {what} names file {name[:80]!r}; an uploaded MJCF model may reference no "
+                f"{source}: <{el.tag}> names file {name[:80]!r}; an uploaded MJCF model may reference no "
                 "file (meshes, textures, includes): upload one self-contained file without assets"
             )
-        sub = dirs.get(ASSET_TAGS.get(el.tag, "assetdir")) or dirs.get("assetdir") or ""
+        key = ASSET_TAGS.get(el.tag, "assetdir")
+        key = key if dirs.get(key) else "assetdir"
+        sub = dirs.get(key) or ""
         if sub:
-            _inside(folder, sub, "<compiler> directory", source)  # an absolute or outside directory
+            _inside(folder, sub, f"<compiler {key}>", source)  # an absolute or outside directory
         _inside(folder, str(Path(sub, name)) if sub else name, what, source)
 
 

@@ -403,8 +403,8 @@ def _directory_message(spec: str, path: Path) -> str:
         found = []
     inside = f"; it holds {', '.join(found[:3])}{', …' if len(found) > 3 else ''}" if found else ""
     return (
-        f"{spec} is a directory, not a model: MODEL is a URDF, .xacro or MJCF file, a bundled model name or "
-        f"an example-robot-data name (`jacserve models` lists the names){inside}"
+        f"{spec} is a directory, not a model: MODEL is a URDF or .xacro file, an MJCF .xml file, a "
+        f"bundled model name or an example-robot-data name (`jacserve models` lists the names){inside}"
     )
 
 
