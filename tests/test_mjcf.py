@@ -343,3 +343,13 @@ def test_service_refuses_mjcf_with_includes_or_files_in_one_line(api, text, mess
 
     error = assert_error(api.post("/v1/models", json={"urdf": text}), 422)
     assert message in error["message"] and "\n" not in error["message"], error
+
+
+@pytest.mark.parametrize("command", ["jacobian", "analyze", "sweep", "view", "snapshot", "diff"])
+def test_help_says_model_may_be_mjcf(capsys, command):
+    from jacserve.cli import main
+
+    with pytest.raises(SystemExit) as exit_:
+        main([command, "--help"])
+    assert exit_.value.code == 0
+    assert "MJCF .xml" in words(capsys.readouterr().out)
