@@ -1,9 +1,11 @@
 """Service settings: one frozen object, read from ``JACSERVE_*`` environment variables, injectable.
 
-Handlers receive the settings through the ``lru_cache``'d dependency :func:`get_settings` (the
-FastAPI docs' settings pattern); tests replace it with ``app.dependency_overrides[get_settings]``,
-and :func:`jacserve.service.app.create_app` does the same for the settings it is given, so the
-lifespan hook and every handler see one object. Every field can be set from the environment as
+The settings come from the ``lru_cache``'d :func:`get_settings` (the FastAPI docs' settings
+pattern); tests replace it with ``app.dependency_overrides[get_settings]``, and
+:func:`jacserve.service.app.create_app` does the same for the settings it is given. The lifespan
+hook resolves it once into ``app.state.settings``, which every handler gets
+(:data:`jacserve.service.deps.SettingsDep`), so they all see one object.
+Every field can be set from the environment as
 ``JACSERVE_<FIELD>`` (e.g. ``JACSERVE_STORE_PATH``, ``JACSERVE_WORKERS``,
 ``JACSERVE_DEBUG_HOOKS=1``); ``jacserve serve`` options override the environment.
 
