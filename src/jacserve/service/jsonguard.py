@@ -4,8 +4,8 @@ FastAPI validates a request body on the server's event loop, and pydantic's cost
 number of *errors*: a 1.8 MB body ``{"q": [[""]*600]*1000}`` (600,000 strings where numbers
 belong, each failing both members of a union) took seconds to reject, and every other request
 waited. :class:`JsonGuardMiddleware` reads the body (already capped by the body-size limit),
-parses it once in a worker thread, and refuses in one line (``422 invalid_request``), before any
-validation, a body that
+parses it once (in a worker thread, but for bodies up to :data:`INLINE_BYTES`), and refuses in
+one line (``422 invalid_request``), before any validation, a body that
 
 * holds more than ``settings.max_json_elements`` values (numbers, strings, lists, objects) in all;
 * nests deeper than :data:`MAX_DEPTH` (the API nests three levels: object, batch, vector);
@@ -19,13 +19,19 @@ allowed: no analysis request has that many, and a bomb of them is refused withou
 for ``POST /v1/models``, whose URDF text may hold any words; its body is parsed and walked.)
 
 A body that passes is handed on unchanged, so what pydantic then checks is small and well-formed
-enough to be quick. Every body is inspected but an ``application/x-npy`` one (the reading of
+enough to be quick; its parsed value goes with it, in the scope's ``state`` under
+:data:`PARSED_BODY`, so the app need not parse it again (:mod:`jacserve.service.routers.jsonbody`).
+A list of numbers is counted at once (its item types found at C speed), not number by number.
+
+Every body is inspected but an ``application/x-npy`` one (the reading of
 ``Content-Type`` the body cap makes, :func:`jacserve.service.middleware.is_npy`, so the two cannot
 disagree: a body that gets the ``.npy`` cap is one FastAPI does not parse as JSON). Bodies that are
 not JSON, or do not parse, are handed on as they are (FastAPI answers them).
 """
 
 from __future__ import annotations
+
+from itertools import chain
 
 import anyio.to_thread
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
@@ -38,7 +44,10 @@ __all__ = [
     "MAX_KEYS",
     "MAX_LABELS",
     "MAX_TOKENS",
+    "NOT_JSON",
+    "PARSED_BODY",
     "JsonGuardMiddleware",
+    "inspect_body",
     "inspect_json",
     "scan_bytes",
 ]
@@ -51,6 +60,18 @@ MAX_KEYS = 128
 MAX_LABELS = 8
 #: Most strings, literals (``null``, ``true``, ``false``) and objects in one body, by the raw scan.
 MAX_TOKENS = 2048
+
+#: What :func:`inspect_body` gives for a body that is not JSON.
+NOT_JSON = object()
+#: The key of the parsed body in the ASGI scope's ``state`` (:attr:`starlette.requests.Request.state`).
+PARSED_BODY = "jacserve.json_body"
+#: Bodies up to this size [bytes] are inspected on the event loop (a parse of a few µs costs less
+#: than the hand-over to a thread); larger ones in a worker thread.
+INLINE_BYTES = 8192
+
+_NUMBERS = frozenset({int, float})  # exact types: a bool is no number here (type(True) is bool)
+_NUMBERS_OR_LISTS = frozenset({int, float, list})
+_LISTS = frozenset({list})
 
 
 def scan_bytes(body: bytes, max_elements: int) -> str | None:
@@ -78,10 +99,22 @@ def inspect_json(body: bytes, max_elements: int) -> str | None:
         body: the raw request body.
         max_elements: most values in all.
     """
+    return inspect_body(body, max_elements)[0]
+
+
+def inspect_body(body: bytes, max_elements: int) -> tuple[str | None, object]:
+    """:func:`inspect_json`'s message, and the parsed body (:data:`NOT_JSON` if it does not parse).
+
+    The value is what ``json.loads`` gives (:func:`jacserve.service.jsonout.decode`).
+    """
     try:
         data = decode(body)  # orjson, else json.loads: the values json.loads gives
     except (ValueError, RecursionError):
-        return None  # not JSON: FastAPI answers it
+        return None, NOT_JSON  # not JSON: FastAPI answers it
+    return _walk(data, max_elements), data
+
+
+def _walk(data, max_elements: int) -> str | None:
     count = 0
     stack: list[tuple[object, tuple, int]] = [(data, (), 1)]
     while stack:
@@ -96,7 +129,18 @@ def inspect_json(body: bytes, max_elements: int) -> str | None:
                 return f"{_where(path)}: an object with {len(value)} keys (at most {MAX_KEYS})"
             stack.extend((v, (*path, k), depth + 1) for k, v in value.items())
         elif isinstance(value, list):
-            if len(value) > MAX_LABELS:
+            types = set(map(type, value))  # at C speed: one pass, no Python step per item
+            if types <= _NUMBERS and depth < MAX_DEPTH and count + len(value) <= max_elements:
+                # A list of numbers (a vector): its items are leaves that pass every check here, so
+                # counting them at once is the walk below without a step per number.
+                count += len(value)
+                continue
+            if types == _LISTS and depth + 1 < MAX_DEPTH:  # a batch: are its vectors all numbers?
+                size = len(value) + sum(map(len, value))
+                if count + size <= max_elements and set(map(type, chain.from_iterable(value))) <= _NUMBERS:
+                    count += size  # the vectors and their numbers, each passing every check
+                    continue
+            if len(value) > MAX_LABELS and not types <= _NUMBERS_OR_LISTS:
                 for i, item in enumerate(value):
                     if isinstance(item, bool) or not isinstance(item, (int, float, list)):
                         return (
@@ -133,12 +177,18 @@ class JsonGuardMiddleware:
         settings = getattr(getattr(scope.get("app"), "state", None), "settings", None)
         limit = settings.max_json_elements if settings is not None else 200_000
         problem = scan_bytes(body, limit) if scope.get("path") != "/v1/models" else None
+        data = NOT_JSON
         if problem is None and body:
-            problem = await anyio.to_thread.run_sync(inspect_json, body, limit)
+            if len(body) <= INLINE_BYTES:
+                problem, data = inspect_body(body, limit)
+            else:
+                problem, data = await anyio.to_thread.run_sync(inspect_body, body, limit)
         if problem is not None:
             scope.setdefault("state", {})["error_code"] = "invalid_request"
             await send_json_error(send, 422, "invalid_request", f"invalid request: {problem}")
             return
+        if data is not NOT_JSON:  # parsed once: the app reads it from here (routers.jsonbody)
+            scope.setdefault("state", {})[PARSED_BODY] = data
         await self.app(
             scope, _replay([{"type": "http.request", "body": body, "more_body": False}], receive), send
         )
