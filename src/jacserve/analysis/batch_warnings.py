@@ -9,10 +9,12 @@ configuration:
   :data:`~jacserve.core.numerics.LIMIT_SLACK` (the test :func:`~result_warnings.limits_warning`
   makes per configuration, element for element); the line itself comes from
   :func:`~result_warnings.limits_warning` for the configurations outside;
-* **near a singularity**: the singular values of every scaled, dimensionless ``J_s`` (the
+* **near a singularity**: the singular values of the scaled, dimensionless ``J_s`` (the
   characteristic-length scaling of :mod:`jacserve.core.numerics`) in one batched SVD — LAPACK's
   routine on each matrix, as the single call runs it on its one matrix: the same values to the
-  bit — then, for each configuration whose ``σ_min`` is below the damping threshold
+  bit — of every configuration that :func:`clearly_regular` does not prove far from the threshold
+  (a batched Cholesky test, a fraction of an SVD's cost: those need no line),
+  then, for each configuration whose ``σ_min`` is below the damping threshold
   ``DAMPING_RTOL · max(1, σ_max)``, the line from :func:`~result_warnings.singularity_line`, the
   function the single call words it with. Above the threshold no line is due: the rank is full
   there too, since the rank tolerance ``RANK_RTOL · max(1, σ_max)`` is smaller.
@@ -29,7 +31,43 @@ from ..core.conventions import Form, select_rows
 from ..core.errors import JacserveError
 from . import result_warnings
 
-__all__ = ["jacobian_warnings"]
+__all__ = ["clearly_regular", "jacobian_warnings"]
+
+#: How far above the threshold :func:`clearly_regular` proves σ_min to be (a factor on it): 5 %,
+#: against rounding errors of the order of 1e-14 relative to ||J||_F (see there).
+_SCREEN_MARGIN = 1.05
+
+
+def clearly_regular(Js: np.ndarray, rtol: float) -> np.ndarray:
+    r"""Which of the matrices ``Js`` ``(N, m, n)`` certainly have ``σ_min > rtol · max(1, σ_max)``.
+
+    ``True`` where a Cholesky factorisation of ``G - c² I`` succeeds, ``G = Js Jsᵀ`` (``m ≤ n``) or
+    ``Jsᵀ Js``, ``c = 1.05 · rtol · max(1, ||Js||_F)``, done for the whole batch at once (one
+    NumPy step per column, not per matrix). Its success proves ``σ_min² ≥ c² - δ`` with ``δ``, the
+    rounding of ``G`` and of the factorisation, below ``1e-14 ||Js||_F²`` (Higham, *Accuracy and
+    Stability of Numerical Algorithms*, thm. 10.5); and ``σ_max ≤ ||Js||_F``. So a ``True`` is
+    a matrix whose LAPACK singular values pass ``σ_min ≥ rtol · max(1, σ_max)`` with a margin of
+    about 5 %, far beyond their own rounding. ``False`` (near the threshold, below it, or NaN)
+    says nothing: the caller computes those singular values.
+    """
+    N, m, n = Js.shape
+    G = Js @ np.swapaxes(Js, 1, 2) if m <= n else np.swapaxes(Js, 1, 2) @ Js
+    k = G.shape[1]
+    frob2 = np.trace(G, axis1=1, axis2=2)  # ||Js||_F²
+    c2 = (_SCREEN_MARGIN * rtol) ** 2 * np.maximum(1.0, frob2)
+    A = np.ascontiguousarray(G.transpose(1, 2, 0))  # (k, k, N): each step on whole rows of N values
+    A[range(k), range(k)] -= c2
+    L = np.zeros_like(A)
+    ok = np.ones(N, dtype=bool)
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        for j in range(k):
+            d = A[j, j] - (L[j, :j] ** 2).sum(axis=0)
+            ok &= d > 0  # NaN: not ok
+            ljj = np.sqrt(np.where(ok, d, 1.0))
+            L[j, j] = ljj
+            if j + 1 < k:
+                L[j + 1 :, j] = (A[j + 1 :, j] - (L[j + 1 :, :j] * L[j, :j]).sum(axis=1)) / ljj
+    return ok & np.isfinite(frob2)
 
 
 def jacobian_warnings(
@@ -54,22 +92,30 @@ def jacobian_warnings(
     slack = numerics.LIMIT_SLACK
     outside = ((Q < lo - slack) | (Q > hi + slack)).any(axis=1)
     _, labels = select_rows(rows, Form.CONVENTIONAL)
+    N = Q.shape[0]
     try:
         scale = model.scaling(labels, frame)
-        s = np.linalg.svd(scale.matrix(J), compute_uv=False)  # (N, min(m, n)), descending
+        Js = scale.matrix(J)
+        # LAPACK's SVD only where σ_min may be below the threshold: elsewhere no line is due.
+        maybe = np.flatnonzero(~clearly_regular(Js, numerics.DAMPING_RTOL))
+        s_maybe = np.linalg.svd(Js[maybe], compute_uv=False)  # (K, min(m, n)), descending
     except (JacserveError, ValueError, np.linalg.LinAlgError):
-        s = None  # the single call decides, one configuration at a time
-    if s is not None:
-        smax, smin = s[:, 0], s[:, -1]
-        near = ~(smin >= numerics.DAMPING_RTOL * np.maximum(1.0, smax))  # NaN included
+        s_maybe = None  # the single call decides, one configuration at a time
+    near = np.zeros(N, dtype=bool)
+    s: dict[int, np.ndarray] = {}
+    if s_maybe is not None:
+        smax, smin = s_maybe[:, 0], s_maybe[:, -1]
+        below = ~(smin >= numerics.DAMPING_RTOL * np.maximum(1.0, smax))  # NaN included
+        near[maybe[below]] = True
+        s = dict(zip(maybe[below].tolist(), s_maybe[below]))
     else:
-        near = np.ones(Q.shape[0], dtype=bool)
-    out: list[list[str]] = [[] for _ in range(Q.shape[0])]
+        near[:] = True
+    out: list[list[str]] = [[] for _ in range(N)]
     for k in np.flatnonzero(outside | near).tolist():
         lines = []
         if outside[k]:
             lines.append(result_warnings.limits_warning(model, Q[k]))
-        if near[k] and s is not None:
+        if near[k] and s_maybe is not None:
             lines.append(result_warnings.singularity_line(s[k], labels, frame))
         elif near[k]:
             try:
@@ -77,5 +123,5 @@ def jacobian_warnings(
                 lines.append(line)
             except JacserveError:  # as annotate: no verdict rather than a failure
                 pass
-        out[k] = list(dict.fromkeys(line for line in lines if line))
+        out[k] = [line for i, line in enumerate(lines) if line and line not in lines[:i]]  # unique, in order
     return out

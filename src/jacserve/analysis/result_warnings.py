@@ -112,8 +112,10 @@ def singularity_warning(
 
 def singularity_line(s: np.ndarray, labels, frame: str) -> str:
     """:func:`singularity_warning`'s line from the scaled singular values ``s`` (descending) of ``J_s``."""
-    smax, smin = float(s[0]), float(s[-1])
-    rank = int(np.sum(s > numerics.rank_tolerance(smax)))
+    values = s.tolist()  # Python floats: a few comparisons without a NumPy call each
+    smax, smin = values[0], values[-1]
+    tol = numerics.rank_tolerance(smax)
+    rank = sum(1 for v in values if v > tol)
     where = f"rows {','.join(labels)} of {frame}"
     if rank < s.size:
         return (

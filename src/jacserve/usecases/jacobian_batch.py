@@ -5,9 +5,10 @@ answers — the same fields in the same order, the same numbers to the last bit,
 for the plain conventional Jacobian (no cross-check, no point, no analytical form), without a
 result object per configuration:
 
-* the matrices by one :meth:`Robot.jacobians` call with ``method="pinocchio"``: one
-  ``computeFrameJacobian`` per configuration, the call :meth:`Robot.jacobian` makes (not the
-  compiled kernel, whose last bits differ);
+* the matrices by :meth:`Robot.jacobian_matrix`, the bare matrix of the single call
+  :meth:`Robot.jacobian` makes (one ``computeFrameJacobian`` per configuration, the request
+  planned once, in C where the extension is built): not the compiled batched kernel, whose last
+  bits differ;
 * the warnings by :func:`jacserve.analysis.batch_warnings.jacobian_warnings`;
 * the labels (rows, joints, form, frame, expressed-in frame, reference point, model) once, from
   the first configuration's result computed the single way — which also checks the batch: if its
@@ -56,7 +57,10 @@ def jacobian_documents(
         if Q.ndim != 2 or Q.shape[0] == 0 or Q.shape[1] != robot.n or not np.isfinite(Q).all():
             return None
         first = commands.jacobian(robot, Q[0], frame, form, expressed_in, rows)
-        J = robot.jacobians(Q, frame, form, expressed_in, rows, method="pinocchio")
+        J = np.empty((Q.shape[0], len(first.rows), robot.n))
+        matrix = robot.jacobian_matrix  # the single call's own path: one computeFrameJacobian each
+        for k, q in enumerate(Q):
+            J[k] = matrix(q, frame, form, expressed_in, rows)
         # annotate() passes the expressed-in frame on only when it is one of the model's frames.
         named = first.expressed_in if first.expressed_in in robot.frames else None
         warnings = jacobian_warnings(robot, Q, J, first.frame, tuple(first.rows), named)
