@@ -26,6 +26,7 @@ import os
 import time
 from collections import OrderedDict
 
+import numpy as np
 import yourdfpy  # noqa: F401 - loaded now so that no task imports (opens files) later
 
 from .. import native  # noqa: F401 - native: ditto
@@ -106,7 +107,12 @@ def handler(analysis: Analysis):
     wide = tuple(p.name for p in analysis.http_params()[1:] if not p.per_configuration)
 
     def run(robot: Robot, p: dict):
-        if analysis.batch is not None and _is_batch(p["q"]):
+        if isinstance(p["q"], np.ndarray):  # a raw batch (only for a declared batch path)
+            documents = analysis.batch(robot, p) if analysis.batch is not None else None
+            if documents is not None:
+                return ArrayDocument(results=documents)
+            p = {**p, "q": p["q"].tolist()}  # one configuration at a time, from the JSON values
+        elif analysis.batch is not None and _is_batch(p["q"]):
             documents = analysis.batch(robot, p)
             if documents is not None:
                 return ArrayDocument(results=documents)
@@ -137,6 +143,17 @@ def __getattr__(name: str):
     raise AttributeError(name)
 
 
+def _attach_q(task: dict, payload: memoryview) -> None:
+    """Put the raw batch ``payload`` in ``task["params"]["q"]``: an ``(N, n)`` float64 array."""
+    params = task.setdefault("params", {})
+    shape = params.pop("q_shape", None)
+    if not (isinstance(shape, list) and len(shape) == 2 and all(isinstance(s, int) and s > 0 for s in shape)):
+        raise InputError(f"a raw q needs its shape (N, n), not {shape!r}")
+    if shape[0] * shape[1] * 8 != len(payload):
+        raise InputError(f"a raw q of shape {shape} is {shape[0] * shape[1] * 8} bytes, not {len(payload)}")
+    params["q"] = np.frombuffer(payload, dtype="<f8").reshape(shape)
+
+
 def _error(status: int, code: str, message: str, field: str | None = None) -> tuple[int, str, dict]:
     error = {"code": code, "message": " ".join(str(message).split())}
     if field:
@@ -158,9 +175,15 @@ class Engine:
         self.analyses = _analyses()  # the declared analyses (plug-ins loaded now, before the audit)
 
     # ------------------------------------------------------------------ entry point
-    def run(self, task: dict) -> tuple[int, str | None, bytes]:
-        """Run one task; never raises (a failure is an error body)."""
+    def run(self, task: dict, payload: memoryview | None = None) -> tuple[int, str | None, bytes]:
+        """Run one task; never raises (a failure is an error body).
+
+        ``payload``: an ``analyse`` task's batch ``q`` as raw little-endian float64 bytes, of the
+        shape ``params["q_shape"]`` (:func:`jacserve.service.routers.dispatch.run_analysis`).
+        """
         try:
+            if payload is not None:
+                _attach_q(task, payload)
             status, code, body = self._run(task)
             text = encode(body)  # orjson: the standard library's document (jsonout)
         except Exception as exc:

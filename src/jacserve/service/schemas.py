@@ -41,6 +41,7 @@ from ..usecases.declarations import Analysis, Kind, Param, words
 __all__ = [
     "HARD_MAX_BATCH",
     "HARD_MAX_DOF",
+    "JOINT_BOUND",
     "AccelerationOut",
     "CapacityOut",
     "CheckOut",
@@ -72,7 +73,9 @@ HARD_MAX_BATCH = 1000
 #: Most joint variables a vector may have (the settings' ``max_dof`` may allow fewer).
 HARD_MAX_DOF = 1000
 
-_Q_BOUND = 1e6
+#: Largest magnitude of a joint value or rate [rad, m, rad/s, m/s].
+JOINT_BOUND = 1e6
+_Q_BOUND = JOINT_BOUND
 _WRENCH_BOUND = 1e9
 
 Joint = Annotated[float, Field(allow_inf_nan=False, ge=-_Q_BOUND, le=_Q_BOUND)]

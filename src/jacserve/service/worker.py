@@ -35,9 +35,10 @@ request with it. A worker, on start:
 
 Protocol: the server sends one JSON task per message; the worker answers one message: a JSON
 envelope line ``{"status", "code", "events"}``, a newline, then the JSON response body, passed
-through to the client unparsed (a binary task, ``B`` + JSON line + raw ``.npy`` bytes, is answered
-with its labels in the envelope's ``headers`` and, its ``raw_bytes`` long, the ``.npy`` answer
-written raw on the pipe after the envelope message).
+through to the client unparsed (a binary task, ``B`` + JSON line + raw bytes: a ``jacobians`` task's
+``.npy`` bytes are answered with its labels in the envelope's ``headers`` and, its ``raw_bytes``
+long, the ``.npy`` answer written raw on the pipe after the envelope message; an ``analyse`` task's
+are its batch ``q``, float64 of the ``q_shape`` in its params, answered in JSON as any analysis).
 A body over ``max_reply_bytes`` is replaced by
 ``422 reply_too_large`` here, so no answer the server relays is bigger than that. Nothing is
 ever unpickled from a worker.
@@ -190,10 +191,10 @@ def worker_main(conn, config: dict) -> None:
             return
         recorder.start()
         try:
-            if payload is not None:
+            if payload is not None and task.get("op") != "analyse":  # a .npy batch, answered .npy
                 status, code, body, headers = engine.run_binary(task, payload)
-            else:
-                status, code, body = engine.run(task)
+            else:  # a JSON answer; an analysis's q may be the raw payload (q_shape in its params)
+                status, code, body = engine.run(task, payload)
         finally:
             events = recorder.stop()
         cap = int(config.get("max_reply_bytes", 64 * 1024 * 1024))

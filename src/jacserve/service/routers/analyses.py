@@ -23,11 +23,18 @@ from ..deps import PoolDep, SettingsDep, StoreDep
 from ..schemas import CheckOut, CheckRequest, answer_models, request_model
 from .common import ERRORS, NOT_FOUND
 from .dispatch import run_analysis
+from .fastbatch import fast_path
+from .jsonbody import JsonBodyRoute
 from .models import ModelId
 
 __all__ = ["add_route", "router"]
 
-router = APIRouter(prefix="/v1/models/{model_id}", tags=["analyses"], responses={**ERRORS, **NOT_FOUND})
+router = APIRouter(
+    prefix="/v1/models/{model_id}",
+    tags=["analyses"],
+    responses={**ERRORS, **NOT_FOUND},
+    route_class=JsonBodyRoute,  # the body the JSON guard parsed, not parsed again; fast batches
+)
 
 
 def add_route(target: APIRouter, analysis: Analysis) -> None:
@@ -50,6 +57,8 @@ def add_route(target: APIRouter, analysis: Analysis) -> None:
     handler.__signature__ = inspect.signature(handler).replace(parameters=parameters)
     handler.__name__ = handler.__qualname__ = name.replace("-", "_")
     handler.__doc__ = f"``jacserve {name}``: {words(analysis.description or analysis.summary, 'http')}"
+    if analysis.batch is not None:  # a JSON batch it computes as one: q as one array (fastbatch)
+        handler.fast = fast_path(analysis, batched)
     target.add_api_route(
         f"/{name}",
         handler,

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 
+import numpy as np
 from fastapi import Request, Response
 from pydantic import BaseModel
 
@@ -30,7 +31,7 @@ def run_analysis(
     request: Request,
     model_id: str,
     analysis: str,
-    body: BaseModel,
+    body: BaseModel | dict,
     store,
     pool,
     settings: Settings,
@@ -38,6 +39,10 @@ def run_analysis(
     cost_exponent: int = 1,
 ) -> Response:
     """Check ``body``'s batch fields (``batched``) against the cap, run ``analysis`` in a worker, relay it.
+
+    ``body`` is the validated request, or its ``model_dump()`` whose ``q`` may be an ``(N, n)``
+    float64 array (:mod:`.fastbatch`): then ``q`` goes to the worker as raw bytes after the task
+    (``q_shape`` in the task), not as JSON numbers.
 
     The pool decides whether the request is heavy (kept off the last free worker) from what its
     kind has cost so far, or, not measured yet, from its work: configurations times
@@ -48,10 +53,15 @@ def run_analysis(
         InputError: a batch field holds more than ``settings.max_batch`` configurations.
     """
     model = lookup(store, model_id)
-    params = body.model_dump()
+    params = body if isinstance(body, dict) else body.model_dump()
+    payload = None
+    if isinstance(params.get("q"), np.ndarray):  # a checked (N, n) float64 batch: raw on the pipe
+        Q = params["q"]
+        params = {**params, "q": None, "q_shape": list(Q.shape)}
+        payload = np.ascontiguousarray(Q, dtype="<f8").data
     configurations = 1
     for key in batched:
-        size = batch_size(params.get(key))
+        size = batch_size(params.get(key)) if key != "q" or payload is None else params["q_shape"][0]
         if size is not None and size > settings.max_batch:
             raise InputError(
                 f"{key} is a batch of {size}; this server takes at most {settings.max_batch} per request"
@@ -61,8 +71,10 @@ def run_analysis(
         configurations = int(params.get("samples") or 1)
     n = max(1, int(model.info.get("n") or 1))
     work = configurations * n**cost_exponent * (10 if analysis == "check" else 1)
-    per_configuration = {*batched, "samples"} if analysis == "check" else set(batched)
+    per_configuration = {*batched, "samples"} if analysis == "check" else {*batched, "q_shape"}
     options = {k: v for k, v in params.items() if k not in per_configuration}
     cost = Cost.of(analysis, model.id, options, configurations, work)
     task = {"op": "analyse", "analysis": analysis, "model": model.task_model(), "params": params}
-    return relay(request, pool.run(task, cost=cost))
+    if payload is None:
+        return relay(request, pool.run(task, cost=cost))
+    return relay(request, pool.run(task, cost=cost, payload=payload))
