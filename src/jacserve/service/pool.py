@@ -72,13 +72,14 @@ log = logging.getLogger("jacserve.service")
 class Reply:
     """A worker's answer: HTTP ``status``, error ``code`` (or ``None``), audit ``events``, ``body``.
 
-    ``headers``: the labels a binary answer echoes (``None`` for JSON answers).
+    ``headers``: the labels a binary answer echoes (``None`` for JSON answers). ``body`` is a
+    ``bytearray`` when it came raw on the pipe (a binary answer, or a large JSON one).
     """
 
     status: int
     code: str | None
     events: tuple[str, ...]
-    body: bytes
+    body: bytes | bytearray
     headers: dict | None = None
 
     def json(self):
@@ -394,7 +395,7 @@ class WorkerPool:
                 head, _, body = raw.partition(b"\n")
                 envelope = json.loads(head)
                 size = envelope.get("raw_bytes")
-                if size is not None:  # a binary answer: its body follows, raw, on the pipe
+                if size is not None:  # a binary or large answer: its body follows, raw
                     if not 0 <= int(size) <= self.settings.max_reply_bytes + _ENVELOPE_BYTES:
                         raise ValueError(f"binary answer of {size} bytes")
                     body = read_raw(worker.conn.fileno(), int(size))

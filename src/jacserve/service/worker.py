@@ -39,6 +39,7 @@ through to the client unparsed (a binary task, ``B`` + JSON line + raw bytes: a 
 ``.npy`` bytes are answered with its labels in the envelope's ``headers`` and, its ``raw_bytes``
 long, the ``.npy`` answer written raw on the pipe after the envelope message; an ``analyse`` task's
 are its batch ``q``, float64 of the ``q_shape`` in its params, answered in JSON as any analysis).
+A JSON body over :data:`RAW_ABOVE` bytes is written raw after its envelope too (``raw_bytes``).
 A body over ``max_reply_bytes`` is replaced by
 ``422 reply_too_large`` here, so no answer the server relays is bigger than that. Nothing is
 ever unpickled from a worker.
@@ -51,7 +52,11 @@ import os
 import signal
 import sys
 
-__all__ = ["AUDITED_EVENTS", "BINARY", "read_raw", "worker_main", "write_raw"]
+__all__ = ["AUDITED_EVENTS", "BINARY", "RAW_ABOVE", "read_raw", "worker_main", "write_raw"]
+
+#: JSON answers longer than this [bytes] follow their envelope raw on the pipe, as binary ones do
+#: (no joined copy here, no chunked reads into a growing buffer in the server).
+RAW_ABOVE = 64 * 1024
 
 #: First byte of a task message carrying a raw payload after its JSON line (JSON tasks start with ``{``).
 BINARY = b"B"
@@ -206,11 +211,14 @@ def worker_main(conn, config: dict) -> None:
             )
             body = json.dumps({"error": {"code": code, "message": message}}).encode()
         reply = {"status": status, "code": code, "events": events}
-        if headers:  # a binary answer: the envelope, then the body's raw bytes on the pipe (no copy)
-            reply["headers"], reply["raw_bytes"] = headers, len(body)
+        raw = bool(headers) or len(body) > RAW_ABOVE
+        if raw:  # a binary or large answer: the envelope, then the body's raw bytes on the pipe (no copy)
+            reply["raw_bytes"] = len(body)
+            if headers:
+                reply["headers"] = headers
         envelope = json.dumps(reply).encode()
         try:
-            if headers:
+            if raw:
                 conn.send_bytes(envelope + b"\n")
                 write_raw(conn.fileno(), body)
             else:
