@@ -31,7 +31,7 @@ import sys
 import time
 from pathlib import Path
 
-from ..core.listening import listen_problem
+from ..core.listening import listen_early, listen_problem
 
 __all__ = ["LOG_CONFIG", "SETTING_OPTIONS", "JsonFormatter", "StartupFailureFilter", "add_arguments", "run"]
 
@@ -90,6 +90,9 @@ LOG_CONFIG: dict = {
     },
 }
 
+
+#: The listen backlog of the start-up (asyncio listens again with the connection layer's BACKLOG).
+_BACKLOG = 64
 
 #: The options that override a setting (:class:`~jacserve.service.settings.Settings`): dest -> field.
 SETTING_OPTIONS = {
@@ -224,12 +227,15 @@ def _check_options(args: argparse.Namespace) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Serve until stopped; return 0 after a clean shutdown, 1 if startup failed, 2 for bad settings."""
-    import uvicorn
+    """Serve until stopped; return 0 after a clean shutdown, 1 if startup failed, 2 for bad settings.
 
-    from .app import create_app
+    The port listens before the application is imported and its workers start (:func:`listen_early`,
+    for an address given as such): a client connecting during the start-up is accepted at once, and
+    its request waits in the backlog until the server serves (after the workers are ready), then is
+    answered as any other. A start-up that fails closes the port. The workers' fork server starts
+    then too (:func:`~jacserve.service.worker.start_fork_server`): its imports run beside the app's.
+    """
     from .preflight import check_startup, store_settings
-    from .protocol import BACKLOG, ConnectionGuard, QuietUvicornFilter, fd_budget, protocol_class
     from .settings import Settings
 
     try:
@@ -254,6 +260,37 @@ def run(args: argparse.Namespace) -> int:
     if problem is not None:
         sys.stderr.write(f"jacserve serve: error: {problem}\n")
         return 2
+    sockets = listen_early(args.host, args.port, _BACKLOG)  # before the heavy imports and the workers
+    if settings.start_method == "forkserver":  # Pinocchio imported there while the app is here
+        from .worker import start_fork_server
+
+        start_fork_server()
+    try:
+        return _serve(args, settings, sockets)
+    finally:
+        for sock in sockets or ():
+            sock.close()
+
+
+def _serve(args: argparse.Namespace, settings, sockets) -> int:
+    """Run uvicorn on ``sockets`` (``None``: it binds ``args.host:args.port`` itself)."""
+    import uvicorn
+
+    class _EarlyServer(uvicorn.Server):
+        """uvicorn's server, saying where it runs also when given its sockets (uvicorn does not)."""
+
+        async def startup(self, sockets=None) -> None:
+            await super().startup(sockets=sockets)
+            if sockets and self.started:
+                host, port = self.config.host, sockets[0].getsockname()[1]
+                where = f"[{host}]:{port}" if ":" in host else f"{host}:{port}"
+                logging.getLogger("uvicorn.error").info(
+                    "Uvicorn running on http://%s (Press CTRL+C to quit)", where
+                )
+
+    from .app import create_app
+    from .protocol import BACKLOG, ConnectionGuard, QuietUvicornFilter, fd_budget, protocol_class
+
     config = dict(LOG_CONFIG)
     config["loggers"] = {k: {**v, "level": v["level"]} for k, v in LOG_CONFIG["loggers"].items()}
     level = args.log_level.upper()
@@ -261,7 +298,7 @@ def run(args: argparse.Namespace) -> int:
     config["loggers"]["uvicorn"]["level"] = level
     _return_freed_buffers_to_the_os()
     guard = ConnectionGuard(settings, min(settings.max_connections, fd_budget(settings.workers)))
-    server = uvicorn.Server(
+    server = _EarlyServer(
         uvicorn.Config(
             create_app(settings),
             host=args.host,
@@ -279,7 +316,7 @@ def run(args: argparse.Namespace) -> int:
     logging.getLogger("uvicorn.error").addFilter(QuietUvicornFilter())
     logging.getLogger("uvicorn.error").addFilter(StartupFailureFilter())
     try:
-        server.run()
+        server.run(sockets=sockets)
     except SystemExit:  # uvicorn's exit when its start-up fails (its log says why): ours is 1
         pass
     return 0 if server.started else 1
