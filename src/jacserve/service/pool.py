@@ -52,11 +52,11 @@ from dataclasses import dataclass, field
 from .errors import BusyError, ServiceError, TimeLimitError, WorkerCrashedError
 from .fairness import SHORT_S, ClientShares, Cost, CostBook, FairQueue, client_group, current_client
 from .settings import Settings
-from .worker import BINARY, read_raw, worker_main
+from .worker import BINARY, PRELOAD, read_raw, worker_main
 
 __all__ = ["PoolStartError", "PoolStats", "Reply", "WorkerPool"]
 
-_PRELOAD = ["jacserve.service.analyses"]
+_PRELOAD = list(PRELOAD)
 _ENVELOPE_BYTES = 64 * 1024  # the reply's envelope line, on top of the body cap
 _MAX_EVENTS_KEPT = 50
 #: A task as it goes to a worker: its JSON head, then its binary payload if any (joined as it is sent).

@@ -52,7 +52,19 @@ import os
 import signal
 import sys
 
-__all__ = ["AUDITED_EVENTS", "BINARY", "RAW_ABOVE", "read_raw", "worker_main", "write_raw"]
+__all__ = [
+    "AUDITED_EVENTS",
+    "BINARY",
+    "PRELOAD",
+    "RAW_ABOVE",
+    "read_raw",
+    "start_fork_server",
+    "worker_main",
+    "write_raw",
+]
+
+#: What the ``forkserver`` start method's fork server imports once, before it forks any worker.
+PRELOAD = ("jacserve.service.analyses",)
 
 #: JSON answers longer than this [bytes] follow their envelope raw on the pipe, as binary ones do
 #: (no joined copy here, no chunked reads into a growing buffer in the server).
@@ -103,6 +115,20 @@ class _Recorder:
     def stop(self) -> list[str]:
         self.active = False
         return self.events
+
+
+def start_fork_server() -> None:
+    """Start multiprocessing's fork server now, importing :data:`PRELOAD` (Pinocchio, the analyses).
+
+    The import runs in the fork server's own process, beside whatever this process does meanwhile
+    (``jacserve serve`` imports its application): the pool's first workers are forked from it once
+    it is ready, as they would be had the pool started it.
+    """
+    import multiprocessing
+    from multiprocessing import forkserver
+
+    multiprocessing.get_context("forkserver").set_forkserver_preload(list(PRELOAD))
+    forkserver.ensure_running()
 
 
 def _limit_resources(memory_mb: int) -> None:
