@@ -1,6 +1,7 @@
 """Start-up of the CLI beside a minimal Pinocchio script: each command's wall time and peak memory.
 
 Usage: python benchmarks/startup.py [--rounds 5] [--tree LABEL=SRC ...] [--json OUT.json] [--no-analyze]
+       python benchmarks/startup.py --serve [--rounds 3] [--tree LABEL=SRC ...] [--json OUT.json]
 
 The baseline is the minimal script of issue 25: import pinocchio, load the UR5 URDF (example-robot-data's
 file, the one ``jacserve … ur5`` loads), compute and print one frame Jacobian. Beside it, in fresh
@@ -23,6 +24,10 @@ e.g. ``--tree main=../main/src --tree branch=src``: each tree's ``src`` goes fir
 Without it the jacserve that ``python -m jacserve`` imports here is timed. ``PYTHONDONTWRITEBYTECODE``
 is dropped from the children's environment, so that the warm-up writes the bytecode a user's install
 has. Nothing is asserted; the targets (issue 25) are printed beside the ratios.
+
+``--serve`` times ``jacserve serve --workers 1`` instead (:func:`measure_serve`): from the process
+start to the first TCP connection its port accepts, and to the first ``200`` on ``GET /health``,
+after one warm-up start per tree (so every timed start is warm: bytecode and numba cache filled).
 """
 
 from __future__ import annotations
@@ -31,6 +36,7 @@ import argparse
 import json
 import os
 import platform
+import socket
 import statistics
 import subprocess
 import sys
@@ -38,7 +44,7 @@ import tempfile
 import time
 from pathlib import Path
 
-__all__ = ["MINIMAL", "main", "measure"]
+__all__ = ["MINIMAL", "main", "measure", "measure_serve", "serve_start"]
 
 Q = "0.1,0.2,0.3,0.4,0.5,0.6"
 
@@ -147,6 +153,111 @@ def measure(rounds: int = 5, trees: dict[str, str] | None = None, analyze: bool 
     }
 
 
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def serve_start(argv: list[str], env: dict[str, str], timeout: float = 180.0) -> tuple[float, float]:
+    """Start ``argv`` (a ``serve`` on the port after ``--port``); stop it once ``/health`` answered.
+
+    Returns:
+        Seconds from the process start to the first TCP connection accepted on the port, and to the
+        first ``200`` answer of ``GET /health`` (asked on a fresh connection every 20 ms, each
+        waiting up to its whole answer).
+
+    Raises ``RuntimeError`` if the server exits or does not answer within ``timeout`` [s].
+    """
+    port = int(argv[argv.index("--port") + 1])
+    start = time.perf_counter()
+    proc = subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    connected = None
+    try:
+        while time.perf_counter() - start < timeout:
+            if proc.poll() is not None:
+                err = proc.stderr.read()[-500:]
+                raise RuntimeError(f"{' '.join(argv)} exited {proc.returncode}: {err!r}")
+            try:
+                with socket.create_connection(("127.0.0.1", port), timeout=timeout) as conn:
+                    if connected is None:
+                        connected = time.perf_counter() - start
+                    conn.sendall(b"GET /health HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n")
+                    head = conn.recv(64)
+                if head.startswith(b"HTTP/1.1 200"):
+                    return connected, time.perf_counter() - start
+            except OSError:
+                pass
+            time.sleep(0.02 if connected is not None else 0.005)
+        raise RuntimeError(f"{' '.join(argv)}: no 200 on /health within {timeout:g} s")
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(30)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+        if proc.stderr:
+            proc.stderr.close()
+
+
+def measure_serve(rounds: int = 3, trees: dict[str, str] | None = None) -> dict:
+    """``jacserve serve`` (one worker) of every tree in interleaved rounds, after one warm-up start each.
+
+    The warm-up start fills the bytecode and numba caches: every timed start is a warm start.
+    """
+    base_env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        jobs = {}
+        for label, src in (trees or {"": ""}).items():
+            env = dict(base_env)
+            if src:
+                env["PYTHONPATH"] = os.pathsep.join(
+                    filter(None, (str(Path(src).resolve()), env.get("PYTHONPATH")))
+                )
+            jobs[label or "serve"] = env
+        argv = [sys.executable, "-m", "jacserve", "serve", "--workers", "1", "--log-level", "warning"]
+        argv += ["--store", str(Path(tmp, "models.sqlite")), "--port"]
+        for env in jobs.values():  # warm-up
+            serve_start([*argv, str(_free_port())], env)
+        runs: dict[str, list[tuple[float, float]]] = {name: [] for name in jobs}
+        for _ in range(rounds):
+            for name, env in jobs.items():
+                runs[name].append(serve_start([*argv, str(_free_port())], env))
+    for name, values in runs.items():
+        connects, healths = [v[0] for v in values], [v[1] for v in values]
+        rows.append(
+            {
+                "command": f"{name}: serve" if name != "serve" else "serve",
+                "connect_best_s": min(connects),
+                "connect_median_s": statistics.median(connects),
+                "health_best_s": min(healths),
+                "health_median_s": statistics.median(healths),
+                "runs_s": values,
+                "target": "accepts a connection within 3 s",
+            }
+        )
+    return {"load_average": os.getloadavg(), "rounds": rounds, "rows": rows}
+
+
+def serve_table(result: dict) -> str:
+    """The serve figures as a Markdown table."""
+    lines = [
+        f"serve, one worker, warm start; {result['rounds']} interleaved rounds after a warm-up; load "
+        "average " + ", ".join(f"{x:.1f}" for x in result["load_average"]),
+        "",
+        "| command | first connection best / median [s] | first 200 on /health best / median [s] | target |",
+        "|---|---|---|---|",
+    ]
+    for row in result["rows"]:
+        lines.append(
+            f"| {row['command']} | {row['connect_best_s']:.2f} / {row['connect_median_s']:.2f} | "
+            f"{row['health_best_s']:.2f} / {row['health_median_s']:.2f} | {row['target']} |"
+        )
+    return "\n".join(lines)
+
+
 def table(result: dict) -> str:
     """The figures as a Markdown table."""
     lines = [
@@ -178,6 +289,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--json", metavar="OUT.json", help="also write the figures as JSON")
     parser.add_argument("--no-analyze", action="store_true", help="leave out analyze --report")
+    parser.add_argument(
+        "--serve", action="store_true", help="time serve's start-up instead (first connection, first /health)"
+    )
     args = parser.parse_args(argv)
     if args.rounds < 1:
         parser.error("--rounds must be at least 1")
@@ -187,8 +301,12 @@ def main(argv: list[str] | None = None) -> int:
         if not sep or not label or not Path(src).is_dir():
             parser.error(f"--tree {spec!r}: expected LABEL=SRC with SRC a directory")
         trees[label] = src
-    result = measure(args.rounds, trees or None, analyze=not args.no_analyze)
-    print(table(result))
+    if args.serve:
+        result = measure_serve(args.rounds, trees or None)
+        print(serve_table(result))
+    else:
+        result = measure(args.rounds, trees or None, analyze=not args.no_analyze)
+        print(table(result))
     if args.json:
         Path(args.json).write_text(json.dumps(result, indent=2) + "\n")
     return 0
