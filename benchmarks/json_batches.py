@@ -8,7 +8,8 @@ raised to the schema's cap, ``HARD_MAX_BATCH`` = 1000 configurations, and its bo
 and time limits with it), uploads ``ur5`` and posts ``{"q": [[...], ...]}`` batches of each size
 with ``http.client`` on one kept-alive connection, after one warm-up request. Prints, per size, the
 best and the median Jacobians/s of the timed requests (the machine is shared: both are reported,
-with the load average).
+with the load average), and the CPU time the server and its worker took per timed request (from
+``/proc``: less sensitive than wall time to other work on a busy machine).
 
 ``--stages N ...`` also times, in this process and with the server's own functions, where a server's
 time goes for one batch of each size, larger ones than the schema admits included (validated
@@ -57,6 +58,25 @@ def batch_body(rows: int, seed: int = 0) -> bytes:
     return json.dumps({"q": Q.tolist()}).encode()
 
 
+def _tree_cpu_s(pid: int) -> float | None:
+    """CPU time (user + system) [s] of process ``pid`` and its descendants so far; ``None`` without /proc."""
+    tick = os.sysconf("SC_CLK_TCK")
+    total, todo, seen = 0.0, [pid], set()
+    try:
+        while todo:
+            p = todo.pop()
+            seen.add(p)
+            fields = Path(f"/proc/{p}/stat").read_text().rsplit(")", 1)[1].split()
+            total += (int(fields[11]) + int(fields[12])) / tick
+            for task in Path(f"/proc/{p}/task").iterdir():
+                children = Path(task, "children")
+                if children.exists():
+                    todo += [int(c) for c in children.read_text().split() if int(c) not in seen]
+    except (OSError, ValueError):
+        return None
+    return total
+
+
 def end_to_end(sizes: list[int], repeats: int) -> list[dict]:
     """Best and median J/s per batch size against a real server on loopback."""
     tmp = Path(tempfile.mkdtemp(prefix="jacserve-json-"))
@@ -71,8 +91,10 @@ def end_to_end(sizes: list[int], repeats: int) -> list[dict]:
         for rows in sizes:
             body = batch_body(rows)
             runs = repeats
-            rates, size = [], 0
+            rates, size, cpu0 = [], 0, None
             for k in range(runs + 1):  # the first request warms the worker (model, buffers)
+                if k == 1:
+                    cpu0 = _tree_cpu_s(proc.pid)
                 t0 = time.perf_counter()
                 conn.request("POST", f"/v1/models/{ur5}/jacobian", body, {"content-type": "application/json"})
                 answer = conn.getresponse()
@@ -83,8 +105,11 @@ def end_to_end(sizes: list[int], repeats: int) -> list[dict]:
                 size = len(data)
                 if k:
                     rates.append(rows / dt)
+            cpu1 = _tree_cpu_s(proc.pid)
+            cpu = (cpu1 - cpu0) / runs if cpu0 is not None and cpu1 is not None else None
             row = {
                 "N": rows,
+                "server_cpu_ms_per_request": None if cpu is None else cpu * 1e3,
                 "best_j_per_s": max(rates),
                 "median_j_per_s": statistics.median(rates),
                 "requests": runs,
@@ -96,7 +121,9 @@ def end_to_end(sizes: list[int], repeats: int) -> list[dict]:
             print(
                 f"POST /jacobian (JSON batch), ur5, N={rows}: median {row['median_j_per_s']:.3g} J/s, "
                 f"best {row['best_j_per_s']:.3g} J/s over {runs} requests (body {len(body)} B, answer "
-                f"{size} B; load average {row['load_average']:.1f} on {os.cpu_count()} CPUs)",
+                f"{size} B; server and worker CPU "
+                + ("?" if cpu is None else f"{cpu * 1e3:.1f} ms")
+                + f" per request; load average {row['load_average']:.1f} on {os.cpu_count()} CPUs)",
                 flush=True,
             )
         conn.close()
