@@ -50,10 +50,11 @@ from ..schemas import ModelCreate, ModelList, ModelOut
 from ..store import OwnedStore, StoredModel, model_id
 from ..store import StoreFullError as _StoreFull
 from .common import ERRORS, NOT_FOUND, error_doc, relay
+from .jsonbody import JsonBodyRoute  # the body the JSON guard parsed, not parsed again
 
 __all__ = ["ModelId", "decode_cursor", "encode_cursor", "lookup", "model_out", "router"]
 
-router = APIRouter(prefix="/v1/models", tags=["models"], responses=ERRORS)
+router = APIRouter(prefix="/v1/models", tags=["models"], responses=ERRORS, route_class=JsonBodyRoute)
 
 #: The ``{model_id}`` path parameter: 64 lowercase hex digits.
 ModelId = Annotated[str, Path(pattern=r"^[0-9a-f]{64}$", description="model id (POST /v1/models answers it)")]

@@ -12,10 +12,11 @@ from fastapi.responses import JSONResponse
 from ...usecases import commands
 from ..schemas import TransformOut, TransformRequest
 from .common import ERRORS
+from .jsonbody import JsonBodyRoute  # the body the JSON guard parsed, not parsed again
 
 __all__ = ["router", "transform"]
 
-router = APIRouter(prefix="/v1/transforms", tags=["transforms"], responses=ERRORS)
+router = APIRouter(prefix="/v1/transforms", tags=["transforms"], responses=ERRORS, route_class=JsonBodyRoute)
 
 
 def transform(body: TransformRequest) -> dict:
