@@ -52,11 +52,11 @@ from dataclasses import dataclass, field
 from .errors import BusyError, ServiceError, TimeLimitError, WorkerCrashedError
 from .fairness import SHORT_S, ClientShares, Cost, CostBook, FairQueue, client_group, current_client
 from .settings import Settings
-from .worker import BINARY, read_raw, worker_main
+from .worker import BINARY, PRELOAD, read_raw, worker_main
 
 __all__ = ["PoolStartError", "PoolStats", "Reply", "WorkerPool"]
 
-_PRELOAD = ["jacserve.service.analyses"]
+_PRELOAD = list(PRELOAD)
 _ENVELOPE_BYTES = 64 * 1024  # the reply's envelope line, on top of the body cap
 _MAX_EVENTS_KEPT = 50
 #: A task as it goes to a worker: its JSON head, then its binary payload if any (joined as it is sent).
@@ -72,13 +72,14 @@ log = logging.getLogger("jacserve.service")
 class Reply:
     """A worker's answer: HTTP ``status``, error ``code`` (or ``None``), audit ``events``, ``body``.
 
-    ``headers``: the labels a binary answer echoes (``None`` for JSON answers).
+    ``headers``: the labels a binary answer echoes (``None`` for JSON answers). ``body`` is a
+    ``bytearray`` when it came raw on the pipe (a binary answer, or a large JSON one).
     """
 
     status: int
     code: str | None
     events: tuple[str, ...]
-    body: bytes
+    body: bytes | bytearray
     headers: dict | None = None
 
     def json(self):
@@ -394,7 +395,7 @@ class WorkerPool:
                 head, _, body = raw.partition(b"\n")
                 envelope = json.loads(head)
                 size = envelope.get("raw_bytes")
-                if size is not None:  # a binary answer: its body follows, raw, on the pipe
+                if size is not None:  # a binary or large answer: its body follows, raw
                     if not 0 <= int(size) <= self.settings.max_reply_bytes + _ENVELOPE_BYTES:
                         raise ValueError(f"binary answer of {size} bytes")
                     body = read_raw(worker.conn.fileno(), int(size))

@@ -35,9 +35,11 @@ request with it. A worker, on start:
 
 Protocol: the server sends one JSON task per message; the worker answers one message: a JSON
 envelope line ``{"status", "code", "events"}``, a newline, then the JSON response body, passed
-through to the client unparsed (a binary task, ``B`` + JSON line + raw ``.npy`` bytes, is answered
-with its labels in the envelope's ``headers`` and, its ``raw_bytes`` long, the ``.npy`` answer
-written raw on the pipe after the envelope message).
+through to the client unparsed (a binary task, ``B`` + JSON line + raw bytes: a ``jacobians`` task's
+``.npy`` bytes are answered with its labels in the envelope's ``headers`` and, its ``raw_bytes``
+long, the ``.npy`` answer written raw on the pipe after the envelope message; an ``analyse`` task's
+are its batch ``q``, float64 of the ``q_shape`` in its params, answered in JSON as any analysis).
+A JSON body over :data:`RAW_ABOVE` bytes is written raw after its envelope too (``raw_bytes``).
 A body over ``max_reply_bytes`` is replaced by
 ``422 reply_too_large`` here, so no answer the server relays is bigger than that. Nothing is
 ever unpickled from a worker.
@@ -50,7 +52,23 @@ import os
 import signal
 import sys
 
-__all__ = ["AUDITED_EVENTS", "BINARY", "read_raw", "worker_main", "write_raw"]
+__all__ = [
+    "AUDITED_EVENTS",
+    "BINARY",
+    "PRELOAD",
+    "RAW_ABOVE",
+    "read_raw",
+    "start_fork_server",
+    "worker_main",
+    "write_raw",
+]
+
+#: What the ``forkserver`` start method's fork server imports once, before it forks any worker.
+PRELOAD = ("jacserve.service.analyses",)
+
+#: JSON answers longer than this [bytes] follow their envelope raw on the pipe, as binary ones do
+#: (no joined copy here, no chunked reads into a growing buffer in the server).
+RAW_ABOVE = 64 * 1024
 
 #: First byte of a task message carrying a raw payload after its JSON line (JSON tasks start with ``{``).
 BINARY = b"B"
@@ -97,6 +115,20 @@ class _Recorder:
     def stop(self) -> list[str]:
         self.active = False
         return self.events
+
+
+def start_fork_server() -> None:
+    """Start multiprocessing's fork server now, importing :data:`PRELOAD` (Pinocchio, the analyses).
+
+    The import runs in the fork server's own process, beside whatever this process does meanwhile
+    (``jacserve serve`` imports its application): the pool's first workers are forked from it once
+    it is ready, as they would be had the pool started it.
+    """
+    import multiprocessing
+    from multiprocessing import forkserver
+
+    multiprocessing.get_context("forkserver").set_forkserver_preload(list(PRELOAD))
+    forkserver.ensure_running()
 
 
 def _limit_resources(memory_mb: int) -> None:
@@ -190,10 +222,10 @@ def worker_main(conn, config: dict) -> None:
             return
         recorder.start()
         try:
-            if payload is not None:
+            if payload is not None and task.get("op") != "analyse":  # a .npy batch, answered .npy
                 status, code, body, headers = engine.run_binary(task, payload)
-            else:
-                status, code, body = engine.run(task)
+            else:  # a JSON answer; an analysis's q may be the raw payload (q_shape in its params)
+                status, code, body = engine.run(task, payload)
         finally:
             events = recorder.stop()
         cap = int(config.get("max_reply_bytes", 64 * 1024 * 1024))
@@ -205,11 +237,14 @@ def worker_main(conn, config: dict) -> None:
             )
             body = json.dumps({"error": {"code": code, "message": message}}).encode()
         reply = {"status": status, "code": code, "events": events}
-        if headers:  # a binary answer: the envelope, then the body's raw bytes on the pipe (no copy)
-            reply["headers"], reply["raw_bytes"] = headers, len(body)
+        raw = bool(headers) or len(body) > RAW_ABOVE
+        if raw:  # a binary or large answer: the envelope, then the body's raw bytes on the pipe (no copy)
+            reply["raw_bytes"] = len(body)
+            if headers:
+                reply["headers"] = headers
         envelope = json.dumps(reply).encode()
         try:
-            if headers:
+            if raw:
                 conn.send_bytes(envelope + b"\n")
                 write_raw(conn.fileno(), body)
             else:
