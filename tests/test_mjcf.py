@@ -26,7 +26,15 @@ from jacserve.model.mjcf import canonicalize_mjcf, is_mjcf
 from helpers import run_cli, words
 
 FIXTURES = Path(__file__).parent / "fixtures" / "mjcf"
-ARMS = ("rotated_top.xml", "features.xml", "included.xml")
+#: the last three are written as real models are (MuJoCo Menagerie style; see each file's comment)
+ARMS = (
+    "rotated_top.xml",
+    "features.xml",
+    "included.xml",
+    "panda_like.xml",
+    "ur_like.xml",
+    "scara_classes.xml",
+)
 
 
 def _mujoco():
@@ -92,7 +100,8 @@ def test_gravity_torques_equal_mujocos_bias_at_rest(fixture):
     d.qpos[:] = m.qpos0 + np.linspace(0.2, -0.3, m.nq)
     mujoco.mj_forward(m, d)  # qvel = 0: qfrc_bias is the gravity term
     q = d.qpos[[int(m.joint(n).qposadr[0]) for n in robot.joint_names]]
-    tau = robot.statics(q, [0.0] * 6, gravity=True).gravity_tau
+    # MuJoCo's <option gravity> is not read (a note says so): pass it, as a user is told to
+    tau = robot.statics(q, [0.0] * 6, gravity=True, gravity_vector=m.opt.gravity.copy()).gravity_tau
     expected = d.qfrc_bias[[int(m.joint(n).dofadr[0]) for n in robot.joint_names]]
     assert np.max(np.abs(np.asarray(tau) - expected)) < 1e-9, (tau, expected)
 
@@ -353,3 +362,129 @@ def test_help_says_model_may_be_mjcf(capsys, command):
         main([command, "--help"])
     assert exit_.value.code == 0
     assert "MJCF .xml" in words(capsys.readouterr().out)
+
+
+# ------------------------------------------------------------------------- found in review (as a user)
+def test_a_class_orientation_overrides_the_one_its_parent_class_gives():
+    """MuJoCo takes the nearest orientation (a class's euler over its parent's quat); it was refused."""
+    mujoco = _mujoco()
+    text = """<mujoco><compiler angle="radian"/><default><site quat="0.7 0.1 0.2 0.3"/>
+      <default class="c"><site euler="0.1 0.2 0.3"/></default></default><worldbody>
+      <body name="b"><joint name="j"/><inertial pos="0 0 0" mass="1" diaginertia="1 1 1"/>
+      <site name="s" class="c"/><site name="t"/></body></worldbody></mujoco>"""
+    m = mujoco.MjModel.from_xml_string(text)
+    d = mujoco.MjData(m)
+    mujoco.mj_kinematics(m, d)
+    robot = jacserve.load_urdf(text)
+    for name in ("s", "t"):
+        assert np.max(np.abs(robot.pose([0.0], name).R - d.site_xmat[m.site(name).id].reshape(3, 3))) < 1e-12
+    with pytest.raises(MJCFError, match="2 orientations"):  # two in one class: MuJoCo refuses it too
+        canonicalize_mjcf(text.replace('<site euler="0.1 0.2 0.3"/>', '<site euler="0 0 1" quat="1 0 0 0"/>'))
+
+
+def test_an_equality_joint_coupling_is_named_in_a_note_and_no_mimic_is_made():
+    robot = jacserve.load(FIXTURES / "panda_like.xml")
+    assert "finger_joint1" in robot.joint_names and "finger_joint2" in robot.joint_names  # both columns
+    assert all(j.mimic is None for j in robot.urdf.joints)
+    notes = [n for n in robot.info()["notes"] if "<equality><joint>" in n]
+    assert (
+        len(notes) == 1 and "'finger_joint1' to joint 'finger_joint2'" in notes[0] and "no mimic" in notes[0]
+    )
+
+
+def test_option_gravity_other_than_the_default_is_named_in_a_note():
+    notes = jacserve.load(FIXTURES / "ur_like.xml").info()["notes"]
+    assert any('<option gravity="0 0 -9.80665"> is not read' in n and "--gravity-vector" in n for n in notes)
+    assert not any("<option gravity" in n for n in jacserve.load(FIXTURES / "panda_like.xml").info()["notes"])
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ("velocity", "--qdot", "1,0,0,0,0,0,0,0,0"),
+        ("statics", "--wrench", "0,0,10,0,0,0", "--gravity"),
+        ("singularity",),
+        ("jacobian", "--frame", "attachment_site", "--json"),
+    ],
+)
+def test_cli_commands_on_a_menagerie_style_model(capsys, args):
+    q = "0.1,-0.2,0.3,-1.5,0.2,1.5,0.4,0.01,0.02"
+    code, out, err = run_cli(capsys, args[0], FIXTURES / "panda_like.xml", "--q", q, *args[1:])
+    assert code == 0 and out and "Traceback" not in err, err
+
+
+# ----------------------------------------------------------------------- found in review (as an attacker)
+def test_many_default_classes_under_wide_defaults_cost_no_copies():
+    """Each class copied every attribute it inherits: classes × attributes (minutes, gigabytes at 1 MB)."""
+    import tracemalloc
+
+    attrs = " ".join(f'a{k}="1"' for k in range(2000))
+    classes = "".join(f'<default class="c{k}"/>' for k in range(2000))
+    text = (
+        f'<mujoco><default><joint range="-1 1" {attrs}/>{classes}</default><worldbody>'
+        '<body name="b"><joint name="j" class="c1999"/></body></worldbody></mujoco>'
+    )
+    tracemalloc.start()
+    try:
+        canonical = canonicalize_mjcf(text)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    joint = canonical.joints[-1]
+    assert (joint.lower, joint.upper) == pytest.approx((-np.pi / 180, np.pi / 180))  # inherited, in degrees
+    assert peak < 40e6, peak  # the copies took 105 MB here (4000 × 4000: 418 MB)
+
+
+def test_joints_count_against_the_cap():
+    """50 000 joints in one body passed the body cap and took 9 s to write an 11 MB URDF."""
+    from jacserve.model.urdf import ParseLimits
+
+    text = '<mujoco><worldbody><body name="b">' + "<joint/>" * 50 + "</body></worldbody></mujoco>"
+    with pytest.raises(MJCFError, match="more than 10 bodies, frames, sites and joints"):
+        canonicalize_mjcf(text, limits=ParseLimits(max_links=10))
+
+
+def test_an_unknown_encoding_is_one_line_not_a_lookup_error():
+    text = '<?xml version="1.0" encoding="ebcdic-xyz"?><mujoco><worldbody/></mujoco>'
+    with pytest.raises(MJCFError, match="unknown encoding: ebcdic-xyz; write the model in UTF-8"):
+        canonicalize_mjcf(text)
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        '<mujoco><worldbody><body name="{big}" quat="0 0 0 0"><joint/></body></worldbody></mujoco>',
+        '<mujoco><worldbody><body name="b" childclass="{big}"><joint/></body></worldbody></mujoco>',
+        '<mujoco><worldbody><body name="b"><joint name="j" type="{big}"/></body></worldbody></mujoco>',
+        '<mujoco><worldbody><body name="{big}"/><body name="{big}"/></worldbody></mujoco>',
+        "<mujoco><worldbody><{big}/></worldbody></mujoco>",
+        '<mujoco><include file="{big}"/></mujoco>',
+    ],
+)
+def test_a_huge_name_is_cut_in_the_message(text):
+    """A megabyte name came back whole in the one-line error (a megabyte 422)."""
+    with pytest.raises(MJCFError) as info:
+        canonicalize_mjcf(text.replace("{big}", "N" * 500_000))
+    assert len(str(info.value)) < 400 and "\n" not in str(info.value), str(info.value)[:400]
+
+
+def test_service_survives_the_attacks_and_answers_the_next_client(api):
+    from test_service_support import assert_error
+
+    attrs = " ".join(f'a{k}="1"' for k in range(20000))
+    laughs = "".join(f'<default class="c{k}"/>' for k in range(30000))  # 20 000 × 30 000 copies on main
+    attacks = [
+        (f"<mujoco><default><joint {attrs}/>{laughs}</default><worldbody>"
+         '<body name="b"><joint name="j" class="c1"/><site name="s"/></body></worldbody></mujoco>'),
+        '<mujoco><worldbody><body name="b">' + "<joint/>" * 50000 + "</body></worldbody></mujoco>",
+        '<?xml version="1.0" encoding="ebcdic-xyz"?><mujoco/>',
+        '<mujoco><worldbody><body name="' + "N" * 600_000 + '" quat="0 0 0 0"><joint/></body></worldbody>'
+        "</mujoco>",
+    ]  # fmt: skip
+    for text in attacks:
+        r = api.post("/v1/models", json={"urdf": text})
+        if r.status_code != 201:  # the class chain is a valid model; the others are refused
+            error = assert_error(r, 422)
+            assert "\n" not in error["message"] and len(error["message"]) < 400, error
+    text = (FIXTURES / "features.xml").read_text()
+    assert api.post("/v1/models", json={"urdf": text}).status_code in (200, 201)

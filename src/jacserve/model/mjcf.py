@@ -28,7 +28,8 @@ Refused in one line: ``ball`` and ``free`` joints (and ``<freejoint>``), ``coord
 ``fromto`` on a site, ``<composite>``, ``<flexcomp>``, ``<replicate>``, ``<attach>``, joints
 outside a body, unknown elements of the body tree, names shared between bodies, joints and sites.
 Geometry, cameras, lights, actuators, sensors, tendons and equality constraints are dropped (none
-changes ``mj_jac``).
+changes ``mj_jac``); a note names each ``<equality><joint>`` coupling (both joints stay columns, as
+in MuJoCo's ``qpos``: no mimic is made) and an ``<option gravity>`` other than jacserve's default.
 
 The URDF: the world body is the root link ``world`` ({0}); each body is a link of its name, joined
 to its parent by its joints — one URDF joint per MJCF joint, named as it is; a joint whose anchor
@@ -64,6 +65,8 @@ _TOP_LEVEL = {
 _IGNORED = {"geom", "camera", "light", "plugin"}
 _REFUSED = {"composite", "flexcomp", "replicate", "attach"}
 #: Notes :func:`canonicalize` writes about the generated URDF's own spelling, not about the model.
+#: Most characters of a name quoted in a message (a name may be megabytes long).
+_LABEL_CHARS = 60
 _URDF_NOTES = ("has the name of a link", "no <limit>, treated", "lower = upper = 0")
 
 
@@ -111,6 +114,11 @@ class _Context:
     R: np.ndarray
     p: np.ndarray
     cls: str
+
+
+def _label(name: str) -> str:
+    """A name as messages quote it: its repr, cut to :data:`_LABEL_CHARS` characters."""
+    return repr(name) if len(name) <= _LABEL_CHARS else f"{name[:_LABEL_CHARS]!r}…"
 
 
 def _vector(text: str | None, n: int, where: str, bound: float) -> np.ndarray | None:
@@ -186,6 +194,7 @@ class _Reader:
         self.bodies: list[_Item] = [_Item("body", "world", -1, np.eye(3), np.zeros(3))]
         self.sites: list[tuple[int, int, _Item]] = []  # (body, order, site): MuJoCo numbers sites by body
         self.notes: list[str] = []
+        self.count = 0  # bodies, frames, sites and joints read so far (the cap is limits.max_links)
 
     # ------------------------------------------------------------------ settings
     def _compiler(self) -> _Compiler:
@@ -194,30 +203,36 @@ class _Reader:
             settings.update(el.attrib)
         angle = settings.get("angle", "degree")
         if angle not in ("degree", "radian"):
-            raise MJCFError(f"{self.source}: <compiler angle={angle!r}>; valid: degree, radian")
+            raise MJCFError(f"{self.source}: <compiler angle={_label(angle)}>; valid: degree, radian")
         if settings.get("coordinate", "local") != "local":
             raise MJCFError(
-                f"{self.source}: <compiler coordinate={settings['coordinate']!r}> is not read (MuJoCo 3 "
-                "removed global coordinates); write local coordinates"
+                f"{self.source}: <compiler coordinate={_label(settings['coordinate'])}> is not read "
+                "(MuJoCo 3 removed global coordinates); write local coordinates"
             )
         seq = settings.get("eulerseq", "xyz")
         if len(seq) != 3 or any(c not in "xyzXYZ" for c in seq):
-            raise MJCFError(f"{self.source}: <compiler eulerseq={seq!r}>: three letters of xyzXYZ")
+            raise MJCFError(f"{self.source}: <compiler eulerseq={_label(seq)}>: three letters of xyzXYZ")
         flags = {}
         for key, default in (("autolimits", "true"), ("inertiafromgeom", "auto")):
             flags[key] = settings.get(key, default)
         if flags["autolimits"] not in ("true", "false"):
             raise MJCFError(
-                f"{self.source}: <compiler autolimits={flags['autolimits']!r}>; valid: true, false"
+                f"{self.source}: <compiler autolimits={_label(flags['autolimits'])}>; valid: true, false"
             )
         return _Compiler(angle == "degree", seq, flags["autolimits"] == "true", flags["inertiafromgeom"])
 
-    def _defaults(self) -> dict[str, dict[str, dict[str, str]]]:
-        """Class name -> element tag -> attributes, each class holding what it inherits."""
-        classes: dict[str, dict[str, dict[str, str]]] = {"main": {}}
-        stack = [(el, {}, 1) for el in self.root if el.tag == "default"]
+    def _defaults(self) -> dict[str, tuple[str | None, dict[str, dict[str, str]]]]:
+        """Class name -> (parent class, element tag -> the attributes the class itself sets).
+
+        Inheritance is resolved at each look-up (:meth:`_lookup`), never by copying a parent's
+        attributes into each child: copying made many classes under one default with many
+        attributes cost classes × attributes in time and memory (minutes and gigabytes for a
+        1 MB upload).
+        """
+        classes: dict[str, tuple[str | None, dict[str, dict[str, str]]]] = {"main": (None, {})}
+        stack = [(el, None, 1) for el in self.root if el.tag == "default"]
         while stack:
-            el, inherited, depth = stack.pop()
+            el, parent, depth = stack.pop()
             if depth > self.limits.max_depth:
                 raise MJCFError(
                     f"{self.source}: <default> classes nested deeper than {self.limits.max_depth}"
@@ -226,45 +241,68 @@ class _Reader:
             if name is None:
                 raise MJCFError(f"{self.source}: a nested <default> has no class attribute")
             if depth > 1 and name in classes:
-                raise MJCFError(f"{self.source}: default class {name!r} is defined twice")
-            own = classes.setdefault(name, {}) if depth == 1 else {}
-            for tag, attrs in inherited.items():
-                own.setdefault(tag, {}).update(attrs)
+                raise MJCFError(f"{self.source}: default class {_label(name)} is defined twice")
+            own = classes["main"][1] if depth == 1 else {}
             for child in el:
                 if child.tag != "default":
                     own.setdefault(child.tag, {}).update(child.attrib)
-            classes[name] = own
-            if depth == 1 and el.get("class", "main") != "main":
-                classes[el.get("class")] = own
-            stack.extend((c, own, depth + 1) for c in el if c.tag == "default")
+            if depth > 1:
+                classes[name] = (parent, own)
+            elif el.get("class", "main") != "main":
+                classes[el.get("class")] = (None, own)
+            stack.extend((c, name, depth + 1) for c in el if c.tag == "default")
         return classes
+
+    def _lookup(self, cls: str, tag: str, key: str) -> str | None:
+        """The value class ``cls`` gives ``key`` of ``<tag>``: its own, else its nearest ancestor's."""
+        name: str | None = cls
+        while name is not None:
+            parent, own = self.classes[name]
+            value = own.get(tag, {}).get(key)
+            if value is not None:
+                return value
+            name = parent
+        return None
 
     def _class(self, el: Element, inherited: str) -> str:
         cls = el.get("class", inherited)
         if cls not in self.classes:
-            raise MJCFError(f"{self.source}: <{el.tag}> names default class {cls!r}, which is not defined")
+            raise MJCFError(
+                f"{self.source}: <{el.tag}> names default class {_label(cls)}, which is not defined"
+            )
         return cls
 
     def _attr(self, el: Element, key: str, cls: str | None) -> str | None:
         value = el.get(key)
         if value is None and cls is not None:
-            value = self.classes[cls].get(el.tag, {}).get(key)
+            value = self._lookup(cls, el.tag, key)
         return value
+
+    def _orientation(self, el: Element, cls: str | None) -> dict[str, str]:
+        """The orientation attributes that place ``el``: its own, else its nearest class's that has one.
+
+        MuJoCo's rule: an orientation written on the element, or in a class, replaces the one its
+        parent class gives (a class's ``euler`` overrides an inherited ``quat``); two in one
+        element or class are an error.
+        """
+        own = {k: el.get(k) for k in _ORIENTATIONS if el.get(k) is not None}
+        name = cls
+        while not own and name is not None:
+            name, attrs = self.classes[name][0], self.classes[name][1].get(el.tag, {})
+            own = {k: attrs[k] for k in _ORIENTATIONS if k in attrs}
+        return own
 
     def _placement(self, el: Element, cls: str | None, where: str) -> tuple[np.ndarray, np.ndarray]:
         """``(R, p)`` of an element in its parent's frame: ``pos`` and one orientation attribute."""
         p = _vector(self._attr(el, "pos", cls), 3, f"{where} pos", MAX_LENGTH)
-        own = [k for k in _ORIENTATIONS if el.get(k) is not None]
-        if not own and cls is not None:
-            defaults = self.classes[cls].get(el.tag, {})
-            own = [k for k in _ORIENTATIONS if k in defaults]
+        own = self._orientation(el, cls)
         if len(own) > 1:
             raise MJCFError(f"{where} has {len(own)} orientations ({', '.join(own)}); MuJoCo takes one")
         R = np.eye(3)
-        if own:
-            bound = MAX_ANGLE if own[0] in ("euler", "axisangle") else MAX_LENGTH
-            v = _vector(self._attr(el, own[0], cls), _ORIENTATIONS[own[0]], f"{where} {own[0]}", bound)
-            R = _rotation(own[0], v, self.compiler, where)
+        for kind, text in own.items():
+            bound = MAX_ANGLE if kind in ("euler", "axisangle") else MAX_LENGTH
+            v = _vector(text, _ORIENTATIONS[kind], f"{where} {kind}", bound)
+            R = _rotation(kind, v, self.compiler, where)
         return R, np.zeros(3) if p is None else p
 
     # ------------------------------------------------------------------ the body tree
@@ -272,9 +310,8 @@ class _Reader:
         worlds = [el for el in self.root if el.tag == "worldbody"]
         for el in self.root:
             if el.tag not in _TOP_LEVEL:
-                raise MJCFError(f"{self.source}: unknown element <{el.tag}> in <mujoco>")
+                raise MJCFError(f"{self.source}: unknown element <{el.tag[:_LABEL_CHARS]}> in <mujoco>")
         stack = [(iter(w), _Context(0, np.eye(3), np.zeros(3), "main")) for w in reversed(worlds)]
-        count = 0
         while stack:
             children, ctx = stack[-1]
             el = next(children, None)
@@ -285,9 +322,7 @@ class _Reader:
                 if ctx.body == 0 and isinstance(el.tag, str) and el.tag != "inertial":
                     raise MJCFError(f"{self.source}: a <{el.tag}> outside a body; joints belong to bodies")
                 continue  # read with their body
-            count += 1
-            if count > self.limits.max_links:
-                raise MJCFError(f"{self.source}: more than {self.limits.max_links} bodies, frames and sites")
+            self._count(1)
             if len(stack) > self.limits.max_depth:
                 raise MJCFError(f"{self.source}: bodies nested deeper than {self.limits.max_depth}")
             if el.tag == "body":
@@ -303,26 +338,35 @@ class _Reader:
                     f"{self.source}: <{el.tag}> is not read by jacserve; expand it into plain bodies first"
                 )
             elif el.tag not in _IGNORED:
-                raise MJCFError(f"{self.source}: unknown element <{el.tag}> in the body tree")
+                raise MJCFError(f"{self.source}: unknown element <{el.tag[:_LABEL_CHARS]}> in the body tree")
+
+    def _count(self, more: int) -> None:
+        """Count ``more`` bodies, frames, sites or joints (each a URDF link and joint) against the cap."""
+        self.count += more
+        if self.count > self.limits.max_links:
+            raise MJCFError(
+                f"{self.source}: more than {self.limits.max_links} bodies, frames, sites and joints"
+            )
 
     def _frame(self, el: Element, ctx: _Context) -> _Context:
         for child in el:
             if child.tag in ("joint", "freejoint"):
                 raise MJCFError(f"{self.source}: a <{child.tag}> inside a <frame>; joints belong to bodies")
-        R, p = self._placement(el, None, f"<frame {el.get('name', '')}>".replace(" >", ">"))
+        R, p = self._placement(el, None, f"<frame {_label(el.get('name'))}>" if el.get("name") else "<frame>")
         cls = el.get("childclass", ctx.cls)
         if cls not in self.classes:
-            raise MJCFError(f"{self.source}: <frame> names childclass {cls!r}, which is not defined")
+            raise MJCFError(f"{self.source}: <frame> names childclass {_label(cls)}, which is not defined")
         return _Context(ctx.body, ctx.R @ R, ctx.R @ p + ctx.p, cls)
 
     def _body(self, el: Element, ctx: _Context) -> _Context:
         name = el.get("name")
-        where = f"body {name!r}" if name else f"body {len(self.bodies)}"
+        where = f"body {_label(name)}" if name else f"body {len(self.bodies)}"
         R, p = self._placement(el, None, where)
         cls = el.get("childclass", ctx.cls)
         if cls not in self.classes:
-            raise MJCFError(f"{self.source}: {where} names childclass {cls!r}, which is not defined")
+            raise MJCFError(f"{self.source}: {where} names childclass {_label(cls)}, which is not defined")
         body = _Item("body", name, ctx.body, ctx.R @ R, ctx.R @ p + ctx.p)
+        self._count(sum(1 for child in el if child.tag in ("joint", "freejoint")))  # before reading them
         for child in el:
             if child.tag in ("joint", "freejoint"):
                 body.joints.append(self._joint(child, cls, where))
@@ -333,7 +377,7 @@ class _Reader:
 
     def _joint(self, el: Element, cls: str, body: str) -> _Joint:
         name = el.get("name")
-        where = f"joint {name!r}" if name else f"a joint of {body}"
+        where = f"joint {_label(name)}" if name else f"a joint of {body}"
         cls = self._class(el, cls)
         jtype = "free" if el.tag == "freejoint" else (self._attr(el, "type", cls) or "hinge")
         if jtype in ("free", "ball"):
@@ -341,7 +385,9 @@ class _Reader:
                 f"{where} is a {jtype} joint; jacserve analyses fixed-base arms with hinge and slide joints"
             )
         if jtype not in ("hinge", "slide"):
-            raise MJCFError(f"{where} has unknown type {jtype!r}; valid types: hinge, slide, ball, free")
+            raise MJCFError(
+                f"{where} has unknown type {_label(jtype)}; valid types: hinge, slide, ball, free"
+            )
         pos = _vector(self._attr(el, "pos", cls), 3, f"{where} pos", MAX_LENGTH)
         axis = _vector(self._attr(el, "axis", cls), 3, f"{where} axis", MAX_LENGTH)
         axis = _unit(np.array([0.0, 0.0, 1.0]) if axis is None else axis, f"{where} axis")
@@ -360,7 +406,7 @@ class _Reader:
         text = self._attr(el, "range", cls)
         limited = self._attr(el, "limited", cls) or "auto"
         if limited not in ("true", "false", "auto"):
-            raise MJCFError(f"{where} limited={limited!r}; valid: true, false, auto")
+            raise MJCFError(f"{where} limited={_label(limited)}; valid: true, false, auto")
         if limited == "auto":
             if text is not None and not self.compiler.autolimits:
                 raise MJCFError(
@@ -404,7 +450,7 @@ class _Reader:
 
     def _site(self, el: Element, ctx: _Context) -> None:
         name = el.get("name")
-        where = f"site {name!r}" if name else "a site"
+        where = f"site {_label(name)}" if name else "a site"
         cls = self._class(el, ctx.cls)
         if self._attr(el, "fromto", cls) is not None:
             raise MJCFError(
@@ -438,7 +484,7 @@ def _names(reader: _Reader) -> tuple[list[str], list[list[str]], list[str]]:
         for name in names:
             if name in owner:
                 raise MJCFError(
-                    f"{reader.source}: the name {name!r} is given to a {owner[name]} and a {kind}; "
+                    f"{reader.source}: the name {_label(name)} is given to a {owner[name]} and a {kind}; "
                     "jacserve's frames are the bodies, joints and sites by name, so each name must be unique"
                 )
             owner[name] = kind
@@ -515,6 +561,48 @@ def _mass_notes(reader: _Reader) -> None:
         )
 
 
+def _equality_notes(root: Element, reader: _Reader) -> None:
+    """Say which equality constraints are not applied, naming each coupling of joints.
+
+    MuJoCo keeps both joints of an ``<equality><joint>`` in ``qpos`` and ``mj_jacSite`` gives a
+    column for each; jacserve does the same and makes no URDF mimic of it, which would drop a
+    column MuJoCo has.
+    """
+    constraints = [c for el in root if el.tag == "equality" for c in el if isinstance(c.tag, str)]
+    if not constraints:
+        return
+    couplings = [c for c in constraints if c.tag == "joint"]
+    for c in couplings[:4]:
+        first, second = _label(c.get("joint1") or "?"), _label(c.get("joint2") or "")
+        what = f"couples joint {first} to joint {second}" if c.get("joint2") else f"holds joint {first}"
+        reader.notes.append(
+            f"<equality><joint> {what}: not applied; jacserve keeps each joint a column of its own, "
+            "as MuJoCo's qpos and mj_jacSite do (no mimic is made); lock one with --lock to hold it "
+            "at a value"
+        )
+    if len(couplings) > 4:
+        reader.notes.append(f"… and {len(couplings) - 4} more <equality><joint> couplings, not applied")
+    others = len(constraints) - len(couplings)
+    if others:
+        reader.notes.append(
+            f"{others} other equality constraint(s) (weld, connect, tendon, flex) not applied: "
+            "they are not kinematics (mj_jacSite ignores them too)"
+        )
+
+
+def _gravity_note(root: Element, reader: _Reader) -> None:
+    """Say so when ``<option gravity>`` is not jacserve's default gravity (it is not read)."""
+    values = [el.get("gravity") for el in root if el.tag == "option" and el.get("gravity") is not None]
+    if not values:
+        return
+    g = _vector(values[-1], 3, f"{reader.source}: <option> gravity", MAX_PHYSICAL)
+    if np.max(np.abs(g - np.array([0.0, 0.0, -9.81]))) > 1e-12:
+        reader.notes.append(
+            f'<option gravity="{values[-1].strip()[:60]}"> is not read: gravity torques use '
+            "--gravity-vector (default 0,0,-9.81 m/s²); pass it to match MuJoCo's"
+        )
+
+
 def canonicalize_mjcf(
     text: str | bytes,
     *,
@@ -541,8 +629,8 @@ def canonicalize_mjcf(
     root = mjcf_source.parse(text, source=source, folder=folder, limits=limits)
     reader = _Reader(root, source, limits)
     reader.read()
-    if any(el.tag == "equality" and len(el) for el in root):
-        reader.notes.append("equality constraints are not kinematics: ignored (as by mj_jacSite)")
+    _equality_notes(root, reader)
+    _gravity_note(root, reader)
     _mass_notes(reader)
     robot = (root.get("model") or "").strip() or (Path(source).stem if folder is not None else "mjcf")
     urdf_text, qpos_order = _urdf(reader, robot)

@@ -43,6 +43,11 @@ ASSET_TAGS = {"mesh": "meshdir", "skin": "meshdir", "texture": "texturedir", "hf
 _SNIFF_BYTES = 65536
 
 
+def _quoted(name: str | None) -> str:
+    """A file name as messages quote it: its repr, cut to 80 characters (a name may be megabytes long)."""
+    return repr(name) if name is None or len(name) <= 80 else f"{name[:80]!r}…"
+
+
 def is_mjcf(data: str | bytes) -> bool:
     """Whether a model text is MJCF: its first element is ``<mujoco>``.
 
@@ -87,9 +92,11 @@ def _document(data: bytes, source: str, roots: tuple[str, ...] = ("mujoco",)) ->
         raise MJCFError(f"{source}: unsafe XML refused ({type(exc).__name__})") from None
     except ParseError as exc:
         raise MJCFError(f"{source}: malformed XML: {exc}") from None
+    except LookupError as exc:  # an <?xml encoding="…"?> Python does not know
+        raise MJCFError(f"{source}: {str(exc)[:120]}; write the model in UTF-8") from None
     if root.tag not in roots:
         raise MJCFError(
-            f"{source}: the root element is <{root.tag}>, an MJCF file needs <{'> or <'.join(roots)}>"
+            f"{source}: the root element is <{root.tag[:80]}>, an MJCF file needs <{'> or <'.join(roots)}>"
         )
     return root
 
@@ -101,14 +108,14 @@ def _inside(folder: Path, name: str, what: str, source: str) -> Path:
     path = Path(name)
     if path.is_absolute() or name.startswith(("/", "\\")) or re.match(r"^[A-Za-z]:", name):
         raise MJCFError(
-            f"{source}: {what} {name[:80]!r} is an absolute path; files are read only under the "
+            f"{source}: {what} {_quoted(name)} is an absolute path; files are read only under the "
             f"model's folder {folder}, by relative paths"
         )
     base = folder.resolve()
     target = (base / path).resolve()
     if not target.is_relative_to(base):
         raise MJCFError(
-            f"{source}: {what} {name[:80]!r} lies outside the model's folder {folder}; files are "
+            f"{source}: {what} {_quoted(name)} lies outside the model's folder {folder}; files are "
             "read only under it"
         )
     return target
@@ -141,7 +148,7 @@ class _Expander:
         name = el.get("file")
         if self.folder is None:
             raise MJCFError(
-                f"{self.source}: <include file={name!r}> is not allowed in an uploaded MJCF model; "
+                f"{self.source}: <include file={_quoted(name)}> is not allowed in an uploaded MJCF model; "
                 "upload one self-contained file (locally, includes under the model's folder are read)"
             )
         if name is None:
@@ -150,14 +157,18 @@ class _Expander:
             raise MJCFError(f"{self.source}: includes nested deeper than {MAX_INCLUDE_DEPTH}")
         path = _inside(self.folder, name, "<include> file", self.source)
         if path in self.seen:
-            raise MJCFError(f"{self.source}: {name!r} is included twice; MuJoCo includes each file once")
+            raise MJCFError(
+                f"{self.source}: {_quoted(name)} is included twice; MuJoCo includes each file once"
+            )
         self.seen.add(path)
         if len(self.seen) > MAX_INCLUDES:
             raise MJCFError(f"{self.source}: more than {MAX_INCLUDES} included files")
         try:
             data = path.read_bytes()
         except OSError as exc:
-            raise MJCFError(f"{self.source}: cannot read included file {name!r}: {exc.strerror}") from None
+            raise MJCFError(
+                f"{self.source}: cannot read included file {_quoted(name)}: {exc.strerror}"
+            ) from None
         self.total += len(data)
         if self.total > self.limits.max_bytes:
             raise MJCFError(
@@ -165,7 +176,7 @@ class _Expander:
                 f"{self.limits.max_bytes}-byte limit"
             )
         # an included file's root only wraps what it adds: <mujoco>, or the older <mujocoinclude>
-        root = _document(data, f"{self.source} (included {name})", ("mujoco", "mujocoinclude"))
+        root = _document(data, f"{self.source} (included {_quoted(name)})", ("mujoco", "mujocoinclude"))
         self.expand(root, depth + 1)
         return list(root)
 
@@ -181,10 +192,10 @@ def _check_assets(root: Element, folder: Path | None, source: str) -> None:
         name = el.get("file") if isinstance(el.tag, str) else None
         if name is None:
             continue
-        what = f"<{el.tag}> file"
+        what = f"<{el.tag[:80]}> file"
         if folder is None:
             raise MJCFError(
-                f"{source}: <{el.tag}> names file {name[:80]!r}; an uploaded MJCF model may reference no "
+                f"{source}: {what[:-5]} names file {_quoted(name)}; an uploaded MJCF model may reference no "
                 "file (meshes, textures, includes): upload one self-contained file without assets"
             )
         key = ASSET_TAGS.get(el.tag, "assetdir")
