@@ -488,3 +488,26 @@ def test_service_survives_the_attacks_and_answers_the_next_client(api):
             assert "\n" not in error["message"] and len(error["message"]) < 400, error
     text = (FIXTURES / "features.xml").read_text()
     assert api.post("/v1/models", json={"urdf": text}).status_code in (200, 201)
+
+
+def test_an_include_is_read_no_further_than_the_byte_cap(tmp_path, monkeypatch):
+    """A huge file under the folder was read whole before the cap was checked."""
+    from jacserve.model.urdf import ParseLimits
+
+    folder = tmp_path / "model"
+    _write(folder, "big.xml", "<mujoco>" + " " * 5000 + "</mujoco>")
+    text = '<mujoco><worldbody><include file="big.xml"/></worldbody></mujoco>'
+    asked = []
+    real_open = Path.open
+
+    def watched(self, mode="r", *args, **kwargs):
+        stream = real_open(self, mode, *args, **kwargs)
+        if self.name == "big.xml":
+            real_read = stream.read
+            stream.read = lambda n=-1: asked.append(n) or real_read(n)
+        return stream
+
+    monkeypatch.setattr(Path, "open", watched)
+    with pytest.raises(MJCFError, match="over the 1000-byte limit"):
+        canonicalize_mjcf(text, folder=folder, limits=ParseLimits(max_bytes=1000))
+    assert asked and all(0 <= n <= 1000 for n in asked), asked

@@ -577,8 +577,8 @@ def _equality_notes(root: Element, reader: _Reader) -> None:
         what = f"couples joint {first} to joint {second}" if c.get("joint2") else f"holds joint {first}"
         reader.notes.append(
             f"<equality><joint> {what}: not applied; jacserve keeps each joint a column of its own, "
-            "as MuJoCo's qpos and mj_jacSite do (no mimic is made); lock one with --lock to hold it "
-            "at a value"
+            "as MuJoCo's qpos and mj_jacSite do (no mimic is made); to hold one at a value, lock it "
+            "(jacserve.load(..., lock=...), the service's lock field)"
         )
     if len(couplings) > 4:
         reader.notes.append(f"… and {len(couplings) - 4} more <equality><joint> couplings, not applied")

@@ -164,7 +164,8 @@ class _Expander:
         if len(self.seen) > MAX_INCLUDES:
             raise MJCFError(f"{self.source}: more than {MAX_INCLUDES} included files")
         try:
-            data = path.read_bytes()
+            with path.open("rb") as stream:  # no more than the cap leaves (the file may be huge)
+                data = stream.read(self.limits.max_bytes - self.total + 1)
         except OSError as exc:
             raise MJCFError(
                 f"{self.source}: cannot read included file {_quoted(name)}: {exc.strerror}"
@@ -172,8 +173,8 @@ class _Expander:
         self.total += len(data)
         if self.total > self.limits.max_bytes:
             raise MJCFError(
-                f"{self.source}: the model and its includes are {self.total} bytes, over the "
-                f"{self.limits.max_bytes}-byte limit"
+                f"{self.source}: the model and its includes are over the {self.limits.max_bytes}-byte "
+                f"limit (reading {_quoted(name)})"
             )
         # an included file's root only wraps what it adds: <mujoco>, or the older <mujocoinclude>
         root = _document(data, f"{self.source} (included {_quoted(name)})", ("mujoco", "mujocoinclude"))
