@@ -478,6 +478,7 @@ def test_service_survives_the_attacks_and_answers_the_next_client(api):
          '<body name="b"><joint name="j" class="c1"/><site name="s"/></body></worldbody></mujoco>'),
         '<mujoco><worldbody><body name="b">' + "<joint/>" * 50000 + "</body></worldbody></mujoco>",
         '<?xml version="1.0" encoding="ebcdic-xyz"?><mujoco/>',
+        '<?xml version="1.0" encoding="ebcdic-xyz"?><robot name="r"/>',  # the neighbour: a URDF (500 before)
         '<mujoco><worldbody><body name="' + "N" * 600_000 + '" quat="0 0 0 0"><joint/></body></worldbody>'
         "</mujoco>",
     ]  # fmt: skip

@@ -44,6 +44,7 @@ def test_good_chain_canonicalises():
     [
         ("<robot name='t'><link name='a'>", "malformed XML"),
         ("not xml at all", "malformed XML"),
+        ("<?xml version='1.0' encoding='ebcdic-xyz'?><robot name='t'/>", "unknown encoding"),
         ("<model/>", "root element is <model>"),
         ("<robot name='t'/>", "no <link>"),
         (

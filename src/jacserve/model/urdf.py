@@ -291,6 +291,8 @@ def _parse_xml(text: str | bytes, limits: ParseLimits, source: str) -> Element:
         if b"<xacro:" in data:
             raise URDFError(xacro) from None
         raise URDFError(f"{source}: malformed XML: {exc}") from None
+    except LookupError as exc:  # an <?xml encoding="…"?> that Python does not know
+        raise URDFError(f"{source}: {str(exc)[:120]}; declare UTF-8 (or omit the encoding)") from None
     if any(isinstance(el.tag, str) and "xacro" in el.tag.split("}")[0] for el in root.iter()):
         raise URDFError(xacro)
     if _tag(root) != "robot":
