@@ -296,7 +296,9 @@ def _parse_xml(text: str | bytes, limits: ParseLimits, source: str) -> Element:
     if any(isinstance(el.tag, str) and "xacro" in el.tag.split("}")[0] for el in root.iter()):
         raise URDFError(xacro)
     if _tag(root) != "robot":
-        raise URDFError(f"{source}: the root element is <{_tag(root)}>, a URDF needs <robot>")
+        raise URDFError(
+            f"{source}: the root element is <{_tag(root)[:80]}>; a URDF needs <robot>, an MJCF model <mujoco>"
+        )
     return root
 
 
