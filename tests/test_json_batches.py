@@ -4,7 +4,10 @@ The reference for every answer is computed here, independently of the service's 
 library's per-configuration results (``commands.X(robot, q, ...).to_dict()``, one call per
 configuration) encoded by the standard library as the service did (``json.dumps(jsonable(...),
 allow_nan=False)``) and decoded again. Every float is compared to the bit (``float.hex`` and the
-sign of zero): orjson and the standard library both write shortest round-trip reprs.
+sign of zero): orjson and the standard library both write shortest round-trip reprs. The one
+exception is the batched Jacobian documents' ``matrix``: computed by the compiled batched kernel,
+it is compared at the service's tolerance (1e-12, scaled) with the per-configuration result's
+(Pinocchio's ``computeFrameJacobian``, one call per configuration); their warnings stay exact.
 """
 
 from __future__ import annotations
@@ -32,17 +35,41 @@ def stdlib_document(body):
     return json.loads(json.dumps(jsonable(body), allow_nan=False, separators=(",", ":")))
 
 
-def assert_same(got, want, where="body"):
-    """Equal documents: the same types, keys in the same order, every float to the bit."""
+#: The service's tolerance on a Jacobian against Pinocchio's per-configuration computeFrameJacobian
+#: (issue 25: "equal Pinocchio to 1e-12, scaled"), scaled by max(1, the largest entry's magnitude).
+MATRIX_RTOL = 1e-12
+
+
+def assert_matrix_close(got, want, where):
+    """A ``matrix`` of JSON numbers (null for non-finite) within :data:`MATRIX_RTOL`, scaled, of ``want``."""
+    g = np.array(got, dtype=float)  # None -> nan
+    w = np.array(want, dtype=float)
+    assert g.shape == w.shape, (where, g.shape, w.shape)
+    assert (np.isnan(g) == np.isnan(w)).all(), (where, got, want)
+    finite = ~np.isnan(w)
+    scale = max(1.0, float(np.abs(w[finite]).max(initial=0.0)))
+    assert np.abs(g[finite] - w[finite]).max(initial=0.0) <= MATRIX_RTOL * scale, (where, got, want)
+
+
+def assert_same(got, want, where="body", matrix_tol=False):
+    """Equal documents: the same types, keys in the same order, every float to the bit.
+
+    ``matrix_tol``: a ``matrix`` key's value within :data:`MATRIX_RTOL` (scaled) instead: the batched
+    Jacobian documents compute their matrices with the compiled batched kernel, whose last bits may
+    differ from the single call's (~1e-16); every other field (``q``, labels, warnings) to the bit.
+    """
     assert type(got) is type(want), (where, got, want)
     if isinstance(want, dict):
         assert list(got) == list(want), (where, list(got), list(want))
         for key in want:
-            assert_same(got[key], want[key], f"{where}.{key}")
+            if matrix_tol and key == "matrix":
+                assert_matrix_close(got[key], want[key], f"{where}.{key}")
+            else:
+                assert_same(got[key], want[key], f"{where}.{key}", matrix_tol)
     elif isinstance(want, list):
         assert len(got) == len(want), (where, len(got), len(want))
         for i, (g, w) in enumerate(zip(got, want)):
-            assert_same(g, w, f"{where}[{i}]")
+            assert_same(g, w, f"{where}[{i}]", matrix_tol)
     elif isinstance(want, float):
         assert got.hex() == want.hex() and math.copysign(1, got) == math.copysign(1, want), (where, got, want)
     else:
@@ -154,8 +181,9 @@ def test_batched_documents_equal_the_per_configuration_results(robot, rng, name,
     documents = jacobian_documents(model, Q.tolist(), **kw)
     assert documents is not None
     want = _per_configuration(model, Q.tolist(), **kw)
-    assert_same(stdlib_document(documents), stdlib_document(want))
-    assert_same(json.loads(encode(ArrayDocument(results=documents))), stdlib_document({"results": want}))
+    assert_same(stdlib_document(documents), stdlib_document(want), matrix_tol=True)
+    got = json.loads(encode(ArrayDocument(results=documents)))
+    assert_same(got, stdlib_document({"results": want}), matrix_tol=True)
     if name == "ur5" and not kw:
         warned = [d["warnings"] for d in want]
         assert any(w and w[0].startswith("at a singularity") for w in warned), warned
@@ -170,7 +198,7 @@ def test_warnings_at_and_around_the_damping_threshold_are_the_single_calls(robot
     want = _per_configuration(model, Q)
     lines = [w[0].split(":")[0] for w in (d["warnings"] for d in want) if w]
     assert "near a singularity" in lines and len(lines) < len(Q), lines  # both sides of the threshold
-    assert_same(stdlib_document(jacobian_documents(model, Q)), stdlib_document(want))
+    assert_same(stdlib_document(jacobian_documents(model, Q)), stdlib_document(want), matrix_tol=True)
 
 
 @pytest.mark.parametrize(
@@ -259,7 +287,7 @@ def test_every_json_batch_answers_the_document_of_the_per_configuration_results(
         assert r.headers["content-type"] == "application/json", r.headers
         want = stdlib_document({"results": [one(model, k).to_dict() for k in range(len(Q))]})
         got = json.loads(r.content)
-        assert_same(got, want, analysis)
+        assert_same(got, want, analysis, matrix_tol=analysis == "jacobian")  # the batch path's kernel
         nulls += json.dumps(want).count("null")
         # The answer is what the published schema (OpenAPI) says it is.
         getattr(schemas, f"{''.join(w.title() for w in analysis.split('-'))}BatchOut").model_validate(got)

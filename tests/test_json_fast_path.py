@@ -19,6 +19,7 @@ from jacserve.analysis.batch_warnings import clearly_regular
 from jacserve.service import jsonguard
 from jacserve.service.analyses import _attach_q
 from jacserve.service.routers import fastbatch
+from test_json_batches import assert_matrix_close
 from test_service_support import UR5_Q, client
 
 
@@ -135,6 +136,9 @@ def test_fast_batch_equals_the_single_requests(api, rng):
     results = batch.json()["results"]
     for q, got in zip(Q, results):
         one = c.post(f"/v1/models/{ur5}/jacobian", json={"q": q, "rows": "vx,vy,vz"}).json()
+        # The batch's matrices come from the compiled batched kernel: equal to the single request's
+        # (Pinocchio's computeFrameJacobian) at the service's tolerance, 1e-12 scaled; the rest exactly.
+        assert_matrix_close(got.pop("matrix"), one.pop("matrix"), "matrix")
         assert got == one
 
 

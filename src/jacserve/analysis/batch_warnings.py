@@ -31,7 +31,7 @@ from ..core.conventions import Form, select_rows
 from ..core.errors import JacserveError
 from . import result_warnings
 
-__all__ = ["clearly_regular", "jacobian_warnings"]
+__all__ = ["clearly_regular", "jacobian_warnings", "singularity_lines"]
 
 #: How far above the threshold :func:`clearly_regular` proves σ_min to be (a factor on it): 5 %,
 #: against rounding errors of the order of 1e-14 relative to ||J||_F (see there).
@@ -71,7 +71,13 @@ def clearly_regular(Js: np.ndarray, rtol: float) -> np.ndarray:
 
 
 def jacobian_warnings(
-    model, Q: np.ndarray, J: np.ndarray, frame: str, rows: tuple[str, ...], expressed_in: str | None
+    model,
+    Q: np.ndarray,
+    J: np.ndarray,
+    frame: str,
+    rows: tuple[str, ...],
+    expressed_in: str | None,
+    exact=None,
 ) -> list[list[str]]:
     """The ``warnings`` of each conventional Jacobian result of a batch.
 
@@ -84,6 +90,10 @@ def jacobian_warnings(
         rows: the results' row labels (``vx`` … ``wz``), in ``J``'s row order.
         expressed_in: as the results name it when it is a frame of the model, else ``None``
             (as :func:`~result_warnings.annotate` passes it on).
+        exact: optional ``k -> (m, n)`` matrix: configuration ``k``'s Jacobian as the single call
+            computes it, where ``J`` holds the batched kernel's (equal to rounding). The screen
+            decides on ``J`` (its 5 % margin dwarfs any rounding); every configuration it leaves
+            undecided gets ``exact(k)``, written into ``J``, before its singular values are taken.
 
     Returns:
         One list of lines per configuration, in :func:`~result_warnings.annotate`'s order.
@@ -98,16 +108,22 @@ def jacobian_warnings(
         Js = scale.matrix(J)
         # LAPACK's SVD only where σ_min may be below the threshold: elsewhere no line is due.
         maybe = np.flatnonzero(~clearly_regular(Js, numerics.DAMPING_RTOL))
-        s_maybe = np.linalg.svd(Js[maybe], compute_uv=False)  # (K, min(m, n)), descending
+        if exact is not None and maybe.size:
+            for k in maybe.tolist():
+                J[k] = exact(k)
+            Js_maybe = scale.matrix(J[maybe])
+        else:
+            Js_maybe = Js[maybe]
+        s_maybe = np.linalg.svd(Js_maybe, compute_uv=False)  # (K, min(m, n)), descending
     except (JacserveError, ValueError, np.linalg.LinAlgError):
         s_maybe = None  # the single call decides, one configuration at a time
     near = np.zeros(N, dtype=bool)
-    s: dict[int, np.ndarray] = {}
+    line_of: dict[int, str] = {}
     if s_maybe is not None:
         smax, smin = s_maybe[:, 0], s_maybe[:, -1]
         below = ~(smin >= numerics.DAMPING_RTOL * np.maximum(1.0, smax))  # NaN included
         near[maybe[below]] = True
-        s = dict(zip(maybe[below].tolist(), s_maybe[below]))
+        line_of = dict(zip(maybe[below].tolist(), singularity_lines(s_maybe[below], labels, frame)))
     else:
         near[:] = True
     out: list[list[str]] = [[] for _ in range(N)]
@@ -116,7 +132,7 @@ def jacobian_warnings(
         if outside[k]:
             lines.append(result_warnings.limits_warning(model, Q[k]))
         if near[k] and s_maybe is not None:
-            lines.append(result_warnings.singularity_line(s[k], labels, frame))
+            lines.append(line_of[k])
         elif near[k]:
             try:
                 line = result_warnings.singularity_warning(model, Q[k], frame, rows, expressed_in, J[k])
@@ -124,4 +140,42 @@ def jacobian_warnings(
             except JacserveError:  # as annotate: no verdict rather than a failure
                 pass
         out[k] = [line for i, line in enumerate(lines) if line and line not in lines[:i]]  # unique, in order
+    return out
+
+
+def singularity_lines(S: np.ndarray, labels, frame: str) -> list[str]:
+    """:func:`~result_warnings.singularity_line` of each row of ``S`` ``(K, r)`` (descending), batched.
+
+    The rank and the damping threshold are found for all rows at once, with the same IEEE
+    operations as the single function (``RANK_RTOL · max(1, σ_max)``, ``DAMPING_RTOL · max(1,
+    σ_max)``); only the wording is one f-string per line. A row with a non-finite value goes to
+    :func:`~result_warnings.singularity_line` itself (Python's ``max`` and NumPy's differ on NaN).
+    """
+    K, r = S.shape
+    if K == 0:
+        return []
+    smax = S[:, 0]
+    floor = np.maximum(1.0, smax)
+    ranks = (S > (numerics.RANK_RTOL * floor)[:, None]).sum(axis=1).tolist()
+    thresholds = (numerics.DAMPING_RTOL * floor).tolist()
+    smins = S[:, -1].tolist()
+    finite = np.isfinite(S).all(axis=1).tolist()
+    where = f"rows {','.join(labels)} of {frame}"
+    out = []
+    for k in range(K):
+        rank, smin, threshold = ranks[k], smins[k], thresholds[k]
+        if not finite[k]:
+            out.append(result_warnings.singularity_line(S[k], labels, frame))
+        elif rank < r:
+            out.append(
+                f"at a singularity: rank {rank} < {r} ({where}); some task velocities cannot be "
+                "produced and some tip forces need no torque"
+            )
+        elif smin < threshold:
+            out.append(
+                f"near a singularity: scaled σ_min = {smin:.3g} below {threshold:.3g} ({where}); joint "
+                "rates for some task velocities are large there"
+            )
+        else:
+            out.append("")
     return out

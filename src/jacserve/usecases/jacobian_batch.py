@@ -1,14 +1,16 @@
 """A batch of ``jacserve jacobian`` results as JSON documents, computed as one batch.
 
 :func:`jacobian_documents` answers what ``[commands.jacobian(robot, q, ...).to_dict() for q in Q]``
-answers — the same fields in the same order, the same numbers to the last bit, the same warnings —
+answers — the same fields in the same order, the same numbers to rounding, the same warnings —
 for the plain conventional Jacobian (no cross-check, no point, no analytical form), without a
 result object per configuration:
 
-* the matrices by :meth:`Robot.jacobian_matrix`, the bare matrix of the single call
-  :meth:`Robot.jacobian` makes (one ``computeFrameJacobian`` per configuration, the request
-  planned once, in C where the extension is built): not the compiled batched kernel, whose last
-  bits differ;
+* the matrices by the compiled batched kernel (:meth:`Robot.jacobians`, ``method="fast"``), equal
+  to the single call's to rounding (<= 1e-15 scaled; the service's documented tolerance is 1e-12,
+  scaled, against Pinocchio's per-configuration ``computeFrameJacobian``), except where the
+  warnings' screen cannot prove a configuration far from the damping threshold: there (and for
+  the first configuration) the single call's own matrix (:meth:`Robot.jacobian_matrix`), so that
+  every warning is decided and worded from the numbers the single call has;
 * the warnings by :func:`jacserve.analysis.batch_warnings.jacobian_warnings`;
 * the labels (rows, joints, form, frame, expressed-in frame, reference point, model) once, from
   the first configuration's result computed the single way — which also checks the batch: if its
@@ -57,22 +59,25 @@ def jacobian_documents(
         if Q.ndim != 2 or Q.shape[0] == 0 or Q.shape[1] != robot.n or not np.isfinite(Q).all():
             return None
         first = commands.jacobian(robot, Q[0], frame, form, expressed_in, rows)
-        J = np.empty((Q.shape[0], len(first.rows), robot.n))
-        matrix = robot.jacobian_matrix  # the single call's own path: one computeFrameJacobian each
-        for k, q in enumerate(Q):
-            J[k] = matrix(q, frame, form, expressed_in, rows)
+        # The compiled batched kernel (its last bits may differ from the single call's, <= 1e-15
+        # scaled), then the single call's own matrices wherever the warnings' screen cannot decide
+        # alone: the warnings there are computed, and worded, from the single call's numbers.
+        J = robot.jacobians(Q, frame, form, expressed_in, rows, method="fast")
+        J[0] = first.matrix
         # annotate() passes the expressed-in frame on only when it is one of the model's frames.
         named = first.expressed_in if first.expressed_in in robot.frames else None
-        warnings = jacobian_warnings(robot, Q, J, first.frame, tuple(first.rows), named)
+        matrix = robot.jacobian_matrix  # the single call's own path: one computeFrameJacobian each
+        exact = lambda k: matrix(Q[k], frame, form, expressed_in, rows)  # noqa: E731
+        warnings = jacobian_warnings(robot, Q, J, first.frame, tuple(first.rows), named, exact=exact)
     except (JacserveError, ValueError, TypeError):
         return None
     template = first.to_dict()
-    if first.matrix.tobytes() != J[0].tobytes() or template["warnings"] != warnings[0]:
+    if template["warnings"] != warnings[0]:
         return None
     documents = []
-    for k in range(Q.shape[0]):
-        document = template.copy()
-        document["matrix"], document["q"], document["warnings"] = J[k], Q[k], warnings[k]
+    for m, q, w in zip(J, Q, warnings):  # rows of the arrays: C-contiguous views
+        document = template.copy()  # the keys keep the template's order
+        document["matrix"], document["q"], document["warnings"] = m, q, w
         documents.append(document)
     return documents
 
