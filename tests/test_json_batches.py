@@ -334,3 +334,28 @@ def test_decode_refuses_what_json_loads_refuses(text):
     with pytest.raises(Exception) as now:
         decode(text)
     assert type(now.value) is type(before.value), (now.value, before.value)
+
+
+def test_batched_singularity_lines_are_the_single_functions_lines():
+    """Rank-deficient, near the threshold on both sides, far above it, σ_max below 1, and NaN rows."""
+    from jacserve.analysis.batch_warnings import singularity_lines
+    from jacserve.analysis.result_warnings import singularity_line
+
+    S = np.array(
+        [
+            [2.0, 1.0, 1e-12],  # rank 2
+            [2.0, 1.0, 0.0199999],  # just below 1e-2 * 2
+            [2.0, 1.0, 0.02],  # at the threshold: no line
+            [2.0, 1.0, 0.5],  # far above
+            [0.5, 0.1, 0.00999],  # σ_max < 1: the threshold is 1e-2
+            [0.5, 0.1, 9.99e-9],  # just below the rank tolerance (1e-8): rank 2
+            [0.5, 0.1, 1.01e-8],  # just above it: rank 3, near
+            [np.nan, 0.1, 0.01],
+            [3.0, np.inf, 1e-3],
+        ]
+    )
+    labels = ("vx", "vy", "wz")
+    want = [singularity_line(s, labels, "tool0") for s in S]
+    assert singularity_lines(S, labels, "tool0") == want
+    assert any(w.startswith("at a singularity") for w in want) and any(w.startswith("near") for w in want)
+    assert "" in want
