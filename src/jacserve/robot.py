@@ -43,6 +43,7 @@ from .model import mjcf, xacro
 from .model.registry import ModelEntry, resolve
 from .model.tree import JointInfo
 from .model.urdf import ParseLimits, canonicalize
+from .model.visuals import VisualSource
 from .verify import reference
 
 __all__ = ["FAST_MIN_BATCH", "JointInfo", "Robot", "load", "load_urdf"]
@@ -60,6 +61,8 @@ class Robot(BatchedSecondOrder, KinematicModel):
 
     It pickles as its canonical URDF and options, so ``ProcessPoolExecutor().map(robot.jacobian, qs)`` works.
     """
+
+    visual_source: VisualSource | None = None  # the URDF text and packages of the meshes (not pickled)
 
     def __init__(self, urdf, **kwargs) -> None:
         super().__init__(urdf, **kwargs)
@@ -370,7 +373,10 @@ def load_urdf(
         )
         return Robot(canonical, name=name, default_frame=frame, source=source, default_rows=rows)
     canonical = canonicalize(text, source=str(source or name or "URDF"), lock=lock, limits=limits)
-    return Robot(canonical, name=name, default_frame=frame, source=source, default_rows=rows)
+    robot = Robot(canonical, name=name, default_frame=frame, source=source, default_rows=rows)
+    raw = text.encode() if isinstance(text, str) else bytes(text)
+    robot.visual_source = VisualSource(raw, Path(source) if source is not None else None)
+    return robot
 
 
 def load(
@@ -390,7 +396,8 @@ def load(
         lock: joints to hold fixed, name -> value [rad or m] (added to the registry's own locks).
         xacro_args: a ``.xacro`` file's arguments: ``["name:=value", …]`` or a mapping.
         package_paths: folders where ``$(find PKG)`` / ``package://PKG`` look for PKG, before
-            ``ROS_PACKAGE_PATH`` (:mod:`jacserve.model.xacro`).
+            ``ROS_PACKAGE_PATH`` (:mod:`jacserve.model.xacro`): a ``.xacro`` file's includes, and
+            the meshes of any MODEL's visuals (:mod:`jacserve.model.visuals`).
     """
     resolved = resolve(str(spec))
     entry: ModelEntry | None = resolved.entry
@@ -400,11 +407,10 @@ def load(
     if xacro.is_xacro(resolved.path):  # expanded by the xacro package, then loaded as its URDF
         text = xacro.expand(resolved.path, xacro_args, package_paths).encode()
         name = name.removesuffix(".urdf")  # arm.urdf.xacro is the model "arm"
-    elif xacro_args or package_paths:
-        raise InputError(
-            f"xacro arguments and package paths apply to a .xacro MODEL, not to {spec}", field="xacro_args"
-        )
+    elif xacro_args:
+        raise InputError(f"xacro arguments apply to a .xacro MODEL, not to {spec}", field="xacro_args")
     else:
+        xacro.package_roots(package_paths)  # each must be a folder: one line naming those that are not
         try:
             text = resolved.path.read_bytes()
         except OSError as exc:
@@ -414,7 +420,7 @@ def load(
                 text, source=str(resolved.path), folder=resolved.path.resolve().parent, lock=locks
             )
             return Robot(canonical, name=name, default_frame=frame, source=resolved.path)
-    return load_urdf(
+    robot = load_urdf(
         text,
         name=name,
         frame=frame if frame is not None else (entry.default_frame if entry else None),
@@ -422,3 +428,7 @@ def load(
         source=resolved.path,
         rows=entry.default_rows if entry else None,
     )
+    robot.visual_source = VisualSource(
+        text, resolved.path, tuple(Path(p).expanduser() for p in package_paths or ()), resolved.package_dirs
+    )
+    return robot
