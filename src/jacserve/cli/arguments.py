@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import argparse
 
-__all__ = ["DEG_HELP", "MODEL_HELP", "Q_HELP", "model_args", "xacro_args"]
+__all__ = ["DEG_HELP", "MESHES_HELP", "MODEL_HELP", "Q_HELP", "meshes_arg", "model_args", "xacro_args"]
 
 Q_HELP = (
     "joint positions [rad|m, or deg with --deg], model joint order: 0.3,0.9 or (0.3, 0.9) or [0.3,0.9]; "
@@ -17,6 +17,17 @@ Q_HELP = (
 #: What a MODEL may be, as every command's help says it.
 MODEL_HELP = "URDF, .xacro or MJCF .xml path, bundled or example-robot-data name"
 DEG_HELP = "angles in degrees: --q (and --qdot in deg/s) read and joint angles shown; JSON stays in rad"
+
+
+MESHES_HELP = (
+    "draw the arm as sticks only: no meshes from the URDF's <visual> elements (default: the meshes are "
+    "read, found through package:// and --package-path, and drawn)"
+)
+
+
+def meshes_arg(p: argparse.ArgumentParser) -> None:
+    """``--no-meshes``: the 3D view (``analyze --report``, ``view``) draws sticks only."""
+    p.add_argument("--no-meshes", dest="no_meshes", action="store_true", help=MESHES_HELP)
 
 
 def xacro_args(p: argparse.ArgumentParser) -> None:
@@ -31,7 +42,8 @@ def xacro_args(p: argparse.ArgumentParser) -> None:
         "--package-path",
         action="append",
         metavar="DIR",
-        help="where $(find PKG) and package://PKG look for PKG (repeatable; ROS_PACKAGE_PATH too)",
+        help="where $(find PKG) and package://PKG look for PKG: a .xacro's includes, the meshes of "
+        "the 3D view (repeatable; ROS_PACKAGE_PATH too)",
     )
 
 

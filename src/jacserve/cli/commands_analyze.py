@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import shlex
+import sys
 
 import numpy as np
 
@@ -78,6 +79,8 @@ def _command_line(args) -> str:
             parts += [f"--{flag}", str(value)]
     if getattr(args, "deg", False):  # --q and --qdot above are in degrees
         parts.append("--deg")
+    if getattr(args, "no_meshes", False):
+        parts.append("--no-meshes")
     for flag, values in (("--xacro-arg", args.xacro_arg), ("--package-path", args.package_path)):
         for value in values or ():
             parts += [flag, value]
@@ -98,7 +101,15 @@ class _Steps:
 def _write_report(args, robot, rep, map_joints, step) -> None:
     from ..present import report as html_report
 
-    page, _ = html_report.build(robot, rep, map_joints, progress=step, command=_command_line(args))
+    page, data = html_report.build(
+        robot,
+        rep,
+        map_joints,
+        progress=step,
+        command=_command_line(args),
+        meshes=not getattr(args, "no_meshes", False),
+    )
+    sys.stderr.writelines(f"warning: {line}\n" for line in data["mesh_warnings"])  # each file once
     try:
         with open(args.report, "w", encoding="utf-8") as fh:
             fh.write(page)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 
 from ..core.errors import JacserveError
-from .arguments import model_args
+from .arguments import meshes_arg, model_args
 from .common import check_output_folder
 
 __all__ = ["add_view", "run_view"]
@@ -23,6 +23,7 @@ def add_view(sub) -> None:
     p = sub.add_parser("view", help="a live page: a slider per joint, the arm in 3D, σ_min, a report button")
     model_args(p, deg_help=_DEG_HELP)  # MODEL, --xacro-arg, --package-path, --q, --deg, --frame, --json
     add_arguments(p, model=False)
+    meshes_arg(p)
 
 
 def run_view(args, in_cli_words=None) -> int:

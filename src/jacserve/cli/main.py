@@ -34,6 +34,7 @@ from ..usecases.declarations import ROWS, Analysis, Kind
 from . import derived
 from .arguments import DEG_HELP as _DEG_HELP
 from .arguments import MODEL_HELP as _MODEL_HELP
+from .arguments import meshes_arg as _meshes_arg
 from .arguments import model_args as _model_args
 from .arguments import xacro_args as _xacro_args
 from .common import check_output_path
@@ -194,6 +195,7 @@ def _add_analyze(sub) -> None:
     p.add_argument("--wrench", help="tip wrench fx,fy,fz,nx,ny,nz (default: a unit force along each axis)")
     p.add_argument("--report", metavar="FILE.html", help="write a self-contained HTML report with plots")
     p.add_argument("--map", metavar="J1,J2", help="joints of the report's manipulability map")
+    _meshes_arg(p)
     p.add_argument("--json", action="store_true", help="machine-readable JSON on stdout")
     _xacro_args(p)
 

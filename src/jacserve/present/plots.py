@@ -293,14 +293,38 @@ def _ellipse_points(
     return centre[dims, None] + A @ np.vstack((np.cos(t), np.sin(t)))
 
 
-def _wireframe(ax, centre: np.ndarray, semi_axes: np.ndarray, colour: str, label: str) -> None:
-    """A 3D ellipsoid as a light wireframe."""
+def _wireframe(ax, centre: np.ndarray, semi_axes: np.ndarray, colour: str, label: str, cube=None) -> None:
+    """A 3D ellipsoid as a light wireframe.
+
+    Cut at the ``cube`` ``(centre, half side)`` [m] if given: matplotlib's 3D axes would draw it
+    past their limits.
+    """
     A = np.zeros((3, 3))
     A[:, : semi_axes.shape[1]] = semi_axes
     u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 24), np.linspace(0, np.pi, 13))
     sphere = np.stack((np.cos(u) * np.sin(v), np.sin(u) * np.sin(v), np.cos(v)))
     pts = centre[:, None, None] + np.tensordot(A, sphere, axes=1)
+    if cube is not None:
+        outside = np.any(np.abs(pts - np.asarray(cube[0])[:, None, None]) > cube[1], axis=0)
+        pts = np.where(outside, np.nan, pts)
     ax.plot_wireframe(pts[0], pts[1], pts[2], color=colour, linewidth=0.5, alpha=0.6, label=label)
+
+
+def _joint_axes(ax, scene: ArmScene, planar: bool) -> None:
+    """Each joint axis in a colour of its own, named in the legend (the side list).
+
+    Never written in the drawing, where joints that share an origin (a wrist) would be written
+    over each other; a planar arm's axes are ⊙ (out of the page) or ⊗.
+    """
+    h = scene.axis_length
+    colours = _plt().get_cmap("viridis")(np.linspace(0.0, 0.85, max(len(scene.joint_names), 1)))
+    for i, (name, o, z) in enumerate(zip(scene.joint_names, scene.joint_origins, scene.joint_axes)):
+        label = f"z_{i + 1} {name}"
+        if planar:
+            marker = "$\\odot$" if z[2] > 0 else "$\\otimes$"
+            ax.plot(*o[:2], marker=marker, color=colours[i], markersize=12, ls="", label=label)
+        else:
+            ax.plot(*np.c_[o - h * z, o + h * z], color=colours[i], lw=1.6, label=label)
 
 
 def arm_drawing(scene: ArmScene):
@@ -319,30 +343,21 @@ def arm_drawing(scene: ArmScene):
     vel = scene.velocity.drawn(scene.scale, scene.clip)
     force = scene.force.drawn(scene.scale, scene.clip)
     P, h = scene.links, scene.axis_length
-    fig = plt.figure(figsize=(7.6, 6.4))
+    fig = plt.figure(figsize=(10.0, 6.4))
     ax = fig.add_subplot(111) if planar else fig.add_subplot(111, projection="3d")
     dims = [0, 1] if planar else [0, 1, 2]
     ax.plot(*P[:, dims].T, "-o", color="0.25", lw=2.5, markersize=4, label="links (forward kinematics)")
-    for name, o, z in zip(scene.joint_names, scene.joint_origins, scene.joint_axes):
-        if planar:
-            ax.plot(*o[:2], marker="$\\odot$" if z[2] > 0 else "$\\otimes$", color="0.1", markersize=12)
-        else:
-            ax.plot(*np.c_[o - h * z, o + h * z], color="0.1", lw=1.2)
-        ax.text(*(o[dims] + 0.04 * scene.reach), name, fontsize=7, color="0.1")
+    _joint_axes(ax, scene, planar)
+    for R, origin in ((np.eye(3), P[0]), (scene.R_0_n, scene.p_0_n)):
+        for k, colour in enumerate(("tab:red", "tab:green", "tab:blue")):
+            ax.plot(*np.c_[origin, origin + h * R[:, k]][dims], color=colour, lw=1.5)
     ax.plot(
         [],
         [],
-        color="0.1",
-        lw=1.2,
-        label="joint axes z_i (⊙ out of the page)" if planar else "joint axes z_i",
+        color="tab:red",
+        lw=1.5,
+        label=f"{{0}} {scene.base}, {{n}} {scene.frame}: x red, y green, z blue",
     )
-    for R, origin, label in (
-        (np.eye(3), P[0], f"{{0}} {scene.base}"),
-        (scene.R_0_n, scene.p_0_n, f"{{n}} {scene.frame}"),
-    ):
-        for k, colour in enumerate(("tab:red", "tab:green", "tab:blue")):
-            ax.plot(*np.c_[origin, origin + h * R[:, k]][dims], color=colour, lw=1.5)
-        ax.text(*(origin[dims] - 0.08 * scene.reach), label, fontsize=7, color="0.3")
     if planar:
         e = _ellipse_points(scene.p_0_n, vel, dims)
         ax.plot(*e, color="tab:blue", label=f"velocity ellipse [{scene.velocity.unit}]")
@@ -350,24 +365,25 @@ def arm_drawing(scene: ArmScene):
         ax.plot(
             *e,
             color="tab:orange",
-            label=f"force ellipse [{scene.force.unit}]" + (" (clipped)" if scene.clipped else ""),
+            label=scene.force_label().replace("ellipsoid", "ellipse", 1) + f" [{scene.force.unit}]",
         )
         ax.set_aspect("equal", adjustable="datalim")
     else:
-        _wireframe(ax, scene.p_0_n, vel, "tab:blue", f"velocity ellipsoid [{scene.velocity.unit}]")
-        _wireframe(
-            ax,
-            scene.p_0_n,
-            force,
-            "tab:orange",
-            f"force ellipsoid [{scene.force.unit}]" + (" (clipped)" if scene.clipped else ""),
+        # A cube around the arm (its links and joint axes); the ellipsoids are cut at its faces.
+        pts = np.vstack(
+            (P, scene.joint_origins + h * scene.joint_axes, scene.joint_origins - h * scene.joint_axes)
         )
-        c, half = P[0], 1.05 * scene.reach
+        c = (pts.min(axis=0) + pts.max(axis=0)) / 2
+        half = 0.55 * float(np.max(np.ptp(pts, axis=0))) + 0.5 * h
+        cube = (c, half)
+        _wireframe(ax, scene.p_0_n, vel, "tab:blue", f"velocity ellipsoid [{scene.velocity.unit}]", cube)
+        label = f"{scene.force_label()} [{scene.force.unit}]"
+        _wireframe(ax, scene.p_0_n, force, "tab:orange", label, cube)
         ax.set(
             xlim=(c[0] - half, c[0] + half), ylim=(c[1] - half, c[1] + half), zlim=(c[2] - half, c[2] + half)
         )
         ax.set_box_aspect((1, 1, 1))
-        ax.set_zlabel("z [m]")
+        ax.set_zlabel("z [m]", labelpad=6)
     if scene.lost is not None:
         end = scene.p_0_n + 0.5 * scene.reach * scene.lost
         ax.plot(*np.c_[scene.p_0_n, end][dims], color="tab:red", lw=2.5, label="lost direction (translation)")
@@ -378,6 +394,6 @@ def arm_drawing(scene: ArmScene):
         fontsize=9,
     )
     ax.grid(alpha=0.3)
-    fig.legend(loc="lower center", ncol=2, fontsize=7, frameon=False)
-    fig.subplots_adjust(bottom=0.2)
+    fig.legend(loc="center right", fontsize=7, frameon=False)
+    fig.subplots_adjust(left=0.08, right=0.6)
     return fig, {"velocity_axes": vel, "force_axes": force, "scale": scene.scale, "planar": planar}

@@ -136,6 +136,7 @@ def build(
     steps: int = 81,
     progress=None,
     command: str | None = None,
+    meshes: bool = True,
 ) -> tuple[str, dict]:
     """The report's HTML and the data behind each figure.
 
@@ -147,12 +148,14 @@ def build(
         steps: grid points per joint of the map.
         progress: called with a short message before each figure.
         command: the command line that made the report, for its provenance (``None``: not stated).
+        meshes: draw the links' meshes (the URDF's visuals) in the 3D view; ``False``: sticks only.
 
     Returns:
         ``(html, data)``; ``data`` holds ``scene`` (the :class:`~jacserve.present.scene.ArmScene`
         drawn), ``view3d`` (the plotly figure), ``arm`` (the static drawing's semi-axes),
         ``sweeps``, ``map`` (the scan, its points in curve order), ``curves`` (each point's singular
-        curve: :func:`~jacserve.analysis.scan_curves.singular_curves`) and, for planar arms,
+        curve: :func:`~jacserve.analysis.scan_curves.singular_curves`), ``mesh_warnings`` (one line
+        per mesh file not drawn, naming it; also in the 3D view's caption) and, for planar arms,
         ``workspace``.
     """
     say = progress or (lambda _msg: None)
@@ -163,7 +166,7 @@ def build(
     figures, data = [], {}
 
     say("figure: the arm in 3D")
-    interactive, arm_png = _arm(robot, q, frame, rows, data)
+    interactive, arm_png = _arm(robot, q, frame, rows, data, meshes)
     figures.append(arm_png)
 
     say("figure: joint sweeps")
@@ -236,21 +239,29 @@ def _capacity_figure(robot: Robot, q, frame: str, rows, data: dict, say) -> list
     return [_figure("Force capacity", caption, capacity[1])]
 
 
-def _arm(robot: Robot, q: np.ndarray, frame: str, rows, data: dict) -> tuple[str, str]:
+def _arm(robot: Robot, q: np.ndarray, frame: str, rows, data: dict, meshes: bool) -> tuple[str, str]:
     """The interactive 3D view and the static drawing of the arm at q (their data into ``data``)."""
-    arm = scene.arm_scene(robot, q, frame, rows)
+    from .meshes import arm_meshes  # reads no file for a model without visuals
+
+    shapes = arm_meshes(robot) if meshes else None
+    arm = scene.arm_scene(robot, q, frame, rows, shapes)
     data["scene"] = arm
+    data["mesh_warnings"] = shapes.warnings() if shapes is not None else []
+    missing = "".join(f"; {html.escape(w)}" for w in data["mesh_warnings"])
     data["view3d"] = view3d.figure(arm)
     interactive = (
         '<figure class="view3d">'
         + view3d.html_div(data["view3d"])
-        + "<figcaption><b>The arm at q, in 3D (drag to turn, scroll to zoom).</b> Links from forward "
-        "kinematics, joint axes z_i labelled, the base frame {0} and the end-effector frame {n} (x red, "
-        "y green, z blue), the velocity ellipsoid {J_v q̇ : |q̇| ≤ 1} (blue) and the force ellipsoid "
-        f"{{f : |J_vᵀ f| ≤ 1}} (orange) of rows {','.join(arm.rows)} at one scale: "
-        f"{html.escape(arm.scale_text())}"
-        + ("; the force ellipsoid is unbounded here and drawn clipped" if arm.clipped else "")
+        + "<figcaption><b>The arm at q, in 3D (drag to turn, scroll to zoom; click a legend entry to "
+        "hide or show it).</b> "
+        + ("The links' meshes (the URDF's visuals) placed at q, " if arm.meshes else "")
+        + "links from forward kinematics, joint axes z_i (names on hover), the base frame {0} and the "
+        "end-effector frame {n} (x red, y green, z blue), the velocity ellipsoid {J_v q̇ : |q̇| ≤ 1} "
+        f"(blue) and the force ellipsoid {{f : |J_vᵀ f| ≤ 1}} (orange), translucent at the tool, of "
+        f"rows {','.join(arm.rows)} at one scale: {html.escape(arm.scale_text())}"
+        + (f"; {html.escape(arm.force_label())}" if arm.clipped else "")
         + ("; the lost direction in red" if arm.lost is not None else "")
+        + missing
         + ".</figcaption></figure>"
     )
     fig, data["arm"] = plots.arm_drawing(arm)

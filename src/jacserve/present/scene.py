@@ -12,8 +12,12 @@ all three when the task has none) of the conventional Jacobian ``J_v`` (origin o
 
 with ``J_v = U Σ Vᵀ``. Both are drawn at ONE scale ``scale`` [m drawn per unit], chosen so that the
 largest velocity semi-axis ``σ_1`` and the force semi-axis ``1/σ_1`` along the same direction are
-at most a quarter of the arm's reach; a force semi-axis longer than :data:`CLIP` reaches (σ_i → 0 at
-a singularity: unbounded) is drawn clipped and reported so.
+at most a quarter of the arm's reach; a force semi-axis longer than :data:`CLIP` reaches is drawn
+clipped and reported so (:meth:`ArmScene.force_label`): "clipped (longer than N m)" for a long but
+bounded one, "unbounded" only where a semi-axis is infinite (σ_i = 0 at a singularity).
+
+With ``meshes`` (:func:`jacserve.present.meshes.arm_meshes`), the scene also holds the links' meshes
+placed at q (:attr:`ArmScene.meshes`, in {0}).
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ from ..kinematics.jacobian import jacobian_matrix
 if TYPE_CHECKING:  # pragma: no cover
     from ..core.results import SingularityResult
     from ..kinematics.model import KinematicModel
+    from .meshes import ArmMeshes, PlacedMesh
 
 __all__ = ["CLIP", "ArmScene", "Ellipsoid3", "arm_scene"]
 
@@ -83,6 +88,8 @@ class ArmScene:
         singularity: the singularity report at q (task rows of the analysis).
         lost, lost_rotation: the first lost task direction's translation part and rotation part
             (each normalised, base axes), or ``None`` where that part is below :data:`_PART`.
+        meshes: the links' meshes at q in {0} (empty: sticks only).
+        unbounded: whether a force semi-axis is infinite (σ_i = 0).
     """
 
     model: str
@@ -106,6 +113,8 @@ class ArmScene:
     singularity: SingularityResult
     lost: np.ndarray | None
     lost_rotation: np.ndarray | None
+    meshes: tuple[PlacedMesh, ...] = ()
+    unbounded: bool = False
 
     @property
     def axis_length(self) -> float:
@@ -116,6 +125,18 @@ class ArmScene:
     def clip(self) -> float:
         """Largest drawn semi-axis [m]."""
         return CLIP * self.reach
+
+    def force_label(self) -> str:
+        """The force ellipsoid's name as drawn.
+
+        "unbounded" where a semi-axis is infinite, else "clipped (longer than N m)" where one is too
+        long to draw (N: the drawn limit :attr:`clip` [m]).
+        """
+        if self.unbounded:
+            return f"force ellipsoid (unbounded; drawn clipped at {self.clip:.2g} m)"
+        if self.clipped:
+            return f"force ellipsoid, clipped (longer than {self.clip:.2g} m)"
+        return "force ellipsoid"
 
     def scale_text(self) -> str:
         """The one scale of both ellipsoids, in words."""
@@ -139,7 +160,9 @@ def _ellipsoids(J_v: np.ndarray, rows: tuple[str, ...]) -> tuple[Ellipsoid3, Ell
     return velocity, force
 
 
-def arm_scene(model: KinematicModel, q: np.ndarray, frame: str, rows=None) -> ArmScene:
+def arm_scene(
+    model: KinematicModel, q: np.ndarray, frame: str, rows=None, meshes: ArmMeshes | None = None
+) -> ArmScene:
     """The geometry of the arm at ``q`` (see the module docstring).
 
     Args:
@@ -147,6 +170,7 @@ def arm_scene(model: KinematicModel, q: np.ndarray, frame: str, rows=None) -> Ar
         q: joint positions [rad or m].
         frame: the end-effector frame {n}.
         rows: the task rows of the analysis (default: the model's default rows).
+        meshes: the links' meshes to place at q (``None``: sticks only).
     """
     q = np.asarray(q, dtype=float)
     rows = model.default_rows if rows is None else rows
@@ -196,6 +220,8 @@ def arm_scene(model: KinematicModel, q: np.ndarray, frame: str, rows=None) -> Ar
         singularity=sing,
         lost=lost_v,
         lost_rotation=lost_w,
+        meshes=meshes.placed(st) if meshes is not None else (),
+        unbounded=bool(np.any(np.isinf(force.lengths))),
     )
 
 

@@ -30,6 +30,7 @@ from ..core.results import jsonable
 from ..present import report as html_report
 from ..present import scene as arm_scene
 from ..present import view3d
+from ..present.meshes import arm_meshes
 from ..usecases.analyze import analyze
 from .page import page
 
@@ -43,11 +44,20 @@ class ViewSession:
     """The model, frame and rows the view shows, and where its reports go.
 
     ``degrees``: the page's sliders of revolute and continuous joints are in degrees (the page
-    converts them to radians before it asks; every route stays in SI units).
+    converts them to radians before it asks; every route stays in SI units). ``meshes``: draw the
+    links' meshes (read once, here: :func:`jacserve.present.meshes.arm_meshes`); ``False``: sticks
+    only. :attr:`mesh_warnings` names each mesh file that could not be drawn.
     """
 
     def __init__(
-        self, robot: Robot, frame: str | None, rows, report_dir: Path, q=None, degrees: bool = False
+        self,
+        robot: Robot,
+        frame: str | None,
+        rows,
+        report_dir: Path,
+        q=None,
+        degrees: bool = False,
+        meshes: bool = True,
     ) -> None:
         self.robot = robot
         self.degrees = bool(degrees)
@@ -55,8 +65,13 @@ class ViewSession:
         self.rows = rows if rows is not None else robot.default_rows
         self.report_dir = Path(report_dir)
         self.q0 = robot.neutral() if q is None else robot.configuration(q)
-        # The view's axes stay still while the arm moves: a cube sized on the arm at its first q.
-        self.half = 1.6 * arm_scene.arm_scene(robot, self.q0, self.frame, self.rows).reach
+        self.meshes = arm_meshes(robot) if meshes else None
+        self.mesh_warnings = self.meshes.warnings() if self.meshes is not None else []
+        # The view's axes stay still while the arm moves (the box around the arm at its first q,
+        # grown only when the arm leaves it), and its camera frames the arm at its first q.
+        self._first = arm_scene.arm_scene(robot, self.q0, self.frame, self.rows, self.meshes)
+        self.box = view3d.view_box(self._first)
+        self.camera = view3d.camera_on(self._first, *self.box)
         self._count = 0
         self._lock = threading.Lock()
 
@@ -86,7 +101,7 @@ class ViewSession:
 
     def state(self, q: np.ndarray) -> dict:
         """The arm at q: the plotly figure and the readouts (see the module docstring)."""
-        sc = arm_scene.arm_scene(self.robot, q, self.frame, self.rows)
+        sc = arm_scene.arm_scene(self.robot, q, self.frame, self.rows, self.meshes)
         s = sc.singularity
         scaled = s.scaled_singular_values if s.scaled_singular_values is not None else s.singular_values
         readouts = {
@@ -98,14 +113,22 @@ class ViewSession:
             "singular": "yes" if s.singular else "no",
             "kind": s.kind or ("—" if not s.singular else "unclassified"),
         }
-        figure = json.loads(view3d.figure(sc, half=self.half).to_json())
+        with self._lock:
+            box = view3d.view_box(sc, self.box)
+            if not all(np.array_equal(a, b) for a, b in zip(box, self.box)):
+                self.box, self.camera = box, view3d.camera_on(self._first, *box)
+            box, camera = self.box, self.camera
+        figure = json.loads(view3d.figure(sc, box=box, camera=camera).to_json())
         return {"q": q, "rows": s.rows, "readouts": readouts, "figure": figure}
 
     def write_report(self, q: np.ndarray) -> Path:
         """Write the ``analyze`` report at q into the report folder; return its path."""
         result = analyze(self.robot, q, self.frame, self.rows)
         text, _ = html_report.build(
-            self.robot, result, command=f"jacserve view {self.robot.name} (report button)"
+            self.robot,
+            result,
+            command=f"jacserve view {self.robot.name} (report button)",
+            meshes=self.meshes is not None,
         )
         with self._lock:
             self._count += 1

@@ -2,7 +2,9 @@
 
 MODEL, its xacro options (``--xacro-arg``, ``--package-path``), ``--q``, ``--deg``, ``--frame`` and
 ``--json`` are the options every analysis command shares (``jacserve.cli.arguments.model_args``,
-added by the CLI); :func:`add_arguments` adds the view's own. Under ``--deg`` the page's sliders of
+added by the CLI, with ``--no-meshes``); :func:`add_arguments` adds the view's own. The meshes are
+read once, before the server listens; a mesh file that cannot be drawn is one ``warning:`` line
+on stderr naming it. Under ``--deg`` the page's sliders of
 revolute and continuous joints, and ``--q``'s angles, are in degrees (prismatic joints stay in
 metres; the page's requests and the JSON stay in radians). ``--json`` writes one JSON line on
 stdout once the server listens: ``{"url", "model", "report_dir", "degrees"}``.
@@ -106,8 +108,15 @@ def run(args: argparse.Namespace) -> int:
     robot = _load(args)
     degrees = bool(getattr(args, "deg", False))
     session = ViewSession(
-        robot, args.frame, args.rows, args.report_dir, _start_q(args, robot), degrees=degrees
+        robot,
+        args.frame,
+        args.rows,
+        args.report_dir,
+        _start_q(args, robot),
+        degrees=degrees,
+        meshes=not getattr(args, "no_meshes", False),
     )
+    sys.stderr.writelines(f"warning: {line}\n" for line in session.mesh_warnings)
     app = create_app(session)
     host = args.host
     port = args.port or _free_port(host)
