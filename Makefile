@@ -33,7 +33,7 @@ test: install
 lint: install
 	$(PY) -m ruff check src tests benchmarks scripts
 
-# The README's screenshots (docs/img/report.png, docs/img/view.png), shot anew in headless Chromium.
+# The README's screenshots (docs/img/report*.png, docs/img/view.png), shot anew in headless Chromium.
 screenshots: install
 	@echo "jacserve: regenerating docs/img with headless Chromium (the report and jacserve view)"
 	$(PY) scripts/make_screenshots.py

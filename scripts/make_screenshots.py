@@ -2,9 +2,11 @@
 
 * ``docs/img/report.png``: the top of the report of ``jacserve analyze planar-2r --q 0.3,0.9
   --qdot 0.1,0.2 --report …`` (the pose and the 3D view), as headless Chromium draws it;
+* ``docs/img/report_ur5.png`` and ``docs/img/report_panda.png``: the same for the UR5 and the
+  Panda of example-robot-data, their meshes drawn;
 * ``docs/img/view.png``: ``jacserve view ur5 --q 0.1,-1.0,1.2,-0.3,0,0.2`` at its wrist singularity
-  (q5 = 0: rank 5, condition number ∞), served on a free loopback port and shot once its page has
-  asked the server for the arm and filled its readouts.
+  (q5 = 0: rank 5, condition number ∞), its meshes drawn, served on a free loopback port and shot
+  once its page has asked the server for the arm and filled its readouts.
 
 Each shot is checked before it is written: the view's readouts must show the singularity (the
 page's DOM, dumped by the same browser), so a screenshot of a broken page is never committed.
@@ -33,6 +35,8 @@ REPO = Path(__file__).resolve().parents[1]
 #: The shots: name -> (window size [px], the command the README shows for it).
 SHOTS = {
     "report": ((1000, 1150), ["analyze", "planar-2r", "--q", "0.3,0.9", "--qdot", "0.1,0.2"]),
+    "report_ur5": ((1000, 1150), ["analyze", "ur5", "--q", "0.1,-1.0,1.2,-0.3,0.8,0.2"]),
+    "report_panda": ((1000, 1150), ["analyze", "panda", "--q", "0,-0.5,0,-2.0,0,1.6,0.8"]),
     "view": ((1200, 700), ["view", "ur5", "--q", "0.1,-1.0,1.2,-0.3,0,0.2"]),
 }
 #: What the view's readouts must show at its wrist singularity before the shot is kept.
@@ -77,10 +81,10 @@ def _free_port() -> int:
         return int(s.getsockname()[1])
 
 
-def shoot_report(chromium: str, out: Path, work: Path) -> str:
-    """``report.png``: the report of the README's command, its top as a browser shows it."""
-    size, argv = SHOTS["report"]
-    page = work / "planar-2r.html"
+def shoot_report(chromium: str, out: Path, work: Path, name: str = "report") -> str:
+    """``NAME.png``: the report of the shot's command, its top as a browser shows it."""
+    size, argv = SHOTS[name]
+    page = work / f"{name}.html"
     subprocess.run(
         [sys.executable, "-m", "jacserve", *argv, "--report", str(page)],
         env=_env(),
@@ -88,7 +92,7 @@ def shoot_report(chromium: str, out: Path, work: Path) -> str:
         capture_output=True,
         timeout=600,
     )
-    _browser(chromium, work / "profile-report", size, f"--screenshot={out}", page.as_uri())
+    _browser(chromium, work / f"profile-{name}", size, f"--screenshot={out}", page.as_uri())
     return f"{out}: {' '.join(['jacserve', *argv])} --report …, top {size[0]}×{size[1]} px"
 
 
@@ -156,7 +160,12 @@ def main(argv: list[str] | None = None) -> int:
     if not args.out.is_dir():
         sys.stderr.write(f"make_screenshots: --out {args.out} is not a folder\n")
         return 2
-    shots = {"report": shoot_report, "view": shoot_view}
+    shots = {
+        "report": shoot_report,
+        "report_ur5": lambda c, o, w: shoot_report(c, o, w, "report_ur5"),
+        "report_panda": lambda c, o, w: shoot_report(c, o, w, "report_panda"),
+        "view": shoot_view,
+    }
     with tempfile.TemporaryDirectory(prefix="jacserve-shots-") as tmp:
         for name in args.only or sorted(SHOTS):
             try:

@@ -13,12 +13,13 @@ import re
 import numpy as np
 import pinocchio as pin
 import pytest
-from helpers import run_cli
 
 import jacserve
 from jacserve.model.registry import example_robot_data_dir
 from jacserve.model.visuals import VisualSource, resolve_filename
 from jacserve.present import meshes, plots, report, scene, view3d
+
+from helpers import run_cli
 
 # Two triangles, four distinct vertices [m] (the STL's own units).
 STL_VERTICES = np.array([[0.0, 0.0, 0.0], [0.1, 0.0, 0.0], [0.0, 0.2, 0.0], [0.1, 0.2, 0.05]])
@@ -42,7 +43,8 @@ endsolid part
 URDF = """<robot name="meshed">
 <link name="base"><visual><origin xyz="0 0 0.05" rpy="0 0 0.3"/><geometry><box size="0.2 0.3 0.1"/></geometry>
 </visual></link>
-<joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><origin xyz="0 0 0.1" rpy="0.1 0 0.2"/>
+<joint name="j1" type="revolute"><parent link="base"/><child link="l1"/>
+<origin xyz="0 0 0.1" rpy="0.1 0 0.2"/>
 <axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
 <link name="l1"><visual><origin xyz="0.05 0.02 0.3" rpy="0.3 -0.4 0.5"/>
 <geometry><mesh filename="package://meshpkg/meshes/part.stl" scale="0.5 2 1.5"/></geometry></visual></link>

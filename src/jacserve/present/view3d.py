@@ -195,7 +195,7 @@ def _meshes(scene: ArmScene) -> list:
                 k=F[:, 2],
                 color=MESH_COLOUR,
                 flatshading=True,
-                lighting={"ambient": 0.55, "diffuse": 0.6, "specular": 0.05, "roughness": 0.9},
+                lighting={"ambient": 0.8, "diffuse": 0.5, "specular": 0.05, "roughness": 0.9},
                 name="meshes (the URDF's visuals)",
                 legendgroup="meshes",
                 showlegend=k == 0,
@@ -237,8 +237,8 @@ def figure(scene: ArmScene, height: int = 620, half: float | None = None, box=No
         *_joints(scene),
         *_triad(P[0], np.eye(3), scene.axis_length, f"{{0}} {scene.base}"),
         *_triad(scene.p_0_n, scene.R_0_n, scene.axis_length, f"{{n}} {scene.frame}"),
-        _surface(scene.p_0_n, velocity, _VELOCITY, "velocity ellipsoid", opacity=0.3),
-        _surface(scene.p_0_n, force, _FORCE, scene.force_label(), opacity=0.18),
+        _surface(scene.p_0_n, velocity, _VELOCITY, "velocity ellipsoid", opacity=0.25),
+        _surface(scene.p_0_n, force, _FORCE, scene.force_label(), opacity=0.12),
     ]
     if scene.velocity.axes.shape[1] < 3:  # flat ellipses (planar rows): outlines, visible over each other
         traces += [
