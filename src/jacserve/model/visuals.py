@@ -108,17 +108,27 @@ def _numbers(text: str | None, count: int, default: float) -> tuple[float, ...]:
     return values if len(values) == count else (default,) * count
 
 
-def resolve_filename(filename: str, source: VisualSource, roots: list[Path] | None = None) -> Path | None:
-    """The mesh file ``filename`` names (see the module docstring), or ``None`` if it is not there."""
+def resolve_filename(
+    filename: str, source: VisualSource, roots: list[Path] | None = None, found: dict | None = None
+) -> Path | None:
+    """The mesh file ``filename`` names (see the module docstring), or ``None`` if it is not there.
+
+    ``found``: the package folders found so far, by name (a package is looked for once per URDF).
+    """
     base = source.path.resolve().parent if source.path is not None else Path.cwd()
     match = _PACKAGE.match(filename) or _FIND.match(filename)
     if match:
         roots = roots if roots is not None else _roots(source)
-        try:
-            folder = xacro.find_package(match.group(1), roots, source.path or base / "model.urdf")
-        except JacserveError:
+        found = {} if found is None else found
+        pkg = match.group(1)
+        if pkg not in found:
+            try:
+                found[pkg] = xacro.find_package(pkg, roots, source.path or base / "model.urdf")
+            except JacserveError:
+                found[pkg] = None
+        if found[pkg] is None:
             return None
-        path = folder / match.group(2)
+        path = found[pkg] / match.group(2)
     elif filename.startswith("file://"):
         path = Path(filename[len("file://") :])
     else:
@@ -136,14 +146,14 @@ def _roots(source: VisualSource) -> list[Path]:
     return roots + [d for d in source.package_dirs if d not in roots]
 
 
-def _geometry(link: str, origin: np.ndarray, geometry, source: VisualSource, roots) -> Visual | None:
+def _geometry(link: str, origin: np.ndarray, geometry, source: VisualSource, roots, found) -> Visual | None:
     """The :class:`Visual` of one ``<geometry>`` element (``None``: none, or an unknown shape)."""
     for shape in geometry:
         tag = shape.tag
         if tag == "mesh":
             name = shape.get("filename") or ""
             scale = _numbers(shape.get("scale"), 3, 1.0)
-            path = resolve_filename(name, source, roots) if name else None
+            path = resolve_filename(name, source, roots, found) if name else None
             if path is not None and path.suffix.lower() not in MESH_SUFFIXES:
                 path = None
             return Visual(link, "mesh", origin, (), name, scale, path)  # type: ignore[arg-type]
@@ -170,6 +180,7 @@ def read_visuals(source: VisualSource, links: Iterable[str] | None = None) -> li
         return []
     wanted = None if links is None else set(links)
     roots = _roots(source)
+    found: dict[str, Path | None] = {}
     out: list[Visual] = []
     for link in root.findall("link"):
         name = link.get("name")
@@ -182,7 +193,7 @@ def read_visuals(source: VisualSource, links: Iterable[str] | None = None) -> li
                 _numbers(el.get("rpy") if el is not None else None, 3, 0.0),
             )
             geometry = visual.find("geometry")
-            found = None if geometry is None else _geometry(name, origin, geometry, source, roots)
-            if found is not None:
-                out.append(found)
+            shape = None if geometry is None else _geometry(name, origin, geometry, source, roots, found)
+            if shape is not None:
+                out.append(shape)
     return out

@@ -163,8 +163,8 @@ def simplify(V: np.ndarray, F: np.ndarray, max_faces: int = FACES_PER_LINK) -> t
     V, F = np.asarray(V, dtype=float), np.asarray(F, dtype=np.int64).reshape(-1, 3)
     if len(F) == 0:
         return V[:0], F
-    inverse, G = _clustered(V, F, 1 << 20)  # duplicates only (finer than float32 shows)
-    if len(G) > max_faces:
+    V, F = _merged(V, F, *_clustered(V, F, 1 << 20))  # duplicates only (finer than float32 shows)
+    if len(F) > max_faces:
         coarse = 32
         best = _clustered(V, F, coarse)
         guess = int(coarse * np.sqrt(max_faces / max(len(best[1]), 1)))
@@ -180,7 +180,14 @@ def simplify(V: np.ndarray, F: np.ndarray, max_faces: int = FACES_PER_LINK) -> t
                 lo, best = mid, trial
             else:
                 hi = mid
-        inverse, G = best
+        V, F = _merged(V, F, *best)
+    return V, F
+
+
+def _merged(
+    V: np.ndarray, F: np.ndarray, inverse: np.ndarray, G: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The clustered mesh: each cluster's vertex the mean of its own, only those the faces ``G`` use."""
     count = np.bincount(inverse)
     merged = np.stack([np.bincount(inverse, weights=V[:, d]) for d in range(3)], axis=1) / count[:, None]
     used = np.unique(G)
