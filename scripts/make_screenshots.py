@@ -70,6 +70,7 @@ def _browser(chromium: str, profile: Path, size: tuple[int, int], *args: str) ->
         f"--user-data-dir={profile}",
         f"--window-size={size[0]},{size[1]}",
         "--virtual-time-budget=15000",  # let plotly draw and the page ask its server
+        "--timeout=120000",  # and go on after 2 min of real time at the latest (virtual time may stall)
         *args,
     ]
     return subprocess.run(command, capture_output=True, text=True, timeout=180, check=True)

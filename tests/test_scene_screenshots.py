@@ -60,6 +60,7 @@ def _shot(target: str, tmp_path, size=WINDOW, timeout: float = 300) -> np.ndarra
             f"--user-data-dir={tmp_path / 'profile'}",
             f"--window-size={size[0]},{size[1]}",
             "--virtual-time-budget=15000",  # let plotly draw (and the live page ask its server)
+            "--timeout=120000",  # and shoot after 2 min of real time at the latest (virtual time may stall)
             f"--screenshot={shot}",
             target,
         ],

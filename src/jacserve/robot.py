@@ -62,8 +62,6 @@ class Robot(BatchedSecondOrder, KinematicModel):
     It pickles as its canonical URDF and options, so ``ProcessPoolExecutor().map(robot.jacobian, qs)`` works.
     """
 
-    visual_source: VisualSource | None = None  # the URDF text and packages of the meshes (not pickled)
-
     def __init__(self, urdf, **kwargs) -> None:
         super().__init__(urdf, **kwargs)
         self._single = single.SingleCalls(self, result_warnings.deferred_warnings, result_warnings.annotate)

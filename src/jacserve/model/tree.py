@@ -77,7 +77,11 @@ class KinematicTree:
         default_frame: the end-effector frame used when none is given, or ``None`` (a tree).
         default_rows: the task rows the task-level analyses use when none are given (``None``: all six).
         source: the file the model came from (``None`` for text uploads).
+        visual_source: where the 3D view's meshes come from (:class:`~jacserve.model.visuals.VisualSource`:
+            the URDF text and its package folders), set by ``jacserve.load``; ``None``: none (not pickled).
     """
+
+    visual_source = None
 
     def __init__(
         self,
