@@ -90,8 +90,8 @@ def _pinocchio_geometry(urdf, package_dir, q):
 
 
 def _mesh_traces(page: str) -> int:
-    """The meshes drawn by the report's 3D view (its figure's data, after plotly's own script)."""
-    return page.split("Plotly.newPlot(")[-1].count('"legendgroup":"meshes"')
+    """The meshes drawn by the report's 3D view (its figure's traces in the meshes' legend group)."""
+    return page.count('"legendgroup":"meshes"')
 
 
 def _nearest(points: np.ndarray, targets: np.ndarray) -> np.ndarray:
