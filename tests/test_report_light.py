@@ -97,7 +97,9 @@ def test_the_embedded_figure_draws_the_scene_in_single_precision(robot):
     assert np.max(np.abs(drawn - points)) <= 1e-6 * max(1.0, np.max(np.abs(points)))
     ellipsoid = next(t for t in figure["data"] if t.get("name") == "velocity ellipsoid")
     assert ellipsoid["type"] == "surface" and ellipsoid["x"]["dtype"] == "f4"  # single precision
-    assert figure["layout"]["scene"]["aspectmode"] == "cube"  # the layout as plotly built it
+    built = data["view3d"].layout.scene  # the layout as plotly built it (equal scales: manual ratios)
+    assert figure["layout"]["scene"]["aspectmode"] == built.aspectmode == "manual"
+    assert figure["layout"]["scene"]["aspectratio"] == built.aspectratio.to_plotly_json()
 
 
 def test_an_html_name_in_the_model_cannot_close_the_figure_script():
