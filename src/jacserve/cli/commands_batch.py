@@ -81,7 +81,7 @@ def cmd_sweep(args) -> tuple[dict, str]:
     )
     from ..analysis.sweep import estimate
 
-    size = estimate(spec)
+    size = estimate(spec, out=args.out)
     _confirm(args, size, "one process")
     with progress(args, "sweep: chunks") as update:
         summary = run_sweep(

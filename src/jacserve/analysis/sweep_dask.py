@@ -1,0 +1,120 @@
+"""A sweep's chunks as Dask tasks: on a running scheduler (``tcp://HOST:PORT``) or a LocalCluster.
+
+Each task computes a run of consecutive chunks of the sweep (the same chunks, so the same numbers
+bit for bit as a local run): about :data:`TASK_CONFIGURATIONS` configurations, so that a task's
+cost (scheduling, sending its result back) stays small beside its work, but at least
+:data:`TASKS_PER_THREAD` tasks per worker thread, so that the load stays balanced to the end. Each
+Dask thread runs one task's kernels on one thread: the cluster's parallelism is its threads. A few
+tasks per thread are in flight at once (the next one waits on the worker while the current runs),
+and the client writes each result as it comes (:class:`jacserve.analysis.sweep_store.SweepStore`),
+so its memory stays bounded by the tasks in flight.
+
+A worker that dies takes its tasks with it; the scheduler runs them again elsewhere (the results
+are the same wherever they run). A client that dies leaves ``OUT.parts`` with every chunk it wrote;
+``--resume`` computes the rest.
+
+Workers build the sweep's model once per process from the canonical URDF text in the spec (they
+need jacserve, ``pip install 'jacserve[dask]'``, but not the model's files).
+"""
+
+from __future__ import annotations
+
+import os
+
+from ..core.errors import InputError
+
+__all__ = ["TASKS_PER_THREAD", "TASK_CONFIGURATIONS", "chunk_groups", "compute_chunks", "run_dask"]
+
+TASK_CONFIGURATIONS = 250_000  # configurations a task computes at most (about 0.25 s on one thread)
+TASKS_PER_THREAD = 4  # tasks per worker thread at least (balance), where the sweep is long enough
+_IN_FLIGHT = 2  # tasks submitted per worker thread ahead of the results
+
+
+def chunk_groups(todo: list[int], chunk: int, threads: int) -> list[tuple[int, ...]]:
+    """``todo`` cut into tasks of consecutive chunks (see the module docstring), in order."""
+    balanced = -(-len(todo) // (TASKS_PER_THREAD * threads))
+    per_task = max(1, min(TASK_CONFIGURATIONS // max(1, chunk), balanced))
+    groups, run = [], []
+    for c in todo:
+        if run and (c != run[-1] + 1 or len(run) == per_task):
+            groups.append(tuple(run))
+            run = []
+        run.append(c)
+    if run:
+        groups.append(tuple(run))
+    return groups
+
+
+def compute_chunks(spec, chunks: tuple[int, ...]) -> list[dict]:
+    """The task: :func:`jacserve.analysis.sweep.compute_chunk` of each chunk, kernels on one thread."""
+    from ..kinematics import fast
+    from .sweep_chunk import compute_chunk
+
+    with fast.limited_threads(1):
+        return [compute_chunk(spec, c) for c in chunks]
+
+
+def _client(scheduler: str | None, cluster: str | None):
+    """A Dask client on ``scheduler``, or on a new LocalCluster (returned too, to close it)."""
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise InputError("distributed sweeps need Dask: pip install 'jacserve[dask]'") from None
+    if scheduler:
+        try:
+            return Client(scheduler, timeout="20s"), None
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise InputError(
+                f"cannot reach the Dask scheduler at {scheduler} ({type(exc).__name__}); "
+                "start one (dask scheduler) or give tcp://HOST:PORT of a running one"
+            ) from None
+    _, _, workers = cluster.partition(":")
+    try:
+        n_workers = int(workers) if workers else (os.cpu_count() or 2)
+    except ValueError:
+        raise InputError(f"--cluster local:WORKERS takes a number of workers, got {workers!r}") from None
+    if n_workers < 1:
+        raise InputError("--cluster local:WORKERS needs at least 1 worker")
+    # One thread per worker process; keep the kernels in each worker to one thread too.
+    env = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+    local = LocalCluster(
+        n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=None, env=env
+    )
+    return Client(local), local
+
+
+def run_dask(spec, store, progress, scheduler: str | None, cluster: str | None) -> None:
+    """Compute ``store.todo`` as Dask tasks; hand each chunk to ``store`` as its task's result comes."""
+    from distributed import as_completed
+
+    client, local = _client(scheduler, cluster)
+    try:
+        info = client.scheduler_info()
+        threads = sum(w.get("nthreads", 1) for w in info.get("workers", {}).values()) or 1
+        pending = list(reversed(chunk_groups(store.todo, spec.chunk, threads)))
+        remote_spec = client.scatter(spec, broadcast=True)
+        running = as_completed()
+        done = spec.n_chunks - len(store.todo)
+        prefix = f"jacserve-chunks-{spec.key()[:12]}"
+
+        def submit() -> None:
+            group = pending.pop()
+            fut = client.submit(compute_chunks, remote_spec, group, key=f"{prefix}-{group[0]}-{group[-1]}")
+            running.add(fut)
+
+        for _ in range(min(_IN_FLIGHT * threads, len(pending))):
+            submit()
+        for fut in running:
+            results = fut.result()
+            first, last = (int(x) for x in fut.key.rsplit("-", 2)[1:])
+            fut.release()
+            if pending:
+                submit()  # before writing: the workers keep busy while the client writes
+            for c, result in zip(range(first, last + 1), results):
+                store.add(c, result, spec.configurations(c)[1])  # Q regenerated: cheaper than sent
+                done += 1
+                progress(done, spec.n_chunks)
+    finally:
+        client.close()
+        if local is not None:
+            local.close()
