@@ -2,6 +2,7 @@
 
 Usage: python benchmarks/bench_sweep.py [--samples 400000] [--chunk 20000] [--workers 2] [--out FILE.json]
        python benchmarks/bench_sweep.py --compute R [--measures all] [--samples 1000000] [--chunk 50000]
+       python benchmarks/bench_sweep.py --cli R [--measures all] [--samples 2000000] [--chunk 10000]
 
 Both runs compute the same chunks (same seed and chunking) and the script checks that their
 outputs are equal bit for bit before it reports the rates. Figures depend on the machine; the
@@ -11,6 +12,15 @@ With ``--compute R`` it times only the measures (every chunk computed by
 :func:`jacserve.analysis.sweep.compute_chunk`, nothing written), ``R`` times after a warm-up, and
 prints the best and the median rate and the time of each step of one chunk (configurations,
 Jacobians, the measures): the figure ``benchmarks/run_all.py`` reports as "the measures".
+
+With ``--cli R`` it times what a user runs, end to end, beside its baselines in the same run
+(:func:`cli_figures`): ``jacserve sweep MODEL --samples N --measure … --out x.npz`` and
+``… x.parquet`` as fresh processes, the same command at one chunk (its start-up: imports, the
+model, the kernels' load, the estimate, the summary's refinement), the compute-only rate of the
+same chunks in this process, and the Pinocchio loop of bare Jacobians; ``R`` interleaved rounds.
+"After start-up" is ``(N - one chunk) / (T(N) - T(one chunk))``; the ratio to compute-only is of
+the two best runs. Each CLI run's peak RSS is kept (bounded memory: compare ``--samples`` 2e6
+with 8e6).
 """
 
 from __future__ import annotations
@@ -19,6 +29,8 @@ import argparse
 import json
 import os
 import platform
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -64,6 +76,112 @@ def _compute_only(robot, spec, repeats: int) -> None:
         print(f"  one chunk, {name:15s} {1e3 * seconds:7.2f} ms (best of 5)")
 
 
+def _cli_run(argv: list[str]) -> tuple[float, float, float]:
+    """Wall seconds, CPU seconds and peak RSS [MB] of ``python -m jacserve ARGV``, a fresh process."""
+    t0 = time.perf_counter()
+    proc = subprocess.Popen([sys.executable, "-m", "jacserve", *argv], stdout=subprocess.DEVNULL)
+    _, status, usage = os.wait4(proc.pid, 0)
+    seconds = time.perf_counter() - t0
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    if proc.returncode:
+        raise RuntimeError(f"jacserve {' '.join(argv)} exited with {proc.returncode}")
+    return seconds, usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024
+
+
+def _pinocchio_rate(robot, Q) -> float:
+    """Bare Jacobians/s of the Pinocchio loop (``computeFrameJacobian`` per configuration)."""
+    robot.jacobians(Q[:100], method="pinocchio")
+    return len(Q) / _timed(lambda: robot.jacobians(Q, method="pinocchio"))
+
+
+def cli_figures(model: str, samples: int, chunk: int, measures, rounds: int) -> dict:
+    """The CLI sweep end to end (``.npz``, ``.parquet``) beside compute-only and the Pinocchio loop.
+
+    ``rounds`` interleaved rounds of: each CLI run (fresh processes), the compute-only rate of the
+    same chunks here (:func:`jacserve.analysis.sweep.compute_chunk`, warm), the Pinocchio loop on
+    20,000 of the sweep's configurations. Returns best and median of each, the rates after
+    start-up, their ratio to compute-only and the peak RSS of each CLI run [MB].
+    """
+    robot = jacserve.load(model)
+    spec = make_spec(robot, samples=samples, seed=0, chunk=chunk, measures=measures)
+    compute_chunk(spec, 0)
+    Q = spec.configurations(0)[1]
+    Q = np.concatenate([Q, spec.configurations(1)[1]])[:20_000] if spec.n_chunks > 1 else Q
+    base = ["sweep", model, "--measure", ",".join(measures), "--chunk", str(chunk), "--yes"]
+    times: dict[str, list[float]] = {}
+    rss: dict[str, list[float]] = {}
+    cpu: dict[str, list[float]] = {}  # CPU seconds, all threads (less noisy than wall on a busy machine)
+    with tempfile.TemporaryDirectory() as tmp:
+        runs = {
+            "start-up (one chunk, .npz)": [*base, "--samples", str(chunk), "--out", f"{tmp}/s.npz"],
+            "cli .npz": [*base, "--samples", str(samples), "--out", f"{tmp}/x.npz"],
+            "cli .parquet": [*base, "--samples", str(samples), "--out", f"{tmp}/x.parquet"],
+        }
+        for _ in range(rounds):
+            for name, argv in runs.items():
+                seconds, cpu_s, peak = _cli_run(argv)
+                times.setdefault(name, []).append(seconds)
+                cpu.setdefault(name, []).append(cpu_s)
+                rss.setdefault(name, []).append(peak)
+                for f in Path(tmp).iterdir():
+                    f.unlink()
+            t0, c0 = time.perf_counter(), time.process_time()
+            for c in range(spec.n_chunks):
+                compute_chunk(spec, c)
+            times.setdefault("compute only", []).append(time.perf_counter() - t0)
+            cpu.setdefault("compute only", []).append(time.process_time() - c0)
+            times.setdefault("pinocchio loop (per Jacobian)", []).append(1.0 / _pinocchio_rate(robot, Q))
+    best = {k: min(v) for k, v in times.items()}
+    out = {
+        "model": model,
+        "samples": samples,
+        "chunk": chunk,
+        "measures": list(measures),
+        "rounds": rounds,
+        "seconds": {k: {"best": min(v), "median": float(np.median(v)), "all": v} for k, v in times.items()},
+        "peak_rss_mb": {k: max(v) for k, v in rss.items()},
+        "cpu_seconds": {k: {"best": min(v), "median": float(np.median(v))} for k, v in cpu.items()},
+        "load_average": os.getloadavg(),
+        "compute_rate": samples / best["compute only"],
+        "pinocchio_rate": 1.0 / best["pinocchio loop (per Jacobian)"],
+    }
+    start = best["start-up (one chunk, .npz)"]
+    for fmt in ("npz", "parquet"):
+        total = best[f"cli .{fmt}"]
+        after = (samples - chunk) / max(total - start, 1e-9)
+        out[fmt] = {
+            "rate_whole_command": samples / total,
+            "rate_after_startup": after,
+            "compute_over_end_to_end": out["compute_rate"] / after,
+            "over_pinocchio_loop": after / out["pinocchio_rate"],
+        }
+    return out
+
+
+def _print_cli(fig: dict) -> None:
+    print(
+        f"{fig['model']}: jacserve sweep --samples {fig['samples']} --chunk {fig['chunk']}, "
+        f"{len(fig['measures'])} measures, best / median of {fig['rounds']} interleaved rounds "
+        f"(load average {fig['load_average'][0]:.2f})"
+    )
+    for name, s in fig["seconds"].items():
+        extra = f"  peak RSS {fig['peak_rss_mb'][name]:.0f} MB" if name in fig["peak_rss_mb"] else ""
+        if name in fig["cpu_seconds"]:
+            extra = f"  CPU {fig['cpu_seconds'][name]['best']:6.3g} s" + extra
+        print(f"  {name:30s} {s['best']:9.3g} s / {s['median']:9.3g} s{extra}")
+    print(
+        f"  compute only: {fig['compute_rate']:.3g} configurations/s; "
+        f"Pinocchio loop {fig['pinocchio_rate']:.3g} J/s"
+    )
+    for fmt in ("npz", "parquet"):
+        r = fig[fmt]
+        print(
+            f"  .{fmt}: {r['rate_after_startup']:.3g} configurations/s after start-up "
+            f"({r['rate_whole_command']:.3g} whole command), compute-only / end-to-end "
+            f"{r['compute_over_end_to_end']:.2f}, {r['over_pinocchio_loop']:.1f}x the Pinocchio loop"
+        )
+
+
 def _timed(step) -> float:
     t0 = time.perf_counter()
     step()
@@ -79,9 +197,16 @@ def main() -> None:
     p.add_argument("--out", default=str(Path(__file__).with_name("results") / "sweep.json"))
     p.add_argument("--measures", default=",".join(DEFAULT_MEASURES), help="comma-separated, or 'all'")
     p.add_argument("--compute", type=int, default=0, metavar="R", help="time only the measures, R times")
+    p.add_argument("--cli", type=int, default=0, metavar="R", help="time the CLI end to end, R rounds")
     args = p.parse_args()
     robot = jacserve.load(args.model)
     measures = MEASURES if args.measures == "all" else tuple(args.measures.split(","))
+    if args.cli:
+        fig = cli_figures(args.model, args.samples, args.chunk, measures, args.cli)
+        _print_cli(fig)
+        if args.out != p.get_default("out"):
+            Path(args.out).write_text(json.dumps(fig, indent=2))
+        return
     spec = make_spec(robot, samples=args.samples, seed=0, chunk=args.chunk, measures=measures)
     if args.compute:
         _compute_only(robot, spec, args.compute)

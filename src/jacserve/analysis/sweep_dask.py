@@ -62,7 +62,7 @@ def _client(scheduler: str | None, cluster: str | None):
         raise InputError("distributed sweeps need Dask: pip install 'jacserve[dask]'") from None
     if scheduler:
         try:
-            return Client(scheduler, timeout="20s"), None
+            return Client(scheduler), None  # within Dask's distributed.comm.timeouts.connect
         except (OSError, TimeoutError, ValueError) as exc:
             raise InputError(
                 f"cannot reach the Dask scheduler at {scheduler} ({type(exc).__name__}); "

@@ -1,0 +1,161 @@
+"""Sweeps on a real Dask cluster: a ``dask scheduler`` and ``dask worker`` processes started apart.
+
+Every process listens on 127.0.0.1 only, is bounded in time (the scheduler's idle timeout, the
+workers' death timeout, every wait here) and is stopped when the test ends. The numbers are checked
+against the same sweep run in this process, bit for bit.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from jacserve.analysis import sweep_store
+from jacserve.cli import main
+from jacserve.sweep import make_spec, run_sweep
+
+pytest.importorskip("distributed", reason="the dask extra is part of the test extra")
+
+SRC = Path(__file__).resolve().parents[1] / "src"
+_START_S = 90.0  # the most a scheduler or a worker may take to come up on a busy machine
+
+
+def _env() -> dict:
+    path = os.pathsep.join(p for p in (str(SRC), os.environ.get("PYTHONPATH", "")) if p)
+    return {**os.environ, "PYTHONPATH": path, "NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+
+
+@contextmanager
+def cluster(tmp_path: Path, workers: int):
+    """A scheduler and ``workers`` one-thread worker processes (no nanny: a killed one stays dead).
+
+    Yields ``(address, [worker Popen, ...])``; stops them all afterwards.
+    """
+    from distributed import Client
+
+    file = tmp_path / "scheduler.json"
+    dask = [sys.executable, "-m", "dask"]
+    procs = [
+        subprocess.Popen(
+            [*dask, "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard"]
+            + ["--scheduler-file", str(file), "--idle-timeout", "300"],
+            env=_env(),
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+    ]
+    try:
+        deadline = time.monotonic() + _START_S
+        while not file.exists() or not file.read_text().strip():
+            assert time.monotonic() < deadline and procs[0].poll() is None, "the scheduler did not start"
+            time.sleep(0.1)
+        address = json.loads(file.read_text())["address"]
+        for _ in range(workers):
+            procs.append(
+                subprocess.Popen(
+                    [*dask, "worker", address, "--nthreads", "1", "--no-nanny", "--no-dashboard"]
+                    + ["--host", "127.0.0.1", "--death-timeout", "60", "--local-directory", str(tmp_path)],
+                    env=_env(),
+                    stdout=subprocess.DEVNULL,
+                    stderr=subprocess.DEVNULL,
+                )
+            )
+        with Client(address, timeout="30s") as client:
+            client.wait_for_workers(workers, timeout=_START_S)
+        yield address, procs[1:]
+    finally:
+        for p in reversed(procs):
+            if p.poll() is None:
+                p.terminate()
+        for p in procs:
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait(timeout=20)
+
+
+def _equal_files(a: Path, b: Path) -> None:
+    with np.load(a) as x, np.load(b) as y:
+        assert x.files == y.files
+        for k in x.files:
+            assert x[k].dtype == y[k].dtype and np.array_equal(x[k], y[k]), k
+
+
+def test_a_running_scheduler_gives_the_local_numbers_and_survives_a_killed_worker(robot, tmp_path):
+    r = robot("ur5")
+    measures = ("manipulability", "sigma_min", "condition", "rank", "det")
+    spec = make_spec(r, samples=24_000, seed=7, chunk=500, measures=measures)
+    local = run_sweep(spec, tmp_path / "local.npz", r)
+    with cluster(tmp_path, 2) as (address, workers):
+        killed = []
+
+        def kill_one(done, total):  # once the first results are in, one worker dies with its tasks
+            if not killed:
+                workers[0].send_signal(signal.SIGKILL)
+                workers[0].wait(timeout=20)
+                killed.append(done)
+
+        dist = run_sweep(spec, tmp_path / "dask.npz", r, scheduler=address, progress=kill_one)
+        assert killed and killed[0] < spec.n_chunks and workers[0].returncode == -signal.SIGKILL
+        assert workers[1].poll() is None  # the other one computed the rest
+    _equal_files(tmp_path / "local.npz", tmp_path / "dask.npz")
+    assert dist.to_dict()["measures"] == local.to_dict()["measures"]
+    assert not (tmp_path / "dask.npz.parts").exists()
+
+
+def test_resume_on_the_cluster_finishes_a_sweep_whose_client_died(robot, tmp_path):
+    r = robot("ur5")
+    argv = ["sweep", "ur5", "--samples", "400000", "--chunk", "1000", "--seed", "3"]
+    argv += ["--measure", "sigma_min,rank,manipulability_rotation"]
+    spec = make_spec(
+        r, samples=400_000, chunk=1000, seed=3, measures=("sigma_min", "rank", "manipulability_rotation")
+    )
+    run_sweep(spec, tmp_path / "local.npz", r)
+    out = tmp_path / "dask.npz"
+    parts = sweep_store.parts_dir(out)
+    with cluster(tmp_path, 2) as (address, _):
+        client = subprocess.Popen(
+            [sys.executable, "-m", "jacserve", *argv, "--scheduler", address, "--out", str(out)],
+            env=_env(),
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+        try:
+            deadline = time.monotonic() + 120
+            while not list(parts.glob("chunk-*.npz")):  # the first chunks are written: kill it
+                assert client.poll() is None and time.monotonic() < deadline, "no chunk was written"
+                time.sleep(0.005)
+        finally:
+            client.send_signal(signal.SIGKILL)
+            client.wait(timeout=20)
+        written = len(list(parts.glob("chunk-*.npz")))
+        assert not out.exists() and 0 < written < spec.n_chunks
+        assert main([*argv, "--scheduler", address, "--out", str(out)]) == 1  # refused without --resume
+        assert main([*argv, "--scheduler", address, "--out", str(out), "--resume", "--json"]) == 0
+    _equal_files(tmp_path / "local.npz", out)
+    assert not parts.exists()
+
+
+def test_an_unreachable_scheduler_is_a_one_line_error(tmp_path, capsys):
+    import socket
+
+    import dask
+
+    with socket.socket() as s:  # a port nothing listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    argv = ["sweep", "planar-2r", "--samples", "100", "--out", str(tmp_path / "o.npz")]
+    with dask.config.set({"distributed.comm.timeouts.connect": "2s"}):
+        assert main([*argv, "--scheduler", f"tcp://127.0.0.1:{port}"]) == 1
+    err = capsys.readouterr().err
+    assert "cannot reach the Dask scheduler" in err and err.count("\n") == 1
