@@ -3,6 +3,7 @@
 Usage: python benchmarks/bench_sweep.py [--samples 400000] [--chunk 20000] [--workers 2] [--out FILE.json]
        python benchmarks/bench_sweep.py --compute R [--measures all] [--samples 1000000] [--chunk 50000]
        python benchmarks/bench_sweep.py --cli R [--measures all] [--samples 2000000] [--chunk 10000]
+       python benchmarks/bench_sweep.py --cluster R [--measures all] [--samples 2000000] [--chunk 10000]
 
 Both runs compute the same chunks (same seed and chunking) and the script checks that their
 outputs are equal bit for bit before it reports the rates. Figures depend on the machine; the
@@ -21,6 +22,11 @@ same chunks in this process, and the Pinocchio loop of bare Jacobians; ``R`` int
 "After start-up" is ``(N - one chunk) / (T(N) - T(one chunk))``; the ratio to compute-only is of
 the two best runs. Each CLI run's peak RSS is kept (bounded memory: compare ``--samples`` 2e6
 with 8e6).
+
+With ``--cluster R`` it starts a ``dask scheduler`` and one-thread ``dask worker`` processes on
+127.0.0.1 (as a real cluster is run, :func:`cluster_figures`) and times, in ``R`` interleaved rounds,
+the same sweep in this process, on one worker and on two, and checks the outputs are equal bit for
+bit.
 """
 
 from __future__ import annotations
@@ -182,6 +188,114 @@ def _print_cli(fig: dict) -> None:
         )
 
 
+class _Cluster:
+    """A ``dask scheduler`` and ``workers`` one-thread ``dask worker`` processes on 127.0.0.1."""
+
+    def __init__(self, tmp: str, workers: int):
+        from distributed import Client
+
+        env = {**os.environ, "NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+        file = Path(tmp, f"scheduler-{workers}.json")
+        quiet = {"env": env, "stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
+        dask = [sys.executable, "-m", "dask"]
+        self.procs = [
+            subprocess.Popen(
+                [*dask, "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard"]
+                + ["--scheduler-file", str(file), "--idle-timeout", "600"],
+                **quiet,
+            )
+        ]
+        deadline = time.monotonic() + 120
+        while not file.exists() or not file.read_text().strip():
+            if time.monotonic() > deadline or self.procs[0].poll() is not None:
+                self.close()
+                raise RuntimeError("the scheduler did not start")
+            time.sleep(0.1)
+        self.address = json.loads(file.read_text())["address"]
+        for _ in range(workers):
+            self.procs.append(
+                subprocess.Popen(
+                    [*dask, "worker", self.address, "--nthreads", "1", "--no-dashboard"]
+                    + ["--host", "127.0.0.1", "--death-timeout", "60", "--local-directory", tmp],
+                    **quiet,
+                )
+            )
+        with Client(self.address, timeout="60s") as client:
+            client.wait_for_workers(workers, timeout=120)
+
+    def close(self) -> None:
+        for p in reversed(self.procs):
+            if p.poll() is None:
+                p.terminate()
+        for p in self.procs:
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                p.kill()
+
+
+def cluster_figures(model: str, samples: int, chunk: int, measures, rounds: int) -> dict:
+    """The sweep in this process, and on running clusters of one and two one-thread workers.
+
+    Each run is ``run_sweep`` to a ``.npz`` (the summary included), warm: the clusters are started
+    first and given one small sweep each. Returns best and median seconds, rates and ratios.
+    """
+    robot = jacserve.load(model)
+    spec = make_spec(robot, samples=samples, seed=0, chunk=chunk, measures=measures)
+    warm = make_spec(robot, samples=4 * chunk, seed=1, chunk=chunk, measures=measures)
+    times: dict[str, list[float]] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        clusters = {}
+        try:
+            for w in (1, 2):
+                clusters[f"{w} worker{'s' if w > 1 else ''}"] = _Cluster(tmp, w)
+            run_sweep(warm, Path(tmp, "w.npz"), robot)
+            for c in clusters.values():
+                run_sweep(warm, Path(tmp, "w.npz"), robot, scheduler=c.address)
+            for _ in range(rounds):
+                for name, c in {"local": None, **clusters}.items():
+                    t0 = time.perf_counter()
+                    kwargs = {"scheduler": c.address} if c else {}
+                    run_sweep(spec, Path(tmp, f"{name.split()[0]}.npz"), robot, **kwargs)
+                    times.setdefault(name, []).append(time.perf_counter() - t0)
+            a = np.load(Path(tmp, "local.npz"))
+            equal = all(
+                all(np.array_equal(a[k], b[k]) for k in a.files)
+                for b in (np.load(Path(tmp, f"{w}.npz")) for w in (1, 2))
+            )
+        finally:
+            for c in clusters.values():
+                c.close()
+    best = {k: min(v) for k, v in times.items()}
+    return {
+        "model": model,
+        "samples": samples,
+        "chunk": chunk,
+        "measures": list(measures),
+        "rounds": rounds,
+        "equal_bit_for_bit": equal,
+        "load_average": os.getloadavg(),
+        "seconds": {k: {"best": min(v), "median": float(np.median(v)), "all": v} for k, v in times.items()},
+        "rates": {k: samples / v for k, v in best.items()},
+        "two_workers_over_local": best["local"] / best["2 workers"],
+        "two_workers_over_one": best["1 worker"] / best["2 workers"],
+    }
+
+
+def _print_cluster(fig: dict) -> None:
+    print(
+        f"{fig['model']}: sweep of {fig['samples']} in chunks of {fig['chunk']}, {len(fig['measures'])} "
+        f"measures, best / median of {fig['rounds']} rounds (load average {fig['load_average'][0]:.2f})"
+    )
+    for name, s in fig["seconds"].items():
+        rate = fig["rates"][name]
+        print(f"  {name:10s} {s['best']:7.3g} s / {s['median']:7.3g} s  {rate:9.3g} configurations/s")
+    print(
+        f"  2 workers / local {fig['two_workers_over_local']:.2f}, 2 workers / 1 worker "
+        f"{fig['two_workers_over_one']:.2f}; outputs equal bit for bit: {fig['equal_bit_for_bit']}"
+    )
+
+
 def _timed(step) -> float:
     t0 = time.perf_counter()
     step()
@@ -198,12 +312,17 @@ def main() -> None:
     p.add_argument("--measures", default=",".join(DEFAULT_MEASURES), help="comma-separated, or 'all'")
     p.add_argument("--compute", type=int, default=0, metavar="R", help="time only the measures, R times")
     p.add_argument("--cli", type=int, default=0, metavar="R", help="time the CLI end to end, R rounds")
+    p.add_argument("--cluster", type=int, default=0, metavar="R", help="time running clusters, R rounds")
     args = p.parse_args()
     robot = jacserve.load(args.model)
     measures = MEASURES if args.measures == "all" else tuple(args.measures.split(","))
-    if args.cli:
-        fig = cli_figures(args.model, args.samples, args.chunk, measures, args.cli)
-        _print_cli(fig)
+    if args.cli or args.cluster:
+        if args.cli:
+            fig = cli_figures(args.model, args.samples, args.chunk, measures, args.cli)
+            _print_cli(fig)
+        else:
+            fig = cluster_figures(args.model, args.samples, args.chunk, measures, args.cluster)
+            _print_cluster(fig)
         if args.out != p.get_default("out"):
             Path(args.out).write_text(json.dumps(fig, indent=2))
         return

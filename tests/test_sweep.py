@@ -274,3 +274,42 @@ def test_closest_configurations_are_those_of_a_stable_sort():
         v[rng.choice(60, finite, replace=False)] = rng.choice([0.5, 0.25, 1e-9], finite)  # with ties
         v[rng.choice(60, 5, replace=False)] = np.nan
         assert np.array_equal(sweep._smallest(v, 10), np.argsort(v, kind="stable")[:10])
+
+
+_RSS_PROBE = """
+import resource, sys
+import jacserve
+from jacserve.sweep import make_spec, run_sweep
+r = jacserve.load("planar-3r")
+measures = ("manipulability", "sigma_min", "rank")
+warm = make_spec(r, samples=20_000, seed=2, chunk=5000, measures=measures)
+run_sweep(warm, sys.argv[2] + ".warm" + sys.argv[3], r)  # imports, kernels, writers: not counted
+before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+spec = make_spec(r, samples=int(sys.argv[1]), seed=1, chunk=5000, measures=measures)
+run_sweep(spec, sys.argv[2] + sys.argv[3], r)
+print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before)
+"""
+
+
+@pytest.mark.parametrize("suffix", [".npz", ".parquet"])
+def test_peak_memory_does_not_grow_with_the_number_of_configurations(tmp_path, suffix):
+    import subprocess
+    import sys
+
+    if suffix == ".parquet":
+        pytest.importorskip("pyarrow", reason="parquet output needs pyarrow (in the test extra)")
+    growth = {}
+    for n in (300_000, 1_500_000):  # 5 times the configurations, in chunks of 5000
+        proc = subprocess.run(
+            [sys.executable, "-c", _RSS_PROBE, str(n), str(tmp_path / f"s{n}"), suffix],
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+        assert proc.returncode == 0, proc.stderr
+        growth[n] = int(proc.stdout.split()[-1]) * 1024  # ru_maxrss: KiB
+    # Kept in memory, the 1.2 million more configurations' values (index, 3 joints, 3 measures)
+    # would be 67 MB; chunked (and both sweeps longer than a Parquet row group), the peak stays
+    # where the smaller sweep left it.
+    extra = 1_200_000 * 8 * 7
+    assert growth[1_500_000] - growth[300_000] < extra / 4, growth
