@@ -11,6 +11,9 @@ kept. Writes
   and vs N up to 1e7 in bounded memory);
   and the batched second order (J̇ and accelerations beside their Pinocchio loops);
 * ``benchmarks/results/sweep_rates.json``: a whole UR5 sweep with every measure, and with the default ones;
+* ``benchmarks/results/sweep_cli.json``: ``jacserve sweep ur5 --samples 2e6 --measure <all nine>`` end
+  to end to ``.npz`` and ``.parquet`` (fresh processes), beside the compute-only rate and the Pinocchio
+  loop in the same rounds (``bench_sweep.py --cli``);
 * ``benchmarks/results/fallback.json``: ``jacserve bench ur5`` with ``JACSERVE_DISABLE_NUMBA=1``;
 * ``benchmarks/results/http.json``: the service end to end on loopback, a real server each: binary
   ``.npy`` batches of 100,000 UR5 configurations (``load_service.py --npy``) and JSON batches of 256
@@ -98,6 +101,39 @@ def _sweeps(samples: int) -> dict:
     }
 
 
+def _sweep_cli(rounds: int) -> dict:
+    """The CLI sweep end to end beside compute-only and the Pinocchio loop (bench_sweep.py --cli)."""
+    sys.path.insert(0, str(HERE))
+    import bench_sweep
+
+    fig = bench_sweep.cli_figures("ur5", 2_000_000, 10_000, MEASURES, rounds)
+    bench_sweep._print_cli(fig)
+    return fig
+
+
+def _cli_rows(cli: dict) -> list[str]:
+    """The figures-table rows of :func:`_sweep_cli`: each output beside the compute-only rate."""
+    rows = []
+    for fmt in ("npz", "parquet"):
+        r = cli[fmt]
+        after, ratio = r["rate_after_startup"], r["compute_over_end_to_end"]
+        peak = cli["peak_rss_mb"][f"cli .{fmt}"]
+        rows.append(
+            _row(
+                f"ur5 sweep CLI, all measures + q to .{fmt} [configurations/s after start-up]",
+                "≥ 1e6, compute-only ≤ 1.5× it",
+                f"{_g(after)} (compute-only {ratio:.2f}×)",
+                cli["compute_rate"],
+                cli["samples"] / cli["seconds"]["compute only"]["median"],
+                after >= 1e6 and ratio <= 1.5,
+                f"{cli['samples']:.0e} samples, best of {cli['rounds']} fresh processes minus a one-chunk "
+                f"run; whole command {_g(r['rate_whole_command'])}; {r['over_pinocchio_loop']:.1f}× the "
+                f"Pinocchio loop; peak RSS {peak:.0f} MB (baseline: compute-only)",
+            )
+        )
+    return rows
+
+
 def _g(x: float) -> str:
     return f"{x:.3g}"
 
@@ -108,7 +144,7 @@ def _row(what, target, value, base_best=None, base_median=None, met=None, note="
     return f"| {what} | {target} | {value}{mark} | {base} | {note} |"
 
 
-def figures_table(jac: dict, sweeps: dict, fallback: dict, http: dict) -> str:
+def figures_table(jac: dict, sweeps: dict, fallback: dict, http: dict, cli: dict | None = None) -> str:
     """The figures table in Markdown: each figure beside its target, the baseline's best and median."""
     lines = [
         "| figure | target | measured (best run) | baseline best / median | note |",
@@ -198,9 +234,10 @@ def figures_table(jac: dict, sweeps: dict, fallback: dict, http: dict) -> str:
                 None,
                 None,
                 None,
-                f"{rec['seconds']:.2f} s wall: parts written, .npz assembled, summary refined",
+                f"{rec['seconds']:.2f} s wall in this process: chunks written in place, summary refined",
             )
         )
+    lines += _cli_rows(cli) if cli else []
     rec = fallback["models"]["ur5"]["batched"]["10000"]
     pin = rec["pinocchio"]
     for path, what, goal in (
@@ -391,11 +428,13 @@ def main() -> None:
     (RESULTS / "peers.md").write_text(_peers_md(jac) + "\n")
     sweeps = _sweeps(args.sweep_samples)
     (RESULTS / "sweep_rates.json").write_text(json.dumps(jsonable(sweeps), indent=2) + "\n")
+    cli = _sweep_cli(min(args.repeats, 3))
+    (RESULTS / "sweep_cli.json").write_text(json.dumps(jsonable(cli), indent=2) + "\n")
     fallback = _fallback(args.repeats)
     (RESULTS / "fallback.json").write_text(json.dumps(jsonable(fallback), indent=2) + "\n")
     http = _http(args.repeats)
     (RESULTS / "http.json").write_text(json.dumps(jsonable(http), indent=2) + "\n")
-    table = figures_table(jac, sweeps, fallback, http)
+    table = figures_table(jac, sweeps, fallback, http, cli)
     (RESULTS / "figures.md").write_text(table + "\n")
     if not args.no_readme:
         _write_readme(table)
