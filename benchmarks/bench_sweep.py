@@ -17,8 +17,9 @@ Jacobians, the measures): the figure ``benchmarks/run_all.py`` reports as "the m
 With ``--cli R`` it times what a user runs, end to end, beside its baselines in the same run
 (:func:`cli_figures`): ``jacserve sweep MODEL --samples N --measure … --out x.npz`` and
 ``… x.parquet`` as fresh processes, the same command at one chunk (its start-up: imports, the
-model, the kernels' load, the estimate, the summary's refinement), the compute-only rate of the
-same chunks in this process, and the Pinocchio loop of bare Jacobians; ``R`` interleaved rounds.
+model, the kernels' load, the estimate, the summary's refinement; one for each format), the
+compute-only rate of the same chunks in this process, and the Pinocchio loop of bare Jacobians;
+``R`` interleaved rounds.
 "After start-up" is ``(N - one chunk) / (T(N) - T(one chunk))``; the ratio to compute-only is of
 the two best runs. Each CLI run's peak RSS is kept (bounded memory: compare ``--samples`` 2e6
 with 8e6).
@@ -119,8 +120,9 @@ def cli_figures(model: str, samples: int, chunk: int, measures, rounds: int) -> 
     cpu: dict[str, list[float]] = {}  # CPU seconds, all threads (less noisy than wall on a busy machine)
     with tempfile.TemporaryDirectory() as tmp:
         runs = {
-            "start-up (one chunk, .npz)": [*base, "--samples", str(chunk), "--out", f"{tmp}/s.npz"],
+            "start-up .npz (one chunk)": [*base, "--samples", str(chunk), "--out", f"{tmp}/s.npz"],
             "cli .npz": [*base, "--samples", str(samples), "--out", f"{tmp}/x.npz"],
+            "start-up .parquet (one chunk)": [*base, "--samples", str(chunk), "--out", f"{tmp}/s.parquet"],
             "cli .parquet": [*base, "--samples", str(samples), "--out", f"{tmp}/x.parquet"],
         }
         for _ in range(rounds):
@@ -151,9 +153,8 @@ def cli_figures(model: str, samples: int, chunk: int, measures, rounds: int) -> 
         "compute_rate": samples / best["compute only"],
         "pinocchio_rate": 1.0 / best["pinocchio loop (per Jacobian)"],
     }
-    start = best["start-up (one chunk, .npz)"]
     for fmt in ("npz", "parquet"):
-        total = best[f"cli .{fmt}"]
+        start, total = best[f"start-up .{fmt} (one chunk)"], best[f"cli .{fmt}"]
         after = (samples - chunk) / max(total - start, 1e-9)
         out[fmt] = {
             "rate_whole_command": samples / total,
