@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import os
 
+import numpy as np
+
 from ..core.errors import InputError
 
 __all__ = ["TASKS_PER_THREAD", "TASK_CONFIGURATIONS", "chunk_groups", "compute_chunks", "run_dask"]
@@ -46,12 +48,18 @@ def chunk_groups(todo: list[int], chunk: int, threads: int) -> list[tuple[int, .
 
 
 def compute_chunks(spec, chunks: tuple[int, ...]) -> list[dict]:
-    """The task: :func:`jacserve.analysis.sweep.compute_chunk` of each chunk, kernels on one thread."""
+    """The task: :func:`jacserve.analysis.sweep.compute_chunk` of each chunk, kernels on one thread.
+
+    Each result goes back without its ``index`` (the client knows it: ``c * chunk, …``).
+    """
     from ..kinematics import fast
     from .sweep_chunk import compute_chunk
 
     with fast.limited_threads(1):
-        return [compute_chunk(spec, c) for c in chunks]
+        results = [compute_chunk(spec, c) for c in chunks]
+    for r in results:
+        del r["index"]
+    return results
 
 
 def _client(scheduler: str | None, cluster: str | None):
@@ -111,7 +119,9 @@ def run_dask(spec, store, progress, scheduler: str | None, cluster: str | None) 
             if pending:
                 submit()  # before writing: the workers keep busy while the client writes
             for c, result in zip(range(first, last + 1), results):
-                store.add(c, result, spec.configurations(c)[1])  # Q regenerated: cheaper than sent
+                start = c * spec.chunk
+                result["index"] = np.arange(start, min(start + spec.chunk, spec.total))
+                store.add(c, result)  # its configurations regenerated there: cheaper than sent
                 done += 1
                 progress(done, spec.n_chunks)
     finally:
