@@ -87,7 +87,7 @@ def test_memory_stays_bounded_by_the_chunk(robot, tmp_path, monkeypatch):
 
 def test_interrupted_sweep_resumes_to_the_same_result(robot, tmp_path):
     r, spec = seed_spec(robot, chunk=20)
-    run_sweep(spec, tmp_path / "full.npz", r)
+    full = run_sweep(spec, tmp_path / "full.npz", r)
     with pytest.raises(KeyboardInterrupt):
         run_sweep(spec, tmp_path / "part.npz", r, stop_after=5)
     parts = tmp_path / "part.npz.parts"
@@ -95,11 +95,13 @@ def test_interrupted_sweep_resumes_to_the_same_result(robot, tmp_path):
     with pytest.raises(InputError, match="--resume"):
         run_sweep(spec, tmp_path / "part.npz", r)
     calls = []
-    run_sweep(spec, tmp_path / "part.npz", r, resume=True, progress=lambda d, t: calls.append(d))
+    resumed = run_sweep(spec, tmp_path / "part.npz", r, resume=True, progress=lambda d, t: calls.append(d))
     assert len(calls) == spec.n_chunks - 5  # only the missing chunks were computed
     a, b = np.load(tmp_path / "full.npz"), np.load(tmp_path / "part.npz")
     for k in a.files:
         assert np.array_equal(a[k], b[k]), k
+    for key in ("measures", "closest_to_singular"):  # the summary of the chunks written before too
+        assert json.dumps(resumed.to_dict()[key]) == json.dumps(full.to_dict()[key]), key
     other = make_spec(r, rows="vx,vy", grid=parse_grid(r, "joint1=0:1:2,joint2=0:1:2"), chunk=20)
     with pytest.raises(KeyboardInterrupt):
         run_sweep(other, tmp_path / "x.npz", r, stop_after=0)
@@ -313,3 +315,63 @@ def test_peak_memory_does_not_grow_with_the_number_of_configurations(tmp_path, s
     # where the smaller sweep left it.
     extra = 1_200_000 * 8 * 7
     assert growth[1_500_000] - growth[300_000] < extra / 4, growth
+
+
+def test_an_interrupted_parquet_sweep_resumes_to_the_same_file(robot, tmp_path):
+    pytest.importorskip("pyarrow", reason="parquet output needs pyarrow (in the test extra)")
+    import pyarrow.parquet as pq
+
+    r = robot("ur5")
+    spec = make_spec(r, samples=5000, seed=4, chunk=300, measures=("sigma_min", "rank", "det"))
+    run_sweep(spec, tmp_path / "full.parquet", r)
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(spec, tmp_path / "part.parquet", r, stop_after=7)
+    assert not (tmp_path / "part.parquet").exists()
+    run_sweep(spec, tmp_path / "part.parquet", r, resume=True)  # 7 chunks read back, 10 computed
+    a, b = pq.read_table(tmp_path / "full.parquet"), pq.read_table(tmp_path / "part.parquet")
+    assert a.schema.equals(b.schema, check_metadata=True) and a.equals(b)
+    with _npz_of(r, spec, tmp_path) as d:  # and the .npz values
+        assert np.array_equal(b["index"].to_numpy(), d["index"])
+        assert np.array_equal(np.column_stack([b[j].to_numpy() for j in r.joint_names]), d["q"])
+        assert np.array_equal(b["det"].to_numpy(), d["det"]) and b["rank"].type == "int64"
+
+
+def _npz_of(r, spec, tmp_path):
+    run_sweep(spec, tmp_path / "same.npz", r)
+    return np.load(tmp_path / "same.npz")
+
+
+def test_a_partial_sweep_of_the_previous_layout_resumes(robot, tmp_path):
+    """Parts of the layout before (a .npz of values per chunk, no columns file) are taken in, not redone."""
+    from jacserve.analysis.sweep import compute_chunk
+
+    r, spec = seed_spec(robot, chunk=20)
+    full = run_sweep(spec, tmp_path / "full.npz", r)
+    parts = tmp_path / "old.npz.parts"
+    parts.mkdir()
+    info = {"key": spec.key(), "model": spec.model, "total": spec.total, "chunk": spec.chunk}
+    (parts / "manifest.json").write_text(json.dumps({**info, "n_chunks": spec.n_chunks}))
+    for c in (0, 3, 4, 9):  # what the previous version wrote for each finished chunk
+        np.savez(parts / f"chunk-{c:08d}.npz", **compute_chunk(spec, c))
+    calls = []
+    old = run_sweep(spec, tmp_path / "old.npz", r, resume=True, progress=lambda d, t: calls.append(d))
+    assert len(calls) == spec.n_chunks - 4
+    a, b = np.load(tmp_path / "full.npz"), np.load(tmp_path / "old.npz")
+    for k in a.files:
+        assert np.array_equal(a[k], b[k]), k
+    assert json.dumps(old.to_dict()["measures"]) == json.dumps(full.to_dict()["measures"])
+
+
+def test_a_marker_cut_short_counts_as_not_written(robot, tmp_path):
+    r, spec = seed_spec(robot, chunk=20)
+    run_sweep(spec, tmp_path / "full.npz", r)
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(spec, tmp_path / "part.npz", r, stop_after=6)
+    cut = tmp_path / "part.npz.parts" / "chunk-00000002.npz"
+    cut.write_bytes(cut.read_bytes()[:-30])  # as a crash in the middle of writing it leaves it
+    calls = []
+    run_sweep(spec, tmp_path / "part.npz", r, resume=True, progress=lambda d, t: calls.append(d))
+    assert len(calls) == spec.n_chunks - 5  # chunk 2 computed again
+    a, b = np.load(tmp_path / "full.npz"), np.load(tmp_path / "part.npz")
+    for k in a.files:
+        assert np.array_equal(a[k], b[k]), k

@@ -7,6 +7,7 @@ against the same sweep run in this process, bit for bit.
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
 import signal
@@ -96,7 +97,12 @@ def test_a_running_scheduler_gives_the_local_numbers_and_survives_a_killed_worke
     measures = ("manipulability", "sigma_min", "condition", "rank", "det")
     spec = make_spec(r, samples=24_000, seed=7, chunk=500, measures=measures)
     local = run_sweep(spec, tmp_path / "local.npz", r)
+    parquet = importlib.util.find_spec("pyarrow") is not None
+    if parquet:
+        run_sweep(spec, tmp_path / "local.parquet", r)
     with cluster(tmp_path, 2) as (address, workers):
+        if parquet:  # two workers: results come in any order; the file's rows are in the sweep's
+            run_sweep(spec, tmp_path / "dask.parquet", r, scheduler=address)
         killed = []
 
         def kill_one(done, total):  # once the first results are in, one worker dies with its tasks
@@ -110,6 +116,11 @@ def test_a_running_scheduler_gives_the_local_numbers_and_survives_a_killed_worke
         assert workers[1].poll() is None  # the other one computed the rest
     _equal_files(tmp_path / "local.npz", tmp_path / "dask.npz")
     assert dist.to_dict()["measures"] == local.to_dict()["measures"]
+    if parquet:
+        import pyarrow.parquet as pq
+
+        a, b = pq.read_table(tmp_path / "local.parquet"), pq.read_table(tmp_path / "dask.parquet")
+        assert a.schema.equals(b.schema, check_metadata=True) and a.equals(b)
     assert not (tmp_path / "dask.npz.parts").exists()
 
 
