@@ -118,7 +118,7 @@ class SweepStore:
         try:
             self._columns = PlacedNpz(path, members, reopen=True)
         except (OSError, ValueError):  # never created, or cut short: nothing of it can be trusted
-            self._columns, lost = PlacedNpz(path, members), True
+            self._columns, lost = PlacedNpz(path, members, checksums=self.out.suffix == ".npz"), True
         done = set()
         for f in sorted(parts.glob("chunk-*.npz")):
             c = int(f.stem.split("-")[1])
