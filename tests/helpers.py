@@ -105,3 +105,62 @@ def run_threads(work, count: int) -> None:
             t.join()
     finally:
         sys.setswitchinterval(old)
+
+
+def mujoco_compare(path, samples: int = 6, within_limits: bool = False, tol: float = 1e-9) -> float:
+    """Worst difference between jacserve and MuJoCo itself (the ``mujoco`` package) on an MJCF model.
+
+    At ``samples`` seeded random qpos — MuJoCo's ``qpos0`` ± 1 (rad or m), or with ``within_limits``
+    uniform in each limited joint's range — every body's and site's conventional Jacobian ``[v; ω]``
+    in {0} at its origin (``mj_jacBody``/``mj_jacSite`` after ``mj_kinematics`` and ``mj_comPos``)
+    and its pose (``xpos``/``xmat``) are compared, columns matched by joint name. Asserts each
+    difference is under ``tol``; returns the worst (m, rad, unitless).
+    """
+    import mujoco
+
+    import jacserve
+
+    m = mujoco.MjModel.from_xml_path(str(path))
+    d = mujoco.MjData(m)
+    robot = jacserve.load(path)
+    names = robot.joint_names
+    assert sorted(names) == sorted(m.joint(k).name for k in range(m.njnt))
+    qadr = [int(m.joint(n).qposadr[0]) for n in names]
+    dofs = [int(m.joint(n).dofadr[0]) for n in names]
+    rng = np.random.default_rng(20261222)
+    # an unnamed body or site is named by its kind and MuJoCo id
+    frames = [("body", k, m.body(k).name or f"body{k}") for k in range(1, m.nbody)]
+    frames += [("site", k, m.site(k).name or f"site{k}") for k in range(m.nsite)]
+    worst, checked = 0.0, set()
+    for _ in range(samples):
+        d.qpos[:] = m.qpos0 + rng.uniform(-1.0, 1.0, m.nq)
+        if within_limits:
+            for j in range(m.njnt):
+                if m.jnt_limited[j]:
+                    lo, hi = m.jnt_range[j]
+                    d.qpos[m.jnt_qposadr[j]] = rng.uniform(lo, hi)
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        q = d.qpos[qadr]
+        for kind, k, name in frames:
+            jacp, jacr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+            if kind == "body":
+                mujoco.mj_jacBody(m, d, jacp, jacr, k)
+                p, R = d.xpos[k], d.xmat[k].reshape(3, 3)
+            else:
+                mujoco.mj_jacSite(m, d, jacp, jacr, k)
+                p, R = d.site_xpos[k], d.site_xmat[k].reshape(3, 3)
+            expected = np.vstack([jacp, jacr])[:, dofs]
+            J = robot.jacobian(q, frame=name)
+            assert J.expressed_in == robot.base_frame == "world"
+            pose = robot.pose(q, name)
+            error = max(
+                float(np.max(np.abs(J.matrix - expected))),
+                float(np.max(np.abs(pose.p - p))),
+                float(np.max(np.abs(pose.R - R))),
+            )
+            assert error < tol, (str(path), kind, name, error)
+            worst = max(worst, error)
+            checked.add(name)
+    assert checked == {n for *_, n in frames}
+    return worst

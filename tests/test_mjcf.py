@@ -23,7 +23,7 @@ import jacserve
 from jacserve.core.errors import MJCFError, UnsupportedModelError
 from jacserve.model.mjcf import canonicalize_mjcf, is_mjcf
 
-from helpers import run_cli, words
+from helpers import mujoco_compare, run_cli, words
 
 FIXTURES = Path(__file__).parent / "fixtures" / "mjcf"
 #: the last three are written as real models are (MuJoCo Menagerie style; see each file's comment)
@@ -41,53 +41,10 @@ def _mujoco():
     return pytest.importorskip("mujoco", reason="the MuJoCo cross-check needs the mujoco package")
 
 
-def _compare(path: Path, samples: int = 6) -> float:
-    """Worst difference between jacserve and MuJoCo over bodies and sites at seeded random qpos."""
-    mujoco = _mujoco()
-    m = mujoco.MjModel.from_xml_path(str(path))
-    d = mujoco.MjData(m)
-    robot = jacserve.load(path)
-    names = robot.joint_names
-    assert sorted(names) == sorted(m.joint(k).name for k in range(m.njnt))
-    qadr = [int(m.joint(n).qposadr[0]) for n in names]
-    dofs = [int(m.joint(n).dofadr[0]) for n in names]
-    rng = np.random.default_rng(20261222)
-    worst, checked = 0.0, set()
-    for _ in range(samples):
-        d.qpos[:] = m.qpos0 + rng.uniform(-1.0, 1.0, m.nq)
-        mujoco.mj_kinematics(m, d)
-        mujoco.mj_comPos(m, d)
-        q = d.qpos[qadr]
-        # an unnamed body or site is named by its kind and MuJoCo id
-        frames = [("body", k, m.body(k).name or f"body{k}") for k in range(1, m.nbody)]
-        frames += [("site", k, m.site(k).name or f"site{k}") for k in range(m.nsite)]
-        for kind, k, name in frames:
-            jacp, jacr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
-            if kind == "body":
-                mujoco.mj_jacBody(m, d, jacp, jacr, k)
-                p, R = d.xpos[k], d.xmat[k].reshape(3, 3)
-            else:
-                mujoco.mj_jacSite(m, d, jacp, jacr, k)
-                p, R = d.site_xpos[k], d.site_xmat[k].reshape(3, 3)
-            expected = np.vstack([jacp, jacr])[:, dofs]
-            J = robot.jacobian(q, frame=name)
-            assert J.expressed_in == robot.base_frame == "world"
-            pose = robot.pose(q, name)
-            error = max(
-                float(np.max(np.abs(J.matrix - expected))),
-                float(np.max(np.abs(pose.p - p))),
-                float(np.max(np.abs(pose.R - R))),
-            )
-            assert error < 1e-9, (path.name, kind, name, error)
-            worst = max(worst, error)
-            checked.add(name)
-    assert checked == {n for *_, n in frames}
-    return worst
-
-
 @pytest.mark.parametrize("fixture", ARMS)
 def test_jacobians_and_poses_of_every_body_and_site_equal_mujocos(fixture):
-    assert _compare(FIXTURES / fixture) < 1e-9
+    _mujoco()
+    assert mujoco_compare(FIXTURES / fixture) < 1e-9
 
 
 @pytest.mark.parametrize("fixture", ARMS)
