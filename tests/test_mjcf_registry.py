@@ -112,7 +112,10 @@ REFUSED = [
 
 
 @pytest.mark.parametrize(("path", "error", "message"), REFUSED, ids=[p.name for p, *_ in REFUSED])
-def test_models_jacserve_does_not_take_are_refused_in_one_line(capsys, path, error, message):
+def test_models_jacserve_does_not_take_are_refused_in_one_line(
+    capsys, tmp_path, monkeypatch, path, error, message
+):
+    monkeypatch.chdir(tmp_path)  # MuJoCo writes warnings (half_cheetah's settotalmass) to ./MUJOCO_LOG.TXT
     mujoco.MjModel.from_xml_path(str(path))  # MuJoCo itself compiles each one
     with pytest.raises(error) as caught:
         jacserve.load(path)
