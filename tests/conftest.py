@@ -33,6 +33,12 @@ def postgres():
     server.stop()
 
 
+@pytest.fixture(autouse=True)
+def _mesh_cache_dir(tmp_path_factory, monkeypatch):
+    """Every test's mesh cache is a fresh temporary folder (never the user's ~/.cache)."""
+    monkeypatch.setenv("JACSERVE_CACHE_DIR", str(tmp_path_factory.mktemp("jacserve-cache")))
+
+
 @pytest.fixture
 def rng():
     return np.random.default_rng(20261214)

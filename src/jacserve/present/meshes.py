@@ -6,7 +6,9 @@ mesh files with trimesh (imported only here, when a mesh file is drawn; DAE thro
 and the primitives (box, cylinder, sphere) built here. Each visual's vertices are taken to its
 link's frame — ``origin · diag(scale) · v`` for a mesh-file vertex ``v`` — and a link's visuals
 are merged and simplified by vertex clustering (:func:`simplify`) to at most
-:data:`FACES_PER_LINK` triangles, so a report stays small. :meth:`ArmMeshes.placed` puts them in
+:data:`FACES_PER_LINK` triangles, so a report stays small. That result is kept in a disk cache
+(:mod:`jacserve.present.mesh_cache`): the next drawing of the same files reads it, without trimesh.
+:meth:`ArmMeshes.placed` puts them in
 the base frame {0} at q by the links' poses ``T_0_link`` from Pinocchio's forward kinematics:
 each vertex is ``T_0_link · origin · diag(scale) · v`` [m], Pinocchio's visual placement ``oMg``
 applied to the file's vertex.
@@ -23,6 +25,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..model.visuals import Visual, VisualSource, read_visuals
+from . import mesh_cache
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..kinematics.model import KinematicModel
@@ -39,7 +42,7 @@ _SEGMENTS = 24  # around a cylinder or a sphere
 
 @dataclass(frozen=True)
 class LinkMesh:
-    """A link's visuals, merged: ``vertices`` ``(k, 3)`` [m] in the link's frame, ``faces`` ``(f, 3)``."""
+    """A link's visuals, merged: ``vertices`` ``(k, 3)`` [m] in the link's frame, float32; ``faces``."""
 
     link: str
     vertices: np.ndarray
@@ -214,8 +217,12 @@ def _link_frame(visual: Visual, V: np.ndarray, scaled: bool) -> np.ndarray:
     return V @ visual.origin[:3, :3].T + visual.origin[:3, 3]
 
 
-def arm_meshes(model: KinematicModel, max_faces: int = FACES_PER_LINK) -> ArmMeshes:
+def arm_meshes(model: KinematicModel, max_faces: int = FACES_PER_LINK, *, cache: bool = True) -> ArmMeshes:
     """Every link's visuals, in its frame and simplified (see the module docstring).
+
+    With ``cache`` (the default) the result is looked up in, and written to, the disk cache of
+    :mod:`jacserve.present.mesh_cache` (keyed by the visuals, the files' sizes and times, and
+    ``max_faces``); ``cache=False`` reads the files every time and writes nothing.
 
     A model without a :class:`~jacserve.model.visuals.VisualSource` (built from text alone) has
     none; one whose source is a file reads that file.
@@ -228,10 +235,13 @@ def arm_meshes(model: KinematicModel, max_faces: int = FACES_PER_LINK) -> ArmMes
             source = None
     if source is None:
         return ArmMeshes(())
-    links = set(model.frames)
+    visuals = list(read_visuals(source, set(model.frames)))
+    key = mesh_cache.cache_key(visuals, max_faces) if cache else None
+    if key is not None and (hit := mesh_cache.load(key)) is not None:
+        return ArmMeshes(tuple(LinkMesh(link, V, F) for link, V, F in hit))
     pieces: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
     missing: dict[str, str] = {}
-    for visual in read_visuals(source, links):
+    for visual in visuals:
         if visual.kind == "mesh":
             if visual.path is None:
                 missing.setdefault(visual.filename or "(no file name)", "not found")
@@ -253,5 +263,8 @@ def arm_meshes(model: KinematicModel, max_faces: int = FACES_PER_LINK) -> ArmMes
         F = np.vstack([F + o for (_, F), o in zip(items, offsets)])
         V, F = simplify(V, F, max_faces)
         if len(F):
-            parts.append(LinkMesh(link, V, F.astype(np.uint32 if len(V) > 65535 else np.uint16)))
+            F = F.astype(np.uint32 if len(V) > 65535 else np.uint16)
+            parts.append(LinkMesh(link, V.astype(np.float32), F))
+    if key is not None and not missing:  # a missing file is looked for, and named, every time
+        mesh_cache.store(key, [(p.link, p.vertices, p.faces) for p in parts])
     return ArmMeshes(tuple(parts), tuple(missing.items()))
