@@ -1,6 +1,7 @@
 """Start-up of the CLI beside a minimal Pinocchio script: each command's wall time and peak memory.
 
 Usage: python benchmarks/startup.py [--rounds 5] [--tree LABEL=SRC ...] [--json OUT.json] [--no-analyze]
+                                    [--panda] [--mesh-cache warm|cold]
        python benchmarks/startup.py --serve [--rounds 3] [--tree LABEL=SRC ...] [--json OUT.json]
 
 The baseline is the minimal script of issue 25: import pinocchio, load the UR5 URDF (example-robot-data's
@@ -18,6 +19,13 @@ its exit (``python -m jacserve …``); its CPU time (user + system) and its peak
 own (``os.wait4``). The report gives each command's best and median wall time, its ratio to the
 minimal script's (best to best, median to median), its best CPU time with that ratio (less sensitive
 than wall time to other work on a busy machine) and its largest peak.
+
+The mesh cache (:mod:`jacserve.present.mesh_cache`) is a temporary folder of the run
+(``JACSERVE_CACHE_DIR``), never the user's: with ``--mesh-cache warm`` (the default) one folder per
+tree, filled by the warm-up, so every timed report reads its meshes from the cache; with
+``--mesh-cache cold`` every ``analyze`` run gets an empty folder of its own, so it reads the mesh files
+(what a tree without the cache always does). ``--panda`` adds ``jacserve analyze panda --q … --report``
+(its DAE meshes: pycollada).
 
 ``--tree LABEL=SRC`` (repeatable) times the commands of more than one source tree in the same rounds,
 e.g. ``--tree main=../main/src --tree branch=src``: each tree's ``src`` goes first on ``PYTHONPATH``.
@@ -47,6 +55,7 @@ from pathlib import Path
 __all__ = ["MINIMAL", "main", "measure", "measure_serve", "serve_start"]
 
 Q = "0.1,0.2,0.3,0.4,0.5,0.6"
+Q_PANDA = "0.1,-0.5,0.2,-2.0,0.3,1.5,0.4"
 
 #: The baseline: the minimal Pinocchio script of issue 25 (argv[1]: the UR5 URDF).
 MINIMAL = """\
@@ -63,6 +72,8 @@ COMMANDS = {
     "singularity": (["singularity", "ur5", "--q", Q], "≤ 2×"),
     "analyze --report": (["analyze", "ur5", "--q", Q, "--report", "{report}"], "≤ 3 s, peak < 250 MB"),
 }
+#: With ``--panda``: the Panda's report (DAE meshes), no target of its own.
+PANDA = {"analyze panda --report": (["analyze", "panda", "--q", Q_PANDA, "--report", "{report}"], "-")}
 
 
 def _ur5_urdf() -> str:
@@ -91,9 +102,16 @@ def _run(argv: list[str], env: dict[str, str]) -> tuple[float, float, float]:
     return wall, cpu, usage.ru_maxrss / 1024.0  # ru_maxrss is in KiB on Linux
 
 
-def measure(rounds: int = 5, trees: dict[str, str] | None = None, analyze: bool = True) -> dict:
+def measure(
+    rounds: int = 5,
+    trees: dict[str, str] | None = None,
+    analyze: bool = True,
+    panda: bool = False,
+    mesh_cache: str = "warm",
+) -> dict:
     """Time the minimal script and every command (of every tree) in interleaved rounds (module docstring)."""
     urdf = _ur5_urdf()
+    commands = {**COMMANDS, **(PANDA if panda and analyze else {})}
     base_env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
     with tempfile.TemporaryDirectory() as tmp:
         script = Path(tmp, "minimal.py")
@@ -102,25 +120,37 @@ def measure(rounds: int = 5, trees: dict[str, str] | None = None, analyze: bool 
         jobs: dict[str, tuple[list[str], dict[str, str]]] = {
             "minimal": ([sys.executable, str(script), urdf], base_env)
         }
+        cold: set[str] = set()  # the jobs that get an empty mesh cache every run
         for label, src in (trees or {"": ""}).items():
             env = dict(base_env)
+            env["JACSERVE_CACHE_DIR"] = tempfile.mkdtemp(dir=tmp, prefix="cache-")
             if src:
                 env["PYTHONPATH"] = os.pathsep.join(
                     filter(None, (str(Path(src).resolve()), env.get("PYTHONPATH")))
                 )
-            for name, (args, _target) in COMMANDS.items():
+            for name, (args, _target) in commands.items():
                 if name.startswith("analyze") and not analyze:
                     continue
                 argv = [sys.executable, "-m", "jacserve", *(a.format(report=report) for a in args)]
-                jobs[f"{label}: {name}" if label else name] = (argv, env)
-        for argv, env in jobs.values():  # warm-up
-            _run(argv, env)
+                key = f"{label}: {name}" if label else name
+                jobs[key] = (argv, env)
+                if name.startswith("analyze") and mesh_cache == "cold":
+                    cold.add(key)
+
+        def env_of(name: str) -> dict[str, str]:
+            env = jobs[name][1]
+            if name in cold:
+                return {**env, "JACSERVE_CACHE_DIR": tempfile.mkdtemp(dir=tmp, prefix="cold-")}
+            return env
+
+        for name, (argv, _env) in jobs.items():  # warm-up
+            _run(argv, env_of(name))
         times: dict[str, list[float]] = {name: [] for name in jobs}
         cpus: dict[str, list[float]] = {name: [] for name in jobs}
         peaks: dict[str, list[float]] = {name: [] for name in jobs}
         for _ in range(rounds):
-            for name, (argv, env) in jobs.items():
-                wall, cpu, peak = _run(argv, env)
+            for name, (argv, _env) in jobs.items():
+                wall, cpu, peak = _run(argv, env_of(name))
                 times[name].append(wall)
                 cpus[name].append(cpu)
                 peaks[name].append(peak)
@@ -140,7 +170,7 @@ def measure(rounds: int = 5, trees: dict[str, str] | None = None, analyze: bool 
                 "cpu_best_s": min(cpus[name]),
                 "ratio_cpu_best": min(cpus[name]) / base_cpu,
                 "peak_mb": max(peaks[name]),
-                "target": COMMANDS[command][1] if command in COMMANDS else "baseline",
+                "target": commands[command][1] if command in commands else "baseline",
                 "runs_s": times[name],
             }
         )
@@ -148,6 +178,7 @@ def measure(rounds: int = 5, trees: dict[str, str] | None = None, analyze: bool 
         "machine": f"{platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}",
         "load_average": os.getloadavg(),
         "rounds": rounds,
+        "mesh_cache": mesh_cache,
         "urdf": Path(urdf).name,
         "rows": rows,
     }
@@ -261,7 +292,8 @@ def serve_table(result: dict) -> str:
 def table(result: dict) -> str:
     """The figures as a Markdown table."""
     lines = [
-        f"{result['machine']}; {result['rounds']} interleaved rounds after a warm-up; load average "
+        f"{result['machine']}; {result['rounds']} interleaved rounds after a warm-up; "
+        f"mesh cache {result.get('mesh_cache', 'warm')}; load average "
         + ", ".join(f"{x:.1f}" for x in result["load_average"]),
         "",
         "| command | best [s] | median [s] | × minimal, best / median | CPU best [s] (× minimal) "
@@ -289,6 +321,13 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--json", metavar="OUT.json", help="also write the figures as JSON")
     parser.add_argument("--no-analyze", action="store_true", help="leave out analyze --report")
+    parser.add_argument("--panda", action="store_true", help="also time analyze panda --report")
+    parser.add_argument(
+        "--mesh-cache",
+        choices=("warm", "cold"),
+        default="warm",
+        help="warm: the reports read a mesh cache the warm-up filled; cold: an empty one every run",
+    )
     parser.add_argument(
         "--serve", action="store_true", help="time serve's start-up instead (first connection, first /health)"
     )
@@ -305,7 +344,9 @@ def main(argv: list[str] | None = None) -> int:
         result = measure_serve(args.rounds, trees or None)
         print(serve_table(result))
     else:
-        result = measure(args.rounds, trees or None, analyze=not args.no_analyze)
+        result = measure(
+            args.rounds, trees or None, not args.no_analyze, panda=args.panda, mesh_cache=args.mesh_cache
+        )
         print(table(result))
     if args.json:
         Path(args.json).write_text(json.dumps(result, indent=2) + "\n")
