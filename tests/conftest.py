@@ -33,9 +33,18 @@ def postgres():
     server.stop()
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _session_mesh_cache_dir(tmp_path_factory):
+    """The session's mesh cache is a temporary folder (never the user's ~/.cache), set first, so that
+    module- and session-scoped fixtures that draw a report use it too."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("JACSERVE_CACHE_DIR", str(tmp_path_factory.mktemp("jacserve-cache-session")))
+        yield
+
+
 @pytest.fixture(autouse=True)
 def _mesh_cache_dir(tmp_path_factory, monkeypatch):
-    """Every test's mesh cache is a fresh temporary folder (never the user's ~/.cache)."""
+    """Every test's mesh cache is a fresh temporary folder of its own."""
     monkeypatch.setenv("JACSERVE_CACHE_DIR", str(tmp_path_factory.mktemp("jacserve-cache")))
 
 
