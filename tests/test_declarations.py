@@ -229,3 +229,22 @@ def test_the_plugin_scan_sees_the_toy_where_importlib_metadata_does(plugin, tmp_
         if entry_points(group=name):
             assert may_declare(name), name
     assert not entry_points(group="jacserve.no-such-group") and not may_declare("jacserve.no-such-group")
+
+
+def test_the_plugin_scan_reads_the_path_when_the_metadata_backport_is_loaded(plugin, monkeypatch):
+    """Dask imports the importlib_metadata backport, whose path finder reads the same folders."""
+
+    from jacserve.usecases.plugin_scan import may_declare
+
+    importlib_metadata = pytest.importorskip("importlib_metadata")  # installed with the test extra (Dask)
+    backport = importlib_metadata.MetadataPathFinder()
+    monkeypatch.setattr(sys, "meta_path", [*sys.meta_path, backport])
+    assert not may_declare("jacserve.no-such-group", [str(plugin)])
+    assert may_declare(declarations.ENTRY_POINT_GROUP, [str(plugin)])
+
+    class Elsewhere:  # a finder of distributions that are not on the path: only importlib.metadata knows
+        def find_distributions(self, context=None):
+            return iter(())
+
+    monkeypatch.setattr(sys, "meta_path", [*sys.meta_path, Elsewhere()])
+    assert may_declare("jacserve.no-such-group", [str(plugin)])

@@ -23,11 +23,12 @@ from importlib.machinery import PathFinder
 __all__ = ["may_declare"]
 
 _INFO_SUFFIXES = (".dist-info", ".egg-info")
+_BACKPORT_PATH_FINDER = ("importlib_metadata", "MetadataPathFinder")
 
 
 def may_declare(group: str, paths: Iterable[str] | None = None) -> bool:
     """Whether a distribution on ``paths`` (default ``sys.path``) may declare entry points in ``group``."""
-    if any(finder is not PathFinder and hasattr(finder, "find_distributions") for finder in sys.meta_path):
+    if any(not _on_the_path(finder) and hasattr(finder, "find_distributions") for finder in sys.meta_path):
         return True  # distributions found elsewhere than on the path: only importlib.metadata knows
     header = f"[{group}]".encode()
     for entry in sys.path if paths is None else paths:
@@ -46,6 +47,16 @@ def may_declare(group: str, paths: Iterable[str] | None = None) -> bool:
             ):
                 return True
     return False
+
+
+def _on_the_path(finder) -> bool:
+    """Whether ``finder`` finds distributions only in the ``sys.path`` directories this scan reads.
+
+    That is the standard library's path finder, and the ``importlib_metadata`` backport's
+    ``MetadataPathFinder``, which it puts on ``sys.meta_path`` when imported (Dask imports it).
+    """
+    kind = type(finder)
+    return finder is PathFinder or (kind.__module__, kind.__name__) == _BACKPORT_PATH_FINDER
 
 
 def _names(path: str, header: bytes) -> bool:
