@@ -54,26 +54,65 @@ def _env() -> dict[str, str]:
     return {**os.environ, "PYTHONPATH": path}
 
 
+def _once(command: list[str], timeout: float) -> tuple[int | None, str, str, float]:
+    """One Chromium run in its own process group: (exit status or None when killed, out, err, s)."""
+    start = time.monotonic()
+    proc = subprocess.Popen(
+        command,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        stdin=subprocess.DEVNULL,
+        text=True,
+        start_new_session=True,
+    )
+    try:
+        out, err = proc.communicate(timeout=timeout)
+        code = proc.returncode
+    except subprocess.TimeoutExpired:
+        code = None
+    finally:
+        with contextlib.suppress(ProcessLookupError):  # the whole group: nothing left behind
+            os.killpg(proc.pid, signal.SIGKILL)
+    if code is None:
+        out, err = proc.communicate()
+    return code, out or "", err or "", time.monotonic() - start
+
+
 def _browser(chromium: str, profile: Path, size: tuple[int, int], *args: str) -> subprocess.CompletedProcess:
-    """Headless Chromium on a local page (``args``: what to do and the URL), bounded in time."""
+    """Headless Chromium on a local page (``args``: what to do and the URL), bounded in time.
+
+    With ``--virtual-time-budget`` alone Chromium never ends when the budget runs out before the
+    page has loaded (a loaded machine), so ``--timeout`` caps it in real time, a subprocess limit
+    above that kills its process group, and a run that was killed or failed is tried once more
+    (in a fresh profile) before a RuntimeError says what happened.
+    """
     sandbox = ["--no-sandbox"] if hasattr(os, "geteuid") and os.geteuid() == 0 else []  # root only
-    command = [
-        chromium,
-        "--headless",
-        *sandbox,
-        "--disable-gpu",
-        "--no-first-run",
-        "--disable-background-networking",
-        "--disable-component-update",
-        "--disable-sync",
-        "--hide-scrollbars",
-        f"--user-data-dir={profile}",
-        f"--window-size={size[0]},{size[1]}",
-        "--virtual-time-budget=15000",  # let plotly draw and the page ask its server
-        "--timeout=120000",  # and go on after 2 min of real time at the latest (virtual time may stall)
-        *args,
-    ]
-    return subprocess.run(command, capture_output=True, text=True, timeout=180, check=True)
+    what = []
+    for attempt in (1, 2):
+        command = [
+            chromium,
+            "--headless",
+            *sandbox,
+            "--disable-gpu",
+            "--enable-unsafe-swiftshader",  # software WebGL for the 3D view
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            "--hide-scrollbars",
+            f"--user-data-dir={profile}-{attempt}",
+            f"--window-size={size[0]},{size[1]}",
+            "--virtual-time-budget=15000",  # let plotly draw and the page ask its server
+            "--timeout=90000",  # and go on after 90 s of real time at the latest
+            *args,
+        ]
+        code, out, err, seconds = _once(command, 150)
+        if code == 0:
+            return subprocess.CompletedProcess(command, 0, out, err)
+        tail = " | ".join(line for line in err.splitlines()[-4:] if "dbus" not in line)
+        state = f"killed after {seconds:.0f} s (limit 150 s)" if code is None else f"exit {code}"
+        what.append(f"try {attempt}: {state}; stderr: {tail}")
+    raise RuntimeError(f"headless Chromium did not finish {args[-1]}: " + "; ".join(what))
 
 
 def _free_port() -> int:

@@ -8,13 +8,13 @@ import os
 import re
 import shutil
 import struct
-import subprocess
 from html.parser import HTMLParser
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from chromium_support import run_chromium
 from jacserve import report as html_report
 from jacserve.analyze import analyze
 from jacserve.cli import main
@@ -304,27 +304,12 @@ CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
 def _screenshot(page, tmp_path, size=(1200, 900)) -> np.ndarray:
     shot = tmp_path / "shot.png"
-    subprocess.run(
-        [
-            CHROMIUM,
-            "--headless",
-            "--no-sandbox",
-            "--disable-gpu",
-            "--disable-quic",
-            "--no-first-run",
-            "--disable-background-networking",
-            "--disable-component-update",
-            "--disable-sync",
-            f"--user-data-dir={tmp_path / 'profile'}",
-            "--hide-scrollbars",
-            f"--window-size={size[0]},{size[1]}",
-            "--virtual-time-budget=10000",  # let plotly draw before the shot
-            f"--screenshot={shot}",
-            page.as_uri(),
-        ],
-        capture_output=True,
-        timeout=120,
-        check=True,
+    run_chromium(
+        "--disable-quic",
+        f"--window-size={size[0]},{size[1]}",
+        f"--screenshot={shot}",
+        page.as_uri(),
+        budget_ms=10000,
     )
     import matplotlib.image as mpimg
 

@@ -17,12 +17,12 @@ import json
 import os
 import re
 import shutil
-import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from chromium_support import run_chromium
 from jacserve.cli import main
 from jacserve.present import plotly_bundle, raster
 
@@ -165,28 +165,7 @@ CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 )
 def test_headless_chromium_draws_the_ur5_3d_view_with_no_script_error(ur5_report, tmp_path):
     assert CHROMIUM, "JACSERVE_REQUIRE_CHROMIUM is set but chromium is missing"
-    done = subprocess.run(
-        [
-            CHROMIUM,
-            "--headless",
-            "--no-sandbox",
-            "--disable-gpu",
-            "--no-first-run",
-            "--disable-background-networking",
-            "--disable-component-update",
-            "--disable-sync",
-            f"--user-data-dir={tmp_path / 'profile'}",
-            "--enable-logging=stderr",
-            "--v=0",
-            "--virtual-time-budget=15000",
-            "--dump-dom",
-            ur5_report.as_uri(),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        check=True,
-    )
+    done = run_chromium("--enable-logging=stderr", "--v=0", "--dump-dom", ur5_report.as_uri())
     dom = done.stdout
     assert 'data-jacserve-plot="drawn"' in dom, re.findall(r"could not be drawn[^<]*", dom)
     assert 'class="gl-container"' in dom  # plotly's WebGL scene

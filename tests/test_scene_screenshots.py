@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 
 import jacserve
+from chromium_support import run_chromium
 from jacserve.model.registry import example_robot_data_dir
 from jacserve.present import report
 from jacserve.present.view3d import LINK_COLOUR, MESH_COLOUR
@@ -42,32 +43,11 @@ _ONLY_THE_VIEW = (
 WINDOW = (1100, 640)
 
 
-def _shot(target: str, tmp_path, size=WINDOW, timeout: float = 300) -> np.ndarray:
+def _shot(target: str, tmp_path, size=WINDOW) -> np.ndarray:
     """Headless Chromium's screenshot of ``target`` (a URL), as RGB floats in [0, 1]."""
     assert CHROMIUM, "JACSERVE_REQUIRE_CHROMIUM is set but chromium is missing"
     shot = tmp_path / "shot.png"
-    subprocess.run(
-        [
-            CHROMIUM,
-            "--headless",
-            "--no-sandbox",
-            "--disable-gpu",
-            "--no-first-run",
-            "--disable-background-networking",
-            "--disable-component-update",
-            "--disable-sync",
-            "--hide-scrollbars",
-            f"--user-data-dir={tmp_path / 'profile'}",
-            f"--window-size={size[0]},{size[1]}",
-            "--virtual-time-budget=15000",  # let plotly draw (and the live page ask its server)
-            "--timeout=120000",  # and shoot after 2 min of real time at the latest (virtual time may stall)
-            f"--screenshot={shot}",
-            target,
-        ],
-        capture_output=True,
-        timeout=timeout,  # software WebGL on a loaded machine: minutes, not seconds
-        check=True,
-    )
+    run_chromium(f"--window-size={size[0]},{size[1]}", f"--screenshot={shot}", target)
     import matplotlib.image as mpimg
 
     return mpimg.imread(shot)[..., :3]

@@ -21,6 +21,7 @@ import httpx
 import numpy as np
 import pytest
 
+from chromium_support import run_chromium
 from test_service_support import REPO, free_port
 
 from helpers import assert_close
@@ -163,26 +164,7 @@ def test_the_page_in_headless_chromium_fills_its_readouts_from_the_server(view, 
     """A real browser runs the page's script: it fetches the state and writes the readouts."""
     assert CHROMIUM, "JACSERVE_REQUIRE_CHROMIUM is set but chromium is missing"
     url, _, _ = view
-    done = subprocess.run(
-        [
-            CHROMIUM,
-            "--headless",
-            "--no-sandbox",
-            "--disable-gpu",
-            "--no-first-run",
-            "--disable-background-networking",
-            "--disable-component-update",
-            "--disable-sync",
-            f"--user-data-dir={tmp_path / 'profile'}",
-            "--virtual-time-budget=15000",
-            "--dump-dom",
-            url + "/",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        check=True,
-    )
+    done = run_chromium("--dump-dom", url + "/")
     cells = dict(re.findall(r'<td id="r-(\w+)"[^>]*>([^<]*)</td>', done.stdout))
     # planar-2r starts at its neutral q = (0, 0): stretched out, singular, boundary, rank 1.
     assert cells.get("singular") == "yes" and cells.get("kind") == "boundary", cells
