@@ -102,7 +102,7 @@ def _browser(chromium: str, profile: Path, size: tuple[int, int], *args: str) ->
             "--hide-scrollbars",
             f"--user-data-dir={profile}-{attempt}",
             f"--window-size={size[0]},{size[1]}",
-            "--virtual-time-budget=15000",  # let plotly draw and the page ask its server
+            "--virtual-time-budget=60000",  # let plotly draw and the page ask its server
             "--timeout=90000",  # and go on after 90 s of real time at the latest
             *args,
         ]

@@ -4,7 +4,9 @@ Why it is bounded this way: with ``--virtual-time-budget`` alone, headless Chrom
 the budget runs out before the page has finished loading (measured here: the live view of the UR5,
 whose page loads plotly.js from its server and then asks it for the arm, never returned within 400 s
 with a 1 s or 3 s budget, and returned in 6 s with 15 s). On a loaded machine 15 s of virtual time
-can run out first, and the test hung. So each run:
+can run out first, and the test hung. A budget is nearly free when the page finishes early (virtual
+time runs ahead while the page is idle: the UR5 live view took 4.0-4.9 s with 60 s as with 15 s), so
+the budget is 60 s by default. And each run:
 
 * gets its own ``--user-data-dir`` (a fresh temporary folder, removed afterwards);
 * has a real-time cap inside Chromium (``--timeout``: it stops loading and does what it was asked),
@@ -82,7 +84,7 @@ def _once(command: list[str], timeout: float) -> tuple[int | None, str, str, flo
 
 def run_chromium(
     *args: str,
-    budget_ms: int = 15000,
+    budget_ms: int = 60000,
     cap_ms: int = 90000,
     timeout: float = 150,
     tries: int = 2,

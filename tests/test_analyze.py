@@ -309,7 +309,7 @@ def _screenshot(page, tmp_path, size=(1200, 900)) -> np.ndarray:
         f"--window-size={size[0]},{size[1]}",
         f"--screenshot={shot}",
         page.as_uri(),
-        budget_ms=10000,
+        budget_ms=60000,
     )
     import matplotlib.image as mpimg
 
