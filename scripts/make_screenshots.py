@@ -20,7 +20,6 @@ import argparse
 import contextlib
 import os
 import re
-import shutil
 import signal
 import socket
 import subprocess
@@ -31,6 +30,9 @@ import urllib.request
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "scripts"))  # its sibling, also when loaded from a file by the tests
+
+import headless_chromium  # noqa: E402  (the one bounded Chromium runner, shared with the tests)
 
 #: The shots: name -> (window size [px], the command the README shows for it).
 SHOTS = {
@@ -43,76 +45,18 @@ SHOTS = {
 VIEW_READOUTS = {"rank": "5", "singular": "yes", "condition_number": "∞", "kind": "interior"}
 
 
-def find_chromium() -> str | None:
-    """The Chromium command on PATH, if any."""
-    return shutil.which("chromium") or shutil.which("chromium-browser")
-
-
 def _env() -> dict[str, str]:
     """The environment of the jacserve subprocesses: this checkout's sources first."""
     path = os.pathsep.join(p for p in (str(REPO / "src"), os.environ.get("PYTHONPATH", "")) if p)
     return {**os.environ, "PYTHONPATH": path}
 
 
-def _once(command: list[str], timeout: float) -> tuple[int | None, str, str, float]:
-    """One Chromium run in its own process group: (exit status or None when killed, out, err, s)."""
-    start = time.monotonic()
-    proc = subprocess.Popen(
-        command,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        stdin=subprocess.DEVNULL,
-        text=True,
-        start_new_session=True,
-    )
-    try:
-        out, err = proc.communicate(timeout=timeout)
-        code = proc.returncode
-    except subprocess.TimeoutExpired:
-        code = None
-    finally:
-        with contextlib.suppress(ProcessLookupError):  # the whole group: nothing left behind
-            os.killpg(proc.pid, signal.SIGKILL)
-    if code is None:
-        out, err = proc.communicate()
-    return code, out or "", err or "", time.monotonic() - start
+def _browser(chromium: str, size: tuple[int, int], *args: str) -> subprocess.CompletedProcess:
+    """Headless Chromium on a local page (``args``: what to do and the URL) in a ``size`` window.
 
-
-def _browser(chromium: str, profile: Path, size: tuple[int, int], *args: str) -> subprocess.CompletedProcess:
-    """Headless Chromium on a local page (``args``: what to do and the URL), bounded in time.
-
-    With ``--virtual-time-budget`` alone Chromium never ends when the budget runs out before the
-    page has loaded (a loaded machine), so ``--timeout`` caps it in real time, a subprocess limit
-    above that kills its process group, and a run that was killed or failed is tried once more
-    (in a fresh profile) before a RuntimeError says what happened.
+    Bounded in time by :func:`headless_chromium.run` (a :class:`RuntimeError` says what happened).
     """
-    sandbox = ["--no-sandbox"] if hasattr(os, "geteuid") and os.geteuid() == 0 else []  # root only
-    what = []
-    for attempt in (1, 2):
-        command = [
-            chromium,
-            "--headless",
-            *sandbox,
-            "--disable-gpu",
-            "--enable-unsafe-swiftshader",  # software WebGL for the 3D view
-            "--no-first-run",
-            "--disable-background-networking",
-            "--disable-component-update",
-            "--disable-sync",
-            "--hide-scrollbars",
-            f"--user-data-dir={profile}-{attempt}",
-            f"--window-size={size[0]},{size[1]}",
-            "--virtual-time-budget=60000",  # let plotly draw and the page ask its server
-            "--timeout=90000",  # and go on after 90 s of real time at the latest
-            *args,
-        ]
-        code, out, err, seconds = _once(command, 150)
-        if code == 0:
-            return subprocess.CompletedProcess(command, 0, out, err)
-        tail = " | ".join(line for line in err.splitlines()[-4:] if "dbus" not in line)
-        state = f"killed after {seconds:.0f} s (limit 150 s)" if code is None else f"exit {code}"
-        what.append(f"try {attempt}: {state}; stderr: {tail}")
-    raise RuntimeError(f"headless Chromium did not finish {args[-1]}: " + "; ".join(what))
+    return headless_chromium.run(chromium, f"--window-size={size[0]},{size[1]}", *args)
 
 
 def _free_port() -> int:
@@ -132,7 +76,7 @@ def shoot_report(chromium: str, out: Path, work: Path, name: str = "report") -> 
         capture_output=True,
         timeout=600,
     )
-    _browser(chromium, work / f"profile-{name}", size, f"--screenshot={out}", page.as_uri())
+    _browser(chromium, size, f"--screenshot={out}", page.as_uri())
     return f"{out}: {' '.join(['jacserve', *argv])} --report …, top {size[0]}×{size[1]} px"
 
 
@@ -175,12 +119,12 @@ def shoot_view(chromium: str, out: Path, work: Path) -> str:
     """``view.png``: the live page at the UR5's wrist singularity, once it shows ∞ and rank 5."""
     size, argv = SHOTS["view"]
     with _served(argv) as url:
-        dom = _browser(chromium, work / "profile-dom", size, "--dump-dom", url).stdout
+        dom = _browser(chromium, size, "--dump-dom", url).stdout
         shown = readouts(dom)
         wrong = {k: shown.get(k) for k, v in VIEW_READOUTS.items() if shown.get(k) != v}
         if wrong:
             raise RuntimeError(f"the view does not show the singularity: {wrong} (expected {VIEW_READOUTS})")
-        _browser(chromium, work / "profile-view", size, f"--screenshot={out}", url)
+        _browser(chromium, size, f"--screenshot={out}", url)
     return f"{out}: {' '.join(['jacserve', *argv])}, {size[0]}×{size[1]} px; readouts {shown}"
 
 
@@ -190,7 +134,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=REPO / "docs" / "img", help="folder (default docs/img)")
     parser.add_argument("--only", choices=sorted(SHOTS), action="append", help="one shot (repeatable)")
     args = parser.parse_args(argv)
-    chromium = find_chromium()
+    chromium = headless_chromium.find_chromium()
     if chromium is None:
         sys.stderr.write(
             "make_screenshots: needs chromium (Debian: apt-get install chromium; "
