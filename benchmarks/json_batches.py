@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from load_service import start_server
+from load_service import start_server, stop_server
 
 #: Limits raised for the benchmark (the defaults cap a JSON batch at 256 configurations).
 LIMITS = {
@@ -128,8 +128,7 @@ def end_to_end(sizes: list[int], repeats: int) -> list[dict]:
             )
         conn.close()
     finally:
-        proc.terminate()
-        proc.wait(30)
+        stop_server(proc)
     return out
 
 

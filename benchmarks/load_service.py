@@ -117,6 +117,16 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
+def stop_server(proc: subprocess.Popen, grace: float = 30) -> None:
+    """Stop a server started by :func:`start_server`: SIGTERM, then SIGKILL after ``grace`` [s]."""
+    proc.terminate()
+    try:
+        proc.wait(grace)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+
+
 def start_server(
     store: Path,
     log: Path,
@@ -886,12 +896,7 @@ def run_attack(name: str, seconds: float, workers: int) -> dict:
         peak.join()
         alive = proc.poll() is None
     finally:
-        proc.terminate()
-        try:
-            proc.wait(30)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+        stop_server(proc)
     lat = [dt for _, dt in records]
     statuses = Counter(str(s) for s, _ in records)
     log_lines = sum(1 for _ in log.open("rb"))
@@ -947,12 +952,7 @@ def run_cold_start(seconds: float, workers: int) -> dict:
             peak.join()
             alive = proc.poll() is None
         finally:
-            proc.terminate()
-            try:
-                proc.wait(30)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
+            stop_server(proc)
     text = log.read_text(errors="replace") if log.exists() else ""
     note["traceback lines in the log"] = text.count("Traceback")
     lat = [dt for _, dt in records]
@@ -1032,8 +1032,7 @@ def npy_figures(rows: int, repeats: int, workers: int) -> dict:
                 rates.append(rows / dt)
         conn.close()
     finally:
-        proc.terminate()
-        proc.wait(30)
+        stop_server(proc)
     return {
         "N": rows,
         "best_j_per_s": max(rates),
@@ -1113,11 +1112,7 @@ def main(argv=None) -> int:
             health = c.get("/health").json()
         alive = proc.poll() is None
     finally:
-        proc.terminate()
-        try:
-            proc.wait(30)
-        except subprocess.TimeoutExpired:
-            proc.kill()
+        stop_server(proc)
 
     latencies = [r[4] for r in records]
     by_kind = defaultdict(list)

@@ -200,6 +200,9 @@ def serve_start(argv: list[str], env: dict[str, str], timeout: float = 180.0) ->
 
     Raises ``RuntimeError`` if the server exits or does not answer within ``timeout`` [s].
     """
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from load_service import stop_server  # the benchmarks' one way to stop a server
+
     port = int(argv[argv.index("--port") + 1])
     start = time.perf_counter()
     proc = subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
@@ -222,12 +225,7 @@ def serve_start(argv: list[str], env: dict[str, str], timeout: float = 180.0) ->
             time.sleep(0.02 if connected is not None else 0.005)
         raise RuntimeError(f"{' '.join(argv)}: no 200 on /health within {timeout:g} s")
     finally:
-        proc.terminate()
-        try:
-            proc.wait(30)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+        stop_server(proc)
         if proc.stderr:
             proc.stderr.close()
 
