@@ -1,6 +1,7 @@
 """Regenerate every benchmark result and the figures table of benchmarks/README.md, in one run.
 
-Usage: python benchmarks/run_all.py [--repeats R (default 7)] [--sweep-samples S] [--no-readme] [--only peers]
+Usage: python benchmarks/run_all.py [--repeats R (default 7)] [--sweep-samples S] [--runs K (default 3)]
+                                   [--no-readme] [--only peers]
 
 One process (plus one subprocess for the NumPy fallback), the harness of ``jacserve bench``
 (:mod:`jacserve.verify.bench`): every path warmed up, timed in interleaved rounds, best and median
@@ -18,15 +19,24 @@ kept. Writes
 * ``benchmarks/results/http.json``: the service end to end on loopback, a real server each: binary
   ``.npy`` batches of 100,000 UR5 configurations (``load_service.py --npy``) and JSON batches of 256
   and 1000 (``json_batches.py``);
-* ``benchmarks/results/figures.md``: the figures table (each figure beside its target), also written
-  between the ``figures`` markers of ``benchmarks/README.md`` and printed;
+* ``benchmarks/results/startup.json``: ``startup.py``'s commands (``jacobian``, ``singularity``,
+  ``analyze ur5 --report`` with a warm mesh cache) beside the minimal Pinocchio script in the same
+  rounds, and ``jacserve serve``'s warm start (``startup.py --serve``);
+* ``benchmarks/results/cluster.json``: the 2e6 sweep with every measure in this process and on running
+  Dask clusters of one and two one-thread workers (``bench_sweep.py --cluster``);
+* ``benchmarks/results/figures.md``: the figures table (each figure beside its target) of the last
+  run, also written between the ``figures`` markers of ``benchmarks/README.md`` and printed;
+* ``benchmarks/results/spread.json`` and ``spread.md``: the headline figures of each of the ``--runs``
+  whole runs (default 3) side by side, with their spread (``max / min - 1``), also written between the
+  ``spread`` markers of ``benchmarks/README.md``;
 * ``benchmarks/results/peers.md``: the peers' table (from ``jacobians.json``).
 
 ``--only peers`` times the peers alone (UR5 and Panda at N = 1e3, 1e4, 1e5, each interleaved with a
 Pinocchio loop) and writes ``results/peers.json`` and ``results/peers.md``, nothing else.
 
-About 3 minutes on a 2-core machine (more on a busy one). Figures measured on a busy machine are flagged (the
-baseline's spread); rerun on a quiet one before quoting them.
+About 6 minutes a run on a 2-core machine (more on a busy one), so about 18 for the default three.
+Figures measured on a busy machine are flagged (the baseline's spread); rerun on a quiet one before
+quoting them.
 """
 
 from __future__ import annotations
@@ -48,6 +58,7 @@ from jacserve.verify.bench import BUSY_SPREAD, DEFAULT_BATCHES, measure_peers, s
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results"
 START, END = "<!-- figures:start (benchmarks/run_all.py) -->", "<!-- figures:end -->"
+SPREAD_START, SPREAD_END = "<!-- spread:start (benchmarks/run_all.py) -->", "<!-- spread:end -->"
 DEFAULT_MEASURES = ("manipulability", "sigma_min", "condition", "rank")
 
 
@@ -111,6 +122,150 @@ def _sweep_cli(rounds: int) -> dict:
     return fig
 
 
+def _startup(rounds: int) -> dict:
+    """The CLI's start-up beside the minimal Pinocchio script, and ``serve``'s warm start (startup.py)."""
+    sys.path.insert(0, str(HERE))
+    import startup
+
+    commands = startup.measure(rounds)
+    serve = startup.measure_serve(rounds)
+    print(startup.table(commands), "", startup.serve_table(serve), sep="\n", flush=True)
+    return {"commands": commands, "serve": serve}
+
+
+def _cluster(rounds: int) -> dict:
+    """The 2e6 sweep here and on running clusters of one and two one-thread workers (bench_sweep.py)."""
+    sys.path.insert(0, str(HERE))
+    import bench_sweep
+
+    fig = bench_sweep.cluster_figures("ur5", 2_000_000, 10_000, MEASURES, rounds)
+    bench_sweep._print_cluster(fig)
+    return fig
+
+
+def _startup_rows(start: dict) -> list[str]:
+    """The figures-table rows of :func:`_startup`: each command beside the minimal script, and serve."""
+    rows = []
+    by_name = {r["command"]: r for r in start["commands"]["rows"]}
+    base = by_name["minimal"]
+    for name, goal in (("jacobian", 1.5), ("singularity", 2.0)):
+        r = by_name[name]
+        rows.append(
+            _row(
+                f"`jacserve {name} ur5 --q …` [s]",
+                f"≤ {goal}× the minimal script",
+                f"{r['best_s']:.3f} = {r['ratio_best']:.2f}×",
+                base["best_s"],
+                base["median_s"],
+                r["ratio_best"] <= goal,
+                f"median {r['median_s']:.3f} s = {r['ratio_median']:.2f}×; peak {r['peak_mb']:.0f} MB "
+                "(baseline: the minimal Pinocchio script)",
+            )
+        )
+    r = by_name["analyze --report"]
+    rows.append(
+        _row(
+            "`jacserve analyze ur5 --q … --report` [s]",
+            "≤ 3 s, peak < 250 MB",
+            f"{r['best_s']:.2f}, peak {r['peak_mb']:.0f} MB",
+            base["best_s"],
+            base["median_s"],
+            r["best_s"] <= 3.0 and r["peak_mb"] < 250,
+            f"median {r['median_s']:.2f} s; meshes from a warm cache",
+        )
+    )
+    r = start["serve"]["rows"][0]
+    rows.append(
+        _row(
+            "`jacserve serve` warm start: first connection [s]",
+            "≤ 3 s",
+            f"{r['connect_best_s']:.2f}",
+            None,
+            None,
+            r["connect_best_s"] <= 3.0,
+            f"median {r['connect_median_s']:.2f} s; first 200 on /health {r['health_best_s']:.2f} / "
+            f"{r['health_median_s']:.2f} s",
+        )
+    )
+    return rows
+
+
+def _cluster_rows(fig: dict) -> list[str]:
+    """The figures-table row of :func:`_cluster`: two workers beside local and one worker."""
+    s, rates = fig["seconds"], fig["rates"]
+    local, one = fig["two_workers_over_local"], fig["two_workers_over_one"]
+    return [
+        _row(
+            "ur5 sweep on a Dask cluster, 2 one-thread workers [configurations/s]",
+            "≥ 0.9× local, ≥ 1.6× one worker",
+            f"{_g(rates['2 workers'])} = {local:.2f}× local, {one:.2f}× one worker",
+            rates["local"],
+            fig["samples"] / s["local"]["median"],
+            local >= 0.9 and one >= 1.6,
+            f"{fig['samples']:.0e} samples, {len(fig['measures'])} measures to .npz, "
+            f"best of {fig['rounds']}; "
+            f"one worker {_g(rates['1 worker'])}; bit-identical to local: {fig['equal_bit_for_bit']} "
+            "(baseline: local)",
+        )
+    ]
+
+
+def key_figures(
+    jac: dict, cli: dict, http: dict, start: dict | None = None, cluster: dict | None = None
+) -> dict[str, float]:
+    """The headline figure of each issue-25 item and of the kernels, by name, for the spread of runs."""
+    out = {}
+    for model in ("ur5", "panda"):
+        rec = jac["models"][model]["batched"]["100000"]
+        out[f"{model} N=1e5 fast-fresh ÷ Pinocchio loop (best)"] = (
+            rec["fast-fresh"]["best_jacobians_per_s"] / rec["pinocchio"]["best_jacobians_per_s"]
+        )
+        dot = jac["models"][model].get("second_order", {}).get("100000")
+        if dot:
+            out[f"{model} N=1e5 batched J̇ ÷ Pinocchio J̇ loop (best)"] = dot["fast-jacobians-dot"][
+                "best_ratio_to_baseline"
+            ]
+    for fmt in ("npz", "parquet"):
+        out[f"sweep CLI .{fmt}: configurations/s after start-up"] = cli[fmt]["rate_after_startup"]
+        out[f"sweep CLI .{fmt}: compute-only ÷ end to end"] = cli[fmt]["compute_over_end_to_end"]
+    if cluster:
+        out["Dask: 2 workers ÷ local"] = cluster["two_workers_over_local"]
+        out["Dask: 2 workers ÷ 1 worker"] = cluster["two_workers_over_one"]
+    if start:
+        by_name = {r["command"]: r for r in start["commands"]["rows"]}
+        out["jacobian ÷ minimal script (best)"] = by_name["jacobian"]["ratio_best"]
+        out["singularity ÷ minimal script (best)"] = by_name["singularity"]["ratio_best"]
+        out["analyze ur5 --report: best [s]"] = by_name["analyze --report"]["best_s"]
+        out["analyze ur5 --report: peak [MB]"] = by_name["analyze --report"]["peak_mb"]
+        out["serve: first connection, best [s]"] = start["serve"]["rows"][0]["connect_best_s"]
+    for row in http["json"]:
+        out[f"JSON batch N={row['N']}: median J/s"] = row["median_j_per_s"]
+    out["binary N=1e5: median J/s"] = http["binary"]["median_j_per_s"]
+    out["binary N=1e5: best J/s"] = http["binary"]["best_j_per_s"]
+    return out
+
+
+def spread_table(runs: list[dict[str, float]]) -> str:
+    """The headline figures of every run side by side, with their spread ``max / min - 1``."""
+    names = list(dict.fromkeys(k for run in runs for k in run))
+    head = " | ".join(f"run {i + 1}" for i in range(len(runs)))
+    lines = [
+        f"Measured {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}: {len(runs)} whole runs of "
+        "`run_all.py`, one after another; each figure as its run measured it (a ratio: against the "
+        "baseline timed in the same rounds).",
+        "",
+        f"| figure | {head} | spread |",
+        "|---|" + "---|" * len(runs) + "---|",
+    ]
+    for name in names:
+        values = [run.get(name) for run in runs]
+        known = [v for v in values if v is not None]
+        spread = f"{max(known) / min(known) - 1:.0%}" if known and min(known) > 0 else "—"
+        cells = " | ".join("—" if v is None else _g(v) for v in values)
+        lines.append(f"| {name} | {cells} | {spread} |")
+    return "\n".join(lines)
+
+
 def _cli_rows(cli: dict) -> list[str]:
     """The figures-table rows of :func:`_sweep_cli`: each output beside the compute-only rate."""
     rows = []
@@ -144,7 +299,15 @@ def _row(what, target, value, base_best=None, base_median=None, met=None, note="
     return f"| {what} | {target} | {value}{mark} | {base} | {note} |"
 
 
-def figures_table(jac: dict, sweeps: dict, fallback: dict, http: dict, cli: dict | None = None) -> str:
+def figures_table(
+    jac: dict,
+    sweeps: dict,
+    fallback: dict,
+    http: dict,
+    cli: dict | None = None,
+    start: dict | None = None,
+    cluster: dict | None = None,
+) -> str:
     """The figures table in Markdown: each figure beside its target, the baseline's best and median."""
     lines = [
         "| figure | target | measured (best run) | baseline best / median | note |",
@@ -238,6 +401,8 @@ def figures_table(jac: dict, sweeps: dict, fallback: dict, http: dict, cli: dict
             )
         )
     lines += _cli_rows(cli) if cli else []
+    lines += _cluster_rows(cluster) if cluster else []
+    lines += _startup_rows(start) if start else []
     rec = fallback["models"]["ur5"]["batched"]["10000"]
     pin = rec["pinocchio"]
     for path, what, goal in (
@@ -266,7 +431,7 @@ def figures_table(jac: dict, sweeps: dict, fallback: dict, http: dict, cli: dict
             _g(binary["best_j_per_s"]),
             None,
             None,
-            binary["best_j_per_s"] >= 1e6,
+            binary["median_j_per_s"] >= 1e6,
             f"median {_g(binary['median_j_per_s'])} over {binary['requests']} requests end to end on "
             f"loopback ({binary['body_bytes'] / 1e6:.1f} MB in, {binary['answer_bytes'] / 1e6:.1f} MB out)",
         )
@@ -275,11 +440,11 @@ def figures_table(jac: dict, sweeps: dict, fallback: dict, http: dict, cli: dict
         lines.append(
             _row(
                 f"ur5 N={row['N']} over HTTP, JSON batches [J/s]",
-                "reported",
+                "≥ 2e5" if row["N"] == 1000 else "reported",
                 _g(row["best_j_per_s"]),
                 None,
                 None,
-                None,
+                row["median_j_per_s"] >= 2e5 if row["N"] == 1000 else None,
                 f"median {_g(row['median_j_per_s'])} over {row['requests']} requests (orjson answers)",
             )
         )
@@ -395,13 +560,35 @@ def _peers_md(data: dict) -> str:
     return "\n".join([head, "", peers_table(data["models"]), *([""] + warn if warn else [])])
 
 
-def _write_readme(table: str) -> None:
+def _write_readme(table: str, start: str = START, end: str = END) -> None:
+    """Put ``table`` between the markers ``start`` and ``end`` of benchmarks/README.md (if both are there)."""
     readme = HERE / "README.md"
     text = readme.read_text()
-    if START in text and END in text:
-        head, rest = text.split(START, 1)
-        _, tail = rest.split(END, 1)
-        readme.write_text(f"{head}{START}\n{table}\n{END}{tail}")
+    if start in text and end in text:
+        head, rest = text.split(start, 1)
+        _, tail = rest.split(end, 1)
+        readme.write_text(f"{head}{start}\n{table}\n{end}{tail}")
+
+
+def _one_run(args) -> tuple[str, dict[str, float]]:
+    """Every measurement once; writes the results files; the figures table and the headline figures."""
+    jac = _jacobians(args.repeats)
+    (RESULTS / "jacobians.json").write_text(json.dumps(jsonable(jac), indent=2) + "\n")
+    (RESULTS / "peers.md").write_text(_peers_md(jac) + "\n")
+    sweeps = _sweeps(args.sweep_samples)
+    (RESULTS / "sweep_rates.json").write_text(json.dumps(jsonable(sweeps), indent=2) + "\n")
+    cli = _sweep_cli(min(args.repeats, 3))
+    (RESULTS / "sweep_cli.json").write_text(json.dumps(jsonable(cli), indent=2) + "\n")
+    cluster = _cluster(min(args.repeats, 3))
+    (RESULTS / "cluster.json").write_text(json.dumps(jsonable(cluster), indent=2) + "\n")
+    start = _startup(min(args.repeats, 5))
+    (RESULTS / "startup.json").write_text(json.dumps(jsonable(start), indent=2) + "\n")
+    fallback = _fallback(args.repeats)
+    (RESULTS / "fallback.json").write_text(json.dumps(jsonable(fallback), indent=2) + "\n")
+    http = _http(args.repeats)
+    (RESULTS / "http.json").write_text(json.dumps(jsonable(http), indent=2) + "\n")
+    table = figures_table(jac, sweeps, fallback, http, cli, start, cluster)
+    return table, key_figures(jac, cli, http, start, cluster)
 
 
 def main() -> None:
@@ -411,7 +598,10 @@ def main() -> None:
         "--sweep-samples", type=int, default=1_000_000, help="configurations per sweep (default 1e6)"
     )
     p.add_argument(
-        "--no-readme", action="store_true", help="do not rewrite the table in benchmarks/README.md"
+        "--runs", type=int, default=3, help="whole runs, for the spread of the headline figures (default 3)"
+    )
+    p.add_argument(
+        "--no-readme", action="store_true", help="do not rewrite the tables in benchmarks/README.md"
     )
     p.add_argument(
         "--only", choices=["peers"], help="run one part only: peers (writes results/peers.json, peers.md)"
@@ -423,22 +613,19 @@ def main() -> None:
         _peers_only(args.repeats)
         print(f"\n(peers in {time.perf_counter() - t0:.0f} s; results in {RESULTS})")
         return
-    jac = _jacobians(args.repeats)
-    (RESULTS / "jacobians.json").write_text(json.dumps(jsonable(jac), indent=2) + "\n")
-    (RESULTS / "peers.md").write_text(_peers_md(jac) + "\n")
-    sweeps = _sweeps(args.sweep_samples)
-    (RESULTS / "sweep_rates.json").write_text(json.dumps(jsonable(sweeps), indent=2) + "\n")
-    cli = _sweep_cli(min(args.repeats, 3))
-    (RESULTS / "sweep_cli.json").write_text(json.dumps(jsonable(cli), indent=2) + "\n")
-    fallback = _fallback(args.repeats)
-    (RESULTS / "fallback.json").write_text(json.dumps(jsonable(fallback), indent=2) + "\n")
-    http = _http(args.repeats)
-    (RESULTS / "http.json").write_text(json.dumps(jsonable(http), indent=2) + "\n")
-    table = figures_table(jac, sweeps, fallback, http, cli)
-    (RESULTS / "figures.md").write_text(table + "\n")
+    runs = []
+    for k in range(max(1, args.runs)):
+        print(f"\n=== run {k + 1} of {max(1, args.runs)} ===", flush=True)
+        table, figures = _one_run(args)
+        runs.append(figures)
+        (RESULTS / "figures.md").write_text(table + "\n")
+    spread = spread_table(runs)
+    (RESULTS / "spread.json").write_text(json.dumps(runs, indent=2) + "\n")
+    (RESULTS / "spread.md").write_text(spread + "\n")
     if not args.no_readme:
         _write_readme(table)
-    print("\n" + table)
+        _write_readme(spread, SPREAD_START, SPREAD_END)
+    print("\n" + table + "\n\n" + spread)
     print(f"\n(all in {time.perf_counter() - t0:.0f} s; results in {RESULTS})")
 
 
