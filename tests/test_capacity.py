@@ -239,7 +239,9 @@ def test_check_covers_the_capacity_and_says_when_it_cannot(monkeypatch):
     weak = check(jacserve.load_urdf(_NO_EFFORT), samples=2)
     assert "capacity_lp" not in {q.name for q in weak.quantities}
     assert any("no effort limits" in w for w in weak.warnings)
+    # The linear programs are solved through their duals (verify/polytope_lp.py), not by SciPy: a
+    # check without SciPy still compares the capacity (on main it skipped it, with a warning).
     monkeypatch.setitem(sys.modules, "scipy.optimize", None)  # as if SciPy were not installed
     without = check(jacserve.load("planar-3r"), samples=2)
-    assert "capacity_lp" not in {q.name for q in without.quantities}
-    assert any("SciPy" in w for w in without.warnings)
+    assert "capacity_lp" in {q.name for q in without.quantities}
+    assert without.passed and without.warnings == []

@@ -18,7 +18,8 @@ compares
 * ``acceleration``: ``J q̈ + J̇ q̇`` vs Pinocchio's ``getFrameClassicalAcceleration`` after
   ``forwardKinematics(q, q̇, q̈)`` (a different algorithm: the recursive accelerations).
 * ``manipulability_gradient``, ``capacity_lp``: the analytic ``∂w/∂q`` vs finite differences of w, and
-  the force capacity vs linear programs on the native Jacobian (:mod:`jacserve.verify.derived`).
+  the force capacity vs linear programs on the native Jacobian, solved through their duals
+  (:mod:`jacserve.verify.derived`, :mod:`jacserve.verify.polytope_lp`).
 
 Tolerances: ``1e-9`` between Pinocchio and the native code, ``1e-6`` against finite differences
 (step ``1e-6``), each scaled by ``max(1, |reference|)``; the finite differences also by their
@@ -273,28 +274,23 @@ def _check_derived(robot, Q: np.ndarray, frames, rng: np.random.Generator, repor
     """Add the gradient and capacity quantities (:mod:`jacserve.verify.derived`) to ``report``."""
     grad, cap = derived.gradient_quantity(), derived.capacity_quantity()
     report.quantities.append(grad)
-    try:
-        import scipy.optimize  # noqa: F401 - the linear programs' solver
-    except ImportError:
-        report.warnings.append("capacity_lp not checked: SciPy (scipy.optimize.linprog) is not installed")
-        cap = None
     checked, unlimited = False, []  # the frames whose chain has no effort limits are skipped
     for q in Q:
         st = robot.state(q)
         for frame in frames:
             derived.check_gradient(robot, st, frame, grad)
-            if cap is not None and frame not in unlimited:
+            if frame not in unlimited:
                 if derived.check_capacity(robot, st, frame, rng, cap):
                     checked = True
                 else:
                     unlimited.append(frame)
-    if cap is not None and checked:
+    if checked:
         report.quantities.append(cap)
         if unlimited:
             report.warnings.append(
                 f"capacity_lp not checked at {', '.join(unlimited)}: no effort limits on the chain"
             )
-    elif cap is not None:
+    else:
         report.warnings.append("capacity_lp not checked: the model has no effort limits on its chain")
 
 

@@ -4,13 +4,14 @@ r"""Cross-checks of the derived analyses: the manipulability gradient and the fo
   the kinematic Hessian) vs central finite differences of w itself (the SVD of Pinocchio's
   Jacobian at ``q ± h e_i``), at the finite-difference tolerance; configurations where w is not
   differentiable (singular) are left out.
-* ``capacity_lp``: the force capacity (:mod:`jacserve.analysis.capacity`, from Pinocchio's J) vs
-  linear programs on the native implementation's Jacobian, solved by SciPy's ``linprog`` (HiGHS):
-  the largest force along a random direction (``max s`` subject to ``|s J_vᵀ d| <= tau_max``) and
-  the polytope's support ``max cᵀ f`` subject to ``|J_vᵀ f| <= tau_max`` vs the best vertex. Only
-  on the frames whose chain has effort limits (the others are named in the report's warnings),
-  and only what exists: the force where it is bounded, the support where the polytope has
-  vertices; without SciPy it is skipped and the report says so in its warnings.
+* ``capacity_lp``: the force capacity (:mod:`jacserve.analysis.capacity`, from Pinocchio's J and
+  the polytope's vertices) vs linear programs on the native implementation's Jacobian, solved
+  exactly through their duals (:mod:`jacserve.verify.polytope_lp`: no vertex is listed, no solver
+  is needed): the largest force along a random direction (``max s`` subject to
+  ``|s J_vᵀ d| <= tau_max``) and the polytope's support ``max cᵀ f`` subject to
+  ``|J_vᵀ f| <= tau_max`` vs the best vertex. Only on the frames whose chain has effort limits (the
+  others are named in the report's warnings), and only what exists: the force where it is
+  bounded, the support where the polytope has vertices.
 
 Both are scale-aware: the differences divide by the step actually taken, and the tolerances are
 scaled by the magnitudes involved (:func:`jacserve.core.numerics.fd_scale`; the force's own size for
@@ -30,6 +31,7 @@ from ..core.conventions import Form, select_rows
 from ..core.errors import JacserveError
 from ..core.results import Quantity
 from ..kinematics.jacobian import jacobian_matrix
+from . import polytope_lp
 from .reference import native_model
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -99,34 +101,23 @@ def _peak(x) -> float:
 
 
 def lp_max_force(A: np.ndarray, tau_max: np.ndarray, d: np.ndarray) -> float:
-    """``max s`` subject to ``|s A d| <= tau_max``, ``s >= 0``, by ``scipy.optimize.linprog``.
+    """``max s`` subject to ``|s A d| <= tau_max``, ``s >= 0`` (:func:`.polytope_lp.max_force_along`).
 
     Returns:
-        The optimum [N]; ``inf`` when the LP is unbounded (no joint resists ``d``) or fails (a
-        failure then shows as an infinite error, never as agreement).
+        The optimum [N]; ``inf`` when the LP is unbounded (no joint resists ``d``).
     """
-    from scipy.optimize import linprog
-
-    a = (A @ d).reshape(-1, 1)
-    res = linprog([-1.0], A_ub=np.vstack((a, -a)), b_ub=np.r_[tau_max, tau_max], bounds=[(0, None)])
-    return float(res.x[0]) if res.status == 0 else float("inf")
+    return polytope_lp.max_force_along(A, tau_max, d)
 
 
 def lp_support(A: np.ndarray, tau_max: np.ndarray, c: np.ndarray) -> float:
-    """``max cᵀ f`` subject to ``|A f| <= tau_max`` (f free), by ``scipy.optimize.linprog``.
+    """``max cᵀ f`` subject to ``|A f| <= tau_max`` (f free), by its dual (:func:`.polytope_lp.support`).
 
     The rows are divided by their norms first (``|â_i f| <= tau_max_i / |a_i|``: unit face normals
     and their distances [N]), so that one joint's row dwarfing another's (a mobile base far from
-    its rotation axis) does not meet the solver's absolute tolerances; rows that resist nothing are
-    left out. ``inf`` when the LP is unbounded or fails.
+    its rotation axis) changes nothing; rows that resist nothing are left out. ``inf`` when the LP
+    is unbounded.
     """
-    from scipy.optimize import linprog
-
-    norms = np.linalg.norm(A, axis=1)
-    keep = norms > 0
-    A_hat, dist = A[keep] / norms[keep, None], tau_max[keep] / norms[keep]
-    res = linprog(-c, A_ub=np.vstack((A_hat, -A_hat)), b_ub=np.r_[dist, dist], bounds=[(None, None)] * c.size)
-    return float(-res.fun) if res.status == 0 else float("inf")
+    return polytope_lp.support(A, tau_max, c)
 
 
 def check_capacity(
