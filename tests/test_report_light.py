@@ -146,6 +146,28 @@ def test_compact_png_is_indexed_and_cropped_like_matplotlibs_tight_box(legend_be
     assert abs(line_pixels(image) - line_pixels(expected)) <= 0.1 * line_pixels(expected)
 
 
+@pytest.mark.parametrize("background", [(255, 255, 255), (12, 200, 7)])
+def test_the_crop_finds_the_drawing_as_a_channel_by_channel_comparison_does(background):
+    """The crop's ink mask (one 32-bit comparison per pixel) is the per-channel comparison, alpha
+    ignored: pixels that differ from the background in one channel only, or in alpha only."""
+    rng = np.random.default_rng(0)
+    bg = np.array(background, dtype=np.uint8)
+    rgba = np.empty((40, 60, 4), dtype=np.uint8)
+    rgba[..., :3], rgba[..., 3] = bg, rng.integers(0, 256, size=(40, 60))  # background, any alpha
+    spots = rng.random((40, 60, 3)) < 0.02  # single channels off by one or more
+    rgba[..., :3] = np.where(spots, (bg.astype(int) + rng.integers(1, 256, size=(40, 60, 3))) % 256, bg)
+    expected = np.any(rgba[..., :3] != bg, axis=2)
+    assert expected.any() and not expected.all()
+    assert np.array_equal(raster._ink(rgba, bg), expected)
+    fig = _figure(True)  # a real canvas: the drawing's pixels as matplotlib left them
+    fig.canvas.draw()
+    canvas = np.asarray(fig.canvas.buffer_rgba())
+    white = np.array([255, 255, 255], dtype=np.uint8)
+    assert np.array_equal(raster._ink(canvas, white), np.any(canvas[..., :3] != white, axis=2))
+    plt = raster._plt()
+    plt.close(fig)
+
+
 def test_the_report_pngs_are_indexed_and_small(ur5_report):
     from PIL import Image
 
