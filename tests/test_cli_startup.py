@@ -180,6 +180,18 @@ def test_analyze_and_a_default_scan_leave_numba_unloaded(tmp_path):
     assert not _loaded(modules, ("numba", "jacserve.kinematics._fastkernels"))
 
 
+def test_a_report_imports_neither_scipy_nor_pyplot(tmp_path, monkeypatch):
+    # analyze --report with a warm mesh cache: the capacity check solves its LPs by their duals (no
+    # scipy.optimize), the PNGs are drawn on matplotlib's Agg canvas without pyplot. (A cold mesh
+    # cache reads the files through trimesh, which imports SciPy: the first run fills the cache.)
+    monkeypatch.setenv("JACSERVE_CACHE_DIR", str(tmp_path / "cache"))
+    argv = ("analyze", "ur5", "--q", Q, "--report", str(tmp_path / "r.html"))
+    _imported(tmp_path, *argv)
+    code, modules = _imported(tmp_path, *argv)
+    assert code == 0 and {"jacserve.present.report", "matplotlib.figure"} <= modules
+    assert not _loaded(modules, ("scipy", "matplotlib.pyplot", "numba", "trimesh"))
+
+
 def test_a_grid_past_the_cold_batch_loads_the_kernels(tmp_path):
     pytest.importorskip("numba")
     # 500 × 500 configurations: past FAST_COLD_BATCH, the kernel is worth loading.

@@ -9,7 +9,6 @@ components. The check itself must be able to fail: a polytope that lost its best
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 
@@ -21,7 +20,6 @@ import jacserve
 from jacserve.analysis import capacity
 from jacserve.core.results import Quantity
 from jacserve.verify import derived, polytope_lp
-from jacserve.verify.crosscheck import check
 
 
 def _highs_support(A, tau_max, c) -> float:
@@ -106,31 +104,22 @@ def test_a_polytope_that_lost_its_best_vertex_fails_the_check(monkeypatch):
     assert not broken.passed
 
 
-def test_check_and_the_report_import_no_scipy(tmp_path):
-    """The capacity check needs no solver: neither ``check`` nor ``analyze --report`` (its meshes
-    from a warm mesh cache) imports SciPy; on main both imported scipy.optimize, 0.3-0.5 s of the
-    report's start. (A cold mesh cache reads the files through trimesh, which imports SciPy.)"""
+def test_check_imports_no_scipy(tmp_path):
+    """The capacity check needs no solver: ``jacserve check`` imports no SciPy (on main it imported
+    scipy.optimize: 0.3-0.5 s of every check's and every ``analyze``'s start) and still compares
+    the capacity (tests/test_cli_startup.py: nor does ``analyze --report``)."""
     probe = (
         "import json, sys\n"
-        "from jacserve.cli.main import main\n"
-        "code = main(sys.argv[2:])\n"
-        "json.dump({'code': code, 'scipy': sorted(m for m in sys.modules if m.split('.')[0] == 'scipy')},"
-        " open(sys.argv[1], 'w'))\n"
+        "from jacserve.verify.crosscheck import check\n"
+        "import jacserve\n"
+        "report = check(jacserve.load('ur5'), samples=2)\n"
+        "json.dump({'names': [q.name for q in report.quantities], 'passed': report.passed,"
+        " 'scipy': sorted(m for m in sys.modules if m.split('.')[0] == 'scipy')}, open(sys.argv[1], 'w'))\n"
     )
-    report_argv = ["analyze", "ur5", "--q", "0.1,-0.5,0.8,-1.0,1.2,0.3", "--report", str(tmp_path / "r.html")]
-    env = {**os.environ, "JACSERVE_CACHE_DIR": str(tmp_path / "cache")}
-    for argv, warm_up in ((["check", "ur5", "--samples", "2"], False), (report_argv, True)):
-        out = tmp_path / "modules.json"
-        for _ in range(1 + warm_up):  # the report's first run fills the mesh cache
-            done = subprocess.run(
-                [sys.executable, "-c", probe, str(out), *argv],
-                capture_output=True,
-                text=True,
-                timeout=300,
-                env=env,
-            )
-            assert done.returncode == 0, done.stderr
-        found = json.loads(out.read_text())
-        assert found["code"] == 0 and found["scipy"] == [], argv
-    report = check(jacserve.load("ur5"), samples=2)
-    assert "capacity_lp" in {q.name for q in report.quantities} and report.passed
+    out = tmp_path / "found.json"
+    done = subprocess.run(
+        [sys.executable, "-c", probe, str(out)], capture_output=True, text=True, timeout=300
+    )
+    assert done.returncode == 0, done.stderr
+    found = json.loads(out.read_text())
+    assert found["scipy"] == [] and "capacity_lp" in found["names"] and found["passed"]

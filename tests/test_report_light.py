@@ -24,7 +24,7 @@ import pytest
 
 from chromium_support import run_chromium
 from jacserve.cli import main
-from jacserve.present import plotly_bundle, raster
+from jacserve.present import canvas, plotly_bundle, raster
 
 REPO = Path(__file__).resolve().parents[1]
 Q = "0.1,-1.0,1.2,-0.3,0.8,0.2"
@@ -161,11 +161,10 @@ def test_the_crop_finds_the_drawing_as_a_channel_by_channel_comparison_does(back
     assert np.array_equal(raster._ink(rgba, bg), expected)
     fig = _figure(True)  # a real canvas: the drawing's pixels as matplotlib left them
     fig.canvas.draw()
-    canvas = np.asarray(fig.canvas.buffer_rgba())
+    drawn = np.asarray(fig.canvas.buffer_rgba())
     white = np.array([255, 255, 255], dtype=np.uint8)
-    assert np.array_equal(raster._ink(canvas, white), np.any(canvas[..., :3] != white, axis=2))
-    plt = raster._plt()
-    plt.close(fig)
+    assert np.array_equal(raster._ink(drawn, white), np.any(drawn[..., :3] != white, axis=2))
+    canvas.close(fig)
 
 
 def test_the_report_pngs_are_indexed_and_small(ur5_report):

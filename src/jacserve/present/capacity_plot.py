@@ -15,7 +15,7 @@ import numpy as np
 
 from ..analysis.capacity import force_capacity, force_rows
 from ..core.errors import JacserveError
-from . import plots, raster
+from . import canvas, raster
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..core.results import CapacityResult
@@ -68,12 +68,12 @@ def _closed(P: np.ndarray) -> np.ndarray:
 
 def polytope_figure(result: CapacityResult):
     """A capacity result's figure and the data drawn: ``(fig, {"outlines": {plane: (polygon, ellipse)}})``."""
-    plt = plots.pyplot()
     labels = result.force_labels
     planes = {"".join(lab[1] for lab in labels): (0, 1)} if len(labels) == 2 else _PLANES
     if len(labels) not in (2, 3):
         planes = {}
-    fig, axes = plt.subplots(1, max(1, len(planes)), figsize=(5.2 * max(1, len(planes)), 4.8), squeeze=False)
+    panels = max(1, len(planes))
+    fig, axes = canvas.subplots(1, panels, figsize=(5.2 * panels, 4.8), squeeze=False)
     E = _ellipsoid_points(result)
     data: dict = {"outlines": {}}
     for ax, (plane, (i, j)) in zip(axes[0], planes.items()):

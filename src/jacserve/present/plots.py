@@ -1,5 +1,8 @@
 """Plots (PNG, matplotlib's Agg backend): manipulability maps, arm drawings with ellipses, sweeps.
 
+The figures are made on the Agg canvas without pyplot (:mod:`.canvas`): the same pixels, without
+importing pyplot or keeping them in its list of open figures.
+
 Every figure has a title, axis labels with units and a legend. Functions return the PNG bytes
 and, where a test needs them, the data drawn; they never decide anything the analyses did not.
 """
@@ -13,6 +16,7 @@ import numpy as np
 
 from ..core.conventions import Form
 from ..kinematics.jacobian import batch_jacobians, jacobian_matrix
+from . import canvas
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..core.results import ScanResult
@@ -39,11 +43,7 @@ def _jacobians(robot: Robot, Q: np.ndarray, frame: str, rows) -> np.ndarray:
 
 
 def pyplot():
-    """Matplotlib's pyplot on the Agg backend (files only, no display)."""
-    return _plt()
-
-
-def _plt():
+    """Matplotlib's pyplot on the Agg backend (files only, no display); the plots here do not need it."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -56,7 +56,7 @@ def png(fig) -> bytes:
     """Render a figure to PNG bytes and close it."""
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
-    _plt().close(fig)
+    canvas.close(fig)
     return buf.getvalue()
 
 
@@ -86,11 +86,10 @@ def manipulability_map(scan: ScanResult, robot: Robot, ax=None, q: np.ndarray | 
     report's table of singular points uses the same numbers) and coloured by kind; ``q``, when
     given, is marked with a white star.
     """
-    plt = _plt()
     g = scan.grid
     own = ax is None
     if own:
-        _, ax = plt.subplots(figsize=(6.4, 5.0), layout="constrained")  # the legend below fits in
+        _, ax = canvas.subplots(figsize=(6.4, 5.0), layout="constrained")  # the legend below fits in
     va, vb = g["values"]
     im = ax.pcolormesh(va, vb, g["manipulability"].T, shading="auto", cmap="viridis")
     ax.figure.colorbar(im, ax=ax, label="manipulability w = ∏σ")
@@ -151,9 +150,8 @@ def scan_figure(robot: Robot, q: np.ndarray, frame: str, scan: ScanResult, star:
         scan: the grid scan to map.
         star: mark ``q`` on the map with a white star (the CLI does when ``--q`` is given).
     """
-    plt = _plt()
     planar = is_planar(robot, q)
-    fig, axes = plt.subplots(
+    fig, axes = canvas.subplots(
         1, 2 if planar else 1, figsize=(12.8 if planar else 6.4, 5.6), squeeze=False, layout="constrained"
     )
     fig.get_layout_engine().set(w_pad=0.1, wspace=0.08)
@@ -170,14 +168,13 @@ def arm_figure(robot: Robot, q: np.ndarray, frame: str, ax=None, planes=("xy",))
         (axes list, data) with ``data["velocity_axes"]``/``["force_axes"]``: the ellipse semi-axes
         drawn (columns: unit direction times length, in the projection plane).
     """
-    plt = _plt()
     chain = robot.chain(frame)
     st = robot.state(q)
     pts = np.array([st.pose(link).p for link in chain])
     J = jacobian_matrix(st, frame, Form.CONVENTIONAL)[:3]  # translational rows vx, vy, vz in {0}
     own = ax is None
     if own:
-        _, axes = plt.subplots(1, len(planes), figsize=(5.2 * len(planes), 4.8), squeeze=False)
+        _, axes = canvas.subplots(1, len(planes), figsize=(5.2 * len(planes), 4.8), squeeze=False)
         axes = list(axes[0])
     else:
         axes = [ax]
@@ -230,12 +227,11 @@ def joint_sweep(robot: Robot, q: np.ndarray, frame: str, rows=None, steps: int =
     Returns:
         (figure, data) with ``data[joint] = (values, sigmas (steps, k), manipulability)``.
     """
-    plt = _plt()
     lo, hi = robot.sampling_range()
     n = robot.n
     cols = min(3, n)
     rows_n = -(-n // cols)
-    fig, axes = plt.subplots(rows_n, cols, figsize=(4.2 * cols, 3.0 * rows_n), squeeze=False)
+    fig, axes = canvas.subplots(rows_n, cols, figsize=(4.2 * cols, 3.0 * rows_n), squeeze=False)
     data = {}
     for k, joint in enumerate(robot.joint_names):
         ax = axes[k // cols][k % cols]
@@ -268,12 +264,11 @@ def workspace_map(robot: Robot, frame: str, samples: int = 4000, seed: int = 0, 
     Returns:
         (figure, data) with ``data = {"points": (N, 2), "manipulability": (N,)}``.
     """
-    plt = _plt()
     Q = robot.random_configurations(samples, np.random.default_rng(seed))
     pts = np.array([robot.state(q).pose(frame).p[:2] for q in Q])
     S = np.linalg.svd(_jacobians(robot, Q, frame, rows), compute_uv=False)
     w = np.prod(S, axis=1)
-    fig, ax = plt.subplots(figsize=(5.6, 5.0))
+    fig, ax = canvas.subplots(figsize=(5.6, 5.0))
     sc = ax.scatter(pts[:, 0], pts[:, 1], c=w, s=4, cmap="viridis", label="reachable tip positions")
     fig.colorbar(sc, ax=ax, label="manipulability w (rows vx, vy)")
     ax.set_aspect("equal")
@@ -317,7 +312,7 @@ def _joint_axes(ax, scene: ArmScene, planar: bool) -> None:
     over each other; a planar arm's axes are ⊙ (out of the page) or ⊗.
     """
     h = scene.axis_length
-    colours = _plt().get_cmap("viridis")(np.linspace(0.0, 0.85, max(len(scene.joint_names), 1)))
+    colours = canvas.colormap("viridis")(np.linspace(0.0, 0.85, max(len(scene.joint_names), 1)))
     for i, (name, o, z) in enumerate(zip(scene.joint_names, scene.joint_origins, scene.joint_axes)):
         label = f"z_{i + 1} {name}"
         if planar:
@@ -338,12 +333,11 @@ def arm_drawing(scene: ArmScene):
         (figure, data) with ``data["velocity_axes"]``/``["force_axes"]`` the semi-axes drawn [m]
         (already times ``data["scale"]``, force axes clipped) and ``data["planar"]``.
     """
-    plt = _plt()
     planar = bool(np.all(np.abs(np.abs(scene.joint_axes[:, 2]) - 1.0) < 1e-9)) and scene.rows[-1] != "vz"
     vel = scene.velocity.drawn(scene.scale, scene.clip)
     force = scene.force.drawn(scene.scale, scene.clip)
     P, h = scene.links, scene.axis_length
-    fig = plt.figure(figsize=(10.0, 6.4))
+    fig = canvas.figure(figsize=(10.0, 6.4))
     ax = fig.add_subplot(111) if planar else fig.add_subplot(111, projection="3d")
     dims = [0, 1] if planar else [0, 1, 2]
     ax.plot(*P[:, dims].T, "-o", color="0.25", lw=2.5, markersize=4, label="links (forward kinematics)")

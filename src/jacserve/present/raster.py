@@ -15,18 +15,14 @@ import io
 
 import numpy as np
 
+from . import canvas
+
 __all__ = ["DPI", "compact_png"]
 
 #: The report figures' resolution [dots per inch]: a 12.6-inch-wide figure is 1260 px, about the
 #: report's text width (1100 px) on a standard screen.
 DPI = 100
 _PAD = 0.1  # [in] around the drawing, as savefig's default pad_inches
-
-
-def _plt():
-    from .plots import pyplot
-
-    return pyplot()
 
 
 def _ink(rgba: np.ndarray, background: np.ndarray) -> np.ndarray:
@@ -72,7 +68,7 @@ def compact_png(fig, dpi: int = DPI) -> bytes:
         else:
             image = Image.fromarray(np.ascontiguousarray(cropped))
     finally:
-        _plt().close(fig)
+        canvas.close(fig)
     out = io.BytesIO()
     image.quantize(colors=256, method=Image.Quantize.FASTOCTREE).save(out, format="PNG")
     return out.getvalue()
