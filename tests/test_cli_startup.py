@@ -192,6 +192,38 @@ def test_a_report_imports_neither_scipy_nor_pyplot(tmp_path, monkeypatch):
     assert not _loaded(modules, ("scipy", "matplotlib.pyplot", "numba", "trimesh"))
 
 
+def test_a_command_at_one_configuration_collects_less_often_and_restores_the_collector(monkeypatch):
+    # A short-lived command (analyze, the declared analyses) runs with a first collector threshold of
+    # 50 000 allocations instead of CPython's 700 (0.1 s of collections in a report); a long command
+    # (check) and the process after the command keep the thresholds they had.
+    import gc
+
+    from jacserve.usecases import analyze as analyze_module
+    from jacserve.verify import crosscheck
+
+    seen: dict[str, tuple[int, ...]] = {}
+    real_analyze, real_check = analyze_module.analyze, crosscheck.check
+
+    def analyze(*args, **kwargs):
+        seen["analyze"] = gc.get_threshold()
+        return real_analyze(*args, **kwargs)
+
+    def check(*args, **kwargs):
+        seen["check"] = gc.get_threshold()
+        return real_check(*args, **kwargs)
+
+    monkeypatch.setattr(analyze_module, "analyze", analyze)
+    monkeypatch.setattr(crosscheck, "check", check)
+    before = gc.get_threshold()
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        assert cli_main_function(["analyze", "planar-2r", "--q", "0.3,0.9"]) == 0
+        assert gc.get_threshold() == before
+        assert cli_main_function(["check", "planar-2r", "--samples", "1"]) == 0
+    assert seen["analyze"][0] >= 50_000 and seen["analyze"][1:] == before[1:]
+    assert seen["check"] == before and gc.get_threshold() == before
+
+
 def test_a_grid_past_the_cold_batch_loads_the_kernels(tmp_path):
     pytest.importorskip("numba")
     # 500 × 500 configurations: past FAST_COLD_BATCH, the kernel is worth loading.

@@ -513,19 +513,44 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 0
 
 
-def _batches(command: str) -> contextlib.AbstractContextManager:
-    """How the command's batches run: as a short-lived process's for the analyses at one configuration.
+#: The cyclic collector's first threshold while a short-lived command runs (CPython's default: 700
+#: allocations). A command at one configuration allocates many objects that live until it ends (the
+#: modules it imports, matplotlib's artists, plotly's traces), so frequent young collections find
+#: little to free: about 350 collections and 0.1 s of a UR5 report's 2.3 s CPU, 4 and 0.03 s with
+#: this threshold (the peak memory no higher). Cyclic garbage is still collected, less often.
+_SHORT_LIVED_GC_THRESHOLD = 50_000
+
+
+@contextlib.contextmanager
+def _fewer_collections():
+    """Within the block, the collector's first threshold is :data:`_SHORT_LIVED_GC_THRESHOLD`."""
+    import gc
+
+    before = gc.get_threshold()
+    gc.set_threshold(max(before[0], _SHORT_LIVED_GC_THRESHOLD), *before[1:])
+    try:
+        yield
+    finally:
+        gc.set_threshold(*before)
+
+
+@contextlib.contextmanager
+def _batches(command: str):
+    """How the command runs: as a short-lived process for the analyses at one configuration.
 
     The declared analyses (``singularity --scan`` included) and ``analyze`` run in
-    :func:`jacserve.kinematics.jacobian.short_lived`: their batches are small, and loading numba's
-    kernels for them would cost more than it saves. The others (``check``, which checks the kernel,
-    ``sweep``, ``bench``, …) run theirs as a library call does.
+    :func:`jacserve.kinematics.jacobian.short_lived` (their batches are small, and loading numba's
+    kernels for them would cost more than it saves) and with fewer young collections
+    (:data:`_SHORT_LIVED_GC_THRESHOLD`). The others (``check``, which checks the kernel, ``sweep``,
+    ``bench``, …) run as a library call does.
     """
     if command != "analyze" and command not in analyses():
-        return contextlib.nullcontext()
+        yield
+        return
     from ..kinematics.jacobian import short_lived
 
-    return short_lived()
+    with short_lived(), _fewer_collections():
+        yield
 
 
 def _json_text(args, data) -> str:
