@@ -29,9 +29,17 @@ import numpy as np
 from ..core import numerics
 from ..core.conventions import Form, select_rows
 from ..core.errors import JacserveError
+from ..kinematics import svd
 from . import result_warnings
 
-__all__ = ["clearly_regular", "jacobian_warnings", "singularity_lines"]
+__all__ = [
+    "AGREEMENT",
+    "clearly_regular",
+    "jacobian_warnings",
+    "singularity_lines",
+    "warm_up",
+    "warnings_by_index",
+]
 
 #: How far above the threshold :func:`clearly_regular` proves σ_min to be (a factor on it): 5 %,
 #: against rounding errors of the order of 1e-14 relative to ||J||_F (see there).
@@ -98,49 +106,173 @@ def jacobian_warnings(
     Returns:
         One list of lines per configuration, in :func:`~result_warnings.annotate`'s order.
     """
+    lines = warnings_by_index(model, Q, J, frame, rows, expressed_in, exact)
+    return [list(lines.get(k, ())) for k in range(Q.shape[0])]
+
+
+def warnings_by_index(
+    model,
+    Q: np.ndarray,
+    J: np.ndarray,
+    frame: str,
+    rows: tuple[str, ...],
+    expressed_in: str | None,
+    exact=None,
+) -> dict[int, list[str]]:
+    """:func:`jacobian_warnings` as ``{k: lines}`` for the configurations that have lines (same arguments).
+
+    The singular values of the configurations the screen leaves undecided are the compiled one-sided
+    Jacobi kernel's (:func:`jacserve.kinematics.svd.singular_values`, a fraction of LAPACK's time);
+    where a verdict or a printed digit could differ from LAPACK's (:func:`_settled`), LAPACK's
+    values, the single call's, decide. Without the kernel (no numba), LAPACK's values throughout.
+    """
     lo, hi = model.limits()
     slack = numerics.LIMIT_SLACK
-    outside = ((Q < lo - slack) | (Q > hi + slack)).any(axis=1)
+    outside = np.flatnonzero(((Q < lo - slack) | (Q > hi + slack)).any(axis=1)).tolist()
     _, labels = select_rows(rows, Form.CONVENTIONAL)
-    N = Q.shape[0]
+    near: dict[int, str] | None
     try:
         scale = model.scaling(labels, frame)
         Js = scale.matrix(J)
-        # LAPACK's SVD only where σ_min may be below the threshold: elsewhere no line is due.
+        # Singular values only where σ_min may be below the threshold: elsewhere no line is due.
         maybe = np.flatnonzero(~clearly_regular(Js, numerics.DAMPING_RTOL))
         if exact is not None and maybe.size:
-            for k in maybe.tolist():
-                J[k] = exact(k)
+            J[maybe] = [exact(k) for k in maybe.tolist()]
             Js_maybe = scale.matrix(J[maybe])
         else:
             Js_maybe = Js[maybe]
-        s_maybe = np.linalg.svd(Js_maybe, compute_uv=False)  # (K, min(m, n)), descending
+        near = _near_lines(maybe, Js_maybe, labels, frame)
     except (JacserveError, ValueError, np.linalg.LinAlgError):
-        s_maybe = None  # the single call decides, one configuration at a time
-    near = np.zeros(N, dtype=bool)
-    line_of: dict[int, str] = {}
-    if s_maybe is not None:
-        smax, smin = s_maybe[:, 0], s_maybe[:, -1]
-        below = ~(smin >= numerics.DAMPING_RTOL * np.maximum(1.0, smax))  # NaN included
-        near[maybe[below]] = True
-        line_of = dict(zip(maybe[below].tolist(), singularity_lines(s_maybe[below], labels, frame)))
-    else:
-        near[:] = True
-    out: list[list[str]] = [[] for _ in range(N)]
-    for k in np.flatnonzero(outside | near).tolist():
-        lines = []
-        if outside[k]:
-            lines.append(result_warnings.limits_warning(model, Q[k]))
-        if near[k] and s_maybe is not None:
-            lines.append(line_of[k])
-        elif near[k]:
+        near = None  # the single call decides, one configuration at a time
+    out: dict[int, list[str]] = {}
+    if near is not None:
+        for k, line in near.items():
+            out[k] = [line]
+    for k in outside:
+        lines = [result_warnings.limits_warning(model, Q[k])]
+        if near is None:
             try:
-                line = result_warnings.singularity_warning(model, Q[k], frame, rows, expressed_in, J[k])
-                lines.append(line)
+                lines.append(_singularity_warning(model, Q, k, frame, rows, expressed_in, J))
             except JacserveError:  # as annotate: no verdict rather than a failure
                 pass
-        out[k] = [line for i, line in enumerate(lines) if line and line not in lines[:i]]  # unique, in order
+        elif k in out:
+            lines += out[k]
+        out[k] = lines
+    if near is None:
+        for k in range(Q.shape[0]):
+            if k in out:
+                continue
+            try:
+                out[k] = [_singularity_warning(model, Q, k, frame, rows, expressed_in, J)]
+            except JacserveError:
+                pass
+    for k, lines in list(out.items()):
+        if len(lines) == 1:
+            kept = lines if lines[0] else None
+        else:
+            kept = [line for i, line in enumerate(lines) if line and line not in lines[:i]]  # unique
+        if kept:
+            out[k] = kept
+        else:
+            del out[k]
     return out
+
+
+def _singularity_warning(model, Q, k, frame, rows, expressed_in, J) -> str:
+    """:func:`~result_warnings.singularity_warning` of configuration ``k``, the single call's way."""
+    return result_warnings.singularity_warning(model, Q[k], frame, rows, expressed_in, J[k])
+
+
+#: How far the Jacobi kernel's singular values may be from LAPACK's, at most, as a fraction of
+#: ``max(1, σ_max)``: both are backward stable (each value within a small multiple of
+#: ``ε σ_max`` of the exact one, by Weyl's inequality; measured apart by ~1e-15 on Jacobians),
+#: so ``1e-12`` leaves a margin of three orders of magnitude.
+AGREEMENT = 1e-12
+
+
+def _near_lines(maybe: np.ndarray, Js: np.ndarray, labels, frame: str) -> dict[int, str]:
+    """``{k: singularity line}`` of the configurations ``maybe`` (scaled ``Js``) below the threshold."""
+    S = svd.singular_values(Js) if maybe.size and svd.backend() == "numba" else None
+    if S is None:  # LAPACK's values, the single call's
+        S = np.linalg.svd(Js, compute_uv=False)
+        settled = np.ones(maybe.size, dtype=bool)
+    else:
+        settled = _settled(S)
+        if not settled.all():  # a verdict or a digit in doubt: LAPACK's values decide
+            S[~settled] = np.linalg.svd(Js[~settled], compute_uv=False)
+    smax, smin = S[:, 0], S[:, -1]
+    below = np.flatnonzero(~(smin >= numerics.DAMPING_RTOL * np.maximum(1.0, smax)))  # NaN included
+    return dict(zip(maybe[below].tolist(), singularity_lines(S[below], labels, frame)))
+
+
+def _settled(S: np.ndarray) -> np.ndarray:
+    """Which rows of Jacobi singular values ``S`` ``(K, r)`` give LAPACK's line whatever LAPACK's values are.
+
+    LAPACK's values lie within ``d = AGREEMENT · max(1, σ_max)`` of these. A row is settled when
+    every decision of :func:`~result_warnings.singularity_line` and of the threshold test comes
+    out the same anywhere in those intervals: each value is farther than the thresholds' own
+    movement from the rank tolerance, ``σ_min`` is clear of the damping threshold, and for a
+    ``near a singularity`` line, ``σ_min`` and the threshold print the same 3 digits at both ends
+    (rounding to 3 digits is monotonic, so the ends decide). Non-finite rows are never settled.
+    """
+    K = S.shape[0]
+    if K == 0:
+        return np.ones(0, dtype=bool)
+    smax, smin = S[:, 0], S[:, -1]
+    d = AGREEMENT * np.maximum(1.0, np.abs(smax))
+    floor_lo, floor_hi = np.maximum(1.0, smax - d), np.maximum(1.0, smax + d)
+    with np.errstate(invalid="ignore"):
+        rank_lo = numerics.RANK_RTOL * floor_lo
+        rank_hi = numerics.RANK_RTOL * floor_hi
+        above_rank = S - d[:, None] > rank_hi[:, None]
+        clear_of_rank = (above_rank | (S + d[:, None] <= rank_lo[:, None])).all(axis=1)
+        thr_lo = numerics.DAMPING_RTOL * floor_lo
+        thr_hi = numerics.DAMPING_RTOL * floor_hi
+        surely_below = smin + d < thr_lo
+        surely_above = smin - d >= thr_hi
+        full_rank = above_rank.all(axis=1)
+    ok = np.isfinite(S).all(axis=1) & clear_of_rank & (surely_below | surely_above)
+    # A "near a singularity" line prints σ_min and the threshold: the same digits at both ends.
+    printed = np.flatnonzero(ok & surely_below & full_rank)
+    a, b = smin[printed] - d[printed], smin[printed] + d[printed]
+    doubt = ~(_same_digits(a, b) & _same_digits(thr_lo[printed], thr_hi[printed]))
+    for i in np.flatnonzero(doubt).tolist():  # near a rounding boundary (rare): as the lines print them
+        k = printed[i]
+        if f"{a[i]:.3g}" != f"{b[i]:.3g}" or f"{thr_lo[k]:.3g}" != f"{thr_hi[k]:.3g}":
+            ok[k] = False
+    return ok
+
+
+#: How far from a rounding boundary (a tie between two 3-digit values) :func:`_same_digits` wants
+#: both ends, in units of the third digit: far beyond the rounding of its own arithmetic (~1e-13).
+_DIGIT_MARGIN = 1e-6
+
+
+def _same_digits(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Where positive ``a <= b`` certainly print the same ``.3g`` digits; ``False`` says nothing.
+
+    Both are scaled to ``[100, 1000)`` by the same power of ten (from ``b``); rounded to an integer
+    they give the three digits. ``True`` where they round to the same integer, each at least
+    :data:`_DIGIT_MARGIN` from a tie, both inside the decade: then every number between them
+    prints those digits with that exponent.
+    """
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        f = 10.0 ** (2.0 - np.floor(np.log10(b)))
+        sa, sb = a * f, b * f
+        ka, kb = np.floor(sa + 0.5), np.floor(sb + 0.5)
+        return (
+            (ka == kb)
+            & (sa + 0.5 - ka > _DIGIT_MARGIN)
+            & (ka + 0.5 - sb > _DIGIT_MARGIN)
+            & (sa > 100.0 + _DIGIT_MARGIN)
+            & (sb < 999.5 - _DIGIT_MARGIN)
+            & (a > 0)
+        )
+
+
+def warm_up() -> None:
+    """Compile or load (numba's disk cache) the Jacobi kernel :func:`warnings_by_index` uses, now."""
+    svd.singular_values(np.eye(6)[None])
 
 
 def singularity_lines(S: np.ndarray, labels, frame: str) -> list[str]:

@@ -38,9 +38,10 @@ from ..robot import Robot
 from ..usecases import commands
 from ..usecases.catalog import analyses
 from ..usecases.declarations import Analysis, call
+from ..usecases.jacobian_batch import DocumentColumns
 from . import npy  # loaded now: no task imports (opens files) later
 from .codes import status_of
-from .jsonout import ArrayDocument, encode
+from .jsonout import ArrayDocument, Encoded, encode, encode_columns
 from .store import model_id
 
 __all__ = ["ANALYSES", "Engine", "handler"]  # noqa: F822
@@ -97,6 +98,18 @@ def check(robot: Robot, p: dict) -> dict:
     return commands.check(robot, int(p.get("samples", 20)), int(p.get("seed", 0))).to_dict()
 
 
+def _batch_answer(documents):
+    """The answer ``{"results": documents}`` of a declaration's batch path.
+
+    Documents held by column (:class:`~jacserve.usecases.jacobian_batch.DocumentColumns`) are
+    encoded here, once (:func:`~jacserve.service.jsonout.encode_columns`: the bytes
+    ``encode`` gives for them as dicts); a list of documents is encoded by ``encode``.
+    """
+    if isinstance(documents, DocumentColumns):
+        return Encoded(encode_columns("results", documents.template, documents.columns))
+    return ArrayDocument(results=documents)
+
+
 def handler(analysis: Analysis):
     """The worker's function of a declared analysis: ``(robot, params) -> JSON document``.
 
@@ -111,12 +124,12 @@ def handler(analysis: Analysis):
         if isinstance(p["q"], np.ndarray):  # a raw batch (only for a declared batch path)
             documents = analysis.batch(robot, p) if analysis.batch is not None else None
             if documents is not None:
-                return ArrayDocument(results=documents)
+                return _batch_answer(documents)
             p = {**p, "q": p["q"].tolist()}  # one configuration at a time, from the JSON values
         elif analysis.batch is not None and _is_batch(p["q"]):
             documents = analysis.batch(robot, p)
             if documents is not None:
-                return ArrayDocument(results=documents)
+                return _batch_answer(documents)
         model_wide = {k: p[k] for k in wide if p.get(k) is not None}
 
         def one(item):

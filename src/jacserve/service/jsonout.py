@@ -39,11 +39,12 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import orjson
 
 from ..core.results import jsonable
 
-__all__ = ["ArrayDocument", "decode", "encode", "encode_stdlib"]
+__all__ = ["ArrayDocument", "Encoded", "decode", "encode", "encode_columns", "encode_stdlib"]
 
 # Dataclasses and datetimes to _default (jsonable), as the standard library would have them.
 _OPTIONS = orjson.OPT_PASSTHROUGH_DATACLASS | orjson.OPT_PASSTHROUGH_DATETIME
@@ -79,6 +80,15 @@ class ArrayDocument(dict):
     """A JSON body (a dict) whose NumPy arrays are all float64, C-contiguous: written directly."""
 
 
+class Encoded:
+    """A body encoded already (``data``, JSON bytes): :func:`encode` gives ``data`` as it is."""
+
+    __slots__ = ("data",)
+
+    def __init__(self, data: bytes) -> None:
+        self.data = data
+
+
 def _default(value):
     """What orjson cannot write itself, as :func:`jsonable` makes it (a result: its ``to_dict()``)."""
     out = jsonable(value)
@@ -98,6 +108,8 @@ def encode(body) -> bytes:
     Raises:
         ValueError, TypeError: what the standard library raises for a body it cannot encode.
     """
+    if type(body) is Encoded:
+        return body.data
     try:
         return orjson.dumps(
             body, default=_default, option=_ARRAY_OPTIONS if isinstance(body, ArrayDocument) else _OPTIONS
@@ -122,3 +134,68 @@ def decode(data: bytes | bytearray | memoryview | str):
         except orjson.JSONDecodeError:  # a ValueError: refused, the standard library decides
             pass
     return json.loads(bytes(data) if isinstance(data, memoryview) else data)
+
+
+def encode_columns(key: str, template: dict, columns: dict) -> bytes:
+    """``encode(ArrayDocument({key: documents}))``, the same bytes, for documents held by column.
+
+    Every document has ``template``'s fields in its order, with the values of ``template`` but for
+    the fields of ``columns``: document ``k``'s value of field ``f`` is ``columns[f][k]``, each
+    column a float64 array ``(N, ...)`` (row ``k``: a document's array) or a list of ``N`` values.
+
+    The constant fields are encoded once; each array column in one orjson call, cut into its rows
+    at the separators orjson writes between them (``],[`` one level down: no number holds one); the
+    pieces are joined once. Non-finite floats are ``null``, as orjson writes them in an array.
+
+    Raises:
+        ValueError, TypeError: a column that is not one of those, or of another length.
+    """
+    names = [name for name in template if name in columns]
+    if len(names) != len(columns) or not names:
+        raise ValueError("every column must be a field of the template")
+    pieces = [_column(columns[name]) for name in names]
+    N = len(pieces[0])
+    if any(len(p) != N for p in pieces):
+        raise ValueError("the columns differ in length")
+    # The constant runs around the column values: run[0] {... "f0":<col 0> run[1] ... run[C] }.
+    runs, run, opened = [], [], {}
+    for i, (name, value) in enumerate(template.items()):
+        field = (b"," if i else b"") + orjson.dumps(name) + b":"
+        if name in columns:
+            opened[name] = b"[" * (columns[name].ndim - 1) if isinstance(columns[name], np.ndarray) else b""
+            runs.append(b"".join([*run, field, opened[name]]))
+            run = [opened[name].replace(b"[", b"]")]
+        else:
+            run.append(field + _dumps(value))
+    runs[0] = b"{" + runs[0]
+    tail = b"".join(run) + b"}"
+    stride = 2 * len(names) + 1
+    flat: list = [None] * (N * stride)
+    for c, column in enumerate(pieces):
+        flat[2 * c :: stride] = [runs[c]] * N
+        flat[2 * c + 1 :: stride] = column
+    flat[stride - 1 :: stride] = [tail + b","] * N
+    if N:
+        flat[-1] = tail
+    return b"".join([b"{" + orjson.dumps(key) + b":[", *flat, b"]}"])
+
+
+def _dumps(value) -> bytes:
+    """``value`` as :func:`encode` writes it inside an :class:`ArrayDocument`."""
+    return orjson.dumps(value, default=_default, option=_ARRAY_OPTIONS)
+
+
+def _column(column) -> list[bytes]:
+    """Each row's JSON text of an array column (less its outer brackets), or each value's of a list."""
+    if isinstance(column, np.ndarray):
+        if column.dtype != np.float64 or column.ndim < 1:
+            raise TypeError(f"an array column must be float64, not {column.dtype}")
+        if column.shape[0] == 0:
+            return []
+        depth = column.ndim - 1
+        text = orjson.dumps(np.ascontiguousarray(column), option=orjson.OPT_SERIALIZE_NUMPY)
+        inner = text[depth + 1 : len(text) - depth - 1]
+        return inner.split(b"]" * depth + b"," + b"[" * depth)
+    if isinstance(column, list):
+        return [b"[]" if type(v) is list and not v else _dumps(v) for v in column]
+    raise TypeError(f"a column must be an array or a list, not {type(column).__name__}")

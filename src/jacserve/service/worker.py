@@ -47,6 +47,7 @@ ever unpickled from a worker.
 
 from __future__ import annotations
 
+import gc
 import json
 import os
 import signal
@@ -149,6 +150,27 @@ def _silence_output() -> None:
     os.close(devnull)
 
 
+#: The send buffer asked for on the worker's end of its pipe [bytes] (the kernel caps it at
+#: ``net.core.wmem_max``): a large answer goes out in a few writes, not one per 200 KiB.
+SEND_BUFFER_BYTES = 4 << 20
+
+
+def _widen_send_buffer(fd: int) -> None:
+    """Ask for :data:`SEND_BUFFER_BYTES` of send buffer on socket ``fd`` (a pipe end); nothing if refused."""
+    import socket
+
+    try:
+        sock = socket.socket(fileno=os.dup(fd))
+    except OSError:  # pragma: no cover - not a socket (an os.pipe): its own buffer stays
+        return
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, SEND_BUFFER_BYTES)
+    except OSError:  # pragma: no cover
+        pass
+    finally:
+        sock.close()
+
+
 def write_raw(fd: int, data) -> None:
     """Write all of ``data`` to ``fd`` (the pipe), straight from its buffer."""
     view = memoryview(data).cast("B")
@@ -173,6 +195,22 @@ def read_raw(fd: int, size: int) -> bytearray:
     return buf
 
 
+def _prepare_kernels(conn) -> None:
+    """Compile or load the numba kernels, saying so to the server before and after.
+
+    The compiled kernels come first, outside the server's start timer: the first start on a machine
+    compiles them (a minute or more on a busy one), later starts load them from numba's disk cache.
+    """
+    conn.send_bytes(b'{"preparing": "kernels"}')
+    from ..analysis import batch_warnings
+    from ..kinematics import fast, fast_dot
+
+    fast.warm_up()
+    fast_dot.warm_up()  # the batched J̇ and accelerations of the binary endpoint
+    batch_warnings.warm_up()  # the singular values of a JSON batch's warnings
+    conn.send_bytes(b'{"prepared": "kernels"}')
+
+
 def worker_main(conn, config: dict) -> None:
     """Serve tasks from ``conn`` until it closes or a ``stop`` task arrives (runs in the worker).
 
@@ -194,16 +232,11 @@ def worker_main(conn, config: dict) -> None:
     from .analyses import Engine  # heavy (Pinocchio); already imported when preloaded by the forkserver
     from .jsonout import decode  # orjson, else json.loads: the values json.loads gives
 
-    # The compiled kernels first, outside the server's start timer: the first start on a machine
-    # compiles them (a minute or more on a busy one), later starts load them from numba's disk cache.
-    conn.send_bytes(b'{"preparing": "kernels"}')
-    from ..kinematics import fast, fast_dot
-
-    fast.warm_up()
-    fast_dot.warm_up()  # the batched J̇ and accelerations of the binary endpoint
-    conn.send_bytes(b'{"prepared": "kernels"}')
+    _prepare_kernels(conn)
     engine = Engine(config)
     engine.warm_up()
+    _widen_send_buffer(conn.fileno())
+    gc.freeze()  # what the warm-up loaded lives as long as the worker: no collection walks it again
     recorder = _Recorder()
     sys.addaudithook(recorder)
     conn.send_bytes(json.dumps({"ready": True, "pid": os.getpid()}).encode())

@@ -23,15 +23,45 @@ the lists ``to_dict`` gives.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from ..analysis.batch_warnings import jacobian_warnings
+from ..analysis.batch_warnings import warnings_by_index
 from ..core.conventions import Form
 from ..core.errors import JacserveError
 from ..robot import Robot
 from . import commands
 
-__all__ = ["batch_documents", "jacobian_documents"]
+__all__ = ["DocumentColumns", "batch_documents", "jacobian_columns", "jacobian_documents"]
+
+
+@dataclass(frozen=True)
+class DocumentColumns:
+    """``N`` JSON documents held by column: the fields they share once, the others as arrays.
+
+    Attributes:
+        template: every field of a document, in order; the per-configuration ones hold the first
+            document's values.
+        columns: the per-configuration fields: ``matrix`` ``(N, m, n)`` and ``q`` ``(N, n)`` float64
+            arrays (row ``k``: document ``k``'s), ``warnings`` a list of ``N`` lists of lines.
+    """
+
+    template: dict
+    columns: dict
+
+    def __len__(self) -> int:
+        return len(self.columns["warnings"])
+
+    def documents(self) -> list[dict]:
+        """The documents as dicts (``matrix`` and ``q`` as rows of the arrays: C-contiguous views)."""
+        out = []
+        J, Q, W = self.columns["matrix"], self.columns["q"], self.columns["warnings"]
+        for m, q, w in zip(J, Q, W):
+            document = self.template.copy()  # the keys keep the template's order
+            document["matrix"], document["q"], document["warnings"] = m, q, list(w)
+            out.append(document)
+        return out
 
 
 def jacobian_documents(
@@ -52,6 +82,17 @@ def jacobian_documents(
         form other than ``conventional``, a ragged or invalid ``Q``): the caller then runs the
         single path, which also words any error.
     """
+    columns = jacobian_columns(robot, Q, frame, form, expressed_in, rows)
+    return None if columns is None else columns.documents()
+
+
+_NO_LINES: list[str] = []  # the warnings of a configuration without any (shared: only read)
+
+
+def jacobian_columns(
+    robot: Robot, Q, frame=None, form="conventional", expressed_in=None, rows=None
+) -> DocumentColumns | None:
+    """:func:`jacobian_documents` held by column (:class:`DocumentColumns`), or ``None`` (same arguments)."""
     if form not in ("conventional", Form.CONVENTIONAL):
         return None
     try:
@@ -68,30 +109,28 @@ def jacobian_documents(
         named = first.expressed_in if first.expressed_in in robot.frames else None
         matrix = robot.jacobian_matrix  # the single call's own path: one computeFrameJacobian each
         exact = lambda k: matrix(Q[k], frame, form, expressed_in, rows)  # noqa: E731
-        warnings = jacobian_warnings(robot, Q, J, first.frame, tuple(first.rows), named, exact=exact)
+        lines = warnings_by_index(robot, Q, J, first.frame, tuple(first.rows), named, exact=exact)
     except (JacserveError, ValueError, TypeError):
         return None
     template = first.to_dict()
-    if template["warnings"] != warnings[0]:
+    if template["warnings"] != lines.get(0, []):
         return None
-    documents = []
-    for m, q, w in zip(J, Q, warnings):  # rows of the arrays: C-contiguous views
-        document = template.copy()  # the keys keep the template's order
-        document["matrix"], document["q"], document["warnings"] = m, q, w
-        documents.append(document)
-    return documents
+    warnings = [_NO_LINES] * Q.shape[0]
+    for k, w in lines.items():
+        warnings[k] = w
+    return DocumentColumns(template, {"matrix": J, "q": Q, "warnings": warnings})
 
 
-def batch_documents(robot: Robot, params: dict) -> list[dict] | None:
-    """The ``jacobian`` declaration's batch path: :func:`jacobian_documents` for a request ``params``.
+def batch_documents(robot: Robot, params: dict) -> DocumentColumns | None:
+    """The ``jacobian`` declaration's batch path: :func:`jacobian_columns` for a request ``params``.
 
     ``params`` is the JSON request (``q`` a batch, the other fields by name); ``None`` where the
     batch path does not cover it (a cross-check, a point, the analytical form, or what
-    :func:`jacobian_documents` declines): the caller then runs one configuration at a time.
+    :func:`jacobian_columns` declines): the caller then runs one configuration at a time.
     """
     if params.get("crosscheck") or params.get("point") is not None or params.get("orientation") is not None:
         return None
-    return jacobian_documents(
+    return jacobian_columns(
         robot,
         params["q"],
         params.get("frame"),
