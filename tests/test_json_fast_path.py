@@ -270,3 +270,99 @@ def test_the_screen_never_passes_a_matrix_near_the_threshold(rng, shape):
     Js[0, 0, 0] = np.nan
     assert not clearly_regular(Js, 1e-2)[0]  # NaN: not proved
     assert screened[regular].any()  # and it does spare SVDs
+
+
+def _old_scan(body: bytes, max_elements: int) -> str | None:
+    """The raw-bytes pre-check as it was written before (every pattern counted)."""
+    if body.count(b",") >= max_elements:
+        return f"the body holds more than {max_elements} values; send smaller batches"
+    quotes = body.count(b'"') - body.count(b'\\"')
+    tokens = quotes // 2 + body.count(b"null") + body.count(b"true") + body.count(b"false") + body.count(b"{")
+    if tokens > jsonguard.MAX_TOKENS:
+        most = jsonguard.MAX_TOKENS
+        return (
+            f"the body holds more than {most} strings, literals or objects; the lists of this API "
+            + "hold numbers"
+        )
+    return None
+
+
+@pytest.mark.parametrize(
+    "body",
+    [
+        b'{"q": [[0.1, 0.2]]}',
+        b'{"q": ' + b"[null]," * 3000 + b"}",
+        b'{"q": ' + b"[true, false]," * 1100 + b"}",
+        b'{"q": ' + b'"\\"",' * 2100 + b"}",
+        b'{"q": ' + b'"a\\\\",' * 4100 + b"}",
+        b"{" * 2049,
+        b'{"q": [1e5, 2E-3, -0.0]' + b",1" * 50 + b"}",
+        b"nul" * 3000 + b"l",
+        b'"' * 4099,
+    ],
+)
+def test_the_scan_refuses_what_it_refused(body):
+    for limit in (10, 100, 200_000):
+        assert jsonguard.scan_bytes(body, limit) == _old_scan(body, limit)
+
+
+def test_the_walk_marks_only_batches_of_numbers():
+    body = json.dumps(
+        {"q": [[0.1, 2, -3]], "bools": [[True, 0.1]], "strings": [["a"]], "flat": [0.5]}
+    ).encode()
+    problem, data, numeric = jsonguard._inspect(body, 1000)
+    assert problem is None
+    assert numeric == {id(data["q"])}
+
+
+@pytest.mark.parametrize(
+    "q",
+    [
+        [[0, 1, -1, 2, 3, 4]],
+        [[2**53 + 1, -(2**63), 10**18, 0.1, -0.0, 5e-324]],
+        [[9007199254740993, 1e6, -1e6, 123456789012345678, 0, 0]] * 3,
+    ],
+)
+def test_a_typed_batch_is_the_array_numpy_makes(q):
+    want = np.array(q, dtype=np.float64)
+    for typed in (False, True):
+        got = fastbatch.batch_array(q, typed=typed)
+        if (np.abs(want) > 1e6).any():
+            assert got is None
+        else:
+            assert got.tobytes() == want.tobytes() and got.shape == want.shape
+
+
+def test_a_typed_batch_past_float_range_is_left_to_fastapi():
+    assert fastbatch.batch_array([[10**400, 0.0]], typed=True) is None
+
+
+def _h11_answer(headers):
+    import h11
+
+    from jacserve.service.protocol import _CheckedConnection
+
+    plain = h11.Connection(h11.SERVER)
+    plain.receive_data(b"GET / HTTP/1.1\r\nHost: x\r\n\r\n")
+    plain.next_event(), plain.next_event()
+    checked = _CheckedConnection(plain, protocol=None)
+    head = checked.send(h11.Response(status_code=200, headers=headers))
+    return h11, checked, head
+
+
+def test_a_body_h11_frames_as_it_is_goes_to_the_transport_uncopied():
+    h11, checked, head = _h11_answer([("content-length", "5")])
+    assert head.startswith(b"HTTP/1.1 200 ")
+    body = memoryview(bytearray(b"hello"))
+    out = checked.send(event=h11.Data(data=body))
+    assert out is body  # not a joined copy
+    assert checked.send(event=h11.EndOfMessage()) == b""
+    with pytest.raises(h11.LocalProtocolError):  # h11 still counts the declared length
+        _, again, _ = _h11_answer([("content-length", "2")])
+        again.send(event=h11.Data(data=b"abc"))
+
+
+def test_a_chunked_body_is_framed_by_h11_as_before():
+    h11, checked, _ = _h11_answer([("transfer-encoding", "chunked")])
+    assert checked.send(event=h11.Data(data=b"hello")) == b"5\r\nhello\r\n"
+    assert checked.send(event=h11.EndOfMessage()) == b"0\r\n\r\n"

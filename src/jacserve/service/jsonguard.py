@@ -45,6 +45,7 @@ __all__ = [
     "MAX_LABELS",
     "MAX_TOKENS",
     "NOT_JSON",
+    "NUMERIC_BATCHES",
     "PARSED_BODY",
     "JsonGuardMiddleware",
     "inspect_body",
@@ -65,6 +66,10 @@ MAX_TOKENS = 2048
 NOT_JSON = object()
 #: The key of the parsed body in the ASGI scope's ``state`` (:attr:`starlette.requests.Request.state`).
 PARSED_BODY = "jacserve.json_body"
+#: The key of the ids of the parsed body's lists that the walk found to be batches of numbers
+#: (lists of lists of ``int`` and ``float``): :mod:`jacserve.service.routers.fastbatch` need not
+#: find their types again. The ids are those of objects the parsed body keeps alive.
+NUMERIC_BATCHES = "jacserve.numeric_batches"
 #: Bodies up to this size [bytes] are inspected on the event loop (a parse of a few µs costs less
 #: than the hand-over to a thread); larger ones in a worker thread.
 INLINE_BYTES = 8192
@@ -78,8 +83,13 @@ def scan_bytes(body: bytes, max_elements: int) -> str | None:
     """The raw-bytes pre-check (see the module docstring): a one-line message, or ``None``."""
     if body.count(b",") >= max_elements:
         return f"the body holds more than {max_elements} values; send smaller batches"
-    quotes = body.count(b'"') - body.count(b'\\"')
-    tokens = quotes // 2 + body.count(b"null") + body.count(b"true") + body.count(b"false") + body.count(b"{")
+    # A count of a longer pattern is skipped where a byte it holds is absent (a search at memchr's
+    # speed): a body of numbers has no backslash, no "u" (null, true) and no "a" (false).
+    quotes = body.count(b'"') - (body.count(b'\\"') if b"\\" in body else 0)
+    literals = (body.count(b"null") + body.count(b"true") if b"u" in body else 0) + (
+        body.count(b"false") if b"a" in body else 0
+    )
+    tokens = quotes // 2 + literals + body.count(b"{")
     if tokens > MAX_TOKENS:
         return (
             f"the body holds more than {MAX_TOKENS} strings, literals or objects; the lists of this "
@@ -107,14 +117,24 @@ def inspect_body(body: bytes, max_elements: int) -> tuple[str | None, object]:
 
     The value is what ``json.loads`` gives (:func:`jacserve.service.jsonout.decode`).
     """
+    return _inspect(body, max_elements)[:2]
+
+
+def _inspect(body: bytes, max_elements: int) -> tuple[str | None, object, frozenset]:
+    """:func:`inspect_body`'s message and value, and the ids of its lists that are batches of numbers.
+
+    A list among those ids holds lists only, and they hold ``int`` and ``float`` items only (no
+    ``bool``): the walk found their types. :data:`NUMERIC_BATCHES` keeps them for the request.
+    """
     try:
         data = decode(body)  # orjson, else json.loads: the values json.loads gives
     except (ValueError, RecursionError):
-        return None, NOT_JSON  # not JSON: FastAPI answers it
-    return _walk(data, max_elements), data
+        return None, NOT_JSON, frozenset()  # not JSON: FastAPI answers it
+    numeric: set[int] = set()
+    return _walk(data, max_elements, numeric), data, frozenset(numeric)
 
 
-def _walk(data, max_elements: int) -> str | None:
+def _walk(data, max_elements: int, numeric: set[int] | None = None) -> str | None:
     count = 0
     stack: list[tuple[object, tuple, int]] = [(data, (), 1)]
     while stack:
@@ -139,6 +159,8 @@ def _walk(data, max_elements: int) -> str | None:
                 size = len(value) + sum(map(len, value))
                 if count + size <= max_elements and set(map(type, chain.from_iterable(value))) <= _NUMBERS:
                     count += size  # the vectors and their numbers, each passing every check
+                    if numeric is not None:
+                        numeric.add(id(value))
                     continue
             if len(value) > MAX_LABELS and not types <= _NUMBERS_OR_LISTS:
                 for i, item in enumerate(value):
@@ -177,18 +199,21 @@ class JsonGuardMiddleware:
         settings = getattr(getattr(scope.get("app"), "state", None), "settings", None)
         limit = settings.max_json_elements if settings is not None else 200_000
         problem = scan_bytes(body, limit) if scope.get("path") != "/v1/models" else None
-        data = NOT_JSON
+        data, numeric = NOT_JSON, frozenset()
         if problem is None and body:
             if len(body) <= INLINE_BYTES:
-                problem, data = inspect_body(body, limit)
+                problem, data, numeric = _inspect(body, limit)
             else:
-                problem, data = await anyio.to_thread.run_sync(inspect_body, body, limit)
+                problem, data, numeric = await anyio.to_thread.run_sync(_inspect, body, limit)
         if problem is not None:
             scope.setdefault("state", {})["error_code"] = "invalid_request"
             await send_json_error(send, 422, "invalid_request", f"invalid request: {problem}")
             return
         if data is not NOT_JSON:  # parsed once: the app reads it from here (routers.jsonbody)
-            scope.setdefault("state", {})[PARSED_BODY] = data
+            state = scope.setdefault("state", {})
+            state[PARSED_BODY] = data
+            if numeric:
+                state[NUMERIC_BATCHES] = numeric
         await self.app(
             scope, _replay([{"type": "http.request", "body": body, "more_body": False}], receive), send
         )

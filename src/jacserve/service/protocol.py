@@ -727,6 +727,10 @@ class _CheckedConnection:
     uvicorn's event loop reads events with ``conn.next_event()`` and answers any
     ``h11.RemoteProtocolError`` with ``send_400_response``; the protocol raises one to refuse a
     request before uvicorn dispatches it, and says how in its own ``send_400_response``.
+
+    ``send`` of a body chunk that h11 frames as it is (an answer with a ``Content-Length``) gives
+    the chunk's own buffer to the transport: h11 would join it into a fresh copy, a megabyte per
+    large answer.
     """
 
     def __init__(self, conn: h11.Connection, protocol: GuardedH11Protocol) -> None:
@@ -735,6 +739,15 @@ class _CheckedConnection:
 
     def __getattr__(self, name: str):
         return getattr(self._conn, name)
+
+    def send(self, event):
+        """``h11.Connection.send``: the bytes to write; a body chunk h11 adds nothing to, uncopied."""
+        if type(event) is not h11.Data:
+            return self._conn.send(event)
+        parts = self._conn.send_with_data_passthrough(event)
+        if parts is None:  # h11: the connection is closed
+            return None
+        return parts[0] if len(parts) == 1 else b"".join(parts)
 
     def next_event(self):
         """The next event, checked."""

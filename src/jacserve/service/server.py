@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import gc
 import json
 import logging
 import sys
@@ -298,9 +299,13 @@ def _serve(args: argparse.Namespace, settings, sockets) -> int:
     config["loggers"]["uvicorn"]["level"] = level
     _return_freed_buffers_to_the_os()
     guard = ConnectionGuard(settings, min(settings.max_connections, fd_budget(settings.workers)))
+    app = create_app(settings)
+    # The imported modules and the app live as long as the process: out of the collector's sight,
+    # so that a full collection, which a request's parse may trigger, walks only what requests made.
+    gc.freeze()
     server = _EarlyServer(
         uvicorn.Config(
-            create_app(settings),
+            app,
             host=args.host,
             port=args.port,
             log_config=config,

@@ -36,6 +36,7 @@ from pydantic import ValidationError
 
 from ...usecases.declarations import Analysis
 from ..deps import get_store
+from ..jsonguard import NUMERIC_BATCHES
 from ..schemas import HARD_MAX_BATCH, HARD_MAX_DOF, JOINT_BOUND, request_model
 from .dispatch import run_analysis
 from .jsonbody import parsed_body
@@ -46,24 +47,30 @@ _MODEL_ID = re.compile(r"[0-9a-f]{64}")  # the route's pattern, matched whole (f
 _NUMBERS = frozenset({int, float})
 
 
-def batch_array(q) -> np.ndarray | None:
+def batch_array(q, typed: bool = False) -> np.ndarray | None:
     """``q`` as an ``(N, n)`` float64 array when the schema certainly takes it as a batch, else ``None``.
 
     Args:
         q: the parsed JSON value of ``q``.
+        typed: the JSON guard found already that ``q`` is a list of lists of ``int`` and ``float``
+            items (:data:`~jacserve.service.jsonguard.NUMERIC_BATCHES`): their types are not
+            looked at again.
     """
-    if type(q) is not list or not 1 <= len(q) <= HARD_MAX_BATCH or set(map(type, q)) != {list}:
+    if type(q) is not list or not 1 <= len(q) <= HARD_MAX_BATCH:
+        return None
+    if not typed and set(map(type, q)) != {list}:
         return None
     lengths = set(map(len, q))
     if len(lengths) != 1 or not 1 <= next(iter(lengths)) <= HARD_MAX_DOF:
         return None
-    if not set(map(type, chain.from_iterable(q))) <= _NUMBERS:
+    if not typed and not set(map(type, chain.from_iterable(q))) <= _NUMBERS:
         return None
-    try:
-        Q = np.array(q, dtype=np.float64)
+    n = next(iter(lengths))
+    try:  # each item as float() makes it, as np.array(q, dtype=float64) does: ints rounded to nearest
+        Q = np.fromiter(chain.from_iterable(q), dtype=np.float64, count=len(q) * n).reshape(len(q), n)
     except (OverflowError, ValueError, TypeError):  # an integer past float64's range
         return None
-    if Q.ndim != 2 or not np.isfinite(Q).all() or not (np.abs(Q) <= JOINT_BOUND).all():
+    if not np.isfinite(Q).all() or not (np.abs(Q) <= JOINT_BOUND).all():
         return None
     return Q
 
@@ -81,7 +88,8 @@ def _others_valid(analysis: Analysis, data: dict, q0: list) -> dict | None:
 
 
 def _run(request: Request, analysis: Analysis, data: dict, batched: tuple[str, ...]) -> Response | None:
-    Q = batch_array(data.get("q"))
+    q = data.get("q")
+    Q = batch_array(q, typed=id(q) in request.scope.get("state", {}).get(NUMERIC_BATCHES, ()))
     if Q is None:
         return None
     params = _others_valid(analysis, data, data["q"][0])
