@@ -60,9 +60,17 @@ def clearly_regular(Js: np.ndarray, rtol: float) -> np.ndarray:
     """
     N, m, n = Js.shape
     G = Js @ np.swapaxes(Js, 1, 2) if m <= n else np.swapaxes(Js, 1, 2) @ Js
-    k = G.shape[1]
     frob2 = np.trace(G, axis1=1, axis2=2)  # ||Js||_F²
     c2 = (_SCREEN_MARGIN * rtol) ** 2 * np.maximum(1.0, frob2)
+    ok = svd.shifted_cholesky(G, c2) if N else None  # compiled: the same steps, matrix by matrix
+    if ok is None:
+        ok = _shifted_cholesky(G, c2)
+    return ok & np.isfinite(frob2)
+
+
+def _shifted_cholesky(G: np.ndarray, c2: np.ndarray) -> np.ndarray:
+    """Whether the Cholesky factorisation of each ``G[b] - c2[b] I`` succeeds: NumPy, a step per column."""
+    N, k = G.shape[0], G.shape[1]
     A = np.ascontiguousarray(G.transpose(1, 2, 0))  # (k, k, N): each step on whole rows of N values
     A[range(k), range(k)] -= c2
     L = np.zeros_like(A)
@@ -75,7 +83,7 @@ def clearly_regular(Js: np.ndarray, rtol: float) -> np.ndarray:
             L[j, j] = ljj
             if j + 1 < k:
                 L[j + 1 :, j] = (A[j + 1 :, j] - (L[j + 1 :, :j] * L[j, :j]).sum(axis=1)) / ljj
-    return ok & np.isfinite(frob2)
+    return ok
 
 
 def jacobian_warnings(
@@ -271,8 +279,9 @@ def _same_digits(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def warm_up() -> None:
-    """Compile or load (numba's disk cache) the Jacobi kernel :func:`warnings_by_index` uses, now."""
+    """Compile or load (numba's disk cache) the kernels :func:`warnings_by_index` uses, now."""
     svd.singular_values(np.eye(6)[None])
+    clearly_regular(np.eye(6)[None], numerics.DAMPING_RTOL)
 
 
 def singularity_lines(S: np.ndarray, labels, frame: str) -> list[str]:

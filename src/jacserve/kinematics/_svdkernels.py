@@ -47,7 +47,14 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-__all__ = ["MAX_SWEEPS", "B", "measures_kernel", "product_kernel", "singular_values_kernel"]
+__all__ = [
+    "MAX_SWEEPS",
+    "B",
+    "measures_kernel",
+    "product_kernel",
+    "shifted_cholesky_kernel",
+    "singular_values_kernel",
+]
 
 #: Matrices per chunk.
 B = 64
@@ -383,3 +390,40 @@ def measures_kernel(A, d_lo, d_hi, rtol, det, trows, rrows, out, lanes, ntasks):
                 _product(A, i0, nb, trows, ones[:n], X, R, lanes, False, out[6])
             if rrows.shape[0]:
                 _product(A, i0, nb, rrows, ones[:n], X, R, lanes, False, out[7])
+
+
+@njit(cache=True, fastmath=False, error_model="numpy")
+def shifted_cholesky_kernel(G, c2, ok) -> None:
+    """``ok[b]``: the Cholesky factorisation of ``G[b] - c2[b] I`` meets positive pivots only.
+
+    The steps of :func:`jacserve.analysis.batch_warnings.clearly_regular`'s NumPy loop, matrix by
+    matrix, with the same IEEE operations in the same order (each pivot ``d = a_jj - Σ l_ji²`` and
+    each ``l_rj = (a_rj - Σ l_ri l_ji) / l_jj``, the sums from their first term on, in index order,
+    as NumPy's reductions add them): the same verdicts, bit for bit. A pivot that is not positive
+    (NaN included) ends its matrix: ``False``.
+    """
+    N, k, _ = G.shape
+    L = np.empty((k, k))
+    for b in range(N):
+        good = True
+        for j in range(k):
+            d = G[b, j, j] - c2[b]
+            if j > 0:
+                s = L[j, 0] * L[j, 0]
+                for i in range(1, j):
+                    s += L[j, i] * L[j, i]
+                d = d - s
+            if not d > 0:
+                good = False
+                break
+            ljj = np.sqrt(d)
+            L[j, j] = ljj
+            for r in range(j + 1, k):
+                a = G[b, r, j]
+                if j > 0:
+                    s = L[r, 0] * L[j, 0]
+                    for i in range(1, j):
+                        s += L[r, i] * L[j, i]
+                    a = a - s
+                L[r, j] = a / ljj
+        ok[b] = good

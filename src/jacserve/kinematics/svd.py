@@ -21,7 +21,7 @@ import numpy as np
 
 from . import fast
 
-__all__ = ["backend", "determinants", "measures", "singular_values", "volumes"]
+__all__ = ["backend", "determinants", "measures", "shifted_cholesky", "singular_values", "volumes"]
 
 _kernels: dict = {}
 
@@ -77,6 +77,23 @@ def singular_values(
     out = np.empty((N, P))
     _launch(kernels.singular_values_kernel, (A, rsel, rs, cs, out, kernels.B), N, kernels.B)
     return out
+
+
+def shifted_cholesky(G: np.ndarray, c2: np.ndarray) -> np.ndarray | None:
+    """Whether the Cholesky factorisation of each ``G[b] - c2[b] I`` succeeds, or ``None`` without the kernel.
+
+    ``G`` ``(N, k, k)`` symmetric float64, ``c2`` ``(N,)``: the compiled steps of
+    :func:`jacserve.analysis.batch_warnings.clearly_regular`'s screen (its NumPy loop is the
+    reference, and what runs where this answers ``None``), the same verdicts to the bit.
+    """
+    kernels = _load()
+    if kernels is None:
+        return None
+    ok = np.empty(G.shape[0], dtype=np.bool_)
+    kernels.shifted_cholesky_kernel(
+        np.ascontiguousarray(G, dtype=np.float64), np.ascontiguousarray(c2, dtype=np.float64), ok
+    )
+    return ok
 
 
 def determinants(A: np.ndarray, native: bool = False) -> np.ndarray:
