@@ -175,6 +175,55 @@ def stages(rows: int) -> dict:
     task, t["task_decode"] = _timed(decode, wire)
     result, t["compute"] = _timed(analyses.ANALYSES["jacobian"], robot, task["params"])
     _, t["serialize"] = _timed(encode, result)
+    if rows <= HARD_MAX_BATCH:
+        t.update(fast_path_stages(robot, body, limit))
+    return t
+
+
+def fast_path_stages(robot, body: bytes, limit: int) -> dict:
+    """Seconds per stage of what the server really runs for a plain JSON batch (the fast path).
+
+    The guard's scan and its parse and walk (:mod:`jacserve.service.jsonguard`), ``q`` as one array
+    and the other fields validated (:mod:`jacserve.service.routers.fastbatch`), the task's JSON head
+    (the model record included) and its raw ``q``, their reading in the worker, the analysis and its
+    answer's encoding. Empty where the tree has no fast path.
+    """
+    try:
+        from jacserve.service import jsonguard
+        from jacserve.service.analyses import ANALYSES, _attach_q
+        from jacserve.service.jsonout import decode, encode
+        from jacserve.service.routers import fastbatch
+        from jacserve.usecases.catalog import analyses as declared
+    except ImportError:
+        return {}
+    inspect = getattr(jsonguard, "_inspect", jsonguard.inspect_body)
+    t = {}
+    _, t["fast_scan"] = _timed(jsonguard.scan_bytes, body, limit)
+    found, t["fast_parse_walk"] = _timed(inspect, body, limit)
+    data = found[1]
+    typed = len(found) > 2 and id(data["q"]) in found[2]
+    kwargs = {"typed": True} if typed else {}
+    Q, t["fast_array"] = _timed(lambda: fastbatch.batch_array(data["q"], **kwargs))
+    analysis = declared()["jacobian"]
+    params, t["fast_validate"] = _timed(fastbatch._others_valid, analysis, data, data["q"][0])
+    model = {"id": "0" * 64, "urdf": robot.urdf.xml, "name": robot.name, "default_frame": None}
+    model["default_rows"] = None  # the store's record of the model, as each task carries it
+
+    def head():
+        task = {"op": "analyse", "analysis": "jacobian", "model": model}
+        task["params"] = {**params, "q": None, "q_shape": list(Q.shape)}
+        return json.dumps(task, allow_nan=False).encode(), Q.tobytes()
+
+    (wire, raw), t["fast_task_encode"] = _timed(head)
+
+    def read():
+        task = decode(wire)
+        _attach_q(task, memoryview(raw))
+        return task
+
+    task, t["fast_task_decode"] = _timed(read)
+    result, t["fast_compute"] = _timed(ANALYSES["jacobian"], robot, task["params"])
+    _, t["fast_serialize"] = _timed(encode, result)
     return t
 
 
