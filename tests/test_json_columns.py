@@ -197,3 +197,36 @@ def test_a_batch_with_singular_configurations_opens_no_file_inside_its_task(tmp_
         assert r.status_code == 200, r.text[:300]
         assert any(d["warnings"] for d in r.json()["results"])
         assert c.get("/health").json()["workers"]["sandbox_events"] == []
+
+
+@pytest.mark.parametrize("size", [0, 1000, 256 * 1024 - 1, 256 * 1024, 3 * 1024 * 1024 + 7])
+def test_a_raw_answer_reads_whole_into_a_buffer_the_routes_relay(size, rng):
+    """Into a bytearray or, from 256 KiB on, a populated mapping: the same bytes, relayed and parsed."""
+    import socket
+    import threading
+
+    from jacserve.service.pool import Reply
+    from jacserve.service.routers.common import relay
+    from jacserve.service.worker import read_raw, write_raw
+
+    data = (
+        b'"' + bytes(rng.integers(97, 123, max(0, size - 2), dtype=np.uint8)) + b'"'
+        if size >= 2
+        else b" " * size
+    )
+    a, b = socket.socketpair()
+    with a, b:
+        writer = threading.Thread(target=write_raw, args=(b.fileno(), data))
+        writer.start()
+        got = read_raw(a.fileno(), size)
+        writer.join()
+    assert bytes(got) == data and len(got) == size
+    reply = Reply(200, None, (), got)
+    if size > 10:
+        assert reply.json() == json.loads(data)
+
+    class _Request:
+        class state:  # noqa: N801 - what relay writes an error code into
+            pass
+
+    assert bytes(relay(_Request(), reply).body) == data

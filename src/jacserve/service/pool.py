@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import json
 import logging
+import mmap
 import multiprocessing
 import queue
 import signal
@@ -73,18 +74,19 @@ class Reply:
     """A worker's answer: HTTP ``status``, error ``code`` (or ``None``), audit ``events``, ``body``.
 
     ``headers``: the labels a binary answer echoes (``None`` for JSON answers). ``body`` is a
-    ``bytearray`` when it came raw on the pipe (a binary answer, or a large JSON one).
+    ``bytearray`` or an ``mmap`` (:func:`~jacserve.service.worker.read_raw`) when it came raw on
+    the pipe (a binary answer, or a large JSON one).
     """
 
     status: int
     code: str | None
     events: tuple[str, ...]
-    body: bytes | bytearray
+    body: bytes | bytearray | mmap.mmap
     headers: dict | None = None
 
     def json(self):
         """The body, parsed."""
-        return json.loads(self.body)
+        return json.loads(self.body if isinstance(self.body, (bytes, bytearray)) else bytes(self.body))
 
 
 @dataclass

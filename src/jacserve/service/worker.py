@@ -49,6 +49,7 @@ from __future__ import annotations
 
 import gc
 import json
+import mmap
 import os
 import signal
 import sys
@@ -178,13 +179,33 @@ def write_raw(fd: int, data) -> None:
         view = view[os.write(fd, view) :]
 
 
-def read_raw(fd: int, size: int) -> bytearray:
+#: Raw answers from this size on [bytes] are read into an anonymous mapping whose pages the kernel
+#: puts in place at once (``MAP_POPULATE``, Linux): a megabyte answer read into a fresh
+#: ``bytearray`` (its own mapping: the server's glibc threshold) took a page fault per 4 KiB.
+POPULATE_FROM = 256 * 1024
+
+
+def _buffer(size: int) -> bytearray | mmap.mmap:
+    """A zeroed, writable buffer of ``size`` bytes (see :data:`POPULATE_FROM`)."""
+    populate = getattr(mmap, "MAP_POPULATE", 0)
+    if size >= POPULATE_FROM and populate:
+        try:
+            return mmap.mmap(-1, size, flags=mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS | populate)
+        except (OSError, ValueError):  # pragma: no cover - out of mappings: the plain way
+            pass
+    return bytearray(size)
+
+
+def read_raw(fd: int, size: int) -> bytearray | mmap.mmap:
     """Read exactly ``size`` bytes from ``fd`` into one buffer (no intermediate copies).
+
+    The buffer is a ``bytearray``, or an anonymous ``mmap`` from :data:`POPULATE_FROM` bytes on:
+    either gives a writable ``memoryview`` and is freed with its last reference.
 
     Raises:
         EOFError: the pipe closed first.
     """
-    buf = bytearray(size)
+    buf = _buffer(size)
     view = memoryview(buf)
     got = 0
     while got < size:

@@ -31,5 +31,5 @@ def relay(request: Request, reply: Reply, headers: dict[str, str] | None = None)
     """The worker's JSON body as the response, unparsed, with its status."""
     if reply.code is not None:
         request.state.error_code = reply.code
-    body = memoryview(reply.body) if isinstance(reply.body, bytearray) else reply.body  # a raw answer
+    body = reply.body if isinstance(reply.body, bytes) else memoryview(reply.body)  # a raw answer
     return Response(body, status_code=reply.status, media_type="application/json", headers=headers)
