@@ -11,14 +11,18 @@ result object per configuration:
   warnings' screen cannot prove a configuration far from the damping threshold: there (and for
   the first configuration) the single call's own matrix (:meth:`Robot.jacobian_matrix`), so that
   every warning is decided and worded from the numbers the single call has;
-* the warnings by :func:`jacserve.analysis.batch_warnings.jacobian_warnings`;
+* the warnings by :func:`jacserve.analysis.batch_warnings.warnings_by_index` (the lines of
+  :func:`~jacserve.analysis.batch_warnings.jacobian_warnings`, for the configurations that have any);
 * the labels (rows, joints, form, frame, expressed-in frame, reference point, model) once, from
   the first configuration's result computed the single way — which also checks the batch: if its
   matrix or warnings are not the batch's first, the batch is not used.
 
 Each document's ``matrix`` and ``q`` are float64 NumPy rows of the batch's arrays (C-contiguous),
 for an encoder that writes arrays directly; :func:`jacserve.core.results.jsonable` turns them into
-the lists ``to_dict`` gives.
+the lists ``to_dict`` gives. :func:`jacobian_columns` (the service's batch path) keeps them by
+column instead (:class:`DocumentColumns`: the shared fields once, ``matrix`` and ``q`` as the
+batch's arrays, the warnings as a list), so that the answer is encoded without a dict per
+configuration (:func:`jacserve.service.jsonout.encode_columns`, the same bytes).
 """
 
 from __future__ import annotations
