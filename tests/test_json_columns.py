@@ -134,6 +134,28 @@ def test_jacobi_and_lapack_values_agree_far_within_the_bound(robot, rng):
     assert (np.abs(jacobi - exact) <= bound / 100).all()
 
 
+def test_the_compiled_screen_gives_the_numpy_screens_verdicts(robot, rng):
+    """The Cholesky screen's kernel against its NumPy loop, at thresholds that cut through the batch."""
+    if svd.backend() != "numba":
+        pytest.skip("no compiled kernel: the NumPy loop runs")
+    model = robot("ur5")
+    J = model.jacobians(_hard_batch(rng, 900))
+    Js = model.scaling(("vx", "vy", "vz", "wx", "wy", "wz"), "tool0").matrix(J)
+    wide = rng.normal(size=(300, 3, 5)) * np.geomspace(1e-9, 10, 300)[:, None, None]
+    cut = 0
+    for A in (Js, Js[:, :3], wide, np.swapaxes(wide, 1, 2)):
+        G = A @ np.swapaxes(A, 1, 2) if A.shape[1] <= A.shape[2] else np.swapaxes(A, 1, 2) @ A
+        for rtol in (1e-2, 3e-2, 0.1, 0.3, 1.0):
+            c2 = (1.05 * rtol) ** 2 * np.maximum(1.0, np.trace(G, axis1=1, axis2=2))
+            want = batch_warnings._shifted_cholesky(G, c2)
+            cut += 0 < want.sum() < len(G)  # a threshold inside the batch
+            assert (svd.shifted_cholesky(G, c2) == want).all(), (A.shape, rtol)
+    assert cut >= 10
+    G = Js @ np.swapaxes(Js, 1, 2)  # the screen as the warnings call it: the kernel's verdicts
+    c2 = (1.05 * 1e-2) ** 2 * np.maximum(1.0, np.trace(G, axis1=1, axis2=2))
+    assert (batch_warnings.clearly_regular(Js, 1e-2) == batch_warnings._shifted_cholesky(G, c2)).all()
+
+
 @pytest.mark.parametrize(
     "x", [0.00524999999, 0.005245, 0.00525, 0.0193, 0.019999999999, 9.995e-3, 1e-3, 0.1235]
 )
