@@ -375,3 +375,66 @@ def test_a_marker_cut_short_counts_as_not_written(robot, tmp_path):
     a, b = np.load(tmp_path / "full.npz"), np.load(tmp_path / "part.npz")
     for k in a.files:
         assert np.array_equal(a[k], b[k]), k
+
+
+_OPENMP_PROBE = """
+import os, sys
+seen = []  # OMP_WAIT_POLICY when pinocchio (which loads OpenMP, reading it once) is first imported
+
+
+class Hook:
+    def find_spec(self, name, path=None, target=None):
+        if name == "pinocchio" and not seen:
+            seen.append(os.environ.get("OMP_WAIT_POLICY"))
+
+
+sys.meta_path.insert(0, Hook())
+from jacserve.cli import main
+
+assert main(["sweep", "planar-2r", "--samples", "100", "--out", sys.argv[1]]) == 0
+print(seen)
+"""
+
+
+@pytest.mark.parametrize("given, expected", [(None, "PASSIVE"), ("ACTIVE", "ACTIVE")])
+def test_the_sweep_command_lets_idle_kernel_threads_sleep_before_openmp_loads(tmp_path, given, expected):
+    """Spinning OpenMP threads would hold the core the writer thread needs; the user's policy stands."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    src = str(Path(__file__).resolve().parents[1] / "src")
+    env = {k: v for k, v in os.environ.items() if k != "OMP_WAIT_POLICY"}
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (src, env.get("PYTHONPATH", "")) if p)
+    if given:
+        env["OMP_WAIT_POLICY"] = given
+    proc = subprocess.run(
+        [sys.executable, "-c", _OPENMP_PROBE, str(tmp_path / "s.npz")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=env,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split("\n")[-2] == repr([expected])
+
+
+def test_a_parquet_writer_queue_holds_a_row_group_of_chunks(robot, tmp_path):
+    """While the writer thread encodes a row group, the computing thread goes on (up to one more)."""
+    pytest.importorskip("pyarrow", reason="parquet output needs pyarrow (in the test extra)")
+    from jacserve.analysis import sweep_store
+
+    r = robot("planar-2r")
+    for chunk, suffix in ((5000, ".parquet"), (5000, ".npz"), (10**6, ".parquet")):
+        spec = make_spec(r, samples=2 * 10**6, chunk=chunk, measures=("sigma_min",))
+        store = sweep_store.SweepStore(spec, tmp_path / f"o{chunk}{suffix}", r.joint_names, "{}", False)
+        try:
+            depth = store._queue.maxsize
+        finally:
+            store.close()
+        if suffix == ".parquet":
+            assert depth * chunk >= sweep_store.ROW_GROUP and depth >= sweep_store.QUEUED
+            assert (depth - 1) * chunk < max(sweep_store.ROW_GROUP, sweep_store.QUEUED * chunk)
+        else:
+            assert depth == sweep_store.QUEUED

@@ -18,7 +18,8 @@ of it, on a Dask cluster or from an earlier run, is read back from ``columns.npz
 comes). Columns are stored plain and uncompressed (random doubles do not compress; a dictionary
 only makes them larger), with their statistics.
 
-Memory is bounded: one chunk's values, a row group's worth of Parquet rows, and the summary.
+Memory is bounded: one chunk's values, a row group's worth of Parquet rows (and as many queued for
+the writer thread while it encodes them), and the summary.
 """
 
 from __future__ import annotations
@@ -42,6 +43,8 @@ __all__ = ["COLUMNS", "QUEUED", "ROW_GROUP", "SweepStore", "columns_bytes", "mar
 COLUMNS = "columns.npz"
 ROW_GROUP = 1 << 17  # Parquet rows per row group at least (the last one may be shorter)
 QUEUED = 2  # computed chunks waiting for the writer thread at most (memory: a chunk's values each)
+#   ... or, for a .parquet output, as many as make a row group: the computing thread goes on while
+#   the writer encodes one (the queue then holds at most ROW_GROUP rows more)
 _FORMAT = 2  # the parts' layout (1: one .npz of values per chunk, assembled at the end)
 
 
@@ -83,7 +86,8 @@ class SweepStore:
         self.summary = Summary(spec)
         self._rows = None  # the Parquet writer, for a .parquet output
         self._columns = None
-        self._queue: queue.Queue = queue.Queue(maxsize=QUEUED)
+        depth = QUEUED if out.suffix != ".parquet" else max(QUEUED, -(-ROW_GROUP // max(1, spec.chunk)))
+        self._queue: queue.Queue = queue.Queue(maxsize=depth)
         self._thread: threading.Thread | None = None
         self._failure: BaseException | None = None
         try:
@@ -148,7 +152,8 @@ class SweepStore:
         """Take chunk ``c``: ``result`` of ``compute_chunk``, ``Q`` its configurations (None: regenerated).
 
         The chunk is written by the store's writer thread while the caller computes the next one
-        (at most :data:`QUEUED` chunks wait); an error there is raised here or by :meth:`finish`.
+        (at most :data:`QUEUED` chunks wait, or a row group's for a ``.parquet`` output); an error
+        there is raised here or by :meth:`finish`.
         """
         self._raise_failure()
         if self._thread is None:

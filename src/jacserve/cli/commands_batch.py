@@ -60,6 +60,9 @@ def _confirm(args, size: dict, where: str) -> None:
 
 def cmd_sweep(args) -> tuple[dict, str]:
     """A joint-space sweep of Jacobian measures, chunked, locally or on Dask, resumable."""
+    from ..kinematics.fast import idle_threads_sleep
+
+    idle_threads_sleep()  # before pinocchio loads OpenMP: the writer thread needs the core idle kernels hold
     from ..analysis.sweep import make_spec, parse_grid, run_sweep
 
     robot = load_model(args)

@@ -77,6 +77,7 @@ __all__ = [
     "backend",
     "build_plan",
     "fresh_output",
+    "idle_threads_sleep",
     "jacobians",
     "kernel_lock",
     "limited_threads",
@@ -260,6 +261,23 @@ def limited_threads(count: int) -> Iterator[int]:
         yield use
     finally:
         kernels.set_threads(previous)
+
+
+def idle_threads_sleep() -> bool:
+    """Let the OpenMP threads that wait between kernels sleep instead of spinning; whether it was set.
+
+    Sets ``OMP_WAIT_POLICY=PASSIVE`` for this process (and the processes it starts) unless the
+    user set a policy: theirs stands. OpenMP reads it once, when its runtime loads (``import
+    pinocchio`` loads it), so call this at the start of a command, before the model loads. In a
+    process that runs other work beside the kernels (a sweep's writer thread), OpenMP's default
+    (threads spin a while after each kernel, holding their core) takes that core from it; asleep,
+    a thread costs a wake-up of tens of microseconds per kernel, nothing beside a sweep's chunk of
+    10,000 configurations. Nothing changes under numba's other threading layers (TBB, workqueue).
+    """
+    if "OMP_WAIT_POLICY" in os.environ:
+        return False
+    os.environ["OMP_WAIT_POLICY"] = "PASSIVE"
+    return True
 
 
 def status() -> dict:
