@@ -170,3 +170,42 @@ def test_an_unreachable_scheduler_is_a_one_line_error(tmp_path, capsys):
         assert main([*argv, "--scheduler", f"tcp://127.0.0.1:{port}"]) == 1
     err = capsys.readouterr().err
     assert "cannot reach the Dask scheduler" in err and err.count("\n") == 1
+
+
+def test_results_come_straight_from_workers_the_client_reaches(robot, tmp_path, monkeypatch):
+    """Not relayed by the scheduler (its bytes in and out) where the client can connect to every worker."""
+    import socket
+
+    import dask
+    from distributed import Client
+
+    from jacserve.analysis import sweep_dask
+
+    with socket.socket() as s:  # a port nothing listens on
+        s.bind(("127.0.0.1", 0))
+        closed = f"tcp://127.0.0.1:{s.getsockname()[1]}"
+    r = robot("ur5")
+    spec = make_spec(r, samples=4000, seed=2, chunk=500, measures=("sigma_min", "rank"))
+    run_sweep(spec, tmp_path / "local.npz", r)
+    chosen = []
+    opened = sweep_dask._client
+
+    def recording(scheduler, cluster_):
+        client, local = opened(scheduler, cluster_)
+        close = client.close
+        client.close = lambda *a, **k: (chosen.append(client.direct_to_workers), close(*a, **k))[1]
+        return client, local
+
+    monkeypatch.setattr(sweep_dask, "_client", recording)
+    with cluster(tmp_path, 1) as (address, _):
+        with Client(address, timeout="30s") as client:
+            workers = list(client.scheduler_info()["workers"])
+            assert sweep_dask._reaches_workers(client, workers)
+            assert not sweep_dask._reaches_workers(client, [*workers, closed], timeout=2.0)
+            assert not sweep_dask._reaches_workers(client, [])
+        run_sweep(spec, tmp_path / "direct.npz", r, scheduler=address)
+        with dask.config.set({"distributed.client.direct-to-workers": False}):  # the user's choice stands
+            run_sweep(spec, tmp_path / "relayed.npz", r, scheduler=address)
+    assert chosen == [True, False]
+    _equal_files(tmp_path / "local.npz", tmp_path / "direct.npz")
+    _equal_files(tmp_path / "local.npz", tmp_path / "relayed.npz")

@@ -9,6 +9,10 @@ tasks per thread are in flight at once (the next one waits on the worker while t
 and the client writes each result as it comes (:class:`jacserve.analysis.sweep_store.SweepStore`),
 so its memory stays bounded by the tasks in flight.
 
+The client takes each result straight from its worker where it can connect to every worker (checked
+once, when the sweep starts; Dask's ``distributed.client.direct-to-workers``, where set, decides
+instead), else through the scheduler: relayed, a result costs the scheduler its bytes in and out.
+
 A worker that dies takes its tasks with it; the scheduler runs them again elsewhere (the results
 are the same wherever they run). A client that dies leaves ``OUT.parts`` with every chunk it wrote;
 ``--resume`` computes the rest.
@@ -30,6 +34,7 @@ __all__ = ["TASKS_PER_THREAD", "TASK_CONFIGURATIONS", "chunk_groups", "compute_c
 TASK_CONFIGURATIONS = 250_000  # configurations a task computes at most (about 0.25 s on one thread)
 TASKS_PER_THREAD = 4  # tasks per worker thread at least (balance), where the sweep is long enough
 _IN_FLIGHT = 2  # tasks submitted per worker thread ahead of the results
+_PROBE_S = 2.0  # seconds a worker has to accept a connection from the client (direct results)
 
 
 def chunk_groups(todo: list[int], chunk: int, threads: int) -> list[tuple[int, ...]]:
@@ -91,6 +96,22 @@ def _client(scheduler: str | None, cluster: str | None):
     return Client(local), local
 
 
+def _reaches_workers(client, addresses: list[str], timeout: float = _PROBE_S) -> bool:
+    """Whether this process connects to every worker at ``addresses`` (within ``timeout`` seconds each)."""
+    from distributed.comm import connect
+
+    async def probe() -> None:
+        for address in addresses:
+            comm = await connect(address, timeout=timeout, **client.connection_args)
+            await comm.close()
+
+    try:
+        client.sync(probe)
+    except Exception:  # unreachable (OSError, TimeoutError, a refused handshake): go through the scheduler
+        return False
+    return bool(addresses)
+
+
 def run_dask(spec, store, progress, scheduler: str | None, cluster: str | None) -> None:
     """Compute ``store.todo`` as Dask tasks; hand each chunk to ``store`` as its task's result comes."""
     from distributed import as_completed
@@ -98,6 +119,11 @@ def run_dask(spec, store, progress, scheduler: str | None, cluster: str | None) 
     client, local = _client(scheduler, cluster)
     try:
         info = client.scheduler_info()
+        if client.direct_to_workers is None:  # Dask's distributed.client.direct-to-workers left unset
+            # Results straight from the workers: relayed by the scheduler, each result costs the
+            # scheduler its bytes twice (in, out) and a hop; that is Dask's default for a client
+            # that cannot reach the workers, kept where this one cannot.
+            client.direct_to_workers = local is not None or _reaches_workers(client, list(info["workers"]))
         threads = sum(w.get("nthreads", 1) for w in info.get("workers", {}).values()) or 1
         pending = list(reversed(chunk_groups(store.todo, spec.chunk, threads)))
         remote_spec = client.scatter(spec, broadcast=True)
