@@ -6,8 +6,10 @@ are known beforehand the offset of every element is known, so here the layout co
 :class:`PlacedNpz` reserves each member's place in one file, slices are written in place as they
 are computed (``os.pwrite``, in any order, from any number of calls), and only the zip's local
 headers, CRC-32s and central directory are written at the end. A CRC-32 is kept running while a
-member is written front to back (no second pass); a member written out of order, or reopened after
-an interruption, is read back once at the end for it.
+member is written (no second pass): a slice written ahead of the front keeps its own CRC-32 until
+the front reaches it, and the two are then combined (:func:`crc32_combine`), so a member written in
+any order (a Dask cluster's) is never read back for it; only a member reopened after an
+interruption, or rewritten where it was written before, is read back once at the end.
 
 The archive is what ``np.savez`` writes, stored (no compression): one ``NAME.npy`` member per
 array with numpy's version 1.0 ``.npy`` header. Every member carries ZIP64 sizes and offsets (any
@@ -27,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Member", "PlacedNpz", "npy_header", "npz_bytes"]
+__all__ = ["Member", "PlacedNpz", "crc32_combine", "npy_header", "npz_bytes"]
 
 _LOCAL = struct.Struct("<IHHHHHIIIHH")  # local file header
 _CENTRAL = struct.Struct("<IHHHHHHIIIHHHHHII")  # central directory entry
@@ -42,6 +44,45 @@ _PERMISSIONS = 0o600 << 16  # what np.savez's members get
 _DOS_DATE = (0 << 9) | (1 << 5) | 1  # 1980-01-01 00:00: fixed, so the same sweep gives the same bytes
 _U32 = 0xFFFFFFFF
 _READ_BLOCK = 1 << 23  # bytes read at a time to compute a CRC-32 afterwards
+_CRC_POLY = 0xEDB88320  # CRC-32 (zlib's), reflected
+
+
+def _multmodp(a: int, b: int) -> int:
+    """``a b`` modulo the CRC-32 polynomial (both reflected, as zlib holds them)."""
+    m, p = 1 << 31, 0
+    while True:
+        if a & m:
+            p ^= b
+            if not a & (m - 1):
+                return p
+        m >>= 1
+        b = (b >> 1) ^ _CRC_POLY if b & 1 else b >> 1
+
+
+_X2N = [1 << 30]  # x^(2^k) modulo the polynomial, k = 0..31
+for _ in range(31):
+    _X2N.append(_multmodp(_X2N[-1], _X2N[-1]))
+
+
+@functools.lru_cache(maxsize=64)
+def _shift(nbytes: int) -> int:
+    """``x^(8 nbytes)`` modulo the polynomial: what a CRC-32 is multiplied by across ``nbytes``."""
+    p, k = 1 << 31, 3
+    while nbytes:
+        if nbytes & 1:
+            p = _multmodp(_X2N[k & 31], p)
+        nbytes >>= 1
+        k += 1
+    return p
+
+
+def crc32_combine(crc_a: int, crc_b: int, len_b: int) -> int:
+    """``zlib.crc32(a + b)`` from ``crc_a = zlib.crc32(a)``, ``crc_b = zlib.crc32(b)`` and ``len(b)``.
+
+    zlib's ``crc32_combine`` (not in Python's :mod:`zlib`): the CRC of ``a`` carried across
+    ``len(b)`` bytes of zeros, then ``b``'s added; a few microseconds for the usual lengths (cached).
+    """
+    return _multmodp(_shift(len_b), crc_a) ^ crc_b
 
 
 def npy_header(dtype, shape: Sequence[int]) -> bytes:
@@ -138,6 +179,7 @@ class PlacedNpz:
         self._members = {m.name: m for m in members}
         self._place: dict[str, tuple[int, int, int]] = {}  # name -> (local header, data, body size)
         self._running: dict[str, tuple[int, int] | None] = {}  # name -> (next data byte, CRC so far)
+        self._ahead: dict[str, dict[int, tuple[int, int]]] = {}  # name -> {start: (bytes, CRC)} past it
         self._row: dict[str, int] = {}  # name -> bytes per row
         offset = 0
         for m in members:
@@ -147,6 +189,7 @@ class PlacedNpz:
             self._place[m.name] = (offset, offset + local + len(head), len(head) + m.data_bytes)
             self._row[m.name] = int(np.prod(m.shape[1:], dtype=np.int64)) * np.dtype(m.dtype).itemsize
             self._running[m.name] = (0, zlib.crc32(head)) if checksums and not reopen else None
+            self._ahead[m.name] = {}
             offset += local + len(head) + m.data_bytes
         self._end = offset
         flags = os.O_RDWR | (0 if reopen else os.O_CREAT | os.O_TRUNC)
@@ -171,10 +214,24 @@ class PlacedNpz:
         written = 0
         while written < len(view):  # pwrite may write less than asked (large writes)
             written += os.pwrite(self._fd, view[written:], data + start + written)
-        running = self._running[name]
-        if running is not None:
-            in_order = running[0] == start
-            self._running[name] = (start + len(view), zlib.crc32(view, running[1])) if in_order else None
+        self._checksum(name, start, view)
+
+    def _checksum(self, name: str, start: int, view: memoryview) -> None:
+        """Take the data bytes ``view`` written at ``start`` into the member's running CRC-32."""
+        running, ahead = self._running[name], self._ahead[name]
+        if running is None:
+            return
+        front, crc = running
+        if start == front:
+            front, crc = front + len(view), zlib.crc32(view, crc)
+            while front in ahead:  # the slices written ahead that the front now reaches
+                size, piece = ahead.pop(front)
+                front, crc = front + size, crc32_combine(crc, piece, size)
+            self._running[name] = (front, crc)
+        elif start > front and start not in ahead:
+            ahead[start] = (len(view), zlib.crc32(view))
+        else:  # written before, here or over: read back at the end
+            self._running[name], self._ahead[name] = None, {}
 
     def read(self, name: str, row: int, count: int) -> np.ndarray:
         """``count`` rows of array ``name`` from row ``row`` (what :meth:`write` put there)."""
@@ -189,9 +246,9 @@ class PlacedNpz:
         m = self._members[name]
         _, data, size = self._place[name]
         running = self._running[name]
-        if running is not None and running[0] == m.data_bytes:
+        if running is not None and running[0] == m.data_bytes and not self._ahead[name]:
             return running[1]
-        start, crc = data - len(m.body_head()), 0  # read back: written out of order or reopened
+        start, crc = data - len(m.body_head()), 0  # read back: reopened, or written over (a slice left ahead)
         for at in range(start, start + size, _READ_BLOCK):
             crc = zlib.crc32(os.pread(self._fd, min(_READ_BLOCK, start + size - at), at), crc)
         return crc
