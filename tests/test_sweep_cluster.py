@@ -209,3 +209,25 @@ def test_results_come_straight_from_workers_the_client_reaches(robot, tmp_path, 
     assert chosen == [True, False]
     _equal_files(tmp_path / "local.npz", tmp_path / "direct.npz")
     _equal_files(tmp_path / "local.npz", tmp_path / "relayed.npz")
+
+
+def test_a_task_result_packed_and_unpacked_is_each_chunk_bit_for_bit(robot):
+    """One array a key on the wire (a few frames, not a few per chunk), the chunks' arrays unchanged."""
+    from distributed.protocol import deserialize, serialize
+
+    from jacserve.analysis import sweep_dask
+    from jacserve.analysis.sweep_chunk import compute_chunk
+
+    r = robot("ur5")
+    spec = make_spec(r, samples=4300, seed=5, chunk=1000, measures=("sigma_min", "rank", "det"))
+    chunks = (2, 3, 4)  # the last one shorter (300 configurations)
+    header, frames = serialize(sweep_dask.compute_task(spec, chunks))
+    keys = len(compute_chunk(spec, 0)) - 1  # the arrays of a chunk's result (its index stays home)
+    assert len(frames) <= keys + 2 < len(chunks) * keys  # one frame a key, not one a chunk and a key
+    for c, got in zip(chunks, sweep_dask.unpack(*deserialize(header, frames)), strict=True):
+        want = compute_chunk(spec, c)
+        del want["index"]
+        assert got.keys() == want.keys()
+        for k in want:
+            assert got[k].dtype == want[k].dtype and got[k].shape == want[k].shape, k
+            assert got[k].tobytes() == want[k].tobytes(), k  # bit for bit, NaN and -0.0 included
