@@ -27,12 +27,15 @@ with 8e6).
 With ``--cluster R`` it starts a ``dask scheduler`` and one-thread ``dask worker`` processes on
 127.0.0.1 (as a real cluster is run, :func:`cluster_figures`) and times, in ``R`` interleaved rounds,
 the same sweep in this process, on one worker and on two, and checks the outputs are equal bit for
-bit.
+bit. Beside each run's seconds it keeps the CPU seconds (user + system) each process spent on it:
+this one (the client, which writes the output), the scheduler, and each worker with its nanny, the
+steadier figure on a busy machine and what shows where two workers' time goes.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import platform
@@ -224,6 +227,21 @@ class _Cluster:
         with Client(self.address, timeout="60s") as client:
             client.wait_for_workers(workers, timeout=120)
 
+    def cpu(self) -> dict[str, float]:
+        """CPU seconds (user + system) so far of the scheduler and of each worker with its nanny."""
+        import psutil  # a dependency of distributed
+
+        out = {}
+        for i, p in enumerate(self.procs):
+            proc = psutil.Process(p.pid)
+            seconds = 0.0
+            for q in (proc, *proc.children(recursive=True)):
+                with contextlib.suppress(psutil.NoSuchProcess):
+                    t = q.cpu_times()
+                    seconds += t.user + t.system
+            out["scheduler" if i == 0 else f"worker {i}"] = seconds
+        return out
+
     def close(self) -> None:
         for p in reversed(self.procs):
             if p.poll() is None:
@@ -245,6 +263,7 @@ def cluster_figures(model: str, samples: int, chunk: int, measures, rounds: int)
     spec = make_spec(robot, samples=samples, seed=0, chunk=chunk, measures=measures)
     warm = make_spec(robot, samples=4 * chunk, seed=1, chunk=chunk, measures=measures)
     times: dict[str, list[float]] = {}
+    cpu: dict[str, dict[str, list[float]]] = {}  # run -> process -> CPU seconds of each round
     with tempfile.TemporaryDirectory() as tmp:
         clusters = {}
         try:
@@ -255,10 +274,14 @@ def cluster_figures(model: str, samples: int, chunk: int, measures, rounds: int)
                 run_sweep(warm, Path(tmp, "w.npz"), robot, scheduler=c.address)
             for _ in range(rounds):
                 for name, c in {"local": None, **clusters}.items():
+                    before = {"client": time.process_time(), **(c.cpu() if c else {})}
                     t0 = time.perf_counter()
                     kwargs = {"scheduler": c.address} if c else {}
                     run_sweep(spec, Path(tmp, f"{name.split()[0]}.npz"), robot, **kwargs)
                     times.setdefault(name, []).append(time.perf_counter() - t0)
+                    after = {"client": time.process_time(), **(c.cpu() if c else {})}
+                    for proc, seconds in after.items():
+                        cpu.setdefault(name, {}).setdefault(proc, []).append(seconds - before[proc])
             a = np.load(Path(tmp, "local.npz"))
             equal = all(
                 all(np.array_equal(a[k], b[k]) for k in a.files)
@@ -277,6 +300,7 @@ def cluster_figures(model: str, samples: int, chunk: int, measures, rounds: int)
         "equal_bit_for_bit": equal,
         "load_average": os.getloadavg(),
         "seconds": {k: {"best": min(v), "median": float(np.median(v)), "all": v} for k, v in times.items()},
+        "cpu_seconds_median": {k: {p: float(np.median(v)) for p, v in d.items()} for k, d in cpu.items()},
         "rates": {k: samples / v for k, v in best.items()},
         "two_workers_over_local": best["local"] / best["2 workers"],
         "two_workers_over_one": best["1 worker"] / best["2 workers"],
@@ -290,7 +314,11 @@ def _print_cluster(fig: dict) -> None:
     )
     for name, s in fig["seconds"].items():
         rate = fig["rates"][name]
-        print(f"  {name:10s} {s['best']:7.3g} s / {s['median']:7.3g} s  {rate:9.3g} configurations/s")
+        procs = ", ".join(f"{p} {v:.2f}" for p, v in fig.get("cpu_seconds_median", {}).get(name, {}).items())
+        print(
+            f"  {name:10s} {s['best']:7.3g} s / {s['median']:7.3g} s  {rate:9.3g} configurations/s"
+            f"  CPU s (median): {procs}"
+        )
     print(
         f"  2 workers / local {fig['two_workers_over_local']:.2f}, 2 workers / 1 worker "
         f"{fig['two_workers_over_one']:.2f}; outputs equal bit for bit: {fig['equal_bit_for_bit']}"
