@@ -124,6 +124,44 @@ def test_a_running_scheduler_gives_the_local_numbers_and_survives_a_killed_worke
     assert not (tmp_path / "dask.npz.parts").exists()
 
 
+def test_a_killed_worker_is_survived_after_dasks_memory_manager_has_run(robot, tmp_path):
+    """Nothing the tasks need lives only on a worker: Dask's active memory manager drops extra replicas.
+
+    Every 2 s by default (``ReduceReplicas``), so data scattered to every worker soon has one copy; a
+    sweep whose tasks depended on scattered data was cancelled when the worker holding it died. Here
+    the manager runs at once, no key but the sweep's own results may be held, and the worker holding
+    the most keys is killed: the sweep still ends with the local numbers.
+    """
+    from distributed import default_client
+
+    r = robot("ur5")
+    spec = make_spec(r, samples=24_000, seed=11, chunk=500, measures=("sigma_min", "rank", "det"))
+    run_sweep(spec, tmp_path / "local.npz", r)
+    with cluster(tmp_path, 2) as (address, workers):
+        by_pid = {w.pid: w for w in workers}
+        killed, foreign = [], []
+
+        def kill_one(done, total):
+            if killed:
+                return
+            watcher = default_client()  # the sweep's own client
+            watcher.amm.run_once()
+            held = watcher.who_has()
+            foreign.extend(k for k in held if not str(k).startswith("jacserve-chunks-"))
+            pids = watcher.run(os.getpid)  # worker address -> its process id
+            counts = {a: sum(a in holders for holders in held.values()) for a in pids}
+            victim = by_pid[pids[max(counts, key=counts.get)]]
+            victim.send_signal(signal.SIGKILL)
+            victim.wait(timeout=20)
+            killed.append(done)
+
+        run_sweep(spec, tmp_path / "dask.npz", r, scheduler=address, progress=kill_one)
+        assert killed and killed[0] < spec.n_chunks
+        assert sum(w.poll() is None for w in workers) == 1
+    assert foreign == []  # no scattered data: every task can be recomputed from its own spec
+    _equal_files(tmp_path / "local.npz", tmp_path / "dask.npz")
+
+
 def test_resume_on_the_cluster_finishes_a_sweep_whose_client_died(robot, tmp_path):
     r = robot("ur5")
     argv = ["sweep", "ur5", "--samples", "400000", "--chunk", "1000", "--seed", "3"]

@@ -158,14 +158,16 @@ def run_dask(spec, store, progress, scheduler: str | None, cluster: str | None) 
             client.direct_to_workers = local is not None or _reaches_workers(client, list(info["workers"]))
         threads = sum(w.get("nthreads", 1) for w in info.get("workers", {}).values()) or 1
         pending = list(reversed(chunk_groups(store.todo, spec.chunk, threads)))
-        remote_spec = client.scatter(spec, broadcast=True)
+        # The spec goes by value in every task (a few kB pickled), not scattered: scattered data
+        # cannot be recomputed, and Dask's active memory manager drops a broadcast's extra
+        # replicas within seconds, so a killed worker that held the last one cancelled every task.
         running = as_completed()
         done = spec.n_chunks - len(store.todo)
         prefix = f"jacserve-chunks-{spec.key()[:12]}"
 
         def submit() -> None:
             group = pending.pop()
-            fut = client.submit(compute_task, remote_spec, group, key=f"{prefix}-{group[0]}-{group[-1]}")
+            fut = client.submit(compute_task, spec, group, key=f"{prefix}-{group[0]}-{group[-1]}")
             running.add(fut)
 
         for _ in range(min(_IN_FLIGHT * threads, len(pending))):
