@@ -155,6 +155,17 @@ def test_sweep_errors_are_one_line(tmp_path, capsys, argv, needle):
     assert needle in err and err.count("\n") == 1
 
 
+def test_measure_all_is_every_measure_by_name(tmp_path):
+    names = "manipulability,sigma_min,sigma_max,condition,inverse_condition,rank,det,"
+    names += "manipulability_translation,manipulability_rotation"
+    argv = ["sweep", "planar-2r", "--samples", "300", "--chunk", "100", "--seed", "5"]
+    assert main([*argv, "--measure", "all", "--out", str(tmp_path / "all.npz")]) == 0
+    assert main([*argv, "--measure", names, "--out", str(tmp_path / "named.npz")]) == 0
+    with np.load(tmp_path / "all.npz") as a, np.load(tmp_path / "named.npz") as b:
+        assert a.files == b.files and set(names.split(",")) <= set(a.files)
+        assert all(a[k].dtype == b[k].dtype and a[k].tobytes() == b[k].tobytes() for k in a.files)
+
+
 def test_sweep_refuses_a_missing_directory_and_a_huge_grid(robot, tmp_path):
     r = robot("planar-2r")
     spec = make_spec(r, rows="vx,vy", grid=parse_grid(r, "joint1=0:1:2,joint2=0:1:2"), chunk=2)

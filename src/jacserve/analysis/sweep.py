@@ -220,10 +220,12 @@ def make_spec(
     if grid is not None and int(np.prod([float(g[3]) for g in grid])) > _MAX_CONFIGURATIONS:
         raise InputError("the --grid has more than 1e12 configurations; use fewer points per joint")
     measures = tuple(dict.fromkeys(m.strip() for m in measures if m.strip()))
+    if measures == ("all",):  # every measure, in MEASURES' order
+        measures = MEASURES
     unknown = [m for m in measures if m not in MEASURES]
     if unknown or not measures:
         raise InputError(
-            f"unknown measure {unknown[0] if unknown else ''!r}; measures: {', '.join(MEASURES)}"
+            f"unknown measure {unknown[0] if unknown else ''!r}; measures: {', '.join(MEASURES)}, or all"
         )
     frame = robot.resolve_frame(frame)
     select_rows(rows, Form.CONVENTIONAL)  # validate early

@@ -221,7 +221,7 @@ def _add_sweep(sub) -> None:
         "--measure",
         default="manipulability,sigma_min,condition,rank",
         help="comma-separated: manipulability, sigma_min, sigma_max, condition, inverse_condition, "
-        "rank, det, manipulability_translation, manipulability_rotation "
+        "rank, det, manipulability_translation, manipulability_rotation; or all "
         "(default: manipulability,sigma_min,condition,rank)",
     )
     p.add_argument("--out", required=True, help="RESULT.npz or RESULT.parquet")
