@@ -50,6 +50,7 @@ Measures: ``manipulability`` (product of singular values), ``sigma_min``, ``sigm
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import shutil
@@ -157,16 +158,26 @@ class SweepSpec:
         base = np.asarray(self.q, dtype=float)
         if self.grid is None:
             rng = np.random.default_rng([self.seed, c])
-            lo, hi = np.asarray(self.lower), np.asarray(self.upper)
             Q = rng.random((stop - start, base.size))
-            Q *= hi - lo  # lo + (hi - lo) r, in place: the same values, no temporaries
-            Q += lo
+            span, lo = _tiled_range(self.lower, self.upper, stop - start)
+            flat = Q.reshape(-1)  # lo + (hi - lo) r, in place, element by element: the same values
+            flat *= span  # as broadcasting (hi - lo) over the rows, without its inner loop of n
+            flat += lo
             return idx, Q
         Q = np.tile(base, (stop - start, 1))
         counts = [g[3] for g in self.grid]
         for (joint, a, b, n), k in zip(self.grid, np.unravel_index(idx, counts)):
             Q[:, joint] = a + (b - a) * k / (n - 1) if n > 1 else a
         return idx, Q
+
+
+@functools.lru_cache(maxsize=8)
+def _tiled_range(lower: tuple, upper: tuple, rows: int) -> tuple[np.ndarray, np.ndarray]:
+    """``hi - lo`` and ``lo`` repeated for ``rows`` configurations, flat (read-only, kept for reuse)."""
+    lo = np.asarray(lower, dtype=float)
+    span, low = np.tile(np.asarray(upper, dtype=float) - lo, rows), np.tile(lo, rows)
+    span.flags.writeable = low.flags.writeable = False
+    return span, low
 
 
 def parse_grid(robot, text: str, degrees: bool = False) -> tuple[tuple[int, float, float, int], ...]:
