@@ -14,6 +14,8 @@ import signal
 import subprocess
 import sys
 import time
+import zipfile
+import zlib
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -86,6 +88,8 @@ def cluster(tmp_path: Path, workers: int):
 
 
 def _equal_files(a: Path, b: Path) -> None:
+    with zipfile.ZipFile(b) as z:
+        assert z.testzip() is None  # zipfile checks every member's bytes against its CRC-32
     with np.load(a) as x, np.load(b) as y:
         assert x.files == y.files
         for k in x.files:
@@ -261,11 +265,62 @@ def test_a_task_result_packed_and_unpacked_is_each_chunk_bit_for_bit(robot):
     chunks = (2, 3, 4)  # the last one shorter (300 configurations)
     header, frames = serialize(sweep_dask.compute_task(spec, chunks))
     keys = len(compute_chunk(spec, 0)) - 1  # the arrays of a chunk's result (its index stays home)
-    assert len(frames) <= keys + 2 < len(chunks) * keys  # one frame a key, not one a chunk and a key
+    assert len(frames) <= keys + 3 < len(chunks) * keys  # one frame a key, not one a chunk and a key
     for c, got in zip(chunks, sweep_dask.unpack(*deserialize(header, frames)), strict=True):
         want = compute_chunk(spec, c)
         del want["index"]
+        del got["crc"]  # checked below
         assert got.keys() == want.keys()
         for k in want:
             assert got[k].dtype == want[k].dtype and got[k].shape == want[k].shape, k
             assert got[k].tobytes() == want[k].tobytes(), k  # bit for bit, NaN and -0.0 included
+
+
+def test_a_task_sends_zlib_s_crc32_of_each_array_a_chunk_writes(robot):
+    """The CRC-32s the output's checksums take from the workers: of each chunk's index, q and measures."""
+    from jacserve.analysis import sweep_dask
+    from jacserve.analysis.sweep_chunk import compute_chunk
+
+    r = robot("ur5")
+    spec = make_spec(r, samples=4300, seed=5, chunk=1000, measures=("sigma_min", "rank", "det"))
+    chunks = (2, 3, 4)
+    results = sweep_dask.unpack(*sweep_dask.compute_task(spec, chunks))
+    for c, got in zip(chunks, results, strict=True):
+        index, Q = spec.configurations(c)
+        local = compute_chunk(spec, c)
+        want = [zlib.crc32(index.astype(np.int64).tobytes()), zlib.crc32(Q.tobytes())]
+        want += [zlib.crc32(local[m].tobytes()) for m in spec.measures]
+        assert [int(x) for x in got["crc"]] == want
+
+
+def test_a_result_corrupted_on_its_way_fails_the_output_s_crc32(robot, tmp_path, monkeypatch):
+    """The checksums come from the workers: bytes changed after them are caught, not certified."""
+    from jacserve.analysis import sweep_dask
+
+    r = robot("ur5")
+    spec = make_spec(r, samples=6000, seed=2, chunk=1000, measures=("sigma_min", "rank"))
+    unpack = sweep_dask.unpack
+
+    def corrupted(*packed):
+        results = unpack(*packed)
+        results[0]["sigma_min"] = results[0]["sigma_min"].copy()
+        results[0]["sigma_min"][7] += 1.0  # one value of each task, after its worker's CRC-32
+        return results
+
+    monkeypatch.setattr(sweep_dask, "unpack", corrupted)
+    with cluster(tmp_path, 1) as (address, _):
+        run_sweep(spec, tmp_path / "dask.npz", r, scheduler=address)
+    with zipfile.ZipFile(tmp_path / "dask.npz") as z:
+        assert z.testzip() == "sigma_min.npy"  # the first member whose bytes fail their CRC-32
+        bad = [n for n in z.namelist() if n != "sigma_min.npy" and _fails_crc(z, n)]
+    assert bad == []
+    with pytest.raises(zipfile.BadZipFile, match="CRC"), np.load(tmp_path / "dask.npz") as d:
+        d["sigma_min"]
+
+
+def _fails_crc(z: zipfile.ZipFile, name: str) -> bool:
+    try:
+        z.read(name)
+    except zipfile.BadZipFile:
+        return True
+    return False

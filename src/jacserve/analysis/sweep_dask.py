@@ -24,10 +24,12 @@ need jacserve, ``pip install 'jacserve[dask]'``, but not the model's files).
 from __future__ import annotations
 
 import os
+import zlib
 
 import numpy as np
 
 from ..core.errors import InputError
+from .sweep_store import written
 
 __all__ = [
     "TASKS_PER_THREAD",
@@ -60,43 +62,63 @@ def chunk_groups(todo: list[int], chunk: int, threads: int) -> list[tuple[int, .
     return groups
 
 
-def compute_chunks(spec, chunks: tuple[int, ...]) -> list[dict]:
+def compute_chunks(spec, chunks: tuple[int, ...]) -> tuple[list[dict], np.ndarray]:
     """The task: :func:`jacserve.analysis.sweep.compute_chunk` of each chunk, kernels on one thread.
 
-    Each result goes back without its ``index`` (the client knows it: ``c * chunk, …``).
+    Returns the results, each without its ``index`` (the client knows it: ``c * chunk, …``), and
+    ``crcs[i, j]``: the CRC-32 of the bytes chunk ``i`` writes into the output's array
+    ``written(spec)[j]`` (its configurations ``q`` included, which the client regenerates rather
+    than receives): the client writes them into the ``.npz``'s checksums as they are, so the bytes
+    are checked from where they were computed to the file, and the client does not read them for it.
     """
     from ..kinematics import fast
-    from .sweep_chunk import compute_chunk
+    from .sweep_chunk import compute_with_q
 
+    names = written(spec)  # index, q, the measures
     with fast.limited_threads(1):
-        results = [compute_chunk(spec, c) for c in chunks]
-    for r in results:
+        results = [compute_with_q(spec, c) for c in chunks]
+    crcs = np.zeros((len(chunks), len(names)), dtype=np.int64)
+    for i, (r, Q) in enumerate(results):
+        for j, name in enumerate(names):
+            crcs[i, j] = zlib.crc32(np.ascontiguousarray(Q if name == "q" else r[name]))
         del r["index"]
-    return results
+    return [r for r, _ in results], crcs
 
 
-def compute_task(spec, chunks: tuple[int, ...]) -> tuple[list[str], np.ndarray, dict[str, np.ndarray]]:
+def compute_task(
+    spec, chunks: tuple[int, ...]
+) -> tuple[list[str], np.ndarray, dict[str, np.ndarray], np.ndarray]:
     """The task as sent: :func:`compute_chunks`, each array concatenated over the chunks.
 
-    Returns ``(keys, sizes, packed)``: ``packed[k]`` the chunks' ``k`` one after the other,
-    ``sizes[i, j]`` the length of chunk ``i``'s ``keys[j]``. One array a key, not one a chunk and a
-    key: a result of 25 chunks goes as 23 frames instead of 527, which cost the worker 9 ms to
-    serialize and the client 4 ms to take apart (:func:`unpack` gives back the chunks' arrays as
-    views, the same values bit for bit).
+    Returns ``(keys, sizes, packed, crcs)``: ``packed[k]`` the chunks' ``k`` one after the other,
+    ``sizes[i, j]`` the length of chunk ``i``'s ``keys[j]``, ``crcs`` :func:`compute_chunks`'.
+    One array a key, not one a chunk and a key: a result of 25 chunks goes as 24 frames instead of
+    527, which cost the worker 9 ms to serialize and the client 4 ms to take apart
+    (:func:`unpack` gives back the chunks' arrays as views, the same values bit for bit).
     """
-    results = compute_chunks(spec, chunks)
+    results, crcs = compute_chunks(spec, chunks)
     keys = list(results[0])
     sizes = np.array([[len(r[k]) for k in keys] for r in results], dtype=np.int64).reshape(-1, len(keys))
-    return keys, sizes, {k: np.concatenate([r[k] for r in results]) for k in keys}
+    return keys, sizes, {k: np.concatenate([r[k] for r in results]) for k in keys}, crcs
 
 
-def unpack(keys: list[str], sizes: np.ndarray, packed: dict[str, np.ndarray]) -> list[dict]:
-    """The per-chunk results of :func:`compute_task`'s packed ones (views into them)."""
+def unpack(
+    keys: list[str], sizes: np.ndarray, packed: dict[str, np.ndarray], crcs: np.ndarray | None = None
+) -> list[dict]:
+    """The per-chunk results of :func:`compute_task`'s packed ones (views into them).
+
+    With ``crcs``, each chunk's result also holds ``"crc"``: its row of ``crcs``, the CRC-32s of
+    what it writes (:func:`jacserve.analysis.sweep_store.written`'s arrays, in that order).
+    """
     ends = np.cumsum(sizes, axis=0)
-    return [
+    out = [
         {k: packed[k][ends[i, j] - sizes[i, j] : ends[i, j]] for j, k in enumerate(keys)}
         for i in range(len(sizes))
     ]
+    if crcs is not None:
+        for r, row in zip(out, crcs, strict=True):
+            r["crc"] = row
+    return out
 
 
 def _client(scheduler: str | None, cluster: str | None):

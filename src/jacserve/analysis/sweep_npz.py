@@ -76,13 +76,31 @@ def _shift(nbytes: int) -> int:
     return p
 
 
+@functools.lru_cache(maxsize=64)
+def _shift_tables(nbytes: int) -> tuple[tuple[int, ...], ...]:
+    """``_multmodp(_shift(nbytes), c)`` for each byte of ``c`` apart: four tables of 256 (linear in ``c``)."""
+    p = _shift(nbytes)
+    basis = [_multmodp(p, 1 << bit) for bit in range(32)]
+    tables = []
+    for k in range(4):
+        t = [0] * 256
+        for v in range(1, 256):
+            low = v & -v  # v's lowest set bit: t[v] = t[v without it] ^ its image
+            t[v] = t[v ^ low] ^ basis[8 * k + low.bit_length() - 1]
+        tables.append(tuple(t))
+    return tuple(tables)
+
+
 def crc32_combine(crc_a: int, crc_b: int, len_b: int) -> int:
     """``zlib.crc32(a + b)`` from ``crc_a = zlib.crc32(a)``, ``crc_b = zlib.crc32(b)`` and ``len(b)``.
 
     zlib's ``crc32_combine`` (not in Python's :mod:`zlib`): the CRC of ``a`` carried across
-    ``len(b)`` bytes of zeros, then ``b``'s added; a few microseconds for the usual lengths (cached).
+    ``len(b)`` bytes of zeros, then ``b``'s added; a microsecond for a length seen before (its
+    tables cached: the carrying is linear, one table lookup a byte of ``crc_a``).
     """
-    return _multmodp(_shift(len_b), crc_a) ^ crc_b
+    t0, t1, t2, t3 = _shift_tables(len_b)
+    a = crc_a & _U32
+    return t0[a & 0xFF] ^ t1[(a >> 8) & 0xFF] ^ t2[(a >> 16) & 0xFF] ^ t3[a >> 24] ^ crc_b
 
 
 def npy_header(dtype, shape: Sequence[int]) -> bytes:
@@ -202,9 +220,17 @@ class PlacedNpz:
             for m in members:  # the headers (final CRCs come at the end) and the fixed contents
                 os.pwrite(self._fd, m.body_head(), self._place[m.name][1] - len(m.body_head()))
 
-    def write(self, name: str, row: int, values: np.ndarray) -> None:
-        """Write ``values`` (rows of array ``name``, its dtype) starting at row ``row``."""
+    def write(self, name: str, row: int, values: np.ndarray, crc: int | None = None) -> None:
+        """Write ``values`` (rows of array ``name``, its dtype) starting at row ``row``.
+
+        ``crc``: the CRC-32 of ``values``' bytes where the caller has it (computed where they were
+        made, a Dask worker): taken into the member's CRC as it is, not computed again here. Bytes
+        that differ from the ones it was computed on then make the member fail its CRC-32 check
+        (``np.load``, :mod:`zipfile`, ``unzip -t``): corrupted on the way, they are not certified.
+        """
         m = self._members[name]
+        if crc is not None and np.asarray(values).dtype != m.dtype:
+            crc = None  # converted here: not the bytes it was computed on
         values = np.ascontiguousarray(values, dtype=m.dtype)
         _, data, _ = self._place[name]
         start = row * self._row[name]
@@ -214,22 +240,26 @@ class PlacedNpz:
         written = 0
         while written < len(view):  # pwrite may write less than asked (large writes)
             written += os.pwrite(self._fd, view[written:], data + start + written)
-        self._checksum(name, start, view)
+        self._checksum(name, start, view, crc)
 
-    def _checksum(self, name: str, start: int, view: memoryview) -> None:
-        """Take the data bytes ``view`` written at ``start`` into the member's running CRC-32."""
+    def _checksum(self, name: str, start: int, view: memoryview, crc_view: int | None = None) -> None:
+        """Take the bytes ``view`` written at ``start`` (CRC-32 ``crc_view`` if known) into the member's."""
         running, ahead = self._running[name], self._ahead[name]
         if running is None:
             return
         front, crc = running
         if start == front:
-            front, crc = front + len(view), zlib.crc32(view, crc)
+            if crc_view is None:
+                crc = zlib.crc32(view, crc)
+            else:
+                crc = crc32_combine(crc, crc_view, len(view))
+            front += len(view)
             while front in ahead:  # the slices written ahead that the front now reaches
                 size, piece = ahead.pop(front)
                 front, crc = front + size, crc32_combine(crc, piece, size)
             self._running[name] = (front, crc)
         elif start > front and start not in ahead:
-            ahead[start] = (len(view), zlib.crc32(view))
+            ahead[start] = (len(view), zlib.crc32(view) if crc_view is None else crc_view)
         else:  # written before, here or over: read back at the end
             self._running[name], self._ahead[name] = None, {}
 

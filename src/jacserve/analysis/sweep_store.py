@@ -38,7 +38,7 @@ from ..core.errors import InputError
 from .sweep_npz import Member, PlacedNpz, npz_bytes
 from .sweep_summary import Summary, chunk_summary
 
-__all__ = ["COLUMNS", "QUEUED", "ROW_GROUP", "SweepStore", "columns_bytes", "marker", "parts_dir"]
+__all__ = ["COLUMNS", "QUEUED", "ROW_GROUP", "SweepStore", "columns_bytes", "marker", "parts_dir", "written"]
 
 COLUMNS = "columns.npz"
 ROW_GROUP = 1 << 17  # Parquet rows per row group at least (the last one may be shorter)
@@ -65,6 +65,11 @@ def _members(spec, names: list[str], meta: str) -> list[Member]:
     cols = [Member("index", np.int64, (spec.total,)), Member("q", np.float64, (spec.total, len(names)))]
     cols += [Member(m, np.int64 if m == "rank" else np.float64, (spec.total,)) for m in spec.measures]
     return sorted([*cols, Member("spec", content=buf.getvalue())], key=lambda m: m.name)  # as np.savez
+
+
+def written(spec) -> list[str]:
+    """The arrays of ``columns.npz`` a chunk fills, in a result's ``"crc"`` order: index, q, the measures."""
+    return ["index", "q", *spec.measures]
 
 
 def columns_bytes(spec) -> int:
@@ -142,14 +147,18 @@ class SweepStore:
 
     # -------------------------------------------------------------------------------- writing
     def _write_values(self, c: int, result: dict, Q: np.ndarray) -> None:
-        row = c * self.spec.chunk
-        self._columns.write("index", row, result["index"])
-        self._columns.write("q", row, Q)
-        for m in self.spec.measures:
-            self._columns.write(m, row, result[m])
+        """Chunk ``c``'s values in place; ``result["crc"]``, where given, their CRC-32s (see :meth:`add`)."""
+        row, crcs = c * self.spec.chunk, result.get("crc")
+        for j, name in enumerate(written(self.spec)):
+            values = Q if name == "q" else result[name]
+            self._columns.write(name, row, values, None if crcs is None else int(crcs[j]))
 
     def add(self, c: int, result: dict[str, np.ndarray], Q: np.ndarray | None = None) -> None:
         """Take chunk ``c``: ``result`` of ``compute_chunk``, ``Q`` its configurations (None: regenerated).
+
+        ``result["crc"]`` (optional): the CRC-32s of the bytes the chunk writes, in :func:`written`'s
+        order, computed where the values were (a Dask worker's): the ``.npz``'s checksums take them
+        as they are (:meth:`jacserve.analysis.sweep_npz.PlacedNpz.write`).
 
         The chunk is written by the store's writer thread while the caller computes the next one
         (at most :data:`QUEUED` chunks wait, or a row group's for a ``.parquet`` output); an error
