@@ -254,11 +254,15 @@ def test_results_come_straight_from_workers_the_client_reaches(robot, tmp_path, 
 
 
 def test_a_task_result_packed_and_unpacked_is_each_chunk_bit_for_bit(robot):
-    """One array a key on the wire (a few frames, not a few per chunk), the chunks' arrays unchanged."""
+    """One array a key on the wire (a few frames, not a few per chunk), the chunks' arrays unchanged.
+
+    Each chunk's values, and its share of the summary as the client would make it from the chunk.
+    """
     from distributed.protocol import deserialize, serialize
 
     from jacserve.analysis import sweep_dask
     from jacserve.analysis.sweep_chunk import compute_chunk
+    from jacserve.analysis.sweep_summary import chunk_summary
 
     r = robot("ur5")
     spec = make_spec(r, samples=4300, seed=5, chunk=1000, measures=("sigma_min", "rank", "det"))
@@ -267,9 +271,11 @@ def test_a_task_result_packed_and_unpacked_is_each_chunk_bit_for_bit(robot):
     keys = len(compute_chunk(spec, 0)) - 1  # the arrays of a chunk's result (its index stays home)
     assert len(frames) <= keys + 3 < len(chunks) * keys  # one frame a key, not one a chunk and a key
     for c, got in zip(chunks, sweep_dask.unpack(*deserialize(header, frames)), strict=True):
-        want = compute_chunk(spec, c)
-        del want["index"]
-        del got["crc"]  # checked below
+        whole = compute_chunk(spec, c)
+        want = {m: whole[m] for m in spec.measures}  # the values; the rest reduced on the worker:
+        want |= {f"summary:{k}": v for k, v in chunk_summary(spec, whole).items()}
+        got |= {f"summary:{k}": v for k, v in got.pop("summary").items()}
+        del got["crc"]  # test_a_task_sends_zlib_s_crc32_of_each_array_a_chunk_writes
         assert got.keys() == want.keys()
         for k in want:
             assert got[k].dtype == want[k].dtype and got[k].shape == want[k].shape, k

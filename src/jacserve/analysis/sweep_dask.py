@@ -65,14 +65,18 @@ def chunk_groups(todo: list[int], chunk: int, threads: int) -> list[tuple[int, .
 def compute_chunks(spec, chunks: tuple[int, ...]) -> tuple[list[dict], np.ndarray]:
     """The task: :func:`jacserve.analysis.sweep.compute_chunk` of each chunk, kernels on one thread.
 
-    Returns the results, each without its ``index`` (the client knows it: ``c * chunk, …``), and
-    ``crcs[i, j]``: the CRC-32 of the bytes chunk ``i`` writes into the output's array
+    Returns the results, each without its ``index`` (the client knows it: ``c * chunk, …``) and
+    with its share of the summary in place of the sample and the closest configurations it is made
+    of (``summary:KEY`` for each key of :func:`jacserve.analysis.sweep_summary.chunk_summary`, its
+    ``sample`` flat): reduced here, the client does not read a chunk's measures for their
+    extremes. And ``crcs[i, j]``: the CRC-32 of the bytes chunk ``i`` writes into the output's array
     ``written(spec)[j]`` (its configurations ``q`` included, which the client regenerates rather
     than receives): the client writes them into the ``.npz``'s checksums as they are, so the bytes
     are checked from where they were computed to the file, and the client does not read them for it.
     """
     from ..kinematics import fast
     from .sweep_chunk import compute_with_q
+    from .sweep_summary import chunk_summary
 
     names = written(spec)  # index, q, the measures
     with fast.limited_threads(1):
@@ -82,6 +86,11 @@ def compute_chunks(spec, chunks: tuple[int, ...]) -> tuple[list[dict], np.ndarra
         for j, name in enumerate(names):
             crcs[i, j] = zlib.crc32(np.ascontiguousarray(Q if name == "q" else r[name]))
         del r["index"]
+        part = chunk_summary(spec, r)
+        for key in [k for k in r if k.startswith(("sample:", "smallest:"))]:
+            del r[key]
+        part["sample"] = part["sample"].reshape(-1)
+        r.update({f"summary:{k}": v for k, v in part.items()})
     return [r for r, _ in results], crcs
 
 
@@ -108,13 +117,20 @@ def unpack(
     """The per-chunk results of :func:`compute_task`'s packed ones (views into them).
 
     With ``crcs``, each chunk's result also holds ``"crc"``: its row of ``crcs``, the CRC-32s of
-    what it writes (:func:`jacserve.analysis.sweep_store.written`'s arrays, in that order).
+    what it writes (:func:`jacserve.analysis.sweep_store.written`'s arrays, in that order). A
+    chunk's ``summary:KEY`` arrays become ``"summary"``: its
+    :func:`jacserve.analysis.sweep_summary.chunk_summary`, as the store takes it.
     """
     ends = np.cumsum(sizes, axis=0)
     out = [
         {k: packed[k][ends[i, j] - sizes[i, j] : ends[i, j]] for j, k in enumerate(keys)}
         for i in range(len(sizes))
     ]
+    for r in out:
+        part = {k.removeprefix("summary:"): r.pop(k) for k in [k for k in r if k.startswith("summary:")]}
+        if part:
+            part["sample"] = part["sample"].reshape(len(part["lo"]), -1)
+            r["summary"] = part
     if crcs is not None:
         for r, row in zip(out, crcs, strict=True):
             r["crc"] = row

@@ -158,7 +158,8 @@ class SweepStore:
 
         ``result["crc"]`` (optional): the CRC-32s of the bytes the chunk writes, in :func:`written`'s
         order, computed where the values were (a Dask worker's): the ``.npz``'s checksums take them
-        as they are (:meth:`jacserve.analysis.sweep_npz.PlacedNpz.write`).
+        as they are (:meth:`jacserve.analysis.sweep_npz.PlacedNpz.write`); ``result["summary"]``
+        (optional): its :func:`jacserve.analysis.sweep_summary.chunk_summary`, made there too.
 
         The chunk is written by the store's writer thread while the caller computes the next one
         (at most :data:`QUEUED` chunks wait, or a row group's for a ``.parquet`` output); an error
@@ -193,7 +194,7 @@ class SweepStore:
         if Q is None:
             Q = self.spec.configurations(c)[1]
         self._write_values(c, result, Q)
-        part = chunk_summary(self.spec, result)
+        part = result["summary"] if "summary" in result else chunk_summary(self.spec, result)
         # Written after the values: a marker means a whole chunk. Not renamed into place (a rename
         # costs more than the chunk's values here): a marker cut short by a crash has no zip
         # directory or fails its CRC-32, and counts as not written (see _prepare).
