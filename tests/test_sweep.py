@@ -449,3 +449,15 @@ def test_a_parquet_writer_queue_holds_a_row_group_of_chunks(robot, tmp_path):
             assert (depth - 1) * chunk < max(sweep_store.ROW_GROUP, sweep_store.QUEUED * chunk)
         else:
             assert depth == sweep_store.QUEUED
+
+
+def test_random_configurations_are_the_seeded_draws_scaled_to_the_limits(robot):
+    """Chunk c's q is lo + (hi - lo) r, r drawn from default_rng([seed, c]), element by element."""
+    r = robot("ur5")
+    spec = make_spec(r, samples=2500, seed=11, chunk=1000)
+    lo, hi = (np.array(x) for x in r.sampling_range())
+    for c in range(spec.n_chunks):  # the last chunk shorter
+        idx, Q = spec.configurations(c)
+        draws = np.random.default_rng([11, c]).random((len(idx), r.n))
+        assert np.array_equal(idx, np.arange(1000 * c, min(1000 * (c + 1), 2500)))
+        assert Q.tobytes() == (draws * (hi - lo) + lo).tobytes()
