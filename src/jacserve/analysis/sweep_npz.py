@@ -199,6 +199,8 @@ class PlacedNpz:
         self._running: dict[str, tuple[int, int] | None] = {}  # name -> (next data byte, CRC so far)
         self._ahead: dict[str, dict[int, tuple[int, int]]] = {}  # name -> {start: (bytes, CRC)} past it
         self._row: dict[str, int] = {}  # name -> bytes per row
+        self._dtype = {m.name: np.dtype(m.dtype) for m in members}
+        self._data_bytes = {m.name: m.data_bytes for m in members}  # (computed once: 11 us each)
         offset = 0
         for m in members:
             name = f"{m.name}.npy".encode()
@@ -228,14 +230,16 @@ class PlacedNpz:
         that differ from the ones it was computed on then make the member fail its CRC-32 check
         (``np.load``, :mod:`zipfile`, ``unzip -t``): corrupted on the way, they are not certified.
         """
-        m = self._members[name]
-        if crc is not None and np.asarray(values).dtype != m.dtype:
-            crc = None  # converted here: not the bytes it was computed on
-        values = np.ascontiguousarray(values, dtype=m.dtype)
-        _, data, _ = self._place[name]
+        dtype = self._dtype[name]
+        if not (isinstance(values, np.ndarray) and values.dtype == dtype and values.flags.c_contiguous):
+            if crc is not None and np.asarray(values).dtype != dtype:
+                crc = None  # converted here: not the bytes it was computed on
+            values = np.ascontiguousarray(values, dtype=dtype)
+        data = self._place[name][1]
         start = row * self._row[name]
-        if start < 0 or start + values.nbytes > m.data_bytes:
-            raise IndexError(f"rows {row}..{row + len(values)} are outside {name} {m.shape}")
+        if start < 0 or start + values.nbytes > self._data_bytes[name]:
+            shape = self._members[name].shape
+            raise IndexError(f"rows {row}..{row + len(values)} are outside {name} {shape}")
         view = memoryview(values).cast("B")
         written = 0
         while written < len(view):  # pwrite may write less than asked (large writes)
