@@ -198,7 +198,7 @@ def test_columns_encode_any_shapes_nulls_and_text():
     assert encode_columns("r", template, one) == encode(ArrayDocument(r=documents[:1]))
     empty = {k: v[:0] for k, v in columns.items()}
     assert encode_columns("r", template, empty) == encode(ArrayDocument(r=[]))
-    with pytest.raises((TypeError, ValueError)):
+    with np.errstate(over="ignore"), pytest.raises((TypeError, ValueError)):  # 1e300 is inf in float32
         encode_columns("r", template, {**columns, "q": q.astype(np.float32)})
 
 
