@@ -46,6 +46,7 @@ import json
 import os
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -60,6 +61,8 @@ RESULTS = HERE / "results"
 START, END = "<!-- figures:start (benchmarks/run_all.py) -->", "<!-- figures:end -->"
 SPREAD_START, SPREAD_END = "<!-- spread:start (benchmarks/run_all.py) -->", "<!-- spread:end -->"
 DEFAULT_MEASURES = ("manipulability", "sigma_min", "condition", "rank")
+#: bench_sweep.py's arguments for the end-to-end sweeps: 2e6 UR5 samples, chunks of 1e4, every measure.
+_SWEEP_2E6 = ("--model", "ur5", "--samples", "2000000", "--chunk", "10000", "--measures", "all")
 
 
 def _jacobians(repeats: int) -> dict:
@@ -112,35 +115,34 @@ def _sweeps(samples: int) -> dict:
     }
 
 
+def _fresh(script: str, *args: str) -> dict:
+    """``python benchmarks/SCRIPT ARGS --out F`` in a fresh process; its JSON figures (its output shown).
+
+    The parts that time whole commands run this way: a child's peak memory (``ru_maxrss``) starts
+    at its parent's resident size, which this process's earlier parts have made large (~800 MB).
+    """
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp, "figures.json")
+        flag = "--json" if script == "startup.py" else "--out"
+        subprocess.run([sys.executable, str(HERE / script), *args, flag, str(out)], check=True)
+        return json.loads(out.read_text())
+
+
 def _sweep_cli(rounds: int) -> dict:
     """The CLI sweep end to end beside compute-only and the Pinocchio loop (bench_sweep.py --cli)."""
-    sys.path.insert(0, str(HERE))
-    import bench_sweep
-
-    fig = bench_sweep.cli_figures("ur5", 2_000_000, 10_000, MEASURES, rounds)
-    bench_sweep._print_cli(fig)
-    return fig
+    return _fresh("bench_sweep.py", "--cli", str(rounds), *_SWEEP_2E6)
 
 
 def _startup(rounds: int) -> dict:
     """The CLI's start-up beside the minimal Pinocchio script, and ``serve``'s warm start (startup.py)."""
-    sys.path.insert(0, str(HERE))
-    import startup
-
-    commands = startup.measure(rounds)
-    serve = startup.measure_serve(rounds)
-    print(startup.table(commands), "", startup.serve_table(serve), sep="\n", flush=True)
+    commands = _fresh("startup.py", "--rounds", str(rounds))
+    serve = _fresh("startup.py", "--serve", "--rounds", str(rounds))
     return {"commands": commands, "serve": serve}
 
 
 def _cluster(rounds: int) -> dict:
     """The 2e6 sweep here and on running clusters of one and two one-thread workers (bench_sweep.py)."""
-    sys.path.insert(0, str(HERE))
-    import bench_sweep
-
-    fig = bench_sweep.cluster_figures("ur5", 2_000_000, 10_000, MEASURES, rounds)
-    bench_sweep._print_cluster(fig)
-    return fig
+    return _fresh("bench_sweep.py", "--cluster", str(rounds), *_SWEEP_2E6)
 
 
 def _startup_rows(start: dict) -> list[str]:
