@@ -3,6 +3,7 @@ time (its docstring says how and why), with a failure that fails the test instea
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -13,10 +14,17 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
 
 import headless_chromium  # scripts/ is not a package: found through the path above
 
-__all__ = ["CHROMIUM", "FLAGS", "run_chromium"]
+__all__ = ["CHROMIUM", "FLAGS", "needs_chromium", "run_chromium"]
 
 CHROMIUM = headless_chromium.find_chromium()
 FLAGS = headless_chromium.FLAGS
+
+#: The browser tests' mark: skipped where Chromium is missing, unless ``JACSERVE_REQUIRE_CHROMIUM`` is
+#: set (``.ci/run`` sets it once it has installed Chromium): then they run, and fail without it.
+needs_chromium = pytest.mark.skipif(
+    not CHROMIUM and not os.environ.get("JACSERVE_REQUIRE_CHROMIUM"),
+    reason="Chromium is not installed here (.ci/run installs it and requires this test)",
+)
 
 
 def run_chromium(*args: str, **limits) -> subprocess.CompletedProcess:

@@ -4,9 +4,7 @@ from __future__ import annotations
 
 import base64
 import json
-import os
 import re
-import shutil
 import struct
 from html.parser import HTMLParser
 from pathlib import Path
@@ -14,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from chromium_support import run_chromium
+from chromium_support import needs_chromium, run_chromium
 from jacserve import report as html_report
 from jacserve.analyze import analyze
 from jacserve.cli import main
@@ -299,9 +297,6 @@ def test_report_refuses_a_path_that_is_not_html(tmp_path, capsys):
     assert not out.exists()
 
 
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-
-
 def _screenshot(page, tmp_path, size=(1200, 900)) -> np.ndarray:
     shot = tmp_path / "shot.png"
     run_chromium(
@@ -316,12 +311,8 @@ def _screenshot(page, tmp_path, size=(1200, 900)) -> np.ndarray:
     return mpimg.imread(shot)[..., :3]
 
 
-@pytest.mark.skipif(
-    not CHROMIUM and not os.environ.get("JACSERVE_REQUIRE_CHROMIUM"),
-    reason="Chromium is not installed here (.ci/run installs it and requires this test)",
-)
+@needs_chromium
 def test_report_opens_in_headless_chromium_and_renders_the_3d_view_and_the_drawing(seed_report, tmp_path):
-    assert CHROMIUM, "JACSERVE_REQUIRE_CHROMIUM is set but chromium is missing"
     from jacserve.present.view3d import LINK_COLOUR
 
     img = _screenshot(seed_report, tmp_path, (1200, 2000))

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from chromium_support import CHROMIUM, needs_chromium
 from jacserve.cli.main import get_argument_parser
 
 from helpers import run_cli as run
@@ -427,10 +428,12 @@ def test_the_readme_says_make_test_needs_chromium_and_how_to_install_it():
     assert "`sudo apt-get install chromium`" in setup
     ci = (REPO / ".ci" / "run").read_text(encoding="utf-8")
     assert "apt-get install -y -qq chromium" in ci  # what the README says .ci/run does, it does
-    # the browser tests skip without it, as the README says
-    for name in ("test_analyze.py", "test_view.py"):
+    # the browser tests skip without it, as the README says: one mark, on each of them
+    support = (REPO / "tests" / "chromium_support.py").read_text(encoding="utf-8")
+    assert "needs_chromium = pytest.mark.skipif(" in support and "JACSERVE_REQUIRE_CHROMIUM" in support
+    for name in ("test_analyze.py", "test_view.py", "test_report_light.py", "test_scene_screenshots.py"):
         source = (REPO / "tests" / name).read_text(encoding="utf-8")
-        assert 'shutil.which("chromium")' in source and "skipif" in source, name
+        assert "needs_chromium" in source, name
 
 
 # ------------------------------------------------------------------ docs/img: made by a script
@@ -477,13 +480,7 @@ def test_make_screenshots_runs_the_script():
     assert ".venv-dry-run/bin/python scripts/make_screenshots.py" in done.stdout, done.stdout
 
 
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-
-
-@pytest.mark.skipif(
-    not CHROMIUM and not os.environ.get("JACSERVE_REQUIRE_CHROMIUM"),
-    reason="Chromium is not installed here (.ci/run installs it and requires this test)",
-)
+@needs_chromium
 def test_the_view_screenshot_is_shot_at_the_wrist_singularity_showing_infinity(tmp_path):
     assert CHROMIUM, "JACSERVE_REQUIRE_CHROMIUM is set but chromium is missing"
     done = subprocess.run(

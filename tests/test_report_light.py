@@ -14,15 +14,13 @@ import gzip
 import hashlib
 import io
 import json
-import os
 import re
-import shutil
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from chromium_support import run_chromium
+from chromium_support import needs_chromium, run_chromium
 from jacserve.cli import main
 from jacserve.present import canvas, plotly_bundle, raster
 
@@ -177,15 +175,8 @@ def test_the_report_pngs_are_indexed_and_small(ur5_report):
         assert Image.open(io.BytesIO(data)).mode == "P" and len(data) < 120_000
 
 
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-
-
-@pytest.mark.skipif(
-    not CHROMIUM and not os.environ.get("JACSERVE_REQUIRE_CHROMIUM"),
-    reason="Chromium is not installed here (.ci/run installs it and requires this test)",
-)
+@needs_chromium
 def test_headless_chromium_draws_the_ur5_3d_view_with_no_script_error(ur5_report, tmp_path):
-    assert CHROMIUM, "JACSERVE_REQUIRE_CHROMIUM is set but chromium is missing"
     done = run_chromium("--enable-logging=stderr", "--v=0", "--dump-dom", ur5_report.as_uri())
     dom = done.stdout
     assert 'data-jacserve-plot="drawn"' in dom, re.findall(r"could not be drawn[^<]*", dom)

@@ -11,7 +11,6 @@ margins) and the page's geometry the test sets.
 from __future__ import annotations
 
 import os
-import shutil
 import subprocess
 import sys
 import time
@@ -21,18 +20,14 @@ import numpy as np
 import pytest
 
 import jacserve
-from chromium_support import run_chromium
+from chromium_support import needs_chromium, run_chromium
 from jacserve.model.registry import example_robot_data_dir
 from jacserve.present import report
 from jacserve.present.view3d import LINK_COLOUR, MESH_COLOUR
 from jacserve.usecases.analyze import analyze
 from test_service_support import REPO, free_port
 
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-pytestmark = pytest.mark.skipif(
-    not CHROMIUM and not os.environ.get("JACSERVE_REQUIRE_CHROMIUM"),
-    reason="Chromium is not installed here (.ci/run installs it and requires this test)",
-)
+pytestmark = needs_chromium
 needs_erd = pytest.mark.skipif(example_robot_data_dir() is None, reason="example-robot-data is not installed")
 
 #: The report's 3D view alone, at the page's top-left, as wide as the window.
@@ -45,7 +40,6 @@ WINDOW = (1100, 640)
 
 def _shot(target: str, tmp_path, size=WINDOW) -> np.ndarray:
     """Headless Chromium's screenshot of ``target`` (a URL), as RGB floats in [0, 1]."""
-    assert CHROMIUM, "JACSERVE_REQUIRE_CHROMIUM is set but chromium is missing"
     shot = tmp_path / "shot.png"
     run_chromium(f"--window-size={size[0]},{size[1]}", f"--screenshot={shot}", target)
     import matplotlib.image as mpimg

@@ -11,7 +11,6 @@ from __future__ import annotations
 import json
 import os
 import re
-import shutil
 import signal
 import subprocess
 import sys
@@ -21,7 +20,7 @@ import httpx
 import numpy as np
 import pytest
 
-from chromium_support import run_chromium
+from chromium_support import needs_chromium, run_chromium
 from test_service_support import REPO, free_port
 
 from helpers import assert_close
@@ -153,16 +152,9 @@ def test_bad_input_is_a_one_line_error_and_the_server_goes_on(view):
         assert c.get("/api/state", params={"q": "0.1,0.2"}).status_code == 200
 
 
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-
-
-@pytest.mark.skipif(
-    not CHROMIUM and not os.environ.get("JACSERVE_REQUIRE_CHROMIUM"),
-    reason="Chromium is not installed here (.ci/run installs it and requires this test)",
-)
+@needs_chromium
 def test_the_page_in_headless_chromium_fills_its_readouts_from_the_server(view, tmp_path):
     """A real browser runs the page's script: it fetches the state and writes the readouts."""
-    assert CHROMIUM, "JACSERVE_REQUIRE_CHROMIUM is set but chromium is missing"
     url, _, _ = view
     done = run_chromium("--dump-dom", url + "/")
     cells = dict(re.findall(r'<td id="r-(\w+)"[^>]*>([^<]*)</td>', done.stdout))
