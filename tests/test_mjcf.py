@@ -403,7 +403,7 @@ def test_joints_count_against_the_cap():
 
 def test_an_unknown_encoding_is_one_line_not_a_lookup_error():
     text = '<?xml version="1.0" encoding="ebcdic-xyz"?><mujoco><worldbody/></mujoco>'
-    with pytest.raises(MJCFError, match="unknown encoding: ebcdic-xyz; write the model in UTF-8"):
+    with pytest.raises(MJCFError, match=r"unknown encoding: ebcdic-xyz; write the model in UTF-8 \(or omit"):
         canonicalize_mjcf(text)
 
 

@@ -23,12 +23,10 @@ from __future__ import annotations
 
 import re
 from pathlib import Path
-from xml.etree.ElementTree import Element, ParseError
-
-import defusedxml
-import defusedxml.ElementTree as SafeET
+from xml.etree.ElementTree import Element
 
 from ..core.errors import MJCFError
+from .safe_xml import parse_untrusted
 from .urdf import ParseLimits
 
 __all__ = ["ASSET_TAGS", "MAX_INCLUDES", "MAX_INCLUDE_DEPTH", "is_mjcf", "parse"]
@@ -82,18 +80,7 @@ def is_mjcf(data: str | bytes) -> bool:
 
 def _document(data: bytes, source: str, roots: tuple[str, ...] = ("mujoco",)) -> Element:
     """One MJCF document, parsed safely; its root must be one of ``roots``."""
-    try:
-        root = SafeET.fromstring(data, forbid_dtd=True, forbid_entities=True, forbid_external=True)
-    except defusedxml.DTDForbidden:
-        raise MJCFError(f"{source}: a DOCTYPE is not allowed in an MJCF model") from None
-    except defusedxml.EntitiesForbidden:
-        raise MJCFError(f"{source}: XML entities are not allowed in an MJCF model") from None
-    except defusedxml.DefusedXmlException as exc:
-        raise MJCFError(f"{source}: unsafe XML refused ({type(exc).__name__})") from None
-    except ParseError as exc:
-        raise MJCFError(f"{source}: malformed XML: {exc}") from None
-    except LookupError as exc:  # an <?xml encoding="…"?> Python does not know
-        raise MJCFError(f"{source}: {str(exc)[:120]}; write the model in UTF-8") from None
+    root = parse_untrusted(data, source, "an MJCF model", MJCFError)
     if root.tag not in roots:
         raise MJCFError(
             f"{source}: the root element is <{root.tag[:80]}>, an MJCF file needs <{'> or <'.join(roots)}>"

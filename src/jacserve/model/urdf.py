@@ -37,15 +37,14 @@ from __future__ import annotations
 import unicodedata
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from xml.etree.ElementTree import Element, ParseError
+from xml.etree.ElementTree import Element
 
-import defusedxml
-import defusedxml.ElementTree as SafeET
 import numpy as np
 
 from ..core import numerics
 from ..core.errors import UnsupportedModelError, URDFError
 from ..core.spatial import Pose, matrix_to_rpy, rpy_to_matrix
+from .safe_xml import parse_untrusted
 
 __all__ = [
     "MAX_ANGLE",
@@ -279,20 +278,9 @@ def _parse_xml(text: str | bytes, limits: ParseLimits, source: str) -> Element:
     if len(data) > limits.max_bytes:
         raise URDFError(f"{source}: URDF is {len(data)} bytes, over the {limits.max_bytes}-byte limit")
     xacro = f"{source}: this is a xacro file; expand it first (xacro FILE > out.urdf)"
-    try:
-        root = SafeET.fromstring(data, forbid_dtd=True, forbid_entities=True, forbid_external=True)
-    except defusedxml.DTDForbidden:
-        raise URDFError(f"{source}: a DOCTYPE is not allowed in a URDF") from None
-    except defusedxml.EntitiesForbidden:
-        raise URDFError(f"{source}: XML entities are not allowed in a URDF") from None
-    except defusedxml.DefusedXmlException as exc:
-        raise URDFError(f"{source}: unsafe XML refused ({type(exc).__name__})") from None
-    except ParseError as exc:
-        if b"<xacro:" in data:
-            raise URDFError(xacro) from None
-        raise URDFError(f"{source}: malformed XML: {exc}") from None
-    except LookupError as exc:  # an <?xml encoding="…"?> that Python does not know
-        raise URDFError(f"{source}: {str(exc)[:120]}; declare UTF-8 (or omit the encoding)") from None
+    root = parse_untrusted(
+        data, source, "a URDF", URDFError, malformed=lambda exc: xacro if b"<xacro:" in data else None
+    )
     if any(isinstance(el.tag, str) and "xacro" in el.tag.split("}")[0] for el in root.iter()):
         raise URDFError(xacro)
     if _tag(root) != "robot":
